@@ -1,0 +1,353 @@
+"""Describe a scene: material, particles, integration, outputs and the protocol stages.
+
+Frozen pydantic models, validated on construction; no I/O except :func:`load`. A config error is
+raised as :class:`ConfigError` naming the key, the value and the allowed range, before any file
+is written or LAMMPS is started.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from . import physics
+
+
+class ConfigError(ValueError):
+    """A scene description that cannot run; the message names key, value and allowed range."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Material(_Model):
+    """Contact and damping parameters (chapter Table 12.1, eqs. 12.1-12.6)."""
+
+    kn: float = Field(1e5, gt=0, description="normal stiffness k_n")
+    kt_over_kn: float = Field(0.2, ge=0, le=10, description="tangential stiffness k_t/k_n")
+    mu: float = Field(0.1, ge=0, le=100, description="Coulomb friction coefficient")
+    gamma_n: float = Field(1000.0, ge=0, description="normal viscosity gamma_n (constant)")
+    gammat_over_gamman: float = Field(0.2, ge=0, le=100, description="gamma_t/gamma_n")
+    gammab_over_gamman: float = Field(0.1, ge=0, le=100, description="background gamma_b/gamma_n")
+    gammabr_over_gamman: float = Field(0.02, ge=0, le=100,
+                                       description="background torque gamma_br/gamma_n")
+    density: float = Field(2000.0, gt=0, description="particle density rho")
+
+    @property
+    def kt(self) -> float:
+        return self.kt_over_kn * self.kn
+
+    @property
+    def gamma_t(self) -> float:
+        return self.gammat_over_gamman * self.gamma_n
+
+    @property
+    def gamma_b(self) -> float:
+        return self.gammab_over_gamman * self.gamma_n
+
+    @property
+    def gamma_br(self) -> float:
+        return self.gammabr_over_gamman * self.gamma_n
+
+
+class Particles(_Model):
+    """Polydisperse spheres: radii uniform in [r_min, r_max], r_max/r_min = width, <r> = mean."""
+
+    n: int = Field(4096, ge=2, le=50_000_000)
+    mean_radius: float = Field(1.0, gt=0)
+    width: float = Field(3.0, ge=1.0, le=100.0, description="r_max/r_min")
+    seed: int = Field(1, ge=1, le=900_000_000)
+
+    @property
+    def r_min(self) -> float:
+        """:math:`r_{min} = 2\\langle r\\rangle/(1+w)`."""
+        return 2.0 * self.mean_radius / (1.0 + self.width)
+
+    @property
+    def r_max(self) -> float:
+        return self.width * self.r_min
+
+    @property
+    def d(self) -> float:
+        """Pressure length scale d = 2<r> (p = P d / k_n)."""
+        return 2.0 * self.mean_radius
+
+
+class Integration(_Model):
+    """Time step, neighbour lists and parallel settings."""
+
+    dt: float = Field(0.0037, gt=0)
+    skin: float = Field(0.3, gt=0, le=10, description="neighbour skin (length units)")
+    newton: bool = True
+    force_unstable: bool = Field(False, description="run even where the stability check refuses")
+
+
+class Output(_Model):
+    """What is sampled, and how often (in time steps)."""
+
+    sample_every: int = Field(1000, ge=1, le=10**9, description="series sampling cadence")
+    contacts_every: int = Field(0, ge=0, le=10**12,
+                                description="per-contact snapshot cadence; 0 = off")
+    checkpoint_every: int = Field(500_000, ge=0, le=10**12, description="0 = stage ends only")
+    rattler_min_contacts: int = Field(4, ge=1, le=12)
+    flush_every: int = Field(20, ge=1, le=10**6, description="samples buffered per HDF5 write")
+
+
+class Generate(_Model):
+    """Random non-overlapping gas at volume fraction ``phi`` with random velocities."""
+
+    type: Literal["generate"]
+    name: str = "generate"
+    phi: float = Field(0.1, gt=0, le=0.3)
+    velocity: float = Field(0.01, ge=0, le=1e3, description="rms speed of the initial gas")
+
+
+class Compress(_Model):
+    """Isotropic compression at constant true volumetric rate: V = V0 exp(-rate t)."""
+
+    type: Literal["compress"]
+    name: str
+    strain_rate: float = Field(gt=0, le=1.0)
+    until_phi: float | None = Field(None, gt=0, lt=1.0)
+    until_p: float | None = Field(None, gt=0, le=1.0)
+    max_phi: float = Field(0.95, gt=0, lt=1.0, description="cap when running until_p")
+    check_every: int = Field(10, ge=1, le=10**6, description="steps between until_p checks")
+
+    @model_validator(mode="after")
+    def _one_target(self) -> "Compress":
+        if (self.until_phi is None) == (self.until_p is None):
+            raise ValueError("give exactly one of until_phi, until_p")
+        return self
+
+
+class Relax(_Model):
+    """Fixed volume until every given criterion holds, or max_steps."""
+
+    type: Literal["relax"]
+    name: str
+    max_steps: int = Field(ge=1, le=10**12)
+    until_ke: float | None = Field(None, gt=0, description="mean translational KE per particle")
+    until_p: float | None = Field(None, gt=0)
+    until_ek_ep: float | None = Field(None, gt=0, description="checked between chunks")
+    check_every: int = Field(100, ge=1, le=10**6)
+
+
+class Checkpoint(_Model):
+    """Write the full state (with contact history) under this stage's name."""
+
+    type: Literal["checkpoint"]
+    name: str
+
+
+class Restart(_Model):
+    """Continue from a checkpoint of this scene (``checkpoint``) or a restart file (``path``)."""
+
+    type: Literal["restart"]
+    name: str
+    checkpoint: str | None = None
+    path: str | None = None
+
+    @model_validator(mode="after")
+    def _one_source(self) -> "Restart":
+        if (self.checkpoint is None) == (self.path is None):
+            raise ValueError("give exactly one of checkpoint, path")
+        return self
+
+
+Stage = Annotated[Union[Generate, Compress, Relax, Checkpoint, Restart], Field(discriminator="type")]
+
+
+class Scene(_Model):
+    """A whole run: what it simulates and the protocol it follows."""
+
+    name: str = "scene"
+    material: Material = Material()
+    particles: Particles = Particles()
+    integration: Integration = Integration()
+    output: Output = Output()
+    stages: list[Stage] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _protocol(self) -> "Scene":
+        names = [s.name for s in self.stages]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ValueError(f"stage names must be unique; repeated: {sorted(dup)}")
+        first = self.stages[0]
+        if not isinstance(first, (Generate, Restart)):
+            raise ValueError("the first stage must be 'generate' or 'restart'")
+        checkpoints: set[str] = set()
+        phi: float | None = first.phi if isinstance(first, Generate) else restart_phi(first)
+        for i, s in enumerate(self.stages):
+            where = f"stages.{s.name}"
+            if isinstance(s, Generate) and i > 0:
+                raise ValueError(f"{where}: 'generate' may only be the first stage")
+            if isinstance(s, Restart) and s.checkpoint is not None:
+                if s.checkpoint not in checkpoints:
+                    raise ValueError(f"{where}.checkpoint = {s.checkpoint!r}: allowed values are "
+                                     f"earlier checkpoint stages {sorted(checkpoints)}")
+                phi = None
+            if isinstance(s, Restart) and s.path is not None and i > 0:
+                phi = restart_phi(s)
+            if isinstance(s, Checkpoint):
+                checkpoints.add(s.name)
+            if isinstance(s, Compress):
+                if s.until_phi is not None:
+                    if phi is not None and s.until_phi <= phi:
+                        raise ValueError(f"{where}.until_phi = {s.until_phi:g}: allowed range is "
+                                         f"above the current phi = {phi:g}")
+                    phi = s.until_phi
+                else:
+                    if phi is not None and s.max_phi <= phi:
+                        raise ValueError(f"{where}.max_phi = {s.max_phi:g}: allowed range is "
+                                         f"above the current phi = {phi:g}")
+                    phi = None
+        errors, _ = physics.timestep_problems(self.derived())
+        if errors and not self.integration.force_unstable:
+            raise ValueError("; ".join(errors) + " (set integration.force_unstable = true to run "
+                                                 "anyway)")
+        return self
+
+    def derived(self) -> physics.Derived:
+        """Derived physical numbers (masses, t_c, e_n, dt/t_c) of this scene."""
+        m, p = self.material, self.particles
+        return physics.derive(kn=m.kn, kt_over_kn=m.kt_over_kn, gamma_n=m.gamma_n,
+                              gamma_t=m.gamma_t, gamma_b=m.gamma_b, gamma_br=m.gamma_br,
+                              density=m.density, r_min=p.r_min, r_max=p.r_max,
+                              mean_radius=p.mean_radius, dt=self.integration.dt)
+
+    def stage(self, name: str) -> Stage:
+        for s in self.stages:
+            if s.name == name:
+                return s
+        raise KeyError(name)
+
+    def to_dict(self) -> dict[str, Any]:
+        return self.model_dump(mode="json")
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+
+def restart_phi(stage: Restart) -> float | None:
+    """Volume fraction recorded beside an external restart file, if its metadata exists."""
+    if stage.path is None:
+        return None
+    meta = Path(stage.path).with_suffix(".json")
+    if not meta.exists():
+        return None
+    return float(json.loads(meta.read_text())["phi"])
+
+
+# --------------------------------------------------------------------------------------------
+# Loading, overrides and error messages
+
+
+def _format_errors(err: ValidationError, raw: dict[str, Any]) -> str:
+    stages = raw.get("stages", []) if isinstance(raw, dict) else []
+    lines = []
+    for e in err.errors():
+        loc = list(e["loc"])
+        if loc and loc[0] == "stages" and len(loc) > 1 and isinstance(loc[1], int):
+            idx = loc[1]
+            name = stages[idx].get("name", f"#{idx}") if idx < len(stages) and isinstance(
+                stages[idx], dict) else f"#{idx}"
+            loc = ["stages", name] + [x for x in loc[2:] if x not in
+                                      ("generate", "compress", "relax", "checkpoint", "restart")]
+        key = ".".join(str(x) for x in loc) or "(scene)"
+        ctx = e.get("ctx") or {}
+        bound = ", ".join(f"{k} {v}" for k, v in ctx.items()
+                          if k in ("gt", "ge", "lt", "le", "min_length", "expected"))
+        msg = e["msg"].removeprefix("Value error, ")
+        if e["type"] == "extra_forbidden":
+            msg = "unknown key"
+        value = e.get("input")
+        shown = "" if isinstance(value, dict) or e["type"] == "missing" else f" = {value!r}"
+        rng = f" (allowed: {bound})" if bound else ""
+        lines.append(f"  {key}{shown}: {msg}{rng}")
+    return "invalid config:\n" + "\n".join(lines)
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(raw: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    """Apply ``key=value`` overrides (TOML values); ``stages.NAME.key`` addresses a stage."""
+    raw = json.loads(json.dumps(raw))
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"override {item!r}: expected key=value")
+        key, text = item.split("=", 1)
+        parts = key.strip().split(".")
+        value = _parse_value(text.strip())
+        node: Any = raw
+        if parts[0] == "stages":
+            if len(parts) < 3:
+                raise ConfigError(f"override {key!r}: expected stages.NAME.key")
+            names = [s.get("name", s.get("type")) for s in raw.get("stages", [])]
+            if parts[1] not in names:
+                raise ConfigError(f"override {key!r}: no stage named {parts[1]!r}; "
+                                  f"allowed: {names}")
+            node = raw["stages"][names.index(parts[1])]
+            parts = parts[2:]
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"override {key!r}: {p!r} is not a table")
+        node[parts[-1]] = value
+    return raw
+
+
+def from_dict(raw: dict[str, Any]) -> Scene:
+    """Validate a raw mapping into a :class:`Scene`, raising :class:`ConfigError`."""
+    try:
+        return Scene.model_validate(raw)
+    except ValidationError as err:
+        raise ConfigError(_format_errors(err, raw)) from None
+
+
+def builtin_configs() -> dict[str, Path]:
+    """Shipped configs by name (``default``, ``chapter``, ...)."""
+    from .templates import inputs_dir
+
+    return {p.stem: p for p in sorted((inputs_dir() / "configs").glob("*.toml"))}
+
+
+def resolve_path(config: str | Path) -> Path:
+    """A config path, or the name of a shipped config."""
+    p = Path(config)
+    if p.exists():
+        return p
+    shipped = builtin_configs()
+    if str(config) in shipped:
+        return shipped[str(config)]
+    raise ConfigError(f"config {str(config)!r}: no such file; shipped configs: {sorted(shipped)}")
+
+
+def load(config: str | Path, overrides: list[str] | None = None) -> Scene:
+    """Read a TOML config (a path or a shipped name), apply overrides, validate."""
+    path = resolve_path(config)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    raw = _resolve_relative(raw, path.parent)
+    return from_dict(apply_overrides(raw, overrides or []))
+
+
+def _resolve_relative(raw: dict[str, Any], base: Path) -> dict[str, Any]:
+    for s in raw.get("stages", []):
+        if isinstance(s, dict) and isinstance(s.get("path"), str):
+            p = Path(s["path"])
+            if not p.is_absolute():
+                s["path"] = str((base / p).resolve())
+    return raw

@@ -1,0 +1,172 @@
+"""Render a scene into a LAMMPS deck: one block per stage, from the templates in ``inputs/``.
+
+The deck text is exactly what the driver executes, except that the driver splits each block's
+``run N`` into chunks (``run C start S0 stop S0+N``), which LAMMPS treats as one run (fix deform
+keeps its origin). The text alone runs unchanged under the plain ``lmp`` executable from the run
+folder. Rendering touches no files.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import __version__, generate
+from .config import Checkpoint, Compress, Generate, Relax, Restart, Scene
+from .templates import render
+
+DATA_FILE = "initial.data"
+CHECKPOINT_DIR = "checkpoints"
+RESUME_FILE = f"{CHECKPOINT_DIR}/last.restart"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """How a block's ``run`` is evaluated."""
+
+    steps: str
+    """An integer literal, or the name of a LAMMPS variable holding the step count."""
+    stop_variable: str | None = None
+    """Equal-style variable that is > 0.5 when the stage is done (also used by ``fix halt``)."""
+    until_ek_ep: float | None = None
+    """Python-side criterion checked on each sample."""
+    strain_rate: float = 0.0
+    line: str = ""
+    """The deck's own ``run`` line, which the driver replaces by chunks."""
+
+
+@dataclass(frozen=True)
+class Block:
+    """One stage of the deck: commands, an optional run, commands after it."""
+
+    stage: str
+    kind: str
+    before: str
+    run: RunSpec | None = None
+    after: str = ""
+    checkpoint: str | None = None
+    """Relative path of a restart file this block writes."""
+
+
+@dataclass(frozen=True)
+class Deck:
+    blocks: list[Block]
+    vsolid: float
+    v0: float
+    """Volume at the protocol's origin (strain_v = ln(V0/V))."""
+    start_index: int = 0
+    """Index in ``scene.stages`` of the first rendered block's stage."""
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def text(self) -> str:
+        parts = []
+        for b in self.blocks:
+            parts.append(b.before.rstrip("\n"))
+            if b.run is not None:
+                parts.append(b.run.line.rstrip("\n"))
+            if b.after.strip():
+                parts.append(b.after.rstrip("\n"))
+        return "\n".join(parts) + "\n"
+
+
+def checkpoint_path(name: str) -> str:
+    return f"{CHECKPOINT_DIR}/{name}.restart"
+
+
+def model_context(scene: Scene, vsolid: float) -> dict:
+    m, p = scene.material, scene.particles
+    return dict(
+        version=__version__, scene_name=scene.name, newton=scene.integration.newton,
+        kn=m.kn, kt=m.kt, gamma_n=m.gamma_n, x_gamma_t=m.gammat_over_gamman, mu=m.mu,
+        frictional=m.mu > 0, gamma_b=m.gamma_b, gamma_br=m.gamma_br, skin=scene.integration.skin,
+        dt=scene.integration.dt, d=p.d, vsolid=vsolid, sample_every=scene.output.sample_every,
+        data_file=DATA_FILE,
+    )
+
+
+def external_metadata(path: str) -> dict:
+    """The JSON sidecar lmpflow writes beside every restart file."""
+    meta = Path(path).with_suffix(".json")
+    if not meta.exists():
+        raise FileNotFoundError(f"restart {path}: no lmpflow metadata {meta} beside it")
+    return json.loads(meta.read_text())
+
+
+@dataclass(frozen=True)
+class ResumePoint:
+    """Where a killed run continues: stage index, steps already done in it, restart file."""
+
+    stage_index: int
+    steps_done: int
+    path: str = RESUME_FILE
+
+
+def render_deck(scene: Scene, resume: ResumePoint | None = None) -> Deck:
+    """Scene to deck; with ``resume``, a deck that continues from a cadence checkpoint."""
+    first = scene.stages[0]
+    if isinstance(first, Generate):
+        vsolid = generate.solid_volume(generate.radii(scene.particles))
+        v0 = vsolid / first.phi
+    else:
+        meta = external_metadata(first.path or "")
+        vsolid, v0 = float(meta["vsolid"]), float(meta["v0"])
+    ctx = model_context(scene, vsolid)
+    blocks: list[Block] = []
+    start = 0
+    if resume is not None:
+        start = resume.stage_index
+        blocks.append(Block("resume", "restart",
+                            render("restart.lmp.j2", name="resume", path=resume.path, **ctx)))
+    for i, stage in enumerate(scene.stages[start:], start):
+        done = resume.steps_done if (resume is not None and i == start) else 0
+        blocks.append(_block(stage, ctx, done))
+    return Deck(blocks=blocks, vsolid=vsolid, v0=v0, start_index=start)
+
+
+def _block(stage, ctx: dict, steps_done: int) -> Block:
+    name = stage.name
+    if isinstance(stage, Generate):
+        return Block(name, "generate", render("setup.lmp.j2", **ctx))
+    if isinstance(stage, Restart):
+        path = checkpoint_path(stage.checkpoint) if stage.checkpoint else stage.path
+        return Block(name, "restart", render("restart.lmp.j2", name=name, path=path, **ctx))
+    if isinstance(stage, Checkpoint):
+        path = checkpoint_path(name)
+        return Block(name, "checkpoint", render("checkpoint.lmp.j2", name=name, path=path),
+                     checkpoint=path)
+    if isinstance(stage, Compress):
+        text = render("compress.lmp.j2", name=name, rate=stage.strain_rate,
+                      axis_rate=-stage.strain_rate / 3.0, until_phi=stage.until_phi,
+                      until_p=stage.until_p, max_phi=stage.max_phi,
+                      check_every=stage.check_every)
+        before, line, after = _split_run(text)
+        stop = None if stage.until_phi is not None else f"lf_stop_{name}"
+        return Block(name, "compress", before,
+                     RunSpec(f"lf_steps_{name}", stop, None, stage.strain_rate, line), after)
+    if isinstance(stage, Relax):
+        crit = []
+        if stage.until_ke is not None:
+            crit.append(f"v_lf_ke_mean<={stage.until_ke!r}")
+        if stage.until_p is not None:
+            crit.append(f"v_lf_p<={stage.until_p!r}")
+        remaining = max(stage.max_steps - steps_done, 0)
+        text = render("relax.lmp.j2", name=name, max_steps=remaining, lammps_criteria=crit,
+                      until_ek_ep=stage.until_ek_ep, check_every=stage.check_every,
+                      sample_every=ctx["sample_every"])
+        before, line, after = _split_run(text)
+        return Block(name, "relax", before,
+                     RunSpec(str(remaining), f"lf_stop_{name}" if crit else None,
+                             stage.until_ek_ep, 0.0, line), after)
+    raise TypeError(f"unknown stage {stage!r}")
+
+
+def _split_run(text: str) -> tuple[str, str, str]:
+    """Split rendered text into (before, its single ``run`` line, after)."""
+    lines = text.splitlines(keepends=True)
+    idx = [i for i, ln in enumerate(lines) if ln.startswith("run ")]
+    if len(idx) != 1:
+        raise ValueError("a stage template must contain exactly one run line")
+    i = idx[0]
+    return "".join(lines[:i]), lines[i], "".join(lines[i + 1:])

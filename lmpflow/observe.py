@@ -1,0 +1,166 @@
+"""Observe a live LAMMPS state: contacts, energies, coordination, pressure.
+
+Energies that LAMMPS does not report are computed here from per-contact data:
+
+* normal elastic energy :math:`E_n = \\sum_c \\tfrac12 k_n \\delta_c^2`, with
+  :math:`\\delta_c = r_i + r_j - |x_i - x_j|`;
+* tangential elastic energy :math:`E_t = \\sum_c \\tfrac12 k_t |\\xi_c|^2`. LAMMPS keeps the
+  tangential spring :math:`\\xi` private, but after every force update (stick or slip)
+  ``linear_history`` satisfies :math:`k_t\\xi = -(F_t + \\gamma_t v_{t,rel})` with
+  :math:`v_{t,rel} = v_t - (r_i\\omega_i + r_j\\omega_j)\\times n`
+  (``src/GRANULAR/gran_sub_mod_tangential.cpp``). LAMMPS evaluates it with half-step velocities;
+  we use the full-step ones, an error of order :math:`\\gamma_t \\Delta t/m` (< 1e-3 here).
+* non-affine kinetic energy: the deck compresses with ``fix deform ... remap x``, which maps
+  positions affinely and leaves velocities alone, so ``v`` is already the velocity relative to
+  the affine flow and :math:`E_k = \\sum_i \\tfrac12 m_i v_i^2` is non-affine.
+
+Rattlers: particles with fewer than ``min_contacts`` (default d+1 = 4) contacts are removed, and
+the removal is repeated until every remaining particle has at least ``min_contacts`` contacts
+among the remaining ones; ``z_star`` is the mean contact number of the rest.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .config import Material
+
+#: Series columns, in order, as stored in HDF5 ``/series``.
+COLUMNS = ("step", "time", "strain_v", "phi", "p", "ek_trans", "ek_rot", "ep_normal",
+           "ep_tangential", "ek_ep", "z", "z_star", "n_contacts", "n_rattlers",
+           "inertial_number", "max_overlap", "stage", "branch")
+
+_LOCAL, _ARRAY = 2, 2  # LMP_STYLE_LOCAL, LMP_TYPE_ARRAY
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """Touching pairs (one row each) with the quantities lmpflow stores per contact."""
+
+    id1: np.ndarray
+    id2: np.ndarray
+    delta: np.ndarray
+    """Normal overlap delta_n = r_i + r_j - |x_i - x_j|."""
+    fn: np.ndarray
+    """Normal force magnitude (elastic + damping), as LAMMPS applies it."""
+    ft: np.ndarray
+    """Tangential force magnitude |F_t| (spring + dashpot)."""
+    et: np.ndarray
+    """Tangential elastic energy 1/2 k_t |xi|^2 of each contact."""
+    sliding: np.ndarray
+    """|F_t| at the Coulomb cap mu |F_n| (relative tolerance 1e-9)."""
+    dmin: np.ndarray
+    """Smaller diameter of the pair (for max delta/d)."""
+
+    @property
+    def n(self) -> int:
+        return len(self.id1)
+
+    @staticmethod
+    def concat(parts: list["Contacts"]) -> "Contacts":
+        return Contacts(*[np.concatenate([getattr(p, f) for p in parts])
+                          for f in Contacts.__dataclass_fields__])
+
+
+def _atoms(lmp: Any) -> dict[str, np.ndarray]:
+    n = int(lmp.extract_global("nlocal")) + int(lmp.extract_global("nghost"))
+    get = lmp.numpy.extract_atom
+    return {"id": np.asarray(get("id", nelem=n)).astype(np.int64),
+            "radius": np.asarray(get("radius", nelem=n)),
+            "v": np.asarray(get("v", nelem=n, dim=3)),
+            "omega": np.asarray(get("omega", nelem=n, dim=3))}
+
+
+def local_contacts(lmp: Any, material: Material) -> Contacts:
+    """The touching pairs LAMMPS lists on this rank, with reconstructed tangential springs."""
+    pairs = lmp.numpy.extract_compute("lf_cpa", _LOCAL, _ARRAY)
+    data = lmp.numpy.extract_compute("lf_cpl", _LOCAL, _ARRAY)
+    if pairs is None or data is None or np.size(pairs) == 0:
+        e = np.empty(0)
+        return Contacts(e.astype(np.int64), e.astype(np.int64), e, e, e, e, e.astype(bool), e)
+    pairs = np.asarray(pairs, dtype=float).reshape(-1, 2).astype(np.int64)
+    data = np.asarray(data, dtype=float).reshape(len(pairs), -1)
+    atoms = _atoms(lmp)
+    lookup = np.full(int(atoms["id"].max()) + 1, -1, dtype=np.int64)
+    n_local = int(lmp.extract_global("nlocal"))
+    lookup[atoms["id"][::-1]] = np.arange(len(atoms["id"]))[::-1]  # ghosts first, locals win
+    lookup[atoms["id"][:n_local]] = np.arange(n_local)
+    i, j = lookup[pairs[:, 0]], lookup[pairs[:, 1]]
+    dist, fn, f_t, dx = data[:, 0], data[:, 1], data[:, 2:5], data[:, 5:8]
+    ri, rj = atoms["radius"][i], atoms["radius"][j]
+    n = dx / dist[:, None]
+    vr = atoms["v"][i] - atoms["v"][j]
+    vt = vr - np.einsum("ij,ij->i", vr, n)[:, None] * n
+    wr = ri[:, None] * atoms["omega"][i] + rj[:, None] * atoms["omega"][j]
+    vtr = vt - np.cross(wr, n)
+    ft = np.linalg.norm(f_t, axis=1)
+    if material.mu > 0 and material.kt > 0:
+        spring = -(f_t + material.gamma_t * vtr)  # = k_t xi
+        et = 0.5 * np.einsum("ij,ij->i", spring, spring) / material.kt
+    else:
+        et = np.zeros(len(dist))
+    sliding = (material.mu > 0) & (ft >= material.mu * np.abs(fn) * (1 - 1e-9)) & (ft > 0)
+    return Contacts(pairs[:, 0], pairs[:, 1], ri + rj - dist, np.abs(fn), ft, et, sliding,
+                    2.0 * np.minimum(ri, rj))
+
+
+def gather_contacts(c: Contacts, comm: Any) -> Contacts | None:
+    """All ranks' contacts on rank 0 (``None`` elsewhere); identity without MPI."""
+    if comm is None:
+        return c
+    parts = comm.gather(c, root=0)
+    return Contacts.concat(parts) if parts is not None else None
+
+
+def rattlers(id1: np.ndarray, id2: np.ndarray, n_atoms: int, min_contacts: int) -> np.ndarray:
+    """Boolean mask (index = atom id - 1) of rattlers by iterated removal (see module doc)."""
+    keep = np.ones(n_atoms, dtype=bool)
+    a, b = id1 - 1, id2 - 1
+    while True:
+        live = keep[a] & keep[b]
+        z = np.bincount(a[live], minlength=n_atoms) + np.bincount(b[live], minlength=n_atoms)
+        drop = keep & (z < min_contacts)
+        if not drop.any():
+            return ~keep
+        keep &= ~drop
+
+
+def coordination(id1: np.ndarray, id2: np.ndarray, n_atoms: int,
+                 min_contacts: int) -> tuple[float, float, int]:
+    """(z, z_star, n_rattlers): z = 2 N_c/N; z_star over non-rattlers."""
+    z = 2.0 * len(id1) / n_atoms
+    rat = rattlers(id1, id2, n_atoms, min_contacts)
+    rest = int((~rat).sum())
+    live = ~rat[id1 - 1] & ~rat[id2 - 1]
+    z_star = 2.0 * int(live.sum()) / rest if rest else 0.0
+    return z, z_star, int(rat.sum())
+
+
+def series_row(*, lmp: Any, contacts: Contacts, material: Material, d: float, v0: float,
+               n_atoms: int, min_contacts: int, strain_rate: float, stage: int,
+               branch: int) -> dict[str, float]:
+    """One row of the time series from global LAMMPS values and the gathered contacts."""
+    vol = float(lmp.get_thermo("vol"))
+    press = float(lmp.extract_compute("lf_press", 0, 0))
+    ek = float(lmp.extract_compute("lf_ke", 0, 0))
+    er = float(lmp.extract_compute("lf_erot", 0, 0))
+    en = float(0.5 * material.kn * np.sum(contacts.delta**2))
+    et = float(np.sum(contacts.et))
+    ep = en + et
+    z, z_star, n_rat = coordination(contacts.id1, contacts.id2, n_atoms, min_contacts)
+    rho = material.density
+    return {
+        "step": int(lmp.get_thermo("step")), "time": float(lmp.get_thermo("time")),
+        "strain_v": math.log(v0 / vol), "phi": float(lmp.extract_variable("lf_phi")),
+        "p": press * d / material.kn, "ek_trans": ek, "ek_rot": er, "ep_normal": en,
+        "ep_tangential": et,
+        "ek_ep": ek / ep if ep > 0 else (math.inf if ek > 0 else math.nan),
+        "z": z, "z_star": z_star, "n_contacts": contacts.n, "n_rattlers": n_rat,
+        "inertial_number": strain_rate * d * math.sqrt(rho / press) if press > 0 else math.nan,
+        "max_overlap": float(np.max(contacts.delta / contacts.dmin)) if contacts.n else 0.0,
+        "stage": stage, "branch": branch,
+    }

@@ -1,0 +1,143 @@
+"""Derived numbers of the contact model: masses, collision times, restitution, time-step bounds.
+
+All in the chapter's dimensionless units (Table 12.1). Pure functions of floats, no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+#: Effective inverse-mass factor of the tangential contact mode for two solid spheres:
+#: 1/m_i + 1/m_j + R_i^2/I_i + R_j^2/I_j = 3.5/m_r, so omega_t/omega_n = sqrt(3.5 k_t/k_n).
+TANGENTIAL_MODE_FACTOR = 3.5
+
+#: dt/t_c above which velocity-Verlet is refused: a small sphere held by ~12 stiff contacts has
+#: omega ~ sqrt(12 k_n/m) ~ 2.2 omega_pair, and omega*dt < 2 then needs dt < t_c/3.5.
+#: 1/5 keeps a margin (the stability map of issue 5 refines it).
+DT_OVER_TC_UNSTABLE = 0.2
+#: dt/t_c above which results are flagged inaccurate (common DEM convention t_c/50 with slack).
+DT_OVER_TC_INACCURATE = 1.0 / 20.0
+#: Explicit-damping limit gamma*dt/m: refused at or above this value.
+DAMPING_DT_OVER_M_UNSTABLE = 1.0
+
+
+def sphere_mass(radius: float, density: float) -> float:
+    """Mass of a solid sphere, :math:`m = \\tfrac{4}{3}\\pi r^3 \\rho`."""
+    return 4.0 / 3.0 * math.pi * radius**3 * density
+
+
+def reduced_mass(m_i: float, m_j: float) -> float:
+    """Reduced mass :math:`m_r = m_i m_j/(m_i + m_j)`."""
+    return m_i * m_j / (m_i + m_j)
+
+
+def collision_time(kn: float, gamma_n: float, m_r: float) -> float:
+    """Duration of a linear spring-dashpot contact with constant damping.
+
+    :math:`t_c = \\pi / \\sqrt{k_n/m_r - (\\gamma_n/2m_r)^2}`.
+
+    Raises
+    ------
+    ValueError
+        If the contact is overdamped (no oscillation, no finite t_c).
+    """
+    w2 = kn / m_r - (gamma_n / (2.0 * m_r)) ** 2
+    if w2 <= 0.0:
+        raise ValueError(f"contact is overdamped: k_n/m_r={kn / m_r:g} <= (gamma_n/2m_r)^2")
+    return math.pi / math.sqrt(w2)
+
+
+def restitution(kn: float, gamma_n: float, m_r: float) -> float:
+    """Normal restitution coefficient :math:`e_n = \\exp(-\\gamma_n t_c/(2 m_r))`."""
+    return math.exp(-gamma_n * collision_time(kn, gamma_n, m_r) / (2.0 * m_r))
+
+
+def tangential_frequency_ratio(kt_over_kn: float) -> float:
+    """Ratio of tangential-rotational to normal contact frequency, :math:`\\sqrt{3.5 k_t/k_n}`."""
+    return math.sqrt(TANGENTIAL_MODE_FACTOR * kt_over_kn)
+
+
+@dataclass(frozen=True)
+class PairNumbers:
+    """Collision numbers of one pair of radii."""
+
+    radii: tuple[float, float]
+    m_r: float
+    t_c: float
+    e_n: float
+    t_c_over_dt: float
+
+
+@dataclass(frozen=True)
+class Derived:
+    """Everything `lmpflow info` prints; see :func:`derive`."""
+
+    r_min: float
+    r_max: float
+    m_min: float
+    m_mean_radius: float
+    m_max: float
+    smallest_pair: PairNumbers
+    mean_pair: PairNumbers
+    dt: float
+    dt_over_tc: float
+    """dt over the shortest effective period, t_c,min / max(1, omega_t/omega_n)."""
+    tangential_ratio: float
+    damping_dt_over_m: float
+    """Largest gamma*dt/m over the contact and background damping terms."""
+
+
+def pair_numbers(r_i: float, r_j: float, density: float, kn: float, gamma_n: float,
+                 dt: float) -> PairNumbers:
+    """Collision time, restitution and steps per collision for radii ``r_i``, ``r_j``."""
+    m_r = reduced_mass(sphere_mass(r_i, density), sphere_mass(r_j, density))
+    t_c = collision_time(kn, gamma_n, m_r)
+    return PairNumbers((r_i, r_j), m_r, t_c, restitution(kn, gamma_n, m_r), t_c / dt)
+
+
+def derive(*, kn: float, kt_over_kn: float, gamma_n: float, gamma_t: float, gamma_b: float,
+           gamma_br: float, density: float, r_min: float, r_max: float, mean_radius: float,
+           dt: float) -> Derived:
+    """Derived numbers for a material, a radius range and a time step.
+
+    The effective shortest period uses the faster of the normal and the tangential-rotational
+    mode: :math:`dt/t_{c,\\min} \\cdot \\max(1, \\sqrt{3.5 k_t/k_n})`.
+    """
+    small = pair_numbers(r_min, r_min, density, kn, gamma_n, dt)
+    mean = pair_numbers(mean_radius, mean_radius, density, kn, gamma_n, dt)
+    ratio = tangential_frequency_ratio(kt_over_kn)
+    m_min = sphere_mass(r_min, density)
+    # gamma_br acts on omega with I = 0.4 m r^2 and torque gamma_br r^2 omega: rate 2.5 gamma_br/m.
+    damp = max(gamma_n / small.m_r, gamma_t * TANGENTIAL_MODE_FACTOR / small.m_r,
+               gamma_b / m_min, 2.5 * gamma_br / m_min) * dt
+    return Derived(
+        r_min=r_min, r_max=r_max, m_min=m_min,
+        m_mean_radius=sphere_mass(mean_radius, density), m_max=sphere_mass(r_max, density),
+        smallest_pair=small, mean_pair=mean, dt=dt,
+        dt_over_tc=dt / small.t_c * max(1.0, ratio), tangential_ratio=ratio,
+        damping_dt_over_m=damp,
+    )
+
+
+def timestep_problems(d: Derived) -> tuple[list[str], list[str]]:
+    """Split time-step problems into (errors, warnings), each message with its numbers."""
+    errors: list[str] = []
+    warnings: list[str] = []
+    if d.dt_over_tc >= DT_OVER_TC_UNSTABLE:
+        errors.append(
+            f"integration.dt = {d.dt:g} is {d.dt_over_tc:.3g} of the shortest contact period "
+            f"(t_c,min = {d.smallest_pair.t_c:.4g}, tangential/normal frequency "
+            f"{d.tangential_ratio:.3g}); allowed range: dt/t_c < {DT_OVER_TC_UNSTABLE:g}, "
+            f"i.e. dt < {DT_OVER_TC_UNSTABLE * d.dt / d.dt_over_tc:.4g}")
+    elif d.dt_over_tc > DT_OVER_TC_INACCURATE:
+        warnings.append(
+            f"integration.dt = {d.dt:g} gives dt/t_c = {d.dt_over_tc:.3g} > "
+            f"{DT_OVER_TC_INACCURATE:.3g}: stable but coarse (chapter: 1/61.6)")
+    if d.damping_dt_over_m >= DAMPING_DT_OVER_M_UNSTABLE:
+        errors.append(
+            f"damping gamma*dt/m = {d.damping_dt_over_m:.3g} for the smallest particle; allowed "
+            f"range: < {DAMPING_DT_OVER_M_UNSTABLE:g} (explicit damping limit)")
+    elif d.damping_dt_over_m > 0.1:
+        warnings.append(f"damping gamma*dt/m = {d.damping_dt_over_m:.3g} > 0.1: inaccurate")
+    return errors, warnings

@@ -1,0 +1,135 @@
+"""One HDF5 file per run (``observables.h5``): series, per-contact snapshots, provenance.
+
+Layout::
+
+    /                attrs: config (JSON), deck (text), lmpflow_version, lammps_version,
+                     lammps_packages (JSON), mpi_ranks, seed, stage_names (JSON), created
+    /series/<col>    1-D datasets, one per column of :data:`lmpflow.observe.COLUMNS`
+    /contacts/<k>    group per snapshot k (zero-padded): datasets id1, id2, delta_n, fn, ft,
+                     sliding; attrs step, time, phi, p, stage
+    /checkpoints     attrs: checkpoint name -> JSON of its metadata
+
+The file is opened, appended to and closed at each flush, so a killed run leaves a readable
+file holding everything up to the last flush.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+import pandas as pd
+
+from .observe import COLUMNS, Contacts
+
+_INT_COLUMNS = {"step", "n_contacts", "n_rattlers", "stage", "branch"}
+
+
+class RunStore:
+    """Buffered writer of one run's HDF5 file."""
+
+    def __init__(self, path: str | Path, flush_every: int = 20) -> None:
+        self.path = Path(path)
+        self.flush_every = flush_every
+        self._rows: list[dict[str, float]] = []
+        self._snaps: list[tuple[dict[str, Any], Contacts]] = []
+
+    def create(self, attrs: dict[str, Any]) -> None:
+        """Start a new file with provenance attributes and empty series."""
+        with h5py.File(self.path, "w") as f:
+            for k, v in attrs.items():
+                f.attrs[k] = v if isinstance(v, (str, int, float)) else json.dumps(v)
+            f.attrs["created"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+            g = f.create_group("series")
+            for c in COLUMNS:
+                g.create_dataset(c, shape=(0,), maxshape=(None,), chunks=(4096,),
+                                 dtype="i8" if c in _INT_COLUMNS else "f8")
+            f.create_group("contacts")
+            f.create_group("checkpoints")
+
+    def append(self, row: dict[str, float]) -> None:
+        self._rows.append(row)
+        if len(self._rows) >= self.flush_every:
+            self.flush()
+
+    def add_snapshot(self, info: dict[str, Any], contacts: Contacts) -> None:
+        self._snaps.append((info, contacts))
+
+    def add_checkpoint(self, name: str, meta: dict[str, Any]) -> None:
+        self.flush()
+        with h5py.File(self.path, "a") as f:
+            f["checkpoints"].attrs[name] = json.dumps(meta)
+
+    def set_attr(self, name: str, value: str) -> None:
+        self.flush()
+        with h5py.File(self.path, "a") as f:
+            f.attrs[name] = value
+
+    def flush(self) -> None:
+        if not self._rows and not self._snaps:
+            return
+        with h5py.File(self.path, "a") as f:
+            if self._rows:
+                g = f["series"]
+                for c in COLUMNS:
+                    ds = g[c]
+                    n = ds.shape[0]
+                    ds.resize((n + len(self._rows),))
+                    ds[n:] = [r[c] for r in self._rows]
+            for info, c in self._snaps:
+                g = f["contacts"].create_group(f"{len(f['contacts']):06d}")
+                for k, v in info.items():
+                    g.attrs[k] = v
+                for name, arr in (("id1", c.id1), ("id2", c.id2), ("delta_n", c.delta),
+                                  ("fn", c.fn), ("ft", c.ft), ("sliding", c.sliding)):
+                    g.create_dataset(name, data=arr, compression="gzip", compression_opts=1)
+        self._rows.clear()
+        self._snaps.clear()
+
+    def truncate_after(self, step: int) -> None:
+        """Drop series rows and snapshots later than ``step`` (used on resume)."""
+        self.flush()
+        with h5py.File(self.path, "a") as f:
+            steps = f["series"]["step"][:]
+            keep = int(np.searchsorted(steps, step, side="right"))
+            for c in COLUMNS:
+                f["series"][c].resize((keep,))
+            for k in list(f["contacts"]):
+                if int(f["contacts"][k].attrs["step"]) > step:
+                    del f["contacts"][k]
+
+
+def read_series(path: str | Path) -> pd.DataFrame:
+    """The time series of a run as a DataFrame (columns as in :data:`COLUMNS`)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "observables.h5"
+    with h5py.File(path, "r") as f:
+        return pd.DataFrame({c: f["series"][c][:] for c in f["series"]})[list(COLUMNS)]
+
+
+def read_attrs(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    if path.is_dir():
+        path = path / "observables.h5"
+    with h5py.File(path, "r") as f:
+        return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+
+
+def read_snapshots(path: str | Path) -> list[dict[str, Any]]:
+    """Per-contact snapshots: each a dict of arrays plus its attributes."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "observables.h5"
+    out = []
+    with h5py.File(path, "r") as f:
+        for k in sorted(f["contacts"]):
+            g = f["contacts"][k]
+            snap = {n: g[n][:] for n in g}
+            snap.update({a: g.attrs[a] for a in g.attrs})
+            out.append(snap)
+    return out
