@@ -94,7 +94,8 @@ class Output(_Model):
     contacts_every: int = Field(0, ge=0, le=10**12,
                                 description="per-contact snapshot cadence; 0 = off")
     checkpoint_every: int = Field(500_000, ge=0, le=10**12, description="0 = stage ends only")
-    rattler_min_contacts: int = Field(4, ge=1, le=12)
+    rattler_min_contacts: int | None = Field(
+        None, ge=1, le=12, description="None: d+1 = 4 if mu = 0, else 2 (frictional minimum)")
     flush_every: int = Field(20, ge=1, le=10**6, description="samples buffered per HDF5 write")
 
 
@@ -181,7 +182,8 @@ class Scene(_Model):
         first = self.stages[0]
         if not isinstance(first, (Generate, Restart)):
             raise ValueError("the first stage must be 'generate' or 'restart'")
-        checkpoints: set[str] = set()
+        # phi is a lower bound on the volume fraction at each point of the protocol
+        checkpoints: dict[str, float | None] = {}
         phi: float | None = first.phi if isinstance(first, Generate) else restart_phi(first)
         for i, s in enumerate(self.stages):
             where = f"stages.{s.name}"
@@ -191,22 +193,19 @@ class Scene(_Model):
                 if s.checkpoint not in checkpoints:
                     raise ValueError(f"{where}.checkpoint = {s.checkpoint!r}: allowed values are "
                                      f"earlier checkpoint stages {sorted(checkpoints)}")
-                phi = None
+                phi = checkpoints[s.checkpoint]
             if isinstance(s, Restart) and s.path is not None and i > 0:
                 phi = restart_phi(s)
             if isinstance(s, Checkpoint):
-                checkpoints.add(s.name)
+                checkpoints[s.name] = phi
             if isinstance(s, Compress):
+                target, key = ((s.until_phi, "until_phi") if s.until_phi is not None
+                               else (s.max_phi, "max_phi"))
+                if phi is not None and target <= phi:
+                    raise ValueError(f"{where}.{key} = {target:g}: allowed range is above the "
+                                     f"current phi = {phi:g}")
                 if s.until_phi is not None:
-                    if phi is not None and s.until_phi <= phi:
-                        raise ValueError(f"{where}.until_phi = {s.until_phi:g}: allowed range is "
-                                         f"above the current phi = {phi:g}")
                     phi = s.until_phi
-                else:
-                    if phi is not None and s.max_phi <= phi:
-                        raise ValueError(f"{where}.max_phi = {s.max_phi:g}: allowed range is "
-                                         f"above the current phi = {phi:g}")
-                    phi = None
         errors, _ = physics.timestep_problems(self.derived())
         if errors and not self.integration.force_unstable:
             raise ValueError("; ".join(errors) + " (set integration.force_unstable = true to run "
@@ -220,6 +219,12 @@ class Scene(_Model):
                               gamma_t=m.gamma_t, gamma_b=m.gamma_b, gamma_br=m.gamma_br,
                               density=m.density, r_min=p.r_min, r_max=p.r_max,
                               mean_radius=p.mean_radius, dt=self.integration.dt)
+
+    @property
+    def rattler_min_contacts(self) -> int:
+        """Contacts a particle needs not to be a rattler (see :mod:`lmpflow.observe`)."""
+        chosen = self.output.rattler_min_contacts
+        return chosen if chosen is not None else (4 if self.material.mu == 0 else 2)
 
     def stage(self, name: str) -> Stage:
         for s in self.stages:

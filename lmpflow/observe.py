@@ -14,9 +14,11 @@ Energies that LAMMPS does not report are computed here from per-contact data:
   positions affinely and leaves velocities alone, so ``v`` is already the velocity relative to
   the affine flow and :math:`E_k = \\sum_i \\tfrac12 m_i v_i^2` is non-affine.
 
-Rattlers: particles with fewer than ``min_contacts`` (default d+1 = 4) contacts are removed, and
-the removal is repeated until every remaining particle has at least ``min_contacts`` contacts
-among the remaining ones; ``z_star`` is the mean contact number of the rest.
+Rattlers: particles with fewer than ``min_contacts`` contacts are removed, and the removal is
+repeated until every remaining particle has at least ``min_contacts`` contacts among the
+remaining ones; ``z_star`` is the mean contact number of the rest. Default minimum: d+1 = 4 for
+frictionless scenes, 2 for frictional ones (with friction a sphere can be held by 2 contacts;
+with 4 the iterated removal empties a frictional packing near its isostatic z = 4).
 """
 
 from __future__ import annotations

@@ -119,7 +119,7 @@ class _Driver:
             row = series_row(lmp=self.lmp, contacts=c, material=self.scene.material,
                              d=self.scene.particles.d, v0=self.deck.v0,
                              n_atoms=int(self.lmp.get_natoms()),
-                             min_contacts=self.scene.output.rattler_min_contacts,
+                             min_contacts=self.scene.rattler_min_contacts,
                              strain_rate=rate, stage=self.stage_index, branch=self.branch)
             self.store.append(row)
             every = self.scene.output.contacts_every
@@ -150,13 +150,20 @@ class _Driver:
                     "branch": self.branch, "status": "running"})
         self.barrier()
 
-    def cadence_checkpoint(self, force: bool = False) -> None:
+    def cadence_checkpoint(self, force: bool = False) -> bool:
+        """Write the resume checkpoint if due; True when written.
+
+        ``write_restart`` calls ``lmp->init()``, which resets fix deform's reference box: the
+        caller must start a new run segment (``start`` = now, ``pre yes``) after it.
+        """
         every = self.scene.output.checkpoint_every
         s = self.step()
         if force or (every and s - self.last_ckpt >= every):
             self.checkpoint(RESUME_FILE, ResumePoint(self.stage_index,
                                                      self.stage_done0 + s - self.stage_s0))
             self.last_ckpt = s
+            return True
+        return False
 
     # -- blocks ----------------------------------------------------------------------------
     def execute(self) -> None:
@@ -214,7 +221,8 @@ class _Driver:
                                     ek_ep=f"{row['ek_ep']:.2e}", refresh=False)
                 if self.bcast(done):
                     break
-                self.cadence_checkpoint()
+                if self.cadence_checkpoint():
+                    s0, first = self.step(), True  # init() reset fix deform: new segment
         finally:
             bar.close()
 

@@ -1,0 +1,48 @@
+"""Figures of one run: p, E_k/E_p and z against phi (chapter Fig. 12.1 a, b, d) and the window."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from .store import read_attrs, read_series  # noqa: E402
+from .summary import default_p_z, loading_branch, stage_types  # noqa: E402
+
+
+def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
+    """Write ``overview.png`` (or ``out``): loading branch against phi, window against p."""
+    run_dir = Path(run_dir)
+    attrs = read_attrs(run_dir)
+    df = read_series(run_dir)
+    load = loading_branch(df, stage_types(attrs))
+    window = df[df["branch"] >= 1]
+    p_z = default_p_z(attrs)
+    fig, ax = plt.subplots(2, 2, figsize=(10, 7.5), constrained_layout=True)
+    a = ax[0, 0]
+    a.plot(load["phi"], load["p"], ".-", ms=2, lw=0.8, color="C0")
+    a.axhline(p_z, ls=":", color="k", lw=0.8)
+    a.set(xlabel=r"$\phi$", ylabel=r"$p$", title="(a) pressure", yscale="log")
+    a = ax[0, 1]
+    a.plot(load["phi"], load["ek_ep"], ".-", ms=2, lw=0.8, color="C1")
+    a.axhline(1e-5, ls="--", color="gray", lw=0.8, label=r"$10^{-5}$ ($\phi_J$ criterion)")
+    a.set(xlabel=r"$\phi$", ylabel=r"$E_k/E_p$", yscale="log", title="(b) energy ratio")
+    a.legend(fontsize=8)
+    a = ax[1, 0]
+    a.plot(load["phi"], load["z"], ".-", ms=2, lw=0.8, color="C2", label="$z$ (all)")
+    a.plot(load["phi"], load["z_star"], ".-", ms=2, lw=0.8, color="C4", label="$z^*$ (no rattlers)")
+    a.set(xlabel=r"$\phi$", ylabel="$C$", title="(d) coordination number")
+    a.legend(fontsize=8)
+    a = ax[1, 1]
+    if len(window):
+        a.plot(window["p"], window["ek_ep"], ".-", ms=2, lw=0.8, color="C3")
+        a.set(yscale="log")
+    a.set(xlabel="$p$", ylabel=r"$E_k/E_p$", title="window from the $p_z$ checkpoint")
+    fig.suptitle(f"{attrs.get('lmpflow_version', '')} scene: {run_dir.name}")
+    path = Path(out) if out else run_dir / "overview.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -1,0 +1,10 @@
+"""Regenerate the golden decks: python tests/golden/regen.py (then read the diff)."""
+
+from pathlib import Path
+
+from lmpflow import config
+from lmpflow.deck import render_deck
+
+HERE = Path(__file__).parent
+for name in ("default", "chapter"):
+    (HERE / f"{name}.lmp").write_text(render_deck(config.load(name)).text)

@@ -1,0 +1,99 @@
+"""Rendering: golden decks, strict templates, quoting, and the deck under the plain lmp binary."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import jinja2
+import pytest
+
+from lmpflow import config
+from lmpflow.deck import render_deck
+from lmpflow.templates import _lmp_quote, render
+
+GOLDEN = Path(__file__).parent / "golden"
+
+
+@pytest.mark.parametrize("name", ["default", "chapter"])
+def test_golden_decks(name):
+    """Decks are compared as text; regenerate with tests/golden/regen.py and read the diff."""
+    assert render_deck(config.load(name)).text == (GOLDEN / f"{name}.lmp").read_text()
+
+
+def test_missing_template_value_fails_at_render_time():
+    with pytest.raises(jinja2.UndefinedError):
+        render("checkpoint.lmp.j2", name="x")
+
+
+def test_deck_contains_every_configured_value():
+    s = config.load("default", ["material.mu=0.37", "material.kt_over_kn=0.5",
+                                "material.gamma_n=2000", "integration.dt=0.002"])
+    text = render_deck(s).text
+    assert "hooke 100000.0 2000.0 tangential linear_history 50000.0 0.2 0.37 damping velocity" \
+        in text
+    assert "fix             lf_visc all viscous 200.0" in text
+    assert "fix             lf_viscr all viscous/sphere 40.0 scale v_lf_r2" in text
+    assert "timestep        0.002" in text
+
+
+def test_frictionless_deck_keeps_no_tangential_history():
+    text = render_deck(config.load("default", ["material.mu=0"])).text
+    coeffs = [ln for ln in text.splitlines() if ln.startswith("pair_coeff")]
+    assert coeffs and all("linear_nohistory 0.0 0.0" in ln and "linear_history" not in ln
+                          for ln in coeffs)
+
+
+@pytest.mark.parametrize("path", ["a b/c.restart", "it's here/x.restart", 'say "hi"/x'])
+def test_quoting_paths_for_lammps(path):
+    q = _lmp_quote(path)
+    assert path in q and q[0] == '"'
+
+
+def test_restart_path_with_spaces_and_quotes_round_trips(tmp_path):
+    """write_restart/read_restart through quoted paths, as the templates render them."""
+    from lmpflow import session
+
+    folder = tmp_path / "dir with space" / "it's"
+    folder.mkdir(parents=True)
+    target = folder / "x.restart"
+    lmp = session.open_lammps()
+    lmp.commands_string("units lj\natom_style sphere\nregion b block 0 5 0 5 0 5\n"
+                        "create_box 1 b\ncreate_atoms 1 single 1 1 1\n")
+    lmp.command(render("checkpoint.lmp.j2", name="x", path=str(target)).splitlines()[-1])
+    lmp.command("clear")
+    lmp.command(f"read_restart {_lmp_quote(target)}")
+    assert lmp.get_natoms() == 1
+    lmp.close()
+
+
+def test_rendered_deck_runs_unchanged_under_plain_lmp(tmp_path):
+    """The saved deck.lmp of a run executes under the lmp binary and reaches the same state."""
+    from lmpflow import runner, store
+
+    s = config.load("default", ["particles.n=60", "stages.gas.until_phi=0.2",
+                                "stages.relax.max_steps=600", "stages.load.until_p=0.9",
+                                "stages.load.max_phi=0.21", "stages.load.strain_rate=1e-2",
+                                "stages.load_max.until_phi=0.22",
+                                "stages.window.strain_rate=1e-2", "stages.window.until_p=0.9",
+                                "stages.window.max_phi=0.23", "output.sample_every=200"])
+    res = runner.run(s, tmp_path / "run", progress=False)
+    lmp_bin = Path(sys.executable).parent / "lmp"
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    shutil.copy(res.out / "initial.data", plain / "initial.data")
+    (plain / "checkpoints").mkdir()
+    shutil.copy(res.out / "deck.lmp", plain / "deck.lmp")
+    done = subprocess.run([str(lmp_bin), "-in", "deck.lmp", "-log", "log.lammps"], cwd=plain,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    assert (plain / "checkpoints" / "pz.restart").exists()
+    df = store.read_series(res.out)
+    last_phi = float(df["phi"].iloc[-1])
+    # last thermo line of the plain run: step time vol phi p ke erot
+    lines = [ln.split() for ln in (plain / "log.lammps").read_text().splitlines()]
+    rows = [ln for ln in lines if len(ln) == 7 and ln[0].isdigit()]
+    assert int(rows[-1][0]) == int(df["step"].iloc[-1])
+    assert float(rows[-1][3]) == pytest.approx(last_phi, rel=1e-9)
