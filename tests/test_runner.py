@@ -1,0 +1,142 @@
+"""Driver behaviour: resume after a kill, failures mid-run, MPI against serial."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lmpflow import config, runner, store
+
+BIN = Path(sys.executable).parent
+
+TOML = """
+name = "t"
+[particles]
+n = 150
+seed = 4
+[output]
+sample_every = 1000
+checkpoint_every = 20000
+[[stages]]
+type = "generate"
+phi = 0.1
+[[stages]]
+type = "compress"
+name = "c"
+strain_rate = 1e-3
+until_phi = 0.3
+[[stages]]
+type = "relax"
+name = "r"
+max_steps = 30000
+"""
+
+
+def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
+    cfg = tmp_path / "t.toml"
+    cfg.write_text(TOML)
+    ref = runner.run(config.load(cfg), tmp_path / "ref", progress=False)
+    out = tmp_path / "killed"
+    proc = subprocess.Popen([str(BIN / "lmpflow"), "run", str(cfg), "--out", str(out),
+                             "--no-progress"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    state = out / "state.json"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if state.exists():
+            st = json.loads(state.read_text())
+            if st["stage_index"] == 1 and st["steps_done"] >= 40000:
+                break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert json.loads(state.read_text())["status"] == "running"
+    done = subprocess.run([str(BIN / "lmpflow"), "run", "--resume", "--out", str(out),
+                           "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(state.read_text())["status"] == "finished"
+    a, b = store.read_series(ref.out), store.read_series(out)
+    assert np.all(np.diff(b["step"]) > 0)
+    # same protocol end: compression target reached, relax ran its full length
+    for stage in (1, 2):
+        assert a[a.stage == stage]["step"].iloc[-1] == pytest.approx(
+            b[b.stage == stage]["step"].iloc[-1], abs=1)
+    assert b["phi"].iloc[-1] == pytest.approx(a["phi"].iloc[-1], rel=1e-6)
+
+
+def test_lammps_failure_names_stage_step_and_cause(tmp_path):
+    s = config.from_dict({
+        "particles": {"n": 100, "seed": 1},
+        "integration": {"dt": 2.0, "force_unstable": True},
+        "output": {"sample_every": 10},
+        "stages": [{"type": "generate", "phi": 0.3, "velocity": 5.0},
+                   {"type": "relax", "name": "boom", "max_steps": 5000}]})
+    with pytest.raises(runner.RunError) as err:
+        runner.run(s, tmp_path / "r", progress=False)
+    text = str(err.value)
+    assert "stage 'boom' at step" in text and "likely cause" in text
+    st = json.loads((tmp_path / "r" / "state.json").read_text())
+    assert st["status"] == "failed" and st["failed_stage"] == "boom"
+    assert (tmp_path / "r" / "checkpoints" / "last.restart").exists()
+    store.read_series(tmp_path / "r")  # the HDF5 file stays readable
+
+
+def test_existing_run_folder_is_refused(tmp_path):
+    s = config.from_dict({"particles": {"n": 20}, "stages": [{"type": "generate"}]})
+    runner.run(s, tmp_path / "r", progress=False)
+    with pytest.raises(FileExistsError):
+        runner.run(s, tmp_path / "r", progress=False)
+
+
+MPI_SCRIPT = """
+import sys
+from lmpflow import config, runner
+s = config.from_dict({"particles": {"n": 300, "seed": 5},
+    "output": {"sample_every": 500, "contacts_every": 2000},
+    "stages": [{"type": "generate", "phi": 0.1},
+               {"type": "compress", "name": "c", "strain_rate": 1e-2, "until_phi": 0.62},
+               {"type": "relax", "name": "r", "max_steps": 1000}]})
+runner.run(s, sys.argv[1], progress=False)
+"""
+
+
+@pytest.mark.mpi
+def test_two_mpi_ranks_give_the_serial_observables(tmp_path):
+    """Identical protocol on 1 and 2 ranks. phi and steps agree exactly; the dynamics agree to
+    round-off until collisions amplify the different force summation order (chaos), after which
+    the states agree statistically (stated tolerance: 20% on p and E_p, 10% on contacts, for
+    this fast, dynamic compression of 300 spheres)."""
+    script = tmp_path / "s.py"
+    script.write_text(MPI_SCRIPT)
+    env = dict(os.environ)
+    for n, name in ((1, "serial"), (2, "mpi")):
+        cmd = [str(BIN / "python"), str(script), str(tmp_path / name)]
+        if n > 1:
+            cmd = [str(BIN / "mpiexec"), "-n", "2"] + cmd
+        done = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
+        assert done.returncode == 0, done.stderr[-3000:]
+    a, b = store.read_series(tmp_path / "serial"), store.read_series(tmp_path / "mpi")
+    assert store.read_attrs(tmp_path / "mpi")["mpi_ranks"] == 2
+    np.testing.assert_array_equal(a["step"], b["step"])
+    np.testing.assert_allclose(a["phi"], b["phi"], rtol=1e-12)
+    first = slice(0, 5)  # before the first collisions amplify round-off
+    for col in ("ek_trans", "n_contacts", "p"):
+        np.testing.assert_allclose(a[col][first], b[col][first], rtol=1e-8, atol=1e-15)
+    assert np.median(np.abs(a["ek_trans"] - b["ek_trans"]) / a["ek_trans"]) < 1e-6
+    last = a.index[-1]
+    for col, tol in (("p", 0.2), ("ep_normal", 0.2), ("n_contacts", 0.1), ("z_star", 0.1)):
+        assert b[col][last] == pytest.approx(a[col][last], rel=tol), col
+    snaps_a, snaps_b = store.read_snapshots(tmp_path / "serial"), store.read_snapshots(
+        tmp_path / "mpi")
+    assert len(snaps_a) == len(snaps_b)
+    # the gathered contact list has no duplicates across ranks
+    pairs = {tuple(sorted(p)) for p in zip(snaps_b[-1]["id1"], snaps_b[-1]["id2"])}
+    assert len(pairs) == len(snaps_b[-1]["id1"])
