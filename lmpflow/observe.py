@@ -89,8 +89,8 @@ def local_contacts(lmp: Any, material: Material) -> Contacts:
     atoms = _atoms(lmp)
     lookup = np.full(int(atoms["id"].max()) + 1, -1, dtype=np.int64)
     n_local = int(lmp.extract_global("nlocal"))
-    lookup[atoms["id"][::-1]] = np.arange(len(atoms["id"]))[::-1]  # ghosts first, locals win
-    lookup[atoms["id"][:n_local]] = np.arange(n_local)
+    lookup[atoms["id"]] = np.arange(len(atoms["id"]))  # periodic images carry identical data
+    lookup[atoms["id"][:n_local]] = np.arange(n_local)  # prefer the owned copy
     i, j = lookup[pairs[:, 0]], lookup[pairs[:, 1]]
     dist, fn, f_t, dx = data[:, 0], data[:, 1], data[:, 2:5], data[:, 5:8]
     ri, rj = atoms["radius"][i], atoms["radius"][j]

@@ -103,7 +103,7 @@ class _Driver:
         if self.comm is not None:
             self.comm.Barrier()
 
-    def meta(self, row: dict[str, float] | None = None) -> dict[str, Any]:
+    def meta(self) -> dict[str, Any]:
         return {"step": self.step(), "time": float(self.lmp.get_thermo("time")),
                 "phi": float(self.lmp.extract_variable("lf_phi")),
                 "p": float(self.lmp.extract_variable("lf_p")),
