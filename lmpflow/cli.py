@@ -16,8 +16,6 @@ import click
 
 from . import __version__, config, physics
 
-log = logging.getLogger("lmpflow")
-
 
 def _load(cfg: str, sets: tuple[str, ...]) -> config.Scene:
     try:

@@ -184,7 +184,7 @@ class Scene(_Model):
             raise ValueError("the first stage must be 'generate' or 'restart'")
         # phi is a lower bound on the volume fraction at each point of the protocol
         checkpoints: dict[str, float | None] = {}
-        phi: float | None = first.phi if isinstance(first, Generate) else restart_phi(first)
+        phi: float | None = first.phi if isinstance(first, Generate) else None
         for i, s in enumerate(self.stages):
             where = f"stages.{s.name}"
             if isinstance(s, Generate) and i > 0:
@@ -194,8 +194,12 @@ class Scene(_Model):
                     raise ValueError(f"{where}.checkpoint = {s.checkpoint!r}: allowed values are "
                                      f"earlier checkpoint stages {sorted(checkpoints)}")
                 phi = checkpoints[s.checkpoint]
-            if isinstance(s, Restart) and s.path is not None and i > 0:
-                phi = restart_phi(s)
+            if isinstance(s, Restart) and s.path is not None:
+                try:
+                    phi = float(restart_metadata(s.path)["phi"])
+                except FileNotFoundError as err:
+                    raise ValueError(f"{where}.path = {s.path!r}: {err}; allowed: a restart "
+                                     "file written by lmpflow") from None
             if isinstance(s, Checkpoint):
                 checkpoints[s.name] = phi
             if isinstance(s, Compress):
@@ -239,14 +243,12 @@ class Scene(_Model):
         return json.dumps(self.to_dict(), sort_keys=True)
 
 
-def restart_phi(stage: Restart) -> float | None:
-    """Volume fraction recorded beside an external restart file, if its metadata exists."""
-    if stage.path is None:
-        return None
-    meta = Path(stage.path).with_suffix(".json")
+def restart_metadata(path: str) -> dict[str, Any]:
+    """The JSON sidecar lmpflow writes beside every restart file (``X.restart`` -> ``X.json``)."""
+    meta = Path(path).with_suffix(".json")
     if not meta.exists():
-        return None
-    return float(json.loads(meta.read_text())["phi"])
+        raise FileNotFoundError(f"no lmpflow metadata {meta.name} beside it")
+    return json.loads(meta.read_text())
 
 
 # --------------------------------------------------------------------------------------------

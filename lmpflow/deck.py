@@ -8,12 +8,10 @@ folder. Rendering touches no files.
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
 from . import __version__, generate
-from .config import Checkpoint, Compress, Generate, Relax, Restart, Scene
+from .config import Checkpoint, Compress, Generate, Relax, Restart, Scene, restart_metadata
 from .templates import render
 
 DATA_FILE = "initial.data"
@@ -57,7 +55,8 @@ class Deck:
     """Volume at the protocol's origin (strain_v = ln(V0/V))."""
     start_index: int = 0
     """Index in ``scene.stages`` of the first rendered block's stage."""
-    meta: dict = field(default_factory=dict)
+    steps_done: int = 0
+    """Steps of that stage already run before a resume."""
 
     @property
     def text(self) -> str:
@@ -86,14 +85,6 @@ def model_context(scene: Scene, vsolid: float) -> dict:
     )
 
 
-def external_metadata(path: str) -> dict:
-    """The JSON sidecar lmpflow writes beside every restart file."""
-    meta = Path(path).with_suffix(".json")
-    if not meta.exists():
-        raise FileNotFoundError(f"restart {path}: no lmpflow metadata {meta} beside it")
-    return json.loads(meta.read_text())
-
-
 @dataclass(frozen=True)
 class ResumePoint:
     """Where a killed run continues: stage index, steps already done in it, restart file."""
@@ -110,19 +101,20 @@ def render_deck(scene: Scene, resume: ResumePoint | None = None) -> Deck:
         vsolid = generate.solid_volume(generate.radii(scene.particles))
         v0 = vsolid / first.phi
     else:
-        meta = external_metadata(first.path or "")
+        meta = restart_metadata(first.path or "")
         vsolid, v0 = float(meta["vsolid"]), float(meta["v0"])
     ctx = model_context(scene, vsolid)
     blocks: list[Block] = []
-    start = 0
+    start = done0 = 0
     if resume is not None:
+        done0 = resume.steps_done
         start = resume.stage_index
         blocks.append(Block("resume", "restart",
                             render("restart.lmp.j2", name="resume", path=resume.path, **ctx)))
     for i, stage in enumerate(scene.stages[start:], start):
         done = resume.steps_done if (resume is not None and i == start) else 0
         blocks.append(_block(stage, ctx, done))
-    return Deck(blocks=blocks, vsolid=vsolid, v0=v0, start_index=start)
+    return Deck(blocks=blocks, vsolid=vsolid, v0=v0, start_index=start, steps_done=done0)
 
 
 def _block(stage, ctx: dict, steps_done: int) -> Block:

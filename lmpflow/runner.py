@@ -20,7 +20,7 @@ from typing import Any, Iterator
 from tqdm import tqdm
 
 from . import __version__, generate, session
-from .config import Generate, Restart, Scene, from_dict
+from .config import Generate, Scene, from_dict
 from .deck import CHECKPOINT_DIR, DATA_FILE, RESUME_FILE, Block, Deck, ResumePoint, render_deck
 from .observe import Contacts, gather_contacts, local_contacts, series_row
 from .store import RunStore
@@ -80,9 +80,9 @@ def likely_cause(message: str) -> str:
 
 
 class _Driver:
-    def __init__(self, scene: Scene, deck: Deck, out: Path, store: RunStore, progress: bool,
-                 lmp: Any, comm: Any, state: dict[str, Any]) -> None:
-        self.scene, self.deck, self.out, self.store = scene, deck, out, store
+    def __init__(self, scene: Scene, deck: Deck, store: RunStore, progress: bool, lmp: Any,
+                 comm: Any, state: dict[str, Any]) -> None:
+        self.scene, self.deck, self.store = scene, deck, store
         self.lmp, self.comm, self.me = lmp, comm, (0 if comm is None else comm.Get_rank())
         self.progress = progress and self.me == 0
         self.names = [s.name for s in scene.stages]
@@ -171,7 +171,7 @@ class _Driver:
             if block.stage in self.names:
                 self.stage_index = self.names.index(block.stage)
             resumed = k == 1 and self.deck.blocks[0].stage == "resume"
-            self.stage_done0 = self.deck.meta.get("steps_done", 0) if resumed else 0
+            self.stage_done0 = self.deck.steps_done if resumed else 0
             if block.kind == "restart" and block.stage != "resume":
                 self.branch += 1
             self.lmp.commands_string(block.before)
@@ -260,20 +260,19 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
         assert scene is not None
         _check_out(out)
     deck = render_deck(scene, point)
-    if point is not None:
-        deck = Deck(deck.blocks, deck.vsolid, deck.v0, deck.start_index,
-                    {"steps_done": point.steps_done})
     store = RunStore(out / H5_FILE, scene.output.flush_every)
     if me == 0:
+        first = scene.stages[0]
+        # the gas first: a failed insertion leaves no half-written run folder behind
+        gas = generate.gas(scene.particles, first) if (
+            point is None and isinstance(first, Generate)) else None
         (out / CHECKPOINT_DIR).mkdir(parents=True, exist_ok=True)
         name = "deck.lmp" if point is None else f"deck.resume-{state['step']}.lmp"
         (out / name).write_text(deck.text)
         if point is None:
             (out / "scene.json").write_text(json.dumps(scene.to_dict(), indent=1))
-            first = scene.stages[0]
-            if isinstance(first, Generate):
-                gas = generate.gas(scene.particles, first)
-                generate.write_data(gas, scene.material.density, out / DATA_FILE)
+        if gas is not None:
+            generate.write_data(gas, scene.material.density, out / DATA_FILE)
     if comm is not None:
         comm.Barrier()
     t0 = time.perf_counter()
@@ -286,15 +285,15 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
                     store.create(_provenance(scene, deck, lmp))
                 else:
                     store.truncate_after(int(state["step"]))
-            driver = _Driver(scene, deck, out, store, progress, lmp, comm, state)
+            driver = _Driver(scene, deck, store, progress, lmp, comm, state)
             try:
                 driver.execute()
             except KeyboardInterrupt:
-                _fail(out, store, me, driver, "interrupted (Ctrl-C)", state)
+                _fail(store, me, driver, "interrupted (Ctrl-C)", state)
                 raise
             except Exception as err:  # LAMMPS raises plain Exception subclasses
                 msg = str(err).strip() or type(err).__name__
-                where = _fail(out, store, me, driver, msg, state)
+                where = _fail(store, me, driver, msg, state)
                 raise RunError(f"LAMMPS failed in {where}: {msg}\n  likely cause: "
                                f"{likely_cause(msg)}\n  last checkpoint: "
                                f"{out / RESUME_FILE}") from None
@@ -309,8 +308,7 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
     return RunResult(out, steps, time.perf_counter() - t0, out / H5_FILE)
 
 
-def _fail(out: Path, store: RunStore, me: int, driver: _Driver, msg: str,
-          state: dict[str, Any]) -> str:
+def _fail(store: RunStore, me: int, driver: _Driver, msg: str, state: dict[str, Any]) -> str:
     names = driver.names
     stage = names[driver.stage_index] if driver.stage_index < len(names) else "end"
     try:

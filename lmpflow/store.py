@@ -103,30 +103,28 @@ class RunStore:
                     del f["contacts"][k]
 
 
+def _h5(path: str | Path) -> Path:
+    """A run folder's ``observables.h5``, or the file itself."""
+    path = Path(path)
+    return path / "observables.h5" if path.is_dir() else path
+
+
 def read_series(path: str | Path) -> pd.DataFrame:
     """The time series of a run as a DataFrame (columns as in :data:`COLUMNS`)."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / "observables.h5"
-    with h5py.File(path, "r") as f:
+    with h5py.File(_h5(path), "r") as f:
         return pd.DataFrame({c: f["series"][c][:] for c in f["series"]})[list(COLUMNS)]
 
 
 def read_attrs(path: str | Path) -> dict[str, Any]:
-    path = Path(path)
-    if path.is_dir():
-        path = path / "observables.h5"
-    with h5py.File(path, "r") as f:
+    """Root attributes (provenance) of a run's HDF5 file."""
+    with h5py.File(_h5(path), "r") as f:
         return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
 
 
 def read_snapshots(path: str | Path) -> list[dict[str, Any]]:
     """Per-contact snapshots: each a dict of arrays plus its attributes."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / "observables.h5"
     out = []
-    with h5py.File(path, "r") as f:
+    with h5py.File(_h5(path), "r") as f:
         for k in sorted(f["contacts"]):
             g = f["contacts"][k]
             snap = {n: g[n][:] for n in g}

@@ -27,7 +27,7 @@ def loading_branch(df: pd.DataFrame, stage_types: list[str]) -> pd.DataFrame:
     return df[(df["branch"] == 0) & df["stage"].isin(compress)].reset_index(drop=True)
 
 
-def _crossing(x: np.ndarray, y: np.ndarray, level: float, below: bool) -> int | None:
+def _crossing(y: np.ndarray, level: float, below: bool) -> int | None:
     hit = np.flatnonzero(y < level) if below else np.flatnonzero(y >= level)
     return int(hit[0]) if len(hit) else None
 
@@ -40,7 +40,7 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
                            "n_samples": len(load)}
     phi, p, r = load["phi"].to_numpy(), load["p"].to_numpy(), load["ek_ep"].to_numpy()
     ok = np.isfinite(r) & (p > 0)
-    k = _crossing(phi, np.where(ok, r, np.inf), threshold, below=True)
+    k = _crossing(np.where(ok, r, np.inf), threshold, below=True)
     if k is None:
         out.update(phi_J=None, z_J=None, z_star_J=None,
                    phi_J_note=f"ek_ep never fell below {threshold:g} on the loading branch "
@@ -57,7 +57,7 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
         out["phi_J_extrap"] = float(-b / a) if a > 0 else None
     else:
         out["phi_J_extrap"] = None
-    kz = _crossing(phi, p, p_z, below=False)
+    kz = _crossing(p, p_z, below=False)
     if kz is None:
         out.update(phi_z=None, ek_ep_z=None, z_z=None)
     else:

@@ -77,3 +77,18 @@ def test_cli_render_and_info_need_no_lammps():
     assert r.returncode == 0 and "pair_style      granular" in r.stdout
     i = subprocess.run([str(lmpflow), "info", "default"], capture_output=True, text=True)
     assert "t_c = 0.22787" in i.stdout and "e_n = 0.8044" in i.stdout
+
+
+def test_restart_path_without_lmpflow_metadata_is_a_config_error(tmp_path):
+    bare = tmp_path / "foreign.restart"
+    bare.write_bytes(b"")
+    raw = {"stages": [{"type": "restart", "name": "r", "path": str(bare)},
+                      {"type": "relax", "name": "x", "max_steps": 10}]}
+    with pytest.raises(config.ConfigError) as err:
+        config.from_dict(raw)
+    assert "stages.r.path" in str(err.value) and "foreign.json" in str(err.value)
+    bare.with_suffix(".json").write_text('{"phi": 0.6, "vsolid": 1.0, "v0": 2.0}')
+    raw["stages"].append({"type": "compress", "name": "c", "strain_rate": 1e-3,
+                          "until_phi": 0.55})
+    with pytest.raises(config.ConfigError, match="current phi = 0.6"):
+        config.from_dict(raw)
