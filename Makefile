@@ -26,6 +26,7 @@ validate: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python analysis/bench_core.py --out BENCHMARKS.md
+	$(BIN)/python analysis/bench_analysis.py --out BENCHMARKS.md
 
 clean:
 	rm -rf $(VENV) runs build dist *.egg-info

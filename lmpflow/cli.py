@@ -1,4 +1,4 @@
-"""Command line: ``lmpflow run | render | info | demo | summary | plot``.
+"""Command line: ``lmpflow run | render | info | demo | summary | plot | report | analyze``.
 
 The only module that configures logging and prints. Exit codes: 0 ok, 1 run failed,
 2 bad input (nothing written).
@@ -156,6 +156,96 @@ def plot(run_dir: Path) -> None:
     from .plot import plot_run
 
     click.echo(plot_run(run_dir))
+
+
+def _detector_options(f):
+    f = click.option("--factor", type=float, default=10.0, show_default=True,
+                     help="event: peak above the baseline by this factor")(f)
+    f = click.option("--noise-sigmas", type=float, default=6.0, show_default=True,
+                     help="... and by this many noise sigmas")(f)
+    return click.option("--window", type=int, default=101, show_default=True,
+                        help="baseline running-median width (samples)")(f)
+
+
+def _detector(factor: float, noise_sigmas: float, window: int):
+    from .transitions import Detector
+
+    try:
+        return Detector(factor=factor, noise_sigmas=noise_sigmas, window=window)
+    except ValueError as err:
+        click.echo(f"lmpflow: {err}", err=True)
+        sys.exit(2)
+
+
+def run_folders(paths: tuple[Path, ...]) -> list[Path]:
+    """Run folders among ``paths``: each path itself, or the runs found below it (a sweep)."""
+    found: list[Path] = []
+    for p in paths:
+        if (p / "observables.h5").exists():
+            found.append(p)
+        else:
+            found.extend(sorted(h.parent for h in p.rglob("observables.h5")))
+    return found
+
+
+@main.command()
+@click.argument("runs", nargs=-1, required=True,
+                type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(path_type=Path), required=True)
+@_detector_options
+def report(runs: tuple[Path, ...], out: Path, factor: float, noise_sigmas: float,
+           window: int) -> None:
+    """Figures 12.1-12.6, Table 12.2 and events.csv from RUN folders (or sweep folders)."""
+    from .analyse import analyse_run
+    from .report import write_report
+
+    det = _detector(factor, noise_sigmas, window)
+    folders = run_folders(runs)
+    if not folders:
+        click.echo(f"lmpflow: no lmpflow runs (observables.h5) under {list(map(str, runs))}",
+                   err=True)
+        sys.exit(2)
+    for path in write_report([analyse_run(f, det) for f in folders], out):
+        click.echo(path)
+
+
+@main.command()
+@click.argument("dump", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--log", "log", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="LAMMPS log: its thermo columns are joined on Step")
+@click.option("--out", type=click.Path(path_type=Path), required=True)
+@click.option("--kn", type=float, default=1e5, show_default=True, help="normal stiffness")
+@click.option("--density", type=float, default=2000.0, show_default=True)
+@click.option("--mu", type=float, default=0.1, show_default=True,
+              help="friction (sets the rattler rule: 4 contacts if 0, else 2)")
+@click.option("--dt", type=float, default=None, help="time step (for time and decay rates)")
+@_detector_options
+def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, mu: float,
+            dt: float | None, factor: float, noise_sigmas: float, window: int) -> None:
+    """Analyse a LAMMPS custom dump (id radius x y z [vx vy vz]) made outside lmpflow."""
+    from .dumps import analyze_dump, read_log
+    from .transitions import detect
+
+    det = _detector(factor, noise_sigmas, window)
+    for key, value in (("kn", kn), ("density", density), ("dt", dt if dt else 1.0)):
+        if not value > 0:
+            click.echo(f"lmpflow: --{key} = {value!r}: must be > 0", err=True)
+            sys.exit(2)
+    try:
+        df = analyze_dump(dump, kn=kn, density=density, min_contacts=4 if mu == 0 else 2,
+                          dt=dt)
+        if log is not None:
+            df = df.merge(read_log(log), how="left", left_on="step", right_on="Step")
+    except ValueError as err:
+        click.echo(f"lmpflow: {err}", err=True)
+        sys.exit(2)
+    t = df["time"].to_numpy() if dt else df["step"].to_numpy(dtype=float)
+    tr = detect(df["ek_ep"].to_numpy(), t, df["p"].to_numpy(), det, step=df["step"].to_numpy())
+    out.mkdir(parents=True, exist_ok=True)
+    df.assign(baseline=tr.baseline).to_csv(out / "series.csv", index=False)
+    tr.events.to_csv(out / "events.csv", index=False)
+    click.echo(f"{len(df)} frames, {tr.n_events} events: {out / 'series.csv'}, "
+               f"{out / 'events.csv'}")
 
 
 if __name__ == "__main__":

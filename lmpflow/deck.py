@@ -15,6 +15,7 @@ from .config import Checkpoint, Compress, Generate, Relax, Restart, Scene, resta
 from .templates import render
 
 DATA_FILE = "initial.data"
+DUMP_FILE = "dump.lammpstrj"
 CHECKPOINT_DIR = "checkpoints"
 RESUME_FILE = f"{CHECKPOINT_DIR}/last.restart"
 
@@ -81,7 +82,7 @@ def model_context(scene: Scene, vsolid: float) -> dict:
         kn=m.kn, kt=m.kt, gamma_n=m.gamma_n, x_gamma_t=m.gammat_over_gamman, mu=m.mu,
         frictional=m.mu > 0, gamma_b=m.gamma_b, gamma_br=m.gamma_br, skin=scene.integration.skin,
         dt=scene.integration.dt, d=p.d, vsolid=vsolid, sample_every=scene.output.sample_every,
-        data_file=DATA_FILE,
+        data_file=DATA_FILE, dump_every=scene.output.dump_every, dump_file=DUMP_FILE,
     )
 
 

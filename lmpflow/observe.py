@@ -110,6 +110,20 @@ def local_contacts(lmp: Any, material: Material) -> Contacts:
                     2.0 * np.minimum(ri, rj))
 
 
+def gather_positions(lmp: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Positions (N, 3) and radii (N,) of all atoms ordered by id (collective over ranks)."""
+    n = int(lmp.get_natoms())
+    x = np.ctypeslib.as_array(lmp.gather_atoms("x", 1, 3)).reshape(n, 3).copy()
+    r = np.ctypeslib.as_array(lmp.gather_atoms("radius", 1, 1)).copy()
+    return x, r
+
+
+def box_length(lmp: Any) -> np.ndarray:
+    """Edge lengths (3,) of the orthogonal periodic box."""
+    lo, hi = lmp.extract_box()[:2]
+    return np.asarray(hi, dtype=float) - np.asarray(lo, dtype=float)
+
+
 def gather_contacts(c: Contacts, comm: Any) -> Contacts | None:
     """All ranks' contacts on rank 0 (``None`` elsewhere); identity without MPI."""
     if comm is None:

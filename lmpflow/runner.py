@@ -22,7 +22,8 @@ from tqdm import tqdm
 from . import __version__, generate, session
 from .config import Generate, Scene, from_dict
 from .deck import CHECKPOINT_DIR, DATA_FILE, RESUME_FILE, Block, Deck, ResumePoint, render_deck
-from .observe import Contacts, gather_contacts, local_contacts, series_row
+from .observe import (Contacts, box_length, gather_contacts, gather_positions, local_contacts,
+                      series_row)
 from .store import RunStore
 
 STATE_FILE = "state.json"
@@ -113,6 +114,9 @@ class _Driver:
     # -- sampling ------------------------------------------------------------------------
     def sample(self, rate: float) -> dict[str, float] | None:
         c = gather_contacts(local_contacts(self.lmp, self.scene.material), self.comm)
+        every = self.scene.output.contacts_every
+        snap = bool(every) and self.step() // every > self.last_snap // every  # aligned
+        x = gather_positions(self.lmp) if snap else None  # collective: every rank calls it
         row = None
         if self.me == 0:
             assert c is not None
@@ -122,15 +126,12 @@ class _Driver:
                              min_contacts=self.scene.rattler_min_contacts,
                              strain_rate=rate, stage=self.stage_index, branch=self.branch)
             self.store.append(row)
-            every = self.scene.output.contacts_every
-            if every and row["step"] - self.last_snap >= every:
-                self._snapshot(row, c)
+            if snap:
+                info = {k: row[k] for k in ("step", "time", "phi", "p", "stage", "branch")}
+                self.store.add_snapshot(info, c, x, box_length(self.lmp))
+        if snap:
+            self.last_snap = self.step()
         return row
-
-    def _snapshot(self, row: dict[str, float], c: Contacts) -> None:
-        info = {k: row[k] for k in ("step", "time", "phi", "p", "stage", "branch")}
-        self.store.add_snapshot(info, c)
-        self.last_snap = int(row["step"])
 
     # -- checkpoints -----------------------------------------------------------------------
     def checkpoint(self, rel: str, resume: ResumePoint | None) -> None:
@@ -203,7 +204,7 @@ class _Driver:
         try:
             while self.step() < s1:
                 before = self.step()
-                n = min(chunk, s1 - before)
+                n = min(chunk - before % chunk, s1 - before)  # samples on multiples of chunk
                 self.lmp.command(f"run {n} start {s0} stop {s1} pre {'yes' if first else 'no'} "
                                  f"post no")
                 first = False

@@ -6,7 +6,9 @@ Layout::
                      lammps_packages (JSON), mpi_ranks, seed, stage_names (JSON), created
     /series/<col>    1-D datasets, one per column of :data:`lmpflow.observe.COLUMNS`
     /contacts/<k>    group per snapshot k (zero-padded): datasets id1, id2, delta_n, fn, ft,
-                     sliding; attrs step, time, phi, p, stage
+                     sliding, x (N x 3 positions ordered by id); attrs step, time, phi, p,
+                     stage, branch, box (3 edge lengths)
+    /particles/radius  radii ordered by id (written with the first snapshot)
     /checkpoints     attrs: checkpoint name -> JSON of its metadata
 
 The file is opened, appended to and closed at each flush, so a killed run leaves a readable
@@ -18,7 +20,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 import h5py
 import numpy as np
@@ -36,7 +38,7 @@ class RunStore:
         self.path = Path(path)
         self.flush_every = flush_every
         self._rows: list[dict[str, float]] = []
-        self._snaps: list[tuple[dict[str, Any], Contacts]] = []
+        self._snaps: list[tuple[dict[str, Any], Contacts, Any]] = []
 
     def create(self, attrs: dict[str, Any]) -> None:
         """Start a new file with provenance attributes and empty series."""
@@ -56,8 +58,12 @@ class RunStore:
         if len(self._rows) >= self.flush_every:
             self.flush()
 
-    def add_snapshot(self, info: dict[str, Any], contacts: Contacts) -> None:
-        self._snaps.append((info, contacts))
+    def add_snapshot(self, info: dict[str, Any], contacts: Contacts,
+                     atoms: tuple[np.ndarray, np.ndarray] | None = None,
+                     box: np.ndarray | None = None) -> None:
+        """Queue one per-contact snapshot, with positions and radii ordered by id."""
+        info = dict(info) if box is None else {**info, "box": np.asarray(box, dtype=float)}
+        self._snaps.append((info, contacts, atoms))
 
     def add_checkpoint(self, name: str, meta: dict[str, Any]) -> None:
         self.flush()
@@ -80,12 +86,17 @@ class RunStore:
                     n = ds.shape[0]
                     ds.resize((n + len(self._rows),))
                     ds[n:] = [r[c] for r in self._rows]
-            for info, c in self._snaps:
+            for info, c, atoms in self._snaps:
                 g = f["contacts"].create_group(f"{len(f['contacts']):06d}")
                 for k, v in info.items():
                     g.attrs[k] = v
-                for name, arr in (("id1", c.id1), ("id2", c.id2), ("delta_n", c.delta),
-                                  ("fn", c.fn), ("ft", c.ft), ("sliding", c.sliding)):
+                arrays = [("id1", c.id1), ("id2", c.id2), ("delta_n", c.delta), ("fn", c.fn),
+                          ("ft", c.ft), ("sliding", c.sliding)]
+                if atoms is not None:
+                    arrays.append(("x", atoms[0]))
+                    if "particles" not in f:
+                        f.create_dataset("particles/radius", data=atoms[1])
+                for name, arr in arrays:
                     g.create_dataset(name, data=arr, compression="gzip", compression_opts=1)
         self._rows.clear()
         self._snaps.clear()
@@ -121,13 +132,38 @@ def read_attrs(path: str | Path) -> dict[str, Any]:
         return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
 
 
-def read_snapshots(path: str | Path) -> list[dict[str, Any]]:
-    """Per-contact snapshots: each a dict of arrays plus its attributes."""
-    out = []
+def iter_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
+                   ) -> Iterator[dict[str, Any]]:
+    """Per-contact snapshots one at a time: a dict of arrays (all, or ``fields``) plus attrs."""
     with h5py.File(_h5(path), "r") as f:
         for k in sorted(f["contacts"]):
             g = f["contacts"][k]
-            snap = {n: g[n][:] for n in g}
+            snap = {n: g[n][:] for n in (fields if fields is not None else g) if n in g}
             snap.update({a: g.attrs[a] for a in g.attrs})
-            out.append(snap)
-    return out
+            yield snap
+
+
+def read_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
+                   ) -> list[dict[str, Any]]:
+    """All per-contact snapshots in a list (see :func:`iter_snapshots`)."""
+    return list(iter_snapshots(path, fields))
+
+
+def snapshot_count(path: str | Path) -> int:
+    with h5py.File(_h5(path), "r") as f:
+        return len(f["contacts"])
+
+
+def read_snapshot(path: str | Path, index: int) -> dict[str, Any]:
+    """Snapshot number ``index`` (0-based, in step order), all arrays and attrs."""
+    with h5py.File(_h5(path), "r") as f:
+        g = f["contacts"][sorted(f["contacts"])[index]]
+        snap = {n: g[n][:] for n in g}
+        snap.update({a: g.attrs[a] for a in g.attrs})
+        return snap
+
+
+def read_radii(path: str | Path) -> np.ndarray | None:
+    """Radii ordered by id, if the run stored positions with its snapshots."""
+    with h5py.File(_h5(path), "r") as f:
+        return f["particles/radius"][:] if "particles" in f else None

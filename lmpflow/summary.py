@@ -2,9 +2,13 @@
 
 * ``phi_J``: the first phi on the loading branch (compression stages of branch 0) where
   ek_ep falls below ``threshold`` (chapter: 1e-5), interpolated in log(ek_ep) between samples.
-* ``phi_J_extrap``: phi where a straight line fitted to p(phi) on the loading branch, for
-  ``fit_p[0] <= p <= fit_p[1]``, reaches p = 0 (leading order of eq. 12.7).
-* ``z_J``, ``z_star_J``: coordination at the sample where ``phi_J`` is found.
+* ``phi_J_extrap`` (and ``phi_J_extrap_err``): phi where a quadratic fitted to p(phi) on the
+  loading branch, for ``fit_p[0] <= p <= fit_p[1]``, reaches p = 0
+  (:func:`lmpflow.jamming.extrapolate_phi_j`).
+* ``z_J``, ``z_star_J``: coordination at the sample where ``phi_J`` is found; ``C_J`` is
+  ``z_star_J`` (the chapter's C, rattlers excluded), interpolated to phi_J.
+* ``lambda``, ``gamma_p`` (with ``_err``): fit of eq. (12.7) on the loading branch above phi_J
+  (:func:`lmpflow.jamming.fit_pressure_law`).
 * ``phi_z``, ``ek_ep_z``: where p first reaches ``p_z`` on the loading branch (interpolated).
 """
 
@@ -18,6 +22,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from . import jamming
 from .store import read_attrs, read_series
 
 
@@ -33,7 +38,7 @@ def _crossing(y: np.ndarray, level: float, below: bool) -> int | None:
 
 
 def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e-5,
-              p_z: float = 0.022, fit_p: tuple[float, float] = (2e-3, 1e-2)) -> dict[str, Any]:
+              p_z: float = 0.022, fit_p: tuple[float, float] = (1e-3, 1e-2)) -> dict[str, Any]:
     """Jamming and p_z numbers of one run (see module doc); missing values are ``None``."""
     load = loading_branch(df, stage_types)
     out: dict[str, Any] = {"threshold": threshold, "p_z": p_z, "fit_p": list(fit_p),
@@ -42,7 +47,7 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
     ok = np.isfinite(r) & (p > 0)
     k = _crossing(np.where(ok, r, np.inf), threshold, below=True)
     if k is None:
-        out.update(phi_J=None, z_J=None, z_star_J=None,
+        out.update(phi_J=None, z_J=None, z_star_J=None, C_J=None,
                    phi_J_note=f"ek_ep never fell below {threshold:g} on the loading branch "
                               "(at fast rates the elastic baseline of ek_ep is ~rate^2)")
     else:
@@ -50,13 +55,15 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
         if k > 0 and ok[k - 1] and r[k - 1] > 0 and r[k] > 0:
             f = (math.log(threshold) - math.log(r[k - 1])) / (math.log(r[k]) - math.log(r[k - 1]))
             phi_j = float(phi[k - 1] + f * (phi[k] - phi[k - 1]))
-        out.update(phi_J=phi_j, z_J=float(load["z"][k]), z_star_J=float(load["z_star"][k]))
-    sel = (p >= fit_p[0]) & (p <= fit_p[1])
-    if sel.sum() >= 3:
-        a, b = np.polyfit(phi[sel], p[sel], 1)
-        out["phi_J_extrap"] = float(-b / a) if a > 0 else None
-    else:
-        out["phi_J_extrap"] = None
+        c = load["z_star"].to_numpy()
+        out.update(phi_J=phi_j, z_J=float(load["z"][k]), z_star_J=float(c[k]),
+                   C_J=jamming.coordination_at(phi, c, phi_j))
+        law = jamming.fit_pressure_law(phi, c, p, phi_j)
+        if law is not None:
+            out.update({"lambda": law.lam, "lambda_err": law.lam_err, "gamma_p": law.gamma_p,
+                        "gamma_p_err": law.gamma_p_err, "law_r2": law.r2})
+    ext = jamming.extrapolate_phi_j(phi, p, *fit_p)
+    out["phi_J_extrap"], out["phi_J_extrap_err"] = ext if ext else (None, None)
     kz = _crossing(p, p_z, below=False)
     if kz is None:
         out.update(phi_z=None, ek_ep_z=None, z_z=None)

@@ -1,0 +1,165 @@
+"""Analyse a finished run: loading branch, pressure window, transitions, contact changes.
+
+The *window* is what the chapter studies between p_z and p_z + 0.004: the compression stages
+after the run's last ``restart`` stage (the branch from the p_z checkpoint); a run without a
+restart uses its loading branch restricted to that pressure range.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from . import network
+from .store import read_attrs, read_radii, read_series, read_snapshot, snapshot_count
+from .summary import default_p_z, loading_branch, summarize
+from .transitions import Detector, Transitions, detect
+
+WINDOW_WIDTH = 0.004
+"""The chapter's pressure window: p_z to p_z + 0.004."""
+
+
+@dataclass
+class RunAnalysis:
+    """Everything the report draws for one run."""
+
+    run_dir: Path
+    config: dict[str, Any]
+    params: dict[str, float]
+    """mu, strain_rate (window), kt_over_kn, gamma_n, gammat_over_gamman, n."""
+    loading: pd.DataFrame
+    window: pd.DataFrame
+    transitions: Transitions
+    network: pd.DataFrame
+    summary: dict[str, Any]
+    events: pd.DataFrame = field(default_factory=pd.DataFrame)
+    """transitions.events plus ``gained``/``lost`` contacts between the snapshots bracketing
+    each event (``snap_a``/``snap_b`` their indices)."""
+
+    @property
+    def label(self) -> str:
+        return self.run_dir.name
+
+
+def _stages(cfg: dict[str, Any]) -> list[dict[str, Any]]:
+    return list(cfg["stages"])
+
+
+def window_stage_indices(cfg: dict[str, Any]) -> list[int]:
+    """Compression stages after the last restart stage (empty without a restart)."""
+    st = _stages(cfg)
+    last = max((i for i, s in enumerate(st) if s["type"] == "restart"), default=None)
+    if last is None:
+        return []
+    return [i for i, s in enumerate(st) if i > last and s["type"] == "compress"]
+
+
+def window_rows(df: pd.DataFrame, cfg: dict[str, Any], p_z: float) -> pd.DataFrame:
+    """Series rows of the window (see module doc)."""
+    idx = window_stage_indices(cfg)
+    if idx:
+        rows = df[df["stage"].isin(idx) & (df["branch"] == df["branch"].max())]
+    else:
+        load = loading_branch(df, [s["type"] for s in _stages(cfg)])
+        rows = load[(load["p"] >= p_z) & (load["p"] <= p_z + WINDOW_WIDTH)]
+    return rows.reset_index(drop=True)
+
+
+def run_params(cfg: dict[str, Any]) -> dict[str, float]:
+    m, st = cfg["material"], _stages(cfg)
+    idx = window_stage_indices(cfg)
+    rate = st[idx[0]]["strain_rate"] if idx else next(
+        (s["strain_rate"] for s in reversed(st) if s["type"] == "compress"), float("nan"))
+    return {"mu": float(m["mu"]), "strain_rate": float(rate),
+            "kt_over_kn": float(m["kt_over_kn"]), "gamma_n": float(m["gamma_n"]),
+            "gammat_over_gamman": float(m["gammat_over_gamman"]),
+            "n": int(cfg["particles"]["n"])}
+
+
+def min_contacts(cfg: dict[str, Any]) -> int:
+    explicit = cfg.get("output", {}).get("rattler_min_contacts")
+    return int(explicit) if explicit else (4 if cfg["material"]["mu"] == 0 else 2)
+
+
+def bracket(net: pd.DataFrame, step_a: int, step_b: int, branch: int) -> tuple[int, int] | None:
+    """Indices of the last snapshot at or before ``step_a`` and the first at or after
+    ``step_b`` on ``branch``; None when either is missing."""
+    on = net[net["branch"] == branch]
+    before, after = on[on["step"] <= step_a], on[on["step"] >= step_b]
+    if before.empty or after.empty:
+        return None
+    return int(before.index[-1]), int(after.index[0])
+
+
+def event_contacts(run_dir: Path, net: pd.DataFrame, events: pd.DataFrame,
+                   branch: int) -> pd.DataFrame:
+    """Events with the contacts gained and lost between their bracketing snapshots."""
+    ev = events.copy()
+    for col in ("snap_a", "snap_b", "gained", "lost"):
+        ev[col] = np.nan
+    for k, row in ev.iterrows():
+        br = bracket(net, int(row["step_onset"]), int(row["step_settled"]), branch)
+        if br is None:
+            continue
+        a, b = (read_snapshot(run_dir, i) for i in br)
+        g, lo = network.changes(network.pair_keys(a["id1"], a["id2"]),
+                                network.pair_keys(b["id1"], b["id2"]))
+        ev.loc[k, ["snap_a", "snap_b", "gained", "lost"]] = [br[0], br[1], len(g), len(lo)]
+    return ev
+
+
+def analyse_run(run_dir: str | Path, detector: Detector = Detector(), *,
+                threshold: float = 1e-5, p_z: float | None = None) -> RunAnalysis:
+    """Load and analyse one lmpflow run folder."""
+    run_dir = Path(run_dir)
+    attrs = read_attrs(run_dir)
+    cfg = json.loads(attrs["config"])
+    df = read_series(run_dir)
+    types = [s["type"] for s in _stages(cfg)]
+    p_z = default_p_z(attrs) if p_z is None else p_z
+    summ = summarize(df, types, threshold=threshold, p_z=p_z)
+    win = window_rows(df, cfg, p_z)
+    tr = detect(win["ek_ep"].to_numpy(), win["time"].to_numpy(), win["p"].to_numpy(),
+                detector, step=win["step"].to_numpy())
+    n_atoms = int(cfg["particles"]["n"])
+    net = (network.run_network(run_dir, n_atoms, min_contacts(cfg))
+           if snapshot_count(run_dir) else pd.DataFrame(columns=["step", "p", "branch"]))
+    branch = int(win["branch"].iloc[0]) if len(win) else 0
+    ev = event_contacts(run_dir, net, tr.events, branch) if len(net) else tr.events
+    summ["events_window"] = tr.n_events
+    summ["window_sigma_log10"] = tr.sigma
+    return RunAnalysis(run_dir, cfg, run_params(cfg), loading_branch(df, types), win, tr, net,
+                       summ, ev)
+
+
+def table(analyses: list[RunAnalysis]) -> pd.DataFrame:
+    """Table 12.2: one row per run (sorted by mu)."""
+    rows = [{"mu": a.params["mu"], "phi_J": a.summary.get("phi_J"),
+             "C_J": a.summary.get("C_J"), "phi_z": a.summary.get("phi_z"),
+             "ek_ep_z": a.summary.get("ek_ep_z"), "events_window": a.summary["events_window"],
+             "phi_J_extrap": a.summary.get("phi_J_extrap"), "lambda": a.summary.get("lambda"),
+             "gamma_p": a.summary.get("gamma_p"), "n": a.params["n"],
+             "strain_rate": a.params["strain_rate"], "run": a.label} for a in analyses]
+    return pd.DataFrame(rows).sort_values(["mu", "run"]).reset_index(drop=True)
+
+
+def changed_positions(run_dir: str | Path, snap_a: int, snap_b: int
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """(x, radius, gained-count, lost-count) per particle between two snapshots; x from B.
+
+    None when the run stored no positions (runs made before lmpflow 0.2).
+    """
+    a, b = read_snapshot(run_dir, snap_a), read_snapshot(run_dir, snap_b)
+    if "x" not in b:
+        return None
+    r = read_radii(run_dir)
+    g, lo = network.changes(network.pair_keys(a["id1"], a["id2"]),
+                            network.pair_keys(b["id1"], b["id2"]))
+    gc, lc = network.changed_particles(g, lo, len(b["x"]))
+    return b["x"], (r if r is not None else np.ones(len(b["x"]))), gc, lc
+

@@ -1,0 +1,122 @@
+"""Analysis of real lmpflow runs: dump-derived contacts equal LAMMPS's, the report draws all."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from lmpflow import cli, config, dumps, network, runner, store
+from lmpflow.analyse import analyse_run
+
+RATE = 2e-3
+DT = 0.0037
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    """N = 200: gas, load to p = 2e-3, checkpoint, restart branch, slow window, relax."""
+    out = tmp_path_factory.mktemp("report") / "run"
+    raw = {"name": "small", "particles": {"n": 200, "seed": 5},
+           "output": {"sample_every": 250, "contacts_every": 500, "dump_every": 500},
+           "stages": [{"type": "generate", "phi": 0.3, "velocity": 0.01},
+                      {"type": "compress", "name": "gas", "strain_rate": 1e-2, "until_phi": 0.55},
+                      {"type": "compress", "name": "load", "strain_rate": RATE,
+                       "until_p": 2e-3},
+                      {"type": "checkpoint", "name": "pz"},
+                      {"type": "restart", "name": "branch", "checkpoint": "pz"},
+                      {"type": "compress", "name": "window", "strain_rate": 2e-4,
+                       "until_p": 6e-3},
+                      {"type": "relax", "name": "rest", "max_steps": 2000}]}
+    runner.run(config.from_dict(raw), out, progress=False)
+    return out
+
+
+def _by_key(id1, id2, delta) -> dict[int, float]:
+    keys = np.minimum(id1, id2).astype(np.int64) * 2**32 + np.maximum(id1, id2)
+    return dict(zip(keys.tolist(), np.asarray(delta).tolist()))
+
+
+def test_dump_contacts_equal_the_contacts_lammps_reported(small_run):
+    """Same pairs and overlaps at every common step: to round-off where the box is still
+    (relax), and to L*rate*dt/3 under fix deform, where LAMMPS evaluates pair/local with
+    ghost images from before the end-of-step remap (a pair may then differ only if its
+    overlap is inside that tolerance)."""
+    snaps = {int(s["step"]): s for s in store.iter_snapshots(small_run)}
+    stage_rate = {1: 1e-2, 2: RATE, 5: 2e-4, 6: 0.0}
+    compared = {"still": 0, "deforming": 0}
+    for fr in dumps.read_dump(small_run / "dump.lammpstrj"):
+        s = snaps.get(fr.step)
+        if s is None:
+            continue
+        i, j, delta, _ = dumps.find_contacts(fr.x, fr.radius, s["box"])
+        mine = _by_key(fr.ids[i], fr.ids[j], delta)
+        theirs = _by_key(s["id1"], s["id2"], s["delta_n"])
+        assert len(mine) == len(i) and len(theirs) == len(s["id1"])  # no duplicates
+        rate = stage_rate[int(s["stage"])]
+        tol = 1e-12 if rate == 0 else fr.box.max() * rate * DT / 3 * 1.2
+        for k in set(mine) ^ set(theirs):
+            assert mine.get(k, theirs.get(k)) <= tol, (fr.step, k)
+        common = set(mine) & set(theirs)
+        assert common, fr.step
+        err = max(abs(mine[k] - theirs[k]) for k in common)
+        assert err <= tol, (fr.step, err, tol)
+        if rate == 0:
+            assert set(mine) == set(theirs)
+        compared["still" if rate == 0 else "deforming"] += 1
+    assert compared["still"] >= 3 and compared["deforming"] >= 20
+
+
+def test_analysis_of_a_real_run(small_run):
+    a = analyse_run(small_run)
+    assert a.params["mu"] == 0.1 and a.params["strain_rate"] == 2e-4
+    assert a.window["stage"].eq(5).all() and a.window["p"].iloc[-1] >= 6e-3
+    assert len(a.transitions.baseline) == len(a.window)
+    # the network series reproduces the sampled coordination at the same steps
+    series = store.read_series(small_run).drop_duplicates("step", keep="last")
+    merged = a.network.merge(series, on="step", suffixes=("", "_series"))
+    assert len(merged) >= 20
+    np.testing.assert_allclose(merged["z"], merged["z_series"])
+    np.testing.assert_allclose(merged["z_star"], merged["z_star_series"])
+    assert a.summary["C_J"] is None or 2 <= a.summary["C_J"] <= 8
+
+
+def test_report_writes_every_figure_and_table(small_run, tmp_path):
+    res = CliRunner().invoke(cli.main, ["report", str(small_run.parent), "--out",
+                                        str(tmp_path / "rep")])
+    assert res.exit_code == 0, res.output
+    names = {p.name for p in (tmp_path / "rep").iterdir()}
+    assert {f"fig12_{k}.png" for k in range(1, 7)} | {"table12_2.csv", "table12_2.md"} <= names
+    for k in range(1, 7):
+        assert (tmp_path / "rep" / f"fig12_{k}.png").stat().st_size > 20_000
+    table = (tmp_path / "rep" / "table12_2.md").read_text()
+    assert "φ_J" in table and "0.1" in table
+
+
+def test_analyze_cli_on_a_dump(small_run, tmp_path):
+    res = CliRunner().invoke(cli.main, ["analyze", str(small_run / "dump.lammpstrj"),
+                                        "--log", str(small_run / "log.lammps"), "--dt", str(DT),
+                                        "--out", str(tmp_path / "an")])
+    assert res.exit_code == 0, res.output
+    import pandas as pd
+
+    df = pd.read_csv(tmp_path / "an" / "series.csv")
+    assert {"phi", "p", "ek_ep", "z", "gained", "lost", "baseline", "v_lf_phi"} <= set(df)
+    ok = df["v_lf_phi"].notna()
+    np.testing.assert_allclose(df["phi"][ok], df["v_lf_phi"][ok], rtol=1e-9)
+
+
+@pytest.mark.parametrize("args, key", [(["--factor", "0.5"], "factor"),
+                                        (["--kn", "-1"], "--kn")])
+def test_analyze_refuses_bad_input_before_writing(small_run, tmp_path, args, key):
+    out = tmp_path / "an"
+    res = CliRunner().invoke(cli.main, ["analyze", str(small_run / "dump.lammpstrj"),
+                                        "--out", str(out), *args])
+    assert res.exit_code == 2 and key in res.output and not out.exists()
+
+
+def test_report_without_runs_is_refused(tmp_path):
+    res = CliRunner().invoke(cli.main, ["report", str(tmp_path), "--out", str(tmp_path / "r")])
+    assert res.exit_code == 2 and "no lmpflow runs" in res.output
