@@ -1,5 +1,8 @@
 """Analyse a finished run: loading branch, pressure window, transitions, contact changes.
 
+A run that starts from another run's checkpoint (a sweep branch) takes its loading branch,
+jamming point and p_z state from that run (:func:`prepared_from`).
+
 The *window* is what the chapter studies between p_z and p_z + 0.004: the compression stages
 after the run's last ``restart`` stage (the branch from the p_z checkpoint); a run without a
 restart uses its loading branch restricted to that pressure range.
@@ -120,9 +123,11 @@ def analyse_run(run_dir: str | Path, detector: Detector = Detector(), *,
     attrs = read_attrs(run_dir)
     cfg = json.loads(attrs["config"])
     df = read_series(run_dir)
-    types = [s["type"] for s in _stages(cfg)]
-    p_z = default_p_z(attrs) if p_z is None else p_z
-    summ = summarize(df, types, threshold=threshold, p_z=p_z)
+    prep = prepared_from(cfg)
+    load_df, load_attrs = (df, attrs) if prep is None else (read_series(prep), read_attrs(prep))
+    load_types = [s["type"] for s in _stages(json.loads(load_attrs["config"]))]
+    p_z = default_p_z(load_attrs) if p_z is None else p_z
+    summ = summarize(load_df, load_types, threshold=threshold, p_z=p_z)
     win = window_rows(df, cfg, p_z)
     tr = detect(win["ek_ep"].to_numpy(), win["time"].to_numpy(), win["p"].to_numpy(),
                 detector, step=win["step"].to_numpy())
@@ -133,8 +138,18 @@ def analyse_run(run_dir: str | Path, detector: Detector = Detector(), *,
     ev = event_contacts(run_dir, net, tr.events, branch) if len(net) else tr.events
     summ["events_window"] = tr.n_events
     summ["window_sigma_log10"] = tr.sigma
-    return RunAnalysis(run_dir, cfg, run_params(cfg), loading_branch(df, types), win, tr, net,
-                       summ, ev)
+    return RunAnalysis(run_dir, cfg, run_params(cfg), loading_branch(load_df, load_types), win,
+                       tr, net, summ, ev)
+
+
+def prepared_from(cfg: dict[str, Any]) -> Path | None:
+    """The run folder that wrote the restart file this run starts from, if it is an lmpflow
+    run (``<run>/checkpoints/<name>.restart``): its loading branch is this run's."""
+    first = _stages(cfg)[0]
+    if first["type"] != "restart" or not first.get("path"):
+        return None
+    folder = Path(first["path"]).parent.parent
+    return folder if (folder / "observables.h5").exists() else None
 
 
 def table(analyses: list[RunAnalysis]) -> pd.DataFrame:

@@ -1,4 +1,5 @@
-"""Command line: ``lmpflow run | render | info | demo | summary | plot | report | analyze``.
+"""Command line: ``lmpflow run | render | info | demo | summary | plot | report | analyze |
+sweep``.
 
 The only module that configures logging and prints. Exit codes: 0 ok, 1 run failed,
 2 bad input (nothing written).
@@ -179,9 +180,13 @@ def _detector(factor: float, noise_sigmas: float, window: int):
 
 def run_folders(paths: tuple[Path, ...]) -> list[Path]:
     """Run folders among ``paths``: each path itself, or the runs found below it (a sweep)."""
+    from .sweep import leaf_folders
+
     found: list[Path] = []
     for p in paths:
-        if (p / "observables.h5").exists():
+        if (p / "sweep.json").exists():
+            found.extend(leaf_folders(p))
+        elif (p / "observables.h5").exists():
             found.append(p)
         else:
             found.extend(sorted(h.parent for h in p.rglob("observables.h5")))
@@ -246,6 +251,46 @@ def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, 
     tr.events.to_csv(out / "events.csv", index=False)
     click.echo(f"{len(df)} frames, {tr.n_events} events: {out / 'series.csv'}, "
                f"{out / 'events.csv'}")
+
+
+@main.command()
+@click.argument("spec", metavar="SWEEP")
+@click.option("--out", type=click.Path(path_type=Path), help="sweep folder (default runs/NAME)")
+@click.option("--store", type=click.Path(path_type=Path), default=None,
+              help="folder of the shared prepare stages (default: store/ beside --out)")
+@click.option("--dry-run", is_flag=True, help="show the stage tree, cache state and cost only")
+@click.option("--workers", type=int, default=None, help="override execution.workers")
+@click.option("--scheduler", type=click.Choice(["local", "dask"]), default=None)
+@click.option("--address", default=None, help="Dask scheduler address (implies --scheduler dask)")
+def sweep(spec: str, out: Path | None, store: Path | None, dry_run: bool, workers: int | None,
+          scheduler: str | None, address: str | None) -> None:
+    """Run a parameter study (a sweep TOML file, or a shipped name: friction, strain_rate, ...)."""
+    from . import sweep as sw
+
+    try:
+        raw = sw.load_spec(spec)
+        ex = raw.setdefault("execution", {})
+        if workers is not None:
+            ex["workers"] = workers
+        if address:
+            ex["scheduler"], ex["address"] = "dask", address
+        elif scheduler:
+            ex["scheduler"] = scheduler
+        plan = sw.expand(raw, out or Path("runs") / raw.get("name", "sweep"), store)
+    except config.ConfigError as err:
+        click.echo(f"lmpflow: {err}", err=True)
+        sys.exit(2)
+    click.echo(sw.tree(plan))
+    if dry_run:
+        return
+    sw.run_sweep(plan)
+    failed = [j for j in plan.jobs.values() if j.status in ("failed", "skipped")]
+    for j in failed:
+        click.echo(f"lmpflow: {j.kind} {j.id} {j.status}: {j.reason}", err=True)
+    click.echo(f"sweep finished: {plan.out} ({len(plan.jobs) - len(failed)} of "
+               f"{len(plan.jobs)} jobs ok)")
+    if failed:
+        sys.exit(1)
 
 
 if __name__ == "__main__":

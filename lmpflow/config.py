@@ -343,12 +343,14 @@ def resolve_path(config: str | Path) -> Path:
 
 
 def load(config: str | Path, overrides: list[str] | None = None) -> Scene:
-    """Read a TOML config (a path or a shipped name), apply overrides, validate."""
+    """Read a TOML (or scene JSON) config, a path or a shipped name; apply overrides; validate."""
     path = resolve_path(config)
     try:
-        raw = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML: {err}") from None
+        text = path.read_text()
+        raw = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
+        raise ConfigError(f"{path}: not valid {path.suffix.lstrip('.').upper() or 'TOML'}: "
+                          f"{err}") from None
     raw = _resolve_relative(raw, path.parent)
     return from_dict(apply_overrides(raw, overrides or []))
 

@@ -11,7 +11,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from . import __version__, generate
-from .config import Checkpoint, Compress, Generate, Relax, Restart, Scene, restart_metadata
+from .config import (
+    Checkpoint,
+    Compress,
+    Generate,
+    Relax,
+    Restart,
+    Scene,
+    restart_metadata,
+)
 from .templates import render
 
 DATA_FILE = "initial.data"

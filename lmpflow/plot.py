@@ -7,10 +7,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from .store import read_attrs, read_series  # noqa: E402
-from .summary import default_p_z, loading_branch, stage_types  # noqa: E402
+from .store import read_attrs, read_series
+from .summary import default_p_z, loading_branch, stage_types
 
 
 def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:

@@ -24,10 +24,10 @@ import matplotlib
 import numpy as np
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from .analyse import WINDOW_WIDTH, RunAnalysis, changed_positions, table  # noqa: E402
-from .jamming import scaled_pressure, strain  # noqa: E402
+from .analyse import WINDOW_WIDTH, RunAnalysis, changed_positions, table
+from .jamming import scaled_pressure, strain
 
 CAPTION_COLOURS = ("tab:red", "tab:grey", "tab:blue", "tab:green", "tab:brown", "tab:orange",
                    "tab:purple", "tab:olive")

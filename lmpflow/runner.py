@@ -13,17 +13,31 @@ import json
 import math
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from tqdm import tqdm
 
 from . import __version__, generate, session
 from .config import Generate, Scene, from_dict
-from .deck import CHECKPOINT_DIR, DATA_FILE, RESUME_FILE, Block, Deck, ResumePoint, render_deck
-from .observe import (Contacts, box_length, gather_contacts, gather_positions, local_contacts,
-                      series_row)
+from .deck import (
+    CHECKPOINT_DIR,
+    DATA_FILE,
+    RESUME_FILE,
+    Block,
+    Deck,
+    ResumePoint,
+    render_deck,
+)
+from .observe import (
+    box_length,
+    gather_contacts,
+    gather_positions,
+    local_contacts,
+    series_row,
+)
 from .store import RunStore
 
 STATE_FILE = "state.json"
@@ -314,7 +328,7 @@ def _fail(store: RunStore, me: int, driver: _Driver, msg: str, state: dict[str, 
     stage = names[driver.stage_index] if driver.stage_index < len(names) else "end"
     try:
         step = driver.step()
-    except Exception:  # noqa: BLE001 - LAMMPS may be unusable after an error
+    except Exception:
         step = -1
     where = f"stage {stage!r} at step {step}"
     if me == 0:

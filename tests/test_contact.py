@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-
 from helpers import atom, spheres
+
 from lmpflow import physics
 from lmpflow.observe import local_contacts
 

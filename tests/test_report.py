@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from lmpflow import cli, config, dumps, network, runner, store
+from lmpflow import cli, config, dumps, runner, store
 from lmpflow.analyse import analyse_run
 
 RATE = 2e-3

@@ -1,0 +1,186 @@
+"""Sweeps: identities and cache, branch = uninterrupted run, isolation of a killed run, Dask."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from lmpflow import cli, config, runner, store
+from lmpflow import sweep as sw
+from lmpflow.analyse import analyse_run
+
+TINY = sw.load_spec("tiny")
+
+
+def _spec(**changes):
+    spec = json.loads(json.dumps(TINY))
+    spec.update(changes)
+    return spec
+
+
+def test_identities_share_what_the_study_allows(tmp_path):
+    plan = sw.expand(TINY, tmp_path)
+    assert len(plan.prepares) == 2 and len(plan.leaves) == 4  # mu re-prepares; rate branches
+    again = sw.expand(TINY, tmp_path / "elsewhere")
+    assert set(plan.jobs) == set(again.jobs)  # identities do not depend on the folder
+    gn = _spec(axes={"material.gamma_n": [500.0, 2000.0]})
+    assert len(sw.expand(gn, tmp_path).prepares) == 2  # gamma_n re-prepares by default ...
+    reuse = sw.expand(dict(gn, reuse_prepared=["material.gamma_n"]), tmp_path)
+    assert len(reuse.prepares) == 1 and len(reuse.leaves) == 2  # ... unless the study says
+    leaf = reuse.jobs[reuse.leaves[0]]
+    prep = reuse.jobs[leaf.parent]
+    assert prep.scene["material"]["gamma_n"] == 1000.0  # the base value
+    assert {reuse.jobs[k].scene["material"]["gamma_n"] for k in reuse.leaves} == {500.0, 2000.0}
+    zipped = sw.expand(_spec(mode="zip", axes={"material.mu": [0.1, 1.0],
+                                               "stages.window.strain_rate": [1e-3, 3e-4]}),
+                       tmp_path)
+    assert len(zipped.leaves) == 2
+
+
+def _write_toml(path: Path, spec: dict) -> Path:
+    lines = []
+    for k, v in spec.items():
+        if k.startswith("_") or isinstance(v, dict):
+            continue
+        lines.append(f"{k} = {json.dumps(v)}")
+    for k, v in spec.items():
+        if isinstance(v, dict):
+            lines.append(f"[{k}]")
+            lines += [f"{json.dumps(kk)} = {json.dumps(vv)}" for kk, vv in v.items()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"axes": {"material.mu": [0.1, -1.0]}}, ["mu", "-1"]),
+    ({"mode": "diagonal"}, ["mode", "diagonal", "product"]),
+    ({"colour": 1}, ["colour"]),
+    ({"reuse_prepared": ["stages.window.strain_rate"]}, ["reuse_prepared"]),
+    ({"mode": "zip", "axes": {"material.mu": [0.1], "particles.seed": [1, 2]}}, ["lengths"]),
+], ids=["value", "mode", "key", "reuse", "zip"])
+def test_bad_sweep_files_fail_with_the_key_and_write_nothing(tmp_path, change, words):
+    spec = _spec(**change)
+    spec["base"] = "default"
+    f = _write_toml(tmp_path / "bad.toml", spec)
+    out = tmp_path / "out"
+    res = CliRunner().invoke(cli.main, ["sweep", str(f), "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    for w in words:
+        assert w in res.output
+    assert not out.exists()
+
+
+@pytest.fixture(scope="module")
+def tiny_sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "tiny"
+    res = CliRunner().invoke(cli.main, ["sweep", "tiny", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    return out
+
+
+def test_a_second_invocation_recomputes_nothing(tiny_sweep):
+    mtimes = {p: p.stat().st_mtime for p in tiny_sweep.rglob("observables.h5")}
+    assert len(mtimes) == 6
+    res = CliRunner().invoke(cli.main, ["sweep", "tiny", "--out", str(tiny_sweep)])
+    assert res.exit_code == 0 and "6 cached" in res.output
+    assert {p: p.stat().st_mtime for p in tiny_sweep.rglob("observables.h5")} == mtimes
+    dry = CliRunner().invoke(cli.main, ["sweep", "tiny", "--out", str(tiny_sweep), "--dry-run"])
+    assert dry.output.count("[cached]") == 6
+
+
+def test_branch_from_the_shared_checkpoint_equals_the_uninterrupted_run(tiny_sweep, tmp_path):
+    """The branch (its own process, read_restart of the prepare's checkpoint, contact history
+    included) and one process doing prepare + restart + window give the same window."""
+    data = json.loads((tiny_sweep / "sweep.json").read_text())
+    leaf = data["leaves"][0]
+    params = data["jobs"][leaf]["params"]
+    overrides = TINY["set"] + [f"{k}={json.dumps(v)}" for k, v in params.items()]
+    whole = runner.run(config.load("default", overrides), tmp_path / "whole", progress=False)
+    a = analyse_run(tiny_sweep / data["jobs"][leaf]["folder"])
+    b = analyse_run(whole.out)
+    assert len(a.window) == len(b.window) > 5
+    for col in ("p", "phi", "z", "ep_tangential"):
+        np.testing.assert_allclose(a.window[col], b.window[col], rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(a.window["ek_ep"], b.window["ek_ep"], rtol=1e-4)
+    assert a.window["ep_tangential"].iloc[0] > 0  # the tangential springs survived the restart
+    # the loading branch and jamming numbers come from the shared prepare run
+    assert a.summary["phi_z"] == pytest.approx(b.summary["phi_z"], rel=1e-9)
+
+
+def test_report_on_the_sweep_uses_its_branches(tiny_sweep, tmp_path):
+    res = CliRunner().invoke(cli.main, ["report", str(tiny_sweep), "--out", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    import pandas as pd
+
+    t = pd.read_csv(tmp_path / "table12_2.csv")
+    assert len(t) == 4 and sorted(set(t["mu"])) == [0.1, 1.0]
+    assert sorted(set(t["strain_rate"])) == [3e-4, 1e-3]
+
+
+def _pid_of(marker: str) -> int | None:
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                cmd = (d / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if any(marker.encode() in c for c in cmd) and b"run" in cmd:
+                return int(d.name)
+    return None
+
+
+def test_a_killed_run_fails_alone_and_resumes_on_the_next_invocation(tmp_path):
+    """SIGKILL one branch mid-run: the sweep records it with its reason and finishes the
+    others; the next invocation resumes it from its checkpoint and recomputes nothing else."""
+    spec = _spec(axes={"stages.window.strain_rate": [1e-3, 2e-5]},
+                 set=TINY["set"] + ["stages.window.until_p=2.6e-3", "output.checkpoint_every=2000"])
+    plan = sw.expand(spec, tmp_path / "s")
+    slow = next(j for j in plan.jobs.values() if j.params.get("stages.window.strain_rate") == 2e-5)
+    killed = threading.Event()
+
+    def killer() -> None:
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            ck = slow.folder / "checkpoints" / "last.restart"
+            pid = _pid_of(slow.id)
+            if pid and ck.exists() and (slow.folder / "state.json").exists():
+                os.kill(pid, signal.SIGKILL)
+                killed.set()
+                return
+            time.sleep(0.05)
+
+    th = threading.Thread(target=killer)
+    th.start()
+    sw.run_sweep(plan, progress=False)
+    th.join()
+    assert killed.is_set()
+    status = {j.id: j.status for j in plan.jobs.values()}
+    assert status[slow.id] == "failed" and "-9" in slow.reason
+    assert sum(s == "done" for s in status.values()) == 2
+    saved = json.loads((tmp_path / "s" / "sweep.json").read_text())
+    assert saved["jobs"][slow.id]["status"] == "failed"
+    again = sw.expand(spec, tmp_path / "s")
+    assert again.jobs[slow.id].status == "resume"
+    assert sum(j.status == "cached" for j in again.jobs.values()) == 2
+    sw.run_sweep(again, progress=False)
+    assert again.jobs[slow.id].status == "done", again.jobs[slow.id].reason
+    series = store.read_series(slow.folder)
+    assert series["p"].iloc[-1] >= 2.6e-3
+    assert np.all(np.diff(series["step"]) > 0)  # resumed: no repeated or lost samples
+
+
+def test_dask_local_cluster_runs_a_sweep(tmp_path):
+    pytest.importorskip("distributed")
+    spec = _spec(axes={"material.mu": [0.1], "stages.window.strain_rate": [1e-3, 3e-4]},
+                 execution={"scheduler": "dask", "workers": 2})
+    plan = sw.run_sweep(sw.expand(spec, tmp_path / "d"), progress=False)
+    assert {j.status for j in plan.jobs.values()} == {"done"}
+    assert len(sw.leaf_folders(tmp_path / "d")) == 2
