@@ -27,6 +27,10 @@ validate: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python analysis/bench_core.py --out BENCHMARKS.md
 	$(BIN)/python analysis/bench_analysis.py --out BENCHMARKS.md
+	$(BIN)/lmpflow bench stability --append BENCHMARKS.md
+	-command -v liggghts >/dev/null || apt-get install -y -q liggghts >/dev/null 2>&1
+	$(BIN)/lmpflow bench speed --append BENCHMARKS.md
+	$(BIN)/lmpflow bench accuracy --append BENCHMARKS.md
 
 clean:
 	rm -rf $(VENV) runs build dist *.egg-info

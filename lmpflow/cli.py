@@ -18,14 +18,13 @@ import click
 from . import __version__, config, physics
 
 
-def _load(cfg: str, sets: tuple[str, ...]) -> config.Scene:
+def _load(cfg: str, sets: tuple[str, ...], preset: str | None = None) -> config.Scene:
     try:
-        scene = config.load(cfg, list(sets))
+        scene = config.load(cfg, list(sets), preset)
     except config.ConfigError as err:
         click.echo(f"lmpflow: {err}", err=True)
         sys.exit(2)
-    _, warnings = physics.timestep_problems(scene.derived())
-    for w in warnings:
+    for w in scene.warnings():
         click.echo(f"lmpflow: warning: {w}", err=True)
     return scene
 
@@ -52,7 +51,7 @@ def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool
     except FileExistsError as err:
         click.echo(f"lmpflow: {err}", err=True)
         sys.exit(2)
-    click.echo(f"run finished: {res.out} ({res.steps} steps in {res.wall_seconds:.1f} s, "
+    click.echo(f"run finished: {res.out} ({res.steps} steps in {res.wall_seconds:.3f} s, "
                f"{res.steps_per_second:.0f} steps/s)")
 
 
@@ -61,9 +60,11 @@ def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool
 @_set
 @click.option("--out", type=click.Path(path_type=Path), help="run folder (default runs/NAME)")
 @click.option("--resume", is_flag=True, help="continue the killed run in --out (or CONFIG=DIR)")
+@click.option("--preset", default=None, metavar="NAME",
+              help="fast | balanced | accurate: time step and rates from BENCHMARKS.md")
 @click.option("--progress/--no-progress", default=True)
 def run_cmd(cfg: str | None, sets: tuple[str, ...], out: Path | None, resume: bool,
-            progress: bool) -> None:
+            preset: str | None, progress: bool) -> None:
     """Run CONFIG (a TOML file or a shipped name: default, chapter)."""
     if resume:
         folder = out or (Path(cfg) if cfg else None)
@@ -75,7 +76,7 @@ def run_cmd(cfg: str | None, sets: tuple[str, ...], out: Path | None, resume: bo
     if cfg is None:
         click.echo("lmpflow: run needs CONFIG (or --resume DIR)", err=True)
         sys.exit(2)
-    scene = _load(cfg, sets)
+    scene = _load(cfg, sets, preset)
     _execute(scene, out or Path("runs") / scene.name, False, progress)
 
 
@@ -83,11 +84,12 @@ def run_cmd(cfg: str | None, sets: tuple[str, ...], out: Path | None, resume: bo
 @click.argument("cfg", metavar="CONFIG")
 @_set
 @click.option("-o", "--output", type=click.Path(path_type=Path), help="write the deck here")
-def render(cfg: str, sets: tuple[str, ...], output: Path | None) -> None:
+@click.option("--preset", default=None, metavar="NAME")
+def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | None) -> None:
     """Print the LAMMPS deck of CONFIG (no LAMMPS is started)."""
     from .deck import render_deck
 
-    text = render_deck(_load(cfg, sets)).text
+    text = render_deck(_load(cfg, sets, preset)).text
     if output:
         output.write_text(text)
     else:
@@ -97,9 +99,10 @@ def render(cfg: str, sets: tuple[str, ...], output: Path | None) -> None:
 @main.command()
 @click.argument("cfg", metavar="CONFIG")
 @_set
-def info(cfg: str, sets: tuple[str, ...]) -> None:
+@click.option("--preset", default=None, metavar="NAME")
+def info(cfg: str, sets: tuple[str, ...], preset: str | None) -> None:
     """Derived numbers of CONFIG: masses, collision times, restitution, dt/t_c."""
-    scene = _load(cfg, sets)
+    scene = _load(cfg, sets, preset)
     d = scene.derived()
     m = scene.material
     rows = [
@@ -291,6 +294,76 @@ def sweep(spec: str, out: Path | None, store: Path | None, dry_run: bool, worker
                f"{len(plan.jobs)} jobs ok)")
     if failed:
         sys.exit(1)
+
+
+@main.group()
+def bench() -> None:
+    """Benchmarks for BENCHMARKS.md: stability map, run time against error, speed."""
+
+
+def _emit(text: str, append: Path | None) -> None:
+    if append is None:
+        click.echo(text)
+    else:
+        with open(append, "a") as f:
+            f.write("\n" + text)
+        click.echo(f"appended to {append}")
+
+
+_bench_out = click.option("--out", type=click.Path(path_type=Path), default=Path("runs/bench"),
+                          show_default=True, help="folder for the runs (reused next time)")
+_append = click.option("--append", type=click.Path(path_type=Path), default=None,
+                       help="append the Markdown section to this file (default: print it)")
+
+
+@bench.command("stability")
+@_bench_out
+@_append
+def bench_stability(out: Path, append: Path | None) -> None:
+    """Stress tests: dt/t_c, k_t/k_n, damping, strain rate (see lmpflow/stability.py)."""
+    from . import stability
+
+    res = stability.run_map(out / "stability", progress=lambda m: click.echo(m, err=True))
+    for k, df in res.items():
+        df.to_csv(out / "stability" / f"{k}.csv", index=False)
+    _emit(stability.markdown(res), append)
+
+
+@bench.command("accuracy")
+@_bench_out
+@_append
+@click.option("--seeds", default="1,2,3", show_default=True)
+@click.option("--figure", type=click.Path(path_type=Path),
+              default=Path("benchmarks/accuracy_pareto.png"), show_default=True)
+def bench_accuracy(out: Path, append: Path | None, seeds: str, figure: Path) -> None:
+    """Run time against error of protocol settings; presets (see lmpflow/accuracy.py)."""
+    from . import accuracy, sweep
+
+    try:
+        seed_list = tuple(int(x) for x in seeds.split(","))
+    except ValueError:
+        click.echo(f"lmpflow: --seeds = {seeds!r}: expected integers like 1,2,3", err=True)
+        sys.exit(2)
+    df = accuracy.run(out / "accuracy", seed_list)
+    df.to_csv(out / "accuracy" / "accuracy.csv", index=False)
+    figure.parent.mkdir(parents=True, exist_ok=True)
+    accuracy.pareto_plot(df, figure)
+    chapter = sweep.estimate_steps(config.load("chapter").to_dict())
+    _emit(accuracy.markdown(df, accuracy.pick_presets(df), chapter), append)
+
+
+@bench.command("speed")
+@_bench_out
+@_append
+@click.option("--n", "sizes", default="1000,4096", show_default=True)
+@click.option("--steps", type=int, default=4000, show_default=True)
+@click.option("--rounds", type=int, default=3, show_default=True)
+def bench_speed(out: Path, append: Path | None, sizes: str, steps: int, rounds: int) -> None:
+    """Steps/s on jammed packings: lmpflow, LAMMPS settings, LIGGGHTS (lmpflow/speed.py)."""
+    from . import speed
+
+    _emit(speed.benchmark(out / "speed", [int(x) for x in sizes.split(",")], steps, rounds,
+                          say=lambda m: click.echo(m, err=True)), append)
 
 
 if __name__ == "__main__":

@@ -32,9 +32,9 @@ class Material(_Model):
     kt_over_kn: float = Field(0.2, ge=0, le=10, description="tangential stiffness k_t/k_n")
     mu: float = Field(0.1, ge=0, le=100, description="Coulomb friction coefficient")
     gamma_n: float = Field(1000.0, ge=0, description="normal viscosity gamma_n (constant)")
-    gammat_over_gamman: float = Field(0.2, ge=0, le=100, description="gamma_t/gamma_n")
-    gammab_over_gamman: float = Field(0.1, ge=0, le=100, description="background gamma_b/gamma_n")
-    gammabr_over_gamman: float = Field(0.02, ge=0, le=100,
+    gammat_over_gamman: float = Field(0.2, ge=0, le=1e4, description="gamma_t/gamma_n")
+    gammab_over_gamman: float = Field(0.1, ge=0, le=1e4, description="background gamma_b/gamma_n")
+    gammabr_over_gamman: float = Field(0.02, ge=0, le=1e4,
                                        description="background torque gamma_br/gamma_n")
     density: float = Field(2000.0, gt=0, description="particle density rho")
 
@@ -218,6 +218,20 @@ class Scene(_Model):
                                                  "anyway)")
         return self
 
+    def warnings(self) -> list[str]:
+        """Stable but inaccurate settings: time step, damping, and compressions that end
+        above the quasi-static inertial number (I_v at their until_p)."""
+        _, out = physics.timestep_problems(self.derived())
+        for i, s in enumerate(self.stages):
+            if isinstance(s, Compress) and s.until_p is not None:
+                i_v = physics.inertial_number(s.strain_rate, self.particles.d,
+                                              self.material.density, s.until_p, self.material.kn)
+                if i_v > physics.QUASI_STATIC_INERTIAL_NUMBER:
+                    out.append(f"stages.{s.name}.strain_rate = {s.strain_rate:g}: inertial number "
+                               f"{i_v:.2g} at p = {s.until_p:g}, above the quasi-static "
+                               f"{physics.QUASI_STATIC_INERTIAL_NUMBER:g} (stages[{i}])")
+        return out
+
     def derived(self) -> physics.Derived:
         """Derived physical numbers (masses, t_c, e_n, dt/t_c) of this scene."""
         m, p = self.material, self.particles
@@ -342,8 +356,10 @@ def resolve_path(config: str | Path) -> Path:
     raise ConfigError(f"config {str(config)!r}: no such file; shipped configs: {sorted(shipped)}")
 
 
-def load(config: str | Path, overrides: list[str] | None = None) -> Scene:
-    """Read a TOML (or scene JSON) config, a path or a shipped name; apply overrides; validate."""
+def load(config: str | Path, overrides: list[str] | None = None,
+         preset: str | None = None) -> Scene:
+    """Read a TOML (or scene JSON) config, a path or a shipped name; apply a preset
+    (:mod:`lmpflow.presets`), then the overrides; validate."""
     path = resolve_path(config)
     try:
         text = path.read_text()
@@ -352,6 +368,11 @@ def load(config: str | Path, overrides: list[str] | None = None) -> Scene:
         raise ConfigError(f"{path}: not valid {path.suffix.lstrip('.').upper() or 'TOML'}: "
                           f"{err}") from None
     raw = _resolve_relative(raw, path.parent)
+    if preset is not None:
+        from .presets import overrides as preset_overrides
+
+        names = [s.get("name", s.get("type")) for s in raw.get("stages", [])]
+        raw = apply_overrides(raw, preset_overrides(preset, names))
     return from_dict(apply_overrides(raw, overrides or []))
 
 

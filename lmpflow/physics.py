@@ -12,14 +12,26 @@ from dataclasses import dataclass
 #: 1/m_i + 1/m_j + R_i^2/I_i + R_j^2/I_j = 3.5/m_r, so omega_t/omega_n = sqrt(3.5 k_t/k_n).
 TANGENTIAL_MODE_FACTOR = 3.5
 
-#: dt/t_c above which velocity-Verlet is refused: a small sphere held by ~12 stiff contacts has
-#: omega ~ sqrt(12 k_n/m) ~ 2.2 omega_pair, and omega*dt < 2 then needs dt < t_c/3.5.
-#: 1/5 keeps a margin (the stability map of issue 5 refines it).
-DT_OVER_TC_UNSTABLE = 0.2
-#: dt/t_c above which results are flagged inaccurate (common DEM convention t_c/50 with slack).
-DT_OVER_TC_INACCURATE = 1.0 / 20.0
-#: Explicit-damping limit gamma*dt/m: refused at or above this value.
-DAMPING_DT_OVER_M_UNSTABLE = 1.0
+#: The bounds below come from ``lmpflow bench stability`` (the stability map in BENCHMARKS.md,
+#: a 200-sphere packing at phi = 0.66): undamped energy drift stays below 1% up to
+#: dt/t_c,eff = 0.5 and diverges from 0.59 (k_t/k_n = 0.8) and 0.7 (frictionless), with
+#: t_c,eff = t_c,min / max(1, sqrt(3.5 k_t/k_n)).
+#: dt/t_c,eff at or above which velocity-Verlet is refused (15% below the first divergence).
+DT_OVER_TC_UNSTABLE = 0.5
+#: dt/t_c,eff above which a run is flagged inaccurate (6x the chapter's dt).
+DT_OVER_TC_INACCURATE = 0.1
+#: Explicit-damping limit gamma*dt/m: the map has background damping stable to 1.9 and
+#: losing atoms at 2.1, contact damping non-monotonic from 1.9. Refused at or above 1.5.
+DAMPING_DT_OVER_M_UNSTABLE = 1.5
+#: gamma*dt/m above which the damping rate itself is off by more than ~5% (1 - x vs e^-x).
+DAMPING_DT_OVER_M_INACCURATE = 0.1
+#: Inertial number above which a compression is not quasi-static (the chapter's bound).
+QUASI_STATIC_INERTIAL_NUMBER = 1e-3
+
+
+def inertial_number(strain_rate: float, d: float, density: float, p: float, kn: float) -> float:
+    """:math:`I_v = \\dot\\varepsilon_v d \\sqrt{\\rho/P}` with P = p k_n/d (p dimensionless)."""
+    return strain_rate * d * math.sqrt(density * d / (p * kn))
 
 
 def sphere_mass(radius: float, density: float) -> float:
@@ -138,6 +150,8 @@ def timestep_problems(d: Derived) -> tuple[list[str], list[str]]:
         errors.append(
             f"damping gamma*dt/m = {d.damping_dt_over_m:.3g} for the smallest particle; allowed "
             f"range: < {DAMPING_DT_OVER_M_UNSTABLE:g} (explicit damping limit)")
-    elif d.damping_dt_over_m > 0.1:
-        warnings.append(f"damping gamma*dt/m = {d.damping_dt_over_m:.3g} > 0.1: inaccurate")
+    elif d.damping_dt_over_m > DAMPING_DT_OVER_M_INACCURATE:
+        warnings.append(f"damping gamma*dt/m = {d.damping_dt_over_m:.3g} > "
+                        f"{DAMPING_DT_OVER_M_INACCURATE:g}: stable but the damping rate is off "
+                        "by more than ~5%")
     return errors, warnings

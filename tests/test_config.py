@@ -21,7 +21,7 @@ from lmpflow import config
     ("stages.gas.until_phi=0.05", "stages.gas.until_phi", "above the current phi = 0.1"),
     ("stages.load_max.until_phi=0.4", "stages.load_max.until_phi", "current phi = 0.5"),
     ("stages.window.max_phi=0.45", "stages.window.max_phi", "current phi = 0.5"),
-    ("integration.dt=0.1", "integration.dt", "dt < "),
+    ("integration.dt=0.2", "integration.dt", "dt < "),
     ("stages.gas.strain_rate=0", "stages.gas.strain_rate", "gt 0"),
 ])
 def test_bad_values_are_reported_with_key_value_and_range(override, key, fragment):
@@ -52,8 +52,8 @@ def test_required_overrides_apply():
 
 
 def test_force_unstable_lets_a_refused_dt_through():
-    s = config.load("default", ["integration.dt=0.1", "integration.force_unstable=true"])
-    assert s.integration.dt == 0.1
+    s = config.load("default", ["integration.dt=0.2", "integration.force_unstable=true"])
+    assert s.integration.dt == 0.2
 
 
 def test_rattler_rule_defaults_by_friction():

@@ -1,0 +1,45 @@
+"""Presets: cost/accuracy trade-offs picked from ``lmpflow bench accuracy`` (BENCHMARKS.md).
+
+A preset file ``inputs/presets/NAME.toml`` holds a ``dt_factor`` (the time step as a multiple
+of the chapter's 0.0037) and ``[rates]``, the true volumetric strain rate of stages by name.
+:func:`overrides` turns it into ``--set`` overrides for a config: rates apply to the stages
+the config has (``load``, ``approach``, ...) and are ignored for the others. User overrides
+given with ``--set`` are applied after the preset.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from .config import ConfigError
+
+CHAPTER_DT = 0.0037
+
+
+def preset_dir() -> Path:
+    from .templates import inputs_dir
+
+    return inputs_dir() / "presets"
+
+
+def names() -> list[str]:
+    return sorted(p.stem for p in preset_dir().glob("*.toml"))
+
+
+def read(name: str) -> dict[str, Any]:
+    path = preset_dir() / f"{name}.toml"
+    if not path.exists():
+        raise ConfigError(f"preset {name!r}: unknown; allowed: {names()}")
+    return tomllib.loads(path.read_text())
+
+
+def overrides(name: str, stage_names: list[str] | None = None) -> list[str]:
+    """``key=value`` overrides of preset ``name`` (rates only for ``stage_names`` if given)."""
+    p = read(name)
+    out = [f"integration.dt={CHAPTER_DT * float(p.get('dt_factor', 1.0))!r}"]
+    for stage, rate in p.get("rates", {}).items():
+        if stage_names is None or stage in stage_names:
+            out.append(f"stages.{stage}.strain_rate={float(rate)!r}")
+    return out

@@ -1,0 +1,226 @@
+"""Per-step speed on a jammed packing: lmpflow's decks, LAMMPS settings and peer engines.
+
+A packing of N spheres is compressed to phi ~ 0.672 (``make_packing``), kept as an lmpflow
+checkpoint and as a ``write_data`` file (``packing.data``, the format the peer decks in
+``../shared/peers`` read). Each timing runs ``warm`` untimed steps, then ``steps`` timed ones,
+as a slow compression (true rate 1e-6, remap x) of that packing:
+
+* ``lmpflow``: the run driver on a scene that restarts from the checkpoint (sampling at the
+  default cadence), serial or under ``mpiexec -n 2``;
+* ``lmp``: the plain LAMMPS executable on the peer-style deck, with settings varied one at a
+  time (pair newton, neighbour skin, OpenMP threads);
+* ``liggghts``: LIGGGHTS 3.8 on its peer deck (Debian package ``liggghts``; skipped with a
+  message when absent).
+
+Throughput is steps/s of the timed part, parsed from LAMMPS's "Loop time" line or measured
+around the driver's run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+from . import session
+from .config import from_dict
+from .deck import checkpoint_path
+
+RATE = 1e-6
+_LOOP = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps")
+
+
+def make_packing(folder: Path, n: int, phi: float = 0.672, seed: int = 11) -> Path:
+    """Compress a gas of ``n`` spheres to ``phi``; returns the folder (checkpoint + data)."""
+    from .runner import run
+
+    data = folder / "packing.data"
+    if data.exists():
+        return folder
+    raw = {"name": f"packing{n}", "particles": {"n": n, "seed": seed},
+           "output": {"sample_every": 5000, "checkpoint_every": 0},
+           "stages": [{"type": "generate", "phi": 0.3, "velocity": 0.01},
+                      {"type": "compress", "name": "fast", "strain_rate": 1e-2,
+                       "until_phi": 0.6},
+                      {"type": "compress", "name": "slow", "strain_rate": 1e-3,
+                       "until_phi": phi},
+                      {"type": "checkpoint", "name": "jammed"}]}
+    run(from_dict(raw), folder / "run", progress=False)
+    restart = folder / "run" / checkpoint_path("jammed")
+    lmp = session.open_lammps(None)
+    try:
+        lmp.commands_string(f"read_restart {restart}\nwrite_data {data} nocoeff")
+    finally:
+        lmp.close()
+    return folder
+
+
+def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0) -> str:
+    """The LAMMPS side of ``../shared/peers/lmp_granular.in``, with one setting varied."""
+    pkg = f"package omp {omp}\nsuffix omp\n" if omp else ""
+    a = 1e-6 / 3
+    return f"""{pkg}units lj
+atom_style sphere
+atom_modify map array
+boundary p p p
+comm_modify vel yes
+newton {'on' if newton else 'off'} off
+read_data packing.data
+pair_style granular
+pair_coeff * * hooke 1e5 1000 tangential linear_history 2e4 0.2 0.1 damping velocity
+neighbor {skin!r} bin
+neigh_modify delay 0 every 1 check yes
+timestep 0.0037
+fix 1 all nve/sphere
+fix 2 all viscous 100
+fix 3 all deform 1 x trate {-a!r} y trate {-a!r} z trate {-a!r} remap x
+thermo_modify norm no
+thermo ${{NRUN}}
+run ${{NWARM}}
+run ${{NRUN}}
+"""
+
+
+def _loop_rate(text: str) -> float:
+    hits = _LOOP.findall(text)
+    if not hits:
+        raise RuntimeError(f"no 'Loop time' line in output:\n{text[-2000:]}")
+    t, _, n = hits[-1]
+    return int(n) / float(t)
+
+
+def time_lmp(folder: Path, deck: str, warm: int, steps: int, ranks: int = 1,
+             omp: int = 0) -> float:
+    """steps/s of the plain ``lmp`` executable on ``deck`` in ``folder``."""
+    (folder / "bench.in").write_text(deck)
+    exe = str(Path(sys.executable).parent / "lmp")
+    cmd = [exe, "-in", "bench.in", "-log", "none", "-var", "NWARM", str(warm), "-var", "NRUN",
+           str(steps)]
+    if ranks > 1:
+        cmd = [str(Path(sys.executable).parent / "mpiexec"), "-n", str(ranks)] + cmd
+    env = {**session_env(), "OMP_NUM_THREADS": str(max(omp, 1))}
+    out = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=env, check=True)
+    return _loop_rate(out.stdout)
+
+
+def session_env() -> dict[str, str]:
+    return dict(os.environ)
+
+
+def liggghts_available() -> str | None:
+    return shutil.which("liggghts")
+
+
+def time_liggghts(folder: Path, deck_file: Path, warm: int, steps: int, ranks: int = 1) -> float:
+    """steps/s of LIGGGHTS on the peer deck (under mpirun.openmpi for 2 ranks)."""
+    shutil.copy(deck_file, folder / "lig.in")
+    cmd = ["liggghts", "-in", "lig.in", "-log", "none", "-var", "NWARM", str(warm), "-var",
+           "NRUN", str(steps)]
+    if ranks > 1:
+        cmd = ["mpirun.openmpi", "--allow-run-as-root", "--oversubscribe", "-np", str(ranks)] + cmd
+    out = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=True)
+    return _loop_rate(out.stdout)
+
+
+def _lmpflow_wall(folder: Path, steps: int, ranks: int, sets: list[str]) -> tuple[int, float]:
+    restart = folder / "run" / checkpoint_path("jammed")
+    phi0 = float(json.loads(restart.with_suffix(".json").read_text())["phi"])
+    target = phi0 * math.exp(RATE * 0.0037 * (steps + 0.5))
+    raw = {"name": "speed", "output": {"sample_every": 1000, "checkpoint_every": 0},
+           "stages": [{"type": "restart", "name": "start", "path": str(restart)},
+                      {"type": "compress", "name": "timed", "strain_rate": RATE,
+                       "until_phi": target}]}
+    scene_file = folder / "speed.json"
+    scene_file.write_text(json.dumps(raw))
+    out = folder / "speed-run"
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = [sys.executable, "-m", "lmpflow", "run", str(scene_file), "--out", str(out),
+           "--no-progress"] + [a for kv in sets for a in ("--set", kv)]
+    if ranks > 1:
+        cmd = [str(Path(sys.executable).parent / "mpiexec"), "-n", str(ranks)] + cmd
+    done = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    m = re.search(r"\((\d+) steps in ([0-9.]+) s", done.stdout)
+    if m is None or abs(int(m.group(1)) - steps) > 1:
+        raise RuntimeError(f"unexpected lmpflow output: {done.stdout[-500:]}{done.stderr[-500:]}")
+    return int(m.group(1)), float(m.group(2))
+
+
+def time_lmpflow(folder: Path, warm: int, steps: int, ranks: int = 1,
+                 sets: list[str] | None = None) -> float:
+    """steps/s of lmpflow's whole driver (sampling, HDF5, Python between chunks) compressing
+    the packing at 1e-6: (T(warm + steps) - T(warm)) over ``steps``, so start-up cancels."""
+    n_short, t_short = _lmpflow_wall(folder, warm, ranks, sets or [])
+    n_long, t_long = _lmpflow_wall(folder, warm + steps, ranks, sets or [])
+    return (n_long - n_short) / (t_long - t_short)
+
+
+PEERS = Path(os.environ.get("LMPFLOW_PEERS",
+                            Path(__file__).resolve().parents[2] / "shared" / "peers"))
+"""The peer decks (``lig.in``); override with the environment variable LMPFLOW_PEERS."""
+
+
+def _variants(folder: Path, n: int, warm: int, steps: int) -> dict[str, Any]:
+    """name -> zero-argument timer returning steps/s."""
+    v: dict[str, Any] = {
+        "lmp, newton off (peer deck)": lambda: time_lmp(folder, peer_deck(), warm, steps),
+        "lmp, pair newton on": lambda: time_lmp(folder, peer_deck(newton=True), warm, steps),
+        "lmp, skin 0.1": lambda: time_lmp(folder, peer_deck(skin=0.1), warm, steps),
+        "lmp, skin 0.6": lambda: time_lmp(folder, peer_deck(skin=0.6), warm, steps),
+        "lmp, 2 OpenMP threads": lambda: time_lmp(folder, peer_deck(omp=2), warm, steps, omp=2),
+        "lmp, 2 MPI ranks": lambda: time_lmp(folder, peer_deck(), warm, steps, ranks=2),
+        "lmp, 2 MPI ranks, pair newton on": lambda: time_lmp(folder, peer_deck(newton=True),
+                                                             warm, steps, ranks=2),
+        "lmpflow (default deck, sampling)": lambda: time_lmpflow(folder, warm, steps),
+        "lmpflow, 2 MPI ranks": lambda: time_lmpflow(folder, warm, steps, ranks=2),
+    }
+    lig = PEERS / "lig.in"
+    if liggghts_available() and lig.exists():
+        v["LIGGGHTS 3.8"] = lambda: time_liggghts(folder, lig, warm, steps)
+        v["LIGGGHTS 3.8, 2 MPI ranks"] = lambda: time_liggghts(folder, lig, warm, steps, 2)
+    return v
+
+
+def benchmark(folder: Path, sizes: list[int], steps: int = 4000, rounds: int = 3,
+              say: Any = print) -> str:
+    """Interleaved rounds of every variant for each N; Markdown with medians and ratios."""
+    import statistics
+
+    folder.mkdir(parents=True, exist_ok=True)
+    lines = ["## Speed on jammed packings", "",
+             f"Produced by `lmpflow bench speed`: {rounds} interleaved rounds, medians, "
+             f"{steps} timed steps after {steps // 4} warm-up steps, compression at 1e-6 of a "
+             "packing at phi = 0.672 with the chapter's contact model (the peer decks of "
+             "`../shared/peers`). Ratios are to the serial LAMMPS peer deck of the same N.", ""]
+    if not liggghts_available():
+        lines += ["LIGGGHTS is not installed (Debian package `liggghts`): its rows are "
+                  "skipped.", ""]
+    for n in sizes:
+        pack = make_packing(folder / f"n{n}", n)
+        timers = _variants(pack, n, steps // 4, steps)
+        got: dict[str, list[float]] = {k: [] for k in timers}
+        for r in range(rounds):
+            for name, fn in timers.items():
+                try:
+                    got[name].append(fn())
+                except (subprocess.CalledProcessError, RuntimeError) as err:
+                    say(f"N={n} {name}: failed: {str(err)[:200]}")
+                    continue
+                say(f"N={n} round {r + 1} {name}: {got[name][-1]:.0f} steps/s")
+        base = statistics.median(got["lmp, newton off (peer deck)"])
+        lines += [f"N = {n}:", "", "| variant | median steps/s | atom-steps/s | all rounds | "
+                  "ratio |", "|---|---|---|---|---|"]
+        for name, vals in got.items():
+            if not vals:
+                lines.append(f"| {name} | failed | | | |")
+                continue
+            med = statistics.median(vals)
+            lines.append(f"| {name} | {med:.0f} | {med * n:.3g} | "
+                         f"{', '.join(f'{x:.0f}' for x in vals)} | {med / base:.2f} |")
+        lines.append("")
+    return "\n".join(lines)
