@@ -12,7 +12,7 @@ Errors of a setting (mean over seeds, against the reference mean):
 
 * ``phi_J``, ``C_J``, ``phi_z``: absolute differences (``phi_J`` is the chapter's energy
   criterion 1e-5; a setting whose loading never falls below it has an infinite error);
-* ``p_curve``: mean |p - p_ref|/p_ref on the loading branch for phi_J,ref + 0.005 <= phi <=
+* ``p_curve``: mean |p - p_ref| / p_z on the loading branch for phi_J,ref + 0.01 <= phi <=
   phi_z,ref (curves interpolated in phi);
 * ``baseline``: |log10| of the ratio of the median E_k/E_p baseline in the window;
 * ``events``: |mean events in the window - reference mean|.
@@ -86,11 +86,11 @@ def _label(params: dict[str, Any], settings: tuple[Setting, ...]) -> str:
     return "?"
 
 
-def _p_curve_error(a: RunAnalysis, ref: pd.DataFrame, lo: float, hi: float) -> float:
+def _p_curve_error(a: RunAnalysis, ref: np.ndarray, lo: float, hi: float, p_z: float) -> float:
     grid = np.linspace(lo, hi, 50)
     ld = a.loading.sort_values("phi")
     p = np.interp(grid, ld["phi"], ld["p"])
-    return float(np.mean(np.abs(p - ref) / ref))
+    return float(np.mean(np.abs(p - ref)) / p_z)
 
 
 def evaluate(sweep_dir: str | Path, settings: tuple[Setting, ...] = SETTINGS) -> pd.DataFrame:
@@ -119,12 +119,13 @@ def evaluate(sweep_dir: str | Path, settings: tuple[Setting, ...] = SETTINGS) ->
     if ref.empty:
         raise ValueError(f"{sweep_dir}: the reference runs are not finished")
     refm = ref.mean(numeric_only=True)
-    lo, hi = refm["phi_J"] + 0.005, refm["phi_z"]
+    lo, hi = refm["phi_J"] + 0.01, refm["phi_z"]
+    p_z = float(ref_runs_pz(runs))
     ref_runs = [r["a"] for r in runs if r["label"] == "reference"]
     grid = np.linspace(lo, hi, 50)
     ref_curve = np.mean([np.interp(grid, a.loading.sort_values("phi")["phi"],
                                    a.loading.sort_values("phi")["p"]) for a in ref_runs], axis=0)
-    df["p_curve"] = [_p_curve_error(r["a"], ref_curve, lo, hi) for r in runs]
+    df["p_curve"] = [_p_curve_error(r["a"], ref_curve, lo, hi, p_z) for r in runs]
     rows = []
     for label, g in df.groupby("label", sort=False):
         m = g.mean(numeric_only=True)
@@ -139,12 +140,19 @@ def evaluate(sweep_dir: str | Path, settings: tuple[Setting, ...] = SETTINGS) ->
             "err_baseline": abs(math.log10(m["baseline"] / refm["baseline"])),
             "err_events": abs(m["events"] - refm["events"]),
             "spread_phi_J": g["phi_J"].std(), "spread_C_J": g["C_J"].std(),
+            # standard error of the difference of two means of len(g) seeds
+            "se_phi_J": math.hypot(g["phi_J"].std(), ref["phi_J"].std()) / math.sqrt(len(g)),
+            "se_C_J": math.hypot(g["C_J"].std(), ref["C_J"].std()) / math.sqrt(len(g)),
             "phi_J": m["phi_J"], "C_J": m["C_J"], "phi_z": m["phi_z"],
             "events": m["events"]})
     out = pd.DataFrame(rows)
     ref_row = out["setting"] == "reference"
     out["cost_vs_reference"] = out["atom_steps"] / float(out.loc[ref_row, "atom_steps"].iloc[0])
     return out.sort_values("atom_steps").reset_index(drop=True)
+
+
+def ref_runs_pz(runs: list[dict[str, Any]]) -> float:
+    return next(float(r["a"].summary["p_z"]) for r in runs if r["label"] == "reference")
 
 
 def _atom_steps(a: RunAnalysis) -> float:
@@ -165,15 +173,13 @@ def pareto(df: pd.DataFrame, cost: str = "atom_steps", error: str = "err_phi_J")
 
 
 def pick_presets(df: pd.DataFrame) -> dict[str, str]:
-    """fast: cheapest with |d phi_z| <= 0.01; balanced: cheapest with |d phi_J| <= 0.01 and
-    |d C_J| <= 0.1; accurate: cheapest within twice the seed spread on phi_J and C_J."""
-    ref = df[df["setting"] == "reference"].iloc[0]
-    tol_j = max(2 * ref["spread_phi_J"], 1e-3)
-    tol_c = max(2 * ref["spread_C_J"], 0.02)
+    """fast: cheapest with |d phi_z| <= 0.001 and a finite phi_J; balanced: that, and
+    |d phi_J| <= 0.015; accurate: cheapest with |d phi_J| <= 0.01 and |d C_J| <= 0.1 (the
+    issue's tolerance), else the reference itself."""
     rules = {
-        "fast": df["err_phi_z"] <= 0.01,
-        "balanced": (df["err_phi_J"] <= 0.01) & (df["err_C_J"] <= 0.1),
-        "accurate": (df["err_phi_J"] <= tol_j) & (df["err_C_J"] <= tol_c),
+        "fast": (df["err_phi_z"] <= 1e-3) & np.isfinite(df["err_phi_J"]),
+        "balanced": (df["err_phi_z"] <= 1e-3) & (df["err_phi_J"] <= 0.015),
+        "accurate": (df["err_phi_J"] <= 0.01) & (df["err_C_J"] <= 0.1),
     }
     out = {}
     for name, ok in rules.items():
@@ -220,22 +226,23 @@ def pareto_plot(df: pd.DataFrame, path: str | Path) -> Path:
 
 def markdown(df: pd.DataFrame, presets: dict[str, str], chapter_steps: float) -> str:
     """The accuracy table, the presets picked from it and their cost against the chapter."""
-    show = df[["setting", "seeds", "cpu_s", "atom_steps", "cost_vs_reference", "err_phi_J",
-               "err_C_J", "err_phi_z", "err_p_curve", "err_baseline", "err_events",
-               "spread_phi_J", "spread_C_J"]]
+    show = df[["setting", "seeds", "atom_steps", "cost_vs_reference", "err_phi_J", "se_phi_J",
+               "err_C_J", "se_C_J", "err_phi_z", "err_p_curve", "err_baseline", "err_events"]]
     ref = df[df["setting"] == "reference"].iloc[0]
     lines = ["## Run time against error", "",
              "Produced by `lmpflow bench accuracy` (config `accuracy`, N = 400 unless the "
              f"setting says otherwise, {int(ref['seeds'])} seeds per setting, means over seeds; "
-             "`cpu_s` is the measured wall time of one seed's runs, two running side by side "
-             "on 2 cores). Reference: approach and load at 3e-5, the chapter's dt; "
+             "cost in atom-steps of one seed's runs, exact; `se_*` is the standard error of "
+             "the difference, from the seed spreads). Reference: approach and load at 3e-5, "
+             "the chapter's dt; "
              f"phi_J = {ref['phi_J']:.4f} ± {ref['spread_phi_J']:.4f}, C_J = "
              f"{ref['C_J']:.3f} ± {ref['spread_C_J']:.3f} (seed spread).", "",
              show.to_markdown(index=False, floatfmt=".3g"), "",
-             "![Pareto front](bench/accuracy_pareto.png)", "", "Presets (`lmpflow run CONFIG "
+             "![Pareto front](benchmarks/accuracy_pareto.png)", "", "Presets (`lmpflow run CONFIG "
              "--preset NAME`), picked from this table by `lmpflow.accuracy.pick_presets`:", "",
              "| preset | setting | err φ_J | err C_J | err φ_z | cost vs reference | "
-             "steps of the chapter protocol with it |", "|---|---|---|---|---|---|---|"]
+             "steps of the `chapter` config with it, vs without |",
+             "|---|---|---|---|---|---|---|"]
     for name, label in presets.items():
         r = df[df["setting"] == label].iloc[0]
         lines.append(f"| {name} | {label} | {r['err_phi_J']:.3g} | {r['err_C_J']:.3g} | "
@@ -247,7 +254,6 @@ def markdown(df: pd.DataFrame, presets: dict[str, str], chapter_steps: float) ->
 def preset_steps(name: str) -> float:
     """Estimated steps of the ``chapter`` config with preset ``name`` applied."""
     from .config import load
-    from .presets import overrides
 
-    scene = load("chapter", overrides(name))
+    scene = load("chapter", preset=name)
     return sweep.estimate_steps(scene.to_dict())

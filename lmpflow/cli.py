@@ -62,10 +62,14 @@ def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool
 @click.option("--resume", is_flag=True, help="continue the killed run in --out (or CONFIG=DIR)")
 @click.option("--preset", default=None, metavar="NAME",
               help="fast | balanced | accurate: time step and rates from BENCHMARKS.md")
+@click.option("--np", "ranks", default="1", show_default=True, metavar="N|auto",
+              help="MPI ranks: re-runs itself under the venv's mpiexec; auto = all cores "
+                   "when N >= 1000 particles (BENCHMARKS.md: 1.7x from 2 ranks there)")
 @click.option("--progress/--no-progress", default=True)
 def run_cmd(cfg: str | None, sets: tuple[str, ...], out: Path | None, resume: bool,
-            preset: str | None, progress: bool) -> None:
+            preset: str | None, ranks: str, progress: bool) -> None:
     """Run CONFIG (a TOML file or a shipped name: default, chapter)."""
+    _maybe_mpiexec(ranks, cfg, sets, preset)
     if resume:
         folder = out or (Path(cfg) if cfg else None)
         if folder is None or not (folder / "state.json").exists():
@@ -78,6 +82,44 @@ def run_cmd(cfg: str | None, sets: tuple[str, ...], out: Path | None, resume: bo
         sys.exit(2)
     scene = _load(cfg, sets, preset)
     _execute(scene, out or Path("runs") / scene.name, False, progress)
+
+
+AUTO_MPI_MIN_ATOMS = 1000
+
+
+def _maybe_mpiexec(ranks: str, cfg: str | None, sets: tuple[str, ...],
+                   preset: str | None) -> None:
+    """Re-execute this command under ``mpiexec -n K`` when --np asks for K > 1 ranks."""
+    import os
+
+    from . import session
+
+    if session.comm() is not None or ranks == "1":
+        return
+    if ranks == "auto":
+        n_atoms = _load(cfg, sets, preset).particles.n if cfg else 0
+        k = (os.cpu_count() or 1) if n_atoms >= AUTO_MPI_MIN_ATOMS else 1
+    else:
+        try:
+            k = int(ranks)
+        except ValueError:
+            k = 0
+        if k < 1:
+            click.echo(f"lmpflow: --np = {ranks!r}: allowed a positive integer or auto", err=True)
+            sys.exit(2)
+    if k == 1:
+        return
+    argv, skip = [], False
+    for a in sys.argv[1:]:  # drop --np K / --np=K: the ranks run with one rank each
+        if skip or a.startswith("--np="):
+            skip = False
+            continue
+        if a == "--np":
+            skip = True
+            continue
+        argv.append(a)
+    mpiexec = str(Path(sys.executable).parent / "mpiexec")
+    os.execv(mpiexec, [mpiexec, "-n", str(k), sys.executable, "-m", "lmpflow", *argv])
 
 
 @main.command()

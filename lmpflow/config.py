@@ -82,7 +82,8 @@ class Integration(_Model):
     """Time step, neighbour lists and parallel settings."""
 
     dt: float = Field(0.0037, gt=0)
-    skin: float = Field(0.3, gt=0, le=10, description="neighbour skin (length units)")
+    skin: float = Field(0.1, gt=0, le=10, description="neighbour skin (length units); 0.1 "
+                        "measured fastest (BENCHMARKS.md), rebuilds checked every step")
     newton: bool = True
     force_unstable: bool = Field(False, description="run even where the stability check refuses")
 

@@ -1,7 +1,8 @@
 """Figures and tables in the chapter's layouts, from one or more analysed runs.
 
 * ``fig12_1.png``: (a) p, (b) E_k/E_p, (d) C against phi on the loading branch, one curve per
-  mu; (c) the scaled pressure p phi_J/(C phi) against -eps_v = ln(phi/phi_J).
+  mu; (c) the scaled pressure p phi_J/(C phi) against -eps_v = ln(phi/phi_J), with phi_J by
+  the energy criterion, or extrapolated (p -> 0) where the run never met it.
 * ``fig12_2.png``: (a) E_k/E_p and (b) C against p in the window, one curve per mu;
   (c) contacts gained (GC, red) and lost (LC, blue) between snapshots on top of C (violet),
   frames A and B around the largest event; (d) the particles that gained (red) and lost
@@ -92,8 +93,8 @@ def figure_12_1(analyses: Sequence[RunAnalysis], path: Path) -> Path:
         ax[0, 0].plot(ld["phi"], ld["p"], "-", lw=1, color=c, label=lab)
         ax[0, 1].plot(ld["phi"], ld["ek_ep"], "-", lw=0.8, color=c, label=lab)
         ax[1, 1].plot(ld["phi"], ld["z_star"], "-", lw=1, color=c, label=lab)
-        phi_j = a.summary.get("phi_J")
-        if phi_j:
+        phi_j = a.summary.get("phi_J") or a.summary.get("phi_J_extrap")  # (c): see doc
+        if phi_j and 0 < phi_j < 1:
             above = ld[(ld["phi"] > phi_j) & (ld["z_star"] > 0) & (ld["p"] > 0)]
             ax[1, 0].plot(strain(above["phi"], phi_j), scaled_pressure(
                 above["p"], above["phi"], above["z_star"], phi_j), "-", lw=1, color=c,
@@ -233,9 +234,11 @@ def write_table(analyses: Sequence[RunAnalysis], out: Path) -> tuple[Path, Path]
     t = table(list(analyses))
     csv, md = out / "table12_2.csv", out / "table12_2.md"
     t.to_csv(csv, index=False)
-    show = t[["mu", "phi_J", "C_J", "phi_z", "ek_ep_z", "events_window", "run"]].rename(
+    show = t[["mu", "phi_J", "C_J", "phi_z", "ek_ep_z", "events_window", "phi_J_extrap",
+              "strain_rate", "run"]].rename(
         columns={"mu": "μ", "phi_J": "φ_J", "C_J": "C_J", "phi_z": "φ_z",
-                 "ek_ep_z": "E_k/E_p at p_z", "events_window": "events in window"})
+                 "ek_ep_z": "E_k/E_p at p_z", "events_window": "events in window",
+                 "phi_J_extrap": "φ_J (p → 0)", "strain_rate": "window rate"})
     md.write_text(show.to_markdown(index=False, floatfmt=".4g") + "\n")
     return csv, md
 

@@ -317,6 +317,9 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
                 store.flush()
                 st = json.loads(Path(STATE_FILE).read_text())
                 st["status"] = "finished"
+                st["wall_seconds"] = round(float(st.get("wall_seconds", 0.0)) +
+                                           time.perf_counter() - t0, 3)  # summed over resumes
+                st["steps_run"] = int(st.get("steps_run", 0)) + steps
                 _write_json(Path(STATE_FILE), st)
         finally:
             lmp.close()

@@ -129,7 +129,7 @@ def time_liggghts(folder: Path, deck_file: Path, warm: int, steps: int, ranks: i
 
 
 def _lmpflow_wall(folder: Path, steps: int, ranks: int, sets: list[str]) -> tuple[int, float]:
-    restart = folder / "run" / checkpoint_path("jammed")
+    restart = (folder / "run" / checkpoint_path("jammed")).resolve()
     phi0 = float(json.loads(restart.with_suffix(".json").read_text())["phi"])
     target = phi0 * math.exp(RATE * 0.0037 * (steps + 0.5))
     raw = {"name": "speed", "output": {"sample_every": 1000, "checkpoint_every": 0},
@@ -172,6 +172,8 @@ def _variants(folder: Path, n: int, warm: int, steps: int) -> dict[str, Any]:
         "lmp, pair newton on": lambda: time_lmp(folder, peer_deck(newton=True), warm, steps),
         "lmp, skin 0.1": lambda: time_lmp(folder, peer_deck(skin=0.1), warm, steps),
         "lmp, skin 0.6": lambda: time_lmp(folder, peer_deck(skin=0.6), warm, steps),
+        "lmp, pair newton on, skin 0.1 (lmpflow's settings)": lambda: time_lmp(
+            folder, peer_deck(newton=True, skin=0.1), warm, steps),
         "lmp, 2 OpenMP threads": lambda: time_lmp(folder, peer_deck(omp=2), warm, steps, omp=2),
         "lmp, 2 MPI ranks": lambda: time_lmp(folder, peer_deck(), warm, steps, ranks=2),
         "lmp, 2 MPI ranks, pair newton on": lambda: time_lmp(folder, peer_deck(newton=True),

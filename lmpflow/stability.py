@@ -223,7 +223,9 @@ def markdown(res: dict[str, pd.DataFrame]) -> str:
     def table(df: pd.DataFrame, cols: list[str]) -> str:
         return df[cols].to_markdown(index=False, floatfmt=".3g")
 
-    first = {k: _first_bad(v) for k, v in res.items()}
+    first = {k: _first_bad(v) for k, v in res.items() if k != "damping"}
+    for term, g in res["damping"].groupby("term"):
+        first[term] = _first_bad(g)
     lines = [
         "## Stability map", "",
         f"Produced by `lmpflow bench stability` (N = {STABILITY_N} packing at phi ~ 0.66; "

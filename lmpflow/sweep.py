@@ -20,8 +20,9 @@ Each run's scene is cut at its last ``restart`` stage. The *prepare* stage group
 before it: gas, compression to p_z, checkpoint, further loading) has identity
 ``sha256(version, material, particles, integration, output, stages)``; the *branch* (the
 restart and what follows) has ``sha256(prepare id, its material/integration/output, its
-stages)``. Folders are ``STORE/<id>`` (default ``STORE`` = ``store/`` beside ``DIR``, shared
-by the studies run there) and ``DIR/runs/<id>``: an identity whose folder
+stages)``. Both live in ``STORE/<id>`` (default ``STORE`` = ``store/`` beside ``DIR``, shared
+by the studies run there; ``DIR/runs/<id>`` are links to the study's branches): an identity
+whose folder
 holds a finished run is not recomputed; an unfinished one is resumed from its last
 checkpoint. A change of a key listed in ``reuse_prepared`` is applied to the branch only, so
 the branch starts from the packing prepared with the base value (the chapter does this for
@@ -129,6 +130,7 @@ def estimate_steps(scene: dict[str, Any], phi0: float | None = None) -> float:
     dt = scene.get("integration", {}).get("dt", 0.0037)
     phi = phi0
     total = 0.0
+    saved: dict[str, float | None] = {}
     for s in scene["stages"]:
         if s["type"] == "generate":
             phi = s.get("phi", 0.1)
@@ -140,6 +142,10 @@ def estimate_steps(scene: dict[str, Any], phi0: float | None = None) -> float:
             phi = max(start, target)
         elif s["type"] == "relax":
             total += s.get("max_steps", 100_000)
+        elif s["type"] == "checkpoint":
+            saved[s["name"]] = phi
+        elif s["type"] == "restart" and s.get("checkpoint") in saved:
+            phi = saved[s["checkpoint"]]
     return total
 
 
@@ -164,8 +170,8 @@ def load_spec(path: str | Path) -> dict[str, Any]:
 def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = None) -> Sweep:
     """All jobs of a sweep, validated before any work starts (ConfigError on bad input).
 
-    Prepare stage groups live in ``store`` (default: ``store/`` beside ``out``), so that
-    studies run into sibling folders share them; branches live in ``out/runs``.
+    Prepares and branches live in ``store`` (default: ``store/`` beside ``out``), so that
+    studies run into sibling folders share them; ``out/runs`` links to the branches.
     """
     allowed = {"name", "base", "set", "mode", "axes", "execution", "reuse_prepared", "_dir",
                "description"}
@@ -235,7 +241,7 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
         leaf_scene["name"] = f"{spec.get('name', 'sweep')}-{bid[:8]}"
         if bid not in jobs:
             phi_start = min(0.64 + _until_p_before(prep_scene, restart) / 0.45, 0.95)
-            jobs[bid] = Job(bid, "branch", out / "runs" / bid, leaf_scene, combo, parent=pid,
+            jobs[bid] = Job(bid, "branch", store / bid, leaf_scene, combo, parent=pid,
                             est_steps=estimate_steps(leaf_scene, phi_start))
             jobs[pid].children.append(bid)
             leaves.append(bid)
@@ -264,6 +270,9 @@ def refresh_status(sw: Sweep) -> None:
     for j in sw.jobs.values():
         s = run_status(j.folder)
         j.status = "cached" if s == "done" else s
+        if s == "done":  # the wall time it took when it ran
+            j.wall = float(json.loads((j.folder / "state.json").read_text()).get(
+                "wall_seconds", 0.0))
 
 
 def tree(sw: Sweep) -> str:
@@ -371,8 +380,13 @@ class _Executor:
 def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
     """Run every job not cached: prepares first, each branch as soon as its prepare is done."""
     sw.out.mkdir(parents=True, exist_ok=True)
+    (sw.out / "runs").mkdir(exist_ok=True)
     for j in sw.jobs.values():
         j.folder.parent.mkdir(parents=True, exist_ok=True)
+        if j.kind == "branch":  # the study's own view of its branches
+            link = sw.out / "runs" / j.id
+            if not link.exists():
+                link.symlink_to(os.path.relpath(j.folder, link.parent))
         if j.status != "cached":
             (j.folder.parent / f"{j.id}.json").write_text(json.dumps(j.scene, indent=1))
     ranks = int(sw.execution.get("ranks", 1))
@@ -450,7 +464,7 @@ def _save(sw: Sweep) -> None:
             "jobs": {j.id: {"kind": j.kind, "folder": os.path.relpath(j.folder, sw.out),
                             "params": j.params, "parent": j.parent, "status": j.status,
                             "reason": j.reason, "wall_seconds": round(j.wall, 2)
-                            if j.status in ("done", "failed") else None,
+                            if j.status in ("done", "failed", "cached") else None,
                             "est_steps": j.est_steps}
                      for j in sw.jobs.values()}}
     tmp = sw.out / "sweep.json.tmp"

@@ -47,14 +47,19 @@ def _frame(rows):
 
 
 def test_presets_are_the_cheapest_settings_inside_their_tolerances():
+    """fast: phi_z within 1e-3 (and a phi_J); balanced: also phi_J within 0.015; accurate:
+    phi_J within 0.01 and C_J within 0.1 (else the reference)."""
     df = _frame([["reference", 100.0, 0.0, 0.0, 0.0, 0.002, 0.03],
-                 ["a", 10.0, 0.006, 0.05, 0.002, 0, 0],
-                 ["b", 3.0, 0.02, 0.3, 0.008, 0, 0],
-                 ["c", 1.0, math.inf, math.inf, 0.03, 0, 0],
-                 ["d", 30.0, 0.001, 0.02, 0.001, 0, 0]])
-    assert accuracy.pick_presets(df) == {"fast": "b", "balanced": "a", "accurate": "d"}
+                 ["a", 10.0, 0.006, 0.05, 0.0005, 0, 0],
+                 ["b", 3.0, 0.02, 0.3, 0.0008, 0, 0],
+                 ["c", 1.0, math.inf, math.inf, 0.0003, 0, 0],
+                 ["d", 30.0, 0.001, 0.02, 0.0001, 0, 0],
+                 ["e", 5.0, 0.012, 0.2, 0.0009, 0, 0]])
+    assert accuracy.pick_presets(df) == {"fast": "b", "balanced": "e", "accurate": "a"}
+    assert accuracy.pick_presets(df[df["setting"] != "a"].iloc[:-1])["accurate"] == "d"
+    assert accuracy.pick_presets(df[~df["setting"].isin(["a", "d"])])["accurate"] == "reference"
     front = accuracy.pareto(df[np.isfinite(df["err_phi_J"])])
-    assert list(front.sort_values("atom_steps")["setting"]) == ["b", "a", "d", "reference"]
+    assert list(front.sort_values("atom_steps")["setting"]) == ["b", "e", "a", "d", "reference"]
 
 
 def test_accuracy_spec_pairs_every_setting_with_every_seed():

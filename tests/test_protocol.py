@@ -97,7 +97,7 @@ def test_restart_branch_matches_uninterrupted_run(tmp_path):
     runner.run(s, tmp_path / "r", progress=False)
     df = store.read_series(tmp_path / "r")
     a, b = df[df["stage"] == 4].reset_index(), df[df["stage"] == 6].reset_index()
-    assert len(a) == len(b) == 6
+    assert len(a) == len(b) == 7  # multiples of 500 in 3000 steps, and the stage end
     assert (b["branch"] == 1).all() and (a["branch"] == 0).all()
     np.testing.assert_array_equal(a["step"], b["step"])
     # first sample after the restart: same contacts, same pressure (no zero-cutoff trap)

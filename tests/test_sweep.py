@@ -87,11 +87,12 @@ def tiny_sweep(tmp_path_factory):
 
 
 def test_a_second_invocation_recomputes_nothing(tiny_sweep):
-    mtimes = {p: p.stat().st_mtime for p in tiny_sweep.rglob("observables.h5")}
-    assert len(mtimes) == 6
+    root = tiny_sweep.parent  # the branches, and the prepares in the sibling store/
+    mtimes = {p: p.stat().st_mtime for p in root.rglob("observables.h5")}
+    assert len(mtimes) == 6 and len(list((root / "store").iterdir())) >= 2
     res = CliRunner().invoke(cli.main, ["sweep", "tiny", "--out", str(tiny_sweep)])
     assert res.exit_code == 0 and "6 cached" in res.output
-    assert {p: p.stat().st_mtime for p in tiny_sweep.rglob("observables.h5")} == mtimes
+    assert {p: p.stat().st_mtime for p in root.rglob("observables.h5")} == mtimes
     dry = CliRunner().invoke(cli.main, ["sweep", "tiny", "--out", str(tiny_sweep), "--dry-run"])
     assert dry.output.count("[cached]") == 6
 
