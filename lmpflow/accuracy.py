@@ -198,7 +198,9 @@ def run(out: str | Path, seeds: tuple[int, ...] = (1, 2, 3),
 
 
 def pareto_plot(df: pd.DataFrame, path: str | Path) -> Path:
-    """Cost (atom-steps per seed) against the error on phi_J and on C_J, front highlighted."""
+    """Cost (atom-steps per seed) against the errors on phi_J, C_J and phi_z: the Pareto
+    front, the issue's tolerances and the statistical floor (the reference, at zero error by
+    definition, is drawn at 1e-5)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -215,6 +217,11 @@ def pareto_plot(df: pd.DataFrame, path: str | Path) -> Path:
         ax.step(front["atom_steps"], front[err].clip(lower=1e-5), where="post",
                 color="tab:red", lw=1, label="Pareto front")
         ax.axhline(tol, ls="--", color="k", lw=0.8, label=f"tolerance {tol:g}")
+        se = "se_" + err[4:]
+        if se in df:
+            floor = float(df.loc[df["setting"] == "reference", se].iloc[0])
+            ax.axhline(floor, ls=":", color="grey", lw=1,
+                       label=f"statistical floor (seed s.e. {floor:.2g})")
         ax.set(xscale="log", yscale="log", xlabel="cost [atom-steps per run]",
                ylabel=f"|{err[4:]} - reference|")
         ax.legend(fontsize=7)
