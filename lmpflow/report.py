@@ -11,6 +11,8 @@
   curve per value of strain rate, k_t/k_n, gamma_n (with zoom-ins on the largest event) and
   gamma_t/gamma_n, coloured in the captions' order: red, grey, blue, green, brown, orange.
 * ``table12_2.csv`` / ``.md``: mu, phi_J, C_J, phi_z, E_k/E_p at p_z, events in the window.
+* ``events.csv`` (every event of every run) and ``events_per_window.csv`` (event counts in
+  8 pressure bins of the window, one column per run).
 
 In every E_k/E_p panel the detected baseline is drawn dashed, event peaks are marked with a
 triangle and undershoots are shaded, so that a reader sees what the detector counted.
@@ -23,12 +25,14 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
+import pandas as pd
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from .analyse import WINDOW_WIDTH, RunAnalysis, changed_positions, table
 from .jamming import scaled_pressure, strain
+from .transitions import counts_per_window
 
 CAPTION_COLOURS = ("tab:red", "tab:grey", "tab:blue", "tab:green", "tab:brown", "tab:orange",
                    "tab:purple", "tab:olive")
@@ -253,11 +257,16 @@ def write_report(analyses: Sequence[RunAnalysis], out: str | Path) -> list[Path]
         paths.append(figure_parameter(analyses, key, fmt, out / f"{name}.png",
                                       zoom=name == "fig12_5"))
     paths.extend(write_table(analyses, out))
+    p_z = _p_z(analyses)
+    edges = np.linspace(p_z, p_z + WINDOW_WIDTH, 9)
+    counts = pd.DataFrame({"p_lo": edges[:-1], "p_hi": edges[1:]})
+    for a in analyses:
+        counts[a.label] = counts_per_window(a.events, edges) if len(a.events) else 0
+    counts.to_csv(out / "events_per_window.csv", index=False)
+    paths.append(out / "events_per_window.csv")
     events = [a.events.assign(run=a.label, mu=a.params["mu"]) for a in analyses
               if len(a.events)]
     if events:
-        import pandas as pd
-
         ev_path = out / "events.csv"
         pd.concat(events, ignore_index=True).to_csv(ev_path, index=False)
         paths.append(ev_path)

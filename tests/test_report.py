@@ -86,7 +86,8 @@ def test_report_writes_every_figure_and_table(small_run, tmp_path):
                                         str(tmp_path / "rep")])
     assert res.exit_code == 0, res.output
     names = {p.name for p in (tmp_path / "rep").iterdir()}
-    assert {f"fig12_{k}.png" for k in range(1, 7)} | {"table12_2.csv", "table12_2.md"} <= names
+    assert {f"fig12_{k}.png" for k in range(1, 7)} | {"table12_2.csv", "table12_2.md",
+                                                    "events_per_window.csv"} <= names
     for k in range(1, 7):
         assert (tmp_path / "rep" / f"fig12_{k}.png").stat().st_size > 20_000
     table = (tmp_path / "rep" / "table12_2.md").read_text()
