@@ -92,6 +92,9 @@ class Transitions:
 def _running_median(y: np.ndarray, mask: np.ndarray, window: int) -> np.ndarray:
     s = pd.Series(np.where(mask, y, np.nan))
     med = s.rolling(window, center=True, min_periods=max(3, window // 5)).median()
+    if med.isna().all():  # too few unmasked samples for any window: one flat level
+        kept = y[mask] if mask.any() else y
+        return np.full(len(y), float(np.nanmedian(kept)))
     return med.interpolate(limit_direction="both").to_numpy()
 
 
