@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
+import matplotlib.ticker
 import numpy as np
 import pandas as pd
 
@@ -229,7 +230,10 @@ def _zoom(ax: plt.Axes, runs: list[RunAnalysis]) -> None:
         return
     rate = best["decay_rate_p"]
     span = 12.0 / rate if np.isfinite(rate) and rate > 0 else 0.3 * WINDOW_WIDTH
-    ax.set_xlim(best["p_onset"] - 0.1 * span, best["p_onset"] + span)
+    lo, hi = ax.get_xlim()  # the window
+    left = max(lo, best["p_onset"] - 0.1 * span)
+    ax.set_xlim(left, min(hi, left + 1.1 * span))
+    ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
     ax.set_title(ax.get_title() + " (zoom)")
 
 
