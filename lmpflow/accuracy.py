@@ -152,6 +152,7 @@ def evaluate(sweep_dir: str | Path, settings: tuple[Setting, ...] = SETTINGS) ->
 
 
 def ref_runs_pz(runs: list[dict[str, Any]]) -> float:
+    """p_z of the reference runs (the window's lower edge)."""
     return next(float(r["a"].summary["p_z"]) for r in runs if r["label"] == "reference")
 
 

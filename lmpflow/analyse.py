@@ -74,6 +74,7 @@ def window_rows(df: pd.DataFrame, cfg: dict[str, Any], p_z: float) -> pd.DataFra
 
 
 def run_params(cfg: dict[str, Any]) -> dict[str, float]:
+    """The parameters the report groups and colours by (window rate: its first stage)."""
     m, st = cfg["material"], _stages(cfg)
     idx = window_stage_indices(cfg)
     rate = st[idx[0]]["strain_rate"] if idx else next(
@@ -85,6 +86,7 @@ def run_params(cfg: dict[str, Any]) -> dict[str, float]:
 
 
 def min_contacts(cfg: dict[str, Any]) -> int:
+    """Rattler rule of a stored config (as :attr:`Scene.rattler_min_contacts`)."""
     explicit = cfg.get("output", {}).get("rattler_min_contacts")
     return int(explicit) if explicit else (4 if cfg["material"]["mu"] == 0 else 2)
 

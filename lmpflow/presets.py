@@ -19,16 +19,19 @@ CHAPTER_DT = 0.0037
 
 
 def preset_dir() -> Path:
+    """``inputs/presets`` (inside the wheel: ``lmpflow/inputs/presets``)."""
     from .templates import inputs_dir
 
     return inputs_dir() / "presets"
 
 
 def names() -> list[str]:
+    """Shipped preset names."""
     return sorted(p.stem for p in preset_dir().glob("*.toml"))
 
 
 def read(name: str) -> dict[str, Any]:
+    """The preset file as a dict; ConfigError naming the allowed presets if unknown."""
     path = preset_dir() / f"{name}.toml"
     if not path.exists():
         raise ConfigError(f"preset {name!r}: unknown; allowed: {names()}")

@@ -89,6 +89,7 @@ def _p_z(analyses: Sequence[RunAnalysis]) -> float:
 
 
 def figure_12_1(analyses: Sequence[RunAnalysis], path: Path) -> Path:
+    """Figure 12.1 (a-d) from the loading branches (see module doc)."""
     mus = _mus(analyses)
     p_z = _p_z(analyses)
     fig, ax = plt.subplots(2, 2, figsize=(10, 8), constrained_layout=True)
@@ -125,6 +126,7 @@ def _event_run(analyses: Sequence[RunAnalysis]) -> RunAnalysis:
 
 
 def figure_12_2(analyses: Sequence[RunAnalysis], path: Path) -> Path:
+    """Figure 12.2 (a-d) from the windows and snapshots (see module doc)."""
     mus = _mus(analyses)
     p_z = _p_z(analyses)
     fig = plt.figure(figsize=(11, 8.5), constrained_layout=True)

@@ -110,10 +110,12 @@ def time_lmp(folder: Path, deck: str, warm: int, steps: int, ranks: int = 1,
 
 
 def session_env() -> dict[str, str]:
+    """Environment for the timed executables (this process's)."""
     return dict(os.environ)
 
 
 def liggghts_available() -> str | None:
+    """Path of the ``liggghts`` executable, or None."""
     return shutil.which("liggghts")
 
 

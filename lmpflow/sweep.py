@@ -150,6 +150,7 @@ def estimate_steps(scene: dict[str, Any], phi0: float | None = None) -> float:
 
 
 def load_spec(path: str | Path) -> dict[str, Any]:
+    """Read a sweep TOML (a path, or a shipped name from ``inputs/sweeps``)."""
     path = Path(path)
     if not path.exists():
         from .templates import inputs_dir
@@ -267,6 +268,7 @@ def run_status(folder: Path) -> str:
 
 
 def refresh_status(sw: Sweep) -> None:
+    """Set each job's status (and, when finished, its wall time) from its folder."""
     for j in sw.jobs.values():
         s = run_status(j.folder)
         j.status = "cached" if s == "done" else s
