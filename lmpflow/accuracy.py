@@ -249,19 +249,35 @@ def markdown(df: pd.DataFrame, presets: dict[str, str], chapter_steps: float) ->
              "![Pareto front](benchmarks/accuracy_pareto.png)", "", "Presets (`lmpflow run CONFIG "
              "--preset NAME`), picked from this table by `lmpflow.accuracy.pick_presets`:", "",
              "| preset | setting | err φ_J | err C_J | err φ_z | cost vs reference | "
-             "steps of the `chapter` config with it, vs without |",
-             "|---|---|---|---|---|---|---|"]
+             "steps of the `chapter` config with it, vs without | Table 12.2 quantities at "
+             "N = 4096 (loading to p_z), serial |",
+             "|---|---|---|---|---|---|---|---|"]
+    def hours(name: str | None) -> str:
+        return f"{preset_steps(name, 'pz') * 4096 / ATOM_STEPS_PER_SECOND_4096 / 3600:.3g} h"
+
     for name, label in presets.items():
         r = df[df["setting"] == label].iloc[0]
         lines.append(f"| {name} | {label} | {r['err_phi_J']:.3g} | {r['err_C_J']:.3g} | "
                      f"{r['err_phi_z']:.3g} | {r['cost_vs_reference']:.3g} | "
-                     f"{preset_steps(name) / chapter_steps:.3g} |")
+                     f"{preset_steps(name) / chapter_steps:.3g} | {hours(name)} |")
+    lines += ["", f"The `chapter` config as shipped needs {hours(None)} for the same loading "
+              "(serial, at the 969 steps/s measured by `lmpflow bench speed`; 2 ranks are 1.8x "
+              "faster). Presets leave the window rate alone: it is the studied variable "
+              "(Figure 12.3), and at the chapter's 1e-8 the window dominates a full run."]
     return "\n".join(lines + [""])
 
 
-def preset_steps(name: str) -> float:
-    """Estimated steps of the ``chapter`` config with preset ``name`` applied."""
+def preset_steps(name: str | None, until: str | None = None) -> float:
+    """Estimated steps of the ``chapter`` config with preset ``name`` applied (None: as
+    shipped), over all its stages or those before the stage named ``until``."""
     from .config import load
 
-    scene = load("chapter", preset=name)
-    return sweep.estimate_steps(scene.to_dict())
+    raw = load("chapter", preset=name).to_dict()
+    if until is not None:
+        names = [st["name"] for st in raw["stages"]]
+        raw["stages"] = raw["stages"][:names.index(until)]
+    return sweep.estimate_steps(raw)
+
+
+#: lmpflow's serial throughput at N = 4096 measured by ``lmpflow bench speed`` (969 steps/s).
+ATOM_STEPS_PER_SECOND_4096 = 969 * 4096

@@ -1,7 +1,8 @@
 """Presets: cost/accuracy trade-offs picked from ``lmpflow bench accuracy`` (BENCHMARKS.md).
 
 A preset file ``inputs/presets/NAME.toml`` holds a ``dt_factor`` (the time step as a multiple
-of the chapter's 0.0037) and ``[rates]``, the true volumetric strain rate of stages by name.
+of the chapter's 0.0037), ``[rates]``, the true volumetric strain rate of stages by name, and
+``[stages.NAME]`` tables of other stage keys (the relaxation the bench used).
 :func:`overrides` turns it into ``--set`` overrides for a config: rates apply to the stages
 the config has (``load``, ``approach``, ...) and are ignored for the others. User overrides
 given with ``--set`` are applied after the preset.
@@ -9,6 +10,7 @@ given with ``--set`` are applied after the preset.
 
 from __future__ import annotations
 
+import json
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -45,4 +47,7 @@ def overrides(name: str, stage_names: list[str] | None = None) -> list[str]:
     for stage, rate in p.get("rates", {}).items():
         if stage_names is None or stage in stage_names:
             out.append(f"stages.{stage}.strain_rate={float(rate)!r}")
+    for stage, keys in p.get("stages", {}).items():
+        if stage_names is None or stage in stage_names:
+            out += [f"stages.{stage}.{k}={json.dumps(v)}" for k, v in keys.items()]
     return out
