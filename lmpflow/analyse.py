@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from . import network
+from .config import rattler_rule
 from .store import read_attrs, read_radii, read_series, read_snapshot, snapshot_count
 from .summary import default_p_z, loading_branch, summarize
 from .transitions import Detector, Transitions, detect
@@ -87,8 +88,7 @@ def run_params(cfg: dict[str, Any]) -> dict[str, float]:
 
 def min_contacts(cfg: dict[str, Any]) -> int:
     """Rattler rule of a stored config (as :attr:`Scene.rattler_min_contacts`)."""
-    explicit = cfg.get("output", {}).get("rattler_min_contacts")
-    return int(explicit) if explicit else (4 if cfg["material"]["mu"] == 0 else 2)
+    return rattler_rule(cfg["material"]["mu"], cfg.get("output", {}).get("rattler_min_contacts"))
 
 
 def bracket(net: pd.DataFrame, step_a: int, step_b: int, branch: int) -> tuple[int, int] | None:
@@ -111,9 +111,8 @@ def event_contacts(run_dir: Path, net: pd.DataFrame, events: pd.DataFrame,
         br = bracket(net, int(row["step_onset"]), int(row["step_settled"]), branch)
         if br is None:
             continue
-        a, b = (read_snapshot(run_dir, i) for i in br)
-        g, lo = network.changes(network.pair_keys(a["id1"], a["id2"]),
-                                network.pair_keys(b["id1"], b["id2"]))
+        g, lo = network.snapshot_changes(*(read_snapshot(run_dir, i, ("id1", "id2"))
+                                           for i in br))
         ev.loc[k, ["snap_a", "snap_b", "gained", "lost"]] = [br[0], br[1], len(g), len(lo)]
     return ev
 
@@ -171,12 +170,11 @@ def changed_positions(run_dir: str | Path, snap_a: int, snap_b: int
 
     None when the run stored no positions (runs made before lmpflow 0.2).
     """
-    a, b = read_snapshot(run_dir, snap_a), read_snapshot(run_dir, snap_b)
+    a, b = read_snapshot(run_dir, snap_a, ("id1", "id2")), read_snapshot(run_dir, snap_b)
     if "x" not in b:
         return None
     r = read_radii(run_dir)
-    g, lo = network.changes(network.pair_keys(a["id1"], a["id2"]),
-                            network.pair_keys(b["id1"], b["id2"]))
+    g, lo = network.snapshot_changes(a, b)
     gc, lc = network.changed_particles(g, lo, len(b["x"]))
     return b["x"], (r if r is not None else np.ones(len(b["x"]))), gc, lc
 

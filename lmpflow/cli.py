@@ -282,7 +282,7 @@ def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, 
             click.echo(f"lmpflow: --{key} = {value!r}: must be > 0", err=True)
             sys.exit(2)
     try:
-        df = analyze_dump(dump, kn=kn, density=density, min_contacts=4 if mu == 0 else 2,
+        df = analyze_dump(dump, kn=kn, density=density, min_contacts=config.rattler_rule(mu),
                           dt=dt)
         if log is not None:
             df = df.merge(read_log(log), how="left", left_on="step", right_on="Step")

@@ -244,8 +244,7 @@ class Scene(_Model):
     @property
     def rattler_min_contacts(self) -> int:
         """Contacts a particle needs not to be a rattler (see :mod:`lmpflow.observe`)."""
-        chosen = self.output.rattler_min_contacts
-        return chosen if chosen is not None else (4 if self.material.mu == 0 else 2)
+        return rattler_rule(self.material.mu, self.output.rattler_min_contacts)
 
     def stage(self, name: str) -> Stage:
         for s in self.stages:
@@ -258,6 +257,11 @@ class Scene(_Model):
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True)
+
+
+def rattler_rule(mu: float, chosen: int | None = None) -> int:
+    """Minimum contacts of a non-rattler: ``chosen``, else d+1 = 4 if mu = 0, else 2."""
+    return int(chosen) if chosen else (4 if mu == 0 else 2)
 
 
 def restart_metadata(path: str) -> dict[str, Any]:
@@ -304,6 +308,11 @@ def _parse_value(text: str) -> Any:
         return text
 
 
+def stage_names(raw: dict[str, Any]) -> list[str]:
+    """Names of a raw config's stages (a stage without a name goes by its type)."""
+    return [s.get("name", s.get("type")) for s in raw.get("stages", [])]
+
+
 def apply_overrides(raw: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
     """Apply ``key=value`` overrides (TOML values); ``stages.NAME.key`` addresses a stage."""
     raw = json.loads(json.dumps(raw))
@@ -317,7 +326,7 @@ def apply_overrides(raw: dict[str, Any], overrides: list[str]) -> dict[str, Any]
         if parts[0] == "stages":
             if len(parts) < 3:
                 raise ConfigError(f"override {key!r}: expected stages.NAME.key")
-            names = [s.get("name", s.get("type")) for s in raw.get("stages", [])]
+            names = stage_names(raw)
             if parts[1] not in names:
                 raise ConfigError(f"override {key!r}: no stage named {parts[1]!r}; "
                                   f"allowed: {names}")
@@ -361,6 +370,17 @@ def load(config: str | Path, overrides: list[str] | None = None,
          preset: str | None = None) -> Scene:
     """Read a TOML (or scene JSON) config, a path or a shipped name; apply a preset
     (:mod:`lmpflow.presets`), then the overrides; validate."""
+    raw = read_raw(config)
+    if preset is not None:
+        from .presets import overrides as preset_overrides
+
+        raw = apply_overrides(raw, preset_overrides(preset, stage_names(raw)))
+    return from_dict(apply_overrides(raw, overrides or []))
+
+
+def read_raw(config: str | Path) -> dict[str, Any]:
+    """The unvalidated mapping of a TOML (or scene JSON) config, a path or a shipped name,
+    with relative restart paths resolved against the file's folder."""
     path = resolve_path(config)
     try:
         text = path.read_text()
@@ -368,13 +388,7 @@ def load(config: str | Path, overrides: list[str] | None = None,
     except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
         raise ConfigError(f"{path}: not valid {path.suffix.lstrip('.').upper() or 'TOML'}: "
                           f"{err}") from None
-    raw = _resolve_relative(raw, path.parent)
-    if preset is not None:
-        from .presets import overrides as preset_overrides
-
-        names = [s.get("name", s.get("type")) for s in raw.get("stages", [])]
-        raw = apply_overrides(raw, preset_overrides(preset, names))
-    return from_dict(apply_overrides(raw, overrides or []))
+    return _resolve_relative(raw, path.parent)
 
 
 def _resolve_relative(raw: dict[str, Any], base: Path) -> dict[str, Any]:

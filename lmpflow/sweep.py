@@ -52,7 +52,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
-from .config import ConfigError, apply_overrides, from_dict, resolve_path
+from .config import ConfigError, apply_overrides, from_dict, read_raw
 from .deck import checkpoint_path
 
 log = logging.getLogger("lmpflow.sweep")
@@ -182,9 +182,8 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
     out = Path(out).resolve()
     store = Path(store).resolve() if store else out.parent / "store"
     base_ref = spec.get("base", "default")
-    base_path = Path(spec.get("_dir", ".")) / base_ref
-    base_path = base_path if base_path.exists() else resolve_path(base_ref)
-    base = tomllib.loads(base_path.read_text())
+    beside = Path(spec.get("_dir", ".")) / base_ref  # a path relative to the sweep file
+    base = read_raw(beside if beside.exists() else base_ref)
     common = list(spec.get("set", []))
     axes = {k: (v if isinstance(v, list) else [v]) for k, v in spec.get("axes", {}).items()}
     reuse = list(spec.get("reuse_prepared", []))
