@@ -43,6 +43,11 @@ def changes(before: np.ndarray, after: np.ndarray) -> tuple[np.ndarray, np.ndarr
             np.setdiff1d(before, after, assume_unique=True))
 
 
+def snapshot_changes(a: dict[str, Any], b: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """(gained, lost) keys from snapshot ``a`` to snapshot ``b`` (dicts with id1, id2)."""
+    return changes(pair_keys(a["id1"], a["id2"]), pair_keys(b["id1"], b["id2"]))
+
+
 def changed_particles(gained: np.ndarray, lost: np.ndarray,
                       n_atoms: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-particle counts (index = id - 1) of contacts gained and lost."""

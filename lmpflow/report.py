@@ -33,7 +33,7 @@ import matplotlib.pyplot as plt
 
 from .analyse import WINDOW_WIDTH, RunAnalysis, changed_positions, table
 from .jamming import scaled_pressure, strain
-from .transitions import counts_per_window
+from .transitions import counted, counts_per_window, largest
 
 CAPTION_COLOURS = ("tab:red", "tab:grey", "tab:blue", "tab:green", "tab:brown", "tab:orange",
                    "tab:purple", "tab:olive")
@@ -69,8 +69,7 @@ def draw_ek_ep(ax: plt.Axes, a: RunAnalysis, colour: str, label: str,
     if not annotate:
         return
     ax.plot(xs, a.transitions.baseline, "--", lw=0.9, color="k", alpha=0.6)
-    ev = a.events[~a.events["initial"].astype(bool)] if len(a.events) else a.events
-    for _, e in ev.iterrows():
+    for _, e in counted(a.events).iterrows():
         k = int(e["peak"])
         ax.plot(xs[k], w["ek_ep"].iloc[k], "v", color=colour, ms=6, mec="k", mew=0.5)
         if bool(e["undershoot"]):
@@ -155,10 +154,8 @@ def figure_12_2(analyses: Sequence[RunAnalysis], path: Path) -> Path:
         tw.plot(nb["p"], nb["z_star"], "-", color=VIOLET, lw=1)
         tw.set_ylabel("$C$", color=VIOLET)
         ax_c.set_xlim(p_z, p_z + WINDOW_WIDTH)
-        ev = a.events.dropna(subset=["snap_a"]) if "snap_a" in a.events else a.events.iloc[0:0]
-        ev = ev[~ev["initial"].astype(bool)]
-        if len(ev):
-            e = ev.loc[ev["peak_ratio"].idxmax()]
+        e = largest(a.events.dropna(subset=["snap_a"])) if "snap_a" in a.events else None
+        if e is not None:
             ia, ib = int(e["snap_a"]), int(e["snap_b"])
             for i, name in ((ia, "A"), (ib, "B")):
                 ax_c.axvline(net.loc[i, "p"], color="k", lw=0.6, ls="--")
@@ -221,13 +218,7 @@ def figure_parameter(analyses: Sequence[RunAnalysis], key: str, fmt: str, path: 
 
 def _zoom(ax: plt.Axes, runs: list[RunAnalysis]) -> None:
     """Zoom on the largest event of these runs: from its onset over a few decay lengths."""
-    best = None
-    for a in runs:
-        ev = a.events[~a.events["initial"].astype(bool)] if len(a.events) else a.events
-        if len(ev):
-            e = ev.loc[ev["peak_ratio"].idxmax()]
-            if best is None or e["peak_ratio"] > best["peak_ratio"]:
-                best = e
+    best = largest(pd.concat([a.events for a in runs], ignore_index=True))
     if best is None:
         return
     rate = best["decay_rate_p"]
@@ -267,7 +258,7 @@ def write_report(analyses: Sequence[RunAnalysis], out: str | Path) -> list[Path]
     edges = np.linspace(p_z, p_z + WINDOW_WIDTH, 9)
     counts = pd.DataFrame({"p_lo": edges[:-1], "p_hi": edges[1:]})
     for a in analyses:
-        counts[a.label] = counts_per_window(a.events, edges) if len(a.events) else 0
+        counts[a.label] = counts_per_window(a.events, edges)
     counts.to_csv(out / "events_per_window.csv", index=False)
     paths.append(out / "events_per_window.csv")
     events = [a.events.assign(run=a.label, mu=a.params["mu"]) for a in analyses

@@ -155,11 +155,13 @@ def snapshot_count(path: str | Path) -> int:
         return len(f["contacts"])
 
 
-def read_snapshot(path: str | Path, index: int) -> dict[str, Any]:
-    """Snapshot number ``index`` (0-based, in step order), all arrays and attrs."""
+def read_snapshot(path: str | Path, index: int, fields: tuple[str, ...] | None = None
+                  ) -> dict[str, Any]:
+    """Snapshot number ``index`` (0-based, in step order): its arrays (all, or ``fields``)
+    and attrs."""
     with h5py.File(_h5(path), "r") as f:
         g = f["contacts"][sorted(f["contacts"])[index]]
-        snap = {n: g[n][:] for n in g}
+        snap = {n: g[n][:] for n in (fields if fields is not None else g) if n in g}
         snap.update({a: g.attrs[a] for a in g.attrs})
         return snap
 

@@ -86,7 +86,7 @@ class Transitions:
 
     @property
     def n_events(self) -> int:
-        return int((~self.events["initial"]).sum()) if len(self.events) else 0
+        return len(counted(self.events))
 
 
 def _running_median(y: np.ndarray, mask: np.ndarray, window: int) -> np.ndarray:
@@ -96,6 +96,17 @@ def _running_median(y: np.ndarray, mask: np.ndarray, window: int) -> np.ndarray:
         kept = y[mask] if mask.any() else y
         return np.full(len(y), float(np.nanmedian(kept)))
     return med.interpolate(limit_direction="both").to_numpy()
+
+
+def _levels(res: np.ndarray, mask: np.ndarray, d: Detector) -> tuple[float, float, float]:
+    """(sigma, end level, undershoot level) in log10 from the unmasked residuals."""
+    sigma = float(1.4826 * np.median(np.abs(res[mask]))) if mask.any() else 0.0
+    return (sigma, max(np.log10(d.end_factor), 2 * sigma),
+            max(np.log10(d.undershoot_factor), 3 * sigma))
+
+
+def _smooth(res: np.ndarray, d: Detector) -> np.ndarray:
+    return pd.Series(res).rolling(d.smooth, center=True, min_periods=1).mean().to_numpy()
 
 
 def _runs(flag: np.ndarray) -> list[tuple[int, int]]:
@@ -127,28 +138,23 @@ def detect(ek_ep: np.ndarray, time: np.ndarray, p: np.ndarray,
     mask = ok.copy()
     sigma = 0.0
     for _ in range(detector.iterations):
-        b = _running_median(y, mask, window)
-        res = y - b
-        sigma = float(1.4826 * np.median(np.abs(res[mask]))) if mask.any() else 0.0
-        hi = max(np.log10(detector.end_factor), 2 * sigma)
-        lo = -max(np.log10(detector.undershoot_factor), 3 * sigma)
-        new = ok & (res < hi) & (res > lo)
+        res = y - _running_median(y, mask, window)
+        _, hi, under = _levels(res, mask, detector)
+        new = ok & (res < hi) & (res > -under)
         for a, z in _runs(res >= hi):  # mask the decay tail of each event too
             new[a:min(n, z + (z - a))] = False
-        sm = pd.Series(res).rolling(detector.smooth, center=True, min_periods=1).mean()
-        for a, z in _runs(sm.to_numpy() < 0):  # and whole undershoots, edges included
-            if sm[a:z].min() < lo:
+        sm = _smooth(res, detector)
+        for a, z in _runs(sm < 0):  # and whole undershoots, edges included
+            if sm[a:z].min() < -under:
                 new[a:z] = False
         if new.sum() < 3 or np.array_equal(new, mask):
             break
         mask = new
     b = _running_median(y, mask, window)
     res = y - b
-    sigma = float(1.4826 * np.median(np.abs(res[mask]))) if mask.any() else 0.0
+    sigma, end, under = _levels(res, mask, detector)
     on = max(np.log10(detector.factor), detector.noise_sigmas * sigma)
-    end = max(np.log10(detector.end_factor), 2 * sigma)
-    under = max(np.log10(detector.undershoot_factor), 3 * sigma)
-    smooth = pd.Series(res).rolling(detector.smooth, center=True, min_periods=1).mean().to_numpy()
+    smooth = _smooth(res, detector)
     runs = [(a, z) for a, z in _runs(res > end) if res[a:z].max() >= on]
     rows = []
     for k, (a, z) in enumerate(runs):
@@ -186,7 +192,17 @@ def detect(ek_ep: np.ndarray, time: np.ndarray, p: np.ndarray,
     return Transitions(10**b, sigma, float(10**on), events)
 
 
+def counted(events: pd.DataFrame) -> pd.DataFrame:
+    """The events that count: all but a transient at the start (``initial``)."""
+    return events[~events["initial"].astype(bool)] if len(events) else events
+
+
+def largest(events: pd.DataFrame) -> pd.Series | None:
+    """The counted event with the highest peak/baseline, or None."""
+    ev = counted(events)
+    return ev.loc[ev["peak_ratio"].idxmax()] if len(ev) else None
+
+
 def counts_per_window(events: pd.DataFrame, edges: np.ndarray) -> np.ndarray:
-    """Number of (non-initial) events with onset pressure in each [edges[i], edges[i+1])."""
-    ev = events[~events["initial"].astype(bool)] if len(events) else events
-    return np.histogram(ev["p_onset"].to_numpy(dtype=float), bins=edges)[0]
+    """Number of counted events with onset pressure in each [edges[i], edges[i+1])."""
+    return np.histogram(counted(events)["p_onset"].to_numpy(dtype=float), bins=edges)[0]
