@@ -32,7 +32,9 @@ import pandas as pd
 from scipy.spatial import cKDTree
 
 from . import network
+from .generate import solid_volume
 from .observe import coordination
+from .physics import sphere_mass
 
 
 @dataclass(frozen=True)
@@ -116,13 +118,13 @@ def frame_row(frame: Frame, *, kn: float, density: float, d: float, min_contacts
     en = 0.5 * kn * float(np.sum(delta**2))
     ek = math.nan
     if frame.v is not None:
-        m = density * 4.0 / 3.0 * math.pi * frame.radius**3
+        m = sphere_mass(frame.radius, density)
         ek = 0.5 * float(np.sum(m * np.einsum("ij,ij->i", frame.v, frame.v)))
     gained = lost = math.nan
     if prev is not None:
         g, lo = network.changes(prev, keys)
         gained, lost = float(len(g)), float(len(lo))
-    row = {"step": frame.step, "phi": float(np.sum(4 / 3 * math.pi * frame.radius**3)) / vol,
+    row = {"step": frame.step, "phi": solid_volume(frame.radius) / vol,
            "p": d / (3 * vol) * float(np.sum(delta * dist)), "ek_trans": ek, "ep_normal": en,
            "ek_ep": ek / en if en > 0 else math.nan, "z": z, "z_star": z_star,
            "n_contacts": len(keys), "n_rattlers": n_rat, "gained": gained, "lost": lost,

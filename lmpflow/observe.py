@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from . import physics
 from .config import Material
 
 #: Series columns, in order, as stored in HDF5 ``/series``.
@@ -61,6 +62,11 @@ class Contacts:
     @property
     def n(self) -> int:
         return len(self.id1)
+
+    @property
+    def max_overlap(self) -> float:
+        """Largest delta / smaller diameter over the contacts (0 without contacts)."""
+        return float(np.max(self.delta / self.dmin)) if self.n else 0.0
 
     @staticmethod
     def concat(parts: list["Contacts"]) -> "Contacts":
@@ -176,7 +182,8 @@ def series_row(*, lmp: Any, contacts: Contacts, material: Material, d: float, v0
         "ep_tangential": et,
         "ek_ep": ek / ep if ep > 0 else (math.inf if ek > 0 else math.nan),
         "z": z, "z_star": z_star, "n_contacts": contacts.n, "n_rattlers": n_rat,
-        "inertial_number": strain_rate * d * math.sqrt(rho / press) if press > 0 else math.nan,
-        "max_overlap": float(np.max(contacts.delta / contacts.dmin)) if contacts.n else 0.0,
+        "inertial_number": (physics.inertial_number(strain_rate, d, rho, press * d / material.kn,
+                                                    material.kn) if press > 0 else math.nan),
+        "max_overlap": contacts.max_overlap,
         "stage": stage, "branch": branch,
     }

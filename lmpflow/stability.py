@@ -32,9 +32,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import physics, session
+from . import generate, physics, session
 from .config import Scene, from_dict
-from .deck import checkpoint_path, model_context, render_deck
+from .deck import checkpoint_path, model_context
 from .observe import local_contacts
 from .templates import render
 
@@ -45,7 +45,7 @@ QUASI_STATIC_I = 1e-3
 STABILITY_N = 200
 
 
-def packing(folder: Path, n: int = 200, seed: int = 7) -> tuple[Scene, Path]:
+def packing(folder: Path, n: int = STABILITY_N, seed: int = 7) -> tuple[Scene, Path]:
     """The base scene and a restart file of its dense packing (made once per folder)."""
     from .runner import run
 
@@ -64,7 +64,7 @@ def packing(folder: Path, n: int = 200, seed: int = 7) -> tuple[Scene, Path]:
 
 
 def _open(scene: Scene, restart: Path, **ctx_changes: Any) -> Any:
-    ctx = model_context(scene, render_deck(scene).vsolid)
+    ctx = model_context(scene, generate.solid_volume(generate.radii(scene.particles)))
     ctx.update(ctx_changes)
     ctx["frictional"] = ctx["mu"] > 0
     lmp = session.open_lammps(None)
@@ -80,8 +80,7 @@ def _energy(lmp: Any, scene: Scene, kn: float, kt: float) -> tuple[float, float,
     ek = float(lmp.extract_compute("lf_ke", 0, 0))
     er = float(lmp.extract_compute("lf_erot", 0, 0))
     e = ek + er + 0.5 * kn * float(np.sum(c.delta**2)) + float(np.sum(c.et))
-    over = float(np.max(c.delta / c.dmin)) if c.n else 0.0
-    return e, ek, over
+    return e, ek, c.max_overlap
 
 
 def undamped_tc(scene: Scene) -> float:
@@ -178,19 +177,18 @@ def rate_trial(scene: Scene, restart: Path, *, rate: float, strain: float = 0.05
             lmp.command(f"run {n} start {s0} stop {s0 + steps} pre {'yes' if not done else 'no'}"
                         " post no")
             done += n
-            c = local_contacts(lmp, scene.material)
-            over = max(over, float(np.max(c.delta / c.dmin)) if c.n else 0.0)
+            over = max(over, local_contacts(lmp, scene.material).max_overlap)
         press = float(lmp.extract_compute("lf_press", 0, 0))
     except Exception as err:  # noqa: BLE001
         failed, msg, press = True, str(err).strip()[:120], math.nan
     finally:
         lmp.close()
-    d, rho = scene.particles.d, scene.material.density
-    inertial = rate * d * math.sqrt(rho / press) if press > 0 else math.nan
+    d, rho, kn = scene.particles.d, scene.material.density, scene.material.kn
+    inertial = physics.inertial_number(rate, d, rho, press * d / kn, kn) if press > 0 else math.nan
     verdict = ("unstable" if failed or over > MAX_OVERLAP_BAD else
                "inaccurate" if not inertial < QUASI_STATIC_I else "stable")
     return {"strain_rate": rate, "max_overlap": over, "inertial_number": inertial,
-            "p": press * d / scene.material.kn, "verdict": verdict, "error": msg}
+            "p": press * d / kn, "verdict": verdict, "error": msg}
 
 
 def run_map(folder: str | Path, n: int = STABILITY_N,
