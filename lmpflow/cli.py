@@ -118,8 +118,8 @@ def _maybe_mpiexec(ranks: str, cfg: str | None, sets: tuple[str, ...],
             skip = True
             continue
         argv.append(a)
-    mpiexec = str(Path(sys.executable).parent / "mpiexec")
-    os.execv(mpiexec, [mpiexec, "-n", str(k), sys.executable, "-m", "lmpflow", *argv])
+    cmd = session.mpiexec(k) + [sys.executable, "-m", "lmpflow", *argv]
+    os.execv(cmd[0], cmd)
 
 
 @main.command()

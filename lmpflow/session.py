@@ -47,6 +47,11 @@ def rank() -> int:
     return 0 if c is None else c.Get_rank()
 
 
+def mpiexec(ranks: int) -> list[str]:
+    """The venv's ``mpiexec -n ranks`` (MPICH of the wheel), to prefix a command with."""
+    return [str(Path(sys.executable).parent / "mpiexec"), "-n", str(ranks)]
+
+
 def open_lammps(log: str | Path | None = None) -> Any:
     """A ``lammps`` instance writing no screen output, logging to ``log`` (or nowhere)."""
     mod = lammps_module()

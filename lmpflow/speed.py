@@ -103,15 +103,10 @@ def time_lmp(folder: Path, deck: str, warm: int, steps: int, ranks: int = 1,
     cmd = [exe, "-in", "bench.in", "-log", "none", "-var", "NWARM", str(warm), "-var", "NRUN",
            str(steps)]
     if ranks > 1:
-        cmd = [str(Path(sys.executable).parent / "mpiexec"), "-n", str(ranks)] + cmd
-    env = {**session_env(), "OMP_NUM_THREADS": str(max(omp, 1))}
+        cmd = session.mpiexec(ranks) + cmd
+    env = {**os.environ, "OMP_NUM_THREADS": str(max(omp, 1))}
     out = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=env, check=True)
     return _loop_rate(out.stdout)
-
-
-def session_env() -> dict[str, str]:
-    """Environment for the timed executables (this process's)."""
-    return dict(os.environ)
 
 
 def liggghts_available() -> str | None:
@@ -130,7 +125,7 @@ def time_liggghts(folder: Path, deck_file: Path, warm: int, steps: int, ranks: i
     return _loop_rate(out.stdout)
 
 
-def _lmpflow_wall(folder: Path, steps: int, ranks: int, sets: list[str]) -> tuple[int, float]:
+def _lmpflow_wall(folder: Path, steps: int, ranks: int) -> tuple[int, float]:
     restart = (folder / "run" / checkpoint_path("jammed")).resolve()
     phi0 = float(json.loads(restart.with_suffix(".json").read_text())["phi"])
     target = phi0 * math.exp(RATE * 0.0037 * (steps + 0.5))
@@ -143,9 +138,9 @@ def _lmpflow_wall(folder: Path, steps: int, ranks: int, sets: list[str]) -> tupl
     out = folder / "speed-run"
     shutil.rmtree(out, ignore_errors=True)
     cmd = [sys.executable, "-m", "lmpflow", "run", str(scene_file), "--out", str(out),
-           "--no-progress"] + [a for kv in sets for a in ("--set", kv)]
+           "--no-progress"]
     if ranks > 1:
-        cmd = [str(Path(sys.executable).parent / "mpiexec"), "-n", str(ranks)] + cmd
+        cmd = session.mpiexec(ranks) + cmd
     done = subprocess.run(cmd, capture_output=True, text=True, check=True)
     m = re.search(r"\((\d+) steps in ([0-9.]+) s", done.stdout)
     if m is None or abs(int(m.group(1)) - steps) > 1:
@@ -153,12 +148,11 @@ def _lmpflow_wall(folder: Path, steps: int, ranks: int, sets: list[str]) -> tupl
     return int(m.group(1)), float(m.group(2))
 
 
-def time_lmpflow(folder: Path, warm: int, steps: int, ranks: int = 1,
-                 sets: list[str] | None = None) -> float:
+def time_lmpflow(folder: Path, warm: int, steps: int, ranks: int = 1) -> float:
     """steps/s of lmpflow's whole driver (sampling, HDF5, Python between chunks) compressing
     the packing at 1e-6: (T(warm + steps) - T(warm)) over ``steps``, so start-up cancels."""
-    n_short, t_short = _lmpflow_wall(folder, warm, ranks, sets or [])
-    n_long, t_long = _lmpflow_wall(folder, warm + steps, ranks, sets or [])
+    n_short, t_short = _lmpflow_wall(folder, warm, ranks)
+    n_long, t_long = _lmpflow_wall(folder, warm + steps, ranks)
     return (n_long - n_short) / (t_long - t_short)
 
 
@@ -167,7 +161,7 @@ PEERS = Path(os.environ.get("LMPFLOW_PEERS",
 """The peer decks (``lig.in``); override with the environment variable LMPFLOW_PEERS."""
 
 
-def _variants(folder: Path, n: int, warm: int, steps: int) -> dict[str, Any]:
+def _variants(folder: Path, warm: int, steps: int) -> dict[str, Any]:
     """name -> zero-argument timer returning steps/s."""
     v: dict[str, Any] = {
         "lmp, newton off (peer deck)": lambda: time_lmp(folder, peer_deck(), warm, steps),
@@ -206,7 +200,7 @@ def benchmark(folder: Path, sizes: list[int], steps: int = 4000, rounds: int = 3
                   "skipped.", ""]
     for n in sizes:
         pack = make_packing(folder / f"n{n}", n)
-        timers = _variants(pack, n, steps // 4, steps)
+        timers = _variants(pack, steps // 4, steps)
         got: dict[str, list[float]] = {k: [] for k in timers}
         for r in range(rounds):
             for name, fn in timers.items():

@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import __version__
+from . import __version__, session
 from .config import ConfigError, apply_overrides, from_dict, read_raw
 from .deck import checkpoint_path
 
@@ -117,16 +117,18 @@ def _combinations(axes: dict[str, list[Any]], mode: str) -> list[dict[str, Any]]
     return [dict(zip(keys, vals)) for vals in itertools.product(*axes.values())]
 
 
-def _fmt(value: Any) -> str:
-    return json.dumps(value)
-
-
 def estimate_steps(scene: dict[str, Any], phi0: float | None = None) -> float:
     """Rough step count of a scene (for --dry-run and the ETA).
 
     Compression to phi is exact; to p it assumes phi(p) = phi_0 + p/0.45 with phi_0 = 0.64
     (the demo's loading curve); relaxations count their step cap.
     """
+    return _estimate(scene, phi0)[0]
+
+
+def _estimate(scene: dict[str, Any], phi0: float | None = None
+              ) -> tuple[float, dict[str, float | None]]:
+    """(steps, estimated phi at each checkpoint) of :func:`estimate_steps`."""
     dt = scene.get("integration", {}).get("dt", 0.0037)
     phi = phi0
     total = 0.0
@@ -146,7 +148,7 @@ def estimate_steps(scene: dict[str, Any], phi0: float | None = None) -> float:
             saved[s["name"]] = phi
         elif s["type"] == "restart" and s.get("checkpoint") in saved:
             phi = saved[s["checkpoint"]]
-    return total
+    return total, saved
 
 
 def load_spec(path: str | Path) -> dict[str, Any]:
@@ -204,8 +206,8 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
     jobs: dict[str, Job] = {}
     leaves: list[str] = []
     for combo in _combinations(axes, spec.get("mode", "product")):
-        overrides = common + [f"{k}={_fmt(v)}" for k, v in combo.items()]
-        prep_overrides = common + [f"{k}={_fmt(v)}" for k, v in combo.items()
+        overrides = common + [f"{k}={json.dumps(v)}" for k, v in combo.items()]
+        prep_overrides = common + [f"{k}={json.dumps(v)}" for k, v in combo.items()
                                    if not _key_in(k, reuse)]
         leaf_raw = apply_overrides(base, overrides)
         prep_raw = apply_overrides(base, prep_overrides)
@@ -240,7 +242,7 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
                        "stages": stages[cut + 1:], "checkpoint": restart.get("checkpoint")})
         leaf_scene["name"] = f"{spec.get('name', 'sweep')}-{bid[:8]}"
         if bid not in jobs:
-            phi_start = min(0.64 + _until_p_before(prep_scene, restart) / 0.45, 0.95)
+            phi_start = _estimate(prep_scene)[1].get(restart.get("checkpoint"))
             jobs[bid] = Job(bid, "branch", store / bid, leaf_scene, combo, parent=pid,
                             est_steps=estimate_steps(leaf_scene, phi_start))
             jobs[pid].children.append(bid)
@@ -250,30 +252,27 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
     return sw
 
 
-def _until_p_before(prep: dict[str, Any], restart: dict[str, Any]) -> float:
-    names = [s.get("name") for s in prep["stages"]]
-    k = names.index(restart["checkpoint"]) if restart.get("checkpoint") in names else 0
-    return float(next((s["until_p"] for s in reversed(prep["stages"][:k])
-                       if s.get("until_p")), 0.022))
+def _state(folder: Path) -> dict[str, Any] | None:
+    path = folder / "state.json"
+    return json.loads(path.read_text()) if path.exists() else None
 
 
-def run_status(folder: Path) -> str:
+def run_status(folder: Path, state: dict[str, Any] | None = None) -> str:
     """'done', 'resume' (interrupted or failed run with a state file), or 'pending'."""
-    state = folder / "state.json"
-    if not state.exists():
+    state = _state(folder) if state is None else state
+    if state is None:
         return "pending"
-    status = json.loads(state.read_text()).get("status")
-    return "done" if status == "finished" else "resume"
+    return "done" if state.get("status") == "finished" else "resume"
 
 
 def refresh_status(sw: Sweep) -> None:
     """Set each job's status (and, when finished, its wall time) from its folder."""
     for j in sw.jobs.values():
-        s = run_status(j.folder)
+        state = _state(j.folder)
+        s = run_status(j.folder, state)
         j.status = "cached" if s == "done" else s
-        if s == "done":  # the wall time it took when it ran
-            j.wall = float(json.loads((j.folder / "state.json").read_text()).get(
-                "wall_seconds", 0.0))
+        if state is not None and s == "done":  # the wall time it took when it ran
+            j.wall = float(state.get("wall_seconds", 0.0))
 
 
 def tree(sw: Sweep) -> str:
@@ -313,10 +312,7 @@ def command(job: Job, ranks: int) -> list[str]:
     else:
         args = exe + [str(job.folder.parent / f"{job.id}.json"), "--out", str(job.folder),
                       "--no-progress"]
-    if ranks > 1:
-        mpiexec = str(Path(sys.executable).parent / "mpiexec")
-        args = [mpiexec, "-n", str(ranks)] + args
-    return args
+    return session.mpiexec(ranks) + args if ranks > 1 else args
 
 
 def execute_command(args: list[str]) -> tuple[int, str]:
@@ -326,11 +322,9 @@ def execute_command(args: list[str]) -> tuple[int, str]:
 
 
 def _reason(job: Job, rc: int, err: str) -> str:
-    state = job.folder / "state.json"
-    if state.exists():
-        st = json.loads(state.read_text())
-        if st.get("error"):
-            return f"{st.get('failed_stage')} at step {st.get('failed_step')}: {st['error']}"
+    st = _state(job.folder)
+    if st is not None and st.get("error"):
+        return f"{st.get('failed_stage')} at step {st.get('failed_step')}: {st['error']}"
     return f"exit code {rc}: {err}" if err else f"exit code {rc}"
 
 
@@ -394,7 +388,6 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
     ex = _Executor(sw.execution)
     lock = threading.Lock()
     done_event = threading.Event()
-    live: dict[str, Any] = {}
     t0 = time.time()
 
     def start(job: Job) -> None:
@@ -405,7 +398,6 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
         job.status = "running"
         job.wall = time.time()
         fut = ex.submit(args)
-        live[job.id] = fut
         fut.add_done_callback(lambda f, job=job: finished(job, f))
 
     def finished(job: Job, fut: Future | None) -> None:
@@ -419,7 +411,6 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
                 job.status = "done" if rc == 0 and run_status(job.folder) == "done" else "failed"
                 if job.status == "failed":
                     job.reason = _reason(job, rc, err)
-                live.pop(job.id, None)
             _save(sw)
             if progress:
                 log.info(_progress_line(sw, t0, job))
