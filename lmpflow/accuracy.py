@@ -86,11 +86,10 @@ def _label(params: dict[str, Any], settings: tuple[Setting, ...]) -> str:
     return "?"
 
 
-def _p_curve_error(a: RunAnalysis, ref: np.ndarray, lo: float, hi: float, p_z: float) -> float:
-    grid = np.linspace(lo, hi, 50)
+def _p_on(a: RunAnalysis, grid: np.ndarray) -> np.ndarray:
+    """The loading branch's p(phi) interpolated onto ``grid``."""
     ld = a.loading.sort_values("phi")
-    p = np.interp(grid, ld["phi"], ld["p"])
-    return float(np.mean(np.abs(p - ref)) / p_z)
+    return np.interp(grid, ld["phi"], ld["p"])
 
 
 def evaluate(sweep_dir: str | Path, settings: tuple[Setting, ...] = SETTINGS) -> pd.DataFrame:
@@ -119,13 +118,11 @@ def evaluate(sweep_dir: str | Path, settings: tuple[Setting, ...] = SETTINGS) ->
     if ref.empty:
         raise ValueError(f"{sweep_dir}: the reference runs are not finished")
     refm = ref.mean(numeric_only=True)
-    lo, hi = refm["phi_J"] + 0.01, refm["phi_z"]
-    p_z = float(ref_runs_pz(runs))
     ref_runs = [r["a"] for r in runs if r["label"] == "reference"]
-    grid = np.linspace(lo, hi, 50)
-    ref_curve = np.mean([np.interp(grid, a.loading.sort_values("phi")["phi"],
-                                   a.loading.sort_values("phi")["p"]) for a in ref_runs], axis=0)
-    df["p_curve"] = [_p_curve_error(r["a"], ref_curve, lo, hi, p_z) for r in runs]
+    p_z = float(ref_runs[0].summary["p_z"])
+    grid = np.linspace(refm["phi_J"] + 0.01, refm["phi_z"], 50)
+    ref_curve = np.mean([_p_on(a, grid) for a in ref_runs], axis=0)
+    df["p_curve"] = [float(np.mean(np.abs(_p_on(r["a"], grid) - ref_curve))) / p_z for r in runs]
     rows = []
     for label, g in df.groupby("label", sort=False):
         m = g.mean(numeric_only=True)
@@ -149,11 +146,6 @@ def evaluate(sweep_dir: str | Path, settings: tuple[Setting, ...] = SETTINGS) ->
     ref_row = out["setting"] == "reference"
     out["cost_vs_reference"] = out["atom_steps"] / float(out.loc[ref_row, "atom_steps"].iloc[0])
     return out.sort_values("atom_steps").reset_index(drop=True)
-
-
-def ref_runs_pz(runs: list[dict[str, Any]]) -> float:
-    """p_z of the reference runs (the window's lower edge)."""
-    return next(float(r["a"].summary["p_z"]) for r in runs if r["label"] == "reference")
 
 
 def _atom_steps(a: RunAnalysis) -> float:
