@@ -7,12 +7,14 @@ The flow is describe (:mod:`lmpflow.config`) -> render (:mod:`lmpflow.deck`) -> 
 Studies: :mod:`lmpflow.sweep`. Importing lmpflow does not import LAMMPS.
 """
 
+from pathlib import Path
+
 __version__ = "0.2.0"
 
 from .config import ConfigError, Scene, load
 
-__all__ = ["ConfigError", "Scene", "__version__", "analyse", "load", "render", "run", "study",
-           "summary"]
+__all__ = ["ConfigError", "Scene", "__version__", "analyse", "load", "render", "reproduce", "run",
+           "study", "summary"]
 
 
 def render(scene: "Scene") -> str:
@@ -54,3 +56,18 @@ def study(name: str, out: str | None = None, *, store: str | None = None,
     plan = sweep.expand(spec, out or f"runs/{spec.get('name', 'sweep')}", store)
     sweep.run_sweep(plan, progress=progress)
     return [analyse_run(f) for f in sweep.leaf_folders(plan.out)]
+
+
+def reproduce(name: str, out: "str | Path" = "analysis/out") -> list:
+    """Run (or reuse) the shipped study behind chapter figure or table ``name`` (fig12_1 ...
+    fig12_6, table12_2) and write it into ``out``; returns the written paths."""
+    from .report import STUDY, draw, write_table
+
+    if name not in STUDY:
+        raise ConfigError(f"figure {name!r}: unknown; allowed: {sorted(STUDY)}")
+    analyses = study(STUDY[name])
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    if name == "table12_2":
+        return list(write_table(analyses, folder))
+    return [draw(name, analyses, folder / f"{name}.png")]

@@ -50,6 +50,12 @@ PARAMETER_FIGURES = {
 }
 
 
+FIGURE_NAMES = ("fig12_1", "fig12_2", "fig12_3", "fig12_4", "fig12_5", "fig12_6")
+#: The shipped study (``inputs/sweeps``) behind each chapter figure and table.
+STUDY = {"fig12_1": "friction", "fig12_2": "friction", "fig12_3": "strain_rate",
+         "fig12_4": "kt", "fig12_5": "gamma_n", "fig12_6": "gamma_t", "table12_2": "friction"}
+
+
 def _mus(analyses: Sequence[RunAnalysis]) -> list[float]:
     return sorted({a.params["mu"] for a in analyses})
 
@@ -230,6 +236,16 @@ def _zoom(ax: plt.Axes, runs: list[RunAnalysis]) -> None:
     ax.set_title(ax.get_title() + " (zoom)")
 
 
+def draw(name: str, analyses: Sequence[RunAnalysis], path: Path) -> Path:
+    """Chapter figure ``name`` (one of :data:`FIGURE_NAMES`) into ``path``."""
+    if name == "fig12_1":
+        return figure_12_1(analyses, path)
+    if name == "fig12_2":
+        return figure_12_2(analyses, path)
+    key, fmt = PARAMETER_FIGURES[name]
+    return figure_parameter(analyses, key, fmt, path, zoom=name == "fig12_5")
+
+
 def write_table(analyses: Sequence[RunAnalysis], out: Path) -> tuple[Path, Path]:
     """Table 12.2 as CSV and Markdown."""
     t = table(list(analyses))
@@ -248,11 +264,7 @@ def write_report(analyses: Sequence[RunAnalysis], out: str | Path) -> list[Path]
     """All figures and tables into ``out``; returns the written paths."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    paths = [figure_12_1(analyses, out / "fig12_1.png"),
-             figure_12_2(analyses, out / "fig12_2.png")]
-    for name, (key, fmt) in PARAMETER_FIGURES.items():
-        paths.append(figure_parameter(analyses, key, fmt, out / f"{name}.png",
-                                      zoom=name == "fig12_5"))
+    paths = [draw(name, analyses, out / f"{name}.png") for name in FIGURE_NAMES]
     paths.extend(write_table(analyses, out))
     p_z = _p_z(analyses)
     edges = np.linspace(p_z, p_z + WINDOW_WIDTH, 9)

@@ -119,3 +119,10 @@ def test_analyze_refuses_bad_input_before_writing(small_run, tmp_path, args, key
 def test_report_without_runs_is_refused(tmp_path):
     res = CliRunner().invoke(cli.main, ["report", str(tmp_path), "--out", str(tmp_path / "r")])
     assert res.exit_code == 2 and "no lmpflow runs" in res.output
+
+
+def test_reproduce_names_the_allowed_figures():
+    import lmpflow
+
+    with pytest.raises(lmpflow.ConfigError, match="figure 'fig12_9': unknown; allowed"):
+        lmpflow.reproduce("fig12_9")
