@@ -11,6 +11,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
+	-$(BIN)/lmpflow plugin  # the lmpflow/hooke pair style; without a compiler runs fall back to pair granular
 	touch $(STAMP)
 
 install: $(STAMP)

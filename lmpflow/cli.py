@@ -15,7 +15,7 @@ from pathlib import Path
 
 import click
 
-from . import __version__, config, physics
+from . import __version__, config, physics, plugin
 
 
 def _load(cfg: str, sets: tuple[str, ...], preset: str | None = None) -> config.Scene:
@@ -165,6 +165,16 @@ def info(cfg: str, sets: tuple[str, ...], preset: str | None) -> None:
     width = max(len(r[0]) for r in rows)
     for label, text in rows:
         click.echo(f"{label:<{width}}  {text}")
+
+
+@main.command("plugin")
+def plugin_cmd() -> None:
+    """Build (once) the lmpflow/hooke pair style plugin and print its path."""
+    try:
+        click.echo(plugin.path())
+    except plugin.PluginError as err:
+        click.echo(str(err), err=True)
+        sys.exit(2)
 
 
 @main.command()

@@ -85,6 +85,9 @@ class Integration(_Model):
     skin: float = Field(0.1, gt=0, le=10, description="neighbour skin (length units); 0.1 "
                         "measured fastest (BENCHMARKS.md), rebuilds checked every step")
     newton: bool = True
+    pair: Literal["auto", "lmpflow", "granular"] = Field(
+        "auto", description="contact engine: 'lmpflow' = the lmpflow/hooke plugin (same model, "
+        "~1.4x faster), 'granular' = LAMMPS pair granular, 'auto' = the plugin when it builds here")
     force_unstable: bool = Field(False, description="run even where the stability check refuses")
 
 

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from . import __version__, generate
+from . import __version__, generate, plugin
 from .config import (
     Checkpoint,
     Compress,
+    ConfigError,
     Generate,
     Relax,
     Restart,
@@ -91,6 +92,7 @@ def model_context(scene: Scene, vsolid: float) -> dict:
         frictional=m.mu > 0, gamma_b=m.gamma_b, gamma_br=m.gamma_br, skin=scene.integration.skin,
         dt=scene.integration.dt, d=p.d, vsolid=vsolid, sample_every=scene.output.sample_every,
         data_file=DATA_FILE, dump_every=scene.output.dump_every, dump_file=DUMP_FILE,
+        pair_plugin=plugin.resolve(scene.integration.pair),
     )
 
 
@@ -126,11 +128,29 @@ def render_deck(scene: Scene, resume: ResumePoint | None = None) -> Deck:
     return Deck(blocks=blocks, vsolid=vsolid, v0=v0, start_index=start, steps_done=done0)
 
 
+def pair_style(deck: Deck) -> str:
+    """The pair style the deck's model block uses: ``lmpflow/hooke`` or ``granular``."""
+    return "lmpflow/hooke" if "\npair_style      lmpflow/hooke" in deck.text else "granular"
+
+
+def _same_engine(stage: Restart, ctx: dict) -> None:
+    """Springs are stored per engine: a restart written by the other one would lose them."""
+    written = restart_metadata(stage.path).get("pair_style")
+    used = "lmpflow/hooke" if ctx["pair_plugin"] else "granular"
+    if written and written != used:
+        pair = "lmpflow" if written == "lmpflow/hooke" else "granular"
+        raise ConfigError(f"stages.{stage.name}.path = {stage.path!r}: written with pair "
+                          f"{written}, this scene uses {used}, and the tangential springs "
+                          f"would be lost; allowed: integration.pair = {pair!r}")
+
+
 def _block(stage, ctx: dict, steps_done: int) -> Block:
     name = stage.name
     if isinstance(stage, Generate):
         return Block(name, "generate", render("setup.lmp.j2", **ctx))
     if isinstance(stage, Restart):
+        if stage.path:
+            _same_engine(stage, ctx)
         path = checkpoint_path(stage.checkpoint) if stage.checkpoint else stage.path
         return Block(name, "restart", render("restart.lmp.j2", name=name, path=path, **ctx))
     if isinstance(stage, Checkpoint):

@@ -29,6 +29,7 @@ from .deck import (
     Block,
     Deck,
     ResumePoint,
+    pair_style,
     render_deck,
 )
 from .observe import (
@@ -123,7 +124,7 @@ class _Driver:
                 "phi": float(self.lmp.extract_variable("lf_phi")),
                 "p": float(self.lmp.extract_variable("lf_p")),
                 "vsolid": self.deck.vsolid, "v0": self.deck.v0, "scene": self.scene.name,
-                "lmpflow_version": __version__}
+                "lmpflow_version": __version__, "pair_style": pair_style(self.deck)}
 
     # -- sampling ------------------------------------------------------------------------
     def sample(self, rate: float) -> dict[str, float] | None:
@@ -250,7 +251,7 @@ def _check_out(out: Path) -> None:
 def _provenance(scene: Scene, deck: Deck, lmp: Any) -> dict[str, Any]:
     return {"config": scene.to_json(), "deck": deck.text, "lmpflow_version": __version__,
             "seed": scene.particles.seed, "stage_names": [s.name for s in scene.stages],
-            **session.version_info(lmp)}
+            "pair_style": pair_style(deck), **session.version_info(lmp)}
 
 
 def run(scene: Scene | None, out: str | Path, *, resume: bool = False,

@@ -55,7 +55,9 @@ def make_packing(folder: Path, n: int, phi: float = 0.672, seed: int = 11) -> Pa
     restart = folder / "run" / checkpoint_path("jammed")
     lmp = session.open_lammps(None)
     try:
-        lmp.commands_string(f"read_restart {restart}\nwrite_data {data} nocoeff")
+        # the restart's pair style is not restarted (lmpflow re-issues it): any will do here
+        lmp.commands_string(f"read_restart {restart}\npair_style zero 1.0\npair_coeff * *\n"
+                            f"write_data {data} nocoeff")
     finally:
         lmp.close()
     return folder

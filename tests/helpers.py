@@ -13,16 +13,22 @@ from lmpflow.templates import render
 BOX = 10.0
 
 
-def scene_with(**material: float) -> Scene:
-    return Scene(material=Material(**material), stages=[{"type": "generate"}])
+ENGINES = ("lmpflow", "granular")
+"""Both contact engines: the lmpflow/hooke plugin and LAMMPS pair granular."""
+
+
+def scene_with(pair: str = "auto", **material: float) -> Scene:
+    return Scene(material=Material(**material), integration={"pair": pair},
+                 stages=[{"type": "generate"}])
 
 
 def spheres(radii: Sequence[float], positions: Sequence[Sequence[float]],
             velocities: Sequence[Sequence[float]] | None = None,
             omegas: Sequence[Sequence[float]] | None = None, *, dt: float | None = None,
-            **material: float) -> tuple[Any, Material]:
-    """A periodic box with the given spheres and the lmpflow contact model (no run yet)."""
-    scene = scene_with(**material)
+            pair: str = "auto", **material: float) -> tuple[Any, Material]:
+    """A periodic box with the given spheres and the lmpflow contact model (no run yet),
+    evaluated by ``pair`` (``integration.pair``)."""
+    scene = scene_with(pair, **material)
     ctx = model_context(scene, vsolid=1.0)
     if dt is not None:
         ctx["dt"] = dt

@@ -74,7 +74,7 @@ def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path):
 def test_cli_render_and_info_need_no_lammps():
     lmpflow = Path(sys.executable).parent / "lmpflow"
     r = subprocess.run([str(lmpflow), "render", "chapter"], capture_output=True, text=True)
-    assert r.returncode == 0 and "pair_style      granular" in r.stdout
+    assert r.returncode == 0 and "pair_style      lmpflow/hooke" in r.stdout
     i = subprocess.run([str(lmpflow), "info", "default"], capture_output=True, text=True)
     assert "t_c = 0.22787" in i.stdout and "e_n = 0.8044" in i.stdout
 

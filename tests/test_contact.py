@@ -6,21 +6,24 @@ import math
 
 import numpy as np
 import pytest
-from helpers import atom, spheres
+from helpers import ENGINES, atom, spheres
 
 from lmpflow import physics
 from lmpflow.observe import local_contacts
 
+# every law is checked through both engines: the lmpflow/hooke plugin and pair granular
+pytestmark = pytest.mark.parametrize("engine", ENGINES)
+
 
 @pytest.mark.parametrize("delta", [1e-4, 1e-3, 2e-2])
 @pytest.mark.parametrize("vn", [0.0, 0.05, -0.3])
-def test_normal_force_is_spring_plus_constant_dashpot(delta, vn):
+def test_normal_force_is_spring_plus_constant_dashpot(delta, vn, engine):
     """F_n = k_n delta + gamma_n d(delta)/dt for unequal radii (0.5 and 1.3)."""
     r1, r2 = 0.5, 1.3
     gap = r1 + r2 - delta
     # particle 2 moves toward particle 1 at speed vn: d(delta)/dt = vn
     lmp, mat = spheres([r1, r2], [[0, 0, 0], [gap, 0, 0]], [[0, 0, 0], [-vn, 0, 0]],
-                       gammabr_over_gamman=0.0, gammab_over_gamman=0.0)
+                       gammabr_over_gamman=0.0, gammab_over_gamman=0.0, pair=engine)
     lmp.command("run 0 post no")
     f1 = atom(lmp, "f", 1)
     expected = mat.kn * delta + mat.gamma_n * vn
@@ -32,12 +35,13 @@ def test_normal_force_is_spring_plus_constant_dashpot(delta, vn):
 
 
 @pytest.mark.parametrize("r1,r2", [(0.5, 1.0), (0.5, 1.5), (1.0, 1.0)])
-def test_head_on_restitution(r1, r2):
+def test_head_on_restitution(r1, r2, engine):
     """Rebound/approach speed ratio equals e_n = exp(-gamma_n t_c/(2 m_r)); duration t_c."""
     dt = 0.0037 / 4
     v0 = 0.05
     lmp, mat = spheres([r1, r2], [[0, 0, 0], [r1 + r2 + 1e-9, 0, 0]], [[v0, 0, 0], [0, 0, 0]],
-                       mu=0.0, gammab_over_gamman=0.0, gammabr_over_gamman=0.0, dt=dt)
+                       mu=0.0, gammab_over_gamman=0.0, gammabr_over_gamman=0.0, dt=dt,
+                       pair=engine)
     m_r = physics.reduced_mass(physics.sphere_mass(r1, mat.density),
                                physics.sphere_mass(r2, mat.density))
     t_c = physics.collision_time(mat.kn, mat.gamma_n, m_r)
@@ -47,7 +51,8 @@ def test_head_on_restitution(r1, r2):
     # contact duration: count steps with overlap in a fresh run
     lmp.close()
     lmp, mat = spheres([r1, r2], [[0, 0, 0], [r1 + r2 + 1e-9, 0, 0]], [[v0, 0, 0], [0, 0, 0]],
-                       mu=0.0, gammab_over_gamman=0.0, gammabr_over_gamman=0.0, dt=dt)
+                       mu=0.0, gammab_over_gamman=0.0, gammabr_over_gamman=0.0, dt=dt,
+                       pair=engine)
     touching = 0
     for _ in range(int(1.5 * t_c / dt / 10)):
         lmp.command("run 10 post no")
@@ -56,7 +61,7 @@ def test_head_on_restitution(r1, r2):
     lmp.close()
 
 
-def test_tangential_stick_then_coulomb_slip_and_spring_energy():
+def test_tangential_stick_then_coulomb_slip_and_spring_energy(engine):
     """Stick: |F_t| = k_t xi + gamma_t v_t, xi = v_t t; slip: |F_t| = mu |F_n|.
 
     The reconstructed tangential elastic energy is 1/2 k_t xi^2 while sticking and
@@ -64,7 +69,7 @@ def test_tangential_stick_then_coulomb_slip_and_spring_energy():
     """
     r1, r2, delta, vt = 0.6, 1.1, 0.01, 0.01
     lmp, mat = spheres([r1, r2], [[0, 0, 0], [r1 + r2 - delta, 0, 0]],
-                       gammab_over_gamman=0.0, gammabr_over_gamman=0.0, mu=0.1)
+                       gammab_over_gamman=0.0, gammabr_over_gamman=0.0, mu=0.1, pair=engine)
     lmp.commands_string(f"""
 unfix lf_nve
 group g1 id 1
@@ -98,10 +103,10 @@ fix m2 g2 move linear 0 {vt} 0
 
 
 @pytest.mark.parametrize("radius", [0.5, 1.5])
-def test_background_damping_of_velocity_and_spin(radius):
+def test_background_damping_of_velocity_and_spin(radius, engine):
     """v ~ exp(-gamma_b t/m); omega ~ exp(-gamma_br r^2 t/I), I = 2/5 m r^2, own radius."""
     lmp, mat = spheres([radius, 1.0], [[0, 0, 0], [5, 5, 5]], [[0.1, -0.2, 0.05], [0, 0, 0]],
-                       [[0.3, 0.1, -0.2], [0, 0, 0]])
+                       [[0.3, 0.1, -0.2], [0, 0, 0]], pair=engine)
     m = physics.sphere_mass(radius, mat.density)
     steps = 2000
     t = steps * 0.0037

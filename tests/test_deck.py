@@ -19,8 +19,21 @@ GOLDEN = Path(__file__).parent / "golden"
 
 @pytest.mark.parametrize("name", ["default", "chapter"])
 def test_golden_decks(name):
-    """Decks are compared as text; regenerate with tests/golden/regen.py and read the diff."""
-    assert render_deck(config.load(name)).text == (GOLDEN / f"{name}.lmp").read_text()
+    """Decks are compared as text; regenerate with tests/golden/regen.py and read the diff.
+    The golden decks use pair granular (the plugin's path is machine-specific)."""
+    text = render_deck(config.load(name, ["integration.pair=granular"])).text
+    assert text == (GOLDEN / f"{name}.lmp").read_text()
+
+
+@pytest.mark.parametrize("name", ["default", "chapter"])
+def test_plugin_deck_differs_from_granular_only_in_the_pair_style(name):
+    plugin_deck = render_deck(config.load(name, ["integration.pair=lmpflow"])).text.splitlines()
+    granular = render_deck(config.load(name, ["integration.pair=granular"])).text.splitlines()
+    only_plugin = [ln for ln in plugin_deck if ln not in granular]
+    only_granular = [ln for ln in granular if ln not in plugin_deck]
+    assert {ln.split()[0] for ln in only_plugin} == {"#", "plugin", "pair_style", "pair_coeff"}
+    assert {ln.split()[0] for ln in only_granular} == {"pair_style", "pair_coeff"}
+    assert "pair_style      lmpflow/hooke" in only_plugin
 
 
 def test_missing_template_value_fails_at_render_time():
@@ -30,20 +43,29 @@ def test_missing_template_value_fails_at_render_time():
 
 def test_deck_contains_every_configured_value():
     s = config.load("default", ["material.mu=0.37", "material.kt_over_kn=0.5",
-                                "material.gamma_n=2000", "integration.dt=0.002"])
+                                "material.gamma_n=2000", "integration.dt=0.002",
+                                "integration.pair=lmpflow"])
     text = render_deck(s).text
+    assert "pair_coeff      * * 100000.0 2000.0 50000.0 0.2 0.37" in text
+    g = config.load("default", ["material.mu=0.37", "material.kt_over_kn=0.5",
+                                "material.gamma_n=2000", "integration.pair=granular"])
     assert "hooke 100000.0 2000.0 tangential linear_history 50000.0 0.2 0.37 damping velocity" \
-        in text
+        in render_deck(g).text
     assert "fix             lf_visc all viscous 200.0" in text
     assert "fix             lf_viscr all viscous/sphere 40.0 scale v_lf_r2" in text
     assert "timestep        0.002" in text
 
 
 def test_frictionless_deck_keeps_no_tangential_history():
-    text = render_deck(config.load("default", ["material.mu=0"])).text
+    """mu = 0: pair granular without history; the plugin with MU = 0 (then it creates no
+    history fix: tests/test_plugin.py)."""
+    text = render_deck(config.load("default", ["material.mu=0", "integration.pair=granular"])).text
     coeffs = [ln for ln in text.splitlines() if ln.startswith("pair_coeff")]
     assert coeffs and all("linear_nohistory 0.0 0.0" in ln and "linear_history" not in ln
                           for ln in coeffs)
+    text = render_deck(config.load("default", ["material.mu=0", "integration.pair=lmpflow"])).text
+    coeffs = [ln for ln in text.splitlines() if ln.startswith("pair_coeff")]
+    assert coeffs and all(ln.split()[-3:] == ["0.0", "0.0", "0.0"] for ln in coeffs)
 
 
 @pytest.mark.parametrize("path", ["a b/c.restart", "it's here/x.restart", 'say "hi"/x'])
@@ -97,3 +119,18 @@ def test_rendered_deck_runs_unchanged_under_plain_lmp(tmp_path):
     rows = [ln for ln in lines if len(ln) == 7 and ln[0].isdigit()]
     assert int(rows[-1][0]) == int(df["step"].iloc[-1])
     assert float(rows[-1][3]) == pytest.approx(last_phi, rel=1e-9)
+
+
+@pytest.mark.parametrize("written, used", [("granular", "lmpflow"), ("lmpflow/hooke", "granular")])
+def test_restart_from_the_other_engine_is_refused(tmp_path, written, used):
+    """Each engine stores the springs its own way: crossing over would silently drop them."""
+    import json
+
+    (tmp_path / "x.restart").write_bytes(b"")
+    (tmp_path / "x.json").write_text(json.dumps({"phi": 0.6, "pair_style": written}))
+    scene = config.from_dict({"integration": {"pair": used}, "stages": [
+        {"type": "restart", "name": "r", "path": str(tmp_path / "x.restart")},
+        {"type": "relax", "name": "x", "max_steps": 10}]})
+    with pytest.raises(config.ConfigError, match=r"stages\.r\.path = .*springs would be lost; "
+                                                 r"allowed: integration\.pair = "):
+        render_deck(scene)

@@ -7,4 +7,4 @@ from lmpflow.deck import render_deck
 
 HERE = Path(__file__).parent
 for name in ("default", "chapter"):
-    (HERE / f"{name}.lmp").write_text(render_deck(config.load(name)).text)
+    (HERE / f"{name}.lmp").write_text(render_deck(config.load(name, ["integration.pair=granular"])).text)

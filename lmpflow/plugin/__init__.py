@@ -1,0 +1,133 @@
+"""The ``lmpflow/hooke`` pair style: lmpflow's contact model as a LAMMPS plugin, built on first use.
+
+pair granular evaluates every contact through a chain of sub-model objects; this plugin
+(``lmpflow_hooke.cpp``) evaluates the same model, with the same floating-point operations, in one
+loop, and keeps the tangential springs in its own per-contact history fix. It is compiled against the
+headers the ``lammps`` wheel ships and MPICH's ``mpi.h``, once per source, LAMMPS version and
+compiler, into a cache folder (``$LMPFLOW_CACHE``, else ``~/.cache/lmpflow``); ``make install``
+builds it. Decks load it with ``plugin load PATH``.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import warnings
+from functools import cache
+from pathlib import Path
+
+SOURCE = Path(__file__).with_name("lmpflow_hooke.cpp")
+PAIR_STYLE = "lmpflow/hooke"
+
+
+class PluginError(RuntimeError):
+    """The plugin cannot be built here (no C++ compiler, missing headers, compile error)."""
+
+
+def _lammps_dir() -> Path:
+    import importlib.util
+
+    spec = importlib.util.find_spec("lammps")
+    if spec is None or spec.origin is None:
+        raise PluginError("the lammps wheel is not installed")
+    return Path(spec.origin).parent
+
+
+def _lammps_version() -> str:
+    """LAMMPS' version string ("22 Jul 2025"), which the plugin loader compares with its own,
+    from the wheel's version (2025.7.22.x)."""
+    from importlib.metadata import version
+
+    year, month, day = (int(x) for x in version("lammps").split(".")[:3])
+    months = "Jan Feb Mar Apr May Jun Jul Aug Sep Oct Nov Dec".split()
+    return f"{day} {months[month - 1]} {year}"
+
+
+def _compiler() -> str:
+    cxx = os.environ.get("CXX") or shutil.which("g++") or shutil.which("c++")
+    if not cxx:
+        raise PluginError("no C++ compiler (g++) found to build the lmpflow/hooke plugin; install "
+                          "one or set numerics.pair = 'granular'")
+    return cxx
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("LMPFLOW_CACHE", Path.home() / ".cache" / "lmpflow"))
+
+
+def build_command(out: Path) -> list[str]:
+    """The compiler call that builds the plugin into ``out``."""
+    lmp_dir = _lammps_dir()
+    mpi_inc = Path(sys.prefix) / "include"
+    return [_compiler(), "-std=c++17", "-O3", "-fPIC", "-shared", "-fno-math-errno",
+            "-DLAMMPS_SMALLBIG", f'-DLMPFLOW_LAMMPS_VERSION="{_lammps_version()}"',
+            f"-I{lmp_dir / 'include' / 'lammps'}", f"-I{mpi_inc}", str(SOURCE), "-o", str(out)]
+
+
+@cache
+def path() -> Path:
+    """The built plugin (``.so``), compiling it first if this source was never built here.
+
+    Raises
+    ------
+    PluginError
+        When it cannot be compiled; the message carries the compiler's output.
+    """
+    cmd = build_command(Path("OUT"))
+    key = hashlib.sha256("\0".join([SOURCE.read_text(), *cmd[:-1],
+                                    _compiler_version(cmd[0])]).encode()).hexdigest()[:16]
+    folder = _cache_dir() / "plugin" / key
+    target = folder / "lmpflow_hooke.so"
+    if target.exists():
+        return target
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / ".lock", "w") as lock:          # concurrent runs of a sweep build once
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not target.exists():
+            with tempfile.TemporaryDirectory(dir=folder) as tmp:
+                out = Path(tmp) / target.name
+                res = subprocess.run(build_command(out), capture_output=True, text=True)
+                if res.returncode != 0:
+                    raise PluginError(f"building the lmpflow/hooke plugin failed:\n{res.stderr[-4000:]}")
+                os.replace(out, target)
+    return target
+
+
+def _compiler_version(cxx: str) -> str:
+    try:
+        return subprocess.run([cxx, "--version"], capture_output=True, text=True).stdout
+    except OSError as err:
+        raise PluginError(f"cannot run the C++ compiler {cxx}: {err}") from err
+
+
+def available() -> bool:
+    """Whether the plugin is built or can be built here."""
+    try:
+        path()
+    except PluginError:
+        return False
+    return True
+
+
+@cache
+def resolve(choice: str) -> str | None:
+    """The plugin path a deck loads for ``integration.pair = choice``, or None for pair granular.
+
+    ``'lmpflow'`` requires the plugin (:class:`PluginError` if it cannot be built); ``'auto'``
+    falls back to pair granular with a warning.
+    """
+    if choice == "granular":
+        return None
+    try:
+        return str(path())
+    except PluginError as err:
+        if choice == "lmpflow":
+            raise
+        warnings.warn(f"{err}\nfalling back to pair granular (integration.pair = 'granular')",
+                      stacklevel=2)
+        return None

@@ -1,0 +1,132 @@
+"""Dense frictional packings run by either contact engine, for the plugin-against-granular tests.
+
+* :func:`gas_compression`: 300 spheres (radii 0.5-1.5) squeezed by ``fix deform`` from a gas at
+  phi ~ 0.2 (collisions, contacts made and broken).
+* :func:`jammed_compression`: a jammed packing (``jammed_data``, phi ~ 0.67, no springs) compressed
+  further at a true strain rate of 2e-3 per time unit with a small neighbour skin (sliding contacts,
+  frequent re-neighbouring, springs carried across rebuilds), optionally interrupted by
+  write_restart / clear / read_restart with the model re-issued.
+
+Also a script for ``mpiexec``: ``python packing_case.py ENGINE DATA OUT.npz [--newton off]``.
+Per-atom states are returned sorted by atom id, with the contact pressure and the number of
+neighbour-list builds.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from lmpflow import plugin, session  # noqa: E402
+
+FIELDS = ("x", "v", "f", "omega", "torque")
+KN, ETA_N, KT, XT, MU = 1000.0, 5.0, 800.0, 0.5, 0.5
+STEPS = 2000
+
+
+def model(engine: str, mu: float = MU) -> str:
+    if engine == "granular":
+        return ("pair_style granular\npair_coeff * * hooke "
+                f"{KN} {ETA_N} tangential linear_history {KT} {XT} {mu} damping velocity\n")
+    return (f"plugin load {plugin.path()}\npair_style lmpflow/hooke\n"
+            f"pair_coeff * * {KN} {ETA_N} {KT} {XT} {mu}\n")
+
+
+def dynamics(engine: str, skin: float = 0.2, mu: float = MU) -> str:
+    """Model, integrator, damping and the computes lmpflow's model block defines."""
+    return f"""comm_modify vel yes
+{model(engine, mu)}neighbor {skin} bin
+neigh_modify delay 0 every 1 check yes
+timestep 0.002
+fix nve all nve/sphere
+fix visc all viscous 0.1
+compute pr all pressure NULL virial
+thermo_style custom step c_pr
+thermo 100000
+compute lf_cpa all property/local patom1 patom2 cutoff radius
+compute lf_cpl all pair/local dist force p1 p2 p3 p10 p11 p12 cutoff radius
+"""
+
+
+def setup_gas(lmp, engine: str, newton: str = "on", mu: float = MU) -> None:
+    lmp.commands_string(f"""units lj
+atom_style sphere
+atom_modify map array
+newton {newton}
+boundary p p p
+region box block 0 20 0 20 0 20
+create_box 1 box
+create_atoms 1 random 300 4821 NULL overlap 1.0 maxtry 1000
+variable d atom 1.0+2.0*random(0,1,99)
+set group all diameter v_d
+set group all density 1.9099
+velocity all create 0.01 87 loop geom
+{dynamics(engine, mu=mu)}""")
+
+
+SQUEEZE = "fix def all deform 1 x final 0 13.3 y final 0 13.3 z final 0 13.3 remap x"
+SLOW = "fix def all deform 1 x trate -2e-3 y trate -2e-3 z trate -2e-3 remap x"
+
+
+def state(lmp) -> dict[str, np.ndarray]:
+    n = lmp.get_natoms()
+    ids = np.array(lmp.gather_atoms("id", 0, 1)).astype(int)
+    order = np.argsort(ids)
+    out = {k: np.array(lmp.gather_atoms(k, 1, 3)).reshape(n, 3)[order] for k in FIELDS}
+    out["pressure"] = np.array(lmp.extract_compute("pr", 0, 0))  # global scalar, this step
+    return out
+
+
+def gas_compression(engine: str, steps: int) -> dict[str, np.ndarray]:
+    lmp = session.open_lammps()
+    setup_gas(lmp, engine)
+    lmp.command(SQUEEZE)
+    lmp.command(f"run {steps} start 0 stop 3000")
+    out = state(lmp)
+    lmp.close()
+    return out
+
+
+def jammed_data(path: Path) -> Path:
+    """Squeeze the gas to phi ~ 0.67 and relax it; ``write_data`` keeps no springs."""
+    lmp = session.open_lammps()
+    setup_gas(lmp, "lmpflow")
+    lmp.command(SQUEEZE)
+    lmp.command("run 3000")
+    lmp.command("unfix def")
+    lmp.command("run 1000")
+    lmp.command(f"write_data {path}")
+    lmp.close()
+    return path
+
+
+def jammed_compression(engine: str, data: Path, newton: str = "on", restart_at: int | None = None,
+                       folder: Path | None = None, log: Path | None = None
+                       ) -> dict[str, np.ndarray]:
+    """STEPS steps of compression from ``data`` (skin 0.05: re-neighbouring every few steps)."""
+    lmp = session.open_lammps(log)
+    head = f"units lj\natom_style sphere\natom_modify map array\nnewton {newton}\n"
+    lmp.commands_string(f"{head}read_data {data}\n{dynamics(engine, skin=0.05)}{SLOW}")
+    if restart_at is None:
+        lmp.command(f"run {STEPS}")
+    else:
+        path = Path(folder or ".") / "case.restart"
+        lmp.command(f"run {restart_at}")
+        lmp.command(f"write_restart {path}")
+        lmp.commands_string(f"clear\n{head}read_restart {path}\n{dynamics(engine, skin=0.05)}{SLOW}")
+        lmp.command(f"run {STEPS - restart_at}")
+    out = state(lmp)
+    lmp.close()
+    return out
+
+
+if __name__ == "__main__":
+    args = sys.argv[1:]
+    newton = args[args.index("--newton") + 1] if "--newton" in args else "on"
+    got = jammed_compression(args[0], Path(args[1]), newton)
+    if session.rank() == 0:
+        np.savez(args[2], **got)

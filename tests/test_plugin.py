@@ -1,0 +1,193 @@
+"""The lmpflow/hooke plugin against LAMMPS pair granular, force for force, through the real LAMMPS.
+
+The two-particle laws are checked for both engines in ``test_contact.py``. Here dense packings
+(collisions, sliding contacts, contacts made and broken, frequent re-neighbouring, springs carried
+across rebuilds, MPI ranks and restart files) must give the same trajectory with both engines.
+Trajectories of many spheres are chaotic: a difference in the last bit grows about tenfold every
+300 steps in the gas and every 1000 steps in the jammed packing, so agreement is asserted at a
+level that roundoff reaches in that many steps and a real difference of the model would not.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import packing_case as case
+import pytest
+
+from lmpflow import plugin, session
+from lmpflow.config import Material
+from lmpflow.observe import local_contacts
+
+HERE = Path(__file__).parent
+MATERIAL = Material(kn=case.KN, gamma_n=case.ETA_N, kt_over_kn=case.KT / case.KN,
+                    gammat_over_gamman=case.XT, mu=case.MU)
+
+
+def relative_difference(a: dict, b: dict) -> dict[str, float]:
+    """Per field: max |a - b| over the largest |a|."""
+    return {k: float(np.abs(a[k] - b[k]).max() / np.abs(a[k]).max()) for k in case.FIELDS}
+
+
+def assert_same_state(a: dict, b: dict, rtol: float) -> None:
+    for k, err in relative_difference(a, b).items():
+        assert err < rtol, f"{k}: max relative difference {err:.2e} >= {rtol:.0e}"
+    assert float(b["pressure"]) == pytest.approx(float(a["pressure"]), rel=rtol)
+
+
+def pairs(c) -> set[tuple[int, int]]:
+    return set(zip(np.minimum(c.id1, c.id2).tolist(), np.maximum(c.id1, c.id2).tolist()))
+
+
+@pytest.fixture(scope="module")
+def jammed(tmp_path_factory) -> Path:
+    return case.jammed_data(tmp_path_factory.mktemp("plugin") / "jammed.data")
+
+
+@pytest.fixture(scope="module")
+def reference(jammed, tmp_path_factory) -> dict:
+    """The jammed compression with pair granular."""
+    return case.jammed_compression("granular", jammed)
+
+
+@pytest.fixture(scope="module")
+def with_plugin(jammed, tmp_path_factory) -> tuple[dict, str]:
+    """The same with the plugin, and its LAMMPS log."""
+    log = tmp_path_factory.mktemp("plugin-log") / "log.lammps"
+    return case.jammed_compression("lmpflow", jammed, log=log), log.read_text()
+
+
+def test_gas_compression_agrees_to_roundoff():
+    """300 steps of collisions from the gas: the engines agree to 1e-12 (roundoff reaches
+    ~1e-14 here; at the first step they agree to the last bit)."""
+    for steps, rtol in ((1, 0.0), (300, 1e-12)):
+        a, b = case.gas_compression("granular", steps), case.gas_compression("lmpflow", steps)
+        errs = relative_difference(a, b)
+        assert all(e <= rtol for e in errs.values()), (steps, errs)
+
+
+def test_jammed_compression_exercises_sliding_and_rebuilds(jammed, with_plugin):
+    """The jammed case is not a trivial check: sliding contacts, contacts made and broken,
+    neighbour lists rebuilt often."""
+    builds = int(re.search(r"Neighbor list builds = (\d+)", with_plugin[1]).group(1))
+    assert builds > 50, builds
+    lmp = session.open_lammps()
+    lmp.commands_string("units lj\natom_style sphere\natom_modify map array\n"
+                        f"read_data {jammed}\n{case.dynamics('lmpflow', skin=0.05)}{case.SLOW}")
+    lmp.command("run 300")
+    early = local_contacts(lmp, MATERIAL)
+    lmp.command(f"run {case.STEPS - 300}")
+    late = local_contacts(lmp, MATERIAL)
+    lmp.close()
+    assert early.n > 800 and early.sliding.sum() >= 10, (early.n, early.sliding.sum())
+    assert len(pairs(early) - pairs(late)) > 10 and len(pairs(late) - pairs(early)) > 50
+
+
+def test_jammed_compression_equals_pair_granular(reference, with_plugin):
+    """2000 steps: positions, velocities, forces, spins, torques and pressure to 2e-8
+    (roundoff grows to ~1e-9 in these steps)."""
+    assert_same_state(reference, with_plugin[0], rtol=2e-8)
+
+
+def test_same_state_gives_the_same_contact_outputs(jammed):
+    """After the same 500 steps, every contact's overlap, forces, spring energy and sliding flag
+    (compute pair/local, i.e. the pair's single()) agree between the engines."""
+    got = {}
+    for engine in ("granular", "lmpflow"):
+        lmp = session.open_lammps()
+        lmp.commands_string("units lj\natom_style sphere\natom_modify map array\n"
+                            f"read_data {jammed}\n{case.dynamics(engine, skin=0.05)}{case.SLOW}")
+        lmp.command("run 500")
+        c = local_contacts(lmp, MATERIAL)
+        got[engine] = c, np.lexsort((np.maximum(c.id1, c.id2), np.minimum(c.id1, c.id2)))
+        lmp.close()
+    (a, ka), (b, kb) = got["granular"], got["lmpflow"]
+    assert pairs(a) == pairs(b)
+    for field in ("delta", "fn", "ft", "et"):
+        x, y = getattr(a, field)[ka], getattr(b, field)[kb]
+        np.testing.assert_allclose(y, x, rtol=1e-9, atol=1e-11 * np.abs(x).max())
+    assert (a.sliding[ka] == b.sliding[kb]).all() and a.sliding.sum() > 0
+
+
+@pytest.fixture(scope="module")
+def restarted(jammed, tmp_path_factory) -> dict[str, dict]:
+    """Both engines interrupted after 700 steps by write_restart, clear, read_restart and the
+    model re-issued. (Any LAMMPS restart perturbs a damped run slightly: the first forces after
+    it use full-step velocities where the uninterrupted run used half-step ones.)"""
+    return {e: case.jammed_compression(e, jammed, restart_at=700,
+                                       folder=tmp_path_factory.mktemp(e))
+            for e in ("granular", "lmpflow")}
+
+
+def test_restart_keeps_the_springs(restarted):
+    """Restarted, the plugin run equals pair granular's restarted run: the springs travel in
+    the restart file and come back on the right contacts with the right sign."""
+    assert_same_state(restarted["granular"], restarted["lmpflow"], rtol=2e-8)
+
+
+def test_restart_test_can_fail(jammed, tmp_path, restarted):
+    """Losing the springs at the interruption (write_data keeps none) is caught."""
+    lmp = session.open_lammps()
+    head = "units lj\natom_style sphere\natom_modify map array\n"
+    lmp.commands_string(f"{head}read_data {jammed}\n{case.dynamics('lmpflow', 0.05)}{case.SLOW}")
+    lmp.command("run 700")
+    lmp.command(f"write_data {tmp_path / 'x.data'}")
+    lmp.commands_string(f"clear\n{head}read_data {tmp_path / 'x.data'}\n"
+                        f"{case.dynamics('lmpflow', 0.05)}{case.SLOW}")
+    lmp.command(f"run {case.STEPS - 700}")
+    lost = case.state(lmp)
+    lmp.close()
+    assert relative_difference(restarted["lmpflow"], lost)["torque"] > 1e-2
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("newton", ["on", "off"])
+def test_two_mpi_ranks_equal_serial_pair_granular(jammed, tmp_path, reference, newton):
+    """Under mpiexec -n 2 (springs handed between ranks as atoms migrate), newton on and off."""
+    out = tmp_path / "mpi.npz"
+    subprocess.run(session.mpiexec(2) + [sys.executable, str(HERE / "packing_case.py"),
+                                         "lmpflow", str(jammed), str(out), "--newton", newton],
+                   check=True, capture_output=True, timeout=600)
+    assert_same_state(reference, dict(np.load(out)), rtol=2e-8)
+
+
+def test_frictionless_keeps_no_history():
+    """mu = 0: no tangential force and no history fix (nothing friction-only is computed)."""
+    lmp = session.open_lammps()
+    case.setup_gas(lmp, "lmpflow", mu=0.0)
+    lmp.command(case.SQUEEZE)
+    lmp.command("run 1000 post no")
+    assert not lmp.has_id("fix", "LMPFLOW_CONTACT_HISTORY")
+    assert np.abs(np.array(lmp.gather_atoms("f", 1, 3))).max() > 0
+    assert np.abs(np.array(lmp.gather_atoms("torque", 1, 3))).max() == 0.0
+    lmp.close()
+
+
+@pytest.mark.parametrize("coeffs, message", [
+    ("1000 5 800 0.5", "got 4 values, need 5"),
+    ("-1 5 800 0.5 0.5", "KN = -1"),
+    ("1000 5 0 0.5 0.5", "KT = 0 must be > 0 when MU = 0.5 > 0"),
+    ("1000 5 800 -0.5 0.5", "X_GAMMA_T = -0.5"),
+])
+def test_bad_coefficients_are_refused_with_the_value(coeffs, message):
+    lmp = session.open_lammps()
+    lmp.commands_string("units lj\natom_style sphere\nregion b block 0 5 0 5 0 5\n"
+                        "create_box 1 b\ncomm_modify vel yes\n"
+                        f"plugin load {plugin.path()}\npair_style lmpflow/hooke")
+    with pytest.raises(Exception, match=message):
+        lmp.command(f"pair_coeff * * {coeffs}")
+    lmp.close()
+
+
+def test_periodic_restart_output_is_refused(jammed):
+    """A ``restart N`` file written inside a run would miss the springs: refused, with why."""
+    lmp = session.open_lammps()
+    lmp.commands_string("units lj\natom_style sphere\natom_modify map array\n"
+                        f"read_data {jammed}\n{case.dynamics('lmpflow')}restart 100 /dev/null\n")
+    with pytest.raises(Exception, match="periodic restart output during a run"):
+        lmp.command("run 10")
+    lmp.close()
