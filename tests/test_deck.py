@@ -127,7 +127,8 @@ def test_restart_from_the_other_engine_is_refused(tmp_path, written, used):
     import json
 
     (tmp_path / "x.restart").write_bytes(b"")
-    (tmp_path / "x.json").write_text(json.dumps({"phi": 0.6, "pair_style": written}))
+    (tmp_path / "x.json").write_text(json.dumps({"phi": 0.6, "vsolid": 100.0, "v0": 200.0,
+                                                  "pair_style": written}))
     scene = config.from_dict({"integration": {"pair": used}, "stages": [
         {"type": "restart", "name": "r", "path": str(tmp_path / "x.restart")},
         {"type": "relax", "name": "x", "max_steps": 10}]})
