@@ -86,8 +86,9 @@ class Integration(_Model):
                         "measured fastest (BENCHMARKS.md), rebuilds checked every step")
     newton: bool = True
     pair: Literal["auto", "lmpflow", "granular"] = Field(
-        "auto", description="contact engine: 'lmpflow' = the lmpflow/hooke plugin (same model, "
-        "~1.4x faster), 'granular' = LAMMPS pair granular, 'auto' = the plugin when it builds here")
+        "auto", description="contact engine: 'lmpflow' = the lmpflow/hooke plugin (same model "
+        "and forces, faster: BENCHMARKS.md), 'granular' = LAMMPS pair granular, 'auto' = the "
+        "engine that wrote the restart file a scene starts from, else the plugin where it builds")
     force_unstable: bool = Field(False, description="run even where the stability check refuses")
 
 

@@ -92,8 +92,28 @@ def model_context(scene: Scene, vsolid: float) -> dict:
         frictional=m.mu > 0, gamma_b=m.gamma_b, gamma_br=m.gamma_br, skin=scene.integration.skin,
         dt=scene.integration.dt, d=p.d, vsolid=vsolid, sample_every=scene.output.sample_every,
         data_file=DATA_FILE, dump_every=scene.output.dump_every, dump_file=DUMP_FILE,
-        pair_plugin=plugin.resolve(scene.integration.pair),
+        pair_plugin=plugin.resolve(engine(scene)),
     )
+
+
+def _written_by(stage: Restart) -> str:
+    """``lmpflow`` or ``granular``: the engine that wrote a restart file (sidecars from before
+    the plugin carry no name: pair granular)."""
+    return ENGINES[restart_metadata(stage.path).get("pair_style", "granular")]
+
+
+ENGINES = {"lmpflow/hooke": "lmpflow", "granular": "granular"}
+"""pair style -> ``integration.pair`` value."""
+
+
+def engine(scene: Scene) -> str:
+    """The ``integration.pair`` a scene runs with: ``auto`` continues a restart file with the
+    engine that wrote it (each engine keeps the tangential springs its own way) and otherwise
+    means the plugin where it builds."""
+    first = scene.stages[0]
+    if scene.integration.pair == "auto" and isinstance(first, Restart) and first.path:
+        return _written_by(first)
+    return scene.integration.pair
 
 
 @dataclass(frozen=True)
@@ -135,13 +155,13 @@ def pair_style(deck: Deck) -> str:
 
 def _same_engine(stage: Restart, ctx: dict) -> None:
     """Springs are stored per engine: a restart written by the other one would lose them."""
-    written = restart_metadata(stage.path).get("pair_style")
-    used = "lmpflow/hooke" if ctx["pair_plugin"] else "granular"
-    if written and written != used:
-        pair = "lmpflow" if written == "lmpflow/hooke" else "granular"
-        raise ConfigError(f"stages.{stage.name}.path = {stage.path!r}: written with pair "
-                          f"{written}, this scene uses {used}, and the tangential springs "
-                          f"would be lost; allowed: integration.pair = {pair!r}")
+    written = _written_by(stage)
+    used = "lmpflow" if ctx["pair_plugin"] else "granular"
+    if written != used:
+        raise ConfigError(f"stages.{stage.name}.path = {stage.path!r}: written with "
+                          f"integration.pair = {written!r}, this scene uses {used!r}, and the "
+                          f"tangential springs would be lost; allowed: integration.pair = "
+                          f"{written!r} or 'auto'")
 
 
 def _block(stage, ctx: dict, steps_done: int) -> Block:

@@ -8,7 +8,8 @@ as a slow compression (true rate 1e-6, remap x) of that packing:
 * ``lmpflow``: the run driver on a scene that restarts from the checkpoint (sampling at the
   default cadence), serial or under ``mpiexec -n 2``;
 * ``lmp``: the plain LAMMPS executable on the peer-style deck, with settings varied one at a
-  time (pair newton, neighbour skin, OpenMP threads);
+  time (pair newton, neighbour skin, OpenMP threads, MPI ranks, the lmpflow/hooke plugin in
+  place of pair granular);
 * ``liggghts``: LIGGGHTS 3.8 on its peer deck (Debian package ``liggghts``; skipped with a
   message when absent).
 
@@ -28,7 +29,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from . import session
+from . import plugin, session
 from .config import from_dict
 from .deck import checkpoint_path
 
@@ -63,7 +64,18 @@ def make_packing(folder: Path, n: int, phi: float = 0.672, seed: int = 11) -> Pa
     return folder
 
 
-def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0) -> str:
+PEER_MODEL = ("pair_style granular\npair_coeff * * hooke 1e5 1000 tangential linear_history 2e4 "
+              "0.2 0.1 damping velocity")
+
+
+def plugin_model() -> str:
+    """The peer deck's model with the lmpflow/hooke plugin (same coefficients)."""
+    return (f"plugin load {plugin.path()}\npair_style lmpflow/hooke\n"
+            "pair_coeff * * 1e5 1000 2e4 0.2 0.1")
+
+
+def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0,
+              model: str = PEER_MODEL) -> str:
     """The LAMMPS side of ``../shared/peers/lmp_granular.in``, with one setting varied."""
     pkg = f"package omp {omp}\nsuffix omp\n" if omp else ""
     a = 1e-6 / 3
@@ -74,8 +86,7 @@ boundary p p p
 comm_modify vel yes
 newton {'on' if newton else 'off'} off
 read_data packing.data
-pair_style granular
-pair_coeff * * hooke 1e5 1000 tangential linear_history 2e4 0.2 0.1 damping velocity
+{model}
 neighbor {skin!r} bin
 neigh_modify delay 0 every 1 check yes
 timestep 0.0037
@@ -163,26 +174,37 @@ PEERS = Path(os.environ.get("LMPFLOW_PEERS",
 """The peer decks (``lig.in``); override with the environment variable LMPFLOW_PEERS."""
 
 
+LMPFLOW = "lmpflow (default run: plugin, sampling)"
+LMPFLOW_2 = "lmpflow, 2 MPI ranks"
+LIGGGHTS = "LIGGGHTS 3.8"
+LIGGGHTS_2 = "LIGGGHTS 3.8, 2 MPI ranks"
+
+
 def _variants(folder: Path, warm: int, steps: int) -> dict[str, Any]:
     """name -> zero-argument timer returning steps/s."""
+    plug = plugin_model()
     v: dict[str, Any] = {
         "lmp, newton off (peer deck)": lambda: time_lmp(folder, peer_deck(), warm, steps),
         "lmp, pair newton on": lambda: time_lmp(folder, peer_deck(newton=True), warm, steps),
         "lmp, skin 0.1": lambda: time_lmp(folder, peer_deck(skin=0.1), warm, steps),
         "lmp, skin 0.6": lambda: time_lmp(folder, peer_deck(skin=0.6), warm, steps),
-        "lmp, pair newton on, skin 0.1 (lmpflow's settings)": lambda: time_lmp(
+        "lmp, pair newton on, skin 0.1": lambda: time_lmp(
             folder, peer_deck(newton=True, skin=0.1), warm, steps),
         "lmp, 2 OpenMP threads": lambda: time_lmp(folder, peer_deck(omp=2), warm, steps, omp=2),
         "lmp, 2 MPI ranks": lambda: time_lmp(folder, peer_deck(), warm, steps, ranks=2),
-        "lmp, 2 MPI ranks, pair newton on": lambda: time_lmp(folder, peer_deck(newton=True),
-                                                             warm, steps, ranks=2),
-        "lmpflow (default deck, sampling)": lambda: time_lmpflow(folder, warm, steps),
-        "lmpflow, 2 MPI ranks": lambda: time_lmpflow(folder, warm, steps, ranks=2),
+        "lmp, 2 MPI ranks, pair newton on, skin 0.1": lambda: time_lmp(
+            folder, peer_deck(newton=True, skin=0.1), warm, steps, ranks=2),
+        "lmp, lmpflow/hooke plugin, pair newton on, skin 0.1 (lmpflow's settings)": lambda: time_lmp(
+            folder, peer_deck(newton=True, skin=0.1, model=plug), warm, steps),
+        "lmp, lmpflow/hooke plugin, 2 MPI ranks (lmpflow's settings)": lambda: time_lmp(
+            folder, peer_deck(newton=True, skin=0.1, model=plug), warm, steps, ranks=2),
+        LMPFLOW: lambda: time_lmpflow(folder, warm, steps),
+        LMPFLOW_2: lambda: time_lmpflow(folder, warm, steps, ranks=2),
     }
     lig = PEERS / "lig.in"
     if liggghts_available() and lig.exists():
-        v["LIGGGHTS 3.8"] = lambda: time_liggghts(folder, lig, warm, steps)
-        v["LIGGGHTS 3.8, 2 MPI ranks"] = lambda: time_liggghts(folder, lig, warm, steps, 2)
+        v[LIGGGHTS] = lambda: time_liggghts(folder, lig, warm, steps)
+        v[LIGGGHTS_2] = lambda: time_liggghts(folder, lig, warm, steps, 2)
     return v
 
 
@@ -222,5 +244,10 @@ def benchmark(folder: Path, sizes: list[int], steps: int = 4000, rounds: int = 3
             med = statistics.median(vals)
             lines.append(f"| {name} | {med:.0f} | {med * n:.3g} | "
                          f"{', '.join(f'{x:.0f}' for x in vals)} | {med / base:.2f} |")
+        lines.append("")
+        for mine, peer in ((LMPFLOW, LIGGGHTS), (LMPFLOW_2, LIGGGHTS_2)):
+            if got.get(mine) and got.get(peer):
+                ratio = statistics.median(got[mine]) / statistics.median(got[peer])
+                lines.append(f"- {mine} / {peer}: {ratio:.2f}")
         lines.append("")
     return "\n".join(lines)

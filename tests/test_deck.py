@@ -11,7 +11,7 @@ import jinja2
 import pytest
 
 from lmpflow import config
-from lmpflow.deck import render_deck
+from lmpflow.deck import pair_style, render_deck
 from lmpflow.templates import _lmp_quote, render
 
 GOLDEN = Path(__file__).parent / "golden"
@@ -135,3 +135,7 @@ def test_restart_from_the_other_engine_is_refused(tmp_path, written, used):
     with pytest.raises(config.ConfigError, match=r"stages\.r\.path = .*springs would be lost; "
                                                  r"allowed: integration\.pair = "):
         render_deck(scene)
+    # 'auto' continues with the engine that wrote the file
+    auto = scene.model_copy(update={"integration": scene.integration.model_copy(
+        update={"pair": "auto"})})
+    assert pair_style(render_deck(auto)) == written
