@@ -84,7 +84,10 @@ def _atoms(lmp: Any) -> dict[str, np.ndarray]:
 
 
 def local_contacts(lmp: Any, material: Material) -> Contacts:
-    """The touching pairs LAMMPS lists on this rank, with reconstructed tangential springs."""
+    """The touching pairs LAMMPS lists on this rank, with their tangential springs: read from
+    the lmpflow/hooke plugin's compute (``lf_cpp``), else reconstructed from pair granular's."""
+    if lmp.has_id("compute", "lf_cpp"):
+        return _plugin_contacts(lmp, material)
     pairs = lmp.numpy.extract_compute("lf_cpa", _LOCAL, _ARRAY)
     data = lmp.numpy.extract_compute("lf_cpl", _LOCAL, _ARRAY)
     if pairs is None or data is None or np.size(pairs) == 0:
@@ -128,6 +131,20 @@ def box_length(lmp: Any) -> np.ndarray:
     """Edge lengths (3,) of the orthogonal periodic box."""
     lo, hi = lmp.extract_box()[:2]
     return np.asarray(hi, dtype=float) - np.asarray(lo, dtype=float)
+
+
+def _plugin_contacts(lmp: Any, material: Material) -> Contacts:
+    """Columns of ``lf_cpp``: F_n, |F_t|, 1/2 k_t |xi|^2 (the plugin's stored spring), id_i,
+    id_j, delta, smaller diameter."""
+    data = lmp.numpy.extract_compute("lf_cpp", _LOCAL, _ARRAY)
+    if data is None or np.size(data) == 0:
+        e = np.empty(0)
+        return Contacts(e.astype(np.int64), e.astype(np.int64), e, e, e, e, e.astype(bool), e)
+    data = np.asarray(data, dtype=float).reshape(-1, 7)
+    fn, ft = np.abs(data[:, 0]), data[:, 1]
+    sliding = (material.mu > 0) & (ft >= material.mu * fn * (1 - 1e-9)) & (ft > 0)
+    return Contacts(data[:, 3].astype(np.int64), data[:, 4].astype(np.int64), data[:, 5].copy(),
+                    fn, ft.copy(), data[:, 2].copy(), sliding, data[:, 6].copy())
 
 
 def gather_contacts(c: Contacts, comm: Any) -> Contacts | None:

@@ -36,6 +36,14 @@ def model(engine: str, mu: float = MU) -> str:
             f"pair_coeff * * {KN} {ETA_N} {KT} {XT} {mu}\n")
 
 
+CONTACT_COMPUTES = {
+    "granular": "compute lf_cpa all property/local patom1 patom2 cutoff radius\n"
+                "compute lf_cpl all pair/local dist force p1 p2 p3 p10 p11 p12 cutoff radius\n",
+    "lmpflow": "compute lf_cpp all pair/local force p4 p13 p14 p15 p16 p17 cutoff radius\n",
+}
+"""The per-contact computes of lmpflow's model block for each engine (observe.local_contacts)."""
+
+
 def dynamics(engine: str, skin: float = 0.2, mu: float = MU) -> str:
     """Model, integrator, damping and the computes lmpflow's model block defines."""
     return f"""comm_modify vel yes
@@ -47,9 +55,7 @@ fix visc all viscous 0.1
 compute pr all pressure NULL virial
 thermo_style custom step c_pr
 thermo 100000
-compute lf_cpa all property/local patom1 patom2 cutoff radius
-compute lf_cpl all pair/local dist force p1 p2 p3 p10 p11 p12 cutoff radius
-"""
+{CONTACT_COMPUTES[engine]}"""
 
 
 def setup_gas(lmp, engine: str, newton: str = "on", mu: float = MU) -> None:

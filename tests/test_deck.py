@@ -26,13 +26,15 @@ def test_golden_decks(name):
 
 
 @pytest.mark.parametrize("name", ["default", "chapter"])
-def test_plugin_deck_differs_from_granular_only_in_the_pair_style(name):
+def test_plugin_deck_differs_from_granular_only_in_the_model_and_contact_computes(name):
     plugin_deck = render_deck(config.load(name, ["integration.pair=lmpflow"])).text.splitlines()
     granular = render_deck(config.load(name, ["integration.pair=granular"])).text.splitlines()
     only_plugin = [ln for ln in plugin_deck if ln not in granular]
     only_granular = [ln for ln in granular if ln not in plugin_deck]
-    assert {ln.split()[0] for ln in only_plugin} == {"#", "plugin", "pair_style", "pair_coeff"}
-    assert {ln.split()[0] for ln in only_granular} == {"pair_style", "pair_coeff"}
+    assert {ln.split()[0] for ln in only_plugin} == {"#", "plugin", "pair_style", "pair_coeff",
+                                                     "compute"}
+    assert {ln.split()[0] for ln in only_granular} == {"pair_style", "pair_coeff", "compute"}
+    assert {ln.split()[1] for ln in only_plugin if ln.startswith("compute")} == {"lf_cpp"}
     assert "pair_style      lmpflow/hooke" in only_plugin
 
 

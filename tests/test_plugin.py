@@ -94,8 +94,12 @@ def test_jammed_compression_equals_pair_granular(reference, with_plugin):
 
 
 def test_same_state_gives_the_same_contact_outputs(jammed):
-    """After the same 500 steps, every contact's overlap, forces, spring energy and sliding flag
-    (compute pair/local, i.e. the pair's single()) agree between the engines."""
+    """After the same 500 steps, every contact's overlap, forces and sliding flag agree between
+    the engines (compute pair/local, i.e. the pair's single()), and the plugin's stored-spring
+    energy agrees with the one reconstructed from pair granular's forces. That reconstruction
+    takes the velocities of a pair across a periodic face from the owned copy (full step) where
+    single() used the ghost's (half step), an error of order gamma_t dt |a| / |F_t| (~1e-4 here),
+    so the energies agree to 2e-3 and the rest to 1e-9."""
     got = {}
     for engine in ("granular", "lmpflow"):
         lmp = session.open_lammps()
@@ -107,10 +111,12 @@ def test_same_state_gives_the_same_contact_outputs(jammed):
         lmp.close()
     (a, ka), (b, kb) = got["granular"], got["lmpflow"]
     assert pairs(a) == pairs(b)
-    for field in ("delta", "fn", "ft", "et"):
+    for field, rtol in (("delta", 1e-9), ("fn", 1e-9), ("ft", 1e-9), ("dmin", 1e-12),
+                        ("et", 2e-3)):
         x, y = getattr(a, field)[ka], getattr(b, field)[kb]
-        np.testing.assert_allclose(y, x, rtol=1e-9, atol=1e-11 * np.abs(x).max())
+        np.testing.assert_allclose(y, x, rtol=rtol, atol=rtol * 1e-2 * np.abs(x).max())
     assert (a.sliding[ka] == b.sliding[kb]).all() and a.sliding.sum() > 0
+    assert b.et.sum() == pytest.approx(a.et.sum(), rel=1e-4)
 
 
 @pytest.fixture(scope="module")

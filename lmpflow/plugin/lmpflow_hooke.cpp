@@ -174,10 +174,20 @@ class FixContactHistory : public Fix {
     entries_newer = true;
   }
 
-  // xi of the pair (i, j) as seen from i, from the neighbour entries (zero if not in contact)
+  // xi of the pair (i, j) as seen from i (zero if not in contact): between runs from i's partner
+  // list (current even after atoms moved), inside a run from the neighbour entries
   void pair_history(int i, int j, double *h) const
   {
     h[0] = h[1] = h[2] = 0.0;
+    if (!entries_newer) {
+      const tagint tj = atom->tag[j];
+      for (int k = 0; k < npartner[i]; k++)
+        if (partner[i][k] == tj) {
+          std::memcpy(h, &xi[i][3 * k], 3 * sizeof(double));
+          return;
+        }
+      return;
+    }
     if (!list || i >= static_cast<int>(first.size())) return;
     const int *jlist = list->firstneigh[i];
     for (int jj = 0; jj < list->numneigh[i]; jj++)
@@ -317,7 +327,7 @@ class PairLmpflowHooke : public Pair {
     restartinfo = 0;    // lmpflow re-issues the model after read_restart
     one_coeff = 1;
     finitecutflag = 1;
-    single_extra = 12;  // same per-contact outputs as pair granular: p1-p4 F_t, p10-p12 x_ij
+    single_extra = 17;  // p1-p12 as pair granular, p13-p17 lmpflow's (see single())
     svector = new double[single_extra];
   }
 
@@ -462,8 +472,10 @@ class PairLmpflowHooke : public Pair {
     if (vflag_fdotr) virial_fdotr_compute();
   }
 
-  // per-contact outputs for compute pair/local: "force" = r * fforce = F_n (with damping),
-  // p1-p3 = F_t on i, p4 = |F_t|, p10-p12 = x_i - x_j (p5-p9, rolling and twisting, are zero)
+  // per-contact outputs for compute pair/local: "force" = r * fforce = F_n (with damping);
+  // as pair granular: p1-p3 = F_t on i, p4 = |F_t|, p10-p12 = x_i - x_j (p5-p9, rolling and
+  // twisting, are zero); lmpflow's: p13 = 1/2 k_t |xi|^2 (the stored spring), p14, p15 = atom
+  // ids of i and j, p16 = delta, p17 = smaller diameter. One compute gives all lmpflow samples.
   double single(int i, int j, int, int, double rsq, double, double, double &fforce) override
   {
     for (int k = 0; k < single_extra; k++) svector[k] = 0.0;
@@ -476,13 +488,18 @@ class PairLmpflowHooke : public Pair {
     double h[3] = {0.0, 0.0, 0.0}, fpair[3], t[3];
     if (history) history->pair_history(i, j, h);
     double fn = 0.0;
-    contact(atom->v, atom->omega, atom->radius, i, j, dx, r, update->dt, false,
-            history ? h : nullptr, fpair, t, &fn, svector);
+    const double delta = contact(atom->v, atom->omega, atom->radius, i, j, dx, r, update->dt,
+                                 false, history ? h : nullptr, fpair, t, &fn, svector);
     fforce = fn / r;
     svector[3] = len3(svector);
     svector[9] = dx[0];
     svector[10] = dx[1];
     svector[11] = dx[2];
+    svector[12] = history ? 0.5 * kt * dot3(h, h) : 0.0;
+    svector[13] = static_cast<double>(atom->tag[i]);
+    svector[14] = static_cast<double>(atom->tag[j]);
+    svector[15] = delta;
+    svector[16] = 2.0 * std::min(atom->radius[i], atom->radius[j]);
     return 0.0;
   }
 
