@@ -224,8 +224,14 @@ def pareto_plot(df: pd.DataFrame, path: str | Path) -> Path:
     return path
 
 
-def markdown(df: pd.DataFrame, presets: dict[str, str], chapter_steps: float) -> str:
-    """The accuracy table, the presets picked from it and their cost against the chapter."""
+def markdown(df: pd.DataFrame, presets: dict[str, str], chapter_steps: float,
+             steps_per_second: float | None = None) -> str:
+    """The accuracy table, the presets picked from it and their cost against the chapter;
+    hours at ``steps_per_second`` (lmpflow's serial rate at N = 4096 from ``bench speed``,
+    else :data:`STEPS_PER_SECOND_4096`)."""
+    rate = steps_per_second or STEPS_PER_SECOND_4096
+    source = ("measured by `lmpflow bench speed` in this run" if steps_per_second
+              else "from an earlier `lmpflow bench speed`")
     show = df[["setting", "seeds", "atom_steps", "cost_vs_reference", "err_phi_J", "se_phi_J",
                "err_C_J", "se_C_J", "err_phi_z", "err_p_curve", "err_baseline", "err_events"]]
     ref = df[df["setting"] == "reference"].iloc[0]
@@ -245,7 +251,7 @@ def markdown(df: pd.DataFrame, presets: dict[str, str], chapter_steps: float) ->
              "N = 4096 (loading to p_z), serial |",
              "|---|---|---|---|---|---|---|---|"]
     def hours(name: str | None) -> str:
-        return f"{preset_steps(name, 'pz') * 4096 / ATOM_STEPS_PER_SECOND_4096 / 3600:.3g} h"
+        return f"{preset_steps(name, 'pz') / rate / 3600:.3g} h"
 
     for name, label in presets.items():
         r = df[df["setting"] == label].iloc[0]
@@ -253,8 +259,8 @@ def markdown(df: pd.DataFrame, presets: dict[str, str], chapter_steps: float) ->
                      f"{r['err_phi_z']:.3g} | {r['cost_vs_reference']:.3g} | "
                      f"{preset_steps(name) / chapter_steps:.3g} | {hours(name)} |")
     lines += ["", f"The `chapter` config as shipped needs {hours(None)} for the same loading "
-              "(serial, at the 969 steps/s measured by `lmpflow bench speed`; 2 ranks are 1.8x "
-              "faster). Presets leave the window rate alone: it is the studied variable "
+              f"(serial, at {rate:.0f} steps/s, lmpflow's default run at N = 4096 {source}; "
+              "2 ranks are 1.8x faster). Presets leave the window rate alone: it is the studied variable "
               "(Figure 12.3), and at the chapter's 1e-8 the window dominates a full run."]
     return "\n".join(lines + [""])
 
@@ -271,5 +277,6 @@ def preset_steps(name: str | None, until: str | None = None) -> float:
     return sweep.estimate_steps(raw)
 
 
-#: lmpflow's serial throughput at N = 4096 measured by ``lmpflow bench speed`` (969 steps/s).
-ATOM_STEPS_PER_SECOND_4096 = 969 * 4096
+#: lmpflow's serial steps/s at N = 4096 when no ``bench speed`` result is at hand (its median
+#: for the default run with the plugin, BENCHMARKS.md).
+STEPS_PER_SECOND_4096 = 1575.0

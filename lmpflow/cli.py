@@ -389,7 +389,7 @@ def bench_stability(out: Path, append: Path | None) -> None:
               default=Path("benchmarks/accuracy_pareto.png"), show_default=True)
 def bench_accuracy(out: Path, append: Path | None, seeds: str, figure: Path) -> None:
     """Run time against error of protocol settings; presets (see lmpflow/accuracy.py)."""
-    from . import accuracy, sweep
+    from . import accuracy, speed, sweep
 
     try:
         seed_list = tuple(int(x) for x in seeds.split(","))
@@ -401,7 +401,8 @@ def bench_accuracy(out: Path, append: Path | None, seeds: str, figure: Path) -> 
     figure.parent.mkdir(parents=True, exist_ok=True)
     accuracy.pareto_plot(df, figure)
     chapter = sweep.estimate_steps(config.load("chapter").to_dict())
-    _emit(accuracy.markdown(df, accuracy.pick_presets(df), chapter), append)
+    rate = speed.measured(out / "speed", 4096)
+    _emit(accuracy.markdown(df, accuracy.pick_presets(df), chapter, rate), append)
 
 
 @bench.command("speed")

@@ -222,6 +222,7 @@ def benchmark(folder: Path, sizes: list[int], steps: int = 4000, rounds: int = 3
     if not liggghts_available():
         lines += ["LIGGGHTS is not installed (Debian package `liggghts`): its rows are "
                   "skipped.", ""]
+    medians: dict[str, dict[str, float]] = {}
     for n in sizes:
         pack = make_packing(folder / f"n{n}", n)
         timers = _variants(pack, steps // 4, steps)
@@ -234,6 +235,7 @@ def benchmark(folder: Path, sizes: list[int], steps: int = 4000, rounds: int = 3
                     say(f"N={n} {name}: failed: {str(err)[:200]}")
                     continue
                 say(f"N={n} round {r + 1} {name}: {got[name][-1]:.0f} steps/s")
+        medians[str(n)] = {k: statistics.median(v) for k, v in got.items() if v}
         base = statistics.median(got["lmp, newton off (peer deck)"])
         lines += [f"N = {n}:", "", "| variant | median steps/s | atom-steps/s | all rounds | "
                   "ratio |", "|---|---|---|---|---|"]
@@ -250,4 +252,17 @@ def benchmark(folder: Path, sizes: list[int], steps: int = 4000, rounds: int = 3
                 ratio = statistics.median(got[mine]) / statistics.median(got[peer])
                 lines.append(f"- {mine} / {peer}: {ratio:.2f}")
         lines.append("")
+    (folder / MEDIANS).write_text(json.dumps(medians, indent=1))
     return "\n".join(lines)
+
+
+MEDIANS = "medians.json"
+"""Median steps/s per N and variant of the last ``benchmark`` (read by the accuracy bench)."""
+
+
+def measured(folder: Path, n: int, variant: str = LMPFLOW) -> float | None:
+    """The median steps/s ``benchmark`` measured for ``variant`` at ``n``, if it ran."""
+    path = folder / MEDIANS
+    if not path.exists():
+        return None
+    return json.loads(path.read_text()).get(str(n), {}).get(variant)

@@ -197,3 +197,24 @@ def test_periodic_restart_output_is_refused(jammed):
     with pytest.raises(Exception, match="periodic restart output during a run"):
         lmp.command("run 10")
     lmp.close()
+
+
+def test_more_contacts_than_the_partner_lists_hold_is_an_error_naming_the_atom():
+    """A sphere of radius 4 touched by 80 spheres of radius 0.5 (more than the 64 springs a
+    sphere keeps): a clear error at the end of the run, not silent loss of springs."""
+    n = 80
+    k = np.arange(n) + 0.5
+    polar, azimuth = np.arccos(1 - 2 * k / n), np.pi * (1 + 5**0.5) * k
+    pos = 4.45 * np.c_[np.sin(polar) * np.cos(azimuth), np.sin(polar) * np.sin(azimuth),
+                       np.cos(polar)]
+    lmp = session.open_lammps()
+    lmp.commands_string("units lj\natom_style sphere\natom_modify map array\n"
+                        "region b block -10 10 -10 10 -10 10\ncreate_box 1 b\n"
+                        "create_atoms 1 single 0 0 0\nset atom 1 diameter 8.0\n")
+    for x in pos:
+        lmp.command("create_atoms 1 single {:.17g} {:.17g} {:.17g}".format(*x))
+    lmp.commands_string("set atom 2*81 diameter 1.0\nset atom * density 1.0\n"
+                        "velocity all create 0.1 5 loop geom\n" + case.dynamics("lmpflow"))
+    with pytest.raises(Exception, match="atom 1 has more than 64 contacts with history"):
+        lmp.command("run 2")
+    lmp.close()
