@@ -48,8 +48,8 @@ def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool
     except RunError as err:
         click.echo(f"lmpflow: {err}", err=True)
         sys.exit(1)
-    except FileExistsError as err:
-        click.echo(f"lmpflow: {err}", err=True)
+    except (FileExistsError, config.ConfigError, plugin.PluginError) as err:
+        click.echo(f"lmpflow: {err}", err=True)   # before any work: nothing written
         sys.exit(2)
     click.echo(f"run finished: {res.out} ({res.steps} steps in {res.wall_seconds:.3f} s, "
                f"{res.steps_per_second:.0f} steps/s)")

@@ -218,3 +218,32 @@ def test_more_contacts_than_the_partner_lists_hold_is_an_error_naming_the_atom()
     with pytest.raises(Exception, match="atom 1 has more than 64 contacts with history"):
         lmp.command("run 2")
     lmp.close()
+
+
+@pytest.fixture
+def fresh_plugin_cache(tmp_path, monkeypatch):
+    """An empty plugin cache; the cached lookups are reset before and after."""
+    monkeypatch.setenv("LMPFLOW_CACHE", str(tmp_path / "cache"))
+    plugin.path.cache_clear()
+    plugin.resolve.cache_clear()
+    yield tmp_path / "cache"
+    plugin.path.cache_clear()
+    plugin.resolve.cache_clear()
+
+
+def test_plugin_builds_from_source_into_an_empty_cache(fresh_plugin_cache):
+    built = plugin.path()
+    assert built.is_file() and fresh_plugin_cache in built.parents
+    lmp = session.open_lammps()
+    lmp.command(f"plugin load {built}")
+    assert lmp.has_style("pair", "lmpflow/hooke") and lmp.has_style("fix", "lmpflow/history")
+    lmp.close()
+
+
+def test_a_failed_build_is_reported_and_auto_falls_back(fresh_plugin_cache, monkeypatch):
+    monkeypatch.setenv("CXX", "false")
+    with pytest.raises(plugin.PluginError, match="building the lmpflow/hooke plugin failed"):
+        plugin.resolve("lmpflow")
+    with pytest.warns(UserWarning, match="falling back to pair granular"):
+        assert plugin.resolve("auto") is None
+    assert plugin.resolve("granular") is None

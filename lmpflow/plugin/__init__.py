@@ -15,14 +15,12 @@ import hashlib
 import os
 import shutil
 import subprocess
-import sys
 import tempfile
 import warnings
 from functools import cache
 from pathlib import Path
 
 SOURCE = Path(__file__).with_name("lmpflow_hooke.cpp")
-PAIR_STYLE = "lmpflow/hooke"
 
 
 class PluginError(RuntimeError):
@@ -48,11 +46,26 @@ def _lammps_version() -> str:
     return f"{day} {months[month - 1]} {year}"
 
 
+def _mpi_include() -> Path:
+    """The folder of the ``mpi.h`` that the ``mpich`` wheel (the MPI of the lammps wheel)
+    installed, wherever the environment put it."""
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    try:
+        files = distribution("mpich").files or []
+    except PackageNotFoundError:
+        files = []
+    for f in files:
+        if f.name == "mpi.h":
+            return Path(str(f.locate())).resolve().parent
+    raise PluginError("no mpi.h from the mpich wheel (pip install 'lammps[mpi]')")
+
+
 def _compiler() -> str:
     cxx = os.environ.get("CXX") or shutil.which("g++") or shutil.which("c++")
     if not cxx:
         raise PluginError("no C++ compiler (g++) found to build the lmpflow/hooke plugin; install "
-                          "one or set numerics.pair = 'granular'")
+                          "one or set integration.pair = 'granular'")
     return cxx
 
 
@@ -63,7 +76,7 @@ def _cache_dir() -> Path:
 def build_command(out: Path) -> list[str]:
     """The compiler call that builds the plugin into ``out``."""
     lmp_dir = _lammps_dir()
-    mpi_inc = Path(sys.prefix) / "include"
+    mpi_inc = _mpi_include()
     return [_compiler(), "-std=c++17", "-O3", "-fPIC", "-shared", "-fno-math-errno",
             "-DLAMMPS_SMALLBIG", f'-DLMPFLOW_LAMMPS_VERSION="{_lammps_version()}"',
             f"-I{lmp_dir / 'include' / 'lammps'}", f"-I{mpi_inc}", str(SOURCE), "-o", str(out)]
@@ -93,7 +106,8 @@ def path() -> Path:
                 out = Path(tmp) / target.name
                 res = subprocess.run(build_command(out), capture_output=True, text=True)
                 if res.returncode != 0:
-                    raise PluginError(f"building the lmpflow/hooke plugin failed:\n{res.stderr[-4000:]}")
+                    raise PluginError("building the lmpflow/hooke plugin failed:\n"
+                                      + res.stderr[-4000:])
                 os.replace(out, target)
     return target
 
@@ -103,15 +117,6 @@ def _compiler_version(cxx: str) -> str:
         return subprocess.run([cxx, "--version"], capture_output=True, text=True).stdout
     except OSError as err:
         raise PluginError(f"cannot run the C++ compiler {cxx}: {err}") from err
-
-
-def available() -> bool:
-    """Whether the plugin is built or can be built here."""
-    try:
-        path()
-    except PluginError:
-        return False
-    return True
 
 
 @cache
