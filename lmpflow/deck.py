@@ -9,6 +9,7 @@ folder. Rendering touches no files.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 from . import __version__, generate, plugin
 from .config import (
@@ -96,14 +97,14 @@ def model_context(scene: Scene, vsolid: float) -> dict:
     )
 
 
-def _written_by(stage: Restart) -> str:
-    """``lmpflow`` or ``granular``: the engine that wrote a restart file (sidecars from before
-    the plugin carry no name: pair granular)."""
-    return ENGINES[restart_metadata(stage.path).get("pair_style", "granular")]
-
-
 ENGINES = {"lmpflow/hooke": "lmpflow", "granular": "granular"}
 """pair style -> ``integration.pair`` value."""
+
+
+def written_by(path: str | Path) -> str:
+    """``lmpflow`` or ``granular``: the engine that wrote a restart file, from its sidecar
+    (sidecars from before the plugin carry no name: pair granular)."""
+    return ENGINES[restart_metadata(str(path)).get("pair_style", "granular")]
 
 
 def engine(scene: Scene) -> str:
@@ -112,8 +113,30 @@ def engine(scene: Scene) -> str:
     means the plugin where it builds."""
     first = scene.stages[0]
     if scene.integration.pair == "auto" and isinstance(first, Restart) and first.path:
-        return _written_by(first)
+        return written_by(first.path)
     return scene.integration.pair
+
+
+def _refuse_crossover(where: str, path: str | Path, used: str) -> str:
+    written = written_by(path)
+    if written != used:
+        raise ConfigError(f"{where} = {str(path)!r}: written with integration.pair = "
+                          f"{written!r}, this scene uses {used!r}, and the tangential springs "
+                          f"would be lost; allowed: integration.pair = {written!r} or 'auto'")
+    return written
+
+
+def resumed_scene(scene: Scene, restart: str | Path) -> Scene:
+    """The scene a killed run continues with from ``restart``: ``auto`` becomes the engine
+    that wrote it (a run that fell back to pair granular stays on it); a different explicit
+    engine is refused."""
+    if scene.integration.pair == "auto":
+        pair = written_by(restart)
+    else:
+        pair = _refuse_crossover("integration.pair: resume checkpoint", restart,
+                                 scene.integration.pair)
+    return scene.model_copy(update={"integration": scene.integration.model_copy(
+        update={"pair": pair})})
 
 
 @dataclass(frozen=True)
@@ -155,13 +178,8 @@ def pair_style(deck: Deck) -> str:
 
 def _same_engine(stage: Restart, ctx: dict) -> None:
     """Springs are stored per engine: a restart written by the other one would lose them."""
-    written = _written_by(stage)
-    used = "lmpflow" if ctx["pair_plugin"] else "granular"
-    if written != used:
-        raise ConfigError(f"stages.{stage.name}.path = {stage.path!r}: written with "
-                          f"integration.pair = {written!r}, this scene uses {used!r}, and the "
-                          f"tangential springs would be lost; allowed: integration.pair = "
-                          f"{written!r} or 'auto'")
+    _refuse_crossover(f"stages.{stage.name}.path", stage.path,
+                      "lmpflow" if ctx["pair_plugin"] else "granular")
 
 
 def _block(stage, ctx: dict, steps_done: int) -> Block:

@@ -31,6 +31,7 @@ from .deck import (
     ResumePoint,
     pair_style,
     render_deck,
+    resumed_scene,
 )
 from .observe import (
     box_length,
@@ -270,8 +271,8 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
     point = None
     if resume:
         state = json.loads((out / STATE_FILE).read_text())
-        scene = from_dict(state["config"])
         point = ResumePoint(int(state["stage_index"]), int(state["steps_done"]))
+        scene = resumed_scene(from_dict(state["config"]), out / point.path)
     else:
         assert scene is not None
         _check_out(out)

@@ -141,3 +141,23 @@ def test_restart_from_the_other_engine_is_refused(tmp_path, written, used):
     auto = scene.model_copy(update={"integration": scene.integration.model_copy(
         update={"pair": "auto"})})
     assert pair_style(render_deck(auto)) == written
+
+
+@pytest.mark.parametrize("written, asked, expect", [
+    ("granular", "auto", "granular"),          # a run that fell back stays on pair granular
+    ("lmpflow/hooke", "auto", "lmpflow"),
+    ("lmpflow/hooke", "lmpflow", "lmpflow"),
+    ("granular", "lmpflow", None),             # refused: the springs would be lost
+])
+def test_a_resumed_run_keeps_the_engine_of_its_checkpoint(tmp_path, written, asked, expect):
+    import json
+
+    from lmpflow.deck import resumed_scene
+
+    (tmp_path / "last.json").write_text(json.dumps({"phi": 0.5, "pair_style": written}))
+    scene = config.load("default", [f"integration.pair={asked}"])
+    if expect is None:
+        with pytest.raises(config.ConfigError, match="resume checkpoint.*springs would be lost"):
+            resumed_scene(scene, tmp_path / "last.restart")
+    else:
+        assert resumed_scene(scene, tmp_path / "last.restart").integration.pair == expect
