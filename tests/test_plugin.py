@@ -247,3 +247,12 @@ def test_a_failed_build_is_reported_and_auto_falls_back(fresh_plugin_cache, monk
     with pytest.warns(UserWarning, match="falling back to pair granular"):
         assert plugin.resolve("auto") is None
     assert plugin.resolve("granular") is None
+
+
+def test_minimize_is_refused(jammed):
+    lmp = session.open_lammps()
+    lmp.commands_string("units lj\natom_style sphere\natom_modify map array\n"
+                        f"read_data {jammed}\n{case.dynamics('lmpflow')}")
+    with pytest.raises(Exception, match="minimize is not supported"):
+        lmp.command("minimize 0 1e-8 10 100")
+    lmp.close()

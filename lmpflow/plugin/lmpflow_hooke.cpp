@@ -108,6 +108,9 @@ class FixContactHistory : public Fix {
 
   void init() override
   {
+    if (update->whichflag == 2)
+      error->all(FLERR, "pair lmpflow/hooke: minimize is not supported (the springs are carried "
+                        "across re-neighbouring in dynamics runs only); use pair granular");
     if (output->restart_flag)
       error->all(FLERR, "pair lmpflow/hooke: periodic restart output during a run is not "
                         "supported; write_restart between runs keeps the contact history");
@@ -127,7 +130,7 @@ class FixContactHistory : public Fix {
     for (int ii = 0; ii < list->inum; ii++) {
       const int i = list->ilist[ii];
       const int *jlist = list->firstneigh[i];
-      const double *e = &entry[3 * first[i]];
+      const double *e = entry.data() + 3 * first[i];
       for (int jj = 0; jj < list->numneigh[i]; jj++) {
         const double *h = e + 3 * jj;
         if (h[0] == 0.0 && h[1] == 0.0 && h[2] == 0.0) continue;
@@ -161,7 +164,7 @@ class FixContactHistory : public Fix {
       const int *jlist = list->firstneigh[i];
       const int np = npartner[i];
       if (np == 0) continue;
-      double *e = &entry[3 * first[i]];
+      double *e = entry.data() + 3 * first[i];
       for (int jj = 0; jj < list->numneigh[i]; jj++) {
         const tagint tj = tag[jlist[jj] & NEIGHMASK];
         for (int k = 0; k < np; k++) {
@@ -421,7 +424,7 @@ class PairLmpflowHooke : public Pair {
       const double radi = radius[i];
       const int *jlist = list->firstneigh[i];
       const int jnum = list->numneigh[i];
-      double *hist_i = tangential ? &history->entry[3 * history->first[i]] : nullptr;
+      double *hist_i = tangential ? history->entry.data() + 3 * history->first[i] : nullptr;
 
       for (int jj = 0; jj < jnum; jj++) {
         const int j = jlist[jj] & NEIGHMASK;
