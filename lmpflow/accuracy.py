@@ -260,8 +260,9 @@ def markdown(df: pd.DataFrame, presets: dict[str, str], chapter_steps: float,
                      f"{preset_steps(name) / chapter_steps:.3g} | {hours(name)} |")
     lines += ["", f"The `chapter` config as shipped needs {hours(None)} for the same loading "
               f"(serial, at {rate:.0f} steps/s, lmpflow's default run at N = 4096 {source}; "
-              "2 ranks are 1.8x faster). Presets leave the window rate alone: it is the studied variable "
-              "(Figure 12.3), and at the chapter's 1e-8 the window dominates a full run."]
+              "2 ranks are 1.8x faster). Presets leave the window rate alone: it is the "
+              "studied variable (Figure 12.3), and at the chapter's 1e-8 the window dominates "
+              "a full run."]
     return "\n".join(lines + [""])
 
 

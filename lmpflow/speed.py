@@ -194,10 +194,11 @@ def _variants(folder: Path, warm: int, steps: int) -> dict[str, Any]:
         "lmp, 2 MPI ranks": lambda: time_lmp(folder, peer_deck(), warm, steps, ranks=2),
         "lmp, 2 MPI ranks, pair newton on, skin 0.1": lambda: time_lmp(
             folder, peer_deck(newton=True, skin=0.1), warm, steps, ranks=2),
-        "lmp, lmpflow/hooke plugin, pair newton on, skin 0.1 (lmpflow's settings)": lambda: time_lmp(
-            folder, peer_deck(newton=True, skin=0.1, model=plug), warm, steps),
-        "lmp, lmpflow/hooke plugin, 2 MPI ranks (lmpflow's settings)": lambda: time_lmp(
-            folder, peer_deck(newton=True, skin=0.1, model=plug), warm, steps, ranks=2),
+        "lmp, lmpflow/hooke plugin, pair newton on, skin 0.1 (lmpflow's settings)":
+            lambda: time_lmp(folder, peer_deck(newton=True, skin=0.1, model=plug), warm, steps),
+        "lmp, lmpflow/hooke plugin, 2 MPI ranks (lmpflow's settings)":
+            lambda: time_lmp(folder, peer_deck(newton=True, skin=0.1, model=plug), warm, steps,
+                             ranks=2),
         LMPFLOW: lambda: time_lmpflow(folder, warm, steps),
         LMPFLOW_2: lambda: time_lmpflow(folder, warm, steps, ranks=2),
     }

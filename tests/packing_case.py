@@ -123,7 +123,8 @@ def jammed_compression(engine: str, data: Path, newton: str = "on", restart_at: 
         path = Path(folder or ".") / "case.restart"
         lmp.command(f"run {restart_at}")
         lmp.command(f"write_restart {path}")
-        lmp.commands_string(f"clear\n{head}read_restart {path}\n{dynamics(engine, skin=0.05)}{SLOW}")
+        lmp.commands_string(f"clear\n{head}read_restart {path}\n"
+                            f"{dynamics(engine, skin=0.05)}{SLOW}")
         lmp.command(f"run {STEPS - restart_at}")
     out = state(lmp)
     lmp.close()

@@ -1,11 +1,11 @@
 """The ``lmpflow/hooke`` pair style: lmpflow's contact model as a LAMMPS plugin, built on first use.
 
 pair granular evaluates every contact through a chain of sub-model objects; this plugin
-(``lmpflow_hooke.cpp``) evaluates the same model, with the same floating-point operations, in one
-loop, and keeps the tangential springs in its own per-contact history fix. It is compiled against the
-headers the ``lammps`` wheel ships and MPICH's ``mpi.h``, once per source, LAMMPS version and
-compiler, into a cache folder (``$LMPFLOW_CACHE``, else ``~/.cache/lmpflow``); ``make install``
-builds it. Decks load it with ``plugin load PATH``.
+(``lmpflow_hooke.cpp``) evaluates the same model, with the same floating-point operations, in
+one loop, and keeps the tangential springs in its own per-contact history fix. It is compiled
+against the headers the ``lammps`` wheel ships and MPICH's ``mpi.h``, once per source, LAMMPS
+version and compiler, into a cache folder (``$LMPFLOW_CACHE``, else ``~/.cache/lmpflow``);
+``make install`` builds it. Decks load it with ``plugin load PATH``.
 """
 
 from __future__ import annotations

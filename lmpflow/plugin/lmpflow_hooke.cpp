@@ -7,13 +7,13 @@
 //   delta = r_i + r_j - |x_ij|,  n = x_ij / |x_ij|,  v_r = v_i - v_j,  v_n = v_r . n
 //   F_n   = k_n delta - eta_n v_n                                 (normal, constant viscosity)
 //   v_t   = v_r - v_n n - (r_i w_i + r_j w_j) x n                  (relative tangential velocity)
-//   xi   <- rot_n(xi) + v_t dt                                      (spring, kept in the tangent plane)
+//   xi   <- rot_n(xi) + v_t dt                        (spring, rotated into the tangent plane)
 //   F_t   = -k_t xi - gamma_t v_t,  gamma_t = x_gamma_t eta_n
 //   |F_t| > mu |F_n|:  F_t <- mu |F_n| F_t / |F_t|,  xi <- -(F_t + gamma_t v_t) / k_t
 //   F_i  += F_n n + F_t,  T_i += -(r_i - delta/2) n x F_t,  T_j += -(r_j - delta/2) n x F_t
 //
-// The floating-point operations are those of pair granular in the same order, so forces agree to
-// the last bit on the same state (tested by lmpflow's test suite against the wheel's pair granular).
+// The floating-point operations are those of pair granular in the same order: forces agree with
+// the wheel's pair granular to roundoff, bitwise on a first step (lmpflow's tests/test_plugin.py).
 //
 // The tangential springs xi live in the neighbour-list order while atoms stay put and in per-atom
 // partner lists (tag of the partner and xi as seen from this atom) across re-neighbouring, atom
@@ -49,7 +49,10 @@ constexpr double EPS_FRAME = 1e-10;   // rotate xi only when its normal part mat
 const char *const HISTORY_ID = "LMPFLOW_CONTACT_HISTORY";
 const char *const HISTORY_STYLE = "lmpflow/history";
 
-inline double dot3(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+inline double dot3(const double *a, const double *b)
+{
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
 inline double len3(const double *a) { return std::sqrt(dot3(a, a)); }
 
 // project v on the plane normal to n, keeping its length
@@ -361,7 +364,8 @@ class PairLmpflowHooke : public Pair {
     for (int k = 0; k < 5; k++) {
       c[k] = utils::numeric(FLERR, arg[k + 2], false, lmp);
       if (c[k] < 0.0 || !std::isfinite(c[k]))
-        error->all(FLERR, "pair lmpflow/hooke: {} = {} must be finite and >= 0", names[k], arg[k + 2]);
+        error->all(FLERR, "pair lmpflow/hooke: {} = {} must be finite and >= 0", names[k],
+                   arg[k + 2]);
     }
     if (c[0] <= 0.0) error->all(FLERR, "pair lmpflow/hooke: KN = {} must be > 0", arg[2]);
     if (c[4] > 0.0 && c[2] <= 0.0)
@@ -392,7 +396,8 @@ class PairLmpflowHooke : public Pair {
       if (!history)
         history = dynamic_cast<FixContactHistory *>(
             modify->add_fix(std::string(HISTORY_ID) + " all " + HISTORY_STYLE));
-      if (!history) error->all(FLERR, "pair lmpflow/hooke: fix {} is not {}", HISTORY_ID, HISTORY_STYLE);
+      if (!history)
+        error->all(FLERR, "pair lmpflow/hooke: fix {} is not {}", HISTORY_ID, HISTORY_STYLE);
     }
   }
 

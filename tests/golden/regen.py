@@ -7,4 +7,5 @@ from lmpflow.deck import render_deck
 
 HERE = Path(__file__).parent
 for name in ("default", "chapter"):
-    (HERE / f"{name}.lmp").write_text(render_deck(config.load(name, ["integration.pair=granular"])).text)
+    scene = config.load(name, ["integration.pair=granular"])  # the plugin path is per machine
+    (HERE / f"{name}.lmp").write_text(render_deck(scene).text)
