@@ -69,6 +69,12 @@ class Contacts:
         return float(np.max(self.delta / self.dmin)) if self.n else 0.0
 
     @staticmethod
+    def empty() -> "Contacts":
+        """No contacts."""
+        e = np.empty(0)
+        return Contacts(e.astype(np.int64), e.astype(np.int64), e, e, e, e, e.astype(bool), e)
+
+    @staticmethod
     def concat(parts: list["Contacts"]) -> "Contacts":
         return Contacts(*[np.concatenate([getattr(p, f) for p in parts])
                           for f in Contacts.__dataclass_fields__])
@@ -91,8 +97,7 @@ def local_contacts(lmp: Any, material: Material) -> Contacts:
     pairs = lmp.numpy.extract_compute("lf_cpa", _LOCAL, _ARRAY)
     data = lmp.numpy.extract_compute("lf_cpl", _LOCAL, _ARRAY)
     if pairs is None or data is None or np.size(pairs) == 0:
-        e = np.empty(0)
-        return Contacts(e.astype(np.int64), e.astype(np.int64), e, e, e, e, e.astype(bool), e)
+        return Contacts.empty()
     pairs = np.asarray(pairs, dtype=float).reshape(-1, 2).astype(np.int64)
     data = np.asarray(data, dtype=float).reshape(len(pairs), -1)
     atoms = _atoms(lmp)
@@ -138,8 +143,7 @@ def _plugin_contacts(lmp: Any, material: Material) -> Contacts:
     id_j, delta, smaller diameter."""
     data = lmp.numpy.extract_compute("lf_cpp", _LOCAL, _ARRAY)
     if data is None or np.size(data) == 0:
-        e = np.empty(0)
-        return Contacts(e.astype(np.int64), e.astype(np.int64), e, e, e, e, e.astype(bool), e)
+        return Contacts.empty()
     data = np.asarray(data, dtype=float).reshape(-1, 7)
     fn, ft = np.abs(data[:, 0]), data[:, 1]
     sliding = (material.mu > 0) & (ft >= material.mu * fn * (1 - 1e-9)) & (ft > 0)

@@ -110,21 +110,28 @@ def jammed_data(path: Path) -> Path:
     return path
 
 
+def from_data(data: Path, engine: str, skin: float = 0.05, newton: str = "on",
+              compress: bool = True, read: str = "read_data") -> str:
+    """Commands that read ``data`` (``read_data``, or ``read_restart`` of a restart file) and set
+    up the dynamics; with ``compress``, the slow compression too."""
+    return (f"units lj\natom_style sphere\natom_modify map array\nnewton {newton}\n"
+            f"{read} {data}\n{dynamics(engine, skin=skin)}{SLOW if compress else ''}")
+
+
 def jammed_compression(engine: str, data: Path, newton: str = "on", restart_at: int | None = None,
                        folder: Path | None = None, log: Path | None = None
                        ) -> dict[str, np.ndarray]:
     """STEPS steps of compression from ``data`` (skin 0.05: re-neighbouring every few steps)."""
     lmp = session.open_lammps(log)
-    head = f"units lj\natom_style sphere\natom_modify map array\nnewton {newton}\n"
-    lmp.commands_string(f"{head}read_data {data}\n{dynamics(engine, skin=0.05)}{SLOW}")
+    lmp.commands_string(from_data(data, engine, newton=newton))
     if restart_at is None:
         lmp.command(f"run {STEPS}")
     else:
         path = Path(folder or ".") / "case.restart"
         lmp.command(f"run {restart_at}")
         lmp.command(f"write_restart {path}")
-        lmp.commands_string(f"clear\n{head}read_restart {path}\n"
-                            f"{dynamics(engine, skin=0.05)}{SLOW}")
+        lmp.command("clear")
+        lmp.commands_string(from_data(path, engine, newton=newton, read="read_restart"))
         lmp.command(f"run {STEPS - restart_at}")
     out = state(lmp)
     lmp.close()

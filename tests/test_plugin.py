@@ -76,8 +76,7 @@ def test_jammed_compression_exercises_sliding_and_rebuilds(jammed, with_plugin):
     builds = int(re.search(r"Neighbor list builds = (\d+)", with_plugin[1]).group(1))
     assert builds > 50, builds
     lmp = session.open_lammps()
-    lmp.commands_string("units lj\natom_style sphere\natom_modify map array\n"
-                        f"read_data {jammed}\n{case.dynamics('lmpflow', skin=0.05)}{case.SLOW}")
+    lmp.commands_string(case.from_data(jammed, "lmpflow"))
     lmp.command("run 300")
     early = local_contacts(lmp, MATERIAL)
     lmp.command(f"run {case.STEPS - 300}")
@@ -103,8 +102,7 @@ def test_same_state_gives_the_same_contact_outputs(jammed):
     got = {}
     for engine in ("granular", "lmpflow"):
         lmp = session.open_lammps()
-        lmp.commands_string("units lj\natom_style sphere\natom_modify map array\n"
-                            f"read_data {jammed}\n{case.dynamics(engine, skin=0.05)}{case.SLOW}")
+        lmp.commands_string(case.from_data(jammed, engine))
         lmp.command("run 500")
         c = local_contacts(lmp, MATERIAL)
         got[engine] = c, np.lexsort((np.maximum(c.id1, c.id2), np.minimum(c.id1, c.id2)))
@@ -138,12 +136,11 @@ def test_restart_keeps_the_springs(restarted):
 def test_restart_test_can_fail(jammed, tmp_path, restarted):
     """Losing the springs at the interruption (write_data keeps none) is caught."""
     lmp = session.open_lammps()
-    head = "units lj\natom_style sphere\natom_modify map array\n"
-    lmp.commands_string(f"{head}read_data {jammed}\n{case.dynamics('lmpflow', 0.05)}{case.SLOW}")
+    lmp.commands_string(case.from_data(jammed, "lmpflow"))
     lmp.command("run 700")
     lmp.command(f"write_data {tmp_path / 'x.data'}")
-    lmp.commands_string(f"clear\n{head}read_data {tmp_path / 'x.data'}\n"
-                        f"{case.dynamics('lmpflow', 0.05)}{case.SLOW}")
+    lmp.command("clear")
+    lmp.commands_string(case.from_data(tmp_path / "x.data", "lmpflow"))
     lmp.command(f"run {case.STEPS - 700}")
     lost = case.state(lmp)
     lmp.close()
@@ -192,8 +189,8 @@ def test_bad_coefficients_are_refused_with_the_value(coeffs, message):
 def test_periodic_restart_output_is_refused(jammed):
     """A ``restart N`` file written inside a run would miss the springs: refused, with why."""
     lmp = session.open_lammps()
-    lmp.commands_string("units lj\natom_style sphere\natom_modify map array\n"
-                        f"read_data {jammed}\n{case.dynamics('lmpflow')}restart 100 /dev/null\n")
+    lmp.commands_string(case.from_data(jammed, "lmpflow", skin=0.2, compress=False)
+                        + "restart 100 /dev/null\n")
     with pytest.raises(Exception, match="periodic restart output during a run"):
         lmp.command("run 10")
     lmp.close()
@@ -251,8 +248,7 @@ def test_a_failed_build_is_reported_and_auto_falls_back(fresh_plugin_cache, monk
 
 def test_minimize_is_refused(jammed):
     lmp = session.open_lammps()
-    lmp.commands_string("units lj\natom_style sphere\natom_modify map array\n"
-                        f"read_data {jammed}\n{case.dynamics('lmpflow')}")
+    lmp.commands_string(case.from_data(jammed, "lmpflow", skin=0.2, compress=False))
     with pytest.raises(Exception, match="minimize is not supported"):
         lmp.command("minimize 0 1e-8 10 100")
     lmp.close()
