@@ -35,7 +35,13 @@ from .config import Material
 #: Series columns, in order, as stored in HDF5 ``/series``.
 COLUMNS = ("step", "time", "strain_v", "phi", "p", "ek_trans", "ek_rot", "ep_normal",
            "ep_tangential", "ek_ep", "z", "z_star", "n_contacts", "n_rattlers",
-           "inertial_number", "max_overlap", "stage", "branch")
+           "inertial_number", "max_overlap", "stage", "branch", "strain_rate", "z_star_2",
+           "z_star_4", "z_star_4_once")
+"""``strain_rate``: the (signed: < 0 while decompressing) volumetric rate of the chunk that
+ended at the sample; ``z_star_2``, ``z_star_4``: z_star under the iterated rattler rule with
+minimum 2 and 4 (whichever the scene does not use is the other rule, reported beside it);
+``z_star_4_once``: the single-pass rule C* = M_4/N_4 (contacts among the particles with at
+least 4 contacts over their number, no iteration; :func:`coordination_once`)."""
 
 _LOCAL, _ARRAY = 2, 2  # LMP_STYLE_LOCAL, LMP_TYPE_ARRAY
 
@@ -183,6 +189,16 @@ def coordination(id1: np.ndarray, id2: np.ndarray, n_atoms: int,
     return z, z_star, int(rat.sum())
 
 
+def coordination_once(id1: np.ndarray, id2: np.ndarray, n_atoms: int,
+                      min_contacts: int) -> float:
+    """z* after one removal pass: particles with fewer than ``min_contacts`` contacts are
+    dropped once, z* = 2 (contacts among the rest) / (their number)."""
+    z = np.bincount(id1 - 1, minlength=n_atoms) + np.bincount(id2 - 1, minlength=n_atoms)
+    keep = z >= min_contacts
+    rest = int(keep.sum())
+    return 2.0 * int((keep[id1 - 1] & keep[id2 - 1]).sum()) / rest if rest else 0.0
+
+
 def series_row(*, lmp: Any, contacts: Contacts, material: Material, d: float, v0: float,
                n_atoms: int, min_contacts: int, strain_rate: float, stage: int,
                branch: int) -> dict[str, float]:
@@ -195,6 +211,7 @@ def series_row(*, lmp: Any, contacts: Contacts, material: Material, d: float, v0
     et = float(np.sum(contacts.et))
     ep = en + et
     z, z_star, n_rat = coordination(contacts.id1, contacts.id2, n_atoms, min_contacts)
+    z2, z4 = (coordination(contacts.id1, contacts.id2, n_atoms, k)[1] for k in (2, 4))
     rho = material.density
     return {
         "step": int(lmp.get_thermo("step")), "time": float(lmp.get_thermo("time")),
@@ -203,8 +220,11 @@ def series_row(*, lmp: Any, contacts: Contacts, material: Material, d: float, v0
         "ep_tangential": et,
         "ek_ep": ek / ep if ep > 0 else (math.inf if ek > 0 else math.nan),
         "z": z, "z_star": z_star, "n_contacts": contacts.n, "n_rattlers": n_rat,
-        "inertial_number": (physics.inertial_number(strain_rate, d, rho, press * d / material.kn,
-                                                    material.kn) if press > 0 else math.nan),
+        "inertial_number": (physics.inertial_number(abs(strain_rate), d, rho,
+                                                    press * d / material.kn, material.kn)
+                            if press > 0 else math.nan),
         "max_overlap": contacts.max_overlap,
-        "stage": stage, "branch": branch,
+        "stage": stage, "branch": branch, "strain_rate": strain_rate, "z_star_2": z2,
+        "z_star_4": z4,
+        "z_star_4_once": coordination_once(contacts.id1, contacts.id2, n_atoms, 4),
     }

@@ -108,7 +108,7 @@ class RunStore:
         with h5py.File(self.path, "a") as f:
             steps = f["series"]["step"][:]
             keep = int(np.searchsorted(steps, step, side="right"))
-            for c in COLUMNS:
+            for c in f["series"]:
                 f["series"][c].resize((keep,))
             for k in list(f["contacts"]):
                 if int(f["contacts"][k].attrs["step"]) > step:
@@ -122,9 +122,14 @@ def _h5(path: str | Path) -> Path:
 
 
 def read_series(path: str | Path) -> pd.DataFrame:
-    """The time series of a run as a DataFrame (columns as in :data:`COLUMNS`)."""
+    """The time series of a run as a DataFrame (columns as in :data:`COLUMNS`; a column that
+    a file from an earlier version lacks is NaN)."""
     with h5py.File(_h5(path), "r") as f:
-        return pd.DataFrame({c: f["series"][c][:] for c in f["series"]})[list(COLUMNS)]
+        df = pd.DataFrame({c: f["series"][c][:] for c in f["series"]})
+    for c in COLUMNS:
+        if c not in df:
+            df[c] = np.nan
+    return df[list(COLUMNS)]
 
 
 def read_attrs(path: str | Path) -> dict[str, Any]:
