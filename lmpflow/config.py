@@ -115,19 +115,61 @@ class Generate(_Model):
     velocity: float = Field(0.01, ge=0, le=1e3, description="rms speed of the initial gas")
 
 
-class Compress(_Model):
-    """Isotropic compression at constant true volumetric rate: V = V0 exp(-rate t)."""
+class _Deform(_Model):
+    """Shared keys of the stages that change the volume at a true volumetric rate."""
 
-    type: Literal["compress"]
-    name: str
-    strain_rate: float = Field(gt=0, le=1.0)
-    until_phi: float | None = Field(None, gt=0, lt=1.0)
-    until_p: float | None = Field(None, gt=0, le=1.0)
-    max_phi: float = Field(0.95, gt=0, lt=1.0, description="cap when running until_p")
+    strain_rate: float = Field(gt=0, le=1.0, description="rate; the minimum rate when "
+                               "max_inertial is given")
+    max_inertial: float | None = Field(None, gt=0, le=1.0, description="adapt the rate "
+                                       "between chunks to keep I_v <= this (see max_rate)")
+    max_rate: float | None = Field(None, gt=0, le=1.0, description="fastest adapted rate")
     check_every: int = Field(10, ge=1, le=10**6, description="steps between until_p checks")
 
     @model_validator(mode="after")
+    def _adaptive(self) -> "_Deform":
+        if (self.max_inertial is None) != (self.max_rate is None):
+            raise ValueError("give both max_inertial and max_rate (an adaptive rate), or "
+                             "neither")
+        if self.max_rate is not None and self.max_rate <= self.strain_rate:
+            raise ValueError(f"max_rate = {self.max_rate!r}: allowed range is above "
+                             f"strain_rate = {self.strain_rate!r}")
+        return self
+
+
+class Compress(_Deform):
+    """Isotropic compression at a true volumetric rate: V = V0 exp(-rate t).
+
+    With ``max_inertial`` the rate is chosen between chunks (every ``output.sample_every``
+    steps) as min(max_rate, max(strain_rate, I_max sqrt(P/rho)/d)) from the last sample's
+    pressure (:func:`lmpflow.physics.adaptive_rate`): slow through jamming, fast above it.
+    """
+
+    type: Literal["compress"]
+    name: str
+    until_phi: float | None = Field(None, gt=0, lt=1.0)
+    until_p: float | None = Field(None, gt=0, le=1.0)
+    max_phi: float = Field(0.95, gt=0, lt=1.0, description="cap when running until_p")
+
+    @model_validator(mode="after")
     def _one_target(self) -> "Compress":
+        if (self.until_phi is None) == (self.until_p is None):
+            raise ValueError("give exactly one of until_phi, until_p")
+        return self
+
+
+class Decompress(_Deform):
+    """Isotropic decompression at a true volumetric rate: V = V0 exp(+rate t), until the
+    pressure falls to ``until_p`` (the packing unjams: the chapter's phi_J is where p becomes
+    zero on unloading) or phi to ``until_phi``; never below ``min_phi``."""
+
+    type: Literal["decompress"]
+    name: str
+    until_phi: float | None = Field(None, gt=0, lt=1.0)
+    until_p: float | None = Field(None, ge=0, le=1.0, description="stop when p <= this")
+    min_phi: float = Field(0.3, gt=0, lt=1.0, description="cap when running until_p")
+
+    @model_validator(mode="after")
+    def _one_target(self) -> "Decompress":
         if (self.until_phi is None) == (self.until_p is None):
             raise ValueError("give exactly one of until_phi, until_p")
         return self
@@ -167,7 +209,8 @@ class Restart(_Model):
         return self
 
 
-Stage = Annotated[Union[Generate, Compress, Relax, Checkpoint, Restart], Field(discriminator="type")]
+Stage = Annotated[Union[Generate, Compress, Decompress, Relax, Checkpoint, Restart],
+                  Field(discriminator="type")]
 
 
 class Scene(_Model):
@@ -217,6 +260,8 @@ class Scene(_Model):
                                      f"current phi = {phi:g}")
                 if s.until_phi is not None:
                     phi = s.until_phi
+            if isinstance(s, Decompress):
+                phi = s.until_phi if s.until_phi is not None else s.min_phi
         errors, _ = physics.timestep_problems(self.derived())
         if errors and not self.integration.force_unstable:
             raise ValueError("; ".join(errors) + " (set integration.force_unstable = true to run "
@@ -290,7 +335,8 @@ def _format_errors(err: ValidationError, raw: dict[str, Any]) -> str:
             name = stages[idx].get("name", f"#{idx}") if idx < len(stages) and isinstance(
                 stages[idx], dict) else f"#{idx}"
             loc = ["stages", name] + [x for x in loc[2:] if x not in
-                                      ("generate", "compress", "relax", "checkpoint", "restart")]
+                                      ("generate", "compress", "decompress", "relax",
+                                       "checkpoint", "restart")]
         key = ".".join(str(x) for x in loc) or "(scene)"
         ctx = e.get("ctx") or {}
         bound = ", ".join(f"{k} {v}" for k, v in ctx.items()

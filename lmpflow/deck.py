@@ -16,6 +16,7 @@ from .config import (
     Checkpoint,
     Compress,
     ConfigError,
+    Decompress,
     Generate,
     Relax,
     Restart,
@@ -31,6 +32,25 @@ RESUME_FILE = f"{CHECKPOINT_DIR}/last.restart"
 
 
 @dataclass(frozen=True)
+class Adaptive:
+    """A rate chosen between chunks (:func:`lmpflow.physics.adaptive_rate`)."""
+
+    max_inertial: float
+    rate_min: float
+    rate_max: float
+    sign: int
+    """-1 compresses (V = V0 exp(-rate t)), +1 decompresses."""
+    target_phi: float | None
+    """until_phi of the stage (the driver ends the last chunk on it), else None."""
+
+    def deform_line(self, rate: float) -> str:
+        """The ``fix deform`` the template issues, at ``rate``."""
+        r = repr(self.sign * rate / 3.0)
+        return (f"fix             lf_deform all deform 1 x trate {r} y trate {r} z trate {r} "
+                "remap x units box")
+
+
+@dataclass(frozen=True)
 class RunSpec:
     """How a block's ``run`` is evaluated."""
 
@@ -41,8 +61,10 @@ class RunSpec:
     until_ek_ep: float | None = None
     """Python-side criterion checked on each sample."""
     strain_rate: float = 0.0
+    """Signed volumetric rate (< 0 while decompressing), stored with each sample."""
     line: str = ""
     """The deck's own ``run`` line, which the driver replaces by chunks."""
+    adaptive: Adaptive | None = None
 
 
 @dataclass(frozen=True)
@@ -195,15 +217,21 @@ def _block(stage, ctx: dict, steps_done: int) -> Block:
         path = checkpoint_path(name)
         return Block(name, "checkpoint", render("checkpoint.lmp.j2", name=name, path=path),
                      checkpoint=path)
-    if isinstance(stage, Compress):
-        text = render("compress.lmp.j2", name=name, rate=stage.strain_rate,
-                      axis_rate=-stage.strain_rate / 3.0, until_phi=stage.until_phi,
-                      until_p=stage.until_p, max_phi=stage.max_phi,
-                      check_every=stage.check_every)
+    if isinstance(stage, (Compress, Decompress)):
+        sign = -1 if isinstance(stage, Compress) else 1
+        template = "compress.lmp.j2" if sign < 0 else "decompress.lmp.j2"
+        caps = ({"max_phi": stage.max_phi} if sign < 0 else {"min_phi": stage.min_phi})
+        text = render(template, name=name, rate=stage.strain_rate,
+                      axis_rate=sign * stage.strain_rate / 3.0, until_phi=stage.until_phi,
+                      until_p=stage.until_p, check_every=stage.check_every,
+                      max_inertial=stage.max_inertial, max_rate=stage.max_rate, **caps)
         before, line, after = _split_run(text)
         stop = None if stage.until_phi is not None else f"lf_stop_{name}"
-        return Block(name, "compress", before,
-                     RunSpec(f"lf_steps_{name}", stop, None, stage.strain_rate, line), after)
+        adaptive = None if stage.max_inertial is None else Adaptive(
+            stage.max_inertial, stage.strain_rate, float(stage.max_rate), sign, stage.until_phi)
+        return Block(name, "compress" if sign < 0 else "decompress", before,
+                     RunSpec(f"lf_steps_{name}", stop, None, -sign * stage.strain_rate, line,
+                             adaptive), after)
     if isinstance(stage, Relax):
         crit = []
         if stage.until_ke is not None:

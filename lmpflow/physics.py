@@ -34,6 +34,21 @@ def inertial_number(strain_rate: float, d: float, density: float, p: float, kn: 
     return strain_rate * d * math.sqrt(density * d / (p * kn))
 
 
+def adaptive_rate(max_inertial: float, d: float, density: float, p: float, kn: float,
+                  rate_min: float, rate_max: float, steps_per_octave: int = 4) -> float:
+    """The rate that keeps :math:`I_v \\le I_{max}` at pressure p, inverted from
+    :func:`inertial_number`: :math:`\\dot\\varepsilon = I_{max} \\sqrt{P/\\rho}/d`, P = p k_n/d,
+    rounded down to the grid :math:`r_{min} 2^{k/s}` (s = ``steps_per_octave``) and clipped to
+    [rate_min, rate_max] (rate_min where p <= 0)."""
+    if not p > 0:
+        return rate_min
+    target = max_inertial * math.sqrt(p * kn / (d * density)) / d
+    if target <= rate_min:
+        return rate_min
+    k = math.floor(steps_per_octave * math.log2(target / rate_min) + 1e-9)
+    return min(rate_min * 2.0 ** (k / steps_per_octave), rate_max)
+
+
 def sphere_mass(radius: float, density: float) -> float:
     """Mass of a solid sphere, :math:`m = \\tfrac{4}{3}\\pi r^3 \\rho`."""
     return 4.0 / 3.0 * math.pi * radius**3 * density

@@ -20,10 +20,11 @@ from typing import Any
 
 from tqdm import tqdm
 
-from . import __version__, generate, session
+from . import __version__, generate, physics, session
 from .config import Generate, Scene, from_dict
 from .deck import (
     CHECKPOINT_DIR,
+    Adaptive,
     DATA_FILE,
     RESUME_FILE,
     Block,
@@ -217,31 +218,61 @@ class _Driver:
         bar = tqdm(total=s1 - s0, desc=block.stage, unit="step", disable=not self.progress,
                    dynamic_ncols=True, leave=True)
         first = True
+        ad = spec.adaptive
+        rate = abs(spec.strain_rate)
+        state = {"p": float(self.lmp.extract_variable("lf_p")),
+                 "phi": float(self.lmp.extract_variable("lf_phi"))} if ad else {}
         try:
             while self.step() < s1:
                 before = self.step()
                 n = min(chunk - before % chunk, s1 - before)  # samples on multiples of chunk
+                if ad is not None:
+                    new = self.bcast(self._adapt(ad, state["p"]))
+                    if new != rate or first:
+                        if new != rate:
+                            self.lmp.command("unfix lf_deform")
+                            self.lmp.command(ad.deform_line(new))
+                            s0, first = before, True  # fix deform's origin is now
+                        rate = new
+                    if ad.target_phi is not None:
+                        left = math.log(ad.target_phi / state["phi"]) * -ad.sign / (rate *
+                                                                                  self.dt)
+                        n = max(1, min(n, math.ceil(left - 1e-9)))
                 self.lmp.command(f"run {n} start {s0} stop {s1} pre {'yes' if first else 'no'} "
                                  f"post no")
                 first = False
                 after = self.step()
                 self.steps_run += after - before
-                row = self.sample(spec.strain_rate)
+                row = self.sample(-ad.sign * rate if ad else spec.strain_rate)
                 done = after < before + n
                 if spec.stop_variable and not done:
                     done = float(self.lmp.extract_variable(spec.stop_variable)) > 0.5
                 if self.me == 0 and row is not None:
                     if spec.until_ek_ep is not None and row["ek_ep"] <= spec.until_ek_ep:
                         done = True
+                    if ad is not None and ad.target_phi is not None and (
+                            -ad.sign * (row["phi"] - ad.target_phi) >= -1e-12):
+                        done = True
                     bar.update(after - before)
                     bar.set_postfix(phi=f"{row['phi']:.4f}", p=f"{row['p']:.3g}",
                                     ek_ep=f"{row['ek_ep']:.2e}", refresh=False)
+                if ad is not None:
+                    state = self.bcast({"p": row["p"], "phi": row["phi"]} if row else None)
                 if self.bcast(done):
                     break
                 if self.cadence_checkpoint():
                     s0, first = self.step(), True  # init() reset fix deform: new segment
         finally:
             bar.close()
+
+    @property
+    def dt(self) -> float:
+        return self.scene.integration.dt
+
+    def _adapt(self, ad: "Adaptive", p: float) -> float:
+        m = self.scene.material
+        return physics.adaptive_rate(ad.max_inertial, self.scene.particles.d, m.density, p,
+                                     m.kn, ad.rate_min, ad.rate_max)
 
 
 def _check_out(out: Path) -> None:

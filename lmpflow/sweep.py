@@ -142,6 +142,12 @@ def _estimate(scene: dict[str, Any], phi0: float | None = None
             if target > start:
                 total += math.log(target / start) / (s["strain_rate"] * dt)
             phi = max(start, target)
+        elif s["type"] == "decompress":  # to until_phi, else to phi_J ~ phi - 0.05
+            start = phi if phi else 0.7
+            target = s.get("until_phi") or max(start - 0.05, s.get("min_phi", 0.3))
+            if start > target:
+                total += math.log(start / target) / (s["strain_rate"] * dt)
+            phi = min(start, target)
         elif s["type"] == "relax":
             total += s.get("max_steps", 100_000)
         elif s["type"] == "checkpoint":
