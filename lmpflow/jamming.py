@@ -50,7 +50,8 @@ def scaled_pressure(p: np.ndarray, phi: np.ndarray, c: np.ndarray, phi_j: float)
 
 def fit_pressure_law(phi: np.ndarray, c: np.ndarray, p: np.ndarray, phi_j: float, *,
                      p_max: float | None = None) -> PressureLaw | None:
-    """Least-squares lambda and gamma_p of eq. (12.7) over phi > phi_J, C > 0, p > 0."""
+    """Least-squares lambda and gamma_p of eq. (12.7) over phi > phi_J, C > 0, p > 0 (None
+    when fewer than 4 points or the fit fails)."""
     phi, c, p = (np.asarray(a, dtype=float) for a in (phi, c, p))
     sel = (phi > phi_j) & (c > 0) & (p > 0) & np.isfinite(p)
     if p_max is not None:
@@ -63,7 +64,10 @@ def fit_pressure_law(phi: np.ndarray, c: np.ndarray, p: np.ndarray, phi_j: float
         return lam * x * (1 - g * x)
 
     lam0 = float(np.sum(x * y) / np.sum(x * x))
-    (lam, g), cov = curve_fit(model, x, y, p0=(lam0, 0.0))
+    try:
+        (lam, g), cov = curve_fit(model, x, y, p0=(lam0, 0.0), maxfev=5000)
+    except (RuntimeError, ValueError):
+        return None
     err = np.sqrt(np.diag(cov))
     resid = y - model(x, lam, g)
     r2 = 1 - float(np.sum(resid**2) / np.sum((y - y.mean()) ** 2))
@@ -98,3 +102,295 @@ def coordination_at(phi: np.ndarray, c: np.ndarray, phi_j: float) -> float:
         return float(c[min(k, len(c) - 1)])
     f = (phi_j - phi[k - 1]) / (phi[k] - phi[k - 1]) if phi[k] > phi[k - 1] else 0.0
     return float(c[k - 1] + f * (c[k] - c[k - 1]))
+
+
+# --------------------------------------------------------------------------------------------
+# Estimators of phi_J and C_J, each with an uncertainty and a verdict.
+#
+# Windows: a fit is repeated on several pressure windows [p_lo, p_hi]; the estimate is the
+# median over the windows whose fit is acceptable, and its uncertainty combines the
+# statistical error (moving-block bootstrap of the residuals: consecutive samples are
+# correlated) with the systematic one (half the spread of the window results):
+# err = sqrt(median(sigma_boot)^2 + (spread/2)^2). Fewer than two acceptable windows, or an
+# error above ``max_err``, make the estimate *failed*: it carries no value, only the reason.
+
+P_WINDOWS: tuple[tuple[float, float], ...] = tuple(
+    (lo, hi) for lo in (1e-4, 3e-4, 1e-3) for hi in (2e-3, 5e-3, 1e-2) if hi >= 5 * lo)
+"""Pressure windows of the p -> 0 fits (p_hi >= 5 p_lo)."""
+
+
+MAX_POINTS = 300
+"""Samples per window a fit uses (evenly spaced along the window; bounds the cost)."""
+
+
+def _thin(order: np.ndarray, max_points: int = MAX_POINTS) -> np.ndarray:
+    if len(order) <= max_points:
+        return order
+    return order[np.linspace(0, len(order) - 1, max_points).round().astype(int)]
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One estimator's value, its uncertainty, and what it is.
+
+    ``value`` and ``err`` are ``None`` when the estimator failed; ``flag`` then says why, and
+    otherwise names any reason not to trust the value (empty when there is none).
+    """
+
+    name: str
+    value: float | None
+    err: float | None
+    method: str
+    flag: str = ""
+    details: dict | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.value is not None and not self.flag
+
+    def as_dict(self) -> dict:
+        return {"value": self.value, "err": self.err, "method": self.method,
+                "flag": self.flag, **({"details": self.details} if self.details else {})}
+
+
+def _failed(name: str, method: str, why: str, details: dict | None = None) -> Estimate:
+    return Estimate(name, None, None, method, f"failed: {why}", details)
+
+
+def energy_criterion(phi: np.ndarray, p: np.ndarray, ek_ep: np.ndarray,
+                     threshold: float = 1e-5,
+                     baseline_p: tuple[float, float] = (5e-4, 2e-3)) -> Estimate:
+    """The chapter's phi_J: first phi on loading where E_k/E_p < ``threshold`` (with p > 0),
+    interpolated in log(E_k/E_p); err = half the sample spacing there.
+
+    Flagged *rate-contaminated* when the measured elastic baseline of E_k/E_p just above
+    jamming (its median over the samples with ``baseline_p[0] <= p <= baseline_p[1]``) lies
+    within a factor 10 of the threshold (or above it): the baseline scales as the rate squared, so there
+    the crossing is set by the rate rather than by jamming.
+    """
+    method = f"first phi with E_k/E_p < {threshold:g} on loading"
+    phi, p, r = (np.asarray(a, dtype=float) for a in (phi, p, ek_ep))
+    ok = np.isfinite(r) & (p > 0)
+    hit = np.flatnonzero(ok & (r < threshold))
+    if not len(hit):
+        return _failed("phi_J_energy", method, f"E_k/E_p never fell below {threshold:g}")
+    k = int(hit[0])
+    value, err = float(phi[k]), 0.0
+    if k > 0 and ok[k - 1] and r[k - 1] > 0 and r[k] > 0:
+        f = (np.log(threshold) - np.log(r[k - 1])) / (np.log(r[k]) - np.log(r[k - 1]))
+        value = float(phi[k - 1] + f * (phi[k] - phi[k - 1]))
+        err = float(abs(phi[k] - phi[k - 1]) / 2)
+    sel = ok & (p >= baseline_p[0]) & (p <= baseline_p[1])
+    base = float(np.median(r[sel])) if sel.any() else None
+    flag = ""
+    if base is None:
+        flag = (f"rate contamination unknown: no samples with {baseline_p[0]:g} <= p <= "
+                f"{baseline_p[1]:g}")
+    elif base > threshold / 10:
+        flag = (f"rate-contaminated: elastic baseline of E_k/E_p = {base:.2g} at "
+                f"{baseline_p[0]:g} <= p <= {baseline_p[1]:g}, within 10x of {threshold:g}")
+    return Estimate("phi_J_energy", value, err, method, flag, {"baseline": base})
+
+
+def _block_bootstrap(resid: np.ndarray, n_boot: int, rng: np.random.Generator) -> np.ndarray:
+    """Residual series resampled in moving blocks of length ~ n^(1/3)."""
+    n = len(resid)
+    b = max(1, int(round(n ** (1 / 3))))
+    starts = rng.integers(0, n - b + 1, size=(n_boot, -(-n // b)))
+    idx = (starts[:, :, None] + np.arange(b)).reshape(n_boot, -1)[:, :n]
+    return resid[idx]
+
+
+def _fit_zero(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, n_boot: int
+              ) -> tuple[float, float, float, str] | str:
+    """Fit y = A (x - x0)^alpha, alpha free in [0.5, 3], or alpha = 1 where the data do not
+    tell them apart (BIC). Returns (x0, bootstrap sigma, alpha, form) or a reason."""
+    def power(f, x0, a, al):
+        return a * np.clip(f - x0, 0, None) ** al
+
+    def linear(f, x0, a):
+        return a * (f - x0)
+
+    span = float(x.max() - x.min())
+    a0, b0 = np.polyfit(x, y, 1)
+    if a0 <= 0:
+        return "p does not rise with phi in the window"
+    x00 = float(-b0 / a0)
+    lo = float(x.min()) - max(0.1, 20 * span)
+    fits = {}
+    try:
+        pl, _ = curve_fit(linear, x, y, p0=(min(x00, float(x.min())), a0),
+                          bounds=([lo, 0], [float(x.min()), np.inf]))
+        fits["linear"] = (pl, linear)
+        pp, _ = curve_fit(power, x, y, p0=(pl[0], pl[1], 1.0),
+                          bounds=([lo, 0, 0.5], [float(x.min()), np.inf, 3.0]), maxfev=3000)
+        fits["power"] = (pp, power)
+    except (RuntimeError, ValueError):
+        if not fits:
+            return "the fit did not converge"
+    n = len(x)
+    bic = {}
+    for k, (par, fn) in fits.items():
+        rss = float(np.sum((y - fn(x, *par)) ** 2))
+        bic[k] = n * np.log(max(rss, 1e-300) / n) + len(par) * np.log(n)
+    form = "power" if "power" in bic and bic["power"] < bic["linear"] - 2 else "linear"
+    par, fn = fits[form]
+    fitted = fn(x, *par)
+    resid = y - fitted
+    ss = float(np.sum((y - y.mean()) ** 2))
+    if ss <= 0 or 1 - float(np.sum(resid**2)) / ss < 0.9:
+        return "the fit explains less than 90% of the variance"
+    boots = []
+    bounds = ([lo, 0] + ([0.5] if form == "power" else []),
+              [float(x.min()), np.inf] + ([3.0] if form == "power" else []))
+    for r in _block_bootstrap(resid, n_boot, rng):
+        try:
+            bp, _ = curve_fit(fn, x, fitted + r, p0=par, bounds=bounds, maxfev=2000)
+            boots.append(bp[0])
+        except (RuntimeError, ValueError):
+            continue
+    if len(boots) < n_boot // 2:
+        return "the bootstrap fits did not converge"
+    alpha = float(par[2]) if form == "power" else 1.0
+    return float(par[0]), float(np.std(boots)), alpha, form
+
+
+def _combine(name: str, method: str, results: list[dict], max_err: float) -> Estimate:
+    good = [r for r in results if "value" in r]
+    details = {"windows": results}
+    if len(good) < 2:
+        why = "; ".join(sorted({r["reason"] for r in results if "reason" in r})) or "no data"
+        return _failed(name, method, f"fewer than 2 acceptable fit windows ({why})", details)
+    vals = np.array([r["value"] for r in good])
+    sig = float(np.median([r["sigma"] for r in good]))
+    spread = float(vals.max() - vals.min())
+    value, err = float(np.median(vals)), float(np.hypot(sig, spread / 2))
+    details.update(stat_err=sig, window_spread=spread)
+    if err > max_err:
+        return Estimate(name, None, None, method,
+                        f"failed: uncertainty {err:.2g} exceeds {max_err:g} (value would be "
+                        f"{value:.4f})", details)
+    return Estimate(name, value, err, method, "", details)
+
+
+def phi_j_from_pressure(phi: np.ndarray, p: np.ndarray, *, name: str = "phi_J_p0",
+                        windows: tuple[tuple[float, float], ...] = P_WINDOWS,
+                        min_points: int = 8, max_err: float = 0.01, n_boot: int = 40,
+                        seed: int = 0) -> Estimate:
+    """phi_J where p extrapolates to zero: p = A (phi - phi_J)^alpha fitted on each pressure
+    window (alpha = 1, the Hookean scaling, unless the data prefer a free alpha by BIC).
+
+    Works on a loading or an unloading branch alike (the root lies below the window's phi).
+    """
+    method = "p = A (phi - phi_J)^alpha -> 0, median over pressure windows"
+    phi, p = np.asarray(phi, dtype=float), np.asarray(p, dtype=float)
+    rng = np.random.default_rng(seed)
+    results = []
+    for lo, hi in windows:
+        sel = np.isfinite(p) & (p >= lo) & (p <= hi)
+        row: dict = {"p_lo": lo, "p_hi": hi, "n": int(sel.sum())}
+        if sel.sum() < min_points:
+            row["reason"] = f"fewer than {min_points} samples"
+        else:
+            order = _thin(np.argsort(phi[sel]))
+            fit = _fit_zero(phi[sel][order], p[sel][order], rng, n_boot)
+            if isinstance(fit, str):
+                row["reason"] = fit
+            else:
+                row.update(value=fit[0], sigma=fit[1], alpha=fit[2], form=fit[3])
+        results.append(row)
+    return _combine(name, method, results, max_err)
+
+
+def coordination_at_jamming(p: np.ndarray, zstar: np.ndarray, *, name: str = "C_J_p0",
+                            windows: tuple[tuple[float, float], ...] = P_WINDOWS,
+                            min_points: int = 8, max_err: float = 0.3, n_boot: int = 40,
+                            seed: int = 0) -> Estimate:
+    """C_J = z* extrapolated to p -> 0: z* = C_J + B p^beta (beta in [0.2, 1]) on each window.
+
+    Near jamming z* - C_J ~ (phi - phi_J)^(1/2) ~ p^(1/2) for Hookean contacts.
+    """
+    method = "z* = C_J + B p^beta -> p = 0, median over pressure windows"
+    p, c = np.asarray(p, dtype=float), np.asarray(zstar, dtype=float)
+    rng = np.random.default_rng(seed)
+
+    def model(x, cj, b, beta):
+        return cj + b * x**beta
+
+    results = []
+    for lo, hi in windows:
+        sel = np.isfinite(p) & np.isfinite(c) & (p >= lo) & (p <= hi) & (c > 0)
+        row: dict = {"p_lo": lo, "p_hi": hi, "n": int(sel.sum())}
+        if sel.sum() < min_points:
+            row["reason"] = f"fewer than {min_points} samples"
+            results.append(row)
+            continue
+        order = _thin(np.argsort(p[sel]))
+        x, y = p[sel][order], c[sel][order]
+        bounds = ([0.0, 0.0, 0.2], [12.0, np.inf, 1.0])
+        try:
+            par, _ = curve_fit(model, x, y, p0=(max(y.min() - 0.1, 0.0), 10.0, 0.5),
+                               bounds=bounds, maxfev=3000)
+        except (RuntimeError, ValueError):
+            row["reason"] = "the fit did not converge"
+            results.append(row)
+            continue
+        fitted = model(x, *par)
+        resid = y - fitted
+        boots = []
+        for r in _block_bootstrap(resid, n_boot, rng):
+            try:
+                boots.append(curve_fit(model, x, fitted + r, p0=par, bounds=bounds,
+                                       maxfev=2000)[0][0])
+            except (RuntimeError, ValueError):
+                continue
+        if len(boots) < n_boot // 2:
+            row["reason"] = "the bootstrap fits did not converge"
+        else:
+            row.update(value=float(par[0]), sigma=float(np.std(boots)), beta=float(par[2]))
+        results.append(row)
+    return _combine(name, method, results, max_err)
+
+
+def coordination_at_phi(phi: np.ndarray, zstar: np.ndarray, phi_j: Estimate,
+                        name: str = "C_J_at_phi") -> Estimate:
+    """z* interpolated at phi_J on loading; err from phi_J's own (z* at phi_J -/+ err)."""
+    method = f"z* interpolated at {phi_j.name}"
+    if phi_j.value is None:
+        return _failed(name, method, f"{phi_j.name} failed")
+    phi, c = np.asarray(phi, dtype=float), np.asarray(zstar, dtype=float)
+    order = np.argsort(phi, kind="stable")
+    at = [float(np.interp(phi_j.value + s * (phi_j.err or 0.0), phi[order], c[order]))
+          for s in (0, -1, 1)]
+    return Estimate(name, at[0], float(max(abs(at[1] - at[0]), abs(at[2] - at[0]))), method)
+
+
+def unloading_crossing(phi: np.ndarray, p: np.ndarray, p_floor: float = 1e-6) -> Estimate:
+    """phi where p first falls below ``p_floor`` on unloading (the chapter's 'pressure
+    becomes zero'), interpolated in phi; err = half the sample spacing."""
+    method = f"first phi with p < {p_floor:g} on unloading"
+    phi, p = np.asarray(phi, dtype=float), np.asarray(p, dtype=float)
+    hit = np.flatnonzero(p < p_floor)
+    if not len(hit):
+        return _failed("phi_J_unload_cross", method, f"p never fell below {p_floor:g}")
+    k = int(hit[0])
+    if k == 0:
+        return _failed("phi_J_unload_cross", method, "p was below the floor from the start")
+    f = (p[k - 1] - p_floor) / (p[k - 1] - p[k]) if p[k - 1] > p[k] else 1.0
+    value = float(phi[k - 1] + f * (phi[k] - phi[k - 1]))
+    return Estimate("phi_J_unload_cross", value, float(abs(phi[k] - phi[k - 1]) / 2), method)
+
+
+def implausible_c(c: Estimate, mu: float) -> str:
+    """A flag when C_J lies outside [4, 6] (the isostatic bounds for mu -> inf and mu = 0)
+    by more than three of its errors (plus 0.2 for finite size)."""
+    if c.value is None:
+        return ""
+    e = 3 * (c.err or 0.0) + 0.2
+    if c.value - e > 6.0:
+        return f"C_J = {c.value:.2f} above the frictionless isostatic 6"
+    if c.value + e < 4.0:
+        return f"C_J = {c.value:.2f} below the frictional isostatic 4"
+    if mu == 0 and c.value + e < 6.0:
+        return f"C_J = {c.value:.2f} below the frictionless isostatic 6"
+    return ""

@@ -1,0 +1,100 @@
+"""Estimators of phi_J and C_J on synthetic curves with a known answer (and failed fits)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lmpflow import jamming
+
+
+def _loading(phi_j=0.645, a=0.45, alpha=1.0, noise=0.02, n=3000, seed=1):
+    """p = a (phi - phi_J)^alpha with correlated multiplicative noise, below-jamming p ~ 0."""
+    rng = np.random.default_rng(seed)
+    phi = np.linspace(phi_j - 0.02, phi_j + 0.04, n)
+    clean = a * np.clip(phi - phi_j, 0, None) ** alpha
+    red = np.convolve(rng.normal(0, noise, n + 20), np.ones(20) / np.sqrt(20), "valid")[:n]
+    p = clean * (1 + red) + 1e-7 * rng.random(n)
+    return phi, p
+
+
+@pytest.mark.parametrize("alpha", [1.0, 1.5])
+def test_pressure_extrapolation_recovers_phi_j(alpha):
+    phi, p = _loading(alpha=alpha)
+    est = jamming.phi_j_from_pressure(phi, p)
+    assert est.ok, est.flag
+    assert abs(est.value - 0.645) < max(3 * est.err, 2e-4)
+    assert est.err < 0.003
+    forms = {w["form"] for w in est.details["windows"] if "form" in w}
+    assert ("power" in forms) == (alpha != 1.0)  # the form is chosen from the data
+
+
+def test_pressure_extrapolation_reports_a_failed_fit():
+    """A window of pure noise (no rise of p with phi) is a failed estimate, not a number."""
+    rng = np.random.default_rng(3)
+    phi = np.linspace(0.6, 0.7, 500)
+    p = 10 ** rng.uniform(-4, -2, 500)
+    est = jamming.phi_j_from_pressure(phi, p)
+    assert est.value is None and est.err is None
+    assert est.flag.startswith("failed")
+    none = jamming.phi_j_from_pressure(phi[:3], p[:3])
+    assert none.value is None and "fewer than" in none.flag
+
+
+def test_uncertainty_too_large_is_a_failure():
+    phi, p = _loading(noise=0.1, n=400)
+    est = jamming.phi_j_from_pressure(phi, p, max_err=1e-5)
+    assert est.value is None and "exceeds" in est.flag
+
+
+def test_coordination_extrapolated_to_jamming():
+    rng = np.random.default_rng(2)
+    p = np.geomspace(1e-5, 2e-2, 2000)
+    z = 4.3 + 9.0 * p**0.5 + rng.normal(0, 0.03, p.size)
+    est = jamming.coordination_at_jamming(p, z)
+    assert est.ok, est.flag
+    assert abs(est.value - 4.3) < max(3 * est.err, 0.02)
+    assert 0.0 < est.err < 0.1
+
+
+def test_coordination_at_phi_carries_phi_j_error():
+    phi = np.linspace(0.6, 0.7, 101)
+    z = 10 * (phi - 0.6)  # slope 10
+    phi_j = jamming.Estimate("phi_J_p0", 0.65, 0.002, "test")
+    est = jamming.coordination_at_phi(phi, z, phi_j)
+    assert est.value == pytest.approx(0.5)
+    assert est.err == pytest.approx(0.02)
+    failed = jamming.coordination_at_phi(phi, z, jamming.Estimate("x", None, None, "t", "failed"))
+    assert failed.value is None
+
+
+def test_energy_criterion_and_rate_contamination():
+    phi = np.linspace(0.6, 0.7, 1001)
+    p = np.clip(0.45 * (phi - 0.64), 0, None) + 1e-9
+    r = 10 ** (-3 - 100 * (phi - 0.6))  # falls through 1e-5 at phi = 0.62
+    clean = jamming.energy_criterion(phi, p, r + 1e-9)
+    assert clean.value == pytest.approx(0.62, abs=1e-4)
+    assert clean.details["baseline"] < 1e-6
+    assert clean.flag == ""
+    fast = jamming.energy_criterion(phi, p, r + 5e-6)  # baseline at half the threshold
+    assert fast.value is not None and fast.flag.startswith("rate-contaminated")
+    never = jamming.energy_criterion(phi, p, r + 1e-3)
+    assert never.value is None and never.flag.startswith("failed")
+
+
+def test_unloading_crossing():
+    phi = np.linspace(0.70, 0.60, 1001)  # decreasing: unloading
+    p = np.clip(0.45 * (phi - 0.65), 0, None)
+    est = jamming.unloading_crossing(phi, p, p_floor=1e-6)
+    assert est.value == pytest.approx(0.65 + 1e-6 / 0.45, abs=1e-4)
+    fit = jamming.phi_j_from_pressure(phi, p + 1e-12)
+    assert fit.ok and fit.value == pytest.approx(0.65, abs=1e-5)
+
+
+def test_implausible_coordination_flags():
+    ok = jamming.Estimate("C", 6.05, 0.05, "t")
+    assert jamming.implausible_c(ok, 0.0) == ""
+    assert "above" in jamming.implausible_c(jamming.Estimate("C", 7.4, 0.05, "t"), 0.0)
+    assert "below the frictionless" in jamming.implausible_c(
+        jamming.Estimate("C", 5.1, 0.05, "t"), 0.0)
+    assert jamming.implausible_c(jamming.Estimate("C", 5.1, 0.05, "t"), 0.1) == ""
