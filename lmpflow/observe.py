@@ -199,14 +199,24 @@ def coordination_once(id1: np.ndarray, id2: np.ndarray, n_atoms: int,
     return 2.0 * int((keep[id1 - 1] & keep[id2 - 1]).sum()) / rest if rest else 0.0
 
 
-def series_row(*, lmp: Any, contacts: Contacts, material: Material, d: float, v0: float,
-               n_atoms: int, min_contacts: int, strain_rate: float, stage: int,
+def global_values(lmp: Any) -> dict[str, float]:
+    """Step, time, volume, phi and the global computes (pressure, KE, rotational KE).
+
+    Collective: every rank must call it. A compute that is not current at this step (a run
+    stopped by ``fix halt`` between thermo steps) is evaluated here, with MPI reductions.
+    """
+    return {"step": int(lmp.get_thermo("step")), "time": float(lmp.get_thermo("time")),
+            "vol": float(lmp.get_thermo("vol")), "phi": float(lmp.extract_variable("lf_phi")),
+            "press": float(lmp.extract_compute("lf_press", 0, 0)),
+            "ke": float(lmp.extract_compute("lf_ke", 0, 0)),
+            "erot": float(lmp.extract_compute("lf_erot", 0, 0))}
+
+
+def series_row(*, values: dict[str, float], contacts: Contacts, material: Material, d: float,
+               v0: float, n_atoms: int, min_contacts: int, strain_rate: float, stage: int,
                branch: int) -> dict[str, float]:
-    """One row of the time series from global LAMMPS values and the gathered contacts."""
-    vol = float(lmp.get_thermo("vol"))
-    press = float(lmp.extract_compute("lf_press", 0, 0))
-    ek = float(lmp.extract_compute("lf_ke", 0, 0))
-    er = float(lmp.extract_compute("lf_erot", 0, 0))
+    """One row of the time series from :func:`global_values` and the gathered contacts."""
+    vol, press, ek, er = values["vol"], values["press"], values["ke"], values["erot"]
     en = float(0.5 * material.kn * np.sum(contacts.delta**2))
     et = float(np.sum(contacts.et))
     ep = en + et
@@ -214,8 +224,8 @@ def series_row(*, lmp: Any, contacts: Contacts, material: Material, d: float, v0
     z2, z4 = (coordination(contacts.id1, contacts.id2, n_atoms, k)[1] for k in (2, 4))
     rho = material.density
     return {
-        "step": int(lmp.get_thermo("step")), "time": float(lmp.get_thermo("time")),
-        "strain_v": math.log(v0 / vol), "phi": float(lmp.extract_variable("lf_phi")),
+        "step": values["step"], "time": values["time"],
+        "strain_v": math.log(v0 / vol), "phi": values["phi"],
         "p": press * d / material.kn, "ek_trans": ek, "ek_rot": er, "ep_normal": en,
         "ep_tangential": et,
         "ek_ep": ek / ep if ep > 0 else (math.inf if ek > 0 else math.nan),

@@ -39,6 +39,7 @@ from .observe import (
     gather_contacts,
     gather_positions,
     local_contacts,
+    global_values,
     series_row,
 )
 from .store import RunStore
@@ -122,6 +123,7 @@ class _Driver:
             self.comm.Barrier()
 
     def meta(self) -> dict[str, Any]:
+        """Checkpoint metadata. Collective (evaluates the pressure): every rank calls it."""
         return {"step": self.step(), "time": float(self.lmp.get_thermo("time")),
                 "phi": float(self.lmp.extract_variable("lf_phi")),
                 "p": float(self.lmp.extract_variable("lf_p")),
@@ -134,10 +136,11 @@ class _Driver:
         every = self.scene.output.contacts_every
         snap = bool(every) and self.step() // every > self.last_snap // every  # aligned
         x = gather_positions(self.lmp) if snap else None  # collective: every rank calls it
+        values = global_values(self.lmp)  # collective, also where computes are not current
         row = None
         if self.me == 0:
             assert c is not None
-            row = series_row(lmp=self.lmp, contacts=c, material=self.scene.material,
+            row = series_row(values=values, contacts=c, material=self.scene.material,
                              d=self.scene.particles.d, v0=self.deck.v0,
                              n_atoms=int(self.lmp.get_natoms()),
                              min_contacts=self.scene.rattler_min_contacts,
@@ -156,9 +159,9 @@ class _Driver:
         tmp = rel + ".tmp"
         self.lmp.command(f'write_restart "{tmp}"')
         self.barrier()
+        meta = self.meta()  # collective
         if self.me == 0:
             os.replace(tmp, rel)
-            meta = self.meta()
             _write_json(Path(rel).with_suffix(".json"), meta)
             if resume is not None:
                 self.store.flush()
@@ -196,8 +199,9 @@ class _Driver:
             self.stage_s0 = self.step()
             if block.checkpoint:
                 self.checkpoint(block.checkpoint, None)
+                meta = self.meta()  # collective
                 if self.me == 0:
-                    self.store.add_checkpoint(block.stage, self.meta())
+                    self.store.add_checkpoint(block.stage, meta)
             if block.run is not None:
                 self.run_block(block)
             if block.after.strip():

@@ -161,3 +161,38 @@ def test_np_option_reruns_itself_under_mpiexec(tmp_path):
     bad = subprocess.run([str(BIN / "lmpflow"), "run", str(cfg), "--np", "0"],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--np = '0'" in bad.stderr
+
+
+STOP_SCRIPT = """
+import sys
+from lmpflow import config, runner
+s = config.from_dict({"particles": {"n": 300, "seed": 5},
+    "output": {"sample_every": 500, "checkpoint_every": 0},
+    "stages": [{"type": "generate", "phi": 0.1},
+               {"type": "compress", "name": "gas", "strain_rate": 3e-2, "until_phi": 0.55},
+               {"type": "compress", "name": "load", "strain_rate": 3e-4, "until_p": 3e-3,
+                "check_every": 7},
+               {"type": "checkpoint", "name": "pz"},
+               {"type": "decompress", "name": "unload", "strain_rate": 1e-4, "until_p": 1e-7,
+                "max_inertial": 1e-3, "max_rate": 1e-2, "check_every": 7},
+               {"type": "relax", "name": "rest", "max_steps": 20000, "until_ke": 1e-30,
+                "until_p": 1e-3, "check_every": 3}]})
+runner.run(s, sys.argv[1], progress=False)
+"""
+
+
+@pytest.mark.mpi
+def test_stop_conditions_on_two_ranks_do_not_hang(tmp_path):
+    """until_p (compress, decompress) and relax criteria stop at steps that are not sample
+    steps; on 2 ranks every rank evaluates the computes (they were not current on rank 0
+    alone: the run deadlocked). Bounded by a timeout."""
+    script = tmp_path / "s.py"
+    script.write_text(STOP_SCRIPT)
+    done = subprocess.run([str(BIN / "mpiexec"), "-n", "2", str(BIN / "python"), str(script),
+                           str(tmp_path / "r")], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    df = store.read_series(tmp_path / "r")
+    load, unload = df[df["stage"] == 2], df[df["stage"] == 4]
+    assert load["p"].iloc[-1] >= 3e-3 and load["step"].iloc[-1] % 500 != 0
+    assert unload["p"].iloc[-1] <= 1e-7 and unload["step"].iloc[-1] % 500 != 0
+    assert json.loads((tmp_path / "r" / "state.json").read_text())["status"] == "finished"
