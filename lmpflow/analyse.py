@@ -21,7 +21,7 @@ import pandas as pd
 from . import network
 from .config import rattler_rule
 from .store import read_attrs, read_radii, read_series, read_snapshot, snapshot_count
-from .summary import default_p_z, loading_branch, summarize
+from .summary import default_p_z, loading_branch, summarize, unloading_branch
 from .transitions import Detector, Transitions, detect
 
 WINDOW_WIDTH = 0.004
@@ -128,7 +128,11 @@ def analyse_run(run_dir: str | Path, detector: Detector = Detector(), *,
     load_df, load_attrs = (df, attrs) if prep is None else (read_series(prep), read_attrs(prep))
     load_types = [s["type"] for s in _stages(json.loads(load_attrs["config"]))]
     p_z = default_p_z(load_attrs) if p_z is None else p_z
-    summ = summarize(load_df, load_types, threshold=threshold, p_z=p_z)
+    own_unload = unloading_branch(df, [s["type"] for s in _stages(cfg)])
+    summ = summarize(load_df, load_types, threshold=threshold, p_z=p_z,
+                     mu=float(cfg["material"]["mu"]),
+                     rule=cfg.get("output", {}).get("rattler_min_contacts"),
+                     unload=own_unload if len(own_unload) else None)
     win = window_rows(df, cfg, p_z)
     tr = detect(win["ek_ep"].to_numpy(), win["time"].to_numpy(), win["p"].to_numpy(),
                 detector, step=win["step"].to_numpy())
@@ -153,14 +157,30 @@ def prepared_from(cfg: dict[str, Any]) -> Path | None:
     return folder if (folder / "observables.h5").exists() else None
 
 
+TABLE_ESTIMATORS = ("phi_J_energy", "phi_J_p0", "phi_J_unload", "phi_J_unload_cross",
+                    "C_J_p0", "C_J_p0_unload", "C_J_at_phi",
+                    "C_J_p0_rule2", "C_J_p0_rule4", "C_J_p0_rule4_once")
+
+
 def table(analyses: list[RunAnalysis]) -> pd.DataFrame:
-    """Table 12.2: one row per run (sorted by mu)."""
-    rows = [{"mu": a.params["mu"], "phi_J": a.summary.get("phi_J"),
-             "C_J": a.summary.get("C_J"), "phi_z": a.summary.get("phi_z"),
-             "ek_ep_z": a.summary.get("ek_ep_z"), "events_window": a.summary["events_window"],
-             "phi_J_extrap": a.summary.get("phi_J_extrap"), "lambda": a.summary.get("lambda"),
-             "gamma_p": a.summary.get("gamma_p"), "n": a.params["n"],
-             "strain_rate": a.params["strain_rate"], "run": a.label} for a in analyses]
+    """Table 12.2: one row per run (sorted by mu), with each number's uncertainty and the
+    estimator it comes from, and every other estimator beside it."""
+    rows = []
+    for a in analyses:
+        s = a.summary
+        row = {"mu": a.params["mu"]}
+        for k in ("phi_J", "phi_J_err", "phi_J_estimator", "C_J", "C_J_err", "C_J_estimator",
+                  "phi_z", "phi_z_err", "ek_ep_z", "ek_ep_z_err"):
+            row[k] = s.get(k)
+        row.update(events_window=s["events_window"], flags="; ".join(
+            f for f in (s.get("phi_J_flag"), s.get("C_J_flag")) if f))
+        for name in TABLE_ESTIMATORS:
+            e = s.get("estimators", {}).get(name, {})
+            row[name], row[f"{name}_err"] = e.get("value"), e.get("err")
+            row[f"{name}_flag"] = e.get("flag", "not run")
+        row.update({"lambda": s.get("lambda"), "gamma_p": s.get("gamma_p"), "n": a.params["n"],
+                    "strain_rate": a.params["strain_rate"], "run": a.label})
+        rows.append(row)
     return pd.DataFrame(rows).sort_values(["mu", "run"]).reset_index(drop=True)
 
 

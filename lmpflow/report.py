@@ -104,12 +104,13 @@ def figure_12_1(analyses: Sequence[RunAnalysis], path: Path) -> Path:
         ax[0, 0].plot(ld["phi"], ld["p"], "-", lw=1, color=c, label=lab)
         ax[0, 1].plot(ld["phi"], ld["ek_ep"], "-", lw=0.8, color=c, label=lab)
         ax[1, 1].plot(ld["phi"], ld["z_star"], "-", lw=1, color=c, label=lab)
-        phi_j = a.summary.get("phi_J") or a.summary.get("phi_J_extrap")  # (c): see doc
+        phi_j = a.summary.get("phi_J")  # (c): the chosen estimator, where p -> 0
         if phi_j and 0 < phi_j < 1:
             above = ld[(ld["phi"] > phi_j) & (ld["z_star"] > 0) & (ld["p"] > 0)]
-            ax[1, 0].plot(strain(above["phi"], phi_j), scaled_pressure(
-                above["p"], above["phi"], above["z_star"], phi_j), "-", lw=1, color=c,
-                label=lab)
+            x = np.concatenate([[0.0], strain(above["phi"], phi_j)])
+            y = np.concatenate([[0.0], scaled_pressure(above["p"], above["phi"],
+                                                       above["z_star"], phi_j)])
+            ax[1, 0].plot(x, y, "-", lw=1, color=c, label=lab)
     for y in (p_z, p_z + WINDOW_WIDTH):
         ax[0, 0].axhline(y, ls=":", color="k", lw=0.8)
     ax[0, 0].set(xlabel=r"$\phi$", ylabel="$p$", title="(a)")
@@ -246,17 +247,38 @@ def draw(name: str, analyses: Sequence[RunAnalysis], path: Path) -> Path:
     return figure_parameter(analyses, key, fmt, path, zoom=name == "fig12_5")
 
 
+def _pm(value: float | None, err: float | None, digits: int) -> str:
+    if value is None or not np.isfinite(value):
+        return "–"
+    return f"{value:.{digits}f} ± {err:.{digits}f}" if err is not None else f"{value:.{digits}f}"
+
+
 def write_table(analyses: Sequence[RunAnalysis], out: Path) -> tuple[Path, Path]:
-    """Table 12.2 as CSV and Markdown."""
+    """Table 12.2 as CSV (every estimator, with errors) and Markdown (the chosen ones, the
+    estimator named, any flag)."""
     t = table(list(analyses))
     csv, md = out / "table12_2.csv", out / "table12_2.md"
     t.to_csv(csv, index=False)
-    show = t[["mu", "phi_J", "C_J", "phi_z", "ek_ep_z", "events_window", "phi_J_extrap",
-              "strain_rate", "run"]].rename(
-        columns={"mu": "μ", "phi_J": "φ_J", "C_J": "C_J", "phi_z": "φ_z",
-                 "ek_ep_z": "E_k/E_p at p_z", "events_window": "events in window",
-                 "phi_J_extrap": "φ_J (p → 0)", "strain_rate": "window rate"})
-    md.write_text(show.to_markdown(index=False, floatfmt=".4g") + "\n")
+    rows = []
+    for _, r in t.iterrows():
+        rows.append({
+            "μ": f"{r['mu']:g}",
+            "φ_J": _pm(r["phi_J"], r["phi_J_err"], 4), "φ_J from": r["phi_J_estimator"] or "–",
+            "C_J": _pm(r["C_J"], r["C_J_err"], 2), "C_J from": r["C_J_estimator"] or "–",
+            "φ_z": _pm(r["phi_z"], r["phi_z_err"], 4),
+            "E_k/E_p at p_z": (f"{r['ek_ep_z']:.3g}" if r["ek_ep_z"] is not None and
+                               np.isfinite(r["ek_ep_z"]) else "–"),
+            "energy criterion φ_J": _pm(r["phi_J_energy"], r["phi_J_energy_err"], 4) + (
+                " (rate-contaminated)" if str(r["phi_J_energy_flag"]).startswith("rate-cont")
+                else ""),
+            "events in window": r["events_window"], "window rate": f"{r['strain_rate']:g}",
+            "flags": r["flags"] or "", "run": r["run"]})
+    md.write_text(pd.DataFrame(rows).to_markdown(index=False) + "\n\nEstimators: "
+                  "phi_J_unload / phi_J_p0 = p -> 0 fit on unloading / loading "
+                  "(median over pressure windows, error = bootstrap and window spread); "
+                  "phi_J_energy = first E_k/E_p < 1e-5 on loading; C_J_p0 = z* -> p = 0 "
+                  "(scene's rattler rule), C_J_at_phi = z* at phi_J. All estimators: "
+                  "table12_2.csv.\n")
     return csv, md
 
 

@@ -230,14 +230,12 @@ class _Driver:
             while self.step() < s1:
                 before = self.step()
                 n = min(chunk - before % chunk, s1 - before)  # samples on multiples of chunk
-                if ad is not None:
+                if ad is not None:  # the rate for this chunk, from the last sample's p
                     new = self.bcast(self._adapt(ad, state["p"]))
-                    if new != rate or first:
-                        if new != rate:
-                            self.lmp.command("unfix lf_deform")
-                            self.lmp.command(ad.deform_line(new))
-                            s0, first = before, True  # fix deform's origin is now
-                        rate = new
+                    if new != rate:
+                        self.lmp.command("unfix lf_deform")
+                        self.lmp.command(ad.deform_line(new))
+                        s0, first, rate = before, True, new  # fix deform's origin is now
                     if ad.target_phi is not None:
                         left = math.log(ad.target_phi / state["phi"]) * -ad.sign / (rate *
                                                                                   self.dt)

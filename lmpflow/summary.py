@@ -1,21 +1,33 @@
 """Summarise a run: jamming point, state at p_z, by the chapter's definitions.
 
-* ``phi_J``: the first phi on the loading branch (compression stages of branch 0) where
-  ek_ep falls below ``threshold`` (chapter: 1e-5), interpolated in log(ek_ep) between samples.
-* ``phi_J_extrap`` (and ``phi_J_extrap_err``): phi where a quadratic fitted to p(phi) on the
-  loading branch, for ``fit_p[0] <= p <= fit_p[1]``, reaches p = 0
-  (:func:`lmpflow.jamming.extrapolate_phi_j`).
-* ``z_J``, ``z_star_J``: coordination at the sample where ``phi_J`` is found; ``C_J`` is
-  ``z_star_J`` (the chapter's C, rattlers excluded), interpolated to phi_J.
-* ``lambda``, ``gamma_p`` (with ``_err``): fit of eq. (12.7) on the loading branch above phi_J
-  (:func:`lmpflow.jamming.fit_pressure_law`).
-* ``phi_z``, ``ek_ep_z``: where p first reaches ``p_z`` on the loading branch (interpolated).
+Every estimator of :mod:`lmpflow.jamming` is reported under ``estimators`` with its value,
+uncertainty, method and flag:
+
+* ``phi_J_energy``: the chapter's energy criterion (first phi on loading where E_k/E_p <
+  ``threshold``, 1e-5), flagged *rate-contaminated* where the measured elastic baseline of
+  E_k/E_p is within 10x of the threshold;
+* ``phi_J_p0``: p -> 0 extrapolation of the loading branch;
+* ``phi_J_unload``, ``phi_J_unload_cross``: on an unloading branch (``decompress`` stages),
+  the p -> 0 extrapolation and the phi where p falls below 1e-6 (the chapter: "the volume
+  fraction at which the pressure becomes zero during unloading");
+* ``C_J_p0`` (and ``C_J_p0_rule2``, ``C_J_p0_rule4``, ``C_J_p0_rule4_once``): z* extrapolated
+  to p -> 0 on loading, under the scene's rattler rule and the others; ``C_J_p0_unload`` the
+  same on the unloading branch; ``C_J_at_phi``: z* of the loading branch at the loading
+  branch's own phi_J (``phi_J_p0``, else ``phi_J_energy``).
+
+``phi_J`` (``phi_J_err``, ``phi_J_estimator``) is the first usable of ``phi_J_unload``,
+``phi_J_p0``, ``phi_J_energy``; ``C_J`` is the first usable of ``C_J_p0_unload`` (when phi_J
+comes from unloading), ``C_J_p0``, ``C_J_at_phi``, all under the scene's rattler rule. ``phi_J_flag`` / ``C_J_flag`` say why a value is not to be trusted: a failed
+or flagged estimator, a phi_J at or past phi_z, a C_J outside the isostatic bounds.
+``lambda``, ``gamma_p`` (with ``_err``): fit of eq. (12.7) on the loading branch above phi_J
+(:func:`lmpflow.jamming.fit_pressure_law`). ``phi_z``, ``ek_ep_z``: where p first reaches
+``p_z`` on the loading branch (interpolated; ``phi_z_err`` half the sample spacing,
+``ek_ep_z_err`` the 16-84 % half-range of E_k/E_p over 0.9 p_z <= p <= p_z).
 """
 
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +35,12 @@ import numpy as np
 import pandas as pd
 
 from . import jamming
+from .config import rattler_rule
 from .store import read_attrs, read_series
+
+RULE_COLUMNS = {"rule2": ("z_star_2", "iterated removal of particles with < 2 contacts"),
+                "rule4": ("z_star_4", "iterated removal of particles with < 4 contacts"),
+                "rule4_once": ("z_star_4_once", "one removal pass, < 4 contacts (M4/N4)")}
 
 
 def loading_branch(df: pd.DataFrame, stage_types: list[str]) -> pd.DataFrame:
@@ -32,47 +49,114 @@ def loading_branch(df: pd.DataFrame, stage_types: list[str]) -> pd.DataFrame:
     return df[(df["branch"] == 0) & df["stage"].isin(compress)].reset_index(drop=True)
 
 
+def unloading_branch(df: pd.DataFrame, stage_types: list[str]) -> pd.DataFrame:
+    """Rows sampled during decompression stages (any branch)."""
+    idx = [i for i, t in enumerate(stage_types) if t == "decompress"]
+    return df[df["stage"].isin(idx)].reset_index(drop=True)
+
+
 def _crossing(y: np.ndarray, level: float, below: bool) -> int | None:
     hit = np.flatnonzero(y < level) if below else np.flatnonzero(y >= level)
     return int(hit[0]) if len(hit) else None
 
 
+def _choose(ests: dict[str, jamming.Estimate], order: tuple[str, ...]) -> jamming.Estimate | None:
+    """The first estimator in ``order`` with a value and no flag, else the first with a value."""
+    have = [ests[k] for k in order if k in ests and ests[k].value is not None]
+    return next((e for e in have if not e.flag), have[0] if have else None)
+
+
+def estimators(load: pd.DataFrame, unload: pd.DataFrame | None, *, threshold: float,
+               rule: int) -> dict[str, jamming.Estimate]:
+    """Every jamming estimator of a loading (and optional unloading) branch."""
+    phi, p = load["phi"].to_numpy(), load["p"].to_numpy()
+    out = {"phi_J_energy": jamming.energy_criterion(phi, p, load["ek_ep"].to_numpy(), threshold),
+           "phi_J_p0": jamming.phi_j_from_pressure(phi, p)}
+    if unload is not None and len(unload):
+        uphi, up = unload["phi"].to_numpy(), unload["p"].to_numpy()
+        out["phi_J_unload"] = jamming.phi_j_from_pressure(uphi, up, name="phi_J_unload")
+        out["phi_J_unload_cross"] = jamming.unloading_crossing(uphi, up)
+        out["C_J_p0_unload"] = jamming.coordination_at_jamming(
+            up, unload["z_star"].to_numpy(), name="C_J_p0_unload")
+    out["C_J_p0"] = jamming.coordination_at_jamming(p, load["z_star"].to_numpy())
+    for key, (col, _) in RULE_COLUMNS.items():
+        if col in load and np.isfinite(load[col]).any():
+            out[f"C_J_p0_{key}"] = jamming.coordination_at_jamming(
+                p, load[col].to_numpy(), name=f"C_J_p0_{key}")
+    return out
+
+
 def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e-5,
-              p_z: float = 0.022, fit_p: tuple[float, float] = (1e-3, 1e-2)) -> dict[str, Any]:
-    """Jamming and p_z numbers of one run (see module doc); missing values are ``None``."""
+              p_z: float = 0.022, mu: float = 0.1, rule: int | None = None,
+              unload: pd.DataFrame | None = None) -> dict[str, Any]:
+    """Jamming and p_z numbers of one run (see module doc); missing values are ``None``.
+
+    ``unload`` defaults to the run's own decompression stages.
+    """
+    rule = rattler_rule(mu, rule)
     load = loading_branch(df, stage_types)
-    out: dict[str, Any] = {"threshold": threshold, "p_z": p_z, "fit_p": list(fit_p),
-                           "n_samples": len(load)}
+    if unload is None:
+        unload = unloading_branch(df, stage_types)
+    out: dict[str, Any] = {"threshold": threshold, "p_z": p_z, "n_samples": len(load),
+                           "rattler_rule": f"iterated removal of particles with < {rule} "
+                                           "contacts"}
     phi, p, r = load["phi"].to_numpy(), load["p"].to_numpy(), load["ek_ep"].to_numpy()
-    ok = np.isfinite(r) & (p > 0)
-    k = _crossing(np.where(ok, r, np.inf), threshold, below=True)
-    if k is None:
-        out.update(phi_J=None, z_J=None, z_star_J=None, C_J=None,
-                   phi_J_note=f"ek_ep never fell below {threshold:g} on the loading branch "
-                              "(at fast rates the elastic baseline of ek_ep is ~rate^2)")
-    else:
-        phi_j = float(phi[k])
-        if k > 0 and ok[k - 1] and r[k - 1] > 0 and r[k] > 0:
-            f = (math.log(threshold) - math.log(r[k - 1])) / (math.log(r[k]) - math.log(r[k - 1]))
-            phi_j = float(phi[k - 1] + f * (phi[k] - phi[k - 1]))
-        c = load["z_star"].to_numpy()
-        out.update(phi_J=phi_j, z_J=float(load["z"][k]), z_star_J=float(c[k]),
-                   C_J=jamming.coordination_at(phi, c, phi_j))
-        law = jamming.fit_pressure_law(phi, c, p, phi_j)
-        if law is not None:
-            out.update({"lambda": law.lam, "lambda_err": law.lam_err, "gamma_p": law.gamma_p,
-                        "gamma_p_err": law.gamma_p_err, "law_r2": law.r2})
-    ext = jamming.extrapolate_phi_j(phi, p, *fit_p)
-    out["phi_J_extrap"], out["phi_J_extrap_err"] = ext if ext else (None, None)
     kz = _crossing(p, p_z, below=False)
     if kz is None:
-        out.update(phi_z=None, ek_ep_z=None, z_z=None)
+        out.update(phi_z=None, phi_z_err=None, ek_ep_z=None, ek_ep_z_err=None, z_z=None)
     else:
         phi_z, ek = float(phi[kz]), float(r[kz])
         if kz > 0 and p[kz] > p[kz - 1]:
             f = (p_z - p[kz - 1]) / (p[kz] - p[kz - 1])
             phi_z = float(phi[kz - 1] + f * (phi[kz] - phi[kz - 1]))
-        out.update(phi_z=phi_z, ek_ep_z=ek, z_z=float(load["z"][kz]))
+        near = r[(p >= 0.9 * p_z) & (p <= p_z * 1.0001) & np.isfinite(r)]
+        spread = (float(np.subtract(*np.percentile(near, [84, 16])) / 2) if len(near) > 2
+                  else None)
+        out.update(phi_z=phi_z, phi_z_err=float(abs(phi[kz] - phi[max(kz - 1, 0)]) / 2),
+                   ek_ep_z=ek, ek_ep_z_err=spread, z_z=float(load["z"][kz]))
+    ests = estimators(load, unload, threshold=threshold, rule=rule)
+    pj = _choose(ests, ("phi_J_unload", "phi_J_p0", "phi_J_energy"))
+    on_load = _choose(ests, ("phi_J_p0", "phi_J_energy"))  # z* of loading at loading's phi_J
+    if on_load is not None:
+        ests["C_J_at_phi"] = jamming.coordination_at_phi(phi, load["z_star"].to_numpy(),
+                                                         on_load)
+    flags = []
+    if pj is None:
+        flags.append("no estimator of phi_J succeeded")
+    else:
+        if pj.flag:
+            flags.append(f"{pj.name}: {pj.flag}")
+        if out["phi_z"] is not None and pj.value >= out["phi_z"]:
+            flags.append(f"impossible: phi_J = {pj.value:.4f} at or past phi_z = "
+                         f"{out['phi_z']:.4f}")
+    out.update(phi_J=None if pj is None else pj.value, phi_J_err=None if pj is None else pj.err,
+               phi_J_estimator=None if pj is None else pj.name, phi_J_flag="; ".join(flags))
+    cj = _choose(ests, ("C_J_p0_unload", "C_J_p0", "C_J_at_phi") if pj is not None and
+                 pj.name == "phi_J_unload" else ("C_J_p0", "C_J_at_phi"))
+    cflags = []
+    if cj is None:
+        cflags.append("no estimator of C_J succeeded")
+    else:
+        if cj.flag:
+            cflags.append(f"{cj.name}: {cj.flag}")
+        implausible = jamming.implausible_c(cj, mu)
+        if implausible:
+            cflags.append(implausible)
+    out.update(C_J=None if cj is None else cj.value, C_J_err=None if cj is None else cj.err,
+               C_J_estimator=None if cj is None else cj.name, C_J_flag="; ".join(cflags))
+    if pj is not None:
+        k = int(np.searchsorted(np.maximum.accumulate(phi), pj.value)) if len(phi) else 0
+        k = min(k, len(phi) - 1)
+        out.update(z_J=float(load["z"][k]), z_star_J=float(load["z_star"][k]))
+        law = jamming.fit_pressure_law(phi, load["z_star"].to_numpy(), p, pj.value)
+        if law is not None:
+            out.update({"lambda": law.lam, "lambda_err": law.lam_err, "gamma_p": law.gamma_p,
+                        "gamma_p_err": law.gamma_p_err, "law_r2": law.r2})
+    else:
+        out.update(z_J=None, z_star_J=None)
+    p0 = ests["phi_J_p0"]
+    out["phi_J_extrap"], out["phi_J_extrap_err"] = p0.value, p0.err
+    out["estimators"] = {k: e.as_dict() for k, e in ests.items()}
     return out
 
 
@@ -94,8 +178,11 @@ def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | 
     """:func:`summarize` on a run folder; writes ``summary.json`` there when ``write``."""
     run_dir = Path(run_dir)
     attrs = read_attrs(run_dir)
+    cfg = json.loads(attrs["config"])
     res = summarize(read_series(run_dir), stage_types(attrs), threshold=threshold,
-                    p_z=default_p_z(attrs) if p_z is None else p_z)
+                    p_z=default_p_z(attrs) if p_z is None else p_z,
+                    mu=float(cfg["material"]["mu"]),
+                    rule=cfg.get("output", {}).get("rattler_min_contacts"))
     if write:
         (run_dir / "summary.json").write_text(json.dumps(res, indent=1))
     return res

@@ -98,3 +98,50 @@ def test_implausible_coordination_flags():
     assert "below the frictionless" in jamming.implausible_c(
         jamming.Estimate("C", 5.1, 0.05, "t"), 0.0)
     assert jamming.implausible_c(jamming.Estimate("C", 5.1, 0.05, "t"), 0.1) == ""
+
+
+def _series(phi, p, stage, ek_ep=1e-7, z=5.0):
+    import pandas as pd
+
+    n = len(phi)
+    return pd.DataFrame({"phi": phi, "p": p, "ek_ep": np.full(n, ek_ep), "z": np.full(n, z),
+                         "z_star": np.where(p > 0, z + 10 * np.sqrt(np.clip(p, 0, None)), 0),
+                         "z_star_2": np.nan, "z_star_4": np.nan, "z_star_4_once": np.nan,
+                         "stage": stage, "branch": 0})
+
+
+def test_summary_prefers_unloading_and_names_every_estimator():
+    """With a decompress stage the table's phi_J is the unloading one (the chapter's
+    definition), with its error and name; every other estimator is reported beside it."""
+    import pandas as pd
+
+    from lmpflow.summary import summarize
+
+    phi, p = _loading(phi_j=0.640, noise=0.01)
+    load = _series(phi, p, 1)
+    uphi = phi[::-1]
+    unload = _series(uphi, 0.45 * np.clip(uphi - 0.646, 0, None), 2)
+    s = summarize(pd.concat([load, unload], ignore_index=True),
+                  ["generate", "compress", "decompress"], p_z=0.01, mu=0.1)
+    assert s["phi_J_estimator"] == "phi_J_unload"
+    assert s["phi_J"] == pytest.approx(0.646, abs=1e-3) and s["phi_J_err"] < 2e-3
+    assert s["estimators"]["phi_J_p0"]["value"] == pytest.approx(0.640, abs=2e-3)
+    assert s["C_J_estimator"] in ("C_J_p0_unload", "C_J_p0", "C_J_at_phi")
+    assert abs(s["C_J"] - 5.0) < 0.3 and s["C_J_err"] is not None
+    assert s["phi_J_flag"] == "" and s["C_J_flag"] == ""
+
+
+def test_summary_flags_a_phi_j_past_phi_z():
+    """The p -> 0 fit fails (p jumps past every fit window) and the energy criterion fires
+    after p_z: the phi_J printed is flagged as impossible, never silently."""
+    from lmpflow.summary import summarize
+
+    phi = np.linspace(0.6, 0.7, 2000)
+    p = np.where(phi < 0.64, 1e-8, 0.05)
+    r = 10 ** (-3 - 40 * (phi - 0.6))  # crosses 1e-5 at phi = 0.65, after p_z
+    df = _series(phi, p, 1).assign(ek_ep=r)
+    s = summarize(df, ["generate", "compress"], p_z=0.02, mu=0.1)
+    assert s["estimators"]["phi_J_p0"]["flag"].startswith("failed")
+    assert s["phi_J_estimator"] == "phi_J_energy"
+    assert s["phi_J"] == pytest.approx(0.65, abs=1e-3) and s["phi_z"] < 0.641
+    assert "impossible" in s["phi_J_flag"]
