@@ -121,7 +121,8 @@ def estimate_steps(scene: dict[str, Any], phi0: float | None = None) -> float:
     """Rough step count of a scene (for --dry-run and the ETA).
 
     Compression to phi is exact; to p it assumes phi(p) = phi_0 + p/0.45 with phi_0 = 0.64
-    (the demo's loading curve); relaxations count their step cap.
+    (the demo's loading curve); relaxations count their step cap; an adaptive rate counts as
+    half its ``max_rate``.
     """
     return _estimate(scene, phi0)[0]
 
@@ -134,19 +135,20 @@ def _estimate(scene: dict[str, Any], phi0: float | None = None
     total = 0.0
     saved: dict[str, float | None] = {}
     for s in scene["stages"]:
+        rate = s.get("max_rate", 0) / 2 if s.get("max_inertial") else s.get("strain_rate")
         if s["type"] == "generate":
             phi = s.get("phi", 0.1)
         elif s["type"] == "compress":
             target = s.get("until_phi") or min(0.64 + s["until_p"] / 0.45, s.get("max_phi", 0.95))
             start = phi if phi else target
             if target > start:
-                total += math.log(target / start) / (s["strain_rate"] * dt)
+                total += math.log(target / start) / (rate * dt)
             phi = max(start, target)
         elif s["type"] == "decompress":  # to until_phi, else to phi_J ~ phi - 0.05
             start = phi if phi else 0.7
             target = s.get("until_phi") or max(start - 0.05, s.get("min_phi", 0.3))
             if start > target:
-                total += math.log(start / target) / (s["strain_rate"] * dt)
+                total += math.log(start / target) / (rate * dt)
             phi = min(start, target)
         elif s["type"] == "relax":
             total += s.get("max_steps", 100_000)

@@ -94,7 +94,9 @@ def test_restart_path_with_spaces_and_quotes_round_trips(tmp_path):
 
 
 def test_rendered_deck_runs_unchanged_under_plain_lmp(tmp_path):
-    """The saved deck.lmp of a run executes under the lmp binary and reaches the same state."""
+    """The saved deck.lmp of a run executes under the lmp binary and reaches the same state
+    (up to the last stage with a fixed rate: an adaptive stage runs at its minimum rate under
+    plain lmp)."""
     from lmpflow import runner, store
 
     s = config.load("default", ["particles.n=60", "stages.gas.until_phi=0.2",
@@ -102,7 +104,8 @@ def test_rendered_deck_runs_unchanged_under_plain_lmp(tmp_path):
                                 "stages.load.max_phi=0.21", "stages.load.strain_rate=1e-2",
                                 "stages.load_max.until_phi=0.22",
                                 "stages.window.strain_rate=1e-2", "stages.window.until_p=0.9",
-                                "stages.window.max_phi=0.23", "output.sample_every=200"])
+                                "stages.window.max_phi=0.23", "stages.unload.until_p=0.9",
+                                "output.sample_every=200"])
     res = runner.run(s, tmp_path / "run", progress=False)
     lmp_bin = Path(sys.executable).parent / "lmp"
     plain = tmp_path / "plain"
@@ -115,12 +118,13 @@ def test_rendered_deck_runs_unchanged_under_plain_lmp(tmp_path):
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
     assert (plain / "checkpoints" / "pz.restart").exists()
     df = store.read_series(res.out)
-    last_phi = float(df["phi"].iloc[-1])
-    # last thermo line of the plain run: step time vol phi p ke erot
+    window = df[df["stage"] == [st.name for st in s.stages].index("window")].iloc[-1]
+    # thermo lines of the plain run: step time vol phi p ke erot
     lines = [ln.split() for ln in (plain / "log.lammps").read_text().splitlines()]
-    rows = [ln for ln in lines if len(ln) == 7 and ln[0].isdigit()]
-    assert int(rows[-1][0]) == int(df["step"].iloc[-1])
-    assert float(rows[-1][3]) == pytest.approx(last_phi, rel=1e-9)
+    rows = {int(ln[0]): ln for ln in lines if len(ln) == 7 and ln[0].isdigit()}
+    assert int(window["step"]) in rows
+    assert float(rows[int(window["step"])][3]) == pytest.approx(window["phi"], rel=1e-9)
+    assert max(rows) > int(window["step"])  # the unload stage ran too
 
 
 @pytest.mark.parametrize("written, used", [("granular", "lmpflow"), ("lmpflow/hooke", "granular")])

@@ -174,7 +174,8 @@ def test_a_killed_run_fails_alone_and_resumes_on_the_next_invocation(tmp_path):
     sw.run_sweep(again, progress=False)
     assert again.jobs[slow.id].status == "done", again.jobs[slow.id].reason
     series = store.read_series(slow.folder)
-    assert series["p"].iloc[-1] >= 2.6e-3
+    window = series[series["stage"] == 1]  # restart, window, unload
+    assert window["p"].iloc[-1] >= 2.6e-3 and series["p"].iloc[-1] <= 1e-7
     assert np.all(np.diff(series["step"]) > 0)  # resumed: no repeated or lost samples
 
 
