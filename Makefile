@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test validate bench clean
+.PHONY: install demo test validate bench convergence clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (or make PYTHON=python3)"; exit 1; }
@@ -32,6 +32,11 @@ bench: $(STAMP)
 	-command -v liggghts >/dev/null || apt-get install -y -q liggghts >/dev/null 2>&1
 	$(BIN)/lmpflow bench speed --append BENCHMARKS.md
 	$(BIN)/lmpflow bench accuracy --append BENCHMARKS.md
+	$(BIN)/lmpflow bench convergence --from-csv --append BENCHMARKS.md
+
+# The rate ladder (hours of CPU; resumable): runs every phase, rewrites benchmarks/convergence/
+convergence: $(STAMP)
+	$(BIN)/lmpflow bench convergence --phase fast --phase mid --phase slow --phase finite --phase unload
 
 clean:
 	rm -rf $(VENV) runs build dist *.egg-info

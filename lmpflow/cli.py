@@ -405,6 +405,61 @@ def bench_accuracy(out: Path, append: Path | None, seeds: str, figure: Path) -> 
     _emit(accuracy.markdown(df, accuracy.pick_presets(df), chapter, rate), append)
 
 
+@bench.command("convergence")
+@click.option("--out", type=click.Path(path_type=Path), default=Path("runs/convergence"),
+              show_default=True, help="folder of the ladder (its store: OUT/../store)")
+@_append
+@click.option("--phase", "phases", multiple=True,
+              type=click.Choice(["fast", "mid", "slow", "finite", "unload"]),
+              help="run these phases (in order; repeatable); default: analyse only")
+@click.option("--workers", type=int, default=None, help="parallel runs (default: cores)")
+@click.option("--csv-dir", type=click.Path(path_type=Path),
+              default=Path("benchmarks/convergence"), show_default=True)
+@click.option("--from-csv", is_flag=True,
+              help="rebuild tables and figure from CSV-DIR/ladder.csv (no run folders needed)")
+def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
+                      workers: int | None, csv_dir: Path, from_csv: bool) -> None:
+    """The rate ladder through jamming and the chapter-protocol estimates
+    (lmpflow/convergence.py)."""
+    import pandas as pd
+
+    from . import convergence, sweep
+
+    store = out.parent / "store"
+    for phase in phases:
+        if phase == "unload":
+            rungs = []
+            for ph in ("fast", "mid", "slow", "finite"):
+                try:
+                    sw = convergence.plan(ph, out / ph, store)
+                except config.ConfigError:
+                    continue
+                rungs += [sw.jobs[j].folder for j in sw.leaves
+                          if sw.jobs[j].params["stages.jam.strain_rate"] <= 1e-4]
+            convergence.run_unloads(out, rungs, workers or 2)
+            continue
+        sw = convergence.plan(phase, out / phase, store, workers)
+        click.echo(sweep.tree(sw), err=True)
+        sweep.run_sweep(sw)
+    csv_dir.mkdir(parents=True, exist_ok=True)
+    if from_csv:
+        rows = pd.read_csv(csv_dir / "ladder.csv")
+    else:
+        rows = convergence.ladder_table(out, store)
+        if rows.empty:
+            click.echo("lmpflow: no finished rung: run --phase fast first", err=True)
+            sys.exit(1)
+        rows.to_csv(csv_dir / "ladder.csv", index=False)
+    means = convergence.seed_means(rows)
+    est = convergence.chapter_estimates(means)
+    means.to_csv(csv_dir / "ladder_means.csv", index=False)
+    est.to_csv(csv_dir / "chapter_estimates.csv", index=False)
+    fig = convergence.figure(means, est, csv_dir / "ladder.png")
+    _emit(convergence.markdown(rows, means, est, str(fig),
+                               "lmpflow bench convergence --phase fast --phase mid --phase "
+                               "slow --phase finite --phase unload"), append)
+
+
 @bench.command("speed")
 @_bench_out
 @_append

@@ -135,6 +135,12 @@ class _Deform(_Model):
                              f"strain_rate = {self.strain_rate!r}")
         return self
 
+    @model_validator(mode="after")
+    def _one_target(self) -> "_Deform":
+        if (getattr(self, "until_phi", None) is None) == (getattr(self, "until_p", None) is None):
+            raise ValueError("give exactly one of until_phi, until_p")
+        return self
+
 
 class Compress(_Deform):
     """Isotropic compression at a true volumetric rate: V = V0 exp(-rate t).
@@ -150,11 +156,6 @@ class Compress(_Deform):
     until_p: float | None = Field(None, gt=0, le=1.0)
     max_phi: float = Field(0.95, gt=0, lt=1.0, description="cap when running until_p")
 
-    @model_validator(mode="after")
-    def _one_target(self) -> "Compress":
-        if (self.until_phi is None) == (self.until_p is None):
-            raise ValueError("give exactly one of until_phi, until_p")
-        return self
 
 
 class Decompress(_Deform):
@@ -168,11 +169,6 @@ class Decompress(_Deform):
     until_p: float | None = Field(None, ge=0, le=1.0, description="stop when p <= this")
     min_phi: float = Field(0.3, gt=0, lt=1.0, description="cap when running until_p")
 
-    @model_validator(mode="after")
-    def _one_target(self) -> "Decompress":
-        if (self.until_phi is None) == (self.until_p is None):
-            raise ValueError("give exactly one of until_phi, until_p")
-        return self
 
 
 class Relax(_Model):

@@ -165,8 +165,8 @@ def energy_criterion(phi: np.ndarray, p: np.ndarray, ek_ep: np.ndarray,
 
     Flagged *rate-contaminated* when the measured elastic baseline of E_k/E_p just above
     jamming (its median over the samples with ``baseline_p[0] <= p <= baseline_p[1]``) lies
-    within a factor 10 of the threshold (or above it): the baseline scales as the rate squared, so there
-    the crossing is set by the rate rather than by jamming.
+    within a factor 10 of the threshold (or above it): the baseline scales as the rate
+    squared, so there the crossing is set by the rate rather than by jamming.
     """
     method = f"first phi with E_k/E_p < {threshold:g} on loading"
     phi, p, r = (np.asarray(a, dtype=float) for a in (phi, p, ek_ep))

@@ -17,8 +17,9 @@ uncertainty, method and flag:
 
 ``phi_J`` (``phi_J_err``, ``phi_J_estimator``) is the first usable of ``phi_J_unload``,
 ``phi_J_p0``, ``phi_J_energy``; ``C_J`` is the first usable of ``C_J_p0_unload`` (when phi_J
-comes from unloading), ``C_J_p0``, ``C_J_at_phi``, all under the scene's rattler rule. ``phi_J_flag`` / ``C_J_flag`` say why a value is not to be trusted: a failed
-or flagged estimator, a phi_J at or past phi_z, a C_J outside the isostatic bounds.
+comes from unloading), ``C_J_p0``, ``C_J_at_phi``, all under the scene's rattler rule.
+``phi_J_flag`` / ``C_J_flag`` say why a value is not to be trusted: a failed or flagged
+estimator, a phi_J at or past phi_z, a C_J outside the isostatic bounds.
 ``lambda``, ``gamma_p`` (with ``_err``): fit of eq. (12.7) on the loading branch above phi_J
 (:func:`lmpflow.jamming.fit_pressure_law`). ``phi_z``, ``ek_ep_z``: where p first reaches
 ``p_z`` on the loading branch (interpolated; ``phi_z_err`` half the sample spacing,
@@ -64,6 +65,15 @@ def _choose(ests: dict[str, jamming.Estimate], order: tuple[str, ...]) -> jammin
     """The first estimator in ``order`` with a value and no flag, else the first with a value."""
     have = [ests[k] for k in order if k in ests and ests[k].value is not None]
     return next((e for e in have if not e.flag), have[0] if have else None)
+
+
+def _reported(key: str, est: jamming.Estimate | None, extra: str) -> dict[str, Any]:
+    """``key``, ``key_err``, ``key_estimator``, ``key_flag`` of the chosen estimate."""
+    flags = [f"no estimator of {key} succeeded"] if est is None else [
+        f for f in (f"{est.name}: {est.flag}" if est.flag else "", extra) if f]
+    return {key: None if est is None else est.value, f"{key}_err": None if est is None else
+            est.err, f"{key}_estimator": None if est is None else est.name,
+            f"{key}_flag": "; ".join(flags)}
 
 
 def estimators(load: pd.DataFrame, unload: pd.DataFrame | None, *, threshold: float,
@@ -120,30 +130,12 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
     if on_load is not None:
         ests["C_J_at_phi"] = jamming.coordination_at_phi(phi, load["z_star"].to_numpy(),
                                                          on_load)
-    flags = []
-    if pj is None:
-        flags.append("no estimator of phi_J succeeded")
-    else:
-        if pj.flag:
-            flags.append(f"{pj.name}: {pj.flag}")
-        if out["phi_z"] is not None and pj.value >= out["phi_z"]:
-            flags.append(f"impossible: phi_J = {pj.value:.4f} at or past phi_z = "
-                         f"{out['phi_z']:.4f}")
-    out.update(phi_J=None if pj is None else pj.value, phi_J_err=None if pj is None else pj.err,
-               phi_J_estimator=None if pj is None else pj.name, phi_J_flag="; ".join(flags))
+    impossible = ("" if pj is None or out["phi_z"] is None or pj.value < out["phi_z"] else
+                  f"impossible: phi_J = {pj.value:.4f} at or past phi_z = {out['phi_z']:.4f}")
+    out.update(_reported("phi_J", pj, impossible))
     cj = _choose(ests, ("C_J_p0_unload", "C_J_p0", "C_J_at_phi") if pj is not None and
                  pj.name == "phi_J_unload" else ("C_J_p0", "C_J_at_phi"))
-    cflags = []
-    if cj is None:
-        cflags.append("no estimator of C_J succeeded")
-    else:
-        if cj.flag:
-            cflags.append(f"{cj.name}: {cj.flag}")
-        implausible = jamming.implausible_c(cj, mu)
-        if implausible:
-            cflags.append(implausible)
-    out.update(C_J=None if cj is None else cj.value, C_J_err=None if cj is None else cj.err,
-               C_J_estimator=None if cj is None else cj.name, C_J_flag="; ".join(cflags))
+    out.update(_reported("C_J", cj, "" if cj is None else jamming.implausible_c(cj, mu)))
     if pj is not None:
         k = int(np.searchsorted(np.maximum.accumulate(phi), pj.value)) if len(phi) else 0
         k = min(k, len(phi) - 1)

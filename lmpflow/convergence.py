@@ -1,0 +1,568 @@
+"""The rate ladder (``lmpflow bench convergence``): jamming and p_z numbers against the rate.
+
+Every rung is one branch of the shipped ``ladder`` config: a frictionless packing relaxed at
+phi_1 = 0.5 (shared by every mu, as in the chapter: "all starting from the same initial
+configuration at phi_0, which originates from mu = 0"), friction switched on at the restart,
+then
+
+* ``approach``: compression at max(rate, 1e-4) up to ``phi_a``, a volume fraction below
+  jamming (for the fast rungs phi_a = 0.51: the whole loading runs at the rung's rate);
+* ``jam``: compression at the rung's rate through jamming, until p = 2e-3;
+* ``load``: compression at max(rate, 1e-5) until p_z = 0.022, then the checkpoint ``pz``.
+
+``phi_a`` of the slow rungs is chosen from data: the phi where p first reaches 1e-4 at the
+1e-4 rung of the same mu and seed, less :data:`APPROACH_MARGIN` (rounded down to 0.005). A
+faster compression builds pressure earlier (dynamic pressure), so this is below the slower
+rungs' jamming point; :func:`lmpflow.estimators` reports the pressure at the start of ``jam``
+so that a start inside the jammed state would show.
+
+The runs are one sweep (content-addressed in the shared store, so a rerun reuses and resumes
+them); phases are run in order of cost: ``fast`` (1e-3, 1e-4), ``mid`` (1e-5), ``slow``
+(1e-6), ``finite`` (N = 4096 at 1e-3 and 1e-4).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+MUS = (0.0, 1e-4, 0.1, 1.0)
+SEEDS = (1, 2, 3)
+APPROACH_MARGIN = 0.015
+ONSET_P = 1e-4
+SCOUT_RATE = 1e-4
+DT = 0.0037
+PHASES = ("fast", "mid", "slow", "finite")
+
+
+@dataclass(frozen=True)
+class Rung:
+    """One run of the ladder: friction, rate through jamming, seed, size, approach end."""
+
+    mu: float
+    rate: float
+    seed: int
+    n: int = 1000
+    phi_a: float = 0.51
+
+    @property
+    def approach_rate(self) -> float:
+        return max(self.rate, 1e-4)
+
+    @property
+    def load_rate(self) -> float:
+        return max(self.rate, 1e-5)
+
+    @property
+    def sample_every(self) -> int:
+        """About 2e-5 of volumetric strain per sample through jamming, 10 to 1000 steps."""
+        return int(min(1000, max(10, round(2e-5 / (self.rate * DT), -1))))
+
+    def overrides(self) -> dict[str, Any]:
+        return {"material.mu": self.mu, "particles.seed": self.seed, "particles.n": self.n,
+                "stages.approach.until_phi": self.phi_a,
+                "stages.approach.strain_rate": self.approach_rate,
+                "stages.jam.strain_rate": self.rate,
+                "stages.load.strain_rate": self.load_rate,
+                "output.sample_every": self.sample_every}
+
+
+def phase_rungs(phase: str, phi_a: dict[tuple[float, int, int], float]) -> list[Rung]:
+    """The rungs of a phase; ``phi_a[(mu, seed, n)]`` for the slow phases (from the scouts)."""
+    if phase == "fast":
+        return [Rung(mu, r, s) for r in (1e-3, 1e-4) for mu in MUS for s in SEEDS]
+    if phase == "mid":
+        return [Rung(mu, 1e-5, s, phi_a=phi_a[(mu, s, 1000)]) for mu in MUS for s in SEEDS]
+    if phase == "slow":
+        return [Rung(mu, 1e-6, 1, phi_a=phi_a[(mu, 1, 1000)]) for mu in (1.0, 0.1, 0.0, 1e-4)]
+    if phase == "finite":
+        return [Rung(mu, r, 1, n=4096) for r in (1e-3, 1e-4) for mu in MUS]
+    raise ValueError(f"phase {phase!r}: allowed {PHASES}")
+
+
+def spec(rungs: list[Rung], workers: int | None = None) -> dict[str, Any]:
+    """A zip-mode sweep over the rungs on the ``ladder`` config (prepare shared across mu)."""
+    keys = list(rungs[0].overrides())
+    axes = {k: [r.overrides()[k] for r in rungs] for k in keys}
+    out: dict[str, Any] = {"name": "convergence", "base": "ladder", "mode": "zip", "axes": axes,
+                           "reuse_prepared": ["material.mu", "output.sample_every"]}
+    if workers:
+        out["execution"] = {"workers": workers}
+    return out
+
+
+def approach_end(phi_onset: float) -> float:
+    """phi_a = onset - margin, rounded down to 0.005 (and at least 0.51)."""
+    return max(0.51, math.floor((phi_onset - APPROACH_MARGIN) / 0.005) * 0.005)
+
+
+def scout_onsets(runs: list[tuple[Rung, Path]]) -> dict[tuple[float, int, int], float]:
+    """phi_a per (mu, seed, n) from the scout-rate runs: phi where p first reaches ONSET_P."""
+    import numpy as np
+
+    from .store import read_series
+
+    out: dict[tuple[float, int, int], float] = {}
+    for rung, folder in runs:
+        if rung.rate != SCOUT_RATE:
+            continue
+        df = read_series(folder)
+        df = df[df["branch"] == df["branch"].max()]
+        hit = np.flatnonzero(df["p"].to_numpy() >= ONSET_P)
+        if len(hit):
+            out[(rung.mu, rung.seed, rung.n)] = approach_end(float(df["phi"].iloc[hit[0]]))
+    return out
+
+
+def folders(rungs: list[Rung], out: Path, store: Path | None = None) -> list[tuple[Rung, Path]]:
+    """(rung, branch folder) of every rung, finished or not."""
+    from . import sweep
+
+    sw = sweep.expand(spec(rungs), out, store)
+    by_params = {tuple(sorted(sw.jobs[j].params.items())): sw.jobs[j].folder for j in sw.leaves}
+    return [(r, by_params[tuple(sorted(r.overrides().items()))]) for r in rungs]
+
+
+def _scouts(phase: str) -> list[Rung]:
+    return [Rung(mu, SCOUT_RATE, s) for mu in MUS for s in SEEDS]
+
+
+def plan(phase: str, out: Path, store: Path | None = None, workers: int | None = None
+         ) -> "Any":
+    """The sweep of one phase, with phi_a from the finished scout runs (ConfigError if the
+    scouts it needs have not run)."""
+    from . import sweep
+    from .config import ConfigError
+
+    phi_a: dict[tuple[float, int, int], float] = {}
+    if phase in ("mid", "slow"):
+        done = [(r, f) for r, f in folders(_scouts(phase), out, store)
+                if sweep.run_status(f) == "done"]
+        phi_a = scout_onsets(done)
+        try:
+            rungs = phase_rungs(phase, phi_a)
+        except KeyError as err:
+            raise ConfigError(f"phase {phase!r} needs the scout run (rate {SCOUT_RATE:g}) of "
+                              f"(mu, seed, n) = {err}: run phase 'fast' first") from None
+        return sweep.expand(spec(rungs, workers), out, store)
+    return sweep.expand(spec(phase_rungs(phase, phi_a), workers), out, store)
+
+
+# --------------------------------------------------------------------------------------------
+# Unloading: the chapter's phi_J, from each rung's p_z packing
+
+UNLOAD_MAX_INERTIAL = 3e-4
+UNLOAD_MIN_RATE = 1e-6
+UNLOAD_MAX_RATE = 1e-4
+
+
+def unload_scene(rung_folder: Path, max_inertial: float = UNLOAD_MAX_INERTIAL) -> dict[str, Any]:
+    """Decompression of a rung's p_z packing at an adaptive rate (I_v <= max_inertial, at
+    least 1e-6) until p <= 1e-7: the packing unjams where p -> 0."""
+    import json
+
+    cfg = json.loads((rung_folder / "scene.json").read_text())
+    return {"name": f"unload-{rung_folder.name[:8]}", "material": cfg["material"],
+            "particles": cfg["particles"], "integration": cfg["integration"],
+            "output": {**cfg["output"], "sample_every": 500, "checkpoint_every": 2_000_000},
+            "stages": [{"type": "restart", "name": "pz",
+                        "path": str(rung_folder / "checkpoints" / "pz.restart")},
+                       {"type": "decompress", "name": "unload", "strain_rate": UNLOAD_MIN_RATE,
+                        "max_inertial": max_inertial, "max_rate": UNLOAD_MAX_RATE,
+                        "until_p": 1e-7, "min_phi": 0.5}]}
+
+
+def unload_folder(out: Path, rung_folder: Path,
+                  max_inertial: float = UNLOAD_MAX_INERTIAL) -> Path:
+    return out / "unload" / f"{rung_folder.name}-I{max_inertial:g}"
+
+
+def run_unloads(out: Path, rung_folders: list[Path], workers: int = 2,
+                max_inertial: float = UNLOAD_MAX_INERTIAL) -> list[tuple[Path, int]]:
+    """Run (or resume) the unloading of every finished rung; (folder, return code) each."""
+    import json
+    import subprocess
+    import sys
+    from concurrent.futures import ThreadPoolExecutor
+
+    from . import sweep
+
+    def one(rf: Path) -> tuple[Path, int]:
+        f = unload_folder(out, rf, max_inertial)
+        status = sweep.run_status(f)
+        if status == "done":
+            return f, 0
+        exe = [sys.executable, "-m", "lmpflow", "run"]
+        if status == "resume":
+            args = exe + ["--resume", "--out", str(f), "--no-progress"]
+        else:
+            f.parent.mkdir(parents=True, exist_ok=True)
+            cfg = f.parent / f"{f.name}.json"
+            cfg.write_text(json.dumps(unload_scene(rf, max_inertial), indent=1))
+            args = exe + [str(cfg), "--out", str(f), "--no-progress"]
+        return f, subprocess.run(args, capture_output=True).returncode
+
+    todo = [rf for rf in rung_folders if sweep.run_status(rf) == "done"]
+    with ThreadPoolExecutor(workers) as pool:
+        return list(pool.map(one, todo))
+
+
+# --------------------------------------------------------------------------------------------
+# Analysis: one row per rung, means over seeds, the extrapolation to the chapter's rate
+
+CHAPTER_RATE = 1e-7
+ESTIMATORS = ("phi_J_energy", "phi_J_p0", "phi_J_unload", "phi_J_unload_cross", "C_J_p0",
+              "C_J_p0_unload",
+              "C_J_p0_rule2", "C_J_p0_rule4", "C_J_p0_rule4_once", "C_J_at_phi")
+"""Columns (each with ``_err`` and ``_flag``) of a rung's row."""
+
+
+def rung_row(rung: Rung, folder: Path, unload: Path | None = None) -> dict[str, Any]:
+    """Every estimator of one finished rung (and its unloading, if it ran)."""
+    import json
+
+    from . import sweep
+    from .store import read_series
+    from .summary import summarize
+
+    cfg = json.loads((folder / "scene.json").read_text())
+    types = [s["type"] for s in cfg["stages"]]
+    names = [s["name"] for s in cfg["stages"]]
+    df = read_series(folder)
+    df = df[df["branch"] == df["branch"].max()].assign(branch=0)
+    un = None
+    if unload is not None and sweep.run_status(unload) == "done":
+        u = read_series(unload)
+        un = u[u["strain_rate"] < 0]
+    s = summarize(df, types, p_z=0.022, mu=rung.mu, unload=un)
+    jam = df[df["stage"] == names.index("jam")]
+    state = json.loads((folder / "state.json").read_text())
+    row: dict[str, Any] = {"mu": rung.mu, "rate": rung.rate, "seed": rung.seed, "n": rung.n,
+                           "phi_a": rung.phi_a, "load_rate": rung.load_rate,
+                           "p_jam_start": float(jam["p"].iloc[0]) if len(jam) else None,
+                           "cpu_seconds": float(state.get("wall_seconds", 0.0)),
+                           "steps": int(state.get("steps_run", 0)), "run": folder.name}
+    for name in ESTIMATORS:
+        e = s["estimators"].get(name, {})
+        row[name], row[f"{name}_err"] = e.get("value"), e.get("err")
+        row[f"{name}_flag"] = e.get("flag", "not run")
+    for k in ("phi_z", "phi_z_err", "ek_ep_z", "ek_ep_z_err", "phi_J", "phi_J_estimator",
+              "C_J", "C_J_estimator"):
+        row[k] = s.get(k)
+    if un is not None:
+        ust = json.loads((unload / "state.json").read_text())
+        row["unload_cpu_seconds"] = float(ust.get("wall_seconds", 0.0))
+        row["unload_steps"] = int(ust.get("steps_run", 0))
+    return row
+
+
+def ladder_table(out: Path, store: Path | None = None) -> "Any":
+    """One row per finished rung of every phase (pandas DataFrame)."""
+    import pandas as pd
+
+    from . import sweep
+
+    rows = []
+    for phase in PHASES:
+        try:
+            sw = plan(phase, out / phase, store)
+        except Exception:  # a phase whose scouts have not run yet
+            continue
+        by_params = {tuple(sorted(sw.jobs[j].params.items())): sw.jobs[j].folder
+                     for j in sw.leaves}
+        for r in _phase_rungs_of(sw):
+            f = by_params[tuple(sorted(r.overrides().items()))]
+            if sweep.run_status(f) == "done":
+                rows.append({"phase": phase, **rung_row(r, f, unload_folder(out, f))})
+    return pd.DataFrame(rows)
+
+
+def _phase_rungs_of(sw: Any) -> list[Rung]:
+    out = []
+    for j in sw.leaves:
+        p = sw.jobs[j].params
+        out.append(Rung(p["material.mu"], p["stages.jam.strain_rate"], p["particles.seed"],
+                        p["particles.n"], p["stages.approach.until_phi"]))
+    return out
+
+
+def seed_means(rows: "Any", columns: tuple[str, ...] = ESTIMATORS + ("phi_z",)) -> "Any":
+    """Mean over seeds per (mu, rate, n) and column; ``_err`` combines the standard error of
+    the seed mean with the runs' own errors: sqrt(sd^2/k + mean(err_i^2)/k). A single seed
+    takes the seed spread measured at the same (mu, n) at other rates (the statistical
+    floor) as its sd."""
+    import numpy as np
+    import pandas as pd
+
+    out = []
+    for (mu, rate, n), g in rows.groupby(["mu", "rate", "n"]):
+        rec: dict[str, Any] = {"mu": mu, "rate": rate, "n": n, "seeds": len(g)}
+        for c in columns:
+            v = g[c].astype(float).dropna()
+            e = g.loc[v.index, f"{c}_err"].astype(float).fillna(0.0)
+            k = len(v)
+            if k == 0:
+                rec[c], rec[f"{c}_err"] = np.nan, np.nan
+                continue
+            sd = float(v.std(ddof=1)) if k > 1 else _floor(rows, mu, n, c)
+            rec[c] = float(v.mean())
+            rec[f"{c}_err"] = float(np.sqrt(sd**2 / k + np.mean(e**2) / k))
+            rec[f"{c}_sd"] = sd
+        if "ek_ep_z" in g:
+            lr = np.log10(g["ek_ep_z"].astype(float).dropna())
+            rec["log10_ek_ep_z"] = float(lr.mean()) if len(lr) else np.nan
+            rec["log10_ek_ep_z_err"] = (float(lr.std(ddof=1) / np.sqrt(len(lr)))
+                                        if len(lr) > 1 else np.nan)
+            rec["load_rate"] = float(g["load_rate"].iloc[0])
+        rec["cpu_seconds"] = float(g["cpu_seconds"].mean())
+        out.append(rec)
+    return pd.DataFrame(out)
+
+
+def _floor(rows: "Any", mu: float, n: int, c: str) -> float:
+    import numpy as np
+
+    sds = [g[c].astype(float).dropna().std(ddof=1)
+           for _, g in rows[(rows["mu"] == mu) & (rows["n"] == n)].groupby("rate")
+           if g[c].notna().sum() > 1]
+    return float(np.nanmax(sds)) if sds else 0.0
+
+
+def extrapolate(rate: "Any", value: "Any", err: "Any", to: float = CHAPTER_RATE,
+                kappas: tuple[float, ...] = (0.5, 1.0)) -> dict[str, Any]:
+    """v(rate) = v_inf + c rate^kappa, weighted least squares for each kappa, evaluated at
+    ``to``: the value is the mean over kappas, the error the fit's (covariance scaled by
+    max(1, chi^2/dof)) combined with half the spread over kappas. Needs >= 2 rates."""
+    import numpy as np
+
+    r, v, e = (np.asarray(a, dtype=float) for a in (rate, value, err))
+    ok = np.isfinite(v) & np.isfinite(e) & (e > 0)
+    r, v, e = r[ok], v[ok], e[ok]
+    if len(np.unique(r)) < 2:
+        return {"value": None, "err": None, "note": "fewer than 2 rates"}
+    preds, sigs, fits = [], [], []
+    for kap in kappas:
+        a = np.column_stack([np.ones_like(r), r**kap]) / e[:, None]
+        coef, *_ = np.linalg.lstsq(a, v / e, rcond=None)
+        cov = np.linalg.inv(a.T @ a)
+        dof = len(r) - 2
+        chi2 = float(np.sum((a @ coef - v / e) ** 2))
+        cov = cov * max(1.0, chi2 / dof) if dof > 0 else cov
+        g = np.array([1.0, to**kap])
+        preds.append(float(g @ coef))
+        sigs.append(float(np.sqrt(g @ cov @ g)))
+        fits.append({"kappa": kap, "v_inf": float(coef[0]), "c": float(coef[1]),
+                     "chi2_dof": chi2 / dof if dof > 0 else None})
+    spread = max(preds) - min(preds)
+    return {"value": float(np.mean(preds)), "err": float(np.hypot(max(sigs), spread / 2)),
+            "fits": fits, "rates": sorted(set(r.tolist())),
+            "note": "two rates only: no check of the form" if len(np.unique(r)) == 2 else ""}
+
+
+def extrapolate_ek_ep(load_rate: "Any", log10_value: "Any", log10_err: "Any",
+                      to: float = CHAPTER_RATE) -> dict[str, Any]:
+    """log10(E_k/E_p at p_z) = a + beta log10(rate), weighted fit; beta measured, the value
+    at ``to`` with the fit's error (covariance scaled by max(1, chi^2/dof))."""
+    import numpy as np
+
+    x, y, e = (np.asarray(a, dtype=float) for a in (load_rate, log10_value, log10_err))
+    ok = np.isfinite(y) & np.isfinite(e) & (e > 0)
+    x, y, e = np.log10(x[ok]), y[ok], e[ok]
+    if len(np.unique(x)) < 2:
+        return {"value": None, "err_log10": None, "beta": None}
+    a = np.column_stack([np.ones_like(x), x]) / e[:, None]
+    coef, *_ = np.linalg.lstsq(a, y / e, rcond=None)
+    cov = np.linalg.inv(a.T @ a)
+    dof = len(x) - 2
+    chi2 = float(np.sum((a @ coef - y / e) ** 2))
+    cov = cov * max(1.0, chi2 / dof) if dof > 0 else cov
+    g = np.array([1.0, np.log10(to)])
+    return {"value": float(10 ** (g @ coef)), "err_log10": float(np.sqrt(g @ cov @ g)),
+            "beta": float(coef[1]), "beta_err": float(np.sqrt(cov[1, 1]))}
+
+
+FIT_MAX_RATE = 1e-4
+"""Rungs at or below this rate enter the extrapolation (1e-3 is a dense flow: shown, not fitted)."""
+TABLE_QUANTITIES = ("phi_J_unload", "phi_J_p0", "phi_J_energy", "C_J_p0", "C_J_p0_rule4",
+                    "C_J_at_phi", "phi_z")
+
+
+def chapter_estimates(means: "Any", n: int = 1000) -> "Any":
+    """The chapter-protocol estimate (at 1e-7) of each Table 12.2 quantity and mu."""
+    import pandas as pd
+
+    rows = []
+    for mu, g in means[(means["n"] == n) & (means["rate"] <= FIT_MAX_RATE)].groupby("mu"):
+        rec: dict[str, Any] = {"mu": mu}
+        for c in TABLE_QUANTITIES:
+            x = extrapolate(g["rate"], g[c], g[f"{c}_err"])
+            rec[c], rec[f"{c}_err"] = x["value"], x["err"]
+            rec[f"{c}_rates"] = len(x.get("rates", []))
+        ek = extrapolate_ek_ep(g["load_rate"], g["log10_ek_ep_z"], g["log10_ek_ep_z_err"])
+        rec["ek_ep_z"], rec["ek_ep_z_err_log10"] = ek["value"], ek["err_log10"]
+        rec["ek_ep_beta"], rec["ek_ep_beta_err"] = ek.get("beta"), ek.get("beta_err")
+        rows.append(rec)
+    return pd.DataFrame(rows)
+
+
+PANELS = (("phi_J_p0", r"$\phi_J$ ($p \to 0$, loading)"),
+          ("phi_J_unload", r"$\phi_J$ ($p \to 0$, unloading)"),
+          ("phi_J_energy", r"$\phi_J$ ($E_k/E_p < 10^{-5}$)"),
+          ("C_J_p0", r"$C_J$ ($z^* \to p = 0$)"), ("phi_z", r"$\phi_z$"),
+          ("log10_ek_ep_z", r"$\log_{10} E_k/E_p$ at $p_z$"))
+
+
+def figure(means: "Any", est: "Any", path: Path) -> Path:
+    """Each estimator against the rate (log axis), error bars, one colour per mu; the
+    chapter-protocol estimate at 1e-7 as an open marker; N = 4096 as squares."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), constrained_layout=True)
+    colours = dict(zip(MUS, ("C0", "C1", "C2", "C3")))
+    for ax, (col, label) in zip(axes.flat, PANELS):
+        for (mu, n), g in means.groupby(["mu", "n"]):
+            if col not in g or g[col].isna().all():
+                continue
+            x = g["load_rate"] if col == "log10_ek_ep_z" else g["rate"]
+            shift = 1.0 + 0.06 * MUS.index(mu) if mu in MUS else 1.0
+            ax.errorbar(x * shift, g[col], yerr=g[f"{col}_err"], fmt="o-" if n == 1000
+                        else "s--", ms=4, lw=0.8, capsize=2, color=colours.get(mu, "k"),
+                        label=f"μ = {mu:g}" + ("" if n == 1000 else f", N = {n}"))
+        for _, r in est.iterrows():
+            key = "ek_ep_z" if col == "log10_ek_ep_z" else col
+            v = r.get(key)
+            if v is None or not np.isfinite(v):
+                continue
+            if col == "log10_ek_ep_z":
+                v, e = np.log10(v), r["ek_ep_z_err_log10"]
+            else:
+                e = r[f"{col}_err"]
+            ax.errorbar([CHAPTER_RATE], [v], yerr=[e], fmt="o", mfc="white", ms=6,
+                        capsize=3, color=colours.get(r["mu"], "k"))
+        ax.axvline(CHAPTER_RATE, color="gray", ls=":", lw=0.8)
+        ax.set(xscale="log", xlabel=r"rate $\dot\varepsilon_v$ through jamming"
+               if col != "log10_ek_ep_z" else r"load rate $\dot\varepsilon_v$", ylabel=label)
+    axes.flat[0].legend(fontsize=7)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+TOL_PHI, TOL_C = 0.005, 0.1
+"""The headline's tolerances against the chapter-protocol estimate."""
+
+
+def headline(rows: "Any", means: "Any", est: "Any", n: int = 1000) -> dict[str, Any]:
+    """The cheapest ladder rate whose seed means of phi_J (the table's estimator), C_J and
+    phi_z lie within TOL_PHI / TOL_C of the chapter-protocol estimate for every mu, and the
+    CPU time of its Table 12.2 (all mu, every seed: loading plus unloading)."""
+    import numpy as np
+
+    phi_key = "phi_J_unload" if est["phi_J_unload"].notna().all() else "phi_J_p0"
+    verdicts = []
+    for rate, g in means[means["n"] == n].groupby("rate"):
+        ok, worst = True, {}
+        for _, e in est.iterrows():
+            m = g[g["mu"] == e["mu"]]
+            if m.empty:
+                ok = False
+                continue
+            m = m.iloc[0]
+            for key, tol in ((phi_key, TOL_PHI), ("C_J_at_phi", TOL_C), ("phi_z", TOL_PHI)):
+                d = abs(float(m[key]) - float(e[key])) if np.isfinite(m[key]) and \
+                    e[key] is not None and np.isfinite(e[key]) else np.inf
+                worst[key] = max(worst.get(key, 0.0), d)
+                ok &= d <= tol
+        sel = rows[(rows["rate"] == rate) & (rows["n"] == n)]
+        cpu = float(sel["cpu_seconds"].sum() + sel.get("unload_cpu_seconds", 0).fillna(0).sum())
+        complete = len(sel) >= len(MUS) * len(SEEDS)
+        verdicts.append({"rate": rate, "within": bool(ok), "complete": complete,
+                         "cpu_hours": cpu / 3600, **{f"max_err_{k}": v for k, v in worst.items()}})
+    good = [v for v in verdicts if v["within"]]
+    best = max(good, key=lambda v: v["rate"]) if good else None
+    return {"phi_key": phi_key, "rates": verdicts, "best": best}
+
+
+def _fmt(v: Any, e: Any, digits: int) -> str:
+    import numpy as np
+
+    if v is None or not np.isfinite(v):
+        return "–"
+    return f"{v:.{digits}f} ± {e:.{digits}f}" if e is not None and np.isfinite(e) else \
+        f"{v:.{digits}f}"
+
+
+def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: str) -> str:
+    """The BENCHMARKS.md section of the rate ladder."""
+    import numpy as np
+
+    lines = ["## Rate ladder: convergence to the chapter's protocol", "",
+             f"Produced by `{command}` (lmpflow/convergence.py; runs are a sweep in the shared "
+             "store, so a rerun reuses and resumes them; per-run rows in "
+             "`benchmarks/convergence/ladder.csv`). Protocol: one frictionless packing "
+             "relaxed at phi = 0.5 per seed (shared by every mu, as in the chapter), friction "
+             "switched on there, approach at max(rate, 1e-4) to phi_a (below jamming: the phi "
+             "where the 1e-4 rung of the same mu and seed first reaches p = 1e-4, less 0.015), "
+             "the passage through jamming at the rung's rate until p = 2e-3, the load to p_z at "
+             "max(rate, 1e-5); then a decompression of the p_z packing at an adaptive rate "
+             f"(I_v <= {UNLOAD_MAX_INERTIAL:g}, 1e-6 to 1e-4) until p <= 1e-7. N = 1000 unless "
+             "stated, the chapter's dt and Table 12.1.", "",
+             "Estimators (mean over seeds; error = sqrt(sd^2/k + mean(err_i^2)/k), one seed "
+             "takes the seed spread of the other rates): phi_J unload / loading = p -> 0 fit "
+             "(median over pressure windows, bootstrap + window spread); phi_J energy = first "
+             "E_k/E_p < 1e-5 on loading (the chapter's criterion); C_J = z* (iterated removal "
+             "of particles with fewer than 4 contacts if mu = 0, else 2) at phi_J unload; "
+             "C_J rule 4 = the same rule with 4 contacts for every mu. '–': the estimator "
+             "failed on every seed (its reason is in the CSV).", "",
+             "| μ | rate | N | seeds | φ_J unload | φ_J loading (p→0) | φ_J energy | C_J at φ_J "
+             "| C_J p→0 | φ_z | E_k/E_p at p_z | CPU s/run |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for _, r in means.sort_values(["mu", "n", "rate"], ascending=[True, True, False]).iterrows():
+        ek = 10 ** r["log10_ek_ep_z"] if np.isfinite(r.get("log10_ek_ep_z", np.nan)) else None
+        lines.append(
+            f"| {r['mu']:g} | {r['rate']:g} | {int(r['n'])} | {int(r['seeds'])} | "
+            f"{_fmt(r['phi_J_unload'], r['phi_J_unload_err'], 4)} | "
+            f"{_fmt(r['phi_J_p0'], r['phi_J_p0_err'], 4)} | "
+            f"{_fmt(r['phi_J_energy'], r['phi_J_energy_err'], 4)} | "
+            f"{_fmt(r['C_J_at_phi'], r['C_J_at_phi_err'], 2)} | "
+            f"{_fmt(r['C_J_p0'], r['C_J_p0_err'], 2)} | {_fmt(r['phi_z'], r['phi_z_err'], 4)} | "
+            f"{'–' if ek is None else f'{ek:.2g}'} | {r['cpu_seconds']:.0f} |")
+    lines += ["", f"![rate ladder]({figure_path})", "",
+              "**Chapter-protocol estimates** (rate 1e-7, N = 1000): each quantity fitted as "
+              "v = v_inf + c rate^kappa (kappa = 1/2 and 1, weighted by the errors, over the "
+              f"rungs at or below {FIT_MAX_RATE:g}), evaluated at 1e-7; error = fit error "
+              "(scaled by chi^2/dof when above 1) and half the spread between the two forms. "
+              "E_k/E_p at p_z: log10 fitted linearly in log10(load rate), slope beta measured.",
+              "", "| μ | φ_J unload | φ_J loading | φ_J energy | C_J at φ_J | C_J rule 4 | φ_z "
+              "| E_k/E_p at p_z | β | rates fitted (φ_J unload) |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for _, e in est.iterrows():
+        ek, dex = e["ek_ep_z"], e["ek_ep_z_err_log10"]
+        eks = "–" if ek is None or not np.isfinite(ek) else f"{ek:.2g} (±{dex:.2f} dex)"
+        lines.append(
+            f"| {e['mu']:g} | {_fmt(e['phi_J_unload'], e['phi_J_unload_err'], 4)} | "
+            f"{_fmt(e['phi_J_p0'], e['phi_J_p0_err'], 4)} | "
+            f"{_fmt(e['phi_J_energy'], e['phi_J_energy_err'], 4)} | "
+            f"{_fmt(e['C_J_at_phi'], e['C_J_at_phi_err'], 2)} | "
+            f"{_fmt(e['C_J_p0_rule4'], e['C_J_p0_rule4_err'], 2)} | "
+            f"{_fmt(e['phi_z'], e['phi_z_err'], 4)} | "
+            f"{eks} | "
+            f"{_fmt(e['ek_ep_beta'], e['ek_ep_beta_err'], 2)} | {int(e['phi_J_unload_rates'])} |")
+    h = headline(rows, means, est)
+    lines += [""]
+    for v in h["rates"]:
+        lines.append(f"- rate {v['rate']:g}: " + ("within" if v["within"] else "not within")
+                     + f" {TOL_PHI:g} in φ and {TOL_C:g} in C of the estimates for every μ "
+                     f"(worst: φ_J {v.get('max_err_' + h['phi_key'], float('nan')):.3g}, "
+                     f"C_J {v.get('max_err_C_J_at_phi', float('nan')):.3g}, "
+                     f"φ_z {v.get('max_err_phi_z', float('nan')):.3g}); Table 12.2 at N = 1000 "
+                     f"{'' if v['complete'] else '(incomplete) '}costs {v['cpu_hours']:.2f} "
+                     "CPU-h")
+    missing = [f"{p}" for p in PHASES if p not in set(rows.get("phase", []))]
+    if missing:
+        lines += ["", f"Phases with no finished rung yet: {', '.join(missing)}."]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,62 @@
+"""The rate ladder's planning and statistics (no LAMMPS: the runs are the bench's)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from lmpflow import convergence as cv
+from lmpflow import sweep
+
+
+def test_extrapolation_recovers_the_slow_limit():
+    """v = v_inf + c sqrt(rate): the estimate at 1e-7 is within its error of the truth, and
+    the error covers the choice between the two forms."""
+    rate = np.array([1e-4, 1e-5, 1e-6])
+    v = 0.66 - 2.0 * np.sqrt(rate)
+    x = cv.extrapolate(rate, v, np.full(3, 1e-4))
+    truth = 0.66 - 2.0 * np.sqrt(1e-7)
+    assert abs(x["value"] - truth) <= x["err"]
+    assert x["err"] < 0.01
+    assert cv.extrapolate([1e-4], [0.6], [1e-3])["value"] is None
+
+
+def test_ek_ep_scaling_is_measured():
+    rate = np.array([1e-3, 1e-4, 1e-5])
+    logv = np.log10(3.0 * rate**2)
+    x = cv.extrapolate_ek_ep(rate, logv, np.full(3, 0.05))
+    assert x["beta"] == pytest.approx(2.0, abs=1e-9)
+    assert x["value"] == pytest.approx(3e-14, rel=1e-6)
+
+
+def test_seed_means_combine_spread_and_run_errors():
+    rows = pd.DataFrame({"mu": 0.1, "rate": 1e-5, "n": 1000, "seed": [1, 2, 3],
+                         "phi_J_p0": [0.62, 0.63, 0.64], "phi_J_p0_err": [0.003] * 3,
+                         "cpu_seconds": 10.0})
+    for c in cv.ESTIMATORS + ("phi_z",):
+        if c != "phi_J_p0":
+            rows[c], rows[f"{c}_err"] = np.nan, np.nan
+    m = cv.seed_means(rows).iloc[0]
+    assert m["phi_J_p0"] == pytest.approx(0.63)
+    assert m["phi_J_p0_err"] == pytest.approx(np.sqrt(0.01**2 / 3 + 0.003**2 / 3))
+
+
+def test_approach_end_and_sampling():
+    assert cv.approach_end(0.6312) == pytest.approx(0.615)
+    assert cv.approach_end(0.52) == 0.51
+    assert cv.Rung(0.1, 1e-6, 1).sample_every == 1000
+    assert cv.Rung(0.1, 1e-3, 1).sample_every == 10
+
+
+def test_the_ladder_shares_one_frictionless_preparation_per_seed(tmp_path):
+    """Every mu of a seed branches from one prepare job (mu = 0: the chapter's preparation)."""
+    rungs = cv.phase_rungs("fast", {})
+    sw = sweep.expand(cv.spec(rungs), tmp_path / "c", tmp_path / "store")
+    assert len(sw.prepares) == len(cv.SEEDS)
+    assert all(p.scene["material"]["mu"] == 0.0 for p in sw.prepares)
+    assert len(sw.leaves) == len(rungs)
+    mus = {sw.jobs[j].scene["material"]["mu"] for j in sw.leaves}
+    assert mus == set(cv.MUS)
+    with pytest.raises(Exception, match="scout"):
+        cv.plan("mid", tmp_path / "c" / "mid", tmp_path / "store")
