@@ -444,7 +444,11 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
     csv_dir.mkdir(parents=True, exist_ok=True)
     if from_csv:
         rows = pd.read_csv(csv_dir / "ladder.csv")
+        imax = pd.read_csv(csv_dir / "unload_rate.csv") if (csv_dir / "unload_rate.csv"
+                                                            ).exists() else None
     else:
+        imax = convergence.unload_rate_check(out)
+        imax.to_csv(csv_dir / "unload_rate.csv", index=False)
         rows = convergence.ladder_table(out, store)
         if rows.empty:
             click.echo("lmpflow: no finished rung: run --phase fast first", err=True)
@@ -457,7 +461,7 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
     fig = convergence.figure(means, est, csv_dir / "ladder.png")
     _emit(convergence.markdown(rows, means, est, str(fig),
                                "lmpflow bench convergence --phase fast --phase mid --phase "
-                               "slow --phase finite --phase unload"), append)
+                               "slow --phase finite --phase unload", imax), append)
 
 
 @bench.command("speed")

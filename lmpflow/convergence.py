@@ -28,6 +28,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from . import __version__
+
 MUS = (0.0, 1e-4, 0.1, 1.0)
 SEEDS = (1, 2, 3)
 APPROACH_MARGIN = 0.015
@@ -219,8 +221,30 @@ ESTIMATORS = ("phi_J_energy", "phi_J_p0", "phi_J_unload", "phi_J_unload_cross", 
 """Columns (each with ``_err`` and ``_flag``) of a rung's row."""
 
 
+ROW_CACHE = "ladder_row.json"
+
+
 def rung_row(rung: Rung, folder: Path, unload: Path | None = None) -> dict[str, Any]:
-    """Every estimator of one finished rung (and its unloading, if it ran)."""
+    """Every estimator of one finished rung (and its unloading, if it ran); cached in the
+    rung's folder (``ladder_row.json``) until its series or its unloading change."""
+    import json
+
+    from . import sweep
+
+    done = unload is not None and sweep.run_status(unload) == "done"
+    sources = [folder / "observables.h5"] + ([unload / "observables.h5"] if done else [])
+    cache = folder / ROW_CACHE
+    key = [__version__] + [f.stat().st_mtime_ns for f in sources]
+    if cache.exists():
+        stored = json.loads(cache.read_text())
+        if stored.get("key") == key:
+            return stored["row"]
+    row = _rung_row(rung, folder, unload if done else None)
+    cache.write_text(json.dumps({"key": key, "row": row}, default=float))
+    return row
+
+
+def _rung_row(rung: Rung, folder: Path, unload: Path | None) -> dict[str, Any]:
     import json
 
     from . import sweep
@@ -496,7 +520,39 @@ def _fmt(v: Any, e: Any, digits: int) -> str:
         f"{v:.{digits}f}"
 
 
-def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: str) -> str:
+def unload_rate_check(out: Path) -> "Any":
+    """phi_J on unloading of the same p_z packings at several I_max (the unloading's own
+    rate convergence): one row per unloading run of a rung that ran at more than one."""
+    import json
+
+    import pandas as pd
+
+    from . import jamming, sweep
+    from .store import read_series
+
+    rows = []
+    for f in sorted((out / "unload").glob("*-I*")):
+        if not f.is_dir() or sweep.run_status(f) != "done":
+            continue
+        rung, imax = f.name.rsplit("-I", 1)
+        u = read_series(f)
+        u = u[u["strain_rate"] < 0]
+        e = jamming.phi_j_from_pressure(u["phi"].to_numpy(), u["p"].to_numpy())
+        c = jamming.unloading_crossing(u["phi"].to_numpy(), u["p"].to_numpy())
+        st = json.loads((f / "state.json").read_text())
+        rows.append({"rung": rung, "mu": st["config"]["material"]["mu"],
+                     "max_inertial": float(imax), "phi_J_unload": e.value,
+                     "phi_J_unload_err": e.err, "phi_J_unload_cross": c.value,
+                     "steps": st.get("steps_run"), "cpu_seconds": st.get("wall_seconds")})
+    df = pd.DataFrame(rows)
+    if df.empty:
+        return df
+    multi = df.groupby("rung")["max_inertial"].transform("nunique") > 1
+    return df[multi].sort_values(["mu", "rung", "max_inertial"]).reset_index(drop=True)
+
+
+def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: str,
+             imax: "Any" = None) -> str:
     """The BENCHMARKS.md section of the rate ladder."""
     import numpy as np
 
@@ -562,6 +618,16 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
                      f"φ_z {v.get('max_err_phi_z', float('nan')):.3g}); Table 12.2 at N = 1000 "
                      f"{'' if v['complete'] else '(incomplete) '}costs {v['cpu_hours']:.2f} "
                      "CPU-h")
+    if imax is not None and len(imax):
+        lines += ["", "Unloading rate: the same p_z packings (loaded at 1e-4, seed 1) decompressed "
+                  "with the inertial number bounded at different I_max:", "",
+                  "| μ | I_max | φ_J unload (p→0) | φ_J (p < 1e-6) | steps | CPU s |",
+                  "|---|---|---|---|---|---|"]
+        for _, r in imax.iterrows():
+            lines.append(f"| {r['mu']:g} | {r['max_inertial']:g} | "
+                         f"{_fmt(r['phi_J_unload'], r['phi_J_unload_err'], 5)} | "
+                         f"{_fmt(r['phi_J_unload_cross'], None, 5)} | {int(r['steps'])} | "
+                         f"{float(r['cpu_seconds']):.0f} |")
     missing = [f"{p}" for p in PHASES if p not in set(rows.get("phase", []))]
     if missing:
         lines += ["", f"Phases with no finished rung yet: {', '.join(missing)}."]
