@@ -8,17 +8,34 @@ is written or LAMMPS is started.
 from __future__ import annotations
 
 import json
+import re
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StringConstraints,
+    ValidationError,
+    model_validator,
+)
 
 from . import physics
 
 
 class ConfigError(ValueError):
     """A scene description that cannot run; the message names key, value and allowed range."""
+
+
+StageName = Annotated[str, StringConstraints(pattern=r"^[A-Za-z][A-Za-z0-9_]{0,47}$")]
+"""A stage name: it becomes part of LAMMPS variable names and of checkpoint file names, so
+letters, digits and underscores only, starting with a letter (at most 48)."""
+SceneName = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$")]
+"""A scene name (the default run folder, a deck comment): file-safe characters only."""
+RESERVED_STAGE_NAMES = ("last", "resume")
+"""``checkpoints/last.restart`` is the resume checkpoint; ``resume`` the resume block."""
 
 
 class _Model(BaseModel):
@@ -110,7 +127,7 @@ class Generate(_Model):
     """Random non-overlapping gas at volume fraction ``phi`` with random velocities."""
 
     type: Literal["generate"]
-    name: str = "generate"
+    name: StageName = "generate"
     phi: float = Field(0.1, gt=0, le=0.3)
     velocity: float = Field(0.01, ge=0, le=1e3, description="rms speed of the initial gas")
 
@@ -151,7 +168,7 @@ class Compress(_Deform):
     """
 
     type: Literal["compress"]
-    name: str
+    name: StageName
     until_phi: float | None = Field(None, gt=0, lt=1.0)
     until_p: float | None = Field(None, gt=0, le=1.0)
     max_phi: float = Field(0.95, gt=0, lt=1.0, description="cap when running until_p")
@@ -164,7 +181,7 @@ class Decompress(_Deform):
     zero on unloading) or phi to ``until_phi``; never below ``min_phi``."""
 
     type: Literal["decompress"]
-    name: str
+    name: StageName
     until_phi: float | None = Field(None, gt=0, lt=1.0)
     until_p: float | None = Field(None, ge=0, le=1.0, description="stop when p <= this")
     min_phi: float = Field(0.3, gt=0, lt=1.0, description="cap when running until_p")
@@ -175,7 +192,7 @@ class Relax(_Model):
     """Fixed volume until every given criterion holds, or max_steps."""
 
     type: Literal["relax"]
-    name: str
+    name: StageName
     max_steps: int = Field(ge=1, le=10**12)
     until_ke: float | None = Field(None, gt=0, description="mean translational KE per particle")
     until_p: float | None = Field(None, gt=0)
@@ -187,14 +204,14 @@ class Checkpoint(_Model):
     """Write the full state (with contact history) under this stage's name."""
 
     type: Literal["checkpoint"]
-    name: str
+    name: StageName
 
 
 class Restart(_Model):
     """Continue from a checkpoint of this scene (``checkpoint``) or a restart file (``path``)."""
 
     type: Literal["restart"]
-    name: str
+    name: StageName
     checkpoint: str | None = None
     path: str | None = None
 
@@ -212,7 +229,7 @@ Stage = Annotated[Union[Generate, Compress, Decompress, Relax, Checkpoint, Resta
 class Scene(_Model):
     """A whole run: what it simulates and the protocol it follows."""
 
-    name: str = "scene"
+    name: SceneName = "scene"
     material: Material = Material()
     particles: Particles = Particles()
     integration: Integration = Integration()
@@ -222,6 +239,10 @@ class Scene(_Model):
     @model_validator(mode="after")
     def _protocol(self) -> "Scene":
         names = [s.name for s in self.stages]
+        reserved = sorted(set(names) & set(RESERVED_STAGE_NAMES))
+        if reserved:
+            raise ValueError(f"stage names {reserved}: reserved for lmpflow's own files; "
+                             f"allowed: any other name")
         dup = {n for n in names if names.count(n) > 1}
         if dup:
             raise ValueError(f"stage names must be unique; repeated: {sorted(dup)}")
@@ -330,6 +351,8 @@ def _format_errors(err: ValidationError, raw: dict[str, Any]) -> str:
             idx = loc[1]
             name = stages[idx].get("name", f"#{idx}") if idx < len(stages) and isinstance(
                 stages[idx], dict) else f"#{idx}"
+            if not (isinstance(name, str) and re.fullmatch(r"[A-Za-z][A-Za-z0-9_]{0,47}", name)):
+                name = f"#{idx}"  # an invalid name is not repeated in the key
             loc = ["stages", name] + [x for x in loc[2:] if x not in
                                       ("generate", "compress", "decompress", "relax",
                                        "checkpoint", "restart")]
@@ -340,6 +363,11 @@ def _format_errors(err: ValidationError, raw: dict[str, Any]) -> str:
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
+        if e["type"] == "string_pattern_mismatch":
+            msg = ("not a valid name; allowed: letters, digits and '_', starting with a "
+                   "letter, at most 48 characters" if loc[-1:] == ["name"] and loc[:1] ==
+                   ["stages"] else "not a valid name; allowed: letters, digits, '_', '.', "
+                   "'-', starting with a letter or digit, at most 80 characters")
         value = e.get("input")
         shown = "" if isinstance(value, dict) or e["type"] == "missing" else f" = {value!r}"
         rng = f" (allowed: {bound})" if bound else ""

@@ -92,3 +92,26 @@ def test_restart_path_without_lmpflow_metadata_is_a_config_error(tmp_path):
                           "until_phi": 0.55})
     with pytest.raises(config.ConfigError, match="current phi = 0.6"):
         config.from_dict(raw)
+
+
+@pytest.mark.parametrize("name", ["a\nprint INJECTED", "x\nshell rm -rf /", "../../../escape",
+                                  "last", "resume", "", "pzé", "a b", "1st", "x" * 49])
+def test_stage_names_are_identifiers(name):
+    """A stage name becomes LAMMPS variable and file names: anything but an identifier (and
+    the reserved resume names) is refused before any work, and the key does not repeat it."""
+    raw = {"stages": [{"type": "generate"}, {"type": "checkpoint", "name": name}]}
+    with pytest.raises(config.ConfigError) as err:
+        config.from_dict(raw)
+    msg = str(err.value)
+    assert "\nprint" not in msg.split(" = ")[0] and ("reserved" in msg or "stages.#1.name" in msg)
+
+
+@pytest.mark.parametrize("name", ["", "../x", "a/b", "a\nb", ".hidden"])
+def test_scene_names_are_file_safe(name):
+    with pytest.raises(config.ConfigError, match="name = "):
+        config.from_dict({"name": name, "stages": [{"type": "generate"}]})
+
+
+def test_shipped_names_stay_valid():
+    for cfg in config.builtin_configs():
+        config.load(cfg)
