@@ -39,7 +39,7 @@ RESERVED_STAGE_NAMES = ("last", "resume")
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Material(_Model):
@@ -279,7 +279,13 @@ class Scene(_Model):
                     phi = s.until_phi
             if isinstance(s, Decompress):
                 phi = s.until_phi if s.until_phi is not None else s.min_phi
-        errors, _ = physics.timestep_problems(self.derived())
+        try:
+            errors, _ = physics.timestep_problems(self.derived())
+        except ArithmeticError as err:  # overflow or underflow of masses, t_c, damping
+            raise ValueError(f"material/particles/integration values overflow the derived "
+                             f"quantities (masses, t_c, damping): {err}; allowed: values "
+                             "whose masses, k_n/m and gamma/m are finite and nonzero "
+                             "(lmpflow info shows them)") from None
         if errors and not self.integration.force_unstable:
             raise ValueError("; ".join(errors) + " (set integration.force_unstable = true to run "
                                                  "anyway)")

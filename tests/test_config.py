@@ -115,3 +115,16 @@ def test_scene_names_are_file_safe(name):
 def test_shipped_names_stay_valid():
     for cfg in config.builtin_configs():
         config.load(cfg)
+
+
+@pytest.mark.parametrize("kv, key", [("material.kn=inf", "material.kn"),
+                                     ("material.density=nan", "material.density"),
+                                     ("particles.mean_radius=inf", "particles.mean_radius"),
+                                     ("stages.relax.until_ke=inf", "stages.relax.until_ke"),
+                                     ("material.density=5e-324", "overflow"),
+                                     ("material.gamma_n=1e308", "overflow")])
+def test_non_finite_and_overflowing_values_are_config_errors(kv, key):
+    """No traceback: inf/nan are refused by key, and values whose derived quantities
+    overflow (masses, t_c) are refused with the reason."""
+    with pytest.raises(config.ConfigError, match=key.replace(".", r"\.")):
+        config.load("default", [kv])
