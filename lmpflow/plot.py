@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from .store import read_attrs, read_series
-from .summary import default_p_z, loading_branch, stage_types
+from .summary import default_p_z, loading_branch, stage_types, unloading_branch
 
 
 def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
@@ -18,12 +18,17 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
     run_dir = Path(run_dir)
     attrs = read_attrs(run_dir)
     df = read_series(run_dir)
-    load = loading_branch(df, stage_types(attrs))
-    window = df[df["branch"] >= 1]
+    types = stage_types(attrs)
+    load = loading_branch(df, types)
+    unload = unloading_branch(df, types)
+    window = df[(df["branch"] >= 1) & df["stage"].map(lambda i: types[int(i)] == "compress")]
     p_z = default_p_z(attrs)
     fig, ax = plt.subplots(2, 2, figsize=(10, 7.5), constrained_layout=True)
     a = ax[0, 0]
-    a.plot(load["phi"], load["p"], ".-", ms=2, lw=0.8, color="C0")
+    a.plot(load["phi"], load["p"], ".-", ms=2, lw=0.8, color="C0", label="loading")
+    if len(unload):
+        a.plot(unload["phi"], unload["p"], ".-", ms=2, lw=0.8, color="C5", label="unloading")
+        a.legend(fontsize=8)
     a.axhline(p_z, ls=":", color="k", lw=0.8)
     a.set(xlabel=r"$\phi$", ylabel=r"$p$", title="(a) pressure", yscale="log")
     a = ax[0, 1]
