@@ -306,17 +306,22 @@ def coordination_at_jamming(p: np.ndarray, zstar: np.ndarray, *, name: str = "C_
                             windows: tuple[tuple[float, float], ...] = P_WINDOWS,
                             min_points: int = 8, max_err: float = 0.3, n_boot: int = 40,
                             seed: int = 0) -> Estimate:
-    """C_J = z* extrapolated to p -> 0: z* = C_J + B p^beta (beta in [0.2, 1]) on each window.
-
-    Near jamming z* - C_J ~ (phi - phi_J)^(1/2) ~ p^(1/2) for Hookean contacts.
-    """
-    method = "z* = C_J + B p^beta -> p = 0, median over pressure windows"
+    """C_J = z* extrapolated to p -> 0: z* = C_J + B p^beta on each window, with beta = 1/2
+    (z* - C_J ~ (phi - phi_J)^(1/2) ~ p^(1/2) near jamming for Hookean contacts) unless the
+    data prefer a free beta in [0.2, 1] (BIC, as :func:`phi_j_from_pressure`)."""
+    method = "z* = C_J + B p^beta -> p = 0 (beta = 1/2 unless BIC prefers it free), median over " \
+             "pressure windows"
     p, c = np.asarray(p, dtype=float), np.asarray(zstar, dtype=float)
     rng = np.random.default_rng(seed)
 
-    def model(x, cj, b, beta):
+    def free(x, cj, b, beta):
         return cj + b * x**beta
 
+    def sqrt_fit(x, y):
+        a = np.column_stack([np.ones_like(x), np.sqrt(x)])
+        return np.linalg.lstsq(a, y, rcond=None)[0]
+
+    bounds = ([0.0, 0.0, 0.2], [12.0, np.inf, 1.0])
     results = []
     for lo, hi in windows:
         sel = np.isfinite(p) & np.isfinite(c) & (p >= lo) & (p <= hi) & (c > 0)
@@ -327,27 +332,39 @@ def coordination_at_jamming(p: np.ndarray, zstar: np.ndarray, *, name: str = "C_
             continue
         order = _thin(np.argsort(p[sel]))
         x, y = p[sel][order], c[sel][order]
-        bounds = ([0.0, 0.0, 0.2], [12.0, np.inf, 1.0])
+        n = len(x)
+        par_s = sqrt_fit(x, y)
+        fit_s = par_s[0] + par_s[1] * np.sqrt(x)
+        form, fitted = "sqrt", fit_s
         try:
-            par, _ = curve_fit(model, x, y, p0=(max(y.min() - 0.1, 0.0), 10.0, 0.5),
-                               bounds=bounds, maxfev=3000)
+            par_f, _ = curve_fit(free, x, y, p0=(max(y.min() - 0.1, 0.0), 10.0, 0.5),
+                                 bounds=bounds, maxfev=3000)
+            fit_f = free(x, *par_f)
+
+            def bic(f, k):
+                return n * np.log(max(float(np.sum((y - f) ** 2)), 1e-300) / n) + k * np.log(n)
+
+            if bic(fit_f, 3) < bic(fit_s, 2) - 2:
+                form, fitted = "free", fit_f
         except (RuntimeError, ValueError):
-            row["reason"] = "the fit did not converge"
-            results.append(row)
-            continue
-        fitted = model(x, *par)
+            pass
         resid = y - fitted
         boots = []
         for r in _block_bootstrap(resid, n_boot, rng):
+            if form == "sqrt":
+                boots.append(sqrt_fit(x, fitted + r)[0])
+                continue
             try:
-                boots.append(curve_fit(model, x, fitted + r, p0=par, bounds=bounds,
+                boots.append(curve_fit(free, x, fitted + r, p0=par_f, bounds=bounds,
                                        maxfev=2000)[0][0])
             except (RuntimeError, ValueError):
                 continue
         if len(boots) < n_boot // 2:
             row["reason"] = "the bootstrap fits did not converge"
         else:
-            row.update(value=float(par[0]), sigma=float(np.std(boots)), beta=float(par[2]))
+            value = float(par_s[0] if form == "sqrt" else par_f[0])
+            row.update(value=value, sigma=float(np.std(boots)), form=form,
+                       beta=0.5 if form == "sqrt" else float(par_f[2]))
         results.append(row)
     return _combine(name, method, results, max_err)
 
@@ -381,16 +398,19 @@ def unloading_crossing(phi: np.ndarray, p: np.ndarray, p_floor: float = 1e-6) ->
     return Estimate("phi_J_unload_cross", value, float(abs(phi[k] - phi[k - 1]) / 2), method)
 
 
-def implausible_c(c: Estimate, mu: float) -> str:
-    """A flag when C_J lies outside [4, 6] (the isostatic bounds for mu -> inf and mu = 0)
-    by more than three of its errors (plus 0.2 for finite size)."""
+def implausible_c(c: Estimate, mu: float, max_err: float = 0.3) -> str:
+    """A flag when C_J lies outside [4, 6] (the isostatic bounds for mu -> inf and mu = 0;
+    6 itself for mu = 0) by more than three of its errors (plus 0.2 for finite size), or when
+    its error exceeds ``max_err``."""
     if c.value is None:
         return ""
     e = 3 * (c.err or 0.0) + 0.2
     if c.value - e > 6.0:
         return f"C_J = {c.value:.2f} above the frictionless isostatic 6"
-    if c.value + e < 4.0:
-        return f"C_J = {c.value:.2f} below the frictional isostatic 4"
     if mu == 0 and c.value + e < 6.0:
         return f"C_J = {c.value:.2f} below the frictionless isostatic 6"
+    if c.value + e < 4.0:
+        return f"C_J = {c.value:.2f} below the frictional isostatic 4"
+    if (c.err or 0.0) > max_err:
+        return f"C_J = {c.value:.2f} ± {c.err:.2f}: uncertainty above {max_err:g}"
     return ""
