@@ -18,6 +18,14 @@ import click
 from . import __version__, config, physics, plugin
 
 
+def _nonempty(value: Path | None) -> Path | None:
+    """``--out ""`` would be the current folder: refused."""
+    if value is not None and str(value) in ("", "."):
+        raise click.BadParameter(f"{str(value)!r}: a run folder must be named (not the current "
+                                 "folder); allowed: a path such as runs/NAME")
+    return value
+
+
 def _load(cfg: str, sets: tuple[str, ...], preset: str | None = None) -> config.Scene:
     try:
         scene = config.load(cfg, list(sets), preset)
@@ -58,7 +66,8 @@ def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool
 @main.command("run")
 @click.argument("cfg", required=False, metavar="CONFIG")
 @_set
-@click.option("--out", type=click.Path(path_type=Path), help="run folder (default runs/NAME)")
+@click.option("--out", type=click.Path(path_type=Path), callback=lambda c, p, v: _nonempty(v),
+              help="run folder (default runs/NAME)")
 @click.option("--resume", is_flag=True, help="continue the killed run in --out (or CONFIG=DIR)")
 @click.option("--preset", default=None, metavar="NAME",
               help="fast | balanced | accurate: time step and rates from BENCHMARKS.md")
@@ -310,7 +319,8 @@ def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, 
 
 @main.command()
 @click.argument("spec", metavar="SWEEP")
-@click.option("--out", type=click.Path(path_type=Path), help="sweep folder (default runs/NAME)")
+@click.option("--out", type=click.Path(path_type=Path), callback=lambda c, p, v: _nonempty(v),
+              help="sweep folder (default runs/NAME)")
 @click.option("--store", type=click.Path(path_type=Path), default=None,
               help="folder of the shared prepare stages (default: store/ beside --out)")
 @click.option("--dry-run", is_flag=True, help="show the stage tree, cache state and cost only")

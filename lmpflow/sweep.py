@@ -380,6 +380,16 @@ class _Executor:
             self.pool.shutdown(wait=True)
 
 
+def link_branch(link: Path, folder: Path) -> None:
+    """``link`` -> ``folder`` (relative). A link left dangling by a killed sweep (its target
+    not yet created) or pointing elsewhere is replaced; a real folder there is left alone."""
+    target = os.path.relpath(folder, link.parent)
+    if link.is_symlink() and os.readlink(link) != target:
+        link.unlink()
+    if not link.is_symlink() and not link.exists():
+        link.symlink_to(target)
+
+
 def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
     """Run every job not cached: prepares first, each branch as soon as its prepare is done."""
     sw.out.mkdir(parents=True, exist_ok=True)
@@ -387,9 +397,7 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
     for j in sw.jobs.values():
         j.folder.parent.mkdir(parents=True, exist_ok=True)
         if j.kind == "branch":  # the study's own view of its branches
-            link = sw.out / "runs" / j.id
-            if not link.exists():
-                link.symlink_to(os.path.relpath(j.folder, link.parent))
+            link_branch(sw.out / "runs" / j.id, j.folder)
         if j.status != "cached":
             (j.folder.parent / f"{j.id}.json").write_text(json.dumps(j.scene, indent=1))
     ranks = int(sw.execution.get("ranks", 1))

@@ -186,3 +186,30 @@ def test_dask_local_cluster_runs_a_sweep(tmp_path):
     plan = sw.run_sweep(sw.expand(spec, tmp_path / "d"), progress=False)
     assert {j.status for j in plan.jobs.values()} == {"done"}
     assert len(sw.leaf_folders(tmp_path / "d")) == 2
+
+
+def test_a_dangling_branch_link_is_replaced(tmp_path):
+    """A sweep killed before a branch ran leaves runs/<id> pointing at nothing: the next
+    invocation replaces it instead of failing with FileExistsError (reliability item 4)."""
+    runs = tmp_path / "s" / "runs"
+    runs.mkdir(parents=True)
+    link = runs / "abc"
+    link.symlink_to("../../store/gone")
+    target = tmp_path / "store" / "abc"
+    sw.link_branch(link, target)
+    assert link.is_symlink() and link.resolve() == target.resolve()
+    sw.link_branch(link, target)  # idempotent
+    real = runs / "real"
+    real.mkdir()
+    sw.link_branch(real, target)  # a real folder is left alone
+    assert real.is_dir() and not real.is_symlink()
+
+
+def test_out_must_name_a_folder():
+    from click.testing import CliRunner
+
+    from lmpflow.cli import main
+
+    for cmd in (["run", "default", "--out", ""], ["sweep", "tiny", "--out", "", "--dry-run"]):
+        res = CliRunner().invoke(main, cmd)
+        assert res.exit_code == 2 and "a run folder must be named" in res.output
