@@ -80,7 +80,8 @@ def phase_rungs(phase: str, phi_a: dict[tuple[float, int, int], float]) -> list[
     if phase == "slow":
         return [Rung(mu, 1e-6, 1, phi_a=phi_a[(mu, 1, 1000)]) for mu in (1.0, 0.1, 0.0, 1e-4)]
     if phase == "finite":
-        return [Rung(mu, r, 1, n=4096) for r in (1e-3, 1e-4) for mu in MUS]
+        return ([Rung(mu, 1e-3, 1, n=4096) for mu in MUS] +
+                [Rung(mu, 1e-4, 1, n=4096) for mu in (1.0, 0.1, 0.0, 1e-4)])
     raise ValueError(f"phase {phase!r}: allowed {PHASES}")
 
 
@@ -336,9 +337,10 @@ def seed_means(rows: "Any", columns: tuple[str, ...] = ESTIMATORS + ("phi_z",)) 
             rec[f"{c}_sd"] = sd
         if "ek_ep_z" in g:
             lr = np.log10(g["ek_ep_z"].astype(float).dropna())
+            sd = float(lr.std(ddof=1)) if len(lr) > 1 else _floor(
+                rows.assign(log10_ek=np.log10(rows["ek_ep_z"].astype(float))), mu, n, "log10_ek")
             rec["log10_ek_ep_z"] = float(lr.mean()) if len(lr) else np.nan
-            rec["log10_ek_ep_z_err"] = (float(lr.std(ddof=1) / np.sqrt(len(lr)))
-                                        if len(lr) > 1 else np.nan)
+            rec["log10_ek_ep_z_err"] = sd / np.sqrt(len(lr)) if len(lr) else np.nan
             rec["load_rate"] = float(g["load_rate"].iloc[0])
         rec["cpu_seconds"] = float(g["cpu_seconds"].mean())
         out.append(rec)
@@ -424,7 +426,9 @@ def chapter_estimates(means: "Any", n: int = 1000) -> "Any":
             x = extrapolate(g["rate"], g[c], g[f"{c}_err"])
             rec[c], rec[f"{c}_err"] = x["value"], x["err"]
             rec[f"{c}_rates"] = len(x.get("rates", []))
-        ek = extrapolate_ek_ep(g["load_rate"], g["log10_ek_ep_z"], g["log10_ek_ep_z_err"])
+        every = means[(means["n"] == n) & (means["mu"] == mu)]  # the scaling: every rate
+        ek = extrapolate_ek_ep(every["load_rate"], every["log10_ek_ep_z"],
+                               every["log10_ek_ep_z_err"])
         rec["ek_ep_z"], rec["ek_ep_z_err_log10"] = ek["value"], ek["err_log10"]
         rec["ek_ep_beta"], rec["ek_ep_beta_err"] = ek.get("beta"), ek.get("beta_err")
         rows.append(rec)
@@ -508,7 +512,9 @@ def headline(rows: "Any", means: "Any", est: "Any", n: int = 1000) -> dict[str, 
                          "cpu_hours": cpu / 3600, **{f"max_err_{k}": v for k, v in worst.items()}})
     good = [v for v in verdicts if v["within"]]
     best = max(good, key=lambda v: v["rate"]) if good else None
-    return {"phi_key": phi_key, "rates": verdicts, "best": best}
+    own = {key: float(np.nanmax(est[f"{key}_err"].astype(float))) if len(est) else np.nan
+           for key in (phi_key, "C_J_at_phi", "phi_z")}
+    return {"phi_key": phi_key, "rates": verdicts, "best": best, "estimate_errors": own}
 
 
 def _fmt(v: Any, e: Any, digits: int) -> str:
@@ -609,7 +615,12 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
             f"{eks} | "
             f"{_fmt(e['ek_ep_beta'], e['ek_ep_beta_err'], 2)} | {int(e['phi_J_unload_rates'])} |")
     h = headline(rows, means, est)
-    lines += [""]
+    own = h["estimate_errors"]
+    lines += ["", f"Headline (tolerances {TOL_PHI:g} in φ, {TOL_C:g} in C, against the "
+              f"estimates above; φ_J = {h['phi_key']}, C_J = C_J_at_phi): the estimates' own "
+              f"largest errors are {own[h['phi_key']]:.3g} (φ_J), {own['C_J_at_phi']:.3g} "
+              f"(C_J) and {own['phi_z']:.3g} (φ_z); a tolerance below them cannot be "
+              "certified yet.", ""]
     for v in h["rates"]:
         lines.append(f"- rate {v['rate']:g}: " + ("within" if v["within"] else "not within")
                      + f" {TOL_PHI:g} in φ and {TOL_C:g} in C of the estimates for every μ "
