@@ -8,6 +8,7 @@ is written or LAMMPS is started.
 from __future__ import annotations
 
 import json
+import math
 import re
 import tomllib
 from pathlib import Path
@@ -239,11 +240,12 @@ class Scene(_Model):
     @model_validator(mode="after")
     def _protocol(self) -> "Scene":
         names = [s.name for s in self.stages]
-        reserved = sorted(set(names) & set(RESERVED_STAGE_NAMES))
+        reserved = sorted({n for n in names if n.lower() in RESERVED_STAGE_NAMES})
         if reserved:
             raise ValueError(f"stage names {reserved}: reserved for lmpflow's own files; "
                              f"allowed: any other name")
-        dup = {n for n in names if names.count(n) > 1}
+        lower = [n.lower() for n in names]  # checkpoint files collide on case-blind disks
+        dup = {n for n in names if lower.count(n.lower()) > 1}
         if dup:
             raise ValueError(f"stage names must be unique; repeated: {sorted(dup)}")
         first = self.stages[0]
@@ -280,7 +282,12 @@ class Scene(_Model):
             if isinstance(s, Decompress):
                 phi = s.until_phi if s.until_phi is not None else s.min_phi
         try:
-            errors, _ = physics.timestep_problems(self.derived())
+            derived = self.derived()
+            bad = [k for k, v in vars(derived).items() if isinstance(v, float) and not (
+                math.isfinite(v) and v >= 0)]
+            if bad:
+                raise ArithmeticError(f"{', '.join(bad)} not finite")
+            errors, _ = physics.timestep_problems(derived)
         except ArithmeticError as err:  # overflow or underflow of masses, t_c, damping
             raise ValueError(f"material/particles/integration values overflow the derived "
                              f"quantities (masses, t_c, damping): {err}; allowed: values "

@@ -316,8 +316,9 @@ def _phase_rungs_of(sw: Any) -> list[Rung]:
 def seed_means(rows: "Any", columns: tuple[str, ...] = ESTIMATORS + ("phi_z",)) -> "Any":
     """Mean over seeds per (mu, rate, n) and column; ``_err`` combines the standard error of
     the seed mean with the runs' own errors: sqrt(sd^2/k + mean(err_i^2)/k). A single seed
-    takes the seed spread measured at the same (mu, n) at other rates (the statistical
-    floor) as its sd."""
+    takes the largest seed spread measured at the same mu (same n first, else any n) at
+    other rates (the statistical floor) as its sd; NaN when there is none.
+    ``log10_ek_ep_z_err`` is the seed part alone (sd/sqrt(k)) of log10 E_k/E_p at p_z."""
     import numpy as np
     import pandas as pd
 
@@ -350,10 +351,13 @@ def seed_means(rows: "Any", columns: tuple[str, ...] = ESTIMATORS + ("phi_z",)) 
 def _floor(rows: "Any", mu: float, n: int, c: str) -> float:
     import numpy as np
 
-    sds = [g[c].astype(float).dropna().std(ddof=1)
-           for _, g in rows[(rows["mu"] == mu) & (rows["n"] == n)].groupby("rate")
-           if g[c].notna().sum() > 1]
-    return float(np.nanmax(sds)) if sds else 0.0
+    for same_n in (True, False):  # N = 4096 has one seed: borrow N = 1000's spread
+        sel = rows[(rows["mu"] == mu) & ((rows["n"] == n) if same_n else True)]
+        sds = [g[c].astype(float).dropna().std(ddof=1) for _, g in sel.groupby(["rate", "n"])
+               if g[c].notna().sum() > 1]
+        if sds:
+            return float(np.nanmax(sds))
+    return float("nan")
 
 
 def extrapolate(rate: "Any", value: "Any", err: "Any", to: float = CHAPTER_RATE,
@@ -506,7 +510,9 @@ def headline(rows: "Any", means: "Any", est: "Any", n: int = 1000) -> dict[str, 
                 worst[key] = max(worst.get(key, 0.0), d)
                 ok &= d <= tol
         sel = rows[(rows["rate"] == rate) & (rows["n"] == n)]
-        cpu = float(sel["cpu_seconds"].sum() + sel.get("unload_cpu_seconds", 0).fillna(0).sum())
+        unload_cpu = (float(sel["unload_cpu_seconds"].fillna(0).sum())
+                      if "unload_cpu_seconds" in sel else 0.0)
+        cpu = float(sel["cpu_seconds"].sum()) + unload_cpu
         complete = len(sel) >= len(MUS) * len(SEEDS)
         verdicts.append({"rate": rate, "within": bool(ok), "complete": complete,
                          "cpu_hours": cpu / 3600, **{f"max_err_{k}": v for k, v in worst.items()}})

@@ -41,7 +41,8 @@ class Adaptive:
     sign: int
     """-1 compresses (V = V0 exp(-rate t)), +1 decompresses."""
     target_phi: float | None
-    """until_phi of the stage (the driver ends the last chunk on it), else None."""
+    """until_phi of the stage, else its max_phi / min_phi cap: the driver ends the last chunk
+    on it (the step budget, counted at the minimum rate, would overshoot the cap)."""
 
     def deform_line(self, rate: float) -> str:
         """The ``fix deform`` the template issues, at ``rate``."""
@@ -227,8 +228,10 @@ def _block(stage, ctx: dict, steps_done: int) -> Block:
                       max_inertial=stage.max_inertial, max_rate=stage.max_rate, **caps)
         before, line, after = _split_run(text)
         stop = None if stage.until_phi is not None else f"lf_stop_{name}"
+        bound = stage.until_phi if stage.until_phi is not None else (
+            stage.max_phi if sign < 0 else stage.min_phi)
         adaptive = None if stage.max_inertial is None else Adaptive(
-            stage.max_inertial, stage.strain_rate, float(stage.max_rate), sign, stage.until_phi)
+            stage.max_inertial, stage.strain_rate, float(stage.max_rate), sign, bound)
         return Block(name, "compress" if sign < 0 else "decompress", before,
                      RunSpec(f"lf_steps_{name}", stop, None, -sign * stage.strain_rate, line,
                              adaptive), after)

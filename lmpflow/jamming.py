@@ -175,11 +175,15 @@ def energy_criterion(phi: np.ndarray, p: np.ndarray, ek_ep: np.ndarray,
     if not len(hit):
         return _failed("phi_J_energy", method, f"E_k/E_p never fell below {threshold:g}")
     k = int(hit[0])
-    value, err = float(phi[k]), 0.0
-    if k > 0 and ok[k - 1] and r[k - 1] > 0 and r[k] > 0:
-        f = (np.log(threshold) - np.log(r[k - 1])) / (np.log(r[k]) - np.log(r[k - 1]))
-        value = float(phi[k - 1] + f * (phi[k] - phi[k - 1]))
-        err = float(abs(phi[k] - phi[k - 1]) / 2)
+    usable = np.flatnonzero(ok[:k])
+    if not len(usable):
+        return _failed("phi_J_energy", method, "E_k/E_p was below the threshold from the first "
+                                               "usable sample")
+    j = int(usable[-1])  # the last usable sample before the crossing
+    value, err = float(phi[k]), float(abs(phi[k] - phi[j]) / 2)
+    if j == k - 1 and r[j] > 0 and r[k] > 0:
+        f = (np.log(threshold) - np.log(r[j])) / (np.log(r[k]) - np.log(r[j]))
+        value = float(phi[j] + f * (phi[k] - phi[j]))
     sel = ok & (p >= baseline_p[0]) & (p <= baseline_p[1])
     base = float(np.median(r[sel])) if sel.any() else None
     flag = ""
@@ -252,6 +256,10 @@ def _fit_zero(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, n_boot: in
     if len(boots) < n_boot // 2:
         return "the bootstrap fits did not converge"
     alpha = float(par[2]) if form == "power" else 1.0
+    tol = 1e-6 * max(span, 1e-12)
+    if par[0] > float(x.min()) - tol or par[0] < lo + tol or (
+            form == "power" and not 0.5 + 1e-6 < alpha < 3.0 - 1e-6):
+        return "the fit ended on a bound (root at the window's edge or alpha at a limit)"
     return float(par[0]), float(np.std(boots)), alpha, form
 
 
@@ -287,7 +295,11 @@ def phi_j_from_pressure(phi: np.ndarray, p: np.ndarray, *, name: str = "phi_J_p0
     rng = np.random.default_rng(seed)
     results = []
     for lo, hi in windows:
-        sel = np.isfinite(p) & (p >= lo) & (p <= hi)
+        # only past the last sample below the window: stray pre-jamming pressure bursts
+        # that enter it would otherwise pin the root to their phi
+        below = np.isfinite(p) & (p < lo)
+        floor = phi[below].max() if below.any() else -np.inf
+        sel = np.isfinite(p) & (p >= lo) & (p <= hi) & (phi > floor)
         row: dict = {"p_lo": lo, "p_hi": hi, "n": int(sel.sum())}
         if sel.sum() < min_points:
             row["reason"] = f"fewer than {min_points} samples"
@@ -333,6 +345,10 @@ def coordination_at_jamming(p: np.ndarray, zstar: np.ndarray, *, name: str = "C_
         order = _thin(np.argsort(p[sel]))
         x, y = p[sel][order], c[sel][order]
         n = len(x)
+        if x.max() <= x.min() * (1 + 1e-9):
+            row["reason"] = "p does not vary in the window"
+            results.append(row)
+            continue
         par_s = sqrt_fit(x, y)
         fit_s = par_s[0] + par_s[1] * np.sqrt(x)
         form, fitted = "sqrt", fit_s
@@ -376,10 +392,18 @@ def coordination_at_phi(phi: np.ndarray, zstar: np.ndarray, phi_j: Estimate,
     if phi_j.value is None:
         return _failed(name, method, f"{phi_j.name} failed")
     phi, c = np.asarray(phi, dtype=float), np.asarray(zstar, dtype=float)
+    ok = np.isfinite(phi) & np.isfinite(c)
+    if ok.sum() < 2:
+        return _failed(name, method, "no finite z* samples")
+    phi, c = phi[ok], c[ok]
     order = np.argsort(phi, kind="stable")
-    at = [float(np.interp(phi_j.value + s * (phi_j.err or 0.0), phi[order], c[order]))
-          for s in (0, -1, 1)]
-    return Estimate(name, at[0], float(max(abs(at[1] - at[0]), abs(at[2] - at[0]))), method)
+    phi, c = phi[order], c[order]
+    at = [float(np.interp(phi_j.value + s * (phi_j.err or 0.0), phi, c)) for s in (0, -1, 1)]
+    k = int(np.clip(np.searchsorted(phi, phi_j.value), 1, len(phi) - 1))
+    local = abs(c[k] - c[k - 1]) / 2  # z* is steepest at phi_J: at least half the step there
+    err = float(max(abs(at[1] - at[0]), abs(at[2] - at[0]), local))
+    flag = f"from {phi_j.name}: {phi_j.flag}" if phi_j.flag else ""
+    return Estimate(name, at[0], err, method, flag)
 
 
 def unloading_crossing(phi: np.ndarray, p: np.ndarray, p_floor: float = 1e-6) -> Estimate:

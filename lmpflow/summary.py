@@ -63,7 +63,8 @@ def _crossing(y: np.ndarray, level: float, below: bool) -> int | None:
 
 def _choose(ests: dict[str, jamming.Estimate], order: tuple[str, ...]) -> jamming.Estimate | None:
     """The first estimator in ``order`` with a value and no flag, else the first with a value."""
-    have = [ests[k] for k in order if k in ests and ests[k].value is not None]
+    have = [ests[k] for k in order if k in ests and ests[k].value is not None and
+            np.isfinite(ests[k].value)]
     return next((e for e in have if not e.flag), have[0] if have else None)
 
 
@@ -136,8 +137,8 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
     cj = _choose(ests, ("C_J_p0_unload", "C_J_p0", "C_J_at_phi") if pj is not None and
                  pj.name == "phi_J_unload" else ("C_J_p0", "C_J_at_phi"))
     out.update(_reported("C_J", cj, "" if cj is None else jamming.implausible_c(cj, mu)))
-    if pj is not None:
-        k = int(np.searchsorted(np.maximum.accumulate(phi), pj.value)) if len(phi) else 0
+    if pj is not None and len(phi):
+        k = int(np.searchsorted(np.maximum.accumulate(phi), pj.value))
         k = min(k, len(phi) - 1)
         out.update(z_J=float(load["z"][k]), z_star_J=float(load["z_star"][k]))
         law = jamming.fit_pressure_law(phi, load["z_star"].to_numpy(), p, pj.value)

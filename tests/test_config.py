@@ -128,3 +128,18 @@ def test_non_finite_and_overflowing_values_are_config_errors(kv, key):
     overflow (masses, t_c) are refused with the reason."""
     with pytest.raises(config.ConfigError, match=key.replace(".", r"\.")):
         config.load("default", [kv])
+
+
+def test_silent_overflow_of_derived_numbers_is_refused():
+    """Multiplication overflows to inf without raising: the derived numbers are checked."""
+    with pytest.raises(config.ConfigError, match="overflow"):
+        config.load("default", ["material.density=1e300", "particles.mean_radius=1e5"])
+
+
+def test_stage_names_are_unique_and_reserved_regardless_of_case():
+    with pytest.raises(config.ConfigError, match="reserved"):
+        config.from_dict({"stages": [{"type": "generate"},
+                                     {"type": "checkpoint", "name": "Last"}]})
+    with pytest.raises(config.ConfigError, match="unique"):
+        config.from_dict({"stages": [{"type": "generate"}, {"type": "checkpoint", "name": "A"},
+                                     {"type": "checkpoint", "name": "a"}]})

@@ -145,3 +145,33 @@ def test_summary_flags_a_phi_j_past_phi_z():
     assert s["phi_J_estimator"] == "phi_J_energy"
     assert s["phi_J"] == pytest.approx(0.65, abs=1e-3) and s["phi_z"] < 0.641
     assert "impossible" in s["phi_J_flag"]
+
+
+def test_stray_pre_jamming_samples_do_not_pin_the_root():
+    """A few pressure bursts before jamming that enter a window (fast rates) must not set
+    the root: the fit uses only the samples past the last one below the window."""
+    phi, p = _loading(phi_j=0.640, a=0.5, noise=0.02)
+    stray = (phi > 0.630) & (phi < 0.6365)
+    p = p.copy()
+    p[np.flatnonzero(stray)[::40][:4]] = 5e-4
+    est = jamming.phi_j_from_pressure(phi, p)
+    assert est.ok, est.flag
+    assert abs(est.value - 0.640) < max(3 * est.err, 5e-4)
+
+
+def test_energy_criterion_below_from_the_start_is_a_failure():
+    phi = np.linspace(0.6, 0.7, 100)
+    est = jamming.energy_criterion(phi, np.full(100, 1e-3), np.full(100, 1e-7))
+    assert est.value is None and "from the first" in est.flag
+
+
+def test_summary_of_an_unloading_only_run():
+    """A restart -> decompress run has no loading branch: no crash, the unloading phi_J."""
+    import pandas as pd
+
+    from lmpflow.summary import summarize
+
+    uphi = np.linspace(0.70, 0.62, 2000)
+    df = _series(uphi, 0.45 * np.clip(uphi - 0.646, 0, None), 1)
+    s = summarize(pd.concat([df]), ["restart", "decompress"], mu=0.1)
+    assert s["phi_J_estimator"] == "phi_J_unload" and s["z_J"] is None

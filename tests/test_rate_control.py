@@ -92,3 +92,15 @@ def test_decompress_unjams_and_gives_phi_j(tmp_path):
     assert cross.value is not None and fit.value is not None, (cross.flag, fit.flag)
     assert un["phi"].iloc[-1] < cross.value < un["phi"].iloc[0]
     assert abs(fit.value - cross.value) < 3e-3
+
+
+def test_adaptive_stage_stops_at_its_phi_cap(tmp_path):
+    """An until_p that is never reached: the adaptive compression still stops at max_phi
+    (its step budget is counted at the minimum rate and would overshoot the cap)."""
+    s = _jammed_then([{"type": "compress", "name": "more", "strain_rate": 1e-4,
+                       "until_p": 0.9, "max_phi": 0.67, **ADAPT}])
+    runner.run(s, tmp_path / "r", progress=False)
+    df = store.read_series(tmp_path / "r")
+    more = df[df["stage"] == 3]
+    assert more["phi"].iloc[-1] == pytest.approx(0.67, abs=0.67 * 1e-2 * 0.0037)
+    assert more["phi"].max() <= 0.67 * (1 + 1e-2 * 0.0037)
