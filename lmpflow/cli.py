@@ -198,7 +198,7 @@ def demo(out: Path, progress: bool) -> None:
         shutil.rmtree(out)  # only ever a previous lmpflow demo run
     scene = _load("default", ())
     _execute(scene, out, False, progress)
-    click.echo(json.dumps(summarize_run(out), indent=1))
+    click.echo(_brief(summarize_run(out)))
     click.echo(f"figure: {plot_run(out)}")
 
 
@@ -208,10 +208,18 @@ def demo(out: Path, progress: bool) -> None:
               help="ek_ep level defining phi_J")
 @click.option("--p-z", type=float, default=None, help="default: the scene's checkpoint pressure")
 def summary(run_dir: Path, threshold: float, p_z: float | None) -> None:
-    """JSON summary of a run: phi_J, z_J, phi_J_extrap, phi_z, ek_ep_z, p_z."""
+    """JSON summary of a run: phi_J and C_J (error, estimator, flags), every estimator, the
+    state at p_z; the per-window fit details are in RUN_DIR/summary.json."""
     from .summary import summarize_run
 
-    click.echo(json.dumps(summarize_run(run_dir, threshold=threshold, p_z=p_z), indent=1))
+    click.echo(_brief(summarize_run(run_dir, threshold=threshold, p_z=p_z)))
+
+
+def _brief(summary: dict) -> str:
+    """The summary as JSON without the per-window fit details."""
+    est = {k: {kk: vv for kk, vv in e.items() if kk != "details"}
+           for k, e in summary.get("estimators", {}).items()}
+    return json.dumps({**summary, "estimators": est}, indent=1)
 
 
 @main.command()
