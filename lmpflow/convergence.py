@@ -124,8 +124,13 @@ def folders(rungs: list[Rung], out: Path, store: Path | None = None) -> list[tup
     from . import sweep
 
     sw = sweep.expand(spec(rungs), out, store)
-    by_params = {tuple(sorted(sw.jobs[j].params.items())): sw.jobs[j].folder for j in sw.leaves}
-    return [(r, by_params[tuple(sorted(r.overrides().items()))]) for r in rungs]
+    return [(r, _leaf_folder(sw, r)) for r in rungs]
+
+
+def _leaf_folder(sw: Any, rung: Rung) -> Path:
+    """The branch folder of ``rung`` in an expanded ladder sweep."""
+    want = rung.overrides()
+    return next(sw.jobs[j].folder for j in sw.leaves if sw.jobs[j].params == want)
 
 
 def _scouts(phase: str) -> list[Rung]:
@@ -295,10 +300,8 @@ def ladder_table(out: Path, store: Path | None = None) -> "Any":
             sw = plan(phase, out / phase, store)
         except Exception:  # a phase whose scouts have not run yet
             continue
-        by_params = {tuple(sorted(sw.jobs[j].params.items())): sw.jobs[j].folder
-                     for j in sw.leaves}
         for r in _phase_rungs_of(sw):
-            f = by_params[tuple(sorted(r.overrides().items()))]
+            f = _leaf_folder(sw, r)
             if sweep.run_status(f) == "done":
                 rows.append({"phase": phase, **rung_row(r, f, unload_folder(out, f))})
     return pd.DataFrame(rows)

@@ -9,9 +9,8 @@ without constant term, :math:`y = \\lambda x - \\lambda\\gamma_p x^2`; :func:`fi
 fits it by least squares (``scipy.optimize.curve_fit``) and returns standard errors from
 the covariance.
 
-:func:`extrapolate_phi_j` gives :math:`\\phi_J` as the root of a quadratic
-:math:`p = a(\\phi-\\phi_0) + b(\\phi-\\phi_0)^2` fitted to the loading branch for
-``p_lo <= p <= p_hi`` (the pressure extrapolated to zero).
+The estimators of :math:`\\phi_J` and :math:`C_J` (with uncertainties and verdicts) follow
+below the pressure law.
 """
 
 from __future__ import annotations
@@ -72,26 +71,6 @@ def fit_pressure_law(phi: np.ndarray, c: np.ndarray, p: np.ndarray, phi_j: float
     resid = y - model(x, lam, g)
     r2 = 1 - float(np.sum(resid**2) / np.sum((y - y.mean()) ** 2))
     return PressureLaw(float(lam), float(err[0]), float(g), float(err[1]), int(sel.sum()), r2)
-
-
-def extrapolate_phi_j(phi: np.ndarray, p: np.ndarray, p_lo: float = 1e-3,
-                      p_hi: float = 1e-2) -> tuple[float, float] | None:
-    """(phi_0, standard error) where a quadratic fit of p(phi) on [p_lo, p_hi] reaches 0."""
-    phi, p = np.asarray(phi, dtype=float), np.asarray(p, dtype=float)
-    sel = (p >= p_lo) & (p <= p_hi) & np.isfinite(p)
-    if sel.sum() < 4:
-        return None
-    x, y = phi[sel], p[sel]
-    a0, b0 = np.polyfit(x, y, 1)
-
-    def model(f: np.ndarray, phi0: float, a: float, b: float) -> np.ndarray:
-        return a * (f - phi0) + b * (f - phi0) ** 2
-
-    try:
-        (phi0, _, _), cov = curve_fit(model, x, y, p0=(-b0 / a0, a0, 0.0))
-    except (RuntimeError, ValueError):
-        return None
-    return float(phi0), float(np.sqrt(cov[0, 0]))
 
 
 def coordination_at(phi: np.ndarray, c: np.ndarray, phi_j: float) -> float:
@@ -398,7 +377,7 @@ def coordination_at_phi(phi: np.ndarray, zstar: np.ndarray, phi_j: Estimate,
     phi, c = phi[ok], c[ok]
     order = np.argsort(phi, kind="stable")
     phi, c = phi[order], c[order]
-    at = [float(np.interp(phi_j.value + s * (phi_j.err or 0.0), phi, c)) for s in (0, -1, 1)]
+    at = [coordination_at(phi, c, phi_j.value + s * (phi_j.err or 0.0)) for s in (0, -1, 1)]
     k = int(np.clip(np.searchsorted(phi, phi_j.value), 1, len(phi) - 1))
     local = abs(c[k] - c[k - 1]) / 2  # z* is steepest at phi_J: at least half the step there
     err = float(max(abs(at[1] - at[0]), abs(at[2] - at[0]), local))

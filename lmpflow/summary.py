@@ -39,9 +39,9 @@ from . import jamming
 from .config import rattler_rule
 from .store import read_attrs, read_series
 
-RULE_COLUMNS = {"rule2": ("z_star_2", "iterated removal of particles with < 2 contacts"),
-                "rule4": ("z_star_4", "iterated removal of particles with < 4 contacts"),
-                "rule4_once": ("z_star_4_once", "one removal pass, < 4 contacts (M4/N4)")}
+RULE_COLUMNS = {"rule2": "z_star_2",  # iterated removal of particles with < 2 contacts
+                "rule4": "z_star_4",  # the same with < 4
+                "rule4_once": "z_star_4_once"}  # one removal pass, < 4 contacts (M4/N4)
 
 
 def loading_branch(df: pd.DataFrame, stage_types: list[str]) -> pd.DataFrame:
@@ -77,8 +77,8 @@ def _reported(key: str, est: jamming.Estimate | None, extra: str) -> dict[str, A
             f"{key}_flag": "; ".join(flags)}
 
 
-def estimators(load: pd.DataFrame, unload: pd.DataFrame | None, *, threshold: float,
-               rule: int) -> dict[str, jamming.Estimate]:
+def estimators(load: pd.DataFrame, unload: pd.DataFrame | None, *,
+               threshold: float) -> dict[str, jamming.Estimate]:
     """Every jamming estimator of a loading (and optional unloading) branch."""
     phi, p = load["phi"].to_numpy(), load["p"].to_numpy()
     out = {"phi_J_energy": jamming.energy_criterion(phi, p, load["ek_ep"].to_numpy(), threshold),
@@ -90,7 +90,7 @@ def estimators(load: pd.DataFrame, unload: pd.DataFrame | None, *, threshold: fl
         out["C_J_p0_unload"] = jamming.coordination_at_jamming(
             up, unload["z_star"].to_numpy(), name="C_J_p0_unload")
     out["C_J_p0"] = jamming.coordination_at_jamming(p, load["z_star"].to_numpy())
-    for key, (col, _) in RULE_COLUMNS.items():
+    for key, col in RULE_COLUMNS.items():
         if col in load and np.isfinite(load[col]).any():
             out[f"C_J_p0_{key}"] = jamming.coordination_at_jamming(
                 p, load[col].to_numpy(), name=f"C_J_p0_{key}")
@@ -125,7 +125,7 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
                   else None)
         out.update(phi_z=phi_z, phi_z_err=float(abs(phi[kz] - phi[max(kz - 1, 0)]) / 2),
                    ek_ep_z=ek, ek_ep_z_err=spread, z_z=float(load["z"][kz]))
-    ests = estimators(load, unload, threshold=threshold, rule=rule)
+    ests = estimators(load, unload, threshold=threshold)
     pj = _choose(ests, ("phi_J_unload", "phi_J_p0", "phi_J_energy"))
     on_load = _choose(ests, ("phi_J_p0", "phi_J_energy"))  # z* of loading at loading's phi_J
     if on_load is not None:

@@ -193,6 +193,6 @@ def test_pressure_law_fit_recovers_lambda_and_gamma_p():
 
 def test_extrapolated_jamming_fraction_and_c_j():
     phi, c, p = _pressure_curve()
-    phi0, err = jamming.extrapolate_phi_j(phi, p, 1e-3, 1e-2)
+    phi0 = jamming.phi_j_from_pressure(phi, p).value
     assert phi0 == pytest.approx(0.64, abs=1e-3)
     assert jamming.coordination_at(phi, c, 0.65) == pytest.approx(4.6 + 8 * 0.1, abs=0.01)
