@@ -132,7 +132,7 @@ def analyse_run(run_dir: str | Path, detector: Detector = Detector(), *,
     summ = summarize(load_df, load_types, threshold=threshold, p_z=p_z,
                      mu=float(cfg["material"]["mu"]),
                      rule=cfg.get("output", {}).get("rattler_min_contacts"),
-                     unload=own_unload if len(own_unload) else None)
+                     unload=own_unload)
     win = window_rows(df, cfg, p_z)
     tr = detect(win["ek_ep"].to_numpy(), win["time"].to_numpy(), win["p"].to_numpy(),
                 detector, step=win["step"].to_numpy())

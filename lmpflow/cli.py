@@ -18,8 +18,8 @@ import click
 from . import __version__, config, physics, plugin
 
 
-def _nonempty(value: Path | None) -> Path | None:
-    """``--out ""`` would be the current folder: refused."""
+def _nonempty(ctx: click.Context, param: click.Parameter, value: Path | None) -> Path | None:
+    """``--out ""`` would be the current folder: refused (a click callback)."""
     if value is not None and str(value) in ("", "."):
         raise click.BadParameter(f"{str(value)!r}: a run folder must be named (not the current "
                                  "folder); allowed: a path such as runs/NAME")
@@ -66,7 +66,7 @@ def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool
 @main.command("run")
 @click.argument("cfg", required=False, metavar="CONFIG")
 @_set
-@click.option("--out", type=click.Path(path_type=Path), callback=lambda c, p, v: _nonempty(v),
+@click.option("--out", type=click.Path(path_type=Path), callback=_nonempty,
               help="run folder (default runs/NAME)")
 @click.option("--resume", is_flag=True, help="continue the killed run in --out (or CONFIG=DIR)")
 @click.option("--preset", default=None, metavar="NAME",
@@ -327,7 +327,7 @@ def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, 
 
 @main.command()
 @click.argument("spec", metavar="SWEEP")
-@click.option("--out", type=click.Path(path_type=Path), callback=lambda c, p, v: _nonempty(v),
+@click.option("--out", type=click.Path(path_type=Path), callback=_nonempty,
               help="sweep folder (default runs/NAME)")
 @click.option("--store", type=click.Path(path_type=Path), default=None,
               help="folder of the shared prepare stages (default: store/ beside --out)")
@@ -446,15 +446,7 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
     store = out.parent / "store"
     for phase in phases:
         if phase == "unload":
-            rungs = []
-            for ph in ("fast", "mid", "slow", "finite"):
-                try:
-                    sw = convergence.plan(ph, out / ph, store)
-                except config.ConfigError:
-                    continue
-                rungs += [sw.jobs[j].folder for j in sw.leaves
-                          if sw.jobs[j].params["stages.jam.strain_rate"] <= 1e-4]
-            convergence.run_unloads(out, rungs, workers or 2)
+            convergence.run_unloads(out, convergence.unloadable(out, store), workers or 2)
             continue
         sw = convergence.plan(phase, out / phase, store, workers)
         click.echo(sweep.tree(sw), err=True)

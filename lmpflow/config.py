@@ -30,7 +30,8 @@ class ConfigError(ValueError):
     """A scene description that cannot run; the message names key, value and allowed range."""
 
 
-StageName = Annotated[str, StringConstraints(pattern=r"^[A-Za-z][A-Za-z0-9_]{0,47}$")]
+STAGE_NAME = r"^[A-Za-z][A-Za-z0-9_]{0,47}$"
+StageName = Annotated[str, StringConstraints(pattern=STAGE_NAME)]
 """A stage name: it becomes part of LAMMPS variable names and of checkpoint file names, so
 letters, digits and underscores only, starting with a letter (at most 48)."""
 SceneName = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$")]
@@ -175,7 +176,6 @@ class Compress(_Deform):
     max_phi: float = Field(0.95, gt=0, lt=1.0, description="cap when running until_p")
 
 
-
 class Decompress(_Deform):
     """Isotropic decompression at a true volumetric rate: V = V0 exp(+rate t), until the
     pressure falls to ``until_p`` (the packing unjams: the chapter's phi_J is where p becomes
@@ -186,7 +186,6 @@ class Decompress(_Deform):
     until_phi: float | None = Field(None, gt=0, lt=1.0)
     until_p: float | None = Field(None, ge=0, le=1.0, description="stop when p <= this")
     min_phi: float = Field(0.3, gt=0, lt=1.0, description="cap when running until_p")
-
 
 
 class Relax(_Model):
@@ -364,7 +363,7 @@ def _format_errors(err: ValidationError, raw: dict[str, Any]) -> str:
             idx = loc[1]
             name = stages[idx].get("name", f"#{idx}") if idx < len(stages) and isinstance(
                 stages[idx], dict) else f"#{idx}"
-            if not (isinstance(name, str) and re.fullmatch(r"[A-Za-z][A-Za-z0-9_]{0,47}", name)):
+            if not (isinstance(name, str) and re.match(STAGE_NAME, name)):
                 name = f"#{idx}"  # an invalid name is not repeated in the key
             loc = ["stages", name] + [x for x in loc[2:] if x not in
                                       ("generate", "compress", "decompress", "relax",

@@ -187,6 +187,27 @@ def unload_folder(out: Path, rung_folder: Path,
     return out / "unload" / f"{rung_folder.name}-I{max_inertial:g}"
 
 
+def plans(out: Path, store: Path | None = None) -> list[tuple[str, Any]]:
+    """(phase, sweep) of every phase that can be planned (a phase whose scouts have not run
+    yet is left out)."""
+    from .config import ConfigError
+
+    out_ = []
+    for phase in PHASES:
+        try:
+            out_.append((phase, plan(phase, out / phase, store)))
+        except ConfigError:
+            continue
+    return out_
+
+
+def unloadable(out: Path, store: Path | None = None) -> list[Path]:
+    """Branch folders of every planned rung at or below 1e-4 (1e-3 is a dense flow: its p_z
+    packings are not unloaded)."""
+    return [sw.jobs[j].folder for _, sw in plans(out, store) for j in sw.leaves
+            if sw.jobs[j].params["stages.jam.strain_rate"] <= FIT_MAX_RATE]
+
+
 def run_unloads(out: Path, rung_folders: list[Path], workers: int = 2,
                 max_inertial: float = UNLOAD_MAX_INERTIAL) -> list[tuple[Path, int]]:
     """Run (or resume) the unloading of every finished rung; (folder, return code) each."""
@@ -295,11 +316,7 @@ def ladder_table(out: Path, store: Path | None = None) -> "Any":
     from . import sweep
 
     rows = []
-    for phase in PHASES:
-        try:
-            sw = plan(phase, out / phase, store)
-        except Exception:  # a phase whose scouts have not run yet
-            continue
+    for phase, sw in plans(out, store):
         for r in _phase_rungs_of(sw):
             f = _leaf_folder(sw, r)
             if sweep.run_status(f) == "done":
