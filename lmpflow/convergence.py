@@ -23,12 +23,22 @@ them); phases are run in order of cost: ``fast`` (1e-3, 1e-4), ``mid`` (1e-5), `
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from . import __version__
+import numpy as np
+import pandas as pd
+
+from . import __version__, jamming, sweep
+from .config import ConfigError
+from .store import read_series
+from .summary import summarize
 
 MUS = (0.0, 1e-4, 0.1, 1.0)
 SEEDS = (1, 2, 3)
@@ -42,7 +52,6 @@ PHASES = ("fast", "mid", "slow", "finite")
 @dataclass(frozen=True)
 class Rung:
     """One run of the ladder: friction, rate through jamming, seed, size, approach end."""
-
     mu: float
     rate: float
     seed: int
@@ -103,9 +112,7 @@ def approach_end(phi_onset: float) -> float:
 
 def scout_onsets(runs: list[tuple[Rung, Path]]) -> dict[tuple[float, int, int], float]:
     """phi_a per (mu, seed, n) from the scout-rate runs: phi where p first reaches ONSET_P."""
-    import numpy as np
 
-    from .store import read_series
 
     out: dict[tuple[float, int, int], float] = {}
     for rung, folder in runs:
@@ -121,8 +128,6 @@ def scout_onsets(runs: list[tuple[Rung, Path]]) -> dict[tuple[float, int, int], 
 
 def folders(rungs: list[Rung], out: Path, store: Path | None = None) -> list[tuple[Rung, Path]]:
     """(rung, branch folder) of every rung, finished or not."""
-    from . import sweep
-
     sw = sweep.expand(spec(rungs), out, store)
     return [(r, _leaf_folder(sw, r)) for r in rungs]
 
@@ -141,9 +146,6 @@ def plan(phase: str, out: Path, store: Path | None = None, workers: int | None =
          ) -> "Any":
     """The sweep of one phase, with phi_a from the finished scout runs (ConfigError if the
     scouts it needs have not run)."""
-    from . import sweep
-    from .config import ConfigError
-
     phi_a: dict[tuple[float, int, int], float] = {}
     if phase in ("mid", "slow"):
         done = [(r, f) for r, f in folders(_scouts(phase), out, store)
@@ -169,8 +171,6 @@ UNLOAD_MAX_RATE = 1e-4
 def unload_scene(rung_folder: Path, max_inertial: float = UNLOAD_MAX_INERTIAL) -> dict[str, Any]:
     """Decompression of a rung's p_z packing at an adaptive rate (I_v <= max_inertial, at
     least 1e-6) until p <= 1e-7: the packing unjams where p -> 0."""
-    import json
-
     cfg = json.loads((rung_folder / "scene.json").read_text())
     return {"name": f"unload-{rung_folder.name[:8]}", "material": cfg["material"],
             "particles": cfg["particles"], "integration": cfg["integration"],
@@ -190,8 +190,6 @@ def unload_folder(out: Path, rung_folder: Path,
 def plans(out: Path, store: Path | None = None) -> list[tuple[str, Any]]:
     """(phase, sweep) of every phase that can be planned (a phase whose scouts have not run
     yet is left out)."""
-    from .config import ConfigError
-
     out_ = []
     for phase in PHASES:
         try:
@@ -211,12 +209,7 @@ def unloadable(out: Path, store: Path | None = None) -> list[Path]:
 def run_unloads(out: Path, rung_folders: list[Path], workers: int = 2,
                 max_inertial: float = UNLOAD_MAX_INERTIAL) -> list[tuple[Path, int]]:
     """Run (or resume) the unloading of every finished rung; (folder, return code) each."""
-    import json
-    import subprocess
-    import sys
-    from concurrent.futures import ThreadPoolExecutor
 
-    from . import sweep
 
     def one(rf: Path) -> tuple[Path, int]:
         f = unload_folder(out, rf, max_inertial)
@@ -254,9 +247,7 @@ ROW_CACHE = "ladder_row.json"
 def rung_row(rung: Rung, folder: Path, unload: Path | None = None) -> dict[str, Any]:
     """Every estimator of one finished rung (and its unloading, if it ran); cached in the
     rung's folder (``ladder_row.json``) until its series or its unloading change."""
-    import json
 
-    from . import sweep
 
     done = unload is not None and sweep.run_status(unload) == "done"
     sources = [folder / "observables.h5"] + ([unload / "observables.h5"] if done else [])
@@ -272,11 +263,7 @@ def rung_row(rung: Rung, folder: Path, unload: Path | None = None) -> dict[str, 
 
 
 def _rung_row(rung: Rung, folder: Path, unload: Path | None) -> dict[str, Any]:
-    import json
 
-    from . import sweep
-    from .store import read_series
-    from .summary import summarize
 
     cfg = json.loads((folder / "scene.json").read_text())
     types = [s["type"] for s in cfg["stages"]]
@@ -311,9 +298,7 @@ def _rung_row(rung: Rung, folder: Path, unload: Path | None) -> dict[str, Any]:
 
 def ladder_table(out: Path, store: Path | None = None) -> "Any":
     """One row per finished rung of every phase (pandas DataFrame)."""
-    import pandas as pd
 
-    from . import sweep
 
     rows = []
     for phase, sw in plans(out, store):
@@ -339,9 +324,6 @@ def seed_means(rows: "Any", columns: tuple[str, ...] = ESTIMATORS + ("phi_z",)) 
     takes the largest seed spread measured at the same mu (same n first, else any n) at
     other rates (the statistical floor) as its sd; NaN when there is none.
     ``log10_ek_ep_z_err`` is the seed part alone (sd/sqrt(k)) of log10 E_k/E_p at p_z."""
-    import numpy as np
-    import pandas as pd
-
     out = []
     for (mu, rate, n), g in rows.groupby(["mu", "rate", "n"]):
         rec: dict[str, Any] = {"mu": mu, "rate": rate, "n": n, "seeds": len(g)}
@@ -369,8 +351,6 @@ def seed_means(rows: "Any", columns: tuple[str, ...] = ESTIMATORS + ("phi_z",)) 
 
 
 def _floor(rows: "Any", mu: float, n: int, c: str) -> float:
-    import numpy as np
-
     for same_n in (True, False):  # N = 4096 has one seed: borrow N = 1000's spread
         sel = rows[(rows["mu"] == mu) & ((rows["n"] == n) if same_n else True)]
         sds = [g[c].astype(float).dropna().std(ddof=1) for _, g in sel.groupby(["rate", "n"])
@@ -385,8 +365,6 @@ def extrapolate(rate: "Any", value: "Any", err: "Any", to: float = CHAPTER_RATE,
     """v(rate) = v_inf + c rate^kappa, weighted least squares for each kappa, evaluated at
     ``to``: the value is the mean over kappas, the error the fit's (covariance scaled by
     max(1, chi^2/dof)) combined with half the spread over kappas. Needs >= 2 rates."""
-    import numpy as np
-
     r, v, e = (np.asarray(a, dtype=float) for a in (rate, value, err))
     ok = np.isfinite(v) & np.isfinite(e) & (e > 0)
     r, v, e = r[ok], v[ok], e[ok]
@@ -415,8 +393,6 @@ def extrapolate_ek_ep(load_rate: "Any", log10_value: "Any", log10_err: "Any",
                       to: float = CHAPTER_RATE) -> dict[str, Any]:
     """log10(E_k/E_p at p_z) = a + beta log10(rate), weighted fit; beta measured, the value
     at ``to`` with the fit's error (covariance scaled by max(1, chi^2/dof))."""
-    import numpy as np
-
     x, y, e = (np.asarray(a, dtype=float) for a in (load_rate, log10_value, log10_err))
     ok = np.isfinite(y) & np.isfinite(e) & (e > 0)
     x, y, e = np.log10(x[ok]), y[ok], e[ok]
@@ -441,8 +417,6 @@ TABLE_QUANTITIES = ("phi_J_unload", "phi_J_p0", "phi_J_energy", "C_J_p0", "C_J_p
 
 def chapter_estimates(means: "Any", n: int = 1000) -> "Any":
     """The chapter-protocol estimate (at 1e-7) of each Table 12.2 quantity and mu."""
-    import pandas as pd
-
     rows = []
     for mu, g in means[(means["n"] == n) & (means["rate"] <= FIT_MAX_RATE)].groupby("mu"):
         rec: dict[str, Any] = {"mu": mu}
@@ -470,7 +444,6 @@ def figure(means: "Any", est: "Any", path: Path) -> Path:
     """Each estimator against the rate (log axis), error bars, one colour per mu; the
     chapter-protocol estimate at 1e-7 as an open marker; N = 4096 as squares."""
     import matplotlib.pyplot as plt
-    import numpy as np
 
     fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), constrained_layout=True)
     colours = dict(zip(MUS, ("C0", "C1", "C2", "C3")))
@@ -512,8 +485,6 @@ def headline(rows: "Any", means: "Any", est: "Any", n: int = 1000) -> dict[str, 
     """The cheapest ladder rate whose seed means of phi_J (the table's estimator), C_J and
     phi_z lie within TOL_PHI / TOL_C of the chapter-protocol estimate for every mu, and the
     CPU time of its Table 12.2 (all mu, every seed: loading plus unloading)."""
-    import numpy as np
-
     phi_key = "phi_J_unload" if est["phi_J_unload"].notna().all() else "phi_J_p0"
     verdicts = []
     for rate, g in means[means["n"] == n].groupby("rate"):
@@ -544,8 +515,6 @@ def headline(rows: "Any", means: "Any", est: "Any", n: int = 1000) -> dict[str, 
 
 
 def _fmt(v: Any, e: Any, digits: int) -> str:
-    import numpy as np
-
     if v is None or not np.isfinite(v):
         return "–"
     return f"{v:.{digits}f} ± {e:.{digits}f}" if e is not None and np.isfinite(e) else \
@@ -555,12 +524,8 @@ def _fmt(v: Any, e: Any, digits: int) -> str:
 def unload_rate_check(out: Path) -> "Any":
     """phi_J on unloading of the same p_z packings at several I_max (the unloading's own
     rate convergence): one row per unloading run of a rung that ran at more than one."""
-    import json
 
-    import pandas as pd
 
-    from . import jamming, sweep
-    from .store import read_series
 
     rows = []
     for f in sorted((out / "unload").glob("*-I*")):
@@ -586,8 +551,6 @@ def unload_rate_check(out: Path) -> "Any":
 def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: str,
              imax: "Any" = None) -> str:
     """The BENCHMARKS.md section of the rate ladder."""
-    import numpy as np
-
     lines = ["## Rate ladder: convergence to the chapter's protocol", "",
              f"Produced by `{command}` (lmpflow/convergence.py; runs are a sweep in the shared "
              "store, so a rerun reuses and resumes them; per-run rows in "
