@@ -184,6 +184,25 @@ def _block_bootstrap(resid: np.ndarray, n_boot: int, rng: np.random.Generator) -
     return resid[idx]
 
 
+def _bic(y: np.ndarray, fitted: np.ndarray, k: int) -> float:
+    """Bayesian information criterion of a least-squares fit with k parameters."""
+    n = len(y)
+    return n * np.log(max(float(np.sum((y - fitted) ** 2)), 1e-300) / n) + k * np.log(n)
+
+
+def _bootstrap_sigma(refit, fitted: np.ndarray, resid: np.ndarray, rng: np.random.Generator,
+                     n_boot: int) -> float | None:
+    """Standard deviation of ``refit(fitted + resampled residuals)`` (the parameter of
+    interest); None when fewer than half the refits converge."""
+    vals = []
+    for r in _block_bootstrap(resid, n_boot, rng):
+        try:
+            vals.append(refit(fitted + r))
+        except (RuntimeError, ValueError):
+            continue
+    return float(np.std(vals)) if len(vals) >= n_boot // 2 else None
+
+
 def _fit_zero(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, n_boot: int
               ) -> tuple[float, float, float, str] | str:
     """Fit y = A (x - x0)^alpha, alpha free in [0.5, 3], or alpha = 1 where the data do not
@@ -211,11 +230,7 @@ def _fit_zero(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, n_boot: in
     except (RuntimeError, ValueError):
         if not fits:
             return "the fit did not converge"
-    n = len(x)
-    bic = {}
-    for k, (par, fn) in fits.items():
-        rss = float(np.sum((y - fn(x, *par)) ** 2))
-        bic[k] = n * np.log(max(rss, 1e-300) / n) + len(par) * np.log(n)
+    bic = {k: _bic(y, fn(x, *par), len(par)) for k, (par, fn) in fits.items()}
     form = "power" if "power" in bic and bic["power"] < bic["linear"] - 2 else "linear"
     par, fn = fits[form]
     fitted = fn(x, *par)
@@ -223,23 +238,18 @@ def _fit_zero(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, n_boot: in
     ss = float(np.sum((y - y.mean()) ** 2))
     if ss <= 0 or 1 - float(np.sum(resid**2)) / ss < 0.9:
         return "the fit explains less than 90% of the variance"
-    boots = []
     bounds = ([lo, 0] + ([0.5] if form == "power" else []),
               [float(x.min()), np.inf] + ([3.0] if form == "power" else []))
-    for r in _block_bootstrap(resid, n_boot, rng):
-        try:
-            bp, _ = curve_fit(fn, x, fitted + r, p0=par, bounds=bounds, maxfev=2000)
-            boots.append(bp[0])
-        except (RuntimeError, ValueError):
-            continue
-    if len(boots) < n_boot // 2:
+    sigma = _bootstrap_sigma(lambda yb: curve_fit(fn, x, yb, p0=par, bounds=bounds,
+                                                  maxfev=2000)[0][0], fitted, resid, rng, n_boot)
+    if sigma is None:
         return "the bootstrap fits did not converge"
     alpha = float(par[2]) if form == "power" else 1.0
     tol = 1e-6 * max(span, 1e-12)
     if par[0] > float(x.min()) - tol or par[0] < lo + tol or (
             form == "power" and not 0.5 + 1e-6 < alpha < 3.0 - 1e-6):
         return "the fit ended on a bound (root at the window's edge or alpha at a limit)"
-    return float(par[0]), float(np.std(boots)), alpha, form
+    return float(par[0]), sigma, alpha, form
 
 
 def _combine(name: str, method: str, results: list[dict], max_err: float) -> Estimate:
@@ -323,7 +333,6 @@ def coordination_at_jamming(p: np.ndarray, zstar: np.ndarray, *, name: str = "C_
             continue
         order = _thin(np.argsort(p[sel]))
         x, y = p[sel][order], c[sel][order]
-        n = len(x)
         if x.max() <= x.min() * (1 + 1e-9):
             row["reason"] = "p does not vary in the window"
             results.append(row)
@@ -335,30 +344,22 @@ def coordination_at_jamming(p: np.ndarray, zstar: np.ndarray, *, name: str = "C_
             par_f, _ = curve_fit(free, x, y, p0=(max(y.min() - 0.1, 0.0), 10.0, 0.5),
                                  bounds=bounds, maxfev=3000)
             fit_f = free(x, *par_f)
-
-            def bic(f, k):
-                return n * np.log(max(float(np.sum((y - f) ** 2)), 1e-300) / n) + k * np.log(n)
-
-            if bic(fit_f, 3) < bic(fit_s, 2) - 2:
+            if _bic(y, fit_f, 3) < _bic(y, fit_s, 2) - 2:
                 form, fitted = "free", fit_f
         except (RuntimeError, ValueError):
             pass
-        resid = y - fitted
-        boots = []
-        for r in _block_bootstrap(resid, n_boot, rng):
-            if form == "sqrt":
-                boots.append(sqrt_fit(x, fitted + r)[0])
-                continue
-            try:
-                boots.append(curve_fit(free, x, fitted + r, p0=par_f, bounds=bounds,
-                                       maxfev=2000)[0][0])
-            except (RuntimeError, ValueError):
-                continue
-        if len(boots) < n_boot // 2:
+        if form == "sqrt":
+            def refit(yb):
+                return sqrt_fit(x, yb)[0]
+        else:
+            def refit(yb):
+                return curve_fit(free, x, yb, p0=par_f, bounds=bounds, maxfev=2000)[0][0]
+        sigma = _bootstrap_sigma(refit, fitted, y - fitted, rng, n_boot)
+        if sigma is None:
             row["reason"] = "the bootstrap fits did not converge"
         else:
             value = float(par_s[0] if form == "sqrt" else par_f[0])
-            row.update(value=value, sigma=float(np.std(boots)), form=form,
+            row.update(value=value, sigma=sigma, form=form,
                        beta=0.5 if form == "sqrt" else float(par_f[2]))
         results.append(row)
     return _combine(name, method, results, max_err)
