@@ -444,11 +444,16 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
     from . import convergence, sweep
 
     store = out.parent / "store"
+    recorded = csv_dir / "ladder.csv"
+    known = pd.read_csv(recorded) if recorded.exists() else None
     for phase in phases:
         if phase == "unload":
-            convergence.run_unloads(out, convergence.unloadable(out, store), workers or 2)
+            convergence.run_unloads(out, convergence.unloadable(out, store, known), workers or 2)
             continue
-        sw = convergence.plan(phase, out / phase, store, workers)
+        sw = convergence.plan(phase, out / phase, store, workers, known, skip_known=True)
+        if sw is None:
+            click.echo(f"phase {phase}: every rung is recorded in {recorded}", err=True)
+            continue
         click.echo(sweep.tree(sw), err=True)
         sweep.run_sweep(sw)
     csv_dir.mkdir(parents=True, exist_ok=True)
@@ -459,7 +464,7 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
     else:
         imax = convergence.unload_rate_check(out)
         imax.to_csv(csv_dir / "unload_rate.csv", index=False)
-        rows = convergence.ladder_table(out, store)
+        rows = convergence.ladder_table(out, store, known)
         if rows.empty:
             click.echo("lmpflow: no finished rung: run --phase fast first", err=True)
             sys.exit(1)

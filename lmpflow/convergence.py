@@ -142,22 +142,51 @@ def _scouts(phase: str) -> list[Rung]:
     return [Rung(mu, SCOUT_RATE, s) for mu in MUS for s in SEEDS]
 
 
-def plan(phase: str, out: Path, store: Path | None = None, workers: int | None = None
-         ) -> "Any":
-    """The sweep of one phase, with phi_a from the finished scout runs (ConfigError if the
-    scouts it needs have not run)."""
+KEY = ("mu", "rate", "seed", "n")
+"""Columns that name a rung in ``ladder.csv``."""
+
+
+def rung_key(rung: Rung) -> tuple[float, float, int, int]:
+    return (rung.mu, rung.rate, rung.seed, rung.n)
+
+
+def recorded_phi_a(known: "Any") -> dict[tuple[float, int, int], float]:
+    """phi_a per (mu, seed, n) as the recorded slow rungs of ``ladder.csv`` used it (the same
+    scout gave it, so a new rung of that (mu, seed, n) needs no scout rerun)."""
+    if known is None or known.empty:
+        return {}
+    slow = known[known["rate"] < SCOUT_RATE]
+    return {(float(r.mu), int(r.seed), int(r.n)): float(r.phi_a) for r in slow.itertuples()}
+
+
+def recorded(known: "Any") -> set[tuple[float, float, int, int]]:
+    """The rungs ``ladder.csv`` already holds."""
+    if known is None or known.empty:
+        return set()
+    return {(float(r.mu), float(r.rate), int(r.seed), int(r.n)) for r in known.itertuples()}
+
+
+def plan(phase: str, out: Path, store: Path | None = None, workers: int | None = None,
+         known: "Any" = None, skip_known: bool = False) -> "Any":
+    """The sweep of one phase, with phi_a from the finished scout runs or, failing them, from
+    the rungs recorded in ``known`` (``ladder.csv``); ConfigError if neither has it.
+    ``skip_known`` leaves out the rungs ``known`` already holds (None if none is left)."""
     phi_a: dict[tuple[float, int, int], float] = {}
     if phase in ("mid", "slow"):
         done = [(r, f) for r, f in folders(_scouts(phase), out, store)
                 if sweep.run_status(f) == "done"]
-        phi_a = scout_onsets(done)
-        try:
-            rungs = phase_rungs(phase, phi_a)
-        except KeyError as err:
-            raise ConfigError(f"phase {phase!r} needs the scout run (rate {SCOUT_RATE:g}) of "
-                              f"(mu, seed, n) = {err}: run phase 'fast' first") from None
-        return sweep.expand(spec(rungs, workers), out, store)
-    return sweep.expand(spec(phase_rungs(phase, phi_a), workers), out, store)
+        phi_a = {**recorded_phi_a(known), **scout_onsets(done)}
+    try:
+        rungs = phase_rungs(phase, phi_a)
+    except KeyError as err:
+        raise ConfigError(f"phase {phase!r} needs the scout run (rate {SCOUT_RATE:g}) of "
+                          f"(mu, seed, n) = {err}: run phase 'fast' first") from None
+    if skip_known:
+        have = recorded(known)
+        rungs = [r for r in rungs if rung_key(r) not in have]
+        if not rungs:
+            return None
+    return sweep.expand(spec(rungs, workers), out, store)
 
 
 # --------------------------------------------------------------------------------------------
@@ -187,22 +216,23 @@ def unload_folder(out: Path, rung_folder: Path,
     return out / "unload" / f"{rung_folder.name}-I{max_inertial:g}"
 
 
-def plans(out: Path, store: Path | None = None) -> list[tuple[str, Any]]:
+def plans(out: Path, store: Path | None = None, known: "Any" = None
+          ) -> list[tuple[str, Any]]:
     """(phase, sweep) of every phase that can be planned (a phase whose scouts have not run
     yet is left out)."""
     out_ = []
     for phase in PHASES:
         try:
-            out_.append((phase, plan(phase, out / phase, store)))
+            out_.append((phase, plan(phase, out / phase, store, known=known)))
         except ConfigError:
             continue
     return out_
 
 
-def unloadable(out: Path, store: Path | None = None) -> list[Path]:
+def unloadable(out: Path, store: Path | None = None, known: "Any" = None) -> list[Path]:
     """Branch folders of every planned rung at or below 1e-4 (1e-3 is a dense flow: its p_z
     packings are not unloaded)."""
-    return [sw.jobs[j].folder for _, sw in plans(out, store) for j in sw.leaves
+    return [sw.jobs[j].folder for _, sw in plans(out, store, known) for j in sw.leaves
             if sw.jobs[j].params["stages.jam.strain_rate"] <= FIT_MAX_RATE]
 
 
@@ -296,17 +326,28 @@ def _rung_row(rung: Rung, folder: Path, unload: Path | None) -> dict[str, Any]:
     return row
 
 
-def ladder_table(out: Path, store: Path | None = None) -> "Any":
-    """One row per finished rung of every phase (pandas DataFrame)."""
-
-
+def ladder_table(out: Path, store: Path | None = None, known: "Any" = None) -> "Any":
+    """One row per finished rung of every phase (pandas DataFrame), merged into the rows
+    recorded in ``known`` (``ladder.csv``): a rung's new row replaces its recorded one, and a
+    recorded rung whose run folder is gone (another machine, a cleaned store) keeps its row."""
     rows = []
-    for phase, sw in plans(out, store):
+    for phase, sw in plans(out, store, known):
         for r in _phase_rungs_of(sw):
             f = _leaf_folder(sw, r)
             if sweep.run_status(f) == "done":
                 rows.append({"phase": phase, **rung_row(r, f, unload_folder(out, f))})
-    return pd.DataFrame(rows)
+    return merge_rows(known, pd.DataFrame(rows))
+
+
+def merge_rows(known: "Any", new: "Any") -> "Any":
+    """``known`` with every rung of ``new`` replaced or added (rows keyed by :data:`KEY`)."""
+    if known is None or known.empty:
+        return new.reset_index(drop=True)
+    if new.empty:
+        return known.reset_index(drop=True)
+    have = {tuple(k) for k in new[list(KEY)].astype(float).itertuples(index=False)}
+    keep = [tuple(k) not in have for k in known[list(KEY)].astype(float).itertuples(index=False)]
+    return pd.concat([known[keep], new], ignore_index=True)
 
 
 def _phase_rungs_of(sw: Any) -> list[Rung]:

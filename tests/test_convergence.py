@@ -60,3 +60,37 @@ def test_the_ladder_shares_one_frictionless_preparation_per_seed(tmp_path):
     assert mus == set(cv.MUS)
     with pytest.raises(Exception, match="scout"):
         cv.plan("mid", tmp_path / "c" / "mid", tmp_path / "store")
+
+
+def _recorded(rungs):
+    """ladder.csv rows of these rungs (the columns planning reads)."""
+    return pd.DataFrame([{"phase": "x", "mu": r.mu, "rate": r.rate, "seed": r.seed, "n": r.n,
+                          "phi_a": r.phi_a, "phi_J_p0": 0.6} for r in rungs])
+
+
+def test_a_recorded_ladder_plans_only_its_missing_rungs(tmp_path):
+    """On a machine without the run folders, ladder.csv gives phi_a (as its slow rungs used
+    it) and the rungs it holds are not rerun."""
+    known = _recorded([cv.Rung(0.0, 1e-5, 1, phi_a=0.615), cv.Rung(1.0, 1e-6, 1, phi_a=0.575)])
+    assert cv.recorded_phi_a(known) == {(0.0, 1, 1000): 0.615, (1.0, 1, 1000): 0.575}
+    with pytest.raises(Exception, match="scout"):  # mu = 1e-4 and 0.1 have no phi_a
+        cv.plan("slow", tmp_path / "slow", tmp_path / "store", known=known)
+    known = _recorded([cv.Rung(mu, 1e-5, 1, phi_a=0.6) for mu in cv.MUS] +
+                      [cv.Rung(1.0, 1e-6, 1, phi_a=0.6)])
+    sw = cv.plan("slow", tmp_path / "slow", tmp_path / "store", known=known, skip_known=True)
+    left = sorted(sw.jobs[j].params["material.mu"] for j in sw.leaves)
+    assert left == [0.0, 1e-4, 0.1]
+    assert {sw.jobs[j].params["stages.approach.until_phi"] for j in sw.leaves} == {0.6}
+    every = _recorded(cv.phase_rungs("fast", {}))
+    assert cv.plan("fast", tmp_path / "fast", tmp_path / "store", known=every,
+                   skip_known=True) is None
+
+
+def test_new_rows_replace_their_recorded_rung_and_keep_the_others():
+    known = _recorded([cv.Rung(0.0, 1e-4, 1), cv.Rung(0.1, 1e-4, 1)])
+    new = _recorded([cv.Rung(0.1, 1e-4, 1), cv.Rung(1.0, 1e-6, 1)]).assign(phi_J_p0=0.7)
+    out = cv.merge_rows(known, new)
+    got = {(r.mu, r.rate): r.phi_J_p0 for r in out.itertuples()}
+    assert got == {(0.0, 1e-4): 0.6, (0.1, 1e-4): 0.7, (1.0, 1e-6): 0.7}
+    assert cv.merge_rows(None, new).equals(new.reset_index(drop=True))
+    assert len(cv.merge_rows(known, pd.DataFrame())) == 2
