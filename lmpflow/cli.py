@@ -464,7 +464,7 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
     else:
         imax = convergence.unload_rate_check(out)
         imax.to_csv(csv_dir / "unload_rate.csv", index=False)
-        rows = convergence.ladder_table(out, store, known)
+        rows = convergence.ladder_table(out, store, known, archive=csv_dir / "series")
         if rows.empty:
             click.echo("lmpflow: no finished rung: run --phase fast first", err=True)
             sys.exit(1)

@@ -274,44 +274,131 @@ ESTIMATORS = ("phi_J_energy", "phi_J_p0", "phi_J_unload", "phi_J_unload_cross", 
 ROW_CACHE = "ladder_row.json"
 
 
-def rung_row(rung: Rung, folder: Path, unload: Path | None = None) -> dict[str, Any]:
+def estimator_version() -> str:
+    """Short hash of the estimators' source (jamming.py, summary.py): a row computed by other
+    estimator code is recomputed from its run, and ``ladder.csv`` says which code made each
+    row (column ``estimators``)."""
+    import hashlib
+    import inspect
+
+    from . import summary
+
+    text = inspect.getsource(jamming) + inspect.getsource(summary)
+    return hashlib.sha256(text.encode()).hexdigest()[:10]
+
+
+def rung_row(rung: Rung, folder: Path, unload: Path | None = None,
+             archive: Path | None = None) -> dict[str, Any]:
     """Every estimator of one finished rung (and its unloading, if it ran); cached in the
-    rung's folder (``ladder_row.json``) until its series or its unloading change."""
+    rung's folder (``ladder_row.json``) until its series, its unloading or the estimators'
+    code change. Its series go to ``archive`` (see :func:`write_archive`) when given."""
 
 
     done = unload is not None and sweep.run_status(unload) == "done"
     sources = [folder / "observables.h5"] + ([unload / "observables.h5"] if done else [])
     cache = folder / ROW_CACHE
-    key = [__version__] + [f.stat().st_mtime_ns for f in sources]
+    key = [__version__, estimator_version()] + [f.stat().st_mtime_ns for f in sources]
     if cache.exists():
         stored = json.loads(cache.read_text())
         if stored.get("key") == key:
+            if archive is not None and not archive_path(archive, rung).exists():
+                write_archive(archive_path(archive, rung), read_rung(folder, unload if done
+                                                                     else None))
             return stored["row"]
-    row = _rung_row(rung, folder, unload if done else None)
+    rs = read_rung(folder, unload if done else None)
+    if archive is not None:
+        write_archive(archive_path(archive, rung), rs)
+    row = row_of(rung, rs, folder.name)
     cache.write_text(json.dumps({"key": key, "row": row}, default=float))
     return row
 
 
-def _rung_row(rung: Rung, folder: Path, unload: Path | None) -> dict[str, Any]:
+SERIES = ("phi", "p", "ek_ep", "z", "z_star", "z_star_2", "z_star_4", "z_star_4_once",
+          "strain_rate", "stage")
+"""Columns of a rung's series that the estimators read (and the archive keeps)."""
 
 
+@dataclass
+class RungSeries:
+    """What a rung's estimators read: its loading branch, its unloading (or None), the
+    stage types and names of its scene, and its cost."""
+    load: pd.DataFrame
+    unload: pd.DataFrame | None
+    types: list[str]
+    names: list[str]
+    cpu_seconds: float
+    steps: int
+    unload_cpu_seconds: float | None = None
+    unload_steps: int | None = None
+
+
+def read_rung(folder: Path, unload: Path | None) -> RungSeries:
+    """A finished rung's series from its run folder (and its unloading's, if it ran)."""
     cfg = json.loads((folder / "scene.json").read_text())
-    types = [s["type"] for s in cfg["stages"]]
-    names = [s["name"] for s in cfg["stages"]]
     df = read_series(folder)
     df = df[df["branch"] == df["branch"].max()].assign(branch=0)
-    un = None
+    state = json.loads((folder / "state.json").read_text())
+    out = RungSeries(df, None, [s["type"] for s in cfg["stages"]],
+                     [s["name"] for s in cfg["stages"]],
+                     float(state.get("wall_seconds", 0.0)), int(state.get("steps_run", 0)))
     if unload is not None and sweep.run_status(unload) == "done":
         u = read_series(unload)
-        un = u[u["strain_rate"] < 0]
-    s = summarize(df, types, p_z=0.022, mu=rung.mu, unload=un)
-    jam = df[df["stage"] == names.index("jam")]
-    state = json.loads((folder / "state.json").read_text())
+        ust = json.loads((unload / "state.json").read_text())
+        out.unload = u[u["strain_rate"] < 0]
+        out.unload_cpu_seconds = float(ust.get("wall_seconds", 0.0))
+        out.unload_steps = int(ust.get("steps_run", 0))
+    return out
+
+
+def archive_path(archive: Path, rung: Rung) -> Path:
+    return archive / f"mu{rung.mu:g}_rate{rung.rate:g}_seed{rung.seed}_n{rung.n}.npz"
+
+
+def write_archive(path: Path, rs: RungSeries) -> Path:
+    """The series a rung's row is computed from, compressed (float32, phi float64): the
+    estimators can be rerun on it when the run folders are gone (about 0.3 MB a rung)."""
+    arrays: dict[str, Any] = {"types": np.array(rs.types), "names": np.array(rs.names),
+                              "cost": np.array([rs.cpu_seconds, rs.steps,
+                                                np.nan if rs.unload_cpu_seconds is None
+                                                else rs.unload_cpu_seconds,
+                                                np.nan if rs.unload_steps is None
+                                                else rs.unload_steps])}
+    for part, df in (("load", rs.load), ("unload", rs.unload)):
+        if df is None:
+            continue
+        for c in SERIES:
+            if c in df:
+                dtype = np.float64 if c == "phi" else (np.int16 if c == "stage" else np.float32)
+                arrays[f"{part}/{c}"] = df[c].to_numpy().astype(dtype)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.npz")
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(path)
+    return path
+
+
+def read_archive(path: Path) -> RungSeries:
+    with np.load(path) as z:
+        parts = {part: pd.DataFrame({c: z[f"{part}/{c}"].astype(float if c != "stage" else int)
+                                     for c in SERIES if f"{part}/{c}" in z})
+                 for part in ("load", "unload")}
+        cost = z["cost"]
+        types, names = [str(t) for t in z["types"]], [str(n) for n in z["names"]]
+    un = parts["unload"] if len(parts["unload"].columns) else None
+    return RungSeries(parts["load"].assign(branch=0), un, types, names, float(cost[0]),
+                      int(cost[1]), None if np.isnan(cost[2]) else float(cost[2]),
+                      None if np.isnan(cost[3]) else int(cost[3]))
+
+
+def row_of(rung: Rung, rs: RungSeries, run: str = "") -> dict[str, Any]:
+    """Every estimator of one rung, from its series (pure: no I/O)."""
+    s = summarize(rs.load, rs.types, p_z=0.022, mu=rung.mu, unload=rs.unload)
+    jam = rs.load[rs.load["stage"] == rs.names.index("jam")]
     row: dict[str, Any] = {"mu": rung.mu, "rate": rung.rate, "seed": rung.seed, "n": rung.n,
                            "phi_a": rung.phi_a, "load_rate": rung.load_rate,
                            "p_jam_start": float(jam["p"].iloc[0]) if len(jam) else None,
-                           "cpu_seconds": float(state.get("wall_seconds", 0.0)),
-                           "steps": int(state.get("steps_run", 0)), "run": folder.name}
+                           "cpu_seconds": rs.cpu_seconds, "steps": rs.steps, "run": run,
+                           "estimators": estimator_version()}
     for name in ESTIMATORS:
         e = s["estimators"].get(name, {})
         row[name], row[f"{name}_err"] = e.get("value"), e.get("err")
@@ -319,14 +406,31 @@ def _rung_row(rung: Rung, folder: Path, unload: Path | None) -> dict[str, Any]:
     for k in ("phi_z", "phi_z_err", "ek_ep_z", "ek_ep_z_err", "phi_J", "phi_J_estimator",
               "C_J", "C_J_estimator"):
         row[k] = s.get(k)
-    if un is not None:
-        ust = json.loads((unload / "state.json").read_text())
-        row["unload_cpu_seconds"] = float(ust.get("wall_seconds", 0.0))
-        row["unload_steps"] = int(ust.get("steps_run", 0))
+    if rs.unload is not None:
+        row["unload_cpu_seconds"] = rs.unload_cpu_seconds
+        row["unload_steps"] = rs.unload_steps
     return row
 
 
-def ladder_table(out: Path, store: Path | None = None, known: "Any" = None) -> "Any":
+def refresh(rows: "Any", archive: Path) -> "Any":
+    """Rows made by other estimator code, recomputed from their archived series (rows
+    without an archive stay as recorded: their ``estimators`` column says so)."""
+    if rows.empty:
+        return rows
+    now = estimator_version()
+    out = []
+    for r in rows.to_dict("records"):
+        rung = Rung(float(r["mu"]), float(r["rate"]), int(r["seed"]), int(r["n"]),
+                    float(r["phi_a"]))
+        path = archive_path(archive, rung)
+        if r.get("estimators") != now and path.exists():
+            r = {"phase": r.get("phase"), **row_of(rung, read_archive(path), r.get("run", ""))}
+        out.append(r)
+    return pd.DataFrame(out)
+
+
+def ladder_table(out: Path, store: Path | None = None, known: "Any" = None,
+                 archive: Path | None = None) -> "Any":
     """One row per finished rung of every phase (pandas DataFrame), merged into the rows
     recorded in ``known`` (``ladder.csv``): a rung's new row replaces its recorded one, and a
     recorded rung whose run folder is gone (another machine, a cleaned store) keeps its row."""
@@ -335,8 +439,10 @@ def ladder_table(out: Path, store: Path | None = None, known: "Any" = None) -> "
         for r in _phase_rungs_of(sw):
             f = _leaf_folder(sw, r)
             if sweep.run_status(f) == "done":
-                rows.append({"phase": phase, **rung_row(r, f, unload_folder(out, f))})
-    return merge_rows(known, pd.DataFrame(rows))
+                rows.append({"phase": phase,
+                             **rung_row(r, f, unload_folder(out, f), archive)})
+    merged = merge_rows(known, pd.DataFrame(rows))
+    return merged if archive is None else refresh(merged, archive)
 
 
 def merge_rows(known: "Any", new: "Any") -> "Any":

@@ -309,7 +309,9 @@ def coordination_at_jamming(p: np.ndarray, zstar: np.ndarray, *, name: str = "C_
                             seed: int = 0) -> Estimate:
     """C_J = z* extrapolated to p -> 0: z* = C_J + B p^beta on each window, with beta = 1/2
     (z* - C_J ~ (phi - phi_J)^(1/2) ~ p^(1/2) near jamming for Hookean contacts) unless the
-    data prefer a free beta in [0.2, 1] (BIC, as :func:`phi_j_from_pressure`)."""
+    data prefer a free beta inside (0.2, 1) (BIC, as :func:`phi_j_from_pressure`; a free fit
+    whose beta ends on a bound is no evidence for it, and the square root stands).
+    """
     method = "z* = C_J + B p^beta -> p = 0 (beta = 1/2 unless BIC prefers it free), median over " \
              "pressure windows"
     p, c = np.asarray(p, dtype=float), np.asarray(zstar, dtype=float)
@@ -344,7 +346,8 @@ def coordination_at_jamming(p: np.ndarray, zstar: np.ndarray, *, name: str = "C_
             par_f, _ = curve_fit(free, x, y, p0=(max(y.min() - 0.1, 0.0), 10.0, 0.5),
                                  bounds=bounds, maxfev=3000)
             fit_f = free(x, *par_f)
-            if _bic(y, fit_f, 3) < _bic(y, fit_s, 2) - 2:
+            inside = bounds[0][2] + 1e-3 < par_f[2] < bounds[1][2] - 1e-3
+            if inside and _bic(y, fit_f, 3) < _bic(y, fit_s, 2) - 2:
                 form, fitted = "free", fit_f
         except (RuntimeError, ValueError):
             pass

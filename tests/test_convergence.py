@@ -94,3 +94,36 @@ def test_new_rows_replace_their_recorded_rung_and_keep_the_others():
     assert got == {(0.0, 1e-4): 0.6, (0.1, 1e-4): 0.7, (1.0, 1e-6): 0.7}
     assert cv.merge_rows(None, new).equals(new.reset_index(drop=True))
     assert len(cv.merge_rows(known, pd.DataFrame())) == 2
+
+
+def test_archived_series_give_the_same_row(tmp_path):
+    """write_archive/read_archive keep what the estimators read, so refresh recomputes a row
+    made by other estimator code to the same numbers as from the run itself."""
+    phi = np.linspace(0.60, 0.70, 400)
+    p = np.clip(0.5 * (phi - 0.64), 1e-9, None) + 1e-7
+    load = pd.DataFrame({"phi": phi, "p": p, "ek_ep": 1e-3 * np.exp(-200 * (phi - 0.6)),
+                         "z": 4 + 30 * (phi - 0.6), "strain_rate": 1e-4,
+                         "stage": np.where(phi < 0.62, 0, np.where(p < 2e-3, 1, 2)),
+                         "branch": 0})
+    for c in ("z_star", "z_star_2", "z_star_4", "z_star_4_once"):
+        load[c] = np.where(phi > 0.64, 6 + 10 * np.sqrt(np.clip(p, 0, None)), 0.0)
+    unload = load[phi > 0.64].iloc[::-1].assign(strain_rate=-1e-5)
+    rs = cv.RungSeries(load, unload, ["compress"] * 3 + ["checkpoint", "decompress"],
+                       ["approach", "jam", "load", "pz", "unload"], 12.5, 1000, 3.0, 200)
+    rung = cv.Rung(0.0, 1e-4, 1)
+    row = cv.row_of(rung, rs, "r1")
+    path = cv.write_archive(cv.archive_path(tmp_path, rung), rs)
+    again = cv.row_of(rung, cv.read_archive(path), "r1")
+    assert again.keys() == row.keys()
+    for k, v in row.items():
+        if isinstance(v, float):
+            assert again[k] == pytest.approx(v, rel=1e-5, abs=1e-6, nan_ok=True), k
+        else:
+            assert again[k] == v, k
+    assert row["phi_J_unload"] == pytest.approx(0.64, abs=2e-3)
+    stale = pd.DataFrame([{**row, "phase": "fast", "estimators": "old", "C_J": -1.0}])
+    fresh = cv.refresh(stale, tmp_path).iloc[0]
+    assert fresh["estimators"] == cv.estimator_version()
+    assert fresh["C_J"] == pytest.approx(row["C_J"], nan_ok=True) and fresh["phase"] == "fast"
+    other = stale.assign(seed=2)  # no archive: kept as recorded
+    assert cv.refresh(other, tmp_path).iloc[0]["C_J"] == -1.0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -175,3 +177,16 @@ def test_summary_of_an_unloading_only_run():
     df = _series(uphi, 0.45 * np.clip(uphi - 0.646, 0, None), 1)
     s = summarize(pd.concat([df]), ["restart", "decompress"], mu=0.1)
     assert s["phi_J_estimator"] == "phi_J_unload" and s["z_J"] is None
+
+
+def test_coordination_on_a_real_frictionless_unloading():
+    """A recorded unloading (mu = 0, N = 1000, ladder seed 1 at 1e-4, decompressed at
+    I_v <= 3e-4; tests/data/unload_mu0.npz). Its free-beta fits end on beta's bounds in
+    three windows: those are no evidence against beta = 1/2, and with them rejected C_J is
+    near the isostatic 6 with an error below 0.3 (it failed with 0.85 when they counted)."""
+    d = np.load(Path(__file__).parent / "data" / "unload_mu0.npz")
+    est = jamming.coordination_at_jamming(d["p"], d["z_star"], name="C_J_p0_unload")
+    assert est.ok and est.err < 0.3
+    assert 5.5 < est.value < 6.1
+    used = [w for w in est.details["windows"] if "value" in w]
+    assert all(w["form"] == "sqrt" or 0.2 + 1e-3 < w["beta"] < 1 - 1e-3 for w in used)
