@@ -435,8 +435,15 @@ def bench_accuracy(out: Path, append: Path | None, seeds: str, figure: Path) -> 
               default=Path("benchmarks/convergence"), show_default=True)
 @click.option("--from-csv", is_flag=True,
               help="rebuild tables and figure from CSV-DIR/ladder.csv (no run folders needed)")
+@click.option("--rerun", is_flag=True,
+              help="run the phases' rungs that CSV-DIR/ladder.csv already holds too")
+@click.option("--mu", "mus", type=float, multiple=True, help="only the rungs of this mu "
+              "(repeatable)")
+@click.option("--seed", "seeds", type=int, multiple=True, help="only the rungs of this seed "
+              "(repeatable)")
 def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
-                      workers: int | None, csv_dir: Path, from_csv: bool) -> None:
+                      workers: int | None, csv_dir: Path, from_csv: bool, rerun: bool,
+                      mus: tuple[float, ...], seeds: tuple[int, ...]) -> None:
     """The rate ladder through jamming and the chapter-protocol estimates
     (lmpflow/convergence.py)."""
     import pandas as pd
@@ -450,9 +457,11 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
         if phase == "unload":
             convergence.run_unloads(out, convergence.unloadable(out, store, known), workers or 2)
             continue
-        sw = convergence.plan(phase, out / phase, store, workers, known, skip_known=True)
+        sw = convergence.plan(phase, out / phase, store, workers, known, skip_known=not rerun,
+                              mus=mus or None, seeds=seeds or None)
         if sw is None:
-            click.echo(f"phase {phase}: every rung is recorded in {recorded}", err=True)
+            click.echo(f"phase {phase}: no rung to run (every selected rung is recorded in "
+                       f"{recorded}; --rerun runs them again)", err=True)
             continue
         click.echo(sweep.tree(sw), err=True)
         sweep.run_sweep(sw)

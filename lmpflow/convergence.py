@@ -28,7 +28,7 @@ import math
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -80,18 +80,30 @@ class Rung:
                 "output.sample_every": self.sample_every}
 
 
-def phase_rungs(phase: str, phi_a: dict[tuple[float, int, int], float]) -> list[Rung]:
-    """The rungs of a phase; ``phi_a[(mu, seed, n)]`` for the slow phases (from the scouts)."""
+def phase_rungs(phase: str, phi_a: dict[tuple[float, int, int], float],
+                mus: tuple[float, ...] | None = None, seeds: tuple[int, ...] | None = None,
+                partial: bool = False) -> list[Rung]:
+    """The rungs of a phase (only those of ``mus`` and ``seeds`` if given); ``phi_a[(mu,
+    seed, n)]`` for the slow phases (from the scouts; KeyError if a rung's is missing, or
+    the rung is left out if ``partial``)."""
     if phase == "fast":
-        return [Rung(mu, r, s) for r in (1e-3, 1e-4) for mu in MUS for s in SEEDS]
-    if phase == "mid":
-        return [Rung(mu, 1e-5, s, phi_a=phi_a[(mu, s, 1000)]) for mu in MUS for s in SEEDS]
-    if phase == "slow":
-        return [Rung(mu, 1e-6, 1, phi_a=phi_a[(mu, 1, 1000)]) for mu in (1.0, 0.1, 0.0, 1e-4)]
-    if phase == "finite":
-        return ([Rung(mu, 1e-3, 1, n=4096) for mu in MUS] +
-                [Rung(mu, 1e-4, 1, n=4096) for mu in (1.0, 0.1, 0.0, 1e-4)])
-    raise ValueError(f"phase {phase!r}: allowed {PHASES}")
+        rungs = [Rung(mu, r, s) for r in (1e-3, 1e-4) for mu in MUS for s in SEEDS]
+    elif phase == "mid":
+        rungs = [Rung(mu, 1e-5, s) for mu in MUS for s in SEEDS]
+    elif phase == "slow":
+        rungs = [Rung(mu, 1e-6, 1) for mu in (1.0, 0.1, 0.0, 1e-4)]
+    elif phase == "finite":
+        rungs = ([Rung(mu, 1e-3, 1, n=4096) for mu in MUS] +
+                 [Rung(mu, 1e-4, 1, n=4096) for mu in (1.0, 0.1, 0.0, 1e-4)])
+    else:
+        raise ValueError(f"phase {phase!r}: allowed {PHASES}")
+    rungs = [r for r in rungs if (mus is None or r.mu in mus) and
+             (seeds is None or r.seed in seeds)]
+    if phase in ("mid", "slow"):
+        if partial:
+            rungs = [r for r in rungs if (r.mu, r.seed, r.n) in phi_a]
+        rungs = [replace(r, phi_a=phi_a[(r.mu, r.seed, r.n)]) for r in rungs]
+    return rungs
 
 
 def spec(rungs: list[Rung], workers: int | None = None) -> dict[str, Any]:
@@ -167,25 +179,27 @@ def recorded(known: "Any") -> set[tuple[float, float, int, int]]:
 
 
 def plan(phase: str, out: Path, store: Path | None = None, workers: int | None = None,
-         known: "Any" = None, skip_known: bool = False) -> "Any":
+         known: "Any" = None, skip_known: bool = False, mus: tuple[float, ...] | None = None,
+         seeds: tuple[int, ...] | None = None, partial: bool = False) -> "Any":
     """The sweep of one phase, with phi_a from the finished scout runs or, failing them, from
     the rungs recorded in ``known`` (``ladder.csv``); ConfigError if neither has it.
-    ``skip_known`` leaves out the rungs ``known`` already holds (None if none is left)."""
+    ``skip_known`` leaves out the rungs ``known`` already holds, ``mus``/``seeds`` the others
+    (None if no rung is left)."""
     phi_a: dict[tuple[float, int, int], float] = {}
     if phase in ("mid", "slow"):
         done = [(r, f) for r, f in folders(_scouts(phase), out, store)
                 if sweep.run_status(f) == "done"]
         phi_a = {**recorded_phi_a(known), **scout_onsets(done)}
     try:
-        rungs = phase_rungs(phase, phi_a)
+        rungs = phase_rungs(phase, phi_a, mus, seeds, partial)
     except KeyError as err:
         raise ConfigError(f"phase {phase!r} needs the scout run (rate {SCOUT_RATE:g}) of "
                           f"(mu, seed, n) = {err}: run phase 'fast' first") from None
     if skip_known:
         have = recorded(known)
         rungs = [r for r in rungs if rung_key(r) not in have]
-        if not rungs:
-            return None
+    if not rungs:
+        return None
     return sweep.expand(spec(rungs, workers), out, store)
 
 
@@ -218,14 +232,13 @@ def unload_folder(out: Path, rung_folder: Path,
 
 def plans(out: Path, store: Path | None = None, known: "Any" = None
           ) -> list[tuple[str, Any]]:
-    """(phase, sweep) of every phase that can be planned (a phase whose scouts have not run
-    yet is left out)."""
+    """(phase, sweep) of every phase, with the rungs that can be planned (a rung whose scout
+    has not run and that ``known`` does not record is left out)."""
     out_ = []
     for phase in PHASES:
-        try:
-            out_.append((phase, plan(phase, out / phase, store, known=known)))
-        except ConfigError:
-            continue
+        sw = plan(phase, out / phase, store, known=known, partial=True)
+        if sw is not None:
+            out_.append((phase, sw))
     return out_
 
 

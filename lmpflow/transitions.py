@@ -206,3 +206,30 @@ def largest(events: pd.DataFrame) -> pd.Series | None:
 def counts_per_window(events: pd.DataFrame, edges: np.ndarray) -> np.ndarray:
     """Number of counted events with onset pressure in each [edges[i], edges[i+1])."""
     return np.histogram(counted(events)["p_onset"].to_numpy(dtype=float), bins=edges)[0]
+
+
+def decay_trend(x: np.ndarray, rate: np.ndarray, n_boot: int = 2000, seed: int = 0
+                ) -> dict[str, float]:
+    """Power-law trend of event decay rates with a parameter: ln lambda = a + b ln x by least
+    squares over events, with b's standard error from a bootstrap over events (events, not
+    runs, are the sampling unit: several events of one run are independent rearrangements).
+
+    ``b`` > 0: a larger x gives a faster decay. Returns b, b_err, the number of events, and
+    the two-sided bootstrap p-value of b having the other sign (0 when no resample does).
+    """
+    x, lam = np.asarray(x, dtype=float), np.asarray(rate, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(lam) & (x > 0) & (lam > 0)
+    lx, ly = np.log(x[ok]), np.log(lam[ok])
+    n = int(ok.sum())
+    if n < 3 or np.ptp(lx) == 0:
+        return {"b": np.nan, "b_err": np.nan, "n_events": n, "p_other_sign": np.nan}
+    b = float(np.polyfit(lx, ly, 1)[0])
+    rng = np.random.default_rng(seed)
+    boots = []
+    for _ in range(n_boot):
+        i = rng.integers(0, n, n)
+        if np.ptp(lx[i]) > 0:
+            boots.append(np.polyfit(lx[i], ly[i], 1)[0])
+    boots = np.array(boots)
+    other = float(np.mean(np.sign(boots) != np.sign(b))) if len(boots) else np.nan
+    return {"b": b, "b_err": float(np.std(boots)), "n_events": n, "p_other_sign": other}

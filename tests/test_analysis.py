@@ -196,3 +196,18 @@ def test_extrapolated_jamming_fraction_and_c_j():
     phi0 = jamming.phi_j_from_pressure(phi, p).value
     assert phi0 == pytest.approx(0.64, abs=1e-3)
     assert jamming.coordination_at(phi, c, 0.65) == pytest.approx(4.6 + 8 * 0.1, abs=0.01)
+
+
+def test_decay_trend_recovers_a_power_law():
+    """ln lambda = a + b ln x with scatter: b within its bootstrap error, sign certain."""
+    from lmpflow.transitions import decay_trend
+
+    rng = np.random.default_rng(3)
+    x = np.repeat([100.0, 300.0, 1000.0, 3000.0, 10000.0], 6)
+    lam = 0.02 * (x / 1000) ** 0.7 * np.exp(rng.normal(0, 0.2, x.size))
+    t = decay_trend(x, lam)
+    assert abs(t["b"] - 0.7) < 3 * t["b_err"] and t["b_err"] < 0.1
+    assert t["p_other_sign"] == 0.0 and t["n_events"] == 30
+    flat = decay_trend(x, 0.02 * np.exp(rng.normal(0, 0.2, x.size)))
+    assert abs(flat["b"]) < 3 * flat["b_err"]
+    assert np.isnan(decay_trend([1.0, 1.0], [0.1, 0.2])["b"])

@@ -127,3 +127,17 @@ def test_archived_series_give_the_same_row(tmp_path):
     assert fresh["C_J"] == pytest.approx(row["C_J"], nan_ok=True) and fresh["phase"] == "fast"
     other = stale.assign(seed=2)  # no archive: kept as recorded
     assert cv.refresh(other, tmp_path).iloc[0]["C_J"] == -1.0
+
+
+def test_rungs_can_be_selected_and_partly_planned(tmp_path):
+    known = _recorded([cv.Rung(mu, 1e-5, 1, phi_a=0.6) for mu in cv.MUS])
+    sw = cv.plan("mid", tmp_path / "mid", tmp_path / "store", known=known, mus=(0.1, 1.0),
+                 seeds=(1,))
+    assert sorted(sw.jobs[j].params["material.mu"] for j in sw.leaves) == [0.1, 1.0]
+    with pytest.raises(Exception, match="scout"):  # seeds 2, 3 have no phi_a
+        cv.plan("mid", tmp_path / "mid", tmp_path / "store", known=known)
+    part = cv.plan("mid", tmp_path / "mid", tmp_path / "store", known=known, partial=True)
+    assert len(part.leaves) == len(cv.MUS)
+    phases = dict(cv.plans(tmp_path, tmp_path / "store", known))
+    assert set(phases) == set(cv.PHASES)
+    assert len(phases["mid"].leaves) == len(phases["slow"].leaves) == len(cv.MUS)
