@@ -36,7 +36,7 @@ bench: $(STAMP)
 
 # The rate ladder (hours of CPU; resumable): runs every phase, rewrites benchmarks/convergence/
 convergence: $(STAMP)
-	$(BIN)/lmpflow bench convergence --phase fast --phase mid --phase slow --phase finite --phase unload
+	$(BIN)/lmpflow bench convergence --phase fast --phase mid --phase slow --phase finite --phase front --phase unload
 
 clean:
 	rm -rf $(VENV) runs build dist *.egg-info

@@ -428,7 +428,7 @@ def bench_accuracy(out: Path, append: Path | None, seeds: str, figure: Path) -> 
               show_default=True, help="folder of the ladder (its store: OUT/../store)")
 @_append
 @click.option("--phase", "phases", multiple=True,
-              type=click.Choice(["fast", "mid", "slow", "finite", "unload"]),
+              type=click.Choice(["fast", "mid", "slow", "finite", "front", "unload"]),
               help="run these phases (in order; repeatable); default: analyse only")
 @click.option("--workers", type=int, default=None, help="parallel runs (default: cores)")
 @click.option("--csv-dir", type=click.Path(path_type=Path),
@@ -478,14 +478,14 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
             click.echo("lmpflow: no finished rung: run --phase fast first", err=True)
             sys.exit(1)
         rows.to_csv(csv_dir / "ladder.csv", index=False)
-    means = convergence.seed_means(rows)
+    means = convergence.seed_means(convergence.usable(rows))
     est = convergence.chapter_estimates(means)
     means.to_csv(csv_dir / "ladder_means.csv", index=False)
     est.to_csv(csv_dir / "chapter_estimates.csv", index=False)
     fig = convergence.figure(means, est, csv_dir / "ladder.png")
     _emit(convergence.markdown(rows, means, est, str(fig),
                                "lmpflow bench convergence --phase fast --phase mid --phase "
-                               "slow --phase finite --phase unload", imax), append)
+                               "slow --phase finite --phase front --phase unload", imax), append)
 
 
 @bench.command("speed")

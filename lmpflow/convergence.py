@@ -46,7 +46,7 @@ APPROACH_MARGIN = 0.015
 ONSET_P = 1e-4
 SCOUT_RATE = 1e-4
 DT = 0.0037
-PHASES = ("fast", "mid", "slow", "finite")
+PHASES = ("fast", "mid", "slow", "finite", "front")
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,8 @@ class Rung:
     seed: int
     n: int = 1000
     phi_a: float = 0.51
+    dt_factor: float = 1.0
+    """Time step as a multiple of the chapter's (the accuracy front's cheaper settings)."""
 
     @property
     def approach_rate(self) -> float:
@@ -69,15 +71,18 @@ class Rung:
     @property
     def sample_every(self) -> int:
         """About 2e-5 of volumetric strain per sample through jamming, 10 to 1000 steps."""
-        return int(min(1000, max(10, round(2e-5 / (self.rate * DT), -1))))
+        return int(min(1000, max(10, round(2e-5 / (self.rate * DT * self.dt_factor), -1))))
 
     def overrides(self) -> dict[str, Any]:
-        return {"material.mu": self.mu, "particles.seed": self.seed, "particles.n": self.n,
-                "stages.approach.until_phi": self.phi_a,
-                "stages.approach.strain_rate": self.approach_rate,
-                "stages.jam.strain_rate": self.rate,
-                "stages.load.strain_rate": self.load_rate,
-                "output.sample_every": self.sample_every}
+        out = {"material.mu": self.mu, "particles.seed": self.seed, "particles.n": self.n,
+               "stages.approach.until_phi": self.phi_a,
+               "stages.approach.strain_rate": self.approach_rate,
+               "stages.jam.strain_rate": self.rate,
+               "stages.load.strain_rate": self.load_rate,
+               "output.sample_every": self.sample_every}
+        if self.dt_factor != 1.0:  # the ladder's own rungs keep their keys (and hashes)
+            out["integration.dt"] = DT * self.dt_factor
+        return out
 
 
 def phase_rungs(phase: str, phi_a: dict[tuple[float, int, int], float],
@@ -95,6 +100,8 @@ def phase_rungs(phase: str, phi_a: dict[tuple[float, int, int], float],
     elif phase == "finite":
         rungs = ([Rung(mu, 1e-3, 1, n=4096) for mu in MUS] +
                  [Rung(mu, 1e-4, 1, n=4096) for mu in (1.0, 0.1, 0.0, 1e-4)])
+    elif phase == "front":
+        rungs = [Rung(mu, 1e-4, s, dt_factor=2.0) for mu in MUS for s in SEEDS]
     else:
         raise ValueError(f"phase {phase!r}: allowed {PHASES}")
     rungs = [r for r in rungs if (mus is None or r.mu in mus) and
@@ -154,12 +161,12 @@ def _scouts(phase: str) -> list[Rung]:
     return [Rung(mu, SCOUT_RATE, s) for mu in MUS for s in SEEDS]
 
 
-KEY = ("mu", "rate", "seed", "n")
-"""Columns that name a rung in ``ladder.csv``."""
+KEY = ("mu", "rate", "seed", "n", "setting")
+"""Columns that name a row of ``ladder.csv`` (a rung under one protocol setting)."""
 
 
-def rung_key(rung: Rung) -> tuple[float, float, int, int]:
-    return (rung.mu, rung.rate, rung.seed, rung.n)
+def rung_key(rung: Rung) -> tuple[float, float, int, int, float]:
+    return (rung.mu, rung.rate, rung.seed, rung.n, rung.dt_factor)
 
 
 def recorded_phi_a(known: "Any") -> dict[tuple[float, int, int], float]:
@@ -171,11 +178,13 @@ def recorded_phi_a(known: "Any") -> dict[tuple[float, int, int], float]:
     return {(float(r.mu), int(r.seed), int(r.n)): float(r.phi_a) for r in slow.itertuples()}
 
 
-def recorded(known: "Any") -> set[tuple[float, float, int, int]]:
+def recorded(known: "Any") -> set[tuple[float, float, int, int, float]]:
     """The rungs ``ladder.csv`` already holds."""
     if known is None or known.empty:
         return set()
-    return {(float(r.mu), float(r.rate), int(r.seed), int(r.n)) for r in known.itertuples()}
+    k = with_defaults(known)
+    return {(float(r.mu), float(r.rate), int(r.seed), int(r.n), float(r.dt_factor))
+            for r in k.itertuples()}
 
 
 def plan(phase: str, out: Path, store: Path | None = None, workers: int | None = None,
@@ -242,19 +251,46 @@ def plans(out: Path, store: Path | None = None, known: "Any" = None
     return out_
 
 
-def unloadable(out: Path, store: Path | None = None, known: "Any" = None) -> list[Path]:
-    """Branch folders of every planned rung at or below 1e-4 (1e-3 is a dense flow: its p_z
-    packings are not unloaded)."""
-    return [sw.jobs[j].folder for _, sw in plans(out, store, known) for j in sw.leaves
-            if sw.jobs[j].params["stages.jam.strain_rate"] <= FIT_MAX_RATE]
+FRONT_UNLOAD_IMAX = 1e-3
+"""I_max of the accuracy front's unloadings (the rate ladder found phi_J unchanged to 1e-4
+between 1e-4 and 1e-3)."""
 
 
-def run_unloads(out: Path, rung_folders: list[Path], workers: int = 2,
-                max_inertial: float = UNLOAD_MAX_INERTIAL) -> list[tuple[Path, int]]:
-    """Run (or resume) the unloading of every finished rung; (folder, return code) each."""
+def unloads_of(rung: Rung) -> tuple[float, ...]:
+    """I_max of the unloadings a rung's p_z packing gets: the ladder's (the chapter's dt, rate
+    at most FIT_MAX_RATE: 1e-3 is a dense flow, shown without one) and the accuracy front's
+    (the 1e-3 rungs at N = 1000 and the larger-dt rungs)."""
+    out = []
+    if rung.dt_factor == 1.0 and rung.rate <= FIT_MAX_RATE:
+        out.append(UNLOAD_MAX_INERTIAL)
+    if rung.n == 1000 and (rung.dt_factor != 1.0 or rung.rate == 1e-3):
+        out.append(FRONT_UNLOAD_IMAX)
+    return tuple(out)
 
 
-    def one(rf: Path) -> tuple[Path, int]:
+def setting(rung: Rung, imax: float | None) -> str:
+    """Label of the protocol a row measures: ``ladder`` (the chapter's dt; unloaded at
+    UNLOAD_MAX_INERTIAL if at all) or the front's cheaper variant."""
+    if rung.dt_factor == 1.0 and imax in (None, UNLOAD_MAX_INERTIAL):
+        return "ladder"
+    dt = "" if rung.dt_factor == 1.0 else f", dt x{rung.dt_factor:g}"
+    return f"rate {rung.rate:g}{dt}, unload I_v <= {imax:g}"
+
+
+def unloadable(out: Path, store: Path | None = None, known: "Any" = None
+               ) -> list[tuple[Path, float]]:
+    """(branch folder, I_max) of every unloading the planned rungs get (:func:`unloads_of`)."""
+    return [(f, imax) for _, sw in plans(out, store, known) for r in _phase_rungs_of(sw)
+            for f in [_leaf_folder(sw, r)] for imax in unloads_of(r)]
+
+
+def run_unloads(out: Path, targets: list[tuple[Path, float]], workers: int = 2
+                ) -> list[tuple[Path, int]]:
+    """Run (or resume) the unloading of every finished rung folder at its I_max; (folder,
+    return code) each."""
+
+    def one(target: tuple[Path, float]) -> tuple[Path, int]:
+        rf, max_inertial = target
         f = unload_folder(out, rf, max_inertial)
         status = sweep.run_status(f)
         if status == "done":
@@ -269,7 +305,7 @@ def run_unloads(out: Path, rung_folders: list[Path], workers: int = 2,
             args = exe + [str(cfg), "--out", str(f), "--no-progress"]
         return f, subprocess.run(args, capture_output=True).returncode
 
-    todo = [rf for rf in rung_folders if sweep.run_status(rf) == "done"]
+    todo = [t for t in targets if sweep.run_status(t[0]) == "done"]
     with ThreadPoolExecutor(workers) as pool:
         return list(pool.map(one, todo))
 
@@ -279,9 +315,34 @@ def run_unloads(out: Path, rung_folders: list[Path], workers: int = 2,
 
 CHAPTER_RATE = 1e-7
 ESTIMATORS = ("phi_J_energy", "phi_J_p0", "phi_J_unload", "phi_J_unload_cross", "C_J_p0",
-              "C_J_p0_unload",
+              "C_J_p0_unload", "C_J_p0_unload_rule2", "C_J_p0_unload_rule4",
+              "C_J_p0_unload_rule4_once",
               "C_J_p0_rule2", "C_J_p0_rule4", "C_J_p0_rule4_once", "C_J_at_phi")
 """Columns (each with ``_err`` and ``_flag``) of a rung's row."""
+
+CHANGED = tuple(c for c in ESTIMATORS if c.startswith("C_J_p0"))
+"""Columns whose estimator (:func:`lmpflow.jamming.coordination_at_jamming`: a free beta on
+its bound no longer counts) changed after rows without an archived series were recorded:
+such rows (``estimators`` column empty) do not enter the statistics for these columns."""
+
+
+def usable(rows: "Any") -> "Any":
+    """``rows`` with the :data:`CHANGED` columns of rows made before the change (no
+    ``estimators`` recorded) set to NaN (their values came from the older estimator), and
+    every estimator column present."""
+    if rows.empty:
+        return rows
+    old = rows["estimators"].isna() if "estimators" in rows else pd.Series(True, rows.index)
+    out = with_defaults(rows)
+    for c in ESTIMATORS:  # columns added after a row was recorded
+        for col in (c, f"{c}_err"):
+            if col not in out:
+                out[col] = np.nan
+    for c in CHANGED:
+        for col in (c, f"{c}_err"):
+            if col in out:
+                out.loc[old, col] = np.nan
+    return out
 
 
 ROW_CACHE = "ladder_row.json"
@@ -301,27 +362,26 @@ def estimator_version() -> str:
 
 
 def rung_row(rung: Rung, folder: Path, unload: Path | None = None,
-             archive: Path | None = None) -> dict[str, Any]:
-    """Every estimator of one finished rung (and its unloading, if it ran); cached in the
-    rung's folder (``ladder_row.json``) until its series, its unloading or the estimators'
-    code change. Its series go to ``archive`` (see :func:`write_archive`) when given."""
-
-
+             archive: Path | None = None, imax: float | None = None) -> dict[str, Any]:
+    """Every estimator of one finished rung (and its unloading at ``imax``, if it ran);
+    cached in the rung's folder (``ladder_row*.json``) until its series, its unloading or
+    the estimators' code change. Its series go to ``archive`` (:func:`write_archive`)."""
     done = unload is not None and sweep.run_status(unload) == "done"
     sources = [folder / "observables.h5"] + ([unload / "observables.h5"] if done else [])
-    cache = folder / ROW_CACHE
+    label = setting(rung, imax if done else None)
+    cache = folder / (ROW_CACHE if label == "ladder" else f"ladder_row-I{imax:g}.json")
     key = [__version__, estimator_version()] + [f.stat().st_mtime_ns for f in sources]
+    path = None if archive is None else archive_path(archive, rung, label)
     if cache.exists():
         stored = json.loads(cache.read_text())
         if stored.get("key") == key:
-            if archive is not None and not archive_path(archive, rung).exists():
-                write_archive(archive_path(archive, rung), read_rung(folder, unload if done
-                                                                     else None))
+            if path is not None and not path.exists():
+                write_archive(path, read_rung(folder, unload if done else None))
             return stored["row"]
     rs = read_rung(folder, unload if done else None)
-    if archive is not None:
-        write_archive(archive_path(archive, rung), rs)
-    row = row_of(rung, rs, folder.name)
+    if path is not None:
+        write_archive(path, rs)
+    row = row_of(rung, rs, folder.name, imax if done else None)
     cache.write_text(json.dumps({"key": key, "row": row}, default=float))
     return row
 
@@ -363,8 +423,10 @@ def read_rung(folder: Path, unload: Path | None) -> RungSeries:
     return out
 
 
-def archive_path(archive: Path, rung: Rung) -> Path:
-    return archive / f"mu{rung.mu:g}_rate{rung.rate:g}_seed{rung.seed}_n{rung.n}.npz"
+def archive_path(archive: Path, rung: Rung, label: str = "ladder") -> Path:
+    tail = "" if label == "ladder" else "_" + "".join(ch if ch.isalnum() or ch in ".-" else "_"
+                                                      for ch in label)
+    return archive / f"mu{rung.mu:g}_rate{rung.rate:g}_seed{rung.seed}_n{rung.n}{tail}.npz"
 
 
 def write_archive(path: Path, rs: RungSeries) -> Path:
@@ -403,11 +465,14 @@ def read_archive(path: Path) -> RungSeries:
                       None if np.isnan(cost[3]) else int(cost[3]))
 
 
-def row_of(rung: Rung, rs: RungSeries, run: str = "") -> dict[str, Any]:
-    """Every estimator of one rung, from its series (pure: no I/O)."""
+def row_of(rung: Rung, rs: RungSeries, run: str = "", imax: float | None = None
+           ) -> dict[str, Any]:
+    """Every estimator of one rung (unloaded at ``imax``), from its series (pure: no I/O)."""
     s = summarize(rs.load, rs.types, p_z=0.022, mu=rung.mu, unload=rs.unload)
     jam = rs.load[rs.load["stage"] == rs.names.index("jam")]
     row: dict[str, Any] = {"mu": rung.mu, "rate": rung.rate, "seed": rung.seed, "n": rung.n,
+                           "setting": setting(rung, imax), "dt_factor": rung.dt_factor,
+                           "unload_imax": np.nan if imax is None else imax,
                            "phi_a": rung.phi_a, "load_rate": rung.load_rate,
                            "p_jam_start": float(jam["p"].iloc[0]) if len(jam) else None,
                            "cpu_seconds": rs.cpu_seconds, "steps": rs.steps, "run": run,
@@ -432,12 +497,14 @@ def refresh(rows: "Any", archive: Path) -> "Any":
         return rows
     now = estimator_version()
     out = []
-    for r in rows.to_dict("records"):
+    for r in with_defaults(rows).to_dict("records"):
         rung = Rung(float(r["mu"]), float(r["rate"]), int(r["seed"]), int(r["n"]),
-                    float(r["phi_a"]))
-        path = archive_path(archive, rung)
+                    float(r["phi_a"]), float(r["dt_factor"]))
+        path = archive_path(archive, rung, r["setting"])
         if r.get("estimators") != now and path.exists():
-            r = {"phase": r.get("phase"), **row_of(rung, read_archive(path), r.get("run", ""))}
+            imax = None if not np.isfinite(r["unload_imax"]) else float(r["unload_imax"])
+            r = {"phase": r.get("phase"),
+                 **row_of(rung, read_archive(path), r.get("run", ""), imax)}
         out.append(r)
     return pd.DataFrame(out)
 
@@ -451,9 +518,16 @@ def ladder_table(out: Path, store: Path | None = None, known: "Any" = None,
     for phase, sw in plans(out, store, known):
         for r in _phase_rungs_of(sw):
             f = _leaf_folder(sw, r)
-            if sweep.run_status(f) == "done":
-                rows.append({"phase": phase,
-                             **rung_row(r, f, unload_folder(out, f), archive)})
+            if sweep.run_status(f) != "done":
+                continue
+            imaxes = list(unloads_of(r))
+            if r.dt_factor == 1.0 and r.rate > FIT_MAX_RATE:
+                imaxes.insert(0, None)  # the ladder's row of a rung it does not unload
+            for imax in imaxes:
+                u = None if imax is None else unload_folder(out, f, imax)
+                if setting(r, imax) != "ladder" and sweep.run_status(u) != "done":
+                    continue  # a front row is its unloading
+                rows.append({"phase": phase, **rung_row(r, f, u, archive, imax)})
     merged = merge_rows(known, pd.DataFrame(rows))
     return merged if archive is None else refresh(merged, archive)
 
@@ -464,9 +538,31 @@ def merge_rows(known: "Any", new: "Any") -> "Any":
         return new.reset_index(drop=True)
     if new.empty:
         return known.reset_index(drop=True)
-    have = {tuple(k) for k in new[list(KEY)].astype(float).itertuples(index=False)}
-    keep = [tuple(k) not in have for k in known[list(KEY)].astype(float).itertuples(index=False)]
+    known, new = with_defaults(known), with_defaults(new)
+    have = set(new[list(KEY)].itertuples(index=False))
+    keep = [k not in have for k in known[list(KEY)].itertuples(index=False)]
     return pd.concat([known[keep], new], ignore_index=True)
+
+
+def with_defaults(rows: "Any") -> "Any":
+    """Rows recorded before the accuracy front have no ``setting``/``dt_factor``/
+    ``unload_imax``: they are ladder rows at the chapter's dt, unloaded at
+    UNLOAD_MAX_INERTIAL where they have an unloading."""
+    out = rows.copy()
+    if "dt_factor" not in out:
+        out["dt_factor"] = 1.0
+    if "unload_imax" not in out:
+        unl = out["unload_cpu_seconds"].notna() if "unload_cpu_seconds" in out else False
+        out["unload_imax"] = np.where(unl, UNLOAD_MAX_INERTIAL, np.nan)
+    if "setting" not in out:
+        out["setting"] = "ladder"
+    out["dt_factor"] = out["dt_factor"].fillna(1.0).astype(float)
+    out["setting"] = out["setting"].fillna("ladder")
+    for c in ("mu", "rate"):
+        out[c] = out[c].astype(float)
+    for c in ("seed", "n"):
+        out[c] = out[c].astype(int)
+    return out
 
 
 def _phase_rungs_of(sw: Any) -> list[Rung]:
@@ -474,7 +570,8 @@ def _phase_rungs_of(sw: Any) -> list[Rung]:
     for j in sw.leaves:
         p = sw.jobs[j].params
         out.append(Rung(p["material.mu"], p["stages.jam.strain_rate"], p["particles.seed"],
-                        p["particles.n"], p["stages.approach.until_phi"]))
+                        p["particles.n"], p["stages.approach.until_phi"],
+                        p.get("integration.dt", DT) / DT))
     return out
 
 
@@ -485,8 +582,9 @@ def seed_means(rows: "Any", columns: tuple[str, ...] = ESTIMATORS + ("phi_z",)) 
     other rates (the statistical floor) as its sd; NaN when there is none.
     ``log10_ek_ep_z_err`` is the seed part alone (sd/sqrt(k)) of log10 E_k/E_p at p_z."""
     out = []
-    for (mu, rate, n), g in rows.groupby(["mu", "rate", "n"]):
-        rec: dict[str, Any] = {"mu": mu, "rate": rate, "n": n, "seeds": len(g)}
+    for (mu, rate, n, label), g in with_defaults(rows).groupby(["mu", "rate", "n", "setting"]):
+        rec: dict[str, Any] = {"mu": mu, "rate": rate, "n": n, "setting": label,
+                               "seeds": len(g)}
         for c in columns:
             v = g[c].astype(float).dropna()
             e = g.loc[v.index, f"{c}_err"].astype(float).fillna(0.0)
@@ -571,13 +669,17 @@ def extrapolate_ek_ep(load_rate: "Any", log10_value: "Any", log10_err: "Any",
 
 FIT_MAX_RATE = 1e-4
 """Rungs at or below this rate enter the extrapolation (1e-3 is a dense flow: shown, not fitted)."""
-TABLE_QUANTITIES = ("phi_J_unload", "phi_J_p0", "phi_J_energy", "C_J_p0", "C_J_p0_rule4",
-                    "C_J_at_phi", "phi_z")
+TABLE_QUANTITIES = ("phi_J_unload", "phi_J_p0", "phi_J_energy", "C_J_p0_unload",
+                    "C_J_p0_unload_rule4", "C_J_p0_unload_rule2", "C_J_p0", "C_J_at_phi",
+                    "phi_z")
+TABLE_C = "C_J_p0_unload"
+"""Table 12.2's C_J: z* on the unloading branch taken to p = 0 (C at the chapter's phi_J)."""
 
 
 def chapter_estimates(means: "Any", n: int = 1000) -> "Any":
     """The chapter-protocol estimate (at 1e-7) of each Table 12.2 quantity and mu."""
     rows = []
+    means = means[means["setting"] == "ladder"]
     for mu, g in means[(means["n"] == n) & (means["rate"] <= FIT_MAX_RATE)].groupby("mu"):
         rec: dict[str, Any] = {"mu": mu}
         for c in TABLE_QUANTITIES:
@@ -596,7 +698,7 @@ def chapter_estimates(means: "Any", n: int = 1000) -> "Any":
 PANELS = (("phi_J_p0", r"$\phi_J$ ($p \to 0$, loading)"),
           ("phi_J_unload", r"$\phi_J$ ($p \to 0$, unloading)"),
           ("phi_J_energy", r"$\phi_J$ ($E_k/E_p < 10^{-5}$)"),
-          ("C_J_p0", r"$C_J$ ($z^* \to p = 0$)"), ("phi_z", r"$\phi_z$"),
+          ("C_J_p0_unload", r"$C_J$ ($z^* \to p = 0$, unloading)"), ("phi_z", r"$\phi_z$"),
           ("log10_ek_ep_z", r"$\log_{10} E_k/E_p$ at $p_z$"))
 
 
@@ -608,7 +710,7 @@ def figure(means: "Any", est: "Any", path: Path) -> Path:
     fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), constrained_layout=True)
     colours = dict(zip(MUS, ("C0", "C1", "C2", "C3")))
     for ax, (col, label) in zip(axes.flat, PANELS):
-        for (mu, n), g in means.groupby(["mu", "n"]):
+        for (mu, n), g in means[means["setting"] == "ladder"].groupby(["mu", "n"]):
             if col not in g or g[col].isna().all():
                 continue
             x = g["load_rate"] if col == "log10_ek_ep_z" else g["rate"]
@@ -642,36 +744,48 @@ TOL_PHI, TOL_C = 0.005, 0.1
 
 
 def headline(rows: "Any", means: "Any", est: "Any", n: int = 1000) -> dict[str, Any]:
-    """The cheapest ladder rate whose seed means of phi_J (the table's estimator), C_J and
-    phi_z lie within TOL_PHI / TOL_C of the chapter-protocol estimate for every mu, and the
-    CPU time of its Table 12.2 (all mu, every seed: loading plus unloading)."""
+    """The accuracy front at size ``n``: for every protocol (setting and rate), the worst
+    distance over mu of its seed means of phi_J (the table's estimator), C_J (TABLE_C) and
+    phi_z from the chapter-protocol estimate, with that distance's error (the seed mean's and
+    the estimate's, in quadrature), whether every distance is within TOL_PHI / TOL_C, and the
+    CPU time of its Table 12.2 (every mu and seed: loading plus unloading). ``best`` is the
+    cheapest protocol within the tolerances."""
     phi_key = "phi_J_unload" if est["phi_J_unload"].notna().all() else "phi_J_p0"
     verdicts = []
-    for rate, g in means[means["n"] == n].groupby("rate"):
-        ok, worst = True, {}
+    rows = with_defaults(rows)
+    for (label, rate), g in means[means["n"] == n].groupby(["setting", "rate"]):
+        ok, worst, sigma = True, {}, {}
         for _, e in est.iterrows():
             m = g[g["mu"] == e["mu"]]
-            if m.empty:
-                ok = False
-                continue
-            m = m.iloc[0]
-            for key, tol in ((phi_key, TOL_PHI), ("C_J_at_phi", TOL_C), ("phi_z", TOL_PHI)):
-                d = abs(float(m[key]) - float(e[key])) if np.isfinite(m[key]) and \
-                    e[key] is not None and np.isfinite(e[key]) else np.inf
-                worst[key] = max(worst.get(key, 0.0), d)
+            for key, tol in ((phi_key, TOL_PHI), (TABLE_C, TOL_C), ("phi_z", TOL_PHI)):
+                have = (not m.empty and np.isfinite(m.iloc[0][key]) and e[key] is not None
+                        and np.isfinite(e[key]))
+                d = abs(float(m.iloc[0][key]) - float(e[key])) if have else np.inf
+                if d >= worst.get(key, -1.0):
+                    worst[key] = d
+                    sigma[key] = float(np.hypot(m.iloc[0][f"{key}_err"], e[f"{key}_err"])
+                                       ) if have else np.nan
                 ok &= d <= tol
-        sel = rows[(rows["rate"] == rate) & (rows["n"] == n)]
+        sel = rows[(rows["rate"] == rate) & (rows["n"] == n) & (rows["setting"] == label)]
         unload_cpu = (float(sel["unload_cpu_seconds"].fillna(0).sum())
                       if "unload_cpu_seconds" in sel else 0.0)
         cpu = float(sel["cpu_seconds"].sum()) + unload_cpu
         complete = len(sel) >= len(MUS) * len(SEEDS)
-        verdicts.append({"rate": rate, "within": bool(ok), "complete": complete,
-                         "cpu_hours": cpu / 3600, **{f"max_err_{k}": v for k, v in worst.items()}})
-    good = [v for v in verdicts if v["within"]]
-    best = max(good, key=lambda v: v["rate"]) if good else None
+        verdicts.append({"setting": label, "rate": rate, "within": bool(ok),
+                         "complete": complete, "runs": len(sel), "cpu_hours": cpu / 3600,
+                         **{f"max_err_{k}": v for k, v in worst.items()},
+                         **{f"sigma_{k}": v for k, v in sigma.items()}})
+    good = [v for v in verdicts if v["within"] and v["complete"]]
+    best = min(good, key=lambda v: v["cpu_hours"]) if good else None
     own = {key: float(np.nanmax(est[f"{key}_err"].astype(float))) if len(est) else np.nan
-           for key in (phi_key, "C_J_at_phi", "phi_z")}
-    return {"phi_key": phi_key, "rates": verdicts, "best": best, "estimate_errors": own}
+           for key in (phi_key, TABLE_C, "phi_z")}
+    return {"phi_key": phi_key, "rates": sorted(verdicts, key=lambda v: v["cpu_hours"]),
+            "best": best, "estimate_errors": own}
+
+
+def other_rule(mu: float) -> str:
+    """The C_J unload column of the rattler rule the scene does not use (2 if mu = 0, else 4)."""
+    return f"{TABLE_C}_rule2" if mu == 0 else f"{TABLE_C}_rule4"
 
 
 def _fmt(v: Any, e: Any, digits: int) -> str:
@@ -727,22 +841,29 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
              "Estimators (mean over seeds; error = sqrt(sd^2/k + mean(err_i^2)/k), one seed "
              "takes the seed spread of the other rates): phi_J unload / loading = p -> 0 fit "
              "(median over pressure windows, bootstrap + window spread); phi_J energy = first "
-             "E_k/E_p < 1e-5 on loading (the chapter's criterion); C_J = z* (iterated removal "
-             "of particles with fewer than 4 contacts if mu = 0, else 2) at phi_J unload; "
-             "C_J rule 4 = the same rule with 4 contacts for every mu. '–': the estimator "
-             "failed on every seed (its reason is in the CSV).", "",
-             "| μ | rate | N | seeds | φ_J unload | φ_J loading (p→0) | φ_J energy | C_J at φ_J "
-             "| C_J p→0 | φ_z | E_k/E_p at p_z | CPU s/run |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "E_k/E_p < 1e-5 on loading (the chapter's criterion); C_J unload = z* on the "
+             "unloading branch taken to p = 0 (z* = C_J + B p^beta, beta = 1/2 unless BIC "
+             "prefers it free, median over pressure windows) under the scene's rattler rule "
+             "(iterated removal of particles with fewer than 4 contacts if mu = 0, else 2), and "
+             "under the other rule (2 if mu = 0, else 4); C_J at φ_J = z* of the loading at "
+             "the loading's own φ_J. '–': the estimator failed on every seed (its reason is in "
+             "the CSV). C_J columns use only rows made by the current estimator code (column "
+             "`estimators` of the CSV; see `convergence.CHANGED`).", "",
+             "| μ | rate | N | seeds | φ_J unload | φ_J loading (p→0) | φ_J energy | C_J unload "
+             "| C_J unload, other rule | C_J at φ_J | φ_z | E_k/E_p at p_z | CPU s/run |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for _, r in means.sort_values(["mu", "n", "rate"], ascending=[True, True, False]).iterrows():
         ek = 10 ** r["log10_ek_ep_z"] if np.isfinite(r.get("log10_ek_ep_z", np.nan)) else None
+        other = other_rule(r["mu"])
         lines.append(
             f"| {r['mu']:g} | {r['rate']:g} | {int(r['n'])} | {int(r['seeds'])} | "
             f"{_fmt(r['phi_J_unload'], r['phi_J_unload_err'], 4)} | "
             f"{_fmt(r['phi_J_p0'], r['phi_J_p0_err'], 4)} | "
             f"{_fmt(r['phi_J_energy'], r['phi_J_energy_err'], 4)} | "
+            f"{_fmt(r[TABLE_C], r[f'{TABLE_C}_err'], 2)} | "
+            f"{_fmt(r[other], r[f'{other}_err'], 2)} | "
             f"{_fmt(r['C_J_at_phi'], r['C_J_at_phi_err'], 2)} | "
-            f"{_fmt(r['C_J_p0'], r['C_J_p0_err'], 2)} | {_fmt(r['phi_z'], r['phi_z_err'], 4)} | "
+            f"{_fmt(r['phi_z'], r['phi_z_err'], 4)} | "
             f"{'–' if ek is None else f'{ek:.2g}'} | {r['cpu_seconds']:.0f} |")
     lines += ["", f"![rate ladder]({figure_path})", "",
               "**Chapter-protocol estimates** (rate 1e-7, N = 1000): each quantity fitted as "
@@ -750,36 +871,52 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
               f"rungs at or below {FIT_MAX_RATE:g}), evaluated at 1e-7; error = fit error "
               "(scaled by chi^2/dof when above 1) and half the spread between the two forms. "
               "E_k/E_p at p_z: log10 fitted linearly in log10(load rate), slope beta measured.",
-              "", "| μ | φ_J unload | φ_J loading | φ_J energy | C_J at φ_J | C_J rule 4 | φ_z "
-              "| E_k/E_p at p_z | β | rates fitted (φ_J unload) |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+              "", "| μ | φ_J unload | φ_J loading | φ_J energy | C_J unload | C_J unload, "
+              "other rule | C_J at φ_J | φ_z | E_k/E_p at p_z | β | rates fitted (φ_J unload, "
+              "C_J unload) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for _, e in est.iterrows():
         ek, dex = e["ek_ep_z"], e["ek_ep_z_err_log10"]
         eks = "–" if ek is None or not np.isfinite(ek) else f"{ek:.2g} (±{dex:.2f} dex)"
+        other = other_rule(e["mu"])
         lines.append(
             f"| {e['mu']:g} | {_fmt(e['phi_J_unload'], e['phi_J_unload_err'], 4)} | "
             f"{_fmt(e['phi_J_p0'], e['phi_J_p0_err'], 4)} | "
             f"{_fmt(e['phi_J_energy'], e['phi_J_energy_err'], 4)} | "
+            f"{_fmt(e[TABLE_C], e[f'{TABLE_C}_err'], 2)} | "
+            f"{_fmt(e[other], e[f'{other}_err'], 2)} | "
             f"{_fmt(e['C_J_at_phi'], e['C_J_at_phi_err'], 2)} | "
-            f"{_fmt(e['C_J_p0_rule4'], e['C_J_p0_rule4_err'], 2)} | "
             f"{_fmt(e['phi_z'], e['phi_z_err'], 4)} | "
             f"{eks} | "
-            f"{_fmt(e['ek_ep_beta'], e['ek_ep_beta_err'], 2)} | {int(e['phi_J_unload_rates'])} |")
+            f"{_fmt(e['ek_ep_beta'], e['ek_ep_beta_err'], 2)} | {int(e['phi_J_unload_rates'])}, "
+            f"{int(e[f'{TABLE_C}_rates'])} |")
     h = headline(rows, means, est)
     own = h["estimate_errors"]
-    lines += ["", f"Headline (tolerances {TOL_PHI:g} in φ, {TOL_C:g} in C, against the "
-              f"estimates above; φ_J = {h['phi_key']}, C_J = C_J_at_phi): the estimates' own "
-              f"largest errors are {own[h['phi_key']]:.3g} (φ_J), {own['C_J_at_phi']:.3g} "
-              f"(C_J) and {own['phi_z']:.3g} (φ_z); a tolerance below them cannot be "
-              "certified yet.", ""]
+    lines += ["", f"Tolerances {TOL_PHI:g} in φ and {TOL_C:g} in C against the estimates "
+              f"above (φ_J = {h['phi_key']}, C_J = {TABLE_C}); the estimates' own largest "
+              f"errors are {own[h['phi_key']]:.3g} (φ_J), {own[TABLE_C]:.3g} (C_J) and "
+              f"{own['phi_z']:.3g} (φ_z): a distance smaller than them is not resolved.", ""]
+    lines += ["**Accuracy front** (N = 1000): every protocol measured, cheapest first; the "
+              "worst distance over μ of its seed means from the chapter-protocol estimates, ± "
+              "that distance's error (the seed mean's and the estimate's in quadrature); CPU "
+              "time of its Table 12.2 (4 μ × 3 seeds, loading plus unloading; 'runs' says how "
+              "many of the 12 it has).", "",
+              "| protocol | runs | Table 12.2 CPU-h | worst Δφ_J | worst ΔC_J | worst Δφ_z | "
+              f"within {TOL_PHI:g} / {TOL_C:g} |", "|---|---|---|---|---|---|---|"]
     for v in h["rates"]:
-        lines.append(f"- rate {v['rate']:g}: " + ("within" if v["within"] else "not within")
-                     + f" {TOL_PHI:g} in φ and {TOL_C:g} in C of the estimates for every μ "
-                     f"(worst: φ_J {v.get('max_err_' + h['phi_key'], float('nan')):.3g}, "
-                     f"C_J {v.get('max_err_C_J_at_phi', float('nan')):.3g}, "
-                     f"φ_z {v.get('max_err_phi_z', float('nan')):.3g}); Table 12.2 at N = 1000 "
-                     f"{'' if v['complete'] else '(incomplete) '}costs {v['cpu_hours']:.2f} "
-                     "CPU-h")
+        cells = []
+        for key in (h["phi_key"], TABLE_C, "phi_z"):
+            d, sg = v.get(f"max_err_{key}", np.inf), v.get(f"sigma_{key}", np.nan)
+            cells.append("–" if not np.isfinite(d) else _fmt(d, sg, 2 if key == TABLE_C
+                                                             else 4))
+        name = f"ladder, rate {v['rate']:g}" if v["setting"] == "ladder" else v["setting"]
+        lines.append(f"| {name} | {v['runs']} | {v['cpu_hours']:.2f} | " + " | ".join(cells)
+                     + f" | {'yes' if v['within'] else 'no'} |")
+    b = h["best"]
+    lines += ["", "Headline: " + ("no complete protocol is within the tolerances of every "
+                                  "estimate yet." if b is None else
+                                  f"the cheapest protocol within the tolerances is "
+                                  f"{b['setting']} at rate {b['rate']:g}: Table 12.2 at "
+                                  f"N = 1000 in {b['cpu_hours']:.2f} CPU-h.")]
     if imax is not None and len(imax):
         lines += ["", "Unloading rate: the same p_z packings (loaded at 1e-4, seed 1) decompressed "
                   "with the inertial number bounded at different I_max:", "",

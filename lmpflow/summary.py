@@ -89,6 +89,10 @@ def estimators(load: pd.DataFrame, unload: pd.DataFrame | None, *,
         out["phi_J_unload_cross"] = jamming.unloading_crossing(uphi, up)
         out["C_J_p0_unload"] = jamming.coordination_at_jamming(
             up, unload["z_star"].to_numpy(), name="C_J_p0_unload")
+        for key, col in RULE_COLUMNS.items():
+            if col in unload and np.isfinite(unload[col]).any():
+                out[f"C_J_p0_unload_{key}"] = jamming.coordination_at_jamming(
+                    up, unload[col].to_numpy(), name=f"C_J_p0_unload_{key}")
     out["C_J_p0"] = jamming.coordination_at_jamming(p, load["z_star"].to_numpy())
     for key, col in RULE_COLUMNS.items():
         if col in load and np.isfinite(load[col]).any():

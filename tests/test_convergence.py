@@ -141,3 +141,27 @@ def test_rungs_can_be_selected_and_partly_planned(tmp_path):
     phases = dict(cv.plans(tmp_path, tmp_path / "store", known))
     assert set(phases) == set(cv.PHASES)
     assert len(phases["mid"].leaves) == len(phases["slow"].leaves) == len(cv.MUS)
+
+
+def test_front_settings_and_their_unloadings():
+    """The ladder unloads its rungs at or below 1e-4 (chapter's dt) at UNLOAD_MAX_INERTIAL;
+    the accuracy front unloads the 1e-3 rungs at N = 1000 and the dt x 2 rungs at
+    FRONT_UNLOAD_IMAX; each (rung, unloading) is its own row, keyed by its setting."""
+    ladder, fast, big = cv.Rung(0.1, 1e-4, 1), cv.Rung(0.1, 1e-3, 1), cv.Rung(0.1, 1e-3, 1, 4096)
+    dt2 = cv.Rung(0.1, 1e-4, 1, dt_factor=2.0)
+    assert cv.unloads_of(ladder) == (cv.UNLOAD_MAX_INERTIAL,)
+    assert cv.unloads_of(fast) == (cv.FRONT_UNLOAD_IMAX,) and cv.unloads_of(big) == ()
+    assert cv.unloads_of(dt2) == (cv.FRONT_UNLOAD_IMAX,)
+    assert cv.setting(ladder, cv.UNLOAD_MAX_INERTIAL) == cv.setting(fast, None) == "ladder"
+    assert cv.setting(dt2, 1e-3) == "rate 0.0001, dt x2, unload I_v <= 0.001"
+    assert dt2.overrides()["integration.dt"] == pytest.approx(2 * cv.DT)
+    assert "integration.dt" not in ladder.overrides()  # recorded rungs keep their hashes
+    assert (ladder.sample_every, dt2.sample_every) == (50, 30)  # the same strain per sample
+    old = _recorded([fast, ladder]).assign(unload_cpu_seconds=[np.nan, 100.0])
+    d = cv.with_defaults(old)
+    assert list(d["setting"]) == ["ladder", "ladder"] and list(d["dt_factor"]) == [1.0, 1.0]
+    assert np.isnan(d["unload_imax"].iloc[0]) and d["unload_imax"].iloc[1] == 3e-4
+    front = _recorded([fast]).assign(setting=cv.setting(fast, 1e-3))
+    assert len(cv.merge_rows(old, front)) == 3  # same rung, another protocol: a new row
+    assert cv.recorded(old) == {cv.rung_key(fast), cv.rung_key(ladder)}
+    assert cv.rung_key(dt2) not in cv.recorded(old)
