@@ -429,7 +429,8 @@ def bench_accuracy(out: Path, append: Path | None, seeds: str, figure: Path) -> 
 @_append
 @click.option("--phase", "phases", multiple=True,
               type=click.Choice(["fast", "mid", "slow", "finite", "front", "unload"]),
-              help="run these phases (in order; repeatable); default: analyse only")
+              help="run these phases (in order; repeatable; 'unload' unloads the rungs of the "
+                   "phases named with it, or of all); default: analyse only")
 @click.option("--workers", type=int, default=None, help="parallel runs (default: cores)")
 @click.option("--csv-dir", type=click.Path(path_type=Path),
               default=Path("benchmarks/convergence"), show_default=True)
@@ -454,8 +455,10 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
     recorded = csv_dir / "ladder.csv"
     known = pd.read_csv(recorded) if recorded.exists() else None
     for phase in phases:
-        if phase == "unload":
-            convergence.run_unloads(out, convergence.unloadable(out, store, known), workers or 2)
+        if phase == "unload":  # the rungs of the phases named with it (all if none)
+            named = tuple(p for p in phases if p != "unload") or None
+            convergence.run_unloads(out, convergence.unloadable(
+                out, store, known, named, mus or None, seeds or None), workers or 2)
             continue
         sw = convergence.plan(phase, out / phase, store, workers, known, skip_known=not rerun,
                               mus=mus or None, seeds=seeds or None)

@@ -277,10 +277,14 @@ def setting(rung: Rung, imax: float | None) -> str:
     return f"rate {rung.rate:g}{dt}, unload I_v <= {imax:g}"
 
 
-def unloadable(out: Path, store: Path | None = None, known: "Any" = None
-               ) -> list[tuple[Path, float]]:
-    """(branch folder, I_max) of every unloading the planned rungs get (:func:`unloads_of`)."""
-    return [(f, imax) for _, sw in plans(out, store, known) for r in _phase_rungs_of(sw)
+def unloadable(out: Path, store: Path | None = None, known: "Any" = None,
+               phases: tuple[str, ...] | None = None, mus: tuple[float, ...] | None = None,
+               seeds: tuple[int, ...] | None = None) -> list[tuple[Path, float]]:
+    """(branch folder, I_max) of every unloading the planned rungs get (:func:`unloads_of`),
+    of ``phases``, ``mus`` and ``seeds`` only if given."""
+    return [(f, imax) for ph, sw in plans(out, store, known) if phases is None or ph in phases
+            for r in _phase_rungs_of(sw)
+            if (mus is None or r.mu in mus) and (seeds is None or r.seed in seeds)
             for f in [_leaf_folder(sw, r)] for imax in unloads_of(r)]
 
 
