@@ -402,25 +402,38 @@ def bench_stability(out: Path, append: Path | None) -> None:
 @bench.command("accuracy")
 @_bench_out
 @_append
-@click.option("--seeds", default="1,2,3", show_default=True)
+@click.option("--csv-dir", type=click.Path(path_type=Path),
+              default=Path("benchmarks/convergence"), show_default=True,
+              help="the rate ladder's records (lmpflow bench convergence)")
 @click.option("--figure", type=click.Path(path_type=Path),
               default=Path("benchmarks/accuracy_pareto.png"), show_default=True)
-def bench_accuracy(out: Path, append: Path | None, seeds: str, figure: Path) -> None:
-    """Run time against error of protocol settings; presets (see lmpflow/accuracy.py)."""
-    from . import accuracy, speed, sweep
+@click.option("--write-presets", is_flag=True,
+              help="rewrite inputs/presets/*.toml with the protocols picked from the front")
+def bench_accuracy(out: Path, append: Path | None, csv_dir: Path, figure: Path,
+                   write_presets: bool) -> None:
+    """Run time against error of protocols, against the chapter-protocol estimates; the
+    presets picked from that front (see lmpflow/accuracy.py)."""
+    import pandas as pd
 
-    try:
-        seed_list = tuple(int(x) for x in seeds.split(","))
-    except ValueError:
-        click.echo(f"lmpflow: --seeds = {seeds!r}: expected integers like 1,2,3", err=True)
-        sys.exit(2)
-    df = accuracy.run(out / "accuracy", seed_list)
-    df.to_csv(out / "accuracy" / "accuracy.csv", index=False)
-    figure.parent.mkdir(parents=True, exist_ok=True)
-    accuracy.pareto_plot(df, figure)
-    chapter = sweep.estimate_steps(config.load("chapter").to_dict())
-    rate = speed.measured(out / "speed", 4096)
-    _emit(accuracy.markdown(df, accuracy.pick_presets(df), chapter, rate), append)
+    from . import accuracy, speed
+
+    path = csv_dir / "ladder.csv"
+    if not path.exists():
+        click.echo(f"lmpflow: {path}: no rate-ladder records; run `lmpflow bench convergence "
+                   "--phase fast` first", err=True)
+        sys.exit(1)
+    protocols, est = accuracy.front(pd.read_csv(path))
+    phi_key = "phi_J_unload" if est["phi_J_unload"].notna().all() else "phi_J_p0"
+    fig = accuracy.pareto_plot(protocols, phi_key, figure)
+    picks = accuracy.pick_presets(protocols)
+    if write_presets:
+        from .presets import preset_dir
+
+        for name, v in picks.items():
+            if v is not None:
+                (preset_dir() / f"{name}.toml").write_text(accuracy.preset_toml(name, v))
+    _emit(accuracy.markdown(protocols, picks, str(fig), speed.measured(out / "speed", 4096)),
+          append)
 
 
 @bench.command("convergence")

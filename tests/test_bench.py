@@ -41,33 +41,48 @@ def test_damping_is_monotonic_below_the_explicit_limit_and_not_above(packed):
     assert stability.damping_trial(scene, restart, which="gamma_b", x=2.5)["verdict"] != "stable"
 
 
-def _frame(rows):
-    return pd.DataFrame(rows, columns=["setting", "atom_steps", "err_phi_J", "err_C_J",
-                                       "err_phi_z", "spread_phi_J", "spread_C_J"])
+def _protocol(setting, rate, cpu, d_phi, d_c, d_z, complete=True):
+    return {"setting": setting, "rate": rate, "cpu_hours": cpu, "complete": complete,
+            "max_err_phi_J_unload": d_phi, "max_err_C_J_p0_unload": d_c, "max_err_phi_z": d_z}
 
 
-def test_presets_are_the_cheapest_settings_inside_their_tolerances():
-    """fast: phi_z within 1e-3 (and a phi_J); balanced: also phi_J within 0.015; accurate:
-    phi_J within 0.01 and C_J within 0.1 (else the reference)."""
-    df = _frame([["reference", 100.0, 0.0, 0.0, 0.0, 0.002, 0.03],
-                 ["a", 10.0, 0.006, 0.05, 0.0005, 0, 0],
-                 ["b", 3.0, 0.02, 0.3, 0.0008, 0, 0],
-                 ["c", 1.0, math.inf, math.inf, 0.0003, 0, 0],
-                 ["d", 30.0, 0.001, 0.02, 0.0001, 0, 0],
-                 ["e", 5.0, 0.012, 0.2, 0.0009, 0, 0]])
-    assert accuracy.pick_presets(df) == {"fast": "b", "balanced": "e", "accurate": "a"}
-    assert accuracy.pick_presets(df[df["setting"] != "a"].iloc[:-1])["accurate"] == "d"
-    assert accuracy.pick_presets(df[~df["setting"].isin(["a", "d"])])["accurate"] == "reference"
-    front = accuracy.pareto(df[np.isfinite(df["err_phi_J"])])
-    assert list(front.sort_values("atom_steps")["setting"]) == ["b", "e", "a", "d", "reference"]
+def test_presets_are_the_cheapest_protocols_inside_their_tolerances():
+    """accurate: 0.005 in phi and 0.1 in C; balanced: 0.01 / 0.3; fast: 0.02 in phi; an
+    incomplete protocol is never picked; with none inside, the closest in phi."""
+    ps = [_protocol("ladder", 1e-5, 1.2, 0.001, 0.05, 0.001),
+          _protocol("ladder", 1e-4, 0.7, 0.006, 0.2, 0.004),
+          _protocol("rate 0.001, unload I_v <= 0.001", 1e-3, 0.1, 0.015, 0.8, 0.008),
+          _protocol("ladder", 1e-6, 0.05, 0.0, 0.0, 0.0, complete=False)]
+    picks = accuracy.pick_presets(ps)
+    assert [(picks[k]["rate"], picks[k]["inside"]) for k in ("accurate", "balanced", "fast")] \
+        == [(1e-5, True), (1e-4, True), (1e-3, True)]
+    none_inside = accuracy.pick_presets(ps[1:])
+    assert none_inside["accurate"]["rate"] == 1e-4 and not none_inside["accurate"]["inside"]
+    assert accuracy.pick_presets(ps[3:]) == {"accurate": None, "balanced": None, "fast": None}
 
 
-def test_accuracy_spec_pairs_every_setting_with_every_seed():
-    spec = accuracy.spec(accuracy.SETTINGS[:2], (1, 2))
-    lengths = {len(v) for v in spec["axes"].values()}
-    assert lengths == {6} and spec["mode"] == "zip"
-    params = {k: v[0] for k, v in spec["axes"].items()}
-    assert accuracy._label(params, accuracy.SETTINGS[:2]) == "reference"
+def test_a_preset_runs_its_protocol():
+    assert accuracy.parse_setting("ladder", 1e-4) == (1.0, 3e-4)
+    assert accuracy.parse_setting("rate 0.0001, dt x2, unload I_v <= 0.001", 1e-4) == (2.0, 1e-3)
+    p = accuracy.preset_of({"setting": "rate 0.001, unload I_v <= 0.001", "rate": 1e-3})
+    assert p["dt_factor"] == 1.0 and p["stages"]["unload"] == {"max_inertial": 1e-3}
+    assert p["rates"]["load"] == p["rates"]["approach"] == 1e-3
+    slow = accuracy.preset_of({"setting": "ladder", "rate": 1e-5})
+    assert slow["rates"]["approach"] == 1e-4 and slow["rates"]["load"] == 1e-5
+
+
+def test_shipped_presets_are_the_ones_picked_from_the_recorded_front():
+    """inputs/presets/*.toml are what preset_of gives for pick_presets of the committed rate
+    ladder (benchmarks/convergence/ladder.csv): re-picked whenever the front changes."""
+    import tomllib
+    from pathlib import Path
+
+    csv = Path(__file__).resolve().parents[1] / "benchmarks" / "convergence" / "ladder.csv"
+    protocols, _ = accuracy.front(pd.read_csv(csv))
+    for name, v in accuracy.pick_presets(protocols).items():
+        assert v is not None, name
+        shipped = tomllib.loads((presets.preset_dir() / f"{name}.toml").read_text())
+        assert shipped == accuracy.preset_of(v), name
 
 
 def test_presets_set_the_time_step_and_the_rates_of_the_stages_a_config_has():
