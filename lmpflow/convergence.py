@@ -37,6 +37,7 @@ import pandas as pd
 
 from . import __version__, jamming, sweep
 from .config import ConfigError
+from .physics import CHAPTER_DT as DT
 from .store import read_series
 from .summary import summarize
 
@@ -45,7 +46,6 @@ SEEDS = (1, 2, 3)
 APPROACH_MARGIN = 0.015
 ONSET_P = 1e-4
 SCOUT_RATE = 1e-4
-DT = 0.0037
 PHASES = ("fast", "mid", "slow", "finite", "front")
 
 

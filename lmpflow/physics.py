@@ -8,6 +8,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+#: The chapter's time step (Table 12.1): t_c of the smallest pair / 61.6.
+CHAPTER_DT = 0.0037
+
 #: Effective inverse-mass factor of the tangential contact mode for two solid spheres:
 #: 1/m_i + 1/m_j + R_i^2/I_i + R_j^2/I_j = 3.5/m_r, so omega_t/omega_n = sqrt(3.5 k_t/k_n).
 TANGENTIAL_MODE_FACTOR = 3.5

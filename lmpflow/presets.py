@@ -16,8 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .config import ConfigError
-
-CHAPTER_DT = 0.0037
+from .physics import CHAPTER_DT
 
 
 def preset_dir() -> Path:
