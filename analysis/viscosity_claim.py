@@ -110,7 +110,7 @@ def figure(events: pd.DataFrame, table: pd.DataFrame, path: Path) -> Path:
     t = table[table["reading"] == "scaled"].sort_values("gamma_n")
     ax.plot(t["gamma_n"], t["contact_rate"], "k--", lw=1, label="gamma_n/m_r (one contact)")
     ax.set(xscale="log", yscale="log", xlabel="gamma_n", ylabel="decay rate lambda_t of E_k/E_p",
-           title="Figure 12.5's claim: decay after events against gamma_n (mu = 0.1)")
+           title="Decay after events against gamma_n (mu = 0.1, N = 500)")
     ax.legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
