@@ -366,6 +366,20 @@ def sweep(spec: str, out: Path | None, store: Path | None, dry_run: bool, worker
         sys.exit(1)
 
 
+@main.command()
+@click.argument("sweep_dir", type=click.Path(path_type=Path))
+def status(sweep_dir: Path) -> None:
+    """Done / running / failed / pending per job of a sweep, with progress, ETA and reasons
+    (from the sweep's own records: works while it runs elsewhere)."""
+    from . import status as st
+
+    try:
+        click.echo(st.report(sweep_dir))
+    except config.ConfigError as err:
+        click.echo(f"lmpflow: {err}", err=True)
+        sys.exit(2)
+
+
 @main.group()
 def bench() -> None:
     """Benchmarks for BENCHMARKS.md: stability map, run time against error, speed."""

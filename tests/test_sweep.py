@@ -14,6 +14,7 @@ import pytest
 from click.testing import CliRunner
 
 from lmpflow import cli, config, runner, store
+from lmpflow import status as sweep_status
 from lmpflow import sweep as sw
 from lmpflow.analyse import analyse_run
 
@@ -168,6 +169,12 @@ def test_a_killed_run_fails_alone_and_resumes_on_the_next_invocation(tmp_path):
     assert sum(s == "done" for s in status.values()) == 2
     saved = json.loads((tmp_path / "s" / "sweep.json").read_text())
     assert saved["jobs"][slow.id]["status"] == "failed"
+    table, _ = sweep_status.jobs(tmp_path / "s")  # what `lmpflow status` reads
+    row = table.set_index("id").loc[slow.id]
+    assert row["status"] == "failed" and "-9" in row["reason"] and 0 <= row["progress"] < 1
+    assert sorted(table["status"]) == ["done", "done", "failed"]
+    text = sweep_status.report(tmp_path / "s")
+    assert "done 2, running 0, failed 1" in text and "-9" in text
     again = sw.expand(spec, tmp_path / "s")
     assert again.jobs[slow.id].status == "resume"
     assert sum(j.status == "cached" for j in again.jobs.values()) == 2
@@ -177,6 +184,7 @@ def test_a_killed_run_fails_alone_and_resumes_on_the_next_invocation(tmp_path):
     window = series[series["stage"] == 1]  # restart, window, unload
     assert window["p"].iloc[-1] >= 2.6e-3 and series["p"].iloc[-1] <= 1e-7
     assert np.all(np.diff(series["step"]) > 0)  # resumed: no repeated or lost samples
+    assert "done 3, running 0, failed 0" in sweep_status.report(tmp_path / "s")
 
 
 def test_dask_local_cluster_runs_a_sweep(tmp_path):
@@ -213,3 +221,11 @@ def test_out_must_name_a_folder():
     for cmd in (["run", "default", "--out", ""], ["sweep", "tiny", "--out", "", "--dry-run"]):
         res = CliRunner().invoke(main, cmd)
         assert res.exit_code == 2 and "a run folder must be named" in res.output
+
+
+def test_status_of_a_folder_that_is_not_a_sweep(tmp_path):
+    res = CliRunner().invoke(cli.main, ["status", str(tmp_path)])
+    assert res.exit_code == 2 and "no sweep.json" in res.output
+    (tmp_path / "sweep.json").write_text('{"jobs": ')  # mid-write or corrupt
+    res = CliRunner().invoke(cli.main, ["status", str(tmp_path)])
+    assert res.exit_code == 2 and "not readable as JSON" in res.output
