@@ -93,12 +93,10 @@ def trends(events: pd.DataFrame) -> pd.DataFrame:
 
 
 def figure(events: pd.DataFrame, table: pd.DataFrame, path: Path) -> Path:
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4.2))
+    fig = Figure(figsize=(6, 4.2))
+    ax = fig.subplots()
     for (r, colour, dx) in (("scaled", "tab:blue", 0.96), ("fixed", "tab:red", 1.04)):
         ev = events[events["reading"] == r]
         ax.scatter(ev["gamma_n"] * dx, ev["decay_rate_t"], s=10, alpha=0.35, color=colour)
@@ -115,7 +113,6 @@ def figure(events: pd.DataFrame, table: pd.DataFrame, path: Path) -> Path:
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 

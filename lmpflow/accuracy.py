@@ -110,9 +110,10 @@ def preset_toml(name: str, v: dict[str, Any]) -> str:
 def pareto_plot(protocols: list[dict[str, Any]], phi_key: str, path: str | Path) -> Path:
     """Table 12.2 CPU time against each protocol's worst distance from the estimates
     (phi_J, C_J, phi_z), error bars from the floor, the tolerances dashed."""
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), constrained_layout=True)
+    fig = Figure(figsize=(14, 4.2), constrained_layout=True)
+    axes = fig.subplots(1, 3)
     for ax, key, tol in zip(axes, (phi_key, cv.TABLE_C, "phi_z"),
                             (cv.TOL_PHI, cv.TOL_C, cv.TOL_PHI)):
         for v in protocols:
@@ -131,7 +132,6 @@ def pareto_plot(protocols: list[dict[str, Any]], phi_key: str, path: str | Path)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 

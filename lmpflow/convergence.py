@@ -709,9 +709,10 @@ PANELS = (("phi_J_p0", r"$\phi_J$ ($p \to 0$, loading)"),
 def figure(means: "Any", est: "Any", path: Path) -> Path:
     """Each estimator against the rate (log axis), error bars, one colour per mu; the
     chapter-protocol estimate at 1e-7 as an open marker; N = 4096 as squares."""
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
-    fig, axes = plt.subplots(2, 3, figsize=(14, 7.5), constrained_layout=True)
+    fig = Figure(figsize=(14, 7.5), constrained_layout=True)
+    axes = fig.subplots(2, 3)
     colours = dict(zip(MUS, ("C0", "C1", "C2", "C3")))
     for ax, (col, label) in zip(axes.flat, PANELS):
         for (mu, n), g in means[means["setting"] == "ladder"].groupby(["mu", "n"]):
@@ -739,7 +740,6 @@ def figure(means: "Any", est: "Any", path: Path) -> Path:
     axes.flat[0].legend(fontsize=7)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -781,8 +781,8 @@ def headline(rows: "Any", means: "Any", est: "Any", n: int = 1000) -> dict[str, 
                          **{f"sigma_{k}": v for k, v in sigma.items()}})
     good = [v for v in verdicts if v["within"] and v["complete"]]
     best = min(good, key=lambda v: v["cpu_hours"]) if good else None
-    own = {key: float(np.nanmax(est[f"{key}_err"].astype(float))) if len(est) else np.nan
-           for key in (phi_key, TABLE_C, "phi_z")}
+    errs = {key: est[f"{key}_err"].astype(float).dropna() for key in (phi_key, TABLE_C, "phi_z")}
+    own = {key: float(e.max()) if len(e) else np.nan for key, e in errs.items()}
     return {"phi_key": phi_key, "rates": sorted(verdicts, key=lambda v: v["cpu_hours"]),
             "best": best, "estimate_errors": own}
 

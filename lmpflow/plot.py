@@ -4,10 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+from matplotlib.figure import Figure
 
 from .store import read_attrs, read_series
 from .summary import default_p_z, loading_branch, stage_types, unloading_branch
@@ -23,7 +20,8 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
     unload = unloading_branch(df, types)
     window = df[(df["branch"] >= 1) & df["stage"].map(lambda i: types[int(i)] == "compress")]
     p_z = default_p_z(attrs)
-    fig, ax = plt.subplots(2, 2, figsize=(10, 7.5), constrained_layout=True)
+    fig = Figure(figsize=(10, 7.5), constrained_layout=True)
+    ax = fig.subplots(2, 2)
     a = ax[0, 0]
     a.plot(load["phi"], load["p"], ".-", ms=2, lw=0.8, color="C0", label="loading")
     if len(unload):
@@ -49,5 +47,4 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
     fig.suptitle(f"{attrs.get('lmpflow_version', '')} scene: {run_dir.name}")
     path = Path(out) if out else run_dir / "overview.png"
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path

@@ -23,13 +23,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
 import matplotlib.ticker
 import numpy as np
 import pandas as pd
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 from .analyse import WINDOW_WIDTH, RunAnalysis, changed_positions, table
 from .jamming import scaled_pressure, strain
@@ -64,7 +62,7 @@ def _mu_colour(mus: list[float], mu: float) -> str:
     return MU_COLOURS[mus.index(mu) % len(MU_COLOURS)]
 
 
-def draw_ek_ep(ax: plt.Axes, a: RunAnalysis, colour: str, label: str,
+def draw_ek_ep(ax: Axes, a: RunAnalysis, colour: str, label: str,
                x: str = "p", annotate: bool = True) -> None:
     """E_k/E_p of the window against ``x`` with baseline, event peaks and undershoots."""
     w = a.window
@@ -84,7 +82,7 @@ def draw_ek_ep(ax: plt.Axes, a: RunAnalysis, colour: str, label: str,
                             a.transitions.baseline[lo:hi + 1], color=colour, alpha=0.25, lw=0)
 
 
-def _window_axes(ax: plt.Axes, p_z: float) -> None:
+def _window_axes(ax: Axes, p_z: float) -> None:
     ax.set(xlabel="$p$", ylabel="$E_k/E_p$", yscale="log")
     ax.set_xlim(p_z, p_z + WINDOW_WIDTH)
 
@@ -97,7 +95,8 @@ def figure_12_1(analyses: Sequence[RunAnalysis], path: Path) -> Path:
     """Figure 12.1 (a-d) from the loading branches (see module doc)."""
     mus = _mus(analyses)
     p_z = _p_z(analyses)
-    fig, ax = plt.subplots(2, 2, figsize=(10, 8), constrained_layout=True)
+    fig = Figure(figsize=(10, 8), constrained_layout=True)
+    ax = fig.subplots(2, 2)
     for a in analyses:
         c, lab = _mu_colour(mus, a.params["mu"]), rf"$\mu = {a.params['mu']:g}$"
         ld = a.loading
@@ -122,7 +121,6 @@ def figure_12_1(analyses: Sequence[RunAnalysis], path: Path) -> Path:
         if a_.get_legend_handles_labels()[0]:
             a_.legend(fontsize=8)
     fig.savefig(path, dpi=130)
-    plt.close(fig)
     return path
 
 
@@ -135,7 +133,7 @@ def figure_12_2(analyses: Sequence[RunAnalysis], path: Path) -> Path:
     """Figure 12.2 (a-d) from the windows and snapshots (see module doc)."""
     mus = _mus(analyses)
     p_z = _p_z(analyses)
-    fig = plt.figure(figsize=(11, 8.5), constrained_layout=True)
+    fig = Figure(figsize=(11, 8.5), constrained_layout=True)
     ax_a, ax_b = fig.add_subplot(2, 2, 1), fig.add_subplot(2, 2, 2)
     ax_c, ax_d = fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4, projection="3d")
     for a in analyses:
@@ -171,11 +169,10 @@ def figure_12_2(analyses: Sequence[RunAnalysis], path: Path) -> Path:
             _draw_changes(ax_d, a, ia, ib)
         ax_c.legend(fontsize=8, loc="upper left")
     fig.savefig(path, dpi=130)
-    plt.close(fig)
     return path
 
 
-def _draw_changes(ax: plt.Axes, a: RunAnalysis, ia: int, ib: int) -> None:
+def _draw_changes(ax: Axes, a: RunAnalysis, ia: int, ib: int) -> None:
     got = changed_positions(a.run_dir, ia, ib)
     if got is None:
         ax.text2D(0.5, 0.5, "run stored no positions", transform=ax.transAxes, ha="center")
@@ -202,8 +199,8 @@ def figure_parameter(analyses: Sequence[RunAnalysis], key: str, fmt: str, path: 
     if key == "strain_rate":
         values = values[::-1]  # the caption lists 1e-6 first
     rows = 2 if zoom else 1
-    fig, ax = plt.subplots(rows, len(mus), figsize=(4.6 * len(mus), 3.8 * rows),
-                           squeeze=False, constrained_layout=True)
+    fig = Figure(figsize=(4.6 * len(mus), 3.8 * rows), constrained_layout=True)
+    ax = fig.subplots(rows, len(mus), squeeze=False)
     letters = "abcdefghijkl"
     for col, mu in enumerate(mus):
         runs = sorted((a for a in analyses if a.params["mu"] == mu),
@@ -219,11 +216,10 @@ def figure_parameter(analyses: Sequence[RunAnalysis], key: str, fmt: str, path: 
         if zoom:
             _zoom(ax[1, col], runs)
     fig.savefig(path, dpi=130)
-    plt.close(fig)
     return path
 
 
-def _zoom(ax: plt.Axes, runs: list[RunAnalysis]) -> None:
+def _zoom(ax: Axes, runs: list[RunAnalysis]) -> None:
     """Zoom on the largest event of these runs: from its onset over a few decay lengths."""
     best = largest(pd.concat([a.events for a in runs], ignore_index=True))
     if best is None:
