@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test validate bench convergence clean
+.PHONY: install demo test validate bench convergence viscosity clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (or make PYTHON=python3)"; exit 1; }
@@ -33,10 +33,15 @@ bench: $(STAMP)
 	$(BIN)/lmpflow bench speed --append BENCHMARKS.md
 	$(BIN)/lmpflow bench accuracy --append BENCHMARKS.md
 	$(BIN)/lmpflow bench convergence --from-csv --append BENCHMARKS.md
+	$(BIN)/python analysis/viscosity_claim.py --from-csv --append BENCHMARKS.md
 
 # The rate ladder (hours of CPU; resumable): runs every phase, rewrites benchmarks/convergence/
 convergence: $(STAMP)
 	$(BIN)/lmpflow bench convergence --phase fast --phase mid --phase slow --phase finite --phase front --phase unload
+
+# Figure 12.5's viscosity claim in both readings (about 20 min of CPU; reuses finished runs)
+viscosity: $(STAMP)
+	$(BIN)/python analysis/viscosity_claim.py
 
 clean:
 	rm -rf $(VENV) runs build dist *.egg-info
