@@ -30,6 +30,11 @@ class ConfigError(ValueError):
     """A scene description that cannot run; the message names key, value and allowed range."""
 
 
+class DamagedFileError(ConfigError):
+    """A file lmpflow wrote that is missing, truncated or corrupted; the message names the file
+    and what is wrong with it (the CLI reports it like a bad input, on one line)."""
+
+
 STAGE_NAME = r"^[A-Za-z][A-Za-z0-9_]{0,47}$"
 StageName = Annotated[str, StringConstraints(pattern=STAGE_NAME)]
 """A stage name: it becomes part of LAMMPS variable names and of checkpoint file names, so
@@ -347,7 +352,17 @@ def restart_metadata(path: str) -> dict[str, Any]:
     meta = Path(path).with_suffix(".json")
     if not meta.exists():
         raise FileNotFoundError(f"no lmpflow metadata {meta.name} beside it")
-    return json.loads(meta.read_text())
+    try:
+        data = json.loads(meta.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise DamagedFileError(f"{meta}: unreadable restart metadata ({err})") from None
+    if not isinstance(data, dict) or not _is_number(data.get("phi")):
+        raise DamagedFileError(f"{meta}: not lmpflow restart metadata (no number phi)")
+    return data
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 # --------------------------------------------------------------------------------------------

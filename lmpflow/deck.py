@@ -16,6 +16,7 @@ from .config import (
     Checkpoint,
     Compress,
     ConfigError,
+    DamagedFileError,
     Decompress,
     Generate,
     Relax,
@@ -79,6 +80,8 @@ class Block:
     after: str = ""
     checkpoint: str | None = None
     """Relative path of a restart file this block writes."""
+    reads: str | None = None
+    """Path of the restart file this block reads (verified before LAMMPS reads it)."""
 
 
 @dataclass(frozen=True)
@@ -179,7 +182,11 @@ def render_deck(scene: Scene, resume: ResumePoint | None = None) -> Deck:
         v0 = vsolid / first.phi
     else:
         meta = restart_metadata(first.path or "")
-        vsolid, v0 = float(meta["vsolid"]), float(meta["v0"])
+        try:
+            vsolid, v0 = float(meta["vsolid"]), float(meta["v0"])
+        except (KeyError, TypeError, ValueError):
+            raise DamagedFileError(f"{first.path}: its metadata (.json beside it) lacks the "
+                                   "numbers vsolid and v0") from None
     ctx = model_context(scene, vsolid)
     blocks: list[Block] = []
     start = done0 = 0
@@ -187,7 +194,8 @@ def render_deck(scene: Scene, resume: ResumePoint | None = None) -> Deck:
         done0 = resume.steps_done
         start = resume.stage_index
         blocks.append(Block("resume", "restart",
-                            render("restart.lmp.j2", name="resume", path=resume.path, **ctx)))
+                            render("restart.lmp.j2", name="resume", path=resume.path, **ctx),
+                            reads=resume.path))
     for i, stage in enumerate(scene.stages[start:], start):
         done = resume.steps_done if (resume is not None and i == start) else 0
         blocks.append(_block(stage, ctx, done))
@@ -213,7 +221,8 @@ def _block(stage, ctx: dict, steps_done: int) -> Block:
         if stage.path:
             _same_engine(stage, ctx)
         path = checkpoint_path(stage.checkpoint) if stage.checkpoint else stage.path
-        return Block(name, "restart", render("restart.lmp.j2", name=name, path=path, **ctx))
+        return Block(name, "restart", render("restart.lmp.j2", name=name, path=path, **ctx),
+                     reads=path)
     if isinstance(stage, Checkpoint):
         path = checkpoint_path(name)
         return Block(name, "checkpoint", render("checkpoint.lmp.j2", name=name, path=path),

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import math
 import os
 import time
@@ -20,8 +21,8 @@ from typing import Any
 
 from tqdm import tqdm
 
-from . import __version__, generate, physics, session
-from .config import Generate, Scene, from_dict
+from . import __version__, generate, physics, runstate, session
+from .config import ConfigError, DamagedFileError, Generate, Scene, from_dict
 from .deck import (
     CHECKPOINT_DIR,
     Adaptive,
@@ -42,10 +43,11 @@ from .observe import (
     global_values,
     series_row,
 )
+from .runstate import STATE_FILE, Entry
 from .store import RunStore
 
-STATE_FILE = "state.json"
 H5_FILE = "observables.h5"
+logger = logging.getLogger("lmpflow.runner")
 
 _CAUSES = (
     ("Lost atoms", "particles moved too far in one step: time step too large for the contact "
@@ -84,12 +86,6 @@ def _inside(path: Path) -> Iterator[None]:
         os.chdir(old)
 
 
-def _write_json(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
-    os.replace(tmp, path)
-
-
 def likely_cause(message: str) -> str:
     low = message.lower()
     for key, cause in _CAUSES:
@@ -105,10 +101,18 @@ class _Driver:
         self.lmp, self.comm, self.me = lmp, comm, (0 if comm is None else comm.Get_rank())
         self.progress = progress and self.me == 0
         self.names = [s.name for s in scene.stages]
-        self.branch = int(state.get("branch", 0))
+        resumed: Entry | None = state.get("entry")
+        self.branch = resumed.branch if resumed else 0
         self.stage_index = deck.start_index
         self.stage_done0 = 0
         self.last_ckpt = self.last_snap = -(10**18)
+        if resumed is not None:  # the cadences continue as in the uninterrupted run
+            self.last_ckpt = resumed.step
+            if resumed.last_snap is not None:
+                self.last_snap = resumed.last_snap
+        self.entry = resumed
+        """The newest resume checkpoint (the fallback of the next one)."""
+        self.generation = int(state.get("generation", 0))
         self.steps_run = 0
 
     # -- small helpers -------------------------------------------------------------------
@@ -154,21 +158,48 @@ class _Driver:
         return row
 
     # -- checkpoints -----------------------------------------------------------------------
-    def checkpoint(self, rel: str, resume: ResumePoint | None) -> None:
-        """write_restart to ``rel`` (atomically); with ``resume``, also the state file."""
+    def write_restart(self, rel: str) -> str | None:
+        """``write_restart`` to ``rel`` via a temp name, fsynced; its sha256 (rank 0)."""
         tmp = rel + ".tmp"
         self.lmp.command(f'write_restart "{tmp}"')
         self.barrier()
+        if self.me != 0:
+            return None
+        runstate.fsync(tmp)
+        os.replace(tmp, rel)
+        return runstate.sha256(rel)
+
+    def stage_checkpoint(self, rel: str, stage: str) -> None:
+        """A checkpoint stage: restart file, sidecar (metadata, sha256), HDF5 record."""
+        sha = self.write_restart(rel)
         meta = self.meta()  # collective
         if self.me == 0:
-            os.replace(tmp, rel)
-            _write_json(Path(rel).with_suffix(".json"), meta)
-            if resume is not None:
-                self.store.flush()
-                _write_json(Path(STATE_FILE), {
-                    "config": self.scene.to_dict(), "stage_index": resume.stage_index,
-                    "steps_done": resume.steps_done, "step": meta["step"],
-                    "branch": self.branch, "status": "running"})
+            runstate.write_json(Path(rel).with_suffix(".json"), {**meta, "sha256": sha})
+            self.store.add_checkpoint(stage, meta)
+        self.barrier()
+
+    def resume_checkpoint(self, point: ResumePoint) -> None:
+        """The resume checkpoint, in the order of :mod:`lmpflow.runstate`: restart file and
+        sidecar under a new generation, HDF5 flush, then ``state.json`` (the commit)."""
+        gen = self.generation + 1
+        rel = runstate.generation_path(gen)
+        sha = self.write_restart(rel)
+        meta = self.meta()  # collective
+        if self.me == 0:
+            runstate.write_json(Path(rel).with_suffix(".json"), {**meta, "sha256": sha})
+            rows, snaps = self.store.counts()
+            entry = Entry(rel, sha, rows, snaps, point.stage_index, point.steps_done,
+                          int(meta["step"]), self.branch, gen, self.last_snap)
+            prev = self.entry if self.entry is not None and self.entry.sha256 else None
+            runstate.write_state(Path(STATE_FILE), {
+                "config": self.scene.to_dict(), "stage_index": point.stage_index,
+                "steps_done": point.steps_done, "step": entry.step, "branch": self.branch,
+                "status": "running", "generation": gen, "checkpoint": entry.to_dict(),
+                "previous": prev.to_dict() if prev else None})
+            runstate.link_last(Path("."), entry)
+            runstate.prune(Path("."), {entry.path} | ({prev.path} if prev else set()))
+            self.entry = entry
+        self.generation = gen
         self.barrier()
 
     def cadence_checkpoint(self, force: bool = False) -> bool:
@@ -180,8 +211,8 @@ class _Driver:
         every = self.scene.output.checkpoint_every
         s = self.step()
         if force or (every and s - self.last_ckpt >= every):
-            self.checkpoint(RESUME_FILE, ResumePoint(self.stage_index,
-                                                     self.stage_done0 + s - self.stage_s0))
+            self.resume_checkpoint(ResumePoint(self.stage_index,
+                                               self.stage_done0 + s - self.stage_s0))
             self.last_ckpt = s
             return True
         return False
@@ -195,13 +226,12 @@ class _Driver:
             self.stage_done0 = self.deck.steps_done if resumed else 0
             if block.kind == "restart" and block.stage != "resume":
                 self.branch += 1
+            if block.reads:  # LAMMPS can hang on a corrupted restart file
+                runstate.verify_restart(block.reads)
             self.lmp.commands_string(block.before)
             self.stage_s0 = self.step()
             if block.checkpoint:
-                self.checkpoint(block.checkpoint, None)
-                meta = self.meta()  # collective
-                if self.me == 0:
-                    self.store.add_checkpoint(block.stage, meta)
+                self.stage_checkpoint(block.checkpoint, block.stage)
             if block.run is not None:
                 self.run_block(block)
             if block.after.strip():
@@ -301,23 +331,27 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
     comm = session.comm()
     me = 0 if comm is None else comm.Get_rank()
     state: dict[str, Any] = {}
+    resumed: dict[str, Any] = {}
     point = None
     if resume:
-        state = json.loads((out / STATE_FILE).read_text())
-        point = ResumePoint(int(state["stage_index"]), int(state["steps_done"]))
-        scene = resumed_scene(from_dict(state["config"]), out / point.path)
+        state = runstate.read_state(out)
+        scene, entry, generation = _resume_point(out, state)
+        point = ResumePoint(entry.stage_index, entry.steps_done, entry.path)
+        resumed = {"entry": entry, "generation": generation}
     else:
         assert scene is not None
         _check_out(out)
     deck = render_deck(scene, point)
     store = RunStore(out / H5_FILE, scene.output.flush_every)
+    if point is not None:  # before anything is written: the series ends at the checkpoint
+        _on_root(comm, lambda: _truncate(store, resumed["entry"]))
     if me == 0:
         first = scene.stages[0]
         # the gas first: a failed insertion leaves no half-written run folder behind
         gas = generate.gas(scene.particles, first) if (
             point is None and isinstance(first, Generate)) else None
         (out / CHECKPOINT_DIR).mkdir(parents=True, exist_ok=True)
-        name = "deck.lmp" if point is None else f"deck.resume-{state['step']}.lmp"
+        name = "deck.lmp" if point is None else f"deck.resume-{resumed['entry'].step}.lmp"
         (out / name).write_text(deck.text)
         if point is None:
             (out / "scene.json").write_text(json.dumps(scene.to_dict(), indent=1))
@@ -327,19 +361,20 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
         comm.Barrier()
     t0 = time.perf_counter()
     with _inside(out):
-        log = "log.lammps" if point is None else f"log.resume-{state['step']}.lammps"
+        log = ("log.lammps" if point is None else
+               f"log.resume-{resumed['entry'].step}.lammps")
         lmp = session.open_lammps(log)
         try:
-            if me == 0:
-                if point is None:
-                    store.create(_provenance(scene, deck, lmp))
-                else:
-                    store.truncate_after(int(state["step"]))
-            driver = _Driver(scene, deck, store, progress, lmp, comm, state)
+            if me == 0 and point is None:
+                store.create(_provenance(scene, deck, lmp))
+            driver = _Driver(scene, deck, store, progress, lmp, comm, resumed)
             try:
                 driver.execute()
             except KeyboardInterrupt:
                 _fail(store, me, driver, "interrupted (Ctrl-C)", state)
+                raise
+            except DamagedFileError as err:  # a restart file failed its checksum
+                _fail(store, me, driver, str(err), state)
                 raise
             except Exception as err:  # LAMMPS raises plain Exception subclasses
                 msg = str(err).strip() or type(err).__name__
@@ -355,7 +390,7 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
                 st["wall_seconds"] = round(float(st.get("wall_seconds", 0.0)) +
                                            time.perf_counter() - t0, 3)  # summed over resumes
                 st["steps_run"] = int(st.get("steps_run", 0)) + steps
-                _write_json(Path(STATE_FILE), st)
+                runstate.write_json(Path(STATE_FILE), st)
         finally:
             lmp.close()
     return RunResult(out, steps, time.perf_counter() - t0, out / H5_FILE)
@@ -372,10 +407,57 @@ def _fail(store: RunStore, me: int, driver: _Driver, msg: str, state: dict[str, 
     if me == 0:
         store.flush()
         path = Path(STATE_FILE)
-        st = json.loads(path.read_text()) if path.exists() else dict(state)
+        try:
+            st = json.loads(path.read_text()) if path.exists() else dict(state)
+        except (OSError, ValueError):
+            st = dict(state)
         st.update({"status": "failed", "error": msg, "failed_stage": stage, "failed_step": step,
                    "likely_cause": likely_cause(msg)})
-        _write_json(path, st)
+        runstate.write_json(path, st)
         with contextlib.suppress(Exception):
             store.set_attr("error", f"{where}: {msg}")
     return where
+
+
+def _resume_point(out: Path, state: dict[str, Any]) -> tuple[Scene, Entry, int]:
+    """The scene, the intact checkpoint to continue from and the newest generation number
+    of a killed run's ``state``.
+
+    Raises
+    ------
+    DamagedFileError
+        When the state's config is invalid, or no checkpoint it names is intact.
+    """
+    try:
+        scene = from_dict(state["config"])
+    except ConfigError as err:
+        raise DamagedFileError(f"{out / STATE_FILE}: its config is not valid: {err}") from None
+    candidates = runstate.entries(out, state, len(scene.stages))
+    entry, damage = runstate.usable(out, candidates)
+    for bad in damage:
+        logger.warning(f"lmpflow: warning: {bad}; resuming from the previous checkpoint "
+                       f"{entry.path} (step {entry.step})")
+    generation = max(e.generation for e in candidates)
+    return resumed_scene(scene, out / entry.path), entry, generation
+
+
+def _truncate(store: RunStore, entry: Entry) -> None:
+    """Cut the series and snapshots back to what they were at ``entry``."""
+    if entry.rows is not None and entry.snapshots is not None:
+        store.truncate_to(entry.rows, entry.snapshots)
+    else:  # a state file from before row counts
+        store.truncate_through(entry.branch, entry.step)
+
+
+def _on_root(comm: Any, fn: Any) -> None:
+    """Call ``fn`` on rank 0; a :class:`DamagedFileError` it raises is raised on every rank
+    (the others would wait at the next barrier forever)."""
+    err = None
+    if comm is None or comm.Get_rank() == 0:
+        try:
+            fn()
+        except DamagedFileError as e:
+            err = str(e)
+    err = err if comm is None else comm.bcast(err, root=0)
+    if err is not None:
+        raise DamagedFileError(err)

@@ -17,6 +17,7 @@ file holding everything up to the last flush.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 from collections.abc import Iterator
@@ -27,6 +28,7 @@ import h5py
 import numpy as np
 import pandas as pd
 
+from .config import DamagedFileError
 from .observe import COLUMNS, Contacts
 
 _INT_COLUMNS = {"step", "n_contacts", "n_rattlers", "stage", "branch"}
@@ -102,17 +104,62 @@ class RunStore:
         self._rows.clear()
         self._snaps.clear()
 
-    def truncate_after(self, step: int) -> None:
-        """Drop series rows and snapshots later than ``step`` (used on resume)."""
+    def counts(self) -> tuple[int, int]:
+        """(series rows, snapshots) in the file, after a flush: what a checkpoint records."""
         self.flush()
-        with h5py.File(self.path, "a") as f:
-            steps = f["series"]["step"][:]
-            keep = int(np.searchsorted(steps, step, side="right"))
+        with _open(self.path, "r") as f:
+            return int(f["series"]["step"].shape[0]), len(f["contacts"])
+
+    def truncate_to(self, rows: int, snapshots: int) -> None:
+        """Keep the first ``rows`` series rows and ``snapshots`` snapshots (used on resume:
+        the counts the resume checkpoint recorded, so nothing after it stays and nothing
+        before it goes, also inside a branch, where ``step`` is not monotonic).
+
+        Raises
+        ------
+        DamagedFileError
+            When the file holds fewer rows or snapshots than the checkpoint recorded.
+        """
+        self.flush()
+        with _open(self.path, "a") as f:
+            have, snaps = int(f["series"]["step"].shape[0]), sorted(f["contacts"])
+            if have < rows or len(snaps) < snapshots:
+                raise DamagedFileError(
+                    f"{self.path}: holds {have} series rows and {len(snaps)} snapshots, fewer "
+                    f"than the {rows} and {snapshots} recorded at the resume checkpoint: data "
+                    "was lost (truncated or replaced file)")
             for c in f["series"]:
-                f["series"][c].resize((keep,))
-            for k in list(f["contacts"]):
-                if int(f["contacts"][k].attrs["step"]) > step:
-                    del f["contacts"][k]
+                f["series"][c].resize((rows,))
+            for k in snaps[snapshots:]:
+                del f["contacts"][k]
+
+    def truncate_through(self, branch: int, step: int) -> None:
+        """Keep the rows and snapshots up to (``branch``, ``step``): resume of a run whose
+        state file records no row counts. (branch, step) increases along the series even
+        where ``step`` alone falls back (a branch restarts from an earlier checkpoint)."""
+        self.flush()
+        with _open(self.path, "r") as f:
+            b, s = f["series"]["branch"][:], f["series"]["step"][:]
+            snaps = [(int(f["contacts"][k].attrs.get("branch", 0)),
+                      int(f["contacts"][k].attrs["step"])) for k in sorted(f["contacts"])]
+        before = (b < branch) | ((b == branch) & (s <= step))
+        rows = int(np.argmin(before)) if not before.all() else len(before)
+        self.truncate_to(rows, sum(key <= (branch, step) for key in snaps))
+
+
+@contextlib.contextmanager
+def _open(path: str | Path, mode: str) -> Iterator[h5py.File]:
+    """``h5py.File`` whose failures (truncated, overwritten or missing file, missing groups)
+    become a :class:`DamagedFileError` naming the file."""
+    try:
+        with h5py.File(path, mode) as f:
+            yield f
+    except DamagedFileError:
+        raise
+    except FileNotFoundError:
+        raise DamagedFileError(f"{path}: missing") from None
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError) as err:
+        raise DamagedFileError(f"{path}: unreadable or corrupted HDF5 file ({err})") from None
 
 
 def _h5(path: str | Path) -> Path:
@@ -124,7 +171,7 @@ def _h5(path: str | Path) -> Path:
 def read_series(path: str | Path) -> pd.DataFrame:
     """The time series of a run as a DataFrame (columns as in :data:`COLUMNS`; a column that
     a file from an earlier version lacks is NaN)."""
-    with h5py.File(_h5(path), "r") as f:
+    with _open(_h5(path), "r") as f:
         df = pd.DataFrame({c: f["series"][c][:] for c in f["series"]})
     for c in COLUMNS:
         if c not in df:
@@ -134,14 +181,14 @@ def read_series(path: str | Path) -> pd.DataFrame:
 
 def read_attrs(path: str | Path) -> dict[str, Any]:
     """Root attributes (provenance) of a run's HDF5 file."""
-    with h5py.File(_h5(path), "r") as f:
+    with _open(_h5(path), "r") as f:
         return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
 
 
 def iter_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
                    ) -> Iterator[dict[str, Any]]:
     """Per-contact snapshots one at a time: a dict of arrays (all, or ``fields``) plus attrs."""
-    with h5py.File(_h5(path), "r") as f:
+    with _open(_h5(path), "r") as f:
         for k in sorted(f["contacts"]):
             g = f["contacts"][k]
             snap = {n: g[n][:] for n in (fields if fields is not None else g) if n in g}
@@ -156,7 +203,7 @@ def read_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
 
 
 def snapshot_count(path: str | Path) -> int:
-    with h5py.File(_h5(path), "r") as f:
+    with _open(_h5(path), "r") as f:
         return len(f["contacts"])
 
 
@@ -164,7 +211,7 @@ def read_snapshot(path: str | Path, index: int, fields: tuple[str, ...] | None =
                   ) -> dict[str, Any]:
     """Snapshot number ``index`` (0-based, in step order): its arrays (all, or ``fields``)
     and attrs."""
-    with h5py.File(_h5(path), "r") as f:
+    with _open(_h5(path), "r") as f:
         g = f["contacts"][sorted(f["contacts"])[index]]
         snap = {n: g[n][:] for n in (fields if fields is not None else g) if n in g}
         snap.update({a: g.attrs[a] for a in g.attrs})
@@ -173,5 +220,5 @@ def read_snapshot(path: str | Path, index: int, fields: tuple[str, ...] | None =
 
 def read_radii(path: str | Path) -> np.ndarray | None:
     """Radii ordered by id, if the run stored positions with its snapshots."""
-    with h5py.File(_h5(path), "r") as f:
+    with _open(_h5(path), "r") as f:
         return f["particles/radius"][:] if "particles" in f else None

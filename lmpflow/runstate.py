@@ -1,0 +1,254 @@
+"""A run folder's state file (``state.json``) and the checksummed resume checkpoints it names.
+
+The resume checkpoint is written in this order; each step is atomic, so a kill between any two
+leaves a run that resumes to a series with no gap and no duplicate:
+
+1. LAMMPS writes ``checkpoints/last.<gen>.restart.tmp``; it is fsynced and renamed;
+2. its sidecar ``checkpoints/last.<gen>.json`` (metadata and sha256) is written atomically;
+3. the HDF5 buffer is flushed and the series row and snapshot counts are read;
+4. ``state.json`` is replaced atomically: it names the checkpoint, its sha256, those counts and
+   the previous checkpoint (the fallback when this one turns out damaged);
+5. ``checkpoints/last.restart`` and ``last.json`` (links to the newest) are updated and older
+   generations deleted.
+
+A kill before step 4 leaves ``state.json`` naming the previous checkpoint and its counts: resume
+truncates the series to them and continues from there. The checkpoint is verified against its
+sha256 before LAMMPS reads it (LAMMPS can hang on a corrupted restart file).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import shutil
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from .config import DamagedFileError
+
+STATE_FILE = "state.json"
+CHECKPOINT_DIR = "checkpoints"
+LAST = "last"
+"""Base name of the resume checkpoints (a reserved stage name, so no stage collides)."""
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One resume checkpoint as ``state.json`` records it."""
+
+    path: str
+    """The restart file, relative to the run folder."""
+    sha256: str | None
+    """None for a run written before checksums (it is then used unverified)."""
+    rows: int | None
+    """Series rows the HDF5 file held when it was written (None: before row counts)."""
+    snapshots: int | None
+    stage_index: int
+    steps_done: int
+    step: int
+    branch: int
+    generation: int = 0
+    last_snap: int | None = None
+    """Step of the last contact snapshot before it (the snapshot cadence continues from it)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def generation_path(gen: int) -> str:
+    """``checkpoints/last.<gen>.restart``: the resume checkpoint of generation ``gen``."""
+    return f"{CHECKPOINT_DIR}/{LAST}.{gen}.restart"
+
+
+# -- atomic, durable writes --------------------------------------------------------------------
+def fsync(path: str | Path) -> None:
+    """Flush a file's data to disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_json(path: str | Path, data: dict[str, Any]) -> None:
+    """Write ``data`` to ``path`` atomically (temp file, fsync, rename)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as f:
+        f.write(json.dumps(data, indent=1, sort_keys=True))
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def write_state(path: str | Path, data: dict[str, Any]) -> None:
+    """Write ``state.json`` (atomically): the one commit point of a resume checkpoint."""
+    write_json(path, data)
+
+
+def sha256(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def link_last(folder: Path, entry: Entry) -> None:
+    """Point ``checkpoints/last.restart`` and ``last.json`` at ``entry`` (hard links, each
+    replaced atomically): the newest checkpoint under a fixed name, for users and tools."""
+    src = folder / entry.path
+    for suffix in (".restart", ".json"):
+        target = src.with_suffix(suffix)
+        tmp = folder / CHECKPOINT_DIR / f"{LAST}{suffix}.link"
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        try:
+            os.link(target, tmp)
+        except OSError:  # no hard links on this file system
+            shutil.copyfile(target, tmp)
+        os.replace(tmp, folder / CHECKPOINT_DIR / f"{LAST}{suffix}")
+
+
+def prune(folder: Path, keep: set[str]) -> None:
+    """Delete resume-checkpoint generations (and temp files) not named in ``keep``."""
+    names = {Path(p).with_suffix("").name for p in keep}
+    for f in (folder / CHECKPOINT_DIR).glob(f"{LAST}.*"):
+        stem = f.name.split(".")
+        if len(stem) >= 3 and stem[1].isdigit() and f"{LAST}.{stem[1]}" not in names:
+            f.unlink(missing_ok=True)
+
+
+# -- reading, validating ---------------------------------------------------------------------
+def _int(where: str, value: Any, low: int = 0, high: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low or (
+            high is not None and value > high):
+        rng = f">= {low}" if high is None else f"{low} to {high}"
+        raise DamagedFileError(f"{where} = {value!r}: allowed an integer {rng}")
+    return value
+
+
+def read_state(folder: str | Path) -> dict[str, Any]:
+    """``state.json`` of a run folder, checked for the keys resume needs.
+
+    Raises
+    ------
+    DamagedFileError
+        Missing, empty, truncated or not a state file; the message names it.
+    """
+    path = Path(folder) / STATE_FILE
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise DamagedFileError(f"{path}: missing: the folder holds no resumable lmpflow run"
+                               ) from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise DamagedFileError(f"{path}: unreadable ({err})") from None
+    try:
+        state = json.loads(text)
+    except json.JSONDecodeError as err:
+        what = "empty" if not text.strip() else f"truncated or not JSON ({err})"
+        raise DamagedFileError(f"{path}: {what}") from None
+    if not isinstance(state, dict):
+        raise DamagedFileError(f"{path}: not a state file (a JSON {type(state).__name__})")
+    if not isinstance(state.get("config"), dict):
+        raise DamagedFileError(f"{path}: no scene config (key 'config')")
+    for key in ("stage_index", "steps_done", "step", "branch"):
+        _int(f"{path}: {key}", state.get(key))
+    return state
+
+
+def _entry(path: Path, raw: Any, what: str) -> Entry:
+    if not isinstance(raw, dict):
+        raise DamagedFileError(f"{path}: {what} is not a checkpoint record")
+    try:
+        e = Entry(**raw)
+    except TypeError as err:
+        raise DamagedFileError(f"{path}: {what}: {err}") from None
+    for key in ("stage_index", "steps_done", "step", "branch", "generation"):
+        _int(f"{path}: {what}.{key}", getattr(e, key))
+    for key in ("rows", "snapshots"):
+        if getattr(e, key) is not None:
+            _int(f"{path}: {what}.{key}", getattr(e, key))
+    if not (isinstance(e.path, str) and e.path.startswith(f"{CHECKPOINT_DIR}/")
+            and ".." not in e.path and "\n" not in e.path):
+        raise DamagedFileError(f"{path}: {what}.path = {e.path!r}: allowed a file in "
+                               f"{CHECKPOINT_DIR}/")
+    return e
+
+
+def entries(folder: str | Path, state: dict[str, Any], n_stages: int) -> list[Entry]:
+    """The checkpoints ``state`` names, newest first (a state from before checksums names
+    ``checkpoints/last.restart`` alone)."""
+    path = Path(folder) / STATE_FILE
+    out = []
+    if "checkpoint" in state:
+        out.append(_entry(path, state["checkpoint"], "checkpoint"))
+        if state.get("previous") is not None:
+            out.append(_entry(path, state["previous"], "previous"))
+    else:
+        out.append(Entry(f"{CHECKPOINT_DIR}/{LAST}.restart", None, None, None,
+                         state["stage_index"], state["steps_done"], state["step"],
+                         state["branch"]))
+    for e in out:
+        # stage_index = n_stages: every stage ran, the run was killed before it was marked done
+        _int(f"{path}: stage_index", e.stage_index, 0, n_stages)
+    return out
+
+
+def damage(folder: str | Path, entry: Entry) -> str | None:
+    """What is wrong with ``entry``'s restart file and sidecar, or None when intact."""
+    restart = Path(folder) / entry.path
+    side = restart.with_suffix(".json")
+    if not restart.is_file():
+        return f"{restart}: missing"
+    if not side.is_file():
+        return f"{side}: missing"
+    try:
+        meta = json.loads(side.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        return f"{side}: truncated or not JSON ({err})"
+    if not isinstance(meta, dict) or "vsolid" not in meta:
+        return f"{side}: not restart metadata"
+    if entry.sha256 is not None:
+        if meta.get("sha256") != entry.sha256:
+            return f"{side}: its sha256 is not the one {STATE_FILE} recorded"
+        if sha256(restart) != entry.sha256:
+            return f"{restart}: corrupted (sha256 differs from the one recorded at writing)"
+    return None
+
+
+def usable(folder: str | Path, candidates: list[Entry]) -> tuple[Entry, list[str]]:
+    """The newest intact checkpoint among ``candidates`` and the damage found in newer ones.
+
+    Raises
+    ------
+    DamagedFileError
+        When none is intact.
+    """
+    found = []
+    for e in candidates:
+        bad = damage(folder, e)
+        if bad is None:
+            return e, found
+        found.append(bad)
+    raise DamagedFileError("no intact checkpoint to resume from: " + "; ".join(found))
+
+
+def verify_restart(path: str | Path) -> None:
+    """Check a restart file against the sha256 of its sidecar (when it has one) before
+    LAMMPS reads it: a corrupted file can make ``read_restart`` hang."""
+    path = Path(path)
+    side = path.with_suffix(".json")
+    try:
+        want = json.loads(side.read_text()).get("sha256")
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError) as err:
+        raise DamagedFileError(f"{side}: unreadable restart metadata ({err})") from None
+    if not path.is_file():
+        raise DamagedFileError(f"{path}: missing")
+    if want is not None and sha256(path) != want:
+        raise DamagedFileError(f"{path}: corrupted (sha256 differs from the one recorded in "
+                               f"{side.name} when it was written)")

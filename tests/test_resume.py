@@ -1,0 +1,293 @@
+"""Resume never loses or duplicates data (reliability issue items 1, 2, 6).
+
+A tiny scene with a branch (a ``restart`` stage back to an earlier checkpoint, where ``step``
+falls back) is killed at chosen points of the checkpoint sequence and inside the branch, then
+resumed; the series must equal the uninterrupted run's: the same (branch, step) rows, no gap,
+no duplicate, phi equal at matching steps (phi is a function of the step alone under fix
+deform trate). A kill is simulated in-process by an exception that no handler of the runner
+catches (nothing more is written, as under SIGKILL), and once by SIGKILL of a real process.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lmpflow import config, runner, runstate, store
+from lmpflow.config import DamagedFileError
+
+BIN = Path(sys.executable).parent
+
+SCENE = {"name": "b", "particles": {"n": 60, "seed": 3},
+         "output": {"sample_every": 500, "checkpoint_every": 2000, "contacts_every": 1500,
+                    "flush_every": 2},
+         "stages": [{"type": "generate", "phi": 0.1},
+                    {"type": "compress", "name": "gas", "strain_rate": 3e-2, "until_phi": 0.2},
+                    {"type": "checkpoint", "name": "pz"},
+                    {"type": "compress", "name": "more", "strain_rate": 3e-2,
+                     "until_phi": 0.3},
+                    {"type": "restart", "name": "br", "checkpoint": "pz"},
+                    {"type": "relax", "name": "win", "max_steps": 4000}]}
+"""About 14,000 steps of 60 spheres: 21 rows in branch 0, 9 in the branch (stage 5)."""
+
+
+class Killed(BaseException):
+    """Stands for SIGKILL: no ``except Exception`` / ``KeyboardInterrupt`` handler sees it."""
+
+
+def scene() -> config.Scene:
+    return config.from_dict(SCENE)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("ref") / "run"
+    runner.run(scene(), out, progress=False)
+    return out
+
+
+def snapshot_keys(run: Path) -> list[tuple[int, int]]:
+    return [(int(s["branch"]), int(s["step"])) for s in store.read_snapshots(run, ())]
+
+
+def assert_same_run(ref: Path, got: Path) -> float:
+    """The resumed run holds the uninterrupted run's rows and snapshots; the largest phi
+    difference at matching steps is returned (and bounded)."""
+    a, b = store.read_series(ref), store.read_series(got)
+    for col in ("branch", "stage", "step"):
+        np.testing.assert_array_equal(b[col].to_numpy(), a[col].to_numpy(), err_msg=col)
+    dphi = float(np.max(np.abs(a["phi"].to_numpy() - b["phi"].to_numpy())))
+    assert dphi < 1e-12
+    assert snapshot_keys(got) == snapshot_keys(ref)
+    assert json.loads((got / "state.json").read_text())["status"] == "finished"
+    return dphi
+
+
+def kill_at(monkeypatch, owner: object, name: str, call: int, after: bool = False) -> None:
+    """Make ``owner.name`` raise :class:`Killed` on its ``call``-th call (before it does
+    anything, or just after it returned)."""
+    original = getattr(owner, name)
+    count = {"n": 0}
+
+    def wrapped(*args, **kwargs):
+        count["n"] += 1
+        if count["n"] == call and not after:
+            raise Killed(name)
+        out = original(*args, **kwargs)
+        if count["n"] == call:
+            raise Killed(name)
+        return out
+
+    monkeypatch.setattr(owner, name, wrapped)
+
+
+def killed_run(tmp_path: Path, monkeypatch, owner: object, name: str, call: int,
+               after: bool = False) -> Path:
+    out = tmp_path / "run"
+    with monkeypatch.context() as m:
+        kill_at(m, owner, name, call, after)
+        with pytest.raises(Killed):
+            runner.run(scene(), out, progress=False)
+    assert json.loads((out / "state.json").read_text())["status"] == "running"
+    return out
+
+
+# (where, call): state.json write 8 and sample 25 are inside the branch (step < its checkpoint)
+KILLS = [
+    ("write_state", 3, False),    # restart + sidecar written, rows flushed, state.json not
+    ("write_state", 8, False),    # the same inside the branch
+    ("write_state", 8, True),     # state.json written, last.restart link not updated
+    ("link_last", 8, True),       # links updated, old generations not pruned
+    ("sample", 25, True),         # mid-branch, rows flushed past the checkpoint
+    ("sample", 15, True),         # mid-stage in branch 0
+    ("stage_checkpoint", 1, True),  # the pz checkpoint written, stage not ended
+]
+
+
+@pytest.mark.parametrize("where, call, after", KILLS)
+def test_a_kill_at_each_point_resumes_to_the_uninterrupted_series(tmp_path, monkeypatch,
+                                                                  reference, where, call,
+                                                                  after):
+    owner = runner._Driver if where in ("sample", "stage_checkpoint") else runstate
+    out = killed_run(tmp_path, monkeypatch, owner, where, call, after)
+    runner.run(None, out, resume=True, progress=False)
+    assert_same_run(reference, out)
+
+
+def test_resume_inside_the_branch_keeps_branch_0(tmp_path, monkeypatch, reference):
+    """Item 1: truncating by searchsorted on ``step`` (not monotonic once the branch restarts
+    from an earlier step) cut branch-0 rows and snapshots."""
+    out = killed_run(tmp_path, monkeypatch, runner._Driver, "sample", 27, True)
+    before = store.read_series(out)
+    assert before["branch"].iloc[-1] == 1 and (before["branch"] == 0).sum() == 21
+    runner.run(None, out, resume=True, progress=False)
+    got = store.read_series(out)
+    assert (got["branch"] == 0).sum() == 21
+    assert_same_run(reference, out)
+
+
+def test_a_kill_twice_in_a_row_still_resumes(tmp_path, monkeypatch, reference):
+    out = killed_run(tmp_path, monkeypatch, runner._Driver, "sample", 10, True)
+    with monkeypatch.context() as m:
+        kill_at(m, runner._Driver, "sample", 12, True)
+        with pytest.raises(Killed):
+            runner.run(None, out, resume=True, progress=False)
+    runner.run(None, out, resume=True, progress=False)
+    assert_same_run(reference, out)
+
+
+def test_sigkill_of_a_real_run_inside_the_branch(tmp_path, reference):
+    cfg = tmp_path / "b.json"
+    cfg.write_text(json.dumps(SCENE))
+    out = tmp_path / "run"
+    proc = subprocess.Popen([str(BIN / "python"), "-m", "lmpflow", "run", str(cfg), "--out",
+                             str(out), "--no-progress"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    try:
+        while time.time() < deadline:  # wait for a checkpoint inside the branch
+            try:
+                st = json.loads((out / "state.json").read_text())
+            except (OSError, ValueError):
+                st = {}
+            if st.get("branch") == 1 and st.get("stage_index") == 5:
+                break
+            time.sleep(0.01)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    st = json.loads((out / "state.json").read_text())
+    assert st["status"] == "running" and st["branch"] == 1
+    done = subprocess.run([str(BIN / "python"), "-m", "lmpflow", "run", "--resume", "--out",
+                           str(out), "--no-progress"], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert_same_run(reference, out)
+
+
+# -- damaged files: a clear error naming the file, or the previous good checkpoint ----------
+def _interrupted(tmp_path: Path, monkeypatch) -> Path:
+    """A run killed mid-branch with two checkpoint generations on disk."""
+    return killed_run(tmp_path, monkeypatch, runner._Driver, "sample", 25, True)
+
+
+def _flip_bytes(path: Path, offset: int, n: int = 256) -> None:
+    data = bytearray(path.read_bytes())
+    at = min(offset, max(len(data) - n, 0))
+    data[at:at + n] = os.urandom(min(n, len(data)))[:len(data[at:at + n])]
+    path.write_bytes(bytes(data))
+
+
+def test_a_corrupted_checkpoint_falls_back_to_the_previous_one(tmp_path, monkeypatch,
+                                                               reference, caplog):
+    out = _interrupted(tmp_path, monkeypatch)
+    st = json.loads((out / "state.json").read_text())
+    newest = out / st["checkpoint"]["path"]
+    assert st["previous"] is not None
+    _flip_bytes(newest, 2000)
+    with caplog.at_level("WARNING"):
+        runner.run(None, out, resume=True, progress=False)
+    assert "corrupted" in caplog.text and newest.name in caplog.text
+    assert_same_run(reference, out)
+
+
+def test_both_checkpoints_corrupted_is_a_clear_error_and_writes_nothing(tmp_path, monkeypatch):
+    out = _interrupted(tmp_path, monkeypatch)
+    st = json.loads((out / "state.json").read_text())
+    for key in ("checkpoint", "previous"):
+        _flip_bytes(out / st[key]["path"], 2000)
+    before = sorted(p.name for p in out.iterdir())
+    rows = len(store.read_series(out))
+    with pytest.raises(DamagedFileError, match="no intact checkpoint.*corrupted"):
+        runner.run(None, out, resume=True, progress=False)
+    assert sorted(p.name for p in out.iterdir()) == before
+    assert len(store.read_series(out)) == rows
+
+
+@pytest.mark.parametrize("text, what", [
+    ("", "empty"), ('{"config": {', "truncated"), ("[1, 2]", "not a state file"),
+    ('{"stage_index": 1}', "no scene config"),
+])
+def test_a_damaged_state_file_is_named(tmp_path, monkeypatch, text, what):
+    out = _interrupted(tmp_path, monkeypatch)
+    (out / "state.json").write_text(text)
+    with pytest.raises(DamagedFileError, match=f"state.json: {what}"):
+        runner.run(None, out, resume=True, progress=False)
+
+
+def test_stage_index_out_of_range_does_not_finish_the_run(tmp_path, monkeypatch):
+    out = _interrupted(tmp_path, monkeypatch)
+    st = json.loads((out / "state.json").read_text())
+    st["stage_index"] = st["checkpoint"]["stage_index"] = 99
+    (out / "state.json").write_text(json.dumps(st))
+    with pytest.raises(DamagedFileError, match="stage_index = 99: allowed an integer 0 to 6"):
+        runner.run(None, out, resume=True, progress=False)
+    assert json.loads((out / "state.json").read_text())["status"] == "running"
+
+
+@pytest.mark.parametrize("how", ["truncate", "empty", "delete"])
+def test_a_damaged_sidecar_falls_back_or_is_named(tmp_path, monkeypatch, reference, how):
+    out = _interrupted(tmp_path, monkeypatch)
+    st = json.loads((out / "state.json").read_text())
+    side = (out / st["checkpoint"]["path"]).with_suffix(".json")
+    if how == "delete":
+        side.unlink()
+    else:
+        side.write_text(side.read_text()[:40] if how == "truncate" else "")
+    runner.run(None, out, resume=True, progress=False)
+    assert_same_run(reference, out)
+
+
+@pytest.mark.parametrize("keep", [0.5, 0.0])
+def test_a_truncated_hdf5_file_is_a_clear_error(tmp_path, monkeypatch, keep):
+    out = _interrupted(tmp_path, monkeypatch)
+    h5 = out / "observables.h5"
+    h5.write_bytes(h5.read_bytes()[:int(h5.stat().st_size * keep)])
+    with pytest.raises(DamagedFileError, match="observables.h5"):
+        runner.run(None, out, resume=True, progress=False)
+
+
+def test_an_hdf5_file_with_fewer_rows_than_recorded_is_refused(tmp_path, monkeypatch):
+    out = _interrupted(tmp_path, monkeypatch)
+    s = store.RunStore(out / "observables.h5")
+    s.truncate_to(5, 0)
+    with pytest.raises(DamagedFileError, match="fewer than the .* recorded"):
+        runner.run(None, out, resume=True, progress=False)
+
+
+def test_a_corrupted_branch_checkpoint_is_named_before_lammps_reads_it(tmp_path, monkeypatch):
+    """The branch's restart (checkpoints/pz.restart) is verified against its sidecar's sha256
+    before read_restart: 256 random bytes in it made LAMMPS hang."""
+    out = killed_run(tmp_path, monkeypatch, runner._Driver, "sample", 15, True)
+    _flip_bytes(out / "checkpoints" / "pz.restart", 1500)
+    with pytest.raises(DamagedFileError, match="pz.restart: corrupted"):
+        runner.run(None, out, resume=True, progress=False)
+    st = json.loads((out / "state.json").read_text())
+    assert st["status"] == "failed" and "pz.restart" in st["error"]
+
+
+def test_legacy_state_without_row_counts_truncates_by_branch_and_step(tmp_path, monkeypatch,
+                                                                      reference):
+    """A state file written before row counts: truncation by (branch, step), not by step."""
+    out = _interrupted(tmp_path, monkeypatch)
+    st = json.loads((out / "state.json").read_text())
+    legacy = {k: st[k] for k in ("config", "stage_index", "steps_done", "step", "branch",
+                                 "status")}
+    (out / "state.json").write_text(json.dumps(legacy))
+    ck = out / "checkpoints"
+    for suffix in (".restart", ".json"):  # the one checkpoint of the old layout
+        (ck / f"last{suffix}").unlink()
+        (ck / f"last{suffix}").write_bytes(
+            (out / st["checkpoint"]["path"]).with_suffix(suffix).read_bytes())
+    runner.run(None, out, resume=True, progress=False)
+    a, b = store.read_series(reference), store.read_series(out)
+    np.testing.assert_array_equal(b["step"].to_numpy(), a["step"].to_numpy())
+    np.testing.assert_array_equal(b["branch"].to_numpy(), a["branch"].to_numpy())
