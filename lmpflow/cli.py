@@ -7,10 +7,12 @@ The only module that configures logging and prints. Exit codes: 0 ok, 1 run fail
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import shutil
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import click
@@ -35,6 +37,17 @@ def _load(cfg: str, sets: tuple[str, ...], preset: str | None = None) -> config.
     for w in scene.warnings():
         click.echo(f"lmpflow: warning: {w}", err=True)
     return scene
+
+
+@contextlib.contextmanager
+def _clear_errors() -> Iterator[None]:
+    """A bad input or a damaged run file (:class:`config.ConfigError`) ends the command with
+    one line naming it and exit code 2, not a traceback."""
+    try:
+        yield
+    except config.ConfigError as err:
+        click.echo(f"lmpflow: {err}", err=True)
+        sys.exit(2)
 
 
 _set = click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
@@ -212,7 +225,8 @@ def summary(run_dir: Path, threshold: float, p_z: float | None) -> None:
     state at p_z; the per-window fit details are in RUN_DIR/summary.json."""
     from .summary import summarize_run
 
-    click.echo(_brief(summarize_run(run_dir, threshold=threshold, p_z=p_z)))
+    with _clear_errors():
+        click.echo(_brief(summarize_run(run_dir, threshold=threshold, p_z=p_z)))
 
 
 def _brief(summary: dict) -> str:
@@ -228,7 +242,8 @@ def plot(run_dir: Path) -> None:
     """Write overview.png of a run."""
     from .plot import plot_run
 
-    click.echo(plot_run(run_dir))
+    with _clear_errors():
+        click.echo(plot_run(run_dir))
 
 
 def _detector_options(f):
@@ -282,8 +297,9 @@ def report(runs: tuple[Path, ...], out: Path, factor: float, noise_sigmas: float
         click.echo(f"lmpflow: no lmpflow runs (observables.h5) under {list(map(str, runs))}",
                    err=True)
         sys.exit(2)
-    for path in write_report([analyse_run(f, det) for f in folders], out):
-        click.echo(path)
+    with _clear_errors():
+        for path in write_report([analyse_run(f, det) for f in folders], out):
+            click.echo(path)
 
 
 @main.command()

@@ -12,7 +12,8 @@ Layout::
     /checkpoints     attrs: checkpoint name -> JSON of its metadata
 
 The file is opened, appended to and closed at each flush, so a killed run leaves a readable
-file holding everything up to the last flush.
+file holding everything up to the last flush. Datasets carry Fletcher-32 checksums: bytes
+overwritten inside the file are an error on reading (:class:`DamagedFileError`), not data.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ class RunStore:
             g = f.create_group("series")
             for c in COLUMNS:
                 g.create_dataset(c, shape=(0,), maxshape=(None,), chunks=(4096,),
-                                 dtype="i8" if c in _INT_COLUMNS else "f8")
+                                 dtype="i8" if c in _INT_COLUMNS else "f8", fletcher32=True)
             f.create_group("contacts")
             f.create_group("checkpoints")
 
@@ -98,9 +99,10 @@ class RunStore:
                 if atoms is not None:
                     arrays.append(("x", atoms[0]))
                     if "particles" not in f:
-                        f.create_dataset("particles/radius", data=atoms[1])
+                        f.create_dataset("particles/radius", data=atoms[1], fletcher32=True)
                 for name, arr in arrays:
-                    g.create_dataset(name, data=arr, compression="gzip", compression_opts=1)
+                    g.create_dataset(name, data=arr, compression="gzip", compression_opts=1,
+                                     fletcher32=True)
         self._rows.clear()
         self._snaps.clear()
 
@@ -151,6 +153,8 @@ class RunStore:
 def _open(path: str | Path, mode: str) -> Iterator[h5py.File]:
     """``h5py.File`` whose failures (truncated, overwritten or missing file, missing groups)
     become a :class:`DamagedFileError` naming the file."""
+    if Path(path).is_dir():
+        raise DamagedFileError(f"{path}: a folder, not an HDF5 file")
     try:
         with h5py.File(path, mode) as f:
             yield f
@@ -159,7 +163,8 @@ def _open(path: str | Path, mode: str) -> Iterator[h5py.File]:
     except FileNotFoundError:
         raise DamagedFileError(f"{path}: missing") from None
     except (OSError, KeyError, ValueError, TypeError, RuntimeError) as err:
-        raise DamagedFileError(f"{path}: unreadable or corrupted HDF5 file ({err})") from None
+        why = " ".join(str(err).split())  # HDF5 messages span lines
+        raise DamagedFileError(f"{path}: unreadable or corrupted HDF5 file ({why})") from None
 
 
 def _h5(path: str | Path) -> Path:

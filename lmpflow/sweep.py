@@ -261,8 +261,16 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
 
 
 def _state(folder: Path) -> dict[str, Any] | None:
+    """The run's state file; a damaged one reads as an unfinished run (its resume then
+    fails with a message naming the file, recorded as the job's reason)."""
     path = folder / "state.json"
-    return json.loads(path.read_text()) if path.exists() else None
+    if not path.exists():
+        return None
+    try:
+        state = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return {"status": "damaged"}
+    return state if isinstance(state, dict) else {"status": "damaged"}
 
 
 def run_status(folder: Path, state: dict[str, Any] | None = None) -> str:

@@ -291,3 +291,54 @@ def test_legacy_state_without_row_counts_truncates_by_branch_and_step(tmp_path, 
     a, b = store.read_series(reference), store.read_series(out)
     np.testing.assert_array_equal(b["step"].to_numpy(), a["step"].to_numpy())
     np.testing.assert_array_equal(b["branch"].to_numpy(), a["branch"].to_numpy())
+
+
+# -- the command line: one line naming the file, exit code 2, no traceback -------------------
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([str(BIN / "python"), "-m", "lmpflow", *args], capture_output=True,
+                          text=True, timeout=120)
+
+
+@pytest.mark.parametrize("damage", ["truncate", "overwrite", "delete"])
+def test_summary_report_and_plot_name_a_damaged_hdf5_file(tmp_path, reference, damage):
+    import shutil
+
+    import h5py
+
+    run = tmp_path / "run"
+    shutil.copytree(reference, run)
+    h5 = run / "observables.h5"
+    if damage == "truncate":
+        h5.write_bytes(h5.read_bytes()[:h5.stat().st_size // 3])
+    elif damage == "overwrite":  # bytes inside the phi series: caught by its checksum
+        with h5py.File(h5, "r") as f:
+            at = f["series/phi"].id.get_chunk_info(0).byte_offset
+        with open(h5, "r+b") as f:
+            f.seek(at + 8)
+            f.write(b"\x13" * 16)
+    else:
+        h5.unlink()
+        h5.mkdir()  # a folder where the file was
+    for args in (["summary", str(run)], ["report", str(run), "--out", str(tmp_path / "rep")],
+                 ["plot", str(run)]):
+        done = _cli(*args)
+        assert done.returncode == 2, (args, done.stderr)
+        assert "Traceback" not in done.stderr and "observables.h5" in done.stderr, done.stderr
+        assert len(done.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "rep").exists()
+
+
+@pytest.mark.parametrize("text", ["", '{"config": {"na', "null"])
+def test_resume_on_the_command_line_names_a_damaged_state_file(tmp_path, monkeypatch, text):
+    out = _interrupted(tmp_path, monkeypatch)
+    (out / "state.json").write_text(text)
+    done = _cli("run", "--resume", "--out", str(out), "--no-progress")
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert "state.json" in done.stderr
+
+
+def test_a_sweep_reads_a_damaged_state_file_as_unfinished(tmp_path):
+    from lmpflow import sweep
+
+    (tmp_path / "state.json").write_text('{"status": "runn')
+    assert sweep.run_status(tmp_path) == "resume"
