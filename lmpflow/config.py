@@ -45,22 +45,52 @@ RESERVED_STAGE_NAMES = ("last", "resume")
 """``checkpoints/last.restart`` is the resume checkpoint; ``resume`` the resume block."""
 
 
+TINY, HUGE = 1e-100, 1e100
+"""Magnitudes allowed for stiffness, density, damping and time step: beyond them the derived
+masses, collision times and damping rates overflow or underflow."""
+LENGTH_RANGE = (1e-30, 1e30)
+"""Radii: the box volume (N r^3 / phi) stays finite."""
+MAX_STAGE_STEPS = 10**12
+"""Steps a compression or decompression may take at its (minimum) rate."""
+
+
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    """Strict types: a bool or a string is not a number (``true`` never becomes 1), and an
+    integer key takes an integer (or a float with an integral value, such as ``1e6``)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _integral_floats(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        ints = {k for k, f in cls.model_fields.items() if f.annotation in (int, int | None)}
+        return {k: int(v) if (k in ints and type(v) is float and v.is_integer()
+                              and abs(v) < 2**63) else v for k, v in data.items()}
 
 
 class Material(_Model):
     """Contact and damping parameters (chapter Table 12.1, eqs. 12.1-12.6)."""
 
-    kn: float = Field(1e5, gt=0, description="normal stiffness k_n")
+    kn: float = Field(1e5, ge=TINY, le=HUGE, description="normal stiffness k_n")
     kt_over_kn: float = Field(0.2, ge=0, le=10, description="tangential stiffness k_t/k_n")
     mu: float = Field(0.1, ge=0, le=100, description="Coulomb friction coefficient")
-    gamma_n: float = Field(1000.0, ge=0, description="normal viscosity gamma_n (constant)")
+    gamma_n: float = Field(1000.0, ge=0, le=HUGE,
+                           description="normal viscosity gamma_n (constant)")
     gammat_over_gamman: float = Field(0.2, ge=0, le=1e4, description="gamma_t/gamma_n")
     gammab_over_gamman: float = Field(0.1, ge=0, le=1e4, description="background gamma_b/gamma_n")
     gammabr_over_gamman: float = Field(0.02, ge=0, le=1e4,
                                        description="background torque gamma_br/gamma_n")
-    density: float = Field(2000.0, gt=0, description="particle density rho")
+    density: float = Field(2000.0, ge=TINY, le=HUGE, description="particle density rho")
+
+    @model_validator(mode="after")
+    def _tangential_spring(self) -> "Material":
+        if self.mu > 0 and self.kt_over_kn == 0:
+            raise ValueError(f"material.kt_over_kn = 0 with material.mu = {self.mu!r}: a "
+                             "frictional contact needs a tangential spring; allowed: "
+                             "kt_over_kn > 0 (up to 10), or mu = 0")
+        return self
 
     @property
     def kt(self) -> float:
@@ -83,7 +113,7 @@ class Particles(_Model):
     """Polydisperse spheres: radii uniform in [r_min, r_max], r_max/r_min = width, <r> = mean."""
 
     n: int = Field(4096, ge=2, le=50_000_000)
-    mean_radius: float = Field(1.0, gt=0)
+    mean_radius: float = Field(1.0, ge=LENGTH_RANGE[0], le=LENGTH_RANGE[1])
     width: float = Field(3.0, ge=1.0, le=100.0, description="r_max/r_min")
     seed: int = Field(1, ge=1, le=900_000_000)
 
@@ -105,7 +135,7 @@ class Particles(_Model):
 class Integration(_Model):
     """Time step, neighbour lists and parallel settings."""
 
-    dt: float = Field(0.0037, gt=0)
+    dt: float = Field(0.0037, ge=TINY, le=HUGE)
     skin: float = Field(0.1, gt=0, le=10, description="neighbour skin (length units); 0.1 "
                         "measured fastest (BENCHMARKS.md), rebuilds checked every step")
     newton: bool = True
@@ -283,8 +313,26 @@ class Scene(_Model):
                                      f"current phi = {phi:g}")
                 if s.until_phi is not None:
                     phi = s.until_phi
+            if isinstance(s, (Compress, Decompress)) and phi is not None:
+                self._check_steps(s, phi)
             if isinstance(s, Decompress):
                 phi = s.until_phi if s.until_phi is not None else s.min_phi
+        errors = self._stability_errors()
+        if errors and not self.integration.force_unstable:
+            raise ValueError("; ".join(errors) + " (set integration.force_unstable = true to run "
+                                                 "anyway)")
+        return self
+
+    def _inputs(self) -> str:
+        """The keys the derived quantities are made of, with their values (for messages)."""
+        m, p = self.material, self.particles
+        return (f"material.kn = {m.kn!r}, material.gamma_n = {m.gamma_n!r}, material.density = "
+                f"{m.density!r}, particles.mean_radius = {p.mean_radius!r}, particles.width = "
+                f"{p.width!r}, integration.dt = {self.integration.dt!r}")
+
+    def _stability_errors(self) -> list[str]:
+        """Refusals of the time-step and damping checks; ValueError naming the keys when the
+        derived quantities overflow or the contact is overdamped."""
         try:
             derived = self.derived()
             bad = [k for k, v in vars(derived).items() if isinstance(v, float) and not (
@@ -293,19 +341,40 @@ class Scene(_Model):
                 raise ArithmeticError(f"{', '.join(bad)} not finite")
             errors, _ = physics.timestep_problems(derived)
         except ArithmeticError as err:  # overflow or underflow of masses, t_c, damping
-            raise ValueError(f"material/particles/integration values overflow the derived "
-                             f"quantities (masses, t_c, damping): {err}; allowed: values "
-                             "whose masses, k_n/m and gamma/m are finite and nonzero "
-                             "(lmpflow info shows them)") from None
-        if errors and not self.integration.force_unstable:
-            raise ValueError("; ".join(errors) + " (set integration.force_unstable = true to run "
-                                                 "anyway)")
-        return self
+            raise ValueError(f"{self._inputs()}: these overflow the derived quantities "
+                             f"(masses, t_c, damping): {err}; allowed: values whose masses, "
+                             "k_n/m and gamma/m are finite and nonzero (lmpflow info shows "
+                             "them)") from None
+        except ValueError as err:  # overdamped
+            raise ValueError(f"material.gamma_n = {self.material.gamma_n!r} with material.kn = "
+                             f"{self.material.kn!r} (and material.density, particles radii): "
+                             f"{err}; allowed: gamma_n below 2 sqrt(k_n m_r) of the smallest "
+                             "pair") from None
+        return errors
+
+    def _check_steps(self, s: "Compress | Decompress", phi: float) -> None:
+        """A (de)compression from ``phi`` must take at most :data:`MAX_STAGE_STEPS` steps at
+        its minimum rate (LAMMPS counts steps in 64 bits; beyond that a run never ends)."""
+        if isinstance(s, Compress):
+            target = s.until_phi if s.until_phi is not None else s.max_phi
+        else:
+            target = s.until_phi if s.until_phi is not None else s.min_phi
+        per_step = s.strain_rate * self.integration.dt
+        steps = abs(math.log(target / phi)) / per_step if per_step > 0 else math.inf
+        if not steps <= MAX_STAGE_STEPS:
+            raise ValueError(f"stages.{s.name}.strain_rate = {s.strain_rate!r} with "
+                             f"integration.dt = {self.integration.dt!r}: phi {phi:g} -> "
+                             f"{target:g} takes {steps:.3g} steps; allowed: at most "
+                             f"{MAX_STAGE_STEPS:.0e} (a larger rate or time step)")
 
     def warnings(self) -> list[str]:
         """Stable but inaccurate settings: time step, damping, and compressions that end
-        above the quasi-static inertial number (I_v at their until_p)."""
-        _, out = physics.timestep_problems(self.derived())
+        above the quasi-static inertial number (I_v at their until_p); with
+        ``integration.force_unstable``, the refusals it overrides."""
+        errors, out = physics.timestep_problems(self.derived())
+        if self.integration.force_unstable:
+            out = [f"integration.force_unstable = true: running although {e}" for e in errors
+                   ] + out
         for i, s in enumerate(self.stages):
             if isinstance(s, Compress) and s.until_p is not None:
                 i_v = physics.inertial_number(s.strain_rate, self.particles.d,
@@ -383,35 +452,50 @@ def _format_errors(err: ValidationError, raw: dict[str, Any]) -> str:
             loc = ["stages", name] + [x for x in loc[2:] if x not in
                                       ("generate", "compress", "decompress", "relax",
                                        "checkpoint", "restart")]
-        key = ".".join(str(x) for x in loc) or "(scene)"
+        key = ".".join(str(x) for x in loc)
         ctx = e.get("ctx") or {}
         bound = ", ".join(f"{k} {v}" for k, v in ctx.items()
                           if k in ("gt", "ge", "lt", "le", "min_length", "expected"))
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
             msg = "unknown key"
+        if e["type"] in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+            msg = "out of range"  # pydantic writes 1e-100 out in full; the range follows
         if e["type"] == "string_pattern_mismatch":
             msg = ("not a valid name; allowed: letters, digits and '_', starting with a "
                    "letter, at most 48 characters" if loc[-1:] == ["name"] and loc[:1] ==
                    ["stages"] else "not a valid name; allowed: letters, digits, '_', '.', "
                    "'-', starting with a letter or digit, at most 80 characters")
         value = e.get("input")
-        shown = "" if isinstance(value, dict) or e["type"] == "missing" else f" = {value!r}"
+        shown = "" if isinstance(value, dict) or e["type"] == "missing" else f" = {_short(value)}"
         rng = f" (allowed: {bound})" if bound else ""
-        lines.append(f"  {key}{shown}: {msg}{rng}")
+        # a check across keys (loc empty) names its keys in the message itself
+        lines.append(f"  {key}{shown}: {msg}{rng}" if key else f"  {msg}{rng}")
     return "invalid config:\n" + "\n".join(lines)
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    """``repr(value)``, cut to ``limit`` characters (a 5000-digit number is not repeated)."""
+    try:
+        text = repr(value)
+    except ValueError:  # an int too long for str()
+        return f"<an integer of more than {limit} digits>"
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 def _parse_value(text: str) -> Any:
     try:
         return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
+    except (ValueError, RecursionError):  # not TOML, too deep, or a too long integer:
+        return text                       # the text itself, refused where a number belongs
 
 
-def stage_names(raw: dict[str, Any]) -> list[str]:
-    """Names of a raw config's stages (a stage without a name goes by its type)."""
-    return [s.get("name", s.get("type")) for s in raw.get("stages", [])]
+def stage_names(raw: dict[str, Any]) -> list[str | None]:
+    """Names of a raw config's stages (a stage without a name goes by its type; an entry
+    that is not a table has none)."""
+    stages = raw.get("stages", [])
+    return [s.get("name", s.get("type")) if isinstance(s, dict) else None
+            for s in (stages if isinstance(stages, list) else [])]
 
 
 def apply_overrides(raw: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
@@ -430,7 +514,7 @@ def apply_overrides(raw: dict[str, Any], overrides: list[str]) -> dict[str, Any]
             names = stage_names(raw)
             if parts[1] not in names:
                 raise ConfigError(f"override {key!r}: no stage named {parts[1]!r}; "
-                                  f"allowed: {names}")
+                                  f"allowed: {[n for n in names if n is not None]}")
             node = raw["stages"][names.index(parts[1])]
             parts = parts[2:]
         for p in parts[:-1]:
@@ -459,8 +543,11 @@ def builtin_configs() -> dict[str, Path]:
 def resolve_path(config: str | Path) -> Path:
     """A config path, or the name of a shipped config."""
     p = Path(config)
-    if p.exists():
-        return p
+    try:
+        if p.exists():
+            return p
+    except (OSError, ValueError):  # a NUL byte, a name too long for the file system
+        pass
     shipped = builtin_configs()
     if str(config) in shipped:
         return shipped[str(config)]
@@ -483,17 +570,45 @@ def read_raw(config: str | Path) -> dict[str, Any]:
     """The unvalidated mapping of a TOML (or scene JSON) config, a path or a shipped name,
     with relative restart paths resolved against the file's folder."""
     path = resolve_path(config)
+    kind = "JSON" if path.suffix == ".json" else "TOML"
+    if path.is_dir():
+        raise ConfigError(f"config {str(config)!r}: a folder; allowed: a {kind} file or a "
+                          f"shipped name {sorted(builtin_configs())}")
     try:
         text = path.read_text()
-        raw = json.loads(text) if path.suffix == ".json" else tomllib.loads(text)
-    except (tomllib.TOMLDecodeError, json.JSONDecodeError) as err:
-        raise ConfigError(f"{path}: not valid {path.suffix.lstrip('.').upper() or 'TOML'}: "
-                          f"{err}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file (not UTF-8); allowed: a TOML or JSON "
+                          "config") from None
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot be read ({err.strerror or err})") from None
+    _refuse_long_integers(path, text)
+    try:
+        raw = json.loads(text) if kind == "JSON" else tomllib.loads(text)
+    except ValueError as err:  # TOMLDecodeError, JSONDecodeError
+        raise ConfigError(f"{path}: not valid {kind}: {err}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply to be a config") from None
+    if not isinstance(raw, dict):
+        raise ConfigError(f"{path}: a {type(raw).__name__}, not a table of keys; allowed: "
+                          "a config with [material], [particles], ... and [[stages]]")
     return _resolve_relative(raw, path.parent)
 
 
+_LONG_INTEGER = re.compile(r'^\s*"?([A-Za-z0-9_.-]+)"?\s*[=:]\s*[+-]?([0-9_]{300,})', re.M)
+
+
+def _refuse_long_integers(path: Path, text: str) -> None:
+    """A key set to an integer of hundreds of digits: refused naming the key (the parser
+    would fail on it without saying where, above 4300 digits)."""
+    m = _LONG_INTEGER.search(text)
+    if m:
+        raise ConfigError(f"{path}: {m.group(1)} = an integer of {len(m.group(2))} digits; "
+                          "allowed: the key's range (integers here have at most 13 digits)")
+
+
 def _resolve_relative(raw: dict[str, Any], base: Path) -> dict[str, Any]:
-    for s in raw.get("stages", []):
+    stages = raw.get("stages", [])
+    for s in stages if isinstance(stages, list) else []:
         if isinstance(s, dict) and isinstance(s.get("path"), str):
             p = Path(s["path"])
             if not p.is_absolute():

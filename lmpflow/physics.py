@@ -154,7 +154,8 @@ def timestep_problems(d: Derived) -> tuple[list[str], list[str]]:
     if d.dt_over_tc >= DT_OVER_TC_UNSTABLE:
         errors.append(
             f"integration.dt = {d.dt:g} is {d.dt_over_tc:.3g} of the shortest contact period "
-            f"(t_c,min = {d.smallest_pair.t_c:.4g}, tangential/normal frequency "
+            f"(t_c,min = {d.smallest_pair.t_c:.4g} from material.kn, material.gamma_n, "
+            f"material.density and the radii; tangential/normal frequency "
             f"{d.tangential_ratio:.3g}); allowed range: dt/t_c < {DT_OVER_TC_UNSTABLE:g}, "
             f"i.e. dt < {DT_OVER_TC_UNSTABLE * d.dt / d.dt_over_tc:.4g}")
     elif d.dt_over_tc > DT_OVER_TC_INACCURATE:
@@ -163,7 +164,8 @@ def timestep_problems(d: Derived) -> tuple[list[str], list[str]]:
             f"{DT_OVER_TC_INACCURATE:.3g}: stable but coarse (chapter: 1/61.6)")
     if d.damping_dt_over_m >= DAMPING_DT_OVER_M_UNSTABLE:
         errors.append(
-            f"damping gamma*dt/m = {d.damping_dt_over_m:.3g} for the smallest particle; allowed "
+            f"damping gamma*dt/m = {d.damping_dt_over_m:.3g} for the smallest particle (from "
+            f"material.gamma_n and its ratios, material.density, integration.dt); allowed "
             f"range: < {DAMPING_DT_OVER_M_UNSTABLE:g} (explicit damping limit)")
     elif d.damping_dt_over_m > DAMPING_DT_OVER_M_INACCURATE:
         warnings.append(f"damping gamma*dt/m = {d.damping_dt_over_m:.3g} > "

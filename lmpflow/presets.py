@@ -34,9 +34,9 @@ def names() -> list[str]:
 
 def read(name: str) -> dict[str, Any]:
     """The preset file as a dict; ConfigError naming the allowed presets if unknown."""
-    path = preset_dir() / f"{name}.toml"
-    if not path.exists():
+    if name not in names():  # a name, never a path (../configs/default)
         raise ConfigError(f"preset {name!r}: unknown; allowed: {names()}")
+    path = preset_dir() / f"{name}.toml"
     return tomllib.loads(path.read_text())
 
 

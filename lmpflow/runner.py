@@ -13,6 +13,7 @@ import json
 import logging
 import math
 import os
+import tempfile
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -308,8 +309,22 @@ class _Driver:
 
 
 def _check_out(out: Path) -> None:
+    """Refuse a run folder that holds a run, is a file, or cannot be created or written
+    (before any work; nothing is created)."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"run folder {out}: a file; allowed: a new or an empty folder")
     if (out / STATE_FILE).exists() or (out / H5_FILE).exists():
         raise FileExistsError(f"{out} already holds a run: use --resume, or another --out")
+    base = out
+    while not base.exists():
+        base = base.parent
+    if not base.is_dir():
+        raise ConfigError(f"run folder {out}: {base} is a file, not a folder")
+    try:  # a probe: read-only folders and file systems (also for root)
+        os.rmdir(tempfile.mkdtemp(prefix=".lmpflow-probe-", dir=base))
+    except OSError as err:
+        raise ConfigError(f"run folder {out}: cannot write in {base} "
+                          f"({err.strerror or err}); allowed: a writable location") from None
 
 
 def _provenance(scene: Scene, deck: Deck, lmp: Any) -> dict[str, Any]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -13,7 +14,7 @@ from lmpflow import config
 
 @pytest.mark.parametrize("override,key,fragment", [
     ("material.foo=1", "material.foo", "unknown key"),
-    ("material.kn=-5", "material.kn", "gt 0"),
+    ("material.kn=-5", "material.kn", "ge 1e-100"),
     ("material.mu=-0.1", "material.mu", "ge 0"),
     ("material.mu='a lot'", "material.mu", "valid number"),
     ("particles.width=0.9", "particles.width", "ge 1"),
@@ -121,19 +122,20 @@ def test_shipped_names_stay_valid():
                                      ("material.density=nan", "material.density"),
                                      ("particles.mean_radius=inf", "particles.mean_radius"),
                                      ("stages.relax.until_ke=inf", "stages.relax.until_ke"),
-                                     ("material.density=5e-324", "overflow"),
-                                     ("material.gamma_n=1e308", "overflow")])
+                                     ("material.density=5e-324", "material.density"),
+                                     ("material.gamma_n=1e308", "material.gamma_n")])
 def test_non_finite_and_overflowing_values_are_config_errors(kv, key):
-    """No traceback: inf/nan are refused by key, and values whose derived quantities
-    overflow (masses, t_c) are refused with the reason."""
+    """No traceback: inf/nan and magnitudes beyond 1e+-100 are refused by key."""
     with pytest.raises(config.ConfigError, match=key.replace(".", r"\.")):
         config.load("default", [kv])
 
 
 def test_silent_overflow_of_derived_numbers_is_refused():
     """Multiplication overflows to inf without raising: the derived numbers are checked."""
-    with pytest.raises(config.ConfigError, match="overflow"):
-        config.load("default", ["material.density=1e300", "particles.mean_radius=1e5"])
+    with pytest.raises(config.ConfigError, match="overflow") as err:
+        config.load("default", ["material.gamma_n=1e100", "material.density=1e-100",
+                                "particles.mean_radius=1e-30"])
+    assert "material.gamma_n = 1e+100" in str(err.value)  # the keys and values are named
 
 
 def test_stage_names_are_unique_and_reserved_regardless_of_case():
@@ -143,3 +145,124 @@ def test_stage_names_are_unique_and_reserved_regardless_of_case():
     with pytest.raises(config.ConfigError, match="unique"):
         config.from_dict({"stages": [{"type": "generate"}, {"type": "checkpoint", "name": "A"},
                                      {"type": "checkpoint", "name": "a"}]})
+
+
+# -- issue 11 item 9: every bad input is one clear error before any work, through the CLI ----
+TINY = """name = "tiny"
+[particles]
+n = 20
+[output]
+sample_every = 100
+[[stages]]
+type = "generate"
+[[stages]]
+type = "relax"
+name = "relax"
+max_steps = 200
+"""
+
+BAD_SETS = [  # (override, what the message must name)
+    ("material.kn=inf", "material.kn = inf"),
+    ("material.kn=1e308", "material.kn = 1e+308"),
+    ("material.kn=true", "material.kn = True"),
+    ("material.density=5e-324", "material.density = 5e-324"),
+    ("material.density=inf", "material.density = inf"),
+    ("material.gamma_n=1e308", "material.gamma_n = 1e+308"),
+    ("material.gamma_n=1e7", "material.gamma_n = 10000000.0"),
+    ("particles.mean_radius=inf", "particles.mean_radius = inf"),
+    ("material.kt_over_kn=0", "material.kt_over_kn = 0"),
+    ("integration.dt=5e-324", "integration.dt = 5e-324"),
+    ("stages.relax.until_ke=inf", "stages.relax.until_ke = inf"),
+    ("output.sample_every=true", "output.sample_every = True"),
+    ("material.mu=true", "material.mu = True"),
+    ("material.mu='0.1'", "material.mu = '0.1'"),
+    ("particles.n=" + "1" * 5000, "particles.n = '1111"),
+    ("material.kn=" + "[" * 3000 + "]" * 3000, "material.kn = '[[["),
+    ("stages.relax.max_steps=1e300", "stages.relax.max_steps"),
+]
+
+
+def _cli_case(tmp_path: Path, case: str) -> tuple[list[str], str]:
+    """Arguments of ``lmpflow run`` for a bad input that is not a --set, and the fragment
+    its message must hold."""
+    cfg = tmp_path / "tiny.toml"
+    cfg.write_text(TINY)
+    out = ["--out", str(tmp_path / "run")]
+    if case == "folder":
+        (tmp_path / "d").mkdir()
+        return [str(tmp_path / "d"), *out], "a folder"
+    if case == "binary":
+        (tmp_path / "b.toml").write_bytes(bytes(range(256)) * 4)
+        return [str(tmp_path / "b.toml"), *out], "not a text file"
+    if case == "json list":
+        (tmp_path / "l.json").write_text("[1, 2]")
+        return [str(tmp_path / "l.json"), *out], "a list, not a table"
+    if case == "deep toml":
+        (tmp_path / "deep.toml").write_text("a = " + "[" * 5000 + "]" * 5000)
+        return [str(tmp_path / "deep.toml"), *out], "nested too deeply"
+    if case == "5000 digits":
+        (tmp_path / "n.toml").write_text(TINY.replace("n = 20", "n = " + "7" * 5000))
+        return [str(tmp_path / "n.toml"), *out], "n = an integer of 5000 digits"
+    if case == "preset path":
+        return [str(cfg), "--preset", "../configs/default", *out], "preset '../configs/default'"
+    if case == "out is a file":
+        (tmp_path / "run").write_text("x")
+        return [str(cfg), *out], "a file"
+    if case == "out below a file":
+        (tmp_path / "f").write_text("x")
+        return [str(cfg), "--out", str(tmp_path / "f" / "run")], "is a file, not a folder"
+    if case == "out not writable":
+        return [str(cfg), "--out", "/proc/lmpflow-never/run"], "cannot write in /proc"
+    raise KeyError(case)
+
+
+FILE_CASES = ["folder", "binary", "json list", "deep toml", "5000 digits", "preset path",
+              "out is a file", "out below a file", "out not writable"]
+
+
+@pytest.mark.parametrize("case", [s for s, _ in BAD_SETS] + FILE_CASES,
+                         ids=[s[:40] for s, _ in BAD_SETS] + FILE_CASES)
+def test_every_bad_input_is_one_clear_error_before_any_work(tmp_path, case):
+    from click.testing import CliRunner
+
+    from lmpflow.cli import main
+
+    if case in FILE_CASES:
+        args, fragment = _cli_case(tmp_path, case)
+    else:
+        (tmp_path / "tiny.toml").write_text(TINY)
+        args = [str(tmp_path / "tiny.toml"), "--set", case, "--out", str(tmp_path / "run")]
+        fragment = dict(BAD_SETS)[case]
+    before = sorted(p.name for p in tmp_path.iterdir())
+    res = CliRunner().invoke(main, ["run", *args, "--no-progress"])
+    assert isinstance(res.exception, SystemExit) and res.exit_code == 2, res.output
+    assert "Traceback" not in res.output and fragment in res.output, res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # no run folder, no debris
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_a_read_only_out_is_refused(tmp_path):
+    from click.testing import CliRunner
+
+    from lmpflow.cli import main
+
+    (tmp_path / "tiny.toml").write_text(TINY)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    res = CliRunner().invoke(main, ["run", str(tmp_path / "tiny.toml"), "--out",
+                                    str(ro / "run")])
+    assert res.exit_code == 2 and "cannot write in" in res.output
+    assert not (ro / "run").exists()
+
+
+def test_force_unstable_warns_with_the_numbers():
+    s = config.load("default", ["integration.dt=0.2", "integration.force_unstable=true"])
+    assert any("force_unstable = true: running although integration.dt = 0.2" in w
+               for w in s.warnings())
+
+
+def test_integer_keys_take_integral_floats_but_not_bools():
+    assert config.load("default", ["stages.relax.max_steps=2e4"]).stage("relax").max_steps == 20000
+    with pytest.raises(config.ConfigError, match="output.sample_every = True"):
+        config.load("default", ["output.sample_every=true"])
