@@ -347,9 +347,8 @@ class Scene(_Model):
                              "them)") from None
         except ValueError as err:  # overdamped
             raise ValueError(f"material.gamma_n = {self.material.gamma_n!r} with material.kn = "
-                             f"{self.material.kn!r} (and material.density, particles radii): "
-                             f"{err}; allowed: gamma_n below 2 sqrt(k_n m_r) of the smallest "
-                             "pair") from None
+                             f"{self.material.kn!r} ({physics.CONTACT_KEYS}): {err}; allowed: "
+                             "gamma_n below 2 sqrt(k_n m_r) of the smallest pair") from None
         return errors
 
     def _check_steps(self, s: "Compress | Decompress", phi: float) -> None:
@@ -364,7 +363,8 @@ class Scene(_Model):
         if not steps <= MAX_STAGE_STEPS:
             raise ValueError(f"stages.{s.name}.strain_rate = {s.strain_rate!r} with "
                              f"integration.dt = {self.integration.dt!r}: phi {phi:g} -> "
-                             f"{target:g} takes {steps:.3g} steps; allowed: at most "
+                             f"{target:g} (stages.{s.name}.until_phi, max_phi or min_phi) "
+                             f"takes {steps:.3g} steps; allowed: at most "
                              f"{MAX_STAGE_STEPS:.0e} (a larger rate or time step)")
 
     def warnings(self) -> list[str]:

@@ -147,6 +147,14 @@ def derive(*, kn: float, kt_over_kn: float, gamma_n: float, gamma_t: float, gamm
     )
 
 
+CONTACT_KEYS = ("material.kn, material.gamma_n, material.density, particles.mean_radius, "
+                "particles.width")
+"""The config keys the collision time of the smallest pair is made of (for messages)."""
+DAMPING_KEYS = ("material.gamma_n, material.gammat_over_gamman, material.gammab_over_gamman, "
+                "material.gammabr_over_gamman, material.density, particles.mean_radius, "
+                "particles.width, integration.dt")
+
+
 def timestep_problems(d: Derived) -> tuple[list[str], list[str]]:
     """Split time-step problems into (errors, warnings), each message with its numbers."""
     errors: list[str] = []
@@ -154,9 +162,8 @@ def timestep_problems(d: Derived) -> tuple[list[str], list[str]]:
     if d.dt_over_tc >= DT_OVER_TC_UNSTABLE:
         errors.append(
             f"integration.dt = {d.dt:g} is {d.dt_over_tc:.3g} of the shortest contact period "
-            f"(t_c,min = {d.smallest_pair.t_c:.4g} from material.kn, material.gamma_n, "
-            f"material.density and the radii; tangential/normal frequency "
-            f"{d.tangential_ratio:.3g}); allowed range: dt/t_c < {DT_OVER_TC_UNSTABLE:g}, "
+            f"(t_c,min = {d.smallest_pair.t_c:.4g} from {CONTACT_KEYS}; tangential/normal "
+            f"frequency {d.tangential_ratio:.3g} from material.kt_over_kn); allowed range: dt/t_c < {DT_OVER_TC_UNSTABLE:g}, "
             f"i.e. dt < {DT_OVER_TC_UNSTABLE * d.dt / d.dt_over_tc:.4g}")
     elif d.dt_over_tc > DT_OVER_TC_INACCURATE:
         warnings.append(
@@ -165,7 +172,7 @@ def timestep_problems(d: Derived) -> tuple[list[str], list[str]]:
     if d.damping_dt_over_m >= DAMPING_DT_OVER_M_UNSTABLE:
         errors.append(
             f"damping gamma*dt/m = {d.damping_dt_over_m:.3g} for the smallest particle (from "
-            f"material.gamma_n and its ratios, material.density, integration.dt); allowed "
+            f"{DAMPING_KEYS}); allowed "
             f"range: < {DAMPING_DT_OVER_M_UNSTABLE:g} (explicit damping limit)")
     elif d.damping_dt_over_m > DAMPING_DT_OVER_M_INACCURATE:
         warnings.append(f"damping gamma*dt/m = {d.damping_dt_over_m:.3g} > "

@@ -266,3 +266,8 @@ def test_integer_keys_take_integral_floats_but_not_bools():
     assert config.load("default", ["stages.relax.max_steps=2e4"]).stage("relax").max_steps == 20000
     with pytest.raises(config.ConfigError, match="output.sample_every = True"):
         config.load("default", ["output.sample_every=true"])
+
+
+def test_a_stage_that_would_never_end_is_refused():
+    with pytest.raises(config.ConfigError, match=r"stages\.window\.strain_rate = 1e-300.*steps"):
+        config.load("default", ["stages.window.strain_rate=1e-300"])
