@@ -457,7 +457,9 @@ def _resume_point(out: Path, state: dict[str, Any]) -> tuple[Scene, Entry, int]:
 
 
 def _truncate(store: RunStore, entry: Entry) -> None:
-    """Cut the series and snapshots back to what they were at ``entry``."""
+    """Check the HDF5 file, then cut its series and snapshots back to what they were at
+    ``entry``."""
+    store.verify()
     if entry.rows is not None and entry.snapshots is not None:
         store.truncate_to(entry.rows, entry.snapshots)
     else:  # a state file from before row counts

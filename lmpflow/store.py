@@ -112,6 +112,28 @@ class RunStore:
         with _open(self.path, "r") as f:
             return int(f["series"]["step"].shape[0]), len(f["contacts"])
 
+    def verify(self) -> None:
+        """Read every dataset once (their Fletcher-32 checksums are checked on reading):
+        a resume does not continue a file whose recorded data is damaged.
+
+        Raises
+        ------
+        DamagedFileError
+            Naming the file and the first unreadable dataset.
+        """
+        self.flush()
+        with _open(self.path, "r") as f:
+            names: list[str] = []
+            f.visititems(lambda name, obj: names.append(name)
+                         if isinstance(obj, h5py.Dataset) else None)
+            for name in names:
+                try:
+                    f[name][()]
+                except (OSError, ValueError, KeyError) as err:
+                    why = " ".join(str(err).split())
+                    raise DamagedFileError(f"{self.path}: dataset /{name} is corrupted "
+                                           f"({why})") from None
+
     def truncate_to(self, rows: int, snapshots: int) -> None:
         """Keep the first ``rows`` series rows and ``snapshots`` snapshots (used on resume:
         the counts the resume checkpoint recorded, so nothing after it stays and nothing

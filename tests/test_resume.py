@@ -342,3 +342,18 @@ def test_a_sweep_reads_a_damaged_state_file_as_unfinished(tmp_path):
 
     (tmp_path / "state.json").write_text('{"status": "runn')
     assert sweep.run_status(tmp_path) == "resume"
+
+
+def test_bytes_overwritten_in_the_series_stop_the_resume(tmp_path, monkeypatch):
+    """Resume reads every dataset (Fletcher-32) before it appends to a damaged file."""
+    import h5py
+
+    out = _interrupted(tmp_path, monkeypatch)
+    h5 = out / "observables.h5"
+    with h5py.File(h5, "r") as f:
+        at = f["series/p"].id.get_chunk_info(0).byte_offset
+    with open(h5, "r+b") as f:
+        f.seek(at + 8)
+        f.write(b"\x13" * 16)
+    with pytest.raises(DamagedFileError, match=r"dataset /series/p is corrupted"):
+        runner.run(None, out, resume=True, progress=False)
