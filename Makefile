@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test validate bench convergence clean
+.PHONY: install demo test validate fault bench convergence clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (or make PYTHON=python3)"; exit 1; }
@@ -24,6 +24,15 @@ test: $(STAMP)
 
 validate: $(STAMP)
 	$(BIN)/python -m pytest -q -m validate -o addopts=''
+
+# Fault injection (minutes): fuzzing, corruption, kill -9 + resume; rewrites RELIABILITY.md
+FAULT := runs/fault
+fault: $(STAMP)
+	mkdir -p $(FAULT) && rm -f $(FAULT)/cases.jsonl
+	LMPFLOW_FAULT_LOG=$(FAULT)/cases.jsonl $(BIN)/python -m pytest -q -o addopts='' \
+		--junitxml $(FAULT)/junit.xml tests/test_fault.py tests/test_resume.py; rc=$$?; \
+	$(BIN)/python analysis/fault_report.py --log $(FAULT)/cases.jsonl \
+		--junit $(FAULT)/junit.xml --out RELIABILITY.md; exit $$rc
 
 bench: $(STAMP)
 	$(BIN)/python analysis/bench_core.py --out BENCHMARKS.md

@@ -286,8 +286,9 @@ class Scene(_Model):
         if not isinstance(first, (Generate, Restart)):
             raise ValueError("the first stage must be 'generate' or 'restart'")
         # phi is a lower bound on the volume fraction at each point of the protocol
-        checkpoints: dict[str, float | None] = {}
+        checkpoints: dict[str, tuple[float | None, str]] = {}
         phi: float | None = first.phi if isinstance(first, Generate) else None
+        src = f"stages.{first.name}.phi"  # the key that set phi (named in messages)
         for i, s in enumerate(self.stages):
             where = f"stages.{s.name}"
             if isinstance(s, Generate) and i > 0:
@@ -296,27 +297,28 @@ class Scene(_Model):
                 if s.checkpoint not in checkpoints:
                     raise ValueError(f"{where}.checkpoint = {s.checkpoint!r}: allowed values are "
                                      f"earlier checkpoint stages {sorted(checkpoints)}")
-                phi = checkpoints[s.checkpoint]
+                phi, src = checkpoints[s.checkpoint]
             if isinstance(s, Restart) and s.path is not None:
                 try:
-                    phi = float(restart_metadata(s.path)["phi"])
-                except FileNotFoundError as err:
+                    phi, src = float(restart_metadata(s.path)["phi"]), f"{where}.path"
+                except (FileNotFoundError, DamagedFileError) as err:
                     raise ValueError(f"{where}.path = {s.path!r}: {err}; allowed: a restart "
                                      "file written by lmpflow") from None
             if isinstance(s, Checkpoint):
-                checkpoints[s.name] = phi
+                checkpoints[s.name] = (phi, src)
+            if isinstance(s, (Compress, Decompress)) and phi is not None:
+                self._check_steps(s, phi, src)
             if isinstance(s, Compress):
                 target, key = ((s.until_phi, "until_phi") if s.until_phi is not None
                                else (s.max_phi, "max_phi"))
                 if phi is not None and target <= phi:
                     raise ValueError(f"{where}.{key} = {target:g}: allowed range is above the "
-                                     f"current phi = {phi:g}")
+                                     f"current phi = {phi:g} (set by {src})")
                 if s.until_phi is not None:
-                    phi = s.until_phi
-            if isinstance(s, (Compress, Decompress)) and phi is not None:
-                self._check_steps(s, phi)
+                    phi, src = s.until_phi, f"{where}.until_phi"
             if isinstance(s, Decompress):
-                phi = s.until_phi if s.until_phi is not None else s.min_phi
+                phi, src = ((s.until_phi, f"{where}.until_phi") if s.until_phi is not None
+                            else (s.min_phi, f"{where}.min_phi"))
         errors = self._stability_errors()
         if errors and not self.integration.force_unstable:
             raise ValueError("; ".join(errors) + " (set integration.force_unstable = true to run "
@@ -351,7 +353,7 @@ class Scene(_Model):
                              "gamma_n below 2 sqrt(k_n m_r) of the smallest pair") from None
         return errors
 
-    def _check_steps(self, s: "Compress | Decompress", phi: float) -> None:
+    def _check_steps(self, s: "Compress | Decompress", phi: float, src: str) -> None:
         """A (de)compression from ``phi`` must take at most :data:`MAX_STAGE_STEPS` steps at
         its minimum rate (LAMMPS counts steps in 64 bits; beyond that a run never ends)."""
         if isinstance(s, Compress):
@@ -362,7 +364,7 @@ class Scene(_Model):
         steps = abs(math.log(target / phi)) / per_step if per_step > 0 else math.inf
         if not steps <= MAX_STAGE_STEPS:
             raise ValueError(f"stages.{s.name}.strain_rate = {s.strain_rate!r} with "
-                             f"integration.dt = {self.integration.dt!r}: phi {phi:g} -> "
+                             f"integration.dt = {self.integration.dt!r}: phi {phi:g} ({src}) -> "
                              f"{target:g} (stages.{s.name}.until_phi, max_phi or min_phi) "
                              f"takes {steps:.3g} steps; allowed: at most "
                              f"{MAX_STAGE_STEPS:.0e} (a larger rate or time step)")
@@ -467,7 +469,21 @@ def _format_errors(err: ValidationError, raw: dict[str, Any]) -> str:
                    ["stages"] else "not a valid name; allowed: letters, digits, '_', '.', "
                    "'-', starting with a letter or digit, at most 80 characters")
         value = e.get("input")
-        shown = "" if isinstance(value, dict) or e["type"] == "missing" else f" = {_short(value)}"
+        if e["type"] in ("union_tag_invalid", "union_tag_not_found"):  # a stage's type
+            ctx = e.get("ctx") or {}
+            key = f"{key}.type"
+            value = ctx.get("tag") if e["type"] == "union_tag_invalid" else None
+            allowed = ctx.get("expected_tags", "")
+            msg = ("unknown stage type" if value is not None else "missing") + \
+                f"; allowed: {allowed}"
+            lines.append(f"  {key}" + (f" = {_short(value)}" if value is not None else "") +
+                         f": {msg}")
+            continue
+        # a table is shown where a value belonged (material.kn = {'x': 1}), not for the
+        # errors of a table itself
+        table = isinstance(value, dict) and not (e["type"].endswith("_type")
+                                                 or e["type"] == "extra_forbidden")
+        shown = "" if table or e["type"] == "missing" else f" = {_short(value)}"
         rng = f" (allowed: {bound})" if bound else ""
         # a check across keys (loc empty) names its keys in the message itself
         lines.append(f"  {key}{shown}: {msg}{rng}" if key else f"  {msg}{rng}")
@@ -506,6 +522,10 @@ def apply_overrides(raw: dict[str, Any], overrides: list[str]) -> dict[str, Any]
             raise ConfigError(f"override {item!r}: expected key=value")
         key, text = item.split("=", 1)
         parts = key.strip().split(".")
+        if not all(parts):
+            raise ConfigError(f"override {item!r}: the key {key.strip()!r} has an empty part; "
+                              "allowed: KEY=VALUE, KEY such as material.mu or "
+                              "stages.NAME.strain_rate")
         value = _parse_value(text.strip())
         node: Any = raw
         if parts[0] == "stages":

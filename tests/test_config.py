@@ -271,3 +271,9 @@ def test_integer_keys_take_integral_floats_but_not_bools():
 def test_a_stage_that_would_never_end_is_refused():
     with pytest.raises(config.ConfigError, match=r"stages\.window\.strain_rate = 1e-300.*steps"):
         config.load("default", ["stages.window.strain_rate=1e-300"])
+
+
+def test_a_time_step_that_makes_a_compression_endless_is_refused():
+    with pytest.raises(config.ConfigError, match=r"stages\.gas\.strain_rate = 0\.01 with "
+                                                 r"integration\.dt = 1e-100.*steps"):
+        config.load("default", ["integration.dt=1e-100"])

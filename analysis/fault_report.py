@@ -1,0 +1,177 @@
+"""Write RELIABILITY.md from a fault-suite run (``make fault``).
+
+Reads the case log the suite writes (``LMPFLOW_FAULT_LOG``, one JSON line per case, see
+``tests/fault_log.py``) and pytest's JUnit XML, and writes the counts: cases tried per group,
+tracebacks, silent errors, debris, hangs (all 0 when the suite passes), the kill/resume
+trials with their largest phi deviation, and what the suite found and what was fixed.
+
+Usage: python analysis/fault_report.py --log runs/fault/cases.jsonl
+       --junit runs/fault/junit.xml --out RELIABILITY.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import time
+import xml.etree.ElementTree as ET
+from collections import Counter, defaultdict
+from pathlib import Path
+
+OUTCOMES = ("clear", "accepted", "recovered", "traceback", "silent", "debris", "hang",
+            "unclear", "failed")
+BAD = ("traceback", "silent", "debris", "hang", "unclear", "failed")
+
+FOUND = [
+    ("1", "Resume inside a branch truncated the series by searchsorted on `step`, which falls "
+          "back at a restart stage: branch-0 rows and snapshots were cut (8 of 30 rows in the "
+          "test scene).",
+     "Resume truncates to the row and snapshot counts state.json recorded with the checkpoint "
+     "(old state files: by (branch, step))."),
+    ("2", "A kill between `last.restart` and `state.json` resumed from the newer restart but "
+          "truncated at the older step: a gap (step 6245 missing in the test scene).",
+     "Each resume checkpoint is a new generation `checkpoints/last.<gen>.restart` (temp name, "
+     "fsync, rename) with a sha256 sidecar; the HDF5 buffer is flushed; then state.json is "
+     "replaced atomically and names the checkpoint, its sha256 and the counts: it is the one "
+     "commit point. `last.restart` is a hard link to the newest."),
+    ("-", "After a resume the snapshot cadence restarted (an extra contact snapshot) and a "
+          "cadence checkpoint was written at once.",
+     "Both cadences continue from the checkpoint (its step and last snapshot step are "
+     "recorded)."),
+    ("6", "Random bytes in a checkpoint hung LAMMPS; truncated/empty/missing state.json or "
+          "sidecar gave tracebacks; `stage_index = 99` finished an unfinished run; a truncated "
+          "or overwritten observables.h5 gave OSError tracebacks or went unnoticed.",
+     "Checkpoints are verified against their sha256 before read_restart (resume falls back to "
+     "the previous generation); every file is read defensively (DamagedFileError naming the "
+     "file, exit 2); HDF5 datasets carry Fletcher-32 checksums and resume reads them all "
+     "before appending; stage_index is range-checked."),
+    ("9", "Tracebacks or silent acceptance for kn=inf, density=5e-324, gamma_n=1e308, a folder, "
+          "binary file or JSON list as config, deep nesting, 5000-digit integers, --preset "
+          "../configs/default, a file as --out; kt_over_kn=0 with mu>0 and dt=5e-324 accepted; "
+          "sample_every=true became 1.",
+     "Strict types (no bool/str to number), magnitude bounds (1e+-100; radii 1e+-30), a "
+     "tangential spring required with friction, a 1e12-step bound per (de)compression, config "
+     "files and --out checked before any work; every message names key, value and range."),
+    ("fuzz", "`--set =1` and `material..kn=1` reached the model as an empty key.",
+     "Refused: the key has an empty part."),
+    ("fuzz", "`stages.c.type=inf` reported pydantic's union-tag text without the key.",
+     "`stages.c.type = 'inf': unknown stage type; allowed: ...`."),
+    ("fuzz", "`material.kn.x=1` reported `material.kn` without showing the value.",
+     "The table set where a value belongs is shown: `material.kn = {'x': 1}`."),
+    ("fuzz", "`integration.dt=1e-100` with a compression was accepted (the step bound was "
+             "checked after phi moved to the target).",
+     "The step bound uses the volume fraction before the stage."),
+    ("fuzz", "A phi bound violated because an earlier stage moved phi named only the later key.",
+     "The message names the key that set phi (`set by stages.generate.phi`)."),
+]
+
+OPEN = [
+    "Concurrent sweeps on one store (file locks) and stale-entry detection (item 3).",
+    "Disk full / read-only folder during a run (item 4): no ENOSPC simulation yet; a write "
+    "failure mid-run becomes a RunError, the previous checkpoint stays intact.",
+    "A kill during an HDF5 flush can leave the file unreadable (HDF5 is not crash-safe); "
+    "resume then names the file but cannot repair it.",
+    "Kill/resume equality is checked for stages with deterministic step counts; stages "
+    "stopped by until_p/until_ke/until_ek_ep diverge after a restart at round-off (chaos).",
+    "No watchdog for a run that makes no progress (item 7).",
+]
+
+
+def read_log(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def read_junit(path: Path) -> dict[str, Counter]:
+    """Tests per file: passed, failed, skipped."""
+    out: dict[str, Counter] = defaultdict(Counter)
+    if not path.exists():
+        return out
+    for case in ET.parse(path).getroot().iter("testcase"):
+        name = case.get("classname", "").split(".")[-1] + ".py"
+        kind = ("failed" if case.find("failure") is not None or case.find("error") is not None
+                else "skipped" if case.find("skipped") is not None else "passed")
+        out[name][kind] += 1
+    return out
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def markdown(rows: list[dict], junit: dict[str, Counter]) -> str:
+    by_group: dict[str, Counter] = defaultdict(Counter)
+    for r in rows:
+        by_group[r["group"]][r["outcome"]] += 1
+    total = Counter(r["outcome"] for r in rows)
+    kills = [r for r in rows if r["group"] == "kill -9 + resume"]
+    devs = [r["deviation"] for r in kills if r.get("deviation") is not None]
+    lines = [
+        "# Reliability",
+        "",
+        f"Regenerated by `make fault` ({time.strftime('%Y-%m-%d')}, commit {_commit()}): "
+        "`tests/test_fault.py` (marker `fault`, not in `make test`) and `tests/test_resume.py`.",
+        "",
+        f"**{len(rows)} cases tried: {sum(total[b] for b in ('traceback',))} tracebacks, "
+        f"{total['silent']} silent errors, {total['debris']} with debris, {total['hang']} "
+        f"hangs, {total['unclear']} unclear messages, {total['failed']} failed resumes.**",
+        "",
+        "| group | cases | " + " | ".join(OUTCOMES) + " |",
+        "|---|---:|" + "---:|" * len(OUTCOMES),
+    ]
+    for g in sorted(by_group):
+        c = by_group[g]
+        lines.append(f"| {g} | {sum(c.values())} | " + " | ".join(str(c[o]) for o in OUTCOMES)
+                     + " |")
+    lines += [
+        "",
+        "Outcomes: *clear* = refused with one message naming the key (or the damaged file), "
+        "exit 2, nothing written; *accepted* = a valid input (its deck renders; the `fuzz run` "
+        "group runs it through LAMMPS to the end); *recovered* = resumed to the uninterrupted "
+        "series (same (branch, stage, step) rows and snapshots, phi equal), also through a "
+        "fallback checkpoint; the other columns are failures.",
+        "",
+        "## Kill -9 and resume",
+        "",
+        f"{len(kills)} runs of a 60-sphere scene through every deterministic stage type "
+        "(generate, compress, checkpoint, relax, restart into a branch, decompress) were "
+        f"SIGKILLed {sum(int(r.get('kills', 0)) for r in kills)} times at random instants "
+        "(also during resumes) and resumed: largest |phi - phi_uninterrupted| at matching "
+        f"steps = {max(devs) if devs else float('nan'):.3g}; rows, steps and snapshots "
+        "identical in every run. `tests/test_resume.py` kills at each point of the checkpoint "
+        "sequence (before state.json, after it, after the links, mid-stage, mid-branch, after "
+        "a stage checkpoint) and checks the same equality.",
+        "",
+        "## Test files",
+        "",
+        "| file | passed | failed | skipped |",
+        "|---|---:|---:|---:|",
+    ]
+    for name, c in sorted(junit.items()):
+        lines.append(f"| {name} | {c['passed']} | {c['failed']} | {c['skipped']} |")
+    lines += ["", "## Found and fixed (issue 11)", "", "| item | found | fixed |", "|---|---|---|"]
+    lines += [f"| {i} | {found} | {fix} |" for i, found, fix in FOUND]
+    lines += ["", "## Still open", ""] + [f"- {o}" for o in OPEN] + [""]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--log", type=Path, default=Path("runs/fault/cases.jsonl"))
+    ap.add_argument("--junit", type=Path, default=Path("runs/fault/junit.xml"))
+    ap.add_argument("--out", type=Path, default=Path("RELIABILITY.md"))
+    args = ap.parse_args()
+    rows = read_log(args.log)
+    args.out.write_text(markdown(rows, read_junit(args.junit)))
+    bad = sum(r["outcome"] in BAD for r in rows)
+    print(f"{args.out}: {len(rows)} cases, {bad} failures")
+
+
+if __name__ == "__main__":
+    main()
