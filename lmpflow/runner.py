@@ -227,6 +227,7 @@ class _Driver:
             self.stage_done0 = self.deck.steps_done if resumed else 0
             if block.kind == "restart" and block.stage != "resume":
                 self.branch += 1
+                self.last_snap = -(10**18)  # a branch snapshots on its own cadence
             if block.reads:  # LAMMPS can hang on a corrupted restart file
                 runstate.verify_restart(block.reads)
             self.lmp.commands_string(block.before)

@@ -357,3 +357,12 @@ def test_bytes_overwritten_in_the_series_stop_the_resume(tmp_path, monkeypatch):
         f.write(b"\x13" * 16)
     with pytest.raises(DamagedFileError, match=r"dataset /series/p is corrupted"):
         runner.run(None, out, resume=True, progress=False)
+
+
+def test_a_branch_takes_contact_snapshots_from_its_start(reference):
+    """The snapshot cadence restarts with a branch: it restarts from an earlier step, and
+    continuing branch 0's cadence left it without snapshots until it passed branch 0's last
+    step (analyse_run brackets events with snapshots of the branch)."""
+    keys = snapshot_keys(reference)
+    assert [s for b, s in keys if b == 1] == [6500, 7500, 9000]
+    assert [s for b, s in keys if b == 0] == [500, 1500, 3000, 4500, 6000, 7500, 9000]
