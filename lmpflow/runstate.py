@@ -28,9 +28,9 @@ from pathlib import Path
 from typing import Any
 
 from .config import DamagedFileError
+from .deck import CHECKPOINT_DIR
 
 STATE_FILE = "state.json"
-CHECKPOINT_DIR = "checkpoints"
 LAST = "last"
 """Base name of the resume checkpoints (a reserved stage name, so no stage collides)."""
 
