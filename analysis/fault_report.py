@@ -39,6 +39,9 @@ FOUND = [
           "cadence checkpoint was written at once.",
      "Both cadences continue from the checkpoint (its step and last snapshot step are "
      "recorded)."),
+    ("-", "A restart branch continued branch 0's snapshot cadence: restarting from an earlier "
+          "step it took no contact snapshot until it passed branch 0's last step.",
+     "The cadence restarts with each branch."),
     ("6", "Random bytes in a checkpoint hung LAMMPS; truncated/empty/missing state.json or "
           "sidecar gave tracebacks; `stage_index = 99` finished an unfinished run; a truncated "
           "or overwritten observables.h5 gave OSError tracebacks or went unnoticed.",
