@@ -67,22 +67,11 @@ def pick_presets(protocols: list[dict[str, Any]]) -> dict[str, dict[str, Any] | 
     return out
 
 
-def parse_setting(label: str, rate: float) -> tuple[float, float]:
-    """(dt_factor, unload I_max) of a protocol from its setting label."""
-    if label == "ladder":
-        return 1.0, cv.UNLOAD_MAX_INERTIAL
-    dt = 1.0
-    for part in label.split(", "):
-        if part.startswith("dt x"):
-            dt = float(part[4:])
-    return dt, float(label.rsplit("<=", 1)[1])
-
-
 def preset_of(protocol: dict[str, Any]) -> dict[str, Any]:
     """The preset (file contents as a dict) that runs ``protocol`` on the shipped configs:
     its time step, the rate through jamming for ``load`` (the approach at max(rate, 1e-4) as
     the ladder's), and its unloading's inertial-number bound."""
-    dt, imax = parse_setting(protocol["setting"], protocol["rate"])
+    dt, imax = cv.label_parts(protocol["setting"])
     r = float(protocol["rate"])
     return {"dt_factor": dt,
             "rates": {"gas": 1e-2, "approach": max(r, 1e-4), "load": r, "load_max": r},

@@ -416,21 +416,40 @@ def read_rung(folder: Path, unload: Path | None) -> RungSeries:
     df = df[df["branch"] == df["branch"].max()].assign(branch=0)
     state = json.loads((folder / "state.json").read_text())
     out = RungSeries(df, None, [s["type"] for s in cfg["stages"]],
-                     [s["name"] for s in cfg["stages"]],
-                     float(state.get("wall_seconds", 0.0)), int(state.get("steps_run", 0)))
+                     [s["name"] for s in cfg["stages"]], _cost(state),
+                     int(state.get("steps_run", 0)))
     if unload is not None and sweep.run_status(unload) == "done":
         u = read_series(unload)
         ust = json.loads((unload / "state.json").read_text())
         out.unload = u[u["strain_rate"] < 0]
-        out.unload_cpu_seconds = float(ust.get("wall_seconds", 0.0))
+        out.unload_cpu_seconds = _cost(ust)
         out.unload_steps = int(ust.get("steps_run", 0))
     return out
 
 
+def _cost(state: dict[str, Any]) -> float:
+    """A finished run's CPU seconds (its wall seconds where the run predates CPU timing)."""
+    return float(state.get("cpu_seconds", state.get("wall_seconds", 0.0)))
+
+
 def archive_path(archive: Path, rung: Rung, label: str = "ladder") -> Path:
-    tail = "" if label == "ladder" else "_" + "".join(ch if ch.isalnum() or ch in ".-" else "_"
-                                                      for ch in label)
+    """``mu<mu>_rate<rate>_seed<s>_n<N>[_dt<f>][_I<imax>].npz`` (the tail for front rows)."""
+    tail = ""
+    if label != "ladder":
+        dt, imax = label_parts(label)
+        tail = (f"_dt{dt:g}" if dt != 1.0 else "") + f"_I{imax:g}"
     return archive / f"mu{rung.mu:g}_rate{rung.rate:g}_seed{rung.seed}_n{rung.n}{tail}.npz"
+
+
+def label_parts(label: str) -> tuple[float, float]:
+    """(dt_factor, unload I_max) of a setting label (see :func:`setting`)."""
+    if label == "ladder":
+        return 1.0, UNLOAD_MAX_INERTIAL
+    dt = 1.0
+    for part in label.split(", "):
+        if part.startswith("dt x"):
+            dt = float(part[4:])
+    return dt, float(label.rsplit("<=", 1)[1])
 
 
 def write_archive(path: Path, rs: RungSeries) -> Path:
@@ -545,7 +564,28 @@ def merge_rows(known: "Any", new: "Any") -> "Any":
     known, new = with_defaults(known), with_defaults(new)
     have = set(new[list(KEY)].itertuples(index=False))
     keep = [k not in have for k in known[list(KEY)].itertuples(index=False)]
-    return pd.concat([known[keep], new], ignore_index=True)
+    return pd.concat([known[keep], least_cost(new, known)], ignore_index=True)
+
+
+COST = ("cpu_seconds", "unload_cpu_seconds")
+
+
+def least_cost(new: "Any", known: "Any") -> "Any":
+    """``new`` with each cost the smallest recorded for the same run (same ``run`` folder: the
+    same content-addressed computation). Wall times of runs before CPU timing include the
+    waits of a shared machine; the least of several measurements is the least perturbed."""
+    if "run" not in known or "run" not in new:
+        return new
+    out = new.copy()
+    old = known.drop_duplicates(subset=list(KEY) + ["run"]).set_index(list(KEY) + ["run"])
+    for i, r in out.iterrows():
+        k = tuple(r[c] for c in KEY) + (r["run"],)
+        if k not in old.index:
+            continue
+        for c in COST:
+            if c in out and c in old and np.isfinite(old.loc[k, c]):
+                out.at[i, c] = float(np.nanmin([r[c], old.loc[k, c]]))
+    return out
 
 
 def with_defaults(rows: "Any") -> "Any":
@@ -856,7 +896,8 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
              "| μ | rate | N | seeds | φ_J unload | φ_J loading (p→0) | φ_J energy | C_J unload "
              "| C_J unload, other rule | C_J at φ_J | φ_z | E_k/E_p at p_z | CPU s/run |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for _, r in means.sort_values(["mu", "n", "rate"], ascending=[True, True, False]).iterrows():
+    ladder = means[means["setting"] == "ladder"]
+    for _, r in ladder.sort_values(["mu", "n", "rate"], ascending=[True, True, False]).iterrows():
         ek = 10 ** r["log10_ek_ep_z"] if np.isfinite(r.get("log10_ek_ep_z", np.nan)) else None
         other = other_rule(r["mu"])
         lines.append(

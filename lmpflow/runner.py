@@ -375,7 +375,7 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
             generate.write_data(gas, scene.material.density, out / DATA_FILE)
     if comm is not None:
         comm.Barrier()
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     with _inside(out):
         log = ("log.lammps" if point is None else
                f"log.resume-{resumed['entry'].step}.lammps")
@@ -405,6 +405,9 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
                 st["status"] = "finished"
                 st["wall_seconds"] = round(float(st.get("wall_seconds", 0.0)) +
                                            time.perf_counter() - t0, 3)  # summed over resumes
+                # this process's CPU time: the run's cost whatever else the machine does
+                st["cpu_seconds"] = round(float(st.get("cpu_seconds", 0.0)) +
+                                          time.process_time() - c0, 3)
                 st["steps_run"] = int(st.get("steps_run", 0)) + steps
                 runstate.write_json(Path(STATE_FILE), st)
         finally:

@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from lmpflow import accuracy, config, presets, speed, stability
+from lmpflow import convergence as cv
 
 
 @pytest.fixture(scope="module")
@@ -62,8 +63,8 @@ def test_presets_are_the_cheapest_protocols_inside_their_tolerances():
 
 
 def test_a_preset_runs_its_protocol():
-    assert accuracy.parse_setting("ladder", 1e-4) == (1.0, 3e-4)
-    assert accuracy.parse_setting("rate 0.0001, dt x2, unload I_v <= 0.001", 1e-4) == (2.0, 1e-3)
+    assert cv.label_parts("ladder") == (1.0, 3e-4)
+    assert cv.label_parts("rate 0.0001, dt x2, unload I_v <= 0.001") == (2.0, 1e-3)
     p = accuracy.preset_of({"setting": "rate 0.001, unload I_v <= 0.001", "rate": 1e-3})
     assert p["dt_factor"] == 1.0 and p["stages"]["unload"] == {"max_inertial": 1e-3}
     assert p["rates"]["load"] == p["rates"]["approach"] == 1e-3

@@ -165,3 +165,16 @@ def test_front_settings_and_their_unloadings():
     assert len(cv.merge_rows(old, front)) == 3  # same rung, another protocol: a new row
     assert cv.recorded(old) == {cv.rung_key(fast), cv.rung_key(ladder)}
     assert cv.rung_key(dt2) not in cv.recorded(old)
+
+
+def test_a_rerun_keeps_the_least_cost_measured_for_the_same_run(tmp_path):
+    """The same run (same folder id) measured twice on a shared machine: the smaller cost."""
+    known = _recorded([cv.Rung(0.1, 1e-4, 1)]).assign(run="abc", cpu_seconds=70.0,
+                                                        unload_cpu_seconds=90.0)
+    new = known.assign(cpu_seconds=200.0, unload_cpu_seconds=80.0, phi_J_p0=0.61)
+    out = cv.merge_rows(known, new).iloc[0]
+    assert (out["cpu_seconds"], out["unload_cpu_seconds"], out["phi_J_p0"]) == (70.0, 80.0, 0.61)
+    other = new.assign(run="xyz")  # another computation: its own cost
+    assert cv.merge_rows(known, other).iloc[0]["cpu_seconds"] == 200.0
+    assert cv.archive_path(tmp_path, cv.Rung(0.1, 1e-3, 2), "rate 0.001, unload I_v <= 0.001"
+                           ).name == "mu0.1_rate0.001_seed2_n1000_I0.001.npz"

@@ -62,7 +62,10 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     done = subprocess.run([str(BIN / "lmpflow"), "run", "--resume", "--out", str(out),
                            "--no-progress"], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert json.loads(state.read_text())["status"] == "finished"
+    final = json.loads(state.read_text())
+    assert final["status"] == "finished"
+    # CPU time and wall time are both summed over the resume; CPU is the cost measure
+    assert 0 < final["cpu_seconds"] <= final["wall_seconds"] * (os.cpu_count() or 1) + 0.5
     a, b = store.read_series(ref.out), store.read_series(out)
     assert np.all(np.diff(b["step"]) > 0)
     # same protocol end: compression target reached, relax ran its full length
