@@ -879,9 +879,10 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
              "the passage through jamming at the rung's rate until p = 2e-3, the load to p_z at "
              "max(rate, 1e-5); then a decompression of the p_z packing at an adaptive rate "
              f"(I_v <= {UNLOAD_MAX_INERTIAL:g}, 1e-6 to 1e-4) until p <= 1e-7. N = 1000 unless "
-             "stated, the chapter's dt and Table 12.1. Unlike the accuracy bench above, which "
-             "measures every setting against its own slowest run (N = 400, 3e-5), this section "
-             "measures against the chapter's protocol: its rate taken to 1e-7.", "",
+             "stated, the chapter's dt and Table 12.1. Every number is measured against the "
+             "chapter's protocol: its rate taken to 1e-7. Cost: CPU seconds of the run (for runs "
+             "made before CPU timing, wall seconds; a rerun of the same run keeps the least "
+             "measured, since the machine is shared and a wall time includes its waits).", "",
              "Estimators (mean over seeds; error = sqrt(sd^2/k + mean(err_i^2)/k), one seed "
              "takes the seed spread of the other rates): phi_J unload / loading = p -> 0 fit "
              "(median over pressure windows, bootstrap + window spread); phi_J energy = first "
