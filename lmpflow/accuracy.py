@@ -35,11 +35,12 @@ PRESET_RULES: dict[str, tuple[float, float]] = {
 """Preset -> (tolerance on phi_J and phi_z, tolerance on C_J) against the estimates."""
 
 
-def front(rows: pd.DataFrame, n: int = 1000) -> tuple[list[dict[str, Any]], pd.DataFrame]:
-    """(protocols cheapest first, chapter-protocol estimates) from the ladder's rows."""
+def front(rows: pd.DataFrame, n: int = 1000) -> tuple[list[dict[str, Any]], str]:
+    """(protocols cheapest first, the phi_J estimator they are measured on) from the
+    ladder's rows."""
     means = cv.seed_means(cv.usable(rows))
-    est = cv.chapter_estimates(means, n)
-    return cv.headline(rows, means, est, n)["rates"], est
+    h = cv.headline(rows, means, cv.chapter_estimates(means, n), n)
+    return h["rates"], h["phi_key"]
 
 
 def _within(v: dict[str, Any], tol_phi: float, tol_c: float) -> bool:
@@ -71,7 +72,8 @@ def preset_of(protocol: dict[str, Any]) -> dict[str, Any]:
     """The preset (file contents as a dict) that runs ``protocol`` on the shipped configs:
     its time step, the rate through jamming for ``load`` (the approach at max(rate, 1e-4) as
     the ladder's), and its unloading's inertial-number bound."""
-    dt, imax = cv.label_parts(protocol["setting"])
+    dt = float(protocol.get("dt_factor", 1.0))
+    imax = protocol.get("unload_imax") or cv.UNLOAD_MAX_INERTIAL  # no unloading: the ladder's
     r = float(protocol["rate"])
     return {"dt_factor": dt,
             "rates": {"gas": 1e-2, "approach": max(r, 1e-4), "load": r, "load_max": r},

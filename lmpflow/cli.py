@@ -389,11 +389,8 @@ def status(sweep_dir: Path) -> None:
     (from the sweep's own records: works while it runs elsewhere)."""
     from . import status as st
 
-    try:
+    with _clear_errors():
         click.echo(st.report(sweep_dir))
-    except config.ConfigError as err:
-        click.echo(f"lmpflow: {err}", err=True)
-        sys.exit(2)
 
 
 @main.group()
@@ -452,8 +449,7 @@ def bench_accuracy(out: Path, append: Path | None, csv_dir: Path, figure: Path,
         click.echo(f"lmpflow: {path}: no rate-ladder records; run `lmpflow bench convergence "
                    "--phase fast` first", err=True)
         sys.exit(1)
-    protocols, est = accuracy.front(pd.read_csv(path))
-    phi_key = "phi_J_unload" if est["phi_J_unload"].notna().all() else "phi_J_p0"
+    protocols, phi_key = accuracy.front(pd.read_csv(path))
     fig = accuracy.pareto_plot(protocols, phi_key, figure)
     picks = accuracy.pick_presets(protocols)
     if write_presets:

@@ -372,20 +372,22 @@ def rung_row(rung: Rung, folder: Path, unload: Path | None = None,
     the estimators' code change. Its series go to ``archive`` (:func:`write_archive`)."""
     done = unload is not None and sweep.run_status(unload) == "done"
     sources = [folder / "observables.h5"] + ([unload / "observables.h5"] if done else [])
-    label = setting(rung, imax if done else None)
-    cache = folder / (ROW_CACHE if label == "ladder" else f"ladder_row-I{imax:g}.json")
+    if not done:
+        unload = imax = None
+    cache = folder / (ROW_CACHE if setting(rung, imax) == "ladder"
+                      else f"ladder_row-I{imax:g}.json")
     key = [__version__, estimator_version()] + [f.stat().st_mtime_ns for f in sources]
-    path = None if archive is None else archive_path(archive, rung, label)
+    path = None if archive is None else archive_path(archive, rung, imax)
     if cache.exists():
         stored = json.loads(cache.read_text())
         if stored.get("key") == key:
             if path is not None and not path.exists():
-                write_archive(path, read_rung(folder, unload if done else None))
+                write_archive(path, read_rung(folder, unload))
             return stored["row"]
-    rs = read_rung(folder, unload if done else None)
+    rs = read_rung(folder, unload)
     if path is not None:
         write_archive(path, rs)
-    row = row_of(rung, rs, folder.name, imax if done else None)
+    row = row_of(rung, rs, folder.name, imax)
     cache.write_text(json.dumps({"key": key, "row": row}, default=float))
     return row
 
@@ -432,24 +434,13 @@ def _cost(state: dict[str, Any]) -> float:
     return float(state.get("cpu_seconds", state.get("wall_seconds", 0.0)))
 
 
-def archive_path(archive: Path, rung: Rung, label: str = "ladder") -> Path:
-    """``mu<mu>_rate<rate>_seed<s>_n<N>[_dt<f>][_I<imax>].npz`` (the tail for front rows)."""
+def archive_path(archive: Path, rung: Rung, imax: float | None = None) -> Path:
+    """``mu<mu>_rate<rate>_seed<s>_n<N>[_dt<f>_I<imax>].npz`` (the tail for front rows: a
+    rung unloaded at ``imax`` under a setting other than the ladder's)."""
     tail = ""
-    if label != "ladder":
-        dt, imax = label_parts(label)
-        tail = (f"_dt{dt:g}" if dt != 1.0 else "") + f"_I{imax:g}"
+    if setting(rung, imax) != "ladder":
+        tail = (f"_dt{rung.dt_factor:g}" if rung.dt_factor != 1.0 else "") + f"_I{imax:g}"
     return archive / f"mu{rung.mu:g}_rate{rung.rate:g}_seed{rung.seed}_n{rung.n}{tail}.npz"
-
-
-def label_parts(label: str) -> tuple[float, float]:
-    """(dt_factor, unload I_max) of a setting label (see :func:`setting`)."""
-    if label == "ladder":
-        return 1.0, UNLOAD_MAX_INERTIAL
-    dt = 1.0
-    for part in label.split(", "):
-        if part.startswith("dt x"):
-            dt = float(part[4:])
-    return dt, float(label.rsplit("<=", 1)[1])
 
 
 def write_archive(path: Path, rs: RungSeries) -> Path:
@@ -523,9 +514,9 @@ def refresh(rows: "Any", archive: Path) -> "Any":
     for r in with_defaults(rows).to_dict("records"):
         rung = Rung(float(r["mu"]), float(r["rate"]), int(r["seed"]), int(r["n"]),
                     float(r["phi_a"]), float(r["dt_factor"]))
-        path = archive_path(archive, rung, r["setting"])
+        imax = None if not np.isfinite(r["unload_imax"]) else float(r["unload_imax"])
+        path = archive_path(archive, rung, imax)
         if r.get("estimators") != now and path.exists():
-            imax = None if not np.isfinite(r["unload_imax"]) else float(r["unload_imax"])
             r = {"phase": r.get("phase"),
                  **row_of(rung, read_archive(path), r.get("run", ""), imax)}
         out.append(r)
@@ -815,7 +806,10 @@ def headline(rows: "Any", means: "Any", est: "Any", n: int = 1000) -> dict[str, 
                       if "unload_cpu_seconds" in sel else 0.0)
         cpu = float(sel["cpu_seconds"].sum()) + unload_cpu
         complete = len(sel) >= len(MUS) * len(SEEDS)
+        imaxes = sel["unload_imax"].dropna()
         verdicts.append({"setting": label, "rate": rate, "within": bool(ok),
+                         "dt_factor": float(sel["dt_factor"].iloc[0]) if len(sel) else 1.0,
+                         "unload_imax": float(imaxes.iloc[0]) if len(imaxes) else None,
                          "complete": complete, "runs": len(sel), "cpu_hours": cpu / 3600,
                          **{f"max_err_{k}": v for k, v in worst.items()},
                          **{f"sigma_{k}": v for k, v in sigma.items()}})

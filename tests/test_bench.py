@@ -9,7 +9,6 @@ import pandas as pd
 import pytest
 
 from lmpflow import accuracy, config, presets, speed, stability
-from lmpflow import convergence as cv
 
 
 @pytest.fixture(scope="module")
@@ -63,13 +62,17 @@ def test_presets_are_the_cheapest_protocols_inside_their_tolerances():
 
 
 def test_a_preset_runs_its_protocol():
-    assert cv.label_parts("ladder") == (1.0, 3e-4)
-    assert cv.label_parts("rate 0.0001, dt x2, unload I_v <= 0.001") == (2.0, 1e-3)
-    p = accuracy.preset_of({"setting": "rate 0.001, unload I_v <= 0.001", "rate": 1e-3})
+    dt2 = accuracy.preset_of({"setting": "rate 0.0001, dt x2, unload I_v <= 0.001",
+                              "rate": 1e-4, "dt_factor": 2.0, "unload_imax": 1e-3})
+    assert dt2["dt_factor"] == 2.0 and dt2["stages"]["unload"] == {"max_inertial": 1e-3}
+    p = accuracy.preset_of({"setting": "rate 0.001, unload I_v <= 0.001", "rate": 1e-3,
+                            "dt_factor": 1.0, "unload_imax": 1e-3})
     assert p["dt_factor"] == 1.0 and p["stages"]["unload"] == {"max_inertial": 1e-3}
     assert p["rates"]["load"] == p["rates"]["approach"] == 1e-3
-    slow = accuracy.preset_of({"setting": "ladder", "rate": 1e-5})
+    slow = accuracy.preset_of({"setting": "ladder", "rate": 1e-5, "dt_factor": 1.0,
+                               "unload_imax": 3e-4})
     assert slow["rates"]["approach"] == 1e-4 and slow["rates"]["load"] == 1e-5
+    assert slow["dt_factor"] == 1.0 and slow["stages"]["unload"] == {"max_inertial": 3e-4}
 
 
 def test_shipped_presets_are_the_ones_picked_from_the_recorded_front():

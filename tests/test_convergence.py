@@ -176,5 +176,9 @@ def test_a_rerun_keeps_the_least_cost_measured_for_the_same_run(tmp_path):
     assert (out["cpu_seconds"], out["unload_cpu_seconds"], out["phi_J_p0"]) == (70.0, 80.0, 0.61)
     other = new.assign(run="xyz")  # another computation: its own cost
     assert cv.merge_rows(known, other).iloc[0]["cpu_seconds"] == 200.0
-    assert cv.archive_path(tmp_path, cv.Rung(0.1, 1e-3, 2), "rate 0.001, unload I_v <= 0.001"
+    assert cv.archive_path(tmp_path, cv.Rung(0.1, 1e-3, 2), 1e-3
                            ).name == "mu0.1_rate0.001_seed2_n1000_I0.001.npz"
+    assert cv.archive_path(tmp_path, cv.Rung(0.1, 1e-4, 2, dt_factor=2.0), 1e-3
+                           ).name == "mu0.1_rate0.0001_seed2_n1000_dt2_I0.001.npz"
+    assert cv.archive_path(tmp_path, cv.Rung(0.1, 1e-4, 2), 3e-4
+                           ).name == "mu0.1_rate0.0001_seed2_n1000.npz"
