@@ -87,17 +87,20 @@ def estimators(load: pd.DataFrame, unload: pd.DataFrame | None, *,
         uphi, up = unload["phi"].to_numpy(), unload["p"].to_numpy()
         out["phi_J_unload"] = jamming.phi_j_from_pressure(uphi, up, name="phi_J_unload")
         out["phi_J_unload_cross"] = jamming.unloading_crossing(uphi, up)
-        out["C_J_p0_unload"] = jamming.coordination_at_jamming(
-            up, unload["z_star"].to_numpy(), name="C_J_p0_unload")
-        for key, col in RULE_COLUMNS.items():
-            if col in unload and np.isfinite(unload[col]).any():
-                out[f"C_J_p0_unload_{key}"] = jamming.coordination_at_jamming(
-                    up, unload[col].to_numpy(), name=f"C_J_p0_unload_{key}")
-    out["C_J_p0"] = jamming.coordination_at_jamming(p, load["z_star"].to_numpy())
+        out.update(_coordination(unload, "C_J_p0_unload"))
+    out.update(_coordination(load, "C_J_p0"))
+    return out
+
+
+def _coordination(branch: pd.DataFrame, name: str) -> dict[str, jamming.Estimate]:
+    """C_J of one branch (z* -> p = 0) under the scene's rattler rule (``name``) and under
+    each other rule whose z* the series has (``name_rule2``, ...)."""
+    p = branch["p"].to_numpy()
+    out = {name: jamming.coordination_at_jamming(p, branch["z_star"].to_numpy(), name=name)}
     for key, col in RULE_COLUMNS.items():
-        if col in load and np.isfinite(load[col]).any():
-            out[f"C_J_p0_{key}"] = jamming.coordination_at_jamming(
-                p, load[col].to_numpy(), name=f"C_J_p0_{key}")
+        if col in branch and np.isfinite(branch[col]).any():
+            out[f"{name}_{key}"] = jamming.coordination_at_jamming(
+                p, branch[col].to_numpy(), name=f"{name}_{key}")
     return out
 
 
