@@ -444,8 +444,9 @@ def archive_path(archive: Path, rung: Rung, imax: float | None = None) -> Path:
 
 
 def write_archive(path: Path, rs: RungSeries) -> Path:
-    """The series a rung's row is computed from, compressed (float32, phi float64): the
-    estimators can be rerun on it when the run folders are gone (about 0.3 MB a rung)."""
+    """The series a rung's row is computed from, compressed, at full precision (float32
+    would tie samples that differ and reorder the fits' thinning): the estimators can be
+    rerun on it when the run folders are gone (about 0.3 MB a rung)."""
     arrays: dict[str, Any] = {"types": np.array(rs.types), "names": np.array(rs.names),
                               "cost": np.array([rs.cpu_seconds, rs.steps,
                                                 np.nan if rs.unload_cpu_seconds is None
@@ -457,7 +458,7 @@ def write_archive(path: Path, rs: RungSeries) -> Path:
             continue
         for c in SERIES:
             if c in df:
-                dtype = np.float64 if c == "phi" else (np.int16 if c == "stage" else np.float32)
+                dtype = np.int16 if c == "stage" else np.float64  # float32 ties reorder fits
                 arrays[f"{part}/{c}"] = df[c].to_numpy().astype(dtype)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp.npz")

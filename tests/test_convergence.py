@@ -182,3 +182,23 @@ def test_a_rerun_keeps_the_least_cost_measured_for_the_same_run(tmp_path):
                            ).name == "mu0.1_rate0.0001_seed2_n1000_dt2_I0.001.npz"
     assert cv.archive_path(tmp_path, cv.Rung(0.1, 1e-4, 2), 3e-4
                            ).name == "mu0.1_rate0.0001_seed2_n1000.npz"
+
+
+def test_a_committed_archive_reproduces_its_recorded_row():
+    """benchmarks/convergence: the mu = 0, 1e-3, seed 1 rung's loading p -> 0 fit sits on
+    its acceptance threshold (error 0.0089 against 0.01); from a float32 archive it failed
+    (0.012). Recomputed from the committed archive, every estimator equals ladder.csv."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "benchmarks" / "convergence"
+    rows = cv.with_defaults(pd.read_csv(root / "ladder.csv"))
+    r = rows[(rows["mu"] == 0) & (rows["rate"] == 1e-3) & (rows["seed"] == 1) &
+             (rows["n"] == 1000) & (rows["setting"] == "ladder")].iloc[0]
+    rung = cv.Rung(0.0, 1e-3, 1, 1000, float(r["phi_a"]))
+    row = cv.row_of(rung, cv.read_archive(cv.archive_path(root / "series", rung)))
+    for k in cv.ESTIMATORS:
+        if pd.isna(r[k]):
+            assert row[k] is None, k
+        else:
+            assert row[k] == pytest.approx(r[k], rel=1e-12), k
+    assert row["phi_J_p0"] == pytest.approx(0.61154, abs=1e-5)
