@@ -446,7 +446,7 @@ def archive_path(archive: Path, rung: Rung, imax: float | None = None) -> Path:
 def write_archive(path: Path, rs: RungSeries) -> Path:
     """The series a rung's row is computed from, compressed, at full precision (float32
     would tie samples that differ and reorder the fits' thinning): the estimators can be
-    rerun on it when the run folders are gone (about 0.3 MB a rung)."""
+    rerun on it when the run folders are gone (about 0.4 MB a row)."""
     arrays: dict[str, Any] = {"types": np.array(rs.types), "names": np.array(rs.names),
                               "cost": np.array([rs.cpu_seconds, rs.steps,
                                                 np.nan if rs.unload_cpu_seconds is None
