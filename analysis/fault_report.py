@@ -56,6 +56,17 @@ FOUND = [
      "Strict types (no bool/str to number), magnitude bounds (1e+-100; radii 1e+-30), a "
      "tangential spring required with friction, a 1e12-step bound per (de)compression, config "
      "files and --out checked before any work; every message names key, value and range."),
+    ("3", "Two identical sweeps on one store: the second failed 0 of 6 jobs (a run folder "
+          "'already holds a run', HDF5 'unable to lock file' tracebacks, a torn shared "
+          "`<id>.json` temp file); a prepare killed before its first state.json failed every "
+          "rerun ('already holds a run', and nothing to resume).",
+     "One writer per run folder: `lmpflow run` holds an exclusive flock on "
+     "`<run>/.writer.lock` (released by the kernel when the writer dies, so never stale); "
+     "another process gets exit code 3 before any work. A sweep's job waits for the other "
+     "writer, then reuses, resumes or runs the entry; an entry killed before its first "
+     "checkpoint is started over (`--redo-uncommitted`); atomic writes use per-process temp "
+     "names. Tested: two sweeps at once or seconds apart, one of them killed with all its "
+     "runs at a random instant and rerun."),
     ("fuzz", "`--set =1` and `material..kn=1` reached the model as an empty key.",
      "Refused: the key has an empty part."),
     ("fuzz", "`stages.c.type=inf` reported pydantic's union-tag text without the key.",
@@ -70,7 +81,9 @@ FOUND = [
 ]
 
 OPEN = [
-    "Concurrent sweeps on one store (file locks) and stale-entry detection (item 3).",
+    "The writer lock is a POSIX flock: on NFS it holds only where the server supports "
+    "flock (Linux NFSv4 emulates it with byte-range locks); stores on other network file "
+    "systems are not covered.",
     "Disk full / read-only folder during a run (item 4): no ENOSPC simulation yet; a write "
     "failure mid-run becomes a RunError, the previous checkpoint stays intact.",
     "A kill during an HDF5 flush can leave the file unreadable (HDF5 is not crash-safe); "

@@ -61,14 +61,20 @@ def main() -> None:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
 
 
-def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool) -> None:
+def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool,
+             redo_uncommitted: bool = False) -> None:
     from .runner import RunError, run
+    from .runstate import BUSY_EXIT, BusyError
 
     try:
-        res = run(scene, out, resume=resume, progress=progress)
+        res = run(scene, out, resume=resume, progress=progress,
+                  redo_uncommitted=redo_uncommitted)
     except RunError as err:
         click.echo(f"lmpflow: {err}", err=True)
         sys.exit(1)
+    except BusyError as err:  # another process writes the folder: nothing done here
+        click.echo(f"lmpflow: {err}", err=True)
+        sys.exit(BUSY_EXIT)
     except (FileExistsError, config.ConfigError, plugin.PluginError) as err:
         click.echo(f"lmpflow: {err}", err=True)   # before any work: nothing written
         sys.exit(2)
@@ -88,9 +94,15 @@ def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool
               help="MPI ranks: re-runs itself under the venv's mpiexec; auto = all cores "
                    "when N >= 1000 particles (BENCHMARKS.md: 1.7x from 2 ranks there)")
 @click.option("--progress/--no-progress", default=True)
+@click.option("--redo-uncommitted", is_flag=True,
+              help="start over in an --out left by a run killed before its first checkpoint "
+                   "(nothing there can be resumed; sweeps use it for their store)")
 def run_cmd(cfg: str | None, sets: tuple[str, ...], out: Path | None, resume: bool,
-            preset: str | None, ranks: str, progress: bool) -> None:
-    """Run CONFIG (a TOML file or a shipped name: default, chapter)."""
+            preset: str | None, ranks: str, progress: bool, redo_uncommitted: bool) -> None:
+    """Run CONFIG (a TOML file or a shipped name: default, chapter).
+
+    One process writes a run folder at a time: another one that tries ends with exit
+    code 3 before any work."""
     _maybe_mpiexec(ranks, cfg, sets, preset)
     if resume:
         folder = out or (Path(cfg) if cfg else None)
@@ -103,7 +115,7 @@ def run_cmd(cfg: str | None, sets: tuple[str, ...], out: Path | None, resume: bo
         click.echo("lmpflow: run needs CONFIG (or --resume DIR)", err=True)
         sys.exit(2)
     scene = _load(cfg, sets, preset)
-    _execute(scene, out or Path("runs") / scene.name, False, progress)
+    _execute(scene, out or Path("runs") / scene.name, False, progress, redo_uncommitted)
 
 
 AUTO_MPI_MIN_ATOMS = 1000

@@ -13,6 +13,7 @@ import json
 import logging
 import math
 import os
+import shutil
 import tempfile
 import time
 from collections.abc import Iterator
@@ -314,6 +315,9 @@ def _check_out(out: Path) -> None:
     (before any work; nothing is created)."""
     if out.exists() and not out.is_dir():
         raise ConfigError(f"run folder {out}: a file; allowed: a new or an empty folder")
+    if _uncommitted(out):
+        raise FileExistsError(f"{out} holds a run killed before its first checkpoint (no "
+                              "state.json): nothing to resume; delete it, or use another --out")
     if (out / STATE_FILE).exists() or (out / H5_FILE).exists():
         raise FileExistsError(f"{out} already holds a run: use --resume, or another --out")
     base = out
@@ -334,17 +338,91 @@ def _provenance(scene: Scene, deck: Deck, lmp: Any) -> dict[str, Any]:
             "pair_style": pair_style(deck), **session.version_info(lmp)}
 
 
+def _uncommitted(out: Path) -> bool:
+    """A run folder a writer was killed in before its first commit (``state.json``): its
+    series exists, no checkpoint does, so nothing in it can be resumed."""
+    return (out / H5_FILE).exists() and not (out / STATE_FILE).exists()
+
+
+def _discard_uncommitted(out: Path) -> None:
+    logger.warning(f"lmpflow: warning: {out} holds a run killed before its first checkpoint "
+                   "(no state.json): its files are discarded and the run starts again")
+    for name in (H5_FILE, "deck.lmp", "scene.json", DATA_FILE, "log.lammps"):
+        (out / name).unlink(missing_ok=True)
+    shutil.rmtree(out / CHECKPOINT_DIR, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def _writing(out: Path, comm: Any) -> Iterator[None]:
+    """Hold ``out``'s writer lock (:func:`runstate.writer_lock`) on rank 0 for the body;
+    every rank raises :class:`runstate.BusyError` if another process holds it. A run that
+    fails before writing anything takes the folder it created with it."""
+    created = not out.exists()
+    top = out  # the outermost folder this run creates
+    while not top.parent.exists():
+        top = top.parent
+    me = 0 if comm is None else comm.Get_rank()
+    with contextlib.ExitStack() as stack:
+        err = None
+        if me == 0:
+            try:
+                stack.enter_context(runstate.writer_lock(out))
+            except runstate.BusyError as e:
+                err = str(e)
+        err = err if comm is None else comm.bcast(err, root=0)
+        if err is not None:
+            raise runstate.BusyError(err)
+        try:
+            yield
+        except BaseException:
+            if me == 0 and created and out.is_dir() and {
+                    p.name for p in out.iterdir()} <= {runstate.LOCK_FILE}:
+                shutil.rmtree(top, ignore_errors=True)
+            raise
+
+
 def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
-        progress: bool = True) -> RunResult:
+        progress: bool = True, redo_uncommitted: bool = False) -> RunResult:
     """Run ``scene`` into folder ``out`` (created), or continue the killed run in ``out``.
+
+    One process writes a run folder at a time (its writer lock). ``redo_uncommitted``
+    starts a fresh run over the files of one killed before its first checkpoint (sweeps
+    pass it for their store entries; by hand such a folder is refused).
 
     Raises
     ------
     RunError
         When LAMMPS fails; the HDF5 file and the last checkpoint stay readable.
+    runstate.BusyError
+        Before any work, when another process is writing ``out``.
     """
     out = Path(out).resolve()
     comm = session.comm()
+    if not resume:
+        assert scene is not None
+        if runstate.busy(out):
+            raise runstate.BusyError(f"{out}: another process is writing this run; wait for "
+                                     "it to end, or use another --out")
+        if not (redo_uncommitted and _uncommitted(out)):
+            _check_out(out)  # before any work: nothing is created
+    with _writing(out, comm):
+        if not resume:  # again, under the lock: a writer may have finished it meanwhile
+            err: Exception | None = None
+            if comm is None or comm.Get_rank() == 0:
+                try:
+                    if redo_uncommitted and _uncommitted(out):
+                        _discard_uncommitted(out)
+                    _check_out(out)
+                except (FileExistsError, ConfigError) as e:
+                    err = e
+            err = err if comm is None else comm.bcast(err, root=0)
+            if err is not None:
+                raise err
+        return _run(scene, out, resume, progress, comm)
+
+
+def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
+         ) -> RunResult:
     me = 0 if comm is None else comm.Get_rank()
     state: dict[str, Any] = {}
     resumed: dict[str, Any] = {}
@@ -354,9 +432,7 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
         scene, entry, generation = _resume_point(out, state)
         point = ResumePoint(entry.stage_index, entry.steps_done, entry.path)
         resumed = {"entry": entry, "generation": generation}
-    else:
-        assert scene is not None
-        _check_out(out)
+    assert scene is not None
     deck = render_deck(scene, point)
     store = RunStore(out / H5_FILE, scene.output.flush_every)
     if point is not None:  # before anything is written: the series ends at the checkpoint

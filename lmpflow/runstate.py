@@ -19,10 +19,12 @@ sha256 before LAMMPS reads it (LAMMPS can hang on a corrupted restart file).
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import hashlib
 import json
 import os
 import shutil
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -31,6 +33,10 @@ from .config import DamagedFileError
 from .deck import CHECKPOINT_DIR
 
 STATE_FILE = "state.json"
+LOCK_FILE = ".writer.lock"
+"""Held (``flock``, exclusive) by the one process that writes a run folder."""
+BUSY_EXIT = 3
+"""Exit code of ``lmpflow run`` when another process is writing its folder."""
 LAST = "last"
 """Base name of the resume checkpoints (a reserved stage name, so no stage collides)."""
 
@@ -63,6 +69,67 @@ def generation_path(gen: int) -> str:
     return f"{CHECKPOINT_DIR}/{LAST}.{gen}.restart"
 
 
+# -- one writer per run folder ----------------------------------------------------------------
+class BusyError(RuntimeError):
+    """Another process holds the run folder's writer lock."""
+
+
+@contextlib.contextmanager
+def writer_lock(folder: str | Path) -> Iterator[None]:
+    """Hold ``folder``'s writer lock (``folder/.writer.lock``, created with the folder) for
+    the body: an advisory ``flock`` that the kernel releases when the holder exits, killed
+    or not, so a crashed writer never leaves a stale lock. The holder's pid is written into
+    the file for the message of the next one.
+
+    Raises
+    ------
+    BusyError
+        At once, when another process holds it.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    fd = os.open(folder / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            raise BusyError(f"{folder}: another process (pid {holder}) is writing this run; "
+                            "wait for it to end, or use another --out") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def busy(folder: str | Path) -> bool:
+    """Whether a process holds ``folder``'s writer lock now."""
+    path = Path(folder) / LOCK_FILE
+    if not path.exists():
+        return False
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        return False
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)
+
+
+def wait_for_writer(folder: str | Path) -> None:
+    """Block until no process holds ``folder``'s writer lock (returns at once if none)."""
+    path = Path(folder) / LOCK_FILE
+    if not path.exists():
+        return
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH)  # granted once the exclusive holder is gone
+    finally:
+        os.close(fd)
+
+
 # -- atomic, durable writes --------------------------------------------------------------------
 def fsync(path: str | Path) -> None:
     """Flush a file's data to disk."""
@@ -74,9 +141,10 @@ def fsync(path: str | Path) -> None:
 
 
 def write_json(path: str | Path, data: dict[str, Any]) -> None:
-    """Write ``data`` to ``path`` atomically (temp file, fsync, rename)."""
+    """Write ``data`` to ``path`` atomically (temp file of this process, fsync, rename): two
+    processes writing it at once leave one whole version."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     with open(tmp, "w") as f:
         f.write(json.dumps(data, indent=1, sort_keys=True))
         f.flush()

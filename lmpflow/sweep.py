@@ -35,6 +35,7 @@ only: it is recorded with its reason in ``DIR/sweep.json`` and the others go on.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import json
@@ -51,7 +52,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import __version__, session
+from . import __version__, runstate, session
 from .config import ConfigError, apply_overrides, from_dict, read_raw
 from .deck import checkpoint_path
 
@@ -320,21 +321,43 @@ def _dur(s: float) -> str:
     return f"{s / 3600:.1f} h" if s > 5400 else f"{s / 60:.1f} min" if s > 90 else f"{s:.0f} s"
 
 
-def command(job: Job, ranks: int) -> list[str]:
-    """The process that runs (or resumes) ``job``."""
+def command(folder: Path, ranks: int, resume: bool) -> list[str]:
+    """The process that runs (or resumes) the store entry ``folder``; a fresh run starts over
+    the files of a writer killed before its first checkpoint."""
     exe = [sys.executable, "-m", "lmpflow", "run"]
-    if job.status == "resume":
-        args = exe + ["--resume", str(job.folder), "--no-progress"]
+    if resume:
+        args = exe + ["--resume", str(folder), "--no-progress"]
     else:
-        args = exe + [str(job.folder.parent / f"{job.id}.json"), "--out", str(job.folder),
-                      "--no-progress"]
+        args = exe + [str(folder.parent / f"{folder.name}.json"), "--out", str(folder),
+                      "--no-progress", "--redo-uncommitted"]
     return session.mpiexec(ranks) + args if ranks > 1 else args
 
 
 def execute_command(args: list[str]) -> tuple[int, str]:
-    """Run one job's process; (return code, tail of its stderr). Used by every executor."""
+    """Run one process; (return code, tail of its stderr)."""
     proc = subprocess.run(args, capture_output=True, text=True)
     return proc.returncode, "\n".join(proc.stderr.strip().splitlines()[-6:])
+
+
+MAX_WAITS = 20
+
+
+def execute_job(folder: str, ranks: int) -> tuple[int, str]:
+    """Run, resume or reuse the store entry ``folder`` (what every executor calls, on the
+    machine that runs it): a finished entry is reused; one that another process is writing
+    (a second sweep on the same store) is waited for, then looked at again."""
+    path = Path(folder)
+    rc, err = 0, ""
+    for _ in range(MAX_WAITS):
+        status = run_status(path)
+        if status == "done":
+            return 0, ""
+        rc, err = execute_command(command(path, ranks, resume=status == "resume"))
+        if rc == runstate.BUSY_EXIT:
+            runstate.wait_for_writer(path)
+        elif not (rc == 2 and run_status(path) != status):  # 2: refused, before any work,
+            return rc, err  # a folder another writer moved on since it was looked at
+    return rc, err
 
 
 def _reason(job: Job, rc: int, err: str) -> str:
@@ -345,7 +368,8 @@ def _reason(job: Job, rc: int, err: str) -> str:
 
 
 class _Executor:
-    """submit(args) -> Future of execute_command(args), on threads or on a Dask cluster."""
+    """submit(folder, ranks) -> Future of execute_job(folder, ranks), on threads or on a Dask
+    cluster."""
 
     def __init__(self, execution: dict[str, Any]) -> None:
         self.kind = execution["scheduler"]
@@ -374,10 +398,10 @@ class _Executor:
         else:
             self.pool = ThreadPoolExecutor(self.workers)
 
-    def submit(self, args: list[str]) -> Any:
+    def submit(self, folder: Path, ranks: int) -> Any:
         if self.kind == "dask":
-            return self.client.submit(execute_command, args, pure=False)
-        return self.pool.submit(execute_command, args)
+            return self.client.submit(execute_job, str(folder), ranks, pure=False)
+        return self.pool.submit(execute_job, str(folder), ranks)
 
     def close(self) -> None:
         if self.kind == "dask":
@@ -395,7 +419,8 @@ def link_branch(link: Path, folder: Path) -> None:
     if link.is_symlink() and os.readlink(link) != target:
         link.unlink()
     if not link.is_symlink() and not link.exists():
-        link.symlink_to(target)
+        with contextlib.suppress(FileExistsError):  # another sweep made it meanwhile
+            link.symlink_to(target)
 
 
 def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
@@ -406,8 +431,8 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
         j.folder.parent.mkdir(parents=True, exist_ok=True)
         if j.kind == "branch":  # the study's own view of its branches
             link_branch(sw.out / "runs" / j.id, j.folder)
-        if j.status != "cached":
-            (j.folder.parent / f"{j.id}.json").write_text(json.dumps(j.scene, indent=1))
+        if j.status != "cached":  # atomically: another sweep may be reading it
+            runstate.write_json(j.folder.parent / f"{j.id}.json", j.scene)
     ranks = int(sw.execution.get("ranks", 1))
     ex = _Executor(sw.execution)
     lock = threading.Lock()
@@ -418,10 +443,9 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
         if job.status == "cached":
             finished(job, None)
             return
-        args = command(job, ranks)  # before the status changes: it picks run or --resume
         job.status = "running"
         job.wall = time.time()
-        fut = ex.submit(args)
+        fut = ex.submit(job.folder, ranks)
         fut.add_done_callback(lambda f, job=job: finished(job, f))
 
     def finished(job: Job, fut: Future | None) -> None:
@@ -483,7 +507,7 @@ def _save(sw: Sweep) -> None:
                             if j.status in ("done", "failed", "cached") else None,
                             "est_steps": j.est_steps}
                      for j in sw.jobs.values()}}
-    tmp = sw.out / "sweep.json.tmp"
+    tmp = sw.out / f"sweep.json.{os.getpid()}.tmp"  # two sweeps into one folder: one wins
     tmp.write_text(json.dumps(data, indent=1))
     os.replace(tmp, sw.out / "sweep.json")
 

@@ -9,7 +9,10 @@
   summary and report under a timeout: a clear error naming the file, or a resume to the
   uninterrupted series (a fallback checkpoint, or a file resume does not read);
 * SIGKILL at random instants of a tiny run through every deterministic stage type, then
-  resume: the series equals the uninterrupted run's (no gap, no duplicate, phi equal).
+  resume: the series equals the uninterrupted run's (no gap, no duplicate, phi equal);
+* two sweeps on one store started at once or a random instant apart, one of them also
+  killed with all its runs at a random instant: the survivor (and a rerun of the killed
+  one) finishes every job, each store entry written by one process at a time.
 
 Every case is recorded (``tests/fault_log.py``) for RELIABILITY.md.
 """
@@ -489,4 +492,64 @@ def test_sigkill_at_random_instants_then_resume(tmp_path, reference):
                deviation=dev, kills=len(kills))
         if outcome != "recovered":
             bad.append((k, outcome, kills))
+    assert not bad, bad
+
+
+CONCURRENT = 4
+
+
+def _sweep(out: Path) -> subprocess.Popen:
+    return subprocess.Popen([str(BIN / "python"), "-m", "lmpflow", "sweep", "tiny", "--out",
+                             str(out)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)  # its own process group
+
+
+def _entries_whole(store_dir: Path) -> str | None:
+    """None when every store entry is a finished run with no sample twice, else why not."""
+    for d in sorted(p for p in store_dir.iterdir() if p.is_dir()):
+        state = json.loads((d / "state.json").read_text())
+        if state.get("status") != "finished":
+            return f"{d.name}: {state.get('status')}"
+        steps = store.read_series(d)["step"].to_numpy()
+        branches = store.read_series(d)["branch"].to_numpy()
+        if len(set(zip(branches, steps))) != len(steps):
+            return f"{d.name}: a sample twice"
+    return None
+
+
+def test_two_sweeps_on_one_store(tmp_path):
+    """Case k: the second sweep starts a random 0-3 s after the first; in the odd cases the
+    first is killed (its whole process group, SIGKILL) a random 1-6 s in and rerun after
+    the second ends."""
+    rng = random.Random(11)
+    bad = []
+    for k in range(CONCURRENT):
+        root = tmp_path / f"c{k}"
+        delay, kill_at = rng.uniform(0, 3), (rng.uniform(1, 6) if k % 2 else None)
+        first = _sweep(root / "s1")
+        time.sleep(delay)
+        second = _sweep(root / "s2")
+        if kill_at is not None:
+            time.sleep(max(kill_at - delay, 0))
+            os.killpg(first.pid, signal.SIGKILL)
+        outs = {}
+        for name, proc in (("s1", first), ("s2", second)):
+            try:
+                outs[name] = proc.communicate(timeout=600)[0]
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                outs[name] = "hang"
+        if kill_at is not None:  # the killed study, rerun: reuses what the other finished
+            rerun = _sweep(root / "s1")
+            outs["s1"] = rerun.communicate(timeout=600)[0]
+        case = f"second {delay:.1f} s later" + (f", first killed at {kill_at:.1f} s"
+                                                 if kill_at is not None else "")
+        ok = all("(6 of 6 jobs ok)" in o for o in outs.values())
+        why = _entries_whole(root / "store") if ok else "a sweep did not finish every job"
+        outcome = "hang" if "hang" in outs.values() else ("recovered" if why is None
+                                                          else "failed")
+        record("two sweeps, one store", case, outcome, why=why,
+               tail={n: o[-300:] for n, o in outs.items()})
+        if outcome != "recovered":
+            bad.append((case, why, {n: o[-500:] for n, o in outs.items()}))
     assert not bad, bad

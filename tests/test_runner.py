@@ -199,3 +199,18 @@ def test_stop_conditions_on_two_ranks_do_not_hang(tmp_path):
     assert load["p"].iloc[-1] >= 3e-3 and load["step"].iloc[-1] % 500 != 0
     assert unload["p"].iloc[-1] <= 1e-7 and unload["step"].iloc[-1] % 500 != 0
     assert json.loads((tmp_path / "r" / "state.json").read_text())["status"] == "finished"
+
+
+def test_a_run_that_fails_before_writing_leaves_no_folder(tmp_path, monkeypatch):
+    """The writer lock creates the run folder; a run that fails before writing anything (a
+    gas that cannot be placed) takes the folders it created, lock file included, with it."""
+    from lmpflow import config, generate, runner
+
+    def cannot_place(*args, **kwargs):
+        raise RuntimeError("could not place particle 7")
+
+    monkeypatch.setattr(generate, "gas", cannot_place)
+    out = tmp_path / "new" / "run"
+    with pytest.raises(RuntimeError, match="could not place"):
+        runner.run(config.load("default", ["particles.n=50"]), out, progress=False)
+    assert not (tmp_path / "new").exists()

@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -229,3 +231,91 @@ def test_status_of_a_folder_that_is_not_a_sweep(tmp_path):
     (tmp_path / "sweep.json").write_text('{"jobs": ')  # mid-write or corrupt
     res = CliRunner().invoke(cli.main, ["status", str(tmp_path)])
     assert res.exit_code == 2 and "not readable as JSON" in res.output
+
+
+LMPFLOW = [sys.executable, "-m", "lmpflow"]
+
+
+def test_two_sweeps_on_one_store_at_once_share_every_job(tmp_path):
+    """Reliability item 3: two identical sweeps started together on one store (separate
+    processes, separate study folders). Before the writer lock the second failed 0 of 6 jobs
+    (a run folder already holding the other's run, or HDF5 lock errors); now it waits for
+    the other's writer and reuses the entry: both finish every job, each entry written once."""
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).parents[1]))
+    procs = [subprocess.Popen(LMPFLOW + ["sweep", "tiny", "--out", str(tmp_path / name)],
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                              env=env) for name in ("s1", "s2")]
+    outs = [p.communicate(timeout=600)[0] for p in procs]
+    for p, out in zip(procs, outs):
+        assert p.returncode == 0, out
+        assert "(6 of 6 jobs ok)" in out, out
+    entries = [d for d in (tmp_path / "store").iterdir() if d.is_dir()]
+    assert len(entries) == 6
+    for d in entries:
+        assert not list(d.glob("log.resume-*")), d  # nobody resumed another's run
+        state = json.loads((d / "state.json").read_text())
+        assert state["status"] == "finished"
+        steps = store.read_series(d)["step"].to_numpy()
+        assert len(steps) > 3 and len(np.unique(steps)) == len(steps)  # no sample twice
+    for a, b in zip(sorted((tmp_path / "s1" / "runs").iterdir()),
+                    sorted((tmp_path / "s2" / "runs").iterdir())):
+        assert a.resolve() == b.resolve()  # both studies link the same entries
+
+
+def test_a_folder_being_written_is_refused_with_exit_3_and_nothing_touched(tmp_path):
+    """While one process holds a run folder's writer lock, `lmpflow run` (fresh or
+    --resume) into it ends at once with exit code 3 and the holder's pid."""
+    from lmpflow import runstate
+
+    out = tmp_path / "busy"
+    out.mkdir()
+    (out / "state.json").write_text("{}")
+    with runstate.writer_lock(out):
+        before = sorted(p.name for p in out.iterdir())
+        for args in (["run", "default", "--set", "particles.n=50", "--out", str(out)],
+                     ["run", "--resume", str(out)]):
+            proc = subprocess.run(LMPFLOW + args, capture_output=True, text=True, timeout=120)
+            assert proc.returncode == runstate.BUSY_EXIT, proc.stderr
+            assert "another process" in proc.stderr and "writing this run" in proc.stderr
+            assert sorted(p.name for p in out.iterdir()) == before
+        assert runstate.busy(out)
+    assert not runstate.busy(out)  # released with the holder's file descriptor
+    runstate.wait_for_writer(out)  # returns at once when nobody writes
+
+
+def test_a_sweep_redoes_an_entry_killed_before_its_first_checkpoint(tmp_path):
+    """SIGKILL a prepare after its HDF5 file exists but before state.json does: nothing can
+    be resumed. Before, every rerun failed ('already holds a run'); now the sweep starts the
+    entry over (by hand, `lmpflow run` refuses the folder and says why)."""
+    spec = _spec(axes={"material.mu": [0.1], "stages.window.strain_rate": [1e-3]},
+                 set=TINY["set"] + ["stages.gas.strain_rate=3e-3"])  # a longer gas stage
+    plan = sw.expand(spec, tmp_path / "s")
+    prep = plan.prepares[0]
+    killed = threading.Event()
+
+    def killer() -> None:
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            pid = _pid_of(prep.id)
+            if pid and (prep.folder / "observables.h5").exists() and not (
+                    prep.folder / "state.json").exists():
+                os.kill(pid, signal.SIGKILL)
+                killed.set()
+                return
+            time.sleep(0.01)
+
+    th = threading.Thread(target=killer)
+    th.start()
+    sw.run_sweep(plan, progress=False)
+    th.join()
+    assert killed.is_set() and not (prep.folder / "state.json").exists()
+    assert plan.jobs[prep.id].status == "failed"
+    res = CliRunner().invoke(cli.main, ["run", str(prep.folder.parent / f"{prep.id}.json"),
+                                        "--out", str(prep.folder)])
+    assert res.exit_code == 2 and "killed before its first checkpoint" in res.output
+    again = sw.run_sweep(sw.expand(spec, tmp_path / "s"), progress=False)
+    assert {j.status for j in again.jobs.values()} == {"done"}, [
+        j.reason for j in again.jobs.values()]
+    series = store.read_series(prep.folder)
+    # started over: the first sample is the first of a fresh run (output.sample_every=200)
+    assert np.all(np.diff(series["step"]) > 0) and series["step"].iloc[0] == 200
