@@ -67,6 +67,13 @@ FOUND = [
      "checkpoint is started over (`--redo-uncommitted`); atomic writes use per-process temp "
      "names. Tested: two sweeps at once or seconds apart, one of them killed with all its "
      "runs at a random instant and rerun."),
+    ("7", "A run that made no progress (the MPI deadlock of item 8, fixed earlier, was one) "
+          "spun at 100 % CPU with no output until killed by hand.",
+     "A watchdog (`lmpflow run --watchdog SECONDS`, default 3600; sweeps: "
+     "`execution.watchdog`): a chunk of a (de)compression with its sample and checkpoint "
+     "that takes longer ends the run (exit 1) with the Python stacks of every thread in "
+     "`watchdog.<rank>.txt` (faulthandler's C thread: it fires inside LAMMPS or MPI calls); "
+     "the run resumes like a killed one and a sweep gives the file as the job's reason."),
     ("fuzz", "`--set =1` and `material..kn=1` reached the model as an empty key.",
      "Refused: the key has an empty part."),
     ("fuzz", "`stages.c.type=inf` reported pydantic's union-tag text without the key.",
@@ -90,7 +97,9 @@ OPEN = [
     "resume then names the file but cannot repair it.",
     "Kill/resume equality is checked for stages with deterministic step counts; stages "
     "stopped by until_p/until_ke/until_ek_ep diverge after a restart at round-off (chaos).",
-    "No watchdog for a run that makes no progress (item 7).",
+    "The watchdog watches the chunked (de)compression and relaxation loops; a LAMMPS call "
+    "outside them (read_restart, create_atoms, minimisation of a huge system) is not "
+    "timed.",
 ]
 
 

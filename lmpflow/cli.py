@@ -62,13 +62,14 @@ def main() -> None:
 
 
 def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool,
-             redo_uncommitted: bool = False) -> None:
-    from .runner import RunError, run
+             redo_uncommitted: bool = False, watchdog: float | None = None) -> None:
+    from .runner import WATCHDOG_SECONDS, RunError, run
     from .runstate import BUSY_EXIT, BusyError
 
     try:
         res = run(scene, out, resume=resume, progress=progress,
-                  redo_uncommitted=redo_uncommitted)
+                  redo_uncommitted=redo_uncommitted,
+                  watchdog=WATCHDOG_SECONDS if watchdog is None else watchdog)
     except RunError as err:
         click.echo(f"lmpflow: {err}", err=True)
         sys.exit(1)
@@ -97,8 +98,13 @@ def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool
 @click.option("--redo-uncommitted", is_flag=True,
               help="start over in an --out left by a run killed before its first checkpoint "
                    "(nothing there can be resumed; sweeps use it for their store)")
+@click.option("--watchdog", type=click.FloatRange(min=0, max=1e9), default=None,
+              metavar="SECONDS",
+              help="end the run, with its stacks in watchdog.<rank>.txt, when a chunk of a "
+                   "(de)compression takes longer than this (default 3600; 0 = off)")
 def run_cmd(cfg: str | None, sets: tuple[str, ...], out: Path | None, resume: bool,
-            preset: str | None, ranks: str, progress: bool, redo_uncommitted: bool) -> None:
+            preset: str | None, ranks: str, progress: bool, redo_uncommitted: bool,
+            watchdog: float | None) -> None:
     """Run CONFIG (a TOML file or a shipped name: default, chapter).
 
     One process writes a run folder at a time: another one that tries ends with exit
@@ -109,13 +115,14 @@ def run_cmd(cfg: str | None, sets: tuple[str, ...], out: Path | None, resume: bo
         if folder is None or not (folder / "state.json").exists():
             click.echo(f"lmpflow: --resume: {folder} holds no lmpflow run (state.json)", err=True)
             sys.exit(2)
-        _execute(None, folder, True, progress)
+        _execute(None, folder, True, progress, watchdog=watchdog)
         return
     if cfg is None:
         click.echo("lmpflow: run needs CONFIG (or --resume DIR)", err=True)
         sys.exit(2)
     scene = _load(cfg, sets, preset)
-    _execute(scene, out or Path("runs") / scene.name, False, progress, redo_uncommitted)
+    _execute(scene, out or Path("runs") / scene.name, False, progress, redo_uncommitted,
+             watchdog)
 
 
 AUTO_MPI_MIN_ATOMS = 1000

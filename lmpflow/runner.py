@@ -9,6 +9,7 @@ Every rank executes the same commands; rank 0 alone writes files.
 from __future__ import annotations
 
 import contextlib
+import faulthandler
 import json
 import logging
 import math
@@ -96,10 +97,45 @@ def likely_cause(message: str) -> str:
     return "see log.lammps in the run folder"
 
 
+WATCHDOG_SECONDS = 3600.0
+"""Default time a run may go without finishing a chunk (its steps, sample and checkpoint)."""
+
+
+class _Watchdog:
+    """A run that makes no progress for ``seconds`` is ended with the Python stacks of every
+    thread in ``watchdog.<rank>.txt`` (:func:`faulthandler.dump_traceback_later`, a C
+    thread: it fires while LAMMPS or MPI holds the interpreter). Fed before every chunk of
+    a (de)compression, paused between them; 0 = off. The run stays resumable, like a
+    killed one."""
+
+    def __init__(self, seconds: float, path: Path | None) -> None:
+        self.seconds = float(seconds)
+        self.path = path
+        self.file = open(path, "w") if self.seconds > 0 and path is not None else None
+
+    def feed(self) -> None:
+        if self.file is not None:
+            faulthandler.dump_traceback_later(self.seconds, exit=True, file=self.file)
+
+    def pause(self) -> None:
+        if self.file is not None:
+            faulthandler.cancel_dump_traceback_later()
+
+    def close(self) -> None:
+        """Stop watching; the (empty) stacks file goes."""
+        if self.file is not None:
+            self.pause()
+            self.file.close()
+            self.file = None
+            if self.path is not None and self.path.stat().st_size == 0:
+                self.path.unlink(missing_ok=True)
+
+
 class _Driver:
     def __init__(self, scene: Scene, deck: Deck, store: RunStore, progress: bool, lmp: Any,
-                 comm: Any, state: dict[str, Any]) -> None:
+                 comm: Any, state: dict[str, Any], watchdog: Any = None) -> None:
         self.scene, self.deck, self.store = scene, deck, store
+        self.watchdog = watchdog if watchdog is not None else _Watchdog(0.0, None)
         self.lmp, self.comm, self.me = lmp, comm, (0 if comm is None else comm.Get_rank())
         self.progress = progress and self.me == 0
         self.names = [s.name for s in scene.stages]
@@ -261,6 +297,7 @@ class _Driver:
                  "phi": float(self.lmp.extract_variable("lf_phi"))} if ad else {}
         try:
             while self.step() < s1:
+                self.watchdog.feed()  # the chunk, its sample and checkpoint: within the time
                 before = self.step()
                 n = min(chunk - before % chunk, s1 - before)  # samples on multiples of chunk
                 if ad is not None:  # the rate for this chunk, from the last sample's p
@@ -298,6 +335,7 @@ class _Driver:
                 if self.cadence_checkpoint():
                     s0, first = self.step(), True  # init() reset fix deform: new segment
         finally:
+            self.watchdog.pause()
             bar.close()
 
     @property
@@ -382,12 +420,15 @@ def _writing(out: Path, comm: Any) -> Iterator[None]:
 
 
 def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
-        progress: bool = True, redo_uncommitted: bool = False) -> RunResult:
+        progress: bool = True, redo_uncommitted: bool = False,
+        watchdog: float = WATCHDOG_SECONDS) -> RunResult:
     """Run ``scene`` into folder ``out`` (created), or continue the killed run in ``out``.
 
     One process writes a run folder at a time (its writer lock). ``redo_uncommitted``
     starts a fresh run over the files of one killed before its first checkpoint (sweeps
-    pass it for their store entries; by hand such a folder is refused).
+    pass it for their store entries; by hand such a folder is refused). ``watchdog``: seconds
+    a (de)compression may go without finishing a chunk before the run is ended with its
+    stacks (:class:`_Watchdog`; 0 = off).
 
     Raises
     ------
@@ -398,6 +439,9 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
     """
     out = Path(out).resolve()
     comm = session.comm()
+    if not (isinstance(watchdog, (int, float)) and 0 <= watchdog < math.inf):
+        raise ConfigError(f"watchdog = {watchdog!r}: allowed 0 (off) or a finite number of "
+                          "seconds > 0")
     if not resume:
         assert scene is not None
         if runstate.busy(out):
@@ -418,11 +462,11 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
             err = err if comm is None else comm.bcast(err, root=0)
             if err is not None:
                 raise err
-        return _run(scene, out, resume, progress, comm)
+        return _run(scene, out, resume, progress, comm, watchdog)
 
 
-def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
-         ) -> RunResult:
+def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any,
+         watchdog: float) -> RunResult:
     me = 0 if comm is None else comm.Get_rank()
     state: dict[str, Any] = {}
     resumed: dict[str, Any] = {}
@@ -456,10 +500,11 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
         log = ("log.lammps" if point is None else
                f"log.resume-{resumed['entry'].step}.lammps")
         lmp = session.open_lammps(log)
+        dog = _Watchdog(watchdog, out / f"watchdog.{me}.txt")
         try:
             if me == 0 and point is None:
                 store.create(_provenance(scene, deck, lmp))
-            driver = _Driver(scene, deck, store, progress, lmp, comm, resumed)
+            driver = _Driver(scene, deck, store, progress, lmp, comm, resumed, dog)
             try:
                 driver.execute()
             except KeyboardInterrupt:
@@ -487,6 +532,7 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
                 st["steps_run"] = int(st.get("steps_run", 0)) + steps
                 runstate.write_json(Path(STATE_FILE), st)
         finally:
+            dog.close()
             lmp.close()
     return RunResult(out, steps, time.perf_counter() - t0, out / H5_FILE)
 

@@ -15,6 +15,7 @@ A sweep file (TOML)::
     workers = 2                      # local pool: default cores // ranks
     ranks = 1                        # MPI ranks per run (mpiexec -n ranks)
     scheduler = "local"              # or "dask": address = "tcp://..." or [execution.jobqueue]
+    watchdog = 3600                  # s a run may go without progress (lmpflow run --watchdog)
 
 Each run's scene is cut at its last ``restart`` stage. The *prepare* stage group (everything
 before it: gas, compression to p_z, checkpoint, further loading) has identity
@@ -209,6 +210,11 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
     execution.setdefault("workers", max(1, (os.cpu_count() or 1) // ranks))
     if int(execution["workers"]) < 1:
         raise ConfigError(f"execution.workers = {execution['workers']!r}: must be >= 1")
+    dog = execution.get("watchdog")
+    if dog is not None and not (isinstance(dog, (int, float)) and not isinstance(dog, bool)
+                                and 0 <= dog < math.inf):
+        raise ConfigError(f"execution.watchdog = {dog!r}: allowed 0 (off) or a finite number "
+                          "of seconds > 0 (a run with no progress for that long is ended)")
     scheduler = execution.setdefault("scheduler", "local")
     if scheduler not in ("local", "dask"):
         raise ConfigError(f"execution.scheduler = {scheduler!r}: allowed 'local', 'dask'")
@@ -321,10 +327,12 @@ def _dur(s: float) -> str:
     return f"{s / 3600:.1f} h" if s > 5400 else f"{s / 60:.1f} min" if s > 90 else f"{s:.0f} s"
 
 
-def command(folder: Path, ranks: int, resume: bool) -> list[str]:
+def command(folder: Path, ranks: int, resume: bool, watchdog: float | None = None
+            ) -> list[str]:
     """The process that runs (or resumes) the store entry ``folder``; a fresh run starts over
     the files of a writer killed before its first checkpoint."""
-    exe = [sys.executable, "-m", "lmpflow", "run"]
+    exe = [sys.executable, "-m", "lmpflow", "run"] + (
+        [] if watchdog is None else ["--watchdog", repr(float(watchdog))])
     if resume:
         args = exe + ["--resume", str(folder), "--no-progress"]
     else:
@@ -342,7 +350,7 @@ def execute_command(args: list[str]) -> tuple[int, str]:
 MAX_WAITS = 20
 
 
-def execute_job(folder: str, ranks: int) -> tuple[int, str]:
+def execute_job(folder: str, ranks: int, watchdog: float | None = None) -> tuple[int, str]:
     """Run, resume or reuse the store entry ``folder`` (what every executor calls, on the
     machine that runs it): a finished entry is reused; one that another process is writing
     (a second sweep on the same store) is waited for, then looked at again."""
@@ -352,7 +360,7 @@ def execute_job(folder: str, ranks: int) -> tuple[int, str]:
         status = run_status(path)
         if status == "done":
             return 0, ""
-        rc, err = execute_command(command(path, ranks, resume=status == "resume"))
+        rc, err = execute_command(command(path, ranks, status == "resume", watchdog))
         if rc == runstate.BUSY_EXIT:
             runstate.wait_for_writer(path)
         elif not (rc == 2 and run_status(path) != status):  # 2: refused, before any work,
@@ -361,6 +369,9 @@ def execute_job(folder: str, ranks: int) -> tuple[int, str]:
 
 
 def _reason(job: Job, rc: int, err: str) -> str:
+    stalled = sorted(f for f in job.folder.glob("watchdog.*.txt") if f.stat().st_size)
+    if stalled:
+        return f"no progress within the watchdog's time: stacks in {stalled[0]}"
     st = _state(job.folder)
     if st is not None and st.get("error"):
         return f"{st.get('failed_stage')} at step {st.get('failed_step')}: {st['error']}"
@@ -374,6 +385,7 @@ class _Executor:
     def __init__(self, execution: dict[str, Any]) -> None:
         self.kind = execution["scheduler"]
         self.workers = int(execution["workers"])
+        self.watchdog = execution.get("watchdog")
         self._cluster = None
         if self.kind == "dask":
             from dask.distributed import Client, LocalCluster
@@ -400,8 +412,9 @@ class _Executor:
 
     def submit(self, folder: Path, ranks: int) -> Any:
         if self.kind == "dask":
-            return self.client.submit(execute_job, str(folder), ranks, pure=False)
-        return self.pool.submit(execute_job, str(folder), ranks)
+            return self.client.submit(execute_job, str(folder), ranks, self.watchdog,
+                                      pure=False)
+        return self.pool.submit(execute_job, str(folder), ranks, self.watchdog)
 
     def close(self) -> None:
         if self.kind == "dask":

@@ -214,3 +214,50 @@ def test_a_run_that_fails_before_writing_leaves_no_folder(tmp_path, monkeypatch)
     with pytest.raises(RuntimeError, match="could not place"):
         runner.run(config.load("default", ["particles.n=50"]), out, progress=False)
     assert not (tmp_path / "new").exists()
+
+
+STALL = {"name": "wd", "particles": {"n": 60, "seed": 3},
+         "output": {"sample_every": 1_000_000, "checkpoint_every": 0},
+         "stages": [{"type": "generate", "phi": 0.1},
+                    {"type": "compress", "name": "slow", "strain_rate": 1e-3,
+                     "until_phi": 0.2}]}
+
+
+def test_the_watchdog_ends_a_run_without_progress_with_its_stacks(tmp_path):
+    """Reliability item 7. One chunk of ~2e5 steps (sample_every = 1e6) under a 0.2 s
+    watchdog is a run with no progress: it ends (exit 1) with the stacks of every thread in
+    watchdog.0.txt, the LAMMPS call inside run_block among them; it resumes (watchdog off)
+    to the series of the uninterrupted run; a sweep names the file as the job's reason."""
+    from lmpflow import sweep
+
+    cfg = tmp_path / "wd.json"
+    cfg.write_text(json.dumps(STALL))
+    lmpflow = [str(BIN / "python"), "-m", "lmpflow", "run", "--no-progress"]
+    whole = subprocess.run(lmpflow + [str(cfg), "--out", str(tmp_path / "whole")],
+                           capture_output=True, text=True, timeout=300)
+    assert whole.returncode == 0, whole.stderr
+    assert not list((tmp_path / "whole").glob("watchdog.*"))  # an unused one is removed
+    out = tmp_path / "stalled"
+    stalled = subprocess.run(lmpflow + [str(cfg), "--out", str(out), "--watchdog", "0.2"],
+                             capture_output=True, text=True, timeout=300)
+    assert stalled.returncode == 1
+    stacks = (out / "watchdog.0.txt").read_text()
+    assert stacks.startswith("Timeout (0:00:00.200000)!") and "in run_block" in stacks
+    assert "lammps" in stacks  # stopped inside the LAMMPS call, not after it
+    job = sweep.Job("x", "prepare", out, {}, {})
+    assert "watchdog" in sweep._reason(job, 1, "") and "watchdog.0.txt" in sweep._reason(job, 1, "")
+    again = subprocess.run(lmpflow + ["--resume", str(out), "--watchdog", "0"],
+                           capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    a, b = store.read_series(tmp_path / "whole"), store.read_series(out)
+    np.testing.assert_array_equal(a["step"], b["step"])
+    np.testing.assert_allclose(a["phi"], b["phi"], rtol=1e-12)
+
+
+def test_a_bad_watchdog_is_refused_before_any_work(tmp_path):
+    from lmpflow import config, runner
+
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(config.ConfigError, match="watchdog"):
+            runner.run(config.from_dict(STALL), tmp_path / "r", watchdog=bad)
+    assert not (tmp_path / "r").exists()
