@@ -67,6 +67,15 @@ FOUND = [
      "checkpoint is started over (`--redo-uncommitted`); atomic writes use per-process temp "
      "names. Tested: two sweeps at once or seconds apart, one of them killed with all its "
      "runs at a random instant and rerun."),
+    ("4", "A full disk (1 MB tmpfs, 200 spheres): h5py tracebacks, then a bus error (rc "
+          "135); state.json left 'running' and a partial `last.3.restart.tmp` behind.",
+     "A disk guard: before each series sample, snapshot and checkpoint, the free space must "
+     "exceed twice the largest such write so far plus 1 MiB, else the run stops before "
+     "writing (exit 1, 'disk full: X MiB free ..., needs up to Y MiB'), state.json says "
+     "failed, nothing is damaged, and `--resume` after space is freed gives the "
+     "uninterrupted series (tested on a real 2.5 MB tmpfs, grown by remount). A run that "
+     "fails before its first checkpoint no longer writes a state.json without a config (it "
+     "could never be resumed): its folder is one to start over in."),
     ("7", "A run that made no progress (the MPI deadlock of item 8, fixed earlier, was one) "
           "spun at 100 % CPU with no output until killed by hand.",
      "A watchdog (`lmpflow run --watchdog SECONDS`, default 3600; sweeps: "
@@ -91,8 +100,9 @@ OPEN = [
     "The writer lock is a POSIX flock: on NFS it holds only where the server supports "
     "flock (Linux NFSv4 emulates it with byte-range locks); stores on other network file "
     "systems are not covered.",
-    "Disk full / read-only folder during a run (item 4): no ENOSPC simulation yet; a write "
-    "failure mid-run becomes a RunError, the previous checkpoint stays intact.",
+    "The disk guard checks free space before each write; a disk filled by another process "
+    "between the check and the write (or a folder made read-only mid-run) still fails at "
+    "the write with the library's error, the previous checkpoint intact.",
     "A kill during an HDF5 flush can leave the file unreadable (HDF5 is not crash-safe); "
     "resume then names the file but cannot repair it.",
     "Kill/resume equality is checked for stages with deterministic step counts; stages "

@@ -59,6 +59,7 @@ _CAUSES = (
     ("Neighbor list overflow", "far too many neighbours: overlaps exploded or skin too large"),
     ("nan", "a NaN appeared: unstable integration (dt, damping, strain rate)"),
     ("Cannot open", "a file named in the deck is missing or not readable"),
+    ("No space left", "the disk is full: free space, then resume the run"),
 )
 
 
@@ -95,6 +96,34 @@ def likely_cause(message: str) -> str:
         if key.lower() in low:
             return cause
     return "see log.lammps in the run folder"
+
+
+class DiskFullError(RuntimeError):
+    """Too little free space left for the run's next write."""
+
+
+class _DiskGuard:
+    """Stops a run before a write that could fill the disk (a full disk mid-write corrupts
+    HDF5 files and leaves partial restart files): each series sample, snapshot and
+    checkpoint first checks that the free space exceeds twice the largest such write seen so
+    far plus ``margin`` bytes. The run then fails with the committed checkpoint intact and
+    resumes once space is back."""
+
+    def __init__(self, folder: Path, margin: int = 1 << 20) -> None:
+        self.folder, self.margin, self.largest = folder, margin, 0
+
+    def learn(self, nbytes: int) -> None:
+        self.largest = max(self.largest, int(nbytes))
+
+    def problem(self, what: str) -> str | None:
+        """Why ``what`` cannot be written now (None if it can)."""
+        need = 2 * self.largest + self.margin
+        free = shutil.disk_usage(self.folder).free
+        if free >= need:
+            return None
+        return (f"disk full: {free / 2**20:.2f} MiB free in {self.folder}, the next {what} "
+                f"needs up to {need / 2**20:.2f} MiB; free space, then lmpflow run --resume "
+                f"{self.folder}")
 
 
 WATCHDOG_SECONDS = 3600.0
@@ -136,6 +165,7 @@ class _Driver:
                  comm: Any, state: dict[str, Any], watchdog: Any = None) -> None:
         self.scene, self.deck, self.store = scene, deck, store
         self.watchdog = watchdog if watchdog is not None else _Watchdog(0.0, None)
+        self.disk = _DiskGuard(store.path.parent)  # the run folder
         self.lmp, self.comm, self.me = lmp, comm, (0 if comm is None else comm.Get_rank())
         self.progress = progress and self.me == 0
         self.names = [s.name for s in scene.stages]
@@ -160,6 +190,13 @@ class _Driver:
     def bcast(self, value: Any) -> Any:
         return value if self.comm is None else self.comm.bcast(value, root=0)
 
+    def ensure_space(self, what: str) -> None:
+        """Raise DiskFullError on every rank when rank 0 finds too little space for ``what``
+        (collective: every rank calls it)."""
+        why = self.bcast(self.disk.problem(what) if self.me == 0 else None)
+        if why is not None:
+            raise DiskFullError(why)
+
     def barrier(self) -> None:
         if self.comm is not None:
             self.comm.Barrier()
@@ -180,7 +217,9 @@ class _Driver:
         x = gather_positions(self.lmp) if snap else None  # collective: every rank calls it
         values = global_values(self.lmp)  # collective, also where computes are not current
         row = None
+        self.ensure_space("contact snapshot" if snap else "series sample")
         if self.me == 0:
+            size0 = self.store.path.stat().st_size if self.store.path.exists() else 0
             assert c is not None
             row = series_row(values=values, contacts=c, material=self.scene.material,
                              d=self.scene.particles.d, v0=self.deck.v0,
@@ -191,6 +230,7 @@ class _Driver:
             if snap:
                 info = {k: row[k] for k in ("step", "time", "phi", "p", "stage", "branch")}
                 self.store.add_snapshot(info, c, x, box_length(self.lmp))
+            self.disk.learn(self.store.path.stat().st_size - size0)  # this sample's write
         if snap:
             self.last_snap = self.step()
         return row
@@ -199,10 +239,12 @@ class _Driver:
     def write_restart(self, rel: str) -> str | None:
         """``write_restart`` to ``rel`` via a temp name, fsynced; its sha256 (rank 0)."""
         tmp = rel + ".tmp"
+        self.ensure_space("checkpoint")
         self.lmp.command(f'write_restart "{tmp}"')
         self.barrier()
         if self.me != 0:
             return None
+        self.disk.learn(Path(tmp).stat().st_size)
         runstate.fsync(tmp)
         os.replace(tmp, rel)
         return runstate.sha256(rel)
@@ -513,6 +555,12 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
             except DamagedFileError as err:  # a restart file failed its checksum
                 _fail(store, me, driver, str(err), state)
                 raise
+            except DiskFullError as err:  # stopped before the write: nothing damaged
+                where = _fail(store, me, driver, str(err), state)
+                then = (f"last checkpoint: {out / RESUME_FILE}" if driver.entry is not None
+                        else "no checkpoint was committed yet: free space and run it again "
+                             "into a new --out (or delete this one)")
+                raise RunError(f"stopped in {where}: {err}\n  {then}") from None
             except Exception as err:  # LAMMPS raises plain Exception subclasses
                 msg = str(err).strip() or type(err).__name__
                 where = _fail(store, me, driver, msg, state)
@@ -552,9 +600,10 @@ def _fail(store: RunStore, me: int, driver: _Driver, msg: str, state: dict[str, 
             st = json.loads(path.read_text()) if path.exists() else dict(state)
         except (OSError, ValueError):
             st = dict(state)
-        st.update({"status": "failed", "error": msg, "failed_stage": stage, "failed_step": step,
-                   "likely_cause": likely_cause(msg)})
-        runstate.write_json(path, st)
+        if st:  # else nothing was committed: the folder stays one to start over in
+            st.update({"status": "failed", "error": msg, "failed_stage": stage,
+                       "failed_step": step, "likely_cause": likely_cause(msg)})
+            runstate.write_json(path, st)
         with contextlib.suppress(Exception):
             store.set_attr("error", f"{where}: {msg}")
     return where

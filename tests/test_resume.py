@@ -366,3 +366,60 @@ def test_a_branch_takes_contact_snapshots_from_its_start(reference):
     keys = snapshot_keys(reference)
     assert [s for b, s in keys if b == 1] == [6500, 7500, 9000]
     assert [s for b, s in keys if b == 0] == [500, 1500, 3000, 4500, 6000, 7500, 9000]
+
+
+DISK_SCENE = {"name": "df", "particles": {"n": 200, "seed": 3},
+              "output": {"sample_every": 200, "checkpoint_every": 2000,
+                         "contacts_every": 1000, "flush_every": 2},
+              "stages": [{"type": "generate", "phi": 0.1},
+                         {"type": "compress", "name": "gas", "strain_rate": 3e-2,
+                          "until_phi": 0.4},
+                         {"type": "checkpoint", "name": "pz"},
+                         {"type": "relax", "name": "settle", "max_steps": 20000}]}
+"""About 32,000 steps of 200 spheres writing 1.8 MB: more than the 2.5 MB tmpfs leaves."""
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 2.5 MB tmpfs (root only; skipped where mounting is not allowed), unmounted after."""
+    mnt = tmp_path / "disk"
+    mnt.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2500k", "tmpfs", str(mnt)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_a_full_disk_stops_the_run_cleanly_and_it_resumes_once_space_is_back(tmp_path,
+                                                                              small_disk):
+    """Reliability item 4, on a real full file system. Before: h5py tracebacks, then a bus
+    error (rc 135), state.json left 'running', a partial last.<gen>.restart.tmp. Now: exit 1
+    with one message ('disk full', the MiB free and needed), every file readable, no temp
+    file; after the tmpfs is grown, resume gives the uninterrupted run's series."""
+    cfg = tmp_path / "df.json"
+    cfg.write_text(json.dumps(DISK_SCENE))
+    lmpflow = [str(BIN / "python"), "-m", "lmpflow", "run", "--no-progress"]
+    whole = subprocess.run(lmpflow + [str(cfg), "--out", str(tmp_path / "whole")],
+                           capture_output=True, text=True, timeout=300)
+    assert whole.returncode == 0, whole.stderr
+    out = small_disk / "r"
+    full = subprocess.run(lmpflow + [str(cfg), "--out", str(out)], capture_output=True,
+                          text=True, timeout=300)
+    assert full.returncode == 1, full.stderr
+    assert "Traceback" not in full.stderr and "disk full" in full.stderr
+    assert "MiB free" in full.stderr and "--resume" in full.stderr
+    st = runstate.read_state(out)
+    assert st["status"] == "failed" and "disk full" in st["error"]
+    assert not list(out.rglob("*.tmp"))
+    store.RunStore(out / "observables.h5").verify()  # checksums of every dataset
+    subprocess.run(["mount", "-o", "remount,size=50m", str(small_disk)], check=True)
+    again = subprocess.run(lmpflow + ["--resume", str(out)], capture_output=True, text=True,
+                           timeout=300)
+    assert again.returncode == 0, again.stderr
+    a, b = store.read_series(tmp_path / "whole"), store.read_series(out)
+    np.testing.assert_array_equal(a["step"], b["step"])
+    np.testing.assert_array_equal(a["phi"], b["phi"])
