@@ -837,9 +837,6 @@ def _fmt(v: Any, e: Any, digits: int) -> str:
 def unload_rate_check(out: Path) -> "Any":
     """phi_J on unloading of the same p_z packings at several I_max (the unloading's own
     rate convergence): one row per unloading run of a rung that ran at more than one."""
-
-
-
     rows = []
     for f in sorted((out / "unload").glob("*-I*")):
         if not f.is_dir() or sweep.run_status(f) != "done":
@@ -853,7 +850,8 @@ def unload_rate_check(out: Path) -> "Any":
         rows.append({"rung": rung, "mu": st["config"]["material"]["mu"],
                      "max_inertial": float(imax), "phi_J_unload": e.value,
                      "phi_J_unload_err": e.err, "phi_J_unload_cross": c.value,
-                     "steps": st.get("steps_run"), "cpu_seconds": st.get("wall_seconds")})
+                     "steps": st.get("steps_run"),
+                     "cpu_seconds": st.get("cpu_seconds", st.get("wall_seconds"))})
     df = pd.DataFrame(rows)
     if df.empty:
         return df

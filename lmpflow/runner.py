@@ -484,27 +484,36 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
     if not (isinstance(watchdog, (int, float)) and 0 <= watchdog < math.inf):
         raise ConfigError(f"watchdog = {watchdog!r}: allowed 0 (off) or a finite number of "
                           "seconds > 0")
-    if not resume:
-        assert scene is not None
-        if runstate.busy(out):
+    assert resume or scene is not None
+
+    def check(under_lock: bool) -> None:
+        if not under_lock and runstate.busy(out):
             raise runstate.BusyError(f"{out}: another process is writing this run; wait for "
                                      "it to end, or use another --out")
-        if not (redo_uncommitted and _uncommitted(out)):
-            _check_out(out)  # before any work: nothing is created
+        if not resume:
+            if under_lock and redo_uncommitted and _uncommitted(out):
+                _discard_uncommitted(out)
+            if under_lock or not (redo_uncommitted and _uncommitted(out)):
+                _check_out(out)
+
+    _on_root_checked(comm, lambda: check(False))  # before any work: nothing is created
     with _writing(out, comm):
-        if not resume:  # again, under the lock: a writer may have finished it meanwhile
-            err: Exception | None = None
-            if comm is None or comm.Get_rank() == 0:
-                try:
-                    if redo_uncommitted and _uncommitted(out):
-                        _discard_uncommitted(out)
-                    _check_out(out)
-                except (FileExistsError, ConfigError) as e:
-                    err = e
-            err = err if comm is None else comm.bcast(err, root=0)
-            if err is not None:
-                raise err
+        _on_root_checked(comm, lambda: check(True))  # a writer may have finished meanwhile
         return _run(scene, out, resume, progress, comm, watchdog)
+
+
+def _on_root_checked(comm: Any, fn: Any) -> None:
+    """Call ``fn`` on rank 0 only (the folder's state is what rank 0 sees: a rank that looked
+    itself could find rank 0's own lock and fail alone) and raise its refusal on every rank."""
+    err: Exception | None = None
+    if comm is None or comm.Get_rank() == 0:
+        try:
+            fn()
+        except (runstate.BusyError, FileExistsError, ConfigError) as e:
+            err = e
+    err = err if comm is None else comm.bcast(err, root=0)
+    if err is not None:
+        raise err
 
 
 def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any,
