@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test validate fault bench convergence viscosity clean
+.PHONY: install demo test validate fault cluster cluster-up cluster-down bench convergence viscosity clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (or make PYTHON=python3)"; exit 1; }
@@ -24,6 +24,18 @@ test: $(STAMP)
 
 validate: $(STAMP)
 	$(BIN)/python -m pytest -q -m validate -o addopts=''
+
+# A one-node Slurm cluster on this machine (root: installs slurm-wlm and munge with apt) and
+# the tests that submit to it (they also run in `make test`, starting the cluster themselves)
+cluster-up:
+	cluster/slurm.sh start
+cluster-down:
+	cluster/slurm.sh stop
+cluster: $(STAMP)
+	cluster/slurm.sh start
+	SLURM_CONF=$${LMPFLOW_SLURM_DIR:-/tmp/lmpflow-slurm}/slurm.conf \
+		$(BIN)/python -m pytest -q -m cluster -s tests/test_cluster.py; rc=$$?; \
+	cluster/slurm.sh stop; exit $$rc
 
 # Fault injection (minutes): fuzzing, corruption, kill -9 + resume; rewrites RELIABILITY.md
 FAULT := runs/fault

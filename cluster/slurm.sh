@@ -9,10 +9,13 @@
 #   cluster/slurm.sh env      the line to source: export SLURM_CONF=...
 #
 # Everything lives in $LMPFLOW_SLURM_DIR (default /tmp/lmpflow-slurm): slurm.conf, spool and
-# state folders, logs, PID files. The system's /etc/slurm is not touched; clients (sbatch,
-# squeue, dask-jobqueue) find this cluster through SLURM_CONF.
+# state folders, logs, PID files; munged's socket, log and PID file in $LMPFLOW_MUNGE_DIR
+# (default /tmp/lmpflow-munge: munged runs as the munge user, which must reach it). The
+# system's /etc/slurm is not touched; clients (sbatch, squeue, dask-jobqueue) find this
+# cluster through SLURM_CONF.
 set -euo pipefail
 DIR=${LMPFLOW_SLURM_DIR:-/tmp/lmpflow-slurm}
+MUNGE=${LMPFLOW_MUNGE_DIR:-/tmp/lmpflow-munge}
 CONF=$DIR/slurm.conf
 export SLURM_CONF=$CONF
 
@@ -27,7 +30,7 @@ write_conf() {
     host=$(hostname -s)
     cpus=$(nproc)
     mem=$(( $(awk '/MemTotal/ {print $2}' /proc/meminfo) / 1024 - 512 ))
-    mkdir -p "$DIR"/ctld "$DIR"/d "$DIR"/munge
+    mkdir -p "$DIR"/ctld "$DIR"/d "$MUNGE"
     cat > "$CONF" <<CONF
 # written by lmpflow cluster/slurm.sh for host $host
 ClusterName=lmpflow
@@ -63,14 +66,14 @@ running() { [ -f "$1" ] && kill -0 "$(cat "$1")" 2>/dev/null; }
 start() {
     install
     write_conf
-    chown munge:munge "$DIR"/munge
-    if ! running "$DIR"/munge/munged.pid; then
-        runuser -u munge -- /usr/sbin/munged --socket="$DIR"/munge/munge.socket \
-            --pid-file="$DIR"/munge/munged.pid --log-file="$DIR"/munge/munged.log \
-            --seed-file="$DIR"/munge/munged.seed
+    chown munge:munge "$MUNGE"
+    if ! running "$MUNGE"/munged.pid; then
+        runuser -u munge -- /usr/sbin/munged --socket="$MUNGE"/munge.socket \
+            --pid-file="$MUNGE"/munged.pid --log-file="$MUNGE"/munged.log \
+            --seed-file="$MUNGE"/munged.seed
     fi
     # the daemons and clients find munged through this socket (plugin option of auth/munge)
-    grep -q '^AuthInfo' "$CONF" || echo "AuthInfo=socket=$DIR/munge/munge.socket" >> "$CONF"
+    grep -q '^AuthInfo' "$CONF" || echo "AuthInfo=socket=$MUNGE/munge.socket" >> "$CONF"
     running "$DIR"/slurmctld.pid || slurmctld -f "$CONF"
     running "$DIR"/slurmd.pid || slurmd -f "$CONF"
     for _ in $(seq 100); do
@@ -86,7 +89,7 @@ start() {
 }
 
 stop() {
-    for f in "$DIR"/slurmd.pid "$DIR"/slurmctld.pid "$DIR"/munge/munged.pid; do
+    for f in "$DIR"/slurmd.pid "$DIR"/slurmctld.pid "$MUNGE"/munged.pid; do
         if running "$f"; then
             pid=$(cat "$f")
             kill "$pid"

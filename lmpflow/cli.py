@@ -370,9 +370,17 @@ def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, 
 @click.option("--workers", type=int, default=None, help="override execution.workers")
 @click.option("--scheduler", type=click.Choice(["local", "dask"]), default=None)
 @click.option("--address", default=None, help="Dask scheduler address (implies --scheduler dask)")
+@click.option("--submit", type=click.Choice(["slurm"]), default=None,
+              help="submit as Slurm job arrays (sbatch) and return; with --dry-run: print "
+                   "the batch scripts")
 def sweep(spec: str, out: Path | None, store: Path | None, dry_run: bool, workers: int | None,
-          scheduler: str | None, address: str | None) -> None:
-    """Run a parameter study (a sweep TOML file, or a shipped name: friction, strain_rate, ...)."""
+          scheduler: str | None, address: str | None, submit: str | None) -> None:
+    """Run a parameter study (a sweep TOML file, or a shipped name: friction, strain_rate, ...).
+
+    With --submit slurm the study goes to Slurm as two job arrays (prepares, then branches)
+    and the command returns; `lmpflow status DIR` follows it, and submitting again resumes
+    cancelled or killed jobs and skips finished ones."""
+    from . import slurm
     from . import sweep as sw
 
     try:
@@ -389,6 +397,22 @@ def sweep(spec: str, out: Path | None, store: Path | None, dry_run: bool, worker
         click.echo(f"lmpflow: {err}", err=True)
         sys.exit(2)
     click.echo(sw.tree(plan))
+    if submit == "slurm":
+        try:
+            if dry_run:
+                click.echo(slurm.dry_run(plan))
+                return
+            ids = slurm.submit(plan)
+        except config.ConfigError as err:
+            click.echo(f"lmpflow: {err}", err=True)
+            sys.exit(2)
+        except slurm.SubmitError as err:
+            click.echo(f"lmpflow: {err}", err=True)
+            sys.exit(1)
+        click.echo("submitted: " + (", ".join(f"{k} array {v}" for k, v in ids.items())
+                                    or "nothing (every job is done)") +
+                   f"; follow with: lmpflow status {plan.out}")
+        return
     if dry_run:
         return
     sw.run_sweep(plan)
@@ -399,6 +423,28 @@ def sweep(spec: str, out: Path | None, store: Path | None, dry_run: bool, worker
                f"{len(plan.jobs)} jobs ok)")
     if failed:
         sys.exit(1)
+
+
+@main.command()
+@click.argument("folder", type=click.Path(path_type=Path))
+@click.option("--ranks", type=click.IntRange(min=1, max=100000), default=1, show_default=True,
+              help="MPI ranks of the run (mpiexec -n)")
+@click.option("--watchdog", type=click.FloatRange(min=0, max=1e9), default=None,
+              metavar="SECONDS", help="as for lmpflow run")
+def job(folder: Path, ranks: int, watchdog: float | None) -> None:
+    """Run, resume or reuse one store entry of a sweep (STORE/ID, scene in STORE/ID.json): what
+    each task of a `--submit slurm` array runs. Exit code: the run's."""
+    from . import sweep as sw
+
+    if not (folder.parent / f"{folder.name}.json").exists():
+        click.echo(f"lmpflow: job {folder}: no scene file {folder.name}.json beside it "
+                   "(lay out the sweep first: lmpflow sweep SPEC --submit slurm)", err=True)
+        sys.exit(2)
+    rc, err = sw.execute_job(str(folder.resolve()), ranks, watchdog)
+    if err:
+        click.echo(err, err=True)
+    click.echo(f"job {folder}: {'done' if rc == 0 else f'failed (exit code {rc})'}")
+    sys.exit(rc)
 
 
 @main.command()

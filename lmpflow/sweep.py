@@ -390,6 +390,9 @@ class _Executor:
         if self.kind == "dask":
             from dask.distributed import Client, LocalCluster
 
+            for name in ("distributed", "dask_jobqueue"):  # their INFO lines drown progress
+                logging.getLogger(name).setLevel(logging.WARNING)
+
             jq = execution.get("jobqueue")
             if execution.get("address"):
                 self.client = Client(execution["address"])
@@ -418,6 +421,8 @@ class _Executor:
 
     def close(self) -> None:
         if self.kind == "dask":
+            # every result is in: comms closing while the workers' jobs end are no news
+            logging.getLogger("distributed").setLevel(logging.CRITICAL)
             self.client.close()
             if self._cluster is not None:
                 self._cluster.close()
@@ -436,8 +441,9 @@ def link_branch(link: Path, folder: Path) -> None:
             link.symlink_to(target)
 
 
-def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
-    """Run every job not cached: prepares first, each branch as soon as its prepare is done."""
+def lay_out(sw: Sweep) -> None:
+    """The study folder, its links to the branches, and each job's scene file in the store
+    (what a job's process reads: ``lmpflow run STORE/<id>.json``)."""
     sw.out.mkdir(parents=True, exist_ok=True)
     (sw.out / "runs").mkdir(exist_ok=True)
     for j in sw.jobs.values():
@@ -446,6 +452,11 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
             link_branch(sw.out / "runs" / j.id, j.folder)
         if j.status != "cached":  # atomically: another sweep may be reading it
             runstate.write_json(j.folder.parent / f"{j.id}.json", j.scene)
+
+
+def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
+    """Run every job not cached: prepares first, each branch as soon as its prepare is done."""
+    lay_out(sw)
     ranks = int(sw.execution.get("ranks", 1))
     ex = _Executor(sw.execution)
     lock = threading.Lock()
@@ -472,7 +483,7 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
                 job.status = "done" if rc == 0 and run_status(job.folder) == "done" else "failed"
                 if job.status == "failed":
                     job.reason = _reason(job, rc, err)
-            _save(sw)
+            save(sw)
             if progress:
                 log.info(_progress_line(sw, t0, job))
         for cid in job.children:
@@ -493,7 +504,7 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
             pass
     finally:
         ex.close()
-    _save(sw)
+    save(sw)
     return sw
 
 
@@ -511,7 +522,8 @@ def _progress_line(sw: Sweep, t0: float, job: Job) -> str:
             f"pending {count['pending'] + count['resume']} | ETA {_dur(eta)}")
 
 
-def _save(sw: Sweep) -> None:
+def save(sw: Sweep) -> None:
+    """Write ``sweep.json`` (each job's status, wall time and reason), atomically."""
     data = {"name": sw.name, "lmpflow_version": __version__, "execution": sw.execution,
             "leaves": sw.leaves,
             "jobs": {j.id: {"kind": j.kind, "folder": os.path.relpath(j.folder, sw.out),
