@@ -217,19 +217,29 @@ def plan(phase: str, out: Path, store: Path | None = None, workers: int | None =
 
 UNLOAD_MAX_INERTIAL = 3e-4
 UNLOAD_MIN_RATE = 1e-6
+UNLOAD_SLOW_IMAX = 3e-5
+"""I_max of the slow unloading that checks C_J against the unloading's own rate (near p -> 0
+the ladder's unloading at 3e-4 is dynamic: E_k/E_p ~ 1e-2 at p ~ 1e-4)."""
+
+
+def unload_min_rate(max_inertial: float) -> float:
+    """The rate floor of an unloading: 1e-6, or the chapter's 1e-7 for the slow one (whose
+    bound on I_v would otherwise be capped by the floor near p -> 0)."""
+    return CHAPTER_RATE if max_inertial <= UNLOAD_SLOW_IMAX else UNLOAD_MIN_RATE
 UNLOAD_MAX_RATE = 1e-4
 
 
 def unload_scene(rung_folder: Path, max_inertial: float = UNLOAD_MAX_INERTIAL) -> dict[str, Any]:
     """Decompression of a rung's p_z packing at an adaptive rate (I_v <= max_inertial, at
-    least 1e-6) until p <= 1e-7: the packing unjams where p -> 0."""
+    least :func:`unload_min_rate`) until p <= 1e-7: the packing unjams where p -> 0."""
     cfg = json.loads((rung_folder / "scene.json").read_text())
     return {"name": f"unload-{rung_folder.name[:8]}", "material": cfg["material"],
             "particles": cfg["particles"], "integration": cfg["integration"],
             "output": {**cfg["output"], "sample_every": 500, "checkpoint_every": 2_000_000},
             "stages": [{"type": "restart", "name": "pz",
                         "path": str(rung_folder / "checkpoints" / "pz.restart")},
-                       {"type": "decompress", "name": "unload", "strain_rate": UNLOAD_MIN_RATE,
+                       {"type": "decompress", "name": "unload",
+                        "strain_rate": unload_min_rate(max_inertial),
                         "max_inertial": max_inertial, "max_rate": UNLOAD_MAX_RATE,
                         "until_p": 1e-7, "min_phi": 0.5}]}
 
@@ -834,6 +844,28 @@ def _fmt(v: Any, e: Any, digits: int) -> str:
         f"{v:.{digits}f}"
 
 
+def unload_rate_row(u: "Any") -> dict[str, Any]:
+    """phi_J and C_J of one unloading branch (pure): the p -> 0 fits, the crossing, and z*
+    read directly at 1e-5 <= p <= 3e-5 (median, with the 16-84 % half-range)."""
+    phi, p, z = (u[c].to_numpy() for c in ("phi", "p", "z_star"))
+    e = jamming.phi_j_from_pressure(phi, p)
+    c = jamming.unloading_crossing(phi, p)
+    cj = jamming.coordination_at_jamming(p, z, name="C_J_p0_unload")
+    low = z[(p >= 1e-5) & (p <= 3e-5)]
+    q = np.percentile(low, [16, 50, 84]) if len(low) >= 5 else [np.nan] * 3
+    return {"phi_J_unload": e.value, "phi_J_unload_err": e.err, "phi_J_unload_cross": c.value,
+            "C_J_p0_unload": cj.value, "C_J_p0_unload_err": cj.err,
+            "C_J_p0_unload_flag": cj.flag, "z_star_low_p": q[1],
+            "z_star_low_p_err": (q[2] - q[0]) / 2, "ek_ep_low_p": float(np.median(
+                u["ek_ep"].to_numpy()[(p >= 1e-5) & (p <= 3e-5)])) if len(low) else np.nan}
+
+
+def _cost_of(folder: Path) -> dict[str, Any]:
+    st = json.loads((folder / "state.json").read_text())
+    return {"mu": st["config"]["material"]["mu"], "steps": st.get("steps_run"),
+            "cpu_seconds": st.get("cpu_seconds", st.get("wall_seconds"))}
+
+
 def unload_rate_check(out: Path) -> "Any":
     """phi_J on unloading of the same p_z packings at several I_max (the unloading's own
     rate convergence): one row per unloading run of a rung that ran at more than one."""
@@ -843,15 +875,8 @@ def unload_rate_check(out: Path) -> "Any":
             continue
         rung, imax = f.name.rsplit("-I", 1)
         u = read_series(f)
-        u = u[u["strain_rate"] < 0]
-        e = jamming.phi_j_from_pressure(u["phi"].to_numpy(), u["p"].to_numpy())
-        c = jamming.unloading_crossing(u["phi"].to_numpy(), u["p"].to_numpy())
-        st = json.loads((f / "state.json").read_text())
-        rows.append({"rung": rung, "mu": st["config"]["material"]["mu"],
-                     "max_inertial": float(imax), "phi_J_unload": e.value,
-                     "phi_J_unload_err": e.err, "phi_J_unload_cross": c.value,
-                     "steps": st.get("steps_run"),
-                     "cpu_seconds": st.get("cpu_seconds", st.get("wall_seconds"))})
+        rows.append({"rung": rung, **unload_rate_row(u[u["strain_rate"] < 0]),
+                     "max_inertial": float(imax), **_cost_of(f)})
     df = pd.DataFrame(rows)
     if df.empty:
         return df

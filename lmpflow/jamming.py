@@ -97,6 +97,13 @@ P_WINDOWS: tuple[tuple[float, float], ...] = tuple(
     (lo, hi) for lo in (1e-4, 3e-4, 1e-3) for hi in (2e-3, 5e-3, 1e-2) if hi >= 5 * lo)
 """Pressure windows of the p -> 0 fits (p_hi >= 5 p_lo)."""
 
+C_WINDOWS: tuple[tuple[float, float], ...] = tuple(
+    (lo, hi) for lo in (1e-4, 3e-4) for hi in (2e-3, 5e-3, 1e-2))
+"""Pressure windows of the z* -> C_J fits: the square root is the law near jamming only, and
+windows from p = 1e-3 (5 % of p_z) up carried its largest corrections (a slow unloading's
+two such windows gave 5.04 and 5.96 where the six nearer gave 5.90-6.06; over the 40 ladder
+unloadings they doubled the failed fits)."""
+
 
 MAX_POINTS = 300
 """Samples per window a fit uses (evenly spaced along the window; bounds the cost)."""
@@ -304,13 +311,13 @@ def phi_j_from_pressure(phi: np.ndarray, p: np.ndarray, *, name: str = "phi_J_p0
 
 
 def coordination_at_jamming(p: np.ndarray, zstar: np.ndarray, *, name: str = "C_J_p0",
-                            windows: tuple[tuple[float, float], ...] = P_WINDOWS,
+                            windows: tuple[tuple[float, float], ...] = C_WINDOWS,
                             min_points: int = 8, max_err: float = 0.3, n_boot: int = 40,
                             seed: int = 0) -> Estimate:
     """C_J = z* extrapolated to p -> 0: z* = C_J + B p^beta on each window, with beta = 1/2
     (z* - C_J ~ (phi - phi_J)^(1/2) ~ p^(1/2) near jamming for Hookean contacts) unless the
     data prefer a free beta inside (0.2, 1) (BIC, as :func:`phi_j_from_pressure`; a free fit
-    whose beta ends on a bound is no evidence for it, and the square root stands).
+    whose beta or C_J ends on a bound is no evidence for it, and the square root stands).
     """
     method = "z* = C_J + B p^beta -> p = 0 (beta = 1/2 unless BIC prefers it free), median over " \
              "pressure windows"
@@ -346,7 +353,8 @@ def coordination_at_jamming(p: np.ndarray, zstar: np.ndarray, *, name: str = "C_
             par_f, _ = curve_fit(free, x, y, p0=(max(y.min() - 0.1, 0.0), 10.0, 0.5),
                                  bounds=bounds, maxfev=3000)
             fit_f = free(x, *par_f)
-            inside = bounds[0][2] + 1e-3 < par_f[2] < bounds[1][2] - 1e-3
+            inside = all(bounds[0][k] + 1e-3 < par_f[k] < bounds[1][k] - 1e-3
+                         for k in (0, 2))  # C_J and beta off their bounds
             if inside and _bic(y, fit_f, 3) < _bic(y, fit_s, 2) - 2:
                 form, fitted = "free", fit_f
         except (RuntimeError, ValueError):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -202,3 +204,27 @@ def test_a_committed_archive_reproduces_its_recorded_row():
         else:
             assert row[k] == pytest.approx(r[k], rel=1e-12), k
     assert row["phi_J_p0"] == pytest.approx(0.61154, abs=1e-5)
+
+
+def test_the_slow_unloading_and_its_row(tmp_path):
+    """unload_scene floors the slow unloading's rate at the chapter's 1e-7 (the ladder's at
+    1e-6); unload_rate_row recovers phi_J, C_J and z* near p -> 0 of a synthetic branch with
+    p = 0.5 (phi - 0.64) and z* = 6 + 20 sqrt(p)."""
+    from lmpflow import config
+
+    rung = tmp_path / "rung"
+    rung.mkdir()
+    (rung / "scene.json").write_text(json.dumps(config.load("ladder").to_dict()))
+    fast, slow = (cv.unload_scene(rung, i)["stages"][1] for i in (cv.UNLOAD_MAX_INERTIAL,
+                                                                  cv.UNLOAD_SLOW_IMAX))
+    assert fast["strain_rate"] == 1e-6 and slow["strain_rate"] == cv.CHAPTER_RATE == 1e-7
+    assert slow["max_inertial"] == 3e-5 and fast["max_inertial"] == 3e-4
+    rng = np.random.default_rng(4)
+    p = np.append(np.geomspace(0.022, 2e-7, 3000), 0.0)  # the unloading's order
+    phi = 0.64 + p / 0.5
+    z = np.where(p > 0, 6 + 20 * np.sqrt(p) + rng.normal(0, 0.01, len(p)), 0.0)
+    row = cv.unload_rate_row(pd.DataFrame({"phi": phi, "p": p, "z_star": z,
+                                           "ek_ep": np.full(len(p), 1e-6)}))
+    assert row["phi_J_unload"] == pytest.approx(0.64, abs=2e-4)
+    assert row["C_J_p0_unload"] == pytest.approx(6.0, abs=0.05) and row["C_J_p0_unload_err"] < 0.1
+    assert row["z_star_low_p"] == pytest.approx(6 + 20 * np.sqrt(2e-5), abs=0.03)
