@@ -360,6 +360,34 @@ def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, 
                f"{out / 'events.csv'}")
 
 
+@main.command("export")
+@click.argument("run_dir", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(path_type=Path), required=True, callback=_nonempty,
+              help="the LAMMPS dump to write (OVITO, ParaView)")
+@click.option("--snapshots", type=int, nargs=2, default=None, metavar="A B",
+              help="contact snapshots (0-based) to compare; default: the two around the "
+                   "window's largest event (Figure 12.2(d))")
+def export_cmd(run_dir: Path, out: Path, snapshots: tuple[int, int] | None) -> None:
+    """Write the contacts gained and lost between two snapshots as a LAMMPS dump (columns id
+    type x y z radius gained lost) that OVITO and ParaView open."""
+    import numpy as np
+
+    from .analyse import analyse_run
+    from .export import export_changes
+    from .transitions import largest
+
+    with _clear_errors():
+        if snapshots is None:
+            ev = largest(analyse_run(run_dir).events)
+            if ev is None or not np.isfinite(ev.get("snap_a", np.nan)):
+                raise config.ConfigError(f"{run_dir}: no counted event (after the initial "
+                                         "transient) between two contact snapshots; give "
+                                         "--snapshots A B")
+            snapshots = (int(ev["snap_a"]), int(ev["snap_b"]))
+        path = export_changes(run_dir, *snapshots, out)
+    click.echo(f"{path}: snapshots {snapshots[0]} -> {snapshots[1]}")
+
+
 @main.command()
 @click.argument("spec", metavar="SWEEP")
 @click.option("--out", type=click.Path(path_type=Path), callback=_nonempty,

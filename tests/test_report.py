@@ -126,3 +126,41 @@ def test_reproduce_names_the_allowed_figures():
 
     with pytest.raises(lmpflow.ConfigError, match="figure 'fig12_9': unknown; allowed"):
         lmpflow.reproduce("fig12_9")
+
+
+def test_an_exported_snapshot_opens_in_mdanalysis_with_its_flags(small_run, tmp_path):
+    """Issue 13 item 4: `lmpflow export` writes the contact changes between two snapshots as
+    a LAMMPS dump; MDAnalysis's LAMMPS DumpReader (the format's reference reader here: OVITO
+    and ParaView read the same file) gives every particle, inside the periodic box, with the
+    radius and the gained/lost counts computed independently from the id pairs."""
+    from MDAnalysis.coordinates.LAMMPS import DumpReader
+
+    n = store.snapshot_count(small_run)
+    a_i, b_i = n - 4, n - 1
+    out = tmp_path / "changes.dump"
+    res = CliRunner().invoke(cli.main, ["export", str(small_run), "--out", str(out),
+                                        "--snapshots", str(a_i), str(b_i)])
+    assert res.exit_code == 0, res.output
+    ts = DumpReader(str(out), additional_columns=["radius", "gained", "lost"])[0]
+    b = store.read_snapshot(small_run, b_i)
+    assert ts.n_atoms == len(b["x"]) == 200
+    np.testing.assert_allclose(ts.dimensions[:3], b["box"], rtol=1e-6)
+    assert np.all(ts.positions >= 0) and np.all(ts.positions <= ts.dimensions[:3] + 1e-4)
+    np.testing.assert_allclose(ts.data["radius"], store.read_radii(small_run), rtol=1e-6)
+    a = store.read_snapshot(small_run, a_i)
+
+    def pairs(s):
+        return {(min(i, j), max(i, j)) for i, j in zip(s["id1"].tolist(), s["id2"].tolist())}
+
+    gained, lost = pairs(b) - pairs(a), pairs(a) - pairs(b)
+    assert gained or lost  # the window changes contacts over three snapshots
+    for flags, changed in (("gained", gained), ("lost", lost)):
+        want = np.zeros(200, dtype=int)
+        for i, j in changed:
+            want[i - 1] += 1
+            want[j - 1] += 1
+        np.testing.assert_array_equal(ts.data[flags].astype(int), want)
+    bad = CliRunner().invoke(cli.main, ["export", str(small_run), "--out", str(tmp_path / "x"),
+                                        "--snapshots", "0", str(n)])
+    assert bad.exit_code == 2 and f"allowed 0 to {n - 1}" in bad.output
+    assert not (tmp_path / "x").exists()
