@@ -607,8 +607,9 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
                                                             ).exists() else None
     else:
         imax = convergence.unload_rate_check(out)
-        if imax.empty and (csv_dir / "unload_rate.csv").exists():  # measured before: keep it
-            imax = pd.read_csv(csv_dir / "unload_rate.csv")
+        if (csv_dir / "unload_rate.csv").exists():  # measured before: kept unless remeasured
+            imax = convergence.merge_unload_rates(pd.read_csv(csv_dir / "unload_rate.csv"),
+                                                  imax)
         imax.to_csv(csv_dir / "unload_rate.csv", index=False)
         rows = convergence.ladder_table(out, store, known, archive=csv_dir / "series")
         if rows.empty:

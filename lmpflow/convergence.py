@@ -884,6 +884,18 @@ def unload_rate_check(out: Path) -> "Any":
     return df[multi].sort_values(["mu", "rung", "max_inertial"]).reset_index(drop=True)
 
 
+def merge_unload_rates(recorded: "Any", measured: "Any") -> "Any":
+    """unload_rate.csv rows: the measured ones, and the recorded ones of (rung, I_max) pairs
+    not measured again (their run folders may be gone)."""
+    if measured.empty:
+        return recorded
+    key = ["rung", "max_inertial"]
+    old = recorded.merge(measured[key], on=key, how="left", indicator=True)
+    keep = recorded[(old["_merge"] == "left_only").to_numpy()]
+    return pd.concat([keep, measured], ignore_index=True).sort_values(
+        ["mu", "rung", "max_inertial"]).reset_index(drop=True)
+
+
 def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: str,
              imax: "Any" = None) -> str:
     """The BENCHMARKS.md section of the rate ladder."""

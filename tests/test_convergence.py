@@ -228,3 +228,14 @@ def test_the_slow_unloading_and_its_row(tmp_path):
     assert row["phi_J_unload"] == pytest.approx(0.64, abs=2e-4)
     assert row["C_J_p0_unload"] == pytest.approx(6.0, abs=0.05) and row["C_J_p0_unload_err"] < 0.1
     assert row["z_star_low_p"] == pytest.approx(6 + 20 * np.sqrt(2e-5), abs=0.03)
+
+
+def test_remeasured_unload_rates_replace_only_their_own_rows():
+    old = pd.DataFrame({"rung": ["a", "a", "b"], "mu": [0.1, 0.1, 1.0],
+                        "max_inertial": [1e-4, 3e-4, 1e-4], "phi_J_unload": [1.0, 2.0, 3.0]})
+    new = pd.DataFrame({"rung": ["a", "c"], "mu": [0.1, 0.0], "max_inertial": [3e-4, 3e-5],
+                        "phi_J_unload": [20.0, 4.0]})
+    got = cv.merge_unload_rates(old, new)
+    assert sorted(zip(got["rung"], got["max_inertial"], got["phi_J_unload"])) == [
+        ("a", 1e-4, 1.0), ("a", 3e-4, 20.0), ("b", 1e-4, 3.0), ("c", 3e-5, 4.0)]
+    assert cv.merge_unload_rates(old, new.iloc[:0]).equals(old)

@@ -141,6 +141,28 @@ def _pid_of(marker: str) -> int | None:
     return None
 
 
+def _run_sweep_killing(plan: sw.Sweep, job_id: str, when) -> bool:
+    """Run ``plan`` while a thread SIGKILLs job ``job_id``'s process once ``when()`` holds;
+    whether it did."""
+    killed = threading.Event()
+
+    def killer() -> None:
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            pid = _pid_of(job_id)
+            if pid and when():
+                os.kill(pid, signal.SIGKILL)
+                killed.set()
+                return
+            time.sleep(0.01)
+
+    th = threading.Thread(target=killer)
+    th.start()
+    sw.run_sweep(plan, progress=False)
+    th.join()
+    return killed.is_set()
+
+
 def test_a_killed_run_fails_alone_and_resumes_on_the_next_invocation(tmp_path):
     """SIGKILL one branch mid-run: the sweep records it with its reason and finishes the
     others; the next invocation resumes it from its checkpoint and recomputes nothing else."""
@@ -148,24 +170,10 @@ def test_a_killed_run_fails_alone_and_resumes_on_the_next_invocation(tmp_path):
                  set=TINY["set"] + ["stages.window.until_p=2.6e-3", "output.checkpoint_every=2000"])
     plan = sw.expand(spec, tmp_path / "s")
     slow = next(j for j in plan.jobs.values() if j.params.get("stages.window.strain_rate") == 2e-5)
-    killed = threading.Event()
-
-    def killer() -> None:
-        deadline = time.time() + 120
-        while time.time() < deadline:
-            ck = slow.folder / "checkpoints" / "last.restart"
-            pid = _pid_of(slow.id)
-            if pid and ck.exists() and (slow.folder / "state.json").exists():
-                os.kill(pid, signal.SIGKILL)
-                killed.set()
-                return
-            time.sleep(0.05)
-
-    th = threading.Thread(target=killer)
-    th.start()
-    sw.run_sweep(plan, progress=False)
-    th.join()
-    assert killed.is_set()
+    killed = _run_sweep_killing(plan, slow.id, lambda: (
+        slow.folder / "checkpoints" / "last.restart").exists() and (
+        slow.folder / "state.json").exists())
+    assert killed
     status = {j.id: j.status for j in plan.jobs.values()}
     assert status[slow.id] == "failed" and "-9" in slow.reason
     assert sum(s == "done" for s in status.values()) == 2
@@ -291,24 +299,9 @@ def test_a_sweep_redoes_an_entry_killed_before_its_first_checkpoint(tmp_path):
                  set=TINY["set"] + ["stages.gas.strain_rate=3e-3"])  # a longer gas stage
     plan = sw.expand(spec, tmp_path / "s")
     prep = plan.prepares[0]
-    killed = threading.Event()
-
-    def killer() -> None:
-        deadline = time.time() + 120
-        while time.time() < deadline:
-            pid = _pid_of(prep.id)
-            if pid and (prep.folder / "observables.h5").exists() and not (
-                    prep.folder / "state.json").exists():
-                os.kill(pid, signal.SIGKILL)
-                killed.set()
-                return
-            time.sleep(0.01)
-
-    th = threading.Thread(target=killer)
-    th.start()
-    sw.run_sweep(plan, progress=False)
-    th.join()
-    assert killed.is_set() and not (prep.folder / "state.json").exists()
+    killed = _run_sweep_killing(plan, prep.id, lambda: (
+        prep.folder / "observables.h5").exists() and not (prep.folder / "state.json").exists())
+    assert killed and not (prep.folder / "state.json").exists()
     assert plan.jobs[prep.id].status == "failed"
     res = CliRunner().invoke(cli.main, ["run", str(prep.folder.parent / f"{prep.id}.json"),
                                         "--out", str(prep.folder)])
