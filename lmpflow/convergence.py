@@ -918,12 +918,15 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
              "(median over pressure windows, bootstrap + window spread); phi_J energy = first "
              "E_k/E_p < 1e-5 on loading (the chapter's criterion); C_J unload = z* on the "
              "unloading branch taken to p = 0 (z* = C_J + B p^beta, beta = 1/2 unless BIC "
-             "prefers it free, median over pressure windows) under the scene's rattler rule "
+             "prefers it free, median over the near-jamming pressure windows 1e-4 or 3e-4 to "
+             "2e-3, 5e-3 or 1e-2) under the scene's rattler rule "
              "(iterated removal of particles with fewer than 4 contacts if mu = 0, else 2), and "
              "under the other rule (2 if mu = 0, else 4); C_J at φ_J = z* of the loading at "
              "the loading's own φ_J. '–': the estimator failed on every seed (its reason is in "
              "the CSV). C_J columns use only rows made by the current estimator code (column "
-             "`estimators` of the CSV; see `convergence.CHANGED`).", "",
+             "`estimators` of the CSV; see `convergence.CHANGED`). C_J unload varies with the "
+             "unloading's rate, which is the same on every rung (I_v <= 3e-4): the section 'C_J "
+             "against the unloading rate' below measures how far it is from a slower one.", "",
              "| μ | rate | N | seeds | φ_J unload | φ_J loading (p→0) | φ_J energy | C_J unload "
              "| C_J unload, other rule | C_J at φ_J | φ_z | E_k/E_p at p_z | CPU s/run |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
