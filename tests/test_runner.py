@@ -179,7 +179,10 @@ s = config.from_dict({"particles": {"n": 300, "seed": 5},
                {"type": "decompress", "name": "unload", "strain_rate": 1e-4, "until_p": 1e-7,
                 "max_inertial": 1e-3, "max_rate": 1e-2, "check_every": 7},
                {"type": "relax", "name": "rest", "max_steps": 20000, "until_ke": 1e-30,
-                "until_p": 1e-3, "check_every": 3}]})
+                "until_p": 1e-3, "check_every": 3},
+               {"type": "relax", "name": "calm", "max_steps": 20000, "until_ek_ep": 1e10},
+               {"type": "decompress", "name": "open", "strain_rate": 1e-4, "until_phi": 0.5,
+                "max_inertial": 1e-3, "max_rate": 1e-2}]})
 runner.run(s, sys.argv[1], progress=False)
 """
 
@@ -188,7 +191,8 @@ runner.run(s, sys.argv[1], progress=False)
 def test_stop_conditions_on_two_ranks_do_not_hang(tmp_path):
     """until_p (compress, decompress) and relax criteria stop at steps that are not sample
     steps; on 2 ranks every rank evaluates the computes (they were not current on rank 0
-    alone: the run deadlocked). Bounded by a timeout."""
+    alone: the run deadlocked). until_ek_ep and an adaptive decompression's phi target are
+    decided on rank 0 and broadcast. Bounded by a timeout."""
     script = tmp_path / "s.py"
     script.write_text(STOP_SCRIPT)
     done = subprocess.run([str(BIN / "mpiexec"), "-n", "2", str(BIN / "python"), str(script),
@@ -198,6 +202,10 @@ def test_stop_conditions_on_two_ranks_do_not_hang(tmp_path):
     load, unload = df[df["stage"] == 2], df[df["stage"] == 4]
     assert load["p"].iloc[-1] >= 3e-3 and load["step"].iloc[-1] % 500 != 0
     assert unload["p"].iloc[-1] <= 1e-7 and unload["step"].iloc[-1] % 500 != 0
+    calm, opened = df[df["stage"] == 6], df[df["stage"] == 7]
+    assert len(calm) == 1  # until_ek_ep holds at the first check: one chunk
+    # the adaptive phi target, reached within one step at the fastest rate (0.5 x 1e-2 x dt)
+    assert opened["phi"].iloc[-1] == pytest.approx(0.5, abs=0.5 * 1e-2 * 0.0037)
     assert json.loads((tmp_path / "r" / "state.json").read_text())["status"] == "finished"
 
 
