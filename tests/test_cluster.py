@@ -109,7 +109,8 @@ def _wait_for_queue(env: dict[str, str], timeout: float = 900) -> None:
 def test_a_study_through_dask_jobqueue_equals_the_local_run(tmp_path, slurm, local):
     spec = _spec_file(tmp_path / "s.toml", "[execution]\nscheduler = \"dask\"\nranks = 2\n"
                       "[execution.jobqueue]\nkind = \"slurm\"\ncores = 2\nprocesses = 1\n"
-                      "memory = \"2GB\"\nwalltime = \"00:30:00\"\njobs = 1\n")
+                      "memory = \"2GB\"\nwalltime = \"00:30:00\"\njobs = 1\n"
+                      f"log_directory = \"{tmp_path / 'logs'}\"\n")
     t0 = time.time()
     done = subprocess.run(LMPFLOW + ["sweep", str(spec), "--out", str(tmp_path / "s")],
                           capture_output=True, text=True, env=slurm, timeout=900)
