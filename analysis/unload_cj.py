@@ -71,21 +71,28 @@ def markdown(df: pd.DataFrame, command: str) -> str:
              "| μ | I_max | C_J | z*(p ≈ 2e-5) | E_k/E_p there | φ_J unload | CPU s |",
              "|---|---|---|---|---|---|---|"]
     for r in df.sort_values(["mu", "max_inertial"], ascending=[True, False]).itertuples():
+        flag = r.C_J_p0_unload_flag if isinstance(r.C_J_p0_unload_flag, str) else ""
         cj = _pm(r.C_J_p0_unload, r.C_J_p0_unload_err) if np.isfinite(r.C_J_p0_unload) else \
-            f"failed ({r.C_J_p0_unload_flag.split('(')[0].strip()})" if isinstance(
-                r.C_J_p0_unload_flag, str) and r.C_J_p0_unload_flag else "–"
+            (f"failed ({flag.removeprefix('failed: ').split(' (')[0]})" if flag else "–")
+        low = np.isfinite(r.z_star_low_p)  # else fewer than 5 samples there: it collapsed
         lines.append(f"| {r.mu:g} | {r.max_inertial:g} | {cj} | "
-                     f"{_pm(r.z_star_low_p, r.z_star_low_p_err)} | {r.ek_ep_low_p:.1e} | "
+                     f"{_pm(r.z_star_low_p, r.z_star_low_p_err)} | "
+                     f"{f'{r.ek_ep_low_p:.1e}' if low else '–'} | "
                      f"{_pm(r.phi_J_unload, r.phi_J_unload_err, 4)} | {r.cpu_seconds:.0f} |")
     slow = df[df["max_inertial"] == cv.UNLOAD_SLOW_IMAX].set_index("mu")
     fast = df[df["max_inertial"] == cv.UNLOAD_MAX_INERTIAL].set_index("mu")
     both = slow.index.intersection(fast.index)
-    shift = [f"μ = {m:g}: {slow.loc[m, 'z_star_low_p'] - fast.loc[m, 'z_star_low_p']:+.2f}"
-             for m in both]
-    lines += ["", "Shift of z*(p ≈ 2e-5) from the ladder's unloading to the slow one: " +
-              ("; ".join(shift) if shift else "–") + ". The ladder's C_J (the rate ladder "
-              "above) inherits the fast unloading's value: where the two rows differ, the slow "
-              "row is the better estimate of the chapter's quasi-static C_J.", ""]
+
+    def shifts(col: str) -> str:
+        d = [(m, slow.loc[m, col] - fast.loc[m, col]) for m in both]
+        return "; ".join(f"μ = {m:g}: {v:+.2f}" for m, v in d if np.isfinite(v)) or "–"
+
+    lines += ["", "From the ladder's unloading to the slow one, z*(p ≈ 2e-5) moves by " +
+              shifts("z_star_low_p") + ", C_J by " + shifts("C_J_p0_unload") + ". The "
+              "ladder's C_J (the rate ladder above) inherits the ladder's unloading; where the "
+              "two rows differ beyond their errors, the slow row is the better estimate of the "
+              "chapter's quasi-static C_J. '–' for z*(p ≈ 2e-5): fewer than 5 samples there "
+              "(the frictional packing collapses from p ~ 1e-4 to 0 within a few samples).", ""]
     return "\n".join(lines)
 
 
