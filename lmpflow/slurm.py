@@ -137,7 +137,11 @@ def submit(plan: sw.Sweep) -> dict[str, str]:
     ids: dict[str, str] = {}
     for a, cmd in zip(batches, sbatch_commands(batches, logs)):
         cmd = [c.format(**ids) for c in cmd]
-        done = subprocess.run(cmd, capture_output=True, text=True)
+        try:
+            done = subprocess.run(cmd, capture_output=True, text=True)
+        except OSError as err:  # no sbatch on this machine
+            raise SubmitError(f"cannot run sbatch ({err.strerror or err}): submit from a "
+                              "machine with Slurm's client commands (or try --dry-run)") from None
         if done.returncode != 0:
             raise SubmitError(f"sbatch {logs / (a.kind + '.sbatch')} failed: "
                               f"{done.stderr.strip() or done.returncode}")

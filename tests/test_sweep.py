@@ -312,3 +312,15 @@ def test_a_sweep_redoes_an_entry_killed_before_its_first_checkpoint(tmp_path):
     series = store.read_series(prep.folder)
     # started over: the first sample is the first of a fresh run (output.sample_every=200)
     assert np.all(np.diff(series["step"]) > 0) and series["step"].iloc[0] == 200
+
+
+def test_submit_without_sbatch_is_one_clear_error(tmp_path, monkeypatch):
+    """--submit slurm on a machine without Slurm's clients: exit 1 and one line, no
+    traceback; --dry-run still prints the scripts."""
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    res = CliRunner().invoke(cli.main, ["sweep", "tiny", "--out", str(tmp_path / "s"),
+                                        "--submit", "slurm"])
+    assert res.exit_code == 1 and "cannot run sbatch" in res.output, res.output
+    dry = CliRunner().invoke(cli.main, ["sweep", "tiny", "--out", str(tmp_path / "d"),
+                                        "--submit", "slurm", "--dry-run"])
+    assert dry.exit_code == 0 and "#SBATCH --array=0-1" in dry.output
