@@ -21,8 +21,6 @@ import numpy as np
 import pandas as pd
 
 from lmpflow import convergence as cv
-from lmpflow import sweep
-from lmpflow.store import read_series
 
 CSV = Path(__file__).resolve().parents[1] / "benchmarks" / "convergence"
 RATES = (cv.UNLOAD_MAX_INERTIAL, cv.UNLOAD_SLOW_IMAX)
@@ -36,20 +34,16 @@ def rungs(ladder: pd.DataFrame) -> pd.DataFrame:
 
 
 def measure(out: Path, ladder: pd.DataFrame, workers: int) -> pd.DataFrame:
-    """Run (or reuse) every unloading of the check; one row per (rung, I_max) finished."""
+    """Run (or reuse) every unloading of the check; one row per (rung, I_max) finished, as
+    the ladder's own unloading-rate check reads it (:func:`convergence.unload_rate_check`)."""
     store = out.parent / "store"
-    todo = [(store / r, imax) for r in rungs(ladder)["run"] for imax in RATES]
-    cv.run_unloads(out, todo, workers)
-    rows = []
-    for mu, run in rungs(ladder).itertuples(index=False):
-        for imax in RATES:
-            f = cv.unload_folder(out, store / run, imax)
-            if sweep.run_status(f) != "done":
-                continue
-            u = read_series(f)
-            rows.append({"mu": mu, "rung": run, "max_inertial": imax,
-                         **cv.unload_rate_row(u[u["strain_rate"] < 0]), **cv._cost_of(f)})
-    return pd.DataFrame(rows)
+    todo = rungs(ladder)
+    cv.run_unloads(out, [(store / r, imax) for r in todo["run"] for imax in RATES], workers)
+    rows = cv.unload_rate_check(out)
+    if rows.empty:
+        return rows
+    mine = rows["rung"].isin(todo["run"]) & rows["max_inertial"].isin(RATES)
+    return rows[mine].reset_index(drop=True)
 
 
 def _pm(v: float, e: float, digits: int = 2) -> str:

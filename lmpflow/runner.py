@@ -481,9 +481,7 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
     """
     out = Path(out).resolve()
     comm = session.comm()
-    if not (isinstance(watchdog, (int, float)) and 0 <= watchdog < math.inf):
-        raise ConfigError(f"watchdog = {watchdog!r}: allowed 0 (off) or a finite number of "
-                          "seconds > 0")
+    runstate.check_watchdog(watchdog, "watchdog")
     assert resume or scene is not None
 
     def check(under_lock: bool) -> None:
@@ -496,24 +494,10 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
             if under_lock or not (redo_uncommitted and _uncommitted(out)):
                 _check_out(out)
 
-    _on_root_checked(comm, lambda: check(False))  # before any work: nothing is created
+    _on_root(comm, lambda: check(False))  # before any work: nothing is created
     with _writing(out, comm):
-        _on_root_checked(comm, lambda: check(True))  # a writer may have finished meanwhile
+        _on_root(comm, lambda: check(True))  # a writer may have finished meanwhile
         return _run(scene, out, resume, progress, comm, watchdog)
-
-
-def _on_root_checked(comm: Any, fn: Any) -> None:
-    """Call ``fn`` on rank 0 only (the folder's state is what rank 0 sees: a rank that looked
-    itself could find rank 0's own lock and fail alone) and raise its refusal on every rank."""
-    err: Exception | None = None
-    if comm is None or comm.Get_rank() == 0:
-        try:
-            fn()
-        except (runstate.BusyError, FileExistsError, ConfigError) as e:
-            err = e
-    err = err if comm is None else comm.bcast(err, root=0)
-    if err is not None:
-        raise err
 
 
 def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any,
@@ -651,14 +635,16 @@ def _truncate(store: RunStore, entry: Entry) -> None:
 
 
 def _on_root(comm: Any, fn: Any) -> None:
-    """Call ``fn`` on rank 0; a :class:`DamagedFileError` it raises is raised on every rank
-    (the others would wait at the next barrier forever)."""
-    err = None
+    """Call ``fn`` on rank 0 only and raise the refusal it raises (a damaged file, a busy or
+    occupied folder, a bad input) on every rank: the others would wait at the next
+    collective forever, and a rank that looked at the folder itself could find rank 0's own
+    lock and fail alone."""
+    err: Exception | None = None
     if comm is None or comm.Get_rank() == 0:
         try:
             fn()
-        except DamagedFileError as e:
-            err = str(e)
+        except (runstate.BusyError, FileExistsError, ConfigError) as e:  # DamagedFileError too
+            err = e
     err = err if comm is None else comm.bcast(err, root=0)
     if err is not None:
-        raise DamagedFileError(err)
+        raise err

@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from .config import DamagedFileError
+from .config import ConfigError, DamagedFileError
 from .deck import CHECKPOINT_DIR
 
 STATE_FILE = "state.json"
@@ -67,6 +67,14 @@ class Entry:
 def generation_path(gen: int) -> str:
     """``checkpoints/last.<gen>.restart``: the resume checkpoint of generation ``gen``."""
     return f"{CHECKPOINT_DIR}/{LAST}.{gen}.restart"
+
+
+def check_watchdog(value: Any, key: str) -> None:
+    """ConfigError naming ``key`` unless ``value`` is 0 (off) or a finite number of seconds."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+            0 <= value < float("inf")):
+        raise ConfigError(f"{key} = {value!r}: allowed 0 (off) or a finite number of seconds "
+                          "> 0 (a run with no progress for that long is ended)")
 
 
 # -- one writer per run folder ----------------------------------------------------------------

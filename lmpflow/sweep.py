@@ -210,11 +210,8 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
     execution.setdefault("workers", max(1, (os.cpu_count() or 1) // ranks))
     if int(execution["workers"]) < 1:
         raise ConfigError(f"execution.workers = {execution['workers']!r}: must be >= 1")
-    dog = execution.get("watchdog")
-    if dog is not None and not (isinstance(dog, (int, float)) and not isinstance(dog, bool)
-                                and 0 <= dog < math.inf):
-        raise ConfigError(f"execution.watchdog = {dog!r}: allowed 0 (off) or a finite number "
-                          "of seconds > 0 (a run with no progress for that long is ended)")
+    if execution.get("watchdog") is not None:
+        runstate.check_watchdog(execution["watchdog"], "execution.watchdog")
     scheduler = execution.setdefault("scheduler", "local")
     if scheduler not in ("local", "dask"):
         raise ConfigError(f"execution.scheduler = {scheduler!r}: allowed 'local', 'dask'")
