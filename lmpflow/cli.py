@@ -18,6 +18,7 @@ from pathlib import Path
 import click
 
 from . import __version__, config, physics, plugin
+from .tables import FORMATS
 
 
 def _nonempty(ctx: click.Context, param: click.Parameter, value: Path | None) -> Path | None:
@@ -274,6 +275,10 @@ def _detector_options(f):
                         help="baseline running-median width (samples)")(f)
 
 
+_format = click.option("--format", "fmt", type=click.Choice(FORMATS), default="csv",
+                       show_default=True, help="tables as CSV or Parquet (pandas, polars)")
+
+
 def _detector(factor: float, noise_sigmas: float, window: int):
     from .transitions import Detector
 
@@ -304,8 +309,9 @@ def run_folders(paths: tuple[Path, ...]) -> list[Path]:
                 type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("--out", type=click.Path(path_type=Path), required=True)
 @_detector_options
+@_format
 def report(runs: tuple[Path, ...], out: Path, factor: float, noise_sigmas: float,
-           window: int) -> None:
+           window: int, fmt: str) -> None:
     """Figures 12.1-12.6, Table 12.2 and events.csv from RUN folders (or sweep folders)."""
     from .analyse import analyse_run
     from .report import write_report
@@ -317,7 +323,7 @@ def report(runs: tuple[Path, ...], out: Path, factor: float, noise_sigmas: float
                    err=True)
         sys.exit(2)
     with _clear_errors():
-        for path in write_report([analyse_run(f, det) for f in folders], out):
+        for path in write_report([analyse_run(f, det) for f in folders], out, fmt):
             click.echo(path)
 
 
@@ -332,10 +338,13 @@ def report(runs: tuple[Path, ...], out: Path, factor: float, noise_sigmas: float
               help="friction (sets the rattler rule: 4 contacts if 0, else 2)")
 @click.option("--dt", type=float, default=None, help="time step (for time and decay rates)")
 @_detector_options
+@_format
 def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, mu: float,
-            dt: float | None, factor: float, noise_sigmas: float, window: int) -> None:
+            dt: float | None, factor: float, noise_sigmas: float, window: int,
+            fmt: str) -> None:
     """Analyse a LAMMPS custom dump (id radius x y z [vx vy vz]) made outside lmpflow."""
     from .dumps import analyze_dump, read_log
+    from .tables import write_table
     from .transitions import detect
 
     det = _detector(factor, noise_sigmas, window)
@@ -354,10 +363,32 @@ def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, 
     t = df["time"].to_numpy() if dt else df["step"].to_numpy(dtype=float)
     tr = detect(df["ek_ep"].to_numpy(), t, df["p"].to_numpy(), det, step=df["step"].to_numpy())
     out.mkdir(parents=True, exist_ok=True)
-    df.assign(baseline=tr.baseline).to_csv(out / "series.csv", index=False)
-    tr.events.to_csv(out / "events.csv", index=False)
-    click.echo(f"{len(df)} frames, {tr.n_events} events: {out / 'series.csv'}, "
-               f"{out / 'events.csv'}")
+    series = write_table(df.assign(baseline=tr.baseline), out / "series", fmt)
+    events = write_table(tr.events, out / "events", fmt)
+    click.echo(f"{len(df)} frames, {tr.n_events} events: {series}, {events}")
+
+
+@main.command()
+@click.argument("run_dir", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(path_type=Path), required=True, callback=_nonempty,
+              help="folder of the tables")
+@_detector_options
+@_format
+def tables(run_dir: Path, out: Path, factor: float, noise_sigmas: float, window: int,
+           fmt: str) -> None:
+    """A run's tables for pandas: series (every sample, every branch), network (coordination
+    and contacts per snapshot) and events (the window's, with contacts gained and lost)."""
+    from .analyse import analyse_run
+    from .store import read_series
+    from .tables import write_table
+
+    det = _detector(factor, noise_sigmas, window)
+    with _clear_errors():
+        a = analyse_run(run_dir, det)
+        out.mkdir(parents=True, exist_ok=True)
+        for name, df in (("series", read_series(run_dir)), ("network", a.network),
+                         ("events", a.events)):
+            click.echo(f"{write_table(df, out / name, fmt)}: {len(df)} rows")
 
 
 @main.command("export")
@@ -560,7 +591,7 @@ def bench_accuracy(out: Path, append: Path | None, csv_dir: Path, figure: Path,
               show_default=True, help="folder of the ladder (its store: OUT/../store)")
 @_append
 @click.option("--phase", "phases", multiple=True,
-              type=click.Choice(["fast", "mid", "slow", "finite", "front", "unload"]),
+              type=click.Choice(["fast", "mid", "slow", "finite", "front", "front4096", "unload"]),
               help="run these phases (in order; repeatable; 'unload' unloads the rungs of the "
                    "phases named with it, or of all); default: analyse only")
 @click.option("--workers", type=int, default=None, help="parallel runs (default: cores)")

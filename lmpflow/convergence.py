@@ -18,7 +18,8 @@ so that a start inside the jammed state would show.
 
 The runs are one sweep (content-addressed in the shared store, so a rerun reuses and resumes
 them); phases are run in order of cost: ``fast`` (1e-3, 1e-4), ``mid`` (1e-5), ``slow``
-(1e-6), ``finite`` (N = 4096 at 1e-3 and 1e-4).
+(1e-6), ``finite`` (N = 4096 at 1e-3 and 1e-4), ``front`` (the accuracy front's 1e-4 at dt x 2)
+and ``front4096`` (the same at N = 4096).
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ SEEDS = (1, 2, 3)
 APPROACH_MARGIN = 0.015
 ONSET_P = 1e-4
 SCOUT_RATE = 1e-4
-PHASES = ("fast", "mid", "slow", "finite", "front")
+PHASES = ("fast", "mid", "slow", "finite", "front", "front4096")
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,8 @@ def phase_rungs(phase: str, phi_a: dict[tuple[float, int, int], float],
                  [Rung(mu, 1e-4, 1, n=4096) for mu in (1.0, 0.1, 0.0, 1e-4)])
     elif phase == "front":
         rungs = [Rung(mu, 1e-4, s, dt_factor=2.0) for mu in MUS for s in SEEDS]
+    elif phase == "front4096":  # the fast preset's protocol at N = 4096 (Table 12.2's cost)
+        rungs = [Rung(mu, 1e-4, s, n=4096, dt_factor=2.0) for mu in MUS for s in SEEDS]
     else:
         raise ValueError(f"phase {phase!r}: allowed {PHASES}")
     rungs = [r for r in rungs if (mus is None or r.mu in mus) and
@@ -273,7 +276,7 @@ def unloads_of(rung: Rung) -> tuple[float, ...]:
     out = []
     if rung.dt_factor == 1.0 and rung.rate <= FIT_MAX_RATE:
         out.append(UNLOAD_MAX_INERTIAL)
-    if rung.n == 1000 and (rung.dt_factor != 1.0 or rung.rate == 1e-3):
+    if rung.dt_factor != 1.0 or (rung.n == 1000 and rung.rate == 1e-3):
         out.append(FRONT_UNLOAD_IMAX)
     return tuple(out)
 

@@ -14,6 +14,8 @@
 * ``events.csv`` (every event of every run) and ``events_per_window.csv`` (event counts in
   8 pressure bins of the window, one column per run).
 
+The tables are ``.parquet`` instead of ``.csv`` with ``fmt="parquet"`` (the Markdown stays).
+
 In every E_k/E_p panel the detected baseline is drawn dashed, event peaks are marked with a
 triangle and undershoots are shaded, so that a reader sees what the detector counted.
 """
@@ -31,6 +33,7 @@ from matplotlib.figure import Figure
 
 from .analyse import WINDOW_WIDTH, RunAnalysis, changed_positions, table
 from .jamming import scaled_pressure, strain
+from .tables import write_table as write_tables
 from .transitions import counted, counts_per_window, largest
 
 CAPTION_COLOURS = ("tab:red", "tab:grey", "tab:blue", "tab:green", "tab:brown", "tab:orange",
@@ -249,12 +252,12 @@ def _pm(value: float | None, err: float | None, digits: int) -> str:
     return f"{value:.{digits}f} ± {err:.{digits}f}" if err is not None else f"{value:.{digits}f}"
 
 
-def write_table(analyses: Sequence[RunAnalysis], out: Path) -> tuple[Path, Path]:
-    """Table 12.2 as CSV (every estimator, with errors) and Markdown (the chosen ones, the
-    estimator named, any flag)."""
+def write_table(analyses: Sequence[RunAnalysis], out: Path, fmt: str = "csv"
+                ) -> tuple[Path, Path]:
+    """Table 12.2 as CSV or Parquet (every estimator, with errors) and Markdown (the chosen
+    ones, the estimator named, any flag)."""
     t = table(list(analyses))
-    csv, md = out / "table12_2.csv", out / "table12_2.md"
-    t.to_csv(csv, index=False)
+    csv, md = write_tables(t, out / "table12_2", fmt), out / "table12_2.md"
     rows = []
     for _, r in t.iterrows():
         rows.append({
@@ -274,27 +277,26 @@ def write_table(analyses: Sequence[RunAnalysis], out: Path) -> tuple[Path, Path]
                   "(median over pressure windows, error = bootstrap and window spread); "
                   "phi_J_energy = first E_k/E_p < 1e-5 on loading; C_J_p0 = z* -> p = 0 "
                   "(scene's rattler rule), C_J_at_phi = z* at phi_J. All estimators: "
-                  "table12_2.csv.\n")
+                  f"{csv.name}.\n")
     return csv, md
 
 
-def write_report(analyses: Sequence[RunAnalysis], out: str | Path) -> list[Path]:
-    """All figures and tables into ``out``; returns the written paths."""
+def write_report(analyses: Sequence[RunAnalysis], out: str | Path, fmt: str = "csv"
+                 ) -> list[Path]:
+    """All figures and tables (as ``fmt``: csv or parquet) into ``out``; returns the written
+    paths."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = [draw(name, analyses, out / f"{name}.png") for name in FIGURE_NAMES]
-    paths.extend(write_table(analyses, out))
+    paths.extend(write_table(analyses, out, fmt))
     p_z = _p_z(analyses)
     edges = np.linspace(p_z, p_z + WINDOW_WIDTH, 9)
     counts = pd.DataFrame({"p_lo": edges[:-1], "p_hi": edges[1:]})
     for a in analyses:
         counts[a.label] = counts_per_window(a.events, edges)
-    counts.to_csv(out / "events_per_window.csv", index=False)
-    paths.append(out / "events_per_window.csv")
+    paths.append(write_tables(counts, out / "events_per_window", fmt))
     events = [a.events.assign(run=a.label, mu=a.params["mu"]) for a in analyses
               if len(a.events)]
     if events:
-        ev_path = out / "events.csv"
-        pd.concat(events, ignore_index=True).to_csv(ev_path, index=False)
-        paths.append(ev_path)
+        paths.append(write_tables(pd.concat(events, ignore_index=True), out / "events", fmt))
     return paths

@@ -164,3 +164,52 @@ def test_an_exported_snapshot_opens_in_mdanalysis_with_its_flags(small_run, tmp_
                                         "--snapshots", "0", str(n)])
     assert bad.exit_code == 2 and f"allowed 0 to {n - 1}" in bad.output
     assert not (tmp_path / "x").exists()
+
+
+def test_tables_as_parquet_keep_every_value_and_dtype(small_run, tmp_path):
+    """`lmpflow tables --format parquet` round-trips the HDF5 series bit for bit (dtypes
+    included), and its network and events equal the analysis'; CSV gives the same values."""
+    import pandas as pd
+
+    from lmpflow.analyse import analyse_run
+    from lmpflow.store import read_series
+
+    for fmt in ("parquet", "csv"):
+        res = CliRunner().invoke(cli.main, ["tables", str(small_run), "--out",
+                                            str(tmp_path / fmt), "--format", fmt])
+        assert res.exit_code == 0, res.output
+        assert sorted(p.name for p in (tmp_path / fmt).iterdir()) == [
+            f"{n}.{fmt}" for n in ("events", "network", "series")]
+    series, a = read_series(small_run), analyse_run(small_run)
+    got = pd.read_parquet(tmp_path / "parquet" / "series.parquet")
+    pd.testing.assert_frame_equal(got, series)  # exact: values and dtypes
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "parquet" / "network.parquet"),
+                                  a.network.reset_index(drop=True), check_dtype=False)
+    ev = pd.read_parquet(tmp_path / "parquet" / "events.parquet")
+    assert len(ev) == len(a.events) and list(ev.columns) == list(a.events.columns)
+    csv = pd.read_csv(tmp_path / "csv" / "series.csv")
+    np.testing.assert_allclose(csv[["phi", "p", "ek_ep"]], series[["phi", "p", "ek_ep"]],
+                               rtol=1e-15)
+
+
+def test_report_and_analyze_as_parquet(small_run, tmp_path):
+    import pandas as pd
+
+    res = CliRunner().invoke(cli.main, ["report", str(small_run.parent), "--out",
+                                        str(tmp_path / "rep"), "--format", "parquet"])
+    assert res.exit_code == 0, res.output
+    names = {p.name for p in (tmp_path / "rep").iterdir()}
+    assert {"table12_2.parquet", "table12_2.md", "events_per_window.parquet"} <= names
+    assert not any(n.endswith(".csv") for n in names)
+    t = pd.read_parquet(tmp_path / "rep" / "table12_2.parquet")
+    assert len(t) == 1 and {"mu", "phi_J", "phi_J_err", "phi_J_estimator"} <= set(t)
+    assert "table12_2.parquet" in (tmp_path / "rep" / "table12_2.md").read_text()
+    res = CliRunner().invoke(cli.main, ["analyze", str(small_run / "dump.lammpstrj"),
+                                        "--out", str(tmp_path / "an"), "--format", "parquet"])
+    assert res.exit_code == 0, res.output
+    df = pd.read_parquet(tmp_path / "an" / "series.parquet")
+    assert df["step"].dtype.kind == "i" and {"phi", "z", "baseline"} <= set(df)
+    res = CliRunner().invoke(cli.main, ["analyze", str(small_run / "dump.lammpstrj"),
+                                        "--out", str(tmp_path / "x"), "--format", "xlsx"])
+    assert res.exit_code == 2 and "csv" in res.output and "parquet" in res.output
+    assert not (tmp_path / "x").exists()

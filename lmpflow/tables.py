@@ -1,0 +1,48 @@
+"""Tables on disk: CSV or Parquet, written atomically (``--format csv|parquet``).
+
+Parquet keeps the dtypes (int steps, float64 values bit for bit, strings) and is what pandas,
+polars and DuckDB users read fastest; it is written by pyarrow, pandas' own Parquet engine.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # pandas is imported where a table is read, so the CLI starts fast
+    import pandas as pd
+
+FORMATS = ("csv", "parquet")
+
+
+def write_table(df: "pd.DataFrame", stem: str | Path, fmt: str = "csv") -> Path:
+    """Write ``df`` (without its index) to ``stem.<fmt>`` through a temp file of this process
+    and a rename, so a killed writer leaves the old file or none; returns the path."""
+    if fmt not in FORMATS:
+        raise ValueError(f"format = {fmt!r}: allowed {', '.join(FORMATS)}")
+    stem = Path(stem)
+    path = stem.with_name(f"{stem.name}.{fmt}")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        if fmt == "csv":
+            df.to_csv(tmp, index=False)
+        else:
+            # object columns of mixed None/str (flags) are stored as strings
+            df.to_parquet(tmp, index=False, engine="pyarrow")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def read_table(path: str | Path) -> "pd.DataFrame":
+    """Read a table :func:`write_table` wrote (the format from the suffix)."""
+    import pandas as pd
+
+    path = Path(path)
+    if path.suffix == ".parquet":
+        return pd.read_parquet(path, engine="pyarrow")
+    if path.suffix == ".csv":
+        return pd.read_csv(path)
+    raise ValueError(f"{path}: suffix {path.suffix!r}: allowed .csv, .parquet")
