@@ -17,11 +17,13 @@ __all__ = ["ConfigError", "Scene", "__version__", "analyse", "load", "render", "
            "study", "summary"]
 
 
-def render(scene: "Scene") -> str:
-    """Deck text of a scene (no files, no LAMMPS)."""
+def render(scene: "Scene", plugin: str | None = None) -> str:
+    """Deck text of a scene: nothing is started, compiled or written; the plugin's path is
+    ``plugin``, else its cache path."""
     from .deck import render_deck
+    from .inputs import resolve
 
-    return render_deck(scene).text
+    return render_deck(scene, resolve(scene, build=False, plugin_file=plugin)).text
 
 
 def run(scene: "Scene", out: str, *, resume: bool = False, progress: bool = True):

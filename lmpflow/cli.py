@@ -169,11 +169,22 @@ def _maybe_mpiexec(ranks: str, cfg: str | None, sets: tuple[str, ...],
 @_set
 @click.option("-o", "--output", type=click.Path(path_type=Path), help="write the deck here")
 @click.option("--preset", default=None, metavar="NAME")
-def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | None) -> None:
-    """Print the LAMMPS deck of CONFIG (no LAMMPS is started)."""
+@click.option("--plugin", "plugin_file", default=None, metavar="PATH",
+              help="the lmpflow/hooke plugin the deck loads (default: its cache path, where "
+                   "`lmpflow plugin` builds it)")
+def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | None,
+           plugin_file: str | None) -> None:
+    """Print the LAMMPS deck of CONFIG. Nothing is started, compiled or written (but -o)."""
     from .deck import render_deck
+    from .inputs import resolve
 
-    text = render_deck(_load(cfg, sets, preset)).text
+    scene = _load(cfg, sets, preset)
+    with _clear_errors():
+        try:
+            text = render_deck(scene, resolve(scene, build=False, plugin_file=plugin_file)).text
+        except plugin.PluginError as err:
+            raise config.ConfigError(f"integration.pair = 'lmpflow': {err}; allowed: --plugin "
+                                     "PATH, or integration.pair = 'granular'") from None
     if output:
         output.write_text(text)
     else:

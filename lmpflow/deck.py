@@ -3,27 +3,17 @@
 The deck text is exactly what the driver executes, except that the driver splits each block's
 ``run N`` into chunks (``run C start S0 stop S0+N``), which LAMMPS treats as one run (fix deform
 keeps its origin). The text alone runs unchanged under the plain ``lmp`` executable from the run
-folder. Rendering touches no files.
+folder. Rendering touches no files: what it needs from outside the scene (engine, plugin path,
+volumes) comes in as :class:`lmpflow.inputs.Inputs`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
-from . import __version__, generate, plugin
-from .config import (
-    Checkpoint,
-    Compress,
-    ConfigError,
-    DamagedFileError,
-    Decompress,
-    Generate,
-    Relax,
-    Restart,
-    Scene,
-    restart_metadata,
-)
+from . import __version__
+from .config import Checkpoint, Compress, Decompress, Generate, Relax, Restart, Scene
+from .inputs import PAIR_STYLES, Inputs
 from .templates import render
 
 DATA_FILE = "initial.data"
@@ -90,6 +80,8 @@ class Deck:
     vsolid: float
     v0: float
     """Volume at the protocol's origin (strain_v = ln(V0/V))."""
+    engine: str
+    """``lmpflow`` (the plugin) or ``granular``: the ``integration.pair`` it was rendered for."""
     start_index: int = 0
     """Index in ``scene.stages`` of the first rendered block's stage."""
     steps_done: int = 0
@@ -111,58 +103,17 @@ def checkpoint_path(name: str) -> str:
     return f"{CHECKPOINT_DIR}/{name}.restart"
 
 
-def model_context(scene: Scene, vsolid: float) -> dict:
+def model_context(scene: Scene, inputs: Inputs) -> dict:
+    """The template variables of the model block (contact law, damping, output cadence)."""
     m, p = scene.material, scene.particles
     return dict(
         version=__version__, scene_name=scene.name, newton=scene.integration.newton,
         kn=m.kn, kt=m.kt, gamma_n=m.gamma_n, x_gamma_t=m.gammat_over_gamman, mu=m.mu,
         frictional=m.mu > 0, gamma_b=m.gamma_b, gamma_br=m.gamma_br, skin=scene.integration.skin,
-        dt=scene.integration.dt, d=p.d, vsolid=vsolid, sample_every=scene.output.sample_every,
-        data_file=DATA_FILE, dump_every=scene.output.dump_every, dump_file=DUMP_FILE,
-        pair_plugin=plugin.resolve(engine(scene)),
+        dt=scene.integration.dt, d=p.d, vsolid=inputs.vsolid,
+        sample_every=scene.output.sample_every, data_file=DATA_FILE,
+        dump_every=scene.output.dump_every, dump_file=DUMP_FILE, pair_plugin=inputs.plugin,
     )
-
-
-ENGINES = {"lmpflow/hooke": "lmpflow", "granular": "granular"}
-"""pair style -> ``integration.pair`` value."""
-
-
-def written_by(path: str | Path) -> str:
-    """``lmpflow`` or ``granular``: the engine that wrote a restart file, from its sidecar
-    (sidecars from before the plugin carry no name: pair granular)."""
-    return ENGINES[restart_metadata(str(path)).get("pair_style", "granular")]
-
-
-def engine(scene: Scene) -> str:
-    """The ``integration.pair`` a scene runs with: ``auto`` continues a restart file with the
-    engine that wrote it (each engine keeps the tangential springs its own way) and otherwise
-    means the plugin where it builds."""
-    first = scene.stages[0]
-    if scene.integration.pair == "auto" and isinstance(first, Restart) and first.path:
-        return written_by(first.path)
-    return scene.integration.pair
-
-
-def _refuse_crossover(where: str, path: str | Path, used: str) -> str:
-    written = written_by(path)
-    if written != used:
-        raise ConfigError(f"{where} = {str(path)!r}: written with integration.pair = "
-                          f"{written!r}, this scene uses {used!r}, and the tangential springs "
-                          f"would be lost; allowed: integration.pair = {written!r} or 'auto'")
-    return written
-
-
-def resumed_scene(scene: Scene, restart: str | Path) -> Scene:
-    """The scene a killed run continues with from ``restart``: ``auto`` becomes the engine
-    that wrote it (a run that fell back to pair granular stays on it); a different explicit
-    engine is refused."""
-    if scene.integration.pair == "auto":
-        pair = written_by(restart)
-    else:
-        pair = _refuse_crossover("integration.pair: resume checkpoint", restart,
-                                 scene.integration.pair)
-    return scene.model_copy(update={"integration": scene.integration.model_copy(
-        update={"pair": pair})})
 
 
 @dataclass(frozen=True)
@@ -174,20 +125,11 @@ class ResumePoint:
     path: str = RESUME_FILE
 
 
-def render_deck(scene: Scene, resume: ResumePoint | None = None) -> Deck:
-    """Scene to deck; with ``resume``, a deck that continues from a cadence checkpoint."""
-    first = scene.stages[0]
-    if isinstance(first, Generate):
-        vsolid = generate.solid_volume(generate.radii(scene.particles))
-        v0 = vsolid / first.phi
-    else:
-        meta = restart_metadata(first.path or "")
-        try:
-            vsolid, v0 = float(meta["vsolid"]), float(meta["v0"])
-        except (KeyError, TypeError, ValueError):
-            raise DamagedFileError(f"{first.path}: its metadata (.json beside it) lacks the "
-                                   "numbers vsolid and v0") from None
-    ctx = model_context(scene, vsolid)
+def render_deck(scene: Scene, inputs: Inputs, resume: ResumePoint | None = None) -> Deck:
+    """Scene to deck, a pure function of its arguments (the outside world is ``inputs``,
+    :func:`lmpflow.inputs.resolve`); with ``resume``, a deck that continues from a cadence
+    checkpoint."""
+    ctx = model_context(scene, inputs)
     blocks: list[Block] = []
     start = done0 = 0
     if resume is not None:
@@ -199,18 +141,13 @@ def render_deck(scene: Scene, resume: ResumePoint | None = None) -> Deck:
     for i, stage in enumerate(scene.stages[start:], start):
         done = resume.steps_done if (resume is not None and i == start) else 0
         blocks.append(_block(stage, ctx, done))
-    return Deck(blocks=blocks, vsolid=vsolid, v0=v0, start_index=start, steps_done=done0)
+    return Deck(blocks=blocks, vsolid=inputs.vsolid, v0=inputs.v0, engine=inputs.engine,
+                start_index=start, steps_done=done0)
 
 
 def pair_style(deck: Deck) -> str:
     """The pair style the deck's model block uses: ``lmpflow/hooke`` or ``granular``."""
-    return "lmpflow/hooke" if "\npair_style      lmpflow/hooke" in deck.text else "granular"
-
-
-def _same_engine(stage: Restart, ctx: dict) -> None:
-    """Springs are stored per engine: a restart written by the other one would lose them."""
-    _refuse_crossover(f"stages.{stage.name}.path", stage.path,
-                      "lmpflow" if ctx["pair_plugin"] else "granular")
+    return PAIR_STYLES[deck.engine]
 
 
 def _block(stage, ctx: dict, steps_done: int) -> Block:
@@ -218,8 +155,6 @@ def _block(stage, ctx: dict, steps_done: int) -> Block:
     if isinstance(stage, Generate):
         return Block(name, "generate", render("setup.lmp.j2", **ctx))
     if isinstance(stage, Restart):
-        if stage.path:
-            _same_engine(stage, ctx)
         path = checkpoint_path(stage.checkpoint) if stage.checkpoint else stage.path
         return Block(name, "restart", render("restart.lmp.j2", name=name, path=path, **ctx),
                      reads=path)

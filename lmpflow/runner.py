@@ -36,8 +36,8 @@ from .deck import (
     ResumePoint,
     pair_style,
     render_deck,
-    resumed_scene,
 )
+from .inputs import resolve, resumed_scene
 from .observe import (
     box_length,
     gather_contacts,
@@ -512,7 +512,7 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
         point = ResumePoint(entry.stage_index, entry.steps_done, entry.path)
         resumed = {"entry": entry, "generation": generation}
     assert scene is not None
-    deck = render_deck(scene, point)
+    deck = render_deck(scene, resolve(scene), point)
     store = RunStore(out / H5_FILE, scene.output.flush_every)
     if point is not None:  # before anything is written: the series ends at the checkpoint
         _on_root(comm, lambda: _truncate(store, resumed["entry"]))

@@ -35,6 +35,7 @@ import pandas as pd
 from . import generate, physics, session
 from .config import Scene, from_dict
 from .deck import checkpoint_path, model_context
+from .inputs import resolve
 from .observe import local_contacts
 from .templates import render
 
@@ -64,7 +65,7 @@ def packing(folder: Path, n: int = STABILITY_N, seed: int = 7) -> tuple[Scene, P
 
 
 def _open(scene: Scene, restart: Path, **ctx_changes: Any) -> Any:
-    ctx = model_context(scene, generate.solid_volume(generate.radii(scene.particles)))
+    ctx = model_context(scene, resolve(scene))
     ctx.update(ctx_changes)
     ctx["frictional"] = ctx["mu"] > 0
     lmp = session.open_lammps(None)

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 from lmpflow import session
 from lmpflow.config import Material, Scene
 from lmpflow.deck import model_context
+from lmpflow.inputs import resolve
 from lmpflow.templates import render
 
 BOX = 10.0
@@ -29,7 +31,7 @@ def spheres(radii: Sequence[float], positions: Sequence[Sequence[float]],
     """A periodic box with the given spheres and the lmpflow contact model (no run yet),
     evaluated by ``pair`` (``integration.pair``)."""
     scene = scene_with(pair, **material)
-    ctx = model_context(scene, vsolid=1.0)
+    ctx = model_context(scene, replace(resolve(scene), vsolid=1.0))
     if dt is not None:
         ctx["dt"] = dt
     lmp = session.open_lammps()

@@ -72,12 +72,49 @@ def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path):
     assert not out.exists()
 
 
-def test_cli_render_and_info_need_no_lammps():
+_PURE = """
+import sys
+from lmpflow.cli import main
+try:
+    main([*sys.argv[1:]], standalone_mode=False)
+finally:
+    print("LOADED", sorted(m for m in sys.modules if m.split(".")[0] in ("lammps", "mpi4py")),
+          file=sys.stderr)
+"""
+
+
+@pytest.mark.parametrize("args", [["render", "chapter"], ["render", "default", "--set",
+                                                          "integration.pair=granular"],
+                                  ["info", "default"]])
+def test_cli_render_and_info_are_pure(tmp_path, args):
+    """`lmpflow render` and `info` import neither LAMMPS nor MPI, compile nothing and write
+    nothing (an empty plugin cache stays empty; the folder they run in stays empty)."""
+    cache, work = tmp_path / "cache", tmp_path / "work"
+    cache.mkdir()
+    work.mkdir()
+    env = {**os.environ, "LMPFLOW_CACHE": str(cache), "HOME": str(tmp_path / "home")}
+    r = subprocess.run([sys.executable, "-c", _PURE, *args], capture_output=True, text=True,
+                       cwd=work, env=env)
+    assert r.returncode == 0, r.stderr
+    assert "LOADED []" in r.stderr, r.stderr
+    assert not any(cache.rglob("*")) and not any(work.iterdir())
+    assert not (tmp_path / "home").exists()
+    if args[:2] == ["render", "chapter"]:  # auto: the plugin, at the path it would be built
+        loads = [ln.split() for ln in r.stdout.splitlines() if ln.startswith("plugin load")]
+        assert loads and all(ln[2].startswith(f"{cache}/plugin/") for ln in loads)
+        assert "pair_style      lmpflow/hooke" in r.stdout
+    elif args[0] == "render":
+        assert "plugin load" not in r.stdout and "pair_style      granular" in r.stdout
+    else:
+        assert "t_c = 0.22787" in r.stdout and "e_n = 0.8044" in r.stdout
+
+
+def test_cli_render_takes_the_plugin_path_as_input(tmp_path):
     lmpflow = Path(sys.executable).parent / "lmpflow"
-    r = subprocess.run([str(lmpflow), "render", "chapter"], capture_output=True, text=True)
-    assert r.returncode == 0 and "pair_style      lmpflow/hooke" in r.stdout
-    i = subprocess.run([str(lmpflow), "info", "default"], capture_output=True, text=True)
-    assert "t_c = 0.22787" in i.stdout and "e_n = 0.8044" in i.stdout
+    r = subprocess.run([str(lmpflow), "render", "default", "--plugin", "/x/y.so"],
+                       capture_output=True, text=True)
+    loads = [ln.split() for ln in r.stdout.splitlines() if ln.startswith("plugin load")]
+    assert r.returncode == 0 and loads and all(ln[2] == "/x/y.so" for ln in loads)
 
 
 def test_restart_path_without_lmpflow_metadata_is_a_config_error(tmp_path):

@@ -11,18 +11,30 @@ import jinja2
 import pytest
 
 from lmpflow import config
-from lmpflow.deck import pair_style, render_deck
+from lmpflow.deck import pair_style
+from lmpflow.deck import render_deck as _render_deck
+from lmpflow.inputs import resolve
 from lmpflow.templates import _lmp_quote, render
 
 GOLDEN = Path(__file__).parent / "golden"
+PLUGIN = "/opt/lmpflow/lmpflow_hooke.so"
+"""The plugin path the golden decks name (an input of rendering, not found by it)."""
+
+
+def render_deck(scene, resume=None):
+    return _render_deck(scene, resolve(scene, plugin_file=PLUGIN), resume)
 
 
 @pytest.mark.parametrize("name", ["default", "chapter"])
-def test_golden_decks(name):
-    """Decks are compared as text; regenerate with tests/golden/regen.py and read the diff.
-    The golden decks use pair granular (the plugin's path is machine-specific)."""
-    text = render_deck(config.load(name, ["integration.pair=granular"])).text
-    assert text == (GOLDEN / f"{name}.lmp").read_text()
+@pytest.mark.parametrize("engine", ["granular", "lmpflow"])
+def test_golden_decks(name, engine):
+    """Decks are compared as text, for both engines; regenerate with tests/golden/regen.py
+    and read the diff."""
+    text = render_deck(config.load(name, [f"integration.pair={engine}"])).text
+    golden = f"{name}.lmp" if engine == "granular" else f"{name}.plugin.lmp"
+    assert text == (GOLDEN / golden).read_text()
+    loads = [ln.split()[2] for ln in text.splitlines() if ln.startswith("plugin load")]
+    assert set(loads) == ({PLUGIN} if engine == "lmpflow" else set())
 
 
 @pytest.mark.parametrize("name", ["default", "chapter"])
@@ -156,7 +168,7 @@ def test_restart_from_the_other_engine_is_refused(tmp_path, written, used):
 def test_a_resumed_run_keeps_the_engine_of_its_checkpoint(tmp_path, written, asked, expect):
     import json
 
-    from lmpflow.deck import resumed_scene
+    from lmpflow.inputs import resumed_scene
 
     (tmp_path / "last.json").write_text(json.dumps({"phi": 0.5, "pair_style": written}))
     scene = config.load("default", [f"integration.pair={asked}"])

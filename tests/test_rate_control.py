@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from lmpflow import config, deck, jamming, physics, runner, store
+from lmpflow.inputs import resolve
 
 ADAPT = {"max_inertial": 1e-3, "max_rate": 1e-2}
 
@@ -77,7 +78,7 @@ def test_decompress_unjams_and_gives_phi_j(tmp_path):
     target; the p -> 0 extrapolation on unloading and the p = 0 crossing agree."""
     s = _jammed_then([{"type": "decompress", "name": "unload", "strain_rate": 1e-5,
                        "until_p": 1e-7, **ADAPT}])
-    text = deck.render_deck(s).text
+    text = deck.render_deck(s, resolve(s)).text
     assert "x trate 3.3333333333333337e-06" in text  # expansion: positive trate
     runner.run(s, tmp_path / "r", progress=False)
     df = store.read_series(tmp_path / "r")

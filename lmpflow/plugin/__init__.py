@@ -82,6 +82,16 @@ def build_command(out: Path) -> list[str]:
             f"-I{lmp_dir / 'include' / 'lammps'}", f"-I{mpi_inc}", str(SOURCE), "-o", str(out)]
 
 
+def expected_path() -> Path:
+    """Where the plugin of this source, LAMMPS and compiler is (or will be) built: the cache
+    folder is keyed by their hash. Nothing is compiled or written (PluginError if there is no
+    compiler, headers or MPI)."""
+    cmd = build_command(Path("OUT"))
+    key = hashlib.sha256("\0".join([SOURCE.read_text(), *cmd[:-1],
+                                    _compiler_version(cmd[0])]).encode()).hexdigest()[:16]
+    return _cache_dir() / "plugin" / key / "lmpflow_hooke.so"
+
+
 @cache
 def path() -> Path:
     """The built plugin (``.so``), compiling it first if this source was never built here.
@@ -91,11 +101,8 @@ def path() -> Path:
     PluginError
         When it cannot be compiled; the message carries the compiler's output.
     """
-    cmd = build_command(Path("OUT"))
-    key = hashlib.sha256("\0".join([SOURCE.read_text(), *cmd[:-1],
-                                    _compiler_version(cmd[0])]).encode()).hexdigest()[:16]
-    folder = _cache_dir() / "plugin" / key
-    target = folder / "lmpflow_hooke.so"
+    target = expected_path()
+    folder = target.parent
     if target.exists():
         return target
     folder.mkdir(parents=True, exist_ok=True)

@@ -4,8 +4,12 @@ from pathlib import Path
 
 from lmpflow import config
 from lmpflow.deck import render_deck
+from lmpflow.inputs import resolve
 
 HERE = Path(__file__).parent
+PLUGIN = "/opt/lmpflow/lmpflow_hooke.so"  # the plugin's path is an input: a fixed one here
 for name in ("default", "chapter"):
-    scene = config.load(name, ["integration.pair=granular"])  # the plugin path is per machine
-    (HERE / f"{name}.lmp").write_text(render_deck(scene).text)
+    for engine, suffix in (("granular", ".lmp"), ("lmpflow", ".plugin.lmp")):
+        scene = config.load(name, [f"integration.pair={engine}"])
+        (HERE / f"{name}{suffix}").write_text(
+            render_deck(scene, resolve(scene, plugin_file=PLUGIN)).text)
