@@ -9,9 +9,8 @@ Studies: :mod:`lmpflow.sweep`. Importing lmpflow does not import LAMMPS.
 
 from pathlib import Path
 
-__version__ = "0.2.0"
-
 from .config import ConfigError, Scene, load
+from .version import __version__
 
 __all__ = ["ConfigError", "Scene", "__version__", "analyse", "load", "render", "reproduce", "run",
            "study", "summary"]

@@ -20,6 +20,7 @@ import pandas as pd
 
 from . import network
 from .config import rattler_rule
+from .folder import is_run
 from .store import read_attrs, read_radii, read_series, read_snapshot, snapshot_count
 from .summary import default_p_z, loading_branch, summarize, unloading_branch
 from .transitions import Detector, Transitions, detect
@@ -154,7 +155,7 @@ def prepared_from(cfg: dict[str, Any]) -> Path | None:
     if first["type"] != "restart" or not first.get("path"):
         return None
     folder = Path(first["path"]).parent.parent
-    return folder if (folder / "observables.h5").exists() else None
+    return folder if is_run(folder) else None
 
 
 TABLE_ESTIMATORS = ("phi_J_energy", "phi_J_p0", "phi_J_unload", "phi_J_unload_cross",

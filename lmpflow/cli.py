@@ -17,8 +17,10 @@ from pathlib import Path
 
 import click
 
-from . import __version__, config, physics, plugin
+from . import config, physics, plugin
+from .folder import RunFolder, SweepFolder, is_run, runs_under
 from .tables import FORMATS
+from .version import __version__
 
 
 def _nonempty(ctx: click.Context, param: click.Parameter, value: Path | None) -> Path | None:
@@ -113,7 +115,7 @@ def run_cmd(cfg: str | None, sets: tuple[str, ...], out: Path | None, resume: bo
     _maybe_mpiexec(ranks, cfg, sets, preset)
     if resume:
         folder = out or (Path(cfg) if cfg else None)
-        if folder is None or not (folder / "state.json").exists():
+        if folder is None or not RunFolder(folder).state.exists():
             click.echo(f"lmpflow: --resume: {folder} holds no lmpflow run (state.json)", err=True)
             sys.exit(2)
         _execute(None, folder, True, progress, watchdog=watchdog)
@@ -238,7 +240,7 @@ def demo(out: Path, progress: bool) -> None:
     from .plot import plot_run
     from .summary import summarize_run
 
-    if (out / "state.json").exists() or (out / "observables.h5").exists():
+    if RunFolder(out).holds_run():
         shutil.rmtree(out)  # only ever a previous lmpflow demo run
     scene = _load("default", ())
     _execute(scene, out, False, progress)
@@ -306,12 +308,12 @@ def run_folders(paths: tuple[Path, ...]) -> list[Path]:
 
     found: list[Path] = []
     for p in paths:
-        if (p / "sweep.json").exists():
+        if SweepFolder(p).is_sweep():
             found.extend(leaf_folders(p))
-        elif (p / "observables.h5").exists():
+        elif is_run(p):
             found.append(p)
         else:
-            found.extend(sorted(h.parent for h in p.rglob("observables.h5")))
+            found.extend(runs_under(p))
     return found
 
 
@@ -506,7 +508,7 @@ def job(folder: Path, ranks: int, watchdog: float | None) -> None:
     each task of a `--submit slurm` array runs. Exit code: the run's."""
     from . import sweep as sw
 
-    if not (folder.parent / f"{folder.name}.json").exists():
+    if not RunFolder(folder).job_scene.exists():
         click.echo(f"lmpflow: job {folder}: no scene file {folder.name}.json beside it "
                    "(lay out the sweep first: lmpflow sweep SPEC --submit slurm)", err=True)
         sys.exit(2)

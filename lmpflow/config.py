@@ -11,6 +11,7 @@ import json
 import math
 import re
 import tomllib
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
@@ -23,17 +24,9 @@ from pydantic import (
     model_validator,
 )
 
-from . import physics
-
-
-class ConfigError(ValueError):
-    """A scene description that cannot run; the message names key, value and allowed range."""
-
-
-class DamagedFileError(ConfigError):
-    """A file lmpflow wrote that is missing, truncated or corrupted; the message names the file
-    and what is wrong with it (the CLI reports it like a bad input, on one line)."""
-
+from . import physics, presets
+from .errors import ConfigError, DamagedFileError
+from .folder import sidecar
 
 STAGE_NAME = r"^[A-Za-z][A-Za-z0-9_]{0,47}$"
 StageName = Annotated[str, StringConstraints(pattern=STAGE_NAME)]
@@ -420,7 +413,7 @@ def rattler_rule(mu: float, chosen: int | None = None) -> int:
 
 def restart_metadata(path: str) -> dict[str, Any]:
     """The JSON sidecar lmpflow writes beside every restart file (``X.restart`` -> ``X.json``)."""
-    meta = Path(path).with_suffix(".json")
+    meta = sidecar(path)
     if not meta.exists():
         raise FileNotFoundError(f"no lmpflow metadata {meta.name} beside it")
     try:
@@ -514,19 +507,44 @@ def stage_names(raw: dict[str, Any]) -> list[str | None]:
             for s in (stages if isinstance(stages, list) else [])]
 
 
-def apply_overrides(raw: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
-    """Apply ``key=value`` overrides (TOML values); ``stages.NAME.key`` addresses a stage."""
-    raw = json.loads(json.dumps(raw))
-    for item in overrides:
+Overrides = Mapping[str, Any] | Sequence[str]
+"""Typed ``{key: value}`` overrides, or the CLI's ``KEY=VALUE`` strings."""
+
+
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` strings (``--set``) as typed ``{key: value}``: VALUE read as TOML, or,
+    where it is not TOML (a bare word such as ``granular``), the text itself; a later
+    repetition of a key wins."""
+    out: dict[str, Any] = {}
+    for item in items:
         if "=" not in item:
             raise ConfigError(f"override {item!r}: expected key=value")
         key, text = item.split("=", 1)
-        parts = key.strip().split(".")
+        out[key.strip()] = _parse_value(text.strip())
+    return out
+
+
+def typed(overrides: Overrides | None) -> dict[str, Any]:
+    """Overrides as typed ``{key: value}`` (strings parsed by :func:`parse_overrides`)."""
+    if overrides is None:
+        return {}
+    if isinstance(overrides, Mapping):
+        return dict(overrides)
+    if isinstance(overrides, str):
+        raise ConfigError(f"overrides {overrides!r}: a single string; allowed: a list of "
+                          "KEY=VALUE strings or a {key: value} mapping")
+    return parse_overrides(overrides)
+
+
+def apply_overrides(raw: dict[str, Any], overrides: Overrides) -> dict[str, Any]:
+    """Apply overrides (typed, or ``KEY=VALUE`` strings with TOML values) to a copy of
+    ``raw``; ``stages.NAME.key`` addresses a stage."""
+    raw = json.loads(json.dumps(raw))
+    for key, value in typed(overrides).items():
+        parts = key.split(".")
         if not all(parts):
-            raise ConfigError(f"override {item!r}: the key {key.strip()!r} has an empty part; "
-                              "allowed: KEY=VALUE, KEY such as material.mu or "
-                              "stages.NAME.strain_rate")
-        value = _parse_value(text.strip())
+            raise ConfigError(f"override {key!r}: the key has an empty part; allowed: "
+                              "KEY=VALUE, KEY such as material.mu or stages.NAME.strain_rate")
         node: Any = raw
         if parts[0] == "stages":
             if len(parts) < 3:
@@ -574,16 +592,14 @@ def resolve_path(config: str | Path) -> Path:
     raise ConfigError(f"config {str(config)!r}: no such file; shipped configs: {sorted(shipped)}")
 
 
-def load(config: str | Path, overrides: list[str] | None = None,
+def load(config: str | Path, overrides: Overrides | None = None,
          preset: str | None = None) -> Scene:
     """Read a TOML (or scene JSON) config, a path or a shipped name; apply a preset
-    (:mod:`lmpflow.presets`), then the overrides; validate."""
+    (:mod:`lmpflow.presets`), then the overrides (typed, or ``KEY=VALUE`` strings); validate."""
     raw = read_raw(config)
     if preset is not None:
-        from .presets import overrides as preset_overrides
-
-        raw = apply_overrides(raw, preset_overrides(preset, stage_names(raw)))
-    return from_dict(apply_overrides(raw, overrides or []))
+        raw = apply_overrides(raw, presets.overrides(preset, stage_names(raw)))
+    return from_dict(apply_overrides(raw, typed(overrides)))
 
 
 def read_raw(config: str | Path) -> dict[str, Any]:

@@ -36,11 +36,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import __version__, jamming, sweep
+from . import jamming, sweep
 from .config import ConfigError
+from .folder import RunFolder
 from .physics import CHAPTER_DT as DT
 from .store import read_series
 from .summary import summarize
+from .version import __version__
 
 MUS = (0.0, 1e-4, 0.1, 1.0)
 SEEDS = (1, 2, 3)
@@ -235,12 +237,12 @@ UNLOAD_MAX_RATE = 1e-4
 def unload_scene(rung_folder: Path, max_inertial: float = UNLOAD_MAX_INERTIAL) -> dict[str, Any]:
     """Decompression of a rung's p_z packing at an adaptive rate (I_v <= max_inertial, at
     least :func:`unload_min_rate`) until p <= 1e-7: the packing unjams where p -> 0."""
-    cfg = json.loads((rung_folder / "scene.json").read_text())
+    cfg = RunFolder(rung_folder).read_scene()
     return {"name": f"unload-{rung_folder.name[:8]}", "material": cfg["material"],
             "particles": cfg["particles"], "integration": cfg["integration"],
             "output": {**cfg["output"], "sample_every": 500, "checkpoint_every": 2_000_000},
             "stages": [{"type": "restart", "name": "pz",
-                        "path": str(rung_folder / "checkpoints" / "pz.restart")},
+                        "path": str(RunFolder(rung_folder).checkpoint("pz"))},
                        {"type": "decompress", "name": "unload",
                         "strain_rate": unload_min_rate(max_inertial),
                         "max_inertial": max_inertial, "max_rate": UNLOAD_MAX_RATE,
@@ -317,7 +319,7 @@ def run_unloads(out: Path, targets: list[tuple[Path, float]], workers: int = 2
             args = exe + ["--resume", "--out", str(f), "--no-progress"]
         else:
             f.parent.mkdir(parents=True, exist_ok=True)
-            cfg = f.parent / f"{f.name}.json"
+            cfg = RunFolder(f).job_scene
             cfg.write_text(json.dumps(unload_scene(rf, max_inertial), indent=1))
             args = exe + [str(cfg), "--out", str(f), "--no-progress"]
         return f, subprocess.run(args, capture_output=True).returncode
@@ -362,7 +364,6 @@ def usable(rows: "Any") -> "Any":
     return out
 
 
-ROW_CACHE = "ladder_row.json"
 
 
 def estimator_version() -> str:
@@ -384,11 +385,10 @@ def rung_row(rung: Rung, folder: Path, unload: Path | None = None,
     cached in the rung's folder (``ladder_row*.json``) until its series, its unloading or
     the estimators' code change. Its series go to ``archive`` (:func:`write_archive`)."""
     done = unload is not None and sweep.run_status(unload) == "done"
-    sources = [folder / "observables.h5"] + ([unload / "observables.h5"] if done else [])
+    sources = [RunFolder(folder).h5] + ([RunFolder(unload).h5] if done else [])
     if not done:
         unload = imax = None
-    cache = folder / (ROW_CACHE if setting(rung, imax) == "ladder"
-                      else f"ladder_row-I{imax:g}.json")
+    cache = RunFolder(folder).ladder_row(None if setting(rung, imax) == "ladder" else imax)
     key = [__version__, estimator_version()] + [f.stat().st_mtime_ns for f in sources]
     path = None if archive is None else archive_path(archive, rung, imax)
     if cache.exists():
@@ -426,16 +426,16 @@ class RungSeries:
 
 def read_rung(folder: Path, unload: Path | None) -> RungSeries:
     """A finished rung's series from its run folder (and its unloading's, if it ran)."""
-    cfg = json.loads((folder / "scene.json").read_text())
+    cfg = RunFolder(folder).read_scene()
     df = read_series(folder)
     df = df[df["branch"] == df["branch"].max()].assign(branch=0)
-    state = json.loads((folder / "state.json").read_text())
+    state = RunFolder(folder).read_state() or {}
     out = RungSeries(df, None, [s["type"] for s in cfg["stages"]],
                      [s["name"] for s in cfg["stages"]], _cost(state),
                      int(state.get("steps_run", 0)))
     if unload is not None and sweep.run_status(unload) == "done":
         u = read_series(unload)
-        ust = json.loads((unload / "state.json").read_text())
+        ust = RunFolder(unload).read_state() or {}
         out.unload = u[u["strain_rate"] < 0]
         out.unload_cpu_seconds = _cost(ust)
         out.unload_steps = int(ust.get("steps_run", 0))
@@ -864,7 +864,7 @@ def unload_rate_row(u: "Any") -> dict[str, Any]:
 
 
 def _cost_of(folder: Path) -> dict[str, Any]:
-    st = json.loads((folder / "state.json").read_text())
+    st = RunFolder(folder).read_state() or {}
     return {"mu": st["config"]["material"]["mu"], "steps": st.get("steps_run"),
             "cpu_seconds": st.get("cpu_seconds", st.get("wall_seconds"))}
 

@@ -11,15 +11,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from . import __version__
 from .config import Checkpoint, Compress, Decompress, Generate, Relax, Restart, Scene
+from .folder import DATA, DUMP, RESUME, checkpoint
 from .inputs import PAIR_STYLES, Inputs
 from .templates import render
-
-DATA_FILE = "initial.data"
-DUMP_FILE = "dump.lammpstrj"
-CHECKPOINT_DIR = "checkpoints"
-RESUME_FILE = f"{CHECKPOINT_DIR}/last.restart"
+from .version import __version__
 
 
 @dataclass(frozen=True)
@@ -99,10 +95,6 @@ class Deck:
         return "\n".join(parts) + "\n"
 
 
-def checkpoint_path(name: str) -> str:
-    return f"{CHECKPOINT_DIR}/{name}.restart"
-
-
 def model_context(scene: Scene, inputs: Inputs) -> dict:
     """The template variables of the model block (contact law, damping, output cadence)."""
     m, p = scene.material, scene.particles
@@ -111,8 +103,8 @@ def model_context(scene: Scene, inputs: Inputs) -> dict:
         kn=m.kn, kt=m.kt, gamma_n=m.gamma_n, x_gamma_t=m.gammat_over_gamman, mu=m.mu,
         frictional=m.mu > 0, gamma_b=m.gamma_b, gamma_br=m.gamma_br, skin=scene.integration.skin,
         dt=scene.integration.dt, d=p.d, vsolid=inputs.vsolid,
-        sample_every=scene.output.sample_every, data_file=DATA_FILE,
-        dump_every=scene.output.dump_every, dump_file=DUMP_FILE, pair_plugin=inputs.plugin,
+        sample_every=scene.output.sample_every, data_file=DATA,
+        dump_every=scene.output.dump_every, dump_file=DUMP, pair_plugin=inputs.plugin,
     )
 
 
@@ -122,7 +114,7 @@ class ResumePoint:
 
     stage_index: int
     steps_done: int
-    path: str = RESUME_FILE
+    path: str = RESUME
 
 
 def render_deck(scene: Scene, inputs: Inputs, resume: ResumePoint | None = None) -> Deck:
@@ -155,11 +147,11 @@ def _block(stage, ctx: dict, steps_done: int) -> Block:
     if isinstance(stage, Generate):
         return Block(name, "generate", render("setup.lmp.j2", **ctx))
     if isinstance(stage, Restart):
-        path = checkpoint_path(stage.checkpoint) if stage.checkpoint else stage.path
+        path = checkpoint(stage.checkpoint) if stage.checkpoint else stage.path
         return Block(name, "restart", render("restart.lmp.j2", name=name, path=path, **ctx),
                      reads=path)
     if isinstance(stage, Checkpoint):
-        path = checkpoint_path(name)
+        path = checkpoint(name)
         return Block(name, "checkpoint", render("checkpoint.lmp.j2", name=name, path=path),
                      checkpoint=path)
     if isinstance(stage, (Compress, Decompress)):

@@ -12,7 +12,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import generate, plugin
-from .config import ConfigError, DamagedFileError, Generate, Restart, Scene, restart_metadata
+from .config import (
+    ConfigError,
+    DamagedFileError,
+    Generate,
+    Restart,
+    Scene,
+    restart_metadata,
+)
 
 ENGINES = {"lmpflow/hooke": "lmpflow", "granular": "granular"}
 """pair style -> ``integration.pair`` value."""

@@ -10,12 +10,11 @@ given with ``--set`` are applied after the preset.
 
 from __future__ import annotations
 
-import json
 import tomllib
 from pathlib import Path
 from typing import Any
 
-from .config import ConfigError
+from .errors import ConfigError
 from .physics import CHAPTER_DT
 
 
@@ -39,14 +38,15 @@ def read(name: str) -> dict[str, Any]:
     return tomllib.loads(path.read_text())
 
 
-def overrides(name: str, stage_names: list[str] | None = None) -> list[str]:
-    """``key=value`` overrides of preset ``name`` (rates only for ``stage_names`` if given)."""
+def overrides(name: str, stage_names: list[str | None] | None = None) -> dict[str, Any]:
+    """Typed ``{key: value}`` overrides of preset ``name`` (rates only for ``stage_names``
+    if given)."""
     p = read(name)
-    out = [f"integration.dt={CHAPTER_DT * float(p.get('dt_factor', 1.0))!r}"]
+    out: dict[str, Any] = {"integration.dt": CHAPTER_DT * float(p.get("dt_factor", 1.0))}
     for stage, rate in p.get("rates", {}).items():
         if stage_names is None or stage in stage_names:
-            out.append(f"stages.{stage}.strain_rate={float(rate)!r}")
+            out[f"stages.{stage}.strain_rate"] = float(rate)
     for stage, keys in p.get("stages", {}).items():
         if stage_names is None or stage in stage_names:
-            out += [f"stages.{stage}.{k}={json.dumps(v)}" for k, v in keys.items()]
+            out.update({f"stages.{stage}.{k}": v for k, v in keys.items()})
     return out

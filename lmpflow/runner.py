@@ -24,32 +24,39 @@ from typing import Any
 
 from tqdm import tqdm
 
-from . import __version__, generate, physics, runstate, session
+from . import generate, physics, runstate, session
 from .config import ConfigError, DamagedFileError, Generate, Scene, from_dict
 from .deck import (
-    CHECKPOINT_DIR,
     Adaptive,
-    DATA_FILE,
-    RESUME_FILE,
     Block,
     Deck,
     ResumePoint,
     pair_style,
     render_deck,
 )
+from .folder import (
+    LOCK,
+    RESUME,
+    STATE,
+    RunFolder,
+    fsync,
+    generation_path,
+    sidecar,
+    write_json,
+)
 from .inputs import resolve, resumed_scene
 from .observe import (
     box_length,
     gather_contacts,
     gather_positions,
-    local_contacts,
     global_values,
+    local_contacts,
     series_row,
 )
-from .runstate import STATE_FILE, Entry
+from .runstate import Entry
 from .store import RunStore
+from .version import __version__
 
-H5_FILE = "observables.h5"
 logger = logging.getLogger("lmpflow.runner")
 
 _CAUSES = (
@@ -245,7 +252,7 @@ class _Driver:
         if self.me != 0:
             return None
         self.disk.learn(Path(tmp).stat().st_size)
-        runstate.fsync(tmp)
+        fsync(tmp)
         os.replace(tmp, rel)
         return runstate.sha256(rel)
 
@@ -254,7 +261,7 @@ class _Driver:
         sha = self.write_restart(rel)
         meta = self.meta()  # collective
         if self.me == 0:
-            runstate.write_json(Path(rel).with_suffix(".json"), {**meta, "sha256": sha})
+            write_json(sidecar(rel), {**meta, "sha256": sha})
             self.store.add_checkpoint(stage, meta)
         self.barrier()
 
@@ -262,16 +269,16 @@ class _Driver:
         """The resume checkpoint, in the order of :mod:`lmpflow.runstate`: restart file and
         sidecar under a new generation, HDF5 flush, then ``state.json`` (the commit)."""
         gen = self.generation + 1
-        rel = runstate.generation_path(gen)
+        rel = generation_path(gen)
         sha = self.write_restart(rel)
         meta = self.meta()  # collective
         if self.me == 0:
-            runstate.write_json(Path(rel).with_suffix(".json"), {**meta, "sha256": sha})
+            write_json(sidecar(rel), {**meta, "sha256": sha})
             rows, snaps = self.store.counts()
             entry = Entry(rel, sha, rows, snaps, point.stage_index, point.steps_done,
                           int(meta["step"]), self.branch, gen, self.last_snap)
             prev = self.entry if self.entry is not None and self.entry.sha256 else None
-            runstate.write_state(Path(STATE_FILE), {
+            runstate.write_state(Path(STATE), {
                 "config": self.scene.to_dict(), "stage_index": point.stage_index,
                 "steps_done": point.steps_done, "step": entry.step, "branch": self.branch,
                 "status": "running", "generation": gen, "checkpoint": entry.to_dict(),
@@ -395,10 +402,10 @@ def _check_out(out: Path) -> None:
     (before any work; nothing is created)."""
     if out.exists() and not out.is_dir():
         raise ConfigError(f"run folder {out}: a file; allowed: a new or an empty folder")
-    if _uncommitted(out):
+    if RunFolder(out).uncommitted():
         raise FileExistsError(f"{out} holds a run killed before its first checkpoint (no "
                               "state.json): nothing to resume; delete it, or use another --out")
-    if (out / STATE_FILE).exists() or (out / H5_FILE).exists():
+    if RunFolder(out).holds_run():
         raise FileExistsError(f"{out} already holds a run: use --resume, or another --out")
     base = out
     while not base.exists():
@@ -418,18 +425,10 @@ def _provenance(scene: Scene, deck: Deck, lmp: Any) -> dict[str, Any]:
             "pair_style": pair_style(deck), **session.version_info(lmp)}
 
 
-def _uncommitted(out: Path) -> bool:
-    """A run folder a writer was killed in before its first commit (``state.json``): its
-    series exists, no checkpoint does, so nothing in it can be resumed."""
-    return (out / H5_FILE).exists() and not (out / STATE_FILE).exists()
-
-
 def _discard_uncommitted(out: Path) -> None:
     logger.warning(f"lmpflow: warning: {out} holds a run killed before its first checkpoint "
                    "(no state.json): its files are discarded and the run starts again")
-    for name in (H5_FILE, "deck.lmp", "scene.json", DATA_FILE, "log.lammps"):
-        (out / name).unlink(missing_ok=True)
-    shutil.rmtree(out / CHECKPOINT_DIR, ignore_errors=True)
+    RunFolder(out).discard_uncommitted()
 
 
 @contextlib.contextmanager
@@ -456,7 +455,7 @@ def _writing(out: Path, comm: Any) -> Iterator[None]:
             yield
         except BaseException:
             if me == 0 and created and out.is_dir() and {
-                    p.name for p in out.iterdir()} <= {runstate.LOCK_FILE}:
+                    p.name for p in out.iterdir()} <= {LOCK}:
                 shutil.rmtree(top, ignore_errors=True)
             raise
 
@@ -489,9 +488,9 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
             raise runstate.BusyError(f"{out}: another process is writing this run; wait for "
                                      "it to end, or use another --out")
         if not resume:
-            if under_lock and redo_uncommitted and _uncommitted(out):
+            if under_lock and redo_uncommitted and RunFolder(out).uncommitted():
                 _discard_uncommitted(out)
-            if under_lock or not (redo_uncommitted and _uncommitted(out)):
+            if under_lock or not (redo_uncommitted and RunFolder(out).uncommitted()):
                 _check_out(out)
 
     _on_root(comm, lambda: check(False))  # before any work: nothing is created
@@ -513,7 +512,9 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
         resumed = {"entry": entry, "generation": generation}
     assert scene is not None
     deck = render_deck(scene, resolve(scene), point)
-    store = RunStore(out / H5_FILE, scene.output.flush_every)
+    folder = RunFolder(out)
+    resumed_at = None if point is None else resumed["entry"].step
+    store = RunStore(folder.h5, scene.output.flush_every)
     if point is not None:  # before anything is written: the series ends at the checkpoint
         _on_root(comm, lambda: _truncate(store, resumed["entry"]))
     if me == 0:
@@ -521,21 +522,18 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
         # the gas first: a failed insertion leaves no half-written run folder behind
         gas = generate.gas(scene.particles, first) if (
             point is None and isinstance(first, Generate)) else None
-        (out / CHECKPOINT_DIR).mkdir(parents=True, exist_ok=True)
-        name = "deck.lmp" if point is None else f"deck.resume-{resumed['entry'].step}.lmp"
-        (out / name).write_text(deck.text)
+        folder.checkpoints.mkdir(parents=True, exist_ok=True)
+        folder.deck(resumed_at).write_text(deck.text)
         if point is None:
-            (out / "scene.json").write_text(json.dumps(scene.to_dict(), indent=1))
+            folder.scene.write_text(json.dumps(scene.to_dict(), indent=1))
         if gas is not None:
-            generate.write_data(gas, scene.material.density, out / DATA_FILE)
+            generate.write_data(gas, scene.material.density, folder.data)
     if comm is not None:
         comm.Barrier()
     t0, c0 = time.perf_counter(), time.process_time()
     with _inside(out):
-        log = ("log.lammps" if point is None else
-               f"log.resume-{resumed['entry'].step}.lammps")
-        lmp = session.open_lammps(log)
-        dog = _Watchdog(watchdog, out / f"watchdog.{me}.txt")
+        lmp = session.open_lammps(folder.log(resumed_at).name)
+        dog = _Watchdog(watchdog, folder.watchdog(me))
         try:
             if me == 0 and point is None:
                 store.create(_provenance(scene, deck, lmp))
@@ -550,7 +548,7 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
                 raise
             except DiskFullError as err:  # stopped before the write: nothing damaged
                 where = _fail(store, me, driver, str(err), state)
-                then = (f"last checkpoint: {out / RESUME_FILE}" if driver.entry is not None
+                then = (f"last checkpoint: {out / RESUME}" if driver.entry is not None
                         else "no checkpoint was committed yet: free space and run it again "
                              "into a new --out (or delete this one)")
                 raise RunError(f"stopped in {where}: {err}\n  {then}") from None
@@ -559,11 +557,11 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
                 where = _fail(store, me, driver, msg, state)
                 raise RunError(f"LAMMPS failed in {where}: {msg}\n  likely cause: "
                                f"{likely_cause(msg)}\n  last checkpoint: "
-                               f"{out / RESUME_FILE}") from None
+                               f"{out / RESUME}") from None
             steps = driver.steps_run
             if me == 0:
                 store.flush()
-                st = json.loads(Path(STATE_FILE).read_text())
+                st = json.loads(Path(STATE).read_text())
                 st["status"] = "finished"
                 st["wall_seconds"] = round(float(st.get("wall_seconds", 0.0)) +
                                            time.perf_counter() - t0, 3)  # summed over resumes
@@ -571,11 +569,11 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
                 st["cpu_seconds"] = round(float(st.get("cpu_seconds", 0.0)) +
                                           time.process_time() - c0, 3)
                 st["steps_run"] = int(st.get("steps_run", 0)) + steps
-                runstate.write_json(Path(STATE_FILE), st)
+                write_json(Path(STATE), st)
         finally:
             dog.close()
             lmp.close()
-    return RunResult(out, steps, time.perf_counter() - t0, out / H5_FILE)
+    return RunResult(out, steps, time.perf_counter() - t0, folder.h5)
 
 
 def _fail(store: RunStore, me: int, driver: _Driver, msg: str, state: dict[str, Any]) -> str:
@@ -588,7 +586,7 @@ def _fail(store: RunStore, me: int, driver: _Driver, msg: str, state: dict[str, 
     where = f"stage {stage!r} at step {step}"
     if me == 0:
         store.flush()
-        path = Path(STATE_FILE)
+        path = Path(STATE)
         try:
             st = json.loads(path.read_text()) if path.exists() else dict(state)
         except (OSError, ValueError):
@@ -596,7 +594,7 @@ def _fail(store: RunStore, me: int, driver: _Driver, msg: str, state: dict[str, 
         if st:  # else nothing was committed: the folder stays one to start over in
             st.update({"status": "failed", "error": msg, "failed_stage": stage,
                        "failed_step": step, "likely_cause": likely_cause(msg)})
-            runstate.write_json(path, st)
+            write_json(path, st)
         with contextlib.suppress(Exception):
             store.set_attr("error", f"{where}: {msg}")
     return where
@@ -614,7 +612,7 @@ def _resume_point(out: Path, state: dict[str, Any]) -> tuple[Scene, Entry, int]:
     try:
         scene = from_dict(state["config"])
     except ConfigError as err:
-        raise DamagedFileError(f"{out / STATE_FILE}: its config is not valid: {err}") from None
+        raise DamagedFileError(f"{out / STATE}: its config is not valid: {err}") from None
     candidates = runstate.entries(out, state, len(scene.stages))
     entry, damage = runstate.usable(out, candidates)
     for bad in damage:

@@ -30,15 +30,10 @@ from pathlib import Path
 from typing import Any
 
 from .config import ConfigError, DamagedFileError
-from .deck import CHECKPOINT_DIR
+from .folder import CHECKPOINTS, LAST, LOCK, STATE, sidecar, write_json
 
-STATE_FILE = "state.json"
-LOCK_FILE = ".writer.lock"
-"""Held (``flock``, exclusive) by the one process that writes a run folder."""
 BUSY_EXIT = 3
 """Exit code of ``lmpflow run`` when another process is writing its folder."""
-LAST = "last"
-"""Base name of the resume checkpoints (a reserved stage name, so no stage collides)."""
 
 
 @dataclass(frozen=True)
@@ -62,11 +57,6 @@ class Entry:
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
-
-
-def generation_path(gen: int) -> str:
-    """``checkpoints/last.<gen>.restart``: the resume checkpoint of generation ``gen``."""
-    return f"{CHECKPOINT_DIR}/{LAST}.{gen}.restart"
 
 
 def check_watchdog(value: Any, key: str) -> None:
@@ -96,7 +86,7 @@ def writer_lock(folder: str | Path) -> Iterator[None]:
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    fd = os.open(folder / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    fd = os.open(folder / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -113,7 +103,7 @@ def writer_lock(folder: str | Path) -> Iterator[None]:
 
 def busy(folder: str | Path) -> bool:
     """Whether a process holds ``folder``'s writer lock now."""
-    path = Path(folder) / LOCK_FILE
+    path = Path(folder) / LOCK
     if not path.exists():
         return False
     fd = os.open(path, os.O_RDONLY)
@@ -128,7 +118,7 @@ def busy(folder: str | Path) -> bool:
 
 def wait_for_writer(folder: str | Path) -> None:
     """Block until no process holds ``folder``'s writer lock (returns at once if none)."""
-    path = Path(folder) / LOCK_FILE
+    path = Path(folder) / LOCK
     if not path.exists():
         return
     fd = os.open(path, os.O_RDONLY)
@@ -139,27 +129,6 @@ def wait_for_writer(folder: str | Path) -> None:
 
 
 # -- atomic, durable writes --------------------------------------------------------------------
-def fsync(path: str | Path) -> None:
-    """Flush a file's data to disk."""
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def write_json(path: str | Path, data: dict[str, Any]) -> None:
-    """Write ``data`` to ``path`` atomically (temp file of this process, fsync, rename): two
-    processes writing it at once leave one whole version."""
-    path = Path(path)
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as f:
-        f.write(json.dumps(data, indent=1, sort_keys=True))
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
 def write_state(path: str | Path, data: dict[str, Any]) -> None:
     """Write ``state.json`` (atomically): the one commit point of a resume checkpoint."""
     write_json(path, data)
@@ -179,20 +148,20 @@ def link_last(folder: Path, entry: Entry) -> None:
     src = folder / entry.path
     for suffix in (".restart", ".json"):
         target = src.with_suffix(suffix)
-        tmp = folder / CHECKPOINT_DIR / f"{LAST}{suffix}.link"
+        tmp = folder / CHECKPOINTS / f"{LAST}{suffix}.link"
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         try:
             os.link(target, tmp)
         except OSError:  # no hard links on this file system
             shutil.copyfile(target, tmp)
-        os.replace(tmp, folder / CHECKPOINT_DIR / f"{LAST}{suffix}")
+        os.replace(tmp, folder / CHECKPOINTS / f"{LAST}{suffix}")
 
 
 def prune(folder: Path, keep: set[str]) -> None:
     """Delete resume-checkpoint generations (and temp files) not named in ``keep``."""
     names = {Path(p).with_suffix("").name for p in keep}
-    for f in (folder / CHECKPOINT_DIR).glob(f"{LAST}.*"):
+    for f in (folder / CHECKPOINTS).glob(f"{LAST}.*"):
         stem = f.name.split(".")
         if len(stem) >= 3 and stem[1].isdigit() and f"{LAST}.{stem[1]}" not in names:
             f.unlink(missing_ok=True)
@@ -215,7 +184,7 @@ def read_state(folder: str | Path) -> dict[str, Any]:
     DamagedFileError
         Missing, empty, truncated or not a state file; the message names it.
     """
-    path = Path(folder) / STATE_FILE
+    path = Path(folder) / STATE
     try:
         text = path.read_text()
     except FileNotFoundError:
@@ -249,24 +218,24 @@ def _entry(path: Path, raw: Any, what: str) -> Entry:
     for key in ("rows", "snapshots"):
         if getattr(e, key) is not None:
             _int(f"{path}: {what}.{key}", getattr(e, key))
-    if not (isinstance(e.path, str) and e.path.startswith(f"{CHECKPOINT_DIR}/")
+    if not (isinstance(e.path, str) and e.path.startswith(f"{CHECKPOINTS}/")
             and ".." not in e.path and "\n" not in e.path):
         raise DamagedFileError(f"{path}: {what}.path = {e.path!r}: allowed a file in "
-                               f"{CHECKPOINT_DIR}/")
+                               f"{CHECKPOINTS}/")
     return e
 
 
 def entries(folder: str | Path, state: dict[str, Any], n_stages: int) -> list[Entry]:
     """The checkpoints ``state`` names, newest first (a state from before checksums names
     ``checkpoints/last.restart`` alone)."""
-    path = Path(folder) / STATE_FILE
+    path = Path(folder) / STATE
     out = []
     if "checkpoint" in state:
         out.append(_entry(path, state["checkpoint"], "checkpoint"))
         if state.get("previous") is not None:
             out.append(_entry(path, state["previous"], "previous"))
     else:
-        out.append(Entry(f"{CHECKPOINT_DIR}/{LAST}.restart", None, None, None,
+        out.append(Entry(f"{CHECKPOINTS}/{LAST}.restart", None, None, None,
                          state["stage_index"], state["steps_done"], state["step"],
                          state["branch"]))
     for e in out:
@@ -278,7 +247,7 @@ def entries(folder: str | Path, state: dict[str, Any], n_stages: int) -> list[En
 def damage(folder: str | Path, entry: Entry) -> str | None:
     """What is wrong with ``entry``'s restart file and sidecar, or None when intact."""
     restart = Path(folder) / entry.path
-    side = restart.with_suffix(".json")
+    side = sidecar(restart)
     if not restart.is_file():
         return f"{restart}: missing"
     if not side.is_file():
@@ -291,7 +260,7 @@ def damage(folder: str | Path, entry: Entry) -> str | None:
         return f"{side}: not restart metadata"
     if entry.sha256 is not None:
         if meta.get("sha256") != entry.sha256:
-            return f"{side}: its sha256 is not the one {STATE_FILE} recorded"
+            return f"{side}: its sha256 is not the one {STATE} recorded"
         if sha256(restart) != entry.sha256:
             return f"{restart}: corrupted (sha256 differs from the one recorded at writing)"
     return None
@@ -318,7 +287,7 @@ def verify_restart(path: str | Path) -> None:
     """Check a restart file against the sha256 of its sidecar (when it has one) before
     LAMMPS reads it: a corrupted file can make ``read_restart`` hang."""
     path = Path(path)
-    side = path.with_suffix(".json")
+    side = sidecar(path)
     try:
         want = json.loads(side.read_text()).get("sha256")
     except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError) as err:

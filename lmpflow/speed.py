@@ -31,7 +31,7 @@ from typing import Any
 
 from . import plugin, session
 from .config import from_dict
-from .deck import checkpoint_path
+from .folder import checkpoint, sidecar
 
 RATE = 1e-6
 _LOOP = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps")
@@ -53,7 +53,7 @@ def make_packing(folder: Path, n: int, phi: float = 0.672, seed: int = 11) -> Pa
                        "until_phi": phi},
                       {"type": "checkpoint", "name": "jammed"}]}
     run(from_dict(raw), folder / "run", progress=False)
-    restart = folder / "run" / checkpoint_path("jammed")
+    restart = folder / "run" / checkpoint("jammed")
     lmp = session.open_lammps(None)
     try:
         # the restart's pair style is not restarted (lmpflow re-issues it): any will do here
@@ -139,8 +139,8 @@ def time_liggghts(folder: Path, deck_file: Path, warm: int, steps: int, ranks: i
 
 
 def _lmpflow_wall(folder: Path, steps: int, ranks: int) -> tuple[int, float]:
-    restart = (folder / "run" / checkpoint_path("jammed")).resolve()
-    phi0 = float(json.loads(restart.with_suffix(".json").read_text())["phi"])
+    restart = (folder / "run" / checkpoint("jammed")).resolve()
+    phi0 = float(json.loads(sidecar(restart).read_text())["phi"])
     target = phi0 * math.exp(RATE * 0.0037 * (steps + 0.5))
     raw = {"name": "speed", "output": {"sample_every": 1000, "checkpoint_every": 0},
            "stages": [{"type": "restart", "name": "start", "path": str(restart)},

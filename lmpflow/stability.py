@@ -32,9 +32,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from . import generate, physics, session
+from . import physics, session
 from .config import Scene, from_dict
-from .deck import checkpoint_path, model_context
+from .deck import model_context
+from .folder import checkpoint
 from .inputs import resolve
 from .observe import local_contacts
 from .templates import render
@@ -58,7 +59,7 @@ def packing(folder: Path, n: int = STABILITY_N, seed: int = 7) -> tuple[Scene, P
                       {"type": "relax", "name": "settle", "max_steps": 4000},
                       {"type": "checkpoint", "name": "packed"}]}
     scene = from_dict(raw)
-    path = folder / "pack" / checkpoint_path("packed")
+    path = folder / "pack" / checkpoint("packed")
     if not path.exists():
         run(scene, folder / "pack", progress=False)
     return scene, path

@@ -24,6 +24,7 @@ from typing import Any
 import pandas as pd
 
 from .config import ConfigError
+from .folder import RunFolder, SweepFolder
 from .sweep import ATOM_STEPS_PER_SECOND, _dur
 
 COLUMNS = ("id", "kind", "status", "progress", "wall_seconds", "reason", "params")
@@ -42,14 +43,14 @@ def _read_json(path: Path) -> dict[str, Any] | None:
 def jobs(sweep_dir: str | Path) -> tuple[pd.DataFrame, dict[str, Any]]:
     """One row per job of the sweep (see the module doc) and the sweep's record."""
     sweep_dir = Path(sweep_dir)
-    rec = _read_json(sweep_dir / "sweep.json")
+    rec = _read_json(SweepFolder(sweep_dir).record)
     if rec is None:
         raise ConfigError(f"{sweep_dir}: no sweep.json (not a sweep folder, or the sweep has "
                           "not started a job yet)")
     rows = []
     for jid, j in rec["jobs"].items():
         folder = sweep_dir / j["folder"]
-        state = _read_json(folder / "state.json") if folder.exists() else None
+        state = _read_json(RunFolder(folder).state) if folder.exists() else None
         status = j["status"]
         if state is not None and state.get("status") == "finished":
             status = "done"

@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 from .config import DamagedFileError
+from .folder import RunFolder
 from .observe import COLUMNS, Contacts
 
 _INT_COLUMNS = {"step", "n_contacts", "n_rattlers", "stage", "branch"}
@@ -192,7 +193,7 @@ def _open(path: str | Path, mode: str) -> Iterator[h5py.File]:
 def _h5(path: str | Path) -> Path:
     """A run folder's ``observables.h5``, or the file itself."""
     path = Path(path)
-    return path / "observables.h5" if path.is_dir() else path
+    return RunFolder(path).h5 if path.is_dir() else path
 
 
 def read_series(path: str | Path) -> pd.DataFrame:

@@ -37,6 +37,7 @@ import pandas as pd
 
 from . import jamming
 from .config import rattler_rule
+from .folder import RunFolder
 from .store import read_attrs, read_series
 
 RULE_COLUMNS = {"rule2": "z_star_2",  # iterated removal of particles with < 2 contacts
@@ -184,5 +185,5 @@ def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | 
                     mu=float(cfg["material"]["mu"]),
                     rule=cfg.get("output", {}).get("rattler_min_contacts"))
     if write:
-        (run_dir / "summary.json").write_text(json.dumps(res, indent=1))
+        RunFolder(run_dir).summary.write_text(json.dumps(res, indent=1))
     return res

@@ -53,9 +53,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import __version__, runstate, session
-from .config import ConfigError, apply_overrides, from_dict, read_raw
-from .deck import checkpoint_path
+from . import runstate, session
+from .config import ConfigError, apply_overrides, from_dict, read_raw, typed
+from .folder import RunFolder, SweepFolder, checkpoint, write_json
+from .version import __version__
 
 log = logging.getLogger("lmpflow.sweep")
 
@@ -196,7 +197,7 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
     base_ref = spec.get("base", "default")
     beside = Path(spec.get("_dir", ".")) / base_ref  # a path relative to the sweep file
     base = read_raw(beside if beside.exists() else base_ref)
-    common = list(spec.get("set", []))
+    common = typed(spec.get("set", []))
     axes = {k: (v if isinstance(v, list) else [v]) for k, v in spec.get("axes", {}).items()}
     reuse = list(spec.get("reuse_prepared", []))
     for k in reuse:
@@ -218,9 +219,8 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
     jobs: dict[str, Job] = {}
     leaves: list[str] = []
     for combo in _combinations(axes, spec.get("mode", "product")):
-        overrides = common + [f"{k}={json.dumps(v)}" for k, v in combo.items()]
-        prep_overrides = common + [f"{k}={json.dumps(v)}" for k, v in combo.items()
-                                   if not _key_in(k, reuse)]
+        overrides = {**common, **combo}
+        prep_overrides = {**common, **{k: v for k, v in combo.items() if not _key_in(k, reuse)}}
         leaf_raw = apply_overrides(base, overrides)
         prep_raw = apply_overrides(base, prep_overrides)
         from_dict(leaf_raw)  # the whole scene must be valid, before any work
@@ -244,7 +244,7 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
             jobs[pid].est_steps = estimate_steps(prep_scene)
         prep_dir = store / pid
         branch_stages = [{"type": "restart", "name": restart["name"],
-                          "path": str(prep_dir / checkpoint_path(restart["checkpoint"]))
+                          "path": str(prep_dir / checkpoint(restart["checkpoint"]))
                           if restart.get("checkpoint") else restart["path"]}]
         branch_stages += stages[cut + 1:]
         leaf_scene = {k: v for k, v in leaf_raw.items() if k != "stages"}
@@ -267,14 +267,7 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
 def _state(folder: Path) -> dict[str, Any] | None:
     """The run's state file; a damaged one reads as an unfinished run (its resume then
     fails with a message naming the file, recorded as the job's reason)."""
-    path = folder / "state.json"
-    if not path.exists():
-        return None
-    try:
-        state = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-        return {"status": "damaged"}
-    return state if isinstance(state, dict) else {"status": "damaged"}
+    return RunFolder(folder).read_state()
 
 
 def run_status(folder: Path, state: dict[str, Any] | None = None) -> str:
@@ -333,7 +326,7 @@ def command(folder: Path, ranks: int, resume: bool, watchdog: float | None = Non
     if resume:
         args = exe + ["--resume", str(folder), "--no-progress"]
     else:
-        args = exe + [str(folder.parent / f"{folder.name}.json"), "--out", str(folder),
+        args = exe + [str(RunFolder(folder).job_scene), "--out", str(folder),
                       "--no-progress", "--redo-uncommitted"]
     return session.mpiexec(ranks) + args if ranks > 1 else args
 
@@ -366,7 +359,7 @@ def execute_job(folder: str, ranks: int, watchdog: float | None = None) -> tuple
 
 
 def _reason(job: Job, rc: int, err: str) -> str:
-    stalled = sorted(f for f in job.folder.glob("watchdog.*.txt") if f.stat().st_size)
+    stalled = RunFolder(job.folder).stalled()
     if stalled:
         return f"no progress within the watchdog's time: stacks in {stalled[0]}"
     st = _state(job.folder)
@@ -448,7 +441,7 @@ def lay_out(sw: Sweep) -> None:
         if j.kind == "branch":  # the study's own view of its branches
             link_branch(sw.out / "runs" / j.id, j.folder)
         if j.status != "cached":  # atomically: another sweep may be reading it
-            runstate.write_json(j.folder.parent / f"{j.id}.json", j.scene)
+            write_json(RunFolder(j.folder).job_scene, j.scene)
 
 
 def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
@@ -529,15 +522,13 @@ def save(sw: Sweep) -> None:
                             if j.status in ("done", "failed", "cached") else None,
                             "est_steps": j.est_steps}
                      for j in sw.jobs.values()}}
-    tmp = sw.out / f"sweep.json.{os.getpid()}.tmp"  # two sweeps into one folder: one wins
-    tmp.write_text(json.dumps(data, indent=1))
-    os.replace(tmp, sw.out / "sweep.json")
+    SweepFolder(sw.out).write(data)  # atomic: two sweeps into one folder, one whole wins
 
 
 def leaf_folders(sweep_dir: str | Path) -> list[Path]:
     """Finished branch runs of a sweep folder (from its sweep.json)."""
     sweep_dir = Path(sweep_dir)
-    data = json.loads((sweep_dir / "sweep.json").read_text())
+    data = SweepFolder(sweep_dir).read()
     out = []
     for jid in data["leaves"]:
         folder = sweep_dir / data["jobs"][jid]["folder"]

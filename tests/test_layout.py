@@ -1,0 +1,197 @@
+"""The code's structure: who names run-folder files, the import graph, typed overrides.
+
+Static checks read the package's source with :mod:`ast` (no import); the property tests use
+hypothesis where the input space is large (override values, config round trips, identities).
+"""
+
+from __future__ import annotations
+
+import ast
+import graphlib
+import math
+import re
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lmpflow import config, folder, sweep
+
+PACKAGE = Path(folder.__file__).parent
+# "checkpoints" alone is also the HDF5 group of store.py: only "checkpoints/..." counts
+RUN_FOLDER_NAMES = [folder.SCENE, folder.DECK, folder.LOG, folder.DATA, folder.H5, folder.STATE,
+                    folder.CHECKPOINTS + "/", folder.DUMP, folder.LOCK, folder.SWEEP, folder.SUMMARY,
+                    "ladder_row", "watchdog.", "deck.resume", "log.resume"]
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for p in sorted(PACKAGE.rglob("*.py")):
+        parts = list(p.relative_to(PACKAGE.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = p
+    return out
+
+
+def _docstrings(tree: ast.AST) -> set[int]:
+    ids = set()
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(body, list) and body and isinstance(body[0], ast.Expr) and isinstance(
+                body[0].value, ast.Constant):
+            ids.add(id(body[0].value))
+    return ids
+
+
+def _path_literals(path: Path) -> list[tuple[int, str]]:
+    """String constants (docstrings aside) used as a file name or path: the whole string,
+    or its last path component, begins with a run-folder name."""
+    tree = ast.parse(path.read_text())
+    docs = _docstrings(tree)
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docs:
+            text = node.value.strip()
+            last = text.rsplit("/", 1)[-1]
+            if any(last.startswith(n) or text.startswith(n) for n in RUN_FOLDER_NAMES):
+                found.append((node.lineno, node.value))
+    return found
+
+
+def test_only_the_folder_module_names_run_folder_files():
+    """Every file name of a run or sweep folder lives in lmpflow/folder.py; a literal such as
+    "state.json" anywhere else in the package fails this test."""
+    offenders = {name: lits for name, p in _modules().items()
+                 if name != "lmpflow.folder" and (lits := _path_literals(p))}
+    assert offenders == {}
+
+
+def test_the_path_check_can_fail(tmp_path):
+    bad = tmp_path / "bad.py"
+    bad.write_text('"""doc naming state.json is fine"""\nX = out / "state.json"\n'
+                   'Y = f"{d}/observables.h5"\nZ = "holds no run (see its log)"\n')
+    assert [v for _, v in _path_literals(bad)] == ["state.json", "/observables.h5"]
+
+
+def _imports(name: str, path: Path, modules: set[str]) -> set[str]:
+    """The package modules ``name`` imports, at module level or inside functions."""
+    pkg = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg.split(".")[:len(pkg.split(".")) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            for alias in node.names:
+                sub = f"{target}.{alias.name}"
+                out.add(sub if sub in modules else target)
+        elif isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+    return {m for m in out if m in modules and m != name}
+
+
+def test_no_import_cycle_and_no_upward_import():
+    """The modules form a DAG (lazy imports inside functions count too), and no module
+    imports the package that contains it (``from . import __version__`` was one)."""
+    mods = _modules()
+    graph = {name: _imports(name, p, set(mods)) for name, p in mods.items()}
+    upward = {n: sorted(d for d in deps if n.startswith(d + ".")) for n, deps in graph.items()}
+    assert {n: d for n, d in upward.items() if d} == {}
+    graphlib.TopologicalSorter(graph).prepare()  # CycleError names the cycle
+
+
+# -- typed overrides --------------------------------------------------------------------------
+
+def _toml(value):
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(value)
+
+
+values = st.one_of(st.booleans(), st.integers(-10**12, 10**12),
+                   st.floats(allow_nan=False, allow_infinity=False),
+                   st.text(st.characters(codec="ascii", exclude_categories=("Cc",)),
+                           max_size=20))
+keys = st.from_regex(r"\A[a-z][a-z_]{0,8}(\.[a-z][a-z_]{0,8}){0,2}\Z")
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.dictionaries(keys, values, max_size=5))
+def test_cli_strings_parse_to_the_typed_overrides(over):
+    """``KEY=VALUE`` (the CLI's form) parses to exactly the typed value, type included, and
+    applying either form gives the same raw config."""
+    text = [f"{k}={_toml(v)}" for k, v in over.items()]
+    parsed = config.parse_overrides(text)
+    assert parsed.keys() == over.keys()
+    for k, v in over.items():
+        assert type(parsed[k]) is type(v) and (parsed[k] == v or (
+            isinstance(v, float) and math.isnan(v)))
+    base = {"material": {"mu": 0.1}, "stages": [{"type": "generate", "name": "gas"}]}
+    flat = {k: v for k, v in over.items() if not k.startswith("stages")}
+
+    def outcome(o):
+        try:
+            return config.apply_overrides(base, o)
+        except config.ConfigError as err:  # e.g. a.b after a: the same message either way
+            return str(err)
+
+    assert outcome(flat) == outcome([f"{k}={_toml(v)}" for k, v in flat.items()])
+
+
+def test_a_bare_word_stays_text_and_a_single_string_is_refused():
+    assert config.parse_overrides(["integration.pair=granular"]) == {
+        "integration.pair": "granular"}
+    with pytest.raises(config.ConfigError, match="a single string"):
+        config.load("default", "material.mu=0")  # type: ignore[arg-type]
+    with pytest.raises(config.ConfigError, match="expected key=value"):
+        config.load("default", ["material.mu"])
+
+
+@settings(max_examples=60, deadline=None)
+@given(mu=st.floats(0, 10), kt=st.floats(0.01, 2), gamma_n=st.floats(0, 2000), n=st.integers(
+    20, 5000), seed=st.integers(1, 900_000_000))
+def test_a_stored_scene_reloads_as_the_same_scene(mu, kt, gamma_n, n, seed):
+    """scene.json is Scene.to_dict(): it validates back into an equal Scene, whose JSON (and
+    so every identity hashed from it) is the same."""
+    scene = config.load("default", {"material.mu": mu, "material.kt_over_kn": kt,
+                                    "material.gamma_n": gamma_n, "particles.n": n,
+                                    "particles.seed": seed, "integration.force_unstable": True})
+    again = config.from_dict(scene.to_dict())
+    assert again == scene and again.to_json() == scene.to_json()
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.sampled_from([0.0, 1e-4, 0.1, 0.3, 1.0]), min_size=1, max_size=3,
+                unique=True), st.sampled_from(["product", "zip"]))
+def test_sweep_identities_do_not_depend_on_how_values_are_written(tmp_path_factory, mus, mode):
+    """An axis value and the same value through a --set string give the same job identities
+    (content addresses of the store), and expanding twice gives the same ones."""
+    tmp = tmp_path_factory.mktemp("ids")
+    spec = {"name": "t", "base": "default", "mode": mode, "axes": {"material.mu": mus}}
+    a = sweep.expand(spec, tmp / "a", tmp / "store")
+    b = sweep.expand(spec, tmp / "b", tmp / "store")
+    assert sorted(a.jobs) == sorted(b.jobs)
+    one = sweep.expand({"name": "t", "base": "default",
+                        "set": [f"material.mu={_toml(mus[0])}"]}, tmp / "c", tmp / "store")
+    first = sweep.expand({"name": "t", "base": "default", "axes": {"material.mu": mus[:1]}},
+                         tmp / "d", tmp / "store")
+    assert sorted(one.jobs) == sorted(first.jobs)
+
+
+def test_shipped_study_identities_are_unchanged(tmp_path):
+    """The store identities of every shipped study, as recorded before the architecture
+    change (tests/data/identities.txt: each study's job ids)."""
+    lines = (Path(__file__).parent / "data" / "identities.txt").read_text().splitlines()
+    want = {ln.split()[0]: ln.split()[1:] for ln in lines if ln.strip() and ln[0] != "#"}
+    got = {}
+    for name in want:
+        sw = sweep.expand(sweep.load_spec(name), tmp_path / name, tmp_path / "store")
+        got[name] = sorted(sw.jobs)
+    assert got == want
+    assert re.fullmatch(r"[0-9a-f]{16}", got["friction"][0])
