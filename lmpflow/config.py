@@ -247,7 +247,17 @@ class Restart(_Model):
     def _one_source(self) -> "Restart":
         if (self.checkpoint is None) == (self.path is None):
             raise ValueError("give exactly one of checkpoint, path")
+        if self.path is not None and not _lammps_path(self.path):
+            raise ValueError(f"path = {self.path!r}: LAMMPS reads ASCII paths without line "
+                             "breaks or triple quotes only; allowed: such a path (move or link "
+                             "the file)")
         return self
+
+
+def _lammps_path(path: str) -> bool:
+    """A path a LAMMPS command can name: ASCII (LAMMPS refuses other bytes), no line break
+    (it would end the command), no triple quote (the quoting of lmpflow.templates)."""
+    return path.isascii() and not any(s in path for s in ("\n", "\r", '"""'))
 
 
 Stage = Annotated[Union[Generate, Compress, Decompress, Relax, Checkpoint, Restart],

@@ -163,8 +163,12 @@ def figure_12_2(analyses: Sequence[RunAnalysis], path: Path) -> Path:
         tw.set_ylabel("$C$", color=VIOLET)
         ax_c.set_xlim(p_z, p_z + WINDOW_WIDTH)
         e = largest(a.events.dropna(subset=["snap_a"])) if "snap_a" in a.events else None
-        if e is not None:
-            ia, ib = int(e["snap_a"]), int(e["snap_b"])
+        pair = (int(e["snap_a"]), int(e["snap_b"])) if e is not None else _largest_change(nb)
+        if e is None and pair is not None:  # said, not hidden: an empty panel looks broken
+            ax_d.set_title("(d) no counted event: the largest change between snapshots, "
+                           "A to B", fontsize=9)
+        if pair is not None:
+            ia, ib = pair
             for i, name in ((ia, "A"), (ib, "B")):
                 ax_c.axvline(net.loc[i, "p"], color="k", lw=0.6, ls="--")
                 ax_c.annotate(name, (net.loc[i, "p"], ax_c.get_ylim()[1]), ha="center",
@@ -173,6 +177,16 @@ def figure_12_2(analyses: Sequence[RunAnalysis], path: Path) -> Path:
         ax_c.legend(fontsize=8, loc="upper left")
     fig.savefig(path, dpi=130)
     return path
+
+
+def _largest_change(net: pd.DataFrame) -> tuple[int, int] | None:
+    """The consecutive snapshots (A, B) of one branch with the most contacts gained plus
+    lost from A to B (a row's gained/lost count from the previous snapshot)."""
+    if len(net) < 2:
+        return None
+    change = (net["gained"] + net["lost"]).iloc[1:]
+    k = int(change.idxmax())
+    return int(net.index[net.index.get_loc(k) - 1]), k
 
 
 def _draw_changes(ax: Axes, a: RunAnalysis, ia: int, ib: int) -> None:

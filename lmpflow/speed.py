@@ -100,11 +100,15 @@ run ${{NRUN}}
 """
 
 
-def _loop_rate(text: str) -> float:
+def _loop_rate(text: str, steps: int | None = None) -> float:
+    """steps/s of the last run in LAMMPS's output (its ``Loop time`` line: the timed run,
+    after the warm-up); RuntimeError if there is none, or if it ran other than ``steps``."""
     hits = _LOOP.findall(text)
     if not hits:
         raise RuntimeError(f"no 'Loop time' line in output:\n{text[-2000:]}")
     t, _, n = hits[-1]
+    if steps is not None and int(n) != steps:
+        raise RuntimeError(f"the timed run ran {n} steps, not {steps}:\n{text[-2000:]}")
     return int(n) / float(t)
 
 
@@ -119,7 +123,7 @@ def time_lmp(folder: Path, deck: str, warm: int, steps: int, ranks: int = 1,
         cmd = session.mpiexec(ranks) + cmd
     env = {**os.environ, "OMP_NUM_THREADS": str(max(omp, 1))}
     out = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=env, check=True)
-    return _loop_rate(out.stdout)
+    return _loop_rate(out.stdout, steps)
 
 
 def liggghts_available() -> str | None:

@@ -29,10 +29,11 @@ def inputs_dir() -> Path:
 def _lmp_quote(value: Any) -> str:
     """Quote a path or word for a LAMMPS command line (handles spaces and quotes)."""
     text = str(value)
+    if '"""' in text or "\n" in text or "\r" in text or not text.isascii():
+        raise ValueError(f"cannot quote {text!r} for LAMMPS: a line break would end the "
+                         "command, and LAMMPS refuses non-ASCII bytes and triple quotes")
     if text and not any(c in text for c in " \t'\"#$&"):
         return text
-    if '"""' in text:
-        raise ValueError(f"cannot quote {text!r} for LAMMPS")
     return f'"""{text}"""' if '"' in text else f'"{text}"'
 
 

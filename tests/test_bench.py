@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pandas as pd
@@ -108,7 +109,18 @@ def test_presets_set_the_time_step_and_the_rates_of_the_stages_a_config_has():
 def test_speed_timers_run_the_real_executables(tmp_path):
     pack = speed.make_packing(tmp_path, 150, phi=0.62)
     assert (pack / "packing.data").exists()
-    assert speed.time_lmp(pack, speed.peer_deck(), 50, 200) > 0
+    t0 = time.perf_counter()
+    rate = speed.time_lmp(pack, speed.peer_deck(), 50, 200)  # checks the timed run's 200
+    wall = time.perf_counter() - t0
+    assert 200 / wall < rate < 1e7  # the loop is part of the process's wall time
+    for n in (100, 3100):  # the lmpflow run does exactly the steps asked for
+        steps, seconds = speed._lmpflow_wall(pack, n, 1)
+        assert abs(steps - n) <= 1 and 0 < seconds
     assert speed.time_lmpflow(pack, 100, 3000) > 0
     with pytest.raises(RuntimeError, match="Loop time"):
         speed._loop_rate("no timing here")
+    log = ("Loop time of 0.5 on 1 procs for 50 steps with 150 atoms\n"
+           "Loop time of 2.5 on 1 procs for 1000 steps with 150 atoms\n")
+    assert speed._loop_rate(log) == 400.0  # the timed run, not the warm-up
+    with pytest.raises(RuntimeError, match="ran 1000 steps, not 200"):
+        speed._loop_rate(log, 200)

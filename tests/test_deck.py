@@ -55,19 +55,54 @@ def test_missing_template_value_fails_at_render_time():
         render("checkpoint.lmp.j2", name="x")
 
 
-def test_deck_contains_every_configured_value():
-    s = config.load("default", ["material.mu=0.37", "material.kt_over_kn=0.5",
-                                "material.gamma_n=2000", "integration.dt=0.002",
-                                "integration.pair=lmpflow"])
+def _line(text: str, head: str) -> list[str]:
+    """The tokens after ``head`` on every deck line that starts with it."""
+    return [ln.split()[len(head.split()):] for ln in text.splitlines()
+            if ln.split()[:len(head.split())] == head.split()]
+
+
+@pytest.mark.parametrize("engine", ["granular", "lmpflow"])
+def test_deck_contains_every_configured_value(engine):
+    """Every scene value that reaches LAMMPS, each set to a value of its own, is found in the
+    command and the position it belongs to (a swapped or dropped value fails)."""
+    over = {"material.kn": 123456.0, "material.kt_over_kn": 0.37, "material.mu": 0.43,
+            "material.gamma_n": 1234.5, "material.gammat_over_gamman": 0.29,
+            "material.gammab_over_gamman": 0.11, "material.gammabr_over_gamman": 0.03,
+            "integration.dt": 0.0021, "integration.skin": 0.17, "integration.newton": False,
+            "integration.pair": engine, "output.sample_every": 370,
+            "stages.gas.strain_rate": 0.013, "stages.gas.until_phi": 0.51,
+            "stages.relax.max_steps": 12345, "stages.relax.until_ke": 3e-9,
+            "stages.load.strain_rate": 7e-5, "stages.load.until_p": 0.0213,
+            "stages.load.check_every": 17, "stages.load_max.strain_rate": 9e-4,
+            "stages.load_max.until_phi": 0.69}
+    s = config.load("default", over)
     text = render_deck(s).text
-    assert "pair_coeff      * * 100000.0 2000.0 50000.0 0.2 0.37" in text
-    g = config.load("default", ["material.mu=0.37", "material.kt_over_kn=0.5",
-                                "material.gamma_n=2000", "integration.pair=granular"])
-    assert "hooke 100000.0 2000.0 tangential linear_history 50000.0 0.2 0.37 damping velocity" \
-        in render_deck(g).text
-    assert "fix             lf_visc all viscous 200.0" in text
-    assert "fix             lf_viscr all viscous/sphere 40.0 scale v_lf_r2" in text
-    assert "timestep        0.002" in text
+    kn, kt, gn = 123456.0, 0.37 * 123456.0, 1234.5
+    coeffs = _line(text, "pair_coeff * *")
+    want = (["hooke", repr(kn), repr(gn), "tangential", "linear_history", repr(kt), "0.29",
+             "0.43", "damping", "velocity"] if engine == "granular"
+            else [repr(kn), repr(gn), repr(kt), "0.29", "0.43"])
+    assert coeffs and all(c == want for c in coeffs)
+    assert {tuple(x) for x in _line(text, "fix lf_visc all viscous")} == {(repr(0.11 * gn),)}
+    assert {tuple(x) for x in _line(text, "fix lf_viscr all viscous/sphere")} == {
+        (repr(0.03 * gn), "scale", "v_lf_r2")}
+    assert {tuple(x) for x in _line(text, "timestep")} == {("0.0021",)}
+    assert {tuple(x) for x in _line(text, "neighbor")} == {("0.17", "bin")}
+    assert {tuple(x) for x in _line(text, "newton")} == {("off",)}
+    assert {tuple(x) for x in _line(text, "thermo")} == {("370",)}
+    assert all(x[-1] == f"/{kn!r}" or x[-1].endswith(f"/{kn!r}")
+               for x in _line(text, "variable lf_p equal"))
+    deforms = _line(text, "fix lf_deform all deform 1")
+    assert all(x[2] == x[5] == x[8] for x in deforms)  # x, y, z at one true rate
+    assert [x[2] for x in deforms[:3]] == [repr(-0.013 / 3), repr(-7e-5 / 3), repr(-9e-4 / 3)]
+    assert _line(text, "variable lf_steps_gas equal") == [["ceil(ln(0.51/v_lf_phi)/(0.013*dt))"]]
+    assert _line(text, "variable lf_steps_load_max equal") == [
+        ["ceil(ln(0.69/v_lf_phi)/(0.0009*dt))"]]
+    assert _line(text, "variable lf_stop_load equal") == [["v_lf_p>=0.0213"]]
+    assert _line(text, "fix lf_halt all halt 17") == [["v_lf_stop_load", ">", "0.5", "error",
+                                                        "continue"]]
+    assert _line(text, "variable lf_stop_relax equal") == [['"v_lf_ke_mean<=3e-09"']]
+    assert ["12345"] in _line(text, "run")
 
 
 def test_frictionless_deck_keeps_no_tangential_history():
@@ -82,10 +117,46 @@ def test_frictionless_deck_keeps_no_tangential_history():
     assert coeffs and all(ln.split()[-3:] == ["0.0", "0.0", "0.0"] for ln in coeffs)
 
 
-@pytest.mark.parametrize("path", ["a b/c.restart", "it's here/x.restart", 'say "hi"/x'])
-def test_quoting_paths_for_lammps(path):
-    q = _lmp_quote(path)
-    assert path in q and q[0] == '"'
+@pytest.mark.parametrize("folder", ["a b", "it's here", 'say "hi"', "it's \"both\"", "a#b",
+                                    "cost$5", "x&y", "tab\there", "back\\slash", "plain"])
+def test_quoting_paths_for_lammps(tmp_path, folder):
+    """write_restart and read_restart, as the templates render them, reach exactly the file
+    at a path with spaces, quotes of both kinds, comment, variable and shell characters (a
+    naive quote fails the double-quote cases, no quote the others)."""
+    from lmpflow import session
+
+    target = tmp_path / folder / "x.restart"
+    target.parent.mkdir()
+    lmp = session.open_lammps()
+    lmp.commands_string("units lj\natom_style sphere\nregion b block 0 5 0 5 0 5\n"
+                        "create_box 1 b\ncreate_atoms 1 single 1 1 1\ncreate_atoms 1 single 2 2 2\n")
+    lmp.commands_string(render("checkpoint.lmp.j2", name="x", path=str(target)))
+    assert [p.name for p in target.parent.iterdir()] == ["x.restart"]
+    lmp.command("clear")
+    read = render("restart.lmp.j2", name="x", path=str(target), **_model(tmp_path))
+    line = next(ln for ln in read.splitlines() if ln.startswith("read_restart"))
+    lmp.command(line)
+    assert lmp.get_natoms() == 2
+    lmp.close()
+
+
+@pytest.mark.parametrize("bad", ['a"""b', "a\nshell rm -rf /", "a\rb", "pzé/x.restart"])
+def test_unquotable_paths_are_refused(bad):
+    """LAMMPS cannot name these (a line break ends the command; write_restart to a non-ASCII
+    path fails inside LAMMPS): the quote refuses them, and a restart stage's path is a
+    config error naming the key, before any work."""
+    with pytest.raises(ValueError, match="cannot quote"):
+        _lmp_quote(bad)
+    with pytest.raises(config.ConfigError, match=r"stages\.r.*path = .*ASCII paths"):
+        config.from_dict({"stages": [{"type": "restart", "name": "r", "path": bad},
+                                     {"type": "relax", "name": "x", "max_steps": 10}]})
+
+
+def _model(tmp_path):
+    from lmpflow.deck import model_context
+
+    scene = config.load("default", ["integration.pair=granular"])
+    return model_context(scene, resolve(scene))
 
 
 def test_restart_path_with_spaces_and_quotes_round_trips(tmp_path):

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import pandas as pd
 import pytest
 from click.testing import CliRunner
 
@@ -78,20 +81,74 @@ def test_analysis_of_a_real_run(small_run):
     assert len(merged) >= 20
     np.testing.assert_allclose(merged["z"], merged["z_series"])
     np.testing.assert_allclose(merged["z_star"], merged["z_star_series"])
-    assert a.summary["C_J"] is None or 2 <= a.summary["C_J"] <= 8
+    # C_J: the chosen estimate is the named estimator's value with a finite error; one the
+    # data cannot support (error above 0.3, or outside the isostatic bounds) carries a flag
+    # saying so; if none is usable, every candidate says why it failed
+    s, ests = a.summary, a.summary["estimators"]
+    candidates = ("C_J_p0", "C_J_at_phi")  # this run has no unloading
+    assert "C_J_p0_unload" not in ests and all(c in ests for c in candidates)
+    if s["C_J"] is not None:
+        chosen = ests[s["C_J_estimator"]]
+        assert s["C_J_estimator"] in candidates and s["C_J"] == chosen["value"]
+        assert s["C_J_err"] == chosen["err"] and 0 < s["C_J_err"] < np.inf
+        if s["C_J_err"] > 0.3:
+            assert "uncertainty above 0.3" in s["C_J_flag"]
+        elif not 4 - 3 * s["C_J_err"] - 0.2 <= s["C_J"] <= 6 + 3 * s["C_J_err"] + 0.2:
+            assert "isostatic" in s["C_J_flag"]
+        else:
+            assert s["C_J_flag"] == (f"{chosen['flag']}" and f"{s['C_J_estimator']}: "
+                                     f"{chosen['flag']}")
+    else:
+        assert s["C_J_flag"] == "no estimator of C_J succeeded"
+        assert all(str(ests[c]["flag"]).startswith("failed: ") for c in candidates)
+    assert s["phi_J"] is None or s["phi_J"] < s["phi_z"] or "impossible" in s["phi_J_flag"]
 
 
-def test_report_writes_every_figure_and_table(small_run, tmp_path):
+def _data_artists(ax) -> int:
+    """Lines with two finite points or more, and non-empty scatter/fill collections."""
+    n = 0
+    for line in ax.get_lines():
+        x, y = (np.asarray(v, dtype=float) for v in line.get_data())
+        n += int(np.isfinite(x).sum() >= 2 and np.isfinite(y).sum() >= 2)
+    for c in ax.collections:
+        offs = c.get_offsets() if hasattr(c, "get_offsets") else []
+        n += int(len(offs) > 0 or len(c.get_paths()) > 0)
+    return n
+
+
+def test_report_writes_every_figure_and_table(small_run, tmp_path, monkeypatch):
+    """Every figure is drawn with data in every panel, labelled axes (empty axes fail), and
+    the tables hold the run's row."""
+    from matplotlib.figure import Figure
+
+    drawn: dict[str, Figure] = {}
+    save = Figure.savefig
+
+    def spy(fig, path, *args, **kwargs):
+        drawn[Path(path).name] = fig
+        return save(fig, path, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", spy)
     res = CliRunner().invoke(cli.main, ["report", str(small_run.parent), "--out",
                                         str(tmp_path / "rep")])
     assert res.exit_code == 0, res.output
     names = {p.name for p in (tmp_path / "rep").iterdir()}
     assert {f"fig12_{k}.png" for k in range(1, 7)} | {"table12_2.csv", "table12_2.md",
                                                     "events_per_window.csv"} <= names
-    for k in range(1, 7):
-        assert (tmp_path / "rep" / f"fig12_{k}.png").stat().st_size > 20_000
-    table = (tmp_path / "rep" / "table12_2.md").read_text()
-    assert "φ_J" in table and "0.1" in table
+    assert set(drawn) == {f"fig12_{k}.png" for k in range(1, 7)}
+    for name, fig in drawn.items():
+        panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+        assert panels, name
+        for ax in panels:
+            where = f"{name}: panel {ax.get_title() or ax.get_label()!r}"
+            assert _data_artists(ax) >= 1, f"{where} draws no data"
+            twin = not ax.xaxis.get_visible()  # a twinx: its x axis is its sibling's
+            assert (twin or ax.get_xlabel()) and ax.get_ylabel(), f"{where}: unlabelled axes"
+    table = pd.read_csv(tmp_path / "rep" / "table12_2.csv")
+    assert len(table) == 1 and table["mu"].iloc[0] == 0.1
+    assert table["phi_z"].iloc[0] == pytest.approx(analyse_run(small_run).summary["phi_z"])
+    md = (tmp_path / "rep" / "table12_2.md").read_text()
+    assert "φ_J" in md and "0.1" in md
 
 
 def test_analyze_cli_on_a_dump(small_run, tmp_path):
