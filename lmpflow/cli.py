@@ -664,10 +664,14 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
     est = convergence.chapter_estimates(means)
     means.to_csv(csv_dir / "ladder_means.csv", index=False)
     est.to_csv(csv_dir / "chapter_estimates.csv", index=False)
+    est_n = convergence.chapter_estimates_at(means, 4096)
+    if not est_n.empty:
+        est_n.to_csv(csv_dir / "chapter_estimates_n4096.csv", index=False)
     fig = convergence.figure(means, est, csv_dir / "ladder.png")
     _emit(convergence.markdown(rows, means, est, str(fig),
                                "lmpflow bench convergence --phase fast --phase mid --phase "
-                               "slow --phase finite --phase front --phase unload", imax), append)
+                               "slow --phase finite --phase front --phase front4096 --phase unload", imax),
+          append)
 
 
 @bench.command("speed")

@@ -744,6 +744,54 @@ def chapter_estimates(means: "Any", n: int = 1000) -> "Any":
     return pd.DataFrame(rows)
 
 
+SHIFT_RATE = 1e-4
+"""The rate at which the finite-size shift is measured (both sizes at the chapter's dt)."""
+BASE_N = 1000
+
+
+def finite_size_shift(means: "Any", n: int, rate: float = SHIFT_RATE,
+                      setting: str = "ladder") -> "Any":
+    """Per mu and Table 12.2 quantity, the shift from N = 1000 to ``n`` of the seed means at
+    one protocol (``setting`` at ``rate``): d = m_n - m_1000, error in quadrature."""
+    rows = []
+    for mu in MUS:
+        a = means[(means["mu"] == mu) & (means["n"] == BASE_N) & (means["rate"] == rate) &
+                  (means["setting"] == setting)]
+        b = means[(means["mu"] == mu) & (means["n"] == n) & (means["rate"] == rate) &
+                  (means["setting"] == setting)]
+        if a.empty or b.empty:
+            continue
+        rec: dict[str, Any] = {"mu": mu, "rate": rate, "setting": setting,
+                               "seeds": int(b.iloc[0]["seeds"]),
+                               "seeds_base": int(a.iloc[0]["seeds"])}
+        for c in TABLE_QUANTITIES:
+            rec[c] = float(b.iloc[0][c]) - float(a.iloc[0][c])
+            rec[f"{c}_err"] = float(np.hypot(b.iloc[0][f"{c}_err"], a.iloc[0][f"{c}_err"]))
+        rows.append(rec)
+    return pd.DataFrame(rows)
+
+
+def chapter_estimates_at(means: "Any", n: int) -> "Any":
+    """The chapter-protocol estimate at size ``n``: the N = 1000 estimate (the ladder's
+    extrapolation to 1e-7) plus the finite-size shift measured at :data:`SHIFT_RATE`, errors
+    in quadrature. Assumes the shift does not depend on the rate below 1e-4 (the shift at
+    1e-3 is reported beside it as a check); E_k/E_p at p_z from the size's own rates."""
+    base = chapter_estimates(means, BASE_N).set_index("mu")
+    shift = finite_size_shift(means, n).set_index("mu")
+    own = chapter_estimates(means, n).set_index("mu") if (means["n"] == n).any() else None
+    rows = []
+    for mu in base.index.intersection(shift.index):
+        rec: dict[str, Any] = {"mu": mu}
+        for c in TABLE_QUANTITIES:
+            rec[c] = base.loc[mu, c] + shift.loc[mu, c]
+            rec[f"{c}_err"] = float(np.hypot(base.loc[mu, f"{c}_err"], shift.loc[mu, f"{c}_err"]))
+            rec[f"{c}_rates"] = base.loc[mu, f"{c}_rates"]
+        for c in ("ek_ep_z", "ek_ep_z_err_log10", "ek_ep_beta", "ek_ep_beta_err"):
+            rec[c] = own.loc[mu, c] if own is not None and mu in own.index else np.nan
+        rows.append(rec)
+    return pd.DataFrame(rows)
+
+
 PANELS = (("phi_J_p0", r"$\phi_J$ ($p \to 0$, loading)"),
           ("phi_J_unload", r"$\phi_J$ ($p \to 0$, unloading)"),
           ("phi_J_energy", r"$\phi_J$ ($E_k/E_p < 10^{-5}$)"),
@@ -899,6 +947,69 @@ def merge_unload_rates(recorded: "Any", measured: "Any") -> "Any":
         ["mu", "rung", "max_inertial"]).reset_index(drop=True)
 
 
+def finite_size_lines(rows: "Any", means: "Any", n: int = 4096) -> list[str]:
+    """The section of Table 12.2 at size ``n``: the finite-size shift, the chapter-protocol
+    estimate at ``n`` and the accuracy front there (empty if ``n`` was not run)."""
+    shift = finite_size_shift(means, n)
+    if shift.empty:
+        return []
+    check = finite_size_shift(means, n, rate=1e-3)
+    front_label = "rate 0.0001, dt x2, unload I_v <= 0.001"
+    fast = finite_size_shift(means, n, setting=front_label)
+    est = chapter_estimates_at(means, n)
+    lines = ["", f"**Table 12.2 at N = {n}.** The chapter-protocol estimate at N = {n} is the "
+             f"N = 1000 estimate plus the finite-size shift m({n}) - m(1000) measured at "
+             f"rate {SHIFT_RATE:g} with the chapter's dt (errors in quadrature). That assumes "
+             "the shift does not change with the rate below 1e-4; the same shift at 1e-3 and "
+             "under the fast protocol (dt x 2, unload I_v <= 1e-3) is shown as the check.", "",
+             "| μ | protocol | seeds (N = 1000 / N = " + str(n) + ") | Δφ_J unload | ΔC_J unload "
+             "| Δφ_z |", "|---|---|---|---|---|---|"]
+    for name, tab in ((f"ladder, {SHIFT_RATE:g}", shift), ("ladder, 0.001", check),
+                      ("fast (dt x2, 1e-4)", fast)):
+        for _, r in tab.iterrows():
+            lines.append(f"| {r['mu']:g} | {name} | {int(r['seeds_base'])} / {int(r['seeds'])} "
+                         f"| {_fmt(r['phi_J_unload'], r['phi_J_unload_err'], 4)} | "
+                         f"{_fmt(r[TABLE_C], r[f'{TABLE_C}_err'], 2)} | "
+                         f"{_fmt(r['phi_z'], r['phi_z_err'], 4)} |")
+    lines += ["", f"| μ | φ_J unload | C_J unload | φ_z (chapter-protocol estimate, N = {n}) |",
+              "|---|---|---|---|"]
+    for _, e in est.iterrows():
+        lines.append(f"| {e['mu']:g} | {_fmt(e['phi_J_unload'], e['phi_J_unload_err'], 4)} | "
+                     f"{_fmt(e[TABLE_C], e[f'{TABLE_C}_err'], 2)} | "
+                     f"{_fmt(e['phi_z'], e['phi_z_err'], 4)} |")
+    h = headline(rows, means, est, n)
+    lines += ["", f"Accuracy front at N = {n} (as above, against these estimates):", "",
+              "| protocol | runs | Table 12.2 CPU-h | worst Δφ_J | worst ΔC_J | worst Δφ_z | "
+              f"within {TOL_PHI:g} / {TOL_C:g} |", "|---|---|---|---|---|---|---|"]
+    lines += _front_rows(h)
+    done = [v for v in h["rates"] if v["complete"]]
+    best_phi = [v for v in done if all(v.get(f"max_err_{k}", np.inf) <= TOL_PHI
+                                       for k in (h["phi_key"], "phi_z"))]
+    lines += ["", f"Headline at N = {n}: " + (
+        "no complete protocol yet." if not done else
+        ("; ".join(f"{v['setting']}: Table 12.2 in {v['cpu_hours']:.2f} CPU-h, "
+                   f"within {TOL_PHI:g} in φ_J and φ_z" for v in best_phi) or
+         "no complete protocol within the φ tolerance") +
+        ("" if h["best"] else f"; none is certified within {TOL_C:g} in C_J (the estimate's "
+                              f"own C_J error is up to {h['estimate_errors'][TABLE_C]:.2f})")
+        + ".")]
+    return lines
+
+
+def _front_rows(h: dict[str, Any]) -> list[str]:
+    out = []
+    for v in h["rates"]:
+        cells = []
+        for key in (h["phi_key"], TABLE_C, "phi_z"):
+            d, sg = v.get(f"max_err_{key}", np.inf), v.get(f"sigma_{key}", np.nan)
+            cells.append("–" if not np.isfinite(d) else _fmt(d, sg, 2 if key == TABLE_C
+                                                             else 4))
+        name = f"ladder, rate {v['rate']:g}" if v["setting"] == "ladder" else v["setting"]
+        out.append(f"| {name} | {v['runs']} | {v['cpu_hours']:.2f} | " + " | ".join(cells)
+                   + f" | {'yes' if v['within'] else 'no'} |")
+    return out
+
+
 def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: str,
              imax: "Any" = None) -> str:
     """The BENCHMARKS.md section of the rate ladder."""
@@ -984,21 +1095,14 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
               "many of the 12 it has).", "",
               "| protocol | runs | Table 12.2 CPU-h | worst Δφ_J | worst ΔC_J | worst Δφ_z | "
               f"within {TOL_PHI:g} / {TOL_C:g} |", "|---|---|---|---|---|---|---|"]
-    for v in h["rates"]:
-        cells = []
-        for key in (h["phi_key"], TABLE_C, "phi_z"):
-            d, sg = v.get(f"max_err_{key}", np.inf), v.get(f"sigma_{key}", np.nan)
-            cells.append("–" if not np.isfinite(d) else _fmt(d, sg, 2 if key == TABLE_C
-                                                             else 4))
-        name = f"ladder, rate {v['rate']:g}" if v["setting"] == "ladder" else v["setting"]
-        lines.append(f"| {name} | {v['runs']} | {v['cpu_hours']:.2f} | " + " | ".join(cells)
-                     + f" | {'yes' if v['within'] else 'no'} |")
+    lines += _front_rows(h)
     b = h["best"]
     lines += ["", "Headline: " + ("no complete protocol is within the tolerances of every "
                                   "estimate yet." if b is None else
                                   f"the cheapest protocol within the tolerances is "
                                   f"{b['setting']} at rate {b['rate']:g}: Table 12.2 at "
                                   f"N = 1000 in {b['cpu_hours']:.2f} CPU-h.")]
+    lines += finite_size_lines(rows, means)
     if imax is not None and len(imax):
         lines += ["", "Unloading rate: the same p_z packings (loaded at 1e-4, seed 1) decompressed "
                   "with the inertial number bounded at different I_max:", "",

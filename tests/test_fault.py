@@ -33,10 +33,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from fault_log import record
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from fault_log import record
 from lmpflow import config, runner, store
 from lmpflow.cli import main
 
