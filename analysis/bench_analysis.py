@@ -7,7 +7,7 @@ Writes a Markdown section (appended to BENCHMARKS.md by ``make bench``):
    wall time of ``analyse_run`` (network series, transitions, event contacts) and of
    ``write_report`` (all figures and tables).
 2. The same contacts written as a LAMMPS custom dump (positions of a random packing), read
-   back with MDAnalysis and analysed by ``lmpflow.dumps.analyze_dump``: time per frame.
+   back with MDAnalysis and analysed by ``lmpflow.io.dumps.analyze_dump``: time per frame.
 3. The event detector on synthetic signals (tests' generator): recall and precision at the
    default threshold for three noise levels.
 
@@ -26,11 +26,11 @@ from pathlib import Path
 import numpy as np
 
 import lmpflow
-from lmpflow import config
-from lmpflow.analyse import analyse_run
-from lmpflow.observe import COLUMNS, Contacts
-from lmpflow.report import write_report
-from lmpflow.store import RunStore
+from lmpflow.figures.chapter import write_report
+from lmpflow.io.store import RunStore
+from lmpflow.model import config
+from lmpflow.post.analysis import analyse_run
+from lmpflow.simulate.observe import COLUMNS, Contacts
 
 N, SNAPS, SAMPLES = 4096, 1000, 10_000
 
@@ -88,7 +88,7 @@ def recall_precision() -> list[tuple[float, float, float]]:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
     from test_analysis import _match, synthetic  # the tests' generator and matcher
 
-    from lmpflow.transitions import detect
+    from lmpflow.post.transitions import detect
 
     out = []
     for sigma in (0.02, 0.08, 0.15, 0.25):
@@ -123,7 +123,7 @@ def main() -> None:
         t_rep.append(time.perf_counter() - t1)
     dump = tmp / "dump.lammpstrj"
     write_dump(dump, args.dump_frames)
-    from lmpflow.dumps import analyze_dump
+    from lmpflow.io.dumps import analyze_dump
 
     t_dump = []
     for _ in range(args.rounds):

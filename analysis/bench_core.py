@@ -18,7 +18,8 @@ import time
 from pathlib import Path
 
 import lmpflow
-from lmpflow import config, runner
+from lmpflow.model import config
+from lmpflow.simulate import runner
 
 OVERRIDES = ["particles.n=1000", "stages.relax.max_steps=2000", "stages.load.strain_rate=1e-3",
              "stages.load_max.until_phi=0.68", "stages.window.strain_rate=1e-4",

@@ -4,7 +4,7 @@ both from the same p_z packings: the seed-1 rungs loaded at 1e-4 (N = 1000), eve
 
 Near p -> 0 the ladder's unloading is dynamic (E_k/E_p ~ 1e-2 at p ~ 1e-4 for mu = 0): it
 opens contacts that a quasi-static unloading keeps, and C_J, which is z* extrapolated to p = 0
-on the unloading branch (:func:`lmpflow.jamming.coordination_at_jamming`), inherits that
+on the unloading branch (:func:`lmpflow.post.jamming.coordination_at_jamming`), inherits that
 bias, whatever the loading rate. phi_J is read from the same branches (it barely moves).
 
 Run: ``.venv/bin/python analysis/unload_cj.py --out runs/convergence [--append FILE]`` runs
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lmpflow import convergence as cv
+from lmpflow.bench import convergence as cv
 
 CSV = Path(__file__).resolve().parents[1] / "benchmarks" / "convergence"
 RATES = (cv.UNLOAD_MAX_INERTIAL, cv.UNLOAD_SLOW_IMAX)

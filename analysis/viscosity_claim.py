@@ -9,10 +9,10 @@ p_z packing prepared with Table 12.1) with
   study), so the background damping grows with gamma_n;
 * ``fixed``: gamma_b = 100, gamma_br = 20 held at Table 12.1's absolute values.
 
-Every counted event of every window (``lmpflow.transitions.detect``, the report's detector)
+Every counted event of every window (``lmpflow.post.transitions.detect``, the report's detector)
 gives a decay rate lambda_t (E_k/E_p = b [1 + A exp(-lambda_t t)] after the peak); the trend
 ln lambda = a + b ln gamma_n is fitted per reading over events, with a bootstrap error
-(:func:`lmpflow.transitions.decay_trend`). For scale, the damping rates of one contact of the
+(:func:`lmpflow.post.transitions.decay_trend`). For scale, the damping rates of one contact of the
 mean pair (energy, underdamped: gamma_n/m_r) and of the background on a mean sphere
 (2 gamma_b/m) are listed.
 
@@ -30,8 +30,8 @@ import numpy as np
 import pandas as pd
 
 import lmpflow
-from lmpflow.physics import reduced_mass
-from lmpflow.transitions import counted, decay_trend
+from lmpflow.model.physics import reduced_mass
+from lmpflow.post.transitions import counted, decay_trend
 
 OUT = Path(__file__).resolve().parents[1] / "benchmarks" / "viscosity"
 TABLE_12_1 = {"gamma_b": 100.0, "gamma_br": 20.0, "density": 2000.0}

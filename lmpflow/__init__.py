@@ -1,16 +1,16 @@
 """lmpflow: slow-compression studies of jammed frictional sphere packings with LAMMPS.
 
-The flow is describe (:mod:`lmpflow.config`) -> render (:mod:`lmpflow.deck`) -> run
-(:mod:`lmpflow.runner`) -> observe (:mod:`lmpflow.observe`, :mod:`lmpflow.store`) -> analyse
-(:mod:`lmpflow.summary`, :mod:`lmpflow.network`, :mod:`lmpflow.transitions`,
-:mod:`lmpflow.jamming`, :mod:`lmpflow.analyse`, :mod:`lmpflow.report`, :mod:`lmpflow.dumps`).
-Studies: :mod:`lmpflow.sweep`. Importing lmpflow does not import LAMMPS.
+The flow is describe (:mod:`lmpflow.model.config`) -> render (:mod:`lmpflow.deck.render`) -> run
+(:mod:`lmpflow.simulate.runner`) -> observe (:mod:`lmpflow.simulate.observe`, :mod:`lmpflow.io.store`) -> analyse
+(:mod:`lmpflow.post.summary`, :mod:`lmpflow.post.network`, :mod:`lmpflow.post.transitions`,
+:mod:`lmpflow.post.jamming`, :mod:`lmpflow.post.analysis`, :mod:`lmpflow.figures.chapter`, :mod:`lmpflow.io.dumps`).
+Studies: :mod:`lmpflow.studies.sweep`. Importing lmpflow does not import LAMMPS.
 """
 
 from pathlib import Path
 
-from .config import ConfigError, Scene, load
-from .version import __version__
+from lmpflow.model.config import ConfigError, Scene, load
+from lmpflow.version import __version__
 
 __all__ = ["ConfigError", "Scene", "__version__", "analyse", "load", "render", "reproduce", "run",
            "study", "summary"]
@@ -19,29 +19,29 @@ __all__ = ["ConfigError", "Scene", "__version__", "analyse", "load", "render", "
 def render(scene: "Scene", plugin: str | None = None) -> str:
     """Deck text of a scene: nothing is started, compiled or written; the plugin's path is
     ``plugin``, else its cache path."""
-    from .deck import render_deck
-    from .inputs import resolve
+    from lmpflow.deck.render import render_deck
+    from lmpflow.simulate.inputs import resolve
 
     return render_deck(scene, resolve(scene, build=False, plugin_file=plugin)).text
 
 
 def run(scene: "Scene", out: str, *, resume: bool = False, progress: bool = True):
-    """Run a scene into the folder ``out``; returns the :class:`~lmpflow.runner.RunResult`."""
-    from .runner import run as _run
+    """Run a scene into the folder ``out``; returns the :class:`~lmpflow.simulate.runner.RunResult`."""
+    from lmpflow.simulate.runner import run as _run
 
     return _run(scene, out, resume=resume, progress=progress)
 
 
 def summary(run_dir: str, **kwargs) -> dict:
-    """The summary of a finished run (see :func:`lmpflow.summary.summarize`)."""
-    from .summary import summarize_run
+    """The summary of a finished run (see :func:`lmpflow.post.summary.summarize`)."""
+    from lmpflow.post.summary import summarize_run
 
     return summarize_run(run_dir, **kwargs)
 
 
 def analyse(run_dir: str, **kwargs):
-    """:func:`lmpflow.analyse.analyse_run` of a run folder."""
-    from .analyse import analyse_run
+    """:func:`lmpflow.post.analysis.analyse_run` of a run folder."""
+    from lmpflow.post.analysis import analyse_run
 
     return analyse_run(run_dir, **kwargs)
 
@@ -49,9 +49,9 @@ def analyse(run_dir: str, **kwargs):
 def study(name: str, out: str | None = None, *, store: str | None = None,
           progress: bool = True) -> list:
     """Run (or reuse) the sweep ``name`` (a shipped name or a TOML path) and analyse its
-    finished branches; returns their :class:`~lmpflow.analyse.RunAnalysis` list."""
-    from . import sweep
-    from .analyse import analyse_run
+    finished branches; returns their :class:`~lmpflow.post.analysis.RunAnalysis` list."""
+    from lmpflow.post.analysis import analyse_run
+    from lmpflow.studies import sweep
 
     spec = sweep.load_spec(name)
     plan = sweep.expand(spec, out or f"runs/{spec.get('name', 'sweep')}", store)
@@ -62,7 +62,7 @@ def study(name: str, out: str | None = None, *, store: str | None = None,
 def reproduce(name: str, out: "str | Path" = "analysis/out") -> list:
     """Run (or reuse) the shipped study behind chapter figure or table ``name`` (fig12_1 ...
     fig12_6, table12_2) and write it into ``out``; returns the written paths."""
-    from .report import STUDY, draw, write_table
+    from lmpflow.figures.chapter import STUDY, draw, write_table
 
     if name not in STUDY:
         raise ConfigError(f"figure {name!r}: unknown; allowed: {sorted(STUDY)}")

@@ -1,5 +1,5 @@
 """``python -m lmpflow`` = the ``lmpflow`` command (used by sweeps to start isolated runs)."""
 
-from .cli import main
+from lmpflow.cli import main
 
 main()

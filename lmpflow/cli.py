@@ -17,10 +17,11 @@ from pathlib import Path
 
 import click
 
-from . import config, physics, plugin
-from .folder import RunFolder, SweepFolder, is_run, runs_under
-from .tables import FORMATS
-from .version import __version__
+from lmpflow.io.folder import RunFolder, SweepFolder, is_run, runs_under
+from lmpflow.io.tables import FORMATS
+from lmpflow.model import config, physics
+from lmpflow.simulate import plugin
+from lmpflow.version import __version__
 
 
 def _nonempty(ctx: click.Context, param: click.Parameter, value: Path | None) -> Path | None:
@@ -66,8 +67,8 @@ def main() -> None:
 
 def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool,
              redo_uncommitted: bool = False, watchdog: float | None = None) -> None:
-    from .runner import WATCHDOG_SECONDS, RunError, run
-    from .runstate import BUSY_EXIT, BusyError
+    from lmpflow.io.runstate import BUSY_EXIT, BusyError
+    from lmpflow.simulate.runner import WATCHDOG_SECONDS, RunError, run
 
     try:
         res = run(scene, out, resume=resume, progress=progress,
@@ -136,7 +137,7 @@ def _maybe_mpiexec(ranks: str, cfg: str | None, sets: tuple[str, ...],
     """Re-execute this command under ``mpiexec -n K`` when --np asks for K > 1 ranks."""
     import os
 
-    from . import session
+    from lmpflow.simulate import session
 
     if session.comm() is not None or ranks == "1":
         return
@@ -177,8 +178,8 @@ def _maybe_mpiexec(ranks: str, cfg: str | None, sets: tuple[str, ...],
 def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | None,
            plugin_file: str | None) -> None:
     """Print the LAMMPS deck of CONFIG. Nothing is started, compiled or written (but -o)."""
-    from .deck import render_deck
-    from .inputs import resolve
+    from lmpflow.deck.render import render_deck
+    from lmpflow.simulate.inputs import resolve
 
     scene = _load(cfg, sets, preset)
     with _clear_errors():
@@ -237,8 +238,8 @@ def plugin_cmd() -> None:
 @click.option("--progress/--no-progress", default=True)
 def demo(out: Path, progress: bool) -> None:
     """Run the shipped default scene, then write its summary and figure."""
-    from .plot import plot_run
-    from .summary import summarize_run
+    from lmpflow.figures.overview import plot_run
+    from lmpflow.post.summary import summarize_run
 
     if RunFolder(out).holds_run():
         shutil.rmtree(out)  # only ever a previous lmpflow demo run
@@ -256,7 +257,7 @@ def demo(out: Path, progress: bool) -> None:
 def summary(run_dir: Path, threshold: float, p_z: float | None) -> None:
     """JSON summary of a run: phi_J and C_J (error, estimator, flags), every estimator, the
     state at p_z; the per-window fit details are in RUN_DIR/summary.json."""
-    from .summary import summarize_run
+    from lmpflow.post.summary import summarize_run
 
     with _clear_errors():
         click.echo(_brief(summarize_run(run_dir, threshold=threshold, p_z=p_z)))
@@ -273,7 +274,7 @@ def _brief(summary: dict) -> str:
 @click.argument("run_dir", type=click.Path(exists=True, file_okay=False, path_type=Path))
 def plot(run_dir: Path) -> None:
     """Write overview.png of a run."""
-    from .plot import plot_run
+    from lmpflow.figures.overview import plot_run
 
     with _clear_errors():
         click.echo(plot_run(run_dir))
@@ -293,7 +294,7 @@ _format = click.option("--format", "fmt", type=click.Choice(FORMATS), default="c
 
 
 def _detector(factor: float, noise_sigmas: float, window: int):
-    from .transitions import Detector
+    from lmpflow.post.transitions import Detector
 
     try:
         return Detector(factor=factor, noise_sigmas=noise_sigmas, window=window)
@@ -304,7 +305,7 @@ def _detector(factor: float, noise_sigmas: float, window: int):
 
 def run_folders(paths: tuple[Path, ...]) -> list[Path]:
     """Run folders among ``paths``: each path itself, or the runs found below it (a sweep)."""
-    from .sweep import leaf_folders
+    from lmpflow.studies.sweep import leaf_folders
 
     found: list[Path] = []
     for p in paths:
@@ -326,8 +327,8 @@ def run_folders(paths: tuple[Path, ...]) -> list[Path]:
 def report(runs: tuple[Path, ...], out: Path, factor: float, noise_sigmas: float,
            window: int, fmt: str) -> None:
     """Figures 12.1-12.6, Table 12.2 and events.csv from RUN folders (or sweep folders)."""
-    from .analyse import analyse_run
-    from .report import write_report
+    from lmpflow.figures.chapter import write_report
+    from lmpflow.post.analysis import analyse_run
 
     det = _detector(factor, noise_sigmas, window)
     folders = run_folders(runs)
@@ -356,9 +357,9 @@ def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, 
             dt: float | None, factor: float, noise_sigmas: float, window: int,
             fmt: str) -> None:
     """Analyse a LAMMPS custom dump (id radius x y z [vx vy vz]) made outside lmpflow."""
-    from .dumps import analyze_dump, read_log
-    from .tables import write_table
-    from .transitions import detect
+    from lmpflow.io.dumps import analyze_dump, read_log
+    from lmpflow.io.tables import write_table
+    from lmpflow.post.transitions import detect
 
     det = _detector(factor, noise_sigmas, window)
     for key, value in (("kn", kn), ("density", density), ("dt", dt if dt else 1.0)):
@@ -391,9 +392,9 @@ def tables(run_dir: Path, out: Path, factor: float, noise_sigmas: float, window:
            fmt: str) -> None:
     """A run's tables for pandas: series (every sample, every branch), network (coordination
     and contacts per snapshot) and events (the window's, with contacts gained and lost)."""
-    from .analyse import analyse_run
-    from .store import read_series
-    from .tables import write_table
+    from lmpflow.io.store import read_series
+    from lmpflow.io.tables import write_table
+    from lmpflow.post.analysis import analyse_run
 
     det = _detector(factor, noise_sigmas, window)
     with _clear_errors():
@@ -416,9 +417,9 @@ def export_cmd(run_dir: Path, out: Path, snapshots: tuple[int, int] | None) -> N
     type x y z radius gained lost) that OVITO and ParaView open."""
     import numpy as np
 
-    from .analyse import analyse_run
-    from .export import export_changes
-    from .transitions import largest
+    from lmpflow.io.export import export_changes
+    from lmpflow.post.analysis import analyse_run
+    from lmpflow.post.transitions import largest
 
     with _clear_errors():
         if snapshots is None:
@@ -452,8 +453,8 @@ def sweep(spec: str, out: Path | None, store: Path | None, dry_run: bool, worker
     With --submit slurm the study goes to Slurm as two job arrays (prepares, then branches)
     and the command returns; `lmpflow status DIR` follows it, and submitting again resumes
     cancelled or killed jobs and skips finished ones."""
-    from . import slurm
-    from . import sweep as sw
+    from lmpflow.studies import slurm
+    from lmpflow.studies import sweep as sw
 
     try:
         raw = sw.load_spec(spec)
@@ -506,7 +507,7 @@ def sweep(spec: str, out: Path | None, store: Path | None, dry_run: bool, worker
 def job(folder: Path, ranks: int, watchdog: float | None) -> None:
     """Run, resume or reuse one store entry of a sweep (STORE/ID, scene in STORE/ID.json): what
     each task of a `--submit slurm` array runs. Exit code: the run's."""
-    from . import sweep as sw
+    from lmpflow.studies import sweep as sw
 
     if not RunFolder(folder).job_scene.exists():
         click.echo(f"lmpflow: job {folder}: no scene file {folder.name}.json beside it "
@@ -524,7 +525,7 @@ def job(folder: Path, ranks: int, watchdog: float | None) -> None:
 def status(sweep_dir: Path) -> None:
     """Done / running / failed / pending per job of a sweep, with progress, ETA and reasons
     (from the sweep's own records: works while it runs elsewhere)."""
-    from . import status as st
+    from lmpflow.studies import status as st
 
     with _clear_errors():
         click.echo(st.report(sweep_dir))
@@ -554,8 +555,8 @@ _append = click.option("--append", type=click.Path(path_type=Path), default=None
 @_bench_out
 @_append
 def bench_stability(out: Path, append: Path | None) -> None:
-    """Stress tests: dt/t_c, k_t/k_n, damping, strain rate (see lmpflow/stability.py)."""
-    from . import stability
+    """Stress tests: dt/t_c, k_t/k_n, damping, strain rate (see lmpflow/bench/stability.py)."""
+    from lmpflow.bench import stability
 
     res = stability.run_map(out / "stability", progress=lambda m: click.echo(m, err=True))
     for k, df in res.items():
@@ -576,10 +577,10 @@ def bench_stability(out: Path, append: Path | None) -> None:
 def bench_accuracy(out: Path, append: Path | None, csv_dir: Path, figure: Path,
                    write_presets: bool) -> None:
     """Run time against error of protocols, against the chapter-protocol estimates; the
-    presets picked from that front (see lmpflow/accuracy.py)."""
+    presets picked from that front (see lmpflow/bench/accuracy.py)."""
     import pandas as pd
 
-    from . import accuracy, speed
+    from lmpflow.bench import accuracy, speed
 
     path = csv_dir / "ladder.csv"
     if not path.exists():
@@ -590,7 +591,7 @@ def bench_accuracy(out: Path, append: Path | None, csv_dir: Path, figure: Path,
     fig = accuracy.pareto_plot(protocols, phi_key, figure)
     picks = accuracy.pick_presets(protocols)
     if write_presets:
-        from .presets import preset_dir
+        from lmpflow.model.presets import preset_dir
 
         for name, v in picks.items():
             if v is not None:
@@ -622,10 +623,11 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
                       workers: int | None, csv_dir: Path, from_csv: bool, rerun: bool,
                       mus: tuple[float, ...], seeds: tuple[int, ...]) -> None:
     """The rate ladder through jamming and the chapter-protocol estimates
-    (lmpflow/convergence.py)."""
+    (lmpflow/bench/convergence.py)."""
     import pandas as pd
 
-    from . import convergence, sweep
+    from lmpflow.bench import convergence
+    from lmpflow.studies import sweep
 
     store = out.parent / "store"
     recorded = csv_dir / "ladder.csv"
@@ -681,8 +683,8 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
 @click.option("--steps", type=int, default=4000, show_default=True)
 @click.option("--rounds", type=int, default=3, show_default=True)
 def bench_speed(out: Path, append: Path | None, sizes: str, steps: int, rounds: int) -> None:
-    """Steps/s on jammed packings: lmpflow, LAMMPS settings, LIGGGHTS (lmpflow/speed.py)."""
-    from . import speed
+    """Steps/s on jammed packings: lmpflow, LAMMPS settings, LIGGGHTS (lmpflow/bench/speed.py)."""
+    from lmpflow.bench import speed
 
     _emit(speed.benchmark(out / "speed", [int(x) for x in sizes.split(",")], steps, rounds,
                           say=lambda m: click.echo(m, err=True)), append)

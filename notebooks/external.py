@@ -1,7 +1,7 @@
 # %% [markdown]
 # # External data: a LAMMPS dump made outside lmpflow
 #
-# `lmpflow analyze DUMP` (or `lmpflow.dumps.analyze_dump`) reads a LAMMPS custom dump with
+# `lmpflow analyze DUMP` (or `lmpflow.io.dumps.analyze_dump`) reads a LAMMPS custom dump with
 # `id radius x y z [vx vy vz]`, finds the contacts from overlaps in the periodic box, and gives
 # the same observables as a run's series (p, E_k/E_p, z, z*, contacts gained and lost),
 # plus the transitions. Here the dump comes from a small lmpflow run with `output.dump_every`
@@ -17,8 +17,8 @@ import matplotlib.pyplot as plt
 import pandas as pd
 
 import lmpflow
-from lmpflow.config import rattler_rule
-from lmpflow.dumps import analyze_dump
+from lmpflow.io.dumps import analyze_dump
+from lmpflow.model.config import rattler_rule
 
 SMALL = os.environ.get("LMPFLOW_NOTEBOOK_SMALL") == "1"
 OUT = Path("runs/notebook-external" + ("-small" if SMALL else ""))

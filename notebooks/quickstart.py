@@ -13,8 +13,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 
 import lmpflow
-from lmpflow.store import read_series
-from lmpflow.summary import summarize_run
+from lmpflow.io.store import read_series
+from lmpflow.post.summary import summarize_run
 
 SMALL = os.environ.get("LMPFLOW_NOTEBOOK_SMALL") == "1"
 SCALE = ["particles.n=100", "stages.gas.strain_rate=3e-2", "stages.relax.max_steps=2000",

@@ -14,7 +14,7 @@ import pandas as pd
 from IPython.display import Image, Markdown, display
 
 import lmpflow
-from lmpflow.report import draw, write_table
+from lmpflow.figures.chapter import draw, write_table
 
 SMALL = os.environ.get("LMPFLOW_NOTEBOOK_SMALL") == "1"
 NAME = "tiny" if SMALL else "friction"

@@ -13,9 +13,9 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 
 import lmpflow
-from lmpflow.analyse import analyse_run, changed_positions
-from lmpflow.export import export_changes
-from lmpflow.transitions import counted
+from lmpflow.io.export import export_changes
+from lmpflow.post.analysis import analyse_run, changed_positions
+from lmpflow.post.transitions import counted
 
 SMALL = os.environ.get("LMPFLOW_NOTEBOOK_SMALL") == "1"
 SCALE = ["particles.n=200", "stages.gas.strain_rate=3e-2", "stages.relax.max_steps=2000",
@@ -50,7 +50,7 @@ ev = events.loc[events["peak_ratio"].idxmax()] if len(events) else None
 if ev is not None and ev["snap_a"] == ev["snap_a"]:
     snaps = int(ev["snap_a"]), int(ev["snap_b"])
 else:  # no event between two snapshots in this window: the window's first and last
-    from lmpflow.store import snapshot_count
+    from lmpflow.io.store import snapshot_count
     n = snapshot_count(OUT)
     snaps = n - 4, n - 1
 x, r, gained, lost = changed_positions(OUT, *snaps)

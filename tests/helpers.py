@@ -6,11 +6,11 @@ from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
-from lmpflow import session
-from lmpflow.config import Material, Scene
-from lmpflow.deck import model_context
-from lmpflow.inputs import resolve
-from lmpflow.templates import render
+from lmpflow.deck.render import model_context
+from lmpflow.deck.templates import render
+from lmpflow.model.config import Material, Scene
+from lmpflow.simulate import session
+from lmpflow.simulate.inputs import resolve
 
 BOX = 10.0
 

@@ -21,7 +21,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from lmpflow import plugin, session  # noqa: E402
+from lmpflow.simulate import (
+    plugin,
+    session,  # noqa: E402
+)
 
 FIELDS = ("x", "v", "f", "omega", "torque")
 KN, ETA_N, KT, XT, MU = 1000.0, 5.0, 800.0, 0.5, 0.5

@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lmpflow import jamming, network
-from lmpflow.dumps import find_contacts
-from lmpflow.transitions import Detector, counts_per_window, detect
+from lmpflow.io.dumps import find_contacts
+from lmpflow.post import jamming, network
+from lmpflow.post.transitions import Detector, counts_per_window, detect
 
 
 # -- contact networks ------------------------------------------------------------------------
@@ -200,7 +200,7 @@ def test_extrapolated_jamming_fraction_and_c_j():
 
 def test_decay_trend_recovers_a_power_law():
     """ln lambda = a + b ln x with scatter: b within its bootstrap error, sign certain."""
-    from lmpflow.transitions import decay_trend
+    from lmpflow.post.transitions import decay_trend
 
     rng = np.random.default_rng(3)
     x = np.repeat([100.0, 300.0, 1000.0, 3000.0, 10000.0], 6)

@@ -8,7 +8,8 @@ import time
 import pandas as pd
 import pytest
 
-from lmpflow import accuracy, config, presets, speed, stability
+from lmpflow.bench import accuracy, speed, stability
+from lmpflow.model import config, presets
 
 
 @pytest.fixture(scope="module")

@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lmpflow import store
-from lmpflow import sweep as sw
+from lmpflow.io import store
+from lmpflow.studies import sweep as sw
 
 pytestmark = pytest.mark.cluster
 
@@ -171,7 +171,7 @@ def test_a_cancelled_slurm_job_resumes_and_nothing_finished_is_recomputed(tmp_pa
     _wait_for_queue(slurm)
     assert sw.run_status(slow.folder) == "resume"  # killed mid-run, checkpoint on disk
     again = sw.expand(sw.load_spec(spec), tmp_path / "s")
-    from lmpflow import slurm as sl
+    from lmpflow.studies import slurm as sl
 
     todo = [f for a in sl.arrays(again) for f in a.folders]
     assert slow.folder in todo and plan.prepares[0].folder not in todo

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from lmpflow import config
+from lmpflow.model import config
 
 
 @pytest.mark.parametrize("override,key,fragment", [

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from helpers import ENGINES, atom, spheres
 
-from lmpflow import physics
-from lmpflow.observe import local_contacts
+from lmpflow.model import physics
+from lmpflow.simulate.observe import local_contacts
 
 # every law is checked through both engines: the lmpflow/hooke plugin and pair granular
 pytestmark = pytest.mark.parametrize("engine", ENGINES)

@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lmpflow import convergence as cv
-from lmpflow import sweep
+from lmpflow.bench import convergence as cv
+from lmpflow.studies import sweep
 
 
 def test_extrapolation_recovers_the_slow_limit():
@@ -210,7 +210,7 @@ def test_the_slow_unloading_and_its_row(tmp_path):
     """unload_scene floors the slow unloading's rate at the chapter's 1e-7 (the ladder's at
     1e-6); unload_rate_row recovers phi_J, C_J and z* near p -> 0 of a synthetic branch with
     p = 0.5 (phi - 0.64) and z* = 6 + 20 sqrt(p)."""
-    from lmpflow import config
+    from lmpflow.model import config
 
     rung = tmp_path / "rung"
     rung.mkdir()

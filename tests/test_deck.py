@@ -10,11 +10,11 @@ from pathlib import Path
 import jinja2
 import pytest
 
-from lmpflow import config
-from lmpflow.deck import pair_style
-from lmpflow.deck import render_deck as _render_deck
-from lmpflow.inputs import resolve
-from lmpflow.templates import _lmp_quote, render
+from lmpflow.deck.render import pair_style
+from lmpflow.deck.render import render_deck as _render_deck
+from lmpflow.deck.templates import _lmp_quote, render
+from lmpflow.model import config
+from lmpflow.simulate.inputs import resolve
 
 GOLDEN = Path(__file__).parent / "golden"
 PLUGIN = "/opt/lmpflow/lmpflow_hooke.so"
@@ -123,7 +123,7 @@ def test_quoting_paths_for_lammps(tmp_path, folder):
     """write_restart and read_restart, as the templates render them, reach exactly the file
     at a path with spaces, quotes of both kinds, comment, variable and shell characters (a
     naive quote fails the double-quote cases, no quote the others)."""
-    from lmpflow import session
+    from lmpflow.simulate import session
 
     target = tmp_path / folder / "x.restart"
     target.parent.mkdir()
@@ -153,7 +153,7 @@ def test_unquotable_paths_are_refused(bad):
 
 
 def _model(tmp_path):
-    from lmpflow.deck import model_context
+    from lmpflow.deck.render import model_context
 
     scene = config.load("default", ["integration.pair=granular"])
     return model_context(scene, resolve(scene))
@@ -161,7 +161,7 @@ def _model(tmp_path):
 
 def test_restart_path_with_spaces_and_quotes_round_trips(tmp_path):
     """write_restart/read_restart through quoted paths, as the templates render them."""
-    from lmpflow import session
+    from lmpflow.simulate import session
 
     folder = tmp_path / "dir with space" / "it's"
     folder.mkdir(parents=True)
@@ -180,7 +180,8 @@ def test_rendered_deck_runs_unchanged_under_plain_lmp(tmp_path):
     """The saved deck.lmp of a run executes under the lmp binary and reaches the same state
     (up to the last stage with a fixed rate: an adaptive stage runs at its minimum rate under
     plain lmp)."""
-    from lmpflow import runner, store
+    from lmpflow.io import store
+    from lmpflow.simulate import runner
 
     s = config.load("default", ["particles.n=60", "stages.gas.until_phi=0.2",
                                 "stages.relax.max_steps=600", "stages.load.until_p=0.9",
@@ -239,7 +240,7 @@ def test_restart_from_the_other_engine_is_refused(tmp_path, written, used):
 def test_a_resumed_run_keeps_the_engine_of_its_checkpoint(tmp_path, written, asked, expect):
     import json
 
-    from lmpflow.inputs import resumed_scene
+    from lmpflow.simulate.inputs import resumed_scene
 
     (tmp_path / "last.json").write_text(json.dumps({"phi": 0.5, "pair_style": written}))
     scene = config.load("default", [f"integration.pair={asked}"])

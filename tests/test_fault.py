@@ -37,8 +37,10 @@ from fault_log import record
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from lmpflow import config, runner, store
 from lmpflow.cli import main
+from lmpflow.io import store
+from lmpflow.model import config
+from lmpflow.simulate import runner
 
 pytestmark = pytest.mark.fault
 

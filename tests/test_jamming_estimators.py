@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lmpflow import jamming
+from lmpflow.post import jamming
 
 
 def _loading(phi_j=0.645, a=0.45, alpha=1.0, noise=0.02, n=3000, seed=1):
@@ -117,7 +117,7 @@ def test_summary_prefers_unloading_and_names_every_estimator():
     definition), with its error and name; every other estimator is reported beside it."""
     import pandas as pd
 
-    from lmpflow.summary import summarize
+    from lmpflow.post.summary import summarize
 
     phi, p = _loading(phi_j=0.640, noise=0.01)
     load = _series(phi, p, 1)
@@ -136,7 +136,7 @@ def test_summary_prefers_unloading_and_names_every_estimator():
 def test_summary_flags_a_phi_j_past_phi_z():
     """The p -> 0 fit fails (p jumps past every fit window) and the energy criterion fires
     after p_z: the phi_J printed is flagged as impossible, never silently."""
-    from lmpflow.summary import summarize
+    from lmpflow.post.summary import summarize
 
     phi = np.linspace(0.6, 0.7, 2000)
     p = np.where(phi < 0.64, 1e-8, 0.05)
@@ -171,7 +171,7 @@ def test_summary_of_an_unloading_only_run():
     """A restart -> decompress run has no loading branch: no crash, the unloading phi_J."""
     import pandas as pd
 
-    from lmpflow.summary import summarize
+    from lmpflow.post.summary import summarize
 
     uphi = np.linspace(0.70, 0.62, 2000)
     df = _series(uphi, 0.45 * np.clip(uphi - 0.646, 0, None), 1)

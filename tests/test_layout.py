@@ -16,9 +16,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lmpflow import config, folder, sweep
+import lmpflow
+from lmpflow.io import folder
+from lmpflow.model import config
+from lmpflow.studies import sweep
 
-PACKAGE = Path(folder.__file__).parent
+PACKAGE = Path(lmpflow.__file__).parent
 # "checkpoints" alone is also the HDF5 group of store.py: only "checkpoints/..." counts
 RUN_FOLDER_NAMES = [folder.SCENE, folder.DECK, folder.LOG, folder.DATA, folder.H5, folder.STATE,
                     folder.CHECKPOINTS + "/", folder.DUMP, folder.LOCK, folder.SWEEP, folder.SUMMARY,
@@ -61,10 +64,10 @@ def _path_literals(path: Path) -> list[tuple[int, str]]:
 
 
 def test_only_the_folder_module_names_run_folder_files():
-    """Every file name of a run or sweep folder lives in lmpflow/folder.py; a literal such as
+    """Every file name of a run or sweep folder lives in lmpflow/io/folder.py; a literal such as
     "state.json" anywhere else in the package fails this test."""
     offenders = {name: lits for name, p in _modules().items()
-                 if name != "lmpflow.folder" and (lits := _path_literals(p))}
+                 if name != "lmpflow.io.folder" and (lits := _path_literals(p))}
     assert offenders == {}
 
 
@@ -195,3 +198,17 @@ def test_shipped_study_identities_are_unchanged(tmp_path):
         got[name] = sorted(sw.jobs)
     assert got == want
     assert re.fullmatch(r"[0-9a-f]{16}", got["friction"][0])
+
+
+def test_the_public_functions_survive_importing_every_submodule():
+    """A subpackage or module named like a public function of lmpflow (run, study, summary,
+    analyse, render...) replaces it as an attribute once imported: every name of __all__ is
+    still what lmpflow defines after importing the whole package."""
+    import importlib
+
+    before = {name: getattr(lmpflow, name) for name in lmpflow.__all__}
+    for name in _modules():
+        if not name.endswith("__main__"):
+            importlib.import_module(name)
+    assert {name: getattr(lmpflow, name) for name in lmpflow.__all__} == before
+    assert callable(lmpflow.run) and callable(lmpflow.study) and callable(lmpflow.summary)

@@ -2,7 +2,7 @@
 
 import pytest
 
-from lmpflow import config, physics
+from lmpflow.model import config, physics
 
 
 def test_collision_numbers_of_table_12_1():

@@ -19,9 +19,9 @@ import numpy as np
 import packing_case as case
 import pytest
 
-from lmpflow import plugin, session
-from lmpflow.config import Material
-from lmpflow.observe import local_contacts
+from lmpflow.model.config import Material
+from lmpflow.simulate import plugin, session
+from lmpflow.simulate.observe import local_contacts
 
 HERE = Path(__file__).parent
 MATERIAL = Material(kn=case.KN, gamma_n=case.ETA_N, kt_over_kn=case.KT / case.KN,

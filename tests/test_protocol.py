@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from lmpflow import config, generate, runner, store
+from lmpflow.io import store
+from lmpflow.model import config, generate
+from lmpflow.simulate import runner
 
 
 def _scene(stages, n=100, **sections):

@@ -7,8 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from lmpflow import config, deck, jamming, physics, runner, store
-from lmpflow.inputs import resolve
+from lmpflow.deck import render as deck
+from lmpflow.io import store
+from lmpflow.model import config, physics
+from lmpflow.post import jamming
+from lmpflow.simulate import runner
+from lmpflow.simulate.inputs import resolve
 
 ADAPT = {"max_inertial": 1e-3, "max_rate": 1e-2}
 

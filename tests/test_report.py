@@ -9,8 +9,11 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-from lmpflow import cli, config, dumps, runner, store
-from lmpflow.analyse import analyse_run
+from lmpflow import cli
+from lmpflow.io import dumps, store
+from lmpflow.model import config
+from lmpflow.post.analysis import analyse_run
+from lmpflow.simulate import runner
 
 RATE = 2e-3
 DT = 0.0037
@@ -228,8 +231,8 @@ def test_tables_as_parquet_keep_every_value_and_dtype(small_run, tmp_path):
     included), and its network and events equal the analysis'; CSV gives the same values."""
     import pandas as pd
 
-    from lmpflow.analyse import analyse_run
-    from lmpflow.store import read_series
+    from lmpflow.io.store import read_series
+    from lmpflow.post.analysis import analyse_run
 
     for fmt in ("parquet", "csv"):
         res = CliRunner().invoke(cli.main, ["tables", str(small_run), "--out",

@@ -21,8 +21,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lmpflow import config, runner, runstate, store
-from lmpflow.config import DamagedFileError
+from lmpflow.io import runstate, store
+from lmpflow.model import config
+from lmpflow.model.config import DamagedFileError
+from lmpflow.simulate import runner
 
 BIN = Path(sys.executable).parent
 
@@ -338,7 +340,7 @@ def test_resume_on_the_command_line_names_a_damaged_state_file(tmp_path, monkeyp
 
 
 def test_a_sweep_reads_a_damaged_state_file_as_unfinished(tmp_path):
-    from lmpflow import sweep
+    from lmpflow.studies import sweep
 
     (tmp_path / "state.json").write_text('{"status": "runn')
     assert sweep.run_status(tmp_path) == "resume"

@@ -13,7 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lmpflow import config, runner, store
+from lmpflow.io import store
+from lmpflow.model import config
+from lmpflow.simulate import runner
 
 BIN = Path(sys.executable).parent
 
@@ -101,7 +103,8 @@ def test_existing_run_folder_is_refused(tmp_path):
 
 MPI_SCRIPT = """
 import sys
-from lmpflow import config, runner
+from lmpflow.model import config
+from lmpflow.simulate import runner
 s = config.from_dict({"particles": {"n": 300, "seed": 5},
     "output": {"sample_every": 500, "contacts_every": 2000},
     "stages": [{"type": "generate", "phi": 0.1},
@@ -168,7 +171,8 @@ def test_np_option_reruns_itself_under_mpiexec(tmp_path):
 
 STOP_SCRIPT = """
 import sys
-from lmpflow import config, runner
+from lmpflow.model import config
+from lmpflow.simulate import runner
 s = config.from_dict({"particles": {"n": 300, "seed": 5},
     "output": {"sample_every": 500, "checkpoint_every": 0},
     "stages": [{"type": "generate", "phi": 0.1},
@@ -212,7 +216,8 @@ def test_stop_conditions_on_two_ranks_do_not_hang(tmp_path):
 def test_a_run_that_fails_before_writing_leaves_no_folder(tmp_path, monkeypatch):
     """The writer lock creates the run folder; a run that fails before writing anything (a
     gas that cannot be placed) takes the folders it created, lock file included, with it."""
-    from lmpflow import config, generate, runner
+    from lmpflow.model import config, generate
+    from lmpflow.simulate import runner
 
     def cannot_place(*args, **kwargs):
         raise RuntimeError("could not place particle 7")
@@ -236,7 +241,7 @@ def test_the_watchdog_ends_a_run_without_progress_with_its_stacks(tmp_path):
     watchdog is a run with no progress: it ends (exit 1) with the stacks of every thread in
     watchdog.0.txt, the LAMMPS call inside run_block among them; it resumes (watchdog off)
     to the series of the uninterrupted run; a sweep names the file as the job's reason."""
-    from lmpflow import sweep
+    from lmpflow.studies import sweep
 
     cfg = tmp_path / "wd.json"
     cfg.write_text(json.dumps(STALL))
@@ -263,7 +268,8 @@ def test_the_watchdog_ends_a_run_without_progress_with_its_stacks(tmp_path):
 
 
 def test_a_bad_watchdog_is_refused_before_any_work(tmp_path):
-    from lmpflow import config, runner
+    from lmpflow.model import config
+    from lmpflow.simulate import runner
 
     for bad in (-1.0, float("nan"), float("inf")):
         with pytest.raises(config.ConfigError, match="watchdog"):

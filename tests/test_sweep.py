@@ -15,10 +15,13 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from lmpflow import cli, config, runner, store
-from lmpflow import status as sweep_status
-from lmpflow import sweep as sw
-from lmpflow.analyse import analyse_run
+from lmpflow import cli
+from lmpflow.io import store
+from lmpflow.model import config
+from lmpflow.post.analysis import analyse_run
+from lmpflow.simulate import runner
+from lmpflow.studies import status as sweep_status
+from lmpflow.studies import sweep as sw
 
 TINY = sw.load_spec("tiny")
 
@@ -273,7 +276,7 @@ def test_two_sweeps_on_one_store_at_once_share_every_job(tmp_path):
 def test_a_folder_being_written_is_refused_with_exit_3_and_nothing_touched(tmp_path):
     """While one process holds a run folder's writer lock, `lmpflow run` (fresh or
     --resume) into it ends at once with exit code 3 and the holder's pid."""
-    from lmpflow import runstate
+    from lmpflow.io import runstate
 
     out = tmp_path / "busy"
     out.mkdir()

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lmpflow import sweep
-from lmpflow.analyse import analyse_run
+from lmpflow.post.analysis import analyse_run
+from lmpflow.studies import sweep
 
 pytestmark = pytest.mark.validate
 

@@ -2,9 +2,9 @@
 
 from pathlib import Path
 
-from lmpflow import config
-from lmpflow.deck import render_deck
-from lmpflow.inputs import resolve
+from lmpflow.deck.render import render_deck
+from lmpflow.model import config
+from lmpflow.simulate.inputs import resolve
 
 HERE = Path(__file__).parent
 PLUGIN = "/opt/lmpflow/lmpflow_hooke.so"  # the plugin's path is an input: a fixed one here

@@ -1,0 +1,1 @@
+"""Benchmarks for BENCHMARKS.md: stability, speed, rate ladder, accuracy front."""

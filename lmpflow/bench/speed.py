@@ -1,0 +1,273 @@
+"""Per-step speed on a jammed packing: lmpflow's decks, LAMMPS settings and peer engines.
+
+A packing of N spheres is compressed to phi ~ 0.672 (``make_packing``), kept as an lmpflow
+checkpoint and as a ``write_data`` file (``packing.data``, the format the peer decks in
+``../shared/peers`` read). Each timing runs ``warm`` untimed steps, then ``steps`` timed ones,
+as a slow compression (true rate 1e-6, remap x) of that packing:
+
+* ``lmpflow``: the run driver on a scene that restarts from the checkpoint (sampling at the
+  default cadence), serial or under ``mpiexec -n 2``;
+* ``lmp``: the plain LAMMPS executable on the peer-style deck, with settings varied one at a
+  time (pair newton, neighbour skin, OpenMP threads, MPI ranks, the lmpflow/hooke plugin in
+  place of pair granular);
+* ``liggghts``: LIGGGHTS 3.8 on its peer deck (Debian package ``liggghts``; skipped with a
+  message when absent).
+
+Throughput is steps/s of the timed part, parsed from LAMMPS's "Loop time" line or measured
+around the driver's run.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+from lmpflow.io.folder import checkpoint, sidecar
+from lmpflow.model.config import from_dict
+from lmpflow.simulate import plugin, session
+
+RATE = 1e-6
+_LOOP = re.compile(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps")
+
+
+def make_packing(folder: Path, n: int, phi: float = 0.672, seed: int = 11) -> Path:
+    """Compress a gas of ``n`` spheres to ``phi``; returns the folder (checkpoint + data)."""
+    from lmpflow.simulate.runner import run
+
+    data = folder / "packing.data"
+    if data.exists():
+        return folder
+    raw = {"name": f"packing{n}", "particles": {"n": n, "seed": seed},
+           "output": {"sample_every": 5000, "checkpoint_every": 0},
+           "stages": [{"type": "generate", "phi": 0.3, "velocity": 0.01},
+                      {"type": "compress", "name": "fast", "strain_rate": 1e-2,
+                       "until_phi": 0.6},
+                      {"type": "compress", "name": "slow", "strain_rate": 1e-3,
+                       "until_phi": phi},
+                      {"type": "checkpoint", "name": "jammed"}]}
+    run(from_dict(raw), folder / "run", progress=False)
+    restart = folder / "run" / checkpoint("jammed")
+    lmp = session.open_lammps(None)
+    try:
+        # the restart's pair style is not restarted (lmpflow re-issues it): any will do here
+        lmp.commands_string(f"read_restart {restart}\npair_style zero 1.0\npair_coeff * *\n"
+                            f"write_data {data} nocoeff")
+    finally:
+        lmp.close()
+    return folder
+
+
+PEER_MODEL = ("pair_style granular\npair_coeff * * hooke 1e5 1000 tangential linear_history 2e4 "
+              "0.2 0.1 damping velocity")
+
+
+def plugin_model() -> str:
+    """The peer deck's model with the lmpflow/hooke plugin (same coefficients)."""
+    return (f"plugin load {plugin.path()}\npair_style lmpflow/hooke\n"
+            "pair_coeff * * 1e5 1000 2e4 0.2 0.1")
+
+
+def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0,
+              model: str = PEER_MODEL) -> str:
+    """The LAMMPS side of ``../shared/peers/lmp_granular.in``, with one setting varied."""
+    pkg = f"package omp {omp}\nsuffix omp\n" if omp else ""
+    a = 1e-6 / 3
+    return f"""{pkg}units lj
+atom_style sphere
+atom_modify map array
+boundary p p p
+comm_modify vel yes
+newton {'on' if newton else 'off'} off
+read_data packing.data
+{model}
+neighbor {skin!r} bin
+neigh_modify delay 0 every 1 check yes
+timestep 0.0037
+fix 1 all nve/sphere
+fix 2 all viscous 100
+fix 3 all deform 1 x trate {-a!r} y trate {-a!r} z trate {-a!r} remap x
+thermo_modify norm no
+thermo ${{NRUN}}
+run ${{NWARM}}
+run ${{NRUN}}
+"""
+
+
+def _loop_rate(text: str, steps: int | None = None) -> float:
+    """steps/s of the last run in LAMMPS's output (its ``Loop time`` line: the timed run,
+    after the warm-up); RuntimeError if there is none, or if it ran other than ``steps``."""
+    hits = _LOOP.findall(text)
+    if not hits:
+        raise RuntimeError(f"no 'Loop time' line in output:\n{text[-2000:]}")
+    t, _, n = hits[-1]
+    if steps is not None and int(n) != steps:
+        raise RuntimeError(f"the timed run ran {n} steps, not {steps}:\n{text[-2000:]}")
+    return int(n) / float(t)
+
+
+def time_lmp(folder: Path, deck: str, warm: int, steps: int, ranks: int = 1,
+             omp: int = 0) -> float:
+    """steps/s of the plain ``lmp`` executable on ``deck`` in ``folder``."""
+    (folder / "bench.in").write_text(deck)
+    exe = str(Path(sys.executable).parent / "lmp")
+    cmd = [exe, "-in", "bench.in", "-log", "none", "-var", "NWARM", str(warm), "-var", "NRUN",
+           str(steps)]
+    if ranks > 1:
+        cmd = session.mpiexec(ranks) + cmd
+    env = {**os.environ, "OMP_NUM_THREADS": str(max(omp, 1))}
+    out = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=env, check=True)
+    return _loop_rate(out.stdout, steps)
+
+
+def liggghts_available() -> str | None:
+    """Path of the ``liggghts`` executable, or None."""
+    return shutil.which("liggghts")
+
+
+def time_liggghts(folder: Path, deck_file: Path, warm: int, steps: int, ranks: int = 1) -> float:
+    """steps/s of LIGGGHTS on the peer deck (under mpirun.openmpi for 2 ranks)."""
+    shutil.copy(deck_file, folder / "lig.in")
+    cmd = ["liggghts", "-in", "lig.in", "-log", "none", "-var", "NWARM", str(warm), "-var",
+           "NRUN", str(steps)]
+    if ranks > 1:
+        cmd = ["mpirun.openmpi", "--allow-run-as-root", "--oversubscribe", "-np", str(ranks)] + cmd
+    out = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=True)
+    return _loop_rate(out.stdout)
+
+
+def _lmpflow_wall(folder: Path, steps: int, ranks: int) -> tuple[int, float]:
+    restart = (folder / "run" / checkpoint("jammed")).resolve()
+    phi0 = float(json.loads(sidecar(restart).read_text())["phi"])
+    target = phi0 * math.exp(RATE * 0.0037 * (steps + 0.5))
+    raw = {"name": "speed", "output": {"sample_every": 1000, "checkpoint_every": 0},
+           "stages": [{"type": "restart", "name": "start", "path": str(restart)},
+                      {"type": "compress", "name": "timed", "strain_rate": RATE,
+                       "until_phi": target}]}
+    scene_file = folder / "speed.json"
+    scene_file.write_text(json.dumps(raw))
+    out = folder / "speed-run"
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = [sys.executable, "-m", "lmpflow", "run", str(scene_file), "--out", str(out),
+           "--no-progress"]
+    if ranks > 1:
+        cmd = session.mpiexec(ranks) + cmd
+    done = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    m = re.search(r"\((\d+) steps in ([0-9.]+) s", done.stdout)
+    if m is None or abs(int(m.group(1)) - steps) > 1:
+        raise RuntimeError(f"unexpected lmpflow output: {done.stdout[-500:]}{done.stderr[-500:]}")
+    return int(m.group(1)), float(m.group(2))
+
+
+def time_lmpflow(folder: Path, warm: int, steps: int, ranks: int = 1) -> float:
+    """steps/s of lmpflow's whole driver (sampling, HDF5, Python between chunks) compressing
+    the packing at 1e-6: (T(warm + steps) - T(warm)) over ``steps``, so start-up cancels."""
+    n_short, t_short = _lmpflow_wall(folder, warm, ranks)
+    n_long, t_long = _lmpflow_wall(folder, warm + steps, ranks)
+    return (n_long - n_short) / (t_long - t_short)
+
+
+PEERS = Path(os.environ.get("LMPFLOW_PEERS",
+                            Path(__file__).resolve().parents[3] / "shared" / "peers"))
+"""The peer decks (``lig.in``); override with the environment variable LMPFLOW_PEERS."""
+
+
+LMPFLOW = "lmpflow (default run: plugin, sampling)"
+LMPFLOW_2 = "lmpflow, 2 MPI ranks"
+LIGGGHTS = "LIGGGHTS 3.8"
+LIGGGHTS_2 = "LIGGGHTS 3.8, 2 MPI ranks"
+
+
+def _variants(folder: Path, warm: int, steps: int) -> dict[str, Any]:
+    """name -> zero-argument timer returning steps/s."""
+    plug = plugin_model()
+    v: dict[str, Any] = {
+        "lmp, newton off (peer deck)": lambda: time_lmp(folder, peer_deck(), warm, steps),
+        "lmp, pair newton on": lambda: time_lmp(folder, peer_deck(newton=True), warm, steps),
+        "lmp, skin 0.1": lambda: time_lmp(folder, peer_deck(skin=0.1), warm, steps),
+        "lmp, skin 0.6": lambda: time_lmp(folder, peer_deck(skin=0.6), warm, steps),
+        "lmp, pair newton on, skin 0.1": lambda: time_lmp(
+            folder, peer_deck(newton=True, skin=0.1), warm, steps),
+        "lmp, 2 OpenMP threads": lambda: time_lmp(folder, peer_deck(omp=2), warm, steps, omp=2),
+        "lmp, 2 MPI ranks": lambda: time_lmp(folder, peer_deck(), warm, steps, ranks=2),
+        "lmp, 2 MPI ranks, pair newton on, skin 0.1": lambda: time_lmp(
+            folder, peer_deck(newton=True, skin=0.1), warm, steps, ranks=2),
+        "lmp, lmpflow/hooke plugin, pair newton on, skin 0.1 (lmpflow's settings)":
+            lambda: time_lmp(folder, peer_deck(newton=True, skin=0.1, model=plug), warm, steps),
+        "lmp, lmpflow/hooke plugin, 2 MPI ranks (lmpflow's settings)":
+            lambda: time_lmp(folder, peer_deck(newton=True, skin=0.1, model=plug), warm, steps,
+                             ranks=2),
+        LMPFLOW: lambda: time_lmpflow(folder, warm, steps),
+        LMPFLOW_2: lambda: time_lmpflow(folder, warm, steps, ranks=2),
+    }
+    lig = PEERS / "lig.in"
+    if liggghts_available() and lig.exists():
+        v[LIGGGHTS] = lambda: time_liggghts(folder, lig, warm, steps)
+        v[LIGGGHTS_2] = lambda: time_liggghts(folder, lig, warm, steps, 2)
+    return v
+
+
+def benchmark(folder: Path, sizes: list[int], steps: int = 4000, rounds: int = 3,
+              say: Any = print) -> str:
+    """Interleaved rounds of every variant for each N; Markdown with medians and ratios."""
+    import statistics
+
+    folder.mkdir(parents=True, exist_ok=True)
+    lines = ["## Speed on jammed packings", "",
+             f"Produced by `lmpflow bench speed`: {rounds} interleaved rounds, medians, "
+             f"{steps} timed steps after {steps // 4} warm-up steps, compression at 1e-6 of a "
+             "packing at phi = 0.672 with the chapter's contact model (the peer decks of "
+             "`../shared/peers`). Ratios are to the serial LAMMPS peer deck of the same N.", ""]
+    if not liggghts_available():
+        lines += ["LIGGGHTS is not installed (Debian package `liggghts`): its rows are "
+                  "skipped.", ""]
+    medians: dict[str, dict[str, float]] = {}
+    for n in sizes:
+        pack = make_packing(folder / f"n{n}", n)
+        timers = _variants(pack, steps // 4, steps)
+        got: dict[str, list[float]] = {k: [] for k in timers}
+        for r in range(rounds):
+            for name, fn in timers.items():
+                try:
+                    got[name].append(fn())
+                except (subprocess.CalledProcessError, RuntimeError) as err:
+                    say(f"N={n} {name}: failed: {str(err)[:200]}")
+                    continue
+                say(f"N={n} round {r + 1} {name}: {got[name][-1]:.0f} steps/s")
+        medians[str(n)] = {k: statistics.median(v) for k, v in got.items() if v}
+        base = statistics.median(got["lmp, newton off (peer deck)"])
+        lines += [f"N = {n}:", "", "| variant | median steps/s | atom-steps/s | all rounds | "
+                  "ratio |", "|---|---|---|---|---|"]
+        for name, vals in got.items():
+            if not vals:
+                lines.append(f"| {name} | failed | | | |")
+                continue
+            med = statistics.median(vals)
+            lines.append(f"| {name} | {med:.0f} | {med * n:.3g} | "
+                         f"{', '.join(f'{x:.0f}' for x in vals)} | {med / base:.2f} |")
+        lines.append("")
+        for mine, peer in ((LMPFLOW, LIGGGHTS), (LMPFLOW_2, LIGGGHTS_2)):
+            if got.get(mine) and got.get(peer):
+                ratio = statistics.median(got[mine]) / statistics.median(got[peer])
+                lines.append(f"- {mine} / {peer}: {ratio:.2f}")
+        lines.append("")
+    (folder / MEDIANS).write_text(json.dumps(medians, indent=1))
+    return "\n".join(lines)
+
+
+MEDIANS = "medians.json"
+"""Median steps/s per N and variant of the last ``benchmark`` (read by the accuracy bench)."""
+
+
+def measured(folder: Path, n: int, variant: str = LMPFLOW) -> float | None:
+    """The median steps/s ``benchmark`` measured for ``variant`` at ``n``, if it ran."""
+    path = folder / MEDIANS
+    if not path.exists():
+        return None
+    return json.loads(path.read_text()).get(str(n), {}).get(variant)

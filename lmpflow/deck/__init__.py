@@ -1,0 +1,1 @@
+"""Render: a scene and its resolved inputs to the LAMMPS deck (pure), from inputs/templates."""

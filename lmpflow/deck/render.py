@@ -1,0 +1,198 @@
+"""Render a scene into a LAMMPS deck: one block per stage, from the templates in ``inputs/``.
+
+The deck text is exactly what the driver executes, except that the driver splits each block's
+``run N`` into chunks (``run C start S0 stop S0+N``), which LAMMPS treats as one run (fix deform
+keeps its origin). The text alone runs unchanged under the plain ``lmp`` executable from the run
+folder. Rendering touches no files: what it needs from outside the scene (engine, plugin path,
+volumes) comes in as :class:`lmpflow.simulate.inputs.Inputs`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from lmpflow.deck.templates import render
+from lmpflow.io.folder import DATA, DUMP, RESUME, checkpoint
+from lmpflow.model.config import Checkpoint, Compress, Decompress, Generate, Relax, Restart, Scene
+from lmpflow.simulate.inputs import PAIR_STYLES, Inputs
+from lmpflow.version import __version__
+
+
+@dataclass(frozen=True)
+class Adaptive:
+    """A rate chosen between chunks (:func:`lmpflow.model.physics.adaptive_rate`)."""
+
+    max_inertial: float
+    rate_min: float
+    rate_max: float
+    sign: int
+    """-1 compresses (V = V0 exp(-rate t)), +1 decompresses."""
+    target_phi: float | None
+    """until_phi of the stage, else its max_phi / min_phi cap: the driver ends the last chunk
+    on it (the step budget, counted at the minimum rate, would overshoot the cap)."""
+
+    def deform_line(self, rate: float) -> str:
+        """The ``fix deform`` the template issues, at ``rate``."""
+        r = repr(self.sign * rate / 3.0)
+        return (f"fix             lf_deform all deform 1 x trate {r} y trate {r} z trate {r} "
+                "remap x units box")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """How a block's ``run`` is evaluated."""
+
+    steps: str
+    """An integer literal, or the name of a LAMMPS variable holding the step count."""
+    stop_variable: str | None = None
+    """Equal-style variable that is > 0.5 when the stage is done (also used by ``fix halt``)."""
+    until_ek_ep: float | None = None
+    """Python-side criterion checked on each sample."""
+    strain_rate: float = 0.0
+    """Signed volumetric rate (< 0 while decompressing), stored with each sample."""
+    line: str = ""
+    """The deck's own ``run`` line, which the driver replaces by chunks."""
+    adaptive: Adaptive | None = None
+
+
+@dataclass(frozen=True)
+class Block:
+    """One stage of the deck: commands, an optional run, commands after it."""
+
+    stage: str
+    kind: str
+    before: str
+    run: RunSpec | None = None
+    after: str = ""
+    checkpoint: str | None = None
+    """Relative path of a restart file this block writes."""
+    reads: str | None = None
+    """Path of the restart file this block reads (verified before LAMMPS reads it)."""
+
+
+@dataclass(frozen=True)
+class Deck:
+    blocks: list[Block]
+    vsolid: float
+    v0: float
+    """Volume at the protocol's origin (strain_v = ln(V0/V))."""
+    engine: str
+    """``lmpflow`` (the plugin) or ``granular``: the ``integration.pair`` it was rendered for."""
+    start_index: int = 0
+    """Index in ``scene.stages`` of the first rendered block's stage."""
+    steps_done: int = 0
+    """Steps of that stage already run before a resume."""
+
+    @property
+    def text(self) -> str:
+        parts = []
+        for b in self.blocks:
+            parts.append(b.before.rstrip("\n"))
+            if b.run is not None:
+                parts.append(b.run.line.rstrip("\n"))
+            if b.after.strip():
+                parts.append(b.after.rstrip("\n"))
+        return "\n".join(parts) + "\n"
+
+
+def model_context(scene: Scene, inputs: Inputs) -> dict:
+    """The template variables of the model block (contact law, damping, output cadence)."""
+    m, p = scene.material, scene.particles
+    return dict(
+        version=__version__, scene_name=scene.name, newton=scene.integration.newton,
+        kn=m.kn, kt=m.kt, gamma_n=m.gamma_n, x_gamma_t=m.gammat_over_gamman, mu=m.mu,
+        frictional=m.mu > 0, gamma_b=m.gamma_b, gamma_br=m.gamma_br, skin=scene.integration.skin,
+        dt=scene.integration.dt, d=p.d, vsolid=inputs.vsolid,
+        sample_every=scene.output.sample_every, data_file=DATA,
+        dump_every=scene.output.dump_every, dump_file=DUMP, pair_plugin=inputs.plugin,
+    )
+
+
+@dataclass(frozen=True)
+class ResumePoint:
+    """Where a killed run continues: stage index, steps already done in it, restart file."""
+
+    stage_index: int
+    steps_done: int
+    path: str = RESUME
+
+
+def render_deck(scene: Scene, inputs: Inputs, resume: ResumePoint | None = None) -> Deck:
+    """Scene to deck, a pure function of its arguments (the outside world is ``inputs``,
+    :func:`lmpflow.simulate.inputs.resolve`); with ``resume``, a deck that continues from a cadence
+    checkpoint."""
+    ctx = model_context(scene, inputs)
+    blocks: list[Block] = []
+    start = done0 = 0
+    if resume is not None:
+        done0 = resume.steps_done
+        start = resume.stage_index
+        blocks.append(Block("resume", "restart",
+                            render("restart.lmp.j2", name="resume", path=resume.path, **ctx),
+                            reads=resume.path))
+    for i, stage in enumerate(scene.stages[start:], start):
+        done = resume.steps_done if (resume is not None and i == start) else 0
+        blocks.append(_block(stage, ctx, done))
+    return Deck(blocks=blocks, vsolid=inputs.vsolid, v0=inputs.v0, engine=inputs.engine,
+                start_index=start, steps_done=done0)
+
+
+def pair_style(deck: Deck) -> str:
+    """The pair style the deck's model block uses: ``lmpflow/hooke`` or ``granular``."""
+    return PAIR_STYLES[deck.engine]
+
+
+def _block(stage, ctx: dict, steps_done: int) -> Block:
+    name = stage.name
+    if isinstance(stage, Generate):
+        return Block(name, "generate", render("setup.lmp.j2", **ctx))
+    if isinstance(stage, Restart):
+        path = checkpoint(stage.checkpoint) if stage.checkpoint else stage.path
+        return Block(name, "restart", render("restart.lmp.j2", name=name, path=path, **ctx),
+                     reads=path)
+    if isinstance(stage, Checkpoint):
+        path = checkpoint(name)
+        return Block(name, "checkpoint", render("checkpoint.lmp.j2", name=name, path=path),
+                     checkpoint=path)
+    if isinstance(stage, (Compress, Decompress)):
+        sign = -1 if isinstance(stage, Compress) else 1
+        template = "compress.lmp.j2" if sign < 0 else "decompress.lmp.j2"
+        caps = ({"max_phi": stage.max_phi} if sign < 0 else {"min_phi": stage.min_phi})
+        text = render(template, name=name, rate=stage.strain_rate,
+                      axis_rate=sign * stage.strain_rate / 3.0, until_phi=stage.until_phi,
+                      until_p=stage.until_p, check_every=stage.check_every,
+                      max_inertial=stage.max_inertial, max_rate=stage.max_rate, **caps)
+        before, line, after = _split_run(text)
+        stop = None if stage.until_phi is not None else f"lf_stop_{name}"
+        bound = stage.until_phi if stage.until_phi is not None else (
+            stage.max_phi if sign < 0 else stage.min_phi)
+        adaptive = None if stage.max_inertial is None else Adaptive(
+            stage.max_inertial, stage.strain_rate, float(stage.max_rate), sign, bound)
+        return Block(name, "compress" if sign < 0 else "decompress", before,
+                     RunSpec(f"lf_steps_{name}", stop, None, -sign * stage.strain_rate, line,
+                             adaptive), after)
+    if isinstance(stage, Relax):
+        crit = []
+        if stage.until_ke is not None:
+            crit.append(f"v_lf_ke_mean<={stage.until_ke!r}")
+        if stage.until_p is not None:
+            crit.append(f"v_lf_p<={stage.until_p!r}")
+        remaining = max(stage.max_steps - steps_done, 0)
+        text = render("relax.lmp.j2", name=name, max_steps=remaining, lammps_criteria=crit,
+                      until_ek_ep=stage.until_ek_ep, check_every=stage.check_every,
+                      sample_every=ctx["sample_every"])
+        before, line, after = _split_run(text)
+        return Block(name, "relax", before,
+                     RunSpec(str(remaining), f"lf_stop_{name}" if crit else None,
+                             stage.until_ek_ep, 0.0, line), after)
+    raise TypeError(f"unknown stage {stage!r}")
+
+
+def _split_run(text: str) -> tuple[str, str, str]:
+    """Split rendered text into (before, its single ``run`` line, after)."""
+    lines = text.splitlines(keepends=True)
+    idx = [i for i, ln in enumerate(lines) if ln.startswith("run ")]
+    if len(idx) != 1:
+        raise ValueError("a stage template must contain exactly one run line")
+    i = idx[0]
+    return "".join(lines[:i]), lines[i], "".join(lines[i + 1:])

@@ -1,0 +1,216 @@
+"""The run folder and the sweep folder: every file name lmpflow writes, in one place.
+
+A run folder holds::
+
+    scene.json            the validated scene (reloads as a Scene)
+    deck.lmp              the rendered deck (deck.resume-<step>.lmp for each resume)
+    log.lammps            LAMMPS' log (log.resume-<step>.lammps)
+    initial.data          the gas the first stage generated
+    observables.h5        series, contact snapshots, provenance (lmpflow.io.store)
+    state.json            the resume checkpoint's commit record (lmpflow.io.runstate)
+    checkpoints/          NAME.restart + NAME.json per checkpoint stage; last.<gen>.* resume
+    dump.lammpstrj        optional positions dump
+    summary.json          the estimators' fit details (``lmpflow summary``)
+    ladder_row[-I<x>].json  a rate-ladder rung's estimators, cached (lmpflow.bench.convergence)
+    watchdog.<rank>.txt   stacks of a stalled run
+    .writer.lock          held by the one process writing the folder
+
+and a sweep folder ``sweep.json`` (its jobs) beside links to the run folders of its store.
+Writes of JSON records are atomic (:func:`write_json`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+SCENE = "scene.json"
+DECK = "deck.lmp"
+LOG = "log.lammps"
+DATA = "initial.data"
+H5 = "observables.h5"
+STATE = "state.json"
+CHECKPOINTS = "checkpoints"
+DUMP = "dump.lammpstrj"
+LOCK = ".writer.lock"
+"""Held (``flock``, exclusive) by the one process that writes a run folder."""
+LAST = "last"
+"""Base name of the resume checkpoints (a reserved stage name, so no stage collides)."""
+SWEEP = "sweep.json"
+SUMMARY = "summary.json"
+"""The per-window fit details of ``lmpflow summary``."""
+
+
+def checkpoint(name: str) -> str:
+    """``checkpoints/NAME.restart``, relative to the run folder (as decks name it)."""
+    return f"{CHECKPOINTS}/{name}.restart"
+
+
+RESUME = checkpoint(LAST)
+"""The newest resume checkpoint under a fixed name (a link to its generation)."""
+
+
+def sidecar(restart: str | Path) -> Path:
+    """The JSON sidecar lmpflow writes beside every restart file (``X.restart`` ->
+    ``X.json``: phi, volumes, engine, sha256)."""
+    return Path(restart).with_suffix(".json")
+
+
+def generation_path(gen: int) -> str:
+    """``checkpoints/last.<gen>.restart``: the resume checkpoint of generation ``gen``."""
+    return f"{CHECKPOINTS}/{LAST}.{gen}.restart"
+
+
+def fsync(path: str | Path) -> None:
+    """Flush ``path``'s data to disk."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def write_json(path: str | Path, data: Any) -> None:
+    """Write ``data`` to ``path`` atomically (temp file of this process, fsync, rename): two
+    processes writing it at once leave one whole version."""
+    path = Path(path)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w") as f:
+        f.write(json.dumps(data, indent=1, sort_keys=True))
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+@dataclass(frozen=True)
+class RunFolder:
+    """The files of one run, by role."""
+
+    path: Path
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "path", Path(self.path))
+
+    @property
+    def scene(self) -> Path:
+        return self.path / SCENE
+
+    @property
+    def h5(self) -> Path:
+        return self.path / H5
+
+    @property
+    def state(self) -> Path:
+        return self.path / STATE
+
+    @property
+    def data(self) -> Path:
+        return self.path / DATA
+
+    @property
+    def checkpoints(self) -> Path:
+        return self.path / CHECKPOINTS
+
+    @property
+    def lock(self) -> Path:
+        return self.path / LOCK
+
+    def checkpoint(self, name: str) -> Path:
+        return self.path / checkpoint(name)
+
+    def deck(self, resumed_at: int | None = None) -> Path:
+        """``deck.lmp``, or ``deck.resume-<step>.lmp`` for the deck of a resume at ``step``."""
+        return self.path / (DECK if resumed_at is None else f"deck.resume-{resumed_at}.lmp")
+
+    def log(self, resumed_at: int | None = None) -> Path:
+        return self.path / (LOG if resumed_at is None else f"log.resume-{resumed_at}.lammps")
+
+    @property
+    def summary(self) -> Path:
+        return self.path / SUMMARY
+
+    def ladder_row(self, unload_imax: float | None = None) -> Path:
+        """The cached estimator row of a ladder rung (of its unloading at I_v <= x)."""
+        name = "ladder_row.json" if unload_imax is None else f"ladder_row-I{unload_imax:g}.json"
+        return self.path / name
+
+    def watchdog(self, rank: int) -> Path:
+        return self.path / f"watchdog.{rank}.txt"
+
+    def stalled(self) -> list[Path]:
+        """The watchdog files a stalled run left (non-empty), sorted."""
+        return sorted(f for f in self.path.glob("watchdog.*.txt") if f.stat().st_size)
+
+    def holds_run(self) -> bool:
+        """A run was started here (its series or its commit record exists)."""
+        return self.state.exists() or self.h5.exists()
+
+    def uncommitted(self) -> bool:
+        """A writer was killed here before its first commit (``state.json``): its series
+        exists, no checkpoint does, so nothing in it can be resumed."""
+        return self.h5.exists() and not self.state.exists()
+
+    def discard_uncommitted(self) -> None:
+        """Remove the files of a run killed before its first commit."""
+        import shutil
+
+        for f in (self.h5, self.deck(), self.scene, self.data, self.log()):
+            f.unlink(missing_ok=True)
+        shutil.rmtree(self.checkpoints, ignore_errors=True)
+
+    @property
+    def job_scene(self) -> Path:
+        """A sweep store entry's scene file, beside its folder (``STORE/ID.json``)."""
+        return self.path.parent / f"{self.path.name}.json"
+
+    def read_scene(self) -> dict[str, Any]:
+        """The stored scene as a dict (:func:`lmpflow.model.config.from_dict` makes it a Scene)."""
+        return json.loads(self.scene.read_text())
+
+    def read_state(self) -> dict[str, Any] | None:
+        """``state.json`` as written, None if absent; a damaged one reads as
+        ``{"status": "damaged"}`` (its resume then fails naming the file)."""
+        if not self.state.exists():
+            return None
+        try:
+            state = json.loads(self.state.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            return {"status": "damaged"}
+        return state if isinstance(state, dict) else {"status": "damaged"}
+
+
+@dataclass(frozen=True)
+class SweepFolder:
+    """A sweep's folder: its record ``sweep.json``."""
+
+    path: Path
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "path", Path(self.path))
+
+    @property
+    def record(self) -> Path:
+        return self.path / SWEEP
+
+    def is_sweep(self) -> bool:
+        return self.record.exists()
+
+    def read(self) -> dict[str, Any]:
+        return json.loads(self.record.read_text())
+
+    def write(self, data: dict[str, Any]) -> None:
+        """Atomically (two sweeps into one folder: one whole record wins)."""
+        write_json(self.record, data)
+
+
+def is_run(path: str | Path) -> bool:
+    """``path`` is a run folder (holds ``observables.h5``)."""
+    return RunFolder(Path(path)).h5.exists()
+
+
+def runs_under(path: str | Path) -> list[Path]:
+    """Every run folder at or below ``path``, sorted."""
+    return sorted(h.parent for h in Path(path).rglob(H5))

@@ -1,0 +1,252 @@
+"""One HDF5 file per run (``observables.h5``): series, per-contact snapshots, provenance.
+
+Layout::
+
+    /                attrs: config (JSON), deck (text), lmpflow_version, lammps_version,
+                     lammps_packages (JSON), mpi_ranks, seed, stage_names (JSON), created
+    /series/<col>    1-D datasets, one per column of :data:`lmpflow.simulate.observe.COLUMNS`
+    /contacts/<k>    group per snapshot k (zero-padded): datasets id1, id2, delta_n, fn, ft,
+                     sliding, x (N x 3 positions ordered by id); attrs step, time, phi, p,
+                     stage, branch, box (3 edge lengths)
+    /particles/radius  radii ordered by id (written with the first snapshot)
+    /checkpoints     attrs: checkpoint name -> JSON of its metadata
+
+The file is opened, appended to and closed at each flush, so a killed run leaves a readable
+file holding everything up to the last flush. Datasets carry Fletcher-32 checksums: bytes
+overwritten inside the file are an error on reading (:class:`DamagedFileError`), not data.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+import pandas as pd
+
+from lmpflow.io.folder import RunFolder
+from lmpflow.model.config import DamagedFileError
+from lmpflow.simulate.observe import COLUMNS, Contacts
+
+_INT_COLUMNS = {"step", "n_contacts", "n_rattlers", "stage", "branch"}
+
+
+class RunStore:
+    """Buffered writer of one run's HDF5 file."""
+
+    def __init__(self, path: str | Path, flush_every: int = 20) -> None:
+        self.path = Path(path)
+        self.flush_every = flush_every
+        self._rows: list[dict[str, float]] = []
+        self._snaps: list[tuple[dict[str, Any], Contacts, Any]] = []
+
+    def create(self, attrs: dict[str, Any]) -> None:
+        """Start a new file with provenance attributes and empty series."""
+        with h5py.File(self.path, "w") as f:
+            for k, v in attrs.items():
+                f.attrs[k] = v if isinstance(v, (str, int, float)) else json.dumps(v)
+            f.attrs["created"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+            g = f.create_group("series")
+            for c in COLUMNS:
+                g.create_dataset(c, shape=(0,), maxshape=(None,), chunks=(4096,),
+                                 dtype="i8" if c in _INT_COLUMNS else "f8", fletcher32=True)
+            f.create_group("contacts")
+            f.create_group("checkpoints")
+
+    def append(self, row: dict[str, float]) -> None:
+        self._rows.append(row)
+        if len(self._rows) >= self.flush_every:
+            self.flush()
+
+    def add_snapshot(self, info: dict[str, Any], contacts: Contacts,
+                     atoms: tuple[np.ndarray, np.ndarray] | None = None,
+                     box: np.ndarray | None = None) -> None:
+        """Queue one per-contact snapshot, with positions and radii ordered by id."""
+        info = dict(info) if box is None else {**info, "box": np.asarray(box, dtype=float)}
+        self._snaps.append((info, contacts, atoms))
+
+    def add_checkpoint(self, name: str, meta: dict[str, Any]) -> None:
+        self.flush()
+        with h5py.File(self.path, "a") as f:
+            f["checkpoints"].attrs[name] = json.dumps(meta)
+
+    def set_attr(self, name: str, value: str) -> None:
+        self.flush()
+        with h5py.File(self.path, "a") as f:
+            f.attrs[name] = value
+
+    def flush(self) -> None:
+        if not self._rows and not self._snaps:
+            return
+        with h5py.File(self.path, "a") as f:
+            if self._rows:
+                g = f["series"]
+                for c in COLUMNS:
+                    ds = g[c]
+                    n = ds.shape[0]
+                    ds.resize((n + len(self._rows),))
+                    ds[n:] = [r[c] for r in self._rows]
+            for info, c, atoms in self._snaps:
+                g = f["contacts"].create_group(f"{len(f['contacts']):06d}")
+                for k, v in info.items():
+                    g.attrs[k] = v
+                arrays = [("id1", c.id1), ("id2", c.id2), ("delta_n", c.delta), ("fn", c.fn),
+                          ("ft", c.ft), ("sliding", c.sliding)]
+                if atoms is not None:
+                    arrays.append(("x", atoms[0]))
+                    if "particles" not in f:
+                        f.create_dataset("particles/radius", data=atoms[1], fletcher32=True)
+                for name, arr in arrays:
+                    g.create_dataset(name, data=arr, compression="gzip", compression_opts=1,
+                                     fletcher32=True)
+        self._rows.clear()
+        self._snaps.clear()
+
+    def counts(self) -> tuple[int, int]:
+        """(series rows, snapshots) in the file, after a flush: what a checkpoint records."""
+        self.flush()
+        with _open(self.path, "r") as f:
+            return int(f["series"]["step"].shape[0]), len(f["contacts"])
+
+    def verify(self) -> None:
+        """Read every dataset once (their Fletcher-32 checksums are checked on reading):
+        a resume does not continue a file whose recorded data is damaged.
+
+        Raises
+        ------
+        DamagedFileError
+            Naming the file and the first unreadable dataset.
+        """
+        self.flush()
+        with _open(self.path, "r") as f:
+            names: list[str] = []
+            f.visititems(lambda name, obj: names.append(name)
+                         if isinstance(obj, h5py.Dataset) else None)
+            for name in names:
+                try:
+                    f[name][()]
+                except (OSError, ValueError, KeyError) as err:
+                    why = " ".join(str(err).split())
+                    raise DamagedFileError(f"{self.path}: dataset /{name} is corrupted "
+                                           f"({why})") from None
+
+    def truncate_to(self, rows: int, snapshots: int) -> None:
+        """Keep the first ``rows`` series rows and ``snapshots`` snapshots (used on resume:
+        the counts the resume checkpoint recorded, so nothing after it stays and nothing
+        before it goes, also inside a branch, where ``step`` is not monotonic).
+
+        Raises
+        ------
+        DamagedFileError
+            When the file holds fewer rows or snapshots than the checkpoint recorded.
+        """
+        self.flush()
+        with _open(self.path, "a") as f:
+            have, snaps = int(f["series"]["step"].shape[0]), sorted(f["contacts"])
+            if have < rows or len(snaps) < snapshots:
+                raise DamagedFileError(
+                    f"{self.path}: holds {have} series rows and {len(snaps)} snapshots, fewer "
+                    f"than the {rows} and {snapshots} recorded at the resume checkpoint: data "
+                    "was lost (truncated or replaced file)")
+            for c in f["series"]:
+                f["series"][c].resize((rows,))
+            for k in snaps[snapshots:]:
+                del f["contacts"][k]
+
+    def truncate_through(self, branch: int, step: int) -> None:
+        """Keep the rows and snapshots up to (``branch``, ``step``): resume of a run whose
+        state file records no row counts. (branch, step) increases along the series even
+        where ``step`` alone falls back (a branch restarts from an earlier checkpoint)."""
+        self.flush()
+        with _open(self.path, "r") as f:
+            b, s = f["series"]["branch"][:], f["series"]["step"][:]
+            snaps = [(int(f["contacts"][k].attrs.get("branch", 0)),
+                      int(f["contacts"][k].attrs["step"])) for k in sorted(f["contacts"])]
+        before = (b < branch) | ((b == branch) & (s <= step))
+        rows = int(np.argmin(before)) if not before.all() else len(before)
+        self.truncate_to(rows, sum(key <= (branch, step) for key in snaps))
+
+
+@contextlib.contextmanager
+def _open(path: str | Path, mode: str) -> Iterator[h5py.File]:
+    """``h5py.File`` whose failures (truncated, overwritten or missing file, missing groups)
+    become a :class:`DamagedFileError` naming the file."""
+    if Path(path).is_dir():
+        raise DamagedFileError(f"{path}: a folder, not an HDF5 file")
+    try:
+        with h5py.File(path, mode) as f:
+            yield f
+    except DamagedFileError:
+        raise
+    except FileNotFoundError:
+        raise DamagedFileError(f"{path}: missing") from None
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError) as err:
+        why = " ".join(str(err).split())  # HDF5 messages span lines
+        raise DamagedFileError(f"{path}: unreadable or corrupted HDF5 file ({why})") from None
+
+
+def _h5(path: str | Path) -> Path:
+    """A run folder's ``observables.h5``, or the file itself."""
+    path = Path(path)
+    return RunFolder(path).h5 if path.is_dir() else path
+
+
+def read_series(path: str | Path) -> pd.DataFrame:
+    """The time series of a run as a DataFrame (columns as in :data:`COLUMNS`; a column that
+    a file from an earlier version lacks is NaN)."""
+    with _open(_h5(path), "r") as f:
+        df = pd.DataFrame({c: f["series"][c][:] for c in f["series"]})
+    for c in COLUMNS:
+        if c not in df:
+            df[c] = np.nan
+    return df[list(COLUMNS)]
+
+
+def read_attrs(path: str | Path) -> dict[str, Any]:
+    """Root attributes (provenance) of a run's HDF5 file."""
+    with _open(_h5(path), "r") as f:
+        return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+
+
+def iter_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
+                   ) -> Iterator[dict[str, Any]]:
+    """Per-contact snapshots one at a time: a dict of arrays (all, or ``fields``) plus attrs."""
+    with _open(_h5(path), "r") as f:
+        for k in sorted(f["contacts"]):
+            g = f["contacts"][k]
+            snap = {n: g[n][:] for n in (fields if fields is not None else g) if n in g}
+            snap.update({a: g.attrs[a] for a in g.attrs})
+            yield snap
+
+
+def read_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
+                   ) -> list[dict[str, Any]]:
+    """All per-contact snapshots in a list (see :func:`iter_snapshots`)."""
+    return list(iter_snapshots(path, fields))
+
+
+def snapshot_count(path: str | Path) -> int:
+    with _open(_h5(path), "r") as f:
+        return len(f["contacts"])
+
+
+def read_snapshot(path: str | Path, index: int, fields: tuple[str, ...] | None = None
+                  ) -> dict[str, Any]:
+    """Snapshot number ``index`` (0-based, in step order): its arrays (all, or ``fields``)
+    and attrs."""
+    with _open(_h5(path), "r") as f:
+        g = f["contacts"][sorted(f["contacts"])[index]]
+        snap = {n: g[n][:] for n in (fields if fields is not None else g) if n in g}
+        snap.update({a: g.attrs[a] for a in g.attrs})
+        return snap
+
+
+def read_radii(path: str | Path) -> np.ndarray | None:
+    """Radii ordered by id, if the run stored positions with its snapshots."""
+    with _open(_h5(path), "r") as f:
+        return f["particles/radius"][:] if "particles" in f else None

@@ -1,0 +1,1 @@
+"""Describe: the validated scene (config), presets, the physics it implies, particles."""

@@ -1,0 +1,1 @@
+"""Analyse: jamming estimators, contact networks, transitions, summaries, one run's analysis."""

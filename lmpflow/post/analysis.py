@@ -1,0 +1,201 @@
+"""Analyse a finished run: loading branch, pressure window, transitions, contact changes.
+
+A run that starts from another run's checkpoint (a sweep branch) takes its loading branch,
+jamming point and p_z state from that run (:func:`prepared_from`).
+
+The *window* is what the chapter studies between p_z and p_z + 0.004: the compression stages
+after the run's last ``restart`` stage (the branch from the p_z checkpoint); a run without a
+restart uses its loading branch restricted to that pressure range.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from lmpflow.io.folder import is_run
+from lmpflow.io.store import read_attrs, read_radii, read_series, read_snapshot, snapshot_count
+from lmpflow.model.config import rattler_rule
+from lmpflow.post import network
+from lmpflow.post.summary import default_p_z, loading_branch, summarize, unloading_branch
+from lmpflow.post.transitions import Detector, Transitions, detect
+
+WINDOW_WIDTH = 0.004
+"""The chapter's pressure window: p_z to p_z + 0.004."""
+
+
+@dataclass
+class RunAnalysis:
+    """Everything the report draws for one run."""
+
+    run_dir: Path
+    config: dict[str, Any]
+    params: dict[str, float]
+    """mu, strain_rate (window), kt_over_kn, gamma_n, gammat_over_gamman, n."""
+    loading: pd.DataFrame
+    window: pd.DataFrame
+    transitions: Transitions
+    network: pd.DataFrame
+    summary: dict[str, Any]
+    events: pd.DataFrame = field(default_factory=pd.DataFrame)
+    """transitions.events plus ``gained``/``lost`` contacts between the snapshots bracketing
+    each event (``snap_a``/``snap_b`` their indices)."""
+
+    @property
+    def label(self) -> str:
+        return self.run_dir.name
+
+
+def _stages(cfg: dict[str, Any]) -> list[dict[str, Any]]:
+    return list(cfg["stages"])
+
+
+def window_stage_indices(cfg: dict[str, Any]) -> list[int]:
+    """Compression stages after the last restart stage (empty without a restart)."""
+    st = _stages(cfg)
+    last = max((i for i, s in enumerate(st) if s["type"] == "restart"), default=None)
+    if last is None:
+        return []
+    return [i for i, s in enumerate(st) if i > last and s["type"] == "compress"]
+
+
+def window_rows(df: pd.DataFrame, cfg: dict[str, Any], p_z: float) -> pd.DataFrame:
+    """Series rows of the window (see module doc)."""
+    idx = window_stage_indices(cfg)
+    if idx:
+        rows = df[df["stage"].isin(idx) & (df["branch"] == df["branch"].max())]
+    else:
+        load = loading_branch(df, [s["type"] for s in _stages(cfg)])
+        rows = load[(load["p"] >= p_z) & (load["p"] <= p_z + WINDOW_WIDTH)]
+    return rows.reset_index(drop=True)
+
+
+def run_params(cfg: dict[str, Any]) -> dict[str, float]:
+    """The parameters the report groups and colours by (window rate: its first stage)."""
+    m, st = cfg["material"], _stages(cfg)
+    idx = window_stage_indices(cfg)
+    rate = st[idx[0]]["strain_rate"] if idx else next(
+        (s["strain_rate"] for s in reversed(st) if s["type"] == "compress"), float("nan"))
+    return {"mu": float(m["mu"]), "strain_rate": float(rate),
+            "kt_over_kn": float(m["kt_over_kn"]), "gamma_n": float(m["gamma_n"]),
+            "gammat_over_gamman": float(m["gammat_over_gamman"]),
+            "n": int(cfg["particles"]["n"])}
+
+
+def min_contacts(cfg: dict[str, Any]) -> int:
+    """Rattler rule of a stored config (as :attr:`Scene.rattler_min_contacts`)."""
+    return rattler_rule(cfg["material"]["mu"], cfg.get("output", {}).get("rattler_min_contacts"))
+
+
+def bracket(net: pd.DataFrame, step_a: int, step_b: int, branch: int) -> tuple[int, int] | None:
+    """Indices of the last snapshot at or before ``step_a`` and the first at or after
+    ``step_b`` on ``branch``; None when either is missing."""
+    on = net[net["branch"] == branch]
+    before, after = on[on["step"] <= step_a], on[on["step"] >= step_b]
+    if before.empty or after.empty:
+        return None
+    return int(before.index[-1]), int(after.index[0])
+
+
+def event_contacts(run_dir: Path, net: pd.DataFrame, events: pd.DataFrame,
+                   branch: int) -> pd.DataFrame:
+    """Events with the contacts gained and lost between their bracketing snapshots."""
+    ev = events.copy()
+    for col in ("snap_a", "snap_b", "gained", "lost"):
+        ev[col] = np.nan
+    for k, row in ev.iterrows():
+        br = bracket(net, int(row["step_onset"]), int(row["step_settled"]), branch)
+        if br is None:
+            continue
+        g, lo = network.snapshot_changes(*(read_snapshot(run_dir, i, ("id1", "id2"))
+                                           for i in br))
+        ev.loc[k, ["snap_a", "snap_b", "gained", "lost"]] = [br[0], br[1], len(g), len(lo)]
+    return ev
+
+
+def analyse_run(run_dir: str | Path, detector: Detector = Detector(), *,
+                threshold: float = 1e-5, p_z: float | None = None) -> RunAnalysis:
+    """Load and analyse one lmpflow run folder."""
+    run_dir = Path(run_dir)
+    attrs = read_attrs(run_dir)
+    cfg = json.loads(attrs["config"])
+    df = read_series(run_dir)
+    prep = prepared_from(cfg)
+    load_df, load_attrs = (df, attrs) if prep is None else (read_series(prep), read_attrs(prep))
+    load_types = [s["type"] for s in _stages(json.loads(load_attrs["config"]))]
+    p_z = default_p_z(load_attrs) if p_z is None else p_z
+    own_unload = unloading_branch(df, [s["type"] for s in _stages(cfg)])
+    summ = summarize(load_df, load_types, threshold=threshold, p_z=p_z,
+                     mu=float(cfg["material"]["mu"]),
+                     rule=cfg.get("output", {}).get("rattler_min_contacts"),
+                     unload=own_unload)
+    win = window_rows(df, cfg, p_z)
+    tr = detect(win["ek_ep"].to_numpy(), win["time"].to_numpy(), win["p"].to_numpy(),
+                detector, step=win["step"].to_numpy())
+    n_atoms = int(cfg["particles"]["n"])
+    net = (network.run_network(run_dir, n_atoms, min_contacts(cfg))
+           if snapshot_count(run_dir) else pd.DataFrame(columns=["step", "p", "branch"]))
+    branch = int(win["branch"].iloc[0]) if len(win) else 0
+    ev = event_contacts(run_dir, net, tr.events, branch) if len(net) else tr.events
+    summ["events_window"] = tr.n_events
+    summ["window_sigma_log10"] = tr.sigma
+    return RunAnalysis(run_dir, cfg, run_params(cfg), loading_branch(load_df, load_types), win,
+                       tr, net, summ, ev)
+
+
+def prepared_from(cfg: dict[str, Any]) -> Path | None:
+    """The run folder that wrote the restart file this run starts from, if it is an lmpflow
+    run (``<run>/checkpoints/<name>.restart``): its loading branch is this run's."""
+    first = _stages(cfg)[0]
+    if first["type"] != "restart" or not first.get("path"):
+        return None
+    folder = Path(first["path"]).parent.parent
+    return folder if is_run(folder) else None
+
+
+TABLE_ESTIMATORS = ("phi_J_energy", "phi_J_p0", "phi_J_unload", "phi_J_unload_cross",
+                    "C_J_p0", "C_J_p0_unload", "C_J_at_phi",
+                    "C_J_p0_rule2", "C_J_p0_rule4", "C_J_p0_rule4_once")
+
+
+def table(analyses: list[RunAnalysis]) -> pd.DataFrame:
+    """Table 12.2: one row per run (sorted by mu), with each number's uncertainty and the
+    estimator it comes from, and every other estimator beside it."""
+    rows = []
+    for a in analyses:
+        s = a.summary
+        row = {"mu": a.params["mu"]}
+        for k in ("phi_J", "phi_J_err", "phi_J_estimator", "C_J", "C_J_err", "C_J_estimator",
+                  "phi_z", "phi_z_err", "ek_ep_z", "ek_ep_z_err"):
+            row[k] = s.get(k)
+        row.update(events_window=s["events_window"], flags="; ".join(
+            f for f in (s.get("phi_J_flag"), s.get("C_J_flag")) if f))
+        for name in TABLE_ESTIMATORS:
+            e = s.get("estimators", {}).get(name, {})
+            row[name], row[f"{name}_err"] = e.get("value"), e.get("err")
+            row[f"{name}_flag"] = e.get("flag", "not run")
+        row.update({"lambda": s.get("lambda"), "gamma_p": s.get("gamma_p"), "n": a.params["n"],
+                    "strain_rate": a.params["strain_rate"], "run": a.label})
+        rows.append(row)
+    return pd.DataFrame(rows).sort_values(["mu", "run"]).reset_index(drop=True)
+
+
+def changed_positions(run_dir: str | Path, snap_a: int, snap_b: int
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """(x, radius, gained-count, lost-count) per particle between two snapshots; x from B.
+
+    None when the run stored no positions (runs made before lmpflow 0.2).
+    """
+    a, b = read_snapshot(run_dir, snap_a, ("id1", "id2")), read_snapshot(run_dir, snap_b)
+    if "x" not in b:
+        return None
+    r = read_radii(run_dir)
+    g, lo = network.snapshot_changes(a, b)
+    gc, lc = network.changed_particles(g, lo, len(b["x"]))
+    return b["x"], (r if r is not None else np.ones(len(b["x"]))), gc, lc
+

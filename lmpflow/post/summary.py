@@ -1,0 +1,189 @@
+"""Summarise a run: jamming point, state at p_z, by the chapter's definitions.
+
+Every estimator of :mod:`lmpflow.post.jamming` is reported under ``estimators`` with its value,
+uncertainty, method and flag:
+
+* ``phi_J_energy``: the chapter's energy criterion (first phi on loading where E_k/E_p <
+  ``threshold``, 1e-5), flagged *rate-contaminated* where the measured elastic baseline of
+  E_k/E_p is within 10x of the threshold;
+* ``phi_J_p0``: p -> 0 extrapolation of the loading branch;
+* ``phi_J_unload``, ``phi_J_unload_cross``: on an unloading branch (``decompress`` stages),
+  the p -> 0 extrapolation and the phi where p falls below 1e-6 (the chapter: "the volume
+  fraction at which the pressure becomes zero during unloading");
+* ``C_J_p0`` (and ``C_J_p0_rule2``, ``C_J_p0_rule4``, ``C_J_p0_rule4_once``): z* extrapolated
+  to p -> 0 on loading, under the scene's rattler rule and the others; ``C_J_p0_unload`` the
+  same on the unloading branch; ``C_J_at_phi``: z* of the loading branch at the loading
+  branch's own phi_J (``phi_J_p0``, else ``phi_J_energy``).
+
+``phi_J`` (``phi_J_err``, ``phi_J_estimator``) is the first usable of ``phi_J_unload``,
+``phi_J_p0``, ``phi_J_energy``; ``C_J`` is the first usable of ``C_J_p0_unload`` (when phi_J
+comes from unloading), ``C_J_p0``, ``C_J_at_phi``, all under the scene's rattler rule.
+``phi_J_flag`` / ``C_J_flag`` say why a value is not to be trusted: a failed or flagged
+estimator, a phi_J at or past phi_z, a C_J outside the isostatic bounds.
+``lambda``, ``gamma_p`` (with ``_err``): fit of eq. (12.7) on the loading branch above phi_J
+(:func:`lmpflow.post.jamming.fit_pressure_law`). ``phi_z``, ``ek_ep_z``: where p first reaches
+``p_z`` on the loading branch (interpolated; ``phi_z_err`` half the sample spacing,
+``ek_ep_z_err`` the 16-84 % half-range of E_k/E_p over 0.9 p_z <= p <= p_z).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from lmpflow.io.folder import RunFolder
+from lmpflow.io.store import read_attrs, read_series
+from lmpflow.model.config import rattler_rule
+from lmpflow.post import jamming
+
+RULE_COLUMNS = {"rule2": "z_star_2",  # iterated removal of particles with < 2 contacts
+                "rule4": "z_star_4",  # the same with < 4
+                "rule4_once": "z_star_4_once"}  # one removal pass, < 4 contacts (M4/N4)
+
+
+def loading_branch(df: pd.DataFrame, stage_types: list[str]) -> pd.DataFrame:
+    """Rows of branch 0 sampled during compression stages."""
+    compress = [i for i, t in enumerate(stage_types) if t == "compress"]
+    return df[(df["branch"] == 0) & df["stage"].isin(compress)].reset_index(drop=True)
+
+
+def unloading_branch(df: pd.DataFrame, stage_types: list[str]) -> pd.DataFrame:
+    """Rows sampled during decompression stages (any branch)."""
+    idx = [i for i, t in enumerate(stage_types) if t == "decompress"]
+    return df[df["stage"].isin(idx)].reset_index(drop=True)
+
+
+def _crossing(y: np.ndarray, level: float, below: bool) -> int | None:
+    hit = np.flatnonzero(y < level) if below else np.flatnonzero(y >= level)
+    return int(hit[0]) if len(hit) else None
+
+
+def _choose(ests: dict[str, jamming.Estimate], order: tuple[str, ...]) -> jamming.Estimate | None:
+    """The first estimator in ``order`` with a value and no flag, else the first with a value."""
+    have = [ests[k] for k in order if k in ests and ests[k].value is not None and
+            np.isfinite(ests[k].value)]
+    return next((e for e in have if not e.flag), have[0] if have else None)
+
+
+def _reported(key: str, est: jamming.Estimate | None, extra: str) -> dict[str, Any]:
+    """``key``, ``key_err``, ``key_estimator``, ``key_flag`` of the chosen estimate."""
+    flags = [f"no estimator of {key} succeeded"] if est is None else [
+        f for f in (f"{est.name}: {est.flag}" if est.flag else "", extra) if f]
+    return {key: None if est is None else est.value, f"{key}_err": None if est is None else
+            est.err, f"{key}_estimator": None if est is None else est.name,
+            f"{key}_flag": "; ".join(flags)}
+
+
+def estimators(load: pd.DataFrame, unload: pd.DataFrame | None, *,
+               threshold: float) -> dict[str, jamming.Estimate]:
+    """Every jamming estimator of a loading (and optional unloading) branch."""
+    phi, p = load["phi"].to_numpy(), load["p"].to_numpy()
+    out = {"phi_J_energy": jamming.energy_criterion(phi, p, load["ek_ep"].to_numpy(), threshold),
+           "phi_J_p0": jamming.phi_j_from_pressure(phi, p)}
+    if unload is not None and len(unload):
+        uphi, up = unload["phi"].to_numpy(), unload["p"].to_numpy()
+        out["phi_J_unload"] = jamming.phi_j_from_pressure(uphi, up, name="phi_J_unload")
+        out["phi_J_unload_cross"] = jamming.unloading_crossing(uphi, up)
+        out.update(_coordination(unload, "C_J_p0_unload"))
+    out.update(_coordination(load, "C_J_p0"))
+    return out
+
+
+def _coordination(branch: pd.DataFrame, name: str) -> dict[str, jamming.Estimate]:
+    """C_J of one branch (z* -> p = 0) under the scene's rattler rule (``name``) and under
+    each other rule whose z* the series has (``name_rule2``, ...)."""
+    p = branch["p"].to_numpy()
+    out = {name: jamming.coordination_at_jamming(p, branch["z_star"].to_numpy(), name=name)}
+    for key, col in RULE_COLUMNS.items():
+        if col in branch and np.isfinite(branch[col]).any():
+            out[f"{name}_{key}"] = jamming.coordination_at_jamming(
+                p, branch[col].to_numpy(), name=f"{name}_{key}")
+    return out
+
+
+def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e-5,
+              p_z: float = 0.022, mu: float = 0.1, rule: int | None = None,
+              unload: pd.DataFrame | None = None) -> dict[str, Any]:
+    """Jamming and p_z numbers of one run (see module doc); missing values are ``None``.
+
+    ``unload`` defaults to the run's own decompression stages.
+    """
+    rule = rattler_rule(mu, rule)
+    load = loading_branch(df, stage_types)
+    if unload is None:
+        unload = unloading_branch(df, stage_types)
+    out: dict[str, Any] = {"threshold": threshold, "p_z": p_z, "n_samples": len(load),
+                           "rattler_rule": f"iterated removal of particles with < {rule} "
+                                           "contacts"}
+    phi, p, r = load["phi"].to_numpy(), load["p"].to_numpy(), load["ek_ep"].to_numpy()
+    kz = _crossing(p, p_z, below=False)
+    if kz is None:
+        out.update(phi_z=None, phi_z_err=None, ek_ep_z=None, ek_ep_z_err=None, z_z=None)
+    else:
+        phi_z, ek = float(phi[kz]), float(r[kz])
+        if kz > 0 and p[kz] > p[kz - 1]:
+            f = (p_z - p[kz - 1]) / (p[kz] - p[kz - 1])
+            phi_z = float(phi[kz - 1] + f * (phi[kz] - phi[kz - 1]))
+        near = r[(p >= 0.9 * p_z) & (p <= p_z * 1.0001) & np.isfinite(r)]
+        spread = (float(np.subtract(*np.percentile(near, [84, 16])) / 2) if len(near) > 2
+                  else None)
+        out.update(phi_z=phi_z, phi_z_err=float(abs(phi[kz] - phi[max(kz - 1, 0)]) / 2),
+                   ek_ep_z=ek, ek_ep_z_err=spread, z_z=float(load["z"][kz]))
+    ests = estimators(load, unload, threshold=threshold)
+    pj = _choose(ests, ("phi_J_unload", "phi_J_p0", "phi_J_energy"))
+    on_load = _choose(ests, ("phi_J_p0", "phi_J_energy"))  # z* of loading at loading's phi_J
+    if on_load is not None:
+        ests["C_J_at_phi"] = jamming.coordination_at_phi(phi, load["z_star"].to_numpy(),
+                                                         on_load)
+    impossible = ("" if pj is None or out["phi_z"] is None or pj.value < out["phi_z"] else
+                  f"impossible: phi_J = {pj.value:.4f} at or past phi_z = {out['phi_z']:.4f}")
+    out.update(_reported("phi_J", pj, impossible))
+    cj = _choose(ests, ("C_J_p0_unload", "C_J_p0", "C_J_at_phi") if pj is not None and
+                 pj.name == "phi_J_unload" else ("C_J_p0", "C_J_at_phi"))
+    out.update(_reported("C_J", cj, "" if cj is None else jamming.implausible_c(cj, mu)))
+    if pj is not None and len(phi):
+        k = int(np.searchsorted(np.maximum.accumulate(phi), pj.value))
+        k = min(k, len(phi) - 1)
+        out.update(z_J=float(load["z"][k]), z_star_J=float(load["z_star"][k]))
+        law = jamming.fit_pressure_law(phi, load["z_star"].to_numpy(), p, pj.value)
+        if law is not None:
+            out.update({"lambda": law.lam, "lambda_err": law.lam_err, "gamma_p": law.gamma_p,
+                        "gamma_p_err": law.gamma_p_err, "law_r2": law.r2})
+    else:
+        out.update(z_J=None, z_star_J=None)
+    p0 = ests["phi_J_p0"]
+    out["phi_J_extrap"], out["phi_J_extrap_err"] = p0.value, p0.err
+    out["estimators"] = {k: e.as_dict() for k, e in ests.items()}
+    return out
+
+
+def stage_types(attrs: dict[str, Any]) -> list[str]:
+    return [s["type"] for s in json.loads(attrs["config"])["stages"]]
+
+
+def default_p_z(attrs: dict[str, Any]) -> float:
+    """until_p of the compression right before the first checkpoint, else 0.022."""
+    stages = json.loads(attrs["config"])["stages"]
+    for i, s in enumerate(stages):
+        if s["type"] == "checkpoint" and i > 0 and stages[i - 1].get("until_p"):
+            return float(stages[i - 1]["until_p"])
+    return 0.022
+
+
+def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | None = None,
+                  write: bool = True) -> dict[str, Any]:
+    """:func:`summarize` on a run folder; writes ``summary.json`` there when ``write``."""
+    run_dir = Path(run_dir)
+    attrs = read_attrs(run_dir)
+    cfg = json.loads(attrs["config"])
+    res = summarize(read_series(run_dir), stage_types(attrs), threshold=threshold,
+                    p_z=default_p_z(attrs) if p_z is None else p_z,
+                    mu=float(cfg["material"]["mu"]),
+                    rule=cfg.get("output", {}).get("rattler_min_contacts"))
+    if write:
+        RunFolder(run_dir).summary.write_text(json.dumps(res, indent=1))
+    return res

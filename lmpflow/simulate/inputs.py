@@ -1,0 +1,144 @@
+"""What a deck needs from outside its scene: the engine, the plugin's path, the volumes.
+
+This is the only I/O before rendering (:func:`lmpflow.deck.render.render_deck` is a pure function of
+a :class:`~lmpflow.model.config.Scene` and an :class:`Inputs`): it reads restart sidecars (which
+engine wrote a restart, its solid volume and protocol origin), and finds or builds the
+``lmpflow/hooke`` plugin.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from lmpflow.model import generate
+from lmpflow.model.config import (
+    ConfigError,
+    DamagedFileError,
+    Generate,
+    Restart,
+    Scene,
+    restart_metadata,
+)
+from lmpflow.simulate import plugin
+
+ENGINES = {"lmpflow/hooke": "lmpflow", "granular": "granular"}
+"""pair style -> ``integration.pair`` value."""
+PAIR_STYLES = {v: k for k, v in ENGINES.items()}
+"""``integration.pair`` value -> pair style."""
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """The resolved outside world of one deck.
+
+    Attributes
+    ----------
+    engine : ``"lmpflow"`` (the plugin) or ``"granular"`` (LAMMPS pair granular).
+    plugin : path of the plugin the deck loads (``plugin load PATH``); None for granular.
+    vsolid : solid volume sum(4/3 pi r^3) of the packing.
+    v0 : volume at the protocol's origin (strain_v = ln(V0/V)).
+    """
+
+    engine: str
+    plugin: str | None
+    vsolid: float
+    v0: float
+
+    def __post_init__(self) -> None:
+        if self.engine not in PAIR_STYLES:
+            raise ValueError(f"engine = {self.engine!r}: allowed {sorted(PAIR_STYLES)}")
+        if (self.plugin is None) != (self.engine == "granular"):
+            raise ValueError(f"engine {self.engine!r} with plugin = {self.plugin!r}: the plugin "
+                             "engine needs its path, pair granular none")
+
+    @property
+    def pair_style(self) -> str:
+        return PAIR_STYLES[self.engine]
+
+
+def written_by(path: str | Path) -> str:
+    """``lmpflow`` or ``granular``: the engine that wrote a restart file, from its sidecar
+    (sidecars from before the plugin carry no name: pair granular)."""
+    return ENGINES[restart_metadata(str(path)).get("pair_style", "granular")]
+
+
+def engine(scene: Scene) -> str:
+    """The ``integration.pair`` a scene runs with: ``auto`` continues a restart file with the
+    engine that wrote it (each engine keeps the tangential springs its own way) and otherwise
+    means the plugin where it builds."""
+    first = scene.stages[0]
+    if scene.integration.pair == "auto" and isinstance(first, Restart) and first.path:
+        return written_by(first.path)
+    return scene.integration.pair
+
+
+def refuse_crossover(where: str, path: str | Path, used: str) -> str:
+    """The engine that wrote ``path``; ConfigError if it is not ``used`` (springs lost)."""
+    written = written_by(path)
+    if written != used:
+        raise ConfigError(f"{where} = {str(path)!r}: written with integration.pair = "
+                          f"{written!r}, this scene uses {used!r}, and the tangential springs "
+                          f"would be lost; allowed: integration.pair = {written!r} or 'auto'")
+    return written
+
+
+def volumes(scene: Scene) -> tuple[float, float]:
+    """(vsolid, v0): from the particles for a generated packing, else the restart's sidecar."""
+    first = scene.stages[0]
+    if isinstance(first, Generate):
+        vsolid = generate.solid_volume(generate.radii(scene.particles))
+        return vsolid, vsolid / first.phi
+    meta = restart_metadata(first.path or "")
+    try:
+        return float(meta["vsolid"]), float(meta["v0"])
+    except (KeyError, TypeError, ValueError):
+        raise DamagedFileError(f"{first.path}: its metadata (.json beside it) lacks the "
+                               "numbers vsolid and v0") from None
+
+
+def plugin_path(choice: str, build: bool = True) -> str | None:
+    """The plugin a deck loads for ``integration.pair = choice`` (None: pair granular).
+
+    With ``build`` the plugin is compiled if needed (:func:`lmpflow.simulate.plugin.resolve`: 'auto'
+    falls back to granular where it cannot be built); without, its cache path is named but
+    nothing is compiled or written ('auto' means the plugin wherever a compiler exists)."""
+    if choice == "granular":
+        return None
+    if build:
+        return plugin.resolve(choice)
+    try:
+        return str(plugin.expected_path())
+    except plugin.PluginError:
+        if choice == "lmpflow":
+            raise
+        return None
+
+
+def resolve(scene: Scene, *, build: bool = True, plugin_file: str | None = None) -> Inputs:
+    """The :class:`Inputs` of ``scene``: engine (``auto`` resolved), plugin path
+    (``plugin_file`` if given, else found or built, see :func:`plugin_path`), volumes;
+    ConfigError if a restart stage was written by the other engine."""
+    choice = engine(scene)
+    if plugin_file is not None:
+        path = None if choice == "granular" else plugin_file
+    else:
+        path = plugin_path(choice, build)
+    used = "granular" if path is None else "lmpflow"
+    for stage in scene.stages:
+        if isinstance(stage, Restart) and stage.path:
+            refuse_crossover(f"stages.{stage.name}.path", stage.path, used)
+    return Inputs(used, path, *volumes(scene))
+
+
+def resumed_scene(scene: Scene, restart: str | Path) -> Scene:
+    """The scene a killed run continues with from ``restart``: ``auto`` becomes the engine
+    that wrote it (a run that fell back to pair granular stays on it); a different explicit
+    engine is refused."""
+    if scene.integration.pair == "auto":
+        pair = written_by(restart)
+    else:
+        pair = refuse_crossover("integration.pair: resume checkpoint", restart,
+                                scene.integration.pair)
+    return scene.model_copy(update={"integration": scene.integration.model_copy(
+        update={"pair": pair})})

@@ -1,0 +1,1 @@
+"""Studies: sweeps (content-addressed stages, local or Dask or Slurm), their status."""

@@ -1,0 +1,538 @@
+"""Parameter studies: expand a sweep file into runs that share content-addressed stages.
+
+A sweep file (TOML)::
+
+    name = "friction"
+    base = "default"                 # a shipped config name, or a path (relative to the file)
+    set = ["particles.n=500"]        # overrides of the base, for every run
+    mode = "product"                 # or "zip": axes as parallel lists
+    reuse_prepared = []              # material/particle keys that may change after the
+                                     # prepared packing (the p_z checkpoint) without
+                                     # re-preparing it
+    [axes]
+    "material.mu" = [0.0001, 0.1, 1.0]
+    [execution]
+    workers = 2                      # local pool: default cores // ranks
+    ranks = 1                        # MPI ranks per run (mpiexec -n ranks)
+    scheduler = "local"              # or "dask": address = "tcp://..." or [execution.jobqueue]
+    watchdog = 3600                  # s a run may go without progress (lmpflow run --watchdog)
+
+Each run's scene is cut at its last ``restart`` stage. The *prepare* stage group (everything
+before it: gas, compression to p_z, checkpoint, further loading) has identity
+``sha256(version, material, particles, integration, output, stages)``; the *branch* (the
+restart and what follows) has ``sha256(prepare id, its material/integration/output, its
+stages)``. Both live in ``STORE/<id>`` (default ``STORE`` = ``store/`` beside ``DIR``, shared
+by the studies run there; ``DIR/runs/<id>`` are links to the study's branches): an identity
+whose folder
+holds a finished run is not recomputed; an unfinished one is resumed from its last
+checkpoint. A change of a key listed in ``reuse_prepared`` is applied to the branch only, so
+the branch starts from the packing prepared with the base value (the chapter does this for
+gamma_n and gamma_t, and re-prepares for mu and k_t); a stage key such as
+``stages.window.strain_rate`` only ever changes the branch.
+
+Every run is a separate process (``lmpflow run``), so a LAMMPS crash or a kill fails that run
+only: it is recorded with its reason in ``DIR/sweep.json`` and the others go on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import itertools
+import json
+import logging
+import math
+import os
+import subprocess
+import sys
+import threading
+import time
+import tomllib
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from lmpflow.io import runstate
+from lmpflow.io.folder import RunFolder, SweepFolder, checkpoint, write_json
+from lmpflow.model.config import ConfigError, apply_overrides, from_dict, read_raw, typed
+from lmpflow.simulate import session
+from lmpflow.version import __version__
+
+log = logging.getLogger("lmpflow.studies.sweep")
+
+ATOM_STEPS_PER_SECOND = 5.0e6
+"""Serial throughput used for cost estimates (measured: 10.4k steps/s at N = 500)."""
+
+
+@dataclass
+class Job:
+    """One process to run: a prepare stage group or a branch."""
+
+    id: str
+    kind: str  # "prepare" | "branch"
+    folder: Path
+    scene: dict[str, Any]
+    params: dict[str, Any]
+    parent: str | None = None
+    est_steps: float = 0.0
+    status: str = "pending"  # pending, cached, resume, running, done, failed, skipped
+    reason: str = ""
+    wall: float = 0.0
+    children: list[str] = field(default_factory=list)
+
+    @property
+    def est_seconds(self) -> float:
+        return self.est_steps * self.scene["particles"]["n"] / ATOM_STEPS_PER_SECOND
+
+
+@dataclass
+class Sweep:
+    name: str
+    out: Path
+    jobs: dict[str, Job]
+    execution: dict[str, Any]
+    leaves: list[str]
+
+    @property
+    def prepares(self) -> list[Job]:
+        return [j for j in self.jobs.values() if j.kind == "prepare"]
+
+
+def _digest(obj: Any) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _key_in(key: str, keys: list[str]) -> bool:
+    return any(key == k or key.startswith(k + ".") for k in keys)
+
+
+def _combinations(axes: dict[str, list[Any]], mode: str) -> list[dict[str, Any]]:
+    keys = list(axes)
+    if not keys:
+        return [{}]
+    if mode == "zip":
+        lengths = {k: len(v) for k, v in axes.items()}
+        if len(set(lengths.values())) != 1:
+            raise ConfigError(f"sweep mode = 'zip': axes have different lengths {lengths}")
+        return [dict(zip(keys, vals)) for vals in zip(*axes.values())]
+    if mode != "product":
+        raise ConfigError(f"sweep mode = {mode!r}: allowed 'product', 'zip'")
+    return [dict(zip(keys, vals)) for vals in itertools.product(*axes.values())]
+
+
+def estimate_steps(scene: dict[str, Any], phi0: float | None = None) -> float:
+    """Rough step count of a scene (for --dry-run and the ETA).
+
+    Compression to phi is exact; to p it assumes phi(p) = phi_0 + p/0.45 with phi_0 = 0.64
+    (the demo's loading curve); relaxations count their step cap; an adaptive rate counts as
+    half its ``max_rate``.
+    """
+    return _estimate(scene, phi0)[0]
+
+
+def _estimate(scene: dict[str, Any], phi0: float | None = None
+              ) -> tuple[float, dict[str, float | None]]:
+    """(steps, estimated phi at each checkpoint) of :func:`estimate_steps`."""
+    dt = scene.get("integration", {}).get("dt", 0.0037)
+    phi = phi0
+    total = 0.0
+    saved: dict[str, float | None] = {}
+    for s in scene["stages"]:
+        rate = s.get("max_rate", 0) / 2 if s.get("max_inertial") else s.get("strain_rate")
+        if s["type"] == "generate":
+            phi = s.get("phi", 0.1)
+        elif s["type"] == "compress":
+            target = s.get("until_phi") or min(0.64 + s["until_p"] / 0.45, s.get("max_phi", 0.95))
+            start = phi if phi else target
+            if target > start:
+                total += math.log(target / start) / (rate * dt)
+            phi = max(start, target)
+        elif s["type"] == "decompress":  # to until_phi, else to phi_J ~ phi - 0.05
+            start = phi if phi else 0.7
+            target = s.get("until_phi") or max(start - 0.05, s.get("min_phi", 0.3))
+            if start > target:
+                total += math.log(start / target) / (rate * dt)
+            phi = min(start, target)
+        elif s["type"] == "relax":
+            total += s.get("max_steps", 100_000)
+        elif s["type"] == "checkpoint":
+            saved[s["name"]] = phi
+        elif s["type"] == "restart" and s.get("checkpoint") in saved:
+            phi = saved[s["checkpoint"]]
+    return total, saved
+
+
+def load_spec(path: str | Path) -> dict[str, Any]:
+    """Read a sweep TOML (a path, or a shipped name from ``inputs/sweeps``)."""
+    path = Path(path)
+    if not path.exists():
+        from lmpflow.deck.templates import inputs_dir
+
+        shipped = inputs_dir() / "sweeps" / f"{path.name}.toml"
+        if not shipped.exists():
+            names = sorted(p.stem for p in (inputs_dir() / "sweeps").glob("*.toml"))
+            raise ConfigError(f"sweep {str(path)!r}: no such file; shipped sweeps: {names}")
+        path = shipped
+    try:
+        spec = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    spec["_dir"] = str(path.parent)
+    return spec
+
+
+def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = None) -> Sweep:
+    """All jobs of a sweep, validated before any work starts (ConfigError on bad input).
+
+    Prepares and branches live in ``store`` (default: ``store/`` beside ``out``), so that
+    studies run into sibling folders share them; ``out/runs`` links to the branches.
+    """
+    allowed = {"name", "base", "set", "mode", "axes", "execution", "reuse_prepared", "_dir",
+               "description"}
+    unknown = set(spec) - allowed
+    if unknown:
+        raise ConfigError(f"sweep keys {sorted(unknown)}: unknown; allowed: {sorted(allowed)}")
+    out = Path(out).resolve()
+    store = Path(store).resolve() if store else out.parent / "store"
+    base_ref = spec.get("base", "default")
+    beside = Path(spec.get("_dir", ".")) / base_ref  # a path relative to the sweep file
+    base = read_raw(beside if beside.exists() else base_ref)
+    common = typed(spec.get("set", []))
+    axes = {k: (v if isinstance(v, list) else [v]) for k, v in spec.get("axes", {}).items()}
+    reuse = list(spec.get("reuse_prepared", []))
+    for k in reuse:
+        if k.startswith("stages."):
+            raise ConfigError(f"reuse_prepared = {k!r}: stage keys always branch; list "
+                              "material or particle keys only")
+    execution = dict(spec.get("execution", {}))
+    ranks = int(execution.get("ranks", 1))
+    if ranks < 1:
+        raise ConfigError(f"execution.ranks = {ranks!r}: must be >= 1")
+    execution.setdefault("workers", max(1, (os.cpu_count() or 1) // ranks))
+    if int(execution["workers"]) < 1:
+        raise ConfigError(f"execution.workers = {execution['workers']!r}: must be >= 1")
+    if execution.get("watchdog") is not None:
+        runstate.check_watchdog(execution["watchdog"], "execution.watchdog")
+    scheduler = execution.setdefault("scheduler", "local")
+    if scheduler not in ("local", "dask"):
+        raise ConfigError(f"execution.scheduler = {scheduler!r}: allowed 'local', 'dask'")
+    jobs: dict[str, Job] = {}
+    leaves: list[str] = []
+    for combo in _combinations(axes, spec.get("mode", "product")):
+        overrides = {**common, **combo}
+        prep_overrides = {**common, **{k: v for k, v in combo.items() if not _key_in(k, reuse)}}
+        leaf_raw = apply_overrides(base, overrides)
+        prep_raw = apply_overrides(base, prep_overrides)
+        from_dict(leaf_raw)  # the whole scene must be valid, before any work
+        from_dict(prep_raw)
+        stages = leaf_raw["stages"]
+        cut = max((i for i, s in enumerate(stages) if s["type"] == "restart"), default=None)
+        if cut is None:
+            raise ConfigError(f"sweep base {base_ref!r}: needs a restart stage (the branch "
+                              "point); found stages "
+                              f"{[s.get('name', s['type']) for s in stages]}")
+        restart = stages[cut]
+        prep_scene = {k: v for k, v in prep_raw.items() if k != "stages"}
+        prep_scene["stages"] = prep_raw["stages"][:cut]
+        prep_scene["name"] = f"{spec.get('name', 'sweep')}-prepare"
+        pid = _digest({"v": __version__, **{k: v for k, v in prep_scene.items() if k != "name"}})
+        if pid not in jobs:
+            prep_names = {st.get("name") for st in prep_scene["stages"]}
+            jobs[pid] = Job(pid, "prepare", store / pid, prep_scene,
+                            {k: v for k, v in combo.items() if not _key_in(k, reuse) and (
+                                not k.startswith("stages.") or k.split(".")[1] in prep_names)})
+            jobs[pid].est_steps = estimate_steps(prep_scene)
+        prep_dir = store / pid
+        branch_stages = [{"type": "restart", "name": restart["name"],
+                          "path": str(prep_dir / checkpoint(restart["checkpoint"]))
+                          if restart.get("checkpoint") else restart["path"]}]
+        branch_stages += stages[cut + 1:]
+        leaf_scene = {k: v for k, v in leaf_raw.items() if k != "stages"}
+        leaf_scene["stages"] = branch_stages
+        bid = _digest({"parent": pid, **{k: v for k, v in leaf_scene.items()
+                                         if k not in ("name", "stages")},
+                       "stages": stages[cut + 1:], "checkpoint": restart.get("checkpoint")})
+        leaf_scene["name"] = f"{spec.get('name', 'sweep')}-{bid[:8]}"
+        if bid not in jobs:
+            phi_start = _estimate(prep_scene)[1].get(restart.get("checkpoint"))
+            jobs[bid] = Job(bid, "branch", store / bid, leaf_scene, combo, parent=pid,
+                            est_steps=estimate_steps(leaf_scene, phi_start))
+            jobs[pid].children.append(bid)
+            leaves.append(bid)
+    sw = Sweep(spec.get("name", "sweep"), out, jobs, execution, leaves)
+    refresh_status(sw)
+    return sw
+
+
+def _state(folder: Path) -> dict[str, Any] | None:
+    """The run's state file; a damaged one reads as an unfinished run (its resume then
+    fails with a message naming the file, recorded as the job's reason)."""
+    return RunFolder(folder).read_state()
+
+
+def run_status(folder: Path, state: dict[str, Any] | None = None) -> str:
+    """'done', 'resume' (interrupted or failed run with a state file), or 'pending'."""
+    state = _state(folder) if state is None else state
+    if state is None:
+        return "pending"
+    return "done" if state.get("status") == "finished" else "resume"
+
+
+def refresh_status(sw: Sweep) -> None:
+    """Set each job's status (and, when finished, its wall time) from its folder."""
+    for j in sw.jobs.values():
+        state = _state(j.folder)
+        s = run_status(j.folder, state)
+        j.status = "cached" if s == "done" else s
+        if state is not None and s == "done":  # the wall time it took when it ran
+            j.wall = float(state.get("wall_seconds", 0.0))
+
+
+def tree(sw: Sweep) -> str:
+    """The stage tree with cache state and estimated cost (``--dry-run``)."""
+    lines = [f"sweep {sw.name!r} -> {sw.out}"]
+    todo = 0.0
+    for p in sw.prepares:
+        lines.append(f"prepare {p.id}  {_params(p.params)}  [{p.status}]  "
+                     f"~{p.est_steps:.3g} steps, ~{_dur(p.est_seconds)}")
+        todo += p.est_seconds if p.status != "cached" else 0.0
+        for cid in p.children:
+            c = sw.jobs[cid]
+            lines.append(f"  └─ branch {c.id}  {_params(c.params)}  [{c.status}]  "
+                         f"~{c.est_steps:.3g} steps, ~{_dur(c.est_seconds)}")
+            todo += c.est_seconds if c.status != "cached" else 0.0
+    n = {s: sum(j.status == s for j in sw.jobs.values()) for s in ("cached", "resume", "pending")}
+    workers = int(sw.execution["workers"])
+    lines.append(f"{len(sw.jobs)} jobs: {n['cached']} cached, {n['resume']} to resume, "
+                 f"{n['pending']} to run; estimated {_dur(todo)} of CPU, "
+                 f"~{_dur(todo / workers)} on {workers} workers")
+    return "\n".join(lines)
+
+
+def _params(p: dict[str, Any]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in p.items()) or "(base)"
+
+
+def _dur(s: float) -> str:
+    return f"{s / 3600:.1f} h" if s > 5400 else f"{s / 60:.1f} min" if s > 90 else f"{s:.0f} s"
+
+
+def command(folder: Path, ranks: int, resume: bool, watchdog: float | None = None
+            ) -> list[str]:
+    """The process that runs (or resumes) the store entry ``folder``; a fresh run starts over
+    the files of a writer killed before its first checkpoint."""
+    exe = [sys.executable, "-m", "lmpflow", "run"] + (
+        [] if watchdog is None else ["--watchdog", repr(float(watchdog))])
+    if resume:
+        args = exe + ["--resume", str(folder), "--no-progress"]
+    else:
+        args = exe + [str(RunFolder(folder).job_scene), "--out", str(folder),
+                      "--no-progress", "--redo-uncommitted"]
+    return session.mpiexec(ranks) + args if ranks > 1 else args
+
+
+def execute_command(args: list[str]) -> tuple[int, str]:
+    """Run one process; (return code, tail of its stderr)."""
+    proc = subprocess.run(args, capture_output=True, text=True)
+    return proc.returncode, "\n".join(proc.stderr.strip().splitlines()[-6:])
+
+
+MAX_WAITS = 20
+
+
+def execute_job(folder: str, ranks: int, watchdog: float | None = None) -> tuple[int, str]:
+    """Run, resume or reuse the store entry ``folder`` (what every executor calls, on the
+    machine that runs it): a finished entry is reused; one that another process is writing
+    (a second sweep on the same store) is waited for, then looked at again."""
+    path = Path(folder)
+    rc, err = 0, ""
+    for _ in range(MAX_WAITS):
+        status = run_status(path)
+        if status == "done":
+            return 0, ""
+        rc, err = execute_command(command(path, ranks, status == "resume", watchdog))
+        if rc == runstate.BUSY_EXIT:
+            runstate.wait_for_writer(path)
+        elif not (rc == 2 and run_status(path) != status):  # 2: refused, before any work,
+            return rc, err  # a folder another writer moved on since it was looked at
+    return rc, err
+
+
+def _reason(job: Job, rc: int, err: str) -> str:
+    stalled = RunFolder(job.folder).stalled()
+    if stalled:
+        return f"no progress within the watchdog's time: stacks in {stalled[0]}"
+    st = _state(job.folder)
+    if st is not None and st.get("error"):
+        return f"{st.get('failed_stage')} at step {st.get('failed_step')}: {st['error']}"
+    return f"exit code {rc}: {err}" if err else f"exit code {rc}"
+
+
+class _Executor:
+    """submit(folder, ranks) -> Future of execute_job(folder, ranks), on threads or on a Dask
+    cluster."""
+
+    def __init__(self, execution: dict[str, Any]) -> None:
+        self.kind = execution["scheduler"]
+        self.workers = int(execution["workers"])
+        self.watchdog = execution.get("watchdog")
+        self._cluster = None
+        if self.kind == "dask":
+            from dask.distributed import Client, LocalCluster
+
+            for name in ("distributed", "dask_jobqueue"):  # their INFO lines drown progress
+                logging.getLogger(name).setLevel(logging.WARNING)
+
+            jq = execution.get("jobqueue")
+            if execution.get("address"):
+                self.client = Client(execution["address"])
+            elif jq:
+                import dask_jobqueue
+
+                jq = dict(jq)
+                kind = jq.pop("kind", "slurm").lower()
+                jobs = int(jq.pop("jobs", 1))
+                cls = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster}[kind]
+                self._cluster = cls(**jq)
+                self._cluster.scale(jobs=jobs)
+                self.client = Client(self._cluster)
+            else:
+                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                             processes=True, dashboard_address=None)
+                self.client = Client(self._cluster)
+        else:
+            self.pool = ThreadPoolExecutor(self.workers)
+
+    def submit(self, folder: Path, ranks: int) -> Any:
+        if self.kind == "dask":
+            return self.client.submit(execute_job, str(folder), ranks, self.watchdog,
+                                      pure=False)
+        return self.pool.submit(execute_job, str(folder), ranks, self.watchdog)
+
+    def close(self) -> None:
+        if self.kind == "dask":
+            # every result is in: comms closing while the workers' jobs end are no news
+            logging.getLogger("distributed").setLevel(logging.CRITICAL)
+            self.client.close()
+            if self._cluster is not None:
+                self._cluster.close()
+        else:
+            self.pool.shutdown(wait=True)
+
+
+def link_branch(link: Path, folder: Path) -> None:
+    """``link`` -> ``folder`` (relative). A link left dangling by a killed sweep (its target
+    not yet created) or pointing elsewhere is replaced; a real folder there is left alone."""
+    target = os.path.relpath(folder, link.parent)
+    if link.is_symlink() and os.readlink(link) != target:
+        link.unlink()
+    if not link.is_symlink() and not link.exists():
+        with contextlib.suppress(FileExistsError):  # another sweep made it meanwhile
+            link.symlink_to(target)
+
+
+def lay_out(sw: Sweep) -> None:
+    """The study folder, its links to the branches, and each job's scene file in the store
+    (what a job's process reads: ``lmpflow run STORE/<id>.json``)."""
+    sw.out.mkdir(parents=True, exist_ok=True)
+    (sw.out / "runs").mkdir(exist_ok=True)
+    for j in sw.jobs.values():
+        j.folder.parent.mkdir(parents=True, exist_ok=True)
+        if j.kind == "branch":  # the study's own view of its branches
+            link_branch(sw.out / "runs" / j.id, j.folder)
+        if j.status != "cached":  # atomically: another sweep may be reading it
+            write_json(RunFolder(j.folder).job_scene, j.scene)
+
+
+def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
+    """Run every job not cached: prepares first, each branch as soon as its prepare is done."""
+    lay_out(sw)
+    ranks = int(sw.execution.get("ranks", 1))
+    ex = _Executor(sw.execution)
+    lock = threading.Lock()
+    done_event = threading.Event()
+    t0 = time.time()
+
+    def start(job: Job) -> None:
+        if job.status == "cached":
+            finished(job, None)
+            return
+        job.status = "running"
+        job.wall = time.time()
+        fut = ex.submit(job.folder, ranks)
+        fut.add_done_callback(lambda f, job=job: finished(job, f))
+
+    def finished(job: Job, fut: Future | None) -> None:
+        with lock:
+            if fut is not None:
+                try:
+                    rc, err = fut.result()
+                except Exception as e:
+                    rc, err = -1, repr(e)
+                job.wall = time.time() - job.wall
+                job.status = "done" if rc == 0 and run_status(job.folder) == "done" else "failed"
+                if job.status == "failed":
+                    job.reason = _reason(job, rc, err)
+            save(sw)
+            if progress:
+                log.info(_progress_line(sw, t0, job))
+        for cid in job.children:
+            child = sw.jobs[cid]
+            if job.status in ("done", "cached"):
+                start(child)
+            else:
+                child.status, child.reason = "skipped", f"prepare {job.id} failed"
+        with lock:
+            if all(j.status in ("done", "cached", "failed", "skipped")
+                   for j in sw.jobs.values()):
+                done_event.set()
+
+    try:
+        for p in sw.prepares:
+            start(p)
+        while not done_event.wait(0.5):
+            pass
+    finally:
+        ex.close()
+    save(sw)
+    return sw
+
+
+def _progress_line(sw: Sweep, t0: float, job: Job) -> str:
+    count = {s: sum(j.status == s for j in sw.jobs.values())
+             for s in ("done", "running", "failed", "cached", "pending", "resume", "skipped")}
+    done_cost = sum(j.est_seconds for j in sw.jobs.values() if j.status == "done")
+    left = sum(j.est_seconds for j in sw.jobs.values()
+               if j.status in ("running", "pending", "resume"))
+    elapsed = time.time() - t0
+    eta = left * elapsed / done_cost if done_cost > 0 else left / int(sw.execution["workers"])
+    extra = f" ({job.reason})" if job.status == "failed" else ""
+    return (f"[{sw.name}] {job.kind} {job.id[:8]} {job.status}{extra} | done {count['done']}, "
+            f"active {count['running']}, failed {count['failed']}, cached {count['cached']}, "
+            f"pending {count['pending'] + count['resume']} | ETA {_dur(eta)}")
+
+
+def save(sw: Sweep) -> None:
+    """Write ``sweep.json`` (each job's status, wall time and reason), atomically."""
+    data = {"name": sw.name, "lmpflow_version": __version__, "execution": sw.execution,
+            "leaves": sw.leaves,
+            "jobs": {j.id: {"kind": j.kind, "folder": os.path.relpath(j.folder, sw.out),
+                            "params": j.params, "parent": j.parent, "status": j.status,
+                            "reason": j.reason, "wall_seconds": round(j.wall, 2)
+                            if j.status in ("done", "failed", "cached") else None,
+                            "est_steps": j.est_steps}
+                     for j in sw.jobs.values()}}
+    SweepFolder(sw.out).write(data)  # atomic: two sweeps into one folder, one whole wins
+
+
+def leaf_folders(sweep_dir: str | Path) -> list[Path]:
+    """Finished branch runs of a sweep folder (from its sweep.json)."""
+    sweep_dir = Path(sweep_dir)
+    data = SweepFolder(sweep_dir).read()
+    out = []
+    for jid in data["leaves"]:
+        folder = sweep_dir / data["jobs"][jid]["folder"]
+        if run_status(folder) == "done":
+            out.append(folder)
+    return out
