@@ -27,10 +27,10 @@ import numpy as np
 
 import lmpflow
 from lmpflow.figures.chapter import write_report
+from lmpflow.io.schema import COLUMNS, Contacts
 from lmpflow.io.store import RunStore
 from lmpflow.model import config
 from lmpflow.post.analysis import analyse_run
-from lmpflow.simulate.observe import COLUMNS, Contacts
 
 N, SNAPS, SAMPLES = 4096, 1000, 10_000
 

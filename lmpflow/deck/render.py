@@ -4,7 +4,7 @@ The deck text is exactly what the driver executes, except that the driver splits
 ``run N`` into chunks (``run C start S0 stop S0+N``), which LAMMPS treats as one run (fix deform
 keeps its origin). The text alone runs unchanged under the plain ``lmp`` executable from the run
 folder. Rendering touches no files: what it needs from outside the scene (engine, plugin path,
-volumes) comes in as :class:`lmpflow.simulate.inputs.Inputs`.
+volumes) comes in as :class:`Inputs` (found by :func:`lmpflow.simulate.inputs.resolve`).
 """
 
 from __future__ import annotations
@@ -14,8 +14,41 @@ from dataclasses import dataclass
 from lmpflow.deck.templates import render
 from lmpflow.io.folder import DATA, DUMP, RESUME, checkpoint
 from lmpflow.model.config import Checkpoint, Compress, Decompress, Generate, Relax, Restart, Scene
-from lmpflow.simulate.inputs import PAIR_STYLES, Inputs
 from lmpflow.version import __version__
+
+ENGINES = {"lmpflow/hooke": "lmpflow", "granular": "granular"}
+"""pair style -> ``integration.pair`` value."""
+PAIR_STYLES = {v: k for k, v in ENGINES.items()}
+"""``integration.pair`` value -> pair style."""
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """The resolved outside world of one deck.
+
+    Attributes
+    ----------
+    engine : ``"lmpflow"`` (the plugin) or ``"granular"`` (LAMMPS pair granular).
+    plugin : path of the plugin the deck loads (``plugin load PATH``); None for granular.
+    vsolid : solid volume sum(4/3 pi r^3) of the packing.
+    v0 : volume at the protocol's origin (strain_v = ln(V0/V)).
+    """
+
+    engine: str
+    plugin: str | None
+    vsolid: float
+    v0: float
+
+    def __post_init__(self) -> None:
+        if self.engine not in PAIR_STYLES:
+            raise ValueError(f"engine = {self.engine!r}: allowed {sorted(PAIR_STYLES)}")
+        if (self.plugin is None) != (self.engine == "granular"):
+            raise ValueError(f"engine {self.engine!r} with plugin = {self.plugin!r}: the plugin "
+                             "engine needs its path, pair granular none")
+
+    @property
+    def pair_style(self) -> str:
+        return PAIR_STYLES[self.engine]
 
 
 @dataclass(frozen=True)

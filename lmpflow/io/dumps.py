@@ -34,7 +34,7 @@ from scipy.spatial import cKDTree
 from lmpflow.model.generate import solid_volume
 from lmpflow.model.physics import sphere_mass
 from lmpflow.post import network
-from lmpflow.simulate.observe import coordination
+from lmpflow.post.contacts import coordination
 
 
 @dataclass(frozen=True)

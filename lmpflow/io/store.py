@@ -4,7 +4,7 @@ Layout::
 
     /                attrs: config (JSON), deck (text), lmpflow_version, lammps_version,
                      lammps_packages (JSON), mpi_ranks, seed, stage_names (JSON), created
-    /series/<col>    1-D datasets, one per column of :data:`lmpflow.simulate.observe.COLUMNS`
+    /series/<col>    1-D datasets, one per column of :data:`lmpflow.io.schema.COLUMNS`
     /contacts/<k>    group per snapshot k (zero-padded): datasets id1, id2, delta_n, fn, ft,
                      sliding, x (N x 3 positions ordered by id); attrs step, time, phi, p,
                      stage, branch, box (3 edge lengths)
@@ -30,8 +30,8 @@ import numpy as np
 import pandas as pd
 
 from lmpflow.io.folder import RunFolder
+from lmpflow.io.schema import COLUMNS, Contacts
 from lmpflow.model.config import DamagedFileError
-from lmpflow.simulate.observe import COLUMNS, Contacts
 
 _INT_COLUMNS = {"step", "n_contacts", "n_rattlers", "stage", "branch"}
 

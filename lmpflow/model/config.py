@@ -583,7 +583,7 @@ def from_dict(raw: dict[str, Any]) -> Scene:
 
 def builtin_configs() -> dict[str, Path]:
     """Shipped configs by name (``default``, ``chapter``, ...)."""
-    from lmpflow.deck.templates import inputs_dir
+    from lmpflow.resources import inputs_dir
 
     return {p.stem: p for p in sorted((inputs_dir() / "configs").glob("*.toml"))}
 

@@ -20,7 +20,7 @@ from lmpflow.model.physics import CHAPTER_DT
 
 def preset_dir() -> Path:
     """``inputs/presets`` (inside the wheel: ``lmpflow/inputs/presets``)."""
-    from lmpflow.deck.templates import inputs_dir
+    from lmpflow.resources import inputs_dir
 
     return inputs_dir() / "presets"
 

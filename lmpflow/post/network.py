@@ -21,7 +21,7 @@ import numpy as np
 import pandas as pd
 
 from lmpflow.io.store import iter_snapshots
-from lmpflow.simulate.observe import coordination
+from lmpflow.post.contacts import coordination
 
 _SHIFT = np.int64(1 << 32)
 

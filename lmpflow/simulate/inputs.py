@@ -8,9 +8,9 @@ engine wrote a restart, its solid volume and protocol origin), and finds or buil
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
+from lmpflow.deck.render import ENGINES, Inputs
 from lmpflow.model import generate
 from lmpflow.model.config import (
     ConfigError,
@@ -21,40 +21,6 @@ from lmpflow.model.config import (
     restart_metadata,
 )
 from lmpflow.simulate import plugin
-
-ENGINES = {"lmpflow/hooke": "lmpflow", "granular": "granular"}
-"""pair style -> ``integration.pair`` value."""
-PAIR_STYLES = {v: k for k, v in ENGINES.items()}
-"""``integration.pair`` value -> pair style."""
-
-
-@dataclass(frozen=True)
-class Inputs:
-    """The resolved outside world of one deck.
-
-    Attributes
-    ----------
-    engine : ``"lmpflow"`` (the plugin) or ``"granular"`` (LAMMPS pair granular).
-    plugin : path of the plugin the deck loads (``plugin load PATH``); None for granular.
-    vsolid : solid volume sum(4/3 pi r^3) of the packing.
-    v0 : volume at the protocol's origin (strain_v = ln(V0/V)).
-    """
-
-    engine: str
-    plugin: str | None
-    vsolid: float
-    v0: float
-
-    def __post_init__(self) -> None:
-        if self.engine not in PAIR_STYLES:
-            raise ValueError(f"engine = {self.engine!r}: allowed {sorted(PAIR_STYLES)}")
-        if (self.plugin is None) != (self.engine == "granular"):
-            raise ValueError(f"engine {self.engine!r} with plugin = {self.plugin!r}: the plugin "
-                             "engine needs its path, pair granular none")
-
-    @property
-    def pair_style(self) -> str:
-        return PAIR_STYLES[self.engine]
 
 
 def written_by(path: str | Path) -> str:

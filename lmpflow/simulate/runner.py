@@ -47,6 +47,7 @@ from lmpflow.io.runstate import Entry
 from lmpflow.io.store import RunStore
 from lmpflow.model import generate, physics
 from lmpflow.model.config import ConfigError, DamagedFileError, Generate, Scene, from_dict
+from lmpflow.post.contacts import series_row
 from lmpflow.simulate import session
 from lmpflow.simulate.inputs import resolve, resumed_scene
 from lmpflow.simulate.observe import (
@@ -55,7 +56,6 @@ from lmpflow.simulate.observe import (
     gather_positions,
     global_values,
     local_contacts,
-    series_row,
 )
 from lmpflow.version import __version__
 

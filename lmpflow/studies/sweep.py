@@ -167,7 +167,7 @@ def load_spec(path: str | Path) -> dict[str, Any]:
     """Read a sweep TOML (a path, or a shipped name from ``inputs/sweeps``)."""
     path = Path(path)
     if not path.exists():
-        from lmpflow.deck.templates import inputs_dir
+        from lmpflow.resources import inputs_dir
 
         shipped = inputs_dir() / "sweeps" / f"{path.name}.toml"
         if not shipped.exists():
