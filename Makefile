@@ -59,7 +59,7 @@ bench: $(STAMP)
 
 # The rate ladder (hours of CPU; resumable): runs every phase, rewrites benchmarks/convergence/
 convergence: $(STAMP)
-	$(BIN)/lmpflow bench convergence --phase fast --phase mid --phase slow --phase finite --phase front --phase unload
+	$(BIN)/lmpflow bench convergence --phase fast --phase mid --phase slow --phase finite --phase front --phase front4096 --phase unload
 	$(BIN)/python analysis/unload_cj.py --out runs/convergence
 
 # Figure 12.5's viscosity claim in both readings (about 20 min of CPU; reuses finished runs)

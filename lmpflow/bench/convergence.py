@@ -368,16 +368,18 @@ def usable(rows: "Any") -> "Any":
 
 
 def estimator_version() -> str:
-    """Short hash of the estimators' source (jamming.py, summary.py): a row computed by other
-    estimator code is recomputed from its run, and ``ladder.csv`` says which code made each
-    row (column ``estimators``)."""
+    """Short hash of the estimators' source (jamming.py, summary.py; import lines left out): a
+    row computed by other estimator code is recomputed from its run, and ``ladder.csv`` says
+    which code made each row (column ``estimators``)."""
     import hashlib
     import inspect
 
     from lmpflow.post import summary
 
     text = inspect.getsource(jamming) + inspect.getsource(summary)
-    return hashlib.sha256(text.encode()).hexdigest()[:10]
+    code = [ln for ln in text.splitlines()  # a moved module's imports change no estimate
+            if not ln.lstrip().startswith(("from ", "import "))]
+    return hashlib.sha256("\n".join(code).encode()).hexdigest()[:10]
 
 
 def rung_row(rung: Rung, folder: Path, unload: Path | None = None,
