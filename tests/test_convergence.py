@@ -239,3 +239,45 @@ def test_remeasured_unload_rates_replace_only_their_own_rows():
     assert sorted(zip(got["rung"], got["max_inertial"], got["phi_J_unload"])) == [
         ("a", 1e-4, 1.0), ("a", 3e-4, 20.0), ("b", 1e-4, 3.0), ("c", 3e-5, 4.0)]
     assert cv.merge_unload_rates(old, new.iloc[:0]).equals(old)
+
+
+def _means(records: list[dict]) -> pd.DataFrame:
+    """Seed means as seed_means writes them: every Table 12.2 quantity with its error."""
+    out = []
+    for r in records:
+        rec = {"mu": r["mu"], "rate": r["rate"], "n": r["n"], "setting": r.get("setting",
+               "ladder"), "seeds": r.get("seeds", 3), "load_rate": max(r["rate"], 1e-5),
+               "log10_ek_ep_z": np.nan, "log10_ek_ep_z_err": np.nan}
+        for c in cv.TABLE_QUANTITIES:
+            rec[c] = r.get(c, np.nan)
+            rec[f"{c}_err"] = r.get(f"{c}_err", 1e-4 if np.isfinite(rec[c]) else np.nan)
+        out.append(rec)
+    return pd.DataFrame(out)
+
+
+def test_the_estimate_at_n_4096_is_the_n_1000_limit_plus_the_finite_size_shift():
+    """phi(rate, N) = 0.66 - 2 sqrt(rate) + 0.002 [N = 4096]: the N = 4096 estimate is the
+    N = 1000 limit plus 0.002, within its error; C_J, which the N = 4096 ladder lacks, takes
+    the fast protocol's shift (marked 'front'); a mu without N = 4096 has none."""
+    recs = []
+    for rate in (1e-4, 1e-5, 1e-6):
+        v = 0.66 - 2.0 * np.sqrt(rate)
+        recs.append({"mu": 0.1, "rate": rate, "n": 1000, "phi_J_unload": v,
+                     "phi_z": v + 0.05, cv.TABLE_C: 5.2 - 10 * np.sqrt(rate)})
+    v4 = 0.66 - 2.0 * np.sqrt(1e-4) + 0.002
+    recs.append({"mu": 0.1, "rate": 1e-4, "n": 4096, "seeds": 1, "phi_J_unload": v4,
+                 "phi_z": v4 + 0.05})
+    front = "rate 0.0001, dt x2, unload I_v <= 0.001"
+    recs += [{"mu": 0.1, "rate": 1e-4, "n": n, "setting": front, cv.TABLE_C: c}
+             for n, c in ((1000, 5.0), (4096, 5.07))]
+    est = cv.chapter_estimates_at(_means(recs), 4096).set_index("mu")
+    truth = 0.66 - 2.0 * np.sqrt(1e-7) + 0.002
+    e = est.loc[0.1]
+    assert abs(e["phi_J_unload"] - truth) <= e["phi_J_unload_err"] < 0.003
+    assert abs(e["phi_z"] - truth - 0.05) <= e["phi_z_err"]
+    assert e["phi_J_unload_shift"] == "ladder" and e[f"{cv.TABLE_C}_shift"] == "front"
+    base = cv.chapter_estimates(_means(recs), 1000).set_index("mu").loc[0.1, cv.TABLE_C]
+    assert e[cv.TABLE_C] == pytest.approx(base + 0.07)
+    shift = cv.finite_size_shift(_means(recs), 4096).iloc[0]
+    assert shift["phi_J_unload"] == pytest.approx(0.002) and shift["seeds"] == 1
+    assert cv.finite_size_shift(_means(recs), 2048).empty

@@ -774,20 +774,34 @@ def finite_size_shift(means: "Any", n: int, rate: float = SHIFT_RATE,
     return pd.DataFrame(rows)
 
 
+FRONT_SETTING = "rate 0.0001, dt x2, unload I_v <= 0.001"
+"""The accuracy front's fast protocol, run at both sizes with 3 seeds each."""
+
+
 def chapter_estimates_at(means: "Any", n: int) -> "Any":
     """The chapter-protocol estimate at size ``n``: the N = 1000 estimate (the ladder's
-    extrapolation to 1e-7) plus the finite-size shift measured at :data:`SHIFT_RATE`, errors
-    in quadrature. Assumes the shift does not depend on the rate below 1e-4 (the shift at
-    1e-3 is reported beside it as a check); E_k/E_p at p_z from the size's own rates."""
+    extrapolation to 1e-7) plus the finite-size shift measured at :data:`SHIFT_RATE` with the
+    chapter's dt, errors in quadrature; where the ladder's shift is missing (a quantity whose
+    N = ``n`` ladder rows predate its estimator), the shift measured under
+    :data:`FRONT_SETTING` (column ``<q>_shift``: which). Assumes the shift does not depend on
+    the rate below 1e-4 (the shift at 1e-3 is reported beside it as a check); E_k/E_p at p_z
+    from the size's own rates."""
     base = chapter_estimates(means, BASE_N).set_index("mu")
-    shift = finite_size_shift(means, n).set_index("mu")
+    shifts = [("ladder", finite_size_shift(means, n).set_index("mu")),
+              ("front", finite_size_shift(means, n, setting=FRONT_SETTING).set_index("mu"))]
     own = chapter_estimates(means, n).set_index("mu") if (means["n"] == n).any() else None
     rows = []
-    for mu in base.index.intersection(shift.index):
+    for mu in base.index:
         rec: dict[str, Any] = {"mu": mu}
         for c in TABLE_QUANTITIES:
-            rec[c] = base.loc[mu, c] + shift.loc[mu, c]
-            rec[f"{c}_err"] = float(np.hypot(base.loc[mu, f"{c}_err"], shift.loc[mu, f"{c}_err"]))
+            rec[c], rec[f"{c}_err"], rec[f"{c}_shift"] = np.nan, np.nan, ""
+            for name, sh in shifts:
+                if mu in sh.index and np.isfinite(sh.loc[mu, c]):
+                    rec[c] = base.loc[mu, c] + sh.loc[mu, c]
+                    rec[f"{c}_err"] = float(np.hypot(base.loc[mu, f"{c}_err"],
+                                                     sh.loc[mu, f"{c}_err"]))
+                    rec[f"{c}_shift"] = name
+                    break
             rec[f"{c}_rates"] = base.loc[mu, f"{c}_rates"]
         for c in ("ek_ep_z", "ek_ep_z_err_log10", "ek_ep_beta", "ek_ep_beta_err"):
             rec[c] = own.loc[mu, c] if own is not None and mu in own.index else np.nan
@@ -957,14 +971,15 @@ def finite_size_lines(rows: "Any", means: "Any", n: int = 4096) -> list[str]:
     if shift.empty:
         return []
     check = finite_size_shift(means, n, rate=1e-3)
-    front_label = "rate 0.0001, dt x2, unload I_v <= 0.001"
-    fast = finite_size_shift(means, n, setting=front_label)
+    fast = finite_size_shift(means, n, setting=FRONT_SETTING)
     est = chapter_estimates_at(means, n)
     lines = ["", f"**Table 12.2 at N = {n}.** The chapter-protocol estimate at N = {n} is the "
              f"N = 1000 estimate plus the finite-size shift m({n}) - m(1000) measured at "
              f"rate {SHIFT_RATE:g} with the chapter's dt (errors in quadrature). That assumes "
              "the shift does not change with the rate below 1e-4; the same shift at 1e-3 and "
-             "under the fast protocol (dt x 2, unload I_v <= 1e-3) is shown as the check.", "",
+             "under the fast protocol (dt x 2, unload I_v <= 1e-3; 3 seeds at each size) is "
+             "shown as the check. C_J's shift is the fast protocol's (marked *): the N = "
+             f"{n} ladder rows were recorded before the current C_J estimator.", "",
              "| μ | protocol | seeds (N = 1000 / N = " + str(n) + ") | Δφ_J unload | ΔC_J unload "
              "| Δφ_z |", "|---|---|---|---|---|---|"]
     for name, tab in ((f"ladder, {SHIFT_RATE:g}", shift), ("ladder, 0.001", check),
@@ -977,9 +992,11 @@ def finite_size_lines(rows: "Any", means: "Any", n: int = 4096) -> list[str]:
     lines += ["", f"| μ | φ_J unload | C_J unload | φ_z (chapter-protocol estimate, N = {n}) |",
               "|---|---|---|---|"]
     for _, e in est.iterrows():
-        lines.append(f"| {e['mu']:g} | {_fmt(e['phi_J_unload'], e['phi_J_unload_err'], 4)} | "
-                     f"{_fmt(e[TABLE_C], e[f'{TABLE_C}_err'], 2)} | "
-                     f"{_fmt(e['phi_z'], e['phi_z_err'], 4)} |")
+        star = {c: "*" if e[f"{c}_shift"] == "front" and np.isfinite(e[c]) else "" for c in
+                ("phi_J_unload", TABLE_C, "phi_z")}
+        lines.append(f"| {e['mu']:g} | {_fmt(e['phi_J_unload'], e['phi_J_unload_err'], 4)}"
+                     f"{star['phi_J_unload']} | {_fmt(e[TABLE_C], e[f'{TABLE_C}_err'], 2)}"
+                     f"{star[TABLE_C]} | {_fmt(e['phi_z'], e['phi_z_err'], 4)}{star['phi_z']} |")
     h = headline(rows, means, est, n)
     lines += ["", f"Accuracy front at N = {n} (as above, against these estimates):", "",
               "| protocol | runs | Table 12.2 CPU-h | worst Δφ_J | worst ΔC_J | worst Δφ_z | "
@@ -994,7 +1011,8 @@ def finite_size_lines(rows: "Any", means: "Any", n: int = 4096) -> list[str]:
                    f"within {TOL_PHI:g} in φ_J and φ_z" for v in best_phi) or
          "no complete protocol within the φ tolerance") +
         ("" if h["best"] else f"; none is certified within {TOL_C:g} in C_J (the estimate's "
-                              f"own C_J error is up to {h['estimate_errors'][TABLE_C]:.2f})")
+                              f"own C_J error is up to {h['estimate_errors'][TABLE_C]:.2f}, "
+                              "and C_J fails on every seed for some μ)")
         + ".")]
     return lines
 
