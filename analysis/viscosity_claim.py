@@ -51,8 +51,8 @@ def collect(analyses: list) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(events, runs): one row per counted event and per run, with its readings."""
     events, runs = [], []
     for a in analyses:
-        mat = a.config["material"]
-        g, rb = float(mat["gamma_n"]), float(mat["gammab_over_gamman"])
+        mat = a.scene.material
+        g, rb = float(mat.gamma_n), float(mat.gammab_over_gamman)
         ev = counted(a.events)
         base = a.transitions.baseline
         for r in reading(g, rb):

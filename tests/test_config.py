@@ -314,3 +314,18 @@ def test_a_time_step_that_makes_a_compression_endless_is_refused():
     with pytest.raises(config.ConfigError, match=r"stages\.gas\.strain_rate = 0\.01 with "
                                                  r"integration\.dt = 1e-100.*steps"):
         config.load("default", ["integration.dt=1e-100"])
+
+
+def test_a_stored_scene_reloads_without_its_restart_file(tmp_path):
+    """A run's stored scene validates as a Scene though the restart file it started from is
+    gone (the run folder moved; the file was checked when it ran); a new scene naming that
+    file is refused; a stored config that is no scene is a damaged file, named."""
+    raw = {"stages": [{"type": "restart", "name": "r", "path": str(tmp_path / "gone.restart")},
+                      {"type": "compress", "name": "c", "strain_rate": 1e-3, "until_phi": 0.7}]}
+    scene = config.from_stored(raw)
+    assert scene.stages[0].path == str(tmp_path / "gone.restart")
+    assert config.from_stored(scene.to_dict()) == scene
+    with pytest.raises(config.ConfigError, match=r"stages\.r\.path"):
+        config.from_dict(raw)
+    with pytest.raises(config.DamagedFileError, match="run/x: not a valid lmpflow scene"):
+        config.from_stored({"material": {"mu": -1}}, "run/x")

@@ -6,20 +6,27 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
+from lmpflow.io.folder import RunFolder
 from lmpflow.io.store import read_attrs, read_series
-from lmpflow.post.summary import default_p_z, loading_branch, stage_types, unloading_branch
+from lmpflow.post.summary import (
+    default_p_z,
+    loading_branch,
+    stage_types,
+    stored_scene,
+    unloading_branch,
+)
 
 
 def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
     """Write ``overview.png`` (or ``out``): loading branch against phi, window against p."""
     run_dir = Path(run_dir)
-    attrs = read_attrs(run_dir)
+    scene = stored_scene(run_dir)
     df = read_series(run_dir)
-    types = stage_types(attrs)
+    types = stage_types(scene)
     load = loading_branch(df, types)
     unload = unloading_branch(df, types)
     window = df[(df["branch"] >= 1) & df["stage"].map(lambda i: types[int(i)] == "compress")]
-    p_z = default_p_z(attrs)
+    p_z = default_p_z(scene)
     fig = Figure(figsize=(10, 7.5), constrained_layout=True)
     ax = fig.subplots(2, 2)
     a = ax[0, 0]
@@ -44,7 +51,7 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
         a.plot(window["p"], window["ek_ep"], ".-", ms=2, lw=0.8, color="C3")
         a.set(yscale="log")
     a.set(xlabel="$p$", ylabel=r"$E_k/E_p$", title="window from the $p_z$ checkpoint")
-    fig.suptitle(f"{attrs.get('lmpflow_version', '')} scene: {run_dir.name}")
-    path = Path(out) if out else run_dir / "overview.png"
+    fig.suptitle(f"{read_attrs(run_dir).get('lmpflow_version', '')} scene: {run_dir.name}")
+    path = Path(out) if out else RunFolder(run_dir).overview
     fig.savefig(path, dpi=120)
     return path

@@ -11,6 +11,7 @@ A run folder holds::
     checkpoints/          NAME.restart + NAME.json per checkpoint stage; last.<gen>.* resume
     dump.lammpstrj        optional positions dump
     summary.json          the estimators' fit details (``lmpflow summary``)
+    overview.png          the run's figure (``lmpflow plot``)
     ladder_row[-I<x>].json  a rate-ladder rung's estimators, cached (lmpflow.bench.convergence)
     watchdog.<rank>.txt   stacks of a stalled run
     .writer.lock          held by the one process writing the folder
@@ -42,6 +43,8 @@ LAST = "last"
 SWEEP = "sweep.json"
 SUMMARY = "summary.json"
 """The per-window fit details of ``lmpflow summary``."""
+OVERVIEW = "overview.png"
+"""``lmpflow plot``'s figure of the run."""
 
 
 def checkpoint(name: str) -> str:
@@ -131,6 +134,10 @@ class RunFolder:
     @property
     def summary(self) -> Path:
         return self.path / SUMMARY
+
+    @property
+    def overview(self) -> Path:
+        return self.path / OVERVIEW
 
     def ladder_row(self, unload_imax: float | None = None) -> Path:
         """The cached estimator row of a ladder rung (of its unloading at I_v <= x)."""

@@ -21,6 +21,7 @@ from pydantic import (
     Field,
     StringConstraints,
     ValidationError,
+    ValidationInfo,
     model_validator,
 )
 
@@ -275,7 +276,7 @@ class Scene(_Model):
     stages: list[Stage] = Field(min_length=1)
 
     @model_validator(mode="after")
-    def _protocol(self) -> "Scene":
+    def _protocol(self, info: ValidationInfo) -> "Scene":
         names = [s.name for s in self.stages]
         reserved = sorted({n for n in names if n.lower() in RESERVED_STAGE_NAMES})
         if reserved:
@@ -301,7 +302,7 @@ class Scene(_Model):
                     raise ValueError(f"{where}.checkpoint = {s.checkpoint!r}: allowed values are "
                                      f"earlier checkpoint stages {sorted(checkpoints)}")
                 phi, src = checkpoints[s.checkpoint]
-            if isinstance(s, Restart) and s.path is not None:
+            if isinstance(s, Restart) and s.path is not None and not _stored(info):
                 try:
                     phi, src = float(restart_metadata(s.path)["phi"]), f"{where}.path"
                 except (FileNotFoundError, DamagedFileError) as err:
@@ -414,6 +415,23 @@ class Scene(_Model):
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True)
+
+
+def _stored(info: ValidationInfo | None) -> bool:
+    """Validation of a stored scene (:func:`from_stored`): its files were checked when it ran."""
+    return bool(info is not None and info.context and info.context.get("stored"))
+
+
+def from_stored(raw: dict[str, Any], where: str = "stored config") -> Scene:
+    """The :class:`Scene` a run stored (``scene.json``, the HDF5 ``config`` attribute,
+    ``state.json``), validated without touching other files: a restart stage's file need not
+    exist any more (the run was checked against it when it ran; a run folder may have moved).
+    DamagedFileError, naming ``where``, if it is not a valid scene."""
+    try:
+        return Scene.model_validate(raw, context={"stored": True})
+    except ValidationError as err:
+        raise DamagedFileError(f"{where}: not a valid lmpflow scene: "
+                               f"{_format_errors(err, raw)}") from None
 
 
 def rattler_rule(mu: float, chosen: int | None = None) -> int:

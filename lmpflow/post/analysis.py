@@ -10,7 +10,6 @@ restart uses its loading branch restricted to that pressure range.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,10 +18,17 @@ import numpy as np
 import pandas as pd
 
 from lmpflow.io.folder import is_run
-from lmpflow.io.store import read_attrs, read_radii, read_series, read_snapshot, snapshot_count
-from lmpflow.model.config import rattler_rule
+from lmpflow.io.store import read_radii, read_series, read_snapshot, snapshot_count
+from lmpflow.model.config import Scene
 from lmpflow.post import network
-from lmpflow.post.summary import default_p_z, loading_branch, summarize, unloading_branch
+from lmpflow.post.summary import (
+    default_p_z,
+    loading_branch,
+    stage_types,
+    stored_scene,
+    summarize,
+    unloading_branch,
+)
 from lmpflow.post.transitions import Detector, Transitions, detect
 
 WINDOW_WIDTH = 0.004
@@ -34,7 +40,8 @@ class RunAnalysis:
     """Everything the report draws for one run."""
 
     run_dir: Path
-    config: dict[str, Any]
+    scene: Scene
+    """The scene the run stored (reloaded as a Scene)."""
     params: dict[str, float]
     """mu, strain_rate (window), kt_over_kn, gamma_n, gammat_over_gamman, n."""
     loading: pd.DataFrame
@@ -51,45 +58,35 @@ class RunAnalysis:
         return self.run_dir.name
 
 
-def _stages(cfg: dict[str, Any]) -> list[dict[str, Any]]:
-    return list(cfg["stages"])
-
-
-def window_stage_indices(cfg: dict[str, Any]) -> list[int]:
+def window_stage_indices(scene: Scene) -> list[int]:
     """Compression stages after the last restart stage (empty without a restart)."""
-    st = _stages(cfg)
-    last = max((i for i, s in enumerate(st) if s["type"] == "restart"), default=None)
+    st = scene.stages
+    last = max((i for i, s in enumerate(st) if s.type == "restart"), default=None)
     if last is None:
         return []
-    return [i for i, s in enumerate(st) if i > last and s["type"] == "compress"]
+    return [i for i, s in enumerate(st) if i > last and s.type == "compress"]
 
 
-def window_rows(df: pd.DataFrame, cfg: dict[str, Any], p_z: float) -> pd.DataFrame:
+def window_rows(df: pd.DataFrame, scene: Scene, p_z: float) -> pd.DataFrame:
     """Series rows of the window (see module doc)."""
-    idx = window_stage_indices(cfg)
+    idx = window_stage_indices(scene)
     if idx:
         rows = df[df["stage"].isin(idx) & (df["branch"] == df["branch"].max())]
     else:
-        load = loading_branch(df, [s["type"] for s in _stages(cfg)])
+        load = loading_branch(df, stage_types(scene))
         rows = load[(load["p"] >= p_z) & (load["p"] <= p_z + WINDOW_WIDTH)]
     return rows.reset_index(drop=True)
 
 
-def run_params(cfg: dict[str, Any]) -> dict[str, float]:
+def run_params(scene: Scene) -> dict[str, float]:
     """The parameters the report groups and colours by (window rate: its first stage)."""
-    m, st = cfg["material"], _stages(cfg)
-    idx = window_stage_indices(cfg)
-    rate = st[idx[0]]["strain_rate"] if idx else next(
-        (s["strain_rate"] for s in reversed(st) if s["type"] == "compress"), float("nan"))
-    return {"mu": float(m["mu"]), "strain_rate": float(rate),
-            "kt_over_kn": float(m["kt_over_kn"]), "gamma_n": float(m["gamma_n"]),
-            "gammat_over_gamman": float(m["gammat_over_gamman"]),
-            "n": int(cfg["particles"]["n"])}
-
-
-def min_contacts(cfg: dict[str, Any]) -> int:
-    """Rattler rule of a stored config (as :attr:`Scene.rattler_min_contacts`)."""
-    return rattler_rule(cfg["material"]["mu"], cfg.get("output", {}).get("rattler_min_contacts"))
+    m, st = scene.material, scene.stages
+    idx = window_stage_indices(scene)
+    rate = st[idx[0]].strain_rate if idx else next(
+        (s.strain_rate for s in reversed(st) if s.type == "compress"), float("nan"))
+    return {"mu": float(m.mu), "strain_rate": float(rate), "kt_over_kn": float(m.kt_over_kn),
+            "gamma_n": float(m.gamma_n), "gammat_over_gamman": float(m.gammat_over_gamman),
+            "n": int(scene.particles.n)}
 
 
 def bracket(net: pd.DataFrame, step_a: int, step_b: int, branch: int) -> tuple[int, int] | None:
@@ -122,39 +119,37 @@ def analyse_run(run_dir: str | Path, detector: Detector = Detector(), *,
                 threshold: float = 1e-5, p_z: float | None = None) -> RunAnalysis:
     """Load and analyse one lmpflow run folder."""
     run_dir = Path(run_dir)
-    attrs = read_attrs(run_dir)
-    cfg = json.loads(attrs["config"])
+    scene = stored_scene(run_dir)
     df = read_series(run_dir)
-    prep = prepared_from(cfg)
-    load_df, load_attrs = (df, attrs) if prep is None else (read_series(prep), read_attrs(prep))
-    load_types = [s["type"] for s in _stages(json.loads(load_attrs["config"]))]
-    p_z = default_p_z(load_attrs) if p_z is None else p_z
-    own_unload = unloading_branch(df, [s["type"] for s in _stages(cfg)])
-    summ = summarize(load_df, load_types, threshold=threshold, p_z=p_z,
-                     mu=float(cfg["material"]["mu"]),
-                     rule=cfg.get("output", {}).get("rattler_min_contacts"),
-                     unload=own_unload)
-    win = window_rows(df, cfg, p_z)
+    prep = prepared_from(scene)
+    load_df, load_scene = (df, scene) if prep is None else (read_series(prep),
+                                                            stored_scene(prep))
+    load_types = stage_types(load_scene)
+    p_z = default_p_z(load_scene) if p_z is None else p_z
+    own_unload = unloading_branch(df, stage_types(scene))
+    summ = summarize(load_df, load_types, threshold=threshold, p_z=p_z, mu=scene.material.mu,
+                     rule=scene.output.rattler_min_contacts, unload=own_unload)
+    win = window_rows(df, scene, p_z)
     tr = detect(win["ek_ep"].to_numpy(), win["time"].to_numpy(), win["p"].to_numpy(),
                 detector, step=win["step"].to_numpy())
-    n_atoms = int(cfg["particles"]["n"])
-    net = (network.run_network(run_dir, n_atoms, min_contacts(cfg))
+    n_atoms = scene.particles.n
+    net = (network.run_network(run_dir, n_atoms, scene.rattler_min_contacts)
            if snapshot_count(run_dir) else pd.DataFrame(columns=["step", "p", "branch"]))
     branch = int(win["branch"].iloc[0]) if len(win) else 0
     ev = event_contacts(run_dir, net, tr.events, branch) if len(net) else tr.events
     summ["events_window"] = tr.n_events
     summ["window_sigma_log10"] = tr.sigma
-    return RunAnalysis(run_dir, cfg, run_params(cfg), loading_branch(load_df, load_types), win,
-                       tr, net, summ, ev)
+    return RunAnalysis(run_dir, scene, run_params(scene), loading_branch(load_df, load_types),
+                       win, tr, net, summ, ev)
 
 
-def prepared_from(cfg: dict[str, Any]) -> Path | None:
+def prepared_from(scene: Scene) -> Path | None:
     """The run folder that wrote the restart file this run starts from, if it is an lmpflow
     run (``<run>/checkpoints/<name>.restart``): its loading branch is this run's."""
-    first = _stages(cfg)[0]
-    if first["type"] != "restart" or not first.get("path"):
+    first = scene.stages[0]
+    if first.type != "restart" or not first.path:
         return None
-    folder = Path(first["path"]).parent.parent
+    folder = Path(first.path).parent.parent
     return folder if is_run(folder) else None
 
 

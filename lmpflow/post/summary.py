@@ -37,7 +37,7 @@ import pandas as pd
 
 from lmpflow.io.folder import RunFolder
 from lmpflow.io.store import read_attrs, read_series
-from lmpflow.model.config import rattler_rule
+from lmpflow.model.config import Scene, from_stored, rattler_rule
 from lmpflow.post import jamming
 
 RULE_COLUMNS = {"rule2": "z_star_2",  # iterated removal of particles with < 2 contacts
@@ -161,16 +161,22 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
     return out
 
 
-def stage_types(attrs: dict[str, Any]) -> list[str]:
-    return [s["type"] for s in json.loads(attrs["config"])["stages"]]
+def stored_scene(run_dir: str | Path) -> Scene:
+    """The scene a run stored in its HDF5 file, as a :class:`Scene` (no other file read)."""
+    attrs = read_attrs(run_dir)
+    return from_stored(json.loads(attrs["config"]), f"{run_dir}: the config of its HDF5 file")
 
 
-def default_p_z(attrs: dict[str, Any]) -> float:
+def stage_types(scene: Scene) -> list[str]:
+    return [s.type for s in scene.stages]
+
+
+def default_p_z(scene: Scene) -> float:
     """until_p of the compression right before the first checkpoint, else 0.022."""
-    stages = json.loads(attrs["config"])["stages"]
-    for i, s in enumerate(stages):
-        if s["type"] == "checkpoint" and i > 0 and stages[i - 1].get("until_p"):
-            return float(stages[i - 1]["until_p"])
+    st = scene.stages
+    for i, s in enumerate(st):
+        if s.type == "checkpoint" and i > 0 and getattr(st[i - 1], "until_p", None):
+            return float(st[i - 1].until_p)
     return 0.022
 
 
@@ -178,12 +184,10 @@ def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | 
                   write: bool = True) -> dict[str, Any]:
     """:func:`summarize` on a run folder; writes ``summary.json`` there when ``write``."""
     run_dir = Path(run_dir)
-    attrs = read_attrs(run_dir)
-    cfg = json.loads(attrs["config"])
-    res = summarize(read_series(run_dir), stage_types(attrs), threshold=threshold,
-                    p_z=default_p_z(attrs) if p_z is None else p_z,
-                    mu=float(cfg["material"]["mu"]),
-                    rule=cfg.get("output", {}).get("rattler_min_contacts"))
+    scene = stored_scene(run_dir)
+    res = summarize(read_series(run_dir), stage_types(scene), threshold=threshold,
+                    p_z=default_p_z(scene) if p_z is None else p_z, mu=scene.material.mu,
+                    rule=scene.output.rattler_min_contacts)
     if write:
         RunFolder(run_dir).summary.write_text(json.dumps(res, indent=1))
     return res
