@@ -29,8 +29,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from lmpflow.io.folder import checkpoint, sidecar
-from lmpflow.model.config import from_dict
+from lmpflow.io.folder import RunFolder, checkpoint, sidecar
+from lmpflow.model.config import Material, from_dict
+from lmpflow.model.physics import CHAPTER_DT
 from lmpflow.simulate import plugin, session
 
 RATE = 1e-6
@@ -64,14 +65,18 @@ def make_packing(folder: Path, n: int, phi: float = 0.672, seed: int = 11) -> Pa
     return folder
 
 
-PEER_MODEL = ("pair_style granular\npair_coeff * * hooke 1e5 1000 tangential linear_history 2e4 "
-              "0.2 0.1 damping velocity")
+CHAPTER = Material()
+"""Table 12.1's contact model, as the peer decks of ``../shared/peers`` set it."""
+PEER_MODEL = (f"pair_style granular\npair_coeff * * hooke {CHAPTER.kn:g} {CHAPTER.gamma_n:g} "
+              f"tangential linear_history {CHAPTER.kt:g} {CHAPTER.gammat_over_gamman:g} "
+              f"{CHAPTER.mu:g} damping velocity")
 
 
 def plugin_model() -> str:
     """The peer deck's model with the lmpflow/hooke plugin (same coefficients)."""
+    m = CHAPTER
     return (f"plugin load {plugin.path()}\npair_style lmpflow/hooke\n"
-            "pair_coeff * * 1e5 1000 2e4 0.2 0.1")
+            f"pair_coeff * * {m.kn:g} {m.gamma_n:g} {m.kt:g} {m.gammat_over_gamman:g} {m.mu:g}")
 
 
 def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0,
@@ -89,9 +94,9 @@ read_data packing.data
 {model}
 neighbor {skin!r} bin
 neigh_modify delay 0 every 1 check yes
-timestep 0.0037
+timestep {CHAPTER_DT!r}
 fix 1 all nve/sphere
-fix 2 all viscous 100
+fix 2 all viscous {CHAPTER.gamma_b:g}
 fix 3 all deform 1 x trate {-a!r} y trate {-a!r} z trate {-a!r} remap x
 thermo_modify norm no
 thermo ${{NRUN}}
@@ -145,7 +150,7 @@ def time_liggghts(folder: Path, deck_file: Path, warm: int, steps: int, ranks: i
 def _lmpflow_wall(folder: Path, steps: int, ranks: int) -> tuple[int, float]:
     restart = (folder / "run" / checkpoint("jammed")).resolve()
     phi0 = float(json.loads(sidecar(restart).read_text())["phi"])
-    target = phi0 * math.exp(RATE * 0.0037 * (steps + 0.5))
+    target = phi0 * math.exp(RATE * CHAPTER_DT * (steps + 0.5))
     raw = {"name": "speed", "output": {"sample_every": 1000, "checkpoint_every": 0},
            "stages": [{"type": "restart", "name": "start", "path": str(restart)},
                       {"type": "compress", "name": "timed", "strain_rate": RATE,
@@ -159,10 +164,12 @@ def _lmpflow_wall(folder: Path, steps: int, ranks: int) -> tuple[int, float]:
     if ranks > 1:
         cmd = session.mpiexec(ranks) + cmd
     done = subprocess.run(cmd, capture_output=True, text=True, check=True)
-    m = re.search(r"\((\d+) steps in ([0-9.]+) s", done.stdout)
-    if m is None or abs(int(m.group(1)) - steps) > 1:
-        raise RuntimeError(f"unexpected lmpflow output: {done.stdout[-500:]}{done.stderr[-500:]}")
-    return int(m.group(1)), float(m.group(2))
+    state = RunFolder(out).read_state() or {}  # the run's own record, not its message
+    ran, wall = int(state.get("steps_run", -1)), float(state.get("wall_seconds", math.nan))
+    if abs(ran - steps) > 1 or not wall > 0:
+        raise RuntimeError(f"lmpflow ran {ran} steps in {wall} s, not {steps}: "
+                           f"{done.stdout[-500:]}{done.stderr[-500:]}")
+    return ran, wall
 
 
 def time_lmpflow(folder: Path, warm: int, steps: int, ranks: int = 1) -> float:
