@@ -249,3 +249,16 @@ def test_a_resumed_run_keeps_the_engine_of_its_checkpoint(tmp_path, written, ask
             resumed_scene(scene, tmp_path / "last.restart")
     else:
         assert resumed_scene(scene, tmp_path / "last.restart").integration.pair == expect
+
+
+def test_the_deform_line_is_the_templates():
+    """deck.render.deform_line (the adaptive rate's re-issue, the stability bench's
+    compression) is exactly the line the compress and decompress templates render."""
+    from lmpflow.deck.render import deform_line
+
+    s = config.load("default", ["integration.pair=granular", "stages.load.strain_rate=7e-5"])
+    text = render_deck(s).text
+    assert deform_line(-7e-5) in text.splitlines()
+    assert deform_line(-7e-5).split()[7] == repr(-7e-5 / 3)
+    g = config.load("default", ["integration.pair=granular"])
+    assert deform_line(-1e-2) in render_deck(g).text.splitlines()

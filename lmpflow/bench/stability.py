@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from lmpflow.deck.render import model_context
+from lmpflow.deck.render import deform_line, model_context
 from lmpflow.deck.templates import render
 from lmpflow.io.folder import checkpoint
 from lmpflow.model import physics
@@ -168,9 +168,7 @@ def rate_trial(scene: Scene, restart: Path, *, rate: float, strain: float = 0.05
     lmp = _open(scene, restart)
     steps = max(10, int(strain / (rate * dt)))
     every = max(1, steps // 50)
-    a = rate / 3.0
-    lmp.command(f"fix lf_deform all deform 1 x trate {-a!r} y trate {-a!r} z trate {-a!r} "
-                "remap x")
+    lmp.command(deform_line(-rate))  # the decks' own compression
     over, failed, msg = 0.0, False, ""
     try:
         s0 = int(lmp.get_thermo("step"))

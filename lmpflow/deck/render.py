@@ -51,6 +51,15 @@ class Inputs:
         return PAIR_STYLES[self.engine]
 
 
+def deform_line(rate: float) -> str:
+    """``fix deform`` of the compress and decompress templates at the signed true volumetric
+    ``rate`` (> 0 expands): each axis at rate/3, V = V0 exp(rate t), velocities left alone
+    (``remap x``: they are the non-affine ones)."""
+    r = repr(rate / 3.0)
+    return (f"fix             lf_deform all deform 1 x trate {r} y trate {r} z trate {r} "
+            "remap x units box")
+
+
 @dataclass(frozen=True)
 class Adaptive:
     """A rate chosen between chunks (:func:`lmpflow.model.physics.adaptive_rate`)."""
@@ -66,9 +75,7 @@ class Adaptive:
 
     def deform_line(self, rate: float) -> str:
         """The ``fix deform`` the template issues, at ``rate``."""
-        r = repr(self.sign * rate / 3.0)
-        return (f"fix             lf_deform all deform 1 x trate {r} y trate {r} z trate {r} "
-                "remap x units box")
+        return deform_line(self.sign * rate)
 
 
 @dataclass(frozen=True)
