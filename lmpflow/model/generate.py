@@ -6,6 +6,7 @@ Deterministic for a given seed (numpy ``default_rng``), independent of the numbe
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -33,11 +34,15 @@ def solid_volume(radius: np.ndarray) -> float:
     return float(np.sum(4.0 / 3.0 * np.pi * radius**3))
 
 
+@cache
 def radii(particles: Particles) -> np.ndarray:
-    """Radii uniform in [r_min, r_max], rescaled so the sample mean is exactly <r>."""
+    """Radii uniform in [r_min, r_max], rescaled so the sample mean is exactly <r>; drawn once
+    per ``particles`` (a frozen model: the resolve step and the gas share them), read-only."""
     rng = np.random.default_rng([particles.seed, 0])
     r = rng.uniform(particles.r_min, particles.r_max, particles.n)
-    return r * (particles.mean_radius / r.mean()) if particles.n > 1 else r
+    r = r * (particles.mean_radius / r.mean()) if particles.n > 1 else r
+    r.setflags(write=False)
+    return r
 
 
 def box_length(particles: Particles, phi: float) -> float:
