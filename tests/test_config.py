@@ -329,3 +329,10 @@ def test_a_stored_scene_reloads_without_its_restart_file(tmp_path):
         config.from_dict(raw)
     with pytest.raises(config.DamagedFileError, match="run/x: not a valid lmpflow scene"):
         config.from_stored({"material": {"mu": -1}}, "run/x")
+    # after a restart from a file, phi is unknown (not the previous stage's): no false check
+    later = {"stages": [{"type": "generate"},
+                        {"type": "compress", "name": "a", "strain_rate": 1e-2, "until_phi": 0.6},
+                        {"type": "restart", "name": "r", "path": str(tmp_path / "gone.restart")},
+                        {"type": "compress", "name": "b", "strain_rate": 1e-3,
+                         "until_phi": 0.55}]}
+    assert config.from_stored(later).stages[3].until_phi == 0.55

@@ -281,3 +281,18 @@ def test_the_estimate_at_n_4096_is_the_n_1000_limit_plus_the_finite_size_shift()
     shift = cv.finite_size_shift(_means(recs), 4096).iloc[0]
     assert shift["phi_J_unload"] == pytest.approx(0.002) and shift["seeds"] == 1
     assert cv.finite_size_shift(_means(recs), 2048).empty
+
+
+def test_the_n_4096_section_is_left_out_without_its_runs():
+    """A ladder without N = 4096 rows (a fresh CSV folder, a --mu subset, the fast phase
+    only) gives no N = 4096 estimate and no section, rather than an error; an N = 1000
+    estimate that failed (one rate only) gives NaN, not a TypeError."""
+    one = _means([{"mu": 0.1, "rate": 1e-4, "n": 1000, "phi_J_unload": 0.63, "phi_z": 0.68}])
+    assert cv.chapter_estimates_at(one, 4096).empty
+    assert cv.finite_size_shift(one, 4096).empty
+    both = _means([{"mu": 0.1, "rate": 1e-4, "n": n, "phi_J_unload": 0.63, "phi_z": 0.68}
+                   for n in (1000, 4096)])
+    est = cv.chapter_estimates_at(both, 4096)
+    assert len(est) == 1 and np.isnan(est["phi_J_unload"].iloc[0])
+    rows = pd.DataFrame({"rate": [1e-4], "n": [1000], "setting": ["ladder"]})
+    assert cv.finite_size_lines(rows, one) == []

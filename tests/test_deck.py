@@ -140,7 +140,8 @@ def test_quoting_paths_for_lammps(tmp_path, folder):
     lmp.close()
 
 
-@pytest.mark.parametrize("bad", ['a"""b', "a\nshell rm -rf /", "a\rb", "pzé/x.restart"])
+@pytest.mark.parametrize("bad", ['a"""b', "a\nshell rm -rf /", "a\rb", "pzé/x.restart",
+                                 'x/ends with"', '"starts/x'])
 def test_unquotable_paths_are_refused(bad):
     """LAMMPS cannot name these (a line break ends the command; write_restart to a non-ASCII
     path fails inside LAMMPS): the quote refuses them, and a restart stage's path is a

@@ -130,7 +130,7 @@ def test_cli_strings_parse_to_the_typed_overrides(over):
     """``KEY=VALUE`` (the CLI's form) parses to exactly the typed value, type included, and
     applying either form gives the same raw config."""
     text = [f"{k}={_toml(v)}" for k, v in over.items()]
-    parsed = config.parse_overrides(text)
+    parsed = dict(config.parse_overrides(text))
     assert parsed.keys() == over.keys()
     for k, v in over.items():
         assert type(parsed[k]) is type(v) and (parsed[k] == v or (
@@ -148,8 +148,8 @@ def test_cli_strings_parse_to_the_typed_overrides(over):
 
 
 def test_a_bare_word_stays_text_and_a_single_string_is_refused():
-    assert config.parse_overrides(["integration.pair=granular"]) == {
-        "integration.pair": "granular"}
+    assert config.parse_overrides(["integration.pair=granular"]) == [
+        ("integration.pair", "granular")]
     with pytest.raises(config.ConfigError, match="a single string"):
         config.load("default", "material.mu=0")  # type: ignore[arg-type]
     with pytest.raises(config.ConfigError, match="expected key=value"):
@@ -212,3 +212,15 @@ def test_the_public_functions_survive_importing_every_submodule():
             importlib.import_module(name)
     assert {name: getattr(lmpflow, name) for name in lmpflow.__all__} == before
     assert callable(lmpflow.run) and callable(lmpflow.study) and callable(lmpflow.summary)
+
+
+def test_overrides_apply_in_order_and_never_edit_the_callers_values():
+    """A later override wins, also after a table set in between (as --set applies them);
+    a typed value is copied, so a later dotted key does not edit the caller's table."""
+    base = {"material": {"mu": 0.1}, "stages": [{"type": "generate", "name": "gas"}]}
+    got = config.apply_overrides(base, ["material.mu=0.2", "material={mu=0.5}",
+                                        "material.mu=0.3"])
+    assert got["material"] == {"mu": 0.3}
+    table = {"mu": 0.5}
+    got = config.apply_overrides(base, [("material", table), ("material.kn", 2e5)])
+    assert got["material"] == {"mu": 0.5, "kn": 2e5} and table == {"mu": 0.5}

@@ -17,6 +17,7 @@ from click.testing import CliRunner
 
 from lmpflow import cli
 from lmpflow.io import store
+from lmpflow.io.folder import RunFolder
 from lmpflow.model import config
 from lmpflow.post.analysis import analyse_run
 from lmpflow.simulate import runner
@@ -169,13 +170,17 @@ def _run_sweep_killing(plan: sw.Sweep, job_id: str, when) -> bool:
 def test_a_killed_run_fails_alone_and_resumes_on_the_next_invocation(tmp_path):
     """SIGKILL one branch mid-run: the sweep records it with its reason and finishes the
     others; the next invocation resumes it from its checkpoint and recomputes nothing else."""
-    spec = _spec(axes={"stages.window.strain_rate": [1e-3, 2e-5]},
+    spec = _spec(axes={"stages.window.strain_rate": [1e-3, 1e-5]},
                  set=TINY["set"] + ["stages.window.until_p=2.6e-3", "output.checkpoint_every=2000"])
     plan = sw.expand(spec, tmp_path / "s")
-    slow = next(j for j in plan.jobs.values() if j.params.get("stages.window.strain_rate") == 2e-5)
-    killed = _run_sweep_killing(plan, slow.id, lambda: (
-        slow.folder / "checkpoints" / "last.restart").exists() and (
-        slow.folder / "state.json").exists())
+    slow = next(j for j in plan.jobs.values() if j.params.get("stages.window.strain_rate") == 1e-5)
+
+    def mid_run() -> bool:  # committed a checkpoint, not finished (a loaded machine is slow)
+        st = RunFolder(slow.folder).read_state()
+        return (slow.folder / "checkpoints" / "last.restart").exists() and bool(
+            st) and st.get("status") == "running"
+
+    killed = _run_sweep_killing(plan, slow.id, mid_run)
     assert killed
     status = {j.id: j.status for j in plan.jobs.values()}
     assert status[slow.id] == "failed" and "-9" in slow.reason

@@ -771,7 +771,7 @@ def finite_size_shift(means: "Any", n: int, rate: float = SHIFT_RATE,
             rec[c] = float(b.iloc[0][c]) - float(a.iloc[0][c])
             rec[f"{c}_err"] = float(np.hypot(b.iloc[0][f"{c}_err"], a.iloc[0][f"{c}_err"]))
         rows.append(rec)
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows) if rows else pd.DataFrame(columns=["mu"])
 
 
 FRONT_SETTING = "rate 0.0001, dt x2, unload I_v <= 0.001"
@@ -786,12 +786,17 @@ def chapter_estimates_at(means: "Any", n: int) -> "Any":
     :data:`FRONT_SETTING` (column ``<q>_shift``: which). Assumes the shift does not depend on
     the rate below 1e-4 (the shift at 1e-3 is reported beside it as a check); E_k/E_p at p_z
     from the size's own rates."""
+    if not (means["n"] == n).any():
+        return pd.DataFrame(columns=["mu"])
     base = chapter_estimates(means, BASE_N).set_index("mu")
+    base = base.apply(pd.to_numeric, errors="coerce")  # an estimate that failed is None
     shifts = [("ladder", finite_size_shift(means, n).set_index("mu")),
               ("front", finite_size_shift(means, n, setting=FRONT_SETTING).set_index("mu"))]
     own = chapter_estimates(means, n).set_index("mu") if (means["n"] == n).any() else None
     rows = []
     for mu in base.index:
+        if not any(mu in sh.index for _, sh in shifts):
+            continue
         rec: dict[str, Any] = {"mu": mu}
         for c in TABLE_QUANTITIES:
             rec[c], rec[f"{c}_err"], rec[f"{c}_shift"] = np.nan, np.nan, ""
@@ -968,11 +973,11 @@ def finite_size_lines(rows: "Any", means: "Any", n: int = 4096) -> list[str]:
     """The section of Table 12.2 at size ``n``: the finite-size shift, the chapter-protocol
     estimate at ``n`` and the accuracy front there (empty if ``n`` was not run)."""
     shift = finite_size_shift(means, n)
-    if shift.empty:
+    est = chapter_estimates_at(means, n)
+    if shift.empty or est.empty:
         return []
     check = finite_size_shift(means, n, rate=1e-3)
     fast = finite_size_shift(means, n, setting=FRONT_SETTING)
-    est = chapter_estimates_at(means, n)
     lines = ["", f"**Table 12.2 at N = {n}.** The chapter-protocol estimate at N = {n} is the "
              f"N = 1000 estimate plus the finite-size shift m({n}) - m(1000) measured at "
              f"rate {SHIFT_RATE:g} with the chapter's dt (errors in quadrature). That assumes "

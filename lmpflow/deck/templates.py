@@ -17,7 +17,8 @@ from lmpflow.resources import inputs_dir
 def _lmp_quote(value: Any) -> str:
     """Quote a path or word for a LAMMPS command line (handles spaces and quotes)."""
     text = str(value)
-    if '"""' in text or "\n" in text or "\r" in text or not text.isascii():
+    if ('"""' in text or "\n" in text or "\r" in text or not text.isascii()
+            or text.startswith('"') or text.endswith('"')):  # """"x""": LAMMPS misreads it
         raise ValueError(f"cannot quote {text!r} for LAMMPS: a line break would end the "
                          "command, and LAMMPS refuses non-ASCII bytes and triple quotes")
     if text and not any(c in text for c in " \t'\"#$&"):

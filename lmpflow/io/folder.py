@@ -76,13 +76,13 @@ def fsync(path: str | Path) -> None:
         os.close(fd)
 
 
-def write_json(path: str | Path, data: Any) -> None:
+def write_json(path: str | Path, data: Any, sort_keys: bool = True) -> None:
     """Write ``data`` to ``path`` atomically (temp file of this process, fsync, rename): two
     processes writing it at once leave one whole version."""
     path = Path(path)
     tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
     with open(tmp, "w") as f:
-        f.write(json.dumps(data, indent=1, sort_keys=True))
+        f.write(json.dumps(data, indent=1, sort_keys=sort_keys))
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
@@ -209,8 +209,9 @@ class SweepFolder:
         return json.loads(self.record.read_text())
 
     def write(self, data: dict[str, Any]) -> None:
-        """Atomically (two sweeps into one folder: one whole record wins)."""
-        write_json(self.record, data)
+        """Atomically (two sweeps into one folder: one whole record wins), jobs in the order
+        the sweep lists them (prepares before their branches)."""
+        write_json(self.record, data, sort_keys=False)
 
 
 def is_run(path: str | Path) -> bool:

@@ -7,6 +7,7 @@ is written or LAMMPS is started.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import re
@@ -250,15 +251,17 @@ class Restart(_Model):
             raise ValueError("give exactly one of checkpoint, path")
         if self.path is not None and not _lammps_path(self.path):
             raise ValueError(f"path = {self.path!r}: LAMMPS reads ASCII paths without line "
-                             "breaks or triple quotes only; allowed: such a path (move or link "
-                             "the file)")
+                             "breaks, triple quotes or a quote at either end only; allowed: "
+                             "such a path (move or link the file)")
         return self
 
 
 def _lammps_path(path: str) -> bool:
     """A path a LAMMPS command can name: ASCII (LAMMPS refuses other bytes), no line break
-    (it would end the command), no triple quote (the quoting of lmpflow.deck.templates)."""
-    return path.isascii() and not any(s in path for s in ("\n", "\r", '"""'))
+    (it would end the command), no triple quote and no quote at either end (the quoting of
+    lmpflow.deck.templates)."""
+    return (path.isascii() and not any(s in path for s in ("\n", "\r", '"""'))
+            and not path.startswith('"') and not path.endswith('"'))
 
 
 Stage = Annotated[Union[Generate, Compress, Decompress, Relax, Checkpoint, Restart],
@@ -302,7 +305,9 @@ class Scene(_Model):
                     raise ValueError(f"{where}.checkpoint = {s.checkpoint!r}: allowed values are "
                                      f"earlier checkpoint stages {sorted(checkpoints)}")
                 phi, src = checkpoints[s.checkpoint]
-            if isinstance(s, Restart) and s.path is not None and not _stored(info):
+            if isinstance(s, Restart) and s.path is not None and _stored(info):
+                phi = None  # unknown without its file: its checks were made when it ran
+            elif isinstance(s, Restart) and s.path is not None:
                 try:
                     phi, src = float(restart_metadata(s.path)["phi"]), f"{where}.path"
                 except (FileNotFoundError, DamagedFileError) as err:
@@ -535,40 +540,45 @@ def stage_names(raw: dict[str, Any]) -> list[str | None]:
             for s in (stages if isinstance(stages, list) else [])]
 
 
-Overrides = Mapping[str, Any] | Sequence[str]
-"""Typed ``{key: value}`` overrides, or the CLI's ``KEY=VALUE`` strings."""
+Overrides = Mapping[str, Any] | Sequence[tuple[str, Any]] | Sequence[str]
+"""Typed ``{key: value}`` (or ``(key, value)`` pairs, in order), or ``KEY=VALUE`` strings."""
 
 
-def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
-    """``KEY=VALUE`` strings (``--set``) as typed ``{key: value}``: VALUE read as TOML, or,
-    where it is not TOML (a bare word such as ``granular``), the text itself; a later
-    repetition of a key wins."""
-    out: dict[str, Any] = {}
+def parse_overrides(items: Sequence[str]) -> list[tuple[str, Any]]:
+    """``KEY=VALUE`` strings (``--set``) as typed ``(key, value)`` pairs, in order: VALUE read
+    as TOML, or, where it is not TOML (a bare word such as ``granular``), the text itself."""
+    out: list[tuple[str, Any]] = []
     for item in items:
         if "=" not in item:
             raise ConfigError(f"override {item!r}: expected key=value")
         key, text = item.split("=", 1)
-        out[key.strip()] = _parse_value(text.strip())
+        out.append((key.strip(), _parse_value(text.strip())))
     return out
 
 
-def typed(overrides: Overrides | None) -> dict[str, Any]:
-    """Overrides as typed ``{key: value}`` (strings parsed by :func:`parse_overrides`)."""
+def typed(overrides: Overrides | None) -> list[tuple[str, Any]]:
+    """Overrides as typed ``(key, value)`` pairs in the order they apply (a later one wins,
+    also over a table set before it); strings parsed by :func:`parse_overrides`; values are
+    copied, so applying them never edits the caller's."""
     if overrides is None:
-        return {}
-    if isinstance(overrides, Mapping):
-        return dict(overrides)
+        return []
     if isinstance(overrides, str):
         raise ConfigError(f"overrides {overrides!r}: a single string; allowed: a list of "
                           "KEY=VALUE strings or a {key: value} mapping")
-    return parse_overrides(overrides)
+    if isinstance(overrides, Mapping):
+        pairs = list(overrides.items())
+    else:
+        pairs = [p if isinstance(p, tuple) else None for p in overrides]
+        if any(p is None for p in pairs):
+            pairs = parse_overrides(overrides)  # type: ignore[arg-type]
+    return [(k, copy.deepcopy(v)) for k, v in pairs]
 
 
 def apply_overrides(raw: dict[str, Any], overrides: Overrides) -> dict[str, Any]:
     """Apply overrides (typed, or ``KEY=VALUE`` strings with TOML values) to a copy of
     ``raw``; ``stages.NAME.key`` addresses a stage."""
     raw = json.loads(json.dumps(raw))
-    for key, value in typed(overrides).items():
+    for key, value in typed(overrides):
         parts = key.split(".")
         if not all(parts):
             raise ConfigError(f"override {key!r}: the key has an empty part; allowed: "

@@ -6,7 +6,7 @@ Deterministic for a given seed (numpy ``default_rng``), independent of the numbe
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cache
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +34,7 @@ def solid_volume(radius: np.ndarray) -> float:
     return float(np.sum(4.0 / 3.0 * np.pi * radius**3))
 
 
-@cache
+@lru_cache(maxsize=16)
 def radii(particles: Particles) -> np.ndarray:
     """Radii uniform in [r_min, r_max], rescaled so the sample mean is exactly <r>; drawn once
     per ``particles`` (a frozen model: the resolve step and the gas share them), read-only."""

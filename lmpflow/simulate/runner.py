@@ -489,6 +489,9 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
         if not under_lock and runstate.busy(out):
             raise runstate.BusyError(f"{out}: another process is writing this run; wait for "
                                      "it to end, or use another --out")
+        if resume and under_lock and (RunFolder(out).read_state() or {}).get(
+                "status") == "finished":  # another writer finished it since it was looked at
+            raise ConfigError(f"{out}: the run has finished: nothing to resume")
         if not resume:
             if under_lock and redo_uncommitted and RunFolder(out).uncommitted():
                 _discard_uncommitted(out)

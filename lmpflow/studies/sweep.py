@@ -220,8 +220,8 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
     jobs: dict[str, Job] = {}
     leaves: list[str] = []
     for combo in _combinations(axes, spec.get("mode", "product")):
-        overrides = {**common, **combo}
-        prep_overrides = {**common, **{k: v for k, v in combo.items() if not _key_in(k, reuse)}}
+        overrides = common + list(combo.items())
+        prep_overrides = common + [(k, v) for k, v in combo.items() if not _key_in(k, reuse)]
         leaf_raw = apply_overrides(base, overrides)
         prep_raw = apply_overrides(base, prep_overrides)
         from_dict(leaf_raw)  # the whole scene must be valid, before any work
