@@ -46,10 +46,6 @@ class Inputs:
             raise ValueError(f"engine {self.engine!r} with plugin = {self.plugin!r}: the plugin "
                              "engine needs its path, pair granular none")
 
-    @property
-    def pair_style(self) -> str:
-        return PAIR_STYLES[self.engine]
-
 
 def deform_line(rate: float) -> str:
     """``fix deform`` of the compress and decompress templates at the signed true volumetric

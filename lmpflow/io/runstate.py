@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from lmpflow.io.folder import CHECKPOINTS, LAST, LOCK, STATE, sidecar, write_json
+from lmpflow.io.folder import CHECKPOINTS, LAST, RESUME, STATE, RunFolder, sidecar, write_json
 from lmpflow.model.config import ConfigError, DamagedFileError
 
 BUSY_EXIT = 3
@@ -86,7 +86,7 @@ def writer_lock(folder: str | Path) -> Iterator[None]:
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    fd = os.open(folder / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    fd = os.open(RunFolder(folder).lock, os.O_RDWR | os.O_CREAT, 0o644)
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -103,7 +103,7 @@ def writer_lock(folder: str | Path) -> Iterator[None]:
 
 def busy(folder: str | Path) -> bool:
     """Whether a process holds ``folder``'s writer lock now."""
-    path = Path(folder) / LOCK
+    path = RunFolder(folder).lock
     if not path.exists():
         return False
     fd = os.open(path, os.O_RDONLY)
@@ -118,7 +118,7 @@ def busy(folder: str | Path) -> bool:
 
 def wait_for_writer(folder: str | Path) -> None:
     """Block until no process holds ``folder``'s writer lock (returns at once if none)."""
-    path = Path(folder) / LOCK
+    path = RunFolder(folder).lock
     if not path.exists():
         return
     fd = os.open(path, os.O_RDONLY)
@@ -148,20 +148,20 @@ def link_last(folder: Path, entry: Entry) -> None:
     src = folder / entry.path
     for suffix in (".restart", ".json"):
         target = src.with_suffix(suffix)
-        tmp = folder / CHECKPOINTS / f"{LAST}{suffix}.link"
+        tmp = RunFolder(folder).checkpoints / f"{LAST}{suffix}.link"
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         try:
             os.link(target, tmp)
         except OSError:  # no hard links on this file system
             shutil.copyfile(target, tmp)
-        os.replace(tmp, folder / CHECKPOINTS / f"{LAST}{suffix}")
+        os.replace(tmp, RunFolder(folder).checkpoints / f"{LAST}{suffix}")
 
 
 def prune(folder: Path, keep: set[str]) -> None:
     """Delete resume-checkpoint generations (and temp files) not named in ``keep``."""
     names = {Path(p).with_suffix("").name for p in keep}
-    for f in (folder / CHECKPOINTS).glob(f"{LAST}.*"):
+    for f in RunFolder(folder).checkpoints.glob(f"{LAST}.*"):
         stem = f.name.split(".")
         if len(stem) >= 3 and stem[1].isdigit() and f"{LAST}.{stem[1]}" not in names:
             f.unlink(missing_ok=True)
@@ -184,7 +184,7 @@ def read_state(folder: str | Path) -> dict[str, Any]:
     DamagedFileError
         Missing, empty, truncated or not a state file; the message names it.
     """
-    path = Path(folder) / STATE
+    path = RunFolder(folder).state
     try:
         text = path.read_text()
     except FileNotFoundError:
@@ -228,14 +228,14 @@ def _entry(path: Path, raw: Any, what: str) -> Entry:
 def entries(folder: str | Path, state: dict[str, Any], n_stages: int) -> list[Entry]:
     """The checkpoints ``state`` names, newest first (a state from before checksums names
     ``checkpoints/last.restart`` alone)."""
-    path = Path(folder) / STATE
+    path = RunFolder(folder).state
     out = []
     if "checkpoint" in state:
         out.append(_entry(path, state["checkpoint"], "checkpoint"))
         if state.get("previous") is not None:
             out.append(_entry(path, state["previous"], "previous"))
     else:
-        out.append(Entry(f"{CHECKPOINTS}/{LAST}.restart", None, None, None,
+        out.append(Entry(RESUME, None, None, None,
                          state["stage_index"], state["steps_done"], state["step"],
                          state["branch"]))
     for e in out:

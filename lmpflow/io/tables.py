@@ -10,7 +10,7 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:  # pandas is imported where a table is read, so the CLI starts fast
+if TYPE_CHECKING:  # the CLI imports FORMATS: it starts without pandas
     import pandas as pd
 
 FORMATS = ("csv", "parquet")
@@ -35,14 +35,3 @@ def write_table(df: "pd.DataFrame", stem: str | Path, fmt: str = "csv") -> Path:
         tmp.unlink(missing_ok=True)
     return path
 
-
-def read_table(path: str | Path) -> "pd.DataFrame":
-    """Read a table :func:`write_table` wrote (the format from the suffix)."""
-    import pandas as pd
-
-    path = Path(path)
-    if path.suffix == ".parquet":
-        return pd.read_parquet(path, engine="pyarrow")
-    if path.suffix == ".csv":
-        return pd.read_csv(path)
-    raise ValueError(f"{path}: suffix {path.suffix!r}: allowed .csv, .parquet")
