@@ -1003,10 +1003,8 @@ def finite_size_lines(rows: "Any", means: "Any", n: int = 4096) -> list[str]:
                      f"{star['phi_J_unload']} | {_fmt(e[TABLE_C], e[f'{TABLE_C}_err'], 2)}"
                      f"{star[TABLE_C]} | {_fmt(e['phi_z'], e['phi_z_err'], 4)}{star['phi_z']} |")
     h = headline(rows, means, est, n)
-    lines += ["", f"Accuracy front at N = {n} (as above, against these estimates):", "",
-              "| protocol | runs | Table 12.2 CPU-h | worst Δφ_J | worst ΔC_J | worst Δφ_z | "
-              f"within {TOL_PHI:g} / {TOL_C:g} |", "|---|---|---|---|---|---|---|"]
-    lines += _front_rows(h)
+    lines += ["", f"Accuracy front at N = {n} (as above, against these estimates):", ""]
+    lines += _front_table(h)
     done = [v for v in h["rates"] if v["complete"]]
     best_phi = [v for v in done if all(v.get(f"max_err_{k}", np.inf) <= TOL_PHI
                                        for k in (h["phi_key"], "phi_z"))]
@@ -1022,8 +1020,10 @@ def finite_size_lines(rows: "Any", means: "Any", n: int = 4096) -> list[str]:
     return lines
 
 
-def _front_rows(h: dict[str, Any]) -> list[str]:
-    out = []
+def _front_table(h: dict[str, Any]) -> list[str]:
+    """The accuracy front of :func:`headline` as a Markdown table, cheapest first."""
+    out = ["| protocol | runs | Table 12.2 CPU-h | worst Δφ_J | worst ΔC_J | worst Δφ_z | "
+           f"within {TOL_PHI:g} / {TOL_C:g} |", "|---|---|---|---|---|---|---|"]
     for v in h["rates"]:
         cells = []
         for key in (h["phi_key"], TABLE_C, "phi_z"):
@@ -1118,10 +1118,8 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
               "worst distance over μ of its seed means from the chapter-protocol estimates, ± "
               "that distance's error (the seed mean's and the estimate's in quadrature); CPU "
               "time of its Table 12.2 (4 μ × 3 seeds, loading plus unloading; 'runs' says how "
-              "many of the 12 it has).", "",
-              "| protocol | runs | Table 12.2 CPU-h | worst Δφ_J | worst ΔC_J | worst Δφ_z | "
-              f"within {TOL_PHI:g} / {TOL_C:g} |", "|---|---|---|---|---|---|---|"]
-    lines += _front_rows(h)
+              "many of the 12 it has).", ""]
+    lines += _front_table(h)
     b = h["best"]
     lines += ["", "Headline: " + ("no complete protocol is within the tolerances of every "
                                   "estimate yet." if b is None else
