@@ -1,10 +1,10 @@
 """lmpflow: slow-compression studies of jammed frictional sphere packings with LAMMPS.
 
-The flow is describe (:mod:`lmpflow.model.config`) -> render (:mod:`lmpflow.deck.render`) -> run
-(:mod:`lmpflow.simulate.runner`) -> observe (:mod:`lmpflow.simulate.observe`, :mod:`lmpflow.io.store`) -> analyse
-(:mod:`lmpflow.post.summary`, :mod:`lmpflow.post.network`, :mod:`lmpflow.post.transitions`,
-:mod:`lmpflow.post.jamming`, :mod:`lmpflow.post.analysis`, :mod:`lmpflow.figures.chapter`, :mod:`lmpflow.io.dumps`).
-Studies: :mod:`lmpflow.studies.sweep`. Importing lmpflow does not import LAMMPS.
+The flow is describe (:mod:`lmpflow.model`) -> resolve (:mod:`lmpflow.simulate.inputs`) ->
+render (:mod:`lmpflow.deck`) -> simulate (:mod:`lmpflow.simulate`) -> files (:mod:`lmpflow.io`)
+-> analyse (:mod:`lmpflow.post`) -> figures (:mod:`lmpflow.figures`); studies
+(:mod:`lmpflow.studies`) and benchmarks (:mod:`lmpflow.bench`) drive it. Importing lmpflow does
+not import LAMMPS.
 """
 
 from pathlib import Path
@@ -26,7 +26,8 @@ def render(scene: "Scene", plugin: str | None = None) -> str:
 
 
 def run(scene: "Scene", out: str, *, resume: bool = False, progress: bool = True):
-    """Run a scene into the folder ``out``; returns the :class:`~lmpflow.simulate.runner.RunResult`."""
+    """Run a scene into the folder ``out``; returns the
+    :class:`~lmpflow.simulate.runner.RunResult`."""
     from lmpflow.simulate.runner import run as _run
 
     return _run(scene, out, resume=resume, progress=progress)

@@ -672,8 +672,8 @@ def bench_convergence(out: Path, append: Path | None, phases: tuple[str, ...],
     fig = convergence.figure(means, est, csv_dir / "ladder.png")
     _emit(convergence.markdown(rows, means, est, str(fig),
                                "lmpflow bench convergence --phase fast --phase mid --phase "
-                               "slow --phase finite --phase front --phase front4096 --phase unload", imax),
-          append)
+                               "slow --phase finite --phase front --phase front4096 --phase "
+                               "unload", imax), append)
 
 
 @bench.command("speed")

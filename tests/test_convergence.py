@@ -296,3 +296,12 @@ def test_the_n_4096_section_is_left_out_without_its_runs():
     assert len(est) == 1 and np.isnan(est["phi_J_unload"].iloc[0])
     rows = pd.DataFrame({"rate": [1e-4], "n": [1000], "setting": ["ladder"]})
     assert cv.finite_size_lines(rows, one) == []
+
+
+def test_the_cli_offers_every_phase():
+    """`lmpflow bench convergence --phase` lists its choices literally (the CLI starts without
+    pandas): they are the ladder's phases and 'unload'."""
+    from lmpflow import cli
+
+    opt = next(p for p in cli.bench_convergence.params if p.name == "phases")
+    assert tuple(opt.type.choices) == cv.PHASES + ("unload",)

@@ -129,7 +129,8 @@ def test_quoting_paths_for_lammps(tmp_path, folder):
     target.parent.mkdir()
     lmp = session.open_lammps()
     lmp.commands_string("units lj\natom_style sphere\nregion b block 0 5 0 5 0 5\n"
-                        "create_box 1 b\ncreate_atoms 1 single 1 1 1\ncreate_atoms 1 single 2 2 2\n")
+                        "create_box 1 b\ncreate_atoms 1 single 1 1 1\n"
+                        "create_atoms 1 single 2 2 2\n")
     lmp.commands_string(render("checkpoint.lmp.j2", name="x", path=str(target)))
     assert [p.name for p in target.parent.iterdir()] == ["x.restart"]
     lmp.command("clear")

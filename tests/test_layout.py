@@ -24,7 +24,8 @@ from lmpflow.studies import sweep
 PACKAGE = Path(lmpflow.__file__).parent
 # "checkpoints" alone is also the HDF5 group of store.py: only "checkpoints/..." counts
 RUN_FOLDER_NAMES = [folder.SCENE, folder.DECK, folder.LOG, folder.DATA, folder.H5, folder.STATE,
-                    folder.CHECKPOINTS + "/", folder.DUMP, folder.LOCK, folder.SWEEP, folder.SUMMARY, folder.OVERVIEW,
+                    folder.CHECKPOINTS + "/", folder.DUMP, folder.LOCK, folder.SWEEP,
+                    folder.SUMMARY, folder.OVERVIEW,
                     "ladder_row", "watchdog.", "deck.resume", "log.resume"]
 
 

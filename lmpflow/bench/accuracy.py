@@ -142,8 +142,9 @@ def markdown(protocols: list[dict[str, Any]], picks: dict[str, dict[str, Any] | 
              "front' of the rate-ladder section below, errors against the chapter-protocol "
              "estimates, with the statistical floor from the seeds). A preset is the cheapest "
              "complete protocol (4 μ × 3 seeds measured) whose worst distances are inside its "
-             "tolerances (`lmpflow.bench.accuracy.PRESET_RULES`); `lmpflow.bench.accuracy.preset_of` "
-             "writes the preset that runs it (tested against `inputs/presets/`).", "",
+             "tolerances (`lmpflow.bench.accuracy.PRESET_RULES`); "
+             "`lmpflow.bench.accuracy.preset_of` writes the preset that runs it (tested "
+             "against `inputs/presets/`).", "",
              f"![accuracy front]({figure})", "",
              "| preset | tolerance φ / C | protocol | Table 12.2 CPU-h (N = 1000) | steps of the "
              "`chapter` config with it, vs without | its loading to p_z at N = 4096, serial |",

@@ -985,8 +985,9 @@ def finite_size_lines(rows: "Any", means: "Any", n: int = 4096) -> list[str]:
              "under the fast protocol (dt x 2, unload I_v <= 1e-3; 3 seeds at each size) is "
              "shown as the check. C_J's shift is the fast protocol's (marked *): the N = "
              f"{n} ladder rows were recorded before the current C_J estimator.", "",
-             "| μ | protocol | seeds (N = 1000 / N = " + str(n) + ") | Δφ_J unload | ΔC_J unload "
-             "| Δφ_z |", "|---|---|---|---|---|---|"]
+             f"| μ | protocol | seeds (N = 1000 / N = {n}) | Δφ_J unload | ΔC_J unload "
+             "| Δφ_z |",
+             "|---|---|---|---|---|---|"]
     for name, tab in ((f"ladder, {SHIFT_RATE:g}", shift), ("ladder, 0.001", check),
                       ("fast (dt x2, 1e-4)", fast)):
         for _, r in tab.iterrows():
@@ -1040,8 +1041,8 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
              imax: "Any" = None) -> str:
     """The BENCHMARKS.md section of the rate ladder."""
     lines = ["## Rate ladder: convergence to the chapter's protocol", "",
-             f"Produced by `{command}` (lmpflow/bench/convergence.py; runs are a sweep in the shared "
-             "store, so a rerun reuses and resumes them; per-run rows in "
+             f"Produced by `{command}` (lmpflow/bench/convergence.py; runs are a sweep in the "
+             "shared store, so a rerun reuses and resumes them; per-run rows in "
              "`benchmarks/convergence/ladder.csv`). Protocol: one frictionless packing "
              "relaxed at phi = 0.5 per seed (shared by every mu, as in the chapter), friction "
              "switched on there, approach at max(rate, 1e-4) to phi_a (below jamming: the phi "

@@ -633,7 +633,8 @@ def resolve_path(config: str | Path) -> Path:
 def load(config: str | Path, overrides: Overrides | None = None,
          preset: str | None = None) -> Scene:
     """Read a TOML (or scene JSON) config, a path or a shipped name; apply a preset
-    (:mod:`lmpflow.model.presets`), then the overrides (typed, or ``KEY=VALUE`` strings); validate."""
+    (:mod:`lmpflow.model.presets`), then the overrides (typed, or ``KEY=VALUE`` strings);
+    validate."""
     raw = read_raw(config)
     if preset is not None:
         raw = apply_overrides(raw, presets.overrides(preset, stage_names(raw)))
