@@ -106,6 +106,37 @@ def test_presets_set_the_time_step_and_the_rates_of_the_stages_a_config_has():
         config.load("default", preset="quick")
 
 
+def test_peer_decks_ship_with_the_package_and_match_the_bench(tmp_path):
+    """The peer decks are package data (a wheel has no ../shared); the bench's LAMMPS deck
+    sets the shipped deck's contact model and every one of its commands but the output ones,
+    and the shipped deck itself runs under the real ``lmp`` on a packing the bench makes."""
+    from lmpflow.resources import inputs_dir
+
+    assert speed.PEERS == inputs_dir() / "peers"
+    for name in ("lig.in", "lmp_granular.in", "yade_bench.py", "README.md"):
+        assert (speed.PEERS / name).is_file(), name
+    shipped = (speed.PEERS / "lmp_granular.in").read_text().replace("${NP}", "off")
+
+    def token(w):
+        try:
+            return float(w)  # 1e5 and 100000 are one value
+        except ValueError:
+            return w
+
+    def commands(text):
+        return [tuple(token(w) for w in line.split()) for line in text.splitlines()
+                if line.strip() and not line.lstrip().startswith("#")]
+
+    ours = commands(speed.peer_deck())
+    output = ("compute", "variable", "thermo", "thermo_style", "thermo_modify", "run")
+    theirs = [c for c in commands(shipped) if c[0] not in output]
+    assert len(theirs) == 15 and all(c in ours for c in theirs), set(theirs) - set(ours)
+    assert ("fix", 3.0, "all", "deform", 1.0, "x", "trate", -1e-6 / 3) == next(
+        c for c in theirs if "deform" in c)[:8]
+    pack = speed.make_packing(tmp_path, 150, phi=0.62)
+    assert speed.time_lmp(pack, shipped, 20, 50) > 0
+
+
 def test_speed_timers_run_the_real_executables(tmp_path):
     pack = speed.make_packing(tmp_path, 150, phi=0.62)
     assert (pack / "packing.data").exists()

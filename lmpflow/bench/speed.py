@@ -2,7 +2,7 @@
 
 A packing of N spheres is compressed to phi ~ 0.672 (``make_packing``), kept as an lmpflow
 checkpoint and as a ``write_data`` file (``packing.data``, the format the peer decks in
-``../shared/peers`` read). Each timing runs ``warm`` untimed steps, then ``steps`` timed ones,
+``inputs/peers`` read). Each timing runs ``warm`` untimed steps, then ``steps`` timed ones,
 as a slow compression (true rate 1e-6, remap x) of that packing:
 
 * ``lmpflow``: the run driver on a scene that restarts from the checkpoint (sampling at the
@@ -32,6 +32,7 @@ from typing import Any
 from lmpflow.io.folder import RunFolder, checkpoint, sidecar
 from lmpflow.model.config import Material, from_dict
 from lmpflow.model.physics import CHAPTER_DT
+from lmpflow.resources import inputs_dir
 from lmpflow.simulate import plugin, session
 
 RATE = 1e-6
@@ -66,7 +67,7 @@ def make_packing(folder: Path, n: int, phi: float = 0.672, seed: int = 11) -> Pa
 
 
 CHAPTER = Material()
-"""Table 12.1's contact model, as the peer decks of ``../shared/peers`` set it."""
+"""Table 12.1's contact model, as the peer decks of ``inputs/peers`` set it."""
 PEER_MODEL = (f"pair_style granular\npair_coeff * * hooke {CHAPTER.kn:g} {CHAPTER.gamma_n:g} "
               f"tangential linear_history {CHAPTER.kt:g} {CHAPTER.gammat_over_gamman:g} "
               f"{CHAPTER.mu:g} damping velocity")
@@ -81,7 +82,7 @@ def plugin_model() -> str:
 
 def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0,
               model: str = PEER_MODEL) -> str:
-    """The LAMMPS side of ``../shared/peers/lmp_granular.in``, with one setting varied."""
+    """The LAMMPS side of ``inputs/peers/lmp_granular.in``, with one setting varied."""
     pkg = f"package omp {omp}\nsuffix omp\n" if omp else ""
     a = 1e-6 / 3
     return f"""{pkg}units lj
@@ -180,9 +181,9 @@ def time_lmpflow(folder: Path, warm: int, steps: int, ranks: int = 1) -> float:
     return (n_long - n_short) / (t_long - t_short)
 
 
-PEERS = Path(os.environ.get("LMPFLOW_PEERS",
-                            Path(__file__).resolve().parents[3] / "shared" / "peers"))
-"""The peer decks (``lig.in``); override with the environment variable LMPFLOW_PEERS."""
+PEERS = Path(os.environ.get("LMPFLOW_PEERS", inputs_dir() / "peers"))
+"""The peer decks (``lig.in``, ``lmp_granular.in``, ``yade_bench.py``), shipped in the
+package's ``inputs/peers``; override with the environment variable LMPFLOW_PEERS."""
 
 
 LMPFLOW = "lmpflow (default run: plugin, sampling)"
@@ -230,7 +231,7 @@ def benchmark(folder: Path, sizes: list[int], steps: int = 4000, rounds: int = 3
              f"Produced by `lmpflow bench speed`: {rounds} interleaved rounds, medians, "
              f"{steps} timed steps after {steps // 4} warm-up steps, compression at 1e-6 of a "
              "packing at phi = 0.672 with the chapter's contact model (the peer decks of "
-             "`../shared/peers`). Ratios are to the serial LAMMPS peer deck of the same N.", ""]
+             "`inputs/peers`). Ratios are to the serial LAMMPS peer deck of the same N.", ""]
     if not liggghts_available():
         lines += ["LIGGGHTS is not installed (Debian package `liggghts`): its rows are "
                   "skipped.", ""]
