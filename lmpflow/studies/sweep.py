@@ -48,7 +48,8 @@ import sys
 import threading
 import time
 import tomllib
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Iterator
+from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -369,56 +370,46 @@ def _reason(job: Job, rc: int, err: str) -> str:
     return f"exit code {rc}: {err}" if err else f"exit code {rc}"
 
 
-class _Executor:
-    """submit(folder, ranks) -> Future of execute_job(folder, ranks), on threads or on a Dask
-    cluster."""
+@contextlib.contextmanager
+def executor(execution: dict[str, Any]) -> Iterator[Executor]:
+    """A ``concurrent.futures`` executor for the jobs: a thread pool of ``workers`` (each job
+    is its own ``lmpflow run`` process), or a Dask cluster's (``Client.get_executor``): a
+    running scheduler at ``address``, a dask-jobqueue cluster (``jobqueue``), or a local one.
+    Shut down on leaving, the Dask client and cluster closed."""
+    if execution["scheduler"] != "dask":
+        with ThreadPoolExecutor(int(execution["workers"])) as pool:
+            yield pool
+        return
+    from dask.distributed import Client, LocalCluster
 
-    def __init__(self, execution: dict[str, Any]) -> None:
-        self.kind = execution["scheduler"]
-        self.workers = int(execution["workers"])
-        self.watchdog = execution.get("watchdog")
-        self._cluster = None
-        if self.kind == "dask":
-            from dask.distributed import Client, LocalCluster
+    for name in ("distributed", "dask_jobqueue"):  # their INFO lines drown progress
+        logging.getLogger(name).setLevel(logging.WARNING)
+    cluster: Any = None
+    jq = execution.get("jobqueue")
+    if execution.get("address"):
+        client = Client(execution["address"])
+    else:
+        if jq:
+            import dask_jobqueue
 
-            for name in ("distributed", "dask_jobqueue"):  # their INFO lines drown progress
-                logging.getLogger(name).setLevel(logging.WARNING)
-
-            jq = execution.get("jobqueue")
-            if execution.get("address"):
-                self.client = Client(execution["address"])
-            elif jq:
-                import dask_jobqueue
-
-                jq = dict(jq)
-                kind = jq.pop("kind", "slurm").lower()
-                jobs = int(jq.pop("jobs", 1))
-                cls = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster}[kind]
-                self._cluster = cls(**jq)
-                self._cluster.scale(jobs=jobs)
-                self.client = Client(self._cluster)
-            else:
-                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                             processes=True, dashboard_address=None)
-                self.client = Client(self._cluster)
+            jq = dict(jq)
+            kind = jq.pop("kind", "slurm").lower()
+            jobs = int(jq.pop("jobs", 1))
+            cls = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster}[kind]
+            cluster = cls(**jq)
+            cluster.scale(jobs=jobs)
         else:
-            self.pool = ThreadPoolExecutor(self.workers)
-
-    def submit(self, folder: Path, ranks: int) -> Any:
-        if self.kind == "dask":
-            return self.client.submit(execute_job, str(folder), ranks, self.watchdog,
-                                      pure=False)
-        return self.pool.submit(execute_job, str(folder), ranks, self.watchdog)
-
-    def close(self) -> None:
-        if self.kind == "dask":
-            # every result is in: comms closing while the workers' jobs end are no news
-            logging.getLogger("distributed").setLevel(logging.CRITICAL)
-            self.client.close()
-            if self._cluster is not None:
-                self._cluster.close()
-        else:
-            self.pool.shutdown(wait=True)
+            cluster = LocalCluster(n_workers=int(execution["workers"]), threads_per_worker=1,
+                                   processes=True, dashboard_address=None)
+        client = Client(cluster)
+    try:
+        yield client.get_executor(pure=False)  # a job is a side effect: never deduplicated
+    finally:
+        # every result is in: comms closing while the workers' jobs end are no news
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def link_branch(link: Path, folder: Path) -> None:
@@ -449,7 +440,7 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
     """Run every job not cached: prepares first, each branch as soon as its prepare is done."""
     lay_out(sw)
     ranks = int(sw.execution.get("ranks", 1))
-    ex = _Executor(sw.execution)
+    watchdog = sw.execution.get("watchdog")
     lock = threading.Lock()
     done_event = threading.Event()
     t0 = time.time()
@@ -460,7 +451,7 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
             return
         job.status = "running"
         job.wall = time.time()
-        fut = ex.submit(job.folder, ranks)
+        fut = ex.submit(execute_job, str(job.folder), ranks, watchdog)
         fut.add_done_callback(lambda f, job=job: finished(job, f))
 
     def finished(job: Job, fut: Future | None) -> None:
@@ -488,13 +479,11 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
                    for j in sw.jobs.values()):
                 done_event.set()
 
-    try:
+    with executor(sw.execution) as ex:
         for p in sw.prepares:
             start(p)
         while not done_event.wait(0.5):
             pass
-    finally:
-        ex.close()
     save(sw)
     return sw
 
