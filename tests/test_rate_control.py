@@ -109,3 +109,38 @@ def test_adaptive_stage_stops_at_its_phi_cap(tmp_path):
     more = df[df["stage"] == 3]
     assert more["phi"].iloc[-1] == pytest.approx(0.67, abs=0.67 * 1e-2 * 0.0037)
     assert more["phi"].max() <= 0.67 * (1 + 1e-2 * 0.0037)
+
+
+def test_a_tighter_bound_near_jamming(tmp_path):
+    """With slow_below_p the unloading's rate keeps I_v <= max_inertial above that pressure
+    and I_v <= slow_max_inertial below it (each chunk's rate from the previous sample's p),
+    and phi is still the exact integral of the rate."""
+    slow = {"slow_below_p": 1e-3, "slow_max_inertial": 1e-4}
+    s = _jammed_then([{"type": "decompress", "name": "unload", "strain_rate": 1e-6,
+                       "until_p": 1e-6, **ADAPT, **slow}])
+    runner.run(s, tmp_path / "r", progress=False)
+    un = store.read_series(tmp_path / "r")
+    un = un[un["stage"] == 3]
+    p, rate = un["p"].to_numpy(), -un["strain_rate"].to_numpy()
+    bound = np.where(p[:-1] < 1e-3, 1e-4, 1e-3)
+    expect = [physics.adaptive_rate(b, 2.0, 2000.0, q, 1e5, 1e-6, 1e-2)
+              for b, q in zip(bound, p[:-1])]
+    np.testing.assert_array_equal(rate[1:], expect)
+    assert (p[:-1] >= 1e-3).sum() >= 3 and (p[:-1] < 1e-3).sum() >= 3  # both bounds ran
+    i_v = [physics.inertial_number(r, 2.0, 2000.0, q, 1e5) for r, q in zip(rate[1:], p[:-1])]
+    above_floor = [i for i, q, r in zip(i_v, p[:-1], rate[1:]) if q < 1e-3 and r > 1e-6]
+    assert len(above_floor) >= 3 and max(above_floor) <= 1e-4 * (1 + 1e-9)
+    np.testing.assert_allclose(np.log(un["phi"].to_numpy()[1:] / un["phi"].to_numpy()[:-1]),
+                               -rate[1:] * np.diff(un["time"]), rtol=1e-9, atol=1e-14)
+
+
+def test_the_tighter_bound_needs_its_pair_and_an_adaptive_rate():
+    base = [{"type": "generate", "phi": 0.1}]
+    stage = {"type": "decompress", "name": "u", "strain_rate": 1e-6, "until_p": 1e-6}
+    with pytest.raises(config.ConfigError, match="slow_below_p and slow_max_inertial"):
+        _scene(base + [{**stage, **ADAPT, "slow_below_p": 1e-3}])
+    with pytest.raises(config.ConfigError, match="needs an adaptive rate"):
+        _scene(base + [{**stage, "slow_below_p": 1e-3, "slow_max_inertial": 1e-4}])
+    with pytest.raises(config.ConfigError, match="slow_max_inertial = 0.01: allowed range is "
+                       "below max_inertial = 0.001"):
+        _scene(base + [{**stage, **ADAPT, "slow_below_p": 1e-3, "slow_max_inertial": 1e-2}])

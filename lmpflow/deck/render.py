@@ -68,6 +68,14 @@ class Adaptive:
     target_phi: float | None
     """until_phi of the stage, else its max_phi / min_phi cap: the driver ends the last chunk
     on it (the step budget, counted at the minimum rate, would overshoot the cap)."""
+    slow_below_p: float | None = None
+    slow_max_inertial: float | None = None
+
+    def inertial_bound(self, p: float) -> float:
+        """The I_v bound at pressure ``p``: ``slow_max_inertial`` below ``slow_below_p``."""
+        if self.slow_below_p is not None and p < self.slow_below_p:
+            return float(self.slow_max_inertial)
+        return self.max_inertial
 
     def deform_line(self, rate: float) -> str:
         """The ``fix deform`` the template issues, at ``rate``."""
@@ -203,7 +211,8 @@ def _block(stage, ctx: dict, steps_done: int) -> Block:
         bound = stage.until_phi if stage.until_phi is not None else (
             stage.max_phi if sign < 0 else stage.min_phi)
         adaptive = None if stage.max_inertial is None else Adaptive(
-            stage.max_inertial, stage.strain_rate, float(stage.max_rate), sign, bound)
+            stage.max_inertial, stage.strain_rate, float(stage.max_rate), sign, bound,
+            stage.slow_below_p, stage.slow_max_inertial)
         return Block(name, "compress" if sign < 0 else "decompress", before,
                      RunSpec(f"lf_steps_{name}", stop, None, -sign * stage.strain_rate, line,
                              adaptive), after)

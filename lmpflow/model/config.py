@@ -172,6 +172,10 @@ class _Deform(_Model):
     max_inertial: float | None = Field(None, gt=0, le=1.0, description="adapt the rate "
                                        "between chunks to keep I_v <= this (see max_rate)")
     max_rate: float | None = Field(None, gt=0, le=1.0, description="fastest adapted rate")
+    slow_below_p: float | None = Field(None, gt=0, le=1.0, description="below this pressure "
+                                       "the adapted rate keeps I_v <= slow_max_inertial")
+    slow_max_inertial: float | None = Field(None, gt=0, le=1.0, description="the tighter "
+                                            "I_v bound below slow_below_p (near jamming)")
     check_every: int = Field(10, ge=1, le=10**6, description="steps between until_p checks")
 
     @model_validator(mode="after")
@@ -179,6 +183,15 @@ class _Deform(_Model):
         if (self.max_inertial is None) != (self.max_rate is None):
             raise ValueError("give both max_inertial and max_rate (an adaptive rate), or "
                              "neither")
+        if (self.slow_below_p is None) != (self.slow_max_inertial is None):
+            raise ValueError("give both slow_below_p and slow_max_inertial, or neither")
+        if self.slow_max_inertial is not None:
+            if self.max_inertial is None:
+                raise ValueError("slow_max_inertial needs an adaptive rate (max_inertial and "
+                                 "max_rate)")
+            if not self.slow_max_inertial < self.max_inertial:
+                raise ValueError(f"slow_max_inertial = {self.slow_max_inertial!r}: allowed "
+                                 f"range is below max_inertial = {self.max_inertial!r}")
         if self.max_rate is not None and self.max_rate <= self.strain_rate:
             raise ValueError(f"max_rate = {self.max_rate!r}: allowed range is above "
                              f"strain_rate = {self.strain_rate!r}")
@@ -197,6 +210,7 @@ class Compress(_Deform):
     With ``max_inertial`` the rate is chosen between chunks (every ``output.sample_every``
     steps) as min(max_rate, max(strain_rate, I_max sqrt(P/rho)/d)) from the last sample's
     pressure (:func:`lmpflow.model.physics.adaptive_rate`): slow through jamming, fast above it.
+    With ``slow_below_p`` the bound is ``slow_max_inertial`` where p < slow_below_p.
     """
 
     type: Literal["compress"]

@@ -395,7 +395,7 @@ class _Driver:
 
     def _adapt(self, ad: "Adaptive", p: float) -> float:
         m = self.scene.material
-        return physics.adaptive_rate(ad.max_inertial, self.scene.particles.d, m.density, p,
+        return physics.adaptive_rate(ad.inertial_bound(p), self.scene.particles.d, m.density, p,
                                      m.kn, ad.rate_min, ad.rate_max)
 
 
