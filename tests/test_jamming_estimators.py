@@ -128,8 +128,15 @@ def test_summary_prefers_unloading_and_names_every_estimator():
     assert s["phi_J_estimator"] == "phi_J_unload"
     assert s["phi_J"] == pytest.approx(0.646, abs=1e-3) and s["phi_J_err"] < 2e-3
     assert s["estimators"]["phi_J_p0"]["value"] == pytest.approx(0.640, abs=2e-3)
-    assert s["C_J_estimator"] in ("C_J_p0_unload", "C_J_p0", "C_J_at_phi")
-    assert abs(s["C_J"] - 5.0) < 0.3 and s["C_J_err"] is not None
+    # a quasi-static unloading (E_k/E_p = 1e-7): C_J from the windows next to p = 0
+    assert s["C_J_estimator"] == "C_J_p0_unload_low"
+    assert abs(s["C_J"] - 5.0) < 0.05 and s["C_J_err"] is not None
+    # a dynamic one: the higher windows' estimate, the low one failed and saying why
+    shaken = _series(uphi, 0.45 * np.clip(uphi - 0.646, 0, None), 2, ek_ep=0.1)
+    s = summarize(pd.concat([load, shaken], ignore_index=True),
+                  ["generate", "compress", "decompress"], p_z=0.01, mu=0.1)
+    assert s["C_J_estimator"] == "C_J_p0_unload" and abs(s["C_J"] - 5.0) < 0.3
+    assert "dynamic unloading" in s["estimators"]["C_J_p0_unload_low"]["flag"]
     assert s["phi_J_flag"] == "" and s["C_J_flag"] == ""
 
 
@@ -190,3 +197,38 @@ def test_coordination_on_a_real_frictionless_unloading():
     assert 5.5 < est.value < 6.1
     used = [w for w in est.details["windows"] if "value" in w]
     assert all(w["form"] == "sqrt" or 0.2 + 1e-3 < w["beta"] < 1 - 1e-3 for w in used)
+
+
+def test_quasistatic_coordination_reads_the_windows_next_to_jamming():
+    """z* = 5.9 + 9 sqrt(p) near p = 0, with the memory of a faster unloading above 3e-4
+    (z* 0.15 low there): the quasi-static estimator, which fits p <= 3e-4 only, finds 5.9;
+    the higher windows' estimator is pulled off by the memory. A dynamic unloading (E_k/E_p
+    = 0.05 near p = 0) fails, saying so; one at 5e-3 does not."""
+    rng = np.random.default_rng(4)
+    p = np.geomspace(1e-7, 2e-2, 4000)
+    z = 5.9 + 9.0 * p**0.5 - 0.15 * (p > 3e-4) + rng.normal(0, 0.01, p.size)
+    quiet, shaken = np.full_like(p, 5e-3), np.where(p < 1e-3, 0.05, 1e-4)
+    low = jamming.coordination_quasistatic(p, z, quiet)
+    assert low.ok, low.flag
+    assert abs(low.value - 5.9) < max(3 * low.err, 0.01) and low.err < 0.03
+    high = jamming.coordination_at_jamming(p, z)
+    assert abs(high.value - 5.9) > 0.05  # what the low windows avoid
+    dyn = jamming.coordination_quasistatic(p, z, shaken)
+    assert dyn.value is None and "dynamic unloading: median E_k/E_p = 0.05" in dyn.flag
+    few = jamming.coordination_quasistatic(p[p > 3e-4], z[p > 3e-4], quiet[p > 3e-4])
+    assert few.value is None and "fewer than" in few.flag
+
+
+def test_quasistatic_coordination_on_real_unloadings():
+    """The same p_z packings' unloadings (mu = 0, N = 1000, loaded at 1e-4): at I_v <= 3e-5
+    (seed 2; every 4th sample, tests/data/unload_mu0_slow.npz) the quasi-static C_J is near
+    the isostatic 6 with an error below 0.1; the ladder's unloading at I_v <= 3e-4 (seed 1,
+    tests/data/unload_mu0.npz) is dynamic next to p = 0 and fails."""
+    here = Path(__file__).parent / "data"
+    slow = np.load(here / "unload_mu0_slow.npz")
+    est = jamming.coordination_quasistatic(slow["p"], slow["z_star"], slow["ek_ep"])
+    assert est.ok, est.flag
+    assert 5.8 < est.value < 6.05 and est.err < 0.1
+    fast = np.load(here / "unload_mu0.npz")
+    failed = jamming.coordination_quasistatic(fast["p"], fast["z_star"], fast["ek_ep"])
+    assert failed.value is None and "dynamic" in failed.flag

@@ -16,6 +16,7 @@ below the pressure law.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.optimize import curve_fit
@@ -374,6 +375,39 @@ def coordination_at_jamming(p: np.ndarray, zstar: np.ndarray, *, name: str = "C_
                        beta=0.5 if form == "sqrt" else float(par_f[2]))
         results.append(row)
     return _combine(name, method, results, max_err)
+
+
+C_WINDOWS_LOW: tuple[tuple[float, float], ...] = (
+    (1e-6, 3e-5), (1e-6, 1e-4), (3e-6, 3e-4), (1e-5, 3e-4))
+"""Pressure windows of C_J from a quasi-static unloading: next to p = 0, where the z* of a
+slow unloading is the jammed state's. On the seed-1 and seed-2 packings of the rate ladder
+unloaded at I_v <= 3e-5, they gave 5.87-5.97 (errors 0.02-0.07) for mu = 0 where the
+windows from 1e-4 up (:data:`C_WINDOWS`) gave 5.96-6.01 with errors up to 0.17, and 5.14 +-
+0.01 for mu = 0.1 where those gave 5.01 +- 0.26; the higher windows also carry the memory of
+a faster unloading above them."""
+
+DYNAMIC_EK_EP = 1e-2
+"""Median E_k/E_p in the low windows above which an unloading is not quasi-static there (the
+ladder's unloading at I_v <= 3e-4: 0.03-0.2 for mu = 0; at I_v <= 3e-5: 4e-3)."""
+
+
+def coordination_quasistatic(p: np.ndarray, zstar: np.ndarray, ek_ep: np.ndarray, *,
+                             name: str = "C_J_p0_unload_low",
+                             windows: tuple[tuple[float, float], ...] = C_WINDOWS_LOW,
+                             dynamic: float = DYNAMIC_EK_EP, **kw: Any) -> Estimate:
+    """C_J of a quasi-static unloading: :func:`coordination_at_jamming` (z* = C_J + B p^beta
+    -> p = 0) on the windows next to p = 0 (:data:`C_WINDOWS_LOW`), failed where the unloading
+    is dynamic there (median E_k/E_p over p_lo <= p <= p_hi of all windows above
+    ``dynamic``): its z* is then of a flowing packing, not the jammed state's."""
+    p, r = np.asarray(p, dtype=float), np.asarray(ek_ep, dtype=float)
+    lo, hi = min(w[0] for w in windows), max(w[1] for w in windows)
+    near = r[(p >= lo) & (p <= hi) & np.isfinite(r)]
+    est = coordination_at_jamming(p, zstar, name=name, windows=windows, **kw)
+    method = est.method + f" {lo:g} <= p <= {hi:g}, quasi-static (median E_k/E_p <= {dynamic:g})"
+    if len(near) and float(np.median(near)) > dynamic:
+        return _failed(name, method, f"dynamic unloading: median E_k/E_p = "
+                       f"{float(np.median(near)):.2g} at {lo:g} <= p <= {hi:g} (> {dynamic:g})")
+    return Estimate(name, est.value, est.err, method, est.flag, est.details)
 
 
 def coordination_at_phi(phi: np.ndarray, zstar: np.ndarray, phi_j: Estimate,

@@ -12,12 +12,15 @@ uncertainty, method and flag:
   fraction at which the pressure becomes zero during unloading");
 * ``C_J_p0`` (and ``C_J_p0_rule2``, ``C_J_p0_rule4``, ``C_J_p0_rule4_once``): z* extrapolated
   to p -> 0 on loading, under the scene's rattler rule and the others; ``C_J_p0_unload`` the
-  same on the unloading branch; ``C_J_at_phi``: z* of the loading branch at the loading
-  branch's own phi_J (``phi_J_p0``, else ``phi_J_energy``).
+  same on the unloading branch; ``C_J_p0_unload_low`` (and its rules) the same from the
+  pressure windows next to p = 0, failed where the unloading is dynamic there (a quasi-static
+  unloading's C_J); ``C_J_at_phi``: z* of the loading branch at the loading branch's own
+  phi_J (``phi_J_p0``, else ``phi_J_energy``).
 
 ``phi_J`` (``phi_J_err``, ``phi_J_estimator``) is the first usable of ``phi_J_unload``,
-``phi_J_p0``, ``phi_J_energy``; ``C_J`` is the first usable of ``C_J_p0_unload`` (when phi_J
-comes from unloading), ``C_J_p0``, ``C_J_at_phi``, all under the scene's rattler rule.
+``phi_J_p0``, ``phi_J_energy``; ``C_J`` is the first usable of ``C_J_p0_unload_low``,
+``C_J_p0_unload`` (when phi_J comes from unloading), ``C_J_p0``, ``C_J_at_phi``, all under
+the scene's rattler rule.
 ``phi_J_flag`` / ``C_J_flag`` say why a value is not to be trusted: a failed or flagged
 estimator, a phi_J at or past phi_z, a C_J outside the isostatic bounds.
 ``lambda``, ``gamma_p`` (with ``_err``): fit of eq. (12.7) on the loading branch above phi_J
@@ -89,19 +92,27 @@ def estimators(load: pd.DataFrame, unload: pd.DataFrame | None, *,
         out["phi_J_unload"] = jamming.phi_j_from_pressure(uphi, up, name="phi_J_unload")
         out["phi_J_unload_cross"] = jamming.unloading_crossing(uphi, up)
         out.update(_coordination(unload, "C_J_p0_unload"))
+        out.update(_coordination(unload, "C_J_p0_unload_low", quasistatic=True))
     out.update(_coordination(load, "C_J_p0"))
     return out
 
 
-def _coordination(branch: pd.DataFrame, name: str) -> dict[str, jamming.Estimate]:
+def _coordination(branch: pd.DataFrame, name: str, quasistatic: bool = False
+                  ) -> dict[str, jamming.Estimate]:
     """C_J of one branch (z* -> p = 0) under the scene's rattler rule (``name``) and under
-    each other rule whose z* the series has (``name_rule2``, ...)."""
+    each other rule whose z* the series has (``name_rule2``, ...); with ``quasistatic`` from
+    the windows next to p = 0 (:func:`lmpflow.post.jamming.coordination_quasistatic`)."""
     p = branch["p"].to_numpy()
-    out = {name: jamming.coordination_at_jamming(p, branch["z_star"].to_numpy(), name=name)}
+
+    def fit(z: np.ndarray, key: str) -> jamming.Estimate:
+        if quasistatic:
+            return jamming.coordination_quasistatic(p, z, branch["ek_ep"].to_numpy(), name=key)
+        return jamming.coordination_at_jamming(p, z, name=key)
+
+    out = {name: fit(branch["z_star"].to_numpy(), name)}
     for key, col in RULE_COLUMNS.items():
         if col in branch and np.isfinite(branch[col]).any():
-            out[f"{name}_{key}"] = jamming.coordination_at_jamming(
-                p, branch[col].to_numpy(), name=f"{name}_{key}")
+            out[f"{name}_{key}"] = fit(branch[col].to_numpy(), f"{name}_{key}")
     return out
 
 
@@ -142,7 +153,8 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
     impossible = ("" if pj is None or out["phi_z"] is None or pj.value < out["phi_z"] else
                   f"impossible: phi_J = {pj.value:.4f} at or past phi_z = {out['phi_z']:.4f}")
     out.update(_reported("phi_J", pj, impossible))
-    cj = _choose(ests, ("C_J_p0_unload", "C_J_p0", "C_J_at_phi") if pj is not None and
+    cj = _choose(ests, ("C_J_p0_unload_low", "C_J_p0_unload", "C_J_p0", "C_J_at_phi")
+                 if pj is not None and
                  pj.name == "phi_J_unload" else ("C_J_p0", "C_J_at_phi"))
     out.update(_reported("C_J", cj, "" if cj is None else jamming.implausible_c(cj, mu)))
     if pj is not None and len(phi):
