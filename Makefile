@@ -54,13 +54,12 @@ bench: $(STAMP)
 	$(BIN)/lmpflow bench speed --append BENCHMARKS.md
 	$(BIN)/lmpflow bench accuracy --append BENCHMARKS.md
 	$(BIN)/lmpflow bench convergence --from-csv --append BENCHMARKS.md
-	$(BIN)/python analysis/unload_cj.py --from-csv --append BENCHMARKS.md
+	$(BIN)/python analysis/unload_cj.py --append BENCHMARKS.md
 	$(BIN)/python analysis/viscosity_claim.py --from-csv --append BENCHMARKS.md
 
 # The rate ladder (hours of CPU; resumable): runs every phase, rewrites benchmarks/convergence/
 convergence: $(STAMP)
 	$(BIN)/lmpflow bench convergence --phase fast --phase mid --phase slow --phase finite --phase front --phase front4096 --phase unload
-	$(BIN)/python analysis/unload_cj.py --out runs/convergence
 
 # Figure 12.5's viscosity claim in both readings (about 20 min of CPU; reuses finished runs)
 viscosity: $(STAMP)

@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from lmpflow.bench import accuracy, speed, stability
+from lmpflow.bench import convergence as cv
 from lmpflow.model import config, presets
 
 
@@ -74,6 +75,14 @@ def test_a_preset_runs_its_protocol():
                                "unload_imax": 3e-4})
     assert slow["rates"]["approach"] == 1e-4 and slow["rates"]["load"] == 1e-5
     assert slow["dt_factor"] == 1.0 and slow["stages"]["unload"] == {"max_inertial": 3e-4}
+    hyb = accuracy.preset_of({"setting": cv.HYBRID_SETTING, "rate": 1e-4, "dt_factor": 2.0,
+                              "unload_imax": 3e-5})
+    assert hyb["stages"]["unload"] == {"strain_rate": 1e-7, "max_inertial": 1e-3,
+                                       "slow_below_p": 2e-3, "slow_max_inertial": 3e-5}
+    for name in ("default", "chapter"):  # it applies to the shipped configs' unload stage
+        s = config.load(name, [f"stages.unload.{k}={v!r}"
+                               for k, v in hyb["stages"]["unload"].items()])
+        assert s.stage("unload").slow_below_p == 2e-3 and s.stage("unload").strain_rate == 1e-7
 
 
 def test_shipped_presets_are_the_ones_picked_from_the_recorded_front():

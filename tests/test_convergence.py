@@ -151,11 +151,26 @@ def test_front_settings_and_their_unloadings():
     FRONT_UNLOAD_IMAX; each (rung, unloading) is its own row, keyed by its setting."""
     ladder, fast, big = cv.Rung(0.1, 1e-4, 1), cv.Rung(0.1, 1e-3, 1), cv.Rung(0.1, 1e-3, 1, 4096)
     dt2 = cv.Rung(0.1, 1e-4, 1, dt_factor=2.0)
-    assert cv.unloads_of(ladder) == (cv.UNLOAD_MAX_INERTIAL,)
+    slow = cv.UNLOAD_SLOW_IMAX  # C_J's reference on the ladder's rungs, the hybrid on dt x 2
+    assert cv.unloads_of(ladder) == (cv.UNLOAD_MAX_INERTIAL, slow)
     assert cv.unloads_of(fast) == (cv.FRONT_UNLOAD_IMAX,) and cv.unloads_of(big) == ()
-    assert cv.unloads_of(dt2) == (cv.FRONT_UNLOAD_IMAX,)
+    assert cv.unloads_of(dt2) == (cv.FRONT_UNLOAD_IMAX, slow)
+    assert cv.unloads_of(cv.Rung(1.0, 1e-4, 1)) == (cv.UNLOAD_MAX_INERTIAL,)  # collapses
+    assert cv.unloads_of(cv.Rung(0.0, 1e-5, 2)) == (cv.UNLOAD_MAX_INERTIAL, slow)
+    assert cv.unloads_of(cv.Rung(0.0, 1e-5, 3)) == (cv.UNLOAD_MAX_INERTIAL,)
+    assert cv.unloads_of(cv.Rung(0.0, 1e-4, 1, n=4096, dt_factor=2.0)) == (cv.FRONT_UNLOAD_IMAX, slow)
     assert cv.setting(ladder, cv.UNLOAD_MAX_INERTIAL) == cv.setting(fast, None) == "ladder"
     assert cv.setting(dt2, 1e-3) == "rate 0.0001, dt x2, unload I_v <= 0.001"
+    assert cv.setting(ladder, slow) == cv.SLOW_SETTING == "ladder, unload I_v <= 3e-05"
+    assert cv.setting(dt2, slow) == "rate 0.0001, dt x2, unload I_v <= 0.001, 3e-05 below p = 0.002"
+    # the slow unloading's stage: fully slow at the chapter's dt, the hybrid at dt x 2
+    assert cv.unload_stage(slow) == {"type": "decompress", "name": "unload",
+                                     "strain_rate": 1e-7, "max_inertial": slow,
+                                     "max_rate": 1e-4, "until_p": 1e-7, "min_phi": 0.5}
+    assert cv.unload_stage(slow, 2.0) == {**cv.unload_stage(slow), "max_inertial": 1e-3,
+                                          "slow_below_p": 2e-3, "slow_max_inertial": slow}
+    assert cv.unload_stage(1e-3, 2.0)["max_inertial"] == 1e-3
+    assert "slow_below_p" not in cv.unload_stage(1e-3, 2.0)
     assert dt2.overrides()["integration.dt"] == pytest.approx(2 * cv.DT)
     assert "integration.dt" not in ladder.overrides()  # recorded rungs keep their hashes
     assert (ladder.sample_every, dt2.sample_every) == (50, 30)  # the same strain per sample
@@ -263,21 +278,28 @@ def test_the_estimate_at_n_4096_is_the_n_1000_limit_plus_the_finite_size_shift()
     for rate in (1e-4, 1e-5, 1e-6):
         v = 0.66 - 2.0 * np.sqrt(rate)
         recs.append({"mu": 0.1, "rate": rate, "n": 1000, "phi_J_unload": v,
-                     "phi_z": v + 0.05, cv.TABLE_C: 5.2 - 10 * np.sqrt(rate)})
+                     "phi_z": v + 0.05, "C_J_p0_unload": 9.0})
+    for rate in (1e-4, 1e-5):  # C_J from the slow unloadings' rates only
+        recs.append({"mu": 0.1, "rate": rate, "n": 1000, "setting": cv.SLOW_SETTING,
+                     cv.TABLE_C: 5.2 - 10 * np.sqrt(rate)})
     v4 = 0.66 - 2.0 * np.sqrt(1e-4) + 0.002
     recs.append({"mu": 0.1, "rate": 1e-4, "n": 4096, "seeds": 1, "phi_J_unload": v4,
                  "phi_z": v4 + 0.05})
-    front = "rate 0.0001, dt x2, unload I_v <= 0.001"
-    recs += [{"mu": 0.1, "rate": 1e-4, "n": n, "setting": front, cv.TABLE_C: c}
+    recs += [{"mu": 0.1, "rate": 1e-4, "n": n, "setting": cv.HYBRID_SETTING, cv.TABLE_C: c}
              for n, c in ((1000, 5.0), (4096, 5.07))]
+    recs += [{"mu": 0.1, "rate": 1e-4, "n": n, "setting": cv.FRONT_SETTING, cv.TABLE_C: c}
+             for n, c in ((1000, 5.0), (4096, 5.5))]  # the hybrid's shift comes first
     est = cv.chapter_estimates_at(_means(recs), 4096).set_index("mu")
     truth = 0.66 - 2.0 * np.sqrt(1e-7) + 0.002
     e = est.loc[0.1]
     assert abs(e["phi_J_unload"] - truth) <= e["phi_J_unload_err"] < 0.003
     assert abs(e["phi_z"] - truth - 0.05) <= e["phi_z_err"]
-    assert e["phi_J_unload_shift"] == "ladder" and e[f"{cv.TABLE_C}_shift"] == "front"
-    base = cv.chapter_estimates(_means(recs), 1000).set_index("mu").loc[0.1, cv.TABLE_C]
-    assert e[cv.TABLE_C] == pytest.approx(base + 0.07)
+    assert e["phi_J_unload_shift"] == "ladder" and e[f"{cv.TABLE_C}_shift"] == "hybrid"
+    base = cv.chapter_estimates(_means(recs), 1000).set_index("mu").loc[0.1]
+    # two rates: the mean of the kappa = 1/2 (exact here) and 1 forms, half their spread
+    assert abs(base[cv.TABLE_C] - (5.2 - 10 * np.sqrt(1e-7))) <= base[f"{cv.TABLE_C}_err"] < 0.02
+    assert base[f"{cv.TABLE_C}_rates"] == 2 and base["C_J_p0_unload"] == pytest.approx(9.0)
+    assert e[cv.TABLE_C] == pytest.approx(base[cv.TABLE_C] + 0.07)
     shift = cv.finite_size_shift(_means(recs), 4096).iloc[0]
     assert shift["phi_J_unload"] == pytest.approx(0.002) and shift["seeds"] == 1
     assert cv.finite_size_shift(_means(recs), 2048).empty

@@ -75,10 +75,14 @@ def preset_of(protocol: dict[str, Any]) -> dict[str, Any]:
     dt = float(protocol.get("dt_factor", 1.0))
     imax = protocol.get("unload_imax") or cv.UNLOAD_MAX_INERTIAL  # no unloading: the ladder's
     r = float(protocol["rate"])
+    stage = cv.unload_stage(float(imax), dt)
+    unload = {k: stage[k] for k in ("max_inertial", "slow_below_p", "slow_max_inertial")
+              if k in stage}
+    if stage["strain_rate"] != cv.UNLOAD_MIN_RATE:  # the slow unloadings' floor, 1e-7
+        unload = {"strain_rate": stage["strain_rate"], **unload}
     return {"dt_factor": dt,
             "rates": {"gas": 1e-2, "approach": max(r, 1e-4), "load": r, "load_max": r},
-            "stages": {"relax": {"max_steps": 50000, "until_ke": 1e-8},
-                       "unload": {"max_inertial": imax}}}
+            "stages": {"relax": {"max_steps": 50000, "until_ke": 1e-8}, "unload": unload}}
 
 
 def preset_toml(name: str, v: dict[str, Any]) -> str:

@@ -228,6 +228,20 @@ UNLOAD_SLOW_IMAX = 3e-5
 the ladder's unloading at 3e-4 is dynamic: E_k/E_p ~ 1e-2 at p ~ 1e-4)."""
 
 
+SLOW_UNLOAD_MUS = (0.0, 1e-4, 0.1)
+"""mu of the rungs that get the slow unloading (C_J's reference). At mu = 1 the packing
+collapses from p ~ 1e-4 to 0 within a few samples even there: no C_J (seed 1, measured)."""
+SLOW_UNLOAD_RUNGS = {1e-4: (1, 2, 3), 1e-5: (1, 2)}
+"""Loading rate -> seeds whose ladder rung (N = 1000, the chapter's dt) gets the slow
+unloading: the loading-rate dependence of the quasi-static C_J, from two rates."""
+SLOW_SETTING = f"ladder, unload I_v <= {UNLOAD_SLOW_IMAX:g}"
+"""Label of the ladder's rows unloaded slowly (the reference of C_J)."""
+HYBRID_P = 2e-3
+"""The front's slow unloading is fast (I_v <= FRONT_UNLOAD_IMAX) down to this pressure and
+slow (I_v <= UNLOAD_SLOW_IMAX) below it: z* at p <= 3e-4, which C_J reads, recovered the
+fully slow unloading's (seed 1, mu = 0: 6.00 against 5.97 at p ~ 2e-5) in 44 % of its steps."""
+
+
 def unload_min_rate(max_inertial: float) -> float:
     """The rate floor of an unloading: 1e-6, or the chapter's 1e-7 for the slow one (whose
     bound on I_v would otherwise be capped by the floor near p -> 0)."""
@@ -235,19 +249,35 @@ def unload_min_rate(max_inertial: float) -> float:
 UNLOAD_MAX_RATE = 1e-4
 
 
+def hybrid(dt_factor: float, max_inertial: float) -> bool:
+    """Whether an unloading is the front's hybrid (:data:`HYBRID_P`): the slow one of a rung
+    at a larger time step (the ladder's own rungs get the fully slow one)."""
+    return dt_factor != 1.0 and max_inertial == UNLOAD_SLOW_IMAX
+
+
+def unload_stage(max_inertial: float, dt_factor: float = 1.0) -> dict[str, Any]:
+    """The decompress stage (``unload``) of an unloading at ``max_inertial``."""
+    stage = {"type": "decompress", "name": "unload",
+             "strain_rate": unload_min_rate(max_inertial), "max_inertial": max_inertial,
+             "max_rate": UNLOAD_MAX_RATE, "until_p": 1e-7, "min_phi": 0.5}
+    if hybrid(dt_factor, max_inertial):
+        stage.update(max_inertial=FRONT_UNLOAD_IMAX, slow_below_p=HYBRID_P,
+                     slow_max_inertial=max_inertial)
+    return stage
+
+
 def unload_scene(rung_folder: Path, max_inertial: float = UNLOAD_MAX_INERTIAL) -> dict[str, Any]:
     """Decompression of a rung's p_z packing at an adaptive rate (I_v <= max_inertial, at
-    least :func:`unload_min_rate`) until p <= 1e-7: the packing unjams where p -> 0."""
+    least :func:`unload_min_rate`; the front's hybrid, :func:`hybrid`, for a slow unloading
+    at a larger dt) until p <= 1e-7: the packing unjams where p -> 0."""
     cfg = RunFolder(rung_folder).read_scene()
+    dt_factor = round(float(cfg["integration"].get("dt", DT)) / DT, 9)
     return {"name": f"unload-{rung_folder.name[:8]}", "material": cfg["material"],
             "particles": cfg["particles"], "integration": cfg["integration"],
             "output": {**cfg["output"], "sample_every": 500, "checkpoint_every": 2_000_000},
             "stages": [{"type": "restart", "name": "pz",
                         "path": str(RunFolder(rung_folder).checkpoint("pz"))},
-                       {"type": "decompress", "name": "unload",
-                        "strain_rate": unload_min_rate(max_inertial),
-                        "max_inertial": max_inertial, "max_rate": UNLOAD_MAX_RATE,
-                        "until_p": 1e-7, "min_phi": 0.5}]}
+                       unload_stage(max_inertial, dt_factor)]}
 
 
 def unload_folder(out: Path, rung_folder: Path,
@@ -281,6 +311,10 @@ def unloads_of(rung: Rung) -> tuple[float, ...]:
         out.append(UNLOAD_MAX_INERTIAL)
     if rung.dt_factor != 1.0 or (rung.n == 1000 and rung.rate == 1e-3):
         out.append(FRONT_UNLOAD_IMAX)
+    slow_ladder = (rung.dt_factor == 1.0 and rung.n == 1000 and rung.mu in SLOW_UNLOAD_MUS
+                   and rung.seed in SLOW_UNLOAD_RUNGS.get(rung.rate, ()))
+    if slow_ladder or rung.dt_factor != 1.0:
+        out.append(UNLOAD_SLOW_IMAX)  # C_J's reference, or the front's hybrid
     return tuple(out)
 
 
@@ -289,7 +323,12 @@ def setting(rung: Rung, imax: float | None) -> str:
     UNLOAD_MAX_INERTIAL if at all) or the front's cheaper variant."""
     if rung.dt_factor == 1.0 and imax in (None, UNLOAD_MAX_INERTIAL):
         return "ladder"
+    if rung.dt_factor == 1.0 and imax == UNLOAD_SLOW_IMAX:
+        return SLOW_SETTING
     dt = "" if rung.dt_factor == 1.0 else f", dt x{rung.dt_factor:g}"
+    if hybrid(rung.dt_factor, imax):
+        return (f"rate {rung.rate:g}{dt}, unload I_v <= {FRONT_UNLOAD_IMAX:g}, "
+                f"{imax:g} below p = {HYBRID_P:g}")
     return f"rate {rung.rate:g}{dt}, unload I_v <= {imax:g}"
 
 
@@ -336,7 +375,8 @@ def run_unloads(out: Path, targets: list[tuple[Path, float]], workers: int = 2
 CHAPTER_RATE = 1e-7
 ESTIMATORS = ("phi_J_energy", "phi_J_p0", "phi_J_unload", "phi_J_unload_cross", "C_J_p0",
               "C_J_p0_unload", "C_J_p0_unload_rule2", "C_J_p0_unload_rule4",
-              "C_J_p0_unload_rule4_once",
+              "C_J_p0_unload_rule4_once", "C_J_p0_unload_low", "C_J_p0_unload_low_rule2",
+              "C_J_p0_unload_low_rule4",
               "C_J_p0_rule2", "C_J_p0_rule4", "C_J_p0_rule4_once", "C_J_at_phi")
 """Columns (each with ``_err`` and ``_flag``) of a rung's row."""
 
@@ -656,15 +696,18 @@ def seed_means(rows: "Any", columns: tuple[str, ...] = ESTIMATORS + ("phi_z",)) 
             rec["log10_ek_ep_z_err"] = sd / np.sqrt(len(lr)) if len(lr) else np.nan
             rec["load_rate"] = float(g["load_rate"].iloc[0])
         rec["cpu_seconds"] = float(g["cpu_seconds"].mean())
+        if "unload_cpu_seconds" in g:
+            rec["unload_cpu_seconds"] = float(g["unload_cpu_seconds"].mean())
         out.append(rec)
     return pd.DataFrame(out)
 
 
 def _floor(rows: "Any", mu: float, n: int, c: str) -> float:
     for same_n in (True, False):  # N = 4096 has one seed: borrow N = 1000's spread
-        sel = rows[(rows["mu"] == mu) & ((rows["n"] == n) if same_n else True)]
-        sds = [g[c].astype(float).dropna().std(ddof=1) for _, g in sel.groupby(["rate", "n"])
-               if g[c].notna().sum() > 1]
+        sel = with_defaults(rows)
+        sel = sel[(sel["mu"] == mu) & ((sel["n"] == n) if same_n else True)]
+        sds = [g[c].astype(float).dropna().std(ddof=1)  # one protocol's seeds: one group
+               for _, g in sel.groupby(["rate", "n", "setting"]) if g[c].notna().sum() > 1]
         if sds:
             return float(np.nanmax(sds))
     return float("nan")
@@ -721,21 +764,32 @@ def extrapolate_ek_ep(load_rate: "Any", log10_value: "Any", log10_err: "Any",
 
 FIT_MAX_RATE = 1e-4
 """Rungs at or below this rate enter the extrapolation (1e-3 is a dense flow: shown, not fitted)."""
+TABLE_C = "C_J_p0_unload_low"
+"""Table 12.2's C_J: z* of a quasi-static unloading taken to p = 0 from the windows next to
+it (:func:`lmpflow.post.jamming.coordination_quasistatic`; C at the chapter's phi_J)."""
+SLOW_QUANTITIES = (TABLE_C, f"{TABLE_C}_rule2", f"{TABLE_C}_rule4")
+"""Quantities whose chapter-protocol estimate comes from the slowly unloaded rungs
+(:data:`SLOW_SETTING`): the ladder's own unloading is dynamic next to p = 0."""
 TABLE_QUANTITIES = ("phi_J_unload", "phi_J_p0", "phi_J_energy", "C_J_p0_unload",
                     "C_J_p0_unload_rule4", "C_J_p0_unload_rule2", "C_J_p0", "C_J_at_phi",
-                    "phi_z")
-TABLE_C = "C_J_p0_unload"
-"""Table 12.2's C_J: z* on the unloading branch taken to p = 0 (C at the chapter's phi_J)."""
+                    "phi_z") + SLOW_QUANTITIES
 
 
 def chapter_estimates(means: "Any", n: int = 1000) -> "Any":
-    """The chapter-protocol estimate (at 1e-7) of each Table 12.2 quantity and mu."""
+    """The chapter-protocol estimate (at 1e-7) of each Table 12.2 quantity and mu: the ladder
+    extrapolated over its rates, the :data:`SLOW_QUANTITIES` over the rates of the slowly
+    unloaded rungs."""
     rows = []
+    slow = means[(means["setting"] == SLOW_SETTING) & (means["n"] == n)]
     means = means[means["setting"] == "ladder"]
     for mu, g in means[(means["n"] == n) & (means["rate"] <= FIT_MAX_RATE)].groupby("mu"):
         rec: dict[str, Any] = {"mu": mu}
         for c in TABLE_QUANTITIES:
-            x = extrapolate(g["rate"], g[c], g[f"{c}_err"])
+            src = slow[slow["mu"] == mu] if c in SLOW_QUANTITIES else g
+            if c not in src:
+                rec[c], rec[f"{c}_err"], rec[f"{c}_rates"] = np.nan, np.nan, 0
+                continue
+            x = extrapolate(src["rate"], src[c], src[f"{c}_err"])
             rec[c], rec[f"{c}_err"] = x["value"], x["err"]
             rec[f"{c}_rates"] = len(x.get("rates", []))
         every = means[(means["n"] == n) & (means["mu"] == mu)]  # the scaling: every rate
@@ -776,6 +830,9 @@ def finite_size_shift(means: "Any", n: int, rate: float = SHIFT_RATE,
 
 FRONT_SETTING = "rate 0.0001, dt x2, unload I_v <= 0.001"
 """The accuracy front's fast protocol, run at both sizes with 3 seeds each."""
+HYBRID_SETTING = (f"rate 0.0001, dt x2, unload I_v <= {FRONT_UNLOAD_IMAX:g}, "
+                  f"{UNLOAD_SLOW_IMAX:g} below p = {HYBRID_P:g}")
+"""The same loading with the hybrid unloading (:func:`hybrid`): C_J's cheap protocol."""
 
 
 def chapter_estimates_at(means: "Any", n: int) -> "Any":
@@ -791,6 +848,7 @@ def chapter_estimates_at(means: "Any", n: int) -> "Any":
     base = chapter_estimates(means, BASE_N).set_index("mu")
     base = base.apply(pd.to_numeric, errors="coerce")  # an estimate that failed is None
     shifts = [("ladder", finite_size_shift(means, n).set_index("mu")),
+              ("hybrid", finite_size_shift(means, n, setting=HYBRID_SETTING).set_index("mu")),
               ("front", finite_size_shift(means, n, setting=FRONT_SETTING).set_index("mu"))]
     own = chapter_estimates(means, n).set_index("mu") if (means["n"] == n).any() else None
     rows = []
@@ -905,9 +963,35 @@ def headline(rows: "Any", means: "Any", est: "Any", n: int = 1000) -> dict[str, 
             "best": best, "estimate_errors": own}
 
 
-def other_rule(mu: float) -> str:
-    """The C_J unload column of the rattler rule the scene does not use (2 if mu = 0, else 4)."""
-    return f"{TABLE_C}_rule2" if mu == 0 else f"{TABLE_C}_rule4"
+def other_rule(mu: float, column: str = TABLE_C) -> str:
+    """The ``column`` of the rattler rule the scene does not use (2 if mu = 0, else 4)."""
+    return f"{column}_rule2" if mu == 0 else f"{column}_rule4"
+
+
+def slow_lines(means: "Any") -> list[str]:
+    """The table of the slowly unloaded rungs (:data:`SLOW_SETTING`): C_J's reference."""
+    slow = means[means["setting"] == SLOW_SETTING]
+    if slow.empty:
+        return []
+    lines = ["", f"Slow unloadings (C_J's reference): the p_z packings of the rungs above "
+             f"(N = 1000; loaded at 1e-4: seeds {SLOW_UNLOAD_RUNGS[1e-4]}, at 1e-5: seeds "
+             f"{SLOW_UNLOAD_RUNGS[1e-5]} where the rung's run is kept) decompressed at I_v <= "
+             f"{UNLOAD_SLOW_IMAX:g} (rate >= 1e-7), μ = "
+             f"{', '.join(f'{m:g}' for m in SLOW_UNLOAD_MUS)} (at μ = 1 the packing collapses "
+             "from p ~ 1e-4 to 0 within a few samples: no C_J). CPU s: the unloading's.", "",
+             "| μ | rate | seeds | φ_J unload | C_J quasi-static | C_J quasi-static, other "
+             "rule | C_J unload (windows from 1e-4) | CPU s/unloading |",
+             "|---|---|---|---|---|---|---|---|"]
+    for _, r in slow.sort_values(["mu", "rate"], ascending=[True, False]).iterrows():
+        other = other_rule(r["mu"])
+        lines.append(
+            f"| {r['mu']:g} | {r['rate']:g} | {int(r['seeds'])} | "
+            f"{_fmt(r['phi_J_unload'], r['phi_J_unload_err'], 4)} | "
+            f"{_fmt(r[TABLE_C], r[f'{TABLE_C}_err'], 2)} | "
+            f"{_fmt(r[other], r[f'{other}_err'], 2)} | "
+            f"{_fmt(r['C_J_p0_unload'], r['C_J_p0_unload_err'], 2)} | "
+            f"{r.get('unload_cpu_seconds', np.nan):.0f} |")
+    return lines
 
 
 def _fmt(v: Any, e: Any, digits: int) -> str:
@@ -924,19 +1008,28 @@ def unload_rate_row(u: "Any") -> dict[str, Any]:
     e = jamming.phi_j_from_pressure(phi, p)
     c = jamming.unloading_crossing(phi, p)
     cj = jamming.coordination_at_jamming(p, z, name="C_J_p0_unload")
+    qs = jamming.coordination_quasistatic(p, z, u["ek_ep"].to_numpy())
     low = z[(p >= 1e-5) & (p <= 3e-5)]
     q = np.percentile(low, [16, 50, 84]) if len(low) >= 5 else [np.nan] * 3
     return {"phi_J_unload": e.value, "phi_J_unload_err": e.err, "phi_J_unload_cross": c.value,
             "C_J_p0_unload": cj.value, "C_J_p0_unload_err": cj.err,
-            "C_J_p0_unload_flag": cj.flag, "z_star_low_p": q[1],
+            "C_J_p0_unload_flag": cj.flag, TABLE_C: qs.value, f"{TABLE_C}_err": qs.err,
+            f"{TABLE_C}_flag": qs.flag, "z_star_low_p": q[1],
             "z_star_low_p_err": (q[2] - q[0]) / 2, "ek_ep_low_p": float(np.median(
                 u["ek_ep"].to_numpy()[(p >= 1e-5) & (p <= 3e-5)])) if len(low) else np.nan}
 
 
 def _cost_of(folder: Path) -> dict[str, Any]:
+    """mu, cost, and the loading (rate through jamming, dt factor) of an unloading run."""
     st = RunFolder(folder).read_state() or {}
-    return {"mu": st["config"]["material"]["mu"], "steps": st.get("steps_run"),
-            "cpu_seconds": st.get("cpu_seconds", st.get("wall_seconds"))}
+    cfg = st["config"]
+    rung = Path(cfg["stages"][0]["path"]).parent.parent  # RUNG/checkpoints/pz.restart
+    load = RunFolder(rung).read_scene() if RunFolder(rung).scene.exists() else None
+    jam = None if load is None else next((x for x in load["stages"] if x["name"] == "jam"), None)
+    return {"mu": cfg["material"]["mu"], "steps": st.get("steps_run"),
+            "cpu_seconds": st.get("cpu_seconds", st.get("wall_seconds")),
+            "rate": np.nan if jam is None else float(jam["strain_rate"]),
+            "dt_factor": round(float(cfg["integration"].get("dt", DT)) / DT, 9)}
 
 
 def unload_rate_check(out: Path) -> "Any":
@@ -955,6 +1048,15 @@ def unload_rate_check(out: Path) -> "Any":
         return df
     multi = df.groupby("rung")["max_inertial"].transform("nunique") > 1
     return df[multi].sort_values(["mu", "rung", "max_inertial"]).reset_index(drop=True)
+
+
+def unload_rate_defaults(rows: "Any") -> "Any":
+    """unload_rate.csv rows recorded before the loading columns: rungs loaded at 1e-4 with
+    the chapter's dt (the only ones unloaded at several I_max then)."""
+    out = rows.copy()
+    for c, v in (("rate", 1e-4), ("dt_factor", 1.0)):
+        out[c] = out[c].fillna(v) if c in out else v
+    return out
 
 
 def merge_unload_rates(recorded: "Any", measured: "Any") -> "Any":
@@ -1059,41 +1161,49 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
              "(median over pressure windows, bootstrap + window spread); phi_J energy = first "
              "E_k/E_p < 1e-5 on loading (the chapter's criterion); C_J unload = z* on the "
              "unloading branch taken to p = 0 (z* = C_J + B p^beta, beta = 1/2 unless BIC "
-             "prefers it free, median over the near-jamming pressure windows 1e-4 or 3e-4 to "
+             "prefers it free, median over the pressure windows 1e-4 or 3e-4 to "
              "2e-3, 5e-3 or 1e-2) under the scene's rattler rule "
              "(iterated removal of particles with fewer than 4 contacts if mu = 0, else 2), and "
-             "under the other rule (2 if mu = 0, else 4); C_J at φ_J = z* of the loading at "
+             "under the other rule (2 if mu = 0, else 4); C_J quasi-static = the same fit on "
+             "the windows next to p = 0 (1e-6 to 3e-5 ... 1e-5 to 3e-4), failed where the "
+             "unloading is dynamic there (median E_k/E_p > 1e-2): Table 12.2's C_J, from the "
+             f"slow unloadings (I_v <= {UNLOAD_SLOW_IMAX:g}, rate >= 1e-7) of the rungs below; "
+             "C_J at φ_J = z* of the loading at "
              "the loading's own φ_J. '–': the estimator failed on every seed (its reason is in "
              "the CSV). C_J columns use only rows made by the current estimator code (column "
-             "`estimators` of the CSV; see `convergence.CHANGED`). C_J unload varies with the "
-             "unloading's rate, which is the same on every rung (I_v <= 3e-4): the section 'C_J "
-             "against the unloading rate' below measures how far it is from a slower one.", "",
+             "`estimators` of the CSV; see `convergence.CHANGED`). The ladder's unloading "
+             f"(I_v <= {UNLOAD_MAX_INERTIAL:g}) is dynamic next to p = 0 (E_k/E_p ~ 0.1 for "
+             "mu = 0): its C_J unload carries that, and its C_J quasi-static fails.", "",
              "| μ | rate | N | seeds | φ_J unload | φ_J loading (p→0) | φ_J energy | C_J unload "
              "| C_J unload, other rule | C_J at φ_J | φ_z | E_k/E_p at p_z | CPU s/run |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     ladder = means[means["setting"] == "ladder"]
     for _, r in ladder.sort_values(["mu", "n", "rate"], ascending=[True, True, False]).iterrows():
         ek = 10 ** r["log10_ek_ep_z"] if np.isfinite(r.get("log10_ek_ep_z", np.nan)) else None
-        other = other_rule(r["mu"])
+        other = other_rule(r["mu"], "C_J_p0_unload")
         lines.append(
             f"| {r['mu']:g} | {r['rate']:g} | {int(r['n'])} | {int(r['seeds'])} | "
             f"{_fmt(r['phi_J_unload'], r['phi_J_unload_err'], 4)} | "
             f"{_fmt(r['phi_J_p0'], r['phi_J_p0_err'], 4)} | "
             f"{_fmt(r['phi_J_energy'], r['phi_J_energy_err'], 4)} | "
-            f"{_fmt(r[TABLE_C], r[f'{TABLE_C}_err'], 2)} | "
+            f"{_fmt(r['C_J_p0_unload'], r['C_J_p0_unload_err'], 2)} | "
             f"{_fmt(r[other], r[f'{other}_err'], 2)} | "
             f"{_fmt(r['C_J_at_phi'], r['C_J_at_phi_err'], 2)} | "
             f"{_fmt(r['phi_z'], r['phi_z_err'], 4)} | "
             f"{'–' if ek is None else f'{ek:.2g}'} | {r['cpu_seconds']:.0f} |")
+    lines += slow_lines(means)
     lines += ["", f"![rate ladder]({figure_path})", "",
               "**Chapter-protocol estimates** (rate 1e-7, N = 1000): each quantity fitted as "
               "v = v_inf + c rate^kappa (kappa = 1/2 and 1, weighted by the errors, over the "
               f"rungs at or below {FIT_MAX_RATE:g}), evaluated at 1e-7; error = fit error "
               "(scaled by chi^2/dof when above 1) and half the spread between the two forms. "
               "E_k/E_p at p_z: log10 fitted linearly in log10(load rate), slope beta measured.",
-              "", "| μ | φ_J unload | φ_J loading | φ_J energy | C_J unload | C_J unload, "
-              "other rule | C_J at φ_J | φ_z | E_k/E_p at p_z | β | rates fitted (φ_J unload, "
-              "C_J unload) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "C_J quasi-static from the slowly unloaded rungs' rates (two: the form is not "
+              "checked).",
+              "", "| μ | φ_J unload | φ_J loading | φ_J energy | C_J quasi-static | C_J "
+              "quasi-static, other rule | C_J unload (ladder) | C_J at φ_J | φ_z | E_k/E_p at "
+              "p_z | β | rates fitted (φ_J unload, C_J) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for _, e in est.iterrows():
         ek, dex = e["ek_ep_z"], e["ek_ep_z_err_log10"]
         eks = "–" if ek is None or not np.isfinite(ek) else f"{ek:.2g} (±{dex:.2f} dex)"
@@ -1104,6 +1214,7 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
             f"{_fmt(e['phi_J_energy'], e['phi_J_energy_err'], 4)} | "
             f"{_fmt(e[TABLE_C], e[f'{TABLE_C}_err'], 2)} | "
             f"{_fmt(e[other], e[f'{other}_err'], 2)} | "
+            f"{_fmt(e['C_J_p0_unload'], e['C_J_p0_unload_err'], 2)} | "
             f"{_fmt(e['C_J_at_phi'], e['C_J_at_phi_err'], 2)} | "
             f"{_fmt(e['phi_z'], e['phi_z_err'], 4)} | "
             f"{eks} | "
@@ -1129,12 +1240,16 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
                                   f"N = 1000 in {b['cpu_hours']:.2f} CPU-h.")]
     lines += finite_size_lines(rows, means)
     if imax is not None and len(imax):
-        lines += ["", "Unloading rate: the same p_z packings (loaded at 1e-4, seed 1) decompressed "
-                  "with the inertial number bounded at different I_max:", "",
-                  "| μ | I_max | φ_J unload (p→0) | φ_J (p < 1e-6) | steps | CPU s |",
-                  "|---|---|---|---|---|---|"]
+        imax = unload_rate_defaults(imax)
+        imax = imax[imax["dt_factor"] == 1.0]
+        lines += ["", "Unloading rate: the same p_z packings (N = 1000, the chapter's dt; "
+                  "'rung': its run) decompressed with the inertial number bounded at "
+                  "different I_max:", "",
+                  "| μ | rung | loaded at | I_max | φ_J unload (p→0) | φ_J (p < 1e-6) | steps "
+                  "| CPU s |", "|---|---|---|---|---|---|---|---|"]
         for _, r in imax.iterrows():
-            lines.append(f"| {r['mu']:g} | {r['max_inertial']:g} | "
+            lines.append(f"| {r['mu']:g} | {str(r['rung'])[:8]} | {r['rate']:g} | "
+                         f"{r['max_inertial']:g} | "
                          f"{_fmt(r['phi_J_unload'], r['phi_J_unload_err'], 5)} | "
                          f"{_fmt(r['phi_J_unload_cross'], None, 5)} | {int(r['steps'])} | "
                          f"{float(r['cpu_seconds']):.0f} |")
