@@ -69,7 +69,14 @@ def assert_same_run(ref: Path, got: Path) -> float:
     dphi = float(np.max(np.abs(a["phi"].to_numpy() - b["phi"].to_numpy())))
     assert dphi < 1e-12
     assert snapshot_keys(got) == snapshot_keys(ref)
-    assert json.loads((got / "state.json").read_text())["status"] == "finished"
+    st, st_ref = (json.loads((r / "state.json").read_text()) for r in (got, ref))
+    assert st["status"] == "finished"
+    # its cost: the uninterrupted run's steps exactly (what the killed process did past its
+    # checkpoint is redone, not counted), the wall and CPU time of every process that made it
+    assert st["steps_run"] == st_ref["steps_run"] > 0
+    spent = st["checkpoint"]["spent"]
+    assert 0 < spent["steps_run"] <= st["steps_run"] and spent["cpu_seconds"] <= st["cpu_seconds"]
+    assert st["wall_seconds"] >= spent["wall_seconds"] > 0
     return dphi
 
 
@@ -223,6 +230,27 @@ def test_a_damaged_state_file_is_named(tmp_path, monkeypatch, text, what):
     (out / "state.json").write_text(text)
     with pytest.raises(DamagedFileError, match=f"state.json: {what}"):
         runner.run(None, out, resume=True, progress=False)
+
+
+@pytest.mark.parametrize("spent", [{"wall_seconds": -1.0, "cpu_seconds": 1.0, "steps_run": 5},
+                                   {"wall_seconds": 1.0, "steps_run": 5}, "fast", None])
+def test_a_damaged_cost_record_is_named(tmp_path, monkeypatch, spent):
+    """A checkpoint's ``spent`` that is not a table of the three non-negative costs: named,
+    and nothing run (None, as in a state written before costs, resumes)."""
+    out = _interrupted(tmp_path, monkeypatch)
+    st = json.loads((out / "state.json").read_text())
+    st["checkpoint"]["spent"] = spent
+    (out / "state.json").write_text(json.dumps(st))
+    if spent is None:
+        runner.run(None, out, resume=True, progress=False)
+        done = json.loads((out / "state.json").read_text())
+        assert done["status"] == "finished" and done["steps_run"] > 0
+        return
+    rows = len(store.read_series(out))
+    with pytest.raises(DamagedFileError, match="checkpoint.spent = .*allowed a table of "
+                       "wall_seconds, cpu_seconds, steps_run"):
+        runner.run(None, out, resume=True, progress=False)
+    assert len(store.read_series(out)) == rows
 
 
 def test_stage_index_out_of_range_does_not_finish_the_run(tmp_path, monkeypatch):

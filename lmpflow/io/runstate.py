@@ -54,9 +54,17 @@ class Entry:
     generation: int = 0
     last_snap: int | None = None
     """Step of the last contact snapshot before it (the snapshot cadence continues from it)."""
+    spent: dict[str, float] | None = None
+    """What the run had cost when it was written: ``wall_seconds``, ``cpu_seconds`` and
+    ``steps_run`` summed over its processes up to this checkpoint (a resume adds its own;
+    the work a killed process did past it is redone, so not counted). None before costs."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+SPENT = ("wall_seconds", "cpu_seconds", "steps_run")
+"""The costs a checkpoint records (:attr:`Entry.spent`)."""
 
 
 def check_watchdog(value: Any, key: str) -> None:
@@ -218,6 +226,13 @@ def _entry(path: Path, raw: Any, what: str) -> Entry:
     for key in ("rows", "snapshots"):
         if getattr(e, key) is not None:
             _int(f"{path}: {what}.{key}", getattr(e, key))
+    if e.spent is not None:
+        ok = isinstance(e.spent, dict) and set(e.spent) == set(SPENT) and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and 0 <= v < float("inf")
+            for v in e.spent.values())
+        if not ok:
+            raise DamagedFileError(f"{path}: {what}.spent = {e.spent!r}: allowed a table of "
+                                   f"{', '.join(SPENT)} (non-negative numbers)")
     if not (isinstance(e.path, str) and e.path.startswith(f"{CHECKPOINTS}/")
             and ".." not in e.path and "\n" not in e.path):
         raise DamagedFileError(f"{path}: {what}.path = {e.path!r}: allowed a file in "

@@ -191,6 +191,19 @@ class _Driver:
         """The newest resume checkpoint (the fallback of the next one)."""
         self.generation = int(state.get("generation", 0))
         self.steps_run = 0
+        before = resumed.spent if resumed is not None and resumed.spent else {}
+        self.spent0 = {k: float(before.get(k, 0.0)) for k in runstate.SPENT}
+        """The cost of the run up to the checkpoint it resumed from (0 for a new run)."""
+        self.t0, self.c0 = time.perf_counter(), time.process_time()
+
+    def spent(self) -> dict[str, float]:
+        """The run's cost so far: what it had cost at its resume point plus this process's
+        wall and CPU seconds (this rank's CPU) and steps."""
+        return {"wall_seconds": round(self.spent0["wall_seconds"] + time.perf_counter() -
+                                      self.t0, 3),
+                "cpu_seconds": round(self.spent0["cpu_seconds"] + time.process_time() -
+                                     self.c0, 3),
+                "steps_run": int(self.spent0["steps_run"]) + self.steps_run}
 
     # -- small helpers -------------------------------------------------------------------
     def step(self) -> int:
@@ -278,7 +291,7 @@ class _Driver:
             write_json(sidecar(rel), {**meta, "sha256": sha})
             rows, snaps = self.store.counts()
             entry = Entry(rel, sha, rows, snaps, point.stage_index, point.steps_done,
-                          int(meta["step"]), self.branch, gen, self.last_snap)
+                          int(meta["step"]), self.branch, gen, self.last_snap, self.spent())
             prev = self.entry if self.entry is not None and self.entry.sha256 else None
             runstate.write_state(Path(STATE), {
                 "config": self.scene.to_dict(), "stage_index": point.stage_index,
@@ -543,6 +556,7 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
             if me == 0 and point is None:
                 store.create(_provenance(scene, deck, lmp))
             driver = _Driver(scene, deck, store, progress, lmp, comm, resumed, dog)
+            driver.t0, driver.c0 = t0, c0  # the cost includes starting LAMMPS
             try:
                 driver.execute()
             except KeyboardInterrupt:
@@ -568,12 +582,9 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
                 store.flush()
                 st = json.loads(Path(STATE).read_text())
                 st["status"] = "finished"
-                st["wall_seconds"] = round(float(st.get("wall_seconds", 0.0)) +
-                                           time.perf_counter() - t0, 3)  # summed over resumes
-                # this process's CPU time: the run's cost whatever else the machine does
-                st["cpu_seconds"] = round(float(st.get("cpu_seconds", 0.0)) +
-                                          time.process_time() - c0, 3)
-                st["steps_run"] = int(st.get("steps_run", 0)) + steps
+                # summed over the processes that made it (a resume adds to its checkpoint's);
+                # CPU time: the run's cost whatever else the machine does
+                st.update(driver.spent())
                 write_json(Path(STATE), st)
         finally:
             dog.close()
