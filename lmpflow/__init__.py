@@ -55,7 +55,7 @@ def study(name: str, out: str | None = None, *, store: str | None = None,
     from lmpflow.studies import sweep
 
     spec = sweep.load_spec(name)
-    plan = sweep.expand(spec, out or f"runs/{spec.get('name', 'sweep')}", store)
+    plan = sweep.expand(spec, out or f"runs/{spec.name}", store)
     sweep.run_sweep(plan, progress=progress)
     return [analyse_run(f) for f in sweep.leaf_folders(plan.out)]
 

@@ -457,15 +457,9 @@ def sweep(spec: str, out: Path | None, store: Path | None, dry_run: bool, worker
     from lmpflow.studies import sweep as sw
 
     try:
-        raw = sw.load_spec(spec)
-        ex = raw.setdefault("execution", {})
-        if workers is not None:
-            ex["workers"] = workers
-        if address:
-            ex["scheduler"], ex["address"] = "dask", address
-        elif scheduler:
-            ex["scheduler"] = scheduler
-        plan = sw.expand(raw, out or Path("runs") / raw.get("name", "sweep"), store)
+        declared = sw.load_spec(spec).with_execution(
+            workers=workers, scheduler="dask" if address else scheduler, address=address)
+        plan = sw.expand(declared, out or Path("runs") / declared.name, store)
     except config.ConfigError as err:
         click.echo(f"lmpflow: {err}", err=True)
         sys.exit(2)

@@ -158,7 +158,8 @@ def test_front_settings_and_their_unloadings():
     assert cv.unloads_of(cv.Rung(1.0, 1e-4, 1)) == (cv.UNLOAD_MAX_INERTIAL,)  # collapses
     assert cv.unloads_of(cv.Rung(0.0, 1e-5, 2)) == (cv.UNLOAD_MAX_INERTIAL, slow)
     assert cv.unloads_of(cv.Rung(0.0, 1e-5, 3)) == (cv.UNLOAD_MAX_INERTIAL,)
-    assert cv.unloads_of(cv.Rung(0.0, 1e-4, 1, n=4096, dt_factor=2.0)) == (cv.FRONT_UNLOAD_IMAX, slow)
+    big2 = cv.Rung(0.0, 1e-4, 1, n=4096, dt_factor=2.0)
+    assert cv.unloads_of(big2) == (cv.FRONT_UNLOAD_IMAX, slow)
     assert cv.setting(ladder, cv.UNLOAD_MAX_INERTIAL) == cv.setting(fast, None) == "ladder"
     assert cv.setting(dt2, 1e-3) == "rate 0.0001, dt x2, unload I_v <= 0.001"
     assert cv.setting(ladder, slow) == cv.SLOW_SETTING == "ladder, unload I_v <= 3e-05"

@@ -28,9 +28,8 @@ TINY = sw.load_spec("tiny")
 
 
 def _spec(**changes):
-    spec = json.loads(json.dumps(TINY))
-    spec.update(changes)
-    return spec
+    """The tiny sweep's declaration as a table, with ``changes``."""
+    return {**TINY.model_dump(exclude={"folder"}, exclude_none=True), **changes}
 
 
 def test_identities_share_what_the_study_allows(tmp_path):
@@ -110,7 +109,7 @@ def test_branch_from_the_shared_checkpoint_equals_the_uninterrupted_run(tiny_swe
     data = json.loads((tiny_sweep / "sweep.json").read_text())
     leaf = data["leaves"][0]
     params = data["jobs"][leaf]["params"]
-    overrides = TINY["set"] + [f"{k}={json.dumps(v)}" for k, v in params.items()]
+    overrides = TINY.set + [f"{k}={json.dumps(v)}" for k, v in params.items()]
     whole = runner.run(config.load("default", overrides), tmp_path / "whole", progress=False)
     a = analyse_run(tiny_sweep / data["jobs"][leaf]["folder"])
     b = analyse_run(whole.out)
@@ -171,7 +170,7 @@ def test_a_killed_run_fails_alone_and_resumes_on_the_next_invocation(tmp_path):
     """SIGKILL one branch mid-run: the sweep records it with its reason and finishes the
     others; the next invocation resumes it from its checkpoint and recomputes nothing else."""
     spec = _spec(axes={"stages.window.strain_rate": [1e-3, 1e-5]},
-                 set=TINY["set"] + ["stages.window.until_p=2.6e-3", "output.checkpoint_every=2000"])
+                 set=TINY.set + ["stages.window.until_p=2.6e-3", "output.checkpoint_every=2000"])
     plan = sw.expand(spec, tmp_path / "s")
     slow = next(j for j in plan.jobs.values() if j.params.get("stages.window.strain_rate") == 1e-5)
 
@@ -304,7 +303,7 @@ def test_a_sweep_redoes_an_entry_killed_before_its_first_checkpoint(tmp_path):
     be resumed. Before, every rerun failed ('already holds a run'); now the sweep starts the
     entry over (by hand, `lmpflow run` refuses the folder and says why)."""
     spec = _spec(axes={"material.mu": [0.1], "stages.window.strain_rate": [1e-3]},
-                 set=TINY["set"] + ["stages.gas.strain_rate=3e-3"])  # a longer gas stage
+                 set=TINY.set + ["stages.gas.strain_rate=3e-3"])  # a longer gas stage
     plan = sw.expand(spec, tmp_path / "s")
     prep = plan.prepares[0]
     killed = _run_sweep_killing(plan, prep.id, lambda: (
@@ -332,3 +331,30 @@ def test_submit_without_sbatch_is_one_clear_error(tmp_path, monkeypatch):
     dry = CliRunner().invoke(cli.main, ["sweep", "tiny", "--out", str(tmp_path / "d"),
                                         "--submit", "slurm", "--dry-run"])
     assert dry.exit_code == 0 and "#SBATCH --array=0-1" in dry.output
+
+
+def test_a_sweep_declaration_is_a_validated_model():
+    """Every key of a sweep file, execution's too, is checked before any work: the message
+    names the key, the value and what is allowed; the model round-trips and the CLI's
+    execution options replace only what they name."""
+    from lmpflow.studies import spec as sp
+
+    bad = [({"execution": {"ranks": 0}}, "execution.ranks = 0: .*greater than or equal to 1"),
+           ({"execution": {"colour": 1}}, "execution.colour = 1: unknown key"),
+           ({"execution": {"watchdog": -1}}, "execution.watchdog = -1: allowed 0 \\(off\\)"),
+           ({"execution": {"scheduler": "slurm"}}, "execution.scheduler = 'slurm'"),
+           ({"execution": {"workers": "2"}}, "execution.workers = '2'"),
+           ({"mode": "diagonal"}, "mode = 'diagonal'"),
+           ({"name": "a b"}, "name = 'a b'"),
+           ({"folder": "/etc"}, "folder: unknown key")]
+    for raw, words in bad:
+        with pytest.raises(config.ConfigError, match=words):
+            sp.parse(raw)
+    assert sp.parse(TINY.model_dump(exclude={"folder"}), TINY.folder) == TINY
+    two = TINY.with_execution(workers=2, scheduler=None)
+    assert two.execution.workers == 2 and two.execution.scheduler == TINY.execution.scheduler
+    assert two.with_execution(workers=None) == two
+    with pytest.raises(config.ConfigError, match="execution.workers = 0"):
+        TINY.with_execution(workers=0)
+    plan = sw.expand(two, Path("unused"))
+    assert plan.execution == {"scheduler": "local", "workers": 2, "ranks": 1}

@@ -47,7 +47,6 @@ import subprocess
 import sys
 import threading
 import time
-import tomllib
 from collections.abc import Iterator
 from concurrent.futures import Executor, Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -58,6 +57,8 @@ from lmpflow.io import runstate
 from lmpflow.io.folder import RunFolder, SweepFolder, checkpoint, write_json
 from lmpflow.model.config import ConfigError, apply_overrides, from_dict, read_raw, typed
 from lmpflow.simulate import session
+from lmpflow.studies import spec as spec_model
+from lmpflow.studies.spec import SweepSpec
 from lmpflow.version import __version__
 
 log = logging.getLogger("lmpflow.studies.sweep")
@@ -164,63 +165,31 @@ def _estimate(scene: dict[str, Any], phi0: float | None = None
     return total, saved
 
 
-def load_spec(path: str | Path) -> dict[str, Any]:
-    """Read a sweep TOML (a path, or a shipped name from ``inputs/sweeps``)."""
-    path = Path(path)
-    if not path.exists():
-        from lmpflow.resources import inputs_dir
-
-        shipped = inputs_dir() / "sweeps" / f"{path.name}.toml"
-        if not shipped.exists():
-            names = sorted(p.stem for p in (inputs_dir() / "sweeps").glob("*.toml"))
-            raise ConfigError(f"sweep {str(path)!r}: no such file; shipped sweeps: {names}")
-        path = shipped
-    try:
-        spec = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: not valid TOML: {err}") from None
-    spec["_dir"] = str(path.parent)
-    return spec
+def load_spec(path: str | Path) -> SweepSpec:
+    """Read a sweep TOML (a path, or a shipped name from ``inputs/sweeps``), validated."""
+    return spec_model.load(path)
 
 
-def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = None) -> Sweep:
+def expand(spec: SweepSpec | dict[str, Any], out: str | Path,
+           store: str | Path | None = None) -> Sweep:
     """All jobs of a sweep, validated before any work starts (ConfigError on bad input).
 
     Prepares and branches live in ``store`` (default: ``store/`` beside ``out``), so that
     studies run into sibling folders share them; ``out/runs`` links to the branches.
     """
-    allowed = {"name", "base", "set", "mode", "axes", "execution", "reuse_prepared", "_dir",
-               "description"}
-    unknown = set(spec) - allowed
-    if unknown:
-        raise ConfigError(f"sweep keys {sorted(unknown)}: unknown; allowed: {sorted(allowed)}")
+    spec = spec_model.parse(spec)
     out = Path(out).resolve()
     store = Path(store).resolve() if store else out.parent / "store"
-    base_ref = spec.get("base", "default")
-    beside = Path(spec.get("_dir", ".")) / base_ref  # a path relative to the sweep file
+    base_ref = spec.base
+    beside = Path(spec.folder) / base_ref  # a path relative to the sweep file
     base = read_raw(beside if beside.exists() else base_ref)
-    common = typed(spec.get("set", []))
-    axes = {k: (v if isinstance(v, list) else [v]) for k, v in spec.get("axes", {}).items()}
-    reuse = list(spec.get("reuse_prepared", []))
-    for k in reuse:
-        if k.startswith("stages."):
-            raise ConfigError(f"reuse_prepared = {k!r}: stage keys always branch; list "
-                              "material or particle keys only")
-    execution = dict(spec.get("execution", {}))
-    ranks = int(execution.get("ranks", 1))
-    if ranks < 1:
-        raise ConfigError(f"execution.ranks = {ranks!r}: must be >= 1")
-    execution.setdefault("workers", max(1, (os.cpu_count() or 1) // ranks))
-    if int(execution["workers"]) < 1:
-        raise ConfigError(f"execution.workers = {execution['workers']!r}: must be >= 1")
-    if execution.get("watchdog") is not None:
-        runstate.check_watchdog(execution["watchdog"], "execution.watchdog")
-    scheduler = execution.setdefault("scheduler", "local")
-    if scheduler not in ("local", "dask"):
-        raise ConfigError(f"execution.scheduler = {scheduler!r}: allowed 'local', 'dask'")
+    common = typed(spec.set)
+    axes = {k: (v if isinstance(v, list) else [v]) for k, v in spec.axes.items()}
+    reuse = list(spec.reuse_prepared)
+    execution = spec.execution.resolved(os.cpu_count() or 1)
     jobs: dict[str, Job] = {}
     leaves: list[str] = []
-    for combo in _combinations(axes, spec.get("mode", "product")):
+    for combo in _combinations(axes, spec.mode):
         overrides = common + list(combo.items())
         prep_overrides = common + [(k, v) for k, v in combo.items() if not _key_in(k, reuse)]
         leaf_raw = apply_overrides(base, overrides)
@@ -236,7 +205,7 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
         restart = stages[cut]
         prep_scene = {k: v for k, v in prep_raw.items() if k != "stages"}
         prep_scene["stages"] = prep_raw["stages"][:cut]
-        prep_scene["name"] = f"{spec.get('name', 'sweep')}-prepare"
+        prep_scene["name"] = f"{spec.name}-prepare"
         pid = _digest({"v": __version__, **{k: v for k, v in prep_scene.items() if k != "name"}})
         if pid not in jobs:
             prep_names = {st.get("name") for st in prep_scene["stages"]}
@@ -254,14 +223,14 @@ def expand(spec: dict[str, Any], out: str | Path, store: str | Path | None = Non
         bid = _digest({"parent": pid, **{k: v for k, v in leaf_scene.items()
                                          if k not in ("name", "stages")},
                        "stages": stages[cut + 1:], "checkpoint": restart.get("checkpoint")})
-        leaf_scene["name"] = f"{spec.get('name', 'sweep')}-{bid[:8]}"
+        leaf_scene["name"] = f"{spec.name}-{bid[:8]}"
         if bid not in jobs:
             phi_start = _estimate(prep_scene)[1].get(restart.get("checkpoint"))
             jobs[bid] = Job(bid, "branch", store / bid, leaf_scene, combo, parent=pid,
                             est_steps=estimate_steps(leaf_scene, phi_start))
             jobs[pid].children.append(bid)
             leaves.append(bid)
-    sw = Sweep(spec.get("name", "sweep"), out, jobs, execution, leaves)
+    sw = Sweep(spec.name, out, jobs, execution, leaves)
     refresh_status(sw)
     return sw
 
