@@ -73,6 +73,30 @@ def test_dump_contacts_equal_the_contacts_lammps_reported(small_run):
     assert compared["still"] >= 3 and compared["deforming"] >= 20
 
 
+def test_the_analysis_reads_a_run_once_and_computes_on_its_data(small_run, monkeypatch):
+    """analyse_run opens the run's HDF5 file once (it opened it 4-6 times, and twice more
+    per event); analyse on the loaded RunData, without files, gives the same analysis."""
+    from lmpflow.post.analysis import analyse
+
+    opened = []
+    real = store._open
+
+    def counting(path, mode):
+        opened.append(Path(path).name)
+        return real(path, mode)
+
+    monkeypatch.setattr(store, "_open", counting)
+    a = analyse_run(small_run)
+    assert opened == ["observables.h5"]
+    data = store.read_run(small_run)
+    monkeypatch.setattr(store, "_open", None)  # no file from here on
+    b = analyse(data)
+    pd.testing.assert_frame_equal(a.window, b.window)
+    pd.testing.assert_frame_equal(a.network, b.network)
+    pd.testing.assert_frame_equal(a.events, b.events)
+    assert a.summary == b.summary and len(data.snapshots) == len(a.network) > 5
+
+
 def test_analysis_of_a_real_run(small_run):
     a = analyse_run(small_run)
     assert a.params["mu"] == 0.1 and a.params["strain_rate"] == 2e-4

@@ -22,6 +22,7 @@ import contextlib
 import json
 import time
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -196,21 +197,35 @@ def _h5(path: str | Path) -> Path:
     return RunFolder(path).h5 if path.is_dir() else path
 
 
-def read_series(path: str | Path) -> pd.DataFrame:
-    """The time series of a run as a DataFrame (columns as in :data:`COLUMNS`; a column that
-    a file from an earlier version lacks is NaN)."""
-    with _open(_h5(path), "r") as f:
-        df = pd.DataFrame({c: f["series"][c][:] for c in f["series"]})
+def _series(f: h5py.File) -> pd.DataFrame:
+    df = pd.DataFrame({c: f["series"][c][:] for c in f["series"]})
     for c in COLUMNS:
         if c not in df:
             df[c] = np.nan
     return df[list(COLUMNS)]
 
 
+def _attrs(f: h5py.File) -> dict[str, Any]:
+    return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+
+
+def _snapshot(g: h5py.Group, fields: tuple[str, ...] | None) -> dict[str, Any]:
+    snap = {n: g[n][:] for n in (fields if fields is not None else g) if n in g}
+    snap.update({a: g.attrs[a] for a in g.attrs})
+    return snap
+
+
+def read_series(path: str | Path) -> pd.DataFrame:
+    """The time series of a run as a DataFrame (columns as in :data:`COLUMNS`; a column that
+    a file from an earlier version lacks is NaN)."""
+    with _open(_h5(path), "r") as f:
+        return _series(f)
+
+
 def read_attrs(path: str | Path) -> dict[str, Any]:
     """Root attributes (provenance) of a run's HDF5 file."""
     with _open(_h5(path), "r") as f:
-        return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+        return _attrs(f)
 
 
 def iter_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
@@ -218,10 +233,7 @@ def iter_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
     """Per-contact snapshots one at a time: a dict of arrays (all, or ``fields``) plus attrs."""
     with _open(_h5(path), "r") as f:
         for k in sorted(f["contacts"]):
-            g = f["contacts"][k]
-            snap = {n: g[n][:] for n in (fields if fields is not None else g) if n in g}
-            snap.update({a: g.attrs[a] for a in g.attrs})
-            yield snap
+            yield _snapshot(f["contacts"][k], fields)
 
 
 def read_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
@@ -240,10 +252,29 @@ def read_snapshot(path: str | Path, index: int, fields: tuple[str, ...] | None =
     """Snapshot number ``index`` (0-based, in step order): its arrays (all, or ``fields``)
     and attrs."""
     with _open(_h5(path), "r") as f:
-        g = f["contacts"][sorted(f["contacts"])[index]]
-        snap = {n: g[n][:] for n in (fields if fields is not None else g) if n in g}
-        snap.update({a: g.attrs[a] for a in g.attrs})
-        return snap
+        return _snapshot(f["contacts"][sorted(f["contacts"])[index]], fields)
+
+
+@dataclass(frozen=True)
+class RunData:
+    """What an analysis reads of one run, read from its HDF5 file in one pass: provenance
+    (``attrs``, with the stored config), the ``series`` and the contact ``snapshots`` (each
+    a dict of the read fields' arrays plus its attrs, in step order)."""
+
+    path: Path
+    attrs: dict[str, Any]
+    series: pd.DataFrame
+    snapshots: list[dict[str, Any]]
+
+
+def read_run(path: str | Path, fields: tuple[str, ...] | None = ("id1", "id2"),
+             snapshots: bool = True) -> RunData:
+    """A run's :class:`RunData` (the snapshots' ``fields`` only, none if not ``snapshots``)."""
+    h5 = _h5(path)
+    with _open(h5, "r") as f:
+        snaps = ([_snapshot(f["contacts"][k], fields) for k in sorted(f["contacts"])]
+                 if snapshots and "contacts" in f else [])
+        return RunData(Path(path), _attrs(f), _series(f), snaps)
 
 
 def read_radii(path: str | Path) -> np.ndarray | None:

@@ -18,14 +18,14 @@ import numpy as np
 import pandas as pd
 
 from lmpflow.io.folder import is_run
-from lmpflow.io.store import read_radii, read_series, read_snapshot, snapshot_count
+from lmpflow.io.store import RunData, read_radii, read_run, read_snapshot
 from lmpflow.model.config import Scene
 from lmpflow.post import network
 from lmpflow.post.summary import (
     default_p_z,
     loading_branch,
+    scene_of,
     stage_types,
-    stored_scene,
     summarize,
     unloading_branch,
 )
@@ -99,9 +99,10 @@ def bracket(net: pd.DataFrame, step_a: int, step_b: int, branch: int) -> tuple[i
     return int(before.index[-1]), int(after.index[0])
 
 
-def event_contacts(run_dir: Path, net: pd.DataFrame, events: pd.DataFrame,
+def event_contacts(snapshots: list[dict[str, Any]], net: pd.DataFrame, events: pd.DataFrame,
                    branch: int) -> pd.DataFrame:
-    """Events with the contacts gained and lost between their bracketing snapshots."""
+    """Events with the contacts gained and lost between their bracketing snapshots (of
+    ``snapshots``, the run's, in step order, with ``id1``/``id2``)."""
     ev = events.copy()
     for col in ("snap_a", "snap_b", "gained", "lost"):
         ev[col] = np.nan
@@ -109,21 +110,19 @@ def event_contacts(run_dir: Path, net: pd.DataFrame, events: pd.DataFrame,
         br = bracket(net, int(row["step_onset"]), int(row["step_settled"]), branch)
         if br is None:
             continue
-        g, lo = network.snapshot_changes(*(read_snapshot(run_dir, i, ("id1", "id2"))
-                                           for i in br))
+        g, lo = network.snapshot_changes(*(snapshots[i] for i in br))
         ev.loc[k, ["snap_a", "snap_b", "gained", "lost"]] = [br[0], br[1], len(g), len(lo)]
     return ev
 
 
-def analyse_run(run_dir: str | Path, detector: Detector = Detector(), *,
-                threshold: float = 1e-5, p_z: float | None = None) -> RunAnalysis:
-    """Load and analyse one lmpflow run folder."""
-    run_dir = Path(run_dir)
-    scene = stored_scene(run_dir)
-    df = read_series(run_dir)
-    prep = prepared_from(scene)
-    load_df, load_scene = (df, scene) if prep is None else (read_series(prep),
-                                                            stored_scene(prep))
+def analyse(data: RunData, loading: RunData | None = None, detector: Detector = Detector(),
+            *, threshold: float = 1e-5, p_z: float | None = None) -> RunAnalysis:
+    """One run's analysis from its data (pure: no file is read). ``loading``: the data of
+    the run it was prepared from (:func:`prepared_from`), whose loading branch is its own."""
+    scene = scene_of(data.attrs, data.path)
+    df = data.series
+    load_df, load_scene = (df, scene) if loading is None else (
+        loading.series, scene_of(loading.attrs, loading.path))
     load_types = stage_types(load_scene)
     p_z = default_p_z(load_scene) if p_z is None else p_z
     own_unload = unloading_branch(df, stage_types(scene))
@@ -132,15 +131,25 @@ def analyse_run(run_dir: str | Path, detector: Detector = Detector(), *,
     win = window_rows(df, scene, p_z)
     tr = detect(win["ek_ep"].to_numpy(), win["time"].to_numpy(), win["p"].to_numpy(),
                 detector, step=win["step"].to_numpy())
-    n_atoms = scene.particles.n
-    net = (network.run_network(run_dir, n_atoms, scene.rattler_min_contacts)
-           if snapshot_count(run_dir) else pd.DataFrame(columns=["step", "p", "branch"]))
+    net = (network.network_series(data.snapshots, scene.particles.n,
+                                  scene.rattler_min_contacts)
+           if data.snapshots else pd.DataFrame(columns=["step", "p", "branch"]))
     branch = int(win["branch"].iloc[0]) if len(win) else 0
-    ev = event_contacts(run_dir, net, tr.events, branch) if len(net) else tr.events
+    ev = event_contacts(data.snapshots, net, tr.events, branch) if len(net) else tr.events
     summ["events_window"] = tr.n_events
     summ["window_sigma_log10"] = tr.sigma
-    return RunAnalysis(run_dir, scene, run_params(scene), loading_branch(load_df, load_types),
+    return RunAnalysis(data.path, scene, run_params(scene), loading_branch(load_df, load_types),
                        win, tr, net, summ, ev)
+
+
+def analyse_run(run_dir: str | Path, detector: Detector = Detector(), *,
+                threshold: float = 1e-5, p_z: float | None = None) -> RunAnalysis:
+    """Load and analyse one lmpflow run folder: its HDF5 file read once (and that of the run
+    it was prepared from, series and config only), then :func:`analyse`."""
+    data = read_run(Path(run_dir))
+    prep = prepared_from(scene_of(data.attrs, data.path))
+    loading = None if prep is None else read_run(prep, snapshots=False)
+    return analyse(data, loading, detector, threshold=threshold, p_z=p_z)
 
 
 def prepared_from(scene: Scene) -> Path | None:

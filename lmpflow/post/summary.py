@@ -39,7 +39,7 @@ import numpy as np
 import pandas as pd
 
 from lmpflow.io.folder import RunFolder
-from lmpflow.io.store import read_attrs, read_series
+from lmpflow.io.store import read_attrs, read_run
 from lmpflow.model.config import Scene, from_stored, rattler_rule
 from lmpflow.post import jamming
 
@@ -173,10 +173,14 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
     return out
 
 
+def scene_of(attrs: dict[str, Any], where: str | Path) -> Scene:
+    """The scene stored in a run's HDF5 attrs (``config``), as a :class:`Scene`."""
+    return from_stored(json.loads(attrs["config"]), f"{where}: the config of its HDF5 file")
+
+
 def stored_scene(run_dir: str | Path) -> Scene:
     """The scene a run stored in its HDF5 file, as a :class:`Scene` (no other file read)."""
-    attrs = read_attrs(run_dir)
-    return from_stored(json.loads(attrs["config"]), f"{run_dir}: the config of its HDF5 file")
+    return scene_of(read_attrs(run_dir), run_dir)
 
 
 def stage_types(scene: Scene) -> list[str]:
@@ -196,8 +200,9 @@ def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | 
                   write: bool = True) -> dict[str, Any]:
     """:func:`summarize` on a run folder; writes ``summary.json`` there when ``write``."""
     run_dir = Path(run_dir)
-    scene = stored_scene(run_dir)
-    res = summarize(read_series(run_dir), stage_types(scene), threshold=threshold,
+    data = read_run(run_dir, snapshots=False)  # the HDF5 file, once
+    scene = scene_of(data.attrs, run_dir)
+    res = summarize(data.series, stage_types(scene), threshold=threshold,
                     p_z=default_p_z(scene) if p_z is None else p_z, mu=scene.material.mu,
                     rule=scene.output.rattler_min_contacts)
     if write:
