@@ -64,25 +64,41 @@ def test_presets_are_the_cheapest_protocols_inside_their_tolerances():
 
 
 def test_a_preset_runs_its_protocol():
+    """preset_of writes the protocol's time step, rates and unloading; applied to each
+    shipped config's unload stage, the bounds are the measured protocol's, whatever that
+    config set before (chapter's own slow part does not survive a protocol without one)."""
+    def unload(preset):
+        return preset["stages"]["unload"]
+
+    def applied(preset, name):
+        u = config.load(name, [f"stages.unload.{k}={v!r}" for k, v in unload(preset).items()]
+                        ).stage("unload")
+        return u.strain_rate, u.max_inertial, u.slow_below_p, u.slow_max_inertial
+
     dt2 = accuracy.preset_of({"setting": "rate 0.0001, dt x2, unload I_v <= 0.001",
                               "rate": 1e-4, "dt_factor": 2.0, "unload_imax": 1e-3})
-    assert dt2["dt_factor"] == 2.0 and dt2["stages"]["unload"] == {"max_inertial": 1e-3}
+    assert dt2["dt_factor"] == 2.0 and unload(dt2) == {
+        "max_inertial": 1e-3, "slow_below_p": 2e-3, "slow_max_inertial": 1e-3}
     p = accuracy.preset_of({"setting": "rate 0.001, unload I_v <= 0.001", "rate": 1e-3,
                             "dt_factor": 1.0, "unload_imax": 1e-3})
-    assert p["dt_factor"] == 1.0 and p["stages"]["unload"] == {"max_inertial": 1e-3}
+    assert p["dt_factor"] == 1.0 and unload(p)["max_inertial"] == 1e-3
     assert p["rates"]["load"] == p["rates"]["approach"] == 1e-3
-    slow = accuracy.preset_of({"setting": "ladder", "rate": 1e-5, "dt_factor": 1.0,
-                               "unload_imax": 3e-4})
-    assert slow["rates"]["approach"] == 1e-4 and slow["rates"]["load"] == 1e-5
-    assert slow["dt_factor"] == 1.0 and slow["stages"]["unload"] == {"max_inertial": 3e-4}
+    ladder = accuracy.preset_of({"setting": "ladder", "rate": 1e-5, "dt_factor": 1.0,
+                                 "unload_imax": 3e-4})
+    assert ladder["rates"]["approach"] == 1e-4 and ladder["rates"]["load"] == 1e-5
+    assert ladder["dt_factor"] == 1.0 and unload(ladder)["max_inertial"] == 3e-4
+    slow = accuracy.preset_of({"setting": cv.SLOW_SETTING, "rate": 1e-4, "dt_factor": 1.0,
+                               "unload_imax": 3e-5})
     hyb = accuracy.preset_of({"setting": cv.HYBRID_SETTING, "rate": 1e-4, "dt_factor": 2.0,
                               "unload_imax": 3e-5})
-    assert hyb["stages"]["unload"] == {"strain_rate": 1e-7, "max_inertial": 1e-3,
-                                       "slow_below_p": 2e-3, "slow_max_inertial": 3e-5}
-    for name in ("default", "chapter"):  # it applies to the shipped configs' unload stage
-        s = config.load(name, [f"stages.unload.{k}={v!r}"
-                               for k, v in hyb["stages"]["unload"].items()])
-        assert s.stage("unload").slow_below_p == 2e-3 and s.stage("unload").strain_rate == 1e-7
+    assert unload(hyb) == {"strain_rate": 1e-7, "max_inertial": 1e-3, "slow_below_p": 2e-3,
+                           "slow_max_inertial": 3e-5}
+    for name in ("default", "chapter"):
+        for preset, want in ((dt2, (1e-3, 1e-3)), (ladder, (3e-4, 3e-4)),
+                             (slow, (3e-5, 3e-5)), (hyb, (1e-3, 3e-5))):
+            rate, fast_bound, below, slow_bound = applied(preset, name)
+            assert (fast_bound, slow_bound) == want and below == 2e-3, (name, preset)
+        assert applied(slow, name)[0] == applied(hyb, name)[0] == 1e-7
 
 
 def test_shipped_presets_are_the_ones_picked_from_the_recorded_front():

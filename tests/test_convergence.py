@@ -157,7 +157,7 @@ def test_front_settings_and_their_unloadings():
     assert cv.unloads_of(dt2) == (cv.FRONT_UNLOAD_IMAX, slow)
     assert cv.unloads_of(cv.Rung(1.0, 1e-4, 1)) == (cv.UNLOAD_MAX_INERTIAL,)  # collapses
     assert cv.unloads_of(cv.Rung(0.0, 1e-5, 2)) == (cv.UNLOAD_MAX_INERTIAL, slow)
-    assert cv.unloads_of(cv.Rung(0.0, 1e-5, 3)) == (cv.UNLOAD_MAX_INERTIAL,)
+    assert cv.unloads_of(cv.Rung(0.0, 1e-6, 1)) == (cv.UNLOAD_MAX_INERTIAL,)
     big2 = cv.Rung(0.0, 1e-4, 1, n=4096, dt_factor=2.0)
     assert cv.unloads_of(big2) == (cv.FRONT_UNLOAD_IMAX, slow)
     assert cv.setting(ladder, cv.UNLOAD_MAX_INERTIAL) == cv.setting(fast, None) == "ladder"
@@ -328,3 +328,52 @@ def test_the_cli_offers_every_phase():
 
     opt = next(p for p in cli.bench_convergence.params if p.name == "phases")
     assert tuple(opt.type.choices) == cv.PHASES + ("unload",)
+
+
+def test_the_front_compares_c_j_where_the_estimate_has_one():
+    """A protocol within 0.005 in phi and 0.1 in C at every mu whose estimate has a C_J is
+    within, whatever it has at mu = 1 (no quasi-static C_J there); one 0.2 off in C at
+    mu = 0 is not; with no C_J estimate at all, nothing is certified in C. The cost is its
+    12 runs' loading plus unloading."""
+    est = pd.DataFrame({"mu": list(cv.MUS), "phi_J_unload": [0.66, 0.66, 0.63, 0.60],
+                        "phi_z": [0.70, 0.70, 0.68, 0.66],
+                        cv.TABLE_C: [5.9, 5.9, 5.1, np.nan]})
+    for c in ("phi_J_unload", "phi_z", cv.TABLE_C):
+        est[f"{c}_err"] = 0.01
+    recs = []
+    for label, dc in (("good", 0.05), ("off", 0.2)):
+        for mu, e in est.set_index("mu").iterrows():
+            c = e[cv.TABLE_C] + (dc if mu == 0 or label == "good" else 0.0)
+            recs.append({"mu": mu, "rate": 1e-4, "n": 1000, "setting": label,
+                         "phi_J_unload": e["phi_J_unload"] + 0.002, "phi_z": e["phi_z"],
+                         cv.TABLE_C: c if np.isfinite(c) else np.nan})
+    means = _means(recs)
+    rows = pd.DataFrame([{"mu": mu, "rate": 1e-4, "seed": s, "n": 1000, "setting": label,
+                          "cpu_seconds": 100.0, "unload_cpu_seconds": 50.0, "dt_factor": 1.0,
+                          "unload_imax": 3e-5}
+                         for label in ("good", "off") for mu in cv.MUS for s in cv.SEEDS])
+    h = {v["setting"]: v for v in cv.headline(rows, means, est)["rates"]}
+    assert h["good"]["within"] and not h["off"]["within"]
+    assert h["good"][f"max_err_{cv.TABLE_C}"] == pytest.approx(0.05)
+    assert h["off"][f"max_err_{cv.TABLE_C}"] == pytest.approx(0.2)
+    assert h["good"]["cpu_hours"] == pytest.approx(12 * 150 / 3600) and h["good"]["complete"]
+    assert cv.c_compared(est) == [0.0, 1e-4, 0.1]
+    none = cv.headline(rows, means, est.assign(**{cv.TABLE_C: np.nan}))["rates"]
+    assert not any(v["within"] for v in none)
+
+
+def test_a_single_seed_borrows_the_spread_of_one_protocol_not_of_two_pooled():
+    """The statistical floor of a one-seed rung is the largest seed spread of another rate,
+    within one protocol: two protocols at the same rate (0.1 apart) are not one population."""
+    vals = {"ladder": [0.60, 0.61, 0.62], "front": [0.70, 0.71, 0.72]}
+    recs = [{"mu": 0.1, "rate": 1e-4, "n": 1000, "seed": s + 1, "setting": label,
+             "phi_J_p0": v, "phi_J_p0_err": 0.0, "cpu_seconds": 1.0}
+            for label, vs in vals.items() for s, v in enumerate(vs)]
+    recs.append({"mu": 0.1, "rate": 1e-6, "n": 1000, "seed": 1, "setting": "ladder",
+                 "phi_J_p0": 0.65, "phi_J_p0_err": 0.0, "cpu_seconds": 1.0})
+    rows = pd.DataFrame(recs)
+    for c in cv.ESTIMATORS + ("phi_z",):
+        if c != "phi_J_p0":
+            rows[c], rows[f"{c}_err"] = np.nan, np.nan
+    m = cv.seed_means(rows).set_index(["rate", "setting"])
+    assert m.loc[(1e-6, "ladder"), "phi_J_p0_err"] == pytest.approx(0.01)  # not 0.055

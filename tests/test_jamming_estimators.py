@@ -216,7 +216,13 @@ def test_quasistatic_coordination_reads_the_windows_next_to_jamming():
     dyn = jamming.coordination_quasistatic(p, z, shaken)
     assert dyn.value is None and "dynamic unloading: median E_k/E_p = 0.05" in dyn.flag
     few = jamming.coordination_quasistatic(p[p > 3e-4], z[p > 3e-4], quiet[p > 3e-4])
-    assert few.value is None and "fewer than" in few.flag
+    assert few.value is None and "no E_k/E_p sample" in few.flag
+    thin = jamming.coordination_quasistatic(p[::600], z[::600], quiet[::600])
+    assert thin.value is None and "fewer than" in thin.flag
+    unknown = jamming.coordination_quasistatic(p, z, np.full_like(p, np.nan))  # older files
+    assert unknown.value is None and "quasi-static unloading not shown" in unknown.flag
+    odd = jamming.coordination_quasistatic(p, z, quiet[:-1])
+    assert odd.value is None and "differ in length" in odd.flag
 
 
 def test_quasistatic_coordination_on_real_unloadings():

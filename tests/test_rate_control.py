@@ -142,5 +142,10 @@ def test_the_tighter_bound_needs_its_pair_and_an_adaptive_rate():
     with pytest.raises(config.ConfigError, match="needs an adaptive rate"):
         _scene(base + [{**stage, "slow_below_p": 1e-3, "slow_max_inertial": 1e-4}])
     with pytest.raises(config.ConfigError, match="slow_max_inertial = 0.01: allowed range is "
-                       "below max_inertial = 0.001"):
+                       "at most max_inertial = 0.001"):
         _scene(base + [{**stage, **ADAPT, "slow_below_p": 1e-3, "slow_max_inertial": 1e-2}])
+    with pytest.raises(config.ConfigError, match="slow_below_p = 1e-07: allowed range is "
+                       "above until_p = 1e-06"):
+        _scene(base + [{**stage, **ADAPT, "slow_below_p": 1e-7, "slow_max_inertial": 1e-4}])
+    same = _scene(base + [{**stage, **ADAPT, "slow_below_p": 1e-3, "slow_max_inertial": 1e-3}])
+    assert same.stage("u").slow_max_inertial == same.stage("u").max_inertial  # no slower part

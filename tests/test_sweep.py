@@ -347,9 +347,18 @@ def test_a_sweep_declaration_is_a_validated_model():
            ({"mode": "diagonal"}, "mode = 'diagonal'"),
            ({"name": "a b"}, "name = 'a b'"),
            ({"folder": "/etc"}, "folder: unknown key")]
+    bad += [({"execution": {"watchdog": {"a": 1}}}, "execution.watchdog: allowed 0 \\(off\\)"),
+            ({"execution": {"jobqueue": {"kind": "sge"}}}, "kind = 'sge': allowed 'slurm' or"),
+            ({"execution": {"jobqueue": {"jobs": "many"}}}, "jobs = 'many': allowed an integer"),
+            ({"set": ["material.mu"]}, "sweep key set = .*expected key=value"),
+            ({"set": "material.mu=0.1"}, "sweep key set.*a single string")]
     for raw, words in bad:
         with pytest.raises(config.ConfigError, match=words):
             sp.parse(raw)
+    # what typed() takes, a set takes; a table from the earlier load_spec (with _dir) too
+    for ok in (["material.mu=0.2"], [("material.mu", 0.2)], {"material.mu": 0.2}):
+        assert sp.parse({"set": ok}).set == ok
+    assert sp.parse({"_dir": "/somewhere", "base": "b.toml"}).folder == "/somewhere"
     assert sp.parse(TINY.model_dump(exclude={"folder"}), TINY.folder) == TINY
     two = TINY.with_execution(workers=2, scheduler=None)
     assert two.execution.workers == 2 and two.execution.scheduler == TINY.execution.scheduler

@@ -3,9 +3,9 @@ presets picked from that front (``lmpflow bench accuracy``).
 
 A *protocol* is a row setting of the rate ladder (:mod:`lmpflow.bench.convergence`): the loading
 rate through jamming, the time step, and the unloading that gives phi_J. Its error is the
-worst distance, over mu, of its seed means of phi_J (unloading, p -> 0), C_J (z* on
-unloading -> p = 0) and phi_z from the chapter-protocol estimate (the ladder extrapolated to
-the chapter's 1e-7), with that distance's own error (seed spread and the estimate's error in
+worst distance, over mu, of its seed means of phi_J (unloading, p -> 0), C_J (a
+quasi-static unloading's z* -> p = 0; over the mu whose estimate has one) and phi_z from the
+chapter-protocol estimate (the ladder extrapolated to the chapter's 1e-7), with that distance's own error (seed spread and the estimate's error in
 quadrature: the statistical floor); its cost is the CPU time of a Table 12.2 (4 mu x 3 seeds,
 loading plus unloading), measured. No run of its own: it reads the ladder's records
 (``benchmarks/convergence/ladder.csv``).
@@ -76,9 +76,12 @@ def preset_of(protocol: dict[str, Any]) -> dict[str, Any]:
     imax = protocol.get("unload_imax") or cv.UNLOAD_MAX_INERTIAL  # no unloading: the ladder's
     r = float(protocol["rate"])
     stage = cv.unload_stage(float(imax), dt)
-    unload = {k: stage[k] for k in ("max_inertial", "slow_below_p", "slow_max_inertial")
-              if k in stage}
-    if stage["strain_rate"] != cv.UNLOAD_MIN_RATE:  # the slow unloadings' floor, 1e-7
+    # both bounds always: a shipped config's own slow part (chapter's) must not survive
+    # under a protocol measured without one (equal bounds: no slower part)
+    unload = {"max_inertial": stage["max_inertial"],
+              "slow_below_p": stage.get("slow_below_p", cv.HYBRID_P),
+              "slow_max_inertial": stage.get("slow_max_inertial", stage["max_inertial"])}
+    if stage["strain_rate"] != cv.UNLOAD_MIN_RATE:  # a slow unloading's floor: 1e-7, not 1e-6
         unload = {"strain_rate": stage["strain_rate"], **unload}
     return {"dt_factor": dt,
             "rates": {"gas": 1e-2, "approach": max(r, 1e-4), "load": r, "load_max": r},

@@ -231,9 +231,10 @@ the ladder's unloading at 3e-4 is dynamic: E_k/E_p ~ 1e-2 at p ~ 1e-4)."""
 SLOW_UNLOAD_MUS = (0.0, 1e-4, 0.1)
 """mu of the rungs that get the slow unloading (C_J's reference). At mu = 1 the packing
 collapses from p ~ 1e-4 to 0 within a few samples even there: no C_J (seed 1, measured)."""
-SLOW_UNLOAD_RUNGS = {1e-4: (1, 2, 3), 1e-5: (1, 2)}
+SLOW_UNLOAD_RUNGS = {1e-4: (1, 2, 3), 1e-5: (1, 2, 3)}
 """Loading rate -> seeds whose ladder rung (N = 1000, the chapter's dt) gets the slow
-unloading: the loading-rate dependence of the quasi-static C_J, from two rates."""
+unloading: the loading-rate dependence of the quasi-static C_J, from two rates (a rung whose
+run folder is gone is not unloaded: the table's seed counts say what ran)."""
 SLOW_SETTING = f"ladder, unload I_v <= {UNLOAD_SLOW_IMAX:g}"
 """Label of the ladder's rows unloaded slowly (the reference of C_J)."""
 HYBRID_P = 2e-3
@@ -935,14 +936,17 @@ def headline(rows: "Any", means: "Any", est: "Any", n: int = 1000) -> dict[str, 
         for _, e in est.iterrows():
             m = g[g["mu"] == e["mu"]]
             for key, tol in ((phi_key, TOL_PHI), (TABLE_C, TOL_C), ("phi_z", TOL_PHI)):
-                have = (not m.empty and np.isfinite(m.iloc[0][key]) and e[key] is not None
-                        and np.isfinite(e[key]))
+                if key == TABLE_C and not _finite(e[key]):
+                    continue  # no estimate to compare with (the frictional collapse: mu = 1)
+                have = not m.empty and np.isfinite(m.iloc[0][key]) and _finite(e[key])
                 d = abs(float(m.iloc[0][key]) - float(e[key])) if have else np.inf
                 if d >= worst.get(key, -1.0):
                     worst[key] = d
                     sigma[key] = float(np.hypot(m.iloc[0][f"{key}_err"], e[f"{key}_err"])
                                        ) if have else np.nan
                 ok &= d <= tol
+        if TABLE_C not in worst:  # no mu to compare C_J at: not certified in C
+            ok, worst[TABLE_C], sigma[TABLE_C] = False, np.inf, np.nan
         sel = rows[(rows["rate"] == rate) & (rows["n"] == n) & (rows["setting"] == label)]
         unload_cpu = (float(sel["unload_cpu_seconds"].fillna(0).sum())
                       if "unload_cpu_seconds" in sel else 0.0)
@@ -963,6 +967,15 @@ def headline(rows: "Any", means: "Any", est: "Any", n: int = 1000) -> dict[str, 
             "best": best, "estimate_errors": own}
 
 
+def _finite(v: Any) -> bool:
+    return v is not None and bool(np.isfinite(float(v)))
+
+
+def c_compared(est: "Any") -> list[float]:
+    """The mu whose chapter-protocol estimate has a C_J (the front compares C_J there)."""
+    return [float(m) for m, v in zip(est["mu"], est[TABLE_C]) if _finite(v)]
+
+
 def other_rule(mu: float, column: str = TABLE_C) -> str:
     """The ``column`` of the rattler rule the scene does not use (2 if mu = 0, else 4)."""
     return f"{column}_rule2" if mu == 0 else f"{column}_rule4"
@@ -974,8 +987,8 @@ def slow_lines(means: "Any") -> list[str]:
     if slow.empty:
         return []
     lines = ["", f"Slow unloadings (C_J's reference): the p_z packings of the rungs above "
-             f"(N = 1000; loaded at 1e-4: seeds {SLOW_UNLOAD_RUNGS[1e-4]}, at 1e-5: seeds "
-             f"{SLOW_UNLOAD_RUNGS[1e-5]} where the rung's run is kept) decompressed at I_v <= "
+             "(N = 1000, loaded at 1e-4 and 1e-5; 'seeds': how many were unloaded) "
+             f"decompressed at I_v <= "
              f"{UNLOAD_SLOW_IMAX:g} (rate >= 1e-7), μ = "
              f"{', '.join(f'{m:g}' for m in SLOW_UNLOAD_MUS)} (at μ = 1 the packing collapses "
              "from p ~ 1e-4 to 0 within a few samples: no C_J). CPU s: the unloading's.", "",
@@ -1055,7 +1068,8 @@ def unload_rate_defaults(rows: "Any") -> "Any":
     the chapter's dt (the only ones unloaded at several I_max then)."""
     out = rows.copy()
     for c, v in (("rate", 1e-4), ("dt_factor", 1.0)):
-        out[c] = out[c].fillna(v) if c in out else v
+        if c not in out:  # a row with the column and no value is not guessed: it stays NaN
+            out[c] = v
     return out
 
 
@@ -1222,8 +1236,10 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
             f"{int(e[f'{TABLE_C}_rates'])} |")
     h = headline(rows, means, est)
     own = h["estimate_errors"]
+    compared = ", ".join(f"{m:g}" for m in c_compared(est)) or "none"
     lines += ["", f"Tolerances {TOL_PHI:g} in φ and {TOL_C:g} in C against the estimates "
-              f"above (φ_J = {h['phi_key']}, C_J = {TABLE_C}); the estimates' own largest "
+              f"above (φ_J = {h['phi_key']}, C_J = {TABLE_C}, compared at μ = {compared}: "
+              "where the estimate has one); the estimates' own largest "
               f"errors are {own[h['phi_key']]:.3g} (φ_J), {own[TABLE_C]:.3g} (C_J) and "
               f"{own['phi_z']:.3g} (φ_z): a distance smaller than them is not resolved.", ""]
     lines += ["**Accuracy front** (N = 1000): every protocol measured, cheapest first; the "

@@ -67,12 +67,20 @@ SPENT = ("wall_seconds", "cpu_seconds", "steps_run")
 """The costs a checkpoint records (:attr:`Entry.spent`)."""
 
 
-def check_watchdog(value: Any, key: str) -> None:
-    """ConfigError naming ``key`` unless ``value`` is 0 (off) or a finite number of seconds."""
+def watchdog_problem(value: Any) -> str | None:
+    """What is wrong with a watchdog value (None if it is 0, off, or finite seconds)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
             0 <= value < float("inf")):
-        raise ConfigError(f"{key} = {value!r}: allowed 0 (off) or a finite number of seconds "
-                          "> 0 (a run with no progress for that long is ended)")
+        return ("allowed 0 (off) or a finite number of seconds > 0 (a run with no progress "
+                "for that long is ended)")
+    return None
+
+
+def check_watchdog(value: Any, key: str) -> None:
+    """ConfigError naming ``key`` unless ``value`` is 0 (off) or a finite number of seconds."""
+    why = watchdog_problem(value)
+    if why:
+        raise ConfigError(f"{key} = {value!r}: {why}")
 
 
 # -- one writer per run folder ----------------------------------------------------------------

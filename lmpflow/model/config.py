@@ -189,9 +189,16 @@ class _Deform(_Model):
             if self.max_inertial is None:
                 raise ValueError("slow_max_inertial needs an adaptive rate (max_inertial and "
                                  "max_rate)")
-            if not self.slow_max_inertial < self.max_inertial:
+            if not self.slow_max_inertial <= self.max_inertial:
                 raise ValueError(f"slow_max_inertial = {self.slow_max_inertial!r}: allowed "
-                                 f"range is below max_inertial = {self.max_inertial!r}")
+                                 f"range is at most max_inertial = {self.max_inertial!r} "
+                                 "(equal: no slower part)")
+            until_p = getattr(self, "until_p", None)
+            if isinstance(self, Decompress) and until_p is not None and not (
+                    self.slow_below_p > until_p):
+                raise ValueError(f"slow_below_p = {self.slow_below_p!r}: allowed range is "
+                                 f"above until_p = {until_p!r} (else the slow bound never "
+                                 "applies)")
         if self.max_rate is not None and self.max_rate <= self.strain_rate:
             raise ValueError(f"max_rate = {self.max_rate!r}: allowed range is above "
                              f"strain_rate = {self.strain_rate!r}")

@@ -163,8 +163,8 @@ def prepared_from(scene: Scene) -> Path | None:
 
 
 TABLE_ESTIMATORS = ("phi_J_energy", "phi_J_p0", "phi_J_unload", "phi_J_unload_cross",
-                    "C_J_p0", "C_J_p0_unload", "C_J_p0_unload_low", "C_J_at_phi",
-                    "C_J_p0_rule2", "C_J_p0_rule4", "C_J_p0_rule4_once")
+                    "C_J_p0", "C_J_p0_unload", "C_J_at_phi",
+                    "C_J_p0_rule2", "C_J_p0_rule4", "C_J_p0_rule4_once", "C_J_p0_unload_low")
 
 
 def table(analyses: list[RunAnalysis]) -> pd.DataFrame:

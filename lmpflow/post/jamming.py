@@ -401,12 +401,19 @@ def coordination_quasistatic(p: np.ndarray, zstar: np.ndarray, ek_ep: np.ndarray
     ``dynamic``): its z* is then of a flowing packing, not the jammed state's."""
     p, r = np.asarray(p, dtype=float), np.asarray(ek_ep, dtype=float)
     lo, hi = min(w[0] for w in windows), max(w[1] for w in windows)
+    method = (f"z* = C_J + B p^beta -> p = 0 on {lo:g} <= p <= {hi:g}, quasi-static (median "
+              f"E_k/E_p <= {dynamic:g})")
+    if not (p.shape == r.shape == np.shape(zstar)):
+        return _failed(name, method, f"p, z* and E_k/E_p differ in length ({p.shape}, "
+                       f"{np.shape(zstar)}, {r.shape})")
     near = r[(p >= lo) & (p <= hi) & np.isfinite(r)]
-    est = coordination_at_jamming(p, zstar, name=name, windows=windows, **kw)
-    method = est.method + f" {lo:g} <= p <= {hi:g}, quasi-static (median E_k/E_p <= {dynamic:g})"
-    if len(near) and float(np.median(near)) > dynamic:
+    if not len(near):
+        return _failed(name, method, f"no E_k/E_p sample at {lo:g} <= p <= {hi:g}: "
+                       "quasi-static unloading not shown")
+    if float(np.median(near)) > dynamic:
         return _failed(name, method, f"dynamic unloading: median E_k/E_p = "
                        f"{float(np.median(near)):.2g} at {lo:g} <= p <= {hi:g} (> {dynamic:g})")
+    est = coordination_at_jamming(p, zstar, name=name, windows=windows, **kw)
     return Estimate(name, est.value, est.err, method, est.flag, est.details)
 
 

@@ -17,6 +17,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from lmpflow.errors import ConfigError
+from lmpflow.model.config import typed
 from lmpflow.io import runstate
 
 
@@ -32,7 +33,8 @@ class Execution(_Strict):
     workers: int | None = Field(None, ge=1, le=10**5, description="jobs at a time; default: "
                                 "this machine's cores // ranks")
     ranks: int = Field(1, ge=1, le=10**5, description="MPI ranks per job")
-    watchdog: float | None = Field(None, description="seconds a chunk may take (0 = off)")
+    watchdog: float | None = Field(None, description="seconds a job's run may go without "
+                                   "progress before it is ended (0 = off)")
     address: str | None = Field(None, min_length=1, description="a Dask scheduler's address")
     jobqueue: dict[str, Any] | None = Field(None, description="dask_jobqueue cluster keys "
                                             "(kind = 'slurm' or 'pbs', jobs = N, the rest "
@@ -43,12 +45,23 @@ class Execution(_Strict):
     @field_validator("watchdog", mode="before")
     @classmethod
     def _watchdog(cls, v: Any) -> Any:
-        if v is not None:
-            try:
-                runstate.check_watchdog(v, "watchdog")
-            except ConfigError as err:  # the key is named once, by the message around it
-                raise ValueError(str(err).split(": ", 1)[1]) from None
+        why = None if v is None else runstate.watchdog_problem(v)
+        if why:
+            raise ValueError(why)
         return float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+
+    @field_validator("jobqueue")
+    @classmethod
+    def _jobqueue(cls, v: dict[str, Any] | None) -> dict[str, Any] | None:
+        if v is None:
+            return v
+        kind = v.get("kind", "slurm")
+        if not (isinstance(kind, str) and kind.lower() in ("slurm", "pbs")):
+            raise ValueError(f"kind = {kind!r}: allowed 'slurm' or 'pbs'")
+        jobs = v.get("jobs", 1)
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+            raise ValueError(f"jobs = {jobs!r}: allowed an integer >= 1 (cluster jobs)")
+        return v
 
     def resolved(self, cores: int) -> dict[str, Any]:
         """The execution as the sweep record keeps it: ``workers`` filled in (``cores //
@@ -64,13 +77,23 @@ class SweepSpec(_Strict):
     name: str = Field("sweep", pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,79}$")
     description: str = ""
     base: str = Field("default", min_length=1)
-    set: list[str] | dict[str, Any] = Field(default_factory=list)
+    set: Any = Field(default_factory=list, description="overrides for every run: KEY=VALUE "
+                     "strings, (key, value) pairs or a {key: value} table")
     mode: Literal["product", "zip"] = "product"
     axes: dict[str, Any] = Field(default_factory=dict)
     reuse_prepared: list[str] = Field(default_factory=list)
     execution: Execution = Field(default_factory=Execution)
     folder: str = "."
     """Where the sweep file lives: a relative ``base`` path is read from there."""
+
+    @field_validator("set")
+    @classmethod
+    def _overrides(cls, v: Any) -> Any:
+        try:
+            typed(v)
+        except ConfigError as err:
+            raise ValueError(str(err)) from None
+        return v
 
     @field_validator("reuse_prepared")
     @classmethod
@@ -121,6 +144,9 @@ def parse(raw: Any, folder: str | Path = ".") -> SweepSpec:
         raise ConfigError(f"sweep: a table of keys, not {type(raw).__name__}")
     if "folder" in raw:
         raise ConfigError("sweep key folder: unknown key (the sweep file's own folder)")
+    if "_dir" in raw:  # a table from the earlier load_spec, which added its file's folder so
+        folder = str(raw["_dir"]) if str(folder) == "." else folder
+        raw = {k: v for k, v in raw.items() if k != "_dir"}
     try:
         return SweepSpec.model_validate({"folder": str(folder), **raw})
     except ValidationError as err:

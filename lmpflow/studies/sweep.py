@@ -45,10 +45,9 @@ import math
 import os
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator
-from concurrent.futures import Executor, Future, ThreadPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -370,7 +369,11 @@ def executor(execution: dict[str, Any]) -> Iterator[Executor]:
         else:
             cluster = LocalCluster(n_workers=int(execution["workers"]), threads_per_worker=1,
                                    processes=True, dashboard_address=None)
-        client = Client(cluster)
+        try:
+            client = Client(cluster)
+        except BaseException:
+            cluster.close()
+            raise
     try:
         yield client.get_executor(pure=False)  # a job is a side effect: never deduplicated
     finally:
@@ -406,13 +409,14 @@ def lay_out(sw: Sweep) -> None:
 
 
 def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
-    """Run every job not cached: prepares first, each branch as soon as its prepare is done."""
+    """Run every job not cached: prepares first, each branch as soon as its prepare is done.
+    The jobs run on the executor; their results are taken here, in this thread, as they come
+    (a Dask future's callback would run on the client's event loop)."""
     lay_out(sw)
     ranks = int(sw.execution.get("ranks", 1))
     watchdog = sw.execution.get("watchdog")
-    lock = threading.Lock()
-    done_event = threading.Event()
     t0 = time.time()
+    running: dict[Future, Job] = {}
 
     def start(job: Job) -> None:
         if job.status == "cached":
@@ -420,39 +424,35 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
             return
         job.status = "running"
         job.wall = time.time()
-        fut = ex.submit(execute_job, str(job.folder), ranks, watchdog)
-        fut.add_done_callback(lambda f, job=job: finished(job, f))
+        running[ex.submit(execute_job, str(job.folder), ranks, watchdog)] = job
 
     def finished(job: Job, fut: Future | None) -> None:
-        with lock:
-            if fut is not None:
-                try:
-                    rc, err = fut.result()
-                except Exception as e:
-                    rc, err = -1, repr(e)
-                job.wall = time.time() - job.wall
-                job.status = "done" if rc == 0 and run_status(job.folder) == "done" else "failed"
-                if job.status == "failed":
-                    job.reason = _reason(job, rc, err)
-            save(sw)
-            if progress:
-                log.info(_progress_line(sw, t0, job))
+        if fut is not None:
+            try:
+                rc, err = fut.result()
+            except Exception as e:
+                rc, err = -1, repr(e)
+            job.wall = time.time() - job.wall
+            job.status = "done" if rc == 0 and run_status(job.folder) == "done" else "failed"
+            if job.status == "failed":
+                job.reason = _reason(job, rc, err)
+        save(sw)
+        if progress:
+            log.info(_progress_line(sw, t0, job))
         for cid in job.children:
             child = sw.jobs[cid]
             if job.status in ("done", "cached"):
                 start(child)
             else:
                 child.status, child.reason = "skipped", f"prepare {job.id} failed"
-        with lock:
-            if all(j.status in ("done", "cached", "failed", "skipped")
-                   for j in sw.jobs.values()):
-                done_event.set()
 
     with executor(sw.execution) as ex:
         for p in sw.prepares:
             start(p)
-        while not done_event.wait(0.5):
-            pass
+        while running:  # a timeout keeps Ctrl-C responsive
+            done, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
+            for fut in done:
+                finished(running.pop(fut), fut)
     save(sw)
     return sw
 
