@@ -17,8 +17,8 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from lmpflow.errors import ConfigError
-from lmpflow.model.config import typed
 from lmpflow.io import runstate
+from lmpflow.model.config import typed
 
 
 class _Strict(BaseModel):
