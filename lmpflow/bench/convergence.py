@@ -1094,18 +1094,21 @@ def finite_size_lines(rows: "Any", means: "Any", n: int = 4096) -> list[str]:
         return []
     check = finite_size_shift(means, n, rate=1e-3)
     fast = finite_size_shift(means, n, setting=FRONT_SETTING)
+    hyb = finite_size_shift(means, n, setting=HYBRID_SETTING)
     lines = ["", f"**Table 12.2 at N = {n}.** The chapter-protocol estimate at N = {n} is the "
              f"N = 1000 estimate plus the finite-size shift m({n}) - m(1000) measured at "
              f"rate {SHIFT_RATE:g} with the chapter's dt (errors in quadrature). That assumes "
              "the shift does not change with the rate below 1e-4; the same shift at 1e-3 and "
              "under the fast protocol (dt x 2, unload I_v <= 1e-3; 3 seeds at each size) is "
-             "shown as the check. C_J's shift is the fast protocol's (marked *): the N = "
-             f"{n} ladder rows were recorded before the current C_J estimator.", "",
+             "shown as the check. C_J (quasi-static) needs a slow unloading, which the "
+             f"N = {n} ladder rungs did not get: its shift is the hybrid protocol's (dt x 2, "
+             "unload I_v <= 1e-3, 3e-5 below p = 2e-3; marked †), measured on the seeds "
+             "shown.", "",
              f"| μ | protocol | seeds (N = 1000 / N = {n}) | Δφ_J unload | ΔC_J unload "
              "| Δφ_z |",
              "|---|---|---|---|---|---|"]
     for name, tab in ((f"ladder, {SHIFT_RATE:g}", shift), ("ladder, 0.001", check),
-                      ("fast (dt x2, 1e-4)", fast)):
+                      ("fast (dt x2, 1e-4)", fast), ("hybrid (dt x2, 1e-4)", hyb)):
         for _, r in tab.iterrows():
             lines.append(f"| {r['mu']:g} | {name} | {int(r['seeds_base'])} / {int(r['seeds'])} "
                          f"| {_fmt(r['phi_J_unload'], r['phi_J_unload_err'], 4)} | "
@@ -1114,8 +1117,8 @@ def finite_size_lines(rows: "Any", means: "Any", n: int = 4096) -> list[str]:
     lines += ["", f"| μ | φ_J unload | C_J unload | φ_z (chapter-protocol estimate, N = {n}) |",
               "|---|---|---|---|"]
     for _, e in est.iterrows():
-        star = {c: "*" if e[f"{c}_shift"] == "front" and np.isfinite(e[c]) else "" for c in
-                ("phi_J_unload", TABLE_C, "phi_z")}
+        star = {c: {"front": "*", "hybrid": "†"}.get(e[f"{c}_shift"], "") if np.isfinite(e[c])
+                else "" for c in ("phi_J_unload", TABLE_C, "phi_z")}
         lines.append(f"| {e['mu']:g} | {_fmt(e['phi_J_unload'], e['phi_J_unload_err'], 4)}"
                      f"{star['phi_J_unload']} | {_fmt(e[TABLE_C], e[f'{TABLE_C}_err'], 2)}"
                      f"{star[TABLE_C]} | {_fmt(e['phi_z'], e['phi_z_err'], 4)}{star['phi_z']} |")
@@ -1125,14 +1128,18 @@ def finite_size_lines(rows: "Any", means: "Any", n: int = 4096) -> list[str]:
     done = [v for v in h["rates"] if v["complete"]]
     best_phi = [v for v in done if all(v.get(f"max_err_{k}", np.inf) <= TOL_PHI
                                        for k in (h["phi_key"], "phi_z"))]
+    hybrid_runs = max((v["runs"] for v in h["rates"] if v["setting"] == HYBRID_SETTING),
+                      default=0)
     lines += ["", f"Headline at N = {n}: " + (
         "no complete protocol yet." if not done else
         ("; ".join(f"{v['setting']}: Table 12.2 in {v['cpu_hours']:.2f} CPU-h, "
                    f"within {TOL_PHI:g} in φ_J and φ_z" for v in best_phi) or
          "no complete protocol within the φ tolerance") +
         ("" if h["best"] else f"; none is certified within {TOL_C:g} in C_J (the estimate's "
-                              f"own C_J error is up to {h['estimate_errors'][TABLE_C]:.2f}, "
-                              "and C_J fails on every seed for some μ)")
+                              f"own C_J error is up to {h['estimate_errors'][TABLE_C]:.2f}; "
+                              "only a protocol with a quasi-static unloading has a C_J, and "
+                              f"at this size it has {hybrid_runs} of its "
+                              f"{len(MUS) * len(SEEDS)} runs)")
         + ".")]
     return lines
 
@@ -1147,7 +1154,8 @@ def _front_table(h: dict[str, Any]) -> list[str]:
             d, sg = v.get(f"max_err_{key}", np.inf), v.get(f"sigma_{key}", np.nan)
             cells.append("–" if not np.isfinite(d) else _fmt(d, sg, 2 if key == TABLE_C
                                                              else 4))
-        name = f"ladder, rate {v['rate']:g}" if v["setting"] == "ladder" else v["setting"]
+        name = (f"{v['setting']}, rate {v['rate']:g}" if v["setting"] in ("ladder", SLOW_SETTING)
+                else v["setting"])
         out.append(f"| {name} | {v['runs']} | {v['cpu_hours']:.2f} | " + " | ".join(cells)
                    + f" | {'yes' if v['within'] else 'no'} |")
     return out
