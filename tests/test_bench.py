@@ -162,6 +162,26 @@ def test_peer_decks_ship_with_the_package_and_match_the_bench(tmp_path):
     assert speed.time_lmp(pack, shipped, 20, 50) > 0
 
 
+def test_the_timer_breakdown_is_read_from_lammps_output(tmp_path):
+    """The last 'MPI task timing breakdown' (the timed run's) gives each section's %total;
+    output without one, or with a section missing, is an error; a real lmp run's sections
+    sum to 100 %."""
+    table = ("MPI task timing breakdown:\nSection |  min time  |  avg time  |  max time  |"
+             "%varavg| %total\n" + "-" * 63 + "\n" +
+             "\n".join(f"{k:<8}| 0.1 | 0.1 | 0.1 |   0.0 | {v}" for k, v in zip(
+                 speed.TIMER_SECTIONS, (70.0, 3.0, 11.0, 0.5, 10.0, 5.5))) + "\n\nNlocal: 1\n")
+    warm = table.replace("70.0", "50.0").replace("5.5", "25.5")
+    got = speed.timer_breakdown(warm + "\nLoop time of 1 on 1 procs\n" + table)
+    assert got == dict(zip(speed.TIMER_SECTIONS, (70.0, 3.0, 11.0, 0.5, 10.0, 5.5)))
+    with pytest.raises(RuntimeError, match="no timing breakdown"):
+        speed.timer_breakdown("Loop time of 1 on 1 procs")
+    with pytest.raises(RuntimeError, match="lacks \\['Other'\\]"):
+        speed.timer_breakdown(table.split("Other")[0])
+    pack = speed.make_packing(tmp_path, 150, phi=0.62)
+    real = speed.timer_breakdown(speed.run_lmp(pack, speed.peer_deck(), 20, 200))
+    assert sum(real.values()) == pytest.approx(100.0, abs=0.1) and real["Pair"] > 0
+
+
 def test_speed_timers_run_the_real_executables(tmp_path):
     pack = speed.make_packing(tmp_path, 150, phi=0.62)
     assert (pack / "packing.data").exists()

@@ -118,6 +118,35 @@ def _loop_rate(text: str, steps: int | None = None) -> float:
     return int(n) / float(t)
 
 
+TIMER_SECTIONS = ("Pair", "Neigh", "Comm", "Output", "Modify", "Other")
+"""The sections of LAMMPS's 'MPI task timing breakdown' table."""
+
+
+def timer_breakdown(text: str) -> dict[str, float]:
+    """%total of each section of the last 'MPI task timing breakdown' in LAMMPS's output (the
+    timed run); RuntimeError if there is none or a section is missing."""
+    at = text.rfind("MPI task timing breakdown")
+    if at < 0:
+        raise RuntimeError(f"no timing breakdown in output:\n{text[-2000:]}")
+    out = {}
+    for line in text[at:].splitlines()[3:3 + len(TIMER_SECTIONS)]:
+        cells = [c.strip() for c in line.split("|")]
+        if cells and cells[0] in TIMER_SECTIONS:
+            out[cells[0]] = float(cells[-1])
+    if set(out) != set(TIMER_SECTIONS):
+        raise RuntimeError(f"timing breakdown lacks {sorted(set(TIMER_SECTIONS) - set(out))}")
+    return out
+
+
+def run_lmp(folder: Path, deck: str, warm: int, steps: int) -> str:
+    """The plain ``lmp`` executable's output on ``deck`` in ``folder`` (serial)."""
+    (folder / "bench.in").write_text(deck)
+    exe = str(Path(sys.executable).parent / "lmp")
+    cmd = [exe, "-in", "bench.in", "-log", "none", "-var", "NWARM", str(warm), "-var", "NRUN",
+           str(steps)]
+    return subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=True).stdout
+
+
 def time_lmp(folder: Path, deck: str, warm: int, steps: int, ranks: int = 1,
              omp: int = 0) -> float:
     """steps/s of the plain ``lmp`` executable on ``deck`` in ``folder``."""
