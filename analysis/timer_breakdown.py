@@ -19,6 +19,7 @@ import statistics
 from pathlib import Path
 
 from lmpflow.bench import speed
+from lmpflow.io.tables import emit
 
 SIZES = (1000, 4096)
 ROUNDS, WARM, STEPS = 3, 1000, 4000
@@ -65,11 +66,7 @@ def main() -> None:
     ap.add_argument("--append", type=Path, default=None)
     args = ap.parse_args()
     text = markdown(measure(args.out))
-    if args.append:
-        with open(args.append, "a") as f:
-            f.write(text + "\n")
-    else:
-        print(text)
+    emit(text, args.append)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from lmpflow.bench import convergence as cv
+from lmpflow.io.tables import emit
 
 CSV = Path(__file__).resolve().parents[1] / "benchmarks" / "convergence"
 RATES = (cv.UNLOAD_MAX_INERTIAL, cv.UNLOAD_SLOW_IMAX)
@@ -107,11 +108,7 @@ def main() -> None:
         raise SystemExit(f"unload_cj: no rung unloaded at both {RATES} in "
                          f"{args.csv_dir / 'unload_rate.csv'}: run the ladder's unload phase")
     text = markdown(df, "python analysis/unload_cj.py")
-    if args.append:
-        with open(args.append, "a") as f:
-            f.write(text + "\n")
-    else:
-        print(text)
+    emit(text, args.append)
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@ import numpy as np
 import pandas as pd
 
 import lmpflow
+from lmpflow.io.tables import emit
 from lmpflow.model.physics import reduced_mass
 from lmpflow.post.transitions import counted, decay_trend
 
@@ -160,11 +161,7 @@ def main() -> None:
     tr.to_csv(OUT / "trend.csv", index=False)
     fig = figure(events, table, OUT / "decay.png")
     text = markdown(table, tr, str(fig.relative_to(OUT.parents[1])))
-    if args.append:
-        with open(args.append, "a") as f:
-            f.write("\n" + text)
-    else:
-        print(text)
+    emit(text, args.append)
 
 
 if __name__ == "__main__":

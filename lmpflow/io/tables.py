@@ -35,3 +35,12 @@ def write_table(df: "pd.DataFrame", stem: str | Path, fmt: str = "csv") -> Path:
         tmp.unlink(missing_ok=True)
     return path
 
+
+def emit(text: str, append: str | Path | None = None) -> None:
+    """A report section: printed, or appended to the Markdown file ``append`` (a blank line
+    before it), as ``make bench`` builds BENCHMARKS.md."""
+    if append is None:
+        print(text)
+        return
+    with open(append, "a") as f:
+        f.write("\n" + text.rstrip("\n") + "\n")
