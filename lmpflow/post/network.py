@@ -14,13 +14,11 @@ computed with sorted-array set operations (no Python loop over contacts).
 from __future__ import annotations
 
 from collections.abc import Iterable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from lmpflow.io.store import iter_snapshots
 from lmpflow.post.contacts import coordination
 
 _SHIFT = np.int64(1 << 32)
@@ -87,8 +85,3 @@ def network_series(snapshots: Iterable[dict[str, Any]], n_atoms: int,
     return pd.DataFrame(rows, columns=["step", "time", "p", "phi", "stage", "branch",
                                        "n_contacts", "z", "z_star", "n_rattlers", "gained",
                                        "lost"])
-
-
-def run_network(run_dir: str | Path, n_atoms: int, min_contacts: int) -> pd.DataFrame:
-    """:func:`network_series` of a run folder's stored snapshots (read one at a time)."""
-    return network_series(iter_snapshots(run_dir, ("id1", "id2")), n_atoms, min_contacts)
