@@ -171,7 +171,8 @@ class _Watchdog:
 
 class _Driver:
     def __init__(self, scene: Scene, deck: Deck, store: RunStore, progress: bool, lmp: Any,
-                 comm: Any, state: dict[str, Any], watchdog: Any = None) -> None:
+                 comm: Any, state: dict[str, Any], watchdog: Any = None,
+                 started: tuple[float, float] | None = None) -> None:
         self.scene, self.deck, self.store = scene, deck, store
         self.watchdog = watchdog if watchdog is not None else _Watchdog(0.0, None)
         self.disk = _DiskGuard(store.path.parent)  # the run folder
@@ -194,7 +195,8 @@ class _Driver:
         before = resumed.spent if resumed is not None and resumed.spent else {}
         self.spent0 = {k: float(before.get(k, 0.0)) for k in runstate.SPENT}
         """The cost of the run up to the checkpoint it resumed from (0 for a new run)."""
-        self.t0, self.c0 = time.perf_counter(), time.process_time()
+        self.t0, self.c0 = started or (time.perf_counter(), time.process_time())
+        """When this process started (wall, CPU): its cost counts from there."""
 
     def spent(self) -> dict[str, float]:
         """The run's cost so far: what it had cost at its resume point plus this process's
@@ -555,8 +557,8 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
         try:
             if me == 0 and point is None:
                 store.create(_provenance(scene, deck, lmp))
-            driver = _Driver(scene, deck, store, progress, lmp, comm, resumed, dog)
-            driver.t0, driver.c0 = t0, c0  # the cost includes starting LAMMPS
+            driver = _Driver(scene, deck, store, progress, lmp, comm, resumed, dog,
+                             started=(t0, c0))  # the cost includes starting LAMMPS
             try:
                 driver.execute()
             except KeyboardInterrupt:
