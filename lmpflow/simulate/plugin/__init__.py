@@ -2,10 +2,12 @@
 
 pair granular evaluates every contact through a chain of sub-model objects; this plugin
 (``lmpflow_hooke.cpp``) evaluates the same model, with the same floating-point operations, in
-one loop, and keeps the tangential springs in its own per-contact history fix. It is compiled
-against the headers the ``lammps`` wheel ships and MPICH's ``mpi.h``, once per source, LAMMPS
-version and compiler, into a cache folder (``$LMPFLOW_CACHE``, else ``~/.cache/lmpflow``);
-``make install`` builds it. Decks load it with ``plugin load PATH``.
+a loop over the neighbour list that the compiler vectorises, and keeps the tangential springs
+in its own per-contact history fix. It is compiled against the headers the ``lammps`` wheel
+ships and MPICH's ``mpi.h``, for the CPU it runs on (``-march=native``; no fused multiply-add,
+so that the arithmetic stays pair granular's), once per source, LAMMPS version, compiler and
+CPU, into a cache folder (``$LMPFLOW_CACHE``, else ``~/.cache/lmpflow``); ``make install``
+builds it. Decks load it with ``plugin load PATH``.
 """
 
 from __future__ import annotations
@@ -77,7 +79,11 @@ def build_command(out: Path) -> list[str]:
     """The compiler call that builds the plugin into ``out``."""
     lmp_dir = _lammps_dir()
     mpi_inc = _mpi_include()
-    return [_compiler(), "-std=c++17", "-O3", "-fPIC", "-shared", "-fno-math-errno",
+    # -march=native: AVX-512 gathers where the CPU has them (512-bit vectors: 1.3x the pair
+    # time of 256-bit ones here); -fno-trapping-math lets the contact law's selects compute both
+    # sides; -ffp-contract=off keeps a*b + c two roundings, as in the LAMMPS wheel
+    return [_compiler(), "-std=c++17", "-O3", "-march=native", "-mprefer-vector-width=512",
+            "-fPIC", "-shared", "-fno-math-errno", "-fno-trapping-math", "-ffp-contract=off",
             "-DLAMMPS_SMALLBIG", f'-DLMPFLOW_LAMMPS_VERSION="{_lammps_version()}"',
             f"-I{lmp_dir / 'include' / 'lammps'}", f"-I{mpi_inc}", str(SOURCE), "-o", str(out)]
 
@@ -87,8 +93,8 @@ def expected_path() -> Path:
     folder is keyed by their hash. Nothing is compiled or written (PluginError if there is no
     compiler, headers or MPI)."""
     cmd = build_command(Path("OUT"))
-    key = hashlib.sha256("\0".join([SOURCE.read_text(), *cmd[:-1],
-                                    _compiler_version(cmd[0])]).encode()).hexdigest()[:16]
+    key = hashlib.sha256("\0".join([SOURCE.read_text(), *cmd[:-1], _compiler_version(cmd[0]),
+                                    _native_target(cmd[0])]).encode()).hexdigest()[:16]
     return _cache_dir() / "plugin" / key / "lmpflow_hooke.so"
 
 
@@ -117,6 +123,16 @@ def path() -> Path:
                                       + res.stderr[-4000:])
                 os.replace(out, target)
     return target
+
+
+def _native_target(cxx: str) -> str:
+    """What ``-march=native`` means on this CPU (the compiler's resolved target options): a
+    cache shared by machines of different CPUs keeps one build per CPU."""
+    try:
+        return subprocess.run([cxx, "-march=native", "-Q", "--help=target"], capture_output=True,
+                              text=True).stdout
+    except OSError as err:
+        raise PluginError(f"cannot run the C++ compiler {cxx}: {err}") from err
 
 
 def _compiler_version(cxx: str) -> str:

@@ -2,7 +2,8 @@
 //
 // The model is the one lmpflow renders with pair granular,
 //   pair_coeff * * hooke KN ETA_N tangential linear_history KT X_GAMMA_T MU damping velocity,
-// evaluated in one loop without the per-contact dispatch of pair granular's sub-models:
+// evaluated without the per-contact dispatch of pair granular's sub-models, in two passes over
+// the neighbour list: the contact law for every entry (vectorised), then the sums onto atoms:
 //
 //   delta = r_i + r_j - |x_ij|,  n = x_ij / |x_ij|,  v_r = v_i - v_j,  v_n = v_r . n
 //   F_n   = k_n delta - eta_n v_n                                 (normal, constant viscosity)
@@ -55,20 +56,156 @@ inline double dot3(const double *a, const double *b)
 }
 inline double len3(const double *a) { return std::sqrt(dot3(a, a)); }
 
-// project v on the plane normal to n, keeping its length
-inline void rotate_rescale(double *v, const double *n)
+struct Model {
+  double kn, eta_n, kt, gamma_t, mu;
+};
+
+// One touching pair: dx = x_i - x_j, rsq = |dx|^2 < (r_i + r_j)^2. Returns delta and gives the
+// force on i (fpair), the unscaled torque direction -(n x F_t) (tdir), F_n (fn) and F_t (ft);
+// advances the spring h (UPDATE) and caps it (always, as pair granular). Every branch of pair
+// granular is a select of the same values here, so that a loop of it vectorises, and the
+// floating-point operations are pair granular's in its order.
+template <bool TANGENTIAL, bool UPDATE>
+inline __attribute__((always_inline)) double
+contact_law(const Model &m, const double *dx, double rsq, double ri, double rj, const double *vi,
+            const double *vj, const double *wi, const double *wj, double dt, double *h,
+            double *fpair, double *tdir, double &fn, double *ft)
 {
-  const double rsht = dot3(v, n);
-  const double shrmag = len3(v);
-  v[0] -= rsht * n[0];
-  v[1] -= rsht * n[1];
-  v[2] -= rsht * n[2];
-  const double prjmag = len3(v);
-  const double s = prjmag > 0 ? shrmag / prjmag : 0.0;
-  v[0] *= s;
-  v[1] *= s;
-  v[2] *= s;
+  const double r = std::sqrt(rsq);
+  const double rinv = 1.0 / r;
+  const double delta = ri + rj - r;
+  const double nx[3] = {dx[0] * rinv, dx[1] * rinv, dx[2] * rinv};
+  const double vr[3] = {vi[0] - vj[0], vi[1] - vj[1], vi[2] - vj[2]};
+  const double vnnr = dot3(vr, nx);
+  const double fntot = m.kn * delta + -m.eta_n * vnnr;
+  fn = fntot;
+  for (int k = 0; k < 3; k++) fpair[k] = fntot * nx[k];
+  if (!TANGENTIAL) {
+    for (int k = 0; k < 3; k++) tdir[k] = ft[k] = 0.0;
+    return delta;
+  }
+
+  const double vt[3] = {vr[0] - vnnr * nx[0], vr[1] - vnnr * nx[1], vr[2] - vnnr * nx[2]};
+  const double wr[3] = {ri * wi[0] + rj * wj[0], ri * wi[1] + rj * wj[1],
+                        ri * wi[2] + rj * wj[2]};
+  const double vtr[3] = {vt[0] - (wr[1] * nx[2] - wr[2] * nx[1]),
+                         vt[1] - (wr[2] * nx[0] - wr[0] * nx[2]),
+                         vt[2] - (wr[0] * nx[1] - wr[1] * nx[0])};
+  const double fscrit = std::fabs(fntot) * m.mu;
+  if (UPDATE) {
+    // rotate h into the tangent plane keeping its length, when its normal part matters
+    const double rsht = dot3(h, nx);
+    const bool rotate = std::fabs(rsht) * m.kt > EPS_FRAME * fscrit;
+    const double shrmag = len3(h);
+    const double p[3] = {h[0] - rsht * nx[0], h[1] - rsht * nx[1], h[2] - rsht * nx[2]};
+    const double prjmag = len3(p);
+    const double ratio = shrmag / prjmag;    // computed in every lane, used where prjmag > 0
+    const double s = prjmag > 0 ? ratio : 0.0;
+    for (int k = 0; k < 3; k++) h[k] = (rotate ? p[k] * s : h[k]) + dt * vtr[k];
+  }
+  const double fdamp[3] = {-m.gamma_t * vtr[0], -m.gamma_t * vtr[1], -m.gamma_t * vtr[2]};
+  double fs[3] = {-m.kt * h[0] + fdamp[0], -m.kt * h[1] + fdamp[1], -m.kt * h[2] + fdamp[2]};
+  // Coulomb: |F_t| <= mu |F_n|, the spring set back to what the capped force needs
+  const double magfs = len3(fs);
+  const bool slide = magfs > fscrit;
+  const bool spring = dot3(h, h) != 0.0;
+  const bool capped_spring = slide & spring;
+  const double sc = fscrit / magfs;
+  const double back = -1.0 / m.kt;
+  for (int k = 0; k < 3; k++) {
+    const double capped = fs[k] * sc;
+    const double reset = (capped - fdamp[k]) * back;
+    const double held = spring ? capped : 0.0;
+    h[k] = capped_spring ? reset : h[k];
+    fs[k] = slide ? held : fs[k];
+    fpair[k] += fs[k];
+    ft[k] = fs[k];
+  }
+  tdir[0] = -(nx[1] * fs[2] - nx[2] * fs[1]);
+  tdir[1] = -(nx[2] * fs[0] - nx[0] * fs[2]);
+  tdir[2] = -(nx[0] * fs[1] - nx[1] * fs[0]);
+  return delta;
 }
+
+// per-atom arrays (contiguous, 3 per atom) and the time step
+struct Atoms {
+  const double *x, *v, *omega, *radius;
+  double dt;
+};
+
+// pass 1's outputs per neighbour entry, by component: touching (1 or 0), the force on i, the
+// torques on i and on j
+constexpr int NOUT = 10;
+struct Out {
+  double *base;
+  bigint n;
+  double *touch() const { return base; }
+  double *fx() const { return base + n; }
+  double *fy() const { return base + 2 * n; }
+  double *fz() const { return base + 3 * n; }
+  double *tix() const { return base + 4 * n; }
+  double *tiy() const { return base + 5 * n; }
+  double *tiz() const { return base + 6 * n; }
+  double *tjx() const { return base + 7 * n; }
+  double *tjy() const { return base + 8 * n; }
+  double *tjz() const { return base + 9 * n; }
+};
+
+// pass 1 over the flat neighbour list: no entry writes what another reads, so it vectorises
+// (gathers of the atoms' data; an entry out of contact gets touch = 0, zero force and torques
+// and a zero spring). The plugin is built with -march=native: AVX-512 where the CPU has it.
+template <bool TANGENTIAL, bool UPDATE>
+inline __attribute__((always_inline)) void
+contacts(const Model &m, const Atoms &a, bigint n, const int *__restrict pi,
+         const int *__restrict pj, double *const *h, const Out &o)
+{
+  double *__restrict hx = h[0], *__restrict hy = h[1], *__restrict hz = h[2];
+  double *__restrict touch = o.touch(), *__restrict fx = o.fx(), *__restrict fy = o.fy(),
+                     *__restrict fz = o.fz(), *__restrict tix = o.tix(), *__restrict tiy = o.tiy(),
+                     *__restrict tiz = o.tiz(), *__restrict tjx = o.tjx(),
+                     *__restrict tjy = o.tjy(), *__restrict tjz = o.tjz();
+  const double *__restrict x = a.x, *__restrict v = a.v, *__restrict w = a.omega,
+                           *__restrict rad = a.radius;
+#pragma GCC ivdep
+  for (bigint e = 0; e < n; e++) {
+    const int i = pi[e], j = pj[e];
+    const double dx[3] = {x[3 * i] - x[3 * j], x[3 * i + 1] - x[3 * j + 1],
+                          x[3 * i + 2] - x[3 * j + 2]};
+    const double rsq = dot3(dx, dx);
+    const double ri = rad[i], rj = rad[j];
+    const bool touching = rsq < (ri + rj) * (ri + rj);
+    const double vi[3] = {v[3 * i], v[3 * i + 1], v[3 * i + 2]};
+    const double vj[3] = {v[3 * j], v[3 * j + 1], v[3 * j + 2]};
+    double hh[3] = {0.0, 0.0, 0.0}, fpair[3], tdir[3], ft[3], fn;
+    double delta;
+    if (TANGENTIAL) {
+      const double wi[3] = {w[3 * i], w[3 * i + 1], w[3 * i + 2]};
+      const double wj[3] = {w[3 * j], w[3 * j + 1], w[3 * j + 2]};
+      hh[0] = hx[e], hh[1] = hy[e], hh[2] = hz[e];
+      delta = contact_law<true, UPDATE>(m, dx, rsq, ri, rj, vi, vj, wi, wj, a.dt, hh, fpair,
+                                        tdir, fn, ft);
+      const double di = ri - 0.5 * delta, dj = rj - 0.5 * delta;
+      tix[e] = touching ? tdir[0] * di : 0.0;
+      tiy[e] = touching ? tdir[1] * di : 0.0;
+      tiz[e] = touching ? tdir[2] * di : 0.0;
+      tjx[e] = touching ? tdir[0] * dj : 0.0;
+      tjy[e] = touching ? tdir[1] * dj : 0.0;
+      tjz[e] = touching ? tdir[2] * dj : 0.0;
+      hx[e] = touching ? hh[0] : 0.0;
+      hy[e] = touching ? hh[1] : 0.0;
+      hz[e] = touching ? hh[2] : 0.0;
+    } else {
+      delta = contact_law<false, false>(m, dx, rsq, ri, rj, vi, vj, vi, vj, a.dt, hh, fpair,
+                                        tdir, fn, ft);
+    }
+    (void) delta;
+    touch[e] = touching ? 1.0 : 0.0;
+    fx[e] = touching ? fpair[0] : 0.0;
+    fy[e] = touching ? fpair[1] : 0.0;
+    fz[e] = touching ? fpair[2] : 0.0;
+  }
+}
+
 }    // namespace
 
 /* ---------------------------------------------------------------------------------------------
@@ -78,8 +215,8 @@ inline void rotate_rescale(double *v, const double *n)
 class FixContactHistory : public Fix {
  public:
   NeighList *list = nullptr;    // the pair's list (set by the pair's init_list)
-  std::vector<double> entry;    // xi per neighbour entry: entry[3 * (first[i] + jj)]
-  std::vector<bigint> first;    // offset of atom i's entries
+  std::vector<double> hx, hy, hz;  // xi per neighbour entry e = first[i] + jj, by component
+  std::vector<bigint> first;       // offset of atom i's entries
   bool entries_newer = false;   // entries hold updates the per-atom lists do not have yet
 
   FixContactHistory(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
@@ -133,9 +270,9 @@ class FixContactHistory : public Fix {
     for (int ii = 0; ii < list->inum; ii++) {
       const int i = list->ilist[ii];
       const int *jlist = list->firstneigh[i];
-      const double *e = entry.data() + 3 * first[i];
       for (int jj = 0; jj < list->numneigh[i]; jj++) {
-        const double *h = e + 3 * jj;
+        const bigint e = first[i] + jj;
+        const double h[3] = {hx[e], hy[e], hz[e]};
         if (h[0] == 0.0 && h[1] == 0.0 && h[2] == 0.0) continue;
         const int j = jlist[jj] & NEIGHMASK;
         add(i, tag[j], h, 1.0);
@@ -161,18 +298,22 @@ class FixContactHistory : public Fix {
       first[i] = total;
       total += list->numneigh[i];
     }
-    entry.assign(3 * total, 0.0);
+    hx.assign(total, 0.0);
+    hy.assign(total, 0.0);
+    hz.assign(total, 0.0);
     for (int ii = 0; ii < list->inum; ii++) {
       const int i = list->ilist[ii];
       const int *jlist = list->firstneigh[i];
       const int np = npartner[i];
       if (np == 0) continue;
-      double *e = entry.data() + 3 * first[i];
       for (int jj = 0; jj < list->numneigh[i]; jj++) {
         const tagint tj = tag[jlist[jj] & NEIGHMASK];
         for (int k = 0; k < np; k++) {
           if (partner[i][k] != tj) continue;
-          std::memcpy(e + 3 * jj, &xi[i][3 * k], 3 * sizeof(double));
+          const bigint e = first[i] + jj;
+          hx[e] = xi[i][3 * k];
+          hy[e] = xi[i][3 * k + 1];
+          hz[e] = xi[i][3 * k + 2];
           break;
         }
       }
@@ -198,17 +339,20 @@ class FixContactHistory : public Fix {
     const int *jlist = list->firstneigh[i];
     for (int jj = 0; jj < list->numneigh[i]; jj++)
       if ((jlist[jj] & NEIGHMASK) == j) {
-        std::memcpy(h, &entry[3 * (first[i] + jj)], 3 * sizeof(double));
+        const bigint e = first[i] + jj;
+        h[0] = hx[e];
+        h[1] = hy[e];
+        h[2] = hz[e];
         return;
       }
     if (j >= atom->nlocal || j >= static_cast<int>(first.size())) return;
     jlist = list->firstneigh[j];
     for (int jj = 0; jj < list->numneigh[j]; jj++)
       if ((jlist[jj] & NEIGHMASK) == i) {
-        const double *e = &entry[3 * (first[j] + jj)];
-        h[0] = -e[0];
-        h[1] = -e[1];
-        h[2] = -e[2];
+        const bigint e = first[j] + jj;
+        h[0] = -hx[e];
+        h[1] = -hy[e];
+        h[2] = -hz[e];
         return;
       }
   }
@@ -273,7 +417,7 @@ class FixContactHistory : public Fix {
   {
     return static_cast<double>(atom->nmax) * (1 + MAXPARTNER) * sizeof(int) +
         static_cast<double>(atom->nmax) * 3 * MAXPARTNER * sizeof(double) +
-        static_cast<double>(entry.size()) * sizeof(double);
+        static_cast<double>(3 * hx.size()) * sizeof(double);
   }
 
  private:
@@ -412,69 +556,37 @@ class PairLmpflowHooke : public Pair {
   void compute(int eflag, int vflag) override
   {
     ev_init(eflag, vflag);
+    if (neighbor->ncalls != flat_calls || list != flat_list) flatten();
 
-    double **x = atom->x, **v = atom->v, **f = atom->f;
-    double **omega = atom->omega, **torque = atom->torque;
-    const double *radius = atom->radius;
     const int nlocal = atom->nlocal;
     const int newton_pair = force->newton_pair;
-    const double dt = update->dt;
-    const bool update_history = update->setupflag == 0;
+    const bool advance = update->setupflag == 0;    // the springs move (not in setup)
     const bool tangential = history != nullptr;
-    if (tangential && update_history) history->entries_newer = true;
+    if (tangential && advance) history->entries_newer = true;
 
-    for (int ii = 0; ii < list->inum; ii++) {
-      const int i = list->ilist[ii];
-      const double xi0 = x[i][0], xi1 = x[i][1], xi2 = x[i][2];
-      const double radi = radius[i];
-      const int *jlist = list->firstneigh[i];
-      const int jnum = list->numneigh[i];
-      double *hist_i = tangential ? history->entry.data() + 3 * history->first[i] : nullptr;
+    // pass 1, vectorised: every neighbour entry's force, torques and spring
+    const bigint n = static_cast<bigint>(pi.size());
+    buf.resize(NOUT * n);
+    Out o{buf.data(), n};
+    const Model m{kn, eta_n, kt, gamma_t, mu};
+    const Atoms a{atom->x[0], atom->v[0], atom->omega[0], atom->radius, update->dt};
+    double *h[3] = {nullptr, nullptr, nullptr};
+    if (tangential) h[0] = history->hx.data(), h[1] = history->hy.data(), h[2] = history->hz.data();
+    if (!tangential) contacts<false, false>(m, a, n, pi.data(), pj.data(), h, o);
+    else if (advance) contacts<true, true>(m, a, n, pi.data(), pj.data(), h, o);
+    else contacts<true, false>(m, a, n, pi.data(), pj.data(), h, o);
 
-      for (int jj = 0; jj < jnum; jj++) {
-        const int j = jlist[jj] & NEIGHMASK;
-        const double dx[3] = {xi0 - x[j][0], xi1 - x[j][1], xi2 - x[j][2]};
-        const double rsq = dot3(dx, dx);
-        const double radj = radius[j];
-        const double radsum = radi + radj;
-        if (rsq >= radsum * radsum) {
-          if (tangential) {
-            double *h = hist_i + 3 * jj;
-            h[0] = h[1] = h[2] = 0.0;
-          }
-          continue;
-        }
-
-        double fpair[3], ti[3], tj[3];
-        const double r = std::sqrt(rsq);
-        const double delta = contact(v, omega, radius, i, j, dx, r, dt, update_history,
-                                     tangential ? hist_i + 3 * jj : nullptr, fpair, ti);
-        f[i][0] += fpair[0];
-        f[i][1] += fpair[1];
-        f[i][2] += fpair[2];
-        if (tangential) {
-          const double di = radi - 0.5 * delta, dj = radj - 0.5 * delta;
-          for (int k = 0; k < 3; k++) {
-            tj[k] = ti[k] * dj;
-            ti[k] *= di;
-          }
-          torque[i][0] += ti[0];
-          torque[i][1] += ti[1];
-          torque[i][2] += ti[2];
-        }
-        if (newton_pair || j < nlocal) {
-          f[j][0] -= fpair[0];
-          f[j][1] -= fpair[1];
-          f[j][2] -= fpair[2];
-          if (tangential) {
-            torque[j][0] += tj[0];
-            torque[j][1] += tj[1];
-            torque[j][2] += tj[2];
-          }
-        }
-        if (evflag)
-          ev_tally_xyz(i, j, nlocal, newton_pair, 0.0, 0.0, fpair[0], fpair[1], fpair[2], dx[0],
-                       dx[1], dx[2]);
+    // pass 2, in the order of the neighbour list: sums onto the atoms (an entry out of contact
+    // adds zeros, which is cheaper than a branch that mispredicts)
+    if (tangential) sum_onto_atoms<true>(o, n, nlocal, newton_pair);
+    else sum_onto_atoms<false>(o, n, nlocal, newton_pair);
+    if (evflag) {
+      double **x = atom->x;
+      for (bigint e = 0; e < n; e++) {
+        if (o.touch()[e] == 0.0) continue;
+        const int i = pi[e], j = pj[e];
+        ev_tally_xyz(i, j, nlocal, newton_pair, 0.0, 0.0, o.fx()[e], o.fy()[e], o.fz()[e],
+                     x[i][0] - x[j][0], x[i][1] - x[j][1], x[i][2] - x[j][2]);
       }
     }
     if (vflag_fdotr) virial_fdotr_compute();
@@ -488,17 +600,19 @@ class PairLmpflowHooke : public Pair {
   {
     for (int k = 0; k < single_extra; k++) svector[k] = 0.0;
     fforce = 0.0;
-    const double radsum = atom->radius[i] + atom->radius[j];
-    if (rsq >= radsum * radsum) return 0.0;
-    double **x = atom->x;
+    const double *radius = atom->radius;
+    if (rsq >= (radius[i] + radius[j]) * (radius[i] + radius[j])) return 0.0;
+    double **x = atom->x, **v = atom->v, **omega = atom->omega;
     const double dx[3] = {x[i][0] - x[j][0], x[i][1] - x[j][1], x[i][2] - x[j][2]};
-    const double r = std::sqrt(rsq);
-    double h[3] = {0.0, 0.0, 0.0}, fpair[3], t[3];
+    double h[3] = {0.0, 0.0, 0.0}, fpair[3], t[3], fn;
     if (history) history->pair_history(i, j, h);
-    double fn = 0.0;
-    const double delta = contact(atom->v, atom->omega, atom->radius, i, j, dx, r, update->dt,
-                                 false, history ? h : nullptr, fpair, t, &fn, svector);
-    fforce = fn / r;
+    const Model m{kn, eta_n, kt, gamma_t, mu};
+    const double delta = history
+        ? contact_law<true, false>(m, dx, rsq, radius[i], radius[j], v[i], v[j], omega[i],
+                                   omega[j], update->dt, h, fpair, t, fn, svector)
+        : contact_law<false, false>(m, dx, rsq, radius[i], radius[j], v[i], v[j], omega[i],
+                                    omega[j], update->dt, h, fpair, t, fn, svector);
+    fforce = fn / std::sqrt(rsq);
     svector[3] = len3(svector);
     svector[9] = dx[0];
     svector[10] = dx[1];
@@ -507,13 +621,17 @@ class PairLmpflowHooke : public Pair {
     svector[13] = static_cast<double>(atom->tag[i]);
     svector[14] = static_cast<double>(atom->tag[j]);
     svector[15] = delta;
-    svector[16] = 2.0 * std::min(atom->radius[i], atom->radius[j]);
+    svector[16] = 2.0 * std::min(radius[i], radius[j]);
     return 0.0;
   }
 
  private:
   double kn = 0.0, eta_n = 0.0, kt = 0.0, gamma_t = 0.0, mu = 0.0, maxrad = 0.0;
   FixContactHistory *history = nullptr;
+  std::vector<int> pi, pj;      // the neighbour list, flat: entry e = (pi[e], pj[e])
+  std::vector<double> buf;      // pass 1's outputs (Out)
+  bigint flat_calls = -1;       // neighbor->ncalls when pi, pj were made
+  NeighList *flat_list = nullptr;
 
   void allocate()
   {
@@ -525,65 +643,50 @@ class PairLmpflowHooke : public Pair {
       for (int j = 0; j < n; j++) setflag[i][j] = 0;
   }
 
-  // force on i of one touching pair (fpair), the unscaled torque direction -(n x F_t) (tdir),
-  // the normal force F_n (fn) and the tangential force F_t (ft); updates the spring h
-  double contact(double **v, double **omega, const double *radius, int i, int j,
-                 const double *dx, double r, double dt, bool update_history, double *h,
-                 double *fpair, double *tdir, double *fn = nullptr, double *ft = nullptr) const
+  template <bool TANGENTIAL>
+  void sum_onto_atoms(const Out &o, bigint n, int nlocal, int newton_pair)
   {
-    const double rinv = 1.0 / r;
-    const double delta = radius[i] + radius[j] - r;
-    const double nx[3] = {dx[0] * rinv, dx[1] * rinv, dx[2] * rinv};
-    const double vr[3] = {v[i][0] - v[j][0], v[i][1] - v[j][1], v[i][2] - v[j][2]};
-    const double vnnr = dot3(vr, nx);
-    const double fntot = kn * delta + -eta_n * vnnr;
-    fpair[0] = fntot * nx[0];
-    fpair[1] = fntot * nx[1];
-    fpair[2] = fntot * nx[2];
-    if (fn) *fn = fntot;
-    if (!h) return delta;
-
-    const double vt[3] = {vr[0] - vnnr * nx[0], vr[1] - vnnr * nx[1], vr[2] - vnnr * nx[2]};
-    const double ri = radius[i], rj = radius[j];
-    const double wr[3] = {ri * omega[i][0] + rj * omega[j][0], ri * omega[i][1] + rj * omega[j][1],
-                          ri * omega[i][2] + rj * omega[j][2]};
-    const double vtr[3] = {vt[0] - (wr[1] * nx[2] - wr[2] * nx[1]),
-                           vt[1] - (wr[2] * nx[0] - wr[0] * nx[2]),
-                           vt[2] - (wr[0] * nx[1] - wr[1] * nx[0])};
-    const double fscrit = std::fabs(fntot) * mu;
-    if (update_history) {
-      if (std::fabs(dot3(h, nx)) * kt > EPS_FRAME * fscrit) rotate_rescale(h, nx);
-      h[0] += dt * vtr[0];
-      h[1] += dt * vtr[1];
-      h[2] += dt * vtr[2];
-    }
-    const double fdamp[3] = {-gamma_t * vtr[0], -gamma_t * vtr[1], -gamma_t * vtr[2]};
-    double fs[3] = {-kt * h[0] + fdamp[0], -kt * h[1] + fdamp[1], -kt * h[2] + fdamp[2]};
-    const double magfs = len3(fs);
-    if (magfs > fscrit) {
-      if (len3(h) != 0.0) {
-        const double s = fscrit / magfs;
-        const double back = -1.0 / kt;
-        for (int k = 0; k < 3; k++) {
-          fs[k] *= s;
-          h[k] = (fs[k] - fdamp[k]) * back;
+    double *f = atom->f[0], *t = atom->torque[0];
+    const double *fx = o.fx(), *fy = o.fy(), *fz = o.fz(), *tix = o.tix(), *tiy = o.tiy(),
+                 *tiz = o.tiz(), *tjx = o.tjx(), *tjy = o.tjy(), *tjz = o.tjz();
+    for (bigint e = 0; e < n; e++) {
+      const int i = pi[e], j = pj[e];
+      f[3 * i] += fx[e];
+      f[3 * i + 1] += fy[e];
+      f[3 * i + 2] += fz[e];
+      if (TANGENTIAL) {
+        t[3 * i] += tix[e];
+        t[3 * i + 1] += tiy[e];
+        t[3 * i + 2] += tiz[e];
+      }
+      if (newton_pair || j < nlocal) {
+        f[3 * j] -= fx[e];
+        f[3 * j + 1] -= fy[e];
+        f[3 * j + 2] -= fz[e];
+        if (TANGENTIAL) {
+          t[3 * j] += tjx[e];
+          t[3 * j + 1] += tjy[e];
+          t[3 * j + 2] += tjz[e];
         }
-      } else {
-        fs[0] = fs[1] = fs[2] = 0.0;
       }
     }
-    fpair[0] += fs[0];
-    fpair[1] += fs[1];
-    fpair[2] += fs[2];
-    tdir[0] = -(nx[1] * fs[2] - nx[2] * fs[1]);
-    tdir[1] = -(nx[2] * fs[0] - nx[0] * fs[2]);
-    tdir[2] = -(nx[0] * fs[1] - nx[1] * fs[0]);
-    if (ft) {
-      ft[0] = fs[0];
-      ft[1] = fs[1];
-      ft[2] = fs[2];
+  }
+
+  // the neighbour list as (i, j) per entry, in the order of the history fix's entries
+  void flatten()
+  {
+    pi.clear();
+    pj.clear();
+    for (int ii = 0; ii < list->inum; ii++) {
+      const int i = list->ilist[ii];
+      const int *jlist = list->firstneigh[i];
+      for (int jj = 0; jj < list->numneigh[i]; jj++) {
+        pi.push_back(i);
+        pj.push_back(jlist[jj] & NEIGHMASK);
+      }
     }
-    return delta;
+    flat_calls = neighbor->ncalls;
+    flat_list = list;
   }
 };
 
