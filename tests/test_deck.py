@@ -39,14 +39,22 @@ def test_golden_decks(name, engine):
 
 @pytest.mark.parametrize("name", ["default", "chapter"])
 def test_plugin_deck_differs_from_granular_only_in_the_model_and_contact_computes(name):
+    """The model block (pair, the integration fixes) and the per-contact computes differ;
+    everything else (stages, observables, output) is the same text."""
     plugin_deck = render_deck(config.load(name, ["integration.pair=lmpflow"])).text.splitlines()
     granular = render_deck(config.load(name, ["integration.pair=granular"])).text.splitlines()
     only_plugin = [ln for ln in plugin_deck if ln not in granular]
     only_granular = [ln for ln in granular if ln not in plugin_deck]
     assert {ln.split()[0] for ln in only_plugin} == {"#", "plugin", "pair_style", "pair_coeff",
-                                                     "compute"}
-    assert {ln.split()[0] for ln in only_granular} == {"pair_style", "pair_coeff", "compute"}
+                                                     "compute", "fix"}
+    assert {ln.split()[0] for ln in only_granular} == {"#", "pair_style", "pair_coeff",
+                                                       "compute", "fix", "variable"}
     assert {ln.split()[1] for ln in only_plugin if ln.startswith("compute")} == {"lf_cpp"}
+    assert {tuple(ln.split()[1:4]) for ln in only_plugin if ln.startswith("fix")} == {
+        ("lf_nve", "all", "lmpflow/nve/sphere")}
+    assert {tuple(ln.split()[1:4]) for ln in only_granular if ln.startswith("fix")} == {
+        ("lf_nve", "all", "nve/sphere"), ("lf_visc", "all", "viscous"),
+        ("lf_viscr", "all", "viscous/sphere")}
     assert "pair_style      lmpflow/hooke" in only_plugin
 
 
@@ -83,9 +91,14 @@ def test_deck_contains_every_configured_value(engine):
              "0.43", "damping", "velocity"] if engine == "granular"
             else [repr(kn), repr(gn), repr(kt), "0.29", "0.43"])
     assert coeffs and all(c == want for c in coeffs)
-    assert {tuple(x) for x in _line(text, "fix lf_visc all viscous")} == {(repr(0.11 * gn),)}
-    assert {tuple(x) for x in _line(text, "fix lf_viscr all viscous/sphere")} == {
-        (repr(0.03 * gn), "scale", "v_lf_r2")}
+    if engine == "granular":
+        assert {tuple(x) for x in _line(text, "fix lf_visc all viscous")} == {(repr(0.11 * gn),)}
+        assert {tuple(x) for x in _line(text, "fix lf_viscr all viscous/sphere")} == {
+            (repr(0.03 * gn), "scale", "v_lf_r2")}
+    else:  # the plugin's fused fix: nve/sphere and both dampings
+        assert {tuple(x) for x in _line(text, "fix lf_nve all lmpflow/nve/sphere")} == {
+            (repr(0.11 * gn), repr(0.03 * gn))}
+        assert not _line(text, "fix lf_visc") and not _line(text, "fix lf_nve all nve/sphere")
     assert {tuple(x) for x in _line(text, "timestep")} == {("0.0021",)}
     assert {tuple(x) for x in _line(text, "neighbor")} == {("0.17", "bin")}
     assert {tuple(x) for x in _line(text, "newton")} == {("off",)}

@@ -252,3 +252,79 @@ def test_minimize_is_refused(jammed):
     with pytest.raises(Exception, match="minimize is not supported"):
         lmp.command("minimize 0 1e-8 10 100")
     lmp.close()
+
+
+# ---- fix lmpflow/nve/sphere: nve/sphere + viscous + viscous/sphere (scale r^2) in one fix ----
+
+THREE_FIXES = ("fix nve {group} nve/sphere\nfix visc {group} viscous {gb}\n"
+               "variable r2 atom radius*radius\n"
+               "fix viscr {group} viscous/sphere {gbr} scale v_r2\n")
+ONE_FIX = "fix nve {group} lmpflow/nve/sphere {gb} {gbr}\n"
+
+
+def integrated(jammed: Path, fixes: str, group: str, steps: int = 500) -> dict:
+    """``steps`` of the slow compression from the jammed packing with pair granular (so that
+    only the integration differs) and the given fixes; ``group`` 'all' or the spheres of
+    radius < 1 (the masked path)."""
+    deck = case.from_data(jammed, "granular", skin=0.05).replace(
+        "fix nve all nve/sphere\nfix visc all viscous 0.1\n", "")
+    lmp = session.open_lammps()
+    lmp.commands_string(f"plugin load {plugin.path()}\n{deck}\n"
+                        "variable small atom radius<1.0\ngroup small variable small\n"
+                        + fixes.format(group=group, gb=0.3, gbr=0.07))
+    lmp.command(f"run {steps}")
+    out = case.state(lmp)
+    lmp.close()
+    return out
+
+
+@pytest.mark.parametrize("group", ["all", "small"])
+def test_fused_integration_fix_equals_the_three_fixes_bitwise(jammed, group):
+    """500 steps of a compression with contacts, sliding and re-neighbouring: every position,
+    velocity, force, spin and torque is the same to the last bit as with fix nve/sphere, fix
+    viscous and fix viscous/sphere scale r^2 (the same floating-point operations); with a
+    group that is not all, the velocities outside it do not change (fix deform moves all)."""
+    a = integrated(jammed, THREE_FIXES, group)
+    b = integrated(jammed, ONE_FIX, group)
+    for k in case.FIELDS:
+        np.testing.assert_array_equal(b[k], a[k], err_msg=k)
+    start = integrated(jammed, ONE_FIX, group, steps=0)
+    changed = np.abs(b["v"] - start["v"]).max(axis=1) > 0
+    assert changed.mean() > 0.3 and (group == "all") == changed.all()
+
+
+def test_fused_integration_fix_damps_as_the_law_says(jammed):
+    """A free sphere with no contact: v(t) = v0 exp(-gamma_b t / m) and
+    omega(t) = omega0 exp(-gamma_br r^2 t / I), I = 0.4 m r^2, to the integrator's O(dt^2)."""
+    lmp = session.open_lammps()
+    lmp.commands_string("units lj\natom_style sphere\natom_modify map array\n"
+                        "region b block -10 10 -10 10 -10 10\ncreate_box 1 b\n"
+                        "create_atoms 1 single 0 0 0\nset atom 1 diameter 3.0 density 0.8\n"
+                        "velocity all set 0.4 -0.2 0.1\nset atom 1 omega 0.3 0.5 -0.2\n"
+                        f"comm_modify vel yes\nplugin load {plugin.path()}\n"
+                        "pair_style lmpflow/hooke\npair_coeff * * 1000 5 800 0.5 0.5\n"
+                        "timestep 0.001\nfix nve all lmpflow/nve/sphere 0.3 0.07\nrun 2000")
+    r, m = 1.5, 0.8 * 4 / 3 * np.pi * 1.5**3
+    t = 2.0
+    v = np.array(lmp.gather_atoms("v", 1, 3))
+    w = np.array(lmp.gather_atoms("omega", 1, 3))
+    lmp.close()
+    np.testing.assert_allclose(v, np.array([0.4, -0.2, 0.1]) * np.exp(-0.3 * t / m), rtol=1e-6)
+    np.testing.assert_allclose(w, np.array([0.3, 0.5, -0.2]) * np.exp(-0.07 * r**2 * t
+                                                                    / (0.4 * m * r**2)),
+                               rtol=1e-6)
+
+
+@pytest.mark.parametrize("args, message", [
+    ("0.3", "takes GAMMA_B GAMMA_BR: got 1 values"),
+    ("-0.3 0.07", "GAMMA_B = -0.3 must be finite and >= 0"),
+    ("0.3 -1e-3", "GAMMA_BR = -1e-3 must be finite and >= 0"),
+    ("0.3 x", "Expected floating point parameter instead of .x."),
+])
+def test_fused_integration_fix_refuses_bad_coefficients_with_the_value(args, message):
+    lmp = session.open_lammps()
+    lmp.commands_string("units lj\natom_style sphere\nregion b block 0 5 0 5 0 5\n"
+                        f"create_box 1 b\nplugin load {plugin.path()}")
+    with pytest.raises(Exception, match=message):
+        lmp.command(f"fix nve all lmpflow/nve/sphere {args}")
+    lmp.close()
