@@ -1,14 +1,21 @@
 """Where a step's time goes (issue 14, item 1): LAMMPS's timer sections for lmpflow's contact
-model and settings (the lmpflow/hooke plugin, pair newton on, skin 0.1; the chapter's fixes:
-nve/sphere, viscous, deform) on the speed bench's jammed packings, N = 1000 and 4096, serial.
+model and settings (the lmpflow/hooke pair and the lmpflow/nve/sphere fix of the plugin, pair
+newton on, skin 0.1, fix deform) on the speed bench's jammed packings, N = 1000 and 4096,
+serial; Modify split by fix; and the whole lmpflow run split into LAMMPS's loop and the
+driver around it.
 
-Each size: ``ROUNDS`` runs of ``STEPS`` timed steps after a warm-up, the median %total of
-each section and of steps/s. This is the deck alone under the plain ``lmp``; what lmpflow's
-driver adds around it (sampling, HDF5, Python between chunks) is the overhead measured by
-``analysis/bench_core.py``.
+* Sections: ``ROUNDS`` runs of ``STEPS`` timed steps after a warm-up under plain ``lmp``, the
+  median %total of each section and of steps/s.
+* Modify by fix (LAMMPS times the fixes together): by ablation, the same deck without
+  ``fix deform`` (its share is the difference) and with mu = 0 (no contact-history fix, whose
+  work is done at re-neighbouring); the rest is the integration fix. µs per step, medians.
+* The whole lmpflow run (``lmpflow run`` of the speed bench's scene, sampling every 1000
+  steps): its wall time against the sum of its chunks' LAMMPS loop times (log.lammps); the
+  difference is the driver (Python between chunks, sampling, HDF5). Both are differences
+  between runs of WARM + STEPS and WARM steps, so that start-up cancels.
 
-Run: ``.venv/bin/python analysis/timer_breakdown.py [--append BENCHMARKS.md]`` (about a
-minute, packings cached in ``runs/speed``).
+Run: ``.venv/bin/python analysis/timer_breakdown.py [--append BENCHMARKS.md]`` (about two
+minutes, packings cached in ``runs/speed``).
 """
 
 from __future__ import annotations
@@ -24,19 +31,42 @@ from lmpflow.io.tables import emit
 SIZES = (1000, 4096)
 ROUNDS, WARM, STEPS = 3, 1000, 4000
 _RATE = re.compile(r"([0-9.]+) timesteps/s")
+_LOOP = re.compile(r"Loop time of ([0-9.eE+-]+) on \d+ procs for (\d+) steps")
+
+
+def _modify_us(text: str) -> float:
+    """µs per step in Modify of the timed run."""
+    row = text[text.rfind("Modify  |"):].split("|")
+    return 1e6 * float(row[2]) / STEPS
+
+
+def _lmpflow_run(pack: Path, steps: int) -> tuple[float, float]:
+    """Wall seconds of an lmpflow run of ``steps`` (its own record) and the sum of its chunks'
+    LAMMPS loop times."""
+    _, wall = speed._lmpflow_wall(pack, steps, 1)
+    log = (pack / "speed-run" / "log.lammps").read_text()
+    return wall, sum(float(t) for t, _ in _LOOP.findall(log))
 
 
 def measure(folder: Path) -> dict[int, dict[str, float]]:
-    """Median %total per section (and steps/s) per size."""
-    deck = speed.peer_deck(newton=True, skin=0.1, model=speed.plugin_model())
+    """Median %total per section, steps/s, Modify by fix and the whole run's split, per N."""
+    full = speed.peer_deck(newton=True, skin=0.1, model=speed.plugin_model(), fused=True)
+    no_deform = "\n".join(ln for ln in full.splitlines() if not ln.startswith("fix 3 "))
+    frictionless = full.replace(f" {speed.CHAPTER.mu:g}\nneighbor", " 0\nneighbor")
+    assert frictionless != full
     out = {}
     for n in SIZES:
         pack = speed.make_packing(folder / f"n{n}", n)
         runs = []
         for _ in range(ROUNDS):
-            text = speed.run_lmp(pack, deck, WARM, STEPS)
+            text = speed.run_lmp(pack, full, WARM, STEPS)
             row = speed.timer_breakdown(text)
             row["steps/s"] = float(_RATE.findall(text)[-1])
+            row["modify_us"] = _modify_us(text)
+            row["no_deform_us"] = _modify_us(speed.run_lmp(pack, no_deform, WARM, STEPS))
+            row["no_history_us"] = _modify_us(speed.run_lmp(pack, frictionless, WARM, STEPS))
+            (w0, l0), (w1, l1) = (_lmpflow_run(pack, k) for k in (WARM, WARM + STEPS))
+            row["run_wall_s"], row["run_loop_s"] = w1 - w0, l1 - l0
             runs.append(row)
         out[n] = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
     return out
@@ -46,17 +76,35 @@ def markdown(res: dict[int, dict[str, float]]) -> str:
     lines = ["## Where the time goes (issue 14, item 1)", "",
              "Produced by `.venv/bin/python analysis/timer_breakdown.py`: LAMMPS's timer "
              "sections (% of the loop time) for lmpflow's contact model and settings (the "
-             "lmpflow/hooke plugin, pair newton on, skin 0.1, nve/sphere + viscous + deform) "
-             f"on the speed bench's jammed packings (φ = 0.672), serial, {STEPS} timed steps "
-             f"after {WARM}, median of {ROUNDS} rounds. The deck alone under the plain `lmp`: "
-             "the driver's own overhead is the 'ratio to plain lmp' above.", "",
+             "plugin's lmpflow/hooke pair and lmpflow/nve/sphere fix, pair newton on, skin 0.1, "
+             f"fix deform) on the speed bench's jammed packings (φ = 0.672), serial, {STEPS} "
+             f"timed steps after {WARM}, median of {ROUNDS} rounds, under the plain `lmp`.", "",
              "| N | steps/s | " + " | ".join(speed.TIMER_SECTIONS) + " |",
              "|---|---|" + "---|" * len(speed.TIMER_SECTIONS)]
     for n, r in res.items():
         lines.append(f"| {n} | {r['steps/s']:.0f} | " +
                      " | ".join(f"{r[k]:.1f}" for k in speed.TIMER_SECTIONS) + " |")
-    lines += ["", "Modify is the three fixes together (LAMMPS does not time fixes one by one); "
-              "Comm in a serial run is the periodic images' ghost update.", ""]
+    lines += ["", "Comm in a serial run is the periodic images' ghost update.", "",
+              "Modify by fix, µs per step (by ablation: the deck without `fix deform`, and at "
+              "μ = 0, which has no contact-history fix; the integration fix is the rest):", "",
+              "| N | Modify | fix deform | contact history | lmpflow/nve/sphere |",
+              "|---|---|---|---|---|"]
+    for n, r in res.items():
+        deform = r["modify_us"] - r["no_deform_us"]
+        history = r["modify_us"] - r["no_history_us"]
+        lines.append(f"| {n} | {r['modify_us']:.1f} | {deform:.1f} | {history:.1f} | "
+                     f"{r['modify_us'] - deform - history:.1f} |")
+    lines += ["", f"The whole lmpflow run, {STEPS} steps (`lmpflow run` on the speed bench's "
+              "scene: restart, compression at 1e-6, sampling every 1000 steps, no "
+              f"checkpoints; a run of {WARM + STEPS} steps less one of {WARM}, so that "
+              "start-up cancels), medians:", "",
+              "| N | wall s | LAMMPS loop s | driver s | driver share |", "|---|---|---|---|---|"]
+    for n, r in res.items():
+        driver = r["run_wall_s"] - r["run_loop_s"]
+        lines.append(f"| {n} | {r['run_wall_s']:.2f} | {r['run_loop_s']:.2f} | {driver:.2f} | "
+                     f"{driver / r['run_wall_s']:.1%} |")
+    lines += ["", "The driver's wall time includes LAMMPS's set-up of each chunk (`run N pre "
+              "no`), the samples and their HDF5 writes.", ""]
     return "\n".join(lines)
 
 
@@ -65,8 +113,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("runs/speed"))
     ap.add_argument("--append", type=Path, default=None)
     args = ap.parse_args()
-    text = markdown(measure(args.out))
-    emit(text, args.append)
+    emit(markdown(measure(args.out)), args.append)
 
 
 if __name__ == "__main__":

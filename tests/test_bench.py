@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+import re
 import time
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -180,6 +182,33 @@ def test_the_timer_breakdown_is_read_from_lammps_output(tmp_path):
     pack = speed.make_packing(tmp_path, 150, phi=0.62)
     real = speed.timer_breakdown(speed.run_lmp(pack, speed.peer_deck(), 20, 200))
     assert sum(real.values()) == pytest.approx(100.0, abs=0.1) and real["Pair"] > 0
+
+
+def test_the_kernel_deck_freezes_the_list_and_counts_its_contacts(tmp_path):
+    """The kernel bench's deck (issue 14, item 2) under the real lmp: the atoms do not move,
+    so the list is built once (at set-up) and never again; its touching pairs are those that
+    an independent count from the packing's positions and radii gives (scipy's k-d tree,
+    periodic), and fewer than the neighbour entries; the per-entry and per-contact times are
+    the Pair time over steps and over those counts."""
+    from scipy.spatial import cKDTree
+
+    pack = speed.make_packing(tmp_path, 150, phi=0.62)
+    text = speed.run_lmp(pack, speed.kernel_deck(), 0, 200)
+    assert re.findall(r"Neighbor list builds = (\d+)", text)[-1] == "0"
+    k = speed.kernel_time(text)
+    lines = (pack / "packing.data").read_text().splitlines()
+    lo, hi = (float(v) for v in next(ln for ln in lines if "xlo xhi" in ln).split()[:2])
+    start = lines.index("Atoms # sphere") + 2
+    atoms = np.array([[float(v) for v in ln.split()[:7]] for ln in lines[start:start + 150]])
+    x, r = atoms[:, 4:7] - lo, atoms[:, 2] / 2
+    pairs = cKDTree(x, boxsize=hi - lo).query_pairs(2 * r.max(), output_type="ndarray")
+    dist = np.linalg.norm((x[pairs[:, 0]] - x[pairs[:, 1]] + (hi - lo) / 2) % (hi - lo)
+                          - (hi - lo) / 2, axis=1)
+    assert k["contacts"] == (dist < r[pairs[:, 0]] + r[pairs[:, 1]]).sum() > 50
+    assert k["contacts"] < k["entries"] and k["steps"] == 200
+    assert k["ns_per_entry"] == pytest.approx(1e9 * k["pair_s"] / 200 / k["entries"])
+    with pytest.raises(RuntimeError, match="not the output of a kernel deck"):
+        speed.kernel_time("Loop time of 1 on 1 procs for 10 steps with 5 atoms")
 
 
 def test_speed_timers_run_the_real_executables(tmp_path):

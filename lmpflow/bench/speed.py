@@ -81,10 +81,14 @@ def plugin_model() -> str:
 
 
 def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0,
-              model: str = PEER_MODEL) -> str:
-    """The LAMMPS side of ``inputs/peers/lmp_granular.in``, with one setting varied."""
+              model: str = PEER_MODEL, fused: bool = False) -> str:
+    """The LAMMPS side of ``inputs/peers/lmp_granular.in``, with one setting varied; ``fused``:
+    the plugin's ``lmpflow/nve/sphere`` (the same damping, gamma_b only as in the peer decks) in
+    place of ``nve/sphere`` + ``viscous``."""
     pkg = f"package omp {omp}\nsuffix omp\n" if omp else ""
     a = 1e-6 / 3
+    fixes = (f"fix 1 all lmpflow/nve/sphere {CHAPTER.gamma_b:g} 0\n" if fused else
+             f"fix 1 all nve/sphere\nfix 2 all viscous {CHAPTER.gamma_b:g}\n")
     return f"""{pkg}units lj
 atom_style sphere
 atom_modify map array
@@ -96,14 +100,61 @@ read_data packing.data
 neighbor {skin!r} bin
 neigh_modify delay 0 every 1 check yes
 timestep {CHAPTER_DT!r}
-fix 1 all nve/sphere
-fix 2 all viscous {CHAPTER.gamma_b:g}
-fix 3 all deform 1 x trate {-a!r} y trate {-a!r} z trate {-a!r} remap x
+{fixes}fix 3 all deform 1 x trate {-a!r} y trate {-a!r} z trate {-a!r} remap x
 thermo_modify norm no
 thermo ${{NRUN}}
 run ${{NWARM}}
 run ${{NRUN}}
 """
+
+
+def kernel_deck(mu: float = CHAPTER.mu) -> str:
+    """The contact kernel alone on a frozen neighbour list: the packing's atoms stay put (no
+    integrator, no deformation, so the list is never rebuilt) while the pair style, lmpflow's
+    plugin with the chapter's coefficients and friction ``mu``, is evaluated every step (the
+    springs still advance with the recorded velocities). Prints the number of touching pairs
+    (``contacts``) before the timed run, whose Pair time is the kernel's."""
+    m = CHAPTER
+    return f"""units lj
+atom_style sphere
+atom_modify map array
+boundary p p p
+comm_modify vel yes
+newton on off
+read_data packing.data
+plugin load {plugin.path()}
+pair_style lmpflow/hooke
+pair_coeff * * {m.kn:g} {m.gamma_n:g} {m.kt:g} {m.gammat_over_gamman:g} {mu:g}
+neighbor 0.1 bin
+neigh_modify delay 0 every 1 check yes
+timestep {CHAPTER_DT!r}
+compute lf_c all contact/atom
+compute lf_cs all reduce sum c_lf_c
+variable lf_contacts equal c_lf_cs/2
+run 0
+print "contacts ${{lf_contacts}}"
+run ${{NRUN}}
+"""
+
+
+_CONTACTS = re.compile(r"^contacts ([0-9.]+)$", re.M)
+_NEIGHS = re.compile(r"Total # of neighbors = (\d+)")
+
+
+def kernel_time(text: str) -> dict[str, float]:
+    """From the output of :func:`kernel_deck`: the timed run's steps, Pair seconds, neighbour
+    entries and touching pairs; ns per entry and per contact per step."""
+    loops = _LOOP.findall(text)
+    contacts = _CONTACTS.findall(text)
+    neighs = _NEIGHS.findall(text)
+    if not loops or not contacts or not neighs:
+        raise RuntimeError(f"not the output of a kernel deck:\n{text[-2000:]}")
+    steps = int(loops[-1][2])
+    pair = float(text[text.rfind("Pair    |"):].split("|")[2])
+    entries, touching = int(neighs[-1]), float(contacts[0])
+    per_step = 1e9 * pair / steps
+    return {"steps": steps, "pair_s": pair, "entries": entries, "contacts": touching,
+            "ns_per_entry": per_step / entries, "ns_per_contact": per_step / touching}
 
 
 def _loop_rate(text: str, steps: int | None = None) -> float:
@@ -235,11 +286,17 @@ def _variants(folder: Path, warm: int, steps: int) -> dict[str, Any]:
         "lmp, 2 MPI ranks": lambda: time_lmp(folder, peer_deck(), warm, steps, ranks=2),
         "lmp, 2 MPI ranks, pair newton on, skin 0.1": lambda: time_lmp(
             folder, peer_deck(newton=True, skin=0.1), warm, steps, ranks=2),
-        "lmp, lmpflow/hooke plugin, pair newton on, skin 0.1 (lmpflow's settings)":
-            lambda: time_lmp(folder, peer_deck(newton=True, skin=0.1, model=plug), warm, steps),
-        "lmp, lmpflow/hooke plugin, 2 MPI ranks (lmpflow's settings)":
-            lambda: time_lmp(folder, peer_deck(newton=True, skin=0.1, model=plug), warm, steps,
-                             ranks=2),
+        "lmp, lmpflow/hooke plugin, pair newton on, skin 0.1": lambda: time_lmp(
+            folder, peer_deck(newton=True, skin=0.1, model=plug), warm, steps),
+        "lmp, plugin pair and integration fix, pair newton on, skin 0.1 (lmpflow's settings)":
+            lambda: time_lmp(folder, peer_deck(newton=True, skin=0.1, model=plug, fused=True),
+                             warm, steps),
+        "lmp, plugin pair and integration fix, 2 MPI ranks (lmpflow's settings)":
+            lambda: time_lmp(folder, peer_deck(newton=True, skin=0.1, model=plug, fused=True),
+                             warm, steps, ranks=2),
+        "lmp, plugin pair and integration fix, 2 MPI ranks, pair newton off":
+            lambda: time_lmp(folder, peer_deck(newton=False, skin=0.1, model=plug, fused=True),
+                             warm, steps, ranks=2),
         LMPFLOW: lambda: time_lmpflow(folder, warm, steps),
         LMPFLOW_2: lambda: time_lmpflow(folder, warm, steps, ranks=2),
     }
