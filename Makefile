@@ -53,6 +53,7 @@ bench: $(STAMP)
 	-command -v liggghts >/dev/null || apt-get install -y -q liggghts >/dev/null 2>&1
 	$(BIN)/lmpflow bench speed --append BENCHMARKS.md
 	$(BIN)/python analysis/timer_breakdown.py --append BENCHMARKS.md
+	$(BIN)/python analysis/kernel_bound.py --append BENCHMARKS.md
 	$(BIN)/lmpflow bench accuracy --append BENCHMARKS.md
 	$(BIN)/lmpflow bench convergence --from-csv --append BENCHMARKS.md
 	$(BIN)/python analysis/unload_cj.py --append BENCHMARKS.md
