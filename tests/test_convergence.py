@@ -157,7 +157,8 @@ def test_front_settings_and_their_unloadings():
     assert cv.unloads_of(dt2) == (cv.FRONT_UNLOAD_IMAX, slow)
     assert cv.unloads_of(cv.Rung(1.0, 1e-4, 1)) == (cv.UNLOAD_MAX_INERTIAL,)  # collapses
     assert cv.unloads_of(cv.Rung(0.0, 1e-5, 2)) == (cv.UNLOAD_MAX_INERTIAL, slow)
-    assert cv.unloads_of(cv.Rung(0.0, 1e-6, 1)) == (cv.UNLOAD_MAX_INERTIAL,)
+    assert cv.unloads_of(cv.Rung(0.0, 1e-6, 1)) == (cv.UNLOAD_MAX_INERTIAL, slow)
+    assert cv.unloads_of(cv.Rung(0.0, 1e-6, 2)) == (cv.UNLOAD_MAX_INERTIAL,)  # one seed there
     big2 = cv.Rung(0.0, 1e-4, 1, n=4096, dt_factor=2.0)
     assert cv.unloads_of(big2) == (cv.FRONT_UNLOAD_IMAX, slow)
     assert cv.setting(ladder, cv.UNLOAD_MAX_INERTIAL) == cv.setting(fast, None) == "ladder"

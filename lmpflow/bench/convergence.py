@@ -231,10 +231,11 @@ the ladder's unloading at 3e-4 is dynamic: E_k/E_p ~ 1e-2 at p ~ 1e-4)."""
 SLOW_UNLOAD_MUS = (0.0, 1e-4, 0.1)
 """mu of the rungs that get the slow unloading (C_J's reference). At mu = 1 the packing
 collapses from p ~ 1e-4 to 0 within a few samples even there: no C_J (seed 1, measured)."""
-SLOW_UNLOAD_RUNGS = {1e-4: (1, 2, 3), 1e-5: (1, 2, 3)}
+SLOW_UNLOAD_RUNGS = {1e-4: (1, 2, 3), 1e-5: (1, 2, 3), 1e-6: (1,)}
 """Loading rate -> seeds whose ladder rung (N = 1000, the chapter's dt) gets the slow
-unloading: the loading-rate dependence of the quasi-static C_J, from two rates (a rung whose
-run folder is gone is not unloaded: the table's seed counts say what ran)."""
+unloading: the loading-rate dependence of the quasi-static C_J, from three rates (the ladder
+has one seed at 1e-6; a rung whose run folder is gone is not unloaded: the table's seed
+counts say what ran)."""
 SLOW_SETTING = f"ladder, unload I_v <= {UNLOAD_SLOW_IMAX:g}"
 """Label of the ladder's rows unloaded slowly (the reference of C_J)."""
 HYBRID_P = 2e-3
