@@ -184,6 +184,15 @@ def test_the_timer_breakdown_is_read_from_lammps_output(tmp_path):
     assert sum(real.values()) == pytest.approx(100.0, abs=0.1) and real["Pair"] > 0
 
 
+def test_an_interrupted_packing_is_built_again(tmp_path):
+    """A bench killed while it built its packing leaves a run folder and no packing.data: the
+    next bench builds the packing again instead of refusing the folder."""
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "state.json").write_text('{"status": "running"}')
+    pack = speed.make_packing(tmp_path, 150, phi=0.62)
+    assert (pack / "packing.data").exists()
+
+
 def test_the_kernel_deck_freezes_the_list_and_counts_its_contacts(tmp_path):
     """The kernel bench's deck (issue 14, item 2) under the real lmp: the atoms do not move,
     so the list is built once (at set-up) and never again; its touching pairs are those that

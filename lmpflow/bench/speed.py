@@ -46,6 +46,7 @@ def make_packing(folder: Path, n: int, phi: float = 0.672, seed: int = 11) -> Pa
     data = folder / "packing.data"
     if data.exists():
         return folder
+    shutil.rmtree(folder / "run", ignore_errors=True)  # a cache: an interrupted build restarts
     raw = {"name": f"packing{n}", "particles": {"n": n, "seed": seed},
            "output": {"sample_every": 5000, "checkpoint_every": 0},
            "stages": [{"type": "generate", "phi": 0.3, "velocity": 0.01},
