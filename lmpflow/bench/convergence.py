@@ -988,7 +988,7 @@ def slow_lines(means: "Any") -> list[str]:
     if slow.empty:
         return []
     lines = ["", f"Slow unloadings (C_J's reference): the p_z packings of the rungs above "
-             "(N = 1000, loaded at 1e-4 and 1e-5; 'seeds': how many were unloaded) "
+             "(N = 1000, loaded at 1e-4, 1e-5 and 1e-6; 'seeds': how many were unloaded) "
              f"decompressed at I_v <= "
              f"{UNLOAD_SLOW_IMAX:g} (rate >= 1e-7), μ = "
              f"{', '.join(f'{m:g}' for m in SLOW_UNLOAD_MUS)} (at μ = 1 the packing collapses "
@@ -1221,12 +1221,14 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
               f"rungs at or below {FIT_MAX_RATE:g}), evaluated at 1e-7; error = fit error "
               "(scaled by chi^2/dof when above 1) and half the spread between the two forms. "
               "E_k/E_p at p_z: log10 fitted linearly in log10(load rate), slope beta measured.",
-              "C_J quasi-static from the slowly unloaded rungs' rates (two: the form is not "
-              "checked).",
+              "C_J quasi-static from the slowly unloaded rungs' rates ('rates fitted'; with "
+              "two the form is not checked). C_J loading: z* of the loading extrapolated to "
+              "p = 0 (the only C_J at μ = 1, whose unloading collapses; not quasi-static, so "
+              "not the table's C_J elsewhere).",
               "", "| μ | φ_J unload | φ_J loading | φ_J energy | C_J quasi-static | C_J "
-              "quasi-static, other rule | C_J unload (ladder) | C_J at φ_J | φ_z | E_k/E_p at "
-              "p_z | β | rates fitted (φ_J unload, C_J) |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "quasi-static, other rule | C_J unload (ladder) | C_J loading | C_J at φ_J | φ_z "
+              "| E_k/E_p at p_z | β | rates fitted (φ_J unload, C_J) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for _, e in est.iterrows():
         ek, dex = e["ek_ep_z"], e["ek_ep_z_err_log10"]
         eks = "–" if ek is None or not np.isfinite(ek) else f"{ek:.2g} (±{dex:.2f} dex)"
@@ -1238,6 +1240,7 @@ def markdown(rows: "Any", means: "Any", est: "Any", figure_path: str, command: s
             f"{_fmt(e[TABLE_C], e[f'{TABLE_C}_err'], 2)} | "
             f"{_fmt(e[other], e[f'{other}_err'], 2)} | "
             f"{_fmt(e['C_J_p0_unload'], e['C_J_p0_unload_err'], 2)} | "
+            f"{_fmt(e['C_J_p0'], e['C_J_p0_err'], 2)} | "
             f"{_fmt(e['C_J_at_phi'], e['C_J_at_phi_err'], 2)} | "
             f"{_fmt(e['phi_z'], e['phi_z_err'], 4)} | "
             f"{eks} | "
