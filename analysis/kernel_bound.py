@@ -18,16 +18,14 @@ packings cached in ``runs/speed``).
 
 from __future__ import annotations
 
-import argparse
 import re
 import statistics
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 from lmpflow.bench import speed
-from lmpflow.io.tables import emit
+from lmpflow.io.tables import section_cli
 from lmpflow.simulate import plugin
 
 SIZES = (1000, 4096)
@@ -125,12 +123,8 @@ def markdown(rows: list[dict]) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("runs/speed"))
-    ap.add_argument("--append", type=Path, default=None)
-    args = ap.parse_args()
-    emit(markdown(measure(args.out)), args.append)
+    section_cli(__doc__, lambda out: markdown(measure(out)))
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

@@ -20,13 +20,12 @@ minutes, packings cached in ``runs/speed``).
 
 from __future__ import annotations
 
-import argparse
 import re
 import statistics
 from pathlib import Path
 
 from lmpflow.bench import speed
-from lmpflow.io.tables import emit
+from lmpflow.io.tables import section_cli
 
 SIZES = (1000, 4096)
 ROUNDS, WARM, STEPS = 3, 1000, 4000
@@ -109,11 +108,7 @@ def markdown(res: dict[int, dict[str, float]]) -> str:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("runs/speed"))
-    ap.add_argument("--append", type=Path, default=None)
-    args = ap.parse_args()
-    emit(markdown(measure(args.out)), args.append)
+    section_cli(__doc__, lambda out: markdown(measure(out)))
 
 
 if __name__ == "__main__":

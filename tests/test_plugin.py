@@ -177,12 +177,16 @@ def test_frictionless_keeps_no_history():
     ("1000 5 800 -0.5 0.5", "X_GAMMA_T = -0.5"),
 ])
 def test_bad_coefficients_are_refused_with_the_value(coeffs, message):
+    refused(f"pair_style lmpflow/hooke\npair_coeff * * {coeffs}", message)
+
+
+def refused(commands: str, message: str) -> None:
+    """``commands`` in an empty box with the plugin loaded fail with ``message``."""
     lmp = session.open_lammps()
     lmp.commands_string("units lj\natom_style sphere\nregion b block 0 5 0 5 0 5\n"
-                        "create_box 1 b\ncomm_modify vel yes\n"
-                        f"plugin load {plugin.path()}\npair_style lmpflow/hooke")
+                        f"create_box 1 b\ncomm_modify vel yes\nplugin load {plugin.path()}")
     with pytest.raises(Exception, match=message):
-        lmp.command(f"pair_coeff * * {coeffs}")
+        lmp.commands_string(commands)
     lmp.close()
 
 
@@ -322,9 +326,4 @@ def test_fused_integration_fix_damps_as_the_law_says(jammed):
     ("0.3 x", "Expected floating point parameter instead of .x."),
 ])
 def test_fused_integration_fix_refuses_bad_coefficients_with_the_value(args, message):
-    lmp = session.open_lammps()
-    lmp.commands_string("units lj\natom_style sphere\nregion b block 0 5 0 5 0 5\n"
-                        f"create_box 1 b\nplugin load {plugin.path()}")
-    with pytest.raises(Exception, match=message):
-        lmp.command(f"fix nve all lmpflow/nve/sphere {args}")
-    lmp.close()
+    refused(f"fix nve all lmpflow/nve/sphere {args}", message)

@@ -11,6 +11,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # the CLI imports FORMATS: it starts without pandas
+    from collections.abc import Callable
+
     import pandas as pd
 
 FORMATS = ("csv", "parquet")
@@ -44,3 +46,15 @@ def emit(text: str, append: str | Path | None = None) -> None:
         return
     with open(append, "a") as f:
         f.write("\n" + text.rstrip("\n") + "\n")
+
+
+def section_cli(doc: str, build: "Callable[[Path], str]", out: str = "runs/speed") -> None:
+    """The command line of a ``make bench`` section script: ``--out DIR`` (its runs, reused),
+    ``--append FILE``; prints or appends ``build(DIR)`` (:func:`emit`)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path(out))
+    ap.add_argument("--append", type=Path, default=None)
+    args = ap.parse_args()
+    emit(build(args.out), args.append)
