@@ -267,6 +267,35 @@ def test_the_watchdog_ends_a_run_without_progress_with_its_stacks(tmp_path):
     np.testing.assert_allclose(a["phi"], b["phi"], rtol=1e-12)
 
 
+def test_the_watchdog_rearms_at_most_once_per_slack_and_still_fires(tmp_path, monkeypatch):
+    """Feeding it every chunk re-arms faulthandler only when the slack (min(1 s, a tenth of
+    the timeout)) has passed since the last arming (arming costs ~1 ms, as much as a small
+    scene's chunk); a pause disarms, and the next feed arms at once; fed and then starved, it
+    still fires (the real faulthandler, in a child process)."""
+    import faulthandler
+
+    from lmpflow.simulate import runner
+
+    calls = []
+    real = faulthandler.dump_traceback_later
+    monkeypatch.setattr(faulthandler, "dump_traceback_later",
+                        lambda *a, **k: (calls.append(a), real(*a, **k)))
+    dog = runner._Watchdog(30.0, tmp_path / "w.txt")
+    for _ in range(1000):
+        dog.feed()
+    assert len(calls) == 1 and dog.slack == 1.0
+    dog.pause()
+    dog.feed()
+    assert len(calls) == 2
+    dog.close()
+    code = ("import time; from pathlib import Path; from lmpflow.simulate import runner\n"
+            f"d = runner._Watchdog(0.5, Path({str(tmp_path / 'c.txt')!r}))\n"
+            "for _ in range(100): d.feed(); time.sleep(0.001)\n"
+            "time.sleep(5)\n")
+    child = subprocess.run([str(BIN / "python"), "-c", code], capture_output=True, timeout=60)
+    assert child.returncode != 0 and "Timeout" in (tmp_path / "c.txt").read_text()
+
+
 def test_a_bad_watchdog_is_refused_before_any_work(tmp_path):
     from lmpflow.model import config
     from lmpflow.simulate import runner

@@ -150,14 +150,24 @@ class _Watchdog:
         self.seconds = float(seconds)
         self.path = path
         self.file = open(path, "w") if self.seconds > 0 and path is not None else None
+        self.armed: float | None = None   # time.monotonic() of the last arming
+        self.slack = min(1.0, self.seconds / 10)
 
     def feed(self) -> None:
-        if self.file is not None:
+        """Re-arm, unless armed less than ``slack`` (1 s, or a tenth of the timeout) ago:
+        arming costs ~1 ms (faulthandler restarts its thread), as much as a small scene's
+        chunk, and the deadline moves by at most the slack."""
+        if self.file is None:
+            return
+        now = time.monotonic()
+        if self.armed is None or now - self.armed >= self.slack:
             faulthandler.dump_traceback_later(self.seconds, exit=True, file=self.file)
+            self.armed = now
 
     def pause(self) -> None:
         if self.file is not None:
             faulthandler.cancel_dump_traceback_later()
+            self.armed = None
 
     def close(self) -> None:
         """Stop watching; the (empty) stacks file goes."""
