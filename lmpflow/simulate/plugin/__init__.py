@@ -15,6 +15,7 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -75,12 +76,14 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("LMPFLOW_CACHE", Path.home() / ".cache" / "lmpflow"))
 
 
-CODEGEN = ("-std=c++17", "-O3", "-march=native", "-mprefer-vector-width=512", "-fno-math-errno",
-           "-fno-trapping-math", "-ffp-contract=off")
-"""How the plugin's code is generated. -march=native: AVX-512 gathers where the CPU has them
-(512-bit vectors: 1.3x less pair time than 256-bit ones, measured here); -fno-trapping-math
-lets the contact law's selects compute both sides; -ffp-contract=off keeps a*b + c two
-roundings, as in the LAMMPS wheel (the plugin's arithmetic is pair granular's)."""
+CODEGEN = ("-std=c++17", "-O3", "-fno-math-errno", "-fno-trapping-math", "-ffp-contract=off",
+           *(("-march=native", "-mprefer-vector-width=512")
+             if platform.machine().lower() in ("x86_64", "amd64") else ()))
+"""How the plugin's code is generated. -fno-trapping-math lets the contact law's selects
+compute both sides; -ffp-contract=off keeps a*b + c two roundings, as in the LAMMPS wheel (the
+plugin's arithmetic is pair granular's). On x86-64, -march=native: AVX-512 gathers where the
+CPU has them (512-bit vectors: 1.3x less pair time than 256-bit ones, measured here); other
+machines get the compiler's portable baseline."""
 
 
 def build_command(out: Path) -> list[str]:
