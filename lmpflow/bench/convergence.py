@@ -233,9 +233,11 @@ SLOW_UNLOAD_MUS = (0.0, 1e-4, 0.1)
 collapses from p ~ 1e-4 to 0 within a few samples even there: no C_J (seed 1, measured)."""
 SLOW_UNLOAD_RUNGS = {1e-4: (1, 2, 3), 1e-5: (1, 2, 3), 1e-6: (1,)}
 """Loading rate -> seeds whose ladder rung (N = 1000, the chapter's dt) gets the slow
-unloading: the loading-rate dependence of the quasi-static C_J, from three rates (the ladder
-has one seed at 1e-6; a rung whose run folder is gone is not unloaded: the table's seed
-counts say what ran)."""
+unloading: the loading-rate dependence of the quasi-static C_J (a rung whose run folder is
+gone is not unloaded: the table's seed counts say what ran). The ladder has one seed at 1e-6;
+its two slow unloadings (mu = 0, 1e-4; the mu = 0.1 rung is gone) stay dynamic next to p = 0
+(median E_k/E_p 0.022 and 0.015 > DYNAMIC_EK_EP), so the estimator refuses them: the C_J
+extrapolation rests on 1e-4 and 1e-5 (measured)."""
 SLOW_SETTING = f"ladder, unload I_v <= {UNLOAD_SLOW_IMAX:g}"
 """Label of the ladder's rows unloaded slowly (the reference of C_J)."""
 HYBRID_P = 2e-3
@@ -1136,11 +1138,15 @@ def finite_size_lines(rows: "Any", means: "Any", n: int = 4096) -> list[str]:
         ("; ".join(f"{v['setting']}: Table 12.2 in {v['cpu_hours']:.2f} CPU-h, "
                    f"within {TOL_PHI:g} in φ_J and φ_z" for v in best_phi) or
          "no complete protocol within the φ tolerance") +
-        ("" if h["best"] else f"; none is certified within {TOL_C:g} in C_J (the estimate's "
-                              f"own C_J error is up to {h['estimate_errors'][TABLE_C]:.2f}; "
-                              "only a protocol with a quasi-static unloading has a C_J, and "
-                              f"at this size it has {hybrid_runs} of its "
-                              f"{len(MUS) * len(SEEDS)} runs)")
+        (f"; all of Table 12.2, C_J within {TOL_C:g} included (compared at μ = "
+         f"{', '.join(f'{m:g}' for m in c_compared(est))}; the estimate's own C_J error is up "
+         f"to {h['estimate_errors'][TABLE_C]:.2f}): {h['best']['setting']}, in "
+         f"{h['best']['cpu_hours']:.2f} CPU-h" if h["best"] else
+         f"; none is certified within {TOL_C:g} in C_J (the estimate's "
+         f"own C_J error is up to {h['estimate_errors'][TABLE_C]:.2f}; "
+         "only a protocol with a quasi-static unloading has a C_J, and "
+         f"at this size it has {hybrid_runs} of its "
+         f"{len(MUS) * len(SEEDS)} runs)")
         + ".")]
     return lines
 
