@@ -158,6 +158,28 @@ def test_two_mpi_ranks_equal_serial_pair_granular(jammed, tmp_path, reference, n
     assert_same_state(reference, dict(np.load(out)), rtol=2e-8)
 
 
+def resorted(jammed: Path, engine: str) -> dict:
+    """Two runs of the slow compression with a wide skin, so that the first rebuilds its list
+    only at set-up; between them the sort bins change, so that the second run's set-up
+    re-orders the atoms (the same list of pairs, under other indices)."""
+    lmp = session.open_lammps()
+    lmp.commands_string(case.from_data(jammed, engine, skin=0.6))
+    lmp.command("run 100")
+    lmp.command("atom_modify sort 1000 0.77")
+    lmp.command("run 100")
+    out = case.state(lmp)
+    lmp.close()
+    return out
+
+
+def test_a_list_rebuilt_by_a_runs_setup_is_read_again(jammed):
+    """A run whose set-up re-sorts the atoms, after a run that never rebuilt its list: the
+    plugin must read the new list (LAMMPS's setup resets its count of builds, so only 'built
+    this step' tells), and agree with pair granular to roundoff."""
+    a, b = resorted(jammed, "granular"), resorted(jammed, "lmpflow")
+    assert_same_state(a, b, rtol=1e-10)
+
+
 def test_frictionless_keeps_no_history():
     """mu = 0: no tangential force and no history fix (nothing friction-only is computed)."""
     lmp = session.open_lammps()
@@ -238,6 +260,7 @@ def test_plugin_builds_from_source_into_an_empty_cache(fresh_plugin_cache):
     lmp = session.open_lammps()
     lmp.command(f"plugin load {built}")
     assert lmp.has_style("pair", "lmpflow/hooke") and lmp.has_style("fix", "lmpflow/history")
+    assert lmp.has_style("fix", "lmpflow/nve/sphere")
     lmp.close()
 
 

@@ -550,6 +550,7 @@ class PairLmpflowHooke : public Pair {
   {
     Pair::init_list(id, ptr);
     if (history) history->list = ptr;
+    flat_list = nullptr;    // a new list (or the same address reused): flatten it again
   }
 
   double init_one(int, int) override { return 2.0 * maxrad; }
@@ -557,7 +558,13 @@ class PairLmpflowHooke : public Pair {
   void compute(int eflag, int vflag) override
   {
     ev_init(eflag, vflag);
-    if (neighbor->ncalls != flat_calls || list != flat_list) flatten();
+    // a list built this step (ago = 0: Verlet's setup resets neighbor->ncalls, so a count of
+    // builds would miss the re-sorted list of a run's setup) is flattened again
+    if (neighbor->ago == 0 || list != flat_list) flatten();
+    if (history && history->hx.size() != pi.size())
+      error->one(FLERR, "pair lmpflow/hooke: {} neighbour entries but {} springs (internal "
+                 "error: the entries were not re-read after a neighbour-list build)", pi.size(),
+                 history->hx.size());
 
     const int nlocal = atom->nlocal;
     const int newton_pair = force->newton_pair;
@@ -631,8 +638,7 @@ class PairLmpflowHooke : public Pair {
   FixContactHistory *history = nullptr;
   std::vector<int> pi, pj;      // the neighbour list, flat: entry e = (pi[e], pj[e])
   std::vector<double> buf;      // pass 1's outputs (Out)
-  bigint flat_calls = -1;       // neighbor->ncalls when pi, pj were made
-  NeighList *flat_list = nullptr;
+  NeighList *flat_list = nullptr;  // the list pi, pj were made from
 
   void allocate()
   {
@@ -686,7 +692,6 @@ class PairLmpflowHooke : public Pair {
         pj.push_back(jlist[jj] & NEIGHMASK);
       }
     }
-    flat_calls = neighbor->ncalls;
     flat_list = list;
   }
 };
