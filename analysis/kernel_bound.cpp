@@ -1,14 +1,16 @@
 // The throughput limits of this core for the plugin's contact kernel (issue 14, item 2):
 // analysis/kernel_bound.py compiles this with the plugin's flags and reads one line per limit.
 //
-//   sqrt    ns per double of y = sqrt(x)            (vectorised; arrays in L1)
-//   div     ns per double of y = a / b              (vectorised; arrays in L1)
+//   sqrt    ns per double of y = sqrt(x)            (vectorised; 2 x 16 kB arrays)
+//   div     ns per double of y = a / b              (vectorised; 3 x 16 kB arrays)
 //   gather  ns per double of y[e] = x[3 idx[e] + k] (random idx over NATOMS atoms, 3 doubles each)
 //   stream  ns per byte of a = b + s c              (arrays of 3 x 32 MB: memory, not cache)
-//   l2      ns per byte of a = b + s c              (arrays of 3 x 256 kB: the L2 cache)
+//   l2      ns per byte of a = b + s c              (3 x 256 kB: the L2 cache on cores with
+//                                                    >= 1 MB of it, as here; else L3)
 //
 // Each is the best of REPEAT timings of a loop run long enough to take ~0.1 s.
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -61,7 +63,7 @@ __attribute__((noinline)) void triad(double *__restrict a, const double *__restr
 int main(int argc, char **argv)
 {
   const int natoms = argc > 1 ? std::atoi(argv[1]) : 7000;
-  const int nl1 = 2048;    // 3 arrays of 16 kB: L1
+  const int nl1 = 2048;    // arrays of 16 kB
   std::vector<double> a(nl1, 2.5), b(nl1, 1.7), y(nl1);
   const int loops = 20000;
   const double t_sqrt = best_ns([&] {

@@ -8,7 +8,9 @@
    throughput, gathered doubles, bytes streamed from L2 and from memory.
 3. The kernel's demand per neighbour entry, counted from ``lmpflow_hooke.cpp`` (DEMAND), and
    its lower bound: the largest of the divider time (sqrt + div, one unit), the gather time
-   and the L2 traffic time (an optimistic bound: they are taken to overlap perfectly).
+   and the L2 traffic time (optimistic: they are taken to overlap perfectly). It is the floor
+   of this design (two passes, their traffic between them, every entry evaluated), not of
+   every possible kernel.
 4. The whole step of lmpflow's deck (plugin, nve/sphere with damping, deform) per entry, and
    its ratio to that bound.
 
@@ -100,8 +102,10 @@ def markdown(rows: list[dict]) -> str:
              "`analysis/kernel_bound.cpp` with the plugin's code generation, and the "
              "kernel's demand per neighbour entry counted from its source "
              "(`analysis/kernel_bound.py: DEMAND`). The bound is the largest of the divider, "
-             "gather and L2 times, as if they overlapped perfectly: no code can beat it, and "
-             "real code does not reach it.", "",
+             "gather and L2 times, as if they overlapped perfectly: the floor of this kernel's "
+             "design (its two passes' traffic included, every entry evaluated), which its code "
+             "cannot beat; another design (one pass, fewer square roots) has another floor.",
+             "",
              "This core (N = 4096's working set): vector sqrt "
              f"{lim['sqrt']:.2f} ns and division {lim['div']:.2f} ns per double, a gathered "
              f"double {lim['gather']:.2f} ns, L2 {1 / lim['l2']:.0f} GB/s, memory "

@@ -75,9 +75,10 @@ def markdown(res: dict[int, dict[str, float]]) -> str:
     lines = ["## Where the time goes (issue 14, item 1)", "",
              "Produced by `.venv/bin/python analysis/timer_breakdown.py`: LAMMPS's timer "
              "sections (% of the loop time) for lmpflow's contact model and settings (the "
-             "plugin's lmpflow/hooke pair and lmpflow/nve/sphere fix, pair newton on, skin 0.1, "
-             f"fix deform) on the speed bench's jammed packings (φ = 0.672), serial, {STEPS} "
-             f"timed steps after {WARM}, median of {ROUNDS} rounds, under the plain `lmp`.", "",
+             "plugin's lmpflow/hooke pair and lmpflow/nve/sphere fix with γ_b only, as the peer "
+             "decks, pair newton on, skin 0.1, fix deform) on the speed bench's jammed "
+             f"packings (φ = 0.672), serial, {STEPS} timed steps after {WARM}, median of "
+             f"{ROUNDS} rounds, under the plain `lmp`.", "",
              "| N | steps/s | " + " | ".join(speed.TIMER_SECTIONS) + " |",
              "|---|---|" + "---|" * len(speed.TIMER_SECTIONS)]
     for n, r in res.items():
@@ -85,7 +86,9 @@ def markdown(res: dict[int, dict[str, float]]) -> str:
                      " | ".join(f"{r[k]:.1f}" for k in speed.TIMER_SECTIONS) + " |")
     lines += ["", "Comm in a serial run is the periodic images' ghost update.", "",
               "Modify by fix, µs per step (by ablation: the deck without `fix deform`, and at "
-              "μ = 0, which has no contact-history fix; the integration fix is the rest):", "",
+              "μ = 0, which has no contact-history fix; the integration fix is the rest; the "
+              "μ = 0 deck's dynamics and its number of rebuilds differ too, so the history "
+              "column is an estimate):", "",
               "| N | Modify | fix deform | contact history | lmpflow/nve/sphere |",
               "|---|---|---|---|---|"]
     for n, r in res.items():

@@ -350,3 +350,16 @@ def test_fused_integration_fix_damps_as_the_law_says(jammed):
 ])
 def test_fused_integration_fix_refuses_bad_coefficients_with_the_value(args, message):
     refused(f"fix nve all lmpflow/nve/sphere {args}", message)
+
+
+def test_fused_integration_fix_refuses_minimize(jammed):
+    """It has no minimisation hook, so the damping would be lost: refused, with the fixes to
+    use instead."""
+    deck = case.from_data(jammed, "granular", skin=0.2, compress=False).replace(
+        "fix nve all nve/sphere\nfix visc all viscous 0.1\n",
+        f"plugin load {plugin.path()}\nfix nve all lmpflow/nve/sphere 0.1 0.0\n")
+    lmp = session.open_lammps()
+    lmp.commands_string(deck)
+    with pytest.raises(Exception, match="minimize is not supported .the damping would be lost"):
+        lmp.command("minimize 0 1e-8 10 100")
+    lmp.close()

@@ -84,8 +84,8 @@ def plugin_model() -> str:
 def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0,
               model: str = PEER_MODEL, fused: bool = False) -> str:
     """The LAMMPS side of ``inputs/peers/lmp_granular.in``, with one setting varied; ``fused``:
-    the plugin's ``lmpflow/nve/sphere`` (the same damping, gamma_b only as in the peer decks) in
-    place of ``nve/sphere`` + ``viscous``."""
+    the plugin's ``lmpflow/nve/sphere`` in place of ``nve/sphere`` + ``viscous``, with the same
+    damping (gamma_b only, as in the peer decks: lmpflow's own runs add gamma_br)."""
     pkg = f"package omp {omp}\nsuffix omp\n" if omp else ""
     a = 1e-6 / 3
     fixes = (f"fix 1 all lmpflow/nve/sphere {CHAPTER.gamma_b:g} 0\n" if fused else

@@ -133,13 +133,21 @@ def path() -> Path:
 
 
 def _native_target(cxx: str) -> str:
-    """What ``-march=native`` means on this CPU (the compiler's resolved target options): a
-    cache shared by machines of different CPUs keeps one build per CPU."""
+    """What ``-march=native`` means on this CPU (GCC's resolved target options; else the CPU's
+    model and flags from /proc/cpuinfo): a cache shared by machines of different CPUs keeps
+    one build per CPU."""
     try:
-        return subprocess.run([cxx, "-march=native", "-Q", "--help=target"], capture_output=True,
-                              text=True).stdout
+        res = subprocess.run([cxx, "-march=native", "-Q", "--help=target"], capture_output=True,
+                             text=True)
     except OSError as err:
         raise PluginError(f"cannot run the C++ compiler {cxx}: {err}") from err
+    if res.returncode == 0 and "march" in res.stdout:
+        return res.stdout
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        return platform.processor() or platform.machine()
+    return "\n".join(sorted({ln for ln in lines if ln.startswith(("model name", "flags"))}))
 
 
 def _compiler_version(cxx: str) -> str:

@@ -733,6 +733,9 @@ class FixNVESphereDamped : public Fix {
 
   void init() override
   {
+    if (update->whichflag == 2)
+      error->all(FLERR, "fix {}: minimize is not supported (the damping would be lost); use fix "
+                        "nve/sphere with fix viscous and fix viscous/sphere", NVE_STYLE);
     reset_dt();
     for (int i = 0; i < atom->nlocal; i++)
       if ((atom->mask[i] & groupbit) && atom->radius[i] == 0.0)
