@@ -234,10 +234,9 @@ collapses from p ~ 1e-4 to 0 within a few samples even there: no C_J (seed 1, me
 SLOW_UNLOAD_RUNGS = {1e-4: (1, 2, 3), 1e-5: (1, 2, 3), 1e-6: (1,)}
 """Loading rate -> seeds whose ladder rung (N = 1000, the chapter's dt) gets the slow
 unloading: the loading-rate dependence of the quasi-static C_J (a rung whose run folder is
-gone is not unloaded: the table's seed counts say what ran). The ladder has one seed at 1e-6;
-its two slow unloadings (mu = 0, 1e-4; the mu = 0.1 rung is gone) stay dynamic next to p = 0
-(median E_k/E_p 0.022 and 0.015 > DYNAMIC_EK_EP), so the estimator refuses them: the C_J
-extrapolation rests on 1e-4 and 1e-5 (measured)."""
+gone is not unloaded: the table's seed counts say what ran). The ladder has one seed at 1e-6
+(mu = 0, 1e-4 unloaded; the mu = 0.1 rung is gone), so mu <= 1e-4 is extrapolated over three
+loading rates and mu = 0.1 over two."""
 SLOW_SETTING = f"ladder, unload I_v <= {UNLOAD_SLOW_IMAX:g}"
 """Label of the ladder's rows unloaded slowly (the reference of C_J)."""
 HYBRID_P = 2e-3
