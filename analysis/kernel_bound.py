@@ -20,7 +20,6 @@ packings cached in ``runs/speed``).
 
 from __future__ import annotations
 
-import re
 import statistics
 import subprocess
 import tempfile
@@ -73,8 +72,7 @@ def step_ns_per_entry(folder: Path) -> float:
     """ns per neighbour entry of a whole step of lmpflow's settings under plain lmp."""
     deck = speed.peer_deck(newton=True, skin=0.1, model=speed.plugin_model(), fused=True)
     text = speed.run_lmp(folder, deck, 500, STEPS)
-    entries = int(re.findall(r"Total # of neighbors = (\d+)", text)[-1])
-    return 1e9 / speed._loop_rate(text, STEPS) / entries
+    return 1e9 / speed.loop_rate(text, STEPS) / speed.neighbor_entries(text)
 
 
 def measure(folder: Path) -> list[dict]:

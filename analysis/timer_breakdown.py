@@ -20,7 +20,6 @@ minutes, packings cached in ``runs/speed``).
 
 from __future__ import annotations
 
-import re
 import statistics
 from pathlib import Path
 
@@ -29,8 +28,6 @@ from lmpflow.io.tables import section_cli
 
 SIZES = (1000, 4096)
 ROUNDS, WARM, STEPS = 3, 1000, 4000
-_RATE = re.compile(r"([0-9.]+) timesteps/s")
-_LOOP = re.compile(r"Loop time of ([0-9.eE+-]+) on \d+ procs for (\d+) steps")
 
 
 def _modify_us(text: str) -> float:
@@ -42,9 +39,8 @@ def _modify_us(text: str) -> float:
 def _lmpflow_run(pack: Path, steps: int) -> tuple[float, float]:
     """Wall seconds of an lmpflow run of ``steps`` (its own record) and the sum of its chunks'
     LAMMPS loop times."""
-    _, wall = speed._lmpflow_wall(pack, steps, 1)
-    log = (pack / "speed-run" / "log.lammps").read_text()
-    return wall, sum(float(t) for t, _ in _LOOP.findall(log))
+    _, wall = speed.lmpflow_wall(pack, steps, 1)
+    return wall, speed.loop_seconds((pack / "speed-run" / "log.lammps").read_text())
 
 
 def measure(folder: Path) -> dict[int, dict[str, float]]:
@@ -60,7 +56,7 @@ def measure(folder: Path) -> dict[int, dict[str, float]]:
         for _ in range(ROUNDS):
             text = speed.run_lmp(pack, full, WARM, STEPS)
             row = speed.timer_breakdown(text)
-            row["steps/s"] = float(_RATE.findall(text)[-1])
+            row["steps/s"] = speed.loop_rate(text, STEPS)
             row["modify_us"] = _modify_us(text)
             row["no_deform_us"] = _modify_us(speed.run_lmp(pack, no_deform, WARM, STEPS))
             row["no_history_us"] = _modify_us(speed.run_lmp(pack, frictionless, WARM, STEPS))

@@ -228,13 +228,17 @@ def test_speed_timers_run_the_real_executables(tmp_path):
     wall = time.perf_counter() - t0
     assert 200 / wall < rate < 1e7  # the loop is part of the process's wall time
     for n in (100, 3100):  # the lmpflow run does exactly the steps asked for
-        steps, seconds = speed._lmpflow_wall(pack, n, 1)
+        steps, seconds = speed.lmpflow_wall(pack, n, 1)
         assert abs(steps - n) <= 1 and 0 < seconds
     assert speed.time_lmpflow(pack, 100, 3000) > 0
     with pytest.raises(RuntimeError, match="Loop time"):
-        speed._loop_rate("no timing here")
+        speed.loop_rate("no timing here")
     log = ("Loop time of 0.5 on 1 procs for 50 steps with 150 atoms\n"
            "Loop time of 2.5 on 1 procs for 1000 steps with 150 atoms\n")
-    assert speed._loop_rate(log) == 400.0  # the timed run, not the warm-up
+    assert speed.loop_rate(log) == 400.0  # the timed run, not the warm-up
+    assert speed.loop_seconds(log) == 3.0 and speed.loop_seconds("no timing here") == 0
+    assert speed.neighbor_entries("Total # of neighbors = 7\nTotal # of neighbors = 9") == 9
+    with pytest.raises(RuntimeError, match="Total # of neighbors"):
+        speed.neighbor_entries(log)
     with pytest.raises(RuntimeError, match="ran 1000 steps, not 200"):
-        speed._loop_rate(log, 200)
+        speed.loop_rate(log, 200)

@@ -142,23 +142,36 @@ _CONTACTS = re.compile(r"^contacts ([0-9.]+)$", re.M)
 _NEIGHS = re.compile(r"Total # of neighbors = (\d+)")
 
 
+def neighbor_entries(text: str) -> int:
+    """The neighbour list's entries at the end of the last run in LAMMPS's output
+    ('Total # of neighbors'); RuntimeError if there is none."""
+    hits = _NEIGHS.findall(text)
+    if not hits:
+        raise RuntimeError(f"no 'Total # of neighbors' line in output:\n{text[-2000:]}")
+    return int(hits[-1])
+
+
+def loop_seconds(text: str) -> float:
+    """The summed 'Loop time' of every run in LAMMPS's output (0 if none ran)."""
+    return sum(float(t) for t, _, _ in _LOOP.findall(text))
+
+
 def kernel_time(text: str) -> dict[str, float]:
     """From the output of :func:`kernel_deck`: the timed run's steps, Pair seconds, neighbour
     entries and touching pairs; ns per entry and per contact per step."""
     loops = _LOOP.findall(text)
     contacts = _CONTACTS.findall(text)
-    neighs = _NEIGHS.findall(text)
-    if not loops or not contacts or not neighs:
+    if not loops or not contacts or not _NEIGHS.search(text):
         raise RuntimeError(f"not the output of a kernel deck:\n{text[-2000:]}")
     steps = int(loops[-1][2])
     pair = float(text[text.rfind("Pair    |"):].split("|")[2])
-    entries, touching = int(neighs[-1]), float(contacts[0])
+    entries, touching = neighbor_entries(text), float(contacts[0])
     per_step = 1e9 * pair / steps
     return {"steps": steps, "pair_s": pair, "entries": entries, "contacts": touching,
             "ns_per_entry": per_step / entries, "ns_per_contact": per_step / touching}
 
 
-def _loop_rate(text: str, steps: int | None = None) -> float:
+def loop_rate(text: str, steps: int | None = None) -> float:
     """steps/s of the last run in LAMMPS's output (its ``Loop time`` line: the timed run,
     after the warm-up); RuntimeError if there is none, or if it ran other than ``steps``."""
     hits = _LOOP.findall(text)
@@ -210,7 +223,7 @@ def time_lmp(folder: Path, deck: str, warm: int, steps: int, ranks: int = 1,
         cmd = session.mpiexec(ranks) + cmd
     env = {**os.environ, "OMP_NUM_THREADS": str(max(omp, 1))}
     out = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=env, check=True)
-    return _loop_rate(out.stdout, steps)
+    return loop_rate(out.stdout, steps)
 
 
 def liggghts_available() -> str | None:
@@ -226,10 +239,10 @@ def time_liggghts(folder: Path, deck_file: Path, warm: int, steps: int, ranks: i
     if ranks > 1:
         cmd = ["mpirun.openmpi", "--allow-run-as-root", "--oversubscribe", "-np", str(ranks)] + cmd
     out = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=True)
-    return _loop_rate(out.stdout)
+    return loop_rate(out.stdout)
 
 
-def _lmpflow_wall(folder: Path, steps: int, ranks: int) -> tuple[int, float]:
+def lmpflow_wall(folder: Path, steps: int, ranks: int) -> tuple[int, float]:
     restart = (folder / "run" / checkpoint("jammed")).resolve()
     phi0 = float(json.loads(sidecar(restart).read_text())["phi"])
     target = phi0 * math.exp(RATE * CHAPTER_DT * (steps + 0.5))
@@ -257,8 +270,8 @@ def _lmpflow_wall(folder: Path, steps: int, ranks: int) -> tuple[int, float]:
 def time_lmpflow(folder: Path, warm: int, steps: int, ranks: int = 1) -> float:
     """steps/s of lmpflow's whole driver (sampling, HDF5, Python between chunks) compressing
     the packing at 1e-6: (T(warm + steps) - T(warm)) over ``steps``, so start-up cancels."""
-    n_short, t_short = _lmpflow_wall(folder, warm, ranks)
-    n_long, t_long = _lmpflow_wall(folder, warm + steps, ranks)
+    n_short, t_short = lmpflow_wall(folder, warm, ranks)
+    n_long, t_long = lmpflow_wall(folder, warm + steps, ranks)
     return (n_long - n_short) / (t_long - t_short)
 
 
