@@ -68,11 +68,10 @@ def bound(demand: dict[str, float], lim: dict[str, float]) -> tuple[float, str]:
     return parts[name], name
 
 
-def step_ns_per_entry(folder: Path) -> float:
-    """ns per neighbour entry of a whole step of lmpflow's settings under plain lmp."""
-    deck = speed.peer_deck(newton=True, skin=0.1, model=speed.plugin_model(), fused=True)
-    text = speed.run_lmp(folder, deck, 500, STEPS)
-    return 1e9 / speed.loop_rate(text, STEPS) / speed.neighbor_entries(text)
+def step_ns(folder: Path) -> float:
+    """ns per step of lmpflow's serial settings (the plugin's serial mode) under plain lmp."""
+    text = speed.run_lmp(folder, speed.lmpflow_deck(1), 500, STEPS)
+    return 1e9 / speed.loop_rate(text, STEPS)
 
 
 def measure(folder: Path) -> list[dict]:
@@ -80,14 +79,15 @@ def measure(folder: Path) -> list[dict]:
     for n in SIZES:
         pack = speed.make_packing(folder / f"n{n}", n)
         lim = limits(natoms=2 * n)   # owned atoms and their ghosts, about
-        step = statistics.median(step_ns_per_entry(pack) for _ in range(ROUNDS))
+        step = statistics.median(step_ns(pack) for _ in range(ROUNDS))
         for case, mu in (("friction", speed.CHAPTER.mu), ("frictionless", 0.0)):
             runs = [speed.kernel_time(speed.run_lmp(pack, speed.kernel_deck(mu), 0, STEPS))
                     for _ in range(ROUNDS)]
             k = {key: statistics.median(r[key] for r in runs) for key in runs[0]}
             b, which = bound(DEMAND[case], lim)
             rows.append({"n": n, "case": case, **k, "bound": b, "limit": which,
-                         "step": step if case == "friction" else float("nan"), "lim": lim})
+                         "step": step / k["entries"] if case == "friction" else float("nan"),
+                         "lim": lim})
     return rows
 
 
@@ -118,9 +118,10 @@ def markdown(rows: list[dict]) -> str:
                      f"{r['ns_per_entry']:.1f} | {r['ns_per_contact']:.1f} | "
                      f"{r['bound']:.1f} ({r['limit']}) | {r['ns_per_entry'] / r['bound']:.1f} | "
                      f"{step} | {ratio} |")
-    lines += ["", "The whole step is lmpflow's settings under plain `lmp` (the plugin pair, "
-              "`lmpflow/nve/sphere`, `fix deform`, pair newton on, skin 0.1), per neighbour "
-              "entry of the same packing.", ""]
+    lines += ["", "The whole step is lmpflow's serial settings under plain `lmp` (the plugin "
+              "pair in its serial mode, `lmpflow/nve/sphere`, `fix deform`, skin 0.1), per "
+              "neighbour entry the kernel evaluates (each pair once, as newton on lists it).",
+              ""]
     return "\n".join(lines)
 
 

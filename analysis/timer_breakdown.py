@@ -1,8 +1,9 @@
 """Where a step's time goes (issue 14, item 1): LAMMPS's timer sections for lmpflow's contact
-model and settings (the lmpflow/hooke pair and the lmpflow/nve/sphere fix of the plugin, pair
-newton on, skin 0.1, fix deform) on the speed bench's jammed packings, N = 1000 and 4096,
-serial; Modify split by fix; and the whole lmpflow run split into LAMMPS's loop and the
-driver around it.
+model and serial settings (the lmpflow/hooke pair in its serial mode and the lmpflow/nve/sphere
+fix of the plugin, skin 0.1, fix deform) on the speed bench's jammed packings, N = 1000 and 4096,
+serial, and the same with LAMMPS's ghost communication (pair newton on, ghost velocities);
+Modify split by fix; and the whole lmpflow run split into LAMMPS's loop and the driver around
+it.
 
 * Sections: ``ROUNDS`` runs of ``STEPS`` timed steps after a warm-up under plain ``lmp``, the
   median %total of each section and of steps/s.
@@ -45,7 +46,8 @@ def _lmpflow_run(pack: Path, steps: int) -> tuple[float, float]:
 
 def measure(folder: Path) -> dict[int, dict[str, float]]:
     """Median %total per section, steps/s, Modify by fix and the whole run's split, per N."""
-    full = speed.peer_deck(newton=True, skin=0.1, model=speed.plugin_model(), fused=True)
+    full = speed.lmpflow_deck(1)
+    ghosts = speed.peer_deck(newton=True, skin=0.1, model=speed.plugin_model(), fused=True)
     no_deform = "\n".join(ln for ln in full.splitlines() if not ln.startswith("fix 3 "))
     frictionless = full.replace(f" {speed.CHAPTER.mu:g}\nneighbor", " 0\nneighbor")
     assert frictionless != full
@@ -57,6 +59,9 @@ def measure(folder: Path) -> dict[int, dict[str, float]]:
             text = speed.run_lmp(pack, full, WARM, STEPS)
             row = speed.timer_breakdown(text)
             row["steps/s"] = speed.loop_rate(text, STEPS)
+            text = speed.run_lmp(pack, ghosts, WARM, STEPS)
+            row |= {f"ghosts {k}": v for k, v in speed.timer_breakdown(text).items()}
+            row["ghosts steps/s"] = speed.loop_rate(text, STEPS)
             row["modify_us"] = _modify_us(text)
             row["no_deform_us"] = _modify_us(speed.run_lmp(pack, no_deform, WARM, STEPS))
             row["no_history_us"] = _modify_us(speed.run_lmp(pack, frictionless, WARM, STEPS))
@@ -70,16 +75,20 @@ def measure(folder: Path) -> dict[int, dict[str, float]]:
 def markdown(res: dict[int, dict[str, float]]) -> str:
     lines = ["## Where the time goes (issue 14, item 1)", "",
              "Produced by `.venv/bin/python analysis/timer_breakdown.py`: LAMMPS's timer "
-             "sections (% of the loop time) for lmpflow's contact model and settings (the "
-             "plugin's lmpflow/hooke pair and lmpflow/nve/sphere fix with γ_b only, as the peer "
-             "decks, pair newton on, skin 0.1, fix deform) on the speed bench's jammed "
-             f"packings (φ = 0.672), serial, {STEPS} timed steps after {WARM}, median of "
-             f"{ROUNDS} rounds, under the plain `lmp`.", "",
-             "| N | steps/s | " + " | ".join(speed.TIMER_SECTIONS) + " |",
-             "|---|---|" + "---|" * len(speed.TIMER_SECTIONS)]
+             "sections (% of the loop time) for lmpflow's contact model and serial settings "
+             "(the plugin's lmpflow/hooke pair in its serial mode and lmpflow/nve/sphere fix "
+             "with γ_b only, as the peer decks, skin 0.1, fix deform) on the speed bench's "
+             f"jammed packings (φ = 0.672), serial, {STEPS} timed steps after {WARM}, median "
+             f"of {ROUNDS} rounds, under the plain `lmp`; and the same with LAMMPS's ghost "
+             "communication (pair newton on, ghost velocities sent, forces summed back: "
+             "lmpflow's settings on several ranks).", "",
+             "| N | ghosts | steps/s | " + " | ".join(speed.TIMER_SECTIONS) + " |",
+             "|---|---|---|" + "---|" * len(speed.TIMER_SECTIONS)]
     for n, r in res.items():
-        lines.append(f"| {n} | {r['steps/s']:.0f} | " +
-                     " | ".join(f"{r[k]:.1f}" for k in speed.TIMER_SECTIONS) + " |")
+        for mode, pre in (("serial mode: positions only", ""),
+                          ("newton on, velocities sent, forces summed back", "ghosts ")):
+            lines.append(f"| {n} | {mode} | {r[pre + 'steps/s']:.0f} | " +
+                         " | ".join(f"{r[pre + k]:.1f}" for k in speed.TIMER_SECTIONS) + " |")
     lines += ["", "Comm in a serial run is the periodic images' ghost update.", "",
               "Modify by fix, µs per step (by ablation: the deck without `fix deform`, and at "
               "μ = 0, which has no contact-history fix; the integration fix is the rest; the "

@@ -175,8 +175,11 @@ def _maybe_mpiexec(ranks: str, cfg: str | None, sets: tuple[str, ...],
 @click.option("--plugin", "plugin_file", default=None, metavar="PATH",
               help="the lmpflow/hooke plugin the deck loads (default: its cache path, where "
                    "`lmpflow plugin` builds it)")
+@click.option("--ranks", type=click.IntRange(min=1, max=100000), default=1, show_default=True,
+              help="MPI ranks the deck is for (the plugin's deck on one rank uses its serial "
+                   "mode, which refuses more)")
 def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | None,
-           plugin_file: str | None) -> None:
+           plugin_file: str | None, ranks: int) -> None:
     """Print the LAMMPS deck of CONFIG. Nothing is started, compiled or written (but -o)."""
     from lmpflow.deck.render import render_deck
     from lmpflow.simulate.inputs import resolve
@@ -184,7 +187,8 @@ def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | N
     scene = _load(cfg, sets, preset)
     with _clear_errors():
         try:
-            text = render_deck(scene, resolve(scene, build=False, plugin_file=plugin_file)).text
+            text = render_deck(scene, resolve(scene, build=False, plugin_file=plugin_file,
+                                              ranks=ranks)).text
         except plugin.PluginError as err:
             raise config.ConfigError(f"integration.pair = 'lmpflow': {err}; allowed: --plugin "
                                      "PATH, or integration.pair = 'granular'") from None

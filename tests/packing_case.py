@@ -31,12 +31,24 @@ KN, ETA_N, KT, XT, MU = 1000.0, 5.0, 800.0, 0.5, 0.5
 STEPS = 2000
 
 
+ENGINES = ("granular", "lmpflow", "serial")
+"""pair granular; the lmpflow/hooke plugin; the plugin's serial mode (one process: ghosts read
+from their owned copies, newton off for pairs, no ghost velocities sent)."""
+
+
 def model(engine: str, mu: float = MU) -> str:
     if engine == "granular":
         return ("pair_style granular\npair_coeff * * hooke "
                 f"{KN} {ETA_N} tangential linear_history {KT} {XT} {mu} damping velocity\n")
-    return (f"plugin load {plugin.path()}\npair_style lmpflow/hooke\n"
+    style = "lmpflow/hooke serial" if engine == "serial" else "lmpflow/hooke"
+    return (f"plugin load {plugin.path()}\npair_style {style}\n"
             f"pair_coeff * * {KN} {ETA_N} {KT} {XT} {mu}\n")
+
+
+def communication(engine: str) -> str:
+    """Ghost velocities sent (pair granular, the plugin), or not (serial mode: newton off for
+    pairs, bonds as set up)."""
+    return "newton off on\ncomm_modify vel no\n" if engine == "serial" else "comm_modify vel yes\n"
 
 
 CONTACT_COMPUTES = {
@@ -44,13 +56,13 @@ CONTACT_COMPUTES = {
                 "compute lf_cpl all pair/local dist force p1 p2 p3 p10 p11 p12 cutoff radius\n",
     "lmpflow": "compute lf_cpp all pair/local force p4 p13 p14 p15 p16 p17 cutoff radius\n",
 }
+CONTACT_COMPUTES["serial"] = CONTACT_COMPUTES["lmpflow"]
 """The per-contact computes of lmpflow's model block for each engine (observe.local_contacts)."""
 
 
 def dynamics(engine: str, skin: float = 0.2, mu: float = MU) -> str:
     """Model, integrator, damping and the computes lmpflow's model block defines."""
-    return f"""comm_modify vel yes
-{model(engine, mu)}neighbor {skin} bin
+    return f"""{communication(engine)}{model(engine, mu)}neighbor {skin} bin
 neigh_modify delay 0 every 1 check yes
 timestep 0.002
 fix nve all nve/sphere

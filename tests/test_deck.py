@@ -21,8 +21,8 @@ PLUGIN = "/opt/lmpflow/lmpflow_hooke.so"
 """The plugin path the golden decks name (an input of rendering, not found by it)."""
 
 
-def render_deck(scene, resume=None):
-    return _render_deck(scene, resolve(scene, plugin_file=PLUGIN), resume)
+def render_deck(scene, resume=None, ranks=1):
+    return _render_deck(scene, resolve(scene, plugin_file=PLUGIN, ranks=ranks), resume)
 
 
 @pytest.mark.parametrize("name", ["default", "chapter"])
@@ -37,25 +37,34 @@ def test_golden_decks(name, engine):
     assert set(loads) == ({PLUGIN} if engine == "lmpflow" else set())
 
 
+@pytest.mark.parametrize("ranks", [1, 2])
 @pytest.mark.parametrize("name", ["default", "chapter"])
-def test_plugin_deck_differs_from_granular_only_in_the_model_and_contact_computes(name):
-    """The model block (pair, the integration fixes) and the per-contact computes differ;
-    everything else (stages, observables, output) is the same text."""
-    plugin_deck = render_deck(config.load(name, ["integration.pair=lmpflow"])).text.splitlines()
-    granular = render_deck(config.load(name, ["integration.pair=granular"])).text.splitlines()
+def test_plugin_deck_differs_from_granular_only_in_the_model_and_contact_computes(name, ranks):
+    """The model block (pair, the integration fixes, on one rank the serial mode's
+    communication) and the per-contact computes differ; everything else (stages, observables,
+    output) is the same text."""
+    plugin_deck = render_deck(config.load(name, ["integration.pair=lmpflow"]),
+                              ranks=ranks).text.splitlines()
+    granular = render_deck(config.load(name, ["integration.pair=granular"]),
+                           ranks=ranks).text.splitlines()
     only_plugin = [ln for ln in plugin_deck if ln not in granular]
     only_granular = [ln for ln in granular if ln not in plugin_deck]
+    serial = {"newton", "comm_modify"} if ranks == 1 else set()
     assert {ln.split()[0] for ln in only_plugin} == {"#", "plugin", "pair_style", "pair_coeff",
-                                                     "compute", "fix"}
+                                                     "compute", "fix"} | serial
+    if ranks == 1:
+        assert "newton          off on" in only_plugin and "comm_modify     vel no" in only_plugin
+        assert "comm_modify     vel yes" in only_granular
     assert {ln.split()[0] for ln in only_granular} == {"#", "pair_style", "pair_coeff",
-                                                       "compute", "fix", "variable"}
+                                                       "compute", "fix", "variable"} | (
+        {"comm_modify"} if ranks == 1 else set())
     assert {ln.split()[1] for ln in only_plugin if ln.startswith("compute")} == {"lf_cpp"}
     assert {tuple(ln.split()[1:4]) for ln in only_plugin if ln.startswith("fix")} == {
         ("lf_nve", "all", "lmpflow/nve/sphere")}
     assert {tuple(ln.split()[1:4]) for ln in only_granular if ln.startswith("fix")} == {
         ("lf_nve", "all", "nve/sphere"), ("lf_visc", "all", "viscous"),
         ("lf_viscr", "all", "viscous/sphere")}
-    assert "pair_style      lmpflow/hooke" in only_plugin
+    assert f"pair_style      lmpflow/hooke{' serial' if ranks == 1 else ''}" in only_plugin
 
 
 def test_missing_template_value_fails_at_render_time():

@@ -243,6 +243,121 @@ def test_more_contacts_than_the_partner_lists_hold_is_an_error_naming_the_atom()
     lmp.close()
 
 
+# ---- serial mode: ghosts read from their owned copies, no ghost velocities, no reverse sums ----
+
+def test_serial_mode_gas_agrees_with_pair_granular_to_roundoff():
+    """One process, ``pair_style lmpflow/hooke serial`` (newton off for pairs, comm_modify vel
+    no): the forces are pair granular's with the reactions summed in another order, so they
+    agree to a few ulps at the first step (not bitwise) and to 1e-12 after 300 steps."""
+    for steps, rtol in ((1, 4e-15), (300, 1e-12)):
+        a, b = case.gas_compression("granular", steps), case.gas_compression("serial", steps)
+        errs = relative_difference(a, b)
+        assert all(e <= rtol for e in errs.values()), (steps, errs)
+        assert float(b["pressure"]) == pytest.approx(float(a["pressure"]), rel=rtol)
+
+
+def test_serial_mode_jammed_compression_and_restart_equal_pair_granular(jammed, reference,
+                                                                        restarted):
+    """The jammed compression (springs carried across rebuilds, sliding), uninterrupted and
+    through write_restart / read_restart: the same state as pair granular's to 2e-8."""
+    assert_same_state(reference, case.jammed_compression("serial", jammed), rtol=2e-8)
+    got = case.jammed_compression("serial", jammed, restart_at=700, folder=jammed.parent)
+    assert_same_state(restarted["granular"], got, rtol=2e-8)
+
+
+def test_serial_mode_evaluates_each_contact_once_and_reports_it_once(jammed):
+    """compute pair/local (the pair's single(), with the owned copy's velocities) lists every
+    contact once, with pair granular's overlap, forces and springs. (A ``run 0`` first sends
+    pair granular's ghosts the velocities of the step's end, which serial mode reads from the
+    owned copies: after a run, the ghosts hold the half-step ones.)"""
+    got = {}
+    for engine in ("granular", "serial"):
+        lmp = session.open_lammps()
+        lmp.commands_string(case.from_data(jammed, engine))
+        lmp.command("run 500")
+        lmp.command("run 0 post no")
+        c = local_contacts(lmp, MATERIAL)
+        got[engine] = c, np.lexsort((np.maximum(c.id1, c.id2), np.minimum(c.id1, c.id2)))
+        lmp.close()
+    (a, ka), (b, kb) = got["granular"], got["serial"]
+    assert len(pairs(b)) == b.n and pairs(a) == pairs(b)
+    for field, rtol in (("delta", 1e-9), ("fn", 1e-9), ("ft", 1e-9), ("et", 2e-3)):
+        x, y = getattr(a, field)[ka], getattr(b, field)[kb]
+        np.testing.assert_allclose(y, x, rtol=rtol, atol=rtol * 1e-2 * np.abs(x).max())
+
+
+@pytest.fixture(scope="module")
+def small_box(tmp_path_factory) -> Path:
+    """7 spheres squeezed into a periodic box of side 4.4, less than two cutoffs: sphere 1
+    (diameter 4.5) touches its own periodic images, the others (diameters 1-2) meet it and
+    each other through two faces at once."""
+    path = tmp_path_factory.mktemp("small") / "small.data"
+    lmp = session.open_lammps()
+    lmp.commands_string(f"""units lj
+atom_style sphere
+atom_modify map array
+boundary p p p
+region box block 0 9 0 9 0 9
+create_box 1 box
+create_atoms 1 random 7 771 NULL overlap 2.3 maxtry 1000
+variable d atom 1.0+1.0*random(0,1,98)
+set group all diameter v_d
+set atom 1 diameter 4.5
+set group all density 1.9099
+velocity all create 0.01 87 loop geom
+{case.dynamics("granular")}fix def all deform 1 x final 0 4.4 y final 0 4.4 z final 0 4.4 remap x
+run 3000
+write_data {path}
+""")
+    lmp.close()
+    return path
+
+
+def test_serial_mode_handles_spheres_touching_their_own_images(small_box):
+    """A sphere touching its own periodic images (ghosts of itself: kept once, by position)
+    and pairs through two faces: 500 steps of the slow compression give pair granular's state
+    (newton on) to 1e-12, with the big sphere's force and torque nonzero."""
+    got = {}
+    for engine in ("granular", "serial"):
+        lmp = session.open_lammps()
+        lmp.commands_string(case.from_data(small_box, engine, skin=0.2))
+        lmp.command("run 500")
+        got[engine] = case.state(lmp)
+        lmp.close()
+    a, b = got["granular"], got["serial"]
+    assert float(a["pressure"]) > 0 and np.abs(a["torque"][0]).max() > 0
+    assert_same_state(a, b, rtol=1e-12)
+
+
+@pytest.mark.parametrize("setup, message", [
+    ("newton on\ncomm_modify vel no\npair_style lmpflow/hooke serial\npair_coeff * * 1 0 1 0 1",
+     "serial needs newton off for pairs"),
+    ("newton off on\ncomm_modify vel yes\npair_style lmpflow/hooke fast\n",
+     "takes no argument or 'serial': got 'fast'"),
+    ("newton off on\ncomm_modify vel no\npair_style lmpflow/hooke\npair_coeff * * 1 0 1 0 1",
+     "needs comm_modify vel yes"),
+])
+def test_serial_mode_misuse_is_refused(setup, message):
+    lmp = session.open_lammps()
+    lmp.commands_string("units lj\natom_style sphere\natom_modify map array\n"
+                        "region b block 0 5 0 5 0 5\ncreate_box 1 b\ncreate_atoms 1 single 1 1 1\n"
+                        f"plugin load {plugin.path()}")
+    with pytest.raises(Exception, match=message):
+        lmp.commands_string(setup + "\nrun 0")
+    lmp.close()
+
+
+def test_serial_mode_on_two_ranks_is_refused(jammed, tmp_path):
+    """A serial deck started under mpiexec -n 2 stops with an error that says why."""
+    deck = tmp_path / "serial.in"
+    deck.write_text(case.from_data(jammed, "serial", compress=False) + "run 10\n")
+    lmp = Path(sys.executable).parent / "lmp"
+    res = subprocess.run(session.mpiexec(2) + [str(lmp), "-in", str(deck), "-log", "none"],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode != 0
+    assert "serial runs on one process, not 2" in res.stdout + res.stderr
+
+
 @pytest.fixture
 def fresh_plugin_cache(tmp_path, monkeypatch):
     """An empty plugin cache; the cached lookups are reset before and after."""

@@ -74,18 +74,22 @@ PEER_MODEL = (f"pair_style granular\npair_coeff * * hooke {CHAPTER.kn:g} {CHAPTE
               f"{CHAPTER.mu:g} damping velocity")
 
 
-def plugin_model() -> str:
-    """The peer deck's model with the lmpflow/hooke plugin (same coefficients)."""
+def plugin_model(serial: bool = False) -> str:
+    """The peer deck's model with the lmpflow/hooke plugin (same coefficients); ``serial``: its
+    serial mode (one process, with :func:`peer_deck`'s ``serial``)."""
     m = CHAPTER
-    return (f"plugin load {plugin.path()}\npair_style lmpflow/hooke\n"
+    style = "lmpflow/hooke serial" if serial else "lmpflow/hooke"
+    return (f"plugin load {plugin.path()}\npair_style {style}\n"
             f"pair_coeff * * {m.kn:g} {m.gamma_n:g} {m.kt:g} {m.gammat_over_gamman:g} {m.mu:g}")
 
 
 def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0,
-              model: str = PEER_MODEL, fused: bool = False) -> str:
+              model: str = PEER_MODEL, fused: bool = False, serial: bool = False) -> str:
     """The LAMMPS side of ``inputs/peers/lmp_granular.in``, with one setting varied; ``fused``:
     the plugin's ``lmpflow/nve/sphere`` in place of ``nve/sphere`` + ``viscous``, with the same
-    damping (gamma_b only, as in the peer decks: lmpflow's own runs add gamma_br)."""
+    damping (gamma_b only, as in the peer decks: lmpflow's own runs add gamma_br); ``serial``:
+    the communication of the plugin's serial mode (newton off for pairs, no ghost velocities;
+    ``newton`` is then ignored)."""
     pkg = f"package omp {omp}\nsuffix omp\n" if omp else ""
     a = 1e-6 / 3
     fixes = (f"fix 1 all lmpflow/nve/sphere {CHAPTER.gamma_b:g} 0\n" if fused else
@@ -94,8 +98,8 @@ def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0,
 atom_style sphere
 atom_modify map array
 boundary p p p
-comm_modify vel yes
-newton {'on' if newton else 'off'} off
+comm_modify vel {'no' if serial else 'yes'}
+newton {'on' if newton and not serial else 'off'} off
 read_data packing.data
 {model}
 neighbor {skin!r} bin
@@ -107,6 +111,14 @@ thermo ${{NRUN}}
 run ${{NWARM}}
 run ${{NRUN}}
 """
+
+
+def lmpflow_deck(ranks: int = 1) -> str:
+    """The peer deck with lmpflow's settings for ``ranks`` processes (what ``lmpflow run``
+    renders): the plugin pair and ``lmpflow/nve/sphere``, skin 0.1, each contact evaluated once
+    (on one process the plugin's serial mode, else pair newton on)."""
+    return peer_deck(newton=True, skin=0.1, model=plugin_model(serial=ranks == 1), fused=True,
+                     serial=ranks == 1)
 
 
 def kernel_deck(mu: float = CHAPTER.mu) -> str:
@@ -280,6 +292,7 @@ PEERS = Path(os.environ.get("LMPFLOW_PEERS", inputs_dir() / "peers"))
 package's ``inputs/peers``; override with the environment variable LMPFLOW_PEERS."""
 
 
+SERIAL_SETTINGS = "lmp, plugin serial mode and integration fix, skin 0.1 (lmpflow's settings)"
 LMPFLOW = "lmpflow (default run: plugin, sampling)"
 LMPFLOW_2 = "lmpflow, 2 MPI ranks"
 LIGGGHTS = "LIGGGHTS 3.8"
@@ -302,12 +315,12 @@ def _variants(folder: Path, warm: int, steps: int) -> dict[str, Any]:
             folder, peer_deck(newton=True, skin=0.1), warm, steps, ranks=2),
         "lmp, lmpflow/hooke plugin, pair newton on, skin 0.1": lambda: time_lmp(
             folder, peer_deck(newton=True, skin=0.1, model=plug), warm, steps),
-        "lmp, plugin pair and integration fix, pair newton on, skin 0.1 (lmpflow's settings)":
+        "lmp, plugin pair and integration fix, pair newton on, skin 0.1":
             lambda: time_lmp(folder, peer_deck(newton=True, skin=0.1, model=plug, fused=True),
                              warm, steps),
+        SERIAL_SETTINGS: lambda: time_lmp(folder, lmpflow_deck(1), warm, steps),
         "lmp, plugin pair and integration fix, 2 MPI ranks (lmpflow's settings)":
-            lambda: time_lmp(folder, peer_deck(newton=True, skin=0.1, model=plug, fused=True),
-                             warm, steps, ranks=2),
+            lambda: time_lmp(folder, lmpflow_deck(2), warm, steps, ranks=2),
         "lmp, plugin pair and integration fix, 2 MPI ranks, pair newton off":
             lambda: time_lmp(folder, peer_deck(newton=False, skin=0.1, model=plug, fused=True),
                              warm, steps, ranks=2),

@@ -32,12 +32,16 @@ class Inputs:
     plugin : path of the plugin the deck loads (``plugin load PATH``); None for granular.
     vsolid : solid volume sum(4/3 pi r^3) of the packing.
     v0 : volume at the protocol's origin (strain_v = ln(V0/V)).
+    ranks : MPI processes the deck runs on. On one, the plugin's deck uses its serial mode
+        (``pair_style lmpflow/hooke serial``: ghosts, all periodic images, are read from their
+        owned copies, so LAMMPS sends them positions only and sums no forces back).
     """
 
     engine: str
     plugin: str | None
     vsolid: float
     v0: float
+    ranks: int = 1
 
     def __post_init__(self) -> None:
         if self.engine not in PAIR_STYLES:
@@ -45,6 +49,8 @@ class Inputs:
         if (self.plugin is None) != (self.engine == "granular"):
             raise ValueError(f"engine {self.engine!r} with plugin = {self.plugin!r}: the plugin "
                              "engine needs its path, pair granular none")
+        if not (isinstance(self.ranks, int) and self.ranks >= 1):
+            raise ValueError(f"ranks = {self.ranks!r}: allowed an integer >= 1")
 
 
 def deform_line(rate: float) -> str:
@@ -149,7 +155,14 @@ def model_context(scene: Scene, inputs: Inputs) -> dict:
         dt=scene.integration.dt, d=p.d, vsolid=inputs.vsolid,
         sample_every=scene.output.sample_every, data_file=DATA,
         dump_every=scene.output.dump_every, dump_file=DUMP, pair_plugin=inputs.plugin,
+        serial=serial_mode(scene, inputs),
     )
+
+
+def serial_mode(scene: Scene, inputs: Inputs) -> bool:
+    """Whether the deck uses the plugin's serial mode: the plugin, one process, and each
+    contact evaluated once (``integration.newton``, which that mode keeps by itself)."""
+    return inputs.plugin is not None and inputs.ranks == 1 and scene.integration.newton
 
 
 @dataclass(frozen=True)

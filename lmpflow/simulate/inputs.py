@@ -20,7 +20,7 @@ from lmpflow.model.config import (
     Scene,
     restart_metadata,
 )
-from lmpflow.simulate import plugin
+from lmpflow.simulate import plugin, session
 
 
 def written_by(path: str | Path) -> str:
@@ -81,10 +81,12 @@ def plugin_path(choice: str, build: bool = True) -> str | None:
         return None
 
 
-def resolve(scene: Scene, *, build: bool = True, plugin_file: str | None = None) -> Inputs:
+def resolve(scene: Scene, *, build: bool = True, plugin_file: str | None = None,
+            ranks: int | None = None) -> Inputs:
     """The :class:`Inputs` of ``scene``: engine (``auto`` resolved), plugin path
-    (``plugin_file`` if given, else found or built, see :func:`plugin_path`), volumes;
-    ConfigError if a restart stage was written by the other engine."""
+    (``plugin_file`` if given, else found or built, see :func:`plugin_path`), volumes, MPI
+    ranks (``ranks``, else this process's MPI world); ConfigError if a restart stage was
+    written by the other engine."""
     choice = engine(scene)
     if plugin_file is not None:
         path = None if choice == "granular" else plugin_file
@@ -94,7 +96,7 @@ def resolve(scene: Scene, *, build: bool = True, plugin_file: str | None = None)
     for stage in scene.stages:
         if isinstance(stage, Restart) and stage.path:
             refuse_crossover(f"stages.{stage.name}.path", stage.path, used)
-    return Inputs(used, path, *volumes(scene))
+    return Inputs(used, path, *volumes(scene), ranks=ranks or session.world_size())
 
 
 def resumed_scene(scene: Scene, restart: str | Path) -> Scene:

@@ -32,9 +32,15 @@ def lammps_module():
     return lammps
 
 
+def world_size() -> int:
+    """MPI ranks this process runs among (from the launcher's environment: MPICH's PMI_SIZE,
+    Open MPI's OMPI_COMM_WORLD_SIZE; 1 without a launcher)."""
+    return int(os.environ.get("PMI_SIZE", os.environ.get("OMPI_COMM_WORLD_SIZE", "1")))
+
+
 def comm():
     """``MPI.COMM_WORLD`` when running under several ranks, else ``None`` (no mpi4py needed)."""
-    if int(os.environ.get("PMI_SIZE", os.environ.get("OMPI_COMM_WORLD_SIZE", "1"))) <= 1:
+    if world_size() <= 1:
         return None
     _preload_mpi()
     from mpi4py import MPI

@@ -20,6 +20,13 @@
 // partner lists (tag of the partner and xi as seen from this atom) across re-neighbouring, atom
 // migration, sorting and restart files. FixContactHistory moves them between the two.
 // With mu = 0 there is no tangential force and no history is kept at all.
+//
+// pair_style lmpflow/hooke serial (one process, newton off for pairs, comm_modify vel no): every
+// ghost is a periodic image of an owned sphere. The contact law reads a ghost's velocity and spin
+// from that owned copy and puts the reaction on it, so that LAMMPS sends the ghosts positions only
+// and sums no forces back. LAMMPS's newton-off list holds a pair across a periodic face twice (i
+// with j's image, j with i's); the entry LAMMPS's newton-on rule keeps (by the tags, as compute
+// pair/local) is evaluated, so each contact is computed once, as with newton on.
 
 #include "atom.h"
 #include "comm.h"
@@ -128,6 +135,62 @@ contact_law(const Model &m, const double *dx, double rsq, double ri, double rj, 
   return delta;
 }
 
+// LAMMPS's rule for the one copy of a pair with a ghost j that newton on lists (and compute
+// pair/local evaluates with newton off): by the parity of the tags, else (i's own image) by
+// position
+inline bool newton_keeps(tagint itag, tagint jtag, const double *xi, const double *xj)
+{
+  if (itag > jtag) return (itag + jtag) % 2 != 0;
+  if (itag < jtag) return (itag + jtag) % 2 != 1;
+  if (xj[2] != xi[2]) return xj[2] > xi[2];
+  if (xj[1] != xi[1]) return xj[1] > xi[1];
+  return xj[0] >= xi[0];
+}
+
+// The neighbour list as flat entries e: owned atom pi[e], neighbour pj[e] (its position) and
+// po[e], the atom that carries j's velocity, spin and reaction: j itself, or in serial mode the
+// owned sphere that the ghost j images. Atom i's entries are first[i] .. first[i] + count[i].
+struct Entries {
+  std::vector<int> pi, pj, po;
+  std::vector<bigint> first;
+  std::vector<int> count;
+  NeighList *from = nullptr;    // the list they were read from
+  bool serial = false;
+
+  void build(NeighList *list, Atom *atom, Error *error)
+  {
+    const int nlocal = atom->nlocal;
+    const tagint *tag = atom->tag;
+    double **x = atom->x;
+    pi.clear();
+    pj.clear();
+    po.clear();
+    first.assign(nlocal, 0);
+    count.assign(nlocal, 0);
+    for (int ii = 0; ii < list->inum; ii++) {
+      const int i = list->ilist[ii];
+      const int *jlist = list->firstneigh[i];
+      first[i] = static_cast<bigint>(pi.size());
+      for (int jj = 0; jj < list->numneigh[i]; jj++) {
+        const int j = jlist[jj] & NEIGHMASK;
+        int o = j;
+        if (serial && j >= nlocal) {
+          if (!newton_keeps(tag[i], tag[j], x[i], x[j])) continue;
+          o = atom->map(tag[j]);
+          if (o < 0 || o >= nlocal)
+            error->one(FLERR, "pair lmpflow/hooke serial: ghost of atom {} has no owned copy "
+                       "here (serial mode runs on one process)", tag[j]);
+        }
+        pi.push_back(i);
+        pj.push_back(j);
+        po.push_back(o);
+      }
+      count[i] = static_cast<int>(pi.size() - first[i]);
+    }
+    from = list;
+  }
+};
+
 // per-atom arrays (contiguous, 3 per atom) and the time step
 struct Atoms {
   const double *x, *v, *omega, *radius;
@@ -158,7 +221,7 @@ struct Out {
 template <bool TANGENTIAL, bool UPDATE>
 inline __attribute__((always_inline)) void
 contacts(const Model &m, const Atoms &a, bigint n, const int *__restrict pi,
-         const int *__restrict pj, double *const *h, const Out &o)
+         const int *__restrict pj, const int *__restrict po, double *const *h, const Out &o)
 {
   double *__restrict hx = h[0], *__restrict hy = h[1], *__restrict hz = h[2];
   double *__restrict touch = o.touch(), *__restrict fx = o.fx(), *__restrict fy = o.fy(),
@@ -169,19 +232,19 @@ contacts(const Model &m, const Atoms &a, bigint n, const int *__restrict pi,
                            *__restrict rad = a.radius;
 #pragma GCC ivdep
   for (bigint e = 0; e < n; e++) {
-    const int i = pi[e], j = pj[e];
+    const int i = pi[e], j = pj[e], k = po[e];    // k: j's velocity, spin (and radius)
     const double dx[3] = {x[3 * i] - x[3 * j], x[3 * i + 1] - x[3 * j + 1],
                           x[3 * i + 2] - x[3 * j + 2]};
     const double rsq = dot3(dx, dx);
-    const double ri = rad[i], rj = rad[j];
+    const double ri = rad[i], rj = rad[k];
     const bool touching = rsq < (ri + rj) * (ri + rj);
     const double vi[3] = {v[3 * i], v[3 * i + 1], v[3 * i + 2]};
-    const double vj[3] = {v[3 * j], v[3 * j + 1], v[3 * j + 2]};
+    const double vj[3] = {v[3 * k], v[3 * k + 1], v[3 * k + 2]};
     double hh[3] = {0.0, 0.0, 0.0}, fpair[3], tdir[3], ft[3], fn;
     double delta;
     if (TANGENTIAL) {
       const double wi[3] = {w[3 * i], w[3 * i + 1], w[3 * i + 2]};
-      const double wj[3] = {w[3 * j], w[3 * j + 1], w[3 * j + 2]};
+      const double wj[3] = {w[3 * k], w[3 * k + 1], w[3 * k + 2]};
       hh[0] = hx[e], hh[1] = hy[e], hh[2] = hz[e];
       delta = contact_law<true, UPDATE>(m, dx, rsq, ri, rj, vi, vj, wi, wj, a.dt, hh, fpair,
                                         tdir, fn, ft);
@@ -216,8 +279,8 @@ contacts(const Model &m, const Atoms &a, bigint n, const int *__restrict pi,
 class FixContactHistory : public Fix {
  public:
   NeighList *list = nullptr;    // the pair's list (set by the pair's init_list)
-  std::vector<double> hx, hy, hz;  // xi per neighbour entry e = first[i] + jj, by component
-  std::vector<bigint> first;       // offset of atom i's entries
+  Entries *entries = nullptr;   // the pair's flat entries (set by the pair's init_style)
+  std::vector<double> hx, hy, hz;  // xi per flat entry e, by component
   bool entries_newer = false;   // entries hold updates the per-atom lists do not have yet
 
   FixContactHistory(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
@@ -262,23 +325,19 @@ class FixContactHistory : public Fix {
   void post_run() override { pre_exchange(); }
   void pre_exchange() override
   {
-    if (!entries_newer || !list) return;
+    if (!entries_newer || !list || !entries) return;
     const int nlocal = atom->nlocal;
     const int nall = nlocal + atom->nghost;
     const int newton = force->newton_pair;
+    const bool both = newton || entries->serial;    // serial: po is the owned copy
     tagint *tag = atom->tag;
     for (int i = 0; i < nall; i++) npartner[i] = 0;
-    for (int ii = 0; ii < list->inum; ii++) {
-      const int i = list->ilist[ii];
-      const int *jlist = list->firstneigh[i];
-      for (int jj = 0; jj < list->numneigh[i]; jj++) {
-        const bigint e = first[i] + jj;
-        const double h[3] = {hx[e], hy[e], hz[e]};
-        if (h[0] == 0.0 && h[1] == 0.0 && h[2] == 0.0) continue;
-        const int j = jlist[jj] & NEIGHMASK;
-        add(i, tag[j], h, 1.0);
-        if (newton || j < nlocal) add(j, tag[i], h, -1.0);
-      }
+    const std::vector<int> &pi = entries->pi, &pj = entries->pj, &po = entries->po;
+    for (size_t e = 0; e < pi.size(); e++) {
+      const double h[3] = {hx[e], hy[e], hz[e]};
+      if (h[0] == 0.0 && h[1] == 0.0 && h[2] == 0.0) continue;
+      add(pi[e], tag[pj[e]], h, 1.0);
+      if (both || pj[e] < nlocal) add(po[e], tag[pi[e]], h, -1.0);
     }
     // with newton on, the partner lists built on ghosts belong to their owners
     if (newton) comm->reverse_comm(this);
@@ -289,34 +348,24 @@ class FixContactHistory : public Fix {
   void setup_post_neighbor() override { post_neighbor(); }
   void post_neighbor() override
   {
-    if (!list) return;
-    const int nlocal = atom->nlocal;
+    if (!list || !entries) return;
     tagint *tag = atom->tag;
-    first.assign(nlocal, 0);
-    bigint total = 0;
-    for (int ii = 0; ii < list->inum; ii++) {
-      const int i = list->ilist[ii];
-      first[i] = total;
-      total += list->numneigh[i];
-    }
+    entries->build(list, atom, error);    // the pair evaluates these entries, in this order
+    const size_t total = entries->pi.size();
     hx.assign(total, 0.0);
     hy.assign(total, 0.0);
     hz.assign(total, 0.0);
-    for (int ii = 0; ii < list->inum; ii++) {
-      const int i = list->ilist[ii];
-      const int *jlist = list->firstneigh[i];
+    for (size_t e = 0; e < total; e++) {
+      const int i = entries->pi[e];
       const int np = npartner[i];
       if (np == 0) continue;
-      for (int jj = 0; jj < list->numneigh[i]; jj++) {
-        const tagint tj = tag[jlist[jj] & NEIGHMASK];
-        for (int k = 0; k < np; k++) {
-          if (partner[i][k] != tj) continue;
-          const bigint e = first[i] + jj;
-          hx[e] = xi[i][3 * k];
-          hy[e] = xi[i][3 * k + 1];
-          hz[e] = xi[i][3 * k + 2];
-          break;
-        }
+      const tagint tj = tag[entries->pj[e]];
+      for (int k = 0; k < np; k++) {
+        if (partner[i][k] != tj) continue;
+        hx[e] = xi[i][3 * k];
+        hy[e] = xi[i][3 * k + 1];
+        hz[e] = xi[i][3 * k + 2];
+        break;
       }
     }
     entries_newer = true;
@@ -336,24 +385,18 @@ class FixContactHistory : public Fix {
         }
       return;
     }
-    if (!list || i >= static_cast<int>(first.size())) return;
-    const int *jlist = list->firstneigh[i];
-    for (int jj = 0; jj < list->numneigh[i]; jj++)
-      if ((jlist[jj] & NEIGHMASK) == j) {
-        const bigint e = first[i] + jj;
-        h[0] = hx[e];
-        h[1] = hy[e];
-        h[2] = hz[e];
-        return;
-      }
-    if (j >= atom->nlocal || j >= static_cast<int>(first.size())) return;
-    jlist = list->firstneigh[j];
-    for (int jj = 0; jj < list->numneigh[j]; jj++)
-      if ((jlist[jj] & NEIGHMASK) == i) {
-        const bigint e = first[j] + jj;
-        h[0] = -hx[e];
-        h[1] = -hy[e];
-        h[2] = -hz[e];
+    if (!entries || hx.size() != entries->pi.size()) return;
+    const int nfirst = static_cast<int>(entries->first.size());
+    if (i < nfirst)
+      for (bigint e = entries->first[i]; e < entries->first[i] + entries->count[i]; e++)
+        if (entries->pj[e] == j) {
+          h[0] = hx[e], h[1] = hy[e], h[2] = hz[e];
+          return;
+        }
+    if (j >= atom->nlocal || j >= nfirst) return;
+    for (bigint e = entries->first[j]; e < entries->first[j] + entries->count[j]; e++)
+      if (entries->pj[e] == i) {
+        h[0] = -hx[e], h[1] = -hy[e], h[2] = -hz[e];
         return;
       }
   }
@@ -492,9 +535,13 @@ class PairLmpflowHooke : public Pair {
     }
   }
 
-  void settings(int narg, char **) override
+  // pair_style lmpflow/hooke [serial]
+  void settings(int narg, char **arg) override
   {
-    if (narg != 0) error->all(FLERR, "pair_style lmpflow/hooke takes no arguments");
+    if (narg > 1 || (narg == 1 && std::strcmp(arg[0], "serial") != 0))
+      error->all(FLERR, "pair_style lmpflow/hooke takes no argument or 'serial': got '{}'",
+                 utils::join_words(std::vector<std::string>(arg, arg + narg), " "));
+    entries.serial = narg == 1;
   }
 
   // pair_coeff * * KN ETA_N KT X_GAMMA_T MU
@@ -528,7 +575,23 @@ class PairLmpflowHooke : public Pair {
   {
     if (!atom->radius_flag || !atom->omega_flag || !atom->torque_flag)
       error->all(FLERR, "pair lmpflow/hooke needs atom_style sphere");
-    if (!comm->ghost_velocity) error->all(FLERR, "pair lmpflow/hooke needs comm_modify vel yes");
+    if (entries.serial) {
+      if (comm->nprocs > 1)
+        error->all(FLERR, "pair_style lmpflow/hooke serial runs on one process, not {} (it "
+                   "reads each ghost from its owned copy); use pair_style lmpflow/hooke",
+                   comm->nprocs);
+      if (force->newton_pair)
+        error->all(FLERR, "pair_style lmpflow/hooke serial needs newton off for pairs (it "
+                   "applies each contact to both spheres itself): newton off on");
+      if (atom->map_style == Atom::MAP_NONE)
+        error->all(FLERR, "pair_style lmpflow/hooke serial needs an atom map (atom_modify map "
+                   "array)");
+    } else if (!comm->ghost_velocity) {
+      error->all(FLERR, "pair lmpflow/hooke needs comm_modify vel yes (or pair_style "
+                 "lmpflow/hooke serial on one process)");
+    }
+    // serial: ghosts carry no forces, so the virial is summed per contact, not as sum(x f)
+    no_virial_fdotr_compute = entries.serial ? 1 : 0;
     neighbor->add_request(this, NeighConst::REQ_SIZE);
 
     double rmax = 0.0;
@@ -543,6 +606,7 @@ class PairLmpflowHooke : public Pair {
             modify->add_fix(std::string(HISTORY_ID) + " all " + HISTORY_STYLE));
       if (!history)
         error->all(FLERR, "pair lmpflow/hooke: fix {} is not {}", HISTORY_ID, HISTORY_STYLE);
+      history->entries = &entries;
     }
   }
 
@@ -550,7 +614,7 @@ class PairLmpflowHooke : public Pair {
   {
     Pair::init_list(id, ptr);
     if (history) history->list = ptr;
-    flat_list = nullptr;    // a new list (or the same address reused): flatten it again
+    entries.from = nullptr;    // a new list (or the same address reused): read it again
   }
 
   double init_one(int, int) override { return 2.0 * maxrad; }
@@ -558,13 +622,15 @@ class PairLmpflowHooke : public Pair {
   void compute(int eflag, int vflag) override
   {
     ev_init(eflag, vflag);
+    // with history, its fix reads every list built (post_neighbor) with the springs; without,
     // a list built this step (ago = 0: Verlet's setup resets neighbor->ncalls, so a count of
-    // builds would miss the re-sorted list of a run's setup) is flattened again
-    if (neighbor->ago == 0 || list != flat_list) flatten();
-    if (history && history->hx.size() != pi.size())
+    // builds would miss the re-sorted list of a run's setup) is read again here
+    if (!history && (neighbor->ago == 0 || list != entries.from)) entries.build(list, atom, error);
+    if (list != entries.from || (history && history->hx.size() != entries.pi.size()))
       error->one(FLERR, "pair lmpflow/hooke: {} neighbour entries but {} springs (internal "
-                 "error: the entries were not re-read after a neighbour-list build)", pi.size(),
-                 history->hx.size());
+                 "error: the entries were not re-read after a neighbour-list build)",
+                 entries.pi.size(), history ? history->hx.size() : 0);
+    const std::vector<int> &pi = entries.pi, &pj = entries.pj, &po = entries.po;
 
     const int nlocal = atom->nlocal;
     const int newton_pair = force->newton_pair;
@@ -580,21 +646,24 @@ class PairLmpflowHooke : public Pair {
     const Atoms a{atom->x[0], atom->v[0], atom->omega[0], atom->radius, update->dt};
     double *h[3] = {nullptr, nullptr, nullptr};
     if (tangential) h[0] = history->hx.data(), h[1] = history->hy.data(), h[2] = history->hz.data();
-    if (!tangential) contacts<false, false>(m, a, n, pi.data(), pj.data(), h, o);
-    else if (advance) contacts<true, true>(m, a, n, pi.data(), pj.data(), h, o);
-    else contacts<true, false>(m, a, n, pi.data(), pj.data(), h, o);
+    if (!tangential) contacts<false, false>(m, a, n, pi.data(), pj.data(), po.data(), h, o);
+    else if (advance) contacts<true, true>(m, a, n, pi.data(), pj.data(), po.data(), h, o);
+    else contacts<true, false>(m, a, n, pi.data(), pj.data(), po.data(), h, o);
 
     // pass 2, in the order of the neighbour list: sums onto the atoms (an entry out of contact
-    // adds zeros, which is cheaper than a branch that mispredicts)
-    if (tangential) sum_onto_atoms<true>(o, n, nlocal, newton_pair);
-    else sum_onto_atoms<false>(o, n, nlocal, newton_pair);
-    if (evflag) {
+    // adds zeros, which is cheaper than a branch that mispredicts); the reaction goes onto po
+    // (j, or in serial mode its owned copy) wherever this process owns the pair's other side
+    const bool both = newton_pair || entries.serial;
+    if (tangential) sum_onto_atoms<true>(o, n, nlocal, both);
+    else sum_onto_atoms<false>(o, n, nlocal, both);
+    if (evflag) {    // serial: the pair once, its other half on the owned copy
       double **x = atom->x;
       for (bigint e = 0; e < n; e++) {
         if (o.touch()[e] == 0.0) continue;
         const int i = pi[e], j = pj[e];
-        ev_tally_xyz(i, j, nlocal, newton_pair, 0.0, 0.0, o.fx()[e], o.fy()[e], o.fz()[e],
-                     x[i][0] - x[j][0], x[i][1] - x[j][1], x[i][2] - x[j][2]);
+        ev_tally_xyz(i, entries.serial ? po[e] : j, nlocal, both, 0.0, 0.0, o.fx()[e],
+                     o.fy()[e], o.fz()[e], x[i][0] - x[j][0], x[i][1] - x[j][1],
+                     x[i][2] - x[j][2]);
       }
     }
     if (vflag_fdotr) virial_fdotr_compute();
@@ -612,14 +681,16 @@ class PairLmpflowHooke : public Pair {
     if (rsq >= (radius[i] + radius[j]) * (radius[i] + radius[j])) return 0.0;
     double **x = atom->x, **v = atom->v, **omega = atom->omega;
     const double dx[3] = {x[i][0] - x[j][0], x[i][1] - x[j][1], x[i][2] - x[j][2]};
+    // serial mode sends ghosts no velocities: j's are its owned copy's
+    const int k = entries.serial && j >= atom->nlocal ? atom->map(atom->tag[j]) : j;
     double h[3] = {0.0, 0.0, 0.0}, fpair[3], t[3], fn;
     if (history) history->pair_history(i, j, h);
     const Model m{kn, eta_n, kt, gamma_t, mu};
     const double delta = history
-        ? contact_law<true, false>(m, dx, rsq, radius[i], radius[j], v[i], v[j], omega[i],
-                                   omega[j], update->dt, h, fpair, t, fn, svector)
-        : contact_law<false, false>(m, dx, rsq, radius[i], radius[j], v[i], v[j], omega[i],
-                                    omega[j], update->dt, h, fpair, t, fn, svector);
+        ? contact_law<true, false>(m, dx, rsq, radius[i], radius[j], v[i], v[k], omega[i],
+                                   omega[k], update->dt, h, fpair, t, fn, svector)
+        : contact_law<false, false>(m, dx, rsq, radius[i], radius[j], v[i], v[k], omega[i],
+                                    omega[k], update->dt, h, fpair, t, fn, svector);
     fforce = fn / std::sqrt(rsq);
     svector[3] = len3(svector);
     svector[9] = dx[0];
@@ -636,9 +707,8 @@ class PairLmpflowHooke : public Pair {
  private:
   double kn = 0.0, eta_n = 0.0, kt = 0.0, gamma_t = 0.0, mu = 0.0, maxrad = 0.0;
   FixContactHistory *history = nullptr;
-  std::vector<int> pi, pj;      // the neighbour list, flat: entry e = (pi[e], pj[e])
+  Entries entries;              // the neighbour list, flat
   std::vector<double> buf;      // pass 1's outputs (Out)
-  NeighList *flat_list = nullptr;  // the list pi, pj were made from
 
   void allocate()
   {
@@ -651,13 +721,14 @@ class PairLmpflowHooke : public Pair {
   }
 
   template <bool TANGENTIAL>
-  void sum_onto_atoms(const Out &o, bigint n, int nlocal, int newton_pair)
+  void sum_onto_atoms(const Out &o, bigint n, int nlocal, bool both)
   {
+    const std::vector<int> &pi = entries.pi, &pj = entries.pj, &po = entries.po;
     double *f = atom->f[0], *t = atom->torque[0];
     const double *fx = o.fx(), *fy = o.fy(), *fz = o.fz(), *tix = o.tix(), *tiy = o.tiy(),
                  *tiz = o.tiz(), *tjx = o.tjx(), *tjy = o.tjy(), *tjz = o.tjz();
     for (bigint e = 0; e < n; e++) {
-      const int i = pi[e], j = pj[e];
+      const int i = pi[e], j = po[e];
       f[3 * i] += fx[e];
       f[3 * i + 1] += fy[e];
       f[3 * i + 2] += fz[e];
@@ -666,7 +737,7 @@ class PairLmpflowHooke : public Pair {
         t[3 * i + 1] += tiy[e];
         t[3 * i + 2] += tiz[e];
       }
-      if (newton_pair || j < nlocal) {
+      if (both || pj[e] < nlocal) {
         f[3 * j] -= fx[e];
         f[3 * j + 1] -= fy[e];
         f[3 * j + 2] -= fz[e];
@@ -677,22 +748,6 @@ class PairLmpflowHooke : public Pair {
         }
       }
     }
-  }
-
-  // the neighbour list as (i, j) per entry, in the order of the history fix's entries
-  void flatten()
-  {
-    pi.clear();
-    pj.clear();
-    for (int ii = 0; ii < list->inum; ii++) {
-      const int i = list->ilist[ii];
-      const int *jlist = list->firstneigh[i];
-      for (int jj = 0; jj < list->numneigh[i]; jj++) {
-        pi.push_back(i);
-        pj.push_back(jlist[jj] & NEIGHMASK);
-      }
-    }
-    flat_list = list;
   }
 };
 
