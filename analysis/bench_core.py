@@ -2,6 +2,11 @@
 
 1. lmpflow's driver against the same rendered deck under the plain `lmp` executable.
 2. Sampling cost: default cadence against no sampling (one chunk per stage).
+3. The demo's scene (``default``: N = 500, snapshots every 5000 steps, checkpoints on) the way
+   a user runs it, whole process against whole process: ``lmpflow run`` against its saved
+   deck under ``lmp``, for the scene without its last stage (an adaptive unloading, whose rate
+   only the driver sets between chunks); and the whole scene's ``lmpflow run`` against the
+   LAMMPS loop time its log records.
 Rounds are interleaved and medians reported, because this 2-core machine is noisy.
 Uses only the public API plus the lmp binary of the environment.
 """
@@ -9,6 +14,7 @@ Uses only the public API plus the lmp binary of the environment.
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import statistics
 import subprocess
@@ -18,6 +24,7 @@ import time
 from pathlib import Path
 
 import lmpflow
+from lmpflow.bench.speed import loop_seconds
 from lmpflow.model import config
 from lmpflow.simulate import runner
 
@@ -41,6 +48,37 @@ def timed_plain(run_dir: Path, folder: Path) -> float:
     subprocess.run([str(Path(sys.executable).parent / "lmp"), "-in", "deck.lmp", "-log",
                     "none", "-screen", "none"], cwd=folder, check=True)
     return time.perf_counter() - t0
+
+
+def timed_process(scene_file: Path, folder: Path) -> float:
+    """Wall seconds of ``lmpflow run SCENE --out FOLDER``, a new process as a user starts it."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "lmpflow", "run", str(scene_file), "--out",
+                    str(folder), "--no-progress"], check=True, capture_output=True)
+    return time.perf_counter() - t0
+
+
+def demo_scene(tmp: Path) -> tuple[Path, Path]:
+    """The demo's scene file, and the same without its last (adaptive) stage."""
+    raw = config.load("default").to_dict()
+    whole, fixed = tmp / "demo.json", tmp / "demo_fixed.json"
+    whole.write_text(json.dumps(raw))
+    fixed.write_text(json.dumps({**raw, "name": "default_fixed", "stages": raw["stages"][:-1]}))
+    return whole, fixed
+
+
+def demo_rows(tmp: Path, rounds: int) -> dict[str, list[float]]:
+    whole, fixed = demo_scene(tmp)
+    rows: dict[str, list[float]] = {"lmpflow run (no adaptive stage)": [],
+                                    "its deck under lmp": [], "lmpflow run (whole scene)": [],
+                                    "its LAMMPS loop time": []}
+    for k in range(rounds):
+        rows["lmpflow run (no adaptive stage)"].append(timed_process(fixed, tmp / f"f{k}"))
+        rows["its deck under lmp"].append(timed_plain(tmp / f"f{k}", tmp / f"fp{k}"))
+        rows["lmpflow run (whole scene)"].append(timed_process(whole, tmp / f"d{k}"))
+        rows["its LAMMPS loop time"].append(loop_seconds((tmp / f"d{k}" / "log.lammps")
+                                                         .read_text()))
+    return rows
 
 
 def main() -> None:
@@ -72,6 +110,26 @@ def main() -> None:
     text += ["", f"Sampling cost at the default cadence (`sample_every` = "
                  f"{base.output.sample_every}): "
                  f"{100 * (med['lmpflow'] / med['no sampling'] - 1):.1f}% of the run time.", ""]
+    with tempfile.TemporaryDirectory() as tmp:
+        demo = demo_rows(Path(tmp), args.rounds)
+    dmed = {k: statistics.median(v) for k, v in demo.items()}
+    text += ["The demo's scene (`default`: N = 500, samples every 500 steps, contact snapshots "
+             "every 5000, checkpoints on), whole process against whole process, serial, "
+             f"{args.rounds} interleaved rounds, medians: `lmpflow run` of the scene without "
+             "its last stage (the adaptive unloading, whose rate only the driver can set) "
+             "against its saved deck under `lmp`; and `lmpflow run` of the whole scene "
+             "against the LAMMPS loop time in its log (stricter: no start-up, no set-up of "
+             "a run, no output on LAMMPS's side).", "",
+             "| variant | median wall [s] | all rounds [s] | ratio |", "|---|---|---|---|"]
+    refs = {"lmpflow run (no adaptive stage)": "its deck under lmp",
+            "its deck under lmp": "its deck under lmp",
+            "lmpflow run (whole scene)": "its LAMMPS loop time",
+            "its LAMMPS loop time": "its LAMMPS loop time"}
+    for k, v in demo.items():
+        ref = refs[k]
+        text.append(f"| {k} | {dmed[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} | "
+                    f"{dmed[k] / dmed[ref]:.3f} |")
+    text.append("")
     Path(args.out).write_text("\n".join(text))
     print("\n".join(text))
 

@@ -31,24 +31,25 @@ KN, ETA_N, KT, XT, MU = 1000.0, 5.0, 800.0, 0.5, 0.5
 STEPS = 2000
 
 
-ENGINES = ("granular", "lmpflow", "serial")
-"""pair granular; the lmpflow/hooke plugin; the plugin's serial mode (one process: ghosts read
-from their owned copies, newton off for pairs, no ghost velocities sent)."""
+ENGINES = ("granular", "lmpflow", "images", "serial")
+"""pair granular; the lmpflow/hooke plugin; its images mode (ghosts that image owned spheres
+read from them, newton off for pairs); the same on one process with no ghost velocities sent."""
 
 
 def model(engine: str, mu: float = MU) -> str:
     if engine == "granular":
         return ("pair_style granular\npair_coeff * * hooke "
                 f"{KN} {ETA_N} tangential linear_history {KT} {XT} {mu} damping velocity\n")
-    style = "lmpflow/hooke serial" if engine == "serial" else "lmpflow/hooke"
+    style = "lmpflow/hooke images" if engine in ("images", "serial") else "lmpflow/hooke"
     return (f"plugin load {plugin.path()}\npair_style {style}\n"
             f"pair_coeff * * {KN} {ETA_N} {KT} {XT} {mu}\n")
 
 
 def communication(engine: str) -> str:
-    """Ghost velocities sent (pair granular, the plugin), or not (serial mode: newton off for
-    pairs, bonds as set up)."""
-    return "newton off on\ncomm_modify vel no\n" if engine == "serial" else "comm_modify vel yes\n"
+    """Ghost velocities sent, or not (serial: images mode on one process); images mode has
+    newton off for pairs (bonds as set up)."""
+    newton = "newton off on\n" if engine in ("images", "serial") else ""
+    return newton + f"comm_modify vel {'no' if engine == 'serial' else 'yes'}\n"
 
 
 CONTACT_COMPUTES = {
@@ -56,7 +57,7 @@ CONTACT_COMPUTES = {
                 "compute lf_cpl all pair/local dist force p1 p2 p3 p10 p11 p12 cutoff radius\n",
     "lmpflow": "compute lf_cpp all pair/local force p4 p13 p14 p15 p16 p17 cutoff radius\n",
 }
-CONTACT_COMPUTES["serial"] = CONTACT_COMPUTES["lmpflow"]
+CONTACT_COMPUTES["serial"] = CONTACT_COMPUTES["images"] = CONTACT_COMPUTES["lmpflow"]
 """The per-contact computes of lmpflow's model block for each engine (observe.local_contacts)."""
 
 

@@ -49,11 +49,12 @@ def test_plugin_deck_differs_from_granular_only_in_the_model_and_contact_compute
                            ranks=ranks).text.splitlines()
     only_plugin = [ln for ln in plugin_deck if ln not in granular]
     only_granular = [ln for ln in granular if ln not in plugin_deck]
-    serial = {"newton", "comm_modify"} if ranks == 1 else set()
+    comm = {"comm_modify"} if ranks == 1 else set()
     assert {ln.split()[0] for ln in only_plugin} == {"#", "plugin", "pair_style", "pair_coeff",
-                                                     "compute", "fix"} | serial
+                                                     "compute", "fix", "newton"} | comm
+    assert "newton          off on" in only_plugin
     if ranks == 1:
-        assert "newton          off on" in only_plugin and "comm_modify     vel no" in only_plugin
+        assert "comm_modify     vel no" in only_plugin
         assert "comm_modify     vel yes" in only_granular
     assert {ln.split()[0] for ln in only_granular} == {"#", "pair_style", "pair_coeff",
                                                        "compute", "fix", "variable"} | (
@@ -64,7 +65,7 @@ def test_plugin_deck_differs_from_granular_only_in_the_model_and_contact_compute
     assert {tuple(ln.split()[1:4]) for ln in only_granular if ln.startswith("fix")} == {
         ("lf_nve", "all", "nve/sphere"), ("lf_visc", "all", "viscous"),
         ("lf_viscr", "all", "viscous/sphere")}
-    assert f"pair_style      lmpflow/hooke{' serial' if ranks == 1 else ''}" in only_plugin
+    assert "pair_style      lmpflow/hooke images" in only_plugin
 
 
 def test_missing_template_value_fails_at_render_time():

@@ -148,12 +148,15 @@ def test_restart_test_can_fail(jammed, tmp_path, restarted):
 
 
 @pytest.mark.mpi
-@pytest.mark.parametrize("newton", ["on", "off"])
-def test_two_mpi_ranks_equal_serial_pair_granular(jammed, tmp_path, reference, newton):
-    """Under mpiexec -n 2 (springs handed between ranks as atoms migrate), newton on and off."""
+@pytest.mark.parametrize("engine, newton", [("lmpflow", "on"), ("lmpflow", "off"),
+                                            ("images", "on")])
+def test_two_mpi_ranks_equal_serial_pair_granular(jammed, tmp_path, reference, engine, newton):
+    """Under mpiexec -n 2 (springs handed between ranks as atoms migrate), newton on and off,
+    and the images mode (contacts with images of a rank's own spheres once, contacts across the
+    ranks from both sides; the rank's newton setting is overridden by the mode's newton off)."""
     out = tmp_path / "mpi.npz"
     subprocess.run(session.mpiexec(2) + [sys.executable, str(HERE / "packing_case.py"),
-                                         "lmpflow", str(jammed), str(out), "--newton", newton],
+                                         engine, str(jammed), str(out), "--newton", newton],
                    check=True, capture_output=True, timeout=600)
     assert_same_state(reference, dict(np.load(out)), rtol=2e-8)
 
@@ -243,10 +246,11 @@ def test_more_contacts_than_the_partner_lists_hold_is_an_error_naming_the_atom()
     lmp.close()
 
 
-# ---- serial mode: ghosts read from their owned copies, no ghost velocities, no reverse sums ----
+# ---- images mode on one process (lmpflow's serial deck): ghosts read from their owned copies,
+# no ghost velocities sent, no forces summed back ----
 
 def test_serial_mode_gas_agrees_with_pair_granular_to_roundoff():
-    """One process, ``pair_style lmpflow/hooke serial`` (newton off for pairs, comm_modify vel
+    """One process, ``pair_style lmpflow/hooke images`` (newton off for pairs, comm_modify vel
     no): the forces are pair granular's with the reactions summed in another order, so they
     agree to a few ulps at the first step (not bitwise) and to 1e-12 after 300 steps."""
     for steps, rtol in ((1, 4e-15), (300, 1e-12)):
@@ -268,7 +272,7 @@ def test_serial_mode_jammed_compression_and_restart_equal_pair_granular(jammed, 
 def test_serial_mode_evaluates_each_contact_once_and_reports_it_once(jammed):
     """compute pair/local (the pair's single(), with the owned copy's velocities) lists every
     contact once, with pair granular's overlap, forces and springs. (A ``run 0`` first sends
-    pair granular's ghosts the velocities of the step's end, which serial mode reads from the
+    pair granular's ghosts the velocities of the step's end, which images mode reads from the
     owned copies: after a run, the ghosts hold the half-step ones.)"""
     got = {}
     for engine in ("granular", "serial"):
@@ -330,10 +334,10 @@ def test_serial_mode_handles_spheres_touching_their_own_images(small_box):
 
 
 @pytest.mark.parametrize("setup, message", [
-    ("newton on\ncomm_modify vel no\npair_style lmpflow/hooke serial\npair_coeff * * 1 0 1 0 1",
-     "serial needs newton off for pairs"),
+    ("newton on\ncomm_modify vel no\npair_style lmpflow/hooke images\npair_coeff * * 1 0 1 0 1",
+     "images needs newton off for pairs"),
     ("newton off on\ncomm_modify vel yes\npair_style lmpflow/hooke fast\n",
-     "takes no argument or 'serial': got 'fast'"),
+     "takes no argument or 'images': got 'fast'"),
     ("newton off on\ncomm_modify vel no\npair_style lmpflow/hooke\npair_coeff * * 1 0 1 0 1",
      "needs comm_modify vel yes"),
 ])
@@ -348,14 +352,15 @@ def test_serial_mode_misuse_is_refused(setup, message):
 
 
 def test_serial_mode_on_two_ranks_is_refused(jammed, tmp_path):
-    """A serial deck started under mpiexec -n 2 stops with an error that says why."""
+    """A deck of images mode without ghost velocities (one process's) started under mpiexec
+    -n 2 stops with an error that says why."""
     deck = tmp_path / "serial.in"
     deck.write_text(case.from_data(jammed, "serial", compress=False) + "run 10\n")
     lmp = Path(sys.executable).parent / "lmp"
     res = subprocess.run(session.mpiexec(2) + [str(lmp), "-in", str(deck), "-log", "none"],
                          capture_output=True, text=True, timeout=300)
     assert res.returncode != 0
-    assert "serial runs on one process, not 2" in res.stdout + res.stderr
+    assert "images needs comm_modify vel yes on 2 processes" in res.stdout + res.stderr
 
 
 @pytest.fixture

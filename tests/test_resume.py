@@ -453,3 +453,37 @@ def test_a_full_disk_stops_the_run_cleanly_and_it_resumes_once_space_is_back(tmp
     a, b = store.read_series(tmp_path / "whole"), store.read_series(out)
     np.testing.assert_array_equal(a["step"], b["step"])
     np.testing.assert_array_equal(a["phi"], b["phi"])
+
+
+def _row(i: int) -> dict[str, float]:
+    from lmpflow.io.schema import COLUMNS
+    return {c: float(i) for c in COLUMNS}
+
+
+def test_background_writes_land_in_order_and_are_waited_for(tmp_path):
+    """A serial run's store writes full buffers in a thread: the rows arrive in order, every
+    reading call waits for the write, and the bytes of the largest write are known."""
+    s = store.RunStore(tmp_path / "o.h5", flush_every=3, background=True)
+    s.create({"config": "{}"})
+    for i in range(10):
+        s.append(_row(i))
+    assert s.counts() == (10, 0)          # waits for the thread, then writes the last row
+    s.close()
+    series = store.read_series(tmp_path / "o.h5")
+    assert series["step"].tolist() == list(range(10))
+    assert series["phi"].tolist() == [float(i) for i in range(10)]
+    assert s.largest_write > 0
+
+
+def test_a_failed_background_write_is_raised_by_the_next_call(tmp_path):
+    """A write that fails in the thread (here: the file removed under it) is not lost: the
+    next append or flush raises it."""
+    s = store.RunStore(tmp_path / "o.h5", flush_every=2, background=True)
+    s.create({"config": "{}"})
+    (tmp_path / "o.h5").unlink()
+    (tmp_path / "o.h5").mkdir()           # h5py cannot open a folder
+    s.append(_row(0))
+    s.append(_row(1))                     # the thread's write fails
+    with pytest.raises(OSError):
+        s.flush()
+    s.close()

@@ -74,22 +74,23 @@ PEER_MODEL = (f"pair_style granular\npair_coeff * * hooke {CHAPTER.kn:g} {CHAPTE
               f"{CHAPTER.mu:g} damping velocity")
 
 
-def plugin_model(serial: bool = False) -> str:
-    """The peer deck's model with the lmpflow/hooke plugin (same coefficients); ``serial``: its
-    serial mode (one process, with :func:`peer_deck`'s ``serial``)."""
+def plugin_model(images: bool = False) -> str:
+    """The peer deck's model with the lmpflow/hooke plugin (same coefficients); ``images``: its
+    images mode (with :func:`peer_deck`'s ``images``)."""
     m = CHAPTER
-    style = "lmpflow/hooke serial" if serial else "lmpflow/hooke"
+    style = "lmpflow/hooke images" if images else "lmpflow/hooke"
     return (f"plugin load {plugin.path()}\npair_style {style}\n"
             f"pair_coeff * * {m.kn:g} {m.gamma_n:g} {m.kt:g} {m.gammat_over_gamman:g} {m.mu:g}")
 
 
 def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0,
-              model: str = PEER_MODEL, fused: bool = False, serial: bool = False) -> str:
+              model: str = PEER_MODEL, fused: bool = False, images: bool = False,
+              ghost_velocity: bool = True) -> str:
     """The LAMMPS side of ``inputs/peers/lmp_granular.in``, with one setting varied; ``fused``:
     the plugin's ``lmpflow/nve/sphere`` in place of ``nve/sphere`` + ``viscous``, with the same
-    damping (gamma_b only, as in the peer decks: lmpflow's own runs add gamma_br); ``serial``:
-    the communication of the plugin's serial mode (newton off for pairs, no ghost velocities;
-    ``newton`` is then ignored)."""
+    damping (gamma_b only, as in the peer decks: lmpflow's own runs add gamma_br); ``images``:
+    the plugin's images mode (newton off for pairs; ``newton`` is then ignored);
+    ``ghost_velocity``: comm_modify vel yes (no: one process in images mode)."""
     pkg = f"package omp {omp}\nsuffix omp\n" if omp else ""
     a = 1e-6 / 3
     fixes = (f"fix 1 all lmpflow/nve/sphere {CHAPTER.gamma_b:g} 0\n" if fused else
@@ -98,8 +99,8 @@ def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0,
 atom_style sphere
 atom_modify map array
 boundary p p p
-comm_modify vel {'no' if serial else 'yes'}
-newton {'on' if newton and not serial else 'off'} off
+comm_modify vel {'yes' if ghost_velocity else 'no'}
+newton {'on' if newton and not images else 'off'} off
 read_data packing.data
 {model}
 neighbor {skin!r} bin
@@ -115,10 +116,10 @@ run ${{NRUN}}
 
 def lmpflow_deck(ranks: int = 1) -> str:
     """The peer deck with lmpflow's settings for ``ranks`` processes (what ``lmpflow run``
-    renders): the plugin pair and ``lmpflow/nve/sphere``, skin 0.1, each contact evaluated once
-    (on one process the plugin's serial mode, else pair newton on)."""
-    return peer_deck(newton=True, skin=0.1, model=plugin_model(serial=ranks == 1), fused=True,
-                     serial=ranks == 1)
+    renders): the plugin pair in its images mode and ``lmpflow/nve/sphere``, skin 0.1 (on one
+    process no ghost velocities)."""
+    return peer_deck(skin=0.1, model=plugin_model(images=True), fused=True, images=True,
+                     ghost_velocity=ranks > 1)
 
 
 def kernel_deck(mu: float = CHAPTER.mu) -> str:
@@ -254,11 +255,13 @@ def time_liggghts(folder: Path, deck_file: Path, warm: int, steps: int, ranks: i
     return loop_rate(out.stdout)
 
 
-def lmpflow_wall(folder: Path, steps: int, ranks: int) -> tuple[int, float]:
+def lmpflow_wall(folder: Path, steps: int, ranks: int, newton: bool = True
+                 ) -> tuple[int, float]:
     restart = (folder / "run" / checkpoint("jammed")).resolve()
     phi0 = float(json.loads(sidecar(restart).read_text())["phi"])
     target = phi0 * math.exp(RATE * CHAPTER_DT * (steps + 0.5))
     raw = {"name": "speed", "output": {"sample_every": 1000, "checkpoint_every": 0},
+           "integration": {"newton": newton},
            "stages": [{"type": "restart", "name": "start", "path": str(restart)},
                       {"type": "compress", "name": "timed", "strain_rate": RATE,
                        "until_phi": target}]}
@@ -279,11 +282,13 @@ def lmpflow_wall(folder: Path, steps: int, ranks: int) -> tuple[int, float]:
     return ran, wall
 
 
-def time_lmpflow(folder: Path, warm: int, steps: int, ranks: int = 1) -> float:
+def time_lmpflow(folder: Path, warm: int, steps: int, ranks: int = 1,
+                 newton: bool = True) -> float:
     """steps/s of lmpflow's whole driver (sampling, HDF5, Python between chunks) compressing
-    the packing at 1e-6: (T(warm + steps) - T(warm)) over ``steps``, so start-up cancels."""
-    n_short, t_short = lmpflow_wall(folder, warm, ranks)
-    n_long, t_long = lmpflow_wall(folder, warm + steps, ranks)
+    the packing at 1e-6: (T(warm + steps) - T(warm)) over ``steps``, so start-up cancels;
+    ``newton``: ``integration.newton``."""
+    n_short, t_short = lmpflow_wall(folder, warm, ranks, newton)
+    n_long, t_long = lmpflow_wall(folder, warm + steps, ranks, newton)
     return (n_long - n_short) / (t_long - t_short)
 
 
@@ -292,7 +297,7 @@ PEERS = Path(os.environ.get("LMPFLOW_PEERS", inputs_dir() / "peers"))
 package's ``inputs/peers``; override with the environment variable LMPFLOW_PEERS."""
 
 
-SERIAL_SETTINGS = "lmp, plugin serial mode and integration fix, skin 0.1 (lmpflow's settings)"
+SERIAL_SETTINGS = "lmp, plugin images mode and integration fix, skin 0.1 (lmpflow's settings)"
 LMPFLOW = "lmpflow (default run: plugin, sampling)"
 LMPFLOW_2 = "lmpflow, 2 MPI ranks"
 LIGGGHTS = "LIGGGHTS 3.8"
@@ -319,13 +324,18 @@ def _variants(folder: Path, warm: int, steps: int) -> dict[str, Any]:
             lambda: time_lmp(folder, peer_deck(newton=True, skin=0.1, model=plug, fused=True),
                              warm, steps),
         SERIAL_SETTINGS: lambda: time_lmp(folder, lmpflow_deck(1), warm, steps),
-        "lmp, plugin pair and integration fix, 2 MPI ranks (lmpflow's settings)":
+        "lmp, plugin pair and integration fix, 2 MPI ranks, pair newton on":
+            lambda: time_lmp(folder, peer_deck(newton=True, skin=0.1, model=plug, fused=True),
+                             warm, steps, ranks=2),
+        "lmp, plugin images mode and integration fix, 2 MPI ranks (lmpflow's settings)":
             lambda: time_lmp(folder, lmpflow_deck(2), warm, steps, ranks=2),
         "lmp, plugin pair and integration fix, 2 MPI ranks, pair newton off":
             lambda: time_lmp(folder, peer_deck(newton=False, skin=0.1, model=plug, fused=True),
                              warm, steps, ranks=2),
         LMPFLOW: lambda: time_lmpflow(folder, warm, steps),
         LMPFLOW_2: lambda: time_lmpflow(folder, warm, steps, ranks=2),
+        "lmpflow, 2 MPI ranks, integration.newton = false":
+            lambda: time_lmpflow(folder, warm, steps, ranks=2, newton=False),
     }
     lig = PEERS / "lig.in"
     if liggghts_available() and lig.exists():

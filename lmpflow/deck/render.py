@@ -32,9 +32,8 @@ class Inputs:
     plugin : path of the plugin the deck loads (``plugin load PATH``); None for granular.
     vsolid : solid volume sum(4/3 pi r^3) of the packing.
     v0 : volume at the protocol's origin (strain_v = ln(V0/V)).
-    ranks : MPI processes the deck runs on. On one, the plugin's deck uses its serial mode
-        (``pair_style lmpflow/hooke serial``: ghosts, all periodic images, are read from their
-        owned copies, so LAMMPS sends them positions only and sums no forces back).
+    ranks : MPI processes the deck runs on. On one, the plugin's images mode sends ghosts no
+        velocities (all of them image owned spheres, read from those: positions only).
     """
 
     engine: str
@@ -155,14 +154,16 @@ def model_context(scene: Scene, inputs: Inputs) -> dict:
         dt=scene.integration.dt, d=p.d, vsolid=inputs.vsolid,
         sample_every=scene.output.sample_every, data_file=DATA,
         dump_every=scene.output.dump_every, dump_file=DUMP, pair_plugin=inputs.plugin,
-        serial=serial_mode(scene, inputs),
+        images=images_mode(scene, inputs),
+        ghost_velocity=not (images_mode(scene, inputs) and inputs.ranks == 1),
     )
 
 
-def serial_mode(scene: Scene, inputs: Inputs) -> bool:
-    """Whether the deck uses the plugin's serial mode: the plugin, one process, and each
-    contact evaluated once (``integration.newton``, which that mode keeps by itself)."""
-    return inputs.plugin is not None and inputs.ranks == 1 and scene.integration.newton
+def images_mode(scene: Scene, inputs: Inputs) -> bool:
+    """Whether the deck uses the plugin's images mode (``pair_style lmpflow/hooke images``):
+    the plugin, with each contact evaluated once where one process holds both spheres
+    (``integration.newton``, which that mode keeps by itself under LAMMPS's newton off)."""
+    return inputs.plugin is not None and scene.integration.newton
 
 
 @dataclass(frozen=True)

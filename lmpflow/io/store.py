@@ -12,7 +12,9 @@ Layout::
     /checkpoints     attrs: checkpoint name -> JSON of its metadata
 
 The file is opened, appended to and closed at each flush, so a killed run leaves a readable
-file holding everything up to the last flush. Datasets carry Fletcher-32 checksums: bytes
+file holding everything up to the last flush. A serial run writes its full buffers in a writer
+thread while LAMMPS runs (``background``); every call that reads the file, records a
+checkpoint or ends the run first waits for that write. Datasets carry Fletcher-32 checksums: bytes
 overwritten inside the file are an error on reading (:class:`DamagedFileError`), not data.
 """
 
@@ -22,29 +24,47 @@ import contextlib
 import json
 import time
 from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import h5py
 import numpy as np
-import pandas as pd
 
 from lmpflow.io.folder import RunFolder
 from lmpflow.io.schema import COLUMNS, Contacts
 from lmpflow.model.config import DamagedFileError
 
+if TYPE_CHECKING:  # pandas is imported where a series is read (a run's start does without)
+    import pandas as pd
+
 _INT_COLUMNS = {"step", "n_contacts", "n_rattlers", "stage", "branch"}
 
 
 class RunStore:
-    """Buffered writer of one run's HDF5 file."""
+    """Buffered writer of one run's HDF5 file.
 
-    def __init__(self, path: str | Path, flush_every: int = 20) -> None:
+    Parameters
+    ----------
+    path : the HDF5 file.
+    flush_every : samples buffered per write.
+    background : write a full buffer in a writer thread (one write at a time; its error is
+        raised by the next call), so that the caller goes on meanwhile: for a serial run,
+        whose LAMMPS releases the interpreter while it runs. :meth:`flush` and every method
+        that reads the file or records a checkpoint wait for it.
+    """
+
+    def __init__(self, path: str | Path, flush_every: int = 20, background: bool = False
+                 ) -> None:
         self.path = Path(path)
         self.flush_every = flush_every
         self._rows: list[dict[str, float]] = []
         self._snaps: list[tuple[dict[str, Any], Contacts, Any]] = []
+        self._writer = ThreadPoolExecutor(1, "lmpflow-hdf5") if background else None
+        self._pending: Future | None = None
+        self.largest_write = 0
+        """The most bytes one write added to the file (for the disk-space guard)."""
 
     def create(self, attrs: dict[str, Any]) -> None:
         """Start a new file with provenance attributes and empty series."""
@@ -61,8 +81,14 @@ class RunStore:
 
     def append(self, row: dict[str, float]) -> None:
         self._rows.append(row)
-        if len(self._rows) >= self.flush_every:
+        if len(self._rows) < self.flush_every:
+            return
+        if self._writer is None:
             self.flush()
+            return
+        self._wait()
+        rows, snaps, self._rows, self._snaps = self._rows, self._snaps, [], []
+        self._pending = self._writer.submit(self._write, rows, snaps)
 
     def add_snapshot(self, info: dict[str, Any], contacts: Contacts,
                      atoms: tuple[np.ndarray, np.ndarray] | None = None,
@@ -82,17 +108,39 @@ class RunStore:
             f.attrs[name] = value
 
     def flush(self) -> None:
-        if not self._rows and not self._snaps:
+        """Write everything buffered, and wait for it (also for a write in the thread)."""
+        self._wait()
+        rows, snaps, self._rows, self._snaps = self._rows, self._snaps, [], []
+        self._write(rows, snaps)
+
+    def close(self) -> None:
+        """End the writer thread, once its write is done (what is still buffered is not
+        written: :meth:`flush` first)."""
+        if self._writer is not None:
+            self._writer.shutdown(wait=True)
+            self._writer = None
+
+    def _wait(self) -> None:
+        """Wait for the writer thread's write; its error is raised here."""
+        pending, self._pending = self._pending, None
+        if pending is not None:
+            pending.result()
+
+    def _write(self, rows: list[dict[str, float]],
+               snaps: list[tuple[dict[str, Any], Contacts, Any]]) -> None:
+        if not rows and not snaps:
             return
+        size0 = self.path.stat().st_size if self.path.exists() else 0
         with h5py.File(self.path, "a") as f:
-            if self._rows:
+            if rows:
                 g = f["series"]
-                for c in COLUMNS:
+                block = np.array([[r[c] for c in COLUMNS] for r in rows], dtype=float)
+                for k, c in enumerate(COLUMNS):
                     ds = g[c]
                     n = ds.shape[0]
-                    ds.resize((n + len(self._rows),))
-                    ds[n:] = [r[c] for r in self._rows]
-            for info, c, atoms in self._snaps:
+                    ds.resize((n + len(rows),))
+                    ds[n:] = block[:, k]
+            for info, c, atoms in snaps:
                 g = f["contacts"].create_group(f"{len(f['contacts']):06d}")
                 for k, v in info.items():
                     g.attrs[k] = v
@@ -105,8 +153,7 @@ class RunStore:
                 for name, arr in arrays:
                     g.create_dataset(name, data=arr, compression="gzip", compression_opts=1,
                                      fletcher32=True)
-        self._rows.clear()
-        self._snaps.clear()
+        self.largest_write = max(self.largest_write, self.path.stat().st_size - size0)
 
     def counts(self) -> tuple[int, int]:
         """(series rows, snapshots) in the file, after a flush: what a checkpoint records."""
@@ -198,6 +245,8 @@ def _h5(path: str | Path) -> Path:
 
 
 def _series(f: h5py.File) -> pd.DataFrame:
+    import pandas as pd
+
     df = pd.DataFrame({c: f["series"][c][:] for c in f["series"]})
     for c in COLUMNS:
         if c not in df:

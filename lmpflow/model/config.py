@@ -133,7 +133,12 @@ class Integration(_Model):
     dt: float = Field(0.0037, ge=TINY, le=HUGE)
     skin: float = Field(0.1, gt=0, le=10, description="neighbour skin (length units); 0.1 "
                         "measured fastest (BENCHMARKS.md), rebuilds checked every step")
-    newton: bool = True
+    newton: bool = Field(True, description="each contact evaluated once where one process "
+                         "holds both spheres, its reaction applied there: pair granular with "
+                         "LAMMPS's newton on; the plugin in its images mode (LAMMPS's newton "
+                         "off for pairs, the plugin applies the reaction, nothing is summed "
+                         "back: faster on 1 and 2 ranks, BENCHMARKS.md); false: LAMMPS's newton "
+                         "off, a contact across a boundary evaluated from both sides")
     pair: Literal["auto", "lmpflow", "granular"] = Field(
         "auto", description="contact engine: 'lmpflow' = the lmpflow/hooke plugin (same model "
         "and forces, faster: BENCHMARKS.md), 'granular' = LAMMPS pair granular, 'auto' = the "

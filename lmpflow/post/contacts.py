@@ -76,7 +76,8 @@ def series_row(*, values: dict[str, float], contacts: Contacts, material: Materi
     et = float(np.sum(contacts.et))
     ep = en + et
     z, z_star, n_rat = coordination(contacts.id1, contacts.id2, n_atoms, min_contacts)
-    z2, z4 = (coordination(contacts.id1, contacts.id2, n_atoms, k)[1] for k in (2, 4))
+    z2, z4 = (z_star if k == min_contacts else
+              coordination(contacts.id1, contacts.id2, n_atoms, k)[1] for k in (2, 4))
     rho = material.density
     return {
         "step": values["step"], "time": values["time"],

@@ -253,7 +253,6 @@ class _Driver:
         row = None
         self.ensure_space("contact snapshot" if snap else "series sample")
         if self.me == 0:
-            size0 = self.store.path.stat().st_size if self.store.path.exists() else 0
             assert c is not None
             row = series_row(values=values, contacts=c, material=self.scene.material,
                              d=self.scene.particles.d, v0=self.deck.v0,
@@ -264,7 +263,7 @@ class _Driver:
             if snap:
                 info = {k: row[k] for k in ("step", "time", "phi", "p", "stage", "branch")}
                 self.store.add_snapshot(info, c, x, box_length(self.lmp))
-            self.disk.learn(self.store.path.stat().st_size - size0)  # this sample's write
+            self.disk.learn(self.store.largest_write)  # the largest write so far
         if snap:
             self.last_snap = self.step()
         return row
@@ -544,7 +543,9 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
     deck = render_deck(scene, resolve(scene), point)
     folder = RunFolder(out)
     resumed_at = None if point is None else resumed["entry"].step
-    store = RunStore(folder.h5, scene.output.flush_every)
+    # serial: full buffers are written in a thread while LAMMPS runs (it releases the
+    # interpreter); on several ranks the other core is busy
+    store = RunStore(folder.h5, scene.output.flush_every, background=comm is None)
     if point is not None:  # before anything is written: the series ends at the checkpoint
         _on_root(comm, lambda: _truncate(store, resumed["entry"]))
     if me == 0:
@@ -599,6 +600,7 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
                 st.update(driver.spent())
                 write_json(Path(STATE), st)
         finally:
+            store.close()
             dog.close()
             lmp.close()
     return RunResult(out, steps, time.perf_counter() - t0, folder.h5)

@@ -21,12 +21,14 @@
 // migration, sorting and restart files. FixContactHistory moves them between the two.
 // With mu = 0 there is no tangential force and no history is kept at all.
 //
-// pair_style lmpflow/hooke serial (one process, newton off for pairs, comm_modify vel no): every
-// ghost is a periodic image of an owned sphere. The contact law reads a ghost's velocity and spin
-// from that owned copy and puts the reaction on it, so that LAMMPS sends the ghosts positions only
-// and sums no forces back. LAMMPS's newton-off list holds a pair across a periodic face twice (i
-// with j's image, j with i's); the entry LAMMPS's newton-on rule keeps (by the tags, as compute
-// pair/local) is evaluated, so each contact is computed once, as with newton on.
+// pair_style lmpflow/hooke images (newton off for pairs): a ghost that is a periodic image of a
+// sphere this process owns is read from that owned copy (velocity, spin) and the contact's
+// reaction is put on it, so that no force is summed back. LAMMPS's newton-off list holds such a
+// pair twice (i with j's image, j with i's); the entry LAMMPS's newton-on rule keeps (by the
+// tags, as compute pair/local) is evaluated, so each contact is computed once. A ghost of a
+// sphere owned elsewhere is evaluated as with newton off (by both processes, each for its own
+// sphere). On one process every ghost is an image: comm_modify vel no, and LAMMPS sends the
+// ghosts their positions only.
 
 #include "atom.h"
 #include "comm.h"
@@ -148,14 +150,16 @@ inline bool newton_keeps(tagint itag, tagint jtag, const double *xi, const doubl
 }
 
 // The neighbour list as flat entries e: owned atom pi[e], neighbour pj[e] (its position) and
-// po[e], the atom that carries j's velocity, spin and reaction: j itself, or in serial mode the
-// owned sphere that the ghost j images. Atom i's entries are first[i] .. first[i] + count[i].
+// po[e], the atom that carries j's velocity, spin and reaction: j itself, or in images mode the
+// owned sphere that the ghost j images (po < nlocal: the reaction is this process's to apply).
+// Atom i's entries are first[i] .. first[i] + count[i].
 struct Entries {
   std::vector<int> pi, pj, po;
   std::vector<bigint> first;
   std::vector<int> count;
   NeighList *from = nullptr;    // the list they were read from
-  bool serial = false;
+  bool images = false;
+  bool ghost_velocity = true;    // without, every ghost must image an owned sphere
 
   void build(NeighList *list, Atom *atom, Error *error)
   {
@@ -174,12 +178,15 @@ struct Entries {
       for (int jj = 0; jj < list->numneigh[i]; jj++) {
         const int j = jlist[jj] & NEIGHMASK;
         int o = j;
-        if (serial && j >= nlocal) {
-          if (!newton_keeps(tag[i], tag[j], x[i], x[j])) continue;
-          o = atom->map(tag[j]);
-          if (o < 0 || o >= nlocal)
-            error->one(FLERR, "pair lmpflow/hooke serial: ghost of atom {} has no owned copy "
-                       "here (serial mode runs on one process)", tag[j]);
+        if (images && j >= nlocal) {
+          const int owner = atom->map(tag[j]);
+          if (owner >= 0 && owner < nlocal) {
+            if (!newton_keeps(tag[i], tag[j], x[i], x[j])) continue;
+            o = owner;
+          } else if (!ghost_velocity) {
+            error->one(FLERR, "pair lmpflow/hooke images: ghost of atom {} is owned by another "
+                       "process, and comm_modify vel no sent it no velocity", tag[j]);
+          }
         }
         pi.push_back(i);
         pj.push_back(j);
@@ -329,7 +336,6 @@ class FixContactHistory : public Fix {
     const int nlocal = atom->nlocal;
     const int nall = nlocal + atom->nghost;
     const int newton = force->newton_pair;
-    const bool both = newton || entries->serial;    // serial: po is the owned copy
     tagint *tag = atom->tag;
     for (int i = 0; i < nall; i++) npartner[i] = 0;
     const std::vector<int> &pi = entries->pi, &pj = entries->pj, &po = entries->po;
@@ -337,7 +343,7 @@ class FixContactHistory : public Fix {
       const double h[3] = {hx[e], hy[e], hz[e]};
       if (h[0] == 0.0 && h[1] == 0.0 && h[2] == 0.0) continue;
       add(pi[e], tag[pj[e]], h, 1.0);
-      if (both || pj[e] < nlocal) add(po[e], tag[pi[e]], h, -1.0);
+      if (newton || po[e] < nlocal) add(po[e], tag[pi[e]], h, -1.0);
     }
     // with newton on, the partner lists built on ghosts belong to their owners
     if (newton) comm->reverse_comm(this);
@@ -535,13 +541,13 @@ class PairLmpflowHooke : public Pair {
     }
   }
 
-  // pair_style lmpflow/hooke [serial]
+  // pair_style lmpflow/hooke [images]
   void settings(int narg, char **arg) override
   {
-    if (narg > 1 || (narg == 1 && std::strcmp(arg[0], "serial") != 0))
-      error->all(FLERR, "pair_style lmpflow/hooke takes no argument or 'serial': got '{}'",
+    if (narg > 1 || (narg == 1 && std::strcmp(arg[0], "images") != 0))
+      error->all(FLERR, "pair_style lmpflow/hooke takes no argument or 'images': got '{}'",
                  utils::join_words(std::vector<std::string>(arg, arg + narg), " "));
-    entries.serial = narg == 1;
+    entries.images = narg == 1;
   }
 
   // pair_coeff * * KN ETA_N KT X_GAMMA_T MU
@@ -575,23 +581,25 @@ class PairLmpflowHooke : public Pair {
   {
     if (!atom->radius_flag || !atom->omega_flag || !atom->torque_flag)
       error->all(FLERR, "pair lmpflow/hooke needs atom_style sphere");
-    if (entries.serial) {
-      if (comm->nprocs > 1)
-        error->all(FLERR, "pair_style lmpflow/hooke serial runs on one process, not {} (it "
-                   "reads each ghost from its owned copy); use pair_style lmpflow/hooke",
+    entries.ghost_velocity = comm->ghost_velocity;
+    if (entries.images) {
+      if (!comm->ghost_velocity && comm->nprocs > 1)
+        error->all(FLERR, "pair_style lmpflow/hooke images needs comm_modify vel yes on {} "
+                   "processes (ghosts of spheres owned elsewhere); vel no is for one process",
                    comm->nprocs);
       if (force->newton_pair)
-        error->all(FLERR, "pair_style lmpflow/hooke serial needs newton off for pairs (it "
+        error->all(FLERR, "pair_style lmpflow/hooke images needs newton off for pairs (it "
                    "applies each contact to both spheres itself): newton off on");
       if (atom->map_style == Atom::MAP_NONE)
-        error->all(FLERR, "pair_style lmpflow/hooke serial needs an atom map (atom_modify map "
+        error->all(FLERR, "pair_style lmpflow/hooke images needs an atom map (atom_modify map "
                    "array)");
     } else if (!comm->ghost_velocity) {
       error->all(FLERR, "pair lmpflow/hooke needs comm_modify vel yes (or pair_style "
-                 "lmpflow/hooke serial on one process)");
+                 "lmpflow/hooke images on one process)");
     }
-    // serial: ghosts carry no forces, so the virial is summed per contact, not as sum(x f)
-    no_virial_fdotr_compute = entries.serial ? 1 : 0;
+    // images: forces are put on owned spheres, so the virial is summed per contact, not as
+    // sum(x f) over owned and ghost atoms
+    no_virial_fdotr_compute = entries.images ? 1 : 0;
     neighbor->add_request(this, NeighConst::REQ_SIZE);
 
     double rmax = 0.0;
@@ -652,16 +660,16 @@ class PairLmpflowHooke : public Pair {
 
     // pass 2, in the order of the neighbour list: sums onto the atoms (an entry out of contact
     // adds zeros, which is cheaper than a branch that mispredicts); the reaction goes onto po
-    // (j, or in serial mode its owned copy) wherever this process owns the pair's other side
-    const bool both = newton_pair || entries.serial;
-    if (tangential) sum_onto_atoms<true>(o, n, nlocal, both);
-    else sum_onto_atoms<false>(o, n, nlocal, both);
-    if (evflag) {    // serial: the pair once, its other half on the owned copy
+    // (j, or in images mode the owned copy) with newton on, or where this process owns it
+    if (tangential) sum_onto_atoms<true>(o, n, nlocal, newton_pair);
+    else sum_onto_atoms<false>(o, n, nlocal, newton_pair);
+    if (evflag) {    // images: a pair with an owned copy is tallied whole, onto that copy
       double **x = atom->x;
       for (bigint e = 0; e < n; e++) {
         if (o.touch()[e] == 0.0) continue;
-        const int i = pi[e], j = pj[e];
-        ev_tally_xyz(i, entries.serial ? po[e] : j, nlocal, both, 0.0, 0.0, o.fx()[e],
+        const int i = pi[e], j = pj[e], k = po[e];
+        const bool whole = entries.images && k < nlocal;
+        ev_tally_xyz(i, whole ? k : j, nlocal, whole ? 1 : newton_pair, 0.0, 0.0, o.fx()[e],
                      o.fy()[e], o.fz()[e], x[i][0] - x[j][0], x[i][1] - x[j][1],
                      x[i][2] - x[j][2]);
       }
@@ -681,8 +689,13 @@ class PairLmpflowHooke : public Pair {
     if (rsq >= (radius[i] + radius[j]) * (radius[i] + radius[j])) return 0.0;
     double **x = atom->x, **v = atom->v, **omega = atom->omega;
     const double dx[3] = {x[i][0] - x[j][0], x[i][1] - x[j][1], x[i][2] - x[j][2]};
-    // serial mode sends ghosts no velocities: j's are its owned copy's
-    const int k = entries.serial && j >= atom->nlocal ? atom->map(atom->tag[j]) : j;
+    // images mode: a ghost that images an owned sphere is read from that sphere (on one
+    // process the ghosts are sent no velocities)
+    int k = j;
+    if (entries.images && j >= atom->nlocal) {
+      const int owner = atom->map(atom->tag[j]);
+      if (owner >= 0 && owner < atom->nlocal) k = owner;
+    }
     double h[3] = {0.0, 0.0, 0.0}, fpair[3], t[3], fn;
     if (history) history->pair_history(i, j, h);
     const Model m{kn, eta_n, kt, gamma_t, mu};
@@ -721,7 +734,7 @@ class PairLmpflowHooke : public Pair {
   }
 
   template <bool TANGENTIAL>
-  void sum_onto_atoms(const Out &o, bigint n, int nlocal, bool both)
+  void sum_onto_atoms(const Out &o, bigint n, int nlocal, int newton_pair)
   {
     const std::vector<int> &pi = entries.pi, &pj = entries.pj, &po = entries.po;
     double *f = atom->f[0], *t = atom->torque[0];
@@ -737,7 +750,7 @@ class PairLmpflowHooke : public Pair {
         t[3 * i + 1] += tiy[e];
         t[3 * i + 2] += tiz[e];
       }
-      if (both || pj[e] < nlocal) {
+      if (newton_pair || j < nlocal) {
         f[3 * j] -= fx[e];
         f[3 * j + 1] -= fy[e];
         f[3 * j + 2] -= fz[e];
