@@ -2,30 +2,31 @@
 calibrated on this machine's 1-2 ranks, its decomposition checked against LAMMPS's own up to 64
 ranks, and extrapolated to 64 ranks of a cluster.
 
-The model (per rank and step, the fullest rank sets the pace):
+lmpflow's parallel deck is the plugin's images mode (newton off for pairs, ghost velocities sent,
+no forces summed back). The model, per rank and step (the fullest rank sets the pace):
 
-    t(P) = a(n) n + b g + m (alpha + s / beta) + alpha ceil(log2 P)
+    t(P) = a(n) n + b g + d g_r + m alpha + bytes / beta + alpha ceil(log2 P)
 
 * n = N / P owned atoms; g ghost atoms, from the subdomain geometry: g = rho [(l_x + 2 r_c)
   (l_y + 2 r_c)(l_z + 2 r_c) - l_x l_y l_z], rho = N / V, l = box / processor grid (LAMMPS's
   grid), r_c = 2 r_max + skin (LAMMPS's ghost cutoff); checked against the Nghost LAMMPS
   reports for P = 1 ... 64 (oversubscribed ``run 0``: the decomposition, not the time);
-* a(n): the step per owned atom of lmpflow's serial deck (the plugin's serial mode: no ghost
-  velocities, no reverse sums), measured at N = 1000 and 4096 (interpolated in log n, held
-  at N = 1000's value below: smaller subdomains fit the caches better, so this is
-  pessimistic there);
-* b: the cost per ghost of LAMMPS's ghost exchange on one core (velocities sent, forces and
-  torques summed back: lmpflow's deck on several ranks, pair newton on): the step of that
-  deck serially, less the serial deck's, over LAMMPS's Nghost;
-* m = 4 messages per split dimension (forward and reverse, to both neighbours) of s = 72 g_d
-  and 48 g_d bytes (x, v, omega out; f, torque back; g_d the ghosts of that exchange), and the
-  neighbour check's allreduce every step (log2 P latencies);
-* alpha, beta: this machine's latency from its 2-rank runs at N = 4096 (the residual of the
-  model, per message; it includes the two ranks' waiting for each other), checked by
-  predicting N = 1000 on 2 ranks; a cluster's are assumed: alpha = 2 us, beta = 10 GB/s
+  g_r of them image spheres owned elsewhere (outside the subdomain in a split dimension);
+* a(n): the step per owned atom of lmpflow's serial deck (images mode, no ghost velocities),
+  measured at N = 1000 and 4096 (interpolated in log n, held at N = 1000's value below:
+  smaller subdomains fit the caches better, but LAMMPS's fixed costs per step weigh more);
+* b: the cost per ghost of sending it velocities (the serial deck with ``comm_modify vel
+  yes``, less the serial deck, over Nghost);
+* d: the pair work per ghost of a sphere owned elsewhere, whose contacts both processes
+  evaluate: pair time with every ghost's contacts evaluated twice (plugin, newton off, one
+  process) less once (newton on), over Nghost;
+* m = 2 messages per split dimension (x, v, omega to both neighbours; 72 bytes per ghost of
+  that exchange), and the neighbour check's allreduce every step (log2 P latencies);
+* alpha: this machine's, the 2-rank step's residual per message at each size (it includes
+  the ranks' waiting for each other); a cluster's are assumed: alpha = 2 us, beta = 10 GB/s
   (InfiniBand HDR-class, a rank per core, no other jobs' traffic).
 
-Run: ``.venv/bin/python analysis/scaling_model.py [--append BENCHMARKS.md]`` (about three
+Run: ``.venv/bin/python analysis/scaling_model.py [--append BENCHMARKS.md]`` (about four
 minutes; packings cached in ``runs/speed``).
 """
 
@@ -48,8 +49,8 @@ ROUNDS, WARM, STEPS = 3, 1000, 4000
 GRID_RANKS = (1, 2, 4, 8, 16, 32, 64)
 CLUSTER = {"alpha": 2e-6, "beta": 10e9}
 """Assumed interconnect of a cluster: latency per message (s) and bandwidth (B/s)."""
-BYTES_FORWARD, BYTES_REVERSE = 72, 48
-"""Per ghost: x, v, omega out (9 doubles); f, torque back (6 doubles)."""
+BYTES_FORWARD = 72
+"""Per ghost and step: x, v, omega (9 doubles); images mode sums no forces back."""
 
 _HIST = r"^{}:\s+([0-9.e+]+) ave\s+([0-9.e+]+) max"
 _GRID = re.compile(r"(\d+) by (\d+) by (\d+) MPI processor grid")
@@ -88,9 +89,19 @@ def ghosts(n: int, lengths: tuple[float, ...], procs: tuple[int, ...], rc: float
     return rho * (math.prod(s + 2 * rc for s in sub) - math.prod(sub))
 
 
+def remote_ghosts(n: int, lengths: tuple[float, ...], procs: tuple[int, ...], rc: float
+                  ) -> float:
+    """Ghosts of spheres owned elsewhere: those outside the subdomain in a split dimension
+    (in an unsplit one a ghost is a periodic image of this process's own sphere)."""
+    rho = n / math.prod(lengths)
+    sub = [length / p for length, p in zip(lengths, procs)]
+    local = math.prod(s if p > 1 else s + 2 * rc for s, p in zip(sub, procs)) - math.prod(sub)
+    return ghosts(n, lengths, procs, rc) - rho * local
+
+
 def exchange(n: int, lengths: tuple[float, ...], procs: tuple[int, ...], rc: float
              ) -> tuple[int, float]:
-    """MPI messages per step and their bytes: per split dimension, 4 messages carrying the
+    """MPI messages per step and their bytes: per split dimension, 2 messages carrying the
     ghosts of that exchange (a slab r_c thick over the subdomain's face, grown by the
     exchanges before it, as LAMMPS's brick communication does)."""
     rho = n / math.prod(lengths)
@@ -98,20 +109,19 @@ def exchange(n: int, lengths: tuple[float, ...], procs: tuple[int, ...], rc: flo
     messages, nbytes, grown = 0, 0.0, list(sub)
     for d, p in enumerate(procs):
         face = math.prod(grown[k] for k in range(3) if k != d)
-        slab = rho * rc * face
         if p > 1:
-            messages += 4
-            nbytes += 2 * slab * (BYTES_FORWARD + BYTES_REVERSE)
+            messages += 2
+            nbytes += 2 * rho * rc * face * BYTES_FORWARD
         grown[d] += 2 * rc
     return messages, nbytes
 
 
-def step_seconds(n_rank: float, g: float, msgs: int, nbytes: float, ranks: int,
-                 a: float, b: float, alpha: float, beta: float) -> float:
-    """The model's step: a n + b g + m alpha + bytes / beta + alpha ceil(log2 P)."""
+def step_seconds(n_rank: float, g: float, g_r: float, msgs: int, nbytes: float, ranks: int,
+                 a: float, b: float, d: float, alpha: float, beta: float) -> float:
+    """The model's step: a n + b g + d g_r + m alpha + bytes / beta + alpha ceil(log2 P)."""
     net = 0.0 if ranks == 1 else msgs * alpha + nbytes / beta + alpha * math.ceil(
         math.log2(ranks))
-    return a * n_rank + b * g + net
+    return a * n_rank + b * g + d * g_r + net
 
 
 def _lmp(pack: Path, deck: str, ranks: int, steps: int) -> str:
@@ -131,17 +141,23 @@ def measure(folder: Path) -> dict:
     out: dict = {"rc": rc, "sizes": {}}
     for n in SIZES:
         pack = speed.make_packing(folder / f"n{n}", n)
+        plug = speed.plugin_model()
+        decks = {"serial": speed.lmpflow_deck(1),
+                 "velocities": speed.lmpflow_deck(2),    # vel yes, run on one process
+                 "twice": speed.peer_deck(skin=0.1, model=plug, fused=True),
+                 "once": speed.peer_deck(newton=True, skin=0.1, model=plug, fused=True)}
         rounds = []
         for _ in range(ROUNDS):
-            serial = _lmp(pack, speed.lmpflow_deck(1), 1, STEPS)
-            ghosted = _lmp(pack, speed.peer_deck(newton=True, skin=0.1,
-                                                 model=speed.plugin_model(), fused=True),
-                           1, STEPS)
+            out = {k: _lmp(pack, deck, 1, STEPS) for k, deck in decks.items()}
             two = _lmp(pack, speed.lmpflow_deck(2), 2, STEPS)
-            rounds.append({"t1": 1 / speed.loop_rate(serial, STEPS),
-                           "t1_ghosts": 1 / speed.loop_rate(ghosted, STEPS),
+            pair = {k: speed.timer_breakdown(out[k])["Pair"] / 100 / speed.loop_rate(
+                out[k], STEPS) for k in ("twice", "once")}
+            rounds.append({"t1": 1 / speed.loop_rate(out["serial"], STEPS),
+                           "t1_velocities": 1 / speed.loop_rate(out["velocities"], STEPS),
+                           "pair_twice": pair["twice"], "pair_once": pair["once"],
                            "t2": 1 / speed.loop_rate(two, STEPS),
-                           "g1": histogram(ghosted, "Nghost")[0]})
+                           "g1": histogram(out["serial"], "Nghost")[0]})
+        serial = out["serial"]
         row = {k: statistics.median(r[k] for r in rounds) for k in rounds[0]}
         row["box"] = box(serial)
         decomp = {}
@@ -155,20 +171,21 @@ def measure(folder: Path) -> dict:
 
 
 def calibrate(res: dict) -> dict:
-    """a(N) per owned atom, b per ghost, and this machine's alpha per message: the 2-rank
-    step's residual after a n + b g, per message (4 and the allreduce), at each size; alpha
-    here is their mean."""
+    """a(N) per owned atom, b and d per ghost (medians over the sizes), and this machine's
+    alpha per message: the 2-rank step's residual after the rest, per message (2 and the
+    allreduce), at each size; alpha here is their mean."""
     rc, sizes = res["rc"], res["sizes"]
     a = {n: r["t1"] / n for n, r in sizes.items()}
-    b = statistics.median((r["t1_ghosts"] - r["t1"]) / r["g1"] for r in sizes.values())
+    b = statistics.median((r["t1_velocities"] - r["t1"]) / r["g1"] for r in sizes.values())
+    d = statistics.median((r["pair_twice"] - r["pair_once"]) / r["g1"] for r in sizes.values())
+    cal = {"a": a, "b": b, "d": d}
     per_size = {}
     for n, r in sizes.items():
         procs = r["decomp"][2]["grid"]
         msgs, _ = exchange(n, r["box"], procs, rc)
-        g = ghosts(n, r["box"], procs, rc)
-        per_size[n] = (r["t2"] - a_of(n / 2, a) * n / 2 - b * g) / (msgs + 1)
-    return {"a": a, "b": b, "alpha_sizes": per_size,
-            "alpha_here": statistics.mean(per_size.values())}
+        rest = predict(n, r["box"], procs, rc, cal, 0.0, math.inf)
+        per_size[n] = (r["t2"] - rest) / (msgs + 1)
+    return {**cal, "alpha_sizes": per_size, "alpha_here": statistics.mean(per_size.values())}
 
 
 def a_of(n_rank: float, a: dict[int, float]) -> float:
@@ -186,12 +203,12 @@ def a_of(n_rank: float, a: dict[int, float]) -> float:
 def predict(n: int, lengths: tuple[float, ...], procs: tuple[int, ...], rc: float, cal: dict,
             alpha: float, beta: float) -> float:
     ranks = math.prod(procs)
-    g = ghosts(n, lengths, procs, rc)
-    msgs, nbytes = exchange(n, lengths, procs, rc)
     if ranks == 1:
         return a_of(n, cal["a"]) * n
-    return step_seconds(n / ranks, g, msgs, nbytes, ranks, a_of(n / ranks, cal["a"]), cal["b"],
-                        alpha, beta)
+    g, g_r = ghosts(n, lengths, procs, rc), remote_ghosts(n, lengths, procs, rc)
+    msgs, nbytes = exchange(n, lengths, procs, rc)
+    return step_seconds(n / ranks, g, g_r, msgs, nbytes, ranks, a_of(n / ranks, cal["a"]),
+                        cal["b"], cal["d"], alpha, beta)
 
 
 def markdown(res: dict) -> str:
@@ -199,15 +216,17 @@ def markdown(res: dict) -> str:
     rc, sizes = res["rc"], res["sizes"]
     lines = ["## Scaling beyond this machine (issue 14, item 4)", "",
              "Produced by `.venv/bin/python analysis/scaling_model.py`: a per-rank cost model "
-             "of lmpflow's step, t = a(n) n + b g + m α + bytes/β + α log2 P (n owned atoms "
-             "and g ghosts per rank, m MPI messages; the script's docstring has the terms), "
+             "of lmpflow's step in the plugin's images mode, t = a(n) n + b g + d g_r + m α + "
+             "bytes/β + α log2 P (n owned atoms, g ghosts, g_r of them of spheres owned "
+             "elsewhere, m MPI messages; the script's docstring has the terms), "
              "calibrated on this machine's 1-2 ranks (lmpflow's decks under plain `lmp` on "
              f"the speed bench's packings, {STEPS} steps, median of {ROUNDS}), its "
              "decomposition checked against LAMMPS's.", "",
              "Calibration: a = " + ", ".join(f"{v * 1e9:.0f} ns per owned atom at N = {n}"
                                              for n, v in sorted(cal["a"].items()))
-             + f" (serial mode); b = {cal['b'] * 1e9:.1f} ns per ghost (LAMMPS's ghost "
-             "exchange: velocities out, forces back); α on this machine, the 2-rank step's "
+             + f" (one process); b = {cal['b'] * 1e9:.1f} ns per ghost (sending it "
+             f"velocities); d = {cal['d'] * 1e9:.1f} ns per ghost of a sphere owned elsewhere "
+             "(its contacts evaluated on both sides); α on this machine, the 2-rank step's "
              "residual per message (it includes the ranks' waiting for each other): "
              + ", ".join(f"{v * 1e6:.1f} µs at N = {n}"
                          for n, v in sorted(cal["alpha_sizes"].items()))
@@ -227,7 +246,8 @@ def markdown(res: dict) -> str:
               "| N | 1 rank measured | 2 ranks measured | 2 ranks model | model / measured |",
               "|---|---|---|---|---|"]
     for n, r in sorted(sizes.items()):
-        t2 = predict(n, r["box"], r["decomp"][2]["grid"], rc, cal, cal["alpha_here"], 1e30)
+        t2 = predict(n, r["box"], r["decomp"][2]["grid"], rc, cal, cal["alpha_here"],
+                     math.inf)
         lines.append(f"| {n} | {1 / r['t1']:.0f} steps/s | {1 / r['t2']:.0f} steps/s | "
                      f"{1 / t2:.0f} steps/s | {r['t2'] / t2:.2f} |")
     lines += ["", f"Extrapolated to a cluster (α = {CLUSTER['alpha'] * 1e6:.0f} µs, β = "

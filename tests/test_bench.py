@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import re
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -242,3 +243,42 @@ def test_speed_timers_run_the_real_executables(tmp_path):
         speed.neighbor_entries(log)
     with pytest.raises(RuntimeError, match="ran 1000 steps, not 200"):
         speed.loop_rate(log, 200)
+
+
+def _scaling_model():
+    import importlib.util
+
+    path = Path(__file__).parents[1] / "analysis" / "scaling_model.py"
+    spec = importlib.util.spec_from_file_location("scaling_model", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_scaling_model_ghost_geometry_is_the_shell_volume():
+    """Ghosts per subdomain: rho [prod(l + 2 r_c) - prod(l)]; those of spheres owned elsewhere:
+    none on one process, all where every dimension is split, the two r_c slabs across the
+    split face for a 2 x 1 x 1 grid; the messages: 2 per split dimension."""
+    m = _scaling_model()
+    n, side, rc = 8000, 20.0, 3.0
+    rho = n / side**3
+    assert m.ghosts(n, (side,) * 3, (1, 1, 1), rc) == pytest.approx(
+        rho * ((side + 2 * rc) ** 3 - side**3))
+    assert m.remote_ghosts(n, (side,) * 3, (1, 1, 1), rc) == pytest.approx(0.0, abs=1e-9)
+    assert m.remote_ghosts(n, (side,) * 3, (2, 2, 2), rc) == pytest.approx(
+        m.ghosts(n, (side,) * 3, (2, 2, 2), rc))
+    assert m.remote_ghosts(n, (side,) * 3, (2, 1, 1), rc) == pytest.approx(
+        rho * 2 * rc * (side + 2 * rc) ** 2)
+    assert m.exchange(n, (side,) * 3, (2, 2, 1), rc)[0] == 4
+    assert m._grid_of(8, (side,) * 3) == (2, 2, 2) and m._grid_of(1, (side,) * 3) == (1, 1, 1)
+
+
+def test_scaling_model_reads_lammps_decomposition_lines():
+    m = _scaling_model()
+    text = ("  1 by 1 by 2 MPI processor grid\n"
+            "Nlocal:           2048 ave        2051 max        2045 min\n"
+            "Nghost:         2076.5 ave        2093 max        2060 min\n")
+    assert m.grid(text) == (1, 1, 2)
+    assert m.histogram(text, "Nghost") == (2076.5, 2093.0)
+    with pytest.raises(ValueError, match="Neighs"):
+        m.histogram(text, "Neighs")

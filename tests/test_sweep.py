@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -150,14 +151,17 @@ def _run_sweep_killing(plan: sw.Sweep, job_id: str, when) -> bool:
     killed = threading.Event()
 
     def killer() -> None:
-        deadline = time.time() + 120
+        # the job's process is found once (a scan of /proc is slow); then ``when`` is polled
+        # every millisecond, so that a window of a few milliseconds is not missed
+        deadline, pid = time.time() + 120, None
         while time.time() < deadline:
-            pid = _pid_of(job_id)
+            pid = pid or _pid_of(job_id)
             if pid and when():
-                os.kill(pid, signal.SIGKILL)
-                killed.set()
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+                    killed.set()
                 return
-            time.sleep(0.01)
+            time.sleep(0.001 if pid else 0.01)
 
     th = threading.Thread(target=killer)
     th.start()
