@@ -1,6 +1,9 @@
 """Side-by-side timings of the core driver (make bench): writes BENCHMARKS.md.
 
-1. lmpflow's driver against the same rendered deck under the plain `lmp` executable.
+1. lmpflow's driver against the same rendered deck under the plain `lmp` executable, for a
+   faster N = 1000 variant of the default scene without its last stage (an adaptive unloading,
+   whose rate only the driver sets between chunks: under plain `lmp` it would run at its
+   slowest rate).
 2. Sampling cost: default cadence against no sampling (one chunk per stage).
 3. The demo's scene (``default``: N = 500, snapshots every 5000 steps, checkpoints on) the way
    a user runs it, whole process against whole process: ``lmpflow run`` against its saved
@@ -58,12 +61,22 @@ def timed_process(scene_file: Path, folder: Path) -> float:
     return time.perf_counter() - t0
 
 
+def without_adaptive(scene: config.Scene) -> config.Scene:
+    """``scene`` without its last stage, the default scene's adaptive unloading (refused if
+    another stage adapts its rate: plain ``lmp`` could not run the same protocol)."""
+    raw = scene.to_dict()
+    stages = raw["stages"][:-1]
+    if any(st.get("max_inertial") for st in stages):
+        raise ValueError("an adaptive stage is left: plain lmp would not run the same protocol")
+    return config.from_dict({**raw, "name": f"{raw['name']}_fixed", "stages": stages})
+
+
 def demo_scene(tmp: Path) -> tuple[Path, Path]:
     """The demo's scene file, and the same without its last (adaptive) stage."""
-    raw = config.load("default").to_dict()
+    scene = config.load("default")
     whole, fixed = tmp / "demo.json", tmp / "demo_fixed.json"
-    whole.write_text(json.dumps(raw))
-    fixed.write_text(json.dumps({**raw, "name": "default_fixed", "stages": raw["stages"][:-1]}))
+    whole.write_text(json.dumps(scene.to_dict()))
+    fixed.write_text(json.dumps(without_adaptive(scene).to_dict()))
     return whole, fixed
 
 
@@ -86,8 +99,8 @@ def main() -> None:
     ap.add_argument("--out", default="BENCHMARKS.md")
     ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
-    base = config.load("default", OVERRIDES)
-    quiet = config.load("default", OVERRIDES + ["output.sample_every=100000000"])
+    base = without_adaptive(config.load("default", OVERRIDES))
+    quiet = without_adaptive(config.load("default", OVERRIDES + ["output.sample_every=100000000"]))
     rows: dict[str, list[float]] = {"lmpflow": [], "plain lmp": [], "no sampling": []}
     steps = 0
     with tempfile.TemporaryDirectory() as tmp:
@@ -101,7 +114,8 @@ def main() -> None:
         "# Benchmarks", "",
         f"Produced by `make bench` (`analysis/bench_core.py`), lmpflow {lmpflow.__version__}, "
         f"{args.rounds} interleaved rounds, medians. Scene: `default` with "
-        f"`{' '.join(OVERRIDES)}` ({steps} steps, serial).", "",
+        f"`{' '.join(OVERRIDES)}`, without its last stage (the adaptive unloading) "
+        f"({steps} steps, serial).", "",
         "| variant | median wall [s] | all rounds [s] | ratio to plain lmp |", "|---|---|---|---|",
     ]
     for k, v in rows.items():

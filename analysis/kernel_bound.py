@@ -69,7 +69,7 @@ def bound(demand: dict[str, float], lim: dict[str, float]) -> tuple[float, str]:
 
 
 def step_ns(folder: Path) -> float:
-    """ns per step of lmpflow's serial settings (the plugin's serial mode) under plain lmp."""
+    """ns per step of lmpflow's serial settings (the plugin's images mode) under plain lmp."""
     text = speed.run_lmp(folder, speed.lmpflow_deck(1), 500, STEPS)
     return 1e9 / speed.loop_rate(text, STEPS)
 
@@ -119,7 +119,7 @@ def markdown(rows: list[dict]) -> str:
                      f"{r['bound']:.1f} ({r['limit']}) | {r['ns_per_entry'] / r['bound']:.1f} | "
                      f"{step} | {ratio} |")
     lines += ["", "The whole step is lmpflow's serial settings under plain `lmp` (the plugin "
-              "pair in its serial mode, `lmpflow/nve/sphere`, `fix deform`, skin 0.1), per "
+              "pair in its images mode, `lmpflow/nve/sphere`, `fix deform`, skin 0.1), per "
               "neighbour entry the kernel evaluates (each pair once, as newton on lists it).",
               ""]
     return "\n".join(lines)

@@ -148,16 +148,16 @@ def measure(folder: Path) -> dict:
                  "once": speed.peer_deck(newton=True, skin=0.1, model=plug, fused=True)}
         rounds = []
         for _ in range(ROUNDS):
-            out = {k: _lmp(pack, deck, 1, STEPS) for k, deck in decks.items()}
+            logs = {k: _lmp(pack, deck, 1, STEPS) for k, deck in decks.items()}
             two = _lmp(pack, speed.lmpflow_deck(2), 2, STEPS)
-            pair = {k: speed.timer_breakdown(out[k])["Pair"] / 100 / speed.loop_rate(
-                out[k], STEPS) for k in ("twice", "once")}
-            rounds.append({"t1": 1 / speed.loop_rate(out["serial"], STEPS),
-                           "t1_velocities": 1 / speed.loop_rate(out["velocities"], STEPS),
+            pair = {k: speed.timer_breakdown(logs[k])["Pair"] / 100 / speed.loop_rate(
+                logs[k], STEPS) for k in ("twice", "once")}
+            rounds.append({"t1": 1 / speed.loop_rate(logs["serial"], STEPS),
+                           "t1_velocities": 1 / speed.loop_rate(logs["velocities"], STEPS),
                            "pair_twice": pair["twice"], "pair_once": pair["once"],
                            "t2": 1 / speed.loop_rate(two, STEPS),
-                           "g1": histogram(out["serial"], "Nghost")[0]})
-        serial = out["serial"]
+                           "g1": histogram(logs["serial"], "Nghost")[0]})
+        serial = logs["serial"]
         row = {k: statistics.median(r[k] for r in rounds) for k in rounds[0]}
         row["box"] = box(serial)
         decomp = {}

@@ -1,5 +1,5 @@
 """Where a step's time goes (issue 14, item 1): LAMMPS's timer sections for lmpflow's contact
-model and serial settings (the lmpflow/hooke pair in its serial mode and the lmpflow/nve/sphere
+model and serial settings (the lmpflow/hooke pair in its images mode and the lmpflow/nve/sphere
 fix of the plugin, skin 0.1, fix deform) on the speed bench's jammed packings, N = 1000 and 4096,
 serial, and the same with LAMMPS's ghost communication (pair newton on, ghost velocities);
 Modify split by fix; and the whole lmpflow run split into LAMMPS's loop and the driver around
@@ -76,16 +76,16 @@ def markdown(res: dict[int, dict[str, float]]) -> str:
     lines = ["## Where the time goes (issue 14, item 1)", "",
              "Produced by `.venv/bin/python analysis/timer_breakdown.py`: LAMMPS's timer "
              "sections (% of the loop time) for lmpflow's contact model and serial settings "
-             "(the plugin's lmpflow/hooke pair in its serial mode and lmpflow/nve/sphere fix "
+             "(the plugin's lmpflow/hooke pair in its images mode and lmpflow/nve/sphere fix "
              "with γ_b only, as the peer decks, skin 0.1, fix deform) on the speed bench's "
              f"jammed packings (φ = 0.672), serial, {STEPS} timed steps after {WARM}, median "
              f"of {ROUNDS} rounds, under the plain `lmp`; and the same with LAMMPS's ghost "
-             "communication (pair newton on, ghost velocities sent, forces summed back: "
-             "lmpflow's settings on several ranks).", "",
+             "communication (pair newton on, ghost velocities sent, forces summed back, as "
+             "with pair granular).", "",
              "| N | ghosts | steps/s | " + " | ".join(speed.TIMER_SECTIONS) + " |",
              "|---|---|---|" + "---|" * len(speed.TIMER_SECTIONS)]
     for n, r in res.items():
-        for mode, pre in (("serial mode: positions only", ""),
+        for mode, pre in (("images mode: positions only", ""),
                           ("newton on, velocities sent, forces summed back", "ghosts ")):
             lines.append(f"| {n} | {mode} | {r[pre + 'steps/s']:.0f} | " +
                          " | ".join(f"{r[pre + k]:.1f}" for k in speed.TIMER_SECTIONS) + " |")

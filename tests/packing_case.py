@@ -45,10 +45,17 @@ def model(engine: str, mu: float = MU) -> str:
             f"pair_coeff * * {KN} {ETA_N} {KT} {XT} {mu}\n")
 
 
+def newton_setting(engine: str, newton: str) -> str:
+    """The ``newton`` command's value before the box: ``newton`` (pair and bond alike), or off
+    for the images mode (bonds too: newton on for bonds would sum ghost forces back)."""
+    return "off" if engine in ("images", "serial") else newton
+
+
 def communication(engine: str) -> str:
     """Ghost velocities sent, or not (serial: images mode on one process); images mode has
-    newton off for pairs (bonds as set up)."""
-    newton = "newton off on\n" if engine in ("images", "serial") else ""
+    newton off for pairs (its setup makes the box with ``newton off off``, see
+    :func:`newton_setting`)."""
+    newton = "newton off\n" if engine in ("images", "serial") else ""
     return newton + f"comm_modify vel {'no' if engine == 'serial' else 'yes'}\n"
 
 
@@ -74,18 +81,23 @@ thermo 100000
 {CONTACT_COMPUTES[engine]}"""
 
 
-def setup_gas(lmp, engine: str, newton: str = "on", mu: float = MU) -> None:
+def setup_gas(lmp, engine: str, newton: str = "on", mu: float = MU, n: int = 300,
+              side: float = 20.0, seed: int = 4821, overlap: float = 1.0,
+              diameters: tuple[float, float, int] = (1.0, 2.0, 99), then: str = "") -> None:
+    """``n`` random spheres in a periodic cube of ``side``, diameters d0 + span * U(0, 1)
+    (``diameters`` = (d0, span, seed)), ``then`` commands after the diameters are set."""
+    d0, span, dseed = diameters
     lmp.commands_string(f"""units lj
 atom_style sphere
 atom_modify map array
-newton {newton}
+newton {newton_setting(engine, newton)}
 boundary p p p
-region box block 0 20 0 20 0 20
+region box block 0 {side} 0 {side} 0 {side}
 create_box 1 box
-create_atoms 1 random 300 4821 NULL overlap 1.0 maxtry 1000
-variable d atom 1.0+2.0*random(0,1,99)
+create_atoms 1 random {n} {seed} NULL overlap {overlap} maxtry 1000
+variable d atom {d0}+{span}*random(0,1,{dseed})
 set group all diameter v_d
-set group all density 1.9099
+{then}set group all density 1.9099
 velocity all create 0.01 87 loop geom
 {dynamics(engine, mu=mu)}""")
 
@@ -130,7 +142,8 @@ def from_data(data: Path, engine: str, skin: float = 0.05, newton: str = "on",
               compress: bool = True, read: str = "read_data") -> str:
     """Commands that read ``data`` (``read_data``, or ``read_restart`` of a restart file) and set
     up the dynamics; with ``compress``, the slow compression too."""
-    return (f"units lj\natom_style sphere\natom_modify map array\nnewton {newton}\n"
+    return (f"units lj\natom_style sphere\natom_modify map array\n"
+            f"newton {newton_setting(engine, newton)}\n"
             f"{read} {data}\n{dynamics(engine, skin=skin)}{SLOW if compress else ''}")
 
 

@@ -52,13 +52,13 @@ def test_plugin_deck_differs_from_granular_only_in_the_model_and_contact_compute
     comm = {"comm_modify"} if ranks == 1 else set()
     assert {ln.split()[0] for ln in only_plugin} == {"#", "plugin", "pair_style", "pair_coeff",
                                                      "compute", "fix", "newton"} | comm
-    assert "newton          off on" in only_plugin
+    assert "newton          off off" in only_plugin and "newton          on off" in only_granular
     if ranks == 1:
         assert "comm_modify     vel no" in only_plugin
         assert "comm_modify     vel yes" in only_granular
     assert {ln.split()[0] for ln in only_granular} == {"#", "pair_style", "pair_coeff",
-                                                       "compute", "fix", "variable"} | (
-        {"comm_modify"} if ranks == 1 else set())
+                                                       "compute", "fix", "variable",
+                                                       "newton"} | comm
     assert {ln.split()[1] for ln in only_plugin if ln.startswith("compute")} == {"lf_cpp"}
     assert {tuple(ln.split()[1:4]) for ln in only_plugin if ln.startswith("fix")} == {
         ("lf_nve", "all", "lmpflow/nve/sphere")}
@@ -111,7 +111,7 @@ def test_deck_contains_every_configured_value(engine):
         assert not _line(text, "fix lf_visc") and not _line(text, "fix lf_nve all nve/sphere")
     assert {tuple(x) for x in _line(text, "timestep")} == {("0.0021",)}
     assert {tuple(x) for x in _line(text, "neighbor")} == {("0.17", "bin")}
-    assert {tuple(x) for x in _line(text, "newton")} == {("off",)}
+    assert {tuple(x) for x in _line(text, "newton")} == {("off", "off")}
     assert {tuple(x) for x in _line(text, "thermo")} == {("370",)}
     assert all(x[-1] == f"/{kn!r}" or x[-1].endswith(f"/{kn!r}")
                for x in _line(text, "variable lf_p equal"))

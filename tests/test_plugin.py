@@ -297,22 +297,10 @@ def small_box(tmp_path_factory) -> Path:
     each other through two faces at once."""
     path = tmp_path_factory.mktemp("small") / "small.data"
     lmp = session.open_lammps()
-    lmp.commands_string(f"""units lj
-atom_style sphere
-atom_modify map array
-boundary p p p
-region box block 0 9 0 9 0 9
-create_box 1 box
-create_atoms 1 random 7 771 NULL overlap 2.3 maxtry 1000
-variable d atom 1.0+1.0*random(0,1,98)
-set group all diameter v_d
-set atom 1 diameter 4.5
-set group all density 1.9099
-velocity all create 0.01 87 loop geom
-{case.dynamics("granular")}fix def all deform 1 x final 0 4.4 y final 0 4.4 z final 0 4.4 remap x
-run 3000
-write_data {path}
-""")
+    case.setup_gas(lmp, "granular", n=7, side=9, seed=771, overlap=2.3, diameters=(1.0, 1.0, 98),
+                   then="set atom 1 diameter 4.5\n")
+    lmp.commands_string("fix def all deform 1 x final 0 4.4 y final 0 4.4 z final 0 4.4 "
+                        f"remap x\nrun 3000\nwrite_data {path}")
     lmp.close()
     return path
 

@@ -534,7 +534,10 @@ class PairLmpflowHooke : public Pair {
   ~PairLmpflowHooke() override
   {
     delete[] svector;
-    if (history && modify && modify->get_fix_by_id(HISTORY_ID) == history) history->list = nullptr;
+    if (history && modify && modify->get_fix_by_id(HISTORY_ID) == history) {
+      history->list = nullptr;
+      history->entries = nullptr;    // they were this pair's
+    }
     if (allocated) {
       memory->destroy(setflag);
       memory->destroy(cutsq);
@@ -593,6 +596,10 @@ class PairLmpflowHooke : public Pair {
       if (atom->map_style == Atom::MAP_NONE)
         error->all(FLERR, "pair_style lmpflow/hooke images needs an atom map (atom_modify map "
                    "array)");
+      if (force->newton_bond && comm->me == 0)
+        error->warning(FLERR, "pair_style lmpflow/hooke images: newton on for bonds (set when "
+                       "the box was made, or kept from a restart file) sums the ghosts' zero "
+                       "forces back every step; newton off off before the box avoids it");
     } else if (!comm->ghost_velocity) {
       error->all(FLERR, "pair lmpflow/hooke needs comm_modify vel yes (or pair_style "
                  "lmpflow/hooke images on one process)");
