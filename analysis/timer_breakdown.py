@@ -28,7 +28,7 @@ from lmpflow.bench import speed
 from lmpflow.io.tables import section_cli
 
 SIZES = (1000, 4096)
-ROUNDS, WARM, STEPS = 3, 1000, 4000
+ROUNDS, WARM, STEPS = 5, 1000, 4000
 
 
 def _modify_us(text: str) -> float:

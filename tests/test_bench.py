@@ -282,3 +282,8 @@ def test_scaling_model_reads_lammps_decomposition_lines():
     assert m.histogram(text, "Nghost") == (2076.5, 2093.0)
     with pytest.raises(ValueError, match="Neighs"):
         m.histogram(text, "Neighs")
+
+
+def test_smaller_packings_are_timed_over_the_same_atom_steps():
+    assert speed.steps_at(speed.LARGEST, 4000) == 4000
+    assert speed.steps_at(1000, 4000) == 16000 and speed.steps_at(8192, 4000) == 4000

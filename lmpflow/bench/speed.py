@@ -344,6 +344,16 @@ def _variants(folder: Path, warm: int, steps: int) -> dict[str, Any]:
     return v
 
 
+LARGEST = 4096
+"""The size whose step count ``benchmark`` is given; smaller sizes run proportionally more."""
+
+
+def steps_at(n: int, steps: int) -> int:
+    """Timed steps at N = ``n``: ``steps`` at N = LARGEST, the same atom-steps below (the
+    shortest timings here vary most)."""
+    return steps * max(1, round(LARGEST / n))
+
+
 def benchmark(folder: Path, sizes: list[int], steps: int = 4000, rounds: int = 3,
               say: Any = print) -> str:
     """Interleaved rounds of every variant for each N; Markdown with medians and ratios."""
@@ -352,16 +362,19 @@ def benchmark(folder: Path, sizes: list[int], steps: int = 4000, rounds: int = 3
     folder.mkdir(parents=True, exist_ok=True)
     lines = ["## Speed on jammed packings", "",
              f"Produced by `lmpflow bench speed`: {rounds} interleaved rounds, medians, "
-             f"{steps} timed steps after {steps // 4} warm-up steps, compression at 1e-6 of a "
-             "packing at phi = 0.672 with the chapter's contact model (the peer decks of "
-             "`inputs/peers`). Ratios are to the serial LAMMPS peer deck of the same N.", ""]
+             f"{steps} timed steps at N = {LARGEST} after {steps // 4} warm-up steps (more "
+             "at smaller N, the same atom-steps: a timed part of a second or more), "
+             "compression at 1e-6 of a packing at phi = 0.672 with the chapter's contact "
+             "model (the peer decks of `inputs/peers`). Ratios are to the serial LAMMPS peer "
+             "deck of the same N.", ""]
     if not liggghts_available():
         lines += ["LIGGGHTS is not installed (Debian package `liggghts`): its rows are "
                   "skipped.", ""]
     medians: dict[str, dict[str, float]] = {}
     for n in sizes:
         pack = make_packing(folder / f"n{n}", n)
-        timers = _variants(pack, steps // 4, steps)
+        n_steps = steps_at(n, steps)
+        timers = _variants(pack, n_steps // 4, n_steps)
         got: dict[str, list[float]] = {k: [] for k in timers}
         for r in range(rounds):
             for name, fn in timers.items():
