@@ -54,6 +54,7 @@ bench: $(STAMP)
 	$(BIN)/lmpflow bench speed --append BENCHMARKS.md
 	$(BIN)/python analysis/timer_breakdown.py --append BENCHMARKS.md
 	$(BIN)/python analysis/kernel_bound.py --append BENCHMARKS.md
+	$(BIN)/python analysis/scaling_model.py --append BENCHMARKS.md
 	$(BIN)/lmpflow bench accuracy --append BENCHMARKS.md
 	$(BIN)/lmpflow bench convergence --from-csv --append BENCHMARKS.md
 	$(BIN)/python analysis/unload_cj.py --append BENCHMARKS.md
