@@ -267,7 +267,15 @@ def markdown(res: dict) -> str:
             lines.append(f"| {n} | {p} | {n / p:.0f} | {g:.0f} | {1 / t:.0f} | "
                          f"{n / p / t:.2e} | {t1 / (p * t):.2f} |")
     half = {p: _break_even(p, sizes[big]["box"], big, rc, cal) for p in (2, 8, 16, 64)}
-    lines += ["", "Break-even: one run on P ranks keeps half of P side-by-side runs' "
+    lines += ["", "Limits of the model: a(n) is the serial step per owned atom, so it holds "
+              "the serial run's own cost per ghost (positions sent, binning, list building) "
+              "at that run's ghosts per atom (1.3 at N = 1000, 0.7 at N = 4096); a subdomain "
+              "of 64 atoms has 4.7, so there the model underestimates the step and the "
+              "efficiencies are upper bounds. The 2-rank check is not independent: α is fitted "
+              "to the same runs (its spread between the sizes is the check). On a cluster α "
+              "also absorbs re-neighbouring messages and waiting for the slowest rank, which "
+              "2 µs leaves out.", ""]
+    lines += ["Break-even: one run on P ranks keeps half of P side-by-side runs' "
               "throughput (E = 0.5) from N = " + ", ".join(
                   f"{v:,.0f} (P = {p})" for p, v in half.items()) + ". Below that, a study's "
               "runs side by side, a rank each, finish the study sooner; one run on P ranks "

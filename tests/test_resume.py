@@ -476,14 +476,19 @@ def test_background_writes_land_in_order_and_are_waited_for(tmp_path):
 
 
 def test_a_failed_background_write_is_raised_by_the_next_call(tmp_path):
-    """A write that fails in the thread (here: the file removed under it) is not lost: the
-    next append or flush raises it."""
+    """A write that fails in the thread (here: the file replaced by a folder) is not lost: the
+    next flush raises it, and its rows stay buffered, written by a flush that can."""
     s = store.RunStore(tmp_path / "o.h5", flush_every=2, background=True)
     s.create({"config": "{}"})
     (tmp_path / "o.h5").unlink()
     (tmp_path / "o.h5").mkdir()           # h5py cannot open a folder
     s.append(_row(0))
     s.append(_row(1))                     # the thread's write fails
+    s.append(_row(2))
     with pytest.raises(OSError):
         s.flush()
+    (tmp_path / "o.h5").rmdir()
+    s.create({"config": "{}"})
+    s.flush()
     s.close()
+    assert store.read_series(tmp_path / "o.h5")["step"].tolist() == [0, 1, 2]

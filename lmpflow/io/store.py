@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import json
 import time
+import warnings
 from collections.abc import Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
@@ -63,6 +64,7 @@ class RunStore:
         self._snaps: list[tuple[dict[str, Any], Contacts, Any]] = []
         self._writer = ThreadPoolExecutor(1, "lmpflow-hdf5") if background else None
         self._pending: Future | None = None
+        self._inflight: tuple[list, list] = ([], [])    # what the thread's write holds
         self.largest_write = 0
         """The most bytes one write added to the file (for the disk-space guard)."""
 
@@ -87,8 +89,8 @@ class RunStore:
             self.flush()
             return
         self._wait()
-        rows, snaps, self._rows, self._snaps = self._rows, self._snaps, [], []
-        self._pending = self._writer.submit(self._write, rows, snaps)
+        self._inflight, self._rows, self._snaps = (self._rows, self._snaps), [], []
+        self._pending = self._writer.submit(self._write, *self._inflight)
 
     def add_snapshot(self, info: dict[str, Any], contacts: Contacts,
                      atoms: tuple[np.ndarray, np.ndarray] | None = None,
@@ -108,10 +110,11 @@ class RunStore:
             f.attrs[name] = value
 
     def flush(self) -> None:
-        """Write everything buffered, and wait for it (also for a write in the thread)."""
+        """Write everything buffered, and wait for it (also for a write in the thread). What a
+        failed write held stays buffered (the error is raised)."""
         self._wait()
-        rows, snaps, self._rows, self._snaps = self._rows, self._snaps, [], []
-        self._write(rows, snaps)
+        self._write(self._rows, self._snaps)
+        self._rows, self._snaps = [], []
 
     def close(self) -> None:
         """End the writer thread, once its write is done (what is still buffered is not
@@ -119,12 +122,27 @@ class RunStore:
         if self._writer is not None:
             self._writer.shutdown(wait=True)
             self._writer = None
+        pending = self._pending
+        if pending is not None and pending.exception() is not None:  # nobody waited for it
+            warnings.warn(f"{self.path}: the last HDF5 write failed: {pending.exception()}",
+                          RuntimeWarning, stacklevel=2)
 
     def _wait(self) -> None:
-        """Wait for the writer thread's write; its error is raised here."""
-        pending, self._pending = self._pending, None
-        if pending is not None:
+        """Wait for the writer thread's write; its error is raised here, and what it held goes
+        back to the front of the buffers. Interrupted while waiting (Ctrl-C), the write stays
+        pending, so that no second write overlaps it."""
+        pending = self._pending
+        if pending is None:
+            return
+        try:
             pending.result()
+        except BaseException:
+            if pending.done():
+                rows, snaps = self._inflight
+                self._rows[:0], self._snaps[:0] = rows, snaps
+                self._pending, self._inflight = None, ([], [])
+            raise
+        self._pending, self._inflight = None, ([], [])
 
     def _write(self, rows: list[dict[str, float]],
                snaps: list[tuple[dict[str, Any], Contacts, Any]]) -> None:

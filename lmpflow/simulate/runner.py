@@ -615,7 +615,10 @@ def _fail(store: RunStore, me: int, driver: _Driver, msg: str, state: dict[str, 
         step = -1
     where = f"stage {stage!r} at step {step}"
     if me == 0:
-        store.flush()
+        try:
+            store.flush()
+        except Exception as err:  # e.g. the writer thread's last write (disk full): recorded
+            msg = f"{msg}; the HDF5 file's last write failed too: {' '.join(str(err).split())}"
         path = Path(STATE)
         try:
             st = json.loads(path.read_text()) if path.exists() else dict(state)
