@@ -444,6 +444,14 @@ def test_damaged_files_of_a_finished_run_in_summary_and_report(tmp_path, referen
 KILLS = int(os.environ.get("LMPFLOW_FAULT_KILLS", "12"))
 
 
+def _finished(out: Path) -> bool:
+    """The run's own record says it finished (a kill can land after that, in its exit)."""
+    try:
+        return json.loads((out / "state.json").read_text()).get("status") == "finished"
+    except (OSError, ValueError):
+        return False
+
+
 def test_sigkill_at_random_instants_then_resume(tmp_path, reference):
     """Kill -9 at a random instant (repeatedly, also during resumes), resume until done: the
     series equals the uninterrupted run's. Instants are spread over the run's wall time."""
@@ -476,14 +484,14 @@ def test_sigkill_at_random_instants_then_resume(tmp_path, reference):
                 proc.kill()
                 bad.append((k, "hang"))
                 break
-            if proc.returncode == 0:
+            if proc.returncode == 0 or _finished(out):  # killed after it finished: done
                 break
             if not (out / "state.json").exists():  # killed before the first checkpoint
                 shutil.rmtree(out, ignore_errors=True)
                 args = ["run", str(cfg), "--out", str(out), "--no-progress"]
             else:
                 args = ["run", "--resume", "--out", str(out), "--no-progress"]
-        if proc.returncode != 0:
+        if proc.returncode != 0 and not _finished(out):
             bad.append((k, f"rc {proc.returncode}", proc.stderr.read()[-500:]))
             record("kill -9 + resume", f"kills at {kills} s", "failed")
             continue
