@@ -176,8 +176,8 @@ def _maybe_mpiexec(ranks: str, cfg: str | None, sets: tuple[str, ...],
               help="the lmpflow/hooke plugin the deck loads (default: its cache path, where "
                    "`lmpflow plugin` builds it)")
 @click.option("--ranks", type=click.IntRange(min=1, max=100000), default=1, show_default=True,
-              help="MPI ranks the deck is for (the plugin's deck on one rank uses its serial "
-                   "mode, which refuses more)")
+              help="MPI ranks the deck is for (the plugin's deck for one rank sends ghosts no "
+                   "velocities, and refuses to run on more)")
 def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | None,
            plugin_file: str | None, ranks: int) -> None:
     """Print the LAMMPS deck of CONFIG. Nothing is started, compiled or written (but -o)."""
