@@ -35,18 +35,17 @@ from __future__ import annotations
 import math
 import re
 import statistics
-import subprocess
-import sys
 from pathlib import Path
 
 from lmpflow.bench import speed
 from lmpflow.io.tables import section_cli
 from lmpflow.model.config import Particles
-from lmpflow.simulate import session
 
 SIZES = (1000, 4096)
 ROUNDS, WARM, STEPS = 3, 1000, 4000
 GRID_RANKS = (1, 2, 4, 8, 16, 32, 64)
+TIMEOUT = 1800.0
+"""Seconds one lmp run may take (64 oversubscribed ranks start slowly)."""
 CLUSTER = {"alpha": 2e-6, "beta": 10e9}
 """Assumed interconnect of a cluster: latency per message (s) and bandwidth (B/s)."""
 BYTES_FORWARD = 72
@@ -124,17 +123,6 @@ def step_seconds(n_rank: float, g: float, g_r: float, msgs: int, nbytes: float, 
     return a * n_rank + b * g + d * g_r + net
 
 
-def _lmp(pack: Path, deck: str, ranks: int, steps: int) -> str:
-    (pack / "scaling.in").write_text(deck)
-    exe = str(Path(sys.executable).parent / "lmp")
-    cmd = [exe, "-in", "scaling.in", "-log", "none", "-var", "NWARM", str(WARM if steps else 0),
-           "-var", "NRUN", str(steps)]
-    if ranks > 1:
-        cmd = session.mpiexec(ranks) + cmd
-    return subprocess.run(cmd, cwd=pack, capture_output=True, text=True, check=True,
-                          timeout=1800).stdout
-
-
 def measure(folder: Path) -> dict:
     """Timings (1 and 2 ranks, medians) and LAMMPS's decompositions (1 ... 64 ranks)."""
     rc = 2 * Particles().r_max + 0.1    # the speed packings' radii, skin 0.1
@@ -148,8 +136,10 @@ def measure(folder: Path) -> dict:
                  "once": speed.peer_deck(newton=True, skin=0.1, model=plug, fused=True)}
         rounds = []
         for _ in range(ROUNDS):
-            logs = {k: _lmp(pack, deck, 1, STEPS) for k, deck in decks.items()}
-            two = _lmp(pack, speed.lmpflow_deck(2), 2, STEPS)
+            logs = {k: speed.run_lmp(pack, deck, WARM, STEPS, timeout=TIMEOUT)
+                    for k, deck in decks.items()}
+            two = speed.run_lmp(pack, speed.lmpflow_deck(2), WARM, STEPS, ranks=2,
+                                timeout=TIMEOUT)
             pair = {k: speed.timer_breakdown(logs[k])["Pair"] / 100 / speed.loop_rate(
                 logs[k], STEPS) for k in ("twice", "once")}
             rounds.append({"t1": 1 / speed.loop_rate(logs["serial"], STEPS),
@@ -162,7 +152,7 @@ def measure(folder: Path) -> dict:
         row["box"] = box(serial)
         decomp = {}
         for p in (GRID_RANKS if n == max(SIZES) else GRID_RANKS[:2]):
-            text = _lmp(pack, speed.lmpflow_deck(p), p, 0)
+            text = speed.run_lmp(pack, speed.lmpflow_deck(p), 0, 0, ranks=p, timeout=TIMEOUT)
             decomp[p] = {"grid": grid(text), "nlocal": histogram(text, "Nlocal"),
                          "nghost": histogram(text, "Nghost")}
         row["decomp"] = decomp

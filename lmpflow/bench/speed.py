@@ -216,18 +216,10 @@ def timer_breakdown(text: str) -> dict[str, float]:
     return out
 
 
-def run_lmp(folder: Path, deck: str, warm: int, steps: int) -> str:
-    """The plain ``lmp`` executable's output on ``deck`` in ``folder`` (serial)."""
-    (folder / "bench.in").write_text(deck)
-    exe = str(Path(sys.executable).parent / "lmp")
-    cmd = [exe, "-in", "bench.in", "-log", "none", "-var", "NWARM", str(warm), "-var", "NRUN",
-           str(steps)]
-    return subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=True).stdout
-
-
-def time_lmp(folder: Path, deck: str, warm: int, steps: int, ranks: int = 1,
-             omp: int = 0) -> float:
-    """steps/s of the plain ``lmp`` executable on ``deck`` in ``folder``."""
+def run_lmp(folder: Path, deck: str, warm: int, steps: int, ranks: int = 1,
+            omp: int = 0, timeout: float | None = None) -> str:
+    """The plain ``lmp`` executable's output on ``deck`` in ``folder`` (under ``mpiexec -n
+    ranks`` for more than one rank; ``omp`` OpenMP threads; ``timeout`` s at most)."""
     (folder / "bench.in").write_text(deck)
     exe = str(Path(sys.executable).parent / "lmp")
     cmd = [exe, "-in", "bench.in", "-log", "none", "-var", "NWARM", str(warm), "-var", "NRUN",
@@ -235,8 +227,14 @@ def time_lmp(folder: Path, deck: str, warm: int, steps: int, ranks: int = 1,
     if ranks > 1:
         cmd = session.mpiexec(ranks) + cmd
     env = {**os.environ, "OMP_NUM_THREADS": str(max(omp, 1))}
-    out = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=env, check=True)
-    return loop_rate(out.stdout, steps)
+    return subprocess.run(cmd, cwd=folder, capture_output=True, text=True, env=env,
+                          check=True, timeout=timeout).stdout
+
+
+def time_lmp(folder: Path, deck: str, warm: int, steps: int, ranks: int = 1,
+             omp: int = 0) -> float:
+    """steps/s of the plain ``lmp`` executable on ``deck`` in ``folder``."""
+    return loop_rate(run_lmp(folder, deck, warm, steps, ranks, omp), steps)
 
 
 def liggghts_available() -> str | None:
