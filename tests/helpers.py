@@ -39,7 +39,7 @@ def spheres(radii: Sequence[float], positions: Sequence[Sequence[float]],
 units lj
 atom_style sphere
 atom_modify map array
-newton {"on" if ctx["newton"] and not ctx["images"] else "off"} off
+newton {ctx["newton_pair"]} off
 boundary p p p
 region box block -{BOX} {BOX} -{BOX} {BOX} -{BOX} {BOX}
 create_box 1 box

@@ -147,15 +147,18 @@ class Deck:
 def model_context(scene: Scene, inputs: Inputs) -> dict:
     """The template variables of the model block (contact law, damping, output cadence)."""
     m, p = scene.material, scene.particles
+    images = images_mode(scene, inputs)
     return dict(
-        version=__version__, scene_name=scene.name, newton=scene.integration.newton,
+        version=__version__, scene_name=scene.name,
+        # LAMMPS's newton for pairs: on for Newton's third law, but off in the images mode,
+        # which keeps it itself
+        newton_pair="on" if scene.integration.newton and not images else "off",
         kn=m.kn, kt=m.kt, gamma_n=m.gamma_n, x_gamma_t=m.gammat_over_gamman, mu=m.mu,
         frictional=m.mu > 0, gamma_b=m.gamma_b, gamma_br=m.gamma_br, skin=scene.integration.skin,
         dt=scene.integration.dt, d=p.d, vsolid=inputs.vsolid,
         sample_every=scene.output.sample_every, data_file=DATA,
         dump_every=scene.output.dump_every, dump_file=DUMP, pair_plugin=inputs.plugin,
-        images=images_mode(scene, inputs),
-        ghost_velocity=not (images_mode(scene, inputs) and inputs.ranks == 1),
+        images=images, ghost_velocity=not (images and inputs.ranks == 1),
     )
 
 
