@@ -21,14 +21,23 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from lmpflow.simulate import (
+from lmpflow.model.config import Material  # noqa: E402
+from lmpflow.post.contacts import network_stats  # noqa: E402
+from lmpflow.simulate import (  # noqa: E402
     plugin,
-    session,  # noqa: E402
+    session,
+)
+from lmpflow.simulate.observe import (  # noqa: E402
+    NETWORK_COMPUTE,
+    gather_contacts,
+    local_contacts,
+    network_vector,
 )
 
 FIELDS = ("x", "v", "f", "omega", "torque")
 KN, ETA_N, KT, XT, MU = 1000.0, 5.0, 800.0, 0.5, 0.5
 STEPS = 2000
+MATERIAL = Material(kn=KN, gamma_n=ETA_N, kt_over_kn=KT / KN, gammat_over_gamman=XT, mu=MU)
 
 
 ENGINES = ("granular", "lmpflow", "images", "serial")
@@ -62,7 +71,8 @@ def communication(engine: str) -> str:
 CONTACT_COMPUTES = {
     "granular": "compute lf_cpa all property/local patom1 patom2 cutoff radius\n"
                 "compute lf_cpl all pair/local dist force p1 p2 p3 p10 p11 p12 cutoff radius\n",
-    "lmpflow": "compute lf_cpp all pair/local force p4 p13 p14 p15 p16 p17 cutoff radius\n",
+    "lmpflow": "compute lf_cpp all pair/local force p4 p13 p14 p15 p16 p17 cutoff radius\n"
+               f"compute {NETWORK_COMPUTE} all lmpflow/network 2\n",
 }
 CONTACT_COMPUTES["serial"] = CONTACT_COMPUTES["images"] = CONTACT_COMPUTES["lmpflow"]
 """The per-contact computes of lmpflow's model block for each engine (observe.local_contacts)."""
@@ -112,6 +122,13 @@ def state(lmp) -> dict[str, np.ndarray]:
     order = np.argsort(ids)
     out = {k: np.array(lmp.gather_atoms(k, 1, 3)).reshape(n, 3)[order] for k in FIELDS}
     out["pressure"] = np.array(lmp.extract_compute("pr", 0, 0))  # global scalar, this step
+    if lmp.has_id("compute", NETWORK_COMPUTE):  # collective, as gather_atoms
+        out["network"] = np.array(list(network_vector(lmp).values()), dtype=float)
+        # the reference: network_stats of compute pair/local's rows, gathered on rank 0
+        c = gather_contacts(local_contacts(lmp, MATERIAL), session.comm())
+        if c is not None:
+            ref = network_stats(c, KN, int(lmp.get_natoms()), 2)
+            out["network_reference"] = np.array(list(ref.values()), dtype=float)
     return out
 
 
@@ -134,6 +151,19 @@ def jammed_data(path: Path) -> Path:
     lmp.command("unfix def")
     lmp.command("run 1000")
     lmp.command(f"write_data {path}")
+    lmp.close()
+    return path
+
+
+def small_box_data(path: Path) -> Path:
+    """7 spheres squeezed into a periodic box of side 4.4, less than two cutoffs: sphere 1
+    (diameter 4.5) touches its own periodic images, the others (diameters 1-2) meet it and
+    each other through two faces at once."""
+    lmp = session.open_lammps()
+    setup_gas(lmp, "granular", n=7, side=9, seed=771, overlap=2.3, diameters=(1.0, 1.0, 98),
+              then="set atom 1 diameter 4.5\n")
+    lmp.commands_string("fix def all deform 1 x final 0 4.4 y final 0 4.4 z final 0 4.4 "
+                        f"remap x\nrun 3000\nwrite_data {path}")
     lmp.close()
     return path
 

@@ -59,7 +59,8 @@ def test_plugin_deck_differs_from_granular_only_in_the_model_and_contact_compute
     assert {ln.split()[0] for ln in only_granular} == {"#", "pair_style", "pair_coeff",
                                                        "compute", "fix", "variable",
                                                        "newton"} | comm
-    assert {ln.split()[1] for ln in only_plugin if ln.startswith("compute")} == {"lf_cpp"}
+    assert {ln.split()[1] for ln in only_plugin if ln.startswith("compute")} == {"lf_cpp",
+                                                                                 "lf_net"}
     assert {tuple(ln.split()[1:4]) for ln in only_plugin if ln.startswith("fix")} == {
         ("lf_nve", "all", "lmpflow/nve/sphere")}
     assert {tuple(ln.split()[1:4]) for ln in only_granular if ln.startswith("fix")} == {

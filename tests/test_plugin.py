@@ -292,17 +292,8 @@ def test_serial_mode_evaluates_each_contact_once_and_reports_it_once(jammed):
 
 @pytest.fixture(scope="module")
 def small_box(tmp_path_factory) -> Path:
-    """7 spheres squeezed into a periodic box of side 4.4, less than two cutoffs: sphere 1
-    (diameter 4.5) touches its own periodic images, the others (diameters 1-2) meet it and
-    each other through two faces at once."""
-    path = tmp_path_factory.mktemp("small") / "small.data"
-    lmp = session.open_lammps()
-    case.setup_gas(lmp, "granular", n=7, side=9, seed=771, overlap=2.3, diameters=(1.0, 1.0, 98),
-                   then="set atom 1 diameter 4.5\n")
-    lmp.commands_string("fix def all deform 1 x final 0 4.4 y final 0 4.4 z final 0 4.4 "
-                        f"remap x\nrun 3000\nwrite_data {path}")
-    lmp.close()
-    return path
+    """:func:`packing_case.small_box_data`: a sphere touching its own periodic images."""
+    return case.small_box_data(tmp_path_factory.mktemp("small") / "small.data")
 
 
 def test_serial_mode_handles_spheres_touching_their_own_images(small_box):

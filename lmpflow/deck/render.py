@@ -159,6 +159,7 @@ def model_context(scene: Scene, inputs: Inputs) -> dict:
         sample_every=scene.output.sample_every, data_file=DATA,
         dump_every=scene.output.dump_every, dump_file=DUMP, pair_plugin=inputs.plugin,
         images=images, ghost_velocity=not (images and inputs.ranks == 1),
+        min_contacts=scene.rattler_min_contacts,
     )
 
 

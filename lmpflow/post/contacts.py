@@ -67,30 +67,56 @@ def coordination_once(id1: np.ndarray, id2: np.ndarray, n_atoms: int,
     return 2.0 * int((keep[id1 - 1] & keep[id2 - 1]).sum()) / rest if rest else 0.0
 
 
-def series_row(*, values: dict[str, float], contacts: Contacts, material: Material, d: float,
-               v0: float, n_atoms: int, min_contacts: int, strain_rate: float, stage: int,
-               branch: int) -> dict[str, float]:
-    """One row of the time series from :func:`global_values` and the gathered contacts."""
-    vol, press, ek, er = values["vol"], values["press"], values["ke"], values["erot"]
-    en = float(0.5 * material.kn * np.sum(contacts.delta**2))
-    et = float(np.sum(contacts.et))
-    ep = en + et
+NETWORK_STATS = ("n_contacts", "z", "z_star", "n_rattlers", "z_star_2", "z_star_4",
+                 "z_star_4_once", "ep_normal", "ep_tangential", "max_overlap")
+"""One sample's contact statistics, in the order of the plugin's ``compute lmpflow/network``
+vector (which computes them natively and is tested against :func:`network_stats`)."""
+
+
+def network_stats(contacts: Contacts, kn: float, n_atoms: int,
+                  min_contacts: int) -> dict[str, float]:
+    """The contact statistics of one sample (:data:`NETWORK_STATS`): the number of contacts,
+    z, z* and rattlers with ``min_contacts``, z* with 2 and with 4, z* with 4 after one
+    removal pass, :math:`E_n = \\sum_c \\tfrac12 k_n \\delta_c^2`, :math:`E_t = \\sum_c e_{t,c}`
+    and the largest overlap over the smaller diameter."""
     z, z_star, n_rat = coordination(contacts.id1, contacts.id2, n_atoms, min_contacts)
     z2, z4 = (z_star if k == min_contacts else
               coordination(contacts.id1, contacts.id2, n_atoms, k)[1] for k in (2, 4))
+    return {"n_contacts": contacts.n, "z": z, "z_star": z_star, "n_rattlers": n_rat,
+            "z_star_2": z2, "z_star_4": z4,
+            "z_star_4_once": coordination_once(contacts.id1, contacts.id2, n_atoms, 4),
+            "ep_normal": float(0.5 * kn * np.sum(contacts.delta**2)),
+            "ep_tangential": float(np.sum(contacts.et)), "max_overlap": contacts.max_overlap}
+
+
+def stats_from_vector(vector: np.ndarray) -> dict[str, float]:
+    """:data:`NETWORK_STATS` from ``compute lmpflow/network``'s vector (counts as int)."""
+    out = dict(zip(NETWORK_STATS, (float(v) for v in vector)))
+    out["n_contacts"], out["n_rattlers"] = int(out["n_contacts"]), int(out["n_rattlers"])
+    return out
+
+
+def series_row(*, values: dict[str, float], stats: dict[str, float], material: Material,
+               d: float, v0: float, strain_rate: float, stage: int,
+               branch: int) -> dict[str, float]:
+    """One row of the time series from :func:`global_values` and the sample's
+    :func:`network_stats`."""
+    vol, press, ek, er = values["vol"], values["press"], values["ke"], values["erot"]
+    ep = stats["ep_normal"] + stats["ep_tangential"]
     rho = material.density
     return {
         "step": values["step"], "time": values["time"],
         "strain_v": math.log(v0 / vol), "phi": values["phi"],
-        "p": press * d / material.kn, "ek_trans": ek, "ek_rot": er, "ep_normal": en,
-        "ep_tangential": et,
+        "p": press * d / material.kn, "ek_trans": ek, "ek_rot": er,
+        "ep_normal": stats["ep_normal"], "ep_tangential": stats["ep_tangential"],
         "ek_ep": ek / ep if ep > 0 else (math.inf if ek > 0 else math.nan),
-        "z": z, "z_star": z_star, "n_contacts": contacts.n, "n_rattlers": n_rat,
+        "z": stats["z"], "z_star": stats["z_star"], "n_contacts": stats["n_contacts"],
+        "n_rattlers": stats["n_rattlers"],
         "inertial_number": (physics.inertial_number(abs(strain_rate), d, rho,
                                                     press * d / material.kn, material.kn)
                             if press > 0 else math.nan),
-        "max_overlap": contacts.max_overlap,
-        "stage": stage, "branch": branch, "strain_rate": strain_rate, "z_star_2": z2,
-        "z_star_4": z4,
-        "z_star_4_once": coordination_once(contacts.id1, contacts.id2, n_atoms, 4),
+        "max_overlap": stats["max_overlap"],
+        "stage": stage, "branch": branch, "strain_rate": strain_rate,
+        "z_star_2": stats["z_star_2"], "z_star_4": stats["z_star_4"],
+        "z_star_4_once": stats["z_star_4_once"],
     }

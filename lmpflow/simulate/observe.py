@@ -1,7 +1,9 @@
 """Observe a live LAMMPS state (reads LAMMPS only): per-contact data, positions, the box and
 the global computes.
 
-The sample's row is :func:`lmpflow.post.contacts.series_row`, from what is read here. LAMMPS
+The sample's row is :func:`lmpflow.post.contacts.series_row`, from what is read here: the
+contacts' statistics (:func:`~lmpflow.post.contacts.network_stats` of the contacts, or between
+contact snapshots the plugin's ``compute lmpflow/network``, tested to give the same). LAMMPS
 keeps the tangential spring :math:`\\xi` private, but after every force update (stick or
 slip) ``linear_history`` satisfies :math:`k_t\\xi = -(F_t + \\gamma_t v_{t,rel})` with
 :math:`v_{t,rel} = v_t - (r_i\\omega_i + r_j\\omega_j)\\times n`
@@ -19,8 +21,12 @@ import numpy as np
 
 from lmpflow.io.schema import Contacts
 from lmpflow.model.config import Material
+from lmpflow.post.contacts import NETWORK_STATS, stats_from_vector
 
 _LOCAL, _ARRAY = 2, 2  # LMP_STYLE_LOCAL, LMP_TYPE_ARRAY
+_GLOBAL, _VECTOR = 0, 1  # LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR
+NETWORK_COMPUTE = "lf_net"
+"""The plugin's ``compute lmpflow/network`` in lmpflow's decks (the model block)."""
 
 
 def _atoms(lmp: Any) -> dict[str, np.ndarray]:
@@ -92,6 +98,13 @@ def _plugin_contacts(lmp: Any, material: Material) -> Contacts:
     sliding = (material.mu > 0) & (ft >= material.mu * fn * (1 - 1e-9)) & (ft > 0)
     return Contacts(data[:, 3].astype(np.int64), data[:, 4].astype(np.int64), data[:, 5].copy(),
                     fn, ft.copy(), data[:, 2].copy(), sliding, data[:, 6].copy())
+
+
+def network_vector(lmp: Any) -> dict[str, float]:
+    """A sample's contact statistics (:data:`~lmpflow.post.contacts.NETWORK_STATS`) from the
+    plugin's compute, the same on every rank (collective: every rank must call it)."""
+    vec = lmp.numpy.extract_compute(NETWORK_COMPUTE, _GLOBAL, _VECTOR)
+    return stats_from_vector(np.asarray(vec, dtype=float)[:len(NETWORK_STATS)])
 
 
 def gather_contacts(c: Contacts, comm: Any) -> Contacts | None:

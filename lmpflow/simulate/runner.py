@@ -47,15 +47,17 @@ from lmpflow.io.runstate import Entry
 from lmpflow.io.store import RunStore
 from lmpflow.model import generate, physics
 from lmpflow.model.config import ConfigError, DamagedFileError, Generate, Scene, from_dict
-from lmpflow.post.contacts import series_row
+from lmpflow.post.contacts import network_stats, series_row
 from lmpflow.simulate import session
 from lmpflow.simulate.inputs import resolve, resumed_scene
 from lmpflow.simulate.observe import (
+    NETWORK_COMPUTE,
     box_length,
     gather_contacts,
     gather_positions,
     global_values,
     local_contacts,
+    network_vector,
 )
 from lmpflow.version import __version__
 
@@ -116,18 +118,26 @@ class _DiskGuard:
     HDF5 files and leaves partial restart files): each series sample, snapshot and
     checkpoint first checks that the free space exceeds twice the largest such write seen so
     far plus ``margin`` bytes. The run then fails with the committed checkpoint intact and
-    resumes once space is back."""
+    resumes once space is back. A series sample (a row in the buffer) reuses a reading less
+    than ``fresh`` seconds old that had twice the space needed (the file system is asked
+    ~50 µs per call while the run writes, a sample's share of a small scene's chunk)."""
 
-    def __init__(self, folder: Path, margin: int = 1 << 20) -> None:
-        self.folder, self.margin, self.largest = folder, margin, 0
+    def __init__(self, folder: Path, margin: int = 1 << 20, fresh: float = 0.5) -> None:
+        self.folder, self.margin, self.largest, self.fresh = folder, margin, 0, fresh
+        self._read: tuple[float, int] | None = None   # (time.monotonic(), free bytes)
 
     def learn(self, nbytes: int) -> None:
         self.largest = max(self.largest, int(nbytes))
 
-    def problem(self, what: str) -> str | None:
-        """Why ``what`` cannot be written now (None if it can)."""
+    def problem(self, what: str, small: bool = False) -> str | None:
+        """Why ``what`` cannot be written now (None if it can); ``small``: a series sample."""
         need = 2 * self.largest + self.margin
+        now = time.monotonic()
+        if small and self._read is not None and now - self._read[0] < self.fresh and (
+                self._read[1] >= 2 * need):
+            return None
         free = shutil.disk_usage(self.folder).free
+        self._read = (now, free)
         if free >= need:
             return None
         return (f"disk full: {free / 2**20:.2f} MiB free in {self.folder}, the next {what} "
@@ -224,10 +234,10 @@ class _Driver:
     def bcast(self, value: Any) -> Any:
         return value if self.comm is None else self.comm.bcast(value, root=0)
 
-    def ensure_space(self, what: str) -> None:
+    def ensure_space(self, what: str, small: bool = False) -> None:
         """Raise DiskFullError on every rank when rank 0 finds too little space for ``what``
-        (collective: every rank calls it)."""
-        why = self.bcast(self.disk.problem(what) if self.me == 0 else None)
+        (collective: every rank calls it); ``small``: a series sample."""
+        why = self.bcast(self.disk.problem(what, small) if self.me == 0 else None)
         if why is not None:
             raise DiskFullError(why)
 
@@ -245,19 +255,25 @@ class _Driver:
 
     # -- sampling ------------------------------------------------------------------------
     def sample(self, rate: float) -> dict[str, float] | None:
-        c = gather_contacts(local_contacts(self.lmp, self.scene.material), self.comm)
         every = self.scene.output.contacts_every
         snap = bool(every) and self.step() // every > self.last_snap // every  # aligned
+        # the contacts themselves for a snapshot; between snapshots only their statistics,
+        # from the plugin's compute where there is one (collective: every rank calls it)
+        native = not snap and self.lmp.has_id("compute", NETWORK_COMPUTE)
+        c = None if native else gather_contacts(local_contacts(self.lmp, self.scene.material),
+                                                self.comm)
+        stats = network_vector(self.lmp) if native else None
         x = gather_positions(self.lmp) if snap else None  # collective: every rank calls it
         values = global_values(self.lmp)  # collective, also where computes are not current
         row = None
-        self.ensure_space("contact snapshot" if snap else "series sample")
+        self.ensure_space("contact snapshot" if snap else "series sample", small=not snap)
         if self.me == 0:
-            assert c is not None
-            row = series_row(values=values, contacts=c, material=self.scene.material,
+            if stats is None:
+                assert c is not None
+                stats = network_stats(c, self.scene.material.kn, int(self.lmp.get_natoms()),
+                                      self.scene.rattler_min_contacts)
+            row = series_row(values=values, stats=stats, material=self.scene.material,
                              d=self.scene.particles.d, v0=self.deck.v0,
-                             n_atoms=int(self.lmp.get_natoms()),
-                             min_contacts=self.scene.rattler_min_contacts,
                              strain_rate=rate, stage=self.stage_index, branch=self.branch)
             self.store.append(row)
             if snap:

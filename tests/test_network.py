@@ -1,0 +1,196 @@
+"""The plugin's ``compute lmpflow/network`` (a sample's contact statistics, read by the driver
+between contact snapshots) against :func:`lmpflow.post.contacts.network_stats` on the rows of
+compute pair/local (the reference the snapshots use), through the real LAMMPS: jammed packings
+with sliding contacts and rattler cascades, spheres touching their own periodic images, both
+plugin modes, two MPI ranks, and whole runs of the driver."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import packing_case as case
+import pytest
+
+from lmpflow.io import store
+from lmpflow.model import config
+from lmpflow.post.contacts import NETWORK_STATS, network_stats, stats_from_vector
+from lmpflow.simulate import runner, session
+from lmpflow.simulate.observe import local_contacts, network_vector
+
+HERE = Path(__file__).parent
+MATERIAL = case.MATERIAL
+EXACT = ("n_contacts", "z", "z_star", "n_rattlers", "z_star_2", "z_star_4", "z_star_4_once",
+         "max_overlap")
+"""Integer counts and their ratios, and one contact's overlap: the same floating-point numbers.
+The energies are sums in another order (1e-12)."""
+
+
+def assert_same_stats(native: dict, ref: dict, rtol: float = 1e-12) -> None:
+    assert list(native) == list(NETWORK_STATS)
+    for k in EXACT:
+        assert native[k] == ref[k], (k, native[k], ref[k])
+    for k in ("ep_normal", "ep_tangential"):
+        assert native[k] == pytest.approx(ref[k], rel=rtol), k
+
+
+def both(lmp, min_contacts: int) -> tuple[dict, dict]:
+    """The compute's statistics and network_stats on compute pair/local's rows, same state."""
+    lmp.command(f"compute lf_net{min_contacts} all lmpflow/network {min_contacts}")
+    lmp.command("run 0 post no")
+    native = network_vector_of(lmp, f"lf_net{min_contacts}")
+    ref = network_stats(local_contacts(lmp, MATERIAL), case.KN, int(lmp.get_natoms()),
+                        min_contacts)
+    return native, ref
+
+
+def network_vector_of(lmp, compute: str) -> dict:
+    return stats_from_vector(np.asarray(lmp.numpy.extract_compute(compute, 0, 1)))
+
+
+@pytest.fixture(scope="module")
+def jammed(tmp_path_factory) -> Path:
+    return case.jammed_data(tmp_path_factory.mktemp("network") / "jammed.data")
+
+
+@pytest.mark.parametrize("engine", ["lmpflow", "images", "serial"])
+def test_native_statistics_equal_the_reference_on_a_jammed_packing(jammed, engine):
+    """After 1500 steps of the slow compression (sliding contacts, springs, rebuilds), for
+    MIN_CONTACTS 2 and 4: the same counts, z, z* (a rattler cascade: the 4-core differs from
+    one removal pass) and energies."""
+    lmp = session.open_lammps()
+    lmp.commands_string(case.from_data(jammed, engine))
+    lmp.command("run 1500")
+    for k in (2, 4):
+        native, ref = both(lmp, k)
+        assert_same_stats(native, ref)
+    lmp.close()
+    assert ref["n_rattlers"] > 0 and ref["z_star_4"] != ref["z_star_4_once"]
+    assert ref["ep_tangential"] > 0 and ref["n_contacts"] > 500
+
+
+@pytest.mark.parametrize("engine", ["lmpflow", "serial"])
+def test_native_statistics_with_spheres_touching_their_own_images(tmp_path, engine):
+    """A box smaller than two cutoffs: a sphere's contacts with its own images, and pairs
+    through two faces, counted as compute pair/local counts them."""
+    data = case.small_box_data(tmp_path / "small.data")
+    lmp = session.open_lammps()
+    lmp.commands_string(case.from_data(data, engine, skin=0.2))
+    lmp.command("run 200")
+    native, ref = both(lmp, 2)
+    lmp.close()
+    assert_same_stats(native, ref)
+    assert native["n_contacts"] > 7
+
+
+def test_native_statistics_agree_with_pair_granular(jammed):
+    """The same state from pair granular's contacts (compute property/local and pair/local,
+    reconstructed springs): the same network, overlaps to 1e-9, the tangential energy to the
+    reconstruction's 1e-4 (see test_plugin.test_same_state_gives_the_same_contact_outputs)."""
+    got = {}
+    for engine in ("granular", "images"):
+        lmp = session.open_lammps()
+        lmp.commands_string(case.from_data(jammed, engine))
+        lmp.command("run 500")
+        lmp.command("run 0 post no")
+        c = local_contacts(lmp, MATERIAL)
+        got[engine] = (network_vector(lmp) if engine == "images" else
+                       network_stats(c, case.KN, int(lmp.get_natoms()), 2))
+        lmp.close()
+    a, b = got["granular"], got["images"]
+    for k in ("n_contacts", "n_rattlers", "z", "z_star", "z_star_4", "z_star_4_once"):
+        assert b[k] == a[k], k
+    assert b["ep_normal"] == pytest.approx(a["ep_normal"], rel=1e-9)
+    assert b["max_overlap"] == pytest.approx(a["max_overlap"], rel=1e-9)
+    assert b["ep_tangential"] == pytest.approx(a["ep_tangential"], rel=1e-4)
+
+
+@pytest.mark.mpi
+def test_native_statistics_on_two_ranks_equal_the_reference(jammed, tmp_path):
+    """Under mpiexec -n 2 in the images mode (contacts across the ranks listed by both): the
+    compute's statistics over both ranks equal network_stats of the contacts compute pair/local
+    lists on the ranks, gathered (2000 steps of the compression, atoms migrating)."""
+    out = tmp_path / "mpi.npz"
+    subprocess.run(session.mpiexec(2) + [sys.executable, str(HERE / "packing_case.py"),
+                                         "images", str(jammed), str(out)],
+                   check=True, capture_output=True, timeout=600)
+    got = np.load(out)
+    native, ref = (dict(zip(NETWORK_STATS, got[k].tolist()))
+                   for k in ("network", "network_reference"))
+    assert_same_stats(native, ref)
+    serial = dict(zip(NETWORK_STATS, case.jammed_compression("images", jammed)["network"]))
+    assert native["n_contacts"] == serial["n_contacts"] > 500  # the same state (to 2e-8)
+
+
+@pytest.mark.parametrize("setup, message", [
+    ("pair_style granular\npair_coeff * * hooke 1 0 tangential linear_history 1 0 0.1 "
+     "damping velocity\ncompute n all lmpflow/network 2\nrun 0",
+     "compute lmpflow/network needs pair_style lmpflow/hooke"),
+    ("compute n all lmpflow/network 0", "MIN_CONTACTS = 0 must be >= 1"),
+    ("compute n all lmpflow/network", "takes MIN_CONTACTS: got 0 values"),
+])
+def test_network_compute_misuse_is_refused(jammed, setup, message):
+    lmp = session.open_lammps()
+    lmp.commands_string(f"units lj\natom_style sphere\natom_modify map array\nread_data {jammed}\n"
+                        f"plugin load {case.plugin.path()}\ncomm_modify vel yes\n")
+    with pytest.raises(Exception, match=message):
+        lmp.commands_string(setup)
+    lmp.close()
+
+
+def test_native_statistics_before_the_pair_has_run_are_refused(jammed):
+    lmp = session.open_lammps()
+    lmp.commands_string(case.from_data(jammed, "serial"))
+    lmp.command("compute n all lmpflow/network 2")
+    with pytest.raises(Exception, match="has not evaluated the current neighbour list"):
+        lmp.numpy.extract_compute("n", 0, 1)
+    lmp.close()
+
+
+SCENE = """
+name = "net"
+[particles]
+n = 200
+seed = 3
+[output]
+sample_every = 200
+contacts_every = {contacts}
+checkpoint_every = 0
+[[stages]]
+type = "generate"
+phi = 0.1
+[[stages]]
+type = "compress"
+name = "c"
+strain_rate = 1e-2
+until_phi = 0.66
+[[stages]]
+type = "relax"
+name = "r"
+max_steps = 4000
+"""
+
+
+def test_a_run_reads_the_same_series_from_the_compute_as_from_the_contacts(tmp_path):
+    """The driver between snapshots (the plugin's compute) and at snapshots (the contacts,
+    network_stats): a frictional compression past jamming sampled every 200 steps, once with a
+    snapshot at every sample and once with none, gives the same series."""
+    series = {}
+    for contacts in (200, 0):
+        cfg = tmp_path / f"s{contacts}.toml"
+        cfg.write_text(SCENE.format(contacts=contacts))
+        scene = config.load(cfg, ["integration.pair=lmpflow"])
+        runner.run(scene, tmp_path / f"r{contacts}", progress=False)
+        series[contacts] = store.read_series(tmp_path / f"r{contacts}")
+    a, b = series[200], series[0]
+    # every sample on the cadence is a snapshot (those that end a stage early are not)
+    assert len(store.read_snapshots(tmp_path / "r200")) >= len(a) - 3
+    assert not store.read_snapshots(tmp_path / "r0")
+    assert len(a) == len(b) and (a["z_star_4"] != a["z_star_4_once"]).any()
+    assert a["n_rattlers"].max() > 0 and a["ep_tangential"].max() > 0
+    for k in EXACT:
+        np.testing.assert_array_equal(b[k], a[k], err_msg=k)
+    for k in ("ep_normal", "ep_tangential", "p", "ek_trans", "phi"):
+        np.testing.assert_allclose(b[k], a[k], rtol=1e-12, atol=0, err_msg=k)
