@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -304,3 +305,30 @@ def test_a_bad_watchdog_is_refused_before_any_work(tmp_path):
         with pytest.raises(config.ConfigError, match="watchdog"):
             runner.run(config.from_dict(STALL), tmp_path / "r", watchdog=bad)
     assert not (tmp_path / "r").exists()
+
+
+def test_the_disk_guard_asks_the_file_system_again_unless_a_sample_fits_a_fresh_reading(
+        tmp_path, monkeypatch):
+    """A series sample reuses a reading younger than ``fresh`` with twice the space needed;
+    snapshots and checkpoints, stale readings and tight ones ask again (the guard itself on a
+    real full disk: test_resume.test_a_full_disk_stops_the_run_cleanly...)."""
+    calls, free = [], [10 << 20]
+
+    def usage(path):
+        calls.append(path)
+        return shutil._ntuple_diskusage(total=1 << 30, used=0, free=free[0])
+
+    monkeypatch.setattr(runner.shutil, "disk_usage", usage)
+    guard = runner._DiskGuard(tmp_path, margin=1 << 20, fresh=60.0)
+    assert guard.problem("series sample", small=True) is None and len(calls) == 1
+    assert guard.problem("series sample", small=True) is None and len(calls) == 1
+    assert guard.problem("checkpoint") is None and len(calls) == 2
+    free[0] = 3 << 19  # 1.5 MiB: enough for the 1 MiB margin, not twice it
+    guard.problem("checkpoint")
+    assert guard.problem("series sample", small=True) is None and len(calls) == 4
+    free[0] = 1 << 19
+    assert "disk full" in guard.problem("series sample", small=True) and len(calls) == 5
+    stale = runner._DiskGuard(tmp_path, fresh=0.0)
+    stale.problem("series sample", small=True)
+    stale.problem("series sample", small=True)
+    assert len(calls) == 7
