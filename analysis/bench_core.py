@@ -10,6 +10,10 @@
    deck under ``lmp``, for the scene without its last stage (an adaptive unloading, whose rate
    only the driver sets between chunks); and the whole scene's ``lmpflow run`` against the
    LAMMPS loop time its log records.
+4. The cost of one sample (in process, the driver's ``_Driver.sample`` timed) on that scene,
+   with the statistics read from the plugin's ``compute lmpflow/network`` (the default) and
+   with them computed from the contacts in Python (the compute's name switched off for the
+   run).
 Rounds are interleaved and medians reported, because this 2-core machine is noisy.
 Uses only the public API plus the lmp binary of the environment.
 """
@@ -94,6 +98,57 @@ def demo_rows(tmp: Path, rounds: int) -> dict[str, list[float]]:
     return rows
 
 
+def sample_cost(scene: config.Scene, folder: Path, native: bool) -> tuple[float, int, float]:
+    """(seconds spent in the driver's samples, their number, the run's wall seconds) of an
+    in-process run; ``native=False`` hides the plugin's compute from the driver."""
+    spent, read = [0.0, 0], []
+    original, name, vector = runner._Driver.sample, runner.NETWORK_COMPUTE, runner.network_vector
+
+    def timed(self, rate):
+        t0 = time.perf_counter()
+        try:
+            return original(self, rate)
+        finally:
+            spent[0] += time.perf_counter() - t0
+            spent[1] += 1
+
+    runner._Driver.sample = timed
+    runner.NETWORK_COMPUTE = name if native else "lf_no_such_compute"
+    runner.network_vector = lambda lmp: read.append(1) or vector(lmp)
+    try:
+        t0 = time.perf_counter()
+        runner.run(scene, folder, progress=False)
+        wall = time.perf_counter() - t0
+    finally:
+        runner._Driver.sample, runner.NETWORK_COMPUTE = original, name
+        runner.network_vector = vector
+    if len(read) != (spent[1] if native else 0):  # the switch took effect
+        raise RuntimeError(f"{len(read)} reads of the compute in {spent[1]} samples")
+    return spent[0], spent[1], wall
+
+
+def sample_rows(tmp: Path, rounds: int) -> list[str]:
+    scene = without_adaptive(config.load("default"))
+    got: dict[str, list[tuple[float, int, float]]] = {"compute lmpflow/network": [],
+                                                      "contacts, in Python": []}
+    for k in range(rounds):
+        for label, native in (("compute lmpflow/network", True), ("contacts, in Python", False)):
+            got[label].append(sample_cost(scene, tmp / f"s{k}{native}", native))
+    text = ["The cost of a sample on that scene (no adaptive stage), in process: the driver's "
+            "`_Driver.sample` timed, with the statistics from the plugin's "
+            "`compute lmpflow/network` (lmpflow's default) or from the contacts in Python "
+            "(every 10th sample is a snapshot, whose contacts are read either way), "
+            f"{rounds} interleaved rounds, medians.", "",
+            "| statistics from | samples | ms per sample | all rounds [ms] | share of the run |",
+            "|---|---|---|---|---|"]
+    for label, runs in got.items():
+        per = [1e3 * t / n for t, n, _ in runs]
+        share = statistics.median(t / w for t, _, w in runs)
+        text.append(f"| {label} | {runs[0][1]} | {statistics.median(per):.2f} | "
+                    f"{', '.join(f'{x:.2f}' for x in per)} | {100 * share:.1f}% |")
+    return text + [""]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default="BENCHMARKS.md")
@@ -144,6 +199,8 @@ def main() -> None:
         text.append(f"| {k} | {dmed[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} | "
                     f"{dmed[k] / dmed[ref]:.3f} |")
     text.append("")
+    with tempfile.TemporaryDirectory() as tmp:
+        text += sample_rows(Path(tmp), min(args.rounds, 3))
     Path(args.out).write_text("\n".join(text))
     print("\n".join(text))
 

@@ -10,11 +10,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import h5py
 import numpy as np
 import packing_case as case
 import pytest
 
 from lmpflow.io import store
+from lmpflow.io.schema import Contacts
 from lmpflow.model import config
 from lmpflow.post.contacts import NETWORK_STATS, network_stats, stats_from_vector
 from lmpflow.simulate import runner, session
@@ -29,7 +31,7 @@ The energies are sums in another order (1e-12)."""
 
 
 def assert_same_stats(native: dict, ref: dict, rtol: float = 1e-12) -> None:
-    assert list(native) == list(NETWORK_STATS)
+    assert list(native) == list(NETWORK_STATS) == list(ref)[:len(NETWORK_STATS)]
     for k in EXACT:
         assert native[k] == ref[k], (k, native[k], ref[k])
     for k in ("ep_normal", "ep_tangential"):
@@ -37,13 +39,17 @@ def assert_same_stats(native: dict, ref: dict, rtol: float = 1e-12) -> None:
 
 
 def both(lmp, min_contacts: int) -> tuple[dict, dict]:
-    """The compute's statistics and network_stats on compute pair/local's rows, same state."""
-    lmp.command(f"compute lf_net{min_contacts} all lmpflow/network {min_contacts}")
-    lmp.command("run 0 post no")
+    """The compute's statistics and network_stats on compute pair/local's rows, in the state
+    the driver samples (the end of a run)."""
     native = network_vector_of(lmp, f"lf_net{min_contacts}")
-    ref = network_stats(local_contacts(lmp, MATERIAL), case.KN, int(lmp.get_natoms()),
-                        min_contacts)
-    return native, ref
+    c = local_contacts(lmp, MATERIAL)
+    ref = network_stats(c, case.KN, int(lmp.get_natoms()), min_contacts)
+    return native, ref | {"self_contacts": int((c.id1 == c.id2).sum())}
+
+
+def with_computes(lmp) -> None:
+    for k in (2, 4):
+        lmp.command(f"compute lf_net{k} all lmpflow/network {k}")
 
 
 def network_vector_of(lmp, compute: str) -> dict:
@@ -55,13 +61,16 @@ def jammed(tmp_path_factory) -> Path:
     return case.jammed_data(tmp_path_factory.mktemp("network") / "jammed.data")
 
 
-@pytest.mark.parametrize("engine", ["lmpflow", "images", "serial"])
-def test_native_statistics_equal_the_reference_on_a_jammed_packing(jammed, engine):
+@pytest.mark.parametrize("engine, newton", [("lmpflow", "on"), ("lmpflow", "off"),
+                                            ("images", "on"), ("serial", "on")])
+def test_native_statistics_equal_the_reference_on_a_jammed_packing(jammed, engine, newton):
     """After 1500 steps of the slow compression (sliding contacts, springs, rebuilds), for
     MIN_CONTACTS 2 and 4: the same counts, z, z* (a rattler cascade: the 4-core differs from
-    one removal pass) and energies."""
+    one removal pass) and energies; the plugin with LAMMPS's newton on and off (contacts across
+    a periodic face listed twice), and its images mode with and without ghost velocities."""
     lmp = session.open_lammps()
-    lmp.commands_string(case.from_data(jammed, engine))
+    lmp.commands_string(case.from_data(jammed, engine, newton=newton))
+    with_computes(lmp)
     lmp.command("run 1500")
     for k in (2, 4):
         native, ref = both(lmp, k)
@@ -74,15 +83,20 @@ def test_native_statistics_equal_the_reference_on_a_jammed_packing(jammed, engin
 @pytest.mark.parametrize("engine", ["lmpflow", "serial"])
 def test_native_statistics_with_spheres_touching_their_own_images(tmp_path, engine):
     """A box smaller than two cutoffs: a sphere's contacts with its own images, and pairs
-    through two faces, counted as compute pair/local counts them."""
+    through two faces, counted as compute pair/local counts them. (After ``run 0``: at a run's
+    end the ghosts still have the positions before fix deform's last remap of the owned atoms,
+    and compute pair/local, which picks a self-image pair's copy by position, may then keep
+    neither copy; the images mode picks it when the list is built.)"""
     data = case.small_box_data(tmp_path / "small.data")
     lmp = session.open_lammps()
     lmp.commands_string(case.from_data(data, engine, skin=0.2))
+    with_computes(lmp)
     lmp.command("run 200")
+    lmp.command("run 0 post no")
     native, ref = both(lmp, 2)
     lmp.close()
     assert_same_stats(native, ref)
-    assert native["n_contacts"] > 7
+    assert native["n_contacts"] > 7 and ref["self_contacts"] > 0
 
 
 def test_native_statistics_agree_with_pair_granular(jammed):
@@ -173,24 +187,42 @@ max_steps = 4000
 """
 
 
-def test_a_run_reads_the_same_series_from_the_compute_as_from_the_contacts(tmp_path):
-    """The driver between snapshots (the plugin's compute) and at snapshots (the contacts,
-    network_stats): a frictional compression past jamming sampled every 200 steps, once with a
-    snapshot at every sample and once with none, gives the same series."""
-    series = {}
+def test_a_run_gives_its_snapshots_statistics_and_does_not_depend_on_them(tmp_path,
+                                                                          monkeypatch):
+    """Through the driver: a frictional compression past jamming sampled every 200 steps.
+    Every row's statistics are read from the plugin's compute, and at each snapshot they
+    equal network_stats of the contacts stored with it (the tangential energy is not stored);
+    the same run without snapshots gives the same series, bit for bit."""
+    calls = []
+    monkeypatch.setattr(runner, "network_vector",
+                        lambda lmp: calls.append(1) or network_vector(lmp))
+    series, n = {}, {}
     for contacts in (200, 0):
         cfg = tmp_path / f"s{contacts}.toml"
         cfg.write_text(SCENE.format(contacts=contacts))
         scene = config.load(cfg, ["integration.pair=lmpflow"])
         runner.run(scene, tmp_path / f"r{contacts}", progress=False)
         series[contacts] = store.read_series(tmp_path / f"r{contacts}")
+        n[contacts], calls[:] = len(calls), []
     a, b = series[200], series[0]
-    # every sample on the cadence is a snapshot (those that end a stage early are not)
-    assert len(store.read_snapshots(tmp_path / "r200")) >= len(a) - 3
-    assert not store.read_snapshots(tmp_path / "r0")
-    assert len(a) == len(b) and (a["z_star_4"] != a["z_star_4_once"]).any()
-    assert a["n_rattlers"].max() > 0 and a["ep_tangential"].max() > 0
-    for k in EXACT:
+    assert n[200] == n[0] == len(a) == len(b)
+    assert (a["z_star_4"] != a["z_star_4_once"]).any() and a["n_rattlers"].max() > 0
+    for k in a.columns:
         np.testing.assert_array_equal(b[k], a[k], err_msg=k)
-    for k in ("ep_normal", "ep_tangential", "p", "ek_trans", "phi"):
-        np.testing.assert_allclose(b[k], a[k], rtol=1e-12, atol=0, err_msg=k)
+    snaps = store.read_snapshots(tmp_path / "r200")
+    with h5py.File(tmp_path / "r200" / "observables.h5", "r") as f:
+        radius = f["particles/radius"][:]
+    assert not store.read_snapshots(tmp_path / "r0") and len(snaps) >= len(a) - 3
+    checked = 0
+    for snap in snaps:
+        i, j = np.asarray(snap["id1"]), np.asarray(snap["id2"])
+        c = Contacts(i, j, np.asarray(snap["delta_n"]), np.asarray(snap["fn"]),
+                     np.asarray(snap["ft"]), np.zeros(len(i)), np.asarray(snap["sliding"]),
+                     2 * np.minimum(radius[i - 1], radius[j - 1]))
+        ref = network_stats(c, scene.material.kn, len(radius), scene.rattler_min_contacts)
+        row = a[a["step"] == snap["step"]].iloc[-1]
+        for k in EXACT:
+            assert row[k] == ref[k], (k, snap["step"])
+        assert row["ep_normal"] == pytest.approx(ref["ep_normal"], rel=1e-12, abs=1e-300)
+        checked += ref["n_contacts"] > 0
+    assert checked > len(snaps) // 2

@@ -158,7 +158,11 @@ def test_two_mpi_ranks_equal_serial_pair_granular(jammed, tmp_path, reference, e
     subprocess.run(session.mpiexec(2) + [sys.executable, str(HERE / "packing_case.py"),
                                          engine, str(jammed), str(out), "--newton", newton],
                    check=True, capture_output=True, timeout=600)
-    assert_same_state(reference, dict(np.load(out)), rtol=2e-8)
+    got = dict(np.load(out))
+    assert_same_state(reference, got, rtol=2e-8)
+    # compute lmpflow/network over both ranks: the statistics of the contacts compute
+    # pair/local lists on them (counts equal, energies summed in another order)
+    np.testing.assert_allclose(got["network"], got["network_reference"], rtol=1e-12, atol=0)
 
 
 def resorted(jammed: Path, engine: str) -> dict:

@@ -81,6 +81,11 @@ class RunStore:
             f.create_group("contacts")
             f.create_group("checkpoints")
 
+    @property
+    def flushes_next(self) -> bool:
+        """Whether the next :meth:`append` writes the buffer (its rows and snapshots)."""
+        return len(self._rows) + 1 >= self.flush_every
+
     def append(self, row: dict[str, float]) -> None:
         self._rows.append(row)
         if len(self._rows) < self.flush_every:

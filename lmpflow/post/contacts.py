@@ -7,7 +7,8 @@ frictionless scenes, 2 for frictional ones (with friction a sphere can be held b
 with 4 the iterated removal empties a frictional packing near its isostatic z = 4).
 
 One sample's observables (:func:`series_row`) from the global values LAMMPS reports and the
-gathered contacts:
+contacts' statistics (:func:`network_stats` of the gathered contacts, or the same computed by
+the lmpflow/hooke plugin's ``compute lmpflow/network``):
 
 * normal elastic energy :math:`E_n = \\sum_c \\tfrac12 k_n \\delta_c^2`, with
   :math:`\\delta_c = r_i + r_j - |x_i - x_j|`;

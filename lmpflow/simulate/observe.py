@@ -2,8 +2,9 @@
 the global computes.
 
 The sample's row is :func:`lmpflow.post.contacts.series_row`, from what is read here: the
-contacts' statistics (:func:`~lmpflow.post.contacts.network_stats` of the contacts, or between
-contact snapshots the plugin's ``compute lmpflow/network``, tested to give the same). LAMMPS
+contacts' statistics (the plugin's ``compute lmpflow/network`` where there is one, else
+:func:`~lmpflow.post.contacts.network_stats` of the contacts: tested to give the same counts,
+the energies to roundoff). LAMMPS
 keeps the tangential spring :math:`\\xi` private, but after every force update (stick or
 slip) ``linear_history`` satisfies :math:`k_t\\xi = -(F_t + \\gamma_t v_{t,rel})` with
 :math:`v_{t,rel} = v_t - (r_i\\omega_i + r_j\\omega_j)\\times n`

@@ -118,9 +118,10 @@ class _DiskGuard:
     HDF5 files and leaves partial restart files): each series sample, snapshot and
     checkpoint first checks that the free space exceeds twice the largest such write seen so
     far plus ``margin`` bytes. The run then fails with the committed checkpoint intact and
-    resumes once space is back. A series sample (a row in the buffer) reuses a reading less
-    than ``fresh`` seconds old that had twice the space needed (the file system is asked
-    ~50 µs per call while the run writes, a sample's share of a small scene's chunk)."""
+    resumes once space is back. A series sample that only adds a row to the buffer (no write)
+    reuses a reading less than ``fresh`` seconds old that had twice the space needed (the file
+    system is asked ~50 µs per call while the run writes, a sample's share of a small scene's
+    chunk); every write is checked against a new reading."""
 
     def __init__(self, folder: Path, margin: int = 1 << 20, fresh: float = 0.5) -> None:
         self.folder, self.margin, self.largest, self.fresh = folder, margin, 0, fresh
@@ -257,16 +258,19 @@ class _Driver:
     def sample(self, rate: float) -> dict[str, float] | None:
         every = self.scene.output.contacts_every
         snap = bool(every) and self.step() // every > self.last_snap // every  # aligned
-        # the contacts themselves for a snapshot; between snapshots only their statistics,
-        # from the plugin's compute where there is one (collective: every rank calls it)
-        native = not snap and self.lmp.has_id("compute", NETWORK_COMPUTE)
-        c = None if native else gather_contacts(local_contacts(self.lmp, self.scene.material),
-                                                self.comm)
+        # the statistics from the plugin's compute where there is one, at every sample (one
+        # path, so a row does not depend on whether it has a snapshot); the contacts
+        # themselves for a snapshot, or without it (collective: every rank calls these)
+        native = self.lmp.has_id("compute", NETWORK_COMPUTE)
+        c = (gather_contacts(local_contacts(self.lmp, self.scene.material), self.comm)
+             if snap or not native else None)
         stats = network_vector(self.lmp) if native else None
         x = gather_positions(self.lmp) if snap else None  # collective: every rank calls it
         values = global_values(self.lmp)  # collective, also where computes are not current
         row = None
-        self.ensure_space("contact snapshot" if snap else "series sample", small=not snap)
+        # a series sample that does not fill the buffer writes nothing now
+        self.ensure_space("contact snapshot" if snap else "series sample",
+                          small=not snap and not self.store.flushes_next)
         if self.me == 0:
             if stats is None:
                 assert c is not None

@@ -29,6 +29,9 @@
 // sphere owned elsewhere is evaluated as with newton off (by both processes, each for its own
 // sphere). On one process every ghost is an image: comm_modify vel no, and LAMMPS sends the
 // ghosts their positions only.
+//
+// compute lmpflow/network: a sample's contact statistics (z, z*, rattlers, E_n, E_t, max
+// overlap) from the pair's entries, for lmpflow's driver (see the class).
 
 #include "atom.h"
 #include "comm.h"
@@ -639,6 +642,8 @@ class PairLmpflowHooke : public Pair {
   void compute(int eflag, int vflag) override
   {
     ev_init(eflag, vflag);
+    computed_at = update->ntimestep;
+    computed_nall = atom->nlocal + atom->nghost;
     // with history, its fix reads every list built (post_neighbor) with the springs; without,
     // a list built this step (ago = 0: Verlet's setup resets neighbor->ncalls, so a count of
     // builds would miss the re-sorted list of a run's setup) is read again here
@@ -689,7 +694,11 @@ class PairLmpflowHooke : public Pair {
   // the flat neighbour entries of the last force evaluation, and whether they belong to the
   // current neighbour list (compute lmpflow/network reads them)
   const Entries &flat_entries() const { return entries; }
-  bool entries_current() const { return list != nullptr && entries.from == list; }
+  bool entries_current() const
+  {
+    return list != nullptr && entries.from == list && computed_at == update->ntimestep &&
+        computed_nall == atom->nlocal + atom->nghost;
+  }
   double normal_stiffness() const { return kn; }
 
   // per-contact outputs for compute pair/local: "force" = r * fforce = F_n (with damping);
@@ -736,6 +745,8 @@ class PairLmpflowHooke : public Pair {
   double kn = 0.0, eta_n = 0.0, kt = 0.0, gamma_t = 0.0, mu = 0.0, maxrad = 0.0;
   FixContactHistory *history = nullptr;
   Entries entries;              // the neighbour list, flat
+  bigint computed_at = -1;      // the step of the last force evaluation, and its atoms
+  int computed_nall = -1;
   std::vector<double> buf;      // pass 1's outputs (Out)
 
   void allocate()
@@ -789,13 +800,15 @@ class PairLmpflowHooke : public Pair {
    pair/local's rows and is the reference the plugin is tested against):
      1 N_c touching pairs            2 z = 2 N_c / N
      3 z* over the non-rattlers      4 rattlers: spheres with fewer than MIN_CONTACTS contacts
-                                       among the remaining ones, removed until none is left
+                                       among the remaining ones, removed until every sphere
+                                       left has MIN_CONTACTS
      5, 6 z* with 2 and with 4       7 z* with 4 after one removal pass
      8 E_n = sum 1/2 k_n delta^2     9 E_t = sum 1/2 k_t |xi|^2
     10 max delta / d_min (smaller diameter of the pair)
    Each touching pair is counted once, with the copy compute pair/local keeps, and evaluated by
    the pair's single() as compute pair/local evaluates it. The iterated removal is the
-   MIN_CONTACTS-core of the contact graph (unique), found with a queue.
+   MIN_CONTACTS-core of the contact graph (unique), found with a queue. Valid right after the
+   pair's force evaluation of this step (a run's end): refused otherwise.
 --------------------------------------------------------------------------------------------- */
 
 class ComputeLmpflowNetwork : public Compute {
@@ -812,7 +825,7 @@ class ComputeLmpflowNetwork : public Compute {
     vector_flag = 1;
     size_vector = NSTAT;
     extvector = 0;
-    vector = new double[NSTAT];
+    vector = new double[NSTAT]();
   }
 
   ~ComputeLmpflowNetwork() override { delete[] vector; }
@@ -825,13 +838,12 @@ class ComputeLmpflowNetwork : public Compute {
 
   void compute_vector() override
   {
-    invoked_vector = update->ntimestep;
     find_pair();    // also when invoked before any run (no init yet)
     int stale = pair->entries_current() ? 0 : 1, any = 0;
     MPI_Allreduce(&stale, &any, 1, MPI_INT, MPI_MAX, world);
     if (any)
       error->all(FLERR, "compute {}: pair lmpflow/hooke has not evaluated the current neighbour "
-                 "list (invoke it after a run, e.g. run 0)", NETWORK_STYLE);
+                 "list at this step (invoke it right after a run, e.g. run 0)", NETWORK_STYLE);
     double local[3] = {0.0, 0.0, 0.0}, global[3];    // E_n, E_t, then max overlap
     touching();
     for (const Contact &c : mine) {
@@ -856,6 +868,7 @@ class ComputeLmpflowNetwork : public Compute {
     vector[7] = global[0];
     vector[8] = global[1];
     vector[9] = global[2];
+    invoked_vector = update->ntimestep;
   }
 
  private:
@@ -914,12 +927,18 @@ class ComputeLmpflowNetwork : public Compute {
     }
     const int nprocs = comm->nprocs;
     if (nprocs == 1) {
+      if (own.size() > static_cast<size_t>(MAXSMALLINT))
+        error->all(FLERR, "compute {}: more than {} contact ends", NETWORK_STYLE, MAXSMALLINT);
       ends.swap(own);
       return;
     }
     int count = static_cast<int>(own.size());
     std::vector<int> counts(nprocs), displs(nprocs, 0);
     MPI_Allgather(&count, 1, MPI_INT, counts.data(), 1, MPI_INT, world);
+    bigint total = 0;
+    for (int p = 0; p < nprocs; p++) total += counts[p];
+    if (total > MAXSMALLINT)
+      error->all(FLERR, "compute {}: more than {} contact ends", NETWORK_STYLE, MAXSMALLINT);
     for (int p = 1; p < nprocs; p++) displs[p] = displs[p - 1] + counts[p - 1];
     ends.resize(static_cast<size_t>(displs[nprocs - 1]) + counts[nprocs - 1]);
     MPI_Allgatherv(own.data(), count, MPI_LMP_TAGINT, ends.data(), counts.data(), displs.data(),
