@@ -149,6 +149,13 @@ def sample_rows(tmp: Path, rounds: int) -> list[str]:
     return text + [""]
 
 
+def paired(v: list[float], ref: list[float]) -> str:
+    """The ratios of round k's time to the reference's round k (run side by side, so that the
+    machine's drift between rounds cancels): their median and range."""
+    r = [a / b for a, b in zip(v, ref)]
+    return f"{statistics.median(r):.3f} ({min(r):.3f}-{max(r):.3f})"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default="BENCHMARKS.md")
@@ -171,11 +178,13 @@ def main() -> None:
         f"{args.rounds} interleaved rounds, medians. Scene: `default` with "
         f"`{' '.join(OVERRIDES)}`, without its last stage (the adaptive unloading) "
         f"({steps} steps, serial).", "",
-        "| variant | median wall [s] | all rounds [s] | ratio to plain lmp |", "|---|---|---|---|",
+        "Ratios: of the medians, and the median (range) of the rounds' own ratios.", "",
+        "| variant | median wall [s] | all rounds [s] | ratio to plain lmp | per round |",
+        "|---|---|---|---|---|",
     ]
     for k, v in rows.items():
         text.append(f"| {k} | {med[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} | "
-                    f"{med[k] / med['plain lmp']:.3f} |")
+                    f"{med[k] / med['plain lmp']:.3f} | {paired(v, rows['plain lmp'])} |")
     text += ["", f"Sampling cost at the default cadence (`sample_every` = "
                  f"{base.output.sample_every}): "
                  f"{100 * (med['lmpflow'] / med['no sampling'] - 1):.1f}% of the run time.", ""]
@@ -189,7 +198,8 @@ def main() -> None:
              "against its saved deck under `lmp`; and `lmpflow run` of the whole scene "
              "against the LAMMPS loop time in its log (stricter: no start-up, no set-up of "
              "a run, no output on LAMMPS's side).", "",
-             "| variant | median wall [s] | all rounds [s] | ratio |", "|---|---|---|---|"]
+             "| variant | median wall [s] | all rounds [s] | ratio | per round |",
+             "|---|---|---|---|---|"]
     refs = {"lmpflow run (no adaptive stage)": "its deck under lmp",
             "its deck under lmp": "its deck under lmp",
             "lmpflow run (whole scene)": "its LAMMPS loop time",
@@ -197,7 +207,7 @@ def main() -> None:
     for k, v in demo.items():
         ref = refs[k]
         text.append(f"| {k} | {dmed[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} | "
-                    f"{dmed[k] / dmed[ref]:.3f} |")
+                    f"{dmed[k] / dmed[ref]:.3f} | {paired(v, demo[ref])} |")
     text.append("")
     with tempfile.TemporaryDirectory() as tmp:
         text += sample_rows(Path(tmp), min(args.rounds, 3))

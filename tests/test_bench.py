@@ -245,14 +245,38 @@ def test_speed_timers_run_the_real_executables(tmp_path):
         speed.loop_rate(log, 200)
 
 
-def _scaling_model():
+def _analysis(name: str):
+    """A script of ``analysis/`` as a module."""
     import importlib.util
 
-    path = Path(__file__).parents[1] / "analysis" / "scaling_model.py"
-    spec = importlib.util.spec_from_file_location("scaling_model", path)
+    path = Path(__file__).parents[1] / "analysis" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+def _scaling_model():
+    return _analysis("scaling_model")
+
+
+def test_bench_core_pairs_rounds_and_times_samples_on_both_paths(tmp_path):
+    """The per-round ratio (median and range), and the sample timing: every sample read from
+    the plugin's compute in the default run, none with the compute switched off (the bench
+    raises if the switch did not take effect), and the switch undone afterwards."""
+    from lmpflow.model import config
+    from lmpflow.simulate import runner
+
+    core = _analysis("bench_core")
+    assert core.paired([2.0, 3.3, 1.1], [1.0, 3.0, 1.0]) == "1.100 (1.100-2.000)"
+    scene = core.without_adaptive(config.load("default", [
+        "particles.n=60", "stages.relax.max_steps=1000", "stages.load.strain_rate=1e-2",
+        "stages.load_max.until_phi=0.6", "stages.window.strain_rate=1e-2",
+        "integration.pair=lmpflow"]))
+    for native in (True, False):
+        spent, n, wall = core.sample_cost(scene, tmp_path / str(native), native)
+        assert n > 10 and 0 < spent < wall
+    assert runner.NETWORK_COMPUTE == "lf_net" and runner.network_vector.__name__ == "network_vector"
 
 
 def test_scaling_model_ghost_geometry_is_the_shell_volume():
