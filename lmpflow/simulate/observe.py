@@ -4,8 +4,10 @@ the global computes.
 The sample's row is :func:`lmpflow.post.contacts.series_row`, from what is read here: the
 contacts' statistics (the plugin's ``compute lmpflow/network`` where there is one, else
 :func:`~lmpflow.post.contacts.network_stats` of the contacts: tested to give the same counts,
-the energies to roundoff). LAMMPS keeps the tangential spring :math:`\\xi` private, but after
-every force update (stick or slip) ``linear_history`` satisfies :math:`k_t\\xi = -(F_t + \\gamma_t v_{t,rel})` with
+the energies to roundoff).
+
+LAMMPS keeps the tangential spring :math:`\\xi` private, but after every force update (stick
+or slip) ``linear_history`` satisfies :math:`k_t\\xi = -(F_t + \\gamma_t v_{t,rel})` with
 :math:`v_{t,rel} = v_t - (r_i\\omega_i + r_j\\omega_j)\\times n`
 (``src/GRANULAR/gran_sub_mod_tangential.cpp``): pair granular's ``1/2 k_t |xi|^2`` is
 reconstructed from it here (the plugin reports its stored spring). LAMMPS evaluates it with
