@@ -155,6 +155,18 @@ def jammed_data(path: Path) -> Path:
     return path
 
 
+def refused(commands: str, message: str) -> None:
+    """``commands`` in an empty box with the plugin loaded fail with ``message``."""
+    import pytest
+
+    lmp = session.open_lammps()
+    lmp.commands_string("units lj\natom_style sphere\nregion b block 0 5 0 5 0 5\n"
+                        f"create_box 1 b\ncomm_modify vel yes\nplugin load {plugin.path()}")
+    with pytest.raises(Exception, match=message):
+        lmp.commands_string(commands)
+    lmp.close()
+
+
 def small_box_data(path: Path) -> Path:
     """7 spheres squeezed into a periodic box of side 4.4, less than two cutoffs: sphere 1
     (diameter 4.5) touches its own periodic images, the others (diameters 1-2) meet it and

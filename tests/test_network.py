@@ -145,13 +145,8 @@ def test_native_statistics_on_two_ranks_equal_the_reference(jammed, tmp_path):
     ("compute n all lmpflow/network 0", "MIN_CONTACTS = 0 must be >= 1"),
     ("compute n all lmpflow/network", "takes MIN_CONTACTS: got 0 values"),
 ])
-def test_network_compute_misuse_is_refused(jammed, setup, message):
-    lmp = session.open_lammps()
-    lmp.commands_string(f"units lj\natom_style sphere\natom_modify map array\nread_data {jammed}\n"
-                        f"plugin load {case.plugin.path()}\ncomm_modify vel yes\n")
-    with pytest.raises(Exception, match=message):
-        lmp.commands_string(setup)
-    lmp.close()
+def test_network_compute_misuse_is_refused(setup, message):
+    case.refused(setup, message)
 
 
 def test_native_statistics_before_the_pair_has_run_are_refused(jammed):

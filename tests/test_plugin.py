@@ -209,14 +209,7 @@ def test_bad_coefficients_are_refused_with_the_value(coeffs, message):
     refused(f"pair_style lmpflow/hooke\npair_coeff * * {coeffs}", message)
 
 
-def refused(commands: str, message: str) -> None:
-    """``commands`` in an empty box with the plugin loaded fail with ``message``."""
-    lmp = session.open_lammps()
-    lmp.commands_string("units lj\natom_style sphere\nregion b block 0 5 0 5 0 5\n"
-                        f"create_box 1 b\ncomm_modify vel yes\nplugin load {plugin.path()}")
-    with pytest.raises(Exception, match=message):
-        lmp.commands_string(commands)
-    lmp.close()
+refused = case.refused
 
 
 def test_periodic_restart_output_is_refused(jammed):
