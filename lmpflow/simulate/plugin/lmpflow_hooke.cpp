@@ -792,7 +792,8 @@ class PairLmpflowHooke : public Pair {
 
 /* ---------------------------------------------------------------------------------------------
    ComputeLmpflowNetwork: one sample's contact statistics, from the pair's own neighbour entries
-   (no neighbour list of its own, as compute pair/local builds at every call):
+   (no neighbour list of its own: compute pair/local invokes an occasional one at every call,
+   and lmpflow's driver would then post-process its rows in Python):
 
      compute ID all lmpflow/network MIN_CONTACTS
 
