@@ -905,8 +905,8 @@ class ComputeLmpflowNetwork : public Compute {
       const int i = en.pi[e], j = en.pj[e];
       // a ghost of a sphere owned elsewhere (or any ghost outside the images mode, newton off):
       // both copies of the pair are listed, LAMMPS's newton-on rule counts one
-      if (!newton && j >= nlocal && en.po[e] >= nlocal && !newton_keeps(tag[i], tag[j], x[i], x[j]))
-        continue;
+      const bool listed_twice = !newton && j >= nlocal && en.po[e] >= nlocal;
+      if (listed_twice && !newton_keeps(tag[i], tag[j], x[i], x[j])) continue;
       const double dx[3] = {x[i][0] - x[j][0], x[i][1] - x[j][1], x[i][2] - x[j][2]};
       const double rsq = dot3(dx, dx), rs = radius[i] + radius[j];
       if (rsq >= rs * rs) continue;
@@ -971,7 +971,7 @@ class ComputeLmpflowNetwork : public Compute {
   }
 
   // z* of the k-core: spheres with fewer than k contacts among those left are removed until
-  // none is; z* = (sum of the remaining degrees) / (spheres left), 0 if none is left
+  // every sphere left has k; z* = (sum of the remaining degrees) / (spheres left), 0 if none
   double core(int k, int &kept)
   {
     deg = degree;
