@@ -189,6 +189,18 @@ def from_data(data: Path, engine: str, skin: float = 0.05, newton: str = "on",
             f"{read} {data}\n{dynamics(engine, skin=skin)}{SLOW if compress else ''}")
 
 
+def after_run(data: Path, engine: str, steps: int = 500, refresh: bool = True):
+    """A LAMMPS instance (the caller closes it) after ``steps`` of the slow compression from
+    ``data``; with ``refresh``, a ``run 0`` then sends the ghosts the step's end (positions
+    after fix deform's remap, full-step velocities)."""
+    lmp = session.open_lammps()
+    lmp.commands_string(from_data(data, engine))
+    lmp.command(f"run {steps}")
+    if refresh:
+        lmp.command("run 0 post no")
+    return lmp
+
+
 def jammed_compression(engine: str, data: Path, newton: str = "on", restart_at: int | None = None,
                        folder: Path | None = None, log: Path | None = None
                        ) -> dict[str, np.ndarray]:

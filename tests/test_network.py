@@ -105,10 +105,7 @@ def test_native_statistics_agree_with_pair_granular(jammed):
     reconstruction's 1e-4 (see test_plugin.test_same_state_gives_the_same_contact_outputs)."""
     got = {}
     for engine in ("granular", "images"):
-        lmp = session.open_lammps()
-        lmp.commands_string(case.from_data(jammed, engine))
-        lmp.command("run 500")
-        lmp.command("run 0 post no")
+        lmp = case.after_run(jammed, engine)
         c = local_contacts(lmp, MATERIAL)
         got[engine] = (network_vector(lmp) if engine == "images" else
                        network_stats(c, case.KN, int(lmp.get_natoms()), 2))

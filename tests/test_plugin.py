@@ -101,9 +101,7 @@ def test_same_state_gives_the_same_contact_outputs(jammed):
     so the energies agree to 2e-3 and the rest to 1e-9."""
     got = {}
     for engine in ("granular", "lmpflow"):
-        lmp = session.open_lammps()
-        lmp.commands_string(case.from_data(jammed, engine))
-        lmp.command("run 500")
+        lmp = case.after_run(jammed, engine, refresh=False)
         c = local_contacts(lmp, MATERIAL)
         got[engine] = c, np.lexsort((np.maximum(c.id1, c.id2), np.minimum(c.id1, c.id2)))
         lmp.close()
@@ -273,10 +271,7 @@ def test_serial_mode_evaluates_each_contact_once_and_reports_it_once(jammed):
     owned copies: after a run, the ghosts hold the half-step ones.)"""
     got = {}
     for engine in ("granular", "serial"):
-        lmp = session.open_lammps()
-        lmp.commands_string(case.from_data(jammed, engine))
-        lmp.command("run 500")
-        lmp.command("run 0 post no")
+        lmp = case.after_run(jammed, engine)
         c = local_contacts(lmp, MATERIAL)
         got[engine] = c, np.lexsort((np.maximum(c.id1, c.id2), np.minimum(c.id1, c.id2)))
         lmp.close()
