@@ -1,6 +1,7 @@
 """The plugin's ``compute lmpflow/network`` (a sample's contact statistics, read by the driver
-between contact snapshots) against :func:`lmpflow.post.contacts.network_stats` on the rows of
-compute pair/local (the reference the snapshots use), through the real LAMMPS: jammed packings
+at every sample) against :func:`lmpflow.post.contacts.network_stats` on the rows of compute
+pair/local (the reference, and the driver's path with pair granular), through the real LAMMPS:
+jammed packings
 with sliding contacts and rattler cascades, spheres touching their own periodic images, both
 plugin modes, two MPI ranks, and whole runs of the driver."""
 
