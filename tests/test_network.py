@@ -1,9 +1,8 @@
 """The plugin's ``compute lmpflow/network`` (a sample's contact statistics, read by the driver
 at every sample) against :func:`lmpflow.post.contacts.network_stats` on the rows of compute
 pair/local (the reference, and the driver's path with pair granular), through the real LAMMPS:
-jammed packings
-with sliding contacts and rattler cascades, spheres touching their own periodic images, both
-plugin modes, two MPI ranks, and whole runs of the driver."""
+jammed packings with sliding contacts and rattler cascades, spheres touching their own periodic
+images, both plugin modes, two MPI ranks, and whole runs of the driver."""
 
 from __future__ import annotations
 
