@@ -18,7 +18,7 @@ import pytest
 from lmpflow.io import store
 from lmpflow.io.schema import Contacts
 from lmpflow.model import config
-from lmpflow.post.contacts import NETWORK_STATS, network_stats, stats_from_vector
+from lmpflow.post.contacts import NETWORK_STATS, network_stats
 from lmpflow.simulate import runner, session
 from lmpflow.simulate.observe import local_contacts, network_vector
 
@@ -41,7 +41,7 @@ def assert_same_stats(native: dict, ref: dict, rtol: float = 1e-12) -> None:
 def both(lmp, min_contacts: int) -> tuple[dict, dict]:
     """The compute's statistics and network_stats on compute pair/local's rows, in the state
     the driver samples (the end of a run)."""
-    native = network_vector_of(lmp, f"lf_net{min_contacts}")
+    native = network_vector(lmp, f"lf_net{min_contacts}")
     c = local_contacts(lmp, MATERIAL)
     ref = network_stats(c, case.KN, int(lmp.get_natoms()), min_contacts)
     return native, ref | {"self_contacts": int((c.id1 == c.id2).sum())}
@@ -50,10 +50,6 @@ def both(lmp, min_contacts: int) -> tuple[dict, dict]:
 def with_computes(lmp) -> None:
     for k in (2, 4):
         lmp.command(f"compute lf_net{k} all lmpflow/network {k}")
-
-
-def network_vector_of(lmp, compute: str) -> dict:
-    return stats_from_vector(np.asarray(lmp.numpy.extract_compute(compute, 0, 1)))
 
 
 @pytest.fixture(scope="module")

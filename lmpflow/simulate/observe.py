@@ -102,10 +102,11 @@ def _plugin_contacts(lmp: Any, material: Material) -> Contacts:
                     fn, ft.copy(), data[:, 2].copy(), sliding, data[:, 6].copy())
 
 
-def network_vector(lmp: Any) -> dict[str, float]:
+def network_vector(lmp: Any, compute: str = NETWORK_COMPUTE) -> dict[str, float]:
     """A sample's contact statistics (:data:`~lmpflow.post.contacts.NETWORK_STATS`) from the
-    plugin's compute, the same on every rank (collective: every rank must call it)."""
-    vec = lmp.numpy.extract_compute(NETWORK_COMPUTE, _GLOBAL, _VECTOR)
+    plugin's compute (lmpflow's, or the ``compute`` ID given), the same on every rank
+    (collective: every rank must call it)."""
+    vec = lmp.numpy.extract_compute(compute, _GLOBAL, _VECTOR)
     return stats_from_vector(np.asarray(vec, dtype=float)[:len(NETWORK_STATS)])
 
 
