@@ -926,20 +926,18 @@ class ComputeLmpflowNetwork : public Compute {
       own.push_back(c.ti);
       own.push_back(c.tj);
     }
+    bigint here = static_cast<bigint>(own.size()), total = 0;
+    MPI_Allreduce(&here, &total, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+    if (total > MAXSMALLINT)
+      error->all(FLERR, "compute {}: more than {} contact ends", NETWORK_STYLE, MAXSMALLINT);
     const int nprocs = comm->nprocs;
     if (nprocs == 1) {
-      if (own.size() > static_cast<size_t>(MAXSMALLINT))
-        error->all(FLERR, "compute {}: more than {} contact ends", NETWORK_STYLE, MAXSMALLINT);
       ends.swap(own);
       return;
     }
-    int count = static_cast<int>(own.size());
+    int count = static_cast<int>(here);
     std::vector<int> counts(nprocs), displs(nprocs, 0);
     MPI_Allgather(&count, 1, MPI_INT, counts.data(), 1, MPI_INT, world);
-    bigint total = 0;
-    for (int p = 0; p < nprocs; p++) total += counts[p];
-    if (total > MAXSMALLINT)
-      error->all(FLERR, "compute {}: more than {} contact ends", NETWORK_STYLE, MAXSMALLINT);
     for (int p = 1; p < nprocs; p++) displs[p] = displs[p - 1] + counts[p - 1];
     ends.resize(static_cast<size_t>(displs[nprocs - 1]) + counts[nprocs - 1]);
     MPI_Allgatherv(own.data(), count, MPI_LMP_TAGINT, ends.data(), counts.data(), displs.data(),
