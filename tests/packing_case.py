@@ -40,16 +40,18 @@ STEPS = 2000
 MATERIAL = Material(kn=KN, gamma_n=ETA_N, kt_over_kn=KT / KN, gammat_over_gamman=XT, mu=MU)
 
 
-ENGINES = ("granular", "lmpflow", "images", "serial")
+ENGINES = ("granular", "lmpflow", "images", "positions")
 """pair granular; the lmpflow/hooke plugin; its images mode (ghosts that image owned spheres
-read from them, newton off for pairs); the same on one process with no ghost velocities sent."""
+read from them, newton off for pairs) with ghost velocities sent by LAMMPS; the images mode as
+lmpflow runs it: LAMMPS sends ghosts positions only (comm_modify vel no), the plugin sends the
+velocities of spheres owned by other processes itself."""
 
 
 def model(engine: str, mu: float = MU) -> str:
     if engine == "granular":
         return ("pair_style granular\npair_coeff * * hooke "
                 f"{KN} {ETA_N} tangential linear_history {KT} {XT} {mu} damping velocity\n")
-    style = "lmpflow/hooke images" if engine in ("images", "serial") else "lmpflow/hooke"
+    style = "lmpflow/hooke images" if engine in ("images", "positions") else "lmpflow/hooke"
     return (f"plugin load {plugin.path()}\npair_style {style}\n"
             f"pair_coeff * * {KN} {ETA_N} {KT} {XT} {mu}\n")
 
@@ -57,15 +59,15 @@ def model(engine: str, mu: float = MU) -> str:
 def newton_setting(engine: str, newton: str) -> str:
     """The ``newton`` command's value before the box: ``newton`` (pair and bond alike), or off
     for the images mode (bonds too: newton on for bonds would sum ghost forces back)."""
-    return "off" if engine in ("images", "serial") else newton
+    return "off" if engine in ("images", "positions") else newton
 
 
 def communication(engine: str) -> str:
-    """Ghost velocities sent, or not (serial: images mode on one process); images mode has
+    """Ghost velocities sent by LAMMPS, or not (positions: the plugin sends them); images mode has
     newton off for pairs (its setup makes the box with ``newton off off``, see
     :func:`newton_setting`)."""
-    newton = "newton off\n" if engine in ("images", "serial") else ""
-    return newton + f"comm_modify vel {'no' if engine == 'serial' else 'yes'}\n"
+    newton = "newton off\n" if engine in ("images", "positions") else ""
+    return newton + f"comm_modify vel {'no' if engine == 'positions' else 'yes'}\n"
 
 
 CONTACT_COMPUTES = {
@@ -74,7 +76,7 @@ CONTACT_COMPUTES = {
     "lmpflow": "compute lf_cpp all pair/local force p4 p13 p14 p15 p16 p17 cutoff radius\n"
                f"compute {NETWORK_COMPUTE} all lmpflow/network 2\n",
 }
-CONTACT_COMPUTES["serial"] = CONTACT_COMPUTES["images"] = CONTACT_COMPUTES["lmpflow"]
+CONTACT_COMPUTES["positions"] = CONTACT_COMPUTES["images"] = CONTACT_COMPUTES["lmpflow"]
 """The per-contact computes of lmpflow's model block for each engine (observe.local_contacts)."""
 
 
@@ -181,11 +183,13 @@ def small_box_data(path: Path) -> Path:
 
 
 def from_data(data: Path, engine: str, skin: float = 0.05, newton: str = "on",
-              compress: bool = True, read: str = "read_data") -> str:
+              compress: bool = True, read: str = "read_data", processors: str = "") -> str:
     """Commands that read ``data`` (``read_data``, or ``read_restart`` of a restart file) and set
-    up the dynamics; with ``compress``, the slow compression too."""
+    up the dynamics; with ``compress``, the slow compression too; ``processors``: LAMMPS's
+    processor grid ("2 1 1"; LAMMPS's choice if empty)."""
+    grid = f"processors {processors}\n" if processors else ""
     return (f"units lj\natom_style sphere\natom_modify map array\n"
-            f"newton {newton_setting(engine, newton)}\n"
+            f"newton {newton_setting(engine, newton)}\n{grid}"
             f"{read} {data}\n{dynamics(engine, skin=skin)}{SLOW if compress else ''}")
 
 
@@ -202,11 +206,11 @@ def after_run(data: Path, engine: str, steps: int = 500, refresh: bool = True):
 
 
 def jammed_compression(engine: str, data: Path, newton: str = "on", restart_at: int | None = None,
-                       folder: Path | None = None, log: Path | None = None
-                       ) -> dict[str, np.ndarray]:
+                       folder: Path | None = None, log: Path | None = None,
+                       processors: str = "") -> dict[str, np.ndarray]:
     """STEPS steps of compression from ``data`` (skin 0.05: re-neighbouring every few steps)."""
     lmp = session.open_lammps(log)
-    lmp.commands_string(from_data(data, engine, newton=newton))
+    lmp.commands_string(from_data(data, engine, newton=newton, processors=processors))
     if restart_at is None:
         lmp.command(f"run {STEPS}")
     else:
@@ -214,7 +218,8 @@ def jammed_compression(engine: str, data: Path, newton: str = "on", restart_at: 
         lmp.command(f"run {restart_at}")
         lmp.command(f"write_restart {path}")
         lmp.command("clear")
-        lmp.commands_string(from_data(path, engine, newton=newton, read="read_restart"))
+        lmp.commands_string(from_data(path, engine, newton=newton, read="read_restart",
+                                      processors=processors))
         lmp.command(f"run {STEPS - restart_at}")
     out = state(lmp)
     lmp.close()
@@ -224,6 +229,7 @@ def jammed_compression(engine: str, data: Path, newton: str = "on", restart_at: 
 if __name__ == "__main__":
     args = sys.argv[1:]
     newton = args[args.index("--newton") + 1] if "--newton" in args else "on"
-    got = jammed_compression(args[0], Path(args[1]), newton)
+    grid = args[args.index("--processors") + 1] if "--processors" in args else ""
+    got = jammed_compression(args[0], Path(args[1]), newton, processors=grid)
     if session.rank() == 0:
         np.savez(args[2], **got)

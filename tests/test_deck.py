@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -10,10 +11,11 @@ from pathlib import Path
 import jinja2
 import pytest
 
-from lmpflow.deck.render import pair_style
+from lmpflow.deck.render import pair_style, processor_grid
 from lmpflow.deck.render import render_deck as _render_deck
 from lmpflow.deck.templates import _lmp_quote, render
 from lmpflow.model import config
+from lmpflow.simulate import session
 from lmpflow.simulate.inputs import resolve
 
 GOLDEN = Path(__file__).parent / "golden"
@@ -40,25 +42,28 @@ def test_golden_decks(name, engine):
 @pytest.mark.parametrize("ranks", [1, 2])
 @pytest.mark.parametrize("name", ["default", "chapter"])
 def test_plugin_deck_differs_from_granular_only_in_the_model_and_contact_computes(name, ranks):
-    """The model block (pair, the integration fixes, on one rank the serial mode's
-    communication) and the per-contact computes differ; everything else (stages, observables,
-    output) is the same text."""
+    """The model block (pair, the integration fixes, the images mode's communication) and the
+    per-contact computes differ; everything else (stages, observables, output, the processor
+    grid on two ranks) is the same text."""
     plugin_deck = render_deck(config.load(name, ["integration.pair=lmpflow"]),
                               ranks=ranks).text.splitlines()
     granular = render_deck(config.load(name, ["integration.pair=granular"]),
                            ranks=ranks).text.splitlines()
     only_plugin = [ln for ln in plugin_deck if ln not in granular]
     only_granular = [ln for ln in granular if ln not in plugin_deck]
-    comm = {"comm_modify"} if ranks == 1 else set()
     assert {ln.split()[0] for ln in only_plugin} == {"#", "plugin", "pair_style", "pair_coeff",
-                                                     "compute", "fix", "newton"} | comm
+                                                     "compute", "fix", "newton", "comm_modify"}
     assert "newton          off off" in only_plugin and "newton          on off" in only_granular
-    if ranks == 1:
-        assert "comm_modify     vel no" in only_plugin
-        assert "comm_modify     vel yes" in only_granular
+    assert "comm_modify     vel no" in only_plugin
+    assert "comm_modify     vel yes" in only_granular
     assert {ln.split()[0] for ln in only_granular} == {"#", "pair_style", "pair_coeff",
                                                        "compute", "fix", "variable",
-                                                       "newton"} | comm
+                                                       "newton", "comm_modify"}
+    grids = [ln for ln in plugin_deck if ln.startswith("processors")]
+    if ranks == 1:
+        assert grids == []
+    else:
+        assert grids and set(grids) == {"processors      2 1 1"}
     assert {ln.split()[1] for ln in only_plugin if ln.startswith("compute")} == {"lf_cpp",
                                                                                  "lf_net"}
     assert {tuple(ln.split()[1:4]) for ln in only_plugin if ln.startswith("fix")} == {
@@ -67,6 +72,24 @@ def test_plugin_deck_differs_from_granular_only_in_the_model_and_contact_compute
         ("lf_nve", "all", "nve/sphere"), ("lf_visc", "all", "viscous"),
         ("lf_viscr", "all", "viscous/sphere")}
     assert "pair_style      lmpflow/hooke images" in only_plugin
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("ranks", [2, 4, 6])
+def test_processor_grid_is_lammps_choice_with_the_splits_first(tmp_path, ranks):
+    """On a periodic cube LAMMPS's own grid (``run 0`` under mpiexec -n P, oversubscribed) is
+    processor_grid's up to the order of the dimensions, which lmpflow sorts; one process has
+    none."""
+    deck = tmp_path / "grid.in"
+    deck.write_text("region b block 0 10 0 10 0 10\ncreate_box 1 b\nmass 1 1.0\nrun 0\n")
+    lmp = Path(sys.executable).parent / "lmp"
+    res = subprocess.run(session.mpiexec(ranks) + [str(lmp), "-in", str(deck), "-log", "none"],
+                         capture_output=True, text=True, timeout=120, check=True)
+    found = re.search(r"(\d+) by (\d+) by (\d+) MPI processor grid", res.stdout)
+    lammps = tuple(int(k) for k in found.groups())
+    grid = processor_grid(ranks)
+    assert sorted(grid, reverse=True) == list(grid) and sorted(lammps) == sorted(grid)
+    assert processor_grid(1) is None and processor_grid(12) == (3, 2, 2)
 
 
 def test_missing_template_value_fails_at_render_time():

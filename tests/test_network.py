@@ -58,7 +58,7 @@ def jammed(tmp_path_factory) -> Path:
 
 
 @pytest.mark.parametrize("engine, newton", [("lmpflow", "on"), ("lmpflow", "off"),
-                                            ("images", "on"), ("serial", "on")])
+                                            ("images", "on"), ("positions", "on")])
 def test_native_statistics_equal_the_reference_on_a_jammed_packing(jammed, engine, newton):
     """After 1500 steps of the slow compression (sliding contacts, springs, rebuilds), for
     MIN_CONTACTS 2 and 4: the same counts, z, z* (a rattler cascade: the 4-core differs from
@@ -76,7 +76,7 @@ def test_native_statistics_equal_the_reference_on_a_jammed_packing(jammed, engin
     assert ref["ep_tangential"] > 0 and ref["n_contacts"] > 500
 
 
-@pytest.mark.parametrize("engine", ["lmpflow", "serial"])
+@pytest.mark.parametrize("engine", ["lmpflow", "positions"])
 def test_native_statistics_with_spheres_touching_their_own_images(tmp_path, engine):
     """A box smaller than two cutoffs: a sphere's contacts with its own images, and pairs
     through two faces, counted as compute pair/local counts them. (After ``run 0``: at a run's
@@ -144,7 +144,7 @@ def test_network_compute_misuse_is_refused(setup, message):
 
 def test_native_statistics_before_the_pair_has_run_are_refused(jammed):
     lmp = session.open_lammps()
-    lmp.commands_string(case.from_data(jammed, "serial"))
+    lmp.commands_string(case.from_data(jammed, "positions"))
     lmp.command("compute n all lmpflow/network 2")
     with pytest.raises(Exception, match="has not evaluated the current neighbour list"):
         lmp.numpy.extract_compute("n", 0, 1)

@@ -145,22 +145,47 @@ def test_restart_test_can_fail(jammed, tmp_path, restarted):
     assert relative_difference(restarted["lmpflow"], lost)["torque"] > 1e-2
 
 
+def on_two_ranks(engine: str, data: Path, out: Path, newton: str = "on",
+                 processors: str = "") -> dict[str, np.ndarray]:
+    """packing_case's jammed compression of ``data`` under mpiexec -n 2 (its state)."""
+    grid = ["--processors", processors] if processors else []
+    subprocess.run(session.mpiexec(2) + [sys.executable, str(HERE / "packing_case.py"),
+                                         engine, str(data), str(out), "--newton", newton, *grid],
+                   check=True, capture_output=True, timeout=600)
+    return dict(np.load(out))
+
+
 @pytest.mark.mpi
 @pytest.mark.parametrize("engine, newton", [("lmpflow", "on"), ("lmpflow", "off"),
-                                            ("images", "on")])
+                                            ("images", "on"), ("positions", "on")])
 def test_two_mpi_ranks_equal_serial_pair_granular(jammed, tmp_path, reference, engine, newton):
     """Under mpiexec -n 2 (springs handed between ranks as atoms migrate), newton on and off,
     and the images mode (contacts with images of a rank's own spheres once, contacts across the
-    ranks from both sides; the rank's newton setting is overridden by the mode's newton off)."""
-    out = tmp_path / "mpi.npz"
-    subprocess.run(session.mpiexec(2) + [sys.executable, str(HERE / "packing_case.py"),
-                                         engine, str(jammed), str(out), "--newton", newton],
-                   check=True, capture_output=True, timeout=600)
-    got = dict(np.load(out))
+    ranks from both sides; the rank's newton setting is overridden by the mode's newton off),
+    with ghost velocities sent by LAMMPS and by the plugin (lmpflow's setting)."""
+    got = on_two_ranks(engine, jammed, tmp_path / "mpi.npz", newton)
     assert_same_state(reference, got, rtol=2e-8)
     # compute lmpflow/network over both ranks: the statistics of the contacts compute
     # pair/local lists on them (counts equal, energies summed in another order)
     np.testing.assert_allclose(got["network"], got["network_reference"], rtol=1e-12, atol=0)
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("data, grid", [("jammed", "2 1 1"), ("jammed", "1 1 2"),
+                                        ("small_box", "1 1 2")])
+def test_plugin_sends_ghost_velocities_as_lammps_does(request, tmp_path, data, grid):
+    """On 2 ranks the images mode with comm_modify vel no (the plugin sends the velocities and
+    spins of spheres owned by the other rank, in the exchanges between ranks only) gives the
+    state of LAMMPS sending every ghost its velocity (vel yes), to the last bit: split first
+    (the messages carry owned spheres only), split last (they carry the images made before
+    them, read from their first copies), and a box smaller than two cutoffs (several swaps per
+    dimension, spheres touching their own images)."""
+    path = request.getfixturevalue(data)
+    a = on_two_ranks("images", path, tmp_path / "a.npz", processors=grid)
+    b = on_two_ranks("positions", path, tmp_path / "b.npz", processors=grid)
+    assert np.abs(a["v"]).max() > 0 and np.abs(a["torque"]).max() > 0
+    for k in (*case.FIELDS, "pressure", "network"):
+        np.testing.assert_array_equal(b[k], a[k], err_msg=k)
 
 
 def resorted(jammed: Path, engine: str) -> dict:
@@ -249,7 +274,7 @@ def test_serial_mode_gas_agrees_with_pair_granular_to_roundoff():
     no): the forces are pair granular's with the reactions summed in another order, so they
     agree to a few ulps at the first step (not bitwise) and to 1e-12 after 300 steps."""
     for steps, rtol in ((1, 4e-15), (300, 1e-12)):
-        a, b = case.gas_compression("granular", steps), case.gas_compression("serial", steps)
+        a, b = case.gas_compression("granular", steps), case.gas_compression("positions", steps)
         errs = relative_difference(a, b)
         assert all(e <= rtol for e in errs.values()), (steps, errs)
         assert float(b["pressure"]) == pytest.approx(float(a["pressure"]), rel=rtol)
@@ -259,8 +284,8 @@ def test_serial_mode_jammed_compression_and_restart_equal_pair_granular(jammed, 
                                                                         restarted):
     """The jammed compression (springs carried across rebuilds, sliding), uninterrupted and
     through write_restart / read_restart: the same state as pair granular's to 2e-8."""
-    assert_same_state(reference, case.jammed_compression("serial", jammed), rtol=2e-8)
-    got = case.jammed_compression("serial", jammed, restart_at=700, folder=jammed.parent)
+    assert_same_state(reference, case.jammed_compression("positions", jammed), rtol=2e-8)
+    got = case.jammed_compression("positions", jammed, restart_at=700, folder=jammed.parent)
     assert_same_state(restarted["granular"], got, rtol=2e-8)
 
 
@@ -270,12 +295,12 @@ def test_serial_mode_evaluates_each_contact_once_and_reports_it_once(jammed):
     pair granular's ghosts the velocities of the step's end, which images mode reads from the
     owned copies: after a run, the ghosts hold the half-step ones.)"""
     got = {}
-    for engine in ("granular", "serial"):
+    for engine in ("granular", "positions"):
         lmp = case.after_run(jammed, engine)
         c = local_contacts(lmp, MATERIAL)
         got[engine] = c, np.lexsort((np.maximum(c.id1, c.id2), np.minimum(c.id1, c.id2)))
         lmp.close()
-    (a, ka), (b, kb) = got["granular"], got["serial"]
+    (a, ka), (b, kb) = got["granular"], got["positions"]
     assert len(pairs(b)) == b.n and pairs(a) == pairs(b)
     for field, rtol in (("delta", 1e-9), ("fn", 1e-9), ("ft", 1e-9), ("et", 2e-3)):
         x, y = getattr(a, field)[ka], getattr(b, field)[kb]
@@ -293,13 +318,13 @@ def test_serial_mode_handles_spheres_touching_their_own_images(small_box):
     and pairs through two faces: 500 steps of the slow compression give pair granular's state
     (newton on) to 1e-12, with the big sphere's force and torque nonzero."""
     got = {}
-    for engine in ("granular", "serial"):
+    for engine in ("granular", "positions"):
         lmp = session.open_lammps()
         lmp.commands_string(case.from_data(small_box, engine, skin=0.2))
         lmp.command("run 500")
         got[engine] = case.state(lmp)
         lmp.close()
-    a, b = got["granular"], got["serial"]
+    a, b = got["granular"], got["positions"]
     assert float(a["pressure"]) > 0 and np.abs(a["torque"][0]).max() > 0
     assert_same_state(a, b, rtol=1e-12)
 
@@ -311,6 +336,8 @@ def test_serial_mode_handles_spheres_touching_their_own_images(small_box):
      "takes no argument or 'images': got 'fast'"),
     ("newton off on\ncomm_modify vel no\npair_style lmpflow/hooke\npair_coeff * * 1 0 1 0 1",
      "needs comm_modify vel yes"),
+    ("newton off on\ncomm_modify vel no\npair_style lmpflow/hooke images\npair_coeff * * 1 0 1 0 1\n"
+     "fix d all deform 1 x erate 0.01 remap v", "images needs fix deform remap x"),
 ])
 def test_serial_mode_misuse_is_refused(setup, message):
     lmp = session.open_lammps()
@@ -322,16 +349,17 @@ def test_serial_mode_misuse_is_refused(setup, message):
     lmp.close()
 
 
-def test_serial_mode_on_two_ranks_is_refused(jammed, tmp_path):
-    """A deck of images mode without ghost velocities (one process's) started under mpiexec
-    -n 2 stops with an error that says why."""
-    deck = tmp_path / "serial.in"
-    deck.write_text(case.from_data(jammed, "serial", compress=False) + "run 10\n")
+def test_positions_only_on_two_ranks_with_comm_style_tiled_is_refused(jammed, tmp_path):
+    """The images mode without ghost velocities from LAMMPS on 2 ranks sends them itself in
+    the brick's exchanges: under comm_style tiled it stops with an error that says why."""
+    deck = tmp_path / "tiled.in"
+    deck.write_text("comm_style tiled\n" + case.from_data(jammed, "positions", compress=False)
+                    + "run 10\n")
     lmp = Path(sys.executable).parent / "lmp"
     res = subprocess.run(session.mpiexec(2) + [str(lmp), "-in", str(deck), "-log", "none"],
                          capture_output=True, text=True, timeout=300)
     assert res.returncode != 0
-    assert "images needs comm_modify vel yes on 2 processes" in res.stdout + res.stderr
+    assert "vel no on 2 processes needs comm_style brick" in res.stdout + res.stderr
 
 
 @pytest.fixture

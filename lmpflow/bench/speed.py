@@ -29,6 +29,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from lmpflow.deck.render import processor_grid
 from lmpflow.io.folder import RunFolder, checkpoint, sidecar
 from lmpflow.model.config import Material, from_dict
 from lmpflow.model.physics import CHAPTER_DT
@@ -85,12 +86,14 @@ def plugin_model(images: bool = False) -> str:
 
 def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0,
               model: str = PEER_MODEL, fused: bool = False, images: bool = False,
-              ghost_velocity: bool = True) -> str:
+              ghost_velocity: bool = True, processors: tuple[int, int, int] | None = None
+              ) -> str:
     """The LAMMPS side of ``inputs/peers/lmp_granular.in``, with one setting varied; ``fused``:
     the plugin's ``lmpflow/nve/sphere`` in place of ``nve/sphere`` + ``viscous``, with the same
     damping (gamma_b only, as in the peer decks: lmpflow's own runs add gamma_br); ``images``:
     the plugin's images mode (newton off for pairs; ``newton`` is then ignored);
-    ``ghost_velocity``: comm_modify vel yes (no: one process in images mode)."""
+    ``ghost_velocity``: comm_modify vel yes (no: LAMMPS sends positions only, the images mode
+    the velocities of spheres owned elsewhere); ``processors``: LAMMPS's processor grid."""
     pkg = f"package omp {omp}\nsuffix omp\n" if omp else ""
     a = 1e-6 / 3
     fixes = (f"fix 1 all lmpflow/nve/sphere {CHAPTER.gamma_b:g} 0\n" if fused else
@@ -101,7 +104,7 @@ atom_modify map array
 boundary p p p
 comm_modify vel {'yes' if ghost_velocity else 'no'}
 newton {'on' if newton and not images else 'off'} off
-read_data packing.data
+{f"processors {' '.join(map(str, processors))}{chr(10)}" if processors else ''}read_data packing.data
 {model}
 neighbor {skin!r} bin
 neigh_modify delay 0 every 1 check yes
@@ -116,10 +119,10 @@ run ${{NRUN}}
 
 def lmpflow_deck(ranks: int = 1) -> str:
     """The peer deck with lmpflow's settings for ``ranks`` processes (what ``lmpflow run``
-    renders): the plugin pair in its images mode and ``lmpflow/nve/sphere``, skin 0.1 (on one
-    process no ghost velocities)."""
+    renders): the plugin pair in its images mode with no ghost velocities from LAMMPS,
+    ``lmpflow/nve/sphere``, skin 0.1, and lmpflow's processor grid."""
     return peer_deck(skin=0.1, model=plugin_model(images=True), fused=True, images=True,
-                     ghost_velocity=ranks > 1)
+                     ghost_velocity=False, processors=processor_grid(ranks))
 
 
 def kernel_deck(mu: float = CHAPTER.mu) -> str:
@@ -327,6 +330,9 @@ def _variants(folder: Path, warm: int, steps: int) -> dict[str, Any]:
                              warm, steps, ranks=2),
         "lmp, plugin images mode and integration fix, 2 MPI ranks (lmpflow's settings)":
             lambda: time_lmp(folder, lmpflow_deck(2), warm, steps, ranks=2),
+        "lmp, the same with ghost velocities from LAMMPS (vel yes) and LAMMPS's grid":
+            lambda: time_lmp(folder, peer_deck(skin=0.1, model=plugin_model(images=True),
+                                               fused=True, images=True), warm, steps, ranks=2),
         "lmp, plugin pair and integration fix, 2 MPI ranks, pair newton off":
             lambda: time_lmp(folder, peer_deck(newton=False, skin=0.1, model=plug, fused=True),
                              warm, steps, ranks=2),

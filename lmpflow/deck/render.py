@@ -32,8 +32,8 @@ class Inputs:
     plugin : path of the plugin the deck loads (``plugin load PATH``); None for granular.
     vsolid : solid volume sum(4/3 pi r^3) of the packing.
     v0 : volume at the protocol's origin (strain_v = ln(V0/V)).
-    ranks : MPI processes the deck runs on. On one, the plugin's images mode sends ghosts no
-        velocities (all of them image owned spheres, read from those: positions only).
+    ranks : MPI processes the deck runs on: on more than one, the deck sets LAMMPS's
+        processor grid (:func:`processor_grid`).
     """
 
     engine: str
@@ -158,9 +158,25 @@ def model_context(scene: Scene, inputs: Inputs) -> dict:
         dt=scene.integration.dt, d=p.d, vsolid=inputs.vsolid,
         sample_every=scene.output.sample_every, data_file=DATA,
         dump_every=scene.output.dump_every, dump_file=DUMP, pair_plugin=inputs.plugin,
-        images=images, ghost_velocity=not (images and inputs.ranks == 1),
+        images=images, ghost_velocity=not images, processors=processor_grid(inputs.ranks),
         min_contacts=scene.rattler_min_contacts,
     )
+
+
+def processor_grid(ranks: int) -> tuple[int, int, int] | None:
+    """LAMMPS's processor grid (``processors PX PY PZ``) for ``ranks`` processes on lmpflow's
+    periodic cube: the grid of least subdomain surface, as LAMMPS chooses it (for a cube of side
+    L, L^2 (PX + PY + PZ) / P), with the split dimensions first (PX >= PY >= PZ). LAMMPS sends
+    ghosts dimension by dimension, x first, and each later swap forwards the ghosts of the
+    earlier ones: with the splits first, the messages between processes carry the fewest
+    ghosts (owned spheres only, on two), and the copies within a process come last. None on
+    one process (no command)."""
+    if ranks == 1:
+        return None
+    grids = [(px, py, ranks // (px * py)) for px in range(1, ranks + 1) if ranks % px == 0
+             for py in range(1, ranks // px + 1) if (ranks // px) % py == 0]
+    best = min(grids, key=sum)
+    return tuple(sorted(best, reverse=True))
 
 
 def images_mode(scene: Scene, inputs: Inputs) -> bool:

@@ -27,8 +27,10 @@
 // pair twice (i with j's image, j with i's); the entry LAMMPS's newton-on rule keeps (by the
 // tags, as compute pair/local) is evaluated, so each contact is computed once. A ghost of a
 // sphere owned elsewhere is evaluated as with newton off (by both processes, each for its own
-// sphere). On one process every ghost is an image: comm_modify vel no, and LAMMPS sends the
-// ghosts their positions only.
+// sphere), with the velocity and spin of its first copy on this process. With comm_modify vel
+// no, LAMMPS sends the ghosts their positions only, and the pair sends velocities and spins
+// itself, in the exchanges with other processes only (none on one process): the first copy of
+// a sphere owned elsewhere always arrives from another process.
 //
 // compute lmpflow/network: a sample's contact statistics (z, z*, rattlers, E_n, E_t, max
 // overlap) from the pair's entries, for lmpflow's driver (see the class).
@@ -36,6 +38,7 @@
 #include "atom.h"
 #include "comm.h"
 #include "compute.h"
+#include "domain.h"
 #include "error.h"
 #include "fix.h"
 #include "force.h"
@@ -155,8 +158,9 @@ inline bool newton_keeps(tagint itag, tagint jtag, const double *xi, const doubl
 }
 
 // The neighbour list as flat entries e: owned atom pi[e], neighbour pj[e] (its position) and
-// po[e], the atom that carries j's velocity, spin and reaction: j itself, or in images mode the
-// owned sphere that the ghost j images (po < nlocal: the reaction is this process's to apply).
+// po[e], the atom that carries j's velocity, spin and reaction: j itself, or in images mode
+// atom->map(tag j): the owned sphere that the ghost j images (po < nlocal: the reaction is this
+// process's to apply), else the first copy of j on this process (owned elsewhere: no reaction).
 // Atom i's entries are first[i] .. first[i] + count[i].
 struct Entries {
   std::vector<int> pi, pj, po;
@@ -164,7 +168,6 @@ struct Entries {
   std::vector<int> count;
   NeighList *from = nullptr;    // the list they were read from
   bool images = false;
-  bool ghost_velocity = true;    // without, every ghost must image an owned sphere
 
   void build(NeighList *list, Atom *atom, Error *error)
   {
@@ -184,14 +187,12 @@ struct Entries {
         const int j = jlist[jj] & NEIGHMASK;
         int o = j;
         if (images && j >= nlocal) {
-          const int owner = atom->map(tag[j]);
-          if (owner >= 0 && owner < nlocal) {
-            if (!newton_keeps(tag[i], tag[j], x[i], x[j])) continue;
-            o = owner;
-          } else if (!ghost_velocity) {
-            error->one(FLERR, "pair lmpflow/hooke images: ghost of atom {} is owned by another "
-                       "process, and comm_modify vel no sent it no velocity", tag[j]);
-          }
+          const int first_copy = atom->map(tag[j]);
+          if (first_copy < 0)
+            error->one(FLERR, "pair lmpflow/hooke images: ghost of atom {} is not in the atom "
+                       "map", tag[j]);
+          if (first_copy < nlocal && !newton_keeps(tag[i], tag[j], x[i], x[j])) continue;
+          o = first_copy;
         }
         pi.push_back(i);
         pj.push_back(j);
@@ -589,11 +590,15 @@ class PairLmpflowHooke : public Pair {
   {
     if (!atom->radius_flag || !atom->omega_flag || !atom->torque_flag)
       error->all(FLERR, "pair lmpflow/hooke needs atom_style sphere");
-    entries.ghost_velocity = comm->ghost_velocity;
+    // images mode with vel no on several processes: the pair sends velocities and spins itself
+    own_velocities = entries.images && !comm->ghost_velocity && comm->nprocs > 1;
+    comm_forward = own_velocities ? 6 : 0;
+    swap_self.clear();
     if (entries.images) {
-      if (!comm->ghost_velocity && comm->nprocs > 1)
-        error->all(FLERR, "pair_style lmpflow/hooke images needs comm_modify vel yes on {} "
-                   "processes (ghosts of spheres owned elsewhere); vel no is for one process",
+      if (own_velocities && comm->style != Comm::BRICK)
+        error->all(FLERR, "pair_style lmpflow/hooke images with comm_modify vel no on {} "
+                   "processes needs comm_style brick (it sends the ghosts' velocities in the "
+                   "brick's exchanges with other processes); use comm_modify vel yes",
                    comm->nprocs);
       if (force->newton_pair)
         error->all(FLERR, "pair_style lmpflow/hooke images needs newton off for pairs (it "
@@ -648,6 +653,10 @@ class PairLmpflowHooke : public Pair {
     // a list built this step (ago = 0: Verlet's setup resets neighbor->ncalls, so a count of
     // builds would miss the re-sorted list of a run's setup) is read again here
     if (!history && (neighbor->ago == 0 || list != entries.from)) entries.build(list, atom, error);
+    if (entries.images && domain->deform_vremap)
+      error->all(FLERR, "pair_style lmpflow/hooke images needs fix deform remap x (or none): "
+                 "with remap v a ghost's velocity differs from its sphere's");
+    if (own_velocities) send_velocities();
     if (list != entries.from || (history && history->hx.size() != entries.pi.size()))
       error->one(FLERR, "pair lmpflow/hooke: {} neighbour entries but {} springs (internal "
                  "error: the entries were not re-read after a neighbour-list build)",
@@ -691,6 +700,64 @@ class PairLmpflowHooke : public Pair {
     if (vflag_fdotr) virial_fdotr_compute();
   }
 
+  // images mode, vel no, several processes: the ghosts' velocities and spins, in the brick's
+  // exchanges with other processes only. Which exchanges those are is found at every
+  // neighbour-list build (the swaps are rebuilt with the ghosts): each sends its rank. The
+  // first copy of a sphere owned elsewhere arrives in one of them (a swap within this process
+  // only copies what it has), and atom->map gives every ghost its owned sphere or that copy.
+  void send_velocities()
+  {
+    if (neighbor->ago == 0 || swap_self.empty()) {
+      probing = true;
+      swap_self.clear();
+      probe_sent.clear();
+      comm_call = 0;
+      comm->forward_comm(this);
+      probing = false;
+    }
+    comm_call = 0;
+    comm->forward_comm(this);
+  }
+
+  int pack_forward_comm(int n, int *list, double *buffer, int, int *) override
+  {
+    if (probing) {
+      probe_sent.push_back(n);
+      for (int a = 0; a < n; a++) buffer[a] = comm->me;
+      return n;
+    }
+    if (comm_call >= static_cast<int>(swap_self.size()))
+      error->one(FLERR, "pair lmpflow/hooke images: {} swaps probed, swap {} sent (internal "
+                 "error: the swaps changed without a neighbour-list build)", swap_self.size(),
+                 comm_call);
+    if (swap_self[comm_call]) return 0;
+    const double *v = atom->v[0], *w = atom->omega[0];
+    const tagint *tag = atom->tag;
+    int m = 0;
+    for (int a = 0; a < n; a++) {
+      const int k = atom->map(tag[list[a]]);    // owned, or received earlier in this sweep
+      for (int c = 0; c < 3; c++) buffer[m++] = v[3 * k + c];
+      for (int c = 0; c < 3; c++) buffer[m++] = w[3 * k + c];
+    }
+    return m;
+  }
+
+  void unpack_forward_comm(int n, int first, double *buffer) override
+  {
+    const int swap = comm_call++;
+    if (probing) {    // a swap with this process sends and receives the same, its own rank
+      swap_self.push_back(n > 0 ? static_cast<int>(buffer[0]) == comm->me : probe_sent[swap] == 0);
+      return;
+    }
+    if (swap_self[swap]) return;
+    double *v = atom->v[0], *w = atom->omega[0];
+    int m = 0;
+    for (int i = first; i < first + n; i++) {
+      for (int c = 0; c < 3; c++) v[3 * i + c] = buffer[m++];
+      for (int c = 0; c < 3; c++) w[3 * i + c] = buffer[m++];
+    }
+  }
+
   // the flat neighbour entries of the last force evaluation, and whether they belong to the
   // current neighbour list (compute lmpflow/network reads them)
   const Entries &flat_entries() const { return entries; }
@@ -717,8 +784,8 @@ class PairLmpflowHooke : public Pair {
     // process the ghosts are sent no velocities)
     int k = j;
     if (entries.images && j >= atom->nlocal) {
-      const int owner = atom->map(atom->tag[j]);
-      if (owner >= 0 && owner < atom->nlocal) k = owner;
+      const int first_copy = atom->map(atom->tag[j]);    // owned, or this process's first copy
+      if (first_copy >= 0) k = first_copy;
     }
     double h[3] = {0.0, 0.0, 0.0}, fpair[3], t[3], fn;
     if (history) history->pair_history(i, j, h);
@@ -745,6 +812,11 @@ class PairLmpflowHooke : public Pair {
   double kn = 0.0, eta_n = 0.0, kt = 0.0, gamma_t = 0.0, mu = 0.0, maxrad = 0.0;
   FixContactHistory *history = nullptr;
   Entries entries;              // the neighbour list, flat
+  bool own_velocities = false;  // the pair sends the ghosts' velocities (send_velocities)
+  bool probing = false;         // this forward communication finds the swaps with this process
+  std::vector<char> swap_self;  // per swap: with this process (nothing to send)
+  std::vector<int> probe_sent;  // per swap: atoms sent while probing
+  int comm_call = 0;            // swap of the forward communication under way
   bigint computed_at = -1;      // the step of the last force evaluation, and its atoms
   int computed_nall = -1;
   std::vector<double> buf;      // pass 1's outputs (Out)
