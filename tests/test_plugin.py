@@ -336,8 +336,9 @@ def test_serial_mode_handles_spheres_touching_their_own_images(small_box):
      "takes no argument or 'images': got 'fast'"),
     ("newton off on\ncomm_modify vel no\npair_style lmpflow/hooke\npair_coeff * * 1 0 1 0 1",
      "needs comm_modify vel yes"),
-    ("newton off on\ncomm_modify vel no\npair_style lmpflow/hooke images\npair_coeff * * 1 0 1 0 1\n"
-     "fix d all deform 1 x erate 0.01 remap v", "images needs fix deform remap x"),
+    ("newton off on\ncomm_modify vel no\npair_style lmpflow/hooke images\n"
+     "pair_coeff * * 1 0 1 0 1\nfix d all deform 1 x erate 0.01 remap v",
+     "images needs fix deform remap x"),
 ])
 def test_serial_mode_misuse_is_refused(setup, message):
     lmp = session.open_lammps()

@@ -95,6 +95,7 @@ def peer_deck(newton: bool = False, skin: float = 0.3, omp: int = 0,
     ``ghost_velocity``: comm_modify vel yes (no: LAMMPS sends positions only, the images mode
     the velocities of spheres owned elsewhere); ``processors``: LAMMPS's processor grid."""
     pkg = f"package omp {omp}\nsuffix omp\n" if omp else ""
+    grid = "processors {} {} {}\n".format(*processors) if processors else ""
     a = 1e-6 / 3
     fixes = (f"fix 1 all lmpflow/nve/sphere {CHAPTER.gamma_b:g} 0\n" if fused else
              f"fix 1 all nve/sphere\nfix 2 all viscous {CHAPTER.gamma_b:g}\n")
@@ -104,7 +105,7 @@ atom_modify map array
 boundary p p p
 comm_modify vel {'yes' if ghost_velocity else 'no'}
 newton {'on' if newton and not images else 'off'} off
-{f"processors {' '.join(map(str, processors))}{chr(10)}" if processors else ''}read_data packing.data
+{grid}read_data packing.data
 {model}
 neighbor {skin!r} bin
 neigh_modify delay 0 every 1 check yes
