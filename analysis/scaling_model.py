@@ -2,10 +2,12 @@
 calibrated on this machine's 1-2 ranks, its decomposition checked against LAMMPS's own up to 64
 ranks, and extrapolated to 64 ranks of a cluster.
 
-lmpflow's parallel deck is the plugin's images mode (newton off for pairs, ghost velocities sent,
-no forces summed back). The model, per rank and step (the fullest rank sets the pace):
+lmpflow's parallel deck is the plugin's images mode (newton off for pairs, no forces summed
+back): LAMMPS sends every ghost its position, the plugin sends the velocities and spins of the
+ghosts of spheres owned elsewhere, in the exchanges between processes. The model, per rank and
+step (the fullest rank sets the pace):
 
-    t(P) = a(n) n + b g + d g_r + m alpha + bytes / beta + alpha ceil(log2 P)
+    t(P) = a(n) n + b g_r + d g_r + m alpha + bytes / beta + alpha ceil(log2 P)
 
 * n = N / P owned atoms; g ghost atoms, from the subdomain geometry: g = rho [(l_x + 2 r_c)
   (l_y + 2 r_c)(l_z + 2 r_c) - l_x l_y l_z], rho = N / V, l = box / processor grid (LAMMPS's
@@ -15,13 +17,15 @@ no forces summed back). The model, per rank and step (the fullest rank sets the 
 * a(n): the step per owned atom of lmpflow's serial deck (images mode, no ghost velocities),
   measured at N = 1000 and 4096 (interpolated in log n, held at N = 1000's value below:
   smaller subdomains fit the caches better, but LAMMPS's fixed costs per step weigh more);
-* b: the cost per ghost of sending it velocities (the serial deck with ``comm_modify vel
-  yes``, less the serial deck, over Nghost);
+* b: the cost per ghost of sending it velocities and spins (the serial deck with LAMMPS
+  sending them, ``comm_modify vel yes``, less the serial deck, over Nghost), paid by the
+  ghosts of spheres owned elsewhere;
 * d: the pair work per ghost of a sphere owned elsewhere, whose contacts both processes
   evaluate: pair time with every ghost's contacts evaluated twice (plugin, newton off, one
   process) less once (newton on), over Nghost;
-* m = 2 messages per split dimension (x, v, omega to both neighbours; 72 bytes per ghost of
-  that exchange), and the neighbour check's allreduce every step (log2 P latencies);
+* m = 4 messages per split dimension (x from LAMMPS, v and omega from the plugin, to both
+  neighbours; 72 bytes per ghost of that exchange), and the neighbour check's allreduce every
+  step (log2 P latencies);
 * alpha: this machine's, the 2-rank step's residual per message at each size (it includes
   the ranks' waiting for each other); a cluster's are assumed: alpha = 2 us, beta = 10 GB/s
   (InfiniBand HDR-class, a rank per core, no other jobs' traffic).
@@ -38,6 +42,7 @@ import statistics
 from pathlib import Path
 
 from lmpflow.bench import speed
+from lmpflow.deck.render import processor_grid
 from lmpflow.io.tables import section_cli
 from lmpflow.model.config import Particles
 
@@ -49,7 +54,10 @@ TIMEOUT = 1800.0
 CLUSTER = {"alpha": 2e-6, "beta": 10e9}
 """Assumed interconnect of a cluster: latency per message (s) and bandwidth (B/s)."""
 BYTES_FORWARD = 72
-"""Per ghost and step: x, v, omega (9 doubles); images mode sums no forces back."""
+"""Per ghost of an exchange between processes and step: x, v, omega (9 doubles); the images
+mode sums no forces back."""
+MESSAGES = 4
+"""Per split dimension and step: x (LAMMPS) and v, omega (the plugin) to both neighbours."""
 
 _HIST = r"^{}:\s+([0-9.e+]+) ave\s+([0-9.e+]+) max"
 _GRID = re.compile(r"(\d+) by (\d+) by (\d+) MPI processor grid")
@@ -100,8 +108,8 @@ def remote_ghosts(n: int, lengths: tuple[float, ...], procs: tuple[int, ...], rc
 
 def exchange(n: int, lengths: tuple[float, ...], procs: tuple[int, ...], rc: float
              ) -> tuple[int, float]:
-    """MPI messages per step and their bytes: per split dimension, 2 messages carrying the
-    ghosts of that exchange (a slab r_c thick over the subdomain's face, grown by the
+    """MPI messages per step and their bytes: per split dimension, MESSAGES messages carrying
+    the ghosts of that exchange (a slab r_c thick over the subdomain's face, grown by the
     exchanges before it, as LAMMPS's brick communication does)."""
     rho = n / math.prod(lengths)
     sub = [length / p for length, p in zip(lengths, procs)]
@@ -109,18 +117,19 @@ def exchange(n: int, lengths: tuple[float, ...], procs: tuple[int, ...], rc: flo
     for d, p in enumerate(procs):
         face = math.prod(grown[k] for k in range(3) if k != d)
         if p > 1:
-            messages += 2
+            messages += MESSAGES
             nbytes += 2 * rho * rc * face * BYTES_FORWARD
         grown[d] += 2 * rc
     return messages, nbytes
 
 
-def step_seconds(n_rank: float, g: float, g_r: float, msgs: int, nbytes: float, ranks: int,
+def step_seconds(n_rank: float, g_r: float, msgs: int, nbytes: float, ranks: int,
                  a: float, b: float, d: float, alpha: float, beta: float) -> float:
-    """The model's step: a n + b g + d g_r + m alpha + bytes / beta + alpha ceil(log2 P)."""
+    """The model's step: a n + (b + d) g_r + m alpha + bytes / beta + alpha ceil(log2 P) (the
+    ghosts' positions are in a, as the serial step's cost per ghost)."""
     net = 0.0 if ranks == 1 else msgs * alpha + nbytes / beta + alpha * math.ceil(
         math.log2(ranks))
-    return a * n_rank + b * g + d * g_r + net
+    return a * n_rank + (b + d) * g_r + net
 
 
 def measure(folder: Path) -> dict:
@@ -131,7 +140,8 @@ def measure(folder: Path) -> dict:
         pack = speed.make_packing(folder / f"n{n}", n)
         plug = speed.plugin_model()
         decks = {"serial": speed.lmpflow_deck(1),
-                 "velocities": speed.lmpflow_deck(2),    # vel yes, run on one process
+                 "velocities": speed.peer_deck(skin=0.1, model=speed.plugin_model(True),
+                                               fused=True, images=True),    # vel yes
                  "twice": speed.peer_deck(skin=0.1, model=plug, fused=True),
                  "once": speed.peer_deck(newton=True, skin=0.1, model=plug, fused=True)}
         rounds = []
@@ -195,9 +205,9 @@ def predict(n: int, lengths: tuple[float, ...], procs: tuple[int, ...], rc: floa
     ranks = math.prod(procs)
     if ranks == 1:
         return a_of(n, cal["a"]) * n
-    g, g_r = ghosts(n, lengths, procs, rc), remote_ghosts(n, lengths, procs, rc)
+    g_r = remote_ghosts(n, lengths, procs, rc)
     msgs, nbytes = exchange(n, lengths, procs, rc)
-    return step_seconds(n / ranks, g, g_r, msgs, nbytes, ranks, a_of(n / ranks, cal["a"]),
+    return step_seconds(n / ranks, g_r, msgs, nbytes, ranks, a_of(n / ranks, cal["a"]),
                         cal["b"], cal["d"], alpha, beta)
 
 
@@ -206,16 +216,16 @@ def markdown(res: dict) -> str:
     rc, sizes = res["rc"], res["sizes"]
     lines = ["## Scaling beyond this machine (issue 14, item 4)", "",
              "Produced by `.venv/bin/python analysis/scaling_model.py`: a per-rank cost model "
-             "of lmpflow's step in the plugin's images mode, t = a(n) n + b g + d g_r + m α + "
-             "bytes/β + α log2 P (n owned atoms, g ghosts, g_r of them of spheres owned "
-             "elsewhere, m MPI messages; the script's docstring has the terms), "
+             "of lmpflow's step in the plugin's images mode, t = a(n) n + (b + d) g_r + m α + "
+             "bytes/β + α log2 P (n owned atoms, g_r ghosts of spheres owned elsewhere, "
+             "m MPI messages; the script's docstring has the terms), "
              "calibrated on this machine's 1-2 ranks (lmpflow's decks under plain `lmp` on "
              f"the speed bench's packings, {STEPS} steps, median of {ROUNDS}), its "
              "decomposition checked against LAMMPS's.", "",
              "Calibration: a = " + ", ".join(f"{v * 1e9:.0f} ns per owned atom at N = {n}"
                                              for n, v in sorted(cal["a"].items()))
-             + f" (one process); b = {cal['b'] * 1e9:.1f} ns per ghost (sending it "
-             f"velocities); d = {cal['d'] * 1e9:.1f} ns per ghost of a sphere owned elsewhere "
+             + f" (one process); b = {cal['b'] * 1e9:.1f} ns per ghost of a sphere owned "
+             f"elsewhere (sending it velocities); d = {cal['d'] * 1e9:.1f} ns per such ghost "
              "(its contacts evaluated on both sides); α on this machine, the 2-rank step's "
              "residual per message (it includes the ranks' waiting for each other): "
              + ", ".join(f"{v * 1e6:.1f} µs at N = {n}"
@@ -251,7 +261,7 @@ def markdown(res: dict) -> str:
         lengths = tuple(x * (n / big) ** (1 / 3) for x in ref["box"])
         t1 = predict(n, lengths, (1, 1, 1), rc, cal, CLUSTER["alpha"], CLUSTER["beta"])
         for p in (1, 2, 8, 16, 64):
-            procs = _grid_of(p, lengths)
+            procs = _grid_of(p)
             t = predict(n, lengths, procs, rc, cal, CLUSTER["alpha"], CLUSTER["beta"])
             g = ghosts(n, lengths, procs, rc) if p > 1 else 0.0
             lines.append(f"| {n} | {p} | {n / p:.0f} | {g:.0f} | {1 / t:.0f} | "
@@ -273,21 +283,9 @@ def markdown(res: dict) -> str:
     return "\n".join(lines)
 
 
-def _grid_of(p: int, lengths: tuple[float, ...]) -> tuple[int, int, int]:
-    """LAMMPS's choice for a cube: the factorisation px py pz = p of least subdomain surface."""
-    best, area = (p, 1, 1), math.inf
-    for px in range(1, p + 1):
-        if p % px:
-            continue
-        for py in range(1, p // px + 1):
-            if (p // px) % py:
-                continue
-            pz = p // px // py
-            s = [length / q for length, q in zip(lengths, (px, py, pz))]
-            surf = s[0] * s[1] + s[1] * s[2] + s[0] * s[2]
-            if surf < area - 1e-12:
-                best, area = (px, py, pz), surf
-    return best
+def _grid_of(p: int) -> tuple[int, int, int]:
+    """The processor grid of lmpflow's decks on p ranks (one on one rank)."""
+    return processor_grid(p) or (1, 1, 1)
 
 
 def _break_even(p: int, lengths0: tuple[float, ...], n0: int, rc: float, cal: dict) -> float:
@@ -295,7 +293,7 @@ def _break_even(p: int, lengths0: tuple[float, ...], n0: int, rc: float, cal: di
     def eff(n: float) -> float:
         lengths = tuple(x * (n / n0) ** (1 / 3) for x in lengths0)
         t1 = predict(int(n), lengths, (1, 1, 1), rc, cal, CLUSTER["alpha"], CLUSTER["beta"])
-        t = predict(int(n), lengths, _grid_of(p, lengths), rc, cal, CLUSTER["alpha"],
+        t = predict(int(n), lengths, _grid_of(p), rc, cal, CLUSTER["alpha"],
                     CLUSTER["beta"])
         return t1 / (p * t)
     lo, hi = 100.0, 1e9

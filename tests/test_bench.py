@@ -282,7 +282,8 @@ def test_bench_core_pairs_rounds_and_times_samples_on_both_paths(tmp_path):
 def test_scaling_model_ghost_geometry_is_the_shell_volume():
     """Ghosts per subdomain: rho [prod(l + 2 r_c) - prod(l)]; those of spheres owned elsewhere:
     none on one process, all where every dimension is split, the two r_c slabs across the
-    split face for a 2 x 1 x 1 grid; the messages: 2 per split dimension."""
+    split face for a 2 x 1 x 1 grid; the messages: 4 per split dimension (positions from
+    LAMMPS, velocities from the plugin, both ways); the grid is lmpflow's decks'."""
     m = _scaling_model()
     n, side, rc = 8000, 20.0, 3.0
     rho = n / side**3
@@ -293,8 +294,8 @@ def test_scaling_model_ghost_geometry_is_the_shell_volume():
         m.ghosts(n, (side,) * 3, (2, 2, 2), rc))
     assert m.remote_ghosts(n, (side,) * 3, (2, 1, 1), rc) == pytest.approx(
         rho * 2 * rc * (side + 2 * rc) ** 2)
-    assert m.exchange(n, (side,) * 3, (2, 2, 1), rc)[0] == 4
-    assert m._grid_of(8, (side,) * 3) == (2, 2, 2) and m._grid_of(1, (side,) * 3) == (1, 1, 1)
+    assert m.exchange(n, (side,) * 3, (2, 2, 1), rc)[0] == 8
+    assert m._grid_of(8) == (2, 2, 2) and m._grid_of(1) == (1, 1, 1) and m._grid_of(2) == (2, 1, 1)
 
 
 def test_scaling_model_reads_lammps_decomposition_lines():
