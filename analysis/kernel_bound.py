@@ -36,7 +36,7 @@ HERE = Path(__file__).parent
 DEMAND = {
     # per neighbour entry of pass 1 and pass 2 (lmpflow_hooke.cpp: contact_law, contacts,
     # sum_onto_atoms); every entry is evaluated, touching or not (the loop is branch-free)
-    "friction": {"sqrt": 4,   # |x_ij|; |xi| and its projection's length (rotation); |F_t|
+    "friction": {"sqrt": 3,   # |x_ij|; the rotation's length ratio |xi| / |xi_t|; |F_t|
                  "div": 3,    # 1/|x_ij|; the rotation's length ratio; the Coulomb scale
                  "gathered": 20,   # x, v, omega of i and j (18), radii (2)
                  # i, j (8) + spring read and write (48) + 10 outputs (80); pass 2: i, j (8)

@@ -1,13 +1,13 @@
 """The ``lmpflow/hooke`` pair style: lmpflow's contact model as a LAMMPS plugin, built on first use.
 
 pair granular evaluates every contact through a chain of sub-model objects; this plugin
-(``lmpflow_hooke.cpp``) evaluates the same model, with the same floating-point operations, in
-a loop over the neighbour list that the compiler vectorises, and keeps the tangential springs
-in its own per-contact history fix. It is compiled against the headers the ``lammps`` wheel
-ships and MPICH's ``mpi.h``, for the CPU it runs on (``-march=native``; no fused multiply-add,
-so that the arithmetic stays pair granular's), once per source, LAMMPS version, compiler and
-CPU, into a cache folder (``$LMPFLOW_CACHE``, else ``~/.cache/lmpflow``); ``make install``
-builds it. Decks load it with ``plugin load PATH``.
+(``lmpflow_hooke.cpp``) evaluates the same model, with the same floating-point operations (but
+one square root less in the spring's rotation), in a loop over the neighbour list that the
+compiler vectorises, and keeps the tangential springs in its own per-contact history fix. It
+is compiled against the headers the ``lammps`` wheel ships and MPICH's ``mpi.h``, for the CPU
+it runs on (``-march=native``; no fused multiply-add, so that the arithmetic stays pair
+granular's), once per source, LAMMPS version, compiler and CPU, into a cache folder
+(``$LMPFLOW_CACHE``, else ``~/.cache/lmpflow``); ``make install`` builds it. Decks load it with ``plugin load PATH``.
 """
 
 from __future__ import annotations

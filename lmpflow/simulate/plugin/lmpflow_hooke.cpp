@@ -13,8 +13,10 @@
 //   |F_t| > mu |F_n|:  F_t <- mu |F_n| F_t / |F_t|,  xi <- -(F_t + gamma_t v_t) / k_t
 //   F_i  += F_n n + F_t,  T_i += -(r_i - delta/2) n x F_t,  T_j += -(r_j - delta/2) n x F_t
 //
-// The floating-point operations are those of pair granular in the same order: forces agree with
-// the wheel's pair granular to roundoff, bitwise on a first step (lmpflow's tests/test_plugin.py).
+// The floating-point operations are those of pair granular in the same order, but for the length
+// ratio of the spring's rotation (one square root, where pair granular takes two): forces agree
+// with the wheel's pair granular to roundoff, bitwise on a first step (lmpflow's
+// tests/test_plugin.py).
 //
 // The tangential springs xi live in the neighbour-list order while atoms stay put and in per-atom
 // partner lists (tag of the partner and xi as seen from this atom) across re-neighbouring, atom
@@ -82,7 +84,7 @@ struct Model {
 // force on i (fpair), the unscaled torque direction -(n x F_t) (tdir), F_n (fn) and F_t (ft);
 // advances the spring h (UPDATE) and caps it (always, as pair granular). Every branch of pair
 // granular is a select of the same values here, so that a loop of it vectorises, and the
-// floating-point operations are pair granular's in its order.
+// floating-point operations are pair granular's in its order (but the rotation's length ratio).
 template <bool TANGENTIAL, bool UPDATE>
 inline __attribute__((always_inline)) double
 contact_law(const Model &m, const double *dx, double rsq, double ri, double rj, const double *vi,
@@ -114,11 +116,14 @@ contact_law(const Model &m, const double *dx, double rsq, double ri, double rj, 
     // rotate h into the tangent plane keeping its length, when its normal part matters
     const double rsht = dot3(h, nx);
     const bool rotate = std::fabs(rsht) * m.kt > EPS_FRAME * fscrit;
-    const double shrmag = len3(h);
+    // |h| / |p| as one square root of the squared lengths' ratio (pair granular takes two
+    // square roots: the same to an ulp, and a square root less per entry); capped where |p| is
+    // 1e-150 |h| or less (a spring along the normal: its projection is roundoff either way)
+    const double shrmag2 = dot3(h, h);
     const double p[3] = {h[0] - rsht * nx[0], h[1] - rsht * nx[1], h[2] - rsht * nx[2]};
-    const double prjmag = len3(p);
-    const double ratio = shrmag / prjmag;    // computed in every lane, used where prjmag > 0
-    const double s = prjmag > 0 ? ratio : 0.0;
+    const double prjmag2 = dot3(p, p);
+    const double ratio = std::sqrt(std::min(shrmag2 / prjmag2, 1e300));    // used if |p| > 0
+    const double s = prjmag2 > 0 ? ratio : 0.0;
     for (int k = 0; k < 3; k++) h[k] = (rotate ? p[k] * s : h[k]) + dt * vtr[k];
   }
   const double fdamp[3] = {-m.gamma_t * vtr[0], -m.gamma_t * vtr[1], -m.gamma_t * vtr[2]};
