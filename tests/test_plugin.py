@@ -10,6 +10,7 @@ level that roundoff reaches in that many steps and a real difference of the mode
 
 from __future__ import annotations
 
+import math
 import re
 import subprocess
 import sys
@@ -145,11 +146,11 @@ def test_restart_test_can_fail(jammed, tmp_path, restarted):
     assert relative_difference(restarted["lmpflow"], lost)["torque"] > 1e-2
 
 
-def on_two_ranks(engine: str, data: Path, out: Path, newton: str = "on",
-                 processors: str = "") -> dict[str, np.ndarray]:
-    """packing_case's jammed compression of ``data`` under mpiexec -n 2 (its state)."""
+def on_ranks(engine: str, data: Path, out: Path, newton: str = "on", processors: str = "",
+             ranks: int = 2) -> dict[str, np.ndarray]:
+    """packing_case's jammed compression of ``data`` under mpiexec -n ranks (its state)."""
     grid = ["--processors", processors] if processors else []
-    subprocess.run(session.mpiexec(2) + [sys.executable, str(HERE / "packing_case.py"),
+    subprocess.run(session.mpiexec(ranks) + [sys.executable, str(HERE / "packing_case.py"),
                                          engine, str(data), str(out), "--newton", newton, *grid],
                    check=True, capture_output=True, timeout=600)
     return dict(np.load(out))
@@ -163,7 +164,7 @@ def test_two_mpi_ranks_equal_serial_pair_granular(jammed, tmp_path, reference, e
     and the images mode (contacts with images of a rank's own spheres once, contacts across the
     ranks from both sides; the rank's newton setting is overridden by the mode's newton off),
     with ghost velocities sent by LAMMPS and by the plugin (lmpflow's setting)."""
-    got = on_two_ranks(engine, jammed, tmp_path / "mpi.npz", newton)
+    got = on_ranks(engine, jammed, tmp_path / "mpi.npz", newton)
     assert_same_state(reference, got, rtol=2e-8)
     # compute lmpflow/network over both ranks: the statistics of the contacts compute
     # pair/local lists on them (counts equal, energies summed in another order)
@@ -172,17 +173,21 @@ def test_two_mpi_ranks_equal_serial_pair_granular(jammed, tmp_path, reference, e
 
 @pytest.mark.mpi
 @pytest.mark.parametrize("data, grid", [("jammed", "2 1 1"), ("jammed", "1 1 2"),
-                                        ("small_box", "1 1 2")])
+                                        ("small_box", "1 1 2"), ("jammed", "2 2 1"),
+                                        ("jammed", "2 2 2")])
 def test_plugin_sends_ghost_velocities_as_lammps_does(request, tmp_path, data, grid):
-    """On 2 ranks the images mode with comm_modify vel no (the plugin sends the velocities and
-    spins of spheres owned by the other rank, in the exchanges between ranks only) gives the
-    state of LAMMPS sending every ghost its velocity (vel yes), to the last bit: split first
-    (the messages carry owned spheres only), split last (they carry the images made before
-    them, read from their first copies), and a box smaller than two cutoffs (several swaps per
-    dimension, spheres touching their own images)."""
+    """The images mode with comm_modify vel no (the plugin sends the velocities and spins of
+    the ghosts that its entries read, of spheres owned by other ranks, in the exchanges
+    between ranks only) gives the state of LAMMPS sending every ghost its velocity (vel yes),
+    to the last bit. On 2 ranks: split first (the messages carry owned spheres only), split
+    last (they carry the images made before them, read from their first copies), and a box
+    smaller than two cutoffs (several swaps per dimension, spheres touching their own
+    images); on 4 and 8 ranks (oversubscribed), where a swap forwards the spheres of a third
+    rank that a later one reads."""
     path = request.getfixturevalue(data)
-    a = on_two_ranks("images", path, tmp_path / "a.npz", processors=grid)
-    b = on_two_ranks("positions", path, tmp_path / "b.npz", processors=grid)
+    ranks = math.prod(int(k) for k in grid.split())
+    a = on_ranks("images", path, tmp_path / "a.npz", processors=grid, ranks=ranks)
+    b = on_ranks("positions", path, tmp_path / "b.npz", processors=grid, ranks=ranks)
     assert np.abs(a["v"]).max() > 0 and np.abs(a["torque"]).max() > 0
     for k in (*case.FIELDS, "pressure", "network"):
         np.testing.assert_array_equal(b[k], a[k], err_msg=k)

@@ -598,6 +598,7 @@ class PairLmpflowHooke : public Pair {
     // images mode with vel no on several processes: the pair sends velocities and spins itself
     own_velocities = entries.images && !comm->ghost_velocity && comm->nprocs > 1;
     comm_forward = own_velocities ? 6 : 0;
+    comm_reverse = own_velocities ? 1 : 0;
     swap_self.clear();
     if (entries.images) {
       if (own_velocities && comm->style != Comm::BRICK)
@@ -706,19 +707,34 @@ class PairLmpflowHooke : public Pair {
   }
 
   // images mode, vel no, several processes: the ghosts' velocities and spins, in the brick's
-  // exchanges with other processes only. Which exchanges those are is found at every
-  // neighbour-list build (the swaps are rebuilt with the ghosts): each sends its rank. The
-  // first copy of a sphere owned elsewhere arrives in one of them (a swap within this process
-  // only copies what it has), and atom->map gives every ghost its owned sphere or that copy.
+  // swaps with other processes only, and only those of the ghosts an entry reads. Both are
+  // found at every neighbour-list build (the swaps are rebuilt with the ghosts):
+  //   forward, each swap sends its sender's rank: a swap within this process gets its own;
+  //   reverse (the swaps backwards), each receiver sends the sender which of the swap's ghosts
+  //   it reads (the first copy of a sphere owned elsewhere that an entry names, or that a
+  //   later swap forwards: marked by then, as the sweep runs backwards).
+  // The first copy of a sphere owned elsewhere arrives from another process (a swap within
+  // this process only copies what it has), and atom->map gives every ghost its owned sphere or
+  // that copy: the other copies are not sent, and nothing reads them.
   void send_velocities()
   {
     if (neighbor->ago == 0 || swap_self.empty()) {
-      probing = true;
+      const int nall = atom->nlocal + atom->nghost;
+      needed.assign(nall, 0);
+      for (const int k : entries.po) needed[k] = 1;
       swap_self.clear();
       probe_sent.clear();
+      send_from.clear();
+      recv_into.clear();
+      probing = FORWARD;
       comm_call = 0;
       comm->forward_comm(this);
-      probing = false;
+      send_from.resize(swap_self.size());
+      recv_into.resize(swap_self.size());
+      probing = NEEDED;
+      comm_call = static_cast<int>(swap_self.size()) - 1;
+      comm->reverse_comm(this);
+      probing = NONE;
     }
     comm_call = 0;
     comm->forward_comm(this);
@@ -726,7 +742,7 @@ class PairLmpflowHooke : public Pair {
 
   int pack_forward_comm(int n, int *list, double *buffer, int, int *) override
   {
-    if (probing) {
+    if (probing == FORWARD) {
       probe_sent.push_back(n);
       for (int a = 0; a < n; a++) buffer[a] = comm->me;
       return n;
@@ -735,31 +751,51 @@ class PairLmpflowHooke : public Pair {
       error->one(FLERR, "pair lmpflow/hooke images: {} swaps probed, swap {} sent (internal "
                  "error: the swaps changed without a neighbour-list build)", swap_self.size(),
                  comm_call);
-    if (swap_self[comm_call]) return 0;
     const double *v = atom->v[0], *w = atom->omega[0];
-    const tagint *tag = atom->tag;
     int m = 0;
-    for (int a = 0; a < n; a++) {
-      const int k = atom->map(tag[list[a]]);    // owned, or received earlier in this sweep
+    for (const int k : send_from[comm_call]) {
       for (int c = 0; c < 3; c++) buffer[m++] = v[3 * k + c];
       for (int c = 0; c < 3; c++) buffer[m++] = w[3 * k + c];
     }
     return m;
   }
 
-  void unpack_forward_comm(int n, int first, double *buffer) override
+  void unpack_forward_comm(int n, int, double *buffer) override
   {
     const int swap = comm_call++;
-    if (probing) {    // a swap with this process sends and receives the same, its own rank
+    if (probing == FORWARD) {
       swap_self.push_back(n > 0 ? static_cast<int>(buffer[0]) == comm->me : probe_sent[swap] == 0);
       return;
     }
-    if (swap_self[swap]) return;
     double *v = atom->v[0], *w = atom->omega[0];
     int m = 0;
-    for (int i = first; i < first + n; i++) {
+    for (const int i : recv_into[swap]) {
       for (int c = 0; c < 3; c++) v[3 * i + c] = buffer[m++];
       for (int c = 0; c < 3; c++) w[3 * i + c] = buffer[m++];
+    }
+  }
+
+  int pack_reverse_comm(int n, int first, double *buffer) override
+  {
+    if (probing != NEEDED || swap_self[comm_call]) return 0;
+    std::vector<int> &into = recv_into[comm_call];
+    for (int a = 0; a < n; a++) {
+      buffer[a] = needed[first + a];
+      if (needed[first + a]) into.push_back(first + a);
+    }
+    return n;
+  }
+
+  void unpack_reverse_comm(int n, int *list, double *buffer) override
+  {
+    const int swap = comm_call--;
+    if (probing != NEEDED || swap_self[swap]) return;
+    std::vector<int> &from = send_from[swap];
+    for (int a = 0; a < n; a++) {
+      if (buffer[a] == 0.0) continue;
+      const int k = atom->map(atom->tag[list[a]]);    // owned, or received in an earlier swap
+      from.push_back(k);
+      needed[k] = 1;
     }
   }
 
@@ -818,10 +854,12 @@ class PairLmpflowHooke : public Pair {
   FixContactHistory *history = nullptr;
   Entries entries;              // the neighbour list, flat
   bool own_velocities = false;  // the pair sends the ghosts' velocities (send_velocities)
-  bool probing = false;         // this forward communication finds the swaps with this process
-  std::vector<char> swap_self;  // per swap: with this process (nothing to send)
+  enum { NONE, FORWARD, NEEDED } probing = NONE;    // the communications that find the swaps
+  std::vector<char> swap_self;  // per swap: within this process (nothing to send)
   std::vector<int> probe_sent;  // per swap: atoms sent while probing
-  int comm_call = 0;            // swap of the forward communication under way
+  std::vector<char> needed;     // per atom: an entry or a later swap reads its velocity
+  std::vector<std::vector<int>> send_from, recv_into;    // per swap: the atoms sent, filled
+  int comm_call = 0;            // swap of the communication under way
   bigint computed_at = -1;      // the step of the last force evaluation, and its atoms
   int computed_nall = -1;
   std::vector<double> buf;      // pass 1's outputs (Out)
