@@ -19,7 +19,8 @@ step (the fullest rank sets the pace):
   smaller subdomains fit the caches better, but LAMMPS's fixed costs per step weigh more);
 * b: the cost per ghost of sending it velocities and spins (the serial deck with LAMMPS
   sending them, ``comm_modify vel yes``, less the serial deck, over Nghost), paid by the
-  ghosts of spheres owned elsewhere;
+  ghosts of spheres owned elsewhere (all of them: an upper bound, as the plugin sends only
+  those its entries read, ~60 % at N = 1000 on 2 ranks);
 * d: the pair work per ghost of a sphere owned elsewhere, whose contacts both processes
   evaluate: pair time with every ghost's contacts evaluated twice (plugin, newton off, one
   process) less once (newton on), over Nghost;

@@ -821,8 +821,8 @@ class PairLmpflowHooke : public Pair {
     if (rsq >= (radius[i] + radius[j]) * (radius[i] + radius[j])) return 0.0;
     double **x = atom->x, **v = atom->v, **omega = atom->omega;
     const double dx[3] = {x[i][0] - x[j][0], x[i][1] - x[j][1], x[i][2] - x[j][2]};
-    // images mode: a ghost that images an owned sphere is read from that sphere (on one
-    // process the ghosts are sent no velocities)
+    // images mode: a ghost is read from the sphere it images, or from the first copy of a
+    // sphere owned elsewhere (the copies the pair sends velocities to)
     int k = j;
     if (entries.images && j >= atom->nlocal) {
       const int first_copy = atom->map(atom->tag[j]);    // owned, or this process's first copy
