@@ -598,7 +598,9 @@ class PairLmpflowHooke : public Pair {
     // images mode with vel no on several processes: the pair sends velocities and spins itself
     own_velocities = entries.images && !comm->ghost_velocity && comm->nprocs > 1;
     comm_forward = own_velocities ? 6 : 0;
-    comm_reverse = own_velocities ? 1 : 0;
+    // the reverse probe (one double per ghost): LAMMPS sizes its buffers for it under newton
+    // off (lmpflow's decks: newton off off) only from comm_reverse_off
+    comm_reverse = comm_reverse_off = own_velocities ? 1 : 0;
     swap_self.clear();
     if (entries.images) {
       if (own_velocities && comm->style != Comm::BRICK)
@@ -662,11 +664,11 @@ class PairLmpflowHooke : public Pair {
     if (entries.images && domain->deform_vremap)
       error->all(FLERR, "pair_style lmpflow/hooke images needs fix deform remap x (or none): "
                  "with remap v a ghost's velocity differs from its sphere's");
-    if (own_velocities) send_velocities();
     if (list != entries.from || (history && history->hx.size() != entries.pi.size()))
       error->one(FLERR, "pair lmpflow/hooke: {} neighbour entries but {} springs (internal "
                  "error: the entries were not re-read after a neighbour-list build)",
                  entries.pi.size(), history ? history->hx.size() : 0);
+    if (own_velocities) send_velocities();    // after the check: it reads the entries
     const std::vector<int> &pi = entries.pi, &pj = entries.pj, &po = entries.po;
 
     const int nlocal = atom->nlocal;
