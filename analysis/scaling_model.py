@@ -10,9 +10,10 @@ step (the fullest rank sets the pace):
     t(P) = a(n) n + b g_r + d g_r + m alpha + bytes / beta + alpha ceil(log2 P)
 
 * n = N / P owned atoms; g ghost atoms, from the subdomain geometry: g = rho [(l_x + 2 r_c)
-  (l_y + 2 r_c)(l_z + 2 r_c) - l_x l_y l_z], rho = N / V, l = box / processor grid (LAMMPS's
-  grid), r_c = 2 r_max + skin (LAMMPS's ghost cutoff); checked against the Nghost LAMMPS
-  reports for P = 1 ... 64 (oversubscribed ``run 0``: the decomposition, not the time);
+  (l_y + 2 r_c)(l_z + 2 r_c) - l_x l_y l_z], rho = N / V, l = box / processor grid (that of
+  lmpflow's decks, ``render.processor_grid``), r_c = 2 r_max + skin (LAMMPS's ghost cutoff);
+  checked against the Nghost LAMMPS reports for P = 1 ... 64 (oversubscribed ``run 0``: the
+  decomposition, not the time);
   g_r of them image spheres owned elsewhere (outside the subdomain in a split dimension);
 * a(n): the step per owned atom of lmpflow's serial deck (images mode, no ghost velocities),
   measured at N = 1000 and 4096 (interpolated in log n, held at N = 1000's value below:

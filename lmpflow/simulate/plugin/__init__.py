@@ -7,7 +7,8 @@ compiler vectorises, and keeps the tangential springs in its own per-contact his
 is compiled against the headers the ``lammps`` wheel ships and MPICH's ``mpi.h``, for the CPU
 it runs on (``-march=native``; no fused multiply-add, so that the arithmetic stays pair
 granular's), once per source, LAMMPS version, compiler and CPU, into a cache folder
-(``$LMPFLOW_CACHE``, else ``~/.cache/lmpflow``); ``make install`` builds it. Decks load it with ``plugin load PATH``.
+(``$LMPFLOW_CACHE``, else ``~/.cache/lmpflow``); ``make install`` builds it. Decks load it
+with ``plugin load PATH``.
 """
 
 from __future__ import annotations
