@@ -7,9 +7,14 @@
 2. Sampling cost: default cadence against no sampling (one chunk per stage).
 3. The demo's scene (``default``: N = 500, snapshots every 5000 steps, checkpoints on) the way
    a user runs it, whole process against whole process: ``lmpflow run`` against its saved
-   deck under ``lmp``, for the scene without its last stage (an adaptive unloading, whose rate
-   only the driver sets between chunks); and the whole scene's ``lmpflow run`` against the
-   LAMMPS loop time its log records.
+   deck under ``lmp`` (writing its log.lammps, as ``lmp -in deck.lmp`` does), for the scene
+   without its last stage (an adaptive unloading, whose rate only the driver sets between
+   chunks); and the whole scene's ``lmpflow run`` against the LAMMPS loop time its log
+   records. The two processes do not run the same number of steps: a cadence checkpoint
+   starts a new run segment (``pre yes``: atoms sorted, neighbours rebuilt), which changes
+   the roundoff, and the stages that stop at a pressure then stop at other steps (chunks
+   and samples alone leave the trajectory bitwise unchanged). So the table also gives the
+   whole process's wall time per step run, the estimator the ratio is read from.
 4. The cost of one sample (in process, the driver's ``_Driver.sample`` timed) on that scene,
    with the statistics read from the plugin's ``compute lmpflow/network`` (the default) and
    with them computed from the contacts in Python (the compute's name switched off for the
@@ -31,7 +36,7 @@ import time
 from pathlib import Path
 
 import lmpflow
-from lmpflow.bench.speed import loop_seconds
+from lmpflow.bench.speed import loop_seconds, loop_steps
 from lmpflow.model import config
 from lmpflow.simulate import runner
 
@@ -52,8 +57,8 @@ def timed_plain(run_dir: Path, folder: Path) -> float:
     for name in ("deck.lmp", "initial.data"):
         shutil.copy(run_dir / name, folder / name)
     t0 = time.perf_counter()
-    subprocess.run([str(Path(sys.executable).parent / "lmp"), "-in", "deck.lmp", "-log",
-                    "none", "-screen", "none"], cwd=folder, check=True)
+    subprocess.run([str(Path(sys.executable).parent / "lmp"), "-in", "deck.lmp", "-screen",
+                    "none"], cwd=folder, check=True)
     return time.perf_counter() - t0
 
 
@@ -84,18 +89,25 @@ def demo_scene(tmp: Path) -> tuple[Path, Path]:
     return whole, fixed
 
 
-def demo_rows(tmp: Path, rounds: int) -> dict[str, list[float]]:
+def demo_rows(tmp: Path, rounds: int) -> tuple[dict[str, list[float]], dict[str, list[int]]]:
+    """Wall seconds of each variant per round, and the steps each ran (from its log)."""
     whole, fixed = demo_scene(tmp)
-    rows: dict[str, list[float]] = {"lmpflow run (no adaptive stage)": [],
-                                    "its deck under lmp": [], "lmpflow run (whole scene)": [],
-                                    "its LAMMPS loop time": []}
+    names = ("lmpflow run (no adaptive stage)", "its deck under lmp",
+             "lmpflow run (whole scene)", "its LAMMPS loop time")
+    rows: dict[str, list[float]] = {k: [] for k in names}
+    steps: dict[str, list[int]] = {k: [] for k in names}
+
+    def ran(folder: Path) -> str:
+        return (folder / "log.lammps").read_text()
+
     for k in range(rounds):
-        rows["lmpflow run (no adaptive stage)"].append(timed_process(fixed, tmp / f"f{k}"))
-        rows["its deck under lmp"].append(timed_plain(tmp / f"f{k}", tmp / f"fp{k}"))
-        rows["lmpflow run (whole scene)"].append(timed_process(whole, tmp / f"d{k}"))
-        rows["its LAMMPS loop time"].append(loop_seconds((tmp / f"d{k}" / "log.lammps")
-                                                         .read_text()))
-    return rows
+        rows[names[0]].append(timed_process(fixed, tmp / f"f{k}"))
+        rows[names[1]].append(timed_plain(tmp / f"f{k}", tmp / f"fp{k}"))
+        rows[names[2]].append(timed_process(whole, tmp / f"d{k}"))
+        rows[names[3]].append(loop_seconds(ran(tmp / f"d{k}")))
+        for name, folder in zip(names, ("f", "fp", "d", "d")):
+            steps[name].append(loop_steps(ran(tmp / f"{folder}{k}")))
+    return rows, steps
 
 
 def sample_cost(scene: config.Scene, folder: Path, native: bool) -> tuple[float, int, float]:
@@ -189,25 +201,38 @@ def main() -> None:
                  f"{base.output.sample_every}): "
                  f"{100 * (med['lmpflow'] / med['no sampling'] - 1):.1f}% of the run time.", ""]
     with tempfile.TemporaryDirectory() as tmp:
-        demo = demo_rows(Path(tmp), args.rounds)
+        demo, steps = demo_rows(Path(tmp), args.rounds)
     dmed = {k: statistics.median(v) for k, v in demo.items()}
+    per_step = {k: [1e6 * t / n for t, n in zip(v, steps[k])] for k, v in demo.items()}
     text += ["The demo's scene (`default`: N = 500, samples every 500 steps, contact snapshots "
              "every 5000, checkpoints on), whole process against whole process, serial, "
              f"{args.rounds} interleaved rounds, medians: `lmpflow run` of the scene without "
              "its last stage (the adaptive unloading, whose rate only the driver can set) "
-             "against its saved deck under `lmp`; and `lmpflow run` of the whole scene "
-             "against the LAMMPS loop time in its log (stricter: no start-up, no set-up of "
-             "a run, no output on LAMMPS's side).", "",
-             "| variant | median wall [s] | all rounds [s] | ratio | per round |",
-             "|---|---|---|---|---|"]
+             "against its saved deck under `lmp` (which writes its log.lammps, as "
+             "`lmp -in deck.lmp` does); and `lmpflow run` of the whole scene against the "
+             "LAMMPS loop time in its log (stricter: no start-up, no set-up of a run, no "
+             "output on LAMMPS's side).", "",
+             "The two processes do not run the same steps: a cadence checkpoint starts a new "
+             "run segment (`pre yes`: atoms sorted, neighbours rebuilt), which changes the "
+             "roundoff, so the stages that stop at a pressure stop at other steps (chunks and "
+             "samples alone leave the trajectory bitwise unchanged: "
+             "`tests/test_runner.py::test_sampling_leaves_the_trajectory_unchanged`). The "
+             "ratio to read is therefore the one of the whole process's wall time per step "
+             "run (the last two columns); the wall times' own ratio is shown too.", "",
+             "| variant | median wall [s] | all rounds [s] | steps run | wall ratio (per round) "
+             "| µs per step | per-step ratio (per round) |",
+             "|---|---|---|---|---|---|---|"]
     refs = {"lmpflow run (no adaptive stage)": "its deck under lmp",
             "its deck under lmp": "its deck under lmp",
             "lmpflow run (whole scene)": "its LAMMPS loop time",
             "its LAMMPS loop time": "its LAMMPS loop time"}
     for k, v in demo.items():
         ref = refs[k]
-        text.append(f"| {k} | {dmed[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} | "
-                    f"{dmed[k] / dmed[ref]:.3f} | {paired(v, demo[ref])} |")
+        ran = "/".join(str(n) for n in sorted(set(steps[k])))
+        text.append(f"| {k} | {dmed[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} | {ran} | "
+                    f"{dmed[k] / dmed[ref]:.3f} ({paired(v, demo[ref])}) | "
+                    f"{statistics.median(per_step[k]):.2f} | "
+                    f"{paired(per_step[k], per_step[ref])} |")
     text.append("")
     with tempfile.TemporaryDirectory() as tmp:
         text += sample_rows(Path(tmp), min(args.rounds, 3))

@@ -238,6 +238,7 @@ def test_speed_timers_run_the_real_executables(tmp_path):
            "Loop time of 2.5 on 1 procs for 1000 steps with 150 atoms\n")
     assert speed.loop_rate(log) == 400.0  # the timed run, not the warm-up
     assert speed.loop_seconds(log) == 3.0 and speed.loop_seconds("no timing here") == 0
+    assert speed.loop_steps(log) == 1050 and speed.loop_steps("no timing here") == 0
     assert speed.neighbor_entries("Total # of neighbors = 7\nTotal # of neighbors = 9") == 9
     with pytest.raises(RuntimeError, match="Total # of neighbors"):
         speed.neighbor_entries(log)

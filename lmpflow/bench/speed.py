@@ -173,6 +173,11 @@ def loop_seconds(text: str) -> float:
     return sum(float(t) for t, _, _ in _LOOP.findall(text))
 
 
+def loop_steps(text: str) -> int:
+    """The summed steps of every run in LAMMPS's output (0 if none ran)."""
+    return sum(int(n) for _, _, n in _LOOP.findall(text))
+
+
 def kernel_time(text: str) -> dict[str, float]:
     """From the output of :func:`kernel_deck`: the timed run's steps, Pair seconds, neighbour
     entries and touching pairs; ns per entry and per contact per step."""

@@ -10,7 +10,6 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from lmpflow.model.config import Generate, Particles
 
@@ -50,10 +49,16 @@ def box_length(particles: Particles, phi: float) -> float:
     return (solid_volume(radii(particles)) / phi) ** (1.0 / 3.0)
 
 
-def gas(particles: Particles, stage: Generate, max_tries: int = 2000) -> Gas:
-    """Random sequential insertion, largest first, with a periodic KD-tree overlap check.
+def gas(particles: Particles, stage: Generate, max_tries: int = 2000,
+        tree_from: int = 1024) -> Gas:
+    """Random sequential insertion, largest first: a trial position for sphere i is kept when
+    :math:`|x_i - x_j|_{\\mathrm{min.\\,image}} \\ge r_i + r_j` for every placed j.
 
-    Velocities are Gaussian with rms speed ``stage.velocity`` and zero total momentum.
+    Once ``tree_from`` spheres are placed, a periodic KD-tree (scipy's ``cKDTree``, imported
+    only then: 0.3 s of a small scene's start-up) narrows the j checked to those within
+    :math:`r_i + r_{max}`; the test itself is the same, so the gas does not depend on
+    ``tree_from``. Velocities are Gaussian with rms speed ``stage.velocity`` and zero total
+    momentum.
     """
     rng = np.random.default_rng([particles.seed, 1])
     r = radii(particles)
@@ -77,7 +82,9 @@ def gas(particles: Particles, stage: Generate, max_tries: int = 2000) -> Gas:
                                f"phi={stage.phi}: lower stages.generate.phi")
         x[i] = trial
         placed = np.append(placed, i)
-        if len(placed) >= 2 * max(built, 32):
+        if len(placed) >= max(2 * built, tree_from):
+            from scipy.spatial import cKDTree
+
             tree, built = cKDTree(np.mod(x[placed], L), boxsize=L), len(placed)
     v = rng.normal(0.0, 1.0, (particles.n, 3))
     v -= v.mean(axis=0)
