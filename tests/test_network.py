@@ -180,10 +180,14 @@ def test_a_run_gives_its_snapshots_statistics_and_does_not_depend_on_them(tmp_pa
     """Through the driver: a frictional compression past jamming sampled every 200 steps.
     Every row's statistics are read from the plugin's compute, and at each snapshot they
     equal network_stats of the contacts stored with it (the tangential energy is not stored);
-    the same run without snapshots gives the same series, bit for bit."""
-    calls = []
-    monkeypatch.setattr(runner, "network_vector",
-                        lambda lmp: calls.append(1) or network_vector(lmp))
+    the same run without snapshots gives the same series, bit for bit. (A row's statistics
+    are read from the compute by the driver, or inside the run by fix lmpflow/sample: no row
+    has them from the contacts in Python.)"""
+    calls, python = [], []
+    record = runner._Driver.record
+    monkeypatch.setattr(runner._Driver, "record",
+                        lambda self, *a, **k: calls.append(1) or record(self, *a, **k))
+    monkeypatch.setattr(runner, "network_stats", lambda *a, **k: python.append(1))
     series, n = {}, {}
     for contacts in (200, 0):
         cfg = tmp_path / f"s{contacts}.toml"
@@ -193,7 +197,7 @@ def test_a_run_gives_its_snapshots_statistics_and_does_not_depend_on_them(tmp_pa
         series[contacts] = store.read_series(tmp_path / f"r{contacts}")
         n[contacts], calls[:] = len(calls), []
     a, b = series[200], series[0]
-    assert n[200] == n[0] == len(a) == len(b)
+    assert n[200] == n[0] == len(a) == len(b) and not python
     assert (a["z_star_4"] != a["z_star_4_once"]).any() and a["n_rattlers"].max() > 0
     for k in a.columns:
         np.testing.assert_array_equal(b[k], a[k], err_msg=k)

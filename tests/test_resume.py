@@ -109,14 +109,15 @@ def killed_run(tmp_path: Path, monkeypatch, owner: object, name: str, call: int,
     return out
 
 
-# (where, call): state.json write 8 and sample 25 are inside the branch (step < its checkpoint)
+# (where, call): state.json write 8 and row 25 (record) are inside the branch (step < its
+# checkpoint)
 KILLS = [
     ("write_state", 3, False),    # restart + sidecar written, rows flushed, state.json not
     ("write_state", 8, False),    # the same inside the branch
     ("write_state", 8, True),     # state.json written, last.restart link not updated
     ("link_last", 8, True),       # links updated, old generations not pruned
-    ("sample", 25, True),         # mid-branch, rows flushed past the checkpoint
-    ("sample", 15, True),         # mid-stage in branch 0
+    ("record", 25, True),         # mid-branch, rows flushed past the checkpoint
+    ("record", 15, True),         # mid-stage in branch 0
     ("stage_checkpoint", 1, True),  # the pz checkpoint written, stage not ended
 ]
 
@@ -125,7 +126,7 @@ KILLS = [
 def test_a_kill_at_each_point_resumes_to_the_uninterrupted_series(tmp_path, monkeypatch,
                                                                   reference, where, call,
                                                                   after):
-    owner = runner._Driver if where in ("sample", "stage_checkpoint") else runstate
+    owner = runner._Driver if where in ("record", "stage_checkpoint") else runstate
     out = killed_run(tmp_path, monkeypatch, owner, where, call, after)
     runner.run(None, out, resume=True, progress=False)
     assert_same_run(reference, out)
@@ -134,7 +135,7 @@ def test_a_kill_at_each_point_resumes_to_the_uninterrupted_series(tmp_path, monk
 def test_resume_inside_the_branch_keeps_branch_0(tmp_path, monkeypatch, reference):
     """Item 1: truncating by searchsorted on ``step`` (not monotonic once the branch restarts
     from an earlier step) cut branch-0 rows and snapshots."""
-    out = killed_run(tmp_path, monkeypatch, runner._Driver, "sample", 27, True)
+    out = killed_run(tmp_path, monkeypatch, runner._Driver, "record", 27, True)
     before = store.read_series(out)
     assert before["branch"].iloc[-1] == 1 and (before["branch"] == 0).sum() == 21
     runner.run(None, out, resume=True, progress=False)
@@ -144,9 +145,9 @@ def test_resume_inside_the_branch_keeps_branch_0(tmp_path, monkeypatch, referenc
 
 
 def test_a_kill_twice_in_a_row_still_resumes(tmp_path, monkeypatch, reference):
-    out = killed_run(tmp_path, monkeypatch, runner._Driver, "sample", 10, True)
+    out = killed_run(tmp_path, monkeypatch, runner._Driver, "record", 10, True)
     with monkeypatch.context() as m:
-        kill_at(m, runner._Driver, "sample", 12, True)
+        kill_at(m, runner._Driver, "record", 12, True)
         with pytest.raises(Killed):
             runner.run(None, out, resume=True, progress=False)
     runner.run(None, out, resume=True, progress=False)
@@ -185,7 +186,7 @@ def test_sigkill_of_a_real_run_inside_the_branch(tmp_path, reference):
 # -- damaged files: a clear error naming the file, or the previous good checkpoint ----------
 def _interrupted(tmp_path: Path, monkeypatch) -> Path:
     """A run killed mid-branch with two checkpoint generations on disk."""
-    return killed_run(tmp_path, monkeypatch, runner._Driver, "sample", 25, True)
+    return killed_run(tmp_path, monkeypatch, runner._Driver, "record", 25, True)
 
 
 def _flip_bytes(path: Path, offset: int, n: int = 256) -> None:
@@ -296,7 +297,7 @@ def test_an_hdf5_file_with_fewer_rows_than_recorded_is_refused(tmp_path, monkeyp
 def test_a_corrupted_branch_checkpoint_is_named_before_lammps_reads_it(tmp_path, monkeypatch):
     """The branch's restart (checkpoints/pz.restart) is verified against its sidecar's sha256
     before read_restart: 256 random bytes in it made LAMMPS hang."""
-    out = killed_run(tmp_path, monkeypatch, runner._Driver, "sample", 15, True)
+    out = killed_run(tmp_path, monkeypatch, runner._Driver, "record", 15, True)
     _flip_bytes(out / "checkpoints" / "pz.restart", 1500)
     with pytest.raises(DamagedFileError, match="pz.restart: corrupted"):
         runner.run(None, out, resume=True, progress=False)

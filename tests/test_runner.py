@@ -334,33 +334,43 @@ def test_the_disk_guard_asks_the_file_system_again_unless_a_sample_fits_a_fresh_
     assert len(calls) == 7
 
 
-def test_sampling_leaves_the_trajectory_unchanged(tmp_path):
+def test_sampling_leaves_the_trajectory_unchanged(tmp_path, monkeypatch):
     """Chunks (``run N start S0 stop S1 pre no``) and the samples between them (computes,
-    contact snapshots, HDF5 writes) do not touch the dynamics: samples every 100 or 700 steps
-    and one chunk per stage give the same states to the last bit, and the stages that stop at
-    a pressure (fix halt) or a kinetic energy stop at the same steps. LAMMPS's elapsed time
-    is summed run by run (``update->atime``): it agrees to roundoff only. (A cadence
-    checkpoint is left out: it starts a new run segment, ``pre yes``, whose re-sorting and
-    rebuilding changes the roundoff.)"""
+    contact snapshots, HDF5 writes) do not touch the dynamics, and the samples the plugin's
+    fix lmpflow/sample takes inside a run are those the driver takes between runs: samples
+    every 100 steps (one run per sample, or batches of them), every 700, and one chunk per
+    stage give the same rows to the last bit, and the stages that stop at a pressure (fix
+    halt) or a kinetic energy stop at the same steps; the time is step * dt (LAMMPS's own
+    sums it run by run, so its last bits depend on the chunks). (A cadence checkpoint is left
+    out: it starts a new run segment, ``pre yes``, whose re-sorting and rebuilding changes the
+    roundoff.)"""
     stages = [{"type": "generate", "phi": 0.1, "velocity": 0.01},
               {"type": "compress", "name": "gas", "strain_rate": 1e-2, "until_phi": 0.55},
               {"type": "relax", "name": "rest", "max_steps": 6000, "until_ke": 1e-6},
               {"type": "compress", "name": "load", "strain_rate": 1e-3, "until_p": 2e-3}]
-    rows = {}
-    for every in (100, 700, 10**8):
+    rows, runs = {}, {}
+    for name, every, batched in (("per sample", 100, False), ("batches", 100, True),
+                                 ("batches of 700", 700, True), ("one chunk", 10**8, True)):
         s = config.from_dict({"name": "t", "particles": {"n": 150, "seed": 5}, "stages": stages,
                               "output": {"sample_every": every, "contacts_every": 3 * every,
                                          "checkpoint_every": 0}})
-        runner.run(s, tmp_path / f"e{every}", progress=False)
-        df = store.read_series(tmp_path / f"e{every}").set_index("step")
-        np.testing.assert_allclose(df["time"], df.index * s.integration.dt, rtol=1e-13)
-        rows[every] = df.drop(columns=["time"])
-    ends = rows[10**8]  # one row per stage: its end
+        with monkeypatch.context() as m:
+            if not batched:
+                m.setattr(runner._Driver, "batched", lambda self, spec: False)
+            runner.run(s, tmp_path / f"e{every}{batched}", progress=False)
+        df = store.read_series(tmp_path / f"e{every}{batched}").set_index("step")
+        np.testing.assert_array_equal(df["time"], df.index * s.integration.dt)
+        rows[name] = df
+        runs[name] = (tmp_path / f"e{every}{batched}" / "log.lammps").read_text().count(
+            "\nrun ")
+    assert runs["batches"] < runs["per sample"] / 2  # batches of 3: snapshots every 3
+    assert rows["batches"].equals(rows["per sample"])
+    ends = rows["one chunk"]  # one row per stage: its end
     assert len(ends) == 3 and ends["p"].iloc[-1] >= 2e-3 and ends["n_contacts"].iloc[-1] > 0
-    for every in (100, 700):
-        df = rows[every]
-        common = df.index.intersection(rows[100].index)
+    for name in ("per sample", "batches of 700"):
+        df = rows[name]
+        common = df.index.intersection(rows["per sample"].index)
         assert len(common) > 20
-        assert df.loc[common].equals(rows[100].loc[common])
+        assert df.loc[common].equals(rows["per sample"].loc[common])
         last = df.groupby("stage").tail(1).drop(columns=["strain_rate"])
-        assert last.equals(ends.drop(columns=["strain_rate"])), every
+        assert last.equals(ends.drop(columns=["strain_rate"])), name

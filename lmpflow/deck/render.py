@@ -102,6 +102,8 @@ class RunSpec:
     line: str = ""
     """The deck's own ``run`` line, which the driver replaces by chunks."""
     adaptive: Adaptive | None = None
+    check_every: int = 1
+    """Steps between ``fix halt``'s checks of ``stop_variable``."""
 
 
 @dataclass(frozen=True)
@@ -249,7 +251,7 @@ def _block(stage, ctx: dict, steps_done: int) -> Block:
             stage.slow_below_p, stage.slow_max_inertial)
         return Block(name, "compress" if sign < 0 else "decompress", before,
                      RunSpec(f"lf_steps_{name}", stop, None, -sign * stage.strain_rate, line,
-                             adaptive), after)
+                             adaptive, stage.check_every), after)
     if isinstance(stage, Relax):
         crit = []
         if stage.until_ke is not None:
@@ -263,7 +265,8 @@ def _block(stage, ctx: dict, steps_done: int) -> Block:
         before, line, after = _split_run(text)
         return Block(name, "relax", before,
                      RunSpec(str(remaining), f"lf_stop_{name}" if crit else None,
-                             stage.until_ek_ep, 0.0, line), after)
+                             stage.until_ek_ep, 0.0, line, check_every=stage.check_every),
+                     after)
     raise TypeError(f"unknown stage {stage!r}")
 
 

@@ -29,6 +29,11 @@ _LOCAL, _ARRAY = 2, 2  # LMP_STYLE_LOCAL, LMP_TYPE_ARRAY
 _GLOBAL, _VECTOR = 0, 1  # LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR
 NETWORK_COMPUTE = "lf_net"
 """The plugin's ``compute lmpflow/network`` in lmpflow's decks (the model block)."""
+SAMPLE_FIX = "lf_sample"
+"""The driver's ``fix lmpflow/sample`` (the plugin's): samples inside a run."""
+_SAMPLE_STYLE = "lmpflow/sample"
+_GLOBALS = ("step", "time", "vol", "phi", "press", "ke", "erot")
+""":func:`global_values`' keys, the first columns of the sampling fix's rows."""
 
 
 def _atoms(lmp: Any) -> dict[str, np.ndarray]:
@@ -110,6 +115,34 @@ def network_vector(lmp: Any, compute: str = NETWORK_COMPUTE) -> dict[str, float]
     return stats_from_vector(np.asarray(vec, dtype=float)[:len(NETWORK_STATS)])
 
 
+def can_sample_in_run(lmp: Any) -> bool:
+    """Whether this LAMMPS has the plugin's sampling fix and the deck its network compute."""
+    return bool(lmp.has_style("fix", _SAMPLE_STYLE)) and bool(
+        lmp.has_id("compute", NETWORK_COMPUTE))
+
+
+def sample_fix(every: int) -> str:
+    """The command that records :func:`global_values` and :func:`network_vector` inside a run
+    every ``every`` steps (but its last step): to issue after the stage's ``fix deform``."""
+    return (f"fix {SAMPLE_FIX} all {_SAMPLE_STYLE} {every} lf_press lf_ke lf_erot lf_phi "
+            f"{NETWORK_COMPUTE}")
+
+
+def in_run_samples(lmp: Any) -> list[tuple[dict[str, float], dict[str, float]]]:
+    """The samples the sampling fix recorded in the last run, oldest first: for each, what
+    :func:`global_values` and :func:`network_vector` read at its step."""
+    rows = lmp.numpy.extract_fix(SAMPLE_FIX, _LOCAL, _ARRAY)
+    if rows is None or np.size(rows) == 0:
+        return []
+    rows = np.array(rows, dtype=float).reshape(-1, len(_GLOBALS) + len(NETWORK_STATS))
+    out = []
+    for r in rows:
+        values = dict(zip(_GLOBALS, (float(v) for v in r[:len(_GLOBALS)])))
+        values["step"] = int(r[0])
+        out.append((values, stats_from_vector(r[len(_GLOBALS):])))
+    return out
+
+
 def gather_contacts(c: Contacts, comm: Any) -> Contacts | None:
     """All ranks' contacts on rank 0 (``None`` elsewhere); identity without MPI."""
     if comm is None:
@@ -121,10 +154,13 @@ def gather_contacts(c: Contacts, comm: Any) -> Contacts | None:
 def global_values(lmp: Any) -> dict[str, float]:
     """Step, time, volume, phi and the global computes (pressure, KE, rotational KE).
 
+    The time is step * dt (lmpflow's decks keep one time step): LAMMPS's own ``time`` sums
+    it run by run, so its last bits would depend on how a stage is chunked.
     Collective: every rank must call it. A compute that is not current at this step (a run
     stopped by ``fix halt`` between thermo steps) is evaluated here, with MPI reductions.
     """
-    return {"step": int(lmp.get_thermo("step")), "time": float(lmp.get_thermo("time")),
+    step = int(lmp.get_thermo("step"))
+    return {"step": step, "time": step * float(lmp.extract_global("dt")),
             "vol": float(lmp.get_thermo("vol")), "phi": float(lmp.extract_variable("lf_phi")),
             "press": float(lmp.extract_compute("lf_press", 0, 0)),
             "ke": float(lmp.extract_compute("lf_ke", 0, 0)),

@@ -3,6 +3,10 @@
 Each block's ``run N`` is executed in chunks ``run C start S0 stop S0+N pre no post no`` (one run
 as far as LAMMPS and ``fix deform`` are concerned). Between chunks the driver samples the
 observables, evaluates stop conditions, writes cadence checkpoints and updates the progress bar.
+Where every stop condition is LAMMPS's (``fix halt``) and the plugin is loaded, a chunk holds a
+batch of samples (up to the next contact snapshot or checkpoint, at most ``BATCH`` samples):
+the plugin's ``fix lmpflow/sample`` records the samples inside the run, and the driver samples
+the chunk's last step itself. Chunks and samples leave the trajectory bitwise unchanged.
 Every rank executes the same commands; rank 0 alone writes files.
 """
 
@@ -29,6 +33,7 @@ from lmpflow.deck.render import (
     Block,
     Deck,
     ResumePoint,
+    RunSpec,
     pair_style,
     render_deck,
 )
@@ -52,12 +57,16 @@ from lmpflow.simulate import session
 from lmpflow.simulate.inputs import resolve, resumed_scene
 from lmpflow.simulate.observe import (
     NETWORK_COMPUTE,
+    SAMPLE_FIX,
     box_length,
+    can_sample_in_run,
     gather_contacts,
     gather_positions,
     global_values,
+    in_run_samples,
     local_contacts,
     network_vector,
+    sample_fix,
 )
 from lmpflow.version import __version__
 
@@ -145,6 +154,9 @@ class _DiskGuard:
                 f"needs up to {need / 2**20:.2f} MiB; free space, then lmpflow run --resume "
                 f"{self.folder}")
 
+
+BATCH = 20
+"""Most samples one chunk holds where the samples are taken inside the run."""
 
 WATCHDOG_SECONDS = 3600.0
 """Default time a run may go without finishing a chunk (its steps, sample and checkpoint)."""
@@ -248,7 +260,8 @@ class _Driver:
 
     def meta(self) -> dict[str, Any]:
         """Checkpoint metadata. Collective (evaluates the pressure): every rank calls it."""
-        return {"step": self.step(), "time": float(self.lmp.get_thermo("time")),
+        step = self.step()
+        return {"step": step, "time": step * self.dt,  # as the series' (global_values)
                 "phi": float(self.lmp.extract_variable("lf_phi")),
                 "p": float(self.lmp.extract_variable("lf_p")),
                 "vsolid": self.deck.vsolid, "v0": self.deck.v0, "scene": self.scene.name,
@@ -267,26 +280,66 @@ class _Driver:
         stats = network_vector(self.lmp) if native else None
         x = gather_positions(self.lmp) if snap else None  # collective: every rank calls it
         values = global_values(self.lmp)  # collective, also where computes are not current
-        row = None
-        # a series sample that does not fill the buffer writes nothing now
-        self.ensure_space("contact snapshot" if snap else "series sample",
-                          small=not snap and not self.store.flushes_next)
-        if self.me == 0:
-            if stats is None:
-                assert c is not None
-                stats = network_stats(c, self.scene.material.kn, int(self.lmp.get_natoms()),
-                                      self.scene.rattler_min_contacts)
-            row = series_row(values=values, stats=stats, material=self.scene.material,
-                             d=self.scene.particles.d, v0=self.deck.v0,
-                             strain_rate=rate, stage=self.stage_index, branch=self.branch)
-            self.store.append(row)
-            if snap:
-                info = {k: row[k] for k in ("step", "time", "phi", "p", "stage", "branch")}
-                self.store.add_snapshot(info, c, x, box_length(self.lmp))
-            self.disk.learn(self.store.largest_write)  # the largest write so far
+        if stats is None and self.me == 0:
+            assert c is not None
+            stats = network_stats(c, self.scene.material.kn, int(self.lmp.get_natoms()),
+                                  self.scene.rattler_min_contacts)
+        snapshot = (c, x, box_length(self.lmp)) if snap else None
+        row = self.record(values, stats, rate, snapshot)
         if snap:
-            self.last_snap = self.step()
+            self.last_snap = values["step"]
         return row
+
+    def record(self, values: dict[str, float], stats: dict[str, float] | None, rate: float,
+               snapshot: tuple[Any, Any, Any] | None = None) -> dict[str, float] | None:
+        """Store one sample's row (rank 0; its row, else None), with its contact snapshot
+        ``(contacts, (x, r), box)`` if given. Collective (the disk check)."""
+        # a series sample that does not fill the buffer writes nothing now
+        self.ensure_space("contact snapshot" if snapshot else "series sample",
+                          small=snapshot is None and not self.store.flushes_next)
+        if self.me != 0:
+            return None
+        assert stats is not None
+        row = series_row(values=values, stats=stats, material=self.scene.material,
+                         d=self.scene.particles.d, v0=self.deck.v0, strain_rate=rate,
+                         stage=self.stage_index, branch=self.branch)
+        self.store.append(row)
+        if snapshot is not None:
+            c, x, box = snapshot
+            info = {k: row[k] for k in ("step", "time", "phi", "p", "stage", "branch")}
+            self.store.add_snapshot(info, c, x, box)
+        self.disk.learn(self.store.largest_write)  # the largest write so far
+        return row
+
+    def batch_end(self, before: int, s1: int) -> int:
+        """The last step of a chunk of samples from ``before``: the first sample step (a
+        multiple of ``sample_every``) at which a contact snapshot or a cadence checkpoint is
+        due, at most ``BATCH`` samples on and at most ``s1`` (the steps at which per-sample
+        chunks would snapshot and checkpoint)."""
+        out = self.scene.output
+        every = out.sample_every
+
+        def sample_at_or_after(step: int) -> int:
+            return -(-step // every) * every
+
+        first = (before // every + 1) * every
+        end = min(s1, first + (BATCH - 1) * every)
+        if out.contacts_every:
+            due = (self.last_snap // out.contacts_every + 1) * out.contacts_every
+            end = min(end, sample_at_or_after(max(first, due)))
+        if out.checkpoint_every:
+            end = min(end, sample_at_or_after(max(first, self.last_ckpt +
+                                                   out.checkpoint_every)))
+        return end
+
+    def batched(self, spec: "RunSpec") -> bool:
+        """Whether a block's samples can be taken inside its runs: its stop conditions are all
+        LAMMPS's (a fix halt that checks at every sample step: a per-sample chunk would see no
+        more), and the plugin's sampling fix and network compute are there."""
+        every = self.scene.output.sample_every
+        return (spec.adaptive is None and spec.until_ek_ep is None and (
+            spec.stop_variable is None or every % spec.check_every == 0)
+            and can_sample_in_run(self.lmp))
 
     # -- checkpoints -----------------------------------------------------------------------
     def write_restart(self, rel: str) -> str | None:
@@ -390,11 +443,16 @@ class _Driver:
         rate = abs(spec.strain_rate)
         state = {"p": float(self.lmp.extract_variable("lf_p")),
                  "phi": float(self.lmp.extract_variable("lf_phi"))} if ad else {}
+        batched = self.batched(spec)
+        if batched:  # after the stage's fix deform: it samples the deformed box
+            self.lmp.command(sample_fix(chunk))
         try:
             while self.step() < s1:
-                self.watchdog.feed()  # the chunk, its sample and checkpoint: within the time
+                self.watchdog.feed()  # the chunk, its samples and checkpoint: within the time
                 before = self.step()
                 n = min(chunk - before % chunk, s1 - before)  # samples on multiples of chunk
+                if batched:
+                    n = self.batch_end(before, s1) - before
                 if ad is not None:  # the rate for this chunk, from the last sample's p
                     new = self.bcast(self._adapt(ad, state["p"]))
                     if new != rate:
@@ -410,6 +468,10 @@ class _Driver:
                 first = False
                 after = self.step()
                 self.steps_run += after - before
+                if batched:  # the chunk's samples but its last, which the driver takes
+                    for values, stats in in_run_samples(self.lmp):
+                        if before < values["step"] < after:
+                            self.record(values, stats, spec.strain_rate)
                 row = self.sample(-ad.sign * rate if ad else spec.strain_rate)
                 done = after < before + n
                 if spec.stop_variable and not done:
@@ -429,6 +491,8 @@ class _Driver:
                     break
                 if self.cadence_checkpoint():
                     s0, first = self.step(), True  # init() reset fix deform: new segment
+            if batched:
+                self.lmp.command(f"unfix {SAMPLE_FIX}")
         finally:
             self.watchdog.pause()
             bar.close()
