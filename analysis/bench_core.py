@@ -10,11 +10,11 @@
    deck under ``lmp`` (writing its log.lammps, as ``lmp -in deck.lmp`` does), for the scene
    without its last stage (an adaptive unloading, whose rate only the driver sets between
    chunks); and the whole scene's ``lmpflow run`` against the LAMMPS loop time its log
-   records. The two processes do not run the same number of steps: a cadence checkpoint
-   starts a new run segment (``pre yes``: atoms sorted, neighbours rebuilt), which changes
-   the roundoff, and the stages that stop at a pressure then stop at other steps (chunks
-   and samples alone leave the trajectory bitwise unchanged). So the table also gives the
-   whole process's wall time per step run, the estimator the ratio is read from.
+   records. A cadence checkpoint starts a new run segment (``pre yes``: atoms sorted,
+   neighbours rebuilt), which changes the roundoff, and the stages that stop at a pressure
+   then stop at other steps (chunks and samples alone leave the trajectory bitwise
+   unchanged): the estimator is the run without cadence checkpoints, which runs the deck's
+   steps exactly; the default's, with other steps, is shown beside it.
 4. The cost of one sample (in process, the driver's ``_Driver.sample`` timed) on that scene,
    with the statistics read from the plugin's ``compute lmpflow/network`` (the default) and
    with them computed from the contacts in Python (the compute's name switched off for the
@@ -80,32 +80,41 @@ def without_adaptive(scene: config.Scene) -> config.Scene:
     return config.from_dict({**raw, "name": f"{raw['name']}_fixed", "stages": stages})
 
 
-def demo_scene(tmp: Path) -> tuple[Path, Path]:
-    """The demo's scene file, and the same without its last (adaptive) stage."""
+def demo_scene(tmp: Path) -> tuple[Path, Path, Path]:
+    """The demo's scene file, the same without its last (adaptive) stage, and that without
+    cadence checkpoints (each stage's end still writes one, as the deck's next ``run`` sets up
+    anew: this run follows its deck under ``lmp`` to the last bit)."""
     scene = config.load("default")
-    whole, fixed = tmp / "demo.json", tmp / "demo_fixed.json"
+    whole, fixed, steady = tmp / "demo.json", tmp / "demo_fixed.json", tmp / "demo_steady.json"
     whole.write_text(json.dumps(scene.to_dict()))
-    fixed.write_text(json.dumps(without_adaptive(scene).to_dict()))
-    return whole, fixed
+    raw = without_adaptive(scene).to_dict()
+    fixed.write_text(json.dumps(raw))
+    steady.write_text(json.dumps({**raw, "output": {**raw["output"], "checkpoint_every": 0}}))
+    return whole, fixed, steady
+
+
+DEMO = ("lmpflow run, no cadence checkpoints", "lmpflow run (no adaptive stage)",
+        "its deck under lmp", "lmpflow run (whole scene)", "its LAMMPS loop time")
+"""The demo's variants: the first three are the scene without its adaptive stage (the deck
+under lmp is the same for both lmpflow runs: the cadence is the driver's)."""
 
 
 def demo_rows(tmp: Path, rounds: int) -> tuple[dict[str, list[float]], dict[str, list[int]]]:
     """Wall seconds of each variant per round, and the steps each ran (from its log)."""
-    whole, fixed = demo_scene(tmp)
-    names = ("lmpflow run (no adaptive stage)", "its deck under lmp",
-             "lmpflow run (whole scene)", "its LAMMPS loop time")
-    rows: dict[str, list[float]] = {k: [] for k in names}
-    steps: dict[str, list[int]] = {k: [] for k in names}
+    whole, fixed, steady = demo_scene(tmp)
+    rows: dict[str, list[float]] = {k: [] for k in DEMO}
+    steps: dict[str, list[int]] = {k: [] for k in DEMO}
 
     def ran(folder: Path) -> str:
         return (folder / "log.lammps").read_text()
 
     for k in range(rounds):
-        rows[names[0]].append(timed_process(fixed, tmp / f"f{k}"))
-        rows[names[1]].append(timed_plain(tmp / f"f{k}", tmp / f"fp{k}"))
-        rows[names[2]].append(timed_process(whole, tmp / f"d{k}"))
-        rows[names[3]].append(loop_seconds(ran(tmp / f"d{k}")))
-        for name, folder in zip(names, ("f", "fp", "d", "d")):
+        rows[DEMO[0]].append(timed_process(steady, tmp / f"s{k}"))
+        rows[DEMO[1]].append(timed_process(fixed, tmp / f"f{k}"))
+        rows[DEMO[2]].append(timed_plain(tmp / f"f{k}", tmp / f"fp{k}"))
+        rows[DEMO[3]].append(timed_process(whole, tmp / f"d{k}"))
+        rows[DEMO[4]].append(loop_seconds(ran(tmp / f"d{k}")))
+        for name, folder in zip(DEMO, ("s", "f", "fp", "d", "d")):
             steps[name].append(loop_steps(ran(tmp / f"{folder}{k}")))
     return rows, steps
 
@@ -205,27 +214,29 @@ def main() -> None:
     dmed = {k: statistics.median(v) for k, v in demo.items()}
     per_step = {k: [1e6 * t / n for t, n in zip(v, steps[k])] for k, v in demo.items()}
     text += ["The demo's scene (`default`: N = 500, samples every 500 steps, contact snapshots "
-             "every 5000, checkpoints on), whole process against whole process, serial, "
-             f"{args.rounds} interleaved rounds, medians: `lmpflow run` of the scene without "
-             "its last stage (the adaptive unloading, whose rate only the driver can set) "
-             "against its saved deck under `lmp` (which writes its log.lammps, as "
-             "`lmp -in deck.lmp` does); and `lmpflow run` of the whole scene against the "
-             "LAMMPS loop time in its log (stricter: no start-up, no set-up of a run, no "
-             "output on LAMMPS's side).", "",
-             "The two processes do not run the same steps: a cadence checkpoint starts a new "
-             "run segment (`pre yes`: atoms sorted, neighbours rebuilt), which changes the "
-             "roundoff, so the stages that stop at a pressure stop at other steps (chunks and "
-             "samples alone leave the trajectory bitwise unchanged: "
-             "`tests/test_runner.py::test_sampling_leaves_the_trajectory_unchanged`). The "
-             "ratio to read is therefore the one of the whole process's wall time per step "
-             "run (the last two columns); the wall times' own ratio is shown too.", "",
+             "every 5000, checkpoints every 200000 steps and at each stage's end), whole "
+             f"process against whole process, serial, {args.rounds} interleaved rounds, "
+             "medians. `lmpflow run` of the scene without its last stage (the adaptive "
+             "unloading, whose rate only the driver can set) against its saved deck under "
+             "`lmp` (which writes its log.lammps, as `lmp -in deck.lmp` does); and `lmpflow "
+             "run` of the whole scene against the LAMMPS loop time in its log (stricter: no "
+             "start-up, no set-up of a run, no output on LAMMPS's side).", "",
+             "The estimator is the first row's ratio: without the cadence checkpoints the run "
+             "follows its deck under `lmp` to the last bit (the same steps; chunks and samples "
+             "leave the trajectory unchanged: "
+             "`tests/test_runner.py::test_sampling_leaves_the_trajectory_unchanged`). A "
+             "cadence checkpoint starts a new run segment (`pre yes`: atoms sorted, "
+             "neighbours rebuilt), which changes the roundoff, so that the stages that stop at "
+             "a pressure stop at other steps: the second row runs other steps than the deck, "
+             "and its ratios (of the walls, and of the walls per step run, which weighs the "
+             "stages' steps differently) are shown for what they are. The loop times of two "
+             "processes running the same steps differ by up to 3 % on this machine, in either "
+             "direction; hence the rounds' range.", "",
              "| variant | median wall [s] | all rounds [s] | steps run | wall ratio (per round) "
              "| µs per step | per-step ratio (per round) |",
              "|---|---|---|---|---|---|---|"]
-    refs = {"lmpflow run (no adaptive stage)": "its deck under lmp",
-            "its deck under lmp": "its deck under lmp",
-            "lmpflow run (whole scene)": "its LAMMPS loop time",
-            "its LAMMPS loop time": "its LAMMPS loop time"}
+    refs = {DEMO[0]: DEMO[2], DEMO[1]: DEMO[2], DEMO[2]: DEMO[2], DEMO[3]: DEMO[4],
+            DEMO[4]: DEMO[4]}
     for k, v in demo.items():
         ref = refs[k]
         ran = "/".join(str(n) for n in sorted(set(steps[k])))

@@ -142,6 +142,20 @@ def test_network_compute_misuse_is_refused(setup, message):
     case.refused(setup, message)
 
 
+@pytest.mark.parametrize("setup, message", [
+    ("fix s all lmpflow/sample 100 p k e", "takes N PRESSURE KE EROT PHI NETWORK: got 4 values"),
+    ("fix s all lmpflow/sample 0 p k e phi n", "N = 0 must be >= 1"),
+    ("fix s all lmpflow/sample 10 p k e phi n\nrun 0", "fix lmpflow/sample: no compute p"),
+    ("compute p all pressure NULL virial\ncompute k all ke\nvariable phi equal 1\n"
+     "fix s all lmpflow/sample 10 p k k phi p\nrun 0", "compute p is not lmpflow/network"),
+    ("pair_style lmpflow/hooke\npair_coeff * * 1000 0 0 0 0\ncompute p all pressure NULL "
+     "virial\ncompute k all ke\ncompute n all lmpflow/network 2\n"
+     "fix s all lmpflow/sample 10 p k k nophi n\nrun 0", "no equal-style variable nophi"),
+])
+def test_sampling_fix_misuse_is_refused(setup, message):
+    case.refused(setup, message)
+
+
 def test_native_statistics_before_the_pair_has_run_are_refused(jammed):
     lmp = session.open_lammps()
     lmp.commands_string(case.from_data(jammed, "positions"))
