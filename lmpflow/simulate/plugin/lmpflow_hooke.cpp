@@ -1251,8 +1251,8 @@ class FixNVESphereDamped : public Fix {
 
 /* ---------------------------------------------------------------------------------------------
    FixSample: lmpflow's samples inside a run, so that the driver runs one LAMMPS run per batch
-   of samples instead of one per sample (each run's set-up recomputes the forces and prints a
-   thermo line):
+   of samples instead of one per sample (each "run N pre no" parses, prints a thermo line with
+   its computes, and ends with the run's statistics):
 
      fix ID all lmpflow/sample N PRESSURE KE EROT PHI NETWORK
 
