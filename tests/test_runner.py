@@ -374,3 +374,50 @@ def test_sampling_leaves_the_trajectory_unchanged(tmp_path, monkeypatch):
         assert df.loc[common].equals(rows["per sample"].loc[common])
         last = df.groupby("stage").tail(1).drop(columns=["strain_rate"])
         assert last.equals(ends.drop(columns=["strain_rate"])), name
+
+
+def test_batches_checkpoint_and_stop_where_single_samples_do(tmp_path, monkeypatch):
+    """With cadence checkpoints (every 1500 steps, samples every 100, snapshots every 700) and
+    a pressure stop checked every 330 steps (a stage that must stay one sample per chunk: a
+    per-sample chunk sees the stop at sample steps that fix halt does not check), batches
+    write their checkpoints at the steps single-sample chunks do, and give the same rows to
+    the last bit."""
+    stages = [{"type": "generate", "phi": 0.1, "velocity": 0.01},
+              {"type": "compress", "name": "gas", "strain_rate": 1e-2, "until_phi": 0.55},
+              {"type": "compress", "name": "load", "strain_rate": 1e-3, "until_p": 1e-3,
+               "check_every": 330},
+              {"type": "relax", "name": "rest", "max_steps": 3000}]
+    rows, ckpts = {}, {}
+    for batched in (False, True):
+        s = config.from_dict({"name": "t", "particles": {"n": 150, "seed": 5}, "stages": stages,
+                              "output": {"sample_every": 100, "contacts_every": 700,
+                                         "checkpoint_every": 1500}})
+        steps = []
+        with monkeypatch.context() as m:
+            if not batched:
+                m.setattr(runner._Driver, "batched", lambda self, spec: False)
+            original = runner._Driver.resume_checkpoint
+            m.setattr(runner._Driver, "resume_checkpoint",
+                      lambda self, point: steps.append(self.step()) or original(self, point))
+            runner.run(s, tmp_path / f"b{batched}", progress=False)
+        rows[batched] = store.read_series(tmp_path / f"b{batched}")
+        ckpts[batched] = steps
+    assert len(ckpts[True]) > 20 and ckpts[True] == ckpts[False]
+    assert rows[True].equals(rows[False])
+
+
+def test_a_batch_holds_half_the_watchdog_time_at_the_last_pace():
+    """BATCH samples without a watchdog; under one, one sample until a chunk's pace is known,
+    then as many as half the watchdog's time allows (at least one, at most BATCH)."""
+    from types import SimpleNamespace
+
+    def samples(seconds, pace):
+        me = SimpleNamespace(watchdog=SimpleNamespace(seconds=seconds),
+                             scene=SimpleNamespace(output=SimpleNamespace(sample_every=500)))
+        return runner._Driver.batch_samples(me, pace)
+
+    assert samples(0.0, None) == samples(0.0, 1.0) == runner.BATCH
+    assert samples(3600.0, None) == 1
+    assert samples(3600.0, 1e-5) == runner.BATCH  # 5 ms per sample
+    assert samples(100.0, 0.01) == 10  # 5 s per sample: 10 in 50 s
+    assert samples(100.0, 1.0) == 1  # a sample takes longer than the watchdog allows

@@ -166,8 +166,9 @@ class _Watchdog:
     """A run that makes no progress for ``seconds`` is ended with the Python stacks of every
     thread in ``watchdog.<rank>.txt`` (:func:`faulthandler.dump_traceback_later`, a C
     thread: it fires while LAMMPS or MPI holds the interpreter). Fed before every chunk of
-    a (de)compression, paused between them; 0 = off. The run stays resumable, like a
-    killed one."""
+    a (de)compression, paused between them; 0 = off. A chunk that holds several samples is
+    sized to half the time at the last chunk's pace (:meth:`_Driver.batch_samples`). The run
+    stays resumable, like a killed one."""
 
     def __init__(self, seconds: float, path: Path | None) -> None:
         self.seconds = float(seconds)
@@ -311,10 +312,21 @@ class _Driver:
         self.disk.learn(self.store.largest_write)  # the largest write so far
         return row
 
-    def batch_end(self, before: int, s1: int) -> int:
+    def batch_samples(self, seconds_per_step: float | None) -> int:
+        """Most samples the next chunk may hold: ``BATCH``, or under a watchdog as many as
+        half its time allows at the last chunk's pace (one while that is unknown), so that
+        the watchdog, fed once per chunk, still ends a stall after its time."""
+        if self.watchdog.seconds <= 0:
+            return BATCH
+        if seconds_per_step is None:
+            return 1
+        per_sample = seconds_per_step * self.scene.output.sample_every
+        return max(1, min(BATCH, int(0.5 * self.watchdog.seconds / max(per_sample, 1e-12))))
+
+    def batch_end(self, before: int, s1: int, samples: int = BATCH) -> int:
         """The last step of a chunk of samples from ``before``: the first sample step (a
         multiple of ``sample_every``) at which a contact snapshot or a cadence checkpoint is
-        due, at most ``BATCH`` samples on and at most ``s1`` (the steps at which per-sample
+        due, at most ``samples`` samples on and at most ``s1`` (the steps at which per-sample
         chunks would snapshot and checkpoint)."""
         out = self.scene.output
         every = out.sample_every
@@ -323,7 +335,7 @@ class _Driver:
             return -(-step // every) * every
 
         first = (before // every + 1) * every
-        end = min(s1, first + (BATCH - 1) * every)
+        end = min(s1, first + (samples - 1) * every)
         if out.contacts_every:
             due = (self.last_snap // out.contacts_every + 1) * out.contacts_every
             end = min(end, sample_at_or_after(max(first, due)))
@@ -446,13 +458,14 @@ class _Driver:
         batched = self.batched(spec)
         if batched:  # after the stage's fix deform: it samples the deformed box
             self.lmp.command(sample_fix(chunk))
+        pace: float | None = None  # wall seconds per step of the last chunk
         try:
             while self.step() < s1:
                 self.watchdog.feed()  # the chunk, its samples and checkpoint: within the time
                 before = self.step()
                 n = min(chunk - before % chunk, s1 - before)  # samples on multiples of chunk
                 if batched:
-                    n = self.batch_end(before, s1) - before
+                    n = self.batch_end(before, s1, self.bcast(self.batch_samples(pace))) - before
                 if ad is not None:  # the rate for this chunk, from the last sample's p
                     new = self.bcast(self._adapt(ad, state["p"]))
                     if new != rate:
@@ -463,10 +476,12 @@ class _Driver:
                         left = math.log(ad.target_phi / state["phi"]) * -ad.sign / (rate *
                                                                                   self.dt)
                         n = max(1, min(n, math.ceil(left - 1e-9)))
+                t0 = time.perf_counter()
                 self.lmp.command(f"run {n} start {s0} stop {s1} pre {'yes' if first else 'no'} "
                                  f"post no")
                 first = False
                 after = self.step()
+                pace = (time.perf_counter() - t0) / max(after - before, 1)
                 self.steps_run += after - before
                 if batched:  # the chunk's samples but its last, which the driver takes
                     for values, stats in in_run_samples(self.lmp):

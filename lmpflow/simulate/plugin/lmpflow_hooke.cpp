@@ -1346,10 +1346,11 @@ class FixSample : public Fix {
   int ivar = -1;
   std::vector<double> rows;
 
-  // the pressure needs the virial tallied on the next step recorded
+  // the pressure needs the virial tallied on the next step recorded (every compute: this fix
+  // invokes them directly, so LAMMPS's invoked flags do not mark them)
   void schedule()
   {
-    modify->addstep_compute((update->ntimestep / nevery) * nevery + nevery);
+    modify->addstep_compute_all((update->ntimestep / nevery) * nevery + nevery);
   }
 };
 
