@@ -79,8 +79,9 @@ FOUND = [
     ("7", "A run that made no progress (the MPI deadlock of item 8, fixed earlier, was one) "
           "spun at 100 % CPU with no output until killed by hand.",
      "A watchdog (`lmpflow run --watchdog SECONDS`, default 3600; sweeps: "
-     "`execution.watchdog`): a chunk of a (de)compression with its sample and checkpoint "
-     "that takes longer ends the run (exit 1) with the Python stacks of every thread in "
+     "`execution.watchdog`): a chunk of a (de)compression with its samples and checkpoint "
+     "that takes longer (a chunk of several samples holds at most half that time at the "
+     "last chunk's pace) ends the run (exit 1) with the Python stacks of every thread in "
      "`watchdog.<rank>.txt` (faulthandler's C thread: it fires inside LAMMPS or MPI calls); "
      "the run resumes like a killed one and a sweep gives the file as the job's reason."),
     ("fuzz", "`--set =1` and `material..kn=1` reached the model as an empty key.",

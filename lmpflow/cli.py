@@ -105,7 +105,8 @@ def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool
 @click.option("--watchdog", type=click.FloatRange(min=0, max=1e9), default=None,
               metavar="SECONDS",
               help="end the run, with its stacks in watchdog.<rank>.txt, when a chunk of a "
-                   "(de)compression takes longer than this (default 3600; 0 = off)")
+                   "(de)compression takes longer than this (default 3600; 0 = off; a chunk "
+                   "of several samples holds at most half of it)")
 def run_cmd(cfg: str | None, sets: tuple[str, ...], out: Path | None, resume: bool,
             preset: str | None, ranks: str, progress: bool, redo_uncommitted: bool,
             watchdog: float | None) -> None:
