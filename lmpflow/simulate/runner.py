@@ -323,11 +323,11 @@ class _Driver:
         per_sample = seconds_per_step * self.scene.output.sample_every
         return max(1, min(BATCH, int(0.5 * self.watchdog.seconds / max(per_sample, 1e-12))))
 
-    def batch_end(self, before: int, s1: int, samples: int = BATCH) -> int:
-        """The last step of a chunk of samples from ``before``: the first sample step (a
-        multiple of ``sample_every``) at which a contact snapshot or a cadence checkpoint is
-        due, at most ``samples`` samples on and at most ``s1`` (the steps at which per-sample
-        chunks would snapshot and checkpoint)."""
+    def chunk_end(self, before: int, s1: int, samples: int) -> int:
+        """The last step of a chunk from ``before``: the next sample step (a multiple of
+        ``sample_every``) for ``samples`` = 1; for more, the first sample step at which a
+        contact snapshot or a cadence checkpoint is due, at most ``samples`` samples on (the
+        steps at which one-sample chunks would snapshot and checkpoint). At most ``s1``."""
         out = self.scene.output
         every = out.sample_every
 
@@ -463,9 +463,8 @@ class _Driver:
             while self.step() < s1:
                 self.watchdog.feed()  # the chunk, its samples and checkpoint: within the time
                 before = self.step()
-                n = min(chunk - before % chunk, s1 - before)  # samples on multiples of chunk
-                if batched:
-                    n = self.batch_end(before, s1, self.bcast(self.batch_samples(pace))) - before
+                samples = self.bcast(self.batch_samples(pace)) if batched else 1
+                n = self.chunk_end(before, s1, samples) - before  # samples on multiples of chunk
                 if ad is not None:  # the rate for this chunk, from the last sample's p
                     new = self.bcast(self._adapt(ad, state["p"]))
                     if new != rate:
