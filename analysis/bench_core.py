@@ -5,28 +5,18 @@
    whose rate only the driver sets between chunks: under plain `lmp` it would run at its
    slowest rate).
 2. Sampling cost: default cadence against no sampling (one chunk per stage).
-3. The demo's scene (``default``: N = 500, snapshots every 5000 steps, checkpoints on) the way
-   a user runs it, whole process against whole process: ``lmpflow run`` against its saved
-   deck under ``lmp`` (writing its log.lammps, as ``lmp -in deck.lmp`` does), for the scene
-   without its last stage (an adaptive unloading, whose rate only the driver sets between
-   chunks); and the whole scene's ``lmpflow run`` against the LAMMPS loop time its log
-   records. A cadence checkpoint starts a new run segment (``pre yes``: atoms sorted,
-   neighbours rebuilt), which changes the roundoff, and the stages that stop at a pressure
-   then stop at other steps (chunks and samples alone leave the trajectory bitwise
-   unchanged): the estimator is the run without cadence checkpoints, which runs the deck's
-   steps exactly; the default's, with other steps, is shown beside it.
-4. The cost of one sample (in process, the driver's ``_Driver.sample`` timed) on that scene,
+3. The cost of one sample (in process, the driver's ``_Driver.sample`` timed) on the demo's scene,
    with the statistics read from the plugin's ``compute lmpflow/network`` (the default) and
    with them computed from the contacts in Python (the compute's name switched off for the
    run).
-Rounds are interleaved and medians reported, because this 2-core machine is noisy.
+Rounds are interleaved and medians reported, because this 2-core machine is noisy. The demo's
+scene, whole process against whole process, is ``analysis/bench_overhead.py``'s.
 Uses only the public API plus the lmp binary of the environment.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import statistics
 import subprocess
@@ -36,7 +26,6 @@ import time
 from pathlib import Path
 
 import lmpflow
-from lmpflow.bench.speed import loop_seconds, loop_steps
 from lmpflow.model import config
 from lmpflow.simulate import runner
 
@@ -62,14 +51,6 @@ def timed_plain(run_dir: Path, folder: Path) -> float:
     return time.perf_counter() - t0
 
 
-def timed_process(scene_file: Path, folder: Path) -> float:
-    """Wall seconds of ``lmpflow run SCENE --out FOLDER``, a new process as a user starts it."""
-    t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "lmpflow", "run", str(scene_file), "--out",
-                    str(folder), "--no-progress"], check=True, capture_output=True)
-    return time.perf_counter() - t0
-
-
 def without_adaptive(scene: config.Scene) -> config.Scene:
     """``scene`` without its last stage, the default scene's adaptive unloading (refused if
     another stage adapts its rate: plain ``lmp`` could not run the same protocol)."""
@@ -78,45 +59,6 @@ def without_adaptive(scene: config.Scene) -> config.Scene:
     if any(st.get("max_inertial") for st in stages):
         raise ValueError("an adaptive stage is left: plain lmp would not run the same protocol")
     return config.from_dict({**raw, "name": f"{raw['name']}_fixed", "stages": stages})
-
-
-def demo_scene(tmp: Path) -> tuple[Path, Path, Path]:
-    """The demo's scene file, the same without its last (adaptive) stage, and that without
-    cadence checkpoints (each stage's end still writes one, as the deck's next ``run`` sets up
-    anew: this run follows its deck under ``lmp`` to the last bit)."""
-    scene = config.load("default")
-    whole, fixed, steady = tmp / "demo.json", tmp / "demo_fixed.json", tmp / "demo_steady.json"
-    whole.write_text(json.dumps(scene.to_dict()))
-    raw = without_adaptive(scene).to_dict()
-    fixed.write_text(json.dumps(raw))
-    steady.write_text(json.dumps({**raw, "output": {**raw["output"], "checkpoint_every": 0}}))
-    return whole, fixed, steady
-
-
-DEMO = ("lmpflow run, no cadence checkpoints", "lmpflow run (no adaptive stage)",
-        "its deck under lmp", "lmpflow run (whole scene)", "its LAMMPS loop time")
-"""The demo's variants: the first three are the scene without its adaptive stage (the deck
-under lmp is the same for both lmpflow runs: the cadence is the driver's)."""
-
-
-def demo_rows(tmp: Path, rounds: int) -> tuple[dict[str, list[float]], dict[str, list[int]]]:
-    """Wall seconds of each variant per round, and the steps each ran (from its log)."""
-    whole, fixed, steady = demo_scene(tmp)
-    rows: dict[str, list[float]] = {k: [] for k in DEMO}
-    steps: dict[str, list[int]] = {k: [] for k in DEMO}
-
-    def ran(folder: Path) -> str:
-        return (folder / "log.lammps").read_text()
-
-    for k in range(rounds):
-        rows[DEMO[0]].append(timed_process(steady, tmp / f"s{k}"))
-        rows[DEMO[1]].append(timed_process(fixed, tmp / f"f{k}"))
-        rows[DEMO[2]].append(timed_plain(tmp / f"f{k}", tmp / f"fp{k}"))
-        rows[DEMO[3]].append(timed_process(whole, tmp / f"d{k}"))
-        rows[DEMO[4]].append(loop_seconds(ran(tmp / f"d{k}")))
-        for name, folder in zip(DEMO, ("s", "f", "fp", "d", "d")):
-            steps[name].append(loop_steps(ran(tmp / f"{folder}{k}")))
-    return rows, steps
 
 
 def sample_cost(scene: config.Scene, folder: Path, native: bool) -> tuple[float, int, float]:
@@ -155,10 +97,11 @@ def sample_rows(tmp: Path, rounds: int) -> list[str]:
     for k in range(rounds):
         for label, native in (("compute lmpflow/network", True), ("contacts, in Python", False)):
             got[label].append(sample_cost(scene, tmp / f"s{k}{native}", native))
-    text = ["The cost of a sample on that scene (no adaptive stage), in process: the driver's "
-            "`_Driver.sample` timed, with the statistics from the plugin's "
-            "`compute lmpflow/network` (lmpflow's default) or from the contacts in Python "
-            "(every 10th sample is a snapshot, whose contacts are read either way), "
+    text = ["The cost of a sample on the demo's scene (`default`, N = 500, without its "
+            "adaptive stage), in process: the driver's `_Driver.sample` timed, with the "
+            "statistics from the plugin's `compute lmpflow/network` (lmpflow's default) or from "
+            "the contacts in Python (every 10th sample is a snapshot, whose contacts are read "
+            "either way), "
             f"{rounds} interleaved rounds, medians.", "",
             "| statistics from | samples | ms per sample | all rounds [ms] | share of the run |",
             "|---|---|---|---|---|"]
@@ -209,42 +152,6 @@ def main() -> None:
     text += ["", f"Sampling cost at the default cadence (`sample_every` = "
                  f"{base.output.sample_every}): "
                  f"{100 * (med['lmpflow'] / med['no sampling'] - 1):.1f}% of the run time.", ""]
-    with tempfile.TemporaryDirectory() as tmp:
-        demo, steps = demo_rows(Path(tmp), args.rounds)
-    dmed = {k: statistics.median(v) for k, v in demo.items()}
-    per_step = {k: [1e6 * t / n for t, n in zip(v, steps[k])] for k, v in demo.items()}
-    text += ["The demo's scene (`default`: N = 500, samples every 500 steps, contact snapshots "
-             "every 5000, checkpoints every 200000 steps and at each stage's end), whole "
-             f"process against whole process, serial, {args.rounds} interleaved rounds, "
-             "medians. `lmpflow run` of the scene without its last stage (the adaptive "
-             "unloading, whose rate only the driver can set) against its saved deck under "
-             "`lmp` (which writes its log.lammps, as `lmp -in deck.lmp` does); and `lmpflow "
-             "run` of the whole scene against the LAMMPS loop time in its log (stricter: no "
-             "start-up, no set-up of a run, no output on LAMMPS's side).", "",
-             "The estimator is the first row's ratio: without the cadence checkpoints the run "
-             "follows its deck under `lmp` to the last bit (the same steps; chunks and samples "
-             "leave the trajectory unchanged: "
-             "`tests/test_runner.py::test_sampling_leaves_the_trajectory_unchanged`). A "
-             "cadence checkpoint starts a new run segment (`pre yes`: atoms sorted, "
-             "neighbours rebuilt), which changes the roundoff, so that the stages that stop at "
-             "a pressure stop at other steps: the second row runs other steps than the deck, "
-             "and its ratios (of the walls, and of the walls per step run, which weighs the "
-             "stages' steps differently) are shown for what they are. The loop times of two "
-             "processes running the same steps differ by up to 3 % on this machine, in either "
-             "direction; hence the rounds' range.", "",
-             "| variant | median wall [s] | all rounds [s] | steps run | wall ratio (per round) "
-             "| µs per step | per-step ratio (per round) |",
-             "|---|---|---|---|---|---|---|"]
-    refs = {DEMO[0]: DEMO[2], DEMO[1]: DEMO[2], DEMO[2]: DEMO[2], DEMO[3]: DEMO[4],
-            DEMO[4]: DEMO[4]}
-    for k, v in demo.items():
-        ref = refs[k]
-        ran = "/".join(str(n) for n in sorted(set(steps[k])))
-        text.append(f"| {k} | {dmed[k]:.2f} | {', '.join(f'{x:.2f}' for x in v)} | {ran} | "
-                    f"{dmed[k] / dmed[ref]:.3f} ({paired(v, demo[ref])}) | "
-                    f"{statistics.median(per_step[k]):.2f} | "
-                    f"{paired(per_step[k], per_step[ref])} |")
-    text.append("")
     with tempfile.TemporaryDirectory() as tmp:
         text += sample_rows(Path(tmp), min(args.rounds, 3))
     Path(args.out).write_text("\n".join(text))

@@ -1,0 +1,260 @@
+"""The driver's overhead on the demo's scene, whole process against whole process (make bench).
+
+The scene is the demo's (``default``: N = 500, a sample every 500 steps, a contact snapshot
+every 5000) without its last stage, an adaptive unloading whose rate only the driver can set,
+and without cadence checkpoints (each stage's end still writes one): its ``lmpflow run``
+follows its saved deck under ``lmp`` to the last bit, the same steps
+(``tests/test_runner.py::test_sampling_leaves_the_trajectory_unchanged``). A cadence
+checkpoint re-initialises LAMMPS and changes the roundoff, so that stages that stop at a
+pressure stop elsewhere: the default scene is measured against its own loop time (4.).
+
+This machine's process-to-process noise (several per cent, either way) is as large as the
+effect, hence three estimators of the same ratio:
+
+1. Side by side: ``lmpflow run`` and the deck under the ``lmp`` binary started together, one
+   on each core, the cores swapped every round; the rounds' wall ratios.
+2. In process: each process's wall over its own LAMMPS loop time (the "Loop time" lines of
+   its log), lmpflow's over lmp's, per round: what each spends outside LAMMPS's loop, with
+   the noise between processes cancelled (a process's two times share its machine state).
+   It takes the two loops to do the same work: 3. checks that.
+3. Instructions (valgrind's cachegrind, the same count every time): the whole process each,
+   split into the functions of LAMMPS and of the lmpflow plugin, and the rest (Python, numpy,
+   HDF5, libc, MPI).
+4. The demo's scene as ``make demo`` runs it (cadence checkpoints, the adaptive stage): its
+   wall over its loop time, in process, two runs side by side per round.
+
+Medians with a 95 % distribution-free interval (:func:`lmpflow.bench.overhead.median_ci`).
+The raw rounds go to ``benchmarks/overhead/overhead.json``; ``--from-json`` writes the section
+from it without running (about 50 minutes on this machine, half of it under valgrind).
+
+Run: ``.venv/bin/python analysis/bench_overhead.py [--rounds 10] [--append BENCHMARKS.md]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import lmpflow
+from lmpflow.bench import overhead
+from lmpflow.bench.overhead import Command
+from lmpflow.bench.speed import loop_seconds, loop_steps
+from lmpflow.io.tables import emit
+from lmpflow.model import config
+from lmpflow.simulate import plugin, session
+
+RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "overhead" / "overhead.json"
+VENV_LIB = Path(sys.prefix) / "lib"  # the mpich wheel's libmpi.so.12, for the lmp binary
+ENV = {**os.environ, "LD_LIBRARY_PATH": ":".join(
+    p for p in (os.environ.get("LD_LIBRARY_PATH"), str(VENV_LIB)) if p)}
+
+
+def lmp_binary() -> Path:
+    """The wheel's ``lmp`` executable itself (the environment's ``bin/lmp`` is a Python
+    wrapper that starts it: its start-up would count against plain LAMMPS)."""
+    return Path(session.lammps_module().__file__).parent / "lmp"
+
+
+def scenes(tmp: Path) -> tuple[Path, Path]:
+    """The demo's scene file, and the one :func:`main` compares with its deck."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bench_core import without_adaptive
+
+    scene = config.load("default")
+    whole, steady = tmp / "demo.json", tmp / "demo_steady.json"
+    whole.write_text(json.dumps(scene.to_dict()))
+    raw = without_adaptive(scene).to_dict()
+    steady.write_text(json.dumps({**raw, "output": {**raw["output"], "checkpoint_every": 0}}))
+    return whole, steady
+
+
+def lmpflow_run(scene: Path, out: Path) -> Command:
+    return Command([sys.executable, "-m", "lmpflow", "run", str(scene), "--out", str(out),
+                    "--no-progress"], out.parent)
+
+
+def deck_copy(run: Path, folder: Path) -> Command:
+    """The plain-LAMMPS run of ``run``'s saved deck, in a fresh ``folder``."""
+    folder.mkdir(parents=True)
+    (folder / "checkpoints").mkdir()
+    for name in ("deck.lmp", "initial.data"):
+        shutil.copy(run / name, folder / name)
+    return Command([str(lmp_binary()), "-in", "deck.lmp", "-screen", "none"], folder)
+
+
+def logged(folder: Path) -> dict[str, float]:
+    text = (folder / "log.lammps").read_text()
+    return {"loop": loop_seconds(text), "steps": loop_steps(text)}
+
+
+def measure(tmp: Path, rounds: int, demo_rounds: int, count: bool,
+            res: dict[str, Any]) -> dict[str, Any]:
+    """Fill ``res`` (a fresh one, or what an interrupted bench saved) round by round, saving
+    it after each."""
+    whole, steady = scenes(tmp)
+    first = tmp / "first"  # the deck the lmp runs copy
+    if not (first / "deck.lmp").exists():
+        shutil.rmtree(first, ignore_errors=True)
+        subprocess.run(lmpflow_run(steady, first).argv, check=True, capture_output=True,
+                       env=ENV)
+    for k in range(len(res["pairs"]), rounds):
+        for folder in (tmp / f"lf{k}", tmp / f"lmp{k}"):
+            shutil.rmtree(folder, ignore_errors=True)
+        (wa, wb), = overhead.side_by_side(lambda k: lmpflow_run(steady, tmp / f"lf{k}"),
+                                 lambda k: deck_copy(first, tmp / f"lmp{k}"), 1, ENV, k)
+        res["pairs"].append({"lmpflow": {"wall": wa, **logged(tmp / f"lf{k}")},
+                             "lmp": {"wall": wb, **logged(tmp / f"lmp{k}")}})
+        save(res)
+    for k in range(len(res["demo"]) // 2, demo_rounds):
+        for tag in "ab":
+            shutil.rmtree(tmp / f"d{tag}{k}", ignore_errors=True)
+        pair, = overhead.side_by_side(lambda k: lmpflow_run(whole, tmp / f"da{k}"),
+                             lambda k: lmpflow_run(whole, tmp / f"db{k}"), 1, ENV, k)
+        for wall, tag in zip(pair, "ab"):
+            res["demo"].append({"wall": wall, **logged(tmp / f"d{tag}{k}")})
+        save(res)
+    if count and shutil.which("valgrind") and "instructions" not in res:
+        res["instructions"] = count_instructions(tmp, steady, first)
+    res["complete"] = True
+    save(res)
+    return res
+
+
+def save(res: dict[str, Any]) -> None:
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    tmp = RESULTS.with_suffix(".tmp")
+    tmp.write_text(json.dumps(res, indent=1))
+    tmp.replace(RESULTS)
+
+
+def machine() -> str:
+    """The processor's model (``/proc/cpuinfo``) and how many there are."""
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+        model = next(ln.split(":", 1)[1].strip() for ln in info.splitlines()
+                     if ln.startswith("model name"))
+    except (OSError, StopIteration):
+        model = platform.machine()
+    return f"{model}, {os.cpu_count()} processors"
+
+
+def fresh() -> dict[str, Any]:
+    return {"lmpflow_version": lmpflow.__version__, "machine": machine(),
+            "date": time.strftime("%Y-%m-%d"), "complete": False, "pairs": [], "demo": []}
+
+
+def count_instructions(tmp: Path, steady: Path, first: Path) -> dict[str, dict[str, int]]:
+    """Cachegrind's counts of both processes, run side by side (one per core)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    names = overhead.defined_functions([lmp_binary().parent / "liblammps.so.0", plugin.path()])
+    env = {**ENV, "PYTHONHASHSEED": "0"}
+    for folder in ("cg_lf", "cg_lmp"):
+        shutil.rmtree(tmp / folder, ignore_errors=True)
+    jobs = {"lmpflow": lmpflow_run(steady, tmp / "cg_lf"),
+            "lmp": deck_copy(first, tmp / "cg_lmp")}
+    with ThreadPoolExecutor(2) as pool:
+        got = {k: pool.submit(overhead.instructions, cmd, names.__contains__, env, cpu)
+               for cpu, (k, cmd) in enumerate(jobs.items())}
+        counts = {k: f.result() for k, f in got.items()}
+    for k, folder in (("lmpflow", "cg_lf"), ("lmp", "cg_lmp")):
+        counts[k]["steps"] = int(logged(tmp / folder)["steps"])
+    return counts
+
+
+def _ci(values: list[float]) -> str:
+    med, lo, hi = overhead.median_ci(values)
+    return f"{med:.3f} ({lo:.3f}-{hi:.3f})"
+
+
+def markdown(res: dict[str, Any]) -> str:
+    pairs, demo = res["pairs"], res["demo"]
+    n = len(pairs)
+    steps = sorted({int(p[s]["steps"]) for p in pairs for s in ("lmpflow", "lmp")})
+    wall = [p["lmpflow"]["wall"] / p["lmp"]["wall"] for p in pairs]
+    loop = [p["lmpflow"]["loop"] / p["lmp"]["loop"] for p in pairs]
+    own = {s: [p[s]["wall"] / p[s]["loop"] for p in pairs] for s in ("lmpflow", "lmp")}
+    inproc = [a / b for a, b in zip(own["lmpflow"], own["lmp"])]
+    text = [
+        "## The driver's overhead on the demo's scene", "",
+        f"Produced by `analysis/bench_overhead.py` (`make bench`), lmpflow "
+        f"{res['lmpflow_version']}, {res['machine']}, {res['date']}. Whole process against "
+        "whole process, serial: `lmpflow run` of the demo's scene (`default`, N = 500) "
+        "without its adaptive last stage and without cadence checkpoints, against its saved "
+        "deck under the `lmp` binary (not the environment's `bin/lmp`, a Python wrapper whose "
+        "start-up would count for lmpflow). The two run the same steps to the last bit "
+        f"({'/'.join(map(str, steps))}). Medians over {n} rounds with their 95 % "
+        "distribution-free interval.", "",
+        "| estimator | lmpflow / lmp |", "|---|---|",
+        f"| 1. wall, side by side (one per core, swapped every round) | {_ci(wall)} |",
+        f"| 2. in process: (wall / own loop time), lmpflow's over lmp's | {_ci(inproc)} |",
+        f"| LAMMPS loop time, side by side (the noise 2. cancels) | {_ci(loop)} |",
+    ]
+    cg = res.get("instructions")
+    if cg:
+        a, b = cg["lmpflow"], cg["lmp"]
+        text += [
+            f"| 3. instructions, whole process (cachegrind) | {a['total'] / b['total']:.4f} |",
+            f"| instructions in LAMMPS's and the plugin's functions | "
+            f"{a['kept'] / b['kept']:.4f} |"]
+    text += [
+        "",
+        "Own wall over own loop time (median and interval): lmpflow "
+        f"{_ci(own['lmpflow'])}, lmp {_ci(own['lmp'])}.", ""]
+    if cg:
+        a, b = cg["lmpflow"], cg["lmp"]
+        text += [
+            f"Instructions (steps {a['steps']} and {b['steps']}): lmpflow {a['total']:.4g} "
+            f"({a['kept']:.4g} in LAMMPS and the plugin, {a['total'] - a['kept']:.3g} in the "
+            f"rest: Python, numpy, HDF5, libc, MPI), lmp {b['total']:.4g} ({b['kept']:.4g}; "
+            f"{b['total'] - b['kept']:.3g}). Instructions are work, not seconds: the "
+            "interpreter's run at another rate than the contact loop's.", ""]
+    dw = [d["wall"] / d["loop"] for d in demo]
+    dsteps = sorted({int(d["steps"]) for d in demo})
+    text += [
+        "The demo's scene as `make demo` runs it (cadence checkpoints every 200000 steps, the "
+        f"adaptive stage; {'/'.join(map(str, dsteps))} steps): wall over its own loop time, "
+        f"{len(demo)} runs (two side by side per round): {_ci(dw)}. Its deck under `lmp` "
+        "cannot run the adaptive stage, and a cadence checkpoint changes the trajectory's "
+        "roundoff (a new run segment: atoms sorted, neighbours rebuilt), so that a stage that "
+        "stops at a pressure stops elsewhere: this is the in-process estimator (2.) without "
+        "lmp's own share outside its loop.", ""]
+    return "\n".join(text)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rounds", type=int, default=10)
+    ap.add_argument("--demo-rounds", type=int, default=3)
+    ap.add_argument("--no-instructions", action="store_true", help="skip cachegrind")
+    ap.add_argument("--from-json", action="store_true",
+                    help=f"write the section from {RESULTS.relative_to(RESULTS.parents[2])}")
+    ap.add_argument("--out", type=Path, default=Path("runs/overhead"), help="the runs' folder")
+    ap.add_argument("--append", type=Path, default=None)
+    args = ap.parse_args()
+    if args.rounds < 6:
+        ap.error(f"--rounds {args.rounds}: at least 6 (for a 95 % interval of the median)")
+    if args.demo_rounds < 1:
+        ap.error(f"--demo-rounds {args.demo_rounds}: at least 1")
+    if not args.from_json:
+        # an interrupted bench of this version continues; a finished one is measured anew
+        res = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
+        if res.get("complete", True) or res.get("lmpflow_version") != lmpflow.__version__:
+            res = fresh()
+            shutil.rmtree(args.out, ignore_errors=True)  # its deck names this plugin
+        args.out.mkdir(parents=True, exist_ok=True)
+        measure(args.out.resolve(), args.rounds, args.demo_rounds, not args.no_instructions,
+                res)
+    emit(markdown(json.loads(RESULTS.read_text())), args.append)
+
+
+if __name__ == "__main__":
+    main()
