@@ -86,6 +86,9 @@ def test_a_failing_command_of_a_pair_raises_with_its_output(tmp_path):
     with pytest.raises(subprocess.CalledProcessError, match="exit status 3") as err:
         overhead.side_by_side(lambda k: _stamp(tmp_path, f"a{k}", 0.0), lambda k: bad, 1)
     assert "boom" in err.value.output
+    missing = Command([str(tmp_path / "no-such-program")], tmp_path)
+    with pytest.raises(FileNotFoundError):
+        overhead.side_by_side(lambda k: missing, lambda k: _stamp(tmp_path, f"b{k}", 0.0), 1)
 
 
 SAMPLE = """desc: I1 cache: 32768 B, 64 B, 8-way associative

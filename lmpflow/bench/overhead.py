@@ -21,6 +21,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
@@ -71,41 +72,46 @@ def side_by_side(a: Callable[[int], Command], b: Callable[[int], Command], round
                  env: dict[str, str] | None = None, start: int = 0) -> list[tuple[float, float]]:
     """Wall seconds of ``a(k)`` and ``b(k)`` for rounds k = start..start+rounds-1, the two
     started at the same time, ``a`` on processor k % 2 and ``b`` on the other (with fewer than
-    two processors: one after the other). Each wall runs from the start to the moment the
-    process is reaped (``os.wait4``, while the other may still run). A command that fails
-    raises ``CalledProcessError`` with its output.
+    two processors: one after the other). Each wall runs from its start to the moment its
+    process ends (a thread waits for each). A command that fails raises
+    ``CalledProcessError`` with its output.
     """
     cpus = sorted(os.sched_getaffinity(0))
+    together = len(cpus) >= 2
     walls: list[tuple[float, float]] = []
     for k in range(start, start + rounds):
         cmds = (a(k), b(k))
-        pins = (cpus[k % 2], cpus[1 - k % 2]) if len(cpus) >= 2 else (None, None)
-        together = len(cpus) >= 2
-        ends: dict[int, float] = {}
+        pins = (cpus[k % 2], cpus[1 - k % 2]) if together else (None, None)
+        took = [0.0, 0.0]
         with tempfile.TemporaryFile() as out_a, tempfile.TemporaryFile() as out_b:
             outs = (out_a, out_b)
-            procs, starts = [], []
-            for cmd, cpu, out in zip(cmds, pins, outs):
-                starts.append(time.perf_counter())
-                p = subprocess.Popen(list(cmd.argv), cwd=cmd.cwd, stdout=out,
-                                     stderr=subprocess.STDOUT, preexec_fn=_on_cpu(cpu),
-                                     env=env)
-                procs.append(p)
+            codes: list[int | BaseException] = [0, 0]
+
+            def timed(i: int, cmd: Command) -> None:
+                t0 = time.perf_counter()
+                try:
+                    codes[i] = subprocess.call(list(cmd.argv), cwd=cmd.cwd, stdout=outs[i],
+                                               stderr=subprocess.STDOUT, env=env,
+                                               preexec_fn=_on_cpu(pins[i]))
+                except BaseException as err:  # not started: raised below
+                    codes[i] = err
+                took[i] = time.perf_counter() - t0
+
+            threads = [threading.Thread(target=timed, args=(i, c)) for i, c in enumerate(cmds)]
+            for t in threads:
+                t.start()
                 if not together:
-                    p.wait()
-                    ends[p.pid] = time.perf_counter()
-            while len(ends) < len(procs):
-                pid, status, _ = os.wait4(-1, 0)
-                ends[pid] = time.perf_counter()
-                for p in procs:
-                    if p.pid == pid:
-                        p.returncode = os.waitstatus_to_exitcode(status)
-            for p, cmd, out in zip(procs, cmds, outs):
-                if p.returncode != 0:
-                    out.seek(0)
-                    raise subprocess.CalledProcessError(p.returncode, list(cmd.argv),
-                                                        out.read().decode(errors="replace"))
-        walls.append((ends[procs[0].pid] - starts[0], ends[procs[1].pid] - starts[1]))
+                    t.join()
+            for t in threads:
+                t.join()
+            for i, (cmd, code) in enumerate(zip(cmds, codes)):
+                if isinstance(code, BaseException):
+                    raise code
+                if code != 0:
+                    outs[i].seek(0)
+                    raise subprocess.CalledProcessError(code, list(cmd.argv),
+                                                        outs[i].read().decode(errors="replace"))
+        walls.append((took[0], took[1]))
     return walls
 
 
