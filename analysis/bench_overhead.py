@@ -43,6 +43,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 import lmpflow
 from lmpflow.bench import overhead
 from lmpflow.bench.overhead import Command
@@ -222,11 +224,12 @@ def markdown(res: dict[str, Any]) -> str:
     text += [
         "The demo's scene as `make demo` runs it (cadence checkpoints every 200000 steps, the "
         f"adaptive stage; {'/'.join(map(str, dsteps))} steps): wall over its own loop time, "
-        f"{len(demo)} runs (two side by side per round): {_ci(dw)}. Its deck under `lmp` "
-        "cannot run the adaptive stage, and a cadence checkpoint changes the trajectory's "
-        "roundoff (a new run segment: atoms sorted, neighbours rebuilt), so that a stage that "
-        "stops at a pressure stops elsewhere: this is the in-process estimator (2.) without "
-        "lmp's own share outside its loop.", ""]
+        f"{len(demo)} runs (two side by side per round): {_ci(dw)}; over lmp's own wall over "
+        f"its loop time above: {np.median(dw) / np.median(own['lmp']):.3f} (the ratio "
+        "of the two medians). Its deck under `lmp` cannot run the adaptive stage, and a "
+        "cadence checkpoint changes the trajectory's roundoff (a new run segment: atoms "
+        "sorted, neighbours rebuilt), so that a stage that stops at a pressure stops "
+        "elsewhere: the in-process estimator (2.) is the one that applies.", ""]
     return "\n".join(text)
 
 
