@@ -11,7 +11,8 @@
    run).
 Rounds are interleaved and medians reported, because this 2-core machine is noisy. The demo's
 scene, whole process against whole process, is ``analysis/bench_overhead.py``'s.
-Uses only the public API plus the lmp binary of the environment.
+Uses only the public API plus the wheel's lmp executable (``speed.lmp_binary``: not the
+environment's bin/lmp, a wrapper whose ~0.2 s start-up would count for lmpflow).
 """
 
 from __future__ import annotations
@@ -20,12 +21,12 @@ import argparse
 import shutil
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import lmpflow
+from lmpflow.bench.speed import lmp_binary
 from lmpflow.model import config
 from lmpflow.simulate import runner
 
@@ -46,8 +47,9 @@ def timed_plain(run_dir: Path, folder: Path) -> float:
     for name in ("deck.lmp", "initial.data"):
         shutil.copy(run_dir / name, folder / name)
     t0 = time.perf_counter()
-    subprocess.run([str(Path(sys.executable).parent / "lmp"), "-in", "deck.lmp", "-screen",
-                    "none"], cwd=folder, check=True)
+    exe, env = lmp_binary()  # not bin/lmp, a wrapper whose start-up would count for lmpflow
+    subprocess.run([str(exe), "-in", "deck.lmp", "-screen", "none"], cwd=folder, check=True,
+                   env=env)
     return time.perf_counter() - t0
 
 

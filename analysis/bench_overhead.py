@@ -48,21 +48,13 @@ import numpy as np
 import lmpflow
 from lmpflow.bench import overhead
 from lmpflow.bench.overhead import Command
-from lmpflow.bench.speed import loop_seconds, loop_steps
+from lmpflow.bench.speed import lmp_binary, loop_seconds, loop_steps
 from lmpflow.io.tables import emit
 from lmpflow.model import config
-from lmpflow.simulate import plugin, session
+from lmpflow.simulate import plugin
 
 RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "overhead" / "overhead.json"
-VENV_LIB = Path(sys.prefix) / "lib"  # the mpich wheel's libmpi.so.12, for the lmp binary
-ENV = {**os.environ, "LD_LIBRARY_PATH": ":".join(
-    p for p in (os.environ.get("LD_LIBRARY_PATH"), str(VENV_LIB)) if p)}
-
-
-def lmp_binary() -> Path:
-    """The wheel's ``lmp`` executable itself (the environment's ``bin/lmp`` is a Python
-    wrapper that starts it: its start-up would count against plain LAMMPS)."""
-    return Path(session.lammps_module().__file__).parent / "lmp"
+LMP, ENV = lmp_binary()  # not bin/lmp, a wrapper whose start-up would count for lmpflow
 
 
 def scenes(tmp: Path) -> tuple[Path, Path]:
@@ -89,7 +81,7 @@ def deck_copy(run: Path, folder: Path) -> Command:
     (folder / "checkpoints").mkdir()
     for name in ("deck.lmp", "initial.data"):
         shutil.copy(run / name, folder / name)
-    return Command([str(lmp_binary()), "-in", "deck.lmp", "-screen", "none"], folder)
+    return Command([str(LMP), "-in", "deck.lmp", "-screen", "none"], folder)
 
 
 def logged(folder: Path) -> dict[str, float]:
@@ -157,7 +149,7 @@ def count_instructions(tmp: Path, steady: Path, first: Path) -> dict[str, dict[s
     """Cachegrind's counts of both processes, run side by side (one per core)."""
     from concurrent.futures import ThreadPoolExecutor
 
-    names = overhead.defined_functions([lmp_binary().parent / "liblammps.so.0", plugin.path()])
+    names = overhead.defined_functions([LMP.parent / "liblammps.so.0", plugin.path()])
     env = {**ENV, "PYTHONHASHSEED": "0"}
     for folder in ("cg_lf", "cg_lmp"):
         shutil.rmtree(tmp / folder, ignore_errors=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import re
+import subprocess
 import time
 from pathlib import Path
 
@@ -244,6 +245,10 @@ def test_speed_timers_run_the_real_executables(tmp_path):
         speed.neighbor_entries(log)
     with pytest.raises(RuntimeError, match="ran 1000 steps, not 200"):
         speed.loop_rate(log, 200)
+    exe, env = speed.lmp_binary()  # the executable itself, not the bin/lmp wrapper script
+    assert exe.read_bytes()[:4] == b"\x7fELF"
+    out = subprocess.run([str(exe), "-h"], env=env, capture_output=True, text=True, check=True)
+    assert "Large-scale Atomic/Molecular Massively Parallel Simulator" in out.stdout
 
 
 def _analysis(name: str):

@@ -246,6 +246,17 @@ def time_lmp(folder: Path, deck: str, warm: int, steps: int, ranks: int = 1,
     return loop_rate(run_lmp(folder, deck, warm, steps, ranks, omp), steps)
 
 
+def lmp_binary() -> tuple[Path, dict[str, str]]:
+    """The wheel's ``lmp`` executable itself and the environment to run it in (the mpich
+    wheel's ``libmpi.so.12``, in the environment's ``lib/``, on the loader path). The
+    environment's ``bin/lmp`` is a Python wrapper that sets that path and starts it: its
+    start-up (~0.2 s here) would count against plain LAMMPS in a comparison of walls."""
+    exe = Path(session.lammps_module().__file__).parent / "lmp"
+    lib = str(Path(sys.prefix) / "lib")
+    path = os.environ.get("LD_LIBRARY_PATH")
+    return exe, {**os.environ, "LD_LIBRARY_PATH": f"{path}:{lib}" if path else lib}
+
+
 def liggghts_available() -> str | None:
     """Path of the ``liggghts`` executable, or None."""
     return shutil.which("liggghts")
