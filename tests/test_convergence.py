@@ -206,7 +206,10 @@ def test_a_rerun_keeps_the_least_cost_measured_for_the_same_run(tmp_path):
 def test_a_committed_archive_reproduces_its_recorded_row():
     """benchmarks/convergence: the mu = 0, 1e-3, seed 1 rung's loading p -> 0 fit sits on
     its acceptance threshold (error 0.0089 against 0.01); from a float32 archive it failed
-    (0.012). Recomputed from the committed archive, every estimator equals ladder.csv."""
+    (0.012). Recomputed from the committed archive, every estimator equals ladder.csv to 1e-9:
+    the fit's least squares and numpy's sums take the kernels of the processor they run on
+    (OpenBLAS's and numpy's dispatch), whose roundoff differs: 2.6e-10 in phi_J_p0 between
+    the machine that wrote the row and an AMD EPYC; from a float32 archive the fit fails."""
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1] / "benchmarks" / "convergence"
@@ -219,7 +222,7 @@ def test_a_committed_archive_reproduces_its_recorded_row():
         if pd.isna(r[k]):
             assert row[k] is None, k
         else:
-            assert row[k] == pytest.approx(r[k], rel=1e-12), k
+            assert row[k] == pytest.approx(r[k], rel=1e-9), k
     assert row["phi_J_p0"] == pytest.approx(0.61154, abs=1e-5)
 
 
