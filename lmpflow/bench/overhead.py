@@ -141,16 +141,18 @@ def parse_cachegrind(text: str, keep: Callable[[str], bool]) -> dict[str, int]:
 
 
 def defined_functions(libraries: Iterable[Path]) -> frozenset[str]:
-    """The demangled names of the functions the shared ``libraries`` define (``nm -C``), the
-    names cachegrind reports them by."""
+    """The demangled names of the functions the shared ``libraries`` define (``nm -C``, their
+    symbol tables and, for a stripped library, their dynamic symbols), the names cachegrind
+    reports them by."""
     names: set[str] = set()
     for lib in libraries:
-        out = subprocess.run(["nm", "-C", "--defined-only", str(lib)], check=True,
-                             capture_output=True, text=True).stdout
-        for line in out.splitlines():
-            parts = line.split(" ", 2)
-            if len(parts) == 3 and parts[1] in "tTwWiu":
-                names.add(parts[2])
+        for table in ([], ["-D"]):
+            out = subprocess.run(["nm", "-C", "--defined-only", *table, str(lib)],
+                                 capture_output=True, text=True).stdout  # none: empty
+            for line in out.splitlines():
+                parts = line.split(" ", 2)
+                if len(parts) == 3 and parts[1] in "tTwWiu":
+                    names.add(parts[2])
     return frozenset(names)
 
 
