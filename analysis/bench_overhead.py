@@ -9,19 +9,24 @@ checkpoint re-initialises LAMMPS and changes the roundoff, so that stages that s
 pressure stop elsewhere: the default scene is measured against its own loop time (4.).
 
 This machine's process-to-process noise (several per cent, either way) is as large as the
-effect, hence three estimators of the same ratio:
+effect, hence estimators that split it:
 
 1. Side by side: ``lmpflow run`` and the deck under the ``lmp`` binary started together, one
-   on each core, the cores swapped every round; the rounds' wall ratios.
-2. In process: each process's wall over its own LAMMPS loop time (the "Loop time" lines of
-   its log), lmpflow's over lmp's, per round: what each spends outside LAMMPS's loop, with
-   the noise between processes cancelled (a process's two times share its machine state).
-   It takes the two loops to do the same work: 3. checks that.
+   on each core, the cores swapped every round; the rounds' wall ratios. A study of runs side
+   by side is this; lmpflow's HDF5 writer thread then shares its run's core (on a free
+   second core it would not).
+2. Outside LAMMPS's loop: each process's wall over its own LAMMPS loop time (the "Loop time"
+   lines of its log), lmpflow's over lmp's, per round: start-up, the driver between runs, the
+   samples and snapshots it takes, its checkpoints; free of the noise between processes (a
+   process's two times share its machine state). Inside the loop, the loop times' ratio, side
+   by side: the sampling fix's computes, the writer thread's share of the core, and hosting
+   LAMMPS in Python, measured by itself: the same deck run by LAMMPS inside a Python process
+   (the wheel's module, no driver) against the binary, side by side. 1. is 2. times that.
 3. Instructions (valgrind's cachegrind, the same count every time): the whole process each,
    split into the functions of LAMMPS and of the lmpflow plugin, and the rest (Python, numpy,
-   HDF5, libc, MPI).
+   HDF5, libc, MPI): the work each does, not its time.
 4. The demo's scene as ``make demo`` runs it (cadence checkpoints, the adaptive stage): its
-   wall over its loop time, in process, two runs side by side per round.
+   wall over its loop time, in process, two runs side by side per round (2.'s part).
 
 Medians with a 95 % distribution-free interval (:func:`lmpflow.bench.overhead.median_ci`).
 The raw rounds go to ``benchmarks/overhead/overhead.json``; ``--from-json`` writes the section
@@ -84,12 +89,24 @@ def deck_copy(run: Path, folder: Path) -> Command:
     return Command([str(LMP), "-in", "deck.lmp", "-screen", "none"], folder)
 
 
+HOST = ("from lmpflow.simulate import session\n"
+        "lmp = session.lammps_module().lammps(cmdargs=['-screen', 'none', '-log', 'log.lammps'])\n"
+        "lmp.file('deck.lmp')\nlmp.close()\n")
+"""The deck run by LAMMPS in a Python process (the wheel's module, MPI preloaded as lmpflow
+does), without lmpflow's driver: what hosting LAMMPS in Python costs by itself."""
+
+
+def hosted(run: Path, folder: Path) -> Command:
+    cmd = deck_copy(run, folder)
+    return Command([sys.executable, "-c", HOST], cmd.cwd)
+
+
 def logged(folder: Path) -> dict[str, float]:
     text = (folder / "log.lammps").read_text()
     return {"loop": loop_seconds(text), "steps": loop_steps(text)}
 
 
-def measure(tmp: Path, rounds: int, demo_rounds: int, count: bool,
+def measure(tmp: Path, rounds: int, host_rounds: int, demo_rounds: int, count: bool,
             res: dict[str, Any]) -> dict[str, Any]:
     """Fill ``res`` (a fresh one, or what an interrupted bench saved) round by round, saving
     it after each."""
@@ -106,6 +123,15 @@ def measure(tmp: Path, rounds: int, demo_rounds: int, count: bool,
                                  lambda k: deck_copy(first, tmp / f"lmp{k}"), 1, ENV, k)
         res["pairs"].append({"lmpflow": {"wall": wa, **logged(tmp / f"lf{k}")},
                              "lmp": {"wall": wb, **logged(tmp / f"lmp{k}")}})
+        save(res)
+    res.setdefault("host", [])
+    for k in range(len(res["host"]), host_rounds):
+        for folder in (tmp / f"py{k}", tmp / f"pl{k}"):
+            shutil.rmtree(folder, ignore_errors=True)
+        (wa, wb), = overhead.side_by_side(lambda k: hosted(first, tmp / f"py{k}"),
+                                          lambda k: deck_copy(first, tmp / f"pl{k}"), 1, ENV, k)
+        res["host"].append({"python": {"wall": wa, **logged(tmp / f"py{k}")},
+                            "lmp": {"wall": wb, **logged(tmp / f"pl{k}")}})
         save(res)
     for k in range(len(res["demo"]) // 2, demo_rounds):
         for tag in "ab":
@@ -189,9 +215,17 @@ def markdown(res: dict[str, Any]) -> str:
         "distribution-free interval.", "",
         "| estimator | lmpflow / lmp |", "|---|---|",
         f"| 1. wall, side by side (one per core, swapped every round) | {_ci(wall)} |",
-        f"| 2. in process: (wall / own loop time), lmpflow's over lmp's | {_ci(inproc)} |",
-        f"| LAMMPS loop time, side by side (the noise 2. cancels) | {_ci(loop)} |",
+        f"| 2. outside LAMMPS's loop: (wall / own loop time), lmpflow's over lmp's | "
+        f"{_ci(inproc)} |",
+        f"| inside it: LAMMPS loop time, side by side | {_ci(loop)} |",
     ]
+    host = res.get("host") or []
+    if host:
+        hw = [h["python"]["wall"] / h["lmp"]["wall"] for h in host]
+        hl = [h["python"]["loop"] / h["lmp"]["loop"] for h in host]
+        text += [f"| the deck in a Python process (`lammps().file`, no driver), wall, side by "
+                 f"side ({len(host)} rounds) | {_ci(hw)} |",
+                 f"| its LAMMPS loop time, side by side | {_ci(hl)} |"]
     cg = res.get("instructions")
     if cg:
         a, b = cg["lmpflow"], cg["lmp"]
@@ -218,16 +252,18 @@ def markdown(res: dict[str, Any]) -> str:
         f"adaptive stage; {'/'.join(map(str, dsteps))} steps): wall over its own loop time, "
         f"{len(demo)} runs (two side by side per round): {_ci(dw)}; over lmp's own wall over "
         f"its loop time above: {np.median(dw) / np.median(own['lmp']):.3f} (the ratio "
-        "of the two medians). Its deck under `lmp` cannot run the adaptive stage, and a "
-        "cadence checkpoint changes the trajectory's roundoff (a new run segment: atoms "
-        "sorted, neighbours rebuilt), so that a stage that stops at a pressure stops "
-        "elsewhere: the in-process estimator (2.) is the one that applies.", ""]
+        "of the two medians: 2.'s part, outside LAMMPS's loop). Its deck under `lmp` cannot "
+        "run the adaptive stage, and a cadence checkpoint changes the trajectory's roundoff "
+        "(a new run segment: atoms sorted, neighbours rebuilt), so that a stage that stops at "
+        "a pressure stops elsewhere: the part inside the loop is not measured on this scene "
+        "(it is the same sampling fix, writer and host as above).", ""]
     return "\n".join(text)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rounds", type=int, default=10)
+    ap.add_argument("--host-rounds", type=int, default=6)
     ap.add_argument("--demo-rounds", type=int, default=3)
     ap.add_argument("--no-instructions", action="store_true", help="skip cachegrind")
     ap.add_argument("--from-json", action="store_true",
@@ -237,8 +273,9 @@ def main() -> None:
     args = ap.parse_args()
     if args.rounds < 6:
         ap.error(f"--rounds {args.rounds}: at least 6 (for a 95 % interval of the median)")
-    if args.demo_rounds < 1:
-        ap.error(f"--demo-rounds {args.demo_rounds}: at least 1")
+    for key in ("host_rounds", "demo_rounds"):
+        if getattr(args, key) < 1:
+            ap.error(f"--{key.replace('_', '-')} {getattr(args, key)}: at least 1")
     if not args.from_json:
         # an interrupted bench of this version continues; a finished one is measured anew
         res = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
@@ -246,8 +283,8 @@ def main() -> None:
             res = fresh()
             shutil.rmtree(args.out, ignore_errors=True)  # its deck names this plugin
         args.out.mkdir(parents=True, exist_ok=True)
-        measure(args.out.resolve(), args.rounds, args.demo_rounds, not args.no_instructions,
-                res)
+        measure(args.out.resolve(), args.rounds, args.host_rounds, args.demo_rounds,
+                not args.no_instructions, res)
     emit(markdown(json.loads(RESULTS.read_text())), args.append)
 
 
