@@ -172,19 +172,13 @@ def fresh() -> dict[str, Any]:
 
 
 def count_instructions(tmp: Path, steady: Path, first: Path) -> dict[str, dict[str, int]]:
-    """Cachegrind's counts of both processes, run side by side (one per core)."""
-    from concurrent.futures import ThreadPoolExecutor
-
+    """Cachegrind's counts of both processes, run at the same time."""
     names = overhead.defined_functions([LMP.parent / "liblammps.so.0", plugin.path()])
-    env = {**ENV, "PYTHONHASHSEED": "0"}
     for folder in ("cg_lf", "cg_lmp"):
         shutil.rmtree(tmp / folder, ignore_errors=True)
     jobs = {"lmpflow": lmpflow_run(steady, tmp / "cg_lf"),
             "lmp": deck_copy(first, tmp / "cg_lmp")}
-    with ThreadPoolExecutor(2) as pool:
-        got = {k: pool.submit(overhead.instructions, cmd, names.__contains__, env, cpu)
-               for cpu, (k, cmd) in enumerate(jobs.items())}
-        counts = {k: f.result() for k, f in got.items()}
+    counts = overhead.instructions(jobs, names.__contains__, {**ENV, "PYTHONHASHSEED": "0"})
     for k, folder in (("lmpflow", "cg_lf"), ("lmp", "cg_lmp")):
         counts[k]["steps"] = int(logged(tmp / folder)["steps"])
     return counts

@@ -11,6 +11,7 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import time
 from pathlib import Path
 
 import pytest
@@ -89,6 +90,10 @@ def test_a_failing_command_of_a_pair_raises_with_its_output(tmp_path):
     missing = Command([str(tmp_path / "no-such-program")], tmp_path)
     with pytest.raises(FileNotFoundError):
         overhead.side_by_side(lambda k: missing, lambda k: _stamp(tmp_path, f"b{k}", 0.0), 1)
+    with pytest.raises(FileNotFoundError):  # the first, started, is ended, not left running
+        overhead.side_by_side(lambda k: _stamp(tmp_path, "left", 2.0), lambda k: missing, 1)
+    time.sleep(2.5)
+    assert not (tmp_path / "left.json").exists()
 
 
 SAMPLE = """desc: I1 cache: 32768 B, 64 B, 8-way associative
@@ -133,9 +138,12 @@ def test_instruction_counts_repeat_exactly_and_follow_the_work(tmp_path):
 
     def count(n: int) -> dict[str, int]:
         loop = Command([python, "-S", "-c", f"s = 0\nfor i in range({n}): s += i"], tmp_path)
-        return overhead.instructions(loop, lambda fn: fn in names, env=env)
+        return overhead.instructions({"loop": loop}, lambda fn: fn in names, env=env)["loop"]
 
     one, again, ten = count(20_000), count(20_000), count(200_000)
+    bad = Command([python, "-S", "-c", "import sys; sys.exit(4)"], tmp_path)
+    with pytest.raises(subprocess.CalledProcessError, match="exit status 4"):
+        overhead.instructions({"ok": bad, "bad": bad}, bool, env)
     assert one == again
     assert 8 < (ten["total"] - one["total"]) / (one["total"] - count(0)["total"]) < 12
     assert ten["kept"] - one["kept"] > 0.9 * (ten["total"] - one["total"])

@@ -73,8 +73,8 @@ def side_by_side(a: Callable[[int], Command], b: Callable[[int], Command], round
     """Wall seconds of ``a(k)`` and ``b(k)`` for rounds k = start..start+rounds-1, the two
     started at the same time, ``a`` on processor k % 2 and ``b`` on the other (with fewer than
     two processors: one after the other). Each wall runs from its start to the moment its
-    process ends (a thread waits for each). A command that fails raises
-    ``CalledProcessError`` with its output.
+    process ends (a thread waits for each; both are started before any such thread, as a
+    ``preexec_fn`` wants). A command that fails raises ``CalledProcessError`` with its output.
     """
     cpus = sorted(os.sched_getaffinity(0))
     together = len(cpus) >= 2
@@ -85,31 +85,40 @@ def side_by_side(a: Callable[[int], Command], b: Callable[[int], Command], round
         took = [0.0, 0.0]
         with tempfile.TemporaryFile() as out_a, tempfile.TemporaryFile() as out_b:
             outs = (out_a, out_b)
-            codes: list[int | BaseException] = [0, 0]
+            procs, t0 = [], []
 
-            def timed(i: int, cmd: Command) -> None:
-                t0 = time.perf_counter()
+            def start_one(i: int) -> None:
+                t0.append(time.perf_counter())
+                procs.append(subprocess.Popen(
+                    list(cmds[i].argv), cwd=cmds[i].cwd, stdout=outs[i],
+                    stderr=subprocess.STDOUT, env=env, preexec_fn=_on_cpu(pins[i])))
+
+            def wait(i: int) -> None:
+                procs[i].wait()
+                took[i] = time.perf_counter() - t0[i]
+
+            if together:
                 try:
-                    codes[i] = subprocess.call(list(cmd.argv), cwd=cmd.cwd, stdout=outs[i],
-                                               stderr=subprocess.STDOUT, env=env,
-                                               preexec_fn=_on_cpu(pins[i]))
-                except BaseException as err:  # not started: raised below
-                    codes[i] = err
-                took[i] = time.perf_counter() - t0
-
-            threads = [threading.Thread(target=timed, args=(i, c)) for i, c in enumerate(cmds)]
-            for t in threads:
-                t.start()
-                if not together:
+                    start_one(0)
+                    start_one(1)
+                except BaseException:  # the second could not start: the first does not run on
+                    for p in procs:
+                        p.kill()
+                        p.wait()
+                    raise
+                threads = [threading.Thread(target=wait, args=(i,)) for i in (0, 1)]
+                for t in threads:
+                    t.start()
+                for t in threads:
                     t.join()
-            for t in threads:
-                t.join()
-            for i, (cmd, code) in enumerate(zip(cmds, codes)):
-                if isinstance(code, BaseException):
-                    raise code
-                if code != 0:
+            else:
+                for i in (0, 1):
+                    start_one(i)
+                    wait(i)
+            for i, (cmd, p) in enumerate(zip(cmds, procs)):
+                if p.returncode != 0:
                     outs[i].seek(0)
-                    raise subprocess.CalledProcessError(code, list(cmd.argv),
+                    raise subprocess.CalledProcessError(p.returncode, list(cmd.argv),
                                                         outs[i].read().decode(errors="replace"))
         walls.append((took[0], took[1]))
     return walls
@@ -156,20 +165,27 @@ def defined_functions(libraries: Iterable[Path]) -> frozenset[str]:
     return frozenset(names)
 
 
-def instructions(cmd: Command, keep: Callable[[str], bool],
-                 env: dict[str, str] | None = None, cpu: int | None = None) -> dict[str, int]:
-    """:func:`parse_cachegrind` of ``cmd`` run whole under valgrind's cachegrind (about 20
-    times slower than natively); ``cpu``: the processor to run it on."""
+def instructions(cmds: dict[str, Command], keep: Callable[[str], bool],
+                 env: dict[str, str] | None = None) -> dict[str, dict[str, int]]:
+    """:func:`parse_cachegrind` of each of ``cmds``, run whole under valgrind's cachegrind
+    (about 20 times slower than natively), all at once: a count does not depend on what else
+    the machine runs. A command that fails raises ``CalledProcessError`` with the end of its
+    output (valgrind's included)."""
     valgrind = shutil.which("valgrind")
     if valgrind is None:
         raise FileNotFoundError("valgrind is not installed (Debian: apt-get install valgrind)")
     with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "cachegrind.out"
-        run = subprocess.run([valgrind, "--tool=cachegrind", "--cache-sim=no",
-                              f"--cachegrind-out-file={out}", *cmd.argv], cwd=cmd.cwd,
-                             capture_output=True, text=True, env=env, preexec_fn=_on_cpu(cpu))
-        if run.returncode != 0:
-            raise subprocess.CalledProcessError(run.returncode, list(cmd.argv),
-                                                run.stdout + run.stderr)
-        return parse_cachegrind(out.read_text(), keep)
-
+        procs = {}
+        for k, cmd in cmds.items():
+            out, log = Path(tmp) / f"{k}.out", Path(tmp) / f"{k}.log"
+            with open(log, "w") as f:
+                procs[k] = subprocess.Popen(
+                    [valgrind, "--tool=cachegrind", "--cache-sim=no",
+                     f"--cachegrind-out-file={out}", *cmd.argv], cwd=cmd.cwd, env=env,
+                    stdout=f, stderr=subprocess.STDOUT)
+        codes = {k: p.wait() for k, p in procs.items()}
+        for k, code in codes.items():
+            if code != 0:
+                raise subprocess.CalledProcessError(code, list(cmds[k].argv),
+                                                    (Path(tmp) / f"{k}.log").read_text()[-4000:])
+        return {k: parse_cachegrind((Path(tmp) / f"{k}.out").read_text(), keep) for k in cmds}
