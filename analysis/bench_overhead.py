@@ -45,6 +45,7 @@ import shutil
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -117,35 +118,38 @@ def measure(tmp: Path, rounds: int, host_rounds: int, demo_rounds: int, count: b
         subprocess.run(lmpflow_run(steady, first).argv, check=True, capture_output=True,
                        env=ENV)
     for k in range(len(res["pairs"]), rounds):
-        for folder in (tmp / f"lf{k}", tmp / f"lmp{k}"):
-            shutil.rmtree(folder, ignore_errors=True)
-        (wa, wb), = overhead.side_by_side(lambda k: lmpflow_run(steady, tmp / f"lf{k}"),
-                                 lambda k: deck_copy(first, tmp / f"lmp{k}"), 1, ENV, k)
-        res["pairs"].append({"lmpflow": {"wall": wa, **logged(tmp / f"lf{k}")},
-                             "lmp": {"wall": wb, **logged(tmp / f"lmp{k}")}})
+        lf, lmp = one_round(k, (tmp / f"lf{k}", lambda f: lmpflow_run(steady, f)),
+                            (tmp / f"lmp{k}", lambda f: deck_copy(first, f)))
+        res["pairs"].append({"lmpflow": lf, "lmp": lmp})
         save(res)
     res.setdefault("host", [])
     for k in range(len(res["host"]), host_rounds):
-        for folder in (tmp / f"py{k}", tmp / f"pl{k}"):
-            shutil.rmtree(folder, ignore_errors=True)
-        (wa, wb), = overhead.side_by_side(lambda k: hosted(first, tmp / f"py{k}"),
-                                          lambda k: deck_copy(first, tmp / f"pl{k}"), 1, ENV, k)
-        res["host"].append({"python": {"wall": wa, **logged(tmp / f"py{k}")},
-                            "lmp": {"wall": wb, **logged(tmp / f"pl{k}")}})
+        py, lmp = one_round(k, (tmp / f"py{k}", lambda f: hosted(first, f)),
+                            (tmp / f"pl{k}", lambda f: deck_copy(first, f)))
+        res["host"].append({"python": py, "lmp": lmp})
         save(res)
     for k in range(len(res["demo"]) // 2, demo_rounds):
-        for tag in "ab":
-            shutil.rmtree(tmp / f"d{tag}{k}", ignore_errors=True)
-        pair, = overhead.side_by_side(lambda k: lmpflow_run(whole, tmp / f"da{k}"),
-                             lambda k: lmpflow_run(whole, tmp / f"db{k}"), 1, ENV, k)
-        for wall, tag in zip(pair, "ab"):
-            res["demo"].append({"wall": wall, **logged(tmp / f"d{tag}{k}")})
+        res["demo"] += one_round(k, (tmp / f"da{k}", lambda f: lmpflow_run(whole, f)),
+                                 (tmp / f"db{k}", lambda f: lmpflow_run(whole, f)))
         save(res)
     if count and shutil.which("valgrind") and "instructions" not in res:
         res["instructions"] = count_instructions(tmp, steady, first)
     res["complete"] = True
     save(res)
     return res
+
+
+Job = tuple[Path, Callable[[Path], Command]]
+"""A run's folder, and its command there (made once the folder is cleared)."""
+
+
+def one_round(k: int, a: Job, b: Job) -> list[dict[str, float]]:
+    """Round ``k`` of the two jobs side by side: each one's wall, loop time and steps."""
+    for folder, _ in (a, b):
+        shutil.rmtree(folder, ignore_errors=True)
+    cmds = [make(folder) for folder, make in (a, b)]
+    (wa, wb), = overhead.side_by_side(lambda _: cmds[0], lambda _: cmds[1], 1, ENV, k)
+    return [{"wall": wa, **logged(a[0])}, {"wall": wb, **logged(b[0])}]
 
 
 def save(res: dict[str, Any]) -> None:
