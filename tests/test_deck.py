@@ -142,9 +142,10 @@ def test_deck_contains_every_configured_value(engine):
     deforms = _line(text, "fix lf_deform all deform 1")
     assert all(x[2] == x[5] == x[8] for x in deforms)  # x, y, z at one true rate
     assert [x[2] for x in deforms[:3]] == [repr(-0.013 / 3), repr(-7e-5 / 3), repr(-9e-4 / 3)]
-    assert _line(text, "variable lf_steps_gas equal") == [["ceil(ln(0.51/v_lf_phi)/(0.013*dt))"]]
+    assert _line(text, "variable lf_steps_gas equal") == [
+        ["ceil(ternary(v_lf_phi<0.51,ln(0.51/v_lf_phi),0)/(0.013*dt))"]]
     assert _line(text, "variable lf_steps_load_max equal") == [
-        ["ceil(ln(0.69/v_lf_phi)/(0.0009*dt))"]]
+        ["ceil(ternary(v_lf_phi<0.69,ln(0.69/v_lf_phi),0)/(0.0009*dt))"]]
     assert _line(text, "variable lf_stop_load equal") == [["v_lf_p>=0.0213"]]
     assert _line(text, "fix lf_halt all halt 17") == [["v_lf_stop_load", ">", "0.5", "error",
                                                         "continue"]]
@@ -225,17 +226,20 @@ def test_restart_path_with_spaces_and_quotes_round_trips(tmp_path):
     lmp.close()
 
 
-def test_rendered_deck_runs_unchanged_under_plain_lmp(tmp_path):
+@pytest.mark.parametrize("load_max_phi", [0.22, 0.205])
+def test_rendered_deck_runs_unchanged_under_plain_lmp(tmp_path, load_max_phi):
     """The saved deck.lmp of a run executes under the lmp binary and reaches the same state
     (up to the last stage with a fixed rate: an adaptive stage runs at its minimum rate under
-    plain lmp)."""
+    plain lmp), also where a compression's target phi is passed before it starts (0.205: the
+    load stage ends at 0.21; the driver runs it for 0 steps, and so does the deck, whose step
+    count would be negative otherwise: `run -N` is an error)."""
     from lmpflow.io import store
     from lmpflow.simulate import runner
 
     s = config.load("default", ["particles.n=60", "stages.gas.until_phi=0.2",
                                 "stages.relax.max_steps=600", "stages.load.until_p=0.9",
                                 "stages.load.max_phi=0.21", "stages.load.strain_rate=1e-2",
-                                "stages.load_max.until_phi=0.22",
+                                f"stages.load_max.until_phi={load_max_phi}",
                                 "stages.window.strain_rate=1e-2", "stages.window.until_p=0.9",
                                 "stages.window.max_phi=0.23", "stages.unload.until_p=0.9",
                                 "output.sample_every=200"])
@@ -257,7 +261,14 @@ def test_rendered_deck_runs_unchanged_under_plain_lmp(tmp_path):
     rows = {int(ln[0]): ln for ln in lines if len(ln) == 7 and ln[0].isdigit()}
     assert int(window["step"]) in rows
     assert float(rows[int(window["step"])][3]) == pytest.approx(window["phi"], rel=1e-9)
-    assert max(rows) > int(window["step"])  # the unload stage ran too
+    # load_max ran to the same step in both, or (0.205) for 0 steps in both; the unload runs
+    # 0 steps in this scene (its min_phi 0.5 is above phi)
+    load_max = df[df["stage"] == [st.name for st in s.stages].index("load_max")]
+    if load_max_phi > 0.21:
+        assert int(load_max["step"].iloc[-1]) in rows
+        assert max(rows) == int(load_max["step"].iloc[-1])
+    else:
+        assert load_max.empty and max(rows) == int(window["step"])
 
 
 @pytest.mark.parametrize("written, used", [("granular", "lmpflow"), ("lmpflow/hooke", "granular")])
