@@ -29,8 +29,10 @@ effect, hence estimators that split it:
    wall over its loop time, in process, two runs side by side per round (2.'s part).
 
 Medians with a 95 % distribution-free interval (:func:`lmpflow.bench.overhead.median_ci`).
-The raw rounds go to ``benchmarks/overhead/overhead.json``; ``--from-json`` writes the section
-from it without running (about 50 minutes on this machine, half of it under valgrind).
+The raw rounds go to ``benchmarks/overhead/overhead.json``, saved after each round (an
+interrupted bench of the same version continues from it); ``--from-json`` writes the section
+from it without running. Measuring takes about 60 minutes here, more than half of it under
+valgrind.
 
 Run: ``.venv/bin/python analysis/bench_overhead.py [--rounds 10] [--append BENCHMARKS.md]``
 """
