@@ -244,7 +244,7 @@ def markdown(res: dict[str, Any]) -> str:
             f"({a['kept']:.4g} in LAMMPS and the plugin, {a['total'] - a['kept']:.3g} in the "
             f"rest: Python, numpy, HDF5, libc, MPI), lmp {b['total']:.4g} ({b['kept']:.4g}; "
             f"{b['total'] - b['kept']:.3g}). Instructions are work, not seconds: the "
-            "interpreter's run at another rate than the contact loop's.", ""]
+            "interpreter's and HDF5's run at another rate than the contact loop's.", ""]
     dw = [d["wall"] / d["loop"] for d in demo]
     dsteps = sorted({int(d["steps"]) for d in demo})
     text += [
