@@ -26,6 +26,7 @@ import time
 from pathlib import Path
 
 import lmpflow
+from lmpflow.bench.overhead import Command
 from lmpflow.bench.speed import lmp_binary
 from lmpflow.model import config
 from lmpflow.simulate import runner
@@ -41,15 +42,21 @@ def timed_lmpflow(scene, folder: Path) -> tuple[float, int]:
     return time.perf_counter() - t0, res.steps
 
 
-def timed_plain(run_dir: Path, folder: Path) -> float:
-    folder.mkdir()
+def plain_deck(run_dir: Path, folder: Path) -> Command:
+    """The plain-LAMMPS run of ``run_dir``'s saved deck, in a fresh ``folder``: the wheel's
+    ``lmp`` executable (not bin/lmp, a wrapper whose start-up would count for lmpflow), to run
+    with :func:`lmpflow.bench.speed.lmp_binary`'s environment."""
+    folder.mkdir(parents=True)
     (folder / "checkpoints").mkdir()
     for name in ("deck.lmp", "initial.data"):
         shutil.copy(run_dir / name, folder / name)
+    return Command([str(lmp_binary()[0]), "-in", "deck.lmp", "-screen", "none"], folder)
+
+
+def timed_plain(run_dir: Path, folder: Path) -> float:
+    cmd = plain_deck(run_dir, folder)
     t0 = time.perf_counter()
-    exe, env = lmp_binary()  # not bin/lmp, a wrapper whose start-up would count for lmpflow
-    subprocess.run([str(exe), "-in", "deck.lmp", "-screen", "none"], cwd=folder, check=True,
-                   env=env)
+    subprocess.run(list(cmd.argv), cwd=cmd.cwd, check=True, env=lmp_binary()[1])
     return time.perf_counter() - t0
 
 

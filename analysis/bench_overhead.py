@@ -52,6 +52,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from bench_core import plain_deck, without_adaptive  # this folder's: run as a script
 
 import lmpflow
 from lmpflow.bench import overhead
@@ -67,9 +68,6 @@ LMP, ENV = lmp_binary()  # not bin/lmp, a wrapper whose start-up would count for
 
 def scenes(tmp: Path) -> tuple[Path, Path]:
     """The demo's scene file, and the one :func:`main` compares with its deck."""
-    sys.path.insert(0, str(Path(__file__).parent))
-    from bench_core import without_adaptive
-
     scene = config.load("default")
     whole, steady = tmp / "demo.json", tmp / "demo_steady.json"
     whole.write_text(json.dumps(scene.to_dict()))
@@ -83,15 +81,6 @@ def lmpflow_run(scene: Path, out: Path) -> Command:
                     "--no-progress"], out.parent)
 
 
-def deck_copy(run: Path, folder: Path) -> Command:
-    """The plain-LAMMPS run of ``run``'s saved deck, in a fresh ``folder``."""
-    folder.mkdir(parents=True)
-    (folder / "checkpoints").mkdir()
-    for name in ("deck.lmp", "initial.data"):
-        shutil.copy(run / name, folder / name)
-    return Command([str(LMP), "-in", "deck.lmp", "-screen", "none"], folder)
-
-
 HOST = ("from lmpflow.simulate import session\n"
         "lmp = session.lammps_module().lammps(cmdargs=['-screen', 'none', '-log', 'log.lammps'])\n"
         "lmp.file('deck.lmp')\nlmp.close()\n")
@@ -100,7 +89,7 @@ does), without lmpflow's driver: what hosting LAMMPS in Python costs by itself."
 
 
 def hosted(run: Path, folder: Path) -> Command:
-    cmd = deck_copy(run, folder)
+    cmd = plain_deck(run, folder)
     return Command([sys.executable, "-c", HOST], cmd.cwd)
 
 
@@ -121,13 +110,13 @@ def measure(tmp: Path, rounds: int, host_rounds: int, demo_rounds: int, count: b
                        env=ENV)
     for k in range(len(res["pairs"]), rounds):
         lf, lmp = one_round(k, (tmp / f"lf{k}", lambda f: lmpflow_run(steady, f)),
-                            (tmp / f"lmp{k}", lambda f: deck_copy(first, f)))
+                            (tmp / f"lmp{k}", lambda f: plain_deck(first, f)))
         res["pairs"].append({"lmpflow": lf, "lmp": lmp})
         save(res)
     res.setdefault("host", [])
     for k in range(len(res["host"]), host_rounds):
         py, lmp = one_round(k, (tmp / f"py{k}", lambda f: hosted(first, f)),
-                            (tmp / f"pl{k}", lambda f: deck_copy(first, f)))
+                            (tmp / f"pl{k}", lambda f: plain_deck(first, f)))
         res["host"].append({"python": py, "lmp": lmp})
         save(res)
     for k in range(len(res["demo"]) // 2, demo_rounds):
@@ -183,7 +172,7 @@ def count_instructions(tmp: Path, steady: Path, first: Path) -> dict[str, dict[s
     for folder in ("cg_lf", "cg_lmp"):
         shutil.rmtree(tmp / folder, ignore_errors=True)
     jobs = {"lmpflow": lmpflow_run(steady, tmp / "cg_lf"),
-            "lmp": deck_copy(first, tmp / "cg_lmp")}
+            "lmp": plain_deck(first, tmp / "cg_lmp")}
     counts = overhead.instructions(jobs, names.__contains__, {**ENV, "PYTHONHASHSEED": "0"})
     for k, folder in (("lmpflow", "cg_lf"), ("lmp", "cg_lmp")):
         counts[k]["steps"] = int(logged(tmp / folder)["steps"])
