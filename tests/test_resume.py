@@ -390,6 +390,25 @@ def test_bytes_overwritten_in_the_series_stop_the_resume(tmp_path, monkeypatch):
         runner.run(None, out, resume=True, progress=False)
 
 
+def test_a_run_killed_under_the_earlier_file_layout_resumes(tmp_path, monkeypatch,
+                                                           reference):
+    """A run killed mid-branch whose HDF5 file lmpflow 0.2 wrote (a group per snapshot) is
+    rewritten in this layout on resume and ends as the uninterrupted run does."""
+    from legacy_h5 import downgrade
+
+    out = _interrupted(tmp_path, monkeypatch)
+    h5 = out / "observables.h5"
+    downgrade(h5, tmp_path / "old.h5")
+    os.replace(tmp_path / "old.h5", h5)
+    assert store.snapshot_count(h5) > 0
+    runner.run(None, out, resume=True, progress=False)
+    assert_same_run(reference, out)
+    import h5py
+
+    with h5py.File(h5, "r") as f:
+        assert "contacts" not in f and "snapshots" in f
+
+
 def test_a_branch_takes_contact_snapshots_from_its_start(reference):
     """The snapshot cadence restarts with a branch: it restarts from an earlier step, and
     continuing branch 0's cadence left it without snapshots until it passed branch 0's last

@@ -5,11 +5,21 @@ Layout::
     /                attrs: config (JSON), deck (text), lmpflow_version, lammps_version,
                      lammps_packages (JSON), mpi_ranks, seed, stage_names (JSON), created
     /series/<col>    1-D datasets, one per column of :data:`lmpflow.io.schema.COLUMNS`
-    /contacts/<k>    group per snapshot k (zero-padded): datasets id1, id2, delta_n, fn, ft,
-                     sliding, x (N x 3 positions ordered by id); attrs step, time, phi, p,
-                     stage, branch, box (3 edge lengths)
+    /snapshots/      the per-contact snapshots as contiguous ragged arrays (as in the CF
+                     conventions): one row per snapshot in
+        count, natoms      its number of contacts, and of positions (N, or 0 without them)
+        step, time, phi, p, stage, branch, box (k x 3 edge lengths)
+        contacts/<f>       id1, id2, delta_n, fn, ft, sliding: all snapshots' contacts one
+                           after the other, snapshot k's at rows o_k ... o_k + count_k - 1,
+                           o_k = count_0 + ... + count_(k-1)
+        atoms/x            positions ordered by id (natoms rows per snapshot, likewise)
     /particles/radius  radii ordered by id (written with the first snapshot)
     /checkpoints     attrs: checkpoint name -> JSON of its metadata
+
+A flush appends to each dataset once, however many snapshots it holds (HDF5 makes an object in
+~0.2 ms, so that the earlier layout, a group of 7 datasets per snapshot, cost a serial run's
+core ~2 % at the demo's cadence). Files of that layout (``/contacts/<k>`` groups) are read as
+before, and :meth:`RunStore.upgrade` rewrites one before a resume appends to it.
 
 The file is opened, appended to and closed at each flush, so a killed run leaves a readable
 file holding everything up to the last flush. A serial run writes its full buffers in a writer
@@ -22,6 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import os
 import time
 import warnings
 from collections.abc import Iterator
@@ -32,8 +43,9 @@ from typing import TYPE_CHECKING, Any
 
 import h5py
 import numpy as np
+from h5py import h5d, h5s
 
-from lmpflow.io.folder import RunFolder
+from lmpflow.io.folder import RunFolder, fsync
 from lmpflow.io.schema import COLUMNS, Contacts
 from lmpflow.model.config import DamagedFileError
 
@@ -41,6 +53,32 @@ if TYPE_CHECKING:  # pandas is imported where a series is read (a run's start do
     import pandas as pd
 
 _INT_COLUMNS = {"step", "n_contacts", "n_rattlers", "stage", "branch"}
+
+#: /snapshots datasets, one row per snapshot, and their types ((k, 3) for ``box``)
+SNAPSHOT_INFO = {"count": "i8", "natoms": "i8", "step": "i8", "time": "f8", "phi": "f8",
+                 "p": "f8", "stage": "i8", "branch": "i8", "box": "f8"}
+#: /snapshots/contacts datasets, one row per contact (the :class:`Contacts` fields stored)
+CONTACT_FIELDS = {"id1": "i8", "id2": "i8", "delta_n": "f8", "fn": "f8", "ft": "f8",
+                  "sliding": "?"}
+INFO = ("step", "time", "phi", "p", "stage", "branch", "box")
+"""A snapshot's info: what :meth:`RunStore.add_snapshot` takes (``box`` optional)."""
+_CHUNK = 1024
+"""Rows per chunk of a ragged column. A flush rewrites its column's last, partial chunk:
+decompressed, checksummed and compressed again, and, grown, stored anew (the old space is lost
+to the file). Small chunks keep both small (measured on the demo's run at 20 and 100 samples
+per flush against 4096 and 16384: the fastest with gzip, and the smallest file)."""
+
+
+def _filters(dtype: str) -> dict[str, Any]:
+    """Fletcher-32 for every ragged column; gzip for the integer and boolean ones only (to
+    0.1-0.2 of their size; the floats' entropy left them at 0.9-0.95 for the time that their
+    compression took: half a flush's)."""
+    return {"fletcher32": True, **({} if dtype == "f8" else {"compression": "gzip",
+                                                             "compression_opts": 1})}
+
+Snapshot = tuple[dict[str, Any], dict[str, np.ndarray], "np.ndarray | None"]
+"""A buffered snapshot: its info (step, time, phi, p, stage, branch, box), its contacts' arrays
+(:data:`CONTACT_FIELDS`) and its positions ordered by id (or None)."""
 
 
 class RunStore:
@@ -56,29 +94,26 @@ class RunStore:
         that reads the file or records a checkpoint wait for it.
     """
 
-    def __init__(self, path: str | Path, flush_every: int = 20, background: bool = False
+    def __init__(self, path: str | Path, flush_every: int = 100, background: bool = False
                  ) -> None:
         self.path = Path(path)
         self.flush_every = flush_every
         self._rows: list[dict[str, float]] = []
-        self._snaps: list[tuple[dict[str, Any], Contacts, Any]] = []
+        self._snaps: list[Snapshot] = []
         self._writer = ThreadPoolExecutor(1, "lmpflow-hdf5") if background else None
         self._pending: Future | None = None
         self._inflight: tuple[list, list] = ([], [])    # what the thread's write holds
+        self._radius: np.ndarray | None = None           # written with the first positions
         self.largest_write = 0
         """The most bytes one write added to the file (for the disk-space guard)."""
 
     def create(self, attrs: dict[str, Any]) -> None:
-        """Start a new file with provenance attributes and empty series."""
+        """Start a new file with provenance attributes, empty series and no snapshots."""
         with h5py.File(self.path, "w") as f:
             for k, v in attrs.items():
                 f.attrs[k] = v if isinstance(v, (str, int, float)) else json.dumps(v)
             f.attrs["created"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-            g = f.create_group("series")
-            for c in COLUMNS:
-                g.create_dataset(c, shape=(0,), maxshape=(None,), chunks=(4096,),
-                                 dtype="i8" if c in _INT_COLUMNS else "f8", fletcher32=True)
-            f.create_group("contacts")
+            _layout(f)
             f.create_group("checkpoints")
 
     @property
@@ -100,9 +135,17 @@ class RunStore:
     def add_snapshot(self, info: dict[str, Any], contacts: Contacts,
                      atoms: tuple[np.ndarray, np.ndarray] | None = None,
                      box: np.ndarray | None = None) -> None:
-        """Queue one per-contact snapshot, with positions and radii ordered by id."""
-        info = dict(info) if box is None else {**info, "box": np.asarray(box, dtype=float)}
-        self._snaps.append((info, contacts, atoms))
+        """Queue one per-contact snapshot (``info``: step, time, phi, p, stage, branch), with
+        positions and radii ordered by id, and the box's edge lengths (NaN if not given)."""
+        missing = set(INFO) - {"box"} - set(info)
+        if missing:
+            raise ValueError(f"snapshot info lacks {sorted(missing)}")
+        arrays = {"id1": contacts.id1, "id2": contacts.id2, "delta_n": contacts.delta,
+                  "fn": contacts.fn, "ft": contacts.ft, "sliding": contacts.sliding}
+        box = np.full(3, np.nan) if box is None else np.asarray(box, dtype=float)
+        self._snaps.append(({**info, "box": box}, arrays, None if atoms is None else atoms[0]))
+        if atoms is not None and self._radius is None:
+            self._radius = np.asarray(atoms[1], dtype=float)
 
     def add_checkpoint(self, name: str, meta: dict[str, Any]) -> None:
         self.flush()
@@ -149,40 +192,30 @@ class RunStore:
             raise
         self._pending, self._inflight = None, ([], [])
 
-    def _write(self, rows: list[dict[str, float]],
-               snaps: list[tuple[dict[str, Any], Contacts, Any]]) -> None:
+    def _write(self, rows: list[dict[str, float]], snaps: list[Snapshot]) -> None:
         if not rows and not snaps:
             return
         size0 = self.path.stat().st_size if self.path.exists() else 0
         with h5py.File(self.path, "a") as f:
+            if "snapshots" not in f:
+                raise DamagedFileError(f"{self.path}: written by lmpflow < 0.3 (a group per "
+                                       "snapshot): RunStore.upgrade() it before appending")
             if rows:
                 g = f["series"]
                 block = np.array([[r[c] for c in COLUMNS] for r in rows], dtype=float)
                 for k, c in enumerate(COLUMNS):
-                    ds = g[c]
-                    n = ds.shape[0]
-                    ds.resize((n + len(rows),))
-                    ds[n:] = block[:, k]
-            for info, c, atoms in snaps:
-                g = f["contacts"].create_group(f"{len(f['contacts']):06d}")
-                for k, v in info.items():
-                    g.attrs[k] = v
-                arrays = [("id1", c.id1), ("id2", c.id2), ("delta_n", c.delta), ("fn", c.fn),
-                          ("ft", c.ft), ("sliding", c.sliding)]
-                if atoms is not None:
-                    arrays.append(("x", atoms[0]))
-                    if "particles" not in f:
-                        f.create_dataset("particles/radius", data=atoms[1], fletcher32=True)
-                for name, arr in arrays:
-                    g.create_dataset(name, data=arr, compression="gzip", compression_opts=1,
-                                     fletcher32=True)
+                    _append(g, c, block[:, k])
+            if snaps:
+                _append_snapshots(f, snaps)
+                if "particles" not in f and self._radius is not None:
+                    f.create_dataset("particles/radius", data=self._radius, fletcher32=True)
         self.largest_write = max(self.largest_write, self.path.stat().st_size - size0)
 
     def counts(self) -> tuple[int, int]:
         """(series rows, snapshots) in the file, after a flush: what a checkpoint records."""
         self.flush()
         with _open(self.path, "r") as f:
-            return int(f["series"]["step"].shape[0]), len(f["contacts"])
+            return int(f["series"]["step"].shape[0]), len(_snapshots(f))
 
     def verify(self) -> None:
         """Read every dataset once (their Fletcher-32 checksums are checked on reading):
@@ -206,6 +239,43 @@ class RunStore:
                     raise DamagedFileError(f"{self.path}: dataset /{name} is corrupted "
                                            f"({why})") from None
 
+    def upgrade(self) -> bool:
+        """Rewrite a file of the earlier layout (a ``/contacts/<k>`` group per snapshot) in
+        this one, all else copied as it is: into a temporary file, fsynced, then renamed over
+        it (a kill meanwhile leaves the old file). True when it did.
+
+        Raises
+        ------
+        DamagedFileError
+            When the file cannot be read.
+        """
+        self.flush()
+        with _open(self.path, "r") as f:
+            if "snapshots" in f:
+                return False
+        tmp = self.path.with_name(self.path.name + ".upgrade.tmp")
+        try:
+            with _open(self.path, "r") as f, h5py.File(tmp, "w") as g:
+                for k, v in f.attrs.items():
+                    g.attrs[k] = v
+                for name in f:
+                    if name not in ("contacts", "series"):
+                        f.copy(f[name], g, name)
+                _layout(g)
+                n = f["series"]["step"].shape[0]
+                for c in COLUMNS:  # a column the file lacks: NaN as on reading (0: stage,
+                    #                 branch: an earlier version's single branch)
+                    _append(g["series"], c, f["series"][c][:] if c in f["series"] else
+                            np.zeros(n) if c in _INT_COLUMNS else np.full(n, np.nan))
+                old = _Groups(f)
+                _append_snapshots(g, [old.buffered(k) for k in range(len(old))])
+            fsync(tmp)
+            os.replace(tmp, self.path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+        return True
+
     def truncate_to(self, rows: int, snapshots: int) -> None:
         """Keep the first ``rows`` series rows and ``snapshots`` snapshots (used on resume:
         the counts the resume checkpoint recorded, so nothing after it stays and nothing
@@ -218,7 +288,7 @@ class RunStore:
         """
         self.flush()
         with _open(self.path, "a") as f:
-            have, snaps = int(f["series"]["step"].shape[0]), sorted(f["contacts"])
+            have, snaps = int(f["series"]["step"].shape[0]), _snapshots(f)
             if have < rows or len(snaps) < snapshots:
                 raise DamagedFileError(
                     f"{self.path}: holds {have} series rows and {len(snaps)} snapshots, fewer "
@@ -226,8 +296,7 @@ class RunStore:
                     "was lost (truncated or replaced file)")
             for c in f["series"]:
                 f["series"][c].resize((rows,))
-            for k in snaps[snapshots:]:
-                del f["contacts"][k]
+            snaps.truncate(snapshots)
 
     def truncate_through(self, branch: int, step: int) -> None:
         """Keep the rows and snapshots up to (``branch``, ``step``): resume of a run whose
@@ -236,11 +305,153 @@ class RunStore:
         self.flush()
         with _open(self.path, "r") as f:
             b, s = f["series"]["branch"][:], f["series"]["step"][:]
-            snaps = [(int(f["contacts"][k].attrs.get("branch", 0)),
-                      int(f["contacts"][k].attrs["step"])) for k in sorted(f["contacts"])]
+            snaps = _snapshots(f).keys()
         before = (b < branch) | ((b == branch) & (s <= step))
         rows = int(np.argmin(before)) if not before.all() else len(before)
         self.truncate_to(rows, sum(key <= (branch, step) for key in snaps))
+
+
+def _layout(f: h5py.File) -> None:
+    """The empty, extendable datasets of ``/series`` and ``/snapshots``."""
+    g = f.create_group("series")
+    for c in COLUMNS:
+        g.create_dataset(c, shape=(0,), maxshape=(None,), chunks=(4096,),
+                         dtype="i8" if c in _INT_COLUMNS else "f8", fletcher32=True)
+    s = f.create_group("snapshots")
+    for name, dtype in SNAPSHOT_INFO.items():
+        tail = (3,) if name == "box" else ()
+        s.create_dataset(name, shape=(0, *tail), maxshape=(None, *tail), dtype=dtype,
+                         chunks=(1024, *tail), fletcher32=True)
+    for name, dtype in CONTACT_FIELDS.items():
+        s.create_dataset(f"contacts/{name}", shape=(0,), maxshape=(None,), dtype=dtype,
+                         chunks=(_CHUNK,), **_filters(dtype))
+    s.create_dataset("atoms/x", shape=(0, 3), maxshape=(None, 3), dtype="f8",
+                     chunks=(_CHUNK, 3), **_filters("f8"))
+
+
+def _append(g: h5py.Group, name: str, block: np.ndarray) -> None:
+    r"""Append ``block`` to the extendable dataset ``g[name]`` along its first axis, in one
+    write of h5py's low-level API (its high-level indexing costs ~0.4 ms a call)."""
+    if not len(block):
+        return
+    ds = h5d.open(g.id, name.encode())
+    n = ds.shape[0]
+    block = np.ascontiguousarray(block, dtype=ds.dtype)
+    ds.set_extent((n + len(block), *block.shape[1:]))
+    space = ds.get_space()
+    space.select_hyperslab((n,) + (0,) * (block.ndim - 1), block.shape)
+    ds.write(h5s.create_simple(block.shape), space, block)
+
+
+def _append_snapshots(f: h5py.File, snaps: list[Snapshot]) -> None:
+    """Append buffered snapshots to ``/snapshots``, each dataset once; ``count`` last."""
+    if not snaps:
+        return
+    g = f["snapshots"]
+    for name in CONTACT_FIELDS:
+        _append(g["contacts"], name, np.concatenate([a[name] for _, a, _ in snaps]))
+    xs = [x for _, _, x in snaps if x is not None]
+    if xs:
+        _append(g["atoms"], "x", np.concatenate(xs))
+    _append(g, "natoms", np.array([0 if x is None else len(x) for _, _, x in snaps]))
+    for name in INFO:
+        _append(g, name, np.array([info[name] for info, _, _ in snaps]))
+    _append(g, "count", np.array([len(a["id1"]) for _, a, _ in snaps]))
+
+
+class _Ragged:
+    """The snapshots of a file of this layout (``/snapshots``). ``count`` is appended last,
+    so that rows of a write cut short lie beyond the offsets (a resume truncates them)."""
+
+    def __init__(self, f: h5py.File) -> None:
+        self.g = f["snapshots"]
+        self.count = self.g["count"][:]
+        self.info = {n: self.g[n][:len(self.count)] for n in SNAPSHOT_INFO if n != "count"}
+        self.o = np.concatenate([[0], np.cumsum(self.count)])
+        self.oa = np.concatenate([[0], np.cumsum(self.info["natoms"])])
+        short = [f"/snapshots/{n}" for n, v in self.info.items() if len(v) < len(self.count)]
+        short += [f"/snapshots/contacts/{n}" for n in CONTACT_FIELDS
+                  if self.g["contacts"][n].shape[0] < self.o[-1]]
+        short += ["/snapshots/atoms/x"] if self.g["atoms/x"].shape[0] < self.oa[-1] else []
+        if short:
+            raise KeyError(f"{', '.join(short)}: fewer rows than /snapshots/count says")
+
+    def __len__(self) -> int:
+        return len(self.count)
+
+    def keys(self) -> list[tuple[int, int]]:
+        """(branch, step) of each snapshot."""
+        return list(zip(self.info["branch"].tolist(), self.info["step"].tolist()))
+
+    def _info(self, k: int) -> dict[str, Any]:
+        return {n: v[k] for n, v in self.info.items() if n != "natoms"}
+
+    def read(self, k: int, fields: tuple[str, ...] | None) -> dict[str, Any]:
+        want = (*CONTACT_FIELDS, "x") if fields is None else fields
+        snap: dict[str, Any] = {n: self.g["contacts"][n][self.o[k]:self.o[k + 1]]
+                                for n in want if n in CONTACT_FIELDS}
+        if "x" in want and self.info["natoms"][k]:
+            snap["x"] = self.g["atoms/x"][self.oa[k]:self.oa[k + 1]]
+        return {**snap, **self._info(k)}
+
+    def read_all(self, fields: tuple[str, ...] | None) -> list[dict[str, Any]]:
+        """Every snapshot, each column read once."""
+        want = (*CONTACT_FIELDS, "x") if fields is None else fields
+        cols = {n: np.split(self.g["contacts"][n][:self.o[-1]], self.o[1:-1])
+                for n in want if n in CONTACT_FIELDS}
+        if "x" in want:
+            cols["x"] = np.split(self.g["atoms/x"][:self.oa[-1]], self.oa[1:-1])
+        return [{**{n: c[k] for n, c in cols.items()
+                    if n != "x" or self.info["natoms"][k]}, **self._info(k)}
+                for k in range(len(self))]
+
+    def truncate(self, keep: int) -> None:
+        for name in SNAPSHOT_INFO:
+            self.g[name].resize(keep, axis=0)
+        for name in CONTACT_FIELDS:
+            self.g["contacts"][name].resize((self.o[keep],))
+        self.g["atoms/x"].resize(self.oa[keep], axis=0)
+
+
+class _Groups:
+    """The snapshots of a file of the earlier layout: a group ``/contacts/<k>`` each, its
+    arrays as datasets and its info as attributes."""
+
+    def __init__(self, f: h5py.File) -> None:
+        self.g = f["contacts"]
+        self.names = sorted(self.g)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def keys(self) -> list[tuple[int, int]]:
+        return [(int(self.g[k].attrs.get("branch", 0)), int(self.g[k].attrs["step"]))
+                for k in self.names]
+
+    def read(self, k: int, fields: tuple[str, ...] | None) -> dict[str, Any]:
+        g = self.g[self.names[k]]
+        snap = {n: g[n][:] for n in (fields if fields is not None else g) if n in g}
+        snap.update({a: g.attrs[a] for a in g.attrs})
+        return snap
+
+    def buffered(self, k: int) -> Snapshot:
+        """Snapshot ``k`` as :meth:`RunStore.add_snapshot` buffers it (for the upgrade)."""
+        snap = self.read(k, None)
+        info = {n: snap.get(n, 0 if n in ("stage", "branch") else np.nan) for n in INFO}
+        info["box"] = snap.get("box", np.full(3, np.nan))
+        return info, {n: snap[n] for n in CONTACT_FIELDS}, snap.get("x")
+
+    def read_all(self, fields: tuple[str, ...] | None) -> list[dict[str, Any]]:
+        return [self.read(k, fields) for k in range(len(self))]
+
+    def truncate(self, keep: int) -> None:
+        for k in self.names[keep:]:
+            del self.g[k]
+
+
+def _snapshots(f: h5py.File) -> _Ragged | _Groups:
+    """The snapshots of ``f``, whichever layout wrote it."""
+    return _Ragged(f) if "snapshots" in f else _Groups(f)
 
 
 @contextlib.contextmanager
@@ -281,12 +492,6 @@ def _attrs(f: h5py.File) -> dict[str, Any]:
     return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
 
 
-def _snapshot(g: h5py.Group, fields: tuple[str, ...] | None) -> dict[str, Any]:
-    snap = {n: g[n][:] for n in (fields if fields is not None else g) if n in g}
-    snap.update({a: g.attrs[a] for a in g.attrs})
-    return snap
-
-
 def read_series(path: str | Path) -> pd.DataFrame:
     """The time series of a run as a DataFrame (columns as in :data:`COLUMNS`; a column that
     a file from an earlier version lacks is NaN)."""
@@ -304,19 +509,21 @@ def iter_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
                    ) -> Iterator[dict[str, Any]]:
     """Per-contact snapshots one at a time: a dict of arrays (all, or ``fields``) plus attrs."""
     with _open(_h5(path), "r") as f:
-        for k in sorted(f["contacts"]):
-            yield _snapshot(f["contacts"][k], fields)
+        snaps = _snapshots(f)
+        for k in range(len(snaps)):
+            yield snaps.read(k, fields)
 
 
 def read_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
                    ) -> list[dict[str, Any]]:
     """All per-contact snapshots in a list (see :func:`iter_snapshots`)."""
-    return list(iter_snapshots(path, fields))
+    with _open(_h5(path), "r") as f:
+        return _snapshots(f).read_all(fields)
 
 
 def snapshot_count(path: str | Path) -> int:
     with _open(_h5(path), "r") as f:
-        return len(f["contacts"])
+        return len(_snapshots(f))
 
 
 def read_snapshot(path: str | Path, index: int, fields: tuple[str, ...] | None = None
@@ -324,7 +531,10 @@ def read_snapshot(path: str | Path, index: int, fields: tuple[str, ...] | None =
     """Snapshot number ``index`` (0-based, in step order): its arrays (all, or ``fields``)
     and attrs."""
     with _open(_h5(path), "r") as f:
-        return _snapshot(f["contacts"][sorted(f["contacts"])[index]], fields)
+        snaps = _snapshots(f)
+        if not -len(snaps) <= index < len(snaps):
+            raise IndexError(f"{path}: snapshot {index} of {len(snaps)}")
+        return snaps.read(index % len(snaps), fields)
 
 
 @dataclass(frozen=True)
@@ -344,8 +554,7 @@ def read_run(path: str | Path, fields: tuple[str, ...] | None = ("id1", "id2"),
     """A run's :class:`RunData` (the snapshots' ``fields`` only, none if not ``snapshots``)."""
     h5 = _h5(path)
     with _open(h5, "r") as f:
-        snaps = ([_snapshot(f["contacts"][k], fields) for k in sorted(f["contacts"])]
-                 if snapshots and "contacts" in f else [])
+        snaps = _snapshots(f).read_all(fields) if snapshots else []
         return RunData(Path(path), _attrs(f), _series(f), snaps)
 
 

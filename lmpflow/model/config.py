@@ -155,7 +155,7 @@ class Output(_Model):
     checkpoint_every: int = Field(500_000, ge=0, le=10**12, description="0 = stage ends only")
     rattler_min_contacts: int | None = Field(
         None, ge=1, le=12, description="None: d+1 = 4 if mu = 0, else 2 (frictional minimum)")
-    flush_every: int = Field(20, ge=1, le=10**6, description="samples buffered per HDF5 write")
+    flush_every: int = Field(100, ge=1, le=10**6, description="samples buffered per HDF5 write")
     dump_every: int = Field(0, ge=0, le=10**12,
                             description="LAMMPS custom dump (dump.lammpstrj) cadence; 0 = off")
 

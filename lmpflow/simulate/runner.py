@@ -754,9 +754,10 @@ def _resume_point(out: Path, state: dict[str, Any]) -> tuple[Scene, Entry, int]:
 
 
 def _truncate(store: RunStore, entry: Entry) -> None:
-    """Check the HDF5 file, then cut its series and snapshots back to what they were at
-    ``entry``."""
+    """Check the HDF5 file, rewrite it in this version's layout if an earlier one wrote it,
+    then cut its series and snapshots back to what they were at ``entry``."""
     store.verify()
+    store.upgrade()
     if entry.rows is not None and entry.snapshots is not None:
         store.truncate_to(entry.rows, entry.snapshots)
     else:  # a state file from before row counts
