@@ -1,3 +1,3 @@
 """The package version (its one definition; hatch reads it from here)."""
 
-__version__ = "0.3.0"
+__version__ = "0.2.0"

@@ -1,4 +1,4 @@
-"""A run's HDF5 file in lmpflow 0.2's layout, written with plain h5py as 0.2 wrote it: a
+"""A run's HDF5 file in the earlier layout, written with plain h5py as lmpflow wrote it: a
 ``/contacts/<k>`` group per snapshot, its arrays as gzip'd, checksummed datasets and its info
 (step, time, phi, p, stage, branch, box) as attributes."""
 
@@ -12,7 +12,7 @@ from lmpflow.io import store
 
 
 def downgrade(src: Path, dst: Path) -> None:
-    """Write ``dst``, the 0.2 layout of the current-layout file ``src`` (same attributes,
+    """Write ``dst``, the earlier layout of the current-layout file ``src`` (same attributes,
     series, checkpoints, radii and snapshots)."""
     snaps = store.read_snapshots(src)
     with h5py.File(src, "r") as f, h5py.File(dst, "w") as g:

@@ -392,7 +392,7 @@ def test_bytes_overwritten_in_the_series_stop_the_resume(tmp_path, monkeypatch):
 
 def test_a_run_killed_under_the_earlier_file_layout_resumes(tmp_path, monkeypatch,
                                                            reference):
-    """A run killed mid-branch whose HDF5 file lmpflow 0.2 wrote (a group per snapshot) is
+    """A run killed mid-branch whose HDF5 file is of the earlier layout (a group per snapshot) is
     rewritten in this layout on resume and ends as the uninterrupted run does."""
     from legacy_h5 import downgrade
 

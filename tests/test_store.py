@@ -2,7 +2,7 @@
 
 Every test writes with :class:`RunStore` and checks what is read back against the arrays it
 wrote (built here, independently of the store), or against a file of the earlier layout (a
-group per snapshot) written with plain h5py as lmpflow <= 0.2 wrote it (``legacy_h5``).
+group per snapshot) written with plain h5py as lmpflow wrote it until this layout (``legacy_h5``).
 """
 
 from __future__ import annotations
@@ -157,11 +157,17 @@ def test_rows_past_the_count_are_ignored_and_missing_rows_are_damage(tmp_path):
         store.read_snapshots(h5)
 
 
-def test_overwritten_bytes_in_a_contact_column_are_found(tmp_path):
+@pytest.mark.parametrize("rows", [1 << 20, 300])
+def test_overwritten_bytes_in_a_contact_column_are_found(tmp_path, monkeypatch, rows):
+    """Bytes overwritten in the third chunk of fn are found by :meth:`RunStore.verify`,
+    also when it reads the column a block of ``rows`` at a time."""
+    monkeypatch.setattr(store, "_VERIFY_ROWS", rows)
     h5 = tmp_path / "o.h5"
-    write(h5, [200, 200])
+    write(h5, [1500, 1500])
+    store.RunStore(h5).verify()
     with h5py.File(h5, "r") as f:
-        at = f["snapshots/contacts/fn"].id.get_chunk_info(0).byte_offset
+        assert f["snapshots/contacts/fn"].chunks == (1024,)
+        at = f["snapshots/contacts/fn"].id.get_chunk_info(2).byte_offset
     with open(h5, "r+b") as f:
         f.seek(at + 40)
         f.write(b"\x13" * 16)
@@ -170,7 +176,7 @@ def test_overwritten_bytes_in_a_contact_column_are_found(tmp_path):
 
 
 def test_a_file_of_the_earlier_layout_reads_the_same_and_upgrades(tmp_path):
-    """A group per snapshot (lmpflow <= 0.2): read as before; appending to it is refused;
+    """A group per snapshot (the earlier layout): read as before; appending to it is refused;
     :meth:`RunStore.upgrade` rewrites it (attributes, series, checkpoints, radii kept) and it
     takes new snapshots."""
     new = tmp_path / "new.h5"

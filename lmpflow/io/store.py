@@ -60,8 +60,9 @@ SNAPSHOT_INFO = {"count": "i8", "natoms": "i8", "step": "i8", "time": "f8", "phi
 #: /snapshots/contacts datasets, one row per contact (the :class:`Contacts` fields stored)
 CONTACT_FIELDS = {"id1": "i8", "id2": "i8", "delta_n": "f8", "fn": "f8", "ft": "f8",
                   "sliding": "?"}
-INFO = ("step", "time", "phi", "p", "stage", "branch", "box")
+INFO = tuple(n for n in SNAPSHOT_INFO if n not in ("count", "natoms"))
 """A snapshot's info: what :meth:`RunStore.add_snapshot` takes (``box`` optional)."""
+_VERIFY_ROWS = 1 << 20
 _CHUNK = 1024
 """Rows per chunk of a ragged column. A flush rewrites its column's last, partial chunk:
 decompressed, checksummed and compressed again, and, grown, stored anew (the old space is lost
@@ -75,6 +76,7 @@ def _filters(dtype: str) -> dict[str, Any]:
     compression took: half a flush's)."""
     return {"fletcher32": True, **({} if dtype == "f8" else {"compression": "gzip",
                                                              "compression_opts": 1})}
+
 
 Snapshot = tuple[dict[str, Any], dict[str, np.ndarray], "np.ndarray | None"]
 """A buffered snapshot: its info (step, time, phi, p, stage, branch, box), its contacts' arrays
@@ -198,7 +200,7 @@ class RunStore:
         size0 = self.path.stat().st_size if self.path.exists() else 0
         with h5py.File(self.path, "a") as f:
             if "snapshots" not in f:
-                raise DamagedFileError(f"{self.path}: written by lmpflow < 0.3 (a group per "
+                raise DamagedFileError(f"{self.path}: of the earlier layout (a group per "
                                        "snapshot): RunStore.upgrade() it before appending")
             if rows:
                 g = f["series"]
@@ -233,7 +235,7 @@ class RunStore:
                          if isinstance(obj, h5py.Dataset) else None)
             for name in names:
                 try:
-                    f[name][()]
+                    _read_through(f[name])
                 except (OSError, ValueError, KeyError) as err:
                     why = " ".join(str(err).split())
                     raise DamagedFileError(f"{self.path}: dataset /{name} is corrupted "
@@ -311,6 +313,16 @@ class RunStore:
         self.truncate_to(rows, sum(key <= (branch, step) for key in snaps))
 
 
+def _read_through(d: h5py.Dataset) -> None:
+    """Read all of ``d`` (its chunks' checksums are checked on reading), 2^20 rows at a time:
+    a ragged column can hold 10^7 of them."""
+    if d.ndim == 0 or d.shape[0] == 0:
+        d[()]
+        return
+    for i in range(0, d.shape[0], _VERIFY_ROWS):
+        d[i:i + _VERIFY_ROWS]
+
+
 def _layout(f: h5py.File) -> None:
     """The empty, extendable datasets of ``/series`` and ``/snapshots``."""
     g = f.create_group("series")
@@ -330,7 +342,7 @@ def _layout(f: h5py.File) -> None:
 
 
 def _append(g: h5py.Group, name: str, block: np.ndarray) -> None:
-    r"""Append ``block`` to the extendable dataset ``g[name]`` along its first axis, in one
+    """Append ``block`` to the extendable dataset ``g[name]`` along its first axis, in one
     write of h5py's low-level API (its high-level indexing costs ~0.4 ms a call)."""
     if not len(block):
         return
