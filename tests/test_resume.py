@@ -392,8 +392,10 @@ def test_bytes_overwritten_in_the_series_stop_the_resume(tmp_path, monkeypatch):
 
 def test_a_run_killed_under_the_earlier_file_layout_resumes(tmp_path, monkeypatch,
                                                            reference):
-    """A run killed mid-branch whose HDF5 file is of the earlier layout (a group per snapshot) is
-    rewritten in this layout on resume and ends as the uninterrupted run does."""
+    """A run killed mid-branch whose HDF5 file is of the earlier layout (a group per
+    snapshot) is rewritten in the current one on resume and ends as the uninterrupted run
+    does."""
+    import h5py
     from legacy_h5 import downgrade
 
     out = _interrupted(tmp_path, monkeypatch)
@@ -403,8 +405,6 @@ def test_a_run_killed_under_the_earlier_file_layout_resumes(tmp_path, monkeypatc
     assert store.snapshot_count(h5) > 0
     runner.run(None, out, resume=True, progress=False)
     assert_same_run(reference, out)
-    import h5py
-
     with h5py.File(h5, "r") as f:
         assert "contacts" not in f and "snapshots" in f
 

@@ -223,3 +223,17 @@ def test_an_upgrade_that_fails_leaves_the_file_as_it_was(tmp_path, monkeypatch):
     with pytest.raises(OSError, match="no space"):
         store.RunStore(old).upgrade()
     assert old.read_bytes() == before and not list(tmp_path.glob("*.tmp"))
+
+
+def test_a_snapshot_needs_its_info_and_may_lack_its_box(tmp_path):
+    rng = np.random.default_rng(3)
+    s = store.RunStore(tmp_path / "o.h5", flush_every=1)
+    s.create({"config": "{}"})
+    info = {"step": 5, "time": 0.5, "phi": 0.6, "p": 1e-3, "stage": 2, "branch": 0}
+    with pytest.raises(ValueError, match=r"lacks \['phi'\]"):
+        s.add_snapshot({k: v for k, v in info.items() if k != "phi"}, contacts(rng, 3))
+    s.add_snapshot(info, contacts(rng, 3))
+    s.append(row(0))
+    got = store.read_snapshot(tmp_path / "o.h5", 0)
+    assert np.isnan(got["box"]).all() and got["stage"] == 2 and "x" not in got
+    assert store.read_radii(tmp_path / "o.h5") is None

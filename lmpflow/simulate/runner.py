@@ -754,7 +754,7 @@ def _resume_point(out: Path, state: dict[str, Any]) -> tuple[Scene, Entry, int]:
 
 
 def _truncate(store: RunStore, entry: Entry) -> None:
-    """Check the HDF5 file, rewrite it in this version's layout if an earlier one wrote it,
+    """Check the HDF5 file, rewrite it in the current layout if it is of the earlier one,
     then cut its series and snapshots back to what they were at ``entry``."""
     store.verify()
     store.upgrade()
