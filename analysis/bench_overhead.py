@@ -30,9 +30,9 @@ effect, hence estimators that split it:
 
 Medians with a 95 % distribution-free interval (:func:`lmpflow.bench.overhead.median_ci`).
 The raw rounds go to ``benchmarks/overhead/overhead.json``, saved after each round (an
-interrupted bench of the same version continues from it); ``--from-json`` writes the section
-from it without running. Measuring takes about 60 minutes here, more than half of it under
-valgrind.
+interrupted bench of the same version continues from it, and ``--extend`` adds rounds to a
+finished one); ``--from-json`` writes the section from it without running. Measuring takes
+about 60 minutes here, more than half of it under valgrind.
 
 Run: ``.venv/bin/python analysis/bench_overhead.py [--rounds 10] [--append BENCHMARKS.md]``
 """
@@ -259,6 +259,8 @@ def main() -> None:
                     help=f"write the section from {RESULTS.relative_to(RESULTS.parents[2])}")
     ap.add_argument("--out", type=Path, default=Path("runs/overhead"), help="the runs' folder")
     ap.add_argument("--append", type=Path, default=None)
+    ap.add_argument("--extend", action="store_true",
+                    help="add rounds to the finished bench of this version in the JSON")
     args = ap.parse_args()
     if args.rounds < 6:
         ap.error(f"--rounds {args.rounds}: at least 6 (for a 95 % interval of the median)")
@@ -266,9 +268,11 @@ def main() -> None:
         if getattr(args, key) < 1:
             ap.error(f"--{key.replace('_', '-')} {getattr(args, key)}: at least 1")
     if not args.from_json:
-        # an interrupted bench of this version continues; a finished one is measured anew
+        # an interrupted bench of this version continues; a finished one is measured anew,
+        # or with --extend takes more rounds (up to --rounds, --host-rounds, --demo-rounds)
         res = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
-        if res.get("complete", True) or res.get("lmpflow_version") != lmpflow.__version__:
+        if res.get("lmpflow_version") != lmpflow.__version__ or (
+                res.get("complete", True) and not args.extend):
             res = fresh()
             shutil.rmtree(args.out, ignore_errors=True)  # its deck names this plugin
         args.out.mkdir(parents=True, exist_ok=True)
