@@ -141,9 +141,10 @@ def test_instruction_counts_repeat_exactly_and_follow_the_work(tmp_path):
         return overhead.instructions({"loop": loop}, lambda fn: fn in names, env=env)["loop"]
 
     one, again, ten = count(20_000), count(20_000), count(200_000)
-    bad = Command([python, "-S", "-c", "import sys; sys.exit(4)"], tmp_path)
-    with pytest.raises(subprocess.CalledProcessError, match="exit status 4"):
+    bad = Command([python, "-S", "-c", "import sys; print('why: 42'); sys.exit(4)"], tmp_path)
+    with pytest.raises(subprocess.CalledProcessError, match="exit status 4") as err:
         overhead.instructions({"ok": bad, "bad": bad}, bool, env)
+    assert "why: 42" in err.value.output and "why: 42" in err.value.__notes__[0]
     assert one == again
     assert 8 < (ten["total"] - one["total"]) / (one["total"] - count(0)["total"]) < 12
     assert ten["kept"] - one["kept"] > 0.9 * (ten["total"] - one["total"])

@@ -170,7 +170,7 @@ def instructions(cmds: dict[str, Command], keep: Callable[[str], bool],
     """:func:`parse_cachegrind` of each of ``cmds``, run whole under valgrind's cachegrind
     (about 20 times slower than natively), all at once: a count does not depend on what else
     the machine runs. A command that fails raises ``CalledProcessError`` with the end of its
-    output (valgrind's included)."""
+    output (valgrind's included), also in the note its traceback prints."""
     valgrind = shutil.which("valgrind")
     if valgrind is None:
         raise FileNotFoundError("valgrind is not installed (Debian: apt-get install valgrind)")
@@ -186,6 +186,8 @@ def instructions(cmds: dict[str, Command], keep: Callable[[str], bool],
         codes = {k: p.wait() for k, p in procs.items()}
         for k, code in codes.items():
             if code != 0:
-                raise subprocess.CalledProcessError(code, list(cmds[k].argv),
-                                                    (Path(tmp) / f"{k}.log").read_text()[-4000:])
+                tail = (Path(tmp) / f"{k}.log").read_text()[-4000:]
+                err = subprocess.CalledProcessError(code, list(cmds[k].argv), tail)
+                err.add_note(f"the end of {k}'s output under valgrind:\n{tail}")  # printed
+                raise err
         return {k: parse_cachegrind((Path(tmp) / f"{k}.out").read_text(), keep) for k in cmds}
