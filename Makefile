@@ -50,6 +50,7 @@ bench: $(STAMP)
 	$(BIN)/python analysis/bench_core.py --out BENCHMARKS.md
 	-command -v valgrind >/dev/null || apt-get install -y -q valgrind >/dev/null 2>&1
 	$(BIN)/python analysis/bench_overhead.py --append BENCHMARKS.md  # ~60 min, resumes
+	$(BIN)/python analysis/bench_store.py --read --append BENCHMARKS.md  # 2 min; adds a line
 	$(BIN)/python analysis/bench_analysis.py --out BENCHMARKS.md
 	$(BIN)/lmpflow bench stability --append BENCHMARKS.md
 	-command -v liggghts >/dev/null || apt-get install -y -q liggghts >/dev/null 2>&1
