@@ -39,6 +39,8 @@ from lmpflow.io.tables import emit
 from lmpflow.model import config
 from lmpflow.simulate import runner
 
+RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "store" / "store.jsonl"
+
 
 def writer_cost(out: Path) -> dict[str, float]:
     """The writer thread's CPU seconds and writes in a run of the bench's scene."""
@@ -84,9 +86,6 @@ def read_cost(tmp: Path) -> dict[str, float]:
             every.append(time.perf_counter() - t0)
     return {"read_ids": statistics.median(ids), "read_all": statistics.median(every),
             "file_mb": (run / "observables.h5").stat().st_size / 1e6}
-
-
-RESULTS = Path(__file__).resolve().parents[1] / "benchmarks" / "store" / "store.jsonl"
 
 
 def commit(package: Path) -> str:
