@@ -94,6 +94,9 @@ def test_snapshots_read_back_as_written(tmp_path):
     assert store.read_series(h5)["step"].tolist() == [100 * k for k in range(len(counts))]
     with pytest.raises(IndexError):
         store.read_snapshot(h5, len(counts))
+    with h5py.File(h5, "r") as f:  # the README's recipe, with h5py alone
+        o = np.r_[0, np.cumsum(f["snapshots/count"])]
+        np.testing.assert_array_equal(f["snapshots/contacts/fn"][o[2]:o[2 + 1]], want[2]["fn"])
 
 
 def test_a_flush_appends_to_each_dataset_and_makes_no_objects(tmp_path):
