@@ -72,8 +72,8 @@ per flush against 4096 and 16384: the fastest with gzip, and the smallest file).
 
 def _filters(dtype: str) -> dict[str, Any]:
     """Fletcher-32 for every ragged column; gzip for the integer and boolean ones only (to
-    0.1-0.2 of their size; the floats' entropy left them at 0.9-0.95 for the time that their
-    compression took: half a flush's)."""
+    0.1-0.2 of their size; gzip left the floats at 0.9-0.95 of theirs, for ~10 % of a
+    flush's time, measured on the demo's run)."""
     return {"fletcher32": True, **({} if dtype == "f8" else {"compression": "gzip",
                                                              "compression_opts": 1})}
 
