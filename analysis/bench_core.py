@@ -70,6 +70,14 @@ def without_adaptive(scene: config.Scene) -> config.Scene:
     return config.from_dict({**raw, "name": f"{raw['name']}_fixed", "stages": stages})
 
 
+def steady_scene(scene: config.Scene) -> config.Scene:
+    """``scene`` as the overhead benches run it: :func:`without_adaptive`, and without cadence
+    checkpoints (each stage's end still writes one), so that its ``lmpflow run`` follows its
+    saved deck under plain ``lmp`` to the last bit."""
+    raw = without_adaptive(scene).to_dict()
+    return config.from_dict({**raw, "output": {**raw["output"], "checkpoint_every": 0}})
+
+
 def sample_cost(scene: config.Scene, folder: Path, native: bool) -> tuple[float, int, float]:
     """(seconds spent in the driver's samples, their number, the run's wall seconds) of an
     in-process run; ``native=False`` hides the plugin's compute from the driver."""

@@ -52,7 +52,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from bench_core import plain_deck, without_adaptive  # this folder's: run as a script
+from bench_core import plain_deck, steady_scene  # this folder's: run as a script
 
 import lmpflow
 from lmpflow.bench import overhead
@@ -71,8 +71,7 @@ def scenes(tmp: Path) -> tuple[Path, Path]:
     scene = config.load("default")
     whole, steady = tmp / "demo.json", tmp / "demo_steady.json"
     whole.write_text(json.dumps(scene.to_dict()))
-    raw = without_adaptive(scene).to_dict()
-    steady.write_text(json.dumps({**raw, "output": {**raw["output"], "checkpoint_every": 0}}))
+    steady.write_text(json.dumps(steady_scene(scene).to_dict()))
     return whole, steady
 
 

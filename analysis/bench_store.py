@@ -30,7 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bench_core import without_adaptive  # this folder's: run as a script
+from bench_core import steady_scene  # this folder's: run as a script
 
 import lmpflow
 from lmpflow.bench.speed import loop_seconds
@@ -55,9 +55,7 @@ def writer_cost(out: Path) -> dict[str, float]:
             spent["writer_cpu"] += time.thread_time() - t0
             spent["writes"] += 1
 
-    raw = without_adaptive(config.load("default")).to_dict()
-    raw["output"]["checkpoint_every"] = 0
-    scene = config.from_dict(raw)
+    scene = steady_scene(config.load("default"))
     store.RunStore._write = timed
     try:
         res = runner.run(scene, out, progress=False)

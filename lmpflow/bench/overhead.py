@@ -175,19 +175,20 @@ def instructions(cmds: dict[str, Command], keep: Callable[[str], bool],
     if valgrind is None:
         raise FileNotFoundError("valgrind is not installed (Debian: apt-get install valgrind)")
     with tempfile.TemporaryDirectory() as tmp:
+        out = {k: Path(tmp) / f"{k}.out" for k in cmds}
+        log = {k: Path(tmp) / f"{k}.log" for k in cmds}
         procs = {}
         for k, cmd in cmds.items():
-            out, log = Path(tmp) / f"{k}.out", Path(tmp) / f"{k}.log"
-            with open(log, "w") as f:
+            with open(log[k], "w") as f:
                 procs[k] = subprocess.Popen(
                     [valgrind, "--tool=cachegrind", "--cache-sim=no",
-                     f"--cachegrind-out-file={out}", *cmd.argv], cwd=cmd.cwd, env=env,
+                     f"--cachegrind-out-file={out[k]}", *cmd.argv], cwd=cmd.cwd, env=env,
                     stdout=f, stderr=subprocess.STDOUT)
         codes = {k: p.wait() for k, p in procs.items()}
         for k, code in codes.items():
             if code != 0:
-                tail = (Path(tmp) / f"{k}.log").read_text()[-4000:]
+                tail = log[k].read_text()[-4000:]
                 err = subprocess.CalledProcessError(code, list(cmds[k].argv), tail)
                 err.add_note(f"the end of {k}'s output under valgrind:\n{tail}")  # printed
                 raise err
-        return {k: parse_cachegrind((Path(tmp) / f"{k}.out").read_text(), keep) for k in cmds}
+        return {k: parse_cachegrind(out[k].read_text(), keep) for k in cmds}
