@@ -194,3 +194,61 @@ def test_the_cluster_script_refuses_unknown_verbs():
                           text=True)
     assert done.returncode == 2 and "usage" in done.stderr
     assert shutil.which("bash")
+
+
+def _held(env: dict[str, str], script: Path) -> dict[str, str]:
+    """Submit ``script`` held, read its job record (``scontrol show job``), cancel it."""
+    done = subprocess.run(["sbatch", "--parsable", "--hold", str(script)], capture_output=True,
+                          text=True, env=env, timeout=60)
+    assert done.returncode == 0, done.stderr
+    job = done.stdout.strip().split(";")[0]
+    try:
+        show = subprocess.run(["scontrol", "show", "job", job, "-o"], capture_output=True,
+                              text=True, env=env, timeout=60, check=True).stdout
+    finally:
+        subprocess.run(["scancel", job], env=env, timeout=60)
+    return dict(f.split("=", 1) for f in show.split() if "=" in f)
+
+
+def test_sbatch_reads_batch_scripts_as_script_options_does(tmp_path, slurm):
+    """The parser lmpflow checks its #SBATCH lines with agrees with sbatch 22.05 on what made
+    the issue's paths go wrong: a '#' ends the line, a backslash vanishes, quotes group and
+    vanish, an unmatched quote makes sbatch refuse the script."""
+    from lmpflow.studies import slurm as sl
+
+    for i, (path, comment) in enumerate([("a#b", "plain"), ("a\\b", "x\\\\y"),
+                                         ("ok+=,@", "'q#uoted'\"+x\"")]):
+        script = tmp_path / f"s{i}.sh"
+        script.write_text(f"#!/bin/bash\n#SBATCH --output={tmp_path}/{path}/x.out\n"
+                          f"#SBATCH --comment={comment}\ntrue\n")
+        want = dict(o[2:].split("=", 1) for o in sl.script_options(script.read_text()))
+        job = _held(slurm, script)
+        assert job["StdOut"] == want["output"] and job["Comment"] == want["comment"], job
+    quote = tmp_path / "q.sh"
+    quote.write_text(f"#!/bin/bash\n#SBATCH --output={tmp_path}/it's/x.out\ntrue\n")
+    with pytest.raises(ValueError):
+        sl.script_options(quote.read_text())
+    done = subprocess.run(["sbatch", "--test-only", str(quote)], capture_output=True,
+                          text=True, env=slurm, timeout=60)
+    assert done.returncode != 0 and "Unmatched" in done.stderr
+
+
+def test_sbatch_takes_the_generated_arrays_as_written(tmp_path, slurm):
+    """The scripts of a study in a folder with unusual (allowed) characters, with options and
+    a flag: sbatch --test-only accepts them and, held, writes the logs where lmpflow says."""
+    from lmpflow.studies import slurm as sl
+
+    spec = _spec_file(tmp_path / "s.toml", "[execution]\nranks = 1\n[execution.slurm]\n"
+                      "time = \"00:10:00\"\nrequeue = true\npartition = \"debug\"\n")
+    plan = sw.expand(sw.load_spec(spec), tmp_path / "odd+name=1,2@x" / "s")
+    logs = plan.out / "slurm"
+    logs.mkdir(parents=True)
+    for a in sl.arrays(plan):
+        script = logs / f"{a.kind}.sbatch"
+        script.write_text(a.script)
+        test = subprocess.run(["sbatch", "--test-only", str(script)], capture_output=True,
+                              text=True, env=slurm, timeout=60)
+        assert test.returncode == 0, test.stderr
+        job = _held(slurm, script)
+        assert Path(job["StdOut"]).parent == logs and job["Partition"] == "debug", job
+        assert job["TimeLimit"] == "00:10:00" and job["Requeue"] == "1", job

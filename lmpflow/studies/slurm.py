@@ -10,8 +10,14 @@ again, and finished entries are never recomputed. ``lmpflow status SWEEP_DIR`` f
 jobs from their folders.
 
 Options for ``sbatch`` come from the sweep's ``[execution.slurm]`` table, one ``#SBATCH
---key=value`` line each (``partition``, ``time``, ``mem-per-cpu``, ``account``, ...); keys and
-values are checked so that nothing but one option reaches each line.
+--key=value`` line each (``partition``, ``time``, ``mem-per-cpu``, ``account``, ...; ``key =
+true`` for a flag such as ``requeue``). A key must be one of sbatch's full long option names
+(:data:`LONG_OPTIONS`): sbatch takes any unique prefix of one (``arr`` is ``--array``), so a
+prefix could reach an option lmpflow sets itself (:data:`RESERVED`). Every line is read back
+as sbatch reads it (:func:`script_options`) and refused unless it says exactly what was meant:
+a path with white space, ``#``, a backslash, a quote or ``%`` cannot be written in one
+(sbatch cuts a line at ``#``, drops backslashes and quotes, and expands ``%`` in file names); a store path
+with a newline cannot be a line of a task list.
 """
 
 from __future__ import annotations
@@ -27,10 +33,105 @@ from typing import Any
 from lmpflow.model.config import ConfigError
 from lmpflow.studies import sweep as sw
 
-_KEY = re.compile(r"[a-z][a-z0-9-]{0,40}")
 _VALUE = re.compile(r"[A-Za-z0-9_.:,=+/@%-]{1,200}")
-RESERVED = {"array", "ntasks", "output", "job-name", "dependency", "parsable"}
-"""Options lmpflow sets itself."""
+
+_FLAGS = ("contiguous", "help", "hold", "ignore-pbs", "no-requeue", "overcommit",
+          "oversubscribe", "parsable", "quiet", "reboot", "requeue", "spread-job",
+          "test-only", "usage", "use-min-nodes", "verbose", "version", "wait")
+_OPTIONAL = ("exclusive", "export", "get-user-env", "nice", "no-kill", "propagate", "wrap")
+_REQUIRED = ("account", "acctg-freq", "array", "batch", "bb", "bbf", "begin", "chdir",
+             "cluster-constraint", "clusters", "comment", "constraint", "container",
+             "core-spec", "cores-per-socket", "cpu-freq", "cpus-per-gpu", "cpus-per-task",
+             "deadline", "delay-boot", "dependency", "distribution", "error", "exclude",
+             "export-file", "extra-node-info", "gid", "gpu-bind", "gpu-freq", "gpus",
+             "gpus-per-node", "gpus-per-socket", "gpus-per-task", "gres", "gres-flags",
+             "hint", "input", "job-name", "kill-on-invalid-dep", "licenses", "mail-type",
+             "mail-user", "mcs-label", "mem", "mem-bind", "mem-per-cpu", "mem-per-gpu",
+             "mincpus", "network", "nodefile", "nodelist", "nodes", "ntasks",
+             "ntasks-per-core", "ntasks-per-gpu", "ntasks-per-node", "ntasks-per-socket",
+             "open-mode", "output", "partition", "power", "prefer", "priority", "profile",
+             "qos", "reservation", "signal", "sockets-per-node", "switches", "thread-spec",
+             "threads-per-core", "time", "time-min", "tmp", "uid", "wait-all-nodes", "wckey")
+LONG_OPTIONS: dict[str, str] = {**{k: "none" for k in _FLAGS},
+                                **{k: "optional" for k in _OPTIONAL},
+                                **{k: "required" for k in _REQUIRED}}
+"""sbatch's long options (slurm-wlm 22.05.8: ``man sbatch`` and ``sbatch --help`` on the
+project's cluster, ``cluster/slurm.sh``) and whether each takes a value."""
+RESERVED = {"array": "lmpflow sets it", "ntasks": "lmpflow sets it (execution.ranks)",
+            "output": "lmpflow sets it", "job-name": "lmpflow sets it",
+            "dependency": "lmpflow sets it", "parsable": "lmpflow sets it",
+            "wrap": "it replaces the batch script", "test-only": "nothing would be submitted",
+            "wait": "it blocks the submission until the jobs end",
+            "help": "nothing would be submitted", "usage": "nothing would be submitted",
+            "version": "nothing would be submitted"}
+"""Options lmpflow sets itself, or that would stop the arrays from being what it submits."""
+
+
+def script_options(script: str) -> list[str]:
+    """The options sbatch reads from ``script``'s ``#SBATCH`` lines, as sbatch 22.05 reads
+    them (``src/sbatch/opt.c``: ``_opt_batch_script`` and ``_get_argument``): lines up to
+    the first command; in each, arguments split at white space, a backslash escapes the next
+    character, quotes group and are dropped, an unquoted ``#`` ends the line.
+
+    Raises
+    ------
+    ValueError
+        An unmatched quote (sbatch refuses the script).
+    """
+    out = []
+    for n, line in enumerate(script.split("\n"), 1):
+        if not line.startswith(("#SBATCH", "#SLURM")):
+            if line.strip() and not line.lstrip().startswith("#"):
+                break  # the first command: sbatch reads no further
+            continue
+        text = line[len("#SBATCH" if line.startswith("#SBATCH") else "#SLURM"):]
+        i = 0
+        while True:
+            while i < len(text) and text[i].isspace():
+                i += 1
+            if i == len(text):
+                break
+            arg, quote, escape = [], "", False
+            while i < len(text) and (quote or not text[i].isspace()):
+                c = text[i]
+                i += 1
+                if escape:
+                    escape = False
+                elif c == "\\":
+                    escape = True
+                    continue
+                elif quote:
+                    if c == quote:
+                        quote = ""
+                        continue
+                elif c in "\"'":
+                    quote = c
+                    continue
+                elif c == "#":  # the rest of the line is a comment
+                    i = len(text)
+                    break
+                arg.append(c)
+            if quote:
+                raise ValueError(f"line {n}: unmatched {quote} in {line!r}")
+            if arg:
+                out.append("".join(arg))
+    return out
+
+
+def _line(option: str, what: str) -> str:
+    """``#SBATCH <option>``, refused unless sbatch reads back ``option`` unchanged."""
+    line = f"#SBATCH {option}"
+    try:
+        got = script_options(line)
+    except ValueError:
+        got = None
+    if got != [option]:
+        read = ("a script it refuses (unmatched quote)" if got is None else
+                repr(got[0]) if len(got) == 1 else f"{len(got)} arguments {got}")
+        raise ConfigError(f"{what}: sbatch would read the line {line!r} as {read}; "
+                          "allowed for --submit slurm: a path without white space, #, \\, "
+                          "quotes or %")
+    return line
 
 
 class SubmitError(RuntimeError):
@@ -53,16 +154,42 @@ def options(execution: dict[str, Any]) -> list[str]:
         raise ConfigError(f"execution.slurm = {table!r}: allowed a table of sbatch options")
     lines = []
     for key, value in table.items():
-        if not _KEY.fullmatch(str(key)) or key in RESERVED:
-            raise ConfigError(f"execution.slurm.{key} = {value!r}: unknown or reserved sbatch "
-                              f"option; allowed: long option names other than "
-                              f"{sorted(RESERVED)}")
+        where = f"execution.slurm.{key} = {value!r}"
+        kind = LONG_OPTIONS.get(key)
+        if kind is None:
+            near = sorted(k for k in LONG_OPTIONS if k.startswith(str(key)[:3]))
+            raise ConfigError(f"{where}: not an sbatch long option (full names only: sbatch "
+                              f"reads a prefix as the option it abbreviates)"
+                              + (f"; did you mean one of {near}?" if near else ""))
+        if key in RESERVED:
+            raise ConfigError(f"{where}: reserved ({RESERVED[key]}); allowed: sbatch's other "
+                              "long options")
+        if value is True and kind != "required":
+            lines.append(_line(f"--{key}", where))
+            continue
+        if kind == "none":
+            raise ConfigError(f"{where}: --{key} takes no value; allowed: true")
         text = str(value)
         if isinstance(value, bool) or not _VALUE.fullmatch(text):
-            raise ConfigError(f"execution.slurm.{key} = {value!r}: allowed a value of "
-                              "letters, digits and _.:,=+/@%-")
-        lines.append(f"#SBATCH --{key}={text}")
+            raise ConfigError(f"{where}: allowed a value of letters, digits and _.:,=+/@%-"
+                              + (" or true (the bare flag)" if kind == "optional" else ""))
+        lines.append(_line(f"--{key}={text}", where))
     return lines
+
+
+def _shown(path: Path) -> str:
+    """``path`` as text, quoted when it holds a character that would break the line."""
+    text = str(path)
+    return text if text.isprintable() else repr(text)
+
+
+def _task_list_problem(folders: list[Path]) -> str | None:
+    """Why ``folders`` cannot be a task list (one folder a line, read with sed), or None."""
+    for f in folders:
+        if "\n" in str(f) or "\r" in str(f):
+            return (f"store folder {_shown(f)}: holds a line break, and a task list holds one "
+                    "folder a line; allowed for --submit slurm: a --store without line breaks")
+    return None
 
 
 def arrays(plan: sw.Sweep, python: str = sys.executable) -> list[Array]:
@@ -71,15 +198,20 @@ def arrays(plan: sw.Sweep, python: str = sys.executable) -> list[Array]:
     dog = plan.execution.get("watchdog")
     extra = options(plan.execution)
     logs = plan.out / "slurm"
-    if re.search(r"\s", str(logs)):  # #SBATCH lines cannot quote a path
-        raise ConfigError(f"sweep folder {plan.out}: has white space; allowed for --submit "
-                          "slurm: a path without it")
     out = []
     for kind in ("prepare", "branch"):
         todo = [j.folder for j in plan.jobs.values() if j.kind == kind and j.status != "cached"]
         if not todo:
             continue
         listing = logs / f"{kind}.txt"
+        output = _line(f"--output={logs}/{kind}-%A_%a.out", f"sweep folder {_shown(plan.out)}")
+        if "%" in str(logs):  # sbatch expands %A, %j, ... in a file name
+            raise ConfigError(f"sweep folder {_shown(plan.out)}: holds %, which sbatch expands "
+                              "in the --output file name; allowed for --submit slurm: a path "
+                              "without white space, #, \\, quotes or %")
+        why = _task_list_problem(todo)
+        if why:
+            raise ConfigError(why)
         job = [python, "-m", "lmpflow", "job", '"$folder"', "--ranks", str(ranks)]
         if dog is not None:
             job += ["--watchdog", repr(float(dog))]
@@ -87,7 +219,7 @@ def arrays(plan: sw.Sweep, python: str = sys.executable) -> list[Array]:
                  f"#SBATCH --job-name=lmpflow-{plan.name}-{kind}",
                  f"#SBATCH --array=0-{len(todo) - 1}",
                  f"#SBATCH --ntasks={ranks}",
-                 f"#SBATCH --output={logs}/{kind}-%A_%a.out",
+                 output,
                  *extra,
                  "set -euo pipefail",
                  f'folder=$(sed -n "$((SLURM_ARRAY_TASK_ID + 1))p" {shlex.quote(str(listing))})',

@@ -177,8 +177,10 @@ def expand(spec: SweepSpec | dict[str, Any], out: str | Path,
     studies run into sibling folders share them; ``out/runs`` links to the branches.
     """
     spec = spec_model.parse(spec)
+    check_path("--out", out)
     out = Path(out).resolve()
     store = Path(store).resolve() if store else out.parent / "store"
+    check_path("--store", store)
     base_ref = spec.base
     beside = Path(spec.folder) / base_ref  # a path relative to the sweep file
     base = read_raw(beside if beside.exists() else base_ref)
@@ -232,6 +234,28 @@ def expand(spec: SweepSpec | dict[str, Any], out: str | Path,
     sw = Sweep(spec.name, out, jobs, execution, leaves)
     refresh_status(sw)
     return sw
+
+
+NAME_MAX = 255
+"""Bytes of one path component on Linux file systems (ext4, xfs, btrfs, tmpfs, NFS)."""
+PATH_MAX = 4096
+
+
+def check_path(option: str, path: str | Path) -> None:
+    """ConfigError naming ``option`` when ``path`` cannot be a folder here: a component
+    longer than :data:`NAME_MAX` bytes (the store's entries add ``/<16 hex>/checkpoints/...``
+    below it), the whole longer than :data:`PATH_MAX`, or a NUL byte."""
+    text = str(path)
+    if "\0" in text:
+        raise ConfigError(f"{option} {text!r}: holds a NUL byte; allowed: a path without it")
+    for part in Path(text).parts:
+        size = len(os.fsencode(part))
+        if size > NAME_MAX:
+            raise ConfigError(f"{option} {text[:60]}...: a path component of {size} bytes "
+                              f"({part[:20]}...); allowed: at most {NAME_MAX} bytes each")
+    if len(os.fsencode(text)) > PATH_MAX - 200:  # room for the store's own names below it
+        raise ConfigError(f"{option}: a path of {len(os.fsencode(text))} bytes; allowed: at "
+                          f"most {PATH_MAX - 200}")
 
 
 def _state(folder: Path) -> dict[str, Any] | None:
