@@ -10,7 +10,6 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
-import shutil
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -242,12 +241,13 @@ def plugin_cmd() -> None:
 @click.option("--out", type=click.Path(path_type=Path), default=Path("runs/demo"))
 @click.option("--progress/--no-progress", default=True)
 def demo(out: Path, progress: bool) -> None:
-    """Run the shipped default scene, then write its summary and figure."""
+    """Run the shipped default scene, then write its summary and figure. A previous run in
+    OUT is replaced; a folder that holds anything else is refused (nothing is removed)."""
+    with _clear_errors():
+        RunFolder(out).clear()
     from lmpflow.figures.overview import plot_run
     from lmpflow.post.summary import summarize_run
 
-    if RunFolder(out).holds_run():
-        shutil.rmtree(out)  # only ever a previous lmpflow demo run
     scene = _load("default", ())
     _execute(scene, out, False, progress)
     click.echo(_brief(summarize_run(out)))

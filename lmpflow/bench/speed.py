@@ -47,7 +47,7 @@ def make_packing(folder: Path, n: int, phi: float = 0.672, seed: int = 11) -> Pa
     data = folder / "packing.data"
     if data.exists():
         return folder
-    shutil.rmtree(folder / "run", ignore_errors=True)  # a cache: an interrupted build restarts
+    RunFolder(folder / "run").clear()  # a cache: an interrupted build restarts
     raw = {"name": f"packing{n}", "particles": {"n": n, "seed": seed},
            "output": {"sample_every": 5000, "checkpoint_every": 0},
            "stages": [{"type": "generate", "phi": 0.3, "velocity": 0.01},
@@ -286,7 +286,7 @@ def lmpflow_wall(folder: Path, steps: int, ranks: int, newton: bool = True
     scene_file = folder / "speed.json"
     scene_file.write_text(json.dumps(raw))
     out = folder / "speed-run"
-    shutil.rmtree(out, ignore_errors=True)
+    RunFolder(out).clear()  # the previous timing's run (refused if it holds anything else)
     cmd = [sys.executable, "-m", "lmpflow", "run", str(scene_file), "--out", str(out),
            "--no-progress"]
     if ranks > 1:

@@ -7,6 +7,7 @@ A run folder holds::
     log.lammps            LAMMPS' log (log.resume-<step>.lammps)
     initial.data          the gas the first stage generated
     observables.h5        series, contact snapshots, provenance (lmpflow.io.store)
+    observables.h5.lock   orders its reads and writes (flock; lmpflow.io.store)
     state.json            the resume checkpoint's commit record (lmpflow.io.runstate)
     checkpoints/          NAME.restart + NAME.json per checkpoint stage; last.<gen>.* resume
     dump.lammpstrj        optional positions dump
@@ -22,11 +23,15 @@ Writes of JSON records are atomic (:func:`write_json`).
 
 from __future__ import annotations
 
+import contextlib
+import fnmatch
 import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from lmpflow.errors import ForeignFilesError
 
 SCENE = "scene.json"
 DECK = "deck.lmp"
@@ -45,6 +50,24 @@ SUMMARY = "summary.json"
 """The per-window fit details of ``lmpflow summary``."""
 OVERVIEW = "overview.png"
 """``lmpflow plot``'s figure of the run."""
+
+
+OWN = (SCENE, DECK, "deck.resume-*.lmp", LOG, "log.resume-*.lammps", DATA, H5,
+       f"{H5}.upgrade.tmp", f"{H5}.lock", STATE, f"{STATE}.*.tmp", DUMP, SUMMARY,
+       f"{SUMMARY}.*.tmp", OVERVIEW, "ladder_row*.json", "ladder_row*.json.*.tmp", "watchdog.*.txt", LOCK)
+"""Names (glob patterns) of the files lmpflow writes in a run folder, besides ``checkpoints/``."""
+OWN_CHECKPOINTS = ("*.restart", "*.restart.tmp", "*.json", "*.json.*.tmp", "*.link")
+"""Names of the files lmpflow writes in ``checkpoints/``: restarts, their sidecars, the
+``last.*`` hard links and their temporary names."""
+
+
+def _is_file(p: Path) -> bool:
+    """A file or a link (a link is removed, never what it points at)."""
+    return p.is_symlink() or p.is_file()
+
+
+def _matches(name: str, patterns: tuple[str, ...]) -> bool:
+    return any(fnmatch.fnmatchcase(name, pat) for pat in patterns)
 
 
 def checkpoint(name: str) -> str:
@@ -161,12 +184,60 @@ class RunFolder:
         return self.h5.exists() and not self.state.exists()
 
     def discard_uncommitted(self) -> None:
-        """Remove the files of a run killed before its first commit."""
-        import shutil
-
+        """Remove the files of a run killed before its first commit (lmpflow's own only)."""
         for f in (self.h5, self.deck(), self.scene, self.data, self.log()):
             f.unlink(missing_ok=True)
-        shutil.rmtree(self.checkpoints, ignore_errors=True)
+        self._remove_checkpoints()
+
+    def foreign(self) -> list[Path]:
+        """The files and folders here that lmpflow did not write (:data:`OWN`, and in
+        ``checkpoints/`` :data:`OWN_CHECKPOINTS`), sorted; [] for a missing folder."""
+        if not self.path.is_dir():
+            return []
+        out = []
+        for p in self.path.iterdir():
+            if p.name == CHECKPOINTS and p.is_dir() and not p.is_symlink():
+                out += [q for q in p.iterdir()
+                        if not (_is_file(q) and _matches(q.name, OWN_CHECKPOINTS))]
+            elif not (_is_file(p) and _matches(p.name, OWN)):
+                out.append(p)
+        return sorted(out)
+
+    def clear(self) -> None:
+        """Remove lmpflow's files of a run here, and the folder if nothing else is left.
+
+        Raises
+        ------
+        ForeignFilesError
+            Before removing anything, when the folder holds any file lmpflow did not write
+            (they are named): a folder with a user's files is never emptied.
+        """
+        if not self.path.exists():
+            return
+        if not self.path.is_dir():
+            raise ForeignFilesError(f"{self.path}: a file, not a run folder: not removed")
+        foreign = self.foreign()
+        if foreign:
+            names = ", ".join(str(p.relative_to(self.path)) for p in foreign[:5])
+            more = f" and {len(foreign) - 5} more" if len(foreign) > 5 else ""
+            raise ForeignFilesError(
+                f"{self.path}: holds files lmpflow did not write ({names}{more}): nothing "
+                "removed; give another --out or move them")
+        for p in self.path.iterdir():
+            if _is_file(p):
+                p.unlink()
+        self._remove_checkpoints()
+        self.path.rmdir()
+
+    def _remove_checkpoints(self) -> None:
+        """Remove ``checkpoints/``'s own files, and the folder once empty."""
+        if not self.checkpoints.is_dir():
+            return
+        for q in self.checkpoints.iterdir():
+            if _is_file(q) and _matches(q.name, OWN_CHECKPOINTS):
+                q.unlink()
+        with contextlib.suppress(OSError):  # not empty: it holds what lmpflow did not write
+            self.checkpoints.rmdir()
 
     @property
     def job_scene(self) -> Path:

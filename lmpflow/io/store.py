@@ -22,7 +22,16 @@ core ~2 % at the demo's cadence). Files of that layout (``/contacts/<k>`` groups
 before, and :meth:`RunStore.upgrade` rewrites one before a resume appends to it.
 
 The file is opened, appended to and closed at each flush, so a killed run leaves a readable
-file holding everything up to the last flush. A serial run writes its full buffers in a writer
+file holding everything up to the last flush.
+
+Readers and the writer coexist. The writer opens the file without HDF5's file lock, so that
+no reader, lmpflow's or anyone's (a notebook's ``h5py.File(path, "r")`` held open), can make
+a write fail; instead, every write holds an exclusive ``flock`` on the sidecar
+``observables.h5.lock`` and every read through this module a shared one, for the duration of
+one call: lmpflow's readers see the file as of the last whole flush, never a write half done,
+and a read delays a write by at most its own duration. A reader that bypasses this module
+sees the file as it is on disk: between flushes it is whole (open it with ``locking=False``
+and reopen it to see new rows); during a flush it may read a block half written. A serial run writes its full buffers in a writer
 thread while LAMMPS runs (``background``); every call that reads the file, records a
 checkpoint or ends the run first waits for that write. Datasets carry Fletcher-32 checksums: bytes
 overwritten inside the file are an error on reading (:class:`DamagedFileError`), not data.
@@ -31,6 +40,7 @@ overwritten inside the file are an error on reading (:class:`DamagedFileError`),
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import json
 import os
 import time
@@ -111,7 +121,7 @@ class RunStore:
 
     def create(self, attrs: dict[str, Any]) -> None:
         """Start a new file with provenance attributes, empty series and no snapshots."""
-        with h5py.File(self.path, "w") as f:
+        with _writing(self.path, "w") as f:
             for k, v in attrs.items():
                 f.attrs[k] = v if isinstance(v, (str, int, float)) else json.dumps(v)
             f.attrs["created"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
@@ -151,12 +161,12 @@ class RunStore:
 
     def add_checkpoint(self, name: str, meta: dict[str, Any]) -> None:
         self.flush()
-        with h5py.File(self.path, "a") as f:
+        with _writing(self.path, "a") as f:
             f["checkpoints"].attrs[name] = json.dumps(meta)
 
     def set_attr(self, name: str, value: str) -> None:
         self.flush()
-        with h5py.File(self.path, "a") as f:
+        with _writing(self.path, "a") as f:
             f.attrs[name] = value
 
     def flush(self) -> None:
@@ -198,7 +208,7 @@ class RunStore:
         if not rows and not snaps:
             return
         size0 = self.path.stat().st_size if self.path.exists() else 0
-        with h5py.File(self.path, "a") as f:
+        with _writing(self.path, "a") as f:
             if "snapshots" not in f:
                 raise DamagedFileError(f"{self.path}: of the earlier layout (a group per "
                                        "snapshot): RunStore.upgrade() it before appending")
@@ -256,26 +266,28 @@ class RunStore:
             if "snapshots" in f:
                 return False
         tmp = self.path.with_name(self.path.name + ".upgrade.tmp")
-        try:
-            with _open(self.path, "r") as f, h5py.File(tmp, "w") as g:
-                for k, v in f.attrs.items():
-                    g.attrs[k] = v
-                for name in f:
-                    if name not in ("contacts", "series"):
-                        f.copy(f[name], g, name)
-                _layout(g)
-                n = f["series"]["step"].shape[0]
-                for c in COLUMNS:  # a column the file lacks: NaN as on reading (0: stage,
-                    #                 branch: an earlier version's single branch)
-                    _append(g["series"], c, f["series"][c][:] if c in f["series"] else
-                            np.zeros(n) if c in _INT_COLUMNS else np.full(n, np.nan))
-                old = _Groups(f)
-                _append_snapshots(g, [old.buffered(k) for k in range(len(old))])
-            fsync(tmp)
-            os.replace(tmp, self.path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+        with _guard(self.path, exclusive=True):  # no reader sees it half replaced
+            try:
+                with _open(self.path, "r", guard=False) as f, \
+                        h5py.File(tmp, "w", locking=False) as g:
+                    for k, v in f.attrs.items():
+                        g.attrs[k] = v
+                    for name in f:
+                        if name not in ("contacts", "series"):
+                            f.copy(f[name], g, name)
+                    _layout(g)
+                    n = f["series"]["step"].shape[0]
+                    for c in COLUMNS:  # a column the file lacks: NaN as on reading (0:
+                        #                 stage, branch: an earlier version's single branch)
+                        _append(g["series"], c, f["series"][c][:] if c in f["series"] else
+                                np.zeros(n) if c in _INT_COLUMNS else np.full(n, np.nan))
+                    old = _Groups(f)
+                    _append_snapshots(g, [old.buffered(k) for k in range(len(old))])
+                fsync(tmp)
+                os.replace(tmp, self.path)
+            except BaseException:
+                tmp.unlink(missing_ok=True)
+                raise
         return True
 
     def truncate_to(self, rows: int, snapshots: int) -> None:
@@ -289,7 +301,7 @@ class RunStore:
             When the file holds fewer rows or snapshots than the checkpoint recorded.
         """
         self.flush()
-        with _open(self.path, "a") as f:
+        with _open(self.path, "a") as f:  # exclusive: a writer's call
             have, snaps = int(f["series"]["step"].shape[0]), _snapshots(f)
             if have < rows or len(snaps) < snapshots:
                 raise DamagedFileError(
@@ -466,14 +478,55 @@ def _snapshots(f: h5py.File) -> _Ragged | _Groups:
     return _Ragged(f) if "snapshots" in f else _Groups(f)
 
 
+def lock_path(path: str | Path) -> Path:
+    """The sidecar of ``path`` that orders its reads and writes (``observables.h5.lock``)."""
+    path = Path(path)
+    return path.with_name(path.name + ".lock")
+
+
 @contextlib.contextmanager
-def _open(path: str | Path, mode: str) -> Iterator[h5py.File]:
+def _guard(path: str | Path, exclusive: bool) -> Iterator[None]:
+    """Hold ``flock`` on :func:`lock_path` (exclusive: a write; shared: a read) for the body.
+
+    ``flock`` locks belong to an open file description, so that two threads of one process
+    exclude each other as two processes do (HDF5 refuses, within one process, to open a file
+    for writing that is open for reading). A reader finds no sidecar where no writer of this
+    version ever wrote (or a read-only copy): it reads without one, as nothing writes there.
+    """
+    lock = lock_path(path)
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644) if exclusive else \
+            os.open(lock, os.O_RDONLY)
+    except OSError:
+        if exclusive:
+            raise
+        yield
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+@contextlib.contextmanager
+def _writing(path: str | Path, mode: str) -> Iterator[h5py.File]:
+    """The file opened for writing under the exclusive lock, without HDF5's own file lock
+    (which a reader holding the file open would make fail)."""
+    with _guard(path, exclusive=True), h5py.File(path, mode, locking=False) as f:
+        yield f
+
+
+@contextlib.contextmanager
+def _open(path: str | Path, mode: str, guard: bool = True) -> Iterator[h5py.File]:
     """``h5py.File`` whose failures (truncated, overwritten or missing file, missing groups)
-    become a :class:`DamagedFileError` naming the file."""
+    become a :class:`DamagedFileError` naming the file; under the sidecar lock (shared to
+    read, exclusive for ``mode="a"``) unless ``guard`` is False (the caller holds it)."""
     if Path(path).is_dir():
         raise DamagedFileError(f"{path}: a folder, not an HDF5 file")
+    held = _guard(path, exclusive=mode != "r") if guard else contextlib.nullcontext()
     try:
-        with h5py.File(path, mode) as f:
+        with held, h5py.File(path, mode, locking=False) as f:
             yield f
     except DamagedFileError:
         raise
@@ -520,10 +573,13 @@ def read_attrs(path: str | Path) -> dict[str, Any]:
 def iter_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
                    ) -> Iterator[dict[str, Any]]:
     """Per-contact snapshots one at a time: a dict of arrays (all, or ``fields``) plus attrs."""
-    with _open(_h5(path), "r") as f:
-        snaps = _snapshots(f)
-        for k in range(len(snaps)):
-            yield snaps.read(k, fields)
+    h5 = _h5(path)
+    with _open(h5, "r") as f:
+        n = len(_snapshots(f))
+    for k in range(n):  # the file is open (and locked) only while one snapshot is read
+        with _open(h5, "r") as f:
+            snap = _snapshots(f).read(k, fields)
+        yield snap
 
 
 def read_snapshots(path: str | Path, fields: tuple[str, ...] | None = None

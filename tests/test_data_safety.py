@@ -1,0 +1,191 @@
+"""Data safety (reliability issue, third round, items 1 and 2): a reader never stops or changes
+a writer, and nothing lmpflow does deletes a file it did not write.
+
+Both run through the real LAMMPS wheel and the real HDF5 library: a tiny scene is run with and
+without readers polling its file, and the two files must hold the same series and snapshots.
+Every case is recorded (``tests/fault_log.py``) for RELIABILITY.md.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from fault_log import record
+from lmpflow.errors import ForeignFilesError
+from lmpflow.io import store
+from lmpflow.io.folder import RunFolder
+from lmpflow.model import config
+from lmpflow.simulate import runner
+
+BIN = Path(sys.executable).parent
+
+SCENE = {"name": "safe", "particles": {"n": 60, "seed": 3},
+         "output": {"sample_every": 100, "checkpoint_every": 2000, "contacts_every": 500,
+                    "flush_every": 2},
+         "stages": [{"type": "generate", "phi": 0.1},
+                    {"type": "compress", "name": "gas", "strain_rate": 3e-2, "until_phi": 0.3},
+                    {"type": "checkpoint", "name": "pz"},
+                    {"type": "relax", "name": "rest", "max_steps": 4000}]}
+"""About 15,000 steps of 60 spheres, a flush every 2 samples: ~75 writes of the file."""
+
+
+@pytest.fixture(scope="module")
+def quiet_run(tmp_path_factory) -> Path:
+    """The scene run with nobody reading its file."""
+    out = tmp_path_factory.mktemp("quiet") / "run"
+    runner.run(config.from_dict(SCENE), out, progress=False)
+    return out
+
+
+def assert_same_file(ref: Path, got: Path) -> None:
+    """Same series (every column, bit for bit) and the same snapshots' contacts."""
+    a, b = store.read_series(ref), store.read_series(got)
+    assert len(a) == len(b) > 50
+    for c in a.columns:
+        np.testing.assert_array_equal(b[c].to_numpy(), a[c].to_numpy(), err_msg=c)
+    sa, sb = store.read_snapshots(ref), store.read_snapshots(got)
+    assert len(sa) == len(sb) > 5
+    for x, y in zip(sa, sb):
+        for k in ("id1", "id2", "fn", "ft"):
+            np.testing.assert_array_equal(x[k], y[k], err_msg=k)
+
+
+def _poll(h5: Path, stop: threading.Event, seen: list[int], errors: list[str]) -> None:
+    """Read the series through the public API every 20 ms until ``stop``."""
+    while not stop.is_set():
+        if h5.exists():
+            try:
+                seen.append(len(store.read_series(h5)))
+            except Exception as err:  # noqa: BLE001 - every failure is the finding
+                errors.append(f"{type(err).__name__}: {err}")
+        time.sleep(0.02)
+
+
+def test_a_reader_polling_a_running_run_neither_stops_nor_changes_it(tmp_path, quiet_run):
+    """``read_series`` every 20 ms in this process while the run writes: the run finishes,
+    every read succeeds and sees a growing series, and the file equals the quiet run's."""
+    out = tmp_path / "run"
+    stop, seen, errors = threading.Event(), [], []
+    reader = threading.Thread(target=_poll, args=(RunFolder(out).h5, stop, seen, errors))
+    reader.start()
+    try:
+        runner.run(config.from_dict(SCENE), out, progress=False)
+    finally:
+        stop.set()
+        reader.join()
+    assert not errors, errors[:3]
+    assert len(seen) > 10 and seen == sorted(seen) and seen[-1] == len(
+        store.read_series(out))
+    assert_same_file(quiet_run, out)
+    record("data safety", "read_series every 20 ms while the run writes (same process)",
+           "accepted", reads=len(seen))
+
+
+def test_a_file_held_open_by_another_process_does_not_stop_the_run(tmp_path, quiet_run):
+    """A notebook's ``h5py.File(path, "r")`` held open (with HDF5's default file locking)
+    for the whole run, from another process, while ``lmpflow run`` writes: exit 0 and the
+    quiet run's file."""
+    cfg, out = tmp_path / "safe.json", tmp_path / "run"
+    cfg.write_text(json.dumps(SCENE))
+    h5 = RunFolder(out).h5
+    holder = subprocess.Popen([str(BIN / "python"), "-c", (
+        "import sys, time, h5py, pathlib\n"
+        "p = pathlib.Path(sys.argv[1])\n"
+        "while not p.exists(): time.sleep(0.005)\n"
+        "time.sleep(0.05)\n"
+        "f = h5py.File(p, 'r')\n"
+        "print('open', flush=True)\n"
+        "time.sleep(600)\n"), str(h5)], stdout=subprocess.PIPE, text=True)
+    try:
+        run = subprocess.Popen([str(BIN / "python"), "-m", "lmpflow", "run", str(cfg),
+                                "--out", str(out), "--no-progress"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert holder.stdout.readline().strip() == "open"  # held before the run ends
+        _, err = run.communicate(timeout=300)
+        assert holder.poll() is None  # still holding it
+    finally:
+        holder.kill()
+        holder.wait()
+    assert run.returncode == 0, err
+    assert_same_file(quiet_run, out)
+    record("data safety", "h5py.File(observables.h5, 'r') held open by another process for "
+           "the whole run", "accepted")
+
+
+def test_a_reader_sees_the_last_flush_of_a_file_being_written(tmp_path):
+    """Between flushes the file on disk is whole: a reader of a live store sees every row of
+    the flushes so far, and none of the buffer; a read in progress (its shared lock held)
+    delays a write, it does not fail it."""
+    path = tmp_path / "o.h5"
+    s = store.RunStore(path, flush_every=3, background=True)
+    s.create({"config": "{}"})
+    row = {c: 1.0 for c in store.COLUMNS}
+    for i in range(7):
+        s.append({**row, "step": i})
+    s._wait()
+    assert list(store.read_series(path)["step"]) == list(range(6))
+    with store._guard(path, exclusive=False):  # a reader mid-read
+        for i in range(7, 9):
+            s.append({**row, "step": i})  # the second write waits in the writer thread
+        time.sleep(0.2)
+        assert s._pending is not None and not s._pending.done()
+    s.flush()
+    s.close()
+    assert list(store.read_series(path)["step"]) == list(range(9))
+
+
+# -- nothing deletes what lmpflow did not make ----------------------------------------------
+@pytest.mark.parametrize("where", ["notes.txt", "checkpoints/mine.txt", "mydata/"])
+def test_clear_refuses_a_run_folder_with_a_foreign_file_and_removes_nothing(quiet_run,
+                                                                            tmp_path, where):
+    out = tmp_path / "run"
+    subprocess.run(["cp", "-a", str(quiet_run), str(out)], check=True)
+    target = out / where.rstrip("/")
+    if where.endswith("/"):
+        target.mkdir()
+        (target / "x.csv").write_text("1,2\n")
+    else:
+        target.write_text("mine")
+    before = sorted(p.relative_to(out) for p in out.rglob("*"))
+    with pytest.raises(ForeignFilesError, match=where.rstrip("/")):
+        RunFolder(out).clear()
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
+    record("data safety", f"clear() a run folder holding {where}", "clear")
+
+
+def test_clear_removes_a_previous_run_whole(quiet_run, tmp_path):
+    out = tmp_path / "run"
+    subprocess.run(["cp", "-a", str(quiet_run), str(out)], check=True)
+    assert RunFolder(out).foreign() == []
+    RunFolder(out).clear()
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("content", ["run+notes", "notes only"])
+def test_demo_refuses_a_folder_with_a_users_file(tmp_path, quiet_run, content):
+    """``lmpflow demo --out DIR``: DIR holding a user's file (beside a run or not) is refused
+    in one line naming the file, exit 2, before any work, and left as it was."""
+    out = tmp_path / "demo"
+    if content == "run+notes":
+        subprocess.run(["cp", "-a", str(quiet_run), str(out)], check=True)
+    else:
+        out.mkdir()
+    (out / "notes.txt").write_text("my notes")
+    before = sorted(p.relative_to(out) for p in out.rglob("*"))
+    done = subprocess.run([str(BIN / "lmpflow"), "demo", "--out", str(out), "--no-progress"],
+                          capture_output=True, text=True, timeout=60)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1 and "notes.txt" in lines[0], done.stderr
+    assert "Traceback" not in done.stderr
+    assert (out / "notes.txt").read_text() == "my notes"
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
+    record("data safety", f"demo --out a folder holding a user's file ({content})", "clear")
