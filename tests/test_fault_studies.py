@@ -18,6 +18,7 @@ The real Slurm cases (sbatch reading the scripts, jobqueue jobs sbatch refuses) 
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import pytest
@@ -155,3 +156,122 @@ def test_a_path_component_longer_than_255_bytes_is_a_clear_error(tmp_path):
     outcome = _outcome(res, "--store", "255")
     record("long paths", "sweep --store <300-byte component>", outcome)
     assert outcome == "clear", res.output
+
+
+# -- lmpflow status on damaged records ---------------------------------------------------------
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory) -> Path:
+    """A finished one-prepare, one-branch sweep (its folder; the store beside it)."""
+    root = tmp_path_factory.mktemp("finished")
+    plan = sw.run_sweep(sw.expand(sw.load_spec(_spec_file(root)), root / "s"), progress=False)
+    assert {j.status for j in plan.jobs.values()} == {"done"}
+    return root / "s"
+
+
+def _copy(finished: Path, tmp_path: Path) -> Path:
+    shutil.copytree(finished.parent, tmp_path / "c", symlinks=True)
+    return tmp_path / "c" / "s"
+
+
+def _record(sweep_dir: Path) -> dict:
+    return json.loads((sweep_dir / "sweep.json").read_text())
+
+
+def _damage_record(sweep_dir: Path, how: str) -> None:
+    rec = _record(sweep_dir)
+    first = next(iter(rec["jobs"]))
+    if how == "list":
+        rec = list(rec["jobs"])
+    elif how == "empty":
+        rec = {}
+    elif how == "folder = 5":
+        rec["jobs"][first]["folder"] = 5
+    elif how == "status = 'weird'":
+        rec["jobs"][first]["status"] = "weird"
+    elif how == "jobs = []":
+        rec["jobs"] = []
+    (sweep_dir / "sweep.json").write_text(json.dumps(rec))
+
+
+@pytest.mark.parametrize("how", ["list", "empty", "folder = 5", "status = 'weird'", "jobs = []"])
+def test_status_of_a_damaged_sweep_record_is_one_line_naming_it(finished, tmp_path, how):
+    sweep_dir = _copy(finished, tmp_path)
+    _damage_record(sweep_dir, how)
+    res = CliRunner().invoke(main, ["status", str(sweep_dir)])
+    outcome = _outcome(res, str(sweep_dir / "sweep.json"))
+    record("status", f"sweep.json: {how}", outcome, message=res.output[-300:])
+    assert outcome == "clear", res.output
+    res = CliRunner().invoke(main, ["report", str(sweep_dir), "--out", str(tmp_path / "r")])
+    record("report", f"sweep.json: {how}", _outcome(res, "sweep.json"),
+           message=res.output[-300:])  # cli.report's own (reads the record outside its
+    # error handler before the cli change asked for): recorded, not asserted here
+
+
+def test_status_with_est_steps_0_shows_the_sweep(finished, tmp_path):
+    """Before: ZeroDivisionError (the measured speed of finished jobs was 0 steps/s)."""
+    sweep_dir = _copy(finished, tmp_path)
+    rec = _record(sweep_dir)
+    for j in rec["jobs"].values():
+        j["est_steps"] = 0
+    (sweep_dir / "sweep.json").write_text(json.dumps(rec))
+    res = CliRunner().invoke(main, ["status", str(sweep_dir)])
+    outcome = "accepted" if res.exit_code == 0 and "done 2" in res.output else _outcome(res)
+    record("status", "sweep.json: est_steps = 0", outcome, message=res.output[-300:])
+    assert outcome == "accepted", res.output
+
+
+@pytest.mark.parametrize("how", ["file", "link loop", "dangling link"])
+def test_status_of_what_is_not_a_folder_is_one_line(tmp_path, how):
+    target = tmp_path / "x"
+    if how == "file":
+        target.write_text("not a sweep")
+    elif how == "link loop":
+        target.symlink_to(tmp_path / "y")
+        (tmp_path / "y").symlink_to(target)
+    else:
+        target.symlink_to(tmp_path / "gone")
+    res = CliRunner().invoke(main, ["status", str(target)])
+    outcome = _outcome(res, str(target))
+    record("status", f"SWEEP_DIR: a {how}", outcome, message=res.output[-300:])
+    assert outcome == "clear", res.output
+
+
+@pytest.mark.parametrize("how", ["list", "folder", "steps_done = 'ten'", "est_steps",
+                                 "wall_seconds = 'x'", "no config", "empty"])
+def test_a_damaged_entry_state_is_shown_damaged_beside_the_others(finished, tmp_path, how):
+    """One entry's state.json is not a run's state: that row says ``damaged`` with the file
+    and what is wrong; the other job is shown as usual (exit 0: the record is whole)."""
+    sweep_dir = _copy(finished, tmp_path)
+    rec = _record(sweep_dir)
+    jid, job = next(iter(rec["jobs"].items()))
+    state = (sweep_dir / job["folder"] / "state.json").resolve()
+    good = json.loads(state.read_text())
+    if how == "list":
+        state.write_text("[1, 2]")
+    elif how == "folder":
+        state.unlink()
+        state.mkdir()
+    elif how == "steps_done = 'ten'":
+        state.write_text(json.dumps({**good, "steps_done": "ten", "status": "running"}))
+    elif how == "wall_seconds = 'x'":
+        state.write_text(json.dumps({**good, "wall_seconds": "x"}))
+    elif how == "no config":
+        state.write_text(json.dumps({k: v for k, v in good.items() if k != "config"}))
+    elif how == "empty":
+        state.write_text("")
+    else:  # a running state next to a record whose estimate is 0
+        state.write_text(json.dumps({**good, "status": "running"}))
+        rec["jobs"][jid]["est_steps"] = 0
+        (sweep_dir / "sweep.json").write_text(json.dumps(rec))
+    res = CliRunner().invoke(main, ["status", str(sweep_dir)])
+    if res.exception is not None and not isinstance(res.exception, SystemExit):
+        outcome = "traceback"
+    elif how == "est_steps":
+        outcome = "accepted" if res.exit_code == 0 and "interrupted" in res.output else "unclear"
+    else:
+        rows = [ln for ln in res.output.splitlines() if jid[:8] in ln]
+        ok = (res.exit_code == 0 and len(rows) == 1 and "damaged" in rows[0]
+              and "state.json" in rows[0] and "done 1" in res.output)
+        outcome = "clear" if ok else "unclear"
+    record("status", f"an entry's state.json: {how}", outcome, message=res.output[-300:])
+    assert outcome in ("clear", "accepted"), res.output

@@ -1,73 +1,109 @@
 """``lmpflow status SWEEP_DIR``: where a sweep stands, from its own records only.
 
-Reads ``SWEEP_DIR/sweep.json`` (written by the sweep at every job's end) and each job's
-``state.json`` (written by the run at every checkpoint and stage end), so it works while the
-sweep runs in another process or on a cluster node that shares the folder. A job is
+Reads ``SWEEP_DIR/sweep.json`` (written by the sweep at every job's end and when it stops)
+and each job's ``state.json`` (written by the run at every checkpoint and stage end), both
+through the models that wrote them (:mod:`lmpflow.studies.record`,
+:func:`lmpflow.io.runstate.read_state`), so it works while the sweep runs in another process
+or on a cluster node that shares the folder. A job is
 
-* ``done``: its folder's state says finished (whatever the record says);
-* ``running``: the record says so and the state is not finished, or the state advanced after
-  the record was written;
-* ``failed`` / ``skipped``: from the record, with its reason;
-* ``pending``: no state yet.
+* ``done``: its state says finished (whatever the record says);
+* ``running``: a process holds its folder's writer lock (``.writer.lock``) now;
+* ``failed`` / ``skipped``: from the record, with its reason, or failed from its state
+  (``status = "failed"`` and the error);
+* ``interrupted``: its state is not finished and no process writes it: the run was stopped
+  (a signal to the sweep, a kill, a cancelled Slurm job); the next sweep resumes it from
+  its last checkpoint;
+* ``pending``: no state yet and nobody writing it;
+* ``damaged``: its ``state.json`` is not a run's state (a list, a folder, a string
+  ``steps_done``, ...): shown with the file and what is wrong, the other jobs as usual.
+
+A ``SWEEP_DIR`` that is not a folder, or whose ``sweep.json`` is not a sweep record, is one
+error naming the file (the command's exit code 2). Running is read from the lock, so a run
+killed while its state said "running" is not shown running forever. (On a cluster the lock
+is seen across nodes where the shared file system passes ``flock`` on, as NFSv4 does.)
 
 Progress is ``steps_done / est_steps``. The ETA divides the estimated steps left by the
 sweep's measured speed: est. steps per wall second of its finished jobs in this sweep (or the
-sweep's own cost model before any has finished), over its workers.
+sweep's own cost model before any has finished, or when they recorded no estimate), over its
+workers.
 """
 
 from __future__ import annotations
 
-import json
+import math
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from lmpflow.io.folder import RunFolder, SweepFolder
-from lmpflow.model.config import ConfigError
+from lmpflow.errors import DamagedFileError
+from lmpflow.io import runstate
+from lmpflow.io.folder import RunFolder
+from lmpflow.studies import record
 from lmpflow.studies.sweep import ATOM_STEPS_PER_SECOND, _dur
 
 COLUMNS = ("id", "kind", "status", "progress", "wall_seconds", "reason", "params")
+SHOWN = ("done", "running", "failed", "skipped", "interrupted", "damaged", "pending")
 
 
-def _read_json(path: Path) -> dict[str, Any] | None:
+def _state(folder: Path) -> tuple[dict[str, Any] | None, str]:
+    """A job's state (None when it has none yet) and, for a damaged one, what is wrong."""
+    path = RunFolder(folder).state
+    if not (path.exists() or path.is_symlink()):
+        return None, ""
     try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        return None
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ConfigError(f"{path}: not readable as JSON ({err}); the sweep that writes it "
-                          "may be mid-write: try again") from None
+        state = runstate.read_state(folder)
+        wall = state.get("wall_seconds")
+        if wall is not None and (isinstance(wall, bool) or not isinstance(wall, (int, float))
+                                 or not 0 <= wall < math.inf):
+            raise DamagedFileError(f"{path}: wall_seconds = {wall!r}: allowed a number >= 0")
+    except DamagedFileError as err:
+        return None, str(err)
+    return state, ""
+
+
+def _status(recorded: str, state: dict[str, Any] | None, writing: bool) -> str:
+    if state is not None and state.get("status") == "finished":
+        return "done"
+    if writing:
+        return "running"
+    if recorded in ("failed", "skipped"):
+        return recorded
+    if state is None:
+        return "pending"
+    return "failed" if state.get("status") == "failed" else "interrupted"
 
 
 def jobs(sweep_dir: str | Path) -> tuple[pd.DataFrame, dict[str, Any]]:
-    """One row per job of the sweep (see the module doc) and the sweep's record."""
+    """One row per job of the sweep (see the module doc) and the sweep's record.
+
+    Raises
+    ------
+    DamagedFileError
+        ``sweep_dir`` is not a sweep folder or its record is damaged (the message names it).
+    """
     sweep_dir = Path(sweep_dir)
-    rec = _read_json(SweepFolder(sweep_dir).record)
-    if rec is None:
-        raise ConfigError(f"{sweep_dir}: no sweep.json (not a sweep folder, or the sweep has "
-                          "not started a job yet)")
+    rec = record.read(sweep_dir)
     rows = []
-    for jid, j in rec["jobs"].items():
-        folder = sweep_dir / j["folder"]
-        state = _read_json(RunFolder(folder).state) if folder.exists() else None
-        status = j["status"]
-        if state is not None and state.get("status") == "finished":
-            status = "done"
-        elif status in ("done", "cached"):
-            status = "done" if state is not None else "pending"  # store entry removed
-        elif state is not None and status in ("pending", "resume"):
-            status = "running"  # started after the record was written
-        elif state is None and status not in ("failed", "skipped"):
-            status = "pending"
-        done = 0.0 if state is None else float(state.get("steps_done", state.get("steps_run", 0)))
-        est = float(j.get("est_steps") or 0.0)
+    for jid, j in rec.jobs.items():
+        folder = sweep_dir / j.folder
+        state, damage = _state(folder)
+        status = "damaged" if damage else _status(j.status, state, runstate.busy(folder))
+        reason = damage or j.reason
+        if status == "failed" and state is not None and state.get("error") and not reason:
+            reason = f"{state.get('failed_stage')} at step {state.get('failed_step')}: " \
+                     f"{state['error']}"
+        if status == "interrupted" and not reason:
+            reason = (f"its state says {state.get('status')!r} but no process writes it: "  # type: ignore[union-attr]
+                      "resumes from its last checkpoint when the sweep runs again")
+        done = 0.0 if state is None else float(state["steps_done"])
+        est = j.est_steps
         progress = 1.0 if status == "done" else (min(done / est, 0.99) if est > 0 else 0.0)
-        rows.append({"id": jid, "kind": j["kind"], "status": status, "progress": progress,
-                     "wall_seconds": (state or {}).get("wall_seconds", j.get("wall_seconds")),
-                     "reason": j.get("reason", ""), "params": j.get("params", {}),
-                     "est_steps": est, "n": _atoms(state)})
-    return pd.DataFrame(rows), rec
+        rows.append({"id": jid, "kind": j.kind, "status": status, "progress": progress,
+                     "wall_seconds": (state or {}).get("wall_seconds", j.wall_seconds),
+                     "reason": reason, "params": j.params, "est_steps": est,
+                     "n": _atoms(state)})
+    return pd.DataFrame(rows), rec.model_dump()
 
 
 def _atoms(state: dict[str, Any] | None) -> int | None:
@@ -83,9 +119,10 @@ def eta_seconds(df: pd.DataFrame, workers: int) -> float:
         df["status"].isin(["pending", "running"])].sum())
     fin = df[(df["status"] == "done") & df["wall_seconds"].notna()
              & (df["wall_seconds"].astype(float) > 0)]
+    speed = 0.0
     if len(fin):
         speed = float(fin["est_steps"].sum() / fin["wall_seconds"].astype(float).sum())
-    else:
+    if not speed > 0:  # none finished, or none with an estimate: the cost model
         n = df["n"].dropna()
         speed = ATOM_STEPS_PER_SECOND / (float(n.median()) if len(n) else 1000.0)
     return left / speed / max(1, workers)
@@ -94,15 +131,17 @@ def eta_seconds(df: pd.DataFrame, workers: int) -> float:
 def report(sweep_dir: str | Path) -> str:
     """The text ``lmpflow status`` prints."""
     df, rec = jobs(sweep_dir)
-    workers = int(rec.get("execution", {}).get("workers", 1))
+    w = rec["execution"].get("workers", 1)
+    workers = w if isinstance(w, int) and not isinstance(w, bool) and w >= 1 else 1
     count = df["status"].value_counts()
-    lines = [f"sweep {rec.get('name', '?')!r} in {sweep_dir}: "
-             + ", ".join(f"{s} {int(count.get(s, 0))}" for s in
-                         ("done", "running", "failed", "skipped", "pending"))
+    lines = [f"sweep {rec['name']!r} in {sweep_dir}: "
+             + ", ".join(f"{s} {int(count.get(s, 0))}" for s in SHOWN
+                         if s not in ("interrupted", "damaged") or count.get(s, 0))
              + f" | ETA {_dur(eta_seconds(df, workers))} on {workers} workers"]
     for r in df.itertuples():
         params = ", ".join(f"{k}={v}" for k, v in r.params.items()) or "(base)"
-        tail = f"  {r.reason}" if r.status in ("failed", "skipped") and r.reason else ""
+        tail = f"  {r.reason}" if r.status in ("failed", "skipped", "interrupted",
+                                                 "damaged") and r.reason else ""
         pct = f"{100 * r.progress:5.1f}%"
-        lines.append(f"  {r.kind:7s} {r.id[:8]}  {r.status:8s} {pct}  {params}{tail}")
+        lines.append(f"  {r.kind:7s} {r.id[:8]}  {r.status:11s} {pct}  {params}{tail}")
     return "\n".join(lines)

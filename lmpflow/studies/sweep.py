@@ -56,6 +56,7 @@ from lmpflow.io import runstate
 from lmpflow.io.folder import RunFolder, SweepFolder, checkpoint, write_json
 from lmpflow.model.config import ConfigError, apply_overrides, from_dict, read_raw, typed
 from lmpflow.simulate import session
+from lmpflow.studies import record
 from lmpflow.studies import spec as spec_model
 from lmpflow.studies.spec import SweepSpec
 from lmpflow.version import __version__
@@ -505,16 +506,18 @@ def save(sw: Sweep) -> None:
                             if j.status in ("done", "failed", "cached") else None,
                             "est_steps": j.est_steps}
                      for j in sw.jobs.values()}}
-    SweepFolder(sw.out).write(data)  # atomic: two sweeps into one folder, one whole wins
+    folder = SweepFolder(sw.out)
+    rec = record.validate(data, folder.record)  # what status reads back, checked as written
+    folder.write(rec.model_dump())  # atomic: two sweeps into one folder, one whole wins
 
 
 def leaf_folders(sweep_dir: str | Path) -> list[Path]:
     """Finished branch runs of a sweep folder (from its sweep.json)."""
     sweep_dir = Path(sweep_dir)
-    data = SweepFolder(sweep_dir).read()
+    rec = record.read(sweep_dir)
     out = []
-    for jid in data["leaves"]:
-        folder = sweep_dir / data["jobs"][jid]["folder"]
+    for jid in rec.leaves:
+        folder = sweep_dir / rec.jobs[jid].folder
         if run_status(folder) == "done":
             out.append(folder)
     return out
