@@ -252,3 +252,29 @@ def test_sbatch_takes_the_generated_arrays_as_written(tmp_path, slurm):
         job = _held(slurm, script)
         assert Path(job["StdOut"]).parent == logs and job["Partition"] == "debug", job
         assert job["TimeLimit"] == "00:10:00" and job["Requeue"] == "1", job
+
+
+def test_a_jobqueue_cluster_whose_jobs_sbatch_refuses_ends_the_sweep_with_the_reason(tmp_path,
+                                                                                     slurm):
+    """Before: tracebacks from Dask's event loop and a sweep waiting forever for workers."""
+    from fault_log import record
+
+    spec = _spec_file(tmp_path / "s.toml", "[execution]\nscheduler = \"dask\"\n"
+                      "[execution.jobqueue]\nkind = \"slurm\"\ncores = 1\nprocesses = 1\n"
+                      "memory = \"1GB\"\nwalltime = \"00:10:00\"\nqueue = \"nosuch\"\njobs = 1\n")
+    t0 = time.time()
+    try:
+        done = subprocess.run(LMPFLOW + ["sweep", str(spec), "--out", str(tmp_path / "s")],
+                              capture_output=True, text=True, env=slurm, timeout=180)
+    except subprocess.TimeoutExpired:
+        record("dask", "jobqueue jobs sbatch refuses (queue = 'nosuch')", "hang")
+        raise
+    ok = (done.returncode == 1 and "Traceback" not in done.stderr
+          and "invalid partition" in done.stderr.lower())
+    record("dask", "jobqueue jobs sbatch refuses (queue = 'nosuch')",
+           "clear" if ok else "traceback" if "Traceback" in done.stderr else "unclear",
+           seconds=round(time.time() - t0, 1), message=done.stderr[-300:])
+    assert ok, done.stderr[-3000:]
+    status = subprocess.run(LMPFLOW + ["status", str(tmp_path / "s")], capture_output=True,
+                            text=True, timeout=120)
+    assert "failed 1, skipped 2" in status.stdout and "refused" in status.stdout

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import time
 from pathlib import Path
 
 import pytest
@@ -275,3 +276,37 @@ def test_a_damaged_entry_state_is_shown_damaged_beside_the_others(finished, tmp_
         outcome = "clear" if ok else "unclear"
     record("status", f"an entry's state.json: {how}", outcome, message=res.output[-300:])
     assert outcome in ("clear", "accepted"), res.output
+
+
+# -- Dask and dask-jobqueue before any work ----------------------------------------------------
+def test_a_dask_address_that_does_not_answer_is_a_clear_error_at_once(tmp_path):
+    """Before: an OSError traceback after Dask's 30 s connect timeout, the store laid out."""
+    for dry in ([], ["--dry-run"]):
+        t0 = time.time()
+        res = CliRunner().invoke(main, ["sweep", str(_spec_file(tmp_path)), "--out",
+                                        str(tmp_path / "s"), "--address", "tcp://127.0.0.1:9",
+                                        *dry])
+        took = time.time() - t0
+        outcome = _outcome(res, "execution.address", "tcp://127.0.0.1:9")
+        if outcome == "clear" and (tmp_path / "s").exists():
+            outcome = "debris"
+        record("dask", f"sweep {' '.join(dry)} --address tcp://127.0.0.1:9", outcome,
+               seconds=round(took, 2), message=res.output[-300:])
+        assert outcome == "clear" and took < sw.ADDRESS_TIMEOUT + 5, res.output
+
+
+@pytest.mark.parametrize("key", ["memroy", "walltme", "workers", "n_workers"])
+def test_a_jobqueue_key_dask_jobqueue_does_not_take_is_refused_before_any_work(tmp_path, key):
+    """Before: ``memroy`` passed --dry-run and failed after the store was laid out."""
+    pytest.importorskip("dask_jobqueue")
+    spec = _spec_file(tmp_path, '[execution]\nscheduler = "dask"\n[execution.jobqueue]\n'
+                      f'kind = "slurm"\ncores = 1\n{key} = "2GB"\n')
+    for dry in (["--dry-run"], []):
+        res = CliRunner().invoke(main, ["sweep", str(spec), "--out", str(tmp_path / "s"), *dry])
+        outcome = _outcome(res, "execution.jobqueue", key)
+        if outcome == "clear" and (tmp_path / "s").exists():
+            outcome = "debris"
+        record("dask", f"sweep {' '.join(dry)} [execution.jobqueue] {key} = '2GB'", outcome,
+               message=res.output[-300:])
+        assert outcome == "clear", res.output
+    assert not (tmp_path / "store").exists()

@@ -61,6 +61,14 @@ class Execution(_Strict):
         jobs = v.get("jobs", 1)
         if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
             raise ValueError(f"jobs = {jobs!r}: allowed an integer >= 1 (cluster jobs)")
+        allowed = jobqueue_keys(kind.lower())
+        for key in v:
+            if key not in allowed:
+                near = [k for k in sorted(allowed) if k[:2] == str(key)[:2]]
+                raise ValueError(f"{key} = {v[key]!r}: not a key dask-jobqueue's "
+                                 f"{kind.upper()}Cluster takes"
+                                 + (f" (did you mean {' or '.join(near)}?)" if near else "")
+                                 + f"; allowed: {', '.join(sorted(allowed))}")
         return v
 
     def resolved(self, cores: int) -> dict[str, Any]:
@@ -109,6 +117,33 @@ class SweepSpec(_Strict):
         ex = {**self.execution.model_dump(exclude_none=True),
               **{k: v for k, v in keys.items() if v is not None}}
         return self.model_copy(update={"execution": parse_execution(ex)})
+
+
+_NOT_KEYS = {"self", "args", "kwargs", "job_kwargs", "base_class_kwargs", "job_cls", "loop",
+             "asynchronous", "scheduler", "name", "n_workers"}
+"""Parameters of the cluster and job classes that lmpflow sets, or that are not options."""
+
+
+def jobqueue_keys(kind: str) -> set[str]:
+    """The keys of ``[execution.jobqueue]`` for ``kind`` (``slurm`` or ``pbs``): lmpflow's
+    ``kind`` and ``jobs`` and the keyword parameters of dask-jobqueue's cluster class and of
+    its job class (and their bases) in the installed version."""
+    import inspect
+
+    try:
+        import dask_jobqueue
+    except ImportError:
+        raise ValueError("dask-jobqueue is not installed here: pip install 'lmpflow[cluster]'"
+                         ) from None
+    cls = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster}[kind]
+    keys = {"kind", "jobs"}
+    own = next(c for c in cls.__mro__ if "__init__" in c.__dict__)  # JobQueueCluster's: it
+    for c in (own, *cls.job_cls.__mro__):  # passes the rest of its keys to the job class
+        init = c.__dict__.get("__init__")
+        if init is not None and c is not object:
+            keys |= {n for n, p in inspect.signature(init).parameters.items()
+                     if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+    return keys - _NOT_KEYS
 
 
 def _message(err: ValidationError, prefix: str) -> str:

@@ -43,6 +43,7 @@ import json
 import logging
 import math
 import os
+import socket
 import subprocess
 import sys
 import time
@@ -232,9 +233,38 @@ def expand(spec: SweepSpec | dict[str, Any], out: str | Path,
                             est_steps=estimate_steps(leaf_scene, phi_start))
             jobs[pid].children.append(bid)
             leaves.append(bid)
+    check_scheduler(execution)
     sw = Sweep(spec.name, out, jobs, execution, leaves)
     refresh_status(sw)
     return sw
+
+
+ADDRESS_TIMEOUT = 5.0
+"""Seconds a Dask scheduler's address has to accept a connection (Dask's own: 30)."""
+
+
+def check_scheduler(execution: dict[str, Any]) -> None:
+    """ConfigError, before any work, when ``execution.address`` names no Dask scheduler that
+    accepts a connection within :data:`ADDRESS_TIMEOUT` (``tcp://``, ``tls://`` or
+    ``host:port``; other protocols are left to Dask)."""
+    address = execution.get("address")
+    if execution.get("scheduler") != "dask" or not address:
+        return
+    scheme, sep, rest = str(address).rpartition("://")
+    if scheme not in ("", "tcp", "tls"):
+        return
+    host, _, port = rest.rpartition(":")
+    host = host.strip("[]")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ConfigError(f"execution.address = {address!r}: allowed tcp://HOST:PORT (the "
+                          "address `dask scheduler` prints)")
+    try:
+        socket.create_connection((host, int(port)), timeout=ADDRESS_TIMEOUT).close()
+    except OSError as err:
+        why = (f"no answer within {ADDRESS_TIMEOUT:g} s" if isinstance(err, TimeoutError)
+               else err.strerror or str(err))
+        raise ConfigError(f"execution.address = {address!r}: no Dask scheduler there ({why});"
+                          " allowed: the address of a running scheduler") from None
 
 
 NAME_MAX = 255
@@ -363,24 +393,72 @@ def _reason(job: Job, rc: int, err: str) -> str:
     return f"exit code {rc}: {err}" if err else f"exit code {rc}"
 
 
+@dataclass
+class Pool:
+    """Where the jobs run: a ``concurrent.futures`` executor, and what stops it from running
+    any (``problem()``: a dask-jobqueue cluster whose every job the scheduler refused)."""
+
+    executor: Executor
+    refused: list[str] = field(default_factory=list)
+    workers: Any = None
+    """The Dask client of a jobqueue cluster (its workers are counted), else None."""
+
+    def problem(self) -> str | None:
+        """Why no job can run, or None: every cluster job refused and no worker came up."""
+        if not self.refused or (self.workers is not None and
+                                self.workers.scheduler_info().get("workers")):
+            return None
+        return f"the cluster's jobs were refused: {self.refused[-1]}"
+
+
+def _submit_error(err: BaseException) -> str:
+    """The scheduler's own words from dask-jobqueue's RuntimeError (its stderr), one line."""
+    text = str(err)
+    tail = text.split("stderr:", 1)[1] if "stderr:" in text else text
+    lines = [ln.strip() for ln in tail.splitlines() if ln.strip()]
+    return "; ".join(lines[-2:]) or type(err).__name__
+
+
+def _watched(job_cls: type, refused: list[str]) -> type:
+    """``job_cls`` whose start records a refused submission in ``refused`` instead of
+    raising it into Dask's event loop (where it is logged as a traceback and the cluster
+    waits for the worker forever)."""
+
+    class Watched(job_cls):  # type: ignore[misc, valid-type]
+        async def start(self) -> None:
+            try:
+                await super().start()
+            except Exception as err:  # sbatch (or qsub) refused the job
+                refused.append(_submit_error(err))
+                # Dask's bookkeeping asserts a started job runs; this one has no job id,
+                # so closing it cancels nothing
+                from distributed.core import Status
+
+                self.status = Status.running
+
+    Watched.__name__ = job_cls.__name__
+    return Watched
+
+
 @contextlib.contextmanager
-def executor(execution: dict[str, Any]) -> Iterator[Executor]:
-    """A ``concurrent.futures`` executor for the jobs: a thread pool of ``workers`` (each job
-    is its own ``lmpflow run`` process), or a Dask cluster's (``Client.get_executor``): a
-    running scheduler at ``address``, a dask-jobqueue cluster (``jobqueue``), or a local one.
+def executor(execution: dict[str, Any]) -> Iterator[Pool]:
+    """The jobs' :class:`Pool`: a thread pool of ``workers`` (each job is its own ``lmpflow
+    run`` process), or a Dask cluster's executor (``Client.get_executor``): a running
+    scheduler at ``address``, a dask-jobqueue cluster (``jobqueue``), or a local one.
     Shut down on leaving, the Dask client and cluster closed."""
     if execution["scheduler"] != "dask":
         with ThreadPoolExecutor(int(execution["workers"])) as pool:
-            yield pool
+            yield Pool(pool)
         return
     from dask.distributed import Client, LocalCluster
 
     for name in ("distributed", "dask_jobqueue"):  # their INFO lines drown progress
         logging.getLogger(name).setLevel(logging.WARNING)
     cluster: Any = None
+    refused: list[str] = []
     jq = execution.get("jobqueue")
     if execution.get("address"):
-        client = Client(execution["address"])
+        client = Client(execution["address"], timeout=ADDRESS_TIMEOUT * 2)
     else:
         if jq:
             import dask_jobqueue
@@ -389,7 +467,7 @@ def executor(execution: dict[str, Any]) -> Iterator[Executor]:
             kind = jq.pop("kind", "slurm").lower()
             jobs = int(jq.pop("jobs", 1))
             cls = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster}[kind]
-            cluster = cls(**jq)
+            cluster = cls(job_cls=_watched(cls.job_cls, refused), **jq)
             cluster.scale(jobs=jobs)
         else:
             cluster = LocalCluster(n_workers=int(execution["workers"]), threads_per_worker=1,
@@ -399,8 +477,8 @@ def executor(execution: dict[str, Any]) -> Iterator[Executor]:
         except BaseException:
             cluster.close()
             raise
-    try:
-        yield client.get_executor(pure=False)  # a job is a side effect: never deduplicated
+    try:  # a job is a side effect: never deduplicated
+        yield Pool(client.get_executor(pure=False), refused, client if jq else None)
     finally:
         # every result is in: comms closing while the workers' jobs end are no news
         logging.getLogger("distributed").setLevel(logging.CRITICAL)
@@ -449,7 +527,7 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
             return
         job.status = "running"
         job.wall = time.time()
-        running[ex.submit(execute_job, str(job.folder), ranks, watchdog)] = job
+        running[pool.executor.submit(execute_job, str(job.folder), ranks, watchdog)] = job
 
     def finished(job: Job, fut: Future | None) -> None:
         if fut is not None:
@@ -471,13 +549,23 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
             else:
                 child.status, child.reason = "skipped", f"prepare {job.id} failed"
 
-    with executor(sw.execution) as ex:
+    with executor(sw.execution) as pool:
         for p in sw.prepares:
             start(p)
         while running:  # a timeout keeps Ctrl-C responsive
             done, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
             for fut in done:
                 finished(running.pop(fut), fut)
+            why = pool.problem()
+            if why:  # nothing will ever run: the sweep ends with the reason
+                for fut, job in list(running.items()):
+                    fut.cancel()
+                    job.status, job.reason = "failed", why
+                    job.wall = time.time() - job.wall
+                    for cid in job.children:
+                        sw.jobs[cid].status = "skipped"
+                        sw.jobs[cid].reason = f"prepare {job.id} failed"
+                running.clear()
     save(sw)
     return sw
 
