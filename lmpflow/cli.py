@@ -67,12 +67,15 @@ def main() -> None:
 def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool,
              redo_uncommitted: bool = False, watchdog: float | None = None) -> None:
     from lmpflow.io.runstate import BUSY_EXIT, BusyError
-    from lmpflow.simulate.runner import WATCHDOG_SECONDS, RunError, run
+    from lmpflow.simulate.runner import WATCHDOG_SECONDS, RunError, RunInterrupted, run
 
     try:
         res = run(scene, out, resume=resume, progress=progress,
                   redo_uncommitted=redo_uncommitted,
                   watchdog=WATCHDOG_SECONDS if watchdog is None else watchdog)
+    except RunInterrupted as err:  # SIGINT/SIGTERM: stopped after a resume checkpoint
+        click.echo(f"lmpflow: {err}", err=True)
+        sys.exit(err.exit_code)
     except RunError as err:
         click.echo(f"lmpflow: {err}", err=True)
         sys.exit(1)

@@ -55,6 +55,7 @@ from lmpflow.model.config import ConfigError, DamagedFileError, Generate, Scene,
 from lmpflow.post.contacts import network_stats, series_row
 from lmpflow.simulate import session
 from lmpflow.simulate.inputs import resolve, resumed_scene
+from lmpflow.simulate.signals import Interrupted, StopRequest
 from lmpflow.simulate.observe import (
     NETWORK_COMPUTE,
     SAMPLE_FIX,
@@ -85,6 +86,15 @@ _CAUSES = (
 
 class RunError(RuntimeError):
     """A run that stopped; the message names stage, step and the likely cause."""
+
+
+class RunInterrupted(RunError):
+    """A signal stopped the run at a chunk's end, after its resume checkpoint; ``state.json``
+    says ``interrupted`` and the message gives the resume command."""
+
+    def __init__(self, message: str, exit_code: int) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
 
 
 @dataclass(frozen=True)
@@ -206,8 +216,11 @@ class _Watchdog:
 class _Driver:
     def __init__(self, scene: Scene, deck: Deck, store: RunStore, progress: bool, lmp: Any,
                  comm: Any, state: dict[str, Any], watchdog: Any = None,
-                 started: tuple[float, float] | None = None) -> None:
+                 started: tuple[float, float] | None = None,
+                 stop: StopRequest | None = None) -> None:
         self.scene, self.deck, self.store = scene, deck, store
+        self.stop = stop if stop is not None else StopRequest()
+        """Set by SIGINT/SIGTERM; read after every chunk and block (:meth:`interrupt`)."""
         self.watchdog = watchdog if watchdog is not None else _Watchdog(0.0, None)
         self.disk = _DiskGuard(store.path.parent)  # the run folder
         self.lmp, self.comm, self.me = lmp, comm, (0 if comm is None else comm.Get_rank())
@@ -416,8 +429,17 @@ class _Driver:
         return False
 
     # -- blocks ----------------------------------------------------------------------------
+    def interrupt(self) -> None:
+        """Stop on a signal: the resume checkpoint here (unless one is at this step), then
+        :class:`Interrupted` (collective: rank 0's signal decides)."""
+        if self.last_ckpt != self.step():
+            self.cadence_checkpoint(force=True)
+        raise Interrupted(self.bcast(self.stop.signum))
+
     def execute(self) -> None:
         for k, block in enumerate(self.deck.blocks):
+            if k and self.bcast(self.stop.requested):  # a block boundary: a checkpoint
+                self.interrupt()
             if block.stage in self.names:
                 self.stage_index = self.names.index(block.stage)
             resumed = k == 1 and self.deck.blocks[0].stage == "resume"
@@ -501,7 +523,10 @@ class _Driver:
                                     ek_ep=f"{row['ek_ep']:.2e}", refresh=False)
                 if ad is not None:
                     state = self.bcast({"p": row["p"], "phi": row["phi"]} if row else None)
-                if self.bcast(done):
+                done, stop = self.bcast((done, self.stop.requested))
+                if stop:
+                    self.interrupt()
+                if done:
                     break
                 if self.cadence_checkpoint():
                     s0, first = self.step(), True  # init() reset fix deform: new segment
@@ -599,6 +624,9 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
     ------
     RunError
         When LAMMPS fails; the HDF5 file and the last checkpoint stay readable.
+    RunInterrupted
+        On SIGINT or SIGTERM (see :mod:`lmpflow.simulate.signals`): the run stops at the
+        end of its chunk with a resume checkpoint, ``state.json`` says ``interrupted``.
     runstate.BusyError
         Before any work, when another process is writing ``out``.
     """
@@ -621,13 +649,13 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
                 _check_out(out)
 
     _on_root(comm, lambda: check(False))  # before any work: nothing is created
-    with _writing(out, comm):
+    with _writing(out, comm), StopRequest() as stop:  # SIGINT/SIGTERM: stop at a chunk's end
         _on_root(comm, lambda: check(True))  # a writer may have finished meanwhile
-        return _run(scene, out, resume, progress, comm, watchdog)
+        return _run(scene, out, resume, progress, comm, watchdog, stop)
 
 
 def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any,
-         watchdog: float) -> RunResult:
+         watchdog: float, stop: StopRequest) -> RunResult:
     me = 0 if comm is None else comm.Get_rank()
     state: dict[str, Any] = {}
     resumed: dict[str, Any] = {}
@@ -667,11 +695,18 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
             if me == 0 and point is None:
                 store.create(_provenance(scene, deck, lmp))
             driver = _Driver(scene, deck, store, progress, lmp, comm, resumed, dog,
-                             started=(t0, c0))  # the cost includes starting LAMMPS
+                             started=(t0, c0), stop=stop)  # the cost includes LAMMPS' start
             try:
                 driver.execute()
-            except KeyboardInterrupt:
-                _fail(store, me, driver, "interrupted (Ctrl-C)", state)
+            except Interrupted as err:  # at a chunk's end, after its resume checkpoint
+                where = _fail(store, me, driver, str(err), state, "interrupted")
+                then = (f"resume with: lmpflow run --resume --out {out}"
+                        if driver.entry is not None else "no checkpoint was committed yet: "
+                        "run it again into a new --out (or delete this one)")
+                raise RunInterrupted(f"{err} in {where}\n  {then}", err.exit_code) from None
+            except KeyboardInterrupt:  # a second signal before the first was acted on
+                _fail(store, me, driver, "interrupted at once (a second signal)", state,
+                      "interrupted")
                 raise
             except DamagedFileError as err:  # a restart file failed its checksum
                 _fail(store, me, driver, str(err), state)
@@ -704,7 +739,10 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
     return RunResult(out, steps, time.perf_counter() - t0, folder.h5)
 
 
-def _fail(store: RunStore, me: int, driver: _Driver, msg: str, state: dict[str, Any]) -> str:
+def _fail(store: RunStore, me: int, driver: _Driver, msg: str, state: dict[str, Any],
+          status: str = "failed") -> str:
+    """Record why the run ended early (``status``: failed or interrupted) in ``state.json``
+    and the HDF5 file; returns where (stage and step)."""
     names = driver.names
     stage = names[driver.stage_index] if driver.stage_index < len(names) else "end"
     try:
@@ -723,8 +761,10 @@ def _fail(store: RunStore, me: int, driver: _Driver, msg: str, state: dict[str, 
         except (OSError, ValueError):
             st = dict(state)
         if st:  # else nothing was committed: the folder stays one to start over in
-            st.update({"status": "failed", "error": msg, "failed_stage": stage,
-                       "failed_step": step, "likely_cause": likely_cause(msg)})
+            st.update({"status": status, "error": msg, "failed_stage": stage,
+                       "failed_step": step})
+            if status == "failed":
+                st["likely_cause"] = likely_cause(msg)
             write_json(path, st)
         with contextlib.suppress(Exception):
             store.set_attr("error", f"{where}: {msg}")

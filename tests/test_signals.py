@@ -1,0 +1,126 @@
+"""SIGTERM and SIGINT to ``lmpflow run`` (reliability issue, third round, item 5).
+
+Each signal, sent to a real ``lmpflow run`` process at a moment inside a stage, must stop it
+at the end of its chunk with exit code 128 + the signal's number, ``state.json`` saying
+``interrupted``, the resume command printed, no process left; the resume then gives the
+uninterrupted run's series (the same rows, phi equal at matching steps). A second signal
+stops it at once, still marked ``interrupted``. Every case is recorded for RELIABILITY.md.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from fault_log import record
+from lmpflow.model import config
+from lmpflow.simulate import runner
+from test_resume import SCENE as BRANCHED
+from test_resume import assert_same_run
+
+BIN = Path(sys.executable).parent
+
+SCENE = {**BRANCHED, "stages": [*BRANCHED["stages"][:-1],
+                                {**BRANCHED["stages"][-1], "max_steps": 60000}]}
+"""test_resume's branched scene, its last stage 15 times longer (~70,000 steps in all): a
+signal sent within a second of the first checkpoint finds it running."""
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("ref") / "run"
+    runner.run(config.from_dict(SCENE), out, progress=False)
+    return out
+
+
+def _state(out: Path) -> dict:
+    try:
+        return json.loads((out / "state.json").read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def _start(tmp_path: Path) -> tuple[subprocess.Popen, Path]:
+    """``lmpflow run`` of the tiny branched scene, once its first checkpoint is committed
+    (the run is inside its first compression then)."""
+    cfg, out = tmp_path / "b.json", tmp_path / "run"
+    cfg.write_text(json.dumps(SCENE))
+    proc = subprocess.Popen([str(BIN / "lmpflow"), "run", str(cfg), "--out", str(out),
+                             "--no-progress"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not _state(out) and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.005)
+    assert _state(out), "no checkpoint within 120 s"
+    return proc, out
+
+
+def _no_process_writes(out: Path) -> bool:
+    """Nobody holds the run's writer lock (a leftover process would)."""
+    from lmpflow.io import runstate
+
+    return not runstate.busy(out)
+
+
+@pytest.mark.parametrize("sig, delay", [(signal.SIGTERM, 0.0), (signal.SIGTERM, 0.4),
+                                        (signal.SIGINT, 0.0), (signal.SIGINT, 0.2),
+                                        (signal.SIGINT, 0.6)])
+def test_a_signal_stops_the_run_at_a_chunk_and_it_resumes(tmp_path, reference, sig, delay):
+    proc, out = _start(tmp_path)
+    time.sleep(delay)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    name = signal.Signals(sig).name
+    case = f"{name} to lmpflow run {delay:.1f} s after its first checkpoint"
+    st = _state(out)
+    ok = (proc.returncode == 128 + sig and st.get("status") == "interrupted"
+          and f"lmpflow run --resume --out {out}" in err and "Traceback" not in err)
+    record("signals", case, "clear" if ok else "unclear", exit=proc.returncode,
+           status=st.get("status"))
+    assert proc.returncode == 128 + sig, err
+    assert st["status"] == "interrupted" and name in st["error"], st
+    assert f"interrupted by {name}" in err and f"lmpflow run --resume --out {out}" in err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert _no_process_writes(out)
+    done = subprocess.run([str(BIN / "lmpflow"), "run", "--resume", "--out", str(out),
+                           "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert_same_run(reference, out)
+    record("signals", case + ", then --resume", "recovered")
+
+
+def test_a_second_signal_stops_at_once_and_marks_the_run(tmp_path):
+    proc, out = _start(tmp_path)
+    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode != 0
+    assert _state(out)["status"] == "interrupted", _state(out)
+    assert _no_process_writes(out)
+    record("signals", "two SIGINTs to lmpflow run at once", "clear")
+
+
+def test_a_signal_handler_is_only_a_flag():
+    """Inside StopRequest the first signal sets the flag and returns; the handlers before it
+    come back on exit."""
+    from lmpflow.simulate.signals import Interrupted, StopRequest
+
+    before = signal.getsignal(signal.SIGTERM)
+    with StopRequest() as stop:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.01)
+        assert stop.signum == signal.SIGTERM
+        with pytest.raises(Interrupted) as err:
+            stop.check()
+        assert err.value.exit_code == 143
+        with pytest.raises(KeyboardInterrupt):  # the second
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.01)
+    assert signal.getsignal(signal.SIGTERM) == before
