@@ -17,8 +17,13 @@ The real Slurm cases (sbatch reading the scripts, jobqueue jobs sbatch refuses) 
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import shutil
+import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -310,3 +315,86 @@ def test_a_jobqueue_key_dask_jobqueue_does_not_take_is_refused_before_any_work(t
                message=res.output[-300:])
         assert outcome == "clear", res.output
     assert not (tmp_path / "store").exists()
+
+
+# -- signals to a local sweep ------------------------------------------------------------------
+LMPFLOW = [sys.executable, "-m", "lmpflow"]
+SLOW = ["stages.gas.strain_rate=3e-3", "output.checkpoint_every=2000"]
+
+
+def _processes_under(marker: str) -> list[int]:
+    """Pids of the processes whose command line mentions ``marker`` (a store path)."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit() and int(d.name) != os.getpid():
+            try:
+                cmd = (d / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if marker.encode() in cmd:
+                pids.append(int(d.name))
+    return pids
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_to_a_sweep_stops_its_runs_and_status_reads_their_state(tmp_path, signum):
+    """Before: SIGTERM left the runs going unattended (orphans), SIGINT waited for them, and
+    status said "running" forever. Now the signal reaches every run's process group, nothing
+    is left, the record marks them interrupted and status agrees with their state files;
+    the sweep run again resumes and finishes."""
+    from lmpflow.io import runstate
+    from lmpflow.io.folder import RunFolder
+
+    spec = tmp_path / "s.toml"
+    spec.write_text(f'name = "sig"\nbase = "default"\nset = {json.dumps(TINY_SET + SLOW)}\n'
+                    '[axes]\n"material.mu" = [0.1, 1.0]\n'
+                    '"stages.window.strain_rate" = [1e-3]\n[execution]\nworkers = 2\n')
+    plan = sw.expand(sw.load_spec(spec), tmp_path / "s")
+    store = str(tmp_path / "store")
+    proc = subprocess.Popen(LMPFLOW + ["sweep", str(spec), "--out", str(tmp_path / "s")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline:  # both prepares write, one has committed a checkpoint
+        writing = [j for j in plan.prepares if runstate.busy(j.folder)]
+        if len(writing) == 2 and any(RunFolder(j.folder).state.exists() for j in writing):
+            break
+        time.sleep(0.05)
+    else:
+        proc.kill()
+        pytest.fail("the prepares did not start")
+    os.kill(proc.pid, signum)
+    try:
+        out, err = proc.communicate(timeout=90)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        record("signals", f"{signum.name} to lmpflow sweep", "hang")
+        raise
+    time.sleep(0.5)
+    left = _processes_under(store)
+    for pid in left:  # clean up what the old code left behind
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+    rec = tmp_path / "s" / "sweep.json"  # before: none, when no job had ended
+    saved = json.loads(rec.read_text()) if rec.exists() else {"jobs": {}}
+    statuses = sorted(j["status"] for j in saved["jobs"].values())
+    shown = subprocess.run(LMPFLOW + ["status", str(tmp_path / "s")], capture_output=True,
+                           text=True, timeout=60)
+    ok = (not left and "Traceback" not in err and proc.returncode != 0
+          and statuses.count("interrupted") == 2 and "running 0" in shown.stdout
+          and shown.stdout.count("interrupted") >= 3)  # the header and both prepares
+    record("signals", f"{signum.name} to lmpflow sweep (2 runs)",
+           "clear" if ok else "debris" if left else "silent",
+           left=len(left), statuses=statuses, message=(err + shown.stdout)[-300:])
+    assert not left, f"processes left: {left}"
+    assert ok, (statuses, shown.stdout, err[-2000:])
+    again = subprocess.run(LMPFLOW + ["sweep", str(spec), "--out", str(tmp_path / "s")],
+                           capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0 and "(4 of 4 jobs ok)" in again.stdout, again.stderr[-2000:]
+    assert "done 4, running 0, failed 0" in sw_status(tmp_path / "s")
+
+
+def sw_status(folder: Path) -> str:
+    from lmpflow.studies import status
+
+    return status.report(folder)

@@ -70,7 +70,7 @@ def _status(recorded: str, state: dict[str, Any] | None, writing: bool) -> str:
     if recorded in ("failed", "skipped"):
         return recorded
     if state is None:
-        return "pending"
+        return "interrupted" if recorded == "interrupted" else "pending"
     return "failed" if state.get("status") == "failed" else "interrupted"
 
 

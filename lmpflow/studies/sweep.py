@@ -43,6 +43,7 @@ import json
 import logging
 import math
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -57,7 +58,7 @@ from lmpflow.io import runstate
 from lmpflow.io.folder import RunFolder, SweepFolder, checkpoint, write_json
 from lmpflow.model.config import ConfigError, apply_overrides, from_dict, read_raw, typed
 from lmpflow.simulate import session
-from lmpflow.studies import record
+from lmpflow.studies import record, stopping
 from lmpflow.studies import spec as spec_model
 from lmpflow.studies.spec import SweepSpec
 from lmpflow.version import __version__
@@ -365,17 +366,22 @@ def execute_command(args: list[str]) -> tuple[int, str]:
 MAX_WAITS = 20
 
 
-def execute_job(folder: str, ranks: int, watchdog: float | None = None) -> tuple[int, str]:
+def execute_job(folder: str, ranks: int, watchdog: float | None = None,
+                runs: stopping.Runs | None = None) -> tuple[int, str]:
     """Run, resume or reuse the store entry ``folder`` (what every executor calls, on the
     machine that runs it): a finished entry is reused; one that another process is writing
-    (a second sweep on the same store) is waited for, then looked at again."""
+    (a second sweep on the same store) is waited for, then looked at again. With ``runs``
+    (a local sweep) the process is one of them, stopped with the sweep."""
     path = Path(folder)
     rc, err = 0, ""
     for _ in range(MAX_WAITS):
         status = run_status(path)
         if status == "done":
             return 0, ""
-        rc, err = execute_command(command(path, ranks, status == "resume", watchdog))
+        args = command(path, ranks, status == "resume", watchdog)
+        rc, err = execute_command(args) if runs is None else runs.run(args)
+        if runs is not None and runs.signum is not None:
+            return rc, err  # stopped: no second try
         if rc == runstate.BUSY_EXIT:
             runstate.wait_for_writer(path)
         elif not (rc == 2 and run_status(path) != status):  # 2: refused, before any work,
@@ -520,6 +526,8 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
     watchdog = sw.execution.get("watchdog")
     t0 = time.time()
     running: dict[Future, Job] = {}
+    local = sw.execution["scheduler"] != "dask"
+    runs = stopping.Runs() if local else None  # a local sweep's processes: stopped with it
 
     def start(job: Job) -> None:
         if job.status == "cached":
@@ -527,9 +535,12 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
             return
         job.status = "running"
         job.wall = time.time()
-        running[pool.executor.submit(execute_job, str(job.folder), ranks, watchdog)] = job
+        extra = (runs,) if runs is not None else ()
+        running[pool.executor.submit(execute_job, str(job.folder), ranks, watchdog,
+                                     *extra)] = job
 
     def finished(job: Job, fut: Future | None) -> None:
+        stopped = runs is not None and runs.signum is not None
         if fut is not None:
             try:
                 rc, err = fut.result()
@@ -537,25 +548,35 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
                 rc, err = -1, repr(e)
             job.wall = time.time() - job.wall
             job.status = "done" if rc == 0 and run_status(job.folder) == "done" else "failed"
-            if job.status == "failed":
+            if job.status == "failed" and stopped:
+                name = signal.Signals(runs.signum).name  # type: ignore[union-attr, arg-type]
+                job.status = "interrupted"
+                job.reason = (f"stopped by {name} to the sweep: resumes from its last "
+                              "checkpoint when the sweep runs again")
+            elif job.status == "failed":
                 job.reason = _reason(job, rc, err)
         save(sw)
         if progress:
             log.info(_progress_line(sw, t0, job))
         for cid in job.children:
             child = sw.jobs[cid]
+            if stopped:
+                continue  # nothing starts once the sweep is stopped: they stay pending
             if job.status in ("done", "cached"):
                 start(child)
             else:
                 child.status, child.reason = "skipped", f"prepare {job.id} failed"
 
-    with executor(sw.execution) as pool:
+    signals = stopping.stop_on_signals(runs) if runs is not None else contextlib.nullcontext()
+    with signals, executor(sw.execution) as pool:
         for p in sw.prepares:
             start(p)
         while running:  # a timeout keeps Ctrl-C responsive
             done, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
             for fut in done:
                 finished(running.pop(fut), fut)
+            if runs is not None:
+                runs.overdue()
             why = pool.problem()
             if why:  # nothing will ever run: the sweep ends with the reason
                 for fut, job in list(running.items()):
@@ -567,6 +588,14 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
                         sw.jobs[cid].reason = f"prepare {job.id} failed"
                 running.clear()
     save(sw)
+    if runs is not None and runs.signum is not None:
+        stopped = [j for j in sw.jobs.values() if j.status == "interrupted"]
+        log.warning(f"[{sw.name}] stopped by {signal.Signals(runs.signum).name}: "
+                    f"{len(stopped)} runs interrupted, "
+                    f"{sum(j.status == 'pending' for j in sw.jobs.values())} not started; "
+                    f"`lmpflow status {sw.out}` shows each; the same sweep run again "
+                    "resumes them")
+        raise stopping.Interrupted(runs.signum)
     return sw
 
 
