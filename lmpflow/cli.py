@@ -69,6 +69,8 @@ def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool
     from lmpflow.io.runstate import BUSY_EXIT, BusyError
     from lmpflow.simulate.runner import WATCHDOG_SECONDS, RunError, RunInterrupted, run
 
+    if scene is not None:
+        _announce(scene, out)
     try:
         res = run(scene, out, resume=resume, progress=progress,
                   redo_uncommitted=redo_uncommitted,
@@ -87,6 +89,39 @@ def _execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool
         sys.exit(2)
     click.echo(f"run finished: {res.out} ({res.steps} steps in {res.wall_seconds:.3f} s, "
                f"{res.steps_per_second:.0f} steps/s)")
+
+
+def _machine(out: Path) -> tuple[float | None, float | None]:
+    """(free bytes where ``out`` is or would be, physical memory bytes), None where unknown."""
+    import os
+    import shutil
+
+    where = out.resolve()
+    while not where.exists() and where != where.parent:
+        where = where.parent
+    try:
+        free: float | None = float(shutil.disk_usage(where).free)
+    except OSError:
+        free = None
+    try:
+        ram: float | None = float(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError):
+        ram = None
+    return free, ram
+
+
+def _announce(scene: config.Scene, out: Path) -> None:
+    """Print the scene's cost estimate and its warnings before a run starts (rank 0)."""
+    from lmpflow.model.estimate import estimate
+    from lmpflow.simulate import session
+
+    comm = session.comm()
+    if comm is not None and comm.Get_rank() != 0:
+        return
+    est = estimate(scene.to_dict())
+    click.echo(f"lmpflow: estimate: {est.line()}", err=True)
+    for w in est.warnings(*_machine(out)):
+        click.echo(f"lmpflow: warning: {w}", err=True)
 
 
 @main.command("run")
@@ -206,7 +241,8 @@ def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | N
 @_set
 @click.option("--preset", default=None, metavar="NAME")
 def info(cfg: str, sets: tuple[str, ...], preset: str | None) -> None:
-    """Derived numbers of CONFIG: masses, collision times, restitution, dt/t_c."""
+    """Derived numbers of CONFIG: masses, collision times, restitution, dt/t_c, and the run's
+    estimated steps, wall time, memory and disk (with warnings for large requests)."""
     scene = _load(cfg, sets, preset)
     d = scene.derived()
     m = scene.material
@@ -225,6 +261,11 @@ def info(cfg: str, sets: tuple[str, ...], preset: str | None) -> None:
                                     f"{physics.DT_OVER_TC_UNSTABLE:g})"),
              ("sqrt(3.5 k_t/k_n)", f"{d.tangential_ratio:.4f}"),
              ("max gamma dt/m", f"{d.damping_dt_over_m:.4g}")]
+    from lmpflow.model.estimate import estimate
+
+    est = estimate(scene.to_dict())
+    rows.append(("estimate", est.line()))
+    rows += [("warning", w) for w in est.warnings(*_machine(Path("runs") / scene.name))]
     width = max(len(r[0]) for r in rows)
     for label, text in rows:
         click.echo(f"{label:<{width}}  {text}")

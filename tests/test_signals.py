@@ -108,12 +108,17 @@ def test_a_second_signal_stops_at_once_and_marks_the_run(tmp_path):
 
 
 def test_a_signal_handler_is_only_a_flag():
-    """Inside StopRequest the first signal sets the flag and returns; the handlers before it
-    come back on exit."""
+    """Inside StopRequest, once the driver runs (``immediate`` off), the first signal sets
+    the flag and returns; in the set-up it raises at once; the handlers before it come back
+    on exit."""
     from lmpflow.simulate.signals import Interrupted, StopRequest
 
     before = signal.getsignal(signal.SIGTERM)
+    with StopRequest() as stop, pytest.raises(Interrupted):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.01)
     with StopRequest() as stop:
+        stop.immediate = False
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(0.01)
         assert stop.signum == signal.SIGTERM

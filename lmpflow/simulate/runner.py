@@ -437,6 +437,7 @@ class _Driver:
         raise Interrupted(self.bcast(self.stop.signum))
 
     def execute(self) -> None:
+        self.stop.immediate = False  # from here a signal stops the run at a chunk's end
         for k, block in enumerate(self.deck.blocks):
             if k and self.bcast(self.stop.requested):  # a block boundary: a checkpoint
                 self.interrupt()
@@ -651,7 +652,13 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
     _on_root(comm, lambda: check(False))  # before any work: nothing is created
     with _writing(out, comm), StopRequest() as stop:  # SIGINT/SIGTERM: stop at a chunk's end
         _on_root(comm, lambda: check(True))  # a writer may have finished meanwhile
-        return _run(scene, out, resume, progress, comm, watchdog, stop)
+        try:
+            return _run(scene, out, resume, progress, comm, watchdog, stop)
+        except Interrupted as err:  # in the set-up, before any step: nothing committed
+            then = (f"resume with: lmpflow run --resume --out {out}" if resume else
+                    "nothing to resume: start it again")
+            raise RunInterrupted(f"{err} before its first step\n  {then}",
+                                 err.exit_code) from None
 
 
 def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any,

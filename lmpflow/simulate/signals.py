@@ -2,10 +2,13 @@
 
 Python turns SIGINT into ``KeyboardInterrupt`` wherever the interpreter happens to be: inside
 a LAMMPS call's return, a ``finally`` block, or a weakref callback, where it is printed as
-"Exception ignored" and lost, so that the run went on. Here both signals only set a flag;
-the driver reads it after every chunk (LAMMPS runs the chunk to its end: a C call is not
-interrupted), writes a resume checkpoint, marks the run ``interrupted`` and stops. A second
-signal while the first is pending stops at once (``KeyboardInterrupt``): the user insists.
+"Exception ignored" and lost, so that the run went on. Here, once the driver runs its
+blocks, both signals only set a flag; the driver reads it after every chunk (LAMMPS runs the
+chunk to its end: a C call is not interrupted), writes a resume checkpoint, marks the run
+``interrupted`` and stops. Before that (the set-up: the gas, which takes minutes at large N,
+and the files) a signal raises :class:`Interrupted` at once, as nothing is committed yet. A
+second signal while the first is pending stops at once (``KeyboardInterrupt``): the user
+insists.
 """
 
 from __future__ import annotations
@@ -38,6 +41,8 @@ class StopRequest:
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.immediate = True
+        """Raise :class:`Interrupted` in the handler (the set-up), else only set the flag."""
         self._previous: dict[int, object] = {}
 
     def __enter__(self) -> StopRequest:
@@ -65,3 +70,5 @@ class StopRequest:
         if self.signum is not None:
             raise KeyboardInterrupt(f"{signal.Signals(signum).name} twice: stopping now")
         self.signum = signum
+        if self.immediate:
+            raise Interrupted(signum)

@@ -1,0 +1,153 @@
+"""What a scene will cost before it runs: steps, wall time, memory and disk.
+
+Pure functions of the scene (no I/O). The per-atom constants were measured on this project's
+machine by ``analysis/resource_model.py`` (``benchmarks/resources/resources.md``: serial runs
+of N = 1000 to 27000 compressed to phi = 0.66); the estimate is meant to tell a 10-minute run
+from a 10-day one, and a 50 MB run from a 50 GB one, before any work, not to the percent.
+
+.. math::
+
+    S = \\sum_{\\text{stages}} \\frac{\\ln(\\phi_1/\\phi_0)}{\\dot\\varepsilon_v\\,\\Delta t}
+        \\;(+\\ \\text{relaxation caps}), \\qquad
+    t_{\\text{wall}} \\approx \\frac{S\\,N}{R}, \\qquad
+    M \\approx M_0 + m_a N,
+
+    D \\approx D_0 + \\frac{S}{s_{\\text{sample}}} b_{\\text{row}}
+        + \\frac{S}{s_{\\text{contacts}}} b_{\\text{snap}} N
+        + (2 + n_{\\text{checkpoints}})\\, b_{\\text{restart}} N
+        + \\frac{S}{s_{\\text{dump}}} b_{\\text{dump}} N
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+ATOM_STEPS_PER_SECOND = 5.0e6
+"""R: atom-steps per second of one serial run (measured 8-11e6 at N = 1000-27000 with the
+plugin; 5e6 leaves room for pair granular and a busy machine)."""
+MEMORY_BASE = 120e6
+"""M_0: resident bytes of ``lmpflow run`` with no atoms to speak of (Python, LAMMPS, HDF5)."""
+MEMORY_PER_ATOM = 7.5e3
+"""m_a: resident bytes per atom (LAMMPS' arrays, neighbour lists, contact history, the gas and
+the driver's per-contact gathers), measured between N = 1000 and 27000."""
+RESTART_PER_ATOM = 340.0
+"""b_restart: bytes per atom of a restart file of a jammed packing (with contact history)."""
+SNAPSHOT_PER_ATOM = 150.0
+"""b_snap: bytes per atom of a contact snapshot, an upper bound: ~3 contacts per atom at
+jamming of 41 bytes uncompressed, plus the atom's position (24 bytes)."""
+SERIES_ROW = 8.0 * 24
+"""b_row: bytes of one series row (24 columns of 8 bytes)."""
+DUMP_PER_ATOM = 12 * 24.0
+"""b_dump: bytes per atom of a dump frame (12 columns at %.17g)."""
+FILE_BASE = 1.0e6
+"""D_0: bytes of the HDF5 file before its first chunk fills (each column's first chunk is
+allocated whole: 24 series columns of 4096 rows, the snapshot columns of 1024)."""
+
+LONG_RUN_SECONDS = 24 * 3600.0
+"""A run longer than this is warned about."""
+BIG_DISK_BYTES = 10e9
+"""Output larger than this is warned about (also: larger than the free space, where known)."""
+
+
+def stage_steps(raw: dict[str, Any], phi0: float | None = None
+                ) -> tuple[float, dict[str, float | None]]:
+    """Rough step count of a scene (its dict form) and the estimated phi at each checkpoint.
+
+    Compression to phi is exact; to p it assumes phi(p) = phi_0 + p/0.45 with phi_0 = 0.64
+    (the demo's loading curve); relaxations count their step cap; an adaptive rate counts as
+    half its ``max_rate``; a decompression without a target goes to phi - 0.05.
+    """
+    dt = raw.get("integration", {}).get("dt", 0.0037)
+    phi = phi0
+    total = 0.0
+    saved: dict[str, float | None] = {}
+    for s in raw["stages"]:
+        rate = s.get("max_rate", 0) / 2 if s.get("max_inertial") else s.get("strain_rate")
+        if s["type"] == "generate":
+            phi = s.get("phi", 0.1)
+        elif s["type"] == "compress":
+            target = s.get("until_phi") or min(0.64 + s["until_p"] / 0.45, s.get("max_phi", 0.95))
+            start = phi if phi else target
+            if target > start:
+                total += math.log(target / start) / (rate * dt)
+            phi = max(start, target)
+        elif s["type"] == "decompress":  # to until_phi, else to phi_J ~ phi - 0.05
+            start = phi if phi else 0.7
+            target = s.get("until_phi") or max(start - 0.05, s.get("min_phi", 0.3))
+            if start > target:
+                total += math.log(start / target) / (rate * dt)
+            phi = min(start, target)
+        elif s["type"] == "relax":
+            total += s.get("max_steps", 100_000)
+        elif s["type"] == "checkpoint":
+            saved[s["name"]] = phi
+        elif s["type"] == "restart" and s.get("checkpoint") in saved:
+            phi = saved[s["checkpoint"]]
+    return total, saved
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A scene's cost before it runs (see the module's equations)."""
+
+    n: int
+    steps: float
+    wall_seconds: float
+    memory_bytes: float
+    disk_bytes: float
+
+    def warnings(self, free_disk: float | None = None, ram: float | None = None) -> list[str]:
+        """What a user should know before starting: a run over a day, more memory than the
+        machine's ``ram``, more output than ``free_disk`` or :data:`BIG_DISK_BYTES`."""
+        out = []
+        if self.wall_seconds > LONG_RUN_SECONDS:
+            out.append(f"about {duration(self.wall_seconds)} of one core (~{self.steps:.2g} "
+                       f"steps of {self.n} atoms): check the rates and N, or use --np / a sweep")
+        if ram is not None and self.memory_bytes > 0.8 * ram:
+            out.append(f"needs about {size(self.memory_bytes)} of memory, this machine has "
+                       f"{size(ram)}")
+        if free_disk is not None and self.disk_bytes > free_disk:
+            out.append(f"writes about {size(self.disk_bytes)}, more than the {size(free_disk)} "
+                       "free where it writes: raise output.sample_every / contacts_every")
+        elif self.disk_bytes > BIG_DISK_BYTES:
+            out.append(f"writes about {size(self.disk_bytes)}: raise output.sample_every / "
+                       "contacts_every")
+        return out
+
+    def line(self) -> str:
+        return (f"~{self.steps:.3g} steps, ~{duration(self.wall_seconds)} serial, memory "
+                f"~{size(self.memory_bytes)}, disk ~{size(self.disk_bytes)}")
+
+
+def estimate(raw: dict[str, Any]) -> Estimate:
+    """The :class:`Estimate` of a scene given as its dict (``Scene.to_dict()``)."""
+    n = int(raw["particles"]["n"])
+    out = raw.get("output", {})
+    steps, _ = stage_steps(raw)
+    n_ckpt = sum(s["type"] == "checkpoint" for s in raw["stages"])
+    sample, contacts, dump = (out.get(k, d) for k, d in (
+        ("sample_every", 1000), ("contacts_every", 0), ("dump_every", 0)))
+    disk = (FILE_BASE + steps / sample * SERIES_ROW
+            + (steps / contacts * SNAPSHOT_PER_ATOM * n if contacts else 0.0)
+            + (2 + n_ckpt) * RESTART_PER_ATOM * n
+            + (steps / dump * DUMP_PER_ATOM * n if dump else 0.0))
+    return Estimate(n=n, steps=steps, wall_seconds=steps * n / ATOM_STEPS_PER_SECOND,
+                    memory_bytes=MEMORY_BASE + MEMORY_PER_ATOM * n, disk_bytes=disk)
+
+
+def duration(seconds: float) -> str:
+    """``42 s``, ``7.5 min``, ``3.2 h``, ``12 d``, ``4.3e+03 y``."""
+    for unit, width in (("y", 365 * 86400.0), ("d", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= 2 * width:
+            return f"{seconds / width:.2g} {unit}"
+    return f"{seconds:.0f} s"
+
+
+def size(nbytes: float) -> str:
+    """``512 B``, ``3.4 MB``, ``18 GB``, ``2.1 TB`` (powers of 1000)."""
+    for unit, width in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if nbytes >= width:
+            return f"{nbytes / width:.3g} {unit}"
+    return f"{nbytes:.0f} B"

@@ -1,0 +1,116 @@
+"""Large requests are estimated before work (reliability issue, third round, item 6).
+
+The step count is checked against its closed form, the disk estimate against the files a real
+run writes, and ``lmpflow info`` / ``lmpflow run`` against the requests the issue names
+(N = 5e6; a window of ~1e10 steps; ``sample_every = 1`` on a 1e8-step stage). Cases are
+recorded for RELIABILITY.md.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from fault_log import record
+from lmpflow.io import store
+from lmpflow.model import config, estimate
+from lmpflow.simulate import runner
+
+BIN = Path(sys.executable).parent
+
+
+def test_steps_of_a_compression_are_its_closed_form():
+    raw = {"particles": {"n": 10}, "integration": {"dt": 0.002},
+           "stages": [{"type": "generate", "phi": 0.1},
+                      {"type": "compress", "strain_rate": 1e-4, "until_phi": 0.6},
+                      {"type": "relax", "max_steps": 777}]}
+    steps, _ = estimate.stage_steps(raw)
+    assert steps == pytest.approx(math.log(0.6 / 0.1) / (1e-4 * 0.002) + 777, rel=1e-12)
+
+
+def test_disk_estimate_bounds_what_a_real_run_writes(tmp_path):
+    """A run with snapshots: the estimate is at least what it wrote (series, snapshots and
+    checkpoints; it is meant as an upper bound) and within 5x of it."""
+    raw = {"name": "est", "particles": {"n": 300, "seed": 2},
+           "output": {"sample_every": 200, "contacts_every": 1000, "checkpoint_every": 4000},
+           "stages": [{"type": "generate", "phi": 0.3},
+                      {"type": "compress", "name": "c", "strain_rate": 3e-2,
+                       "until_phi": 0.68},
+                      {"type": "checkpoint", "name": "dense"}]}
+    scene = config.from_dict(raw)
+    est = estimate.estimate(scene.to_dict())
+    out = tmp_path / "run"
+    runner.run(scene, out, progress=False)
+    wrote = (out / "observables.h5").stat().st_size + sum(
+        f.stat().st_size for f in (out / "checkpoints").glob("*.restart")
+        if not f.name.startswith("last."))  # last.* are hard links to a generation
+    steps = json.loads((out / "state.json").read_text())["steps_run"]
+    assert est.steps == pytest.approx(steps, rel=0.01)
+    assert wrote <= est.disk_bytes <= 5 * wrote, (wrote, est.disk_bytes)
+    assert len(store.read_snapshots(out, ())) == pytest.approx(est.steps / 1000, abs=1)
+
+
+def test_the_estimate_warns_past_each_threshold():
+    day = estimate.Estimate(n=10, steps=1e12, wall_seconds=2 * 86400, memory_bytes=1e8,
+                            disk_bytes=1e6)
+    assert [w.split()[0] for w in day.warnings()] == ["about"]
+    big = estimate.Estimate(n=10, steps=1, wall_seconds=1, memory_bytes=30e9, disk_bytes=5e9)
+    assert big.warnings() == []                       # nothing known of the machine
+    assert "memory" in big.warnings(ram=24e9)[0]
+    assert "free" in big.warnings(free_disk=1e9)[0]
+    assert estimate.duration(90) == "90 s" and estimate.duration(3 * 86400) == "3 d"
+    assert estimate.size(18.2e9) == "18.2 GB"
+
+
+def _info(*sets: str) -> str:
+    args = [str(BIN / "lmpflow"), "info", "default"]
+    for s in sets:
+        args += ["--set", s]
+    done = subprocess.run(args, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+@pytest.mark.parametrize("sets, expect", [
+    (("particles.n=5000000",), ["19 d", "memory", "GB"]),
+    (("stages.window.strain_rate=3e-10",), ["e+10 steps", "d of one core"]),
+    (("output.sample_every=1", "stages.window.strain_rate=3e-8"), ["GB", "sample_every"]),
+])
+def test_info_prints_the_estimate_and_its_warnings(sets, expect):
+    text = _info(*sets)
+    line = next(t for t in text.splitlines() if t.startswith("estimate"))
+    warnings = [t for t in text.splitlines() if t.startswith("warning")]
+    for e in expect:
+        assert e in line or any(e in w for w in warnings), text
+    assert warnings, text
+    record("large requests", f"lmpflow info default --set {' '.join(sets)}", "clear",
+           estimate=line)
+
+
+def test_run_prints_the_estimate_before_any_work_and_a_signal_ends_the_gas(tmp_path):
+    """``lmpflow run`` of N = 5e6: the estimate and its warnings come first (before the
+    minutes of the gas); SIGTERM meanwhile ends it at once, exit 143, nothing left."""
+    out = tmp_path / "big"
+    proc = subprocess.Popen([str(BIN / "lmpflow"), "run", "default", "--set",
+                             "particles.n=5000000", "--out", str(out), "--no-progress"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = proc.stderr.readline()
+    assert first.startswith("lmpflow: estimate: ~"), first
+    second = proc.stderr.readline()
+    assert second.startswith("lmpflow: warning: about"), second
+    time.sleep(1.0)  # into run(): its handlers are in place within milliseconds
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "interrupted by SIGTERM before its first step" in err, err
+    assert "Traceback" not in err
+    assert not out.exists()
+    record("large requests", "lmpflow run default --set particles.n=5000000: estimate first, "
+           "then SIGTERM during the gas", "clear")
