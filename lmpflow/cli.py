@@ -53,6 +53,10 @@ def _clear_errors() -> Iterator[None]:
         sys.exit(2)
 
 
+_PRESET_HELP = ("fast | balanced | accurate: a time step and stage rates picked by the "
+                "accuracy bench (BENCHMARKS.md), applied before --set; `lmpflow info CONFIG "
+                "--preset NAME` lists what it changes")
+
 _set = click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
                     help="override a config key, e.g. material.mu=0.1 or stages.window.strain_rate=1e-6")
 
@@ -209,7 +213,7 @@ def _maybe_mpiexec(ranks: str, cfg: str | None, sets: tuple[str, ...],
 @click.argument("cfg", metavar="CONFIG")
 @_set
 @click.option("-o", "--output", type=click.Path(path_type=Path), help="write the deck here")
-@click.option("--preset", default=None, metavar="NAME")
+@click.option("--preset", default=None, metavar="NAME", help=_PRESET_HELP)
 @click.option("--plugin", "plugin_file", default=None, metavar="PATH",
               help="the lmpflow/hooke plugin the deck loads (default: its cache path, where "
                    "`lmpflow plugin` builds it)")
@@ -239,7 +243,7 @@ def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | N
 @main.command()
 @click.argument("cfg", metavar="CONFIG")
 @_set
-@click.option("--preset", default=None, metavar="NAME")
+@click.option("--preset", default=None, metavar="NAME", help=_PRESET_HELP)
 def info(cfg: str, sets: tuple[str, ...], preset: str | None) -> None:
     """Derived numbers of CONFIG: masses, collision times, restitution, dt/t_c, and the run's
     estimated steps, wall time, memory and disk (with warnings for large requests)."""
@@ -261,6 +265,19 @@ def info(cfg: str, sets: tuple[str, ...], preset: str | None) -> None:
                                     f"{physics.DT_OVER_TC_UNSTABLE:g})"),
              ("sqrt(3.5 k_t/k_n)", f"{d.tangential_ratio:.4f}"),
              ("max gamma dt/m", f"{d.damping_dt_over_m:.4g}")]
+    for st in scene.stages:  # the resolved scene: each stage's keys that are not defaults
+        keys = {k: v for k, v in st.model_dump(exclude_defaults=True).items()
+                if k not in ("type", "name")}
+        rows.append((f"stage {st.name}", (f"{st.type}  " + ", ".join(
+            f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}"
+            for k, v in keys.items())).strip()))
+    if preset is not None:
+        from lmpflow.model import presets
+
+        done, skipped = presets.changes(preset, config.read_raw(cfg))
+        rows += [(f"preset {preset}", f"{k}: {'default' if a is None else a} -> {b}"
+                  + (" (unchanged)" if a == b else "")) for k, a, b in done]
+        rows += [(f"preset {preset}", f"not applied: no stage {s!r} here") for s in skipped]
     from lmpflow.model.estimate import estimate
 
     est = estimate(scene.to_dict())

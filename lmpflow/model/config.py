@@ -28,7 +28,7 @@ from pydantic import (
 
 from lmpflow.errors import ConfigError, DamagedFileError
 from lmpflow.io.folder import sidecar
-from lmpflow.model import physics, presets
+from lmpflow.model import inherit, physics, presets
 
 STAGE_NAME = r"^[A-Za-z][A-Za-z0-9_]{0,47}$"
 StageName = Annotated[str, StringConstraints(pattern=STAGE_NAME)]
@@ -537,6 +537,9 @@ def _format_errors(err: ValidationError, raw: dict[str, Any]) -> str:
                                                  or e["type"] == "extra_forbidden")
         shown = "" if table or e["type"] == "missing" else f" = {_short(value)}"
         rng = f" (allowed: {bound})" if bound else ""
+        if key == "stages" and e["type"] == "missing":  # a partial scene: say how to inherit
+            msg += ("; a scene that changes a few keys of another names it: base = "
+                    f"\"default\" (shipped: {sorted(builtin_configs())}, or a path)")
         # a check across keys (loc empty) names its keys in the message itself
         lines.append(f"  {key}{shown}: {msg}{rng}" if key else f"  {msg}{rng}")
     return "invalid config:\n" + "\n".join(lines)
@@ -667,9 +670,11 @@ def load(config: str | Path, overrides: Overrides | None = None,
     return from_dict(apply_overrides(raw, typed(overrides)))
 
 
-def read_raw(config: str | Path) -> dict[str, Any]:
+def read_raw(config: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
     """The unvalidated mapping of a TOML (or scene JSON) config, a path or a shipped name,
-    with relative restart paths resolved against the file's folder."""
+    with relative restart paths resolved against the file's folder, laid over its ``base``
+    (a shipped name, or a path relative to the file) if it names one
+    (:func:`lmpflow.model.inherit.merge`)."""
     path = resolve_path(config)
     kind = "JSON" if path.suffix == ".json" else "TOML"
     if path.is_dir():
@@ -692,7 +697,23 @@ def read_raw(config: str | Path) -> dict[str, Any]:
     if not isinstance(raw, dict):
         raise ConfigError(f"{path}: a {type(raw).__name__}, not a table of keys; allowed: "
                           "a config with [material], [particles], ... and [[stages]]")
-    return _resolve_relative(raw, path.parent)
+    raw = _resolve_relative(raw, path.parent)
+    if "base" not in raw:
+        return raw
+    ref = raw["base"]
+    if not isinstance(ref, str) or not ref:
+        raise ConfigError(f"{path}: base = {_short(ref)}: allowed: a shipped config name "
+                          f"{sorted(builtin_configs())} or a path to a TOML file")
+    beside = path.parent / ref
+    chain = (*_seen, path.resolve())
+    try:
+        target = resolve_path(beside if beside.is_file() else ref)
+    except ConfigError as err:
+        raise ConfigError(f"{path}: base = {ref!r}: {err}") from None
+    if target.resolve() in chain:
+        raise ConfigError(f"{path}: base = {ref!r}: a cycle "
+                          f"({' -> '.join(p.name for p in (*chain, target))})")
+    return inherit.merge(read_raw(target, chain), raw, ref)
 
 
 _LONG_INTEGER = re.compile(r'^\s*"?([A-Za-z0-9_.-]+)"?\s*[=:]\s*[+-]?([0-9_]{300,})', re.M)

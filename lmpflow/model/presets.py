@@ -50,3 +50,22 @@ def overrides(name: str, stage_names: list[str | None] | None = None) -> dict[st
         if stage_names is None or stage in stage_names:
             out.update({f"stages.{stage}.{k}": v for k, v in keys.items()})
     return out
+
+
+def changes(name: str, raw: dict[str, Any]) -> tuple[list[tuple[str, Any, Any]], list[str]]:
+    """What preset ``name`` does to the raw config ``raw``: ``(key, before, after)`` for
+    each key it sets (``before`` None where the config leaves the key to its default), and
+    the stages it names that ``raw`` lacks (their keys are not applied)."""
+    stages = raw.get("stages", []) if isinstance(raw.get("stages"), list) else []
+    by_name = {s.get("name", s.get("type")): s for s in stages if isinstance(s, dict)}
+    done: list[tuple[str, Any, Any]] = []
+    skipped: list[str] = []
+    for key, after in overrides(name, list(by_name)).items():
+        parts = key.split(".")
+        node: Any = by_name.get(parts[1], {}) if parts[0] == "stages" else raw
+        for p in parts[2:] if parts[0] == "stages" else parts:
+            node = node.get(p) if isinstance(node, dict) else None
+        done.append((key, node, after))
+    for stage in overrides(name).keys() - overrides(name, list(by_name)).keys():
+        skipped.append(stage.split(".")[1])
+    return done, sorted(set(skipped))
