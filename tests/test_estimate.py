@@ -79,7 +79,7 @@ def _info(*sets: str) -> str:
 
 
 @pytest.mark.parametrize("sets, expect", [
-    (("particles.n=5000000",), ["19 d", "memory", "GB"]),
+    (("particles.n=5000000",), ["19 d", "memory ~22.7 GB"]),
     (("stages.window.strain_rate=3e-10",), ["e+10 steps", "d of one core"]),
     (("output.sample_every=1", "stages.window.strain_rate=3e-8"), ["GB", "sample_every"]),
 ])

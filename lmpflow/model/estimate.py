@@ -25,13 +25,15 @@ from dataclasses import dataclass
 from typing import Any
 
 ATOM_STEPS_PER_SECOND = 5.0e6
-"""R: atom-steps per second of one serial run (measured 8-11e6 at N = 1000-27000 with the
-plugin; 5e6 leaves room for pair granular and a busy machine)."""
-MEMORY_BASE = 120e6
-"""M_0: resident bytes of ``lmpflow run`` with no atoms to speak of (Python, LAMMPS, HDF5)."""
-MEMORY_PER_ATOM = 7.5e3
+"""R: atom-steps per second of one serial run (measured 3.8-7e6 at N = 1000-27000 with the
+plugin on a machine busy with other work, 1.1e7 at N = 1000 when idle)."""
+MEMORY_BASE = 160e6
+"""M_0: resident bytes of ``lmpflow run`` with no atoms to speak of (Python, LAMMPS, HDF5):
+the measured line's intercept, 157 MB."""
+MEMORY_PER_ATOM = 4.5e3
 """m_a: resident bytes per atom (LAMMPS' arrays, neighbour lists, contact history, the gas and
-the driver's per-contact gathers), measured between N = 1000 and 27000."""
+the driver's per-contact gathers): the measured line's slope between N = 1000 and 27000,
+4.4 kB, rounded up."""
 RESTART_PER_ATOM = 340.0
 """b_restart: bytes per atom of a restart file of a jammed packing (with contact history)."""
 SNAPSHOT_PER_ATOM = 150.0
