@@ -548,7 +548,12 @@ def sweep(spec: str, out: Path | None, store: Path | None, dry_run: bool, worker
         return
     if dry_run:
         return
-    sw.run_sweep(plan)
+    from lmpflow.studies.stopping import Interrupted
+
+    try:
+        sw.run_sweep(plan)
+    except Interrupted as err:  # its runs stopped and recorded; one line already logged
+        sys.exit(128 + err.signum)
     failed = [j for j in plan.jobs.values() if j.status in ("failed", "skipped")]
     for j in failed:
         click.echo(f"lmpflow: {j.kind} {j.id} {j.status}: {j.reason}", err=True)

@@ -388,6 +388,7 @@ def test_a_signal_to_a_sweep_stops_its_runs_and_status_reads_their_state(tmp_pat
            left=len(left), statuses=statuses, message=(err + shown.stdout)[-300:])
     assert not left, f"processes left: {left}"
     assert ok, (statuses, shown.stdout, err[-2000:])
+    assert proc.returncode == 128 + signum, err[-2000:]  # the shell's code for the signal
     again = subprocess.run(LMPFLOW + ["sweep", str(spec), "--out", str(tmp_path / "s")],
                            capture_output=True, text=True, timeout=600)
     assert again.returncode == 0 and "(4 of 4 jobs ok)" in again.stdout, again.stderr[-2000:]
