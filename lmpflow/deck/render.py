@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from lmpflow.deck.templates import render
+from lmpflow.errors import ConfigError
 from lmpflow.io.folder import DATA, DUMP, RESUME, checkpoint
 from lmpflow.model.config import Checkpoint, Compress, Decompress, Generate, Relax, Restart, Scene
 from lmpflow.version import __version__
@@ -150,6 +151,12 @@ def model_context(scene: Scene, inputs: Inputs) -> dict:
     """The template variables of the model block (contact law, damping, output cadence)."""
     m, p = scene.material, scene.particles
     images = images_mode(scene, inputs)
+    if m.contact_lever != "radius" and inputs.plugin is None:
+        raise ConfigError(f"material.contact_lever = {m.contact_lever!r}: only the lmpflow/hooke "
+                          "plugin offers it, and this scene runs with pair granular (integration"
+                          f".pair = {scene.integration.pair!r}: no plugin built here, or a restart "
+                          "written by pair granular); allowed: contact_lever = 'radius', or "
+                          "integration.pair = 'lmpflow'")
     return dict(
         version=__version__, scene_name=scene.name,
         # LAMMPS's newton for pairs: on for Newton's third law, but off in the images mode,
@@ -161,7 +168,7 @@ def model_context(scene: Scene, inputs: Inputs) -> dict:
         sample_every=scene.output.sample_every, data_file=DATA,
         dump_every=scene.output.dump_every, dump_file=DUMP, pair_plugin=inputs.plugin,
         images=images, ghost_velocity=not images, processors=processor_grid(inputs.ranks),
-        min_contacts=scene.rattler_min_contacts,
+        min_contacts=scene.rattler_min_contacts, contact_lever=m.contact_lever,
     )
 
 

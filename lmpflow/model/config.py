@@ -78,6 +78,11 @@ class Material(_Model):
     gammabr_over_gamman: float = Field(0.02, ge=0, le=1e4,
                                        description="background torque gamma_br/gamma_n")
     density: float = Field(2000.0, ge=TINY, le=HUGE, description="particle density rho")
+    contact_lever: Literal["radius", "contact_point"] = Field(
+        "radius", description="the spin's lever in the contact's tangential velocity: 'radius' "
+        "= r_i w_i + r_j w_j (LAMMPS's pair granular; a rolling contact slips by "
+        "(delta/2)(w_i + w_j) x n), 'contact_point' = (r - delta/2) w, MercuryDPM's, the torque "
+        "arm's (benchmarks/mercury/two_particle.md); the lmpflow/hooke plugin only")
 
     @model_validator(mode="after")
     def _tangential_spring(self) -> "Material":
@@ -358,6 +363,15 @@ class Scene(_Model):
         if errors and not self.integration.force_unstable:
             raise ValueError("; ".join(errors) + " (set integration.force_unstable = true to run "
                                                  "anyway)")
+        return self
+
+    @model_validator(mode="after")
+    def _contact_lever(self) -> "Scene":
+        if self.material.contact_lever != "radius" and self.integration.pair == "granular":
+            raise ValueError(f"material.contact_lever = {self.material.contact_lever!r} with "
+                             "integration.pair = 'granular': LAMMPS's pair granular takes the "
+                             "full radii; allowed: contact_lever = 'radius', or integration.pair "
+                             "= 'lmpflow' or 'auto' (the lmpflow/hooke plugin)")
         return self
 
     def _inputs(self) -> str:

@@ -7,11 +7,22 @@
 //
 //   delta = r_i + r_j - |x_ij|,  n = x_ij / |x_ij|,  v_r = v_i - v_j,  v_n = v_r . n
 //   F_n   = k_n delta - eta_n v_n                                 (normal, constant viscosity)
-//   v_t   = v_r - v_n n - (r_i w_i + r_j w_j) x n                  (relative tangential velocity)
+//   v_t   = v_r - v_n n - (l_i w_i + l_j w_j) x n                  (relative tangential velocity)
 //   xi   <- rot_n(xi) + v_t dt                        (spring, rotated into the tangent plane)
 //   F_t   = -k_t xi - gamma_t v_t,  gamma_t = x_gamma_t eta_n
 //   |F_t| > mu |F_n|:  F_t <- mu |F_n| F_t / |F_t|,  xi <- -(F_t + gamma_t v_t) / k_t
 //   F_i  += F_n n + F_t,  T_i += -(r_i - delta/2) n x F_t,  T_j += -(r_j - delta/2) n x F_t
+//
+// The spin's lever l in the contact velocity (pair_style lmpflow/hooke ... lever CHOICE):
+//   radius (the default, LAMMPS's pair granular):  l_i = r_i, l_j = r_j
+//   contact_point (MercuryDPM's):                   l_i = r_i - delta/2, l_j = r_j - delta/2
+// The torque's arm is r - delta/2 in both (as pair granular's dist_to_contact). With
+// contact_point both spheres' velocities are taken at the one contact point, as MercuryDPM does
+// (BaseParticle.cc:705 c = x_P - (r_P - delta/2) n; BaseInteractable.cc:375-378 the velocity at
+// c; DPMBase.cc:3154-3160 the torque (x - c) x F): lever and arm agree, so a rigid motion of a
+// pair or a sphere rolling on another does not slip, and the contact force's power on the pair
+// is F_n v_n + F_t . v_t. With radius a rolling contact slips by (delta/2)(w_i + w_j) x n. The
+// radius lever is evaluated as r - 0 delta, which is r exactly: its forces are unchanged.
 //
 // The floating-point operations are those of pair granular in the same order, but for the length
 // ratio of the spring's rotation (one square root, where pair granular takes two): forces agree
@@ -81,6 +92,7 @@ inline double len3(const double *a) { return std::sqrt(dot3(a, a)); }
 
 struct Model {
   double kn, eta_n, kt, gamma_t, mu;
+  double lever;    // l = r - lever delta: 0 (radius) or 0.5 (contact_point)
 };
 
 // One touching pair: dx = x_i - x_j, rsq = |dx|^2 < (r_i + r_j)^2. Returns delta and gives the
@@ -109,8 +121,9 @@ contact_law(const Model &m, const double *dx, double rsq, double ri, double rj, 
   }
 
   const double vt[3] = {vr[0] - vnnr * nx[0], vr[1] - vnnr * nx[1], vr[2] - vnnr * nx[2]};
-  const double wr[3] = {ri * wi[0] + rj * wj[0], ri * wi[1] + rj * wj[1],
-                        ri * wi[2] + rj * wj[2]};
+  const double li = ri - m.lever * delta, lj = rj - m.lever * delta;    // = r_i, r_j if radius
+  const double wr[3] = {li * wi[0] + lj * wj[0], li * wi[1] + lj * wj[1],
+                        li * wi[2] + lj * wj[2]};
   const double vtr[3] = {vt[0] - (wr[1] * nx[2] - wr[2] * nx[1]),
                          vt[1] - (wr[2] * nx[0] - wr[0] * nx[2]),
                          vt[2] - (wr[0] * nx[1] - wr[1] * nx[0])};
@@ -558,13 +571,28 @@ class PairLmpflowHooke : public Pair {
     }
   }
 
-  // pair_style lmpflow/hooke [images]
+  // pair_style lmpflow/hooke [images] [lever radius|contact_point]
   void settings(int narg, char **arg) override
   {
-    if (narg > 1 || (narg == 1 && std::strcmp(arg[0], "images") != 0))
-      error->all(FLERR, "pair_style lmpflow/hooke takes no argument or 'images': got '{}'",
-                 utils::join_words(std::vector<std::string>(arg, arg + narg), " "));
-    entries.images = narg == 1;
+    bool images = false, ok = true;
+    double l = 0.0;
+    for (int k = 0; k < narg && ok; k++) {
+      if (std::strcmp(arg[k], "images") == 0 && !images) {
+        images = true;
+      } else if (std::strcmp(arg[k], "lever") == 0 && k + 1 < narg) {
+        k++;
+        if (std::strcmp(arg[k], "radius") == 0) l = 0.0;
+        else if (std::strcmp(arg[k], "contact_point") == 0) l = 0.5;
+        else ok = false;
+      } else {
+        ok = false;
+      }
+    }
+    if (!ok)
+      error->all(FLERR, "pair_style lmpflow/hooke takes [images] [lever radius|contact_point]:"
+                 " got '{}'", utils::join_words(std::vector<std::string>(arg, arg + narg), " "));
+    entries.images = images;
+    lever = l;
   }
 
   // pair_coeff * * KN ETA_N KT X_GAMMA_T MU
@@ -684,7 +712,7 @@ class PairLmpflowHooke : public Pair {
     const bigint n = static_cast<bigint>(pi.size());
     buf.resize(NOUT * n);
     Out o{buf.data(), n};
-    const Model m{kn, eta_n, kt, gamma_t, mu};
+    const Model m{kn, eta_n, kt, gamma_t, mu, lever};
     const Atoms a{atom->x[0], atom->v[0], atom->omega[0], atom->radius, update->dt};
     double *h[3] = {nullptr, nullptr, nullptr};
     if (tangential) h[0] = history->hx.data(), h[1] = history->hy.data(), h[2] = history->hz.data();
@@ -835,7 +863,7 @@ class PairLmpflowHooke : public Pair {
     }
     double h[3] = {0.0, 0.0, 0.0}, fpair[3], t[3], fn;
     if (history) history->pair_history(i, j, h);
-    const Model m{kn, eta_n, kt, gamma_t, mu};
+    const Model m{kn, eta_n, kt, gamma_t, mu, lever};
     const double delta = history
         ? contact_law<true, false>(m, dx, rsq, radius[i], radius[j], v[i], v[k], omega[i],
                                    omega[k], update->dt, h, fpair, t, fn, svector)
@@ -856,6 +884,7 @@ class PairLmpflowHooke : public Pair {
 
  private:
   double kn = 0.0, eta_n = 0.0, kt = 0.0, gamma_t = 0.0, mu = 0.0, maxrad = 0.0;
+  double lever = 0.0;           // the spin's lever r - lever delta (settings: lever CHOICE)
   FixContactHistory *history = nullptr;
   Entries entries;              // the neighbour list, flat
   bool own_velocities = false;  // the pair sends the ghosts' velocities (send_velocities)
