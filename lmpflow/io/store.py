@@ -48,6 +48,7 @@ import warnings
 from collections.abc import Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -56,13 +57,13 @@ import numpy as np
 from h5py import h5d, h5s
 
 from lmpflow.io.folder import RunFolder, fsync
-from lmpflow.io.schema import COLUMNS, Contacts
-from lmpflow.model.config import DamagedFileError
+from lmpflow.io.schema import COLUMNS, FIRST_COLUMNS, INT_COLUMNS, Contacts, column_dtype
+from lmpflow.model.config import DamagedFileError, Scene, from_stored
 
 if TYPE_CHECKING:  # pandas is imported where a series is read (a run's start does without)
     import pandas as pd
 
-_INT_COLUMNS = {"step", "n_contacts", "n_rattlers", "stage", "branch"}
+_INT_COLUMNS = INT_COLUMNS
 
 #: /snapshots datasets, one row per snapshot, and their types ((k, 3) for ``box``)
 SNAPSHOT_INFO = {"count": "i8", "natoms": "i8", "step": "i8", "time": "f8", "phi": "f8",
@@ -543,31 +544,159 @@ def _h5(path: str | Path) -> Path:
     return RunFolder(path).h5 if path.is_dir() else path
 
 
-def _series(f: h5py.File) -> pd.DataFrame:
+_KINDS = {"i8": "iu", "f8": "f"}
+"""The numpy kinds a stored column of each type may have (any width or sign of integer)."""
+
+
+def _kind(d: h5py.Dataset) -> str:
+    """What a dataset holds, in words (for a message)."""
+    if h5py.check_string_dtype(d.dtype) is not None or d.dtype.kind in "SUO":
+        return "strings"
+    return f"{d.dtype} values" if d.dtype.kind in "iufb" else f"values of type {d.dtype}"
+
+
+def _series_columns(f: h5py.File, path: str | Path) -> dict[str, h5py.Dataset]:
+    """The ``/series`` datasets of :data:`COLUMNS` that ``f`` holds, checked against the
+    schema: one-dimensional, of the stored type (integers or floats), all of one length, and
+    every column of :data:`FIRST_COLUMNS` present.
+
+    Raises
+    ------
+    DamagedFileError
+        Naming the file, the column and what is wrong with it.
+    """
+    g = f.get("series")
+    if not isinstance(g, h5py.Group):
+        raise DamagedFileError(f"{path}: no /series group (not a run's file, or damaged)")
+    missing = [c for c in FIRST_COLUMNS if c not in g]
+    if missing:
+        raise DamagedFileError(f"{path}: /series/{missing[0]} is missing"
+                               + (f" (and {len(missing) - 1} more columns)" if
+                                  len(missing) > 1 else "") + ": a damaged file")
+    cols: dict[str, h5py.Dataset] = {}
+    for c in COLUMNS:
+        if c not in g:
+            continue
+        d = g[c]
+        want = column_dtype(c)
+        if not isinstance(d, h5py.Dataset) or d.ndim != 1:
+            raise DamagedFileError(f"{path}: /series/{c} is not a one-dimensional dataset")
+        if d.dtype.kind not in _KINDS[want]:
+            raise DamagedFileError(f"{path}: /series/{c} holds {_kind(d)}; allowed: "
+                                   + ("integers" if want == "i8" else "floats")
+                                   + " (a damaged file)")
+        cols[c] = d
+    lengths = {c: d.shape[0] for c, d in cols.items()}
+    n = max(set(lengths.values()), key=list(lengths.values()).count)  # the most common
+    odd = [c for c, k in lengths.items() if k != n]
+    if odd:
+        shown = ", ".join(f"/series/{c} has {lengths[c]}" for c in odd[:3])
+        more = f" (and {len(odd) - 3} more)" if len(odd) > 3 else ""
+        raise DamagedFileError(f"{path}: series columns of unequal length: {shown}{more} rows, "
+                               f"the others {n} (a damaged file, or a write cut short: "
+                               "`lmpflow run --resume` truncates a killed run's file to its "
+                               "checkpoint)")
+    return cols
+
+
+def _series(f: h5py.File, path: str | Path) -> pd.DataFrame:
+    """``/series`` as a DataFrame of :data:`COLUMNS`, validated (:func:`_series_columns`); a
+    later column that a file of an earlier version lacks is NaN."""
     import pandas as pd
 
-    df = pd.DataFrame({c: f["series"][c][:] for c in f["series"]})
-    for c in COLUMNS:
-        if c not in df:
-            df[c] = np.nan
-    return df[list(COLUMNS)]
+    cols = _series_columns(f, path)
+    n = len(cols["step"])
+    df = pd.DataFrame({c: cols[c][:] if c in cols else np.full(n, np.nan) for c in COLUMNS})
+    return df
 
 
-def _attrs(f: h5py.File) -> dict[str, Any]:
-    return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+def _attrs(f: h5py.File, path: str | Path) -> dict[str, Any]:
+    """Root attributes, text decoded; the ``config`` attribute checked to hold a JSON object
+    (the scene itself is validated by :func:`scene_of`).
+
+    Raises
+    ------
+    DamagedFileError
+        When ``config`` is missing, not text, not JSON or not a JSON object.
+    """
+    attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+    cfg = attrs.get("config")
+    if cfg is None:
+        raise DamagedFileError(f"{path}: no config attribute (every lmpflow run stores its "
+                               "scene there): not a run's file, or damaged")
+    if not isinstance(cfg, str):
+        raise DamagedFileError(f"{path}: the config attribute is not text (a "
+                               f"{type(cfg).__name__}): a damaged file")
+    try:
+        raw = json.loads(cfg)
+    except ValueError as err:
+        raise DamagedFileError(f"{path}: the config attribute is not JSON ({err}): a damaged "
+                               "file") from None
+    if not isinstance(raw, dict):
+        raise DamagedFileError(f"{path}: the config attribute is a JSON {type(raw).__name__}, "
+                               "not a scene (a JSON object): a damaged file")
+    return attrs
+
+
+def scene_of(attrs: dict[str, Any], where: str | Path) -> Scene:
+    """The scene stored in a run's HDF5 attributes (``config``, as :func:`read_attrs` returns
+    them) through the model that wrote it (:func:`lmpflow.model.config.from_stored`).
+
+    Raises
+    ------
+    DamagedFileError
+        On one line naming ``where`` (the file) and what is wrong with the config.
+    """
+    if not isinstance(attrs.get("config"), str):
+        raise DamagedFileError(f"{where}: no config attribute (every lmpflow run stores its "
+                               "scene there)")
+    try:
+        return from_stored(json.loads(attrs["config"]), f"{where}: the config attribute")
+    except ValueError as err:  # DamagedFileError, or JSON that _attrs did not see
+        lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
+        raise DamagedFileError(" ".join(lines[:1]) + " " + "; ".join(lines[1:])
+                               if len(lines) > 1 else str(err)) from None
 
 
 def read_series(path: str | Path) -> pd.DataFrame:
     """The time series of a run as a DataFrame (columns as in :data:`COLUMNS`; a column that
-    a file from an earlier version lacks is NaN)."""
-    with _open(_h5(path), "r") as f:
-        return _series(f)
+    a file from an earlier version lacks is NaN).
+
+    Raises
+    ------
+    DamagedFileError
+        When the file is unreadable, or its series is not what lmpflow writes (a column
+        missing, of strings, or shorter than the others: :func:`_series_columns`).
+    """
+    h5 = _h5(path)
+    with _open(h5, "r") as f:
+        return _series(f, h5)
 
 
 def read_attrs(path: str | Path) -> dict[str, Any]:
-    """Root attributes (provenance) of a run's HDF5 file."""
-    with _open(_h5(path), "r") as f:
-        return _attrs(f)
+    """Root attributes (provenance) of a run's HDF5 file; DamagedFileError when its
+    ``config`` attribute is missing or not a JSON object (see :func:`_attrs`)."""
+    h5 = _h5(path)
+    with _open(h5, "r") as f:
+        return _attrs(f, h5)
+
+
+def read_scene(path: str | Path) -> Scene:
+    """The scene a run stored in its HDF5 file, validated (:func:`scene_of`)."""
+    return scene_of(read_attrs(path), _h5(path))
+
+
+def check_run(path: str | Path) -> Scene:
+    """Validate a run's HDF5 file as every read-side command needs it (the attributes, the
+    stored scene and the series: :func:`read_run`'s checks) without keeping what it read;
+    its scene.
+
+    Raises
+    ------
+    DamagedFileError
+        Naming the file and what is wrong.
+    """
+    return read_run(path, snapshots=False).scene
 
 
 def iter_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
@@ -616,14 +745,23 @@ class RunData:
     series: pd.DataFrame
     snapshots: list[dict[str, Any]]
 
+    @cached_property
+    def scene(self) -> Scene:
+        """The stored scene, validated once (:func:`scene_of`; DamagedFileError naming the
+        file when it is not a valid scene)."""
+        return scene_of(self.attrs, _h5(self.path))
+
 
 def read_run(path: str | Path, fields: tuple[str, ...] | None = ("id1", "id2"),
              snapshots: bool = True) -> RunData:
-    """A run's :class:`RunData` (the snapshots' ``fields`` only, none if not ``snapshots``)."""
+    """A run's :class:`RunData` (the snapshots' ``fields`` only, none if not ``snapshots``),
+    its attributes and series validated as :func:`read_attrs` and :func:`read_series` do
+    them (and its scene on first use of :attr:`RunData.scene`)."""
     h5 = _h5(path)
     with _open(h5, "r") as f:
+        attrs, series = _attrs(f, h5), _series(f, h5)
         snaps = _snapshots(f).read_all(fields) if snapshots else []
-        return RunData(Path(path), _attrs(f), _series(f), snaps)
+        return RunData(Path(path), attrs, series, snaps)
 
 
 def read_radii(path: str | Path) -> np.ndarray | None:

@@ -24,7 +24,6 @@ from lmpflow.post import network
 from lmpflow.post.summary import (
     default_p_z,
     loading_branch,
-    scene_of,
     stage_types,
     summarize,
     unloading_branch,
@@ -119,10 +118,9 @@ def analyse(data: RunData, loading: RunData | None = None, detector: Detector = 
             *, threshold: float = 1e-5, p_z: float | None = None) -> RunAnalysis:
     """One run's analysis from its data (pure: no file is read). ``loading``: the data of
     the run it was prepared from (:func:`prepared_from`), whose loading branch is its own."""
-    scene = scene_of(data.attrs, data.path)
+    scene = data.scene
     df = data.series
-    load_df, load_scene = (df, scene) if loading is None else (
-        loading.series, scene_of(loading.attrs, loading.path))
+    load_df, load_scene = (df, scene) if loading is None else (loading.series, loading.scene)
     load_types = stage_types(load_scene)
     p_z = default_p_z(load_scene) if p_z is None else p_z
     own_unload = unloading_branch(df, stage_types(scene))
@@ -145,9 +143,15 @@ def analyse(data: RunData, loading: RunData | None = None, detector: Detector = 
 def analyse_run(run_dir: str | Path, detector: Detector = Detector(), *,
                 threshold: float = 1e-5, p_z: float | None = None) -> RunAnalysis:
     """Load and analyse one lmpflow run folder: its HDF5 file read once (and that of the run
-    it was prepared from, series and config only), then :func:`analyse`."""
+    it was prepared from, series and config only), then :func:`analyse`.
+
+    Raises
+    ------
+    DamagedFileError
+        When either HDF5 file, its series or its stored scene is damaged (named).
+    """
     data = read_run(Path(run_dir))
-    prep = prepared_from(scene_of(data.attrs, data.path))
+    prep = prepared_from(data.scene)
     loading = None if prep is None else read_run(prep, snapshots=False)
     return analyse(data, loading, detector, threshold=threshold, p_z=p_z)
 

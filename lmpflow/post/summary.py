@@ -31,16 +31,16 @@ estimator, a phi_J at or past phi_z, a C_J outside the isostatic bounds.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from lmpflow.io.folder import RunFolder
-from lmpflow.io.store import read_attrs, read_run
-from lmpflow.model.config import Scene, from_stored, rattler_rule
+from lmpflow.io.folder import RunFolder, write_json
+from lmpflow.io.store import read_run, read_scene
+from lmpflow.io.store import scene_of as scene_of  # re-exported: the store validates it
+from lmpflow.model.config import Scene, rattler_rule
 from lmpflow.post import jamming
 
 RULE_COLUMNS = {"rule2": "z_star_2",  # iterated removal of particles with < 2 contacts
@@ -173,14 +173,10 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
     return out
 
 
-def scene_of(attrs: dict[str, Any], where: str | Path) -> Scene:
-    """The scene stored in a run's HDF5 attrs (``config``), as a :class:`Scene`."""
-    return from_stored(json.loads(attrs["config"]), f"{where}: the config of its HDF5 file")
-
-
 def stored_scene(run_dir: str | Path) -> Scene:
-    """The scene a run stored in its HDF5 file, as a :class:`Scene` (no other file read)."""
-    return scene_of(read_attrs(run_dir), run_dir)
+    """The scene a run stored in its HDF5 file, as a :class:`Scene` (no other file read;
+    DamagedFileError naming the file when it is not one: :func:`lmpflow.io.store.scene_of`)."""
+    return read_scene(run_dir)
 
 
 def stage_types(scene: Scene) -> list[str]:
@@ -198,13 +194,21 @@ def default_p_z(scene: Scene) -> float:
 
 def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | None = None,
                   write: bool = True) -> dict[str, Any]:
-    """:func:`summarize` on a run folder; writes ``summary.json`` there when ``write``."""
+    """:func:`summarize` on a run folder; writes ``summary.json`` there when ``write``
+    (atomically: a kill leaves the old file or the new one).
+
+    Raises
+    ------
+    DamagedFileError
+        When the run's HDF5 file, its series or its stored scene is damaged (nothing is
+        written).
+    """
     run_dir = Path(run_dir)
-    data = read_run(run_dir, snapshots=False)  # the HDF5 file, once
-    scene = scene_of(data.attrs, run_dir)
+    data = read_run(run_dir, snapshots=False)  # the HDF5 file, once, validated
+    scene = data.scene
     res = summarize(data.series, stage_types(scene), threshold=threshold,
                     p_z=default_p_z(scene) if p_z is None else p_z, mu=scene.material.mu,
                     rule=scene.output.rattler_min_contacts)
     if write:
-        RunFolder(run_dir).summary.write_text(json.dumps(res, indent=1))
+        write_json(RunFolder(run_dir).summary, res, sort_keys=False)
     return res
