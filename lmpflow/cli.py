@@ -24,10 +24,20 @@ from lmpflow.version import __version__
 
 
 def _nonempty(ctx: click.Context, param: click.Parameter, value: Path | None) -> Path | None:
-    """``--out ""`` would be the current folder: refused (a click callback)."""
+    """``--out ""`` would be the current folder: refused (a click callback); so is a path the
+    file system cannot hold (a component over its NAME_MAX bytes, a NUL byte), with one line
+    and exit code 2 before any work."""
+    from lmpflow.io.output import check_target
+
     if value is not None and str(value) in ("", "."):
         raise click.BadParameter(f"{str(value)!r}: a run folder must be named (not the current "
                                  "folder); allowed: a path such as runs/NAME")
+    if value is not None:
+        try:
+            check_target(value, "--out")
+        except config.ConfigError as err:
+            click.echo(f"lmpflow: {err}", err=True)
+            ctx.exit(2)
     return value
 
 
@@ -392,17 +402,21 @@ def run_folders(paths: tuple[Path, ...]) -> list[Path]:
 @_format
 def report(runs: tuple[Path, ...], out: Path, factor: float, noise_sigmas: float,
            window: int, fmt: str) -> None:
-    """Figures 12.1-12.6, Table 12.2 and events.csv from RUN folders (or sweep folders)."""
+    """Figures 12.1-12.6, Table 12.2 and events.csv from RUN folders (or sweep folders).
+
+    OUT is a folder: a new one, or one whose earlier report files are replaced (its other
+    files stay); the report is written whole or not at all. A file at OUT is refused."""
     from lmpflow.figures.chapter import write_report
+    from lmpflow.io.output import check_folder
     from lmpflow.post.analysis import analyse_run
 
     det = _detector(factor, noise_sigmas, window)
-    folders = run_folders(runs)
-    if not folders:
-        click.echo(f"lmpflow: no lmpflow runs (observables.h5) under {list(map(str, runs))}",
-                   err=True)
-        sys.exit(2)
     with _clear_errors():
+        check_folder(out)  # before any run is read
+        folders = run_folders(runs)  # a sweep's record read through its model
+        if not folders:
+            raise config.ConfigError(f"no lmpflow runs (observables.h5) under "
+                                     f"{list(map(str, runs))}")
         for path in write_report([analyse_run(f, det) for f in folders], out, fmt):
             click.echo(path)
 
@@ -422,8 +436,12 @@ def report(runs: tuple[Path, ...], out: Path, factor: float, noise_sigmas: float
 def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, mu: float,
             dt: float | None, factor: float, noise_sigmas: float, window: int,
             fmt: str) -> None:
-    """Analyse a LAMMPS custom dump (id radius x y z [vx vy vz]) made outside lmpflow."""
+    """Analyse a LAMMPS custom dump (id radius x y z [vx vy vz]) made outside lmpflow.
+
+    A dump cut short or otherwise damaged is refused (naming the frame); OUT is a folder,
+    written as by `lmpflow tables`."""
     from lmpflow.io.dumps import analyze_dump, read_log
+    from lmpflow.io.output import check_folder, staged_folder
     from lmpflow.io.tables import write_table
     from lmpflow.post.transitions import detect
 
@@ -432,6 +450,9 @@ def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, 
         if not value > 0:
             click.echo(f"lmpflow: --{key} = {value!r}: must be > 0", err=True)
             sys.exit(2)
+    with _clear_errors():  # before the dump is read
+        check_folder(out)
+    logging.getLogger("MDAnalysis").setLevel(logging.ERROR)  # notes on its optional parts
     try:
         df = analyze_dump(dump, kn=kn, density=density, min_contacts=config.rattler_rule(mu),
                           dt=dt)
@@ -442,10 +463,10 @@ def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, 
         sys.exit(2)
     t = df["time"].to_numpy() if dt else df["step"].to_numpy(dtype=float)
     tr = detect(df["ek_ep"].to_numpy(), t, df["p"].to_numpy(), det, step=df["step"].to_numpy())
-    out.mkdir(parents=True, exist_ok=True)
-    series = write_table(df.assign(baseline=tr.baseline), out / "series", fmt)
-    events = write_table(tr.events, out / "events", fmt)
-    click.echo(f"{len(df)} frames, {tr.n_events} events: {series}, {events}")
+    with _clear_errors(), staged_folder(out) as tmp:  # OUT: as for `lmpflow tables`
+        series = write_table(df.assign(baseline=tr.baseline), tmp / "series", fmt).name
+        events = write_table(tr.events, tmp / "events", fmt).name
+    click.echo(f"{len(df)} frames, {tr.n_events} events: {out / series}, {out / events}")
 
 
 @main.command()
@@ -457,18 +478,25 @@ def analyze(dump: Path, log: Path | None, out: Path, kn: float, density: float, 
 def tables(run_dir: Path, out: Path, factor: float, noise_sigmas: float, window: int,
            fmt: str) -> None:
     """A run's tables for pandas: series (every sample, every branch), network (coordination
-    and contacts per snapshot) and events (the window's, with contacts gained and lost)."""
+    and contacts per snapshot) and events (the window's, with contacts gained and lost).
+
+    OUT is a folder: a new one, or one whose earlier tables are replaced (its other files
+    stay); the tables are written all or none. A file at OUT is refused."""
+    from lmpflow.io.output import check_folder, staged_folder
     from lmpflow.io.store import read_series
     from lmpflow.io.tables import write_table
     from lmpflow.post.analysis import analyse_run
 
     det = _detector(factor, noise_sigmas, window)
     with _clear_errors():
+        check_folder(out)  # before the run is read
         a = analyse_run(run_dir, det)
-        out.mkdir(parents=True, exist_ok=True)
-        for name, df in (("series", read_series(run_dir)), ("network", a.network),
-                         ("events", a.events)):
-            click.echo(f"{write_table(df, out / name, fmt)}: {len(df)} rows")
+        frames = (("series", read_series(run_dir)), ("network", a.network),
+                  ("events", a.events))
+        with staged_folder(out) as tmp:
+            written = [(write_table(df, tmp / name, fmt).name, len(df)) for name, df in frames]
+    for name, rows in written:
+        click.echo(f"{out / name}: {rows} rows")
 
 
 @main.command("export")
@@ -480,14 +508,17 @@ def tables(run_dir: Path, out: Path, factor: float, noise_sigmas: float, window:
                    "window's largest event (Figure 12.2(d))")
 def export_cmd(run_dir: Path, out: Path, snapshots: tuple[int, int] | None) -> None:
     """Write the contacts gained and lost between two snapshots as a LAMMPS dump (columns id
-    type x y z radius gained lost) that OVITO and ParaView open."""
+    type x y z radius gained lost) that OVITO and ParaView open. A file at OUT is replaced
+    atomically; a folder there is refused."""
     import numpy as np
 
     from lmpflow.io.export import export_changes
+    from lmpflow.io.output import check_file
     from lmpflow.post.analysis import analyse_run
     from lmpflow.post.transitions import largest
 
     with _clear_errors():
+        check_file(out)  # before the run is read
         if snapshots is None:
             ev = largest(analyse_run(run_dir).events)
             if ev is None or not np.isfinite(ev.get("snap_a", np.nan)):

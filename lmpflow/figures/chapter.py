@@ -31,6 +31,7 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from lmpflow.io.output import staged_folder
 from lmpflow.io.tables import write_table as write_tables
 from lmpflow.post.analysis import WINDOW_WIDTH, RunAnalysis, changed_positions, table
 from lmpflow.post.jamming import scaled_pressure, strain
@@ -297,10 +298,27 @@ def write_table(analyses: Sequence[RunAnalysis], out: Path, fmt: str = "csv"
 
 def write_report(analyses: Sequence[RunAnalysis], out: str | Path, fmt: str = "csv"
                  ) -> list[Path]:
-    """All figures and tables (as ``fmt``: csv or parquet) into ``out``; returns the written
-    paths."""
+    """All figures and tables (as ``fmt``: csv or parquet) into the folder ``out``; returns
+    the written paths.
+
+    The report is built whole beside ``out`` and then moved in
+    (:func:`lmpflow.io.output.staged_folder`): an existing folder's other files stay, its
+    earlier report files are replaced, each atomically; on an error nothing is written.
+
+    Raises
+    ------
+    ConfigError
+        ``out`` is a file, or cannot be written (named).
+    DamagedFileError
+        A run's snapshots, read for Figure 12.2(d), are damaged.
+    """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    with staged_folder(out) as tmp:
+        paths = _write_report(analyses, tmp, fmt)
+    return [out / p.name for p in paths]
+
+
+def _write_report(analyses: Sequence[RunAnalysis], out: Path, fmt: str) -> list[Path]:
     paths = [draw(name, analyses, out / f"{name}.png") for name in FIGURE_NAMES]
     paths.extend(write_table(analyses, out, fmt))
     p_z = _p_z(analyses)

@@ -7,21 +7,29 @@ from pathlib import Path
 from matplotlib.figure import Figure
 
 from lmpflow.io.folder import RunFolder
-from lmpflow.io.store import read_attrs, read_series
+from lmpflow.io.output import replacing
+from lmpflow.io.store import read_run
 from lmpflow.post.summary import (
     default_p_z,
     loading_branch,
     stage_types,
-    stored_scene,
     unloading_branch,
 )
 
 
 def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
-    """Write ``overview.png`` (or ``out``): loading branch against phi, window against p."""
+    """Write ``overview.png`` (or ``out``): loading branch against phi, window against p. An
+    existing file there is replaced atomically (:func:`lmpflow.io.output.replacing`).
+
+    Raises
+    ------
+    DamagedFileError
+        When the run's HDF5 file, its series or its stored scene is damaged (nothing is
+        written).
+    """
     run_dir = Path(run_dir)
-    scene = stored_scene(run_dir)
-    df = read_series(run_dir)
+    data = read_run(run_dir, snapshots=False)  # validated: attributes, series, scene
+    scene, df = data.scene, data.series
     types = stage_types(scene)
     load = loading_branch(df, types)
     unload = unloading_branch(df, types)
@@ -51,7 +59,8 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None) -> Path:
         a.plot(window["p"], window["ek_ep"], ".-", ms=2, lw=0.8, color="C3")
         a.set(yscale="log")
     a.set(xlabel="$p$", ylabel=r"$E_k/E_p$", title="window from the $p_z$ checkpoint")
-    fig.suptitle(f"{read_attrs(run_dir).get('lmpflow_version', '')} scene: {run_dir.name}")
+    fig.suptitle(f"{data.attrs.get('lmpflow_version', '')} scene: {run_dir.name}")
     path = Path(out) if out else RunFolder(run_dir).overview
-    fig.savefig(path, dpi=120)
+    with replacing(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
     return path

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lmpflow.io.store import read_snapshot, snapshot_count
+from lmpflow.io.output import replacing
+from lmpflow.io.store import check_run, read_snapshot, snapshot_count
 from lmpflow.model.config import ConfigError
 from lmpflow.post.analysis import changed_positions
 
@@ -44,7 +45,19 @@ def wrapped(x: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def export_changes(run_dir: str | Path, snap_a: int, snap_b: int, path: str | Path) -> Path:
     """Write the contact changes between snapshots ``snap_a`` and ``snap_b`` (0-based) of a
-    run to ``path`` (a LAMMPS dump); ConfigError when the indices or the run do not allow it."""
+    run to ``path`` (a LAMMPS dump; an existing file there is replaced atomically,
+    :func:`lmpflow.io.output.replacing`).
+
+    Raises
+    ------
+    ConfigError
+        When the indices or the run do not allow it, or ``path`` is a folder (nothing is
+        written).
+    DamagedFileError
+        When the run's HDF5 file is damaged: its config, series or snapshots (checked before
+        anything is written, also where the export does not use them).
+    """
+    check_run(run_dir)  # the whole file's attributes, scene and series
     n = snapshot_count(run_dir)
     for key, v in (("snapshot A", snap_a), ("snapshot B", snap_b)):
         if not 0 <= v < n:
@@ -59,9 +72,7 @@ def export_changes(run_dir: str | Path, snap_a: int, snap_b: int, path: str | Pa
     if "box" not in snap:
         raise ConfigError(f"{run_dir}: snapshot {snap_b} has no box: nothing to export")
     xw, box = wrapped(x, snap["box"])
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(dump_text(xw, r, gc, lc, box, int(snap.get("step", 0))))
-    tmp.replace(path)
-    return path
+    text = dump_text(xw, r, gc, lc, box, int(snap.get("step", 0)))
+    with replacing(path) as tmp:
+        tmp.write_text(text)
+    return Path(path)

@@ -1,0 +1,206 @@
+"""Where the read-side commands write: an output target is refused, or replaced whole.
+
+``lmpflow report``, ``tables`` and ``analyze`` write a folder of files; ``export``, ``plot``
+and ``summary`` one file. As for a run folder (refused when it holds a run), nothing is ever
+half replaced or left half written:
+
+* a **file** target (:func:`replacing`) that exists as a file is replaced atomically: the
+  new file is written beside it under a temporary name of this process
+  (``NAME.<pid>.tmp``) and renamed over it, so that a reader sees the old file or the new
+  one, never part of either. A folder (or anything else that is not a file) in its place is
+  refused, naming it.
+* a **folder** target (:func:`staged_folder`) is built whole in a temporary folder beside
+  it (``.NAME.<pid>.tmp``). A new target is that folder, renamed. An existing folder keeps
+  every file the command does not write (a user's notes beside a report stay); each file the
+  command writes is renamed over its earlier version, each atomically, once all of them are
+  written. A target that exists but is not a folder, or a folder in the place of one of the
+  command's files, is refused, naming it.
+* on any error (damaged input found while writing, a full disk, Ctrl-C) the temporary file
+  or folder is removed, and so are the parent folders made for it: nothing is written.
+* a path the file system cannot hold (a component longer than its ``NAME_MAX``, a NUL
+  byte) is refused before any work (:func:`check_target`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+
+from lmpflow.errors import ConfigError
+
+NAME_MAX = 255
+"""Bytes of one path component where the file system does not say (Linux: ext4, xfs, tmpfs)."""
+PATH_MAX = 4096
+
+
+def _name_max(path: Path) -> int:
+    """The file system's longest component in bytes, at the nearest existing ancestor."""
+    base = path.absolute()
+    while base != base.parent:
+        try:
+            if base.exists():
+                break
+        except OSError:  # ENAMETOOLONG: what is checked here
+            pass
+        base = base.parent
+    try:
+        return int(os.pathconf(base, "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        return NAME_MAX
+
+
+def check_target(path: str | Path, option: str = "--out") -> None:
+    """ConfigError naming ``option`` and ``path`` when no file or folder can be made there:
+    a NUL byte, a component longer than the file system's limit, or a path longer than
+    ``PATH_MAX``; called before any work."""
+    text = str(path)
+    if "\0" in text:
+        raise ConfigError(f"{option} {text!r}: holds a NUL byte; allowed: a path without it")
+    limit = _name_max(Path(text))
+    for part in Path(text).parts:
+        size = len(os.fsencode(part))
+        if size > limit:
+            raise ConfigError(f"{option} {text[:60]}...: a path component of {size} bytes "
+                              f"({part[:20]}...); allowed: at most {limit} bytes each")
+    if len(os.fsencode(text)) > PATH_MAX - 200:  # room for the names lmpflow adds below it
+        raise ConfigError(f"{option}: a path of {len(os.fsencode(text))} bytes; allowed: at "
+                          f"most {PATH_MAX - 200}")
+
+
+def check_file(path: str | Path, option: str = "--out") -> None:
+    """ConfigError naming ``path`` when it cannot be a file target (:func:`replacing`):
+    :func:`check_target`, or it exists and is a folder (or not a file); before any work."""
+    check_target(path, option)
+    if Path(path).exists() and not Path(path).is_file():
+        raise ConfigError(f"{option} {path}: a folder, not a file: not replaced; allowed: a "
+                          "file path (a new one, or a file to replace)")
+
+
+def check_folder(out: str | Path, option: str = "--out") -> None:
+    """ConfigError naming ``out`` when it cannot be a folder target (:func:`staged_folder`):
+    :func:`check_target`, or it exists and is not a folder; called before any work."""
+    check_target(out, option)
+    if Path(out).exists() and not Path(out).is_dir():
+        raise ConfigError(f"{option} {out}: a file, not a folder: not replaced; allowed: a "
+                          "folder (a new one, or one to write the output into)")
+
+
+def _make_parents(folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing ancestors; the ones created, outermost first."""
+    missing = []
+    p = folder
+    while not p.exists() and p != p.parent:
+        missing.append(p)
+        p = p.parent
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"{p}: a file, not a folder: nothing can be written below it")
+    made = []
+    for q in reversed(missing):
+        try:
+            q.mkdir()
+        except FileExistsError:
+            continue
+        made.append(q)
+    return made
+
+
+def _remove_made(made: list[Path]) -> None:
+    """Remove the folders :func:`_make_parents` created, innermost first, where empty."""
+    for q in reversed(made):
+        with contextlib.suppress(OSError):
+            q.rmdir()
+
+
+def _cannot_write(target: Path, err: OSError) -> ConfigError:
+    why = err.strerror or str(err)
+    where = f" ({err.filename})" if err.filename and str(err.filename) != str(target) else ""
+    return ConfigError(f"{target}: cannot be written: {why}{where}; nothing written")
+
+
+@contextlib.contextmanager
+def replacing(path: str | Path, option: str = "--out") -> Iterator[Path]:
+    """The temporary path to write ``path``'s new content to; renamed over ``path`` when the
+    body ends without an error, removed otherwise (see the module doc).
+
+    Raises
+    ------
+    ConfigError
+        ``path`` is a folder (or not a file), cannot be made there, or cannot be written
+        (the message names it; nothing is written).
+    """
+    check_file(path, option)
+    path = Path(os.path.abspath(path))  # "x" and "." have a parent and a name
+    made: list[Path] = []
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    try:
+        made = _make_parents(path.parent)
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException as err:
+        with contextlib.suppress(OSError):
+            tmp.unlink()
+        _remove_made(made)
+        if isinstance(err, OSError):
+            raise _cannot_write(path, err) from None
+        raise
+
+
+def _commit(tmp: Path, out: Path) -> None:
+    """Move the staged files of ``tmp`` into ``out`` (see the module doc)."""
+    if not out.exists():
+        try:
+            os.rename(tmp, out)  # atomic: the whole folder appears at once
+            return
+        except OSError:
+            if not out.is_dir():  # made meanwhile by another process: merged below
+                raise
+    names = sorted(p.name for p in tmp.iterdir())
+    clash = [out / n for n in names if (out / n).exists() and not (out / n).is_file()]
+    if clash:
+        raise ConfigError(f"{clash[0]}: a folder where a file of this output goes: not "
+                          "replaced; nothing written")
+    for n in names:
+        os.replace(tmp / n, out / n)
+    tmp.rmdir()
+
+
+@contextlib.contextmanager
+def staged_folder(out: str | Path, option: str = "--out") -> Iterator[Path]:
+    """A temporary folder (beside ``out``) to write the output's files into; its files go into
+    ``out`` when the body ends without an error, and it is removed otherwise (see the module
+    doc). The body writes plain files only.
+
+    Raises
+    ------
+    ConfigError
+        ``out`` is a file (or not a folder), holds a folder where one of the files goes,
+        cannot be made there, or cannot be written (named; nothing is written).
+    """
+    check_folder(out, option)
+    out = Path(os.path.abspath(out))  # "." has a name
+    made: list[Path] = []
+    tmp: Path | None = None
+    try:
+        made = _make_parents(out.parent)
+        for k in range(100):  # a name no other process uses (a stale one is not touched)
+            candidate = out.with_name(f".{out.name}.{os.getpid()}{f'.{k}' if k else ''}.tmp")
+            try:
+                candidate.mkdir()
+            except FileExistsError:
+                continue
+            tmp = candidate
+            break
+        if tmp is None:
+            raise ConfigError(f"{out}: no free temporary name beside it; nothing written")
+        yield tmp
+        _commit(tmp, out)
+    except BaseException as err:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)  # this process's own folder
+        _remove_made(made)
+        if isinstance(err, OSError):
+            raise _cannot_write(out, err) from None
+        raise
