@@ -49,35 +49,92 @@ class Frame:
     v: np.ndarray | None
 
 
-def read_dump(path: str | Path) -> Iterator[Frame]:
-    """Frames of a LAMMPS custom dump (positions in float64)."""
-    import MDAnalysis as mda
+def check_dump(path: str | Path) -> list[str]:
+    """The ATOMS columns of a LAMMPS custom dump, after checking its structure: every frame
+    whole (its header, box and as many atom lines as it says, each of as many fields as the
+    header has columns) and all frames of the same columns. One pass over the text.
 
+    Raises
+    ------
+    ValueError
+        Naming the file, the frame (and step) and what is wrong: a dump cut short or
+        overwritten is not read as the frames before the damage.
+    """
+    cols: list[str] | None = None
+    frames = 0
+    try:
+        with open(path) as f:
+            while True:
+                line = f.readline()
+                if not line:
+                    break
+                where = f"dump {path}: frame {frames}"
+                head = [line.rstrip("\n")] + [f.readline().rstrip("\n") for _ in range(4)]
+                if head[0] != "ITEM: TIMESTEP" or head[2] != "ITEM: NUMBER OF ATOMS" or \
+                        not head[4].startswith("ITEM: BOX BOUNDS"):
+                    raise ValueError(f"{where}: not a LAMMPS dump frame header (ITEM: TIMESTEP, "
+                                     "NUMBER OF ATOMS, BOX BOUNDS)")
+                try:
+                    step, n = int(head[1]), int(head[3])
+                except ValueError:
+                    raise ValueError(f"{where}: its step {head[1]!r} or atom count "
+                                     f"{head[3]!r} is not an integer") from None
+                where += f" (step {step})"
+                box = [f.readline() for _ in range(3)]
+                if any(len(b.split()) < 2 for b in box):
+                    raise ValueError(f"{where}: its box bounds are cut short")
+                atoms = f.readline()
+                if not atoms.startswith("ITEM: ATOMS"):
+                    raise ValueError(f"{where}: no ITEM: ATOMS line after its box")
+                these = atoms.split()[2:]
+                if cols is not None and these != cols:
+                    raise ValueError(f"{where}: columns {these}, the first frame's {cols}")
+                cols = these
+                for k in range(n):
+                    got = len(f.readline().split())
+                    if got != len(cols):
+                        end = got == 0 or not f.readline()  # the file ends here
+                        raise ValueError(f"{where}: atom line {k + 1} of {n} has {got} fields, "
+                                         f"not {len(cols)}" + (" (the dump is cut short)"
+                                                               if end else ""))
+                frames += 1
+    except UnicodeDecodeError:
+        raise ValueError(f"dump {path}: not a text file (not UTF-8)") from None
+    if cols is None:
+        raise ValueError(f"dump {path}: no frame (an empty file)")
+    return cols
+
+
+def read_dump(path: str | Path) -> Iterator[Frame]:
+    """Frames of a LAMMPS custom dump (positions in float64), its structure checked first
+    (:func:`check_dump`); ValueError naming the file when it cannot be read."""
     coord_sets = (("x", "y", "z"), ("xu", "yu", "zu"))
-    with open(path) as f:
-        header = ""
-        for line in f:
-            if line.startswith("ITEM: ATOMS"):
-                header = line
-                break
-    cols = header.split()[2:]
+    cols = check_dump(path)
+    import MDAnalysis as mda  # after the check: its import takes a second
     if "radius" not in cols or "id" not in cols:
         raise ValueError(f"dump {path}: columns {cols} must include id and radius")
     xyz = next((c for c in coord_sets if set(c) <= set(cols)), None)
     if xyz is None:
         raise ValueError(f"dump {path}: needs x y z (or xu yu zu) columns, found {cols}")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # MDAnalysis warns about missing masses/topology
-        u = mda.Universe(str(path), format="LAMMPSDUMP", topology_format="LAMMPSDUMP", dt=1.0,
-                         additional_columns=["radius", *xyz])
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # MDAnalysis warns about missing masses/topology
+            u = mda.Universe(str(path), format="LAMMPSDUMP", topology_format="LAMMPSDUMP",
+                             dt=1.0, additional_columns=["radius", *xyz])
+    except (ValueError, IndexError, KeyError) as err:  # a value that is not a number
+        raise ValueError(f"dump {path}: not readable as a LAMMPS dump ({err})") from None
     offsets = u.trajectory._offsets
     with open(path) as raw:
-        for ts in u.trajectory:
-            x = np.column_stack([ts.data[c] for c in xyz]).astype(np.float64)
-            v = ts.velocities.astype(np.float64) if ts.has_velocities else None
-            yield Frame(int(ts.data["step"]), _box(raw, offsets[ts.frame]),
-                        np.sort(np.asarray(u.atoms.ids, dtype=np.int64)), x,
-                        np.asarray(ts.data["radius"], dtype=np.float64), v)
+        try:
+            for ts in u.trajectory:
+                x = np.column_stack([ts.data[c] for c in xyz]).astype(np.float64)
+                v = ts.velocities.astype(np.float64) if ts.has_velocities else None
+                frame = Frame(int(ts.data["step"]), _box(raw, offsets[ts.frame]),
+                              np.sort(np.asarray(u.atoms.ids, dtype=np.int64)), x,
+                              np.asarray(ts.data["radius"], dtype=np.float64), v)
+                yield frame
+        except (ValueError, IndexError, KeyError) as err:  # MDAnalysis reading a frame
+            raise ValueError(f"dump {path}: not readable as a LAMMPS dump ({err})") from None
 
 
 def _box(f, offset: int) -> np.ndarray:
