@@ -35,6 +35,13 @@ and reopen it to see new rows); during a flush it may read a block half written.
 thread while LAMMPS runs (``background``); every call that reads the file, records a
 checkpoint or ends the run first waits for that write. Datasets carry Fletcher-32 checksums: bytes
 overwritten inside the file are an error on reading (:class:`DamagedFileError`), not data.
+
+The readers check what they return, so that no command turns a damaged file into output: the
+``config`` attribute a JSON object (:func:`read_attrs`, :func:`read_run`) and a valid scene
+through the model that wrote it (:func:`scene_of`, :attr:`RunData.scene`, :func:`check_run`),
+``/series`` against :mod:`lmpflow.io.schema` (each column of its type, all of one length, none
+of the first ones missing: :func:`read_series`, :func:`read_run`). Each failure is a
+:class:`DamagedFileError` of one line naming the file and what is wrong.
 """
 
 from __future__ import annotations
