@@ -786,5 +786,49 @@ def bench_speed(out: Path, append: Path | None, sizes: str, steps: int, rounds: 
                           say=lambda m: click.echo(m, err=True)), append)
 
 
+@main.command("multirate")
+@click.argument("spec", metavar="FILE")
+@click.option("--out", type=click.Path(path_type=Path), callback=_nonempty,
+              help="study folder (default runs/multirate/NAME)")
+@click.option("--dry-run", is_flag=True, help="print the plan and its cost against the full "
+              "window at the target rate; run nothing")
+@click.option("--strict", is_flag=True, help="exit 3 when the study's own check flags the "
+              "window (an event not found again, a transient not settled)")
+@click.option("--progress/--no-progress", default=False, show_default=True)
+def multirate_cmd(spec: str, out: Path | None, dry_run: bool, strict: bool,
+                  progress: bool) -> None:
+    """The event-located multi-rate window (a multirate TOML file, or a shipped name):
+    a fast pass with checkpoints, its events rerun at the target rate from a checkpoint
+    before each, spliced into one series whose every sample says whether it was simulated
+    at the target rate (lmpflow/studies/multirate.py). Rerunning resumes and reuses."""
+    from lmpflow.simulate.runner import RunError
+    from lmpflow.studies import multirate as mr
+
+    with _clear_errors():
+        declared = mr.load_spec(spec)
+        folder = out or Path("runs") / "multirate" / declared.name
+        if dry_run:
+            click.echo(mr.dry_run(declared, folder))
+            return
+        try:
+            res = mr.run_study(declared, folder, progress=progress,
+                               say=lambda m: click.echo(m, err=True))
+        except RunError as err:
+            click.echo(f"lmpflow: {err}", err=True)
+            sys.exit(1)
+    cost = res.record["cost"]
+    click.echo(f"multirate finished: {folder} ({len(res.record['events'])} event(s); "
+               f"{cost['multirate_steps']:.3g} steps against {cost['full_window_steps']:.3g} "
+               f"for the full window, {cost['speedup']:.2f}x); spliced.csv, events.csv, "
+               "window.png")
+    for f in res.flags:
+        click.echo(f"lmpflow: flagged: {f.message}", err=True)
+    if res.flags:
+        click.echo(f"lmpflow: the window is flagged ({len(res.flags)} check(s) failed; "
+                   f"see {folder / mr.RECORD})", err=True)
+        if strict:
+            sys.exit(3)
+
+
 if __name__ == "__main__":
     main()

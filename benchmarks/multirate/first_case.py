@@ -1,0 +1,142 @@
+"""First measured case of the multi-rate window (issue 28, item 1): cost and events against
+the full window at the target rate.
+
+One packing (the default scene at N, mu = 0.1) prepared once to p_z = 0.022; from it
+* the full window at the target rate (p 0.022 -> 0.026), the reference;
+* the multi-rate window from a fast pass ``fast_factor`` x faster, for each factor given.
+Events: :func:`lmpflow.post.transitions.detect` on the reference, and on each segment's target
+part (the multi-rate study's own check). Cost: CPU seconds and steps from each run's
+``state.json`` (the shared preparation not counted). Writes ``first_case.json`` and
+``first_case.md`` beside this file.
+
+    .venv/bin/python benchmarks/multirate/first_case.py --work /tmp/mr/bench --n 1000 \\
+        --target 1e-6 --factors 10,100
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from lmpflow.io import store
+from lmpflow.io.folder import RunFolder
+from lmpflow.model import config
+from lmpflow.post import transitions as tr
+from lmpflow.studies import multirate as mr
+
+HERE = Path(__file__).resolve().parent
+
+
+def prep_scene(n: int, mu: float, seed: int) -> config.Scene:
+    raw = config.read_raw("default")
+    raw["particles"].update(n=n, seed=seed)
+    raw["material"]["mu"] = mu
+    keep = ("generate", "gas", "relax", "load", "pz")
+    raw["stages"] = [s for s in raw["stages"] if s.get("name", s.get("type")) in keep]
+    raw["name"] = f"prep_n{n}_mu{mu}_s{seed}"
+    return config.from_dict(raw)
+
+
+def window_toml(prep: Path, n: int, mu: float, seed: int, rate: float) -> str:
+    """A scene file: restart from the prepared p_z checkpoint, the window at ``rate``."""
+    base = prep_scene(n, mu, seed).to_dict()
+    lines = [f'name = "window_n{n}_mu{mu}_s{seed}"']
+    for table in ("material", "particles", "integration", "output"):
+        lines.append(f"[{table}]")
+        for k, v in base[table].items():
+            if v is None:
+                continue
+            lines.append(f"{k} = {json.dumps(v)}")
+    lines += ["[[stages]]", 'type = "restart"', 'name = "from_pz"',
+              f'path = "{(prep / "checkpoints" / "pz.restart").resolve()}"',
+              "[[stages]]", 'type = "compress"', 'name = "window"', f"strain_rate = {rate!r}",
+              "until_p = 0.026"]
+    return "\n".join(lines) + "\n"
+
+
+def state(folder: Path) -> dict:
+    return RunFolder(folder).read_state() or {}
+
+
+def run_or_reuse(scene: config.Scene, folder: Path) -> dict:
+    return mr.ensure_run(scene, folder)
+
+
+def events_of(series: pd.DataFrame, det: tr.Detector) -> pd.DataFrame:
+    res = tr.detect(series["ek_ep"].to_numpy(), series["time"].to_numpy(),
+                    series["p"].to_numpy(), det, series["step"].to_numpy())
+    return tr.counted(res.events)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--work", type=Path, default=Path("/tmp/mr/bench"))
+    ap.add_argument("--n", type=int, default=1000)
+    ap.add_argument("--mu", type=float, default=0.1)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--target", type=float, default=1e-6)
+    ap.add_argument("--factors", default="10,100")
+    ap.add_argument("--skip-reference", action="store_true")
+    a = ap.parse_args()
+    work = a.work
+    work.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+    prep = work / "prep"
+    run_or_reuse(prep_scene(a.n, a.mu, a.seed), prep)
+    print(f"prep done {time.time() - t0:.0f} s", flush=True)
+    scene_file = work / "window_scene.toml"
+    scene_file.write_text(window_toml(prep, a.n, a.mu, a.seed, a.target))
+    det = tr.Detector()
+    result: dict = {"n": a.n, "mu": a.mu, "seed": a.seed, "target_rate": a.target,
+                    "studies": {}}
+    for f in [float(x) for x in a.factors.split(",")]:
+        spec_file = work / f"study_f{f:g}.toml"
+        spec_file.write_text(f'name = "first_case_f{f:g}"\nbase = "window_scene.toml"\n'
+                             f'window = "window"\ntarget_rate = {a.target!r}\n'
+                             f"fast_factor = {f!r}\n")
+        t1 = time.time()
+        out = mr.run_study(mr.load_spec(spec_file), work / f"study_f{f:g}",
+                           say=lambda m: print(m, flush=True))
+        rec = out.record
+        fast_state = state(work / f"study_f{f:g}" / mr.FAST)
+        w = mr.fast_window(mr.resolve(mr.load_spec(spec_file)), work / f"study_f{f:g}" /
+                           mr.FAST)
+        frac = (w["step"].iloc[-1] - w["step"].iloc[0]) / max(fast_state.get("steps_run", 1), 1)
+        fast_cpu = fast_state.get("cpu_seconds", np.nan) * frac  # the fast pass's window
+        seg_cpu = sum(s["cpu_seconds"] for s in rec["segments"])
+        result["studies"][f"{f:g}"] = {
+            "wall_seconds": time.time() - t1, "fast_window_cpu": fast_cpu,
+            "segments_cpu": seg_cpu, "cpu_seconds": fast_cpu + seg_cpu,
+            "cost": rec["cost"], "tau": rec["tau"], "forget_strain": rec["forget_strain"],
+            "fast_events": rec["events"], "target_events": rec["target_events"],
+            "found": rec["found"], "flags": rec["flags"],
+            "segments": [{k: s[k] for k in ("name", "kind", "strain_start", "strain_stop",
+                                            "events", "fresh", "steps_run", "cpu_seconds")}
+                         for s in rec["segments"]],
+            "provenance_counts": rec["provenance_counts"]}
+        (HERE / "first_case.json").write_text(json.dumps(mr._jsonable(result), indent=1))
+        print(f"study f={f:g} done {time.time() - t1:.0f} s", flush=True)
+    if not a.skip_reference:
+        ref = work / "reference"
+        t1 = time.time()
+        st = run_or_reuse(config.load(scene_file), ref)
+        s = store.read_series(ref)
+        s = s[s["stage"] == 1]
+        ev = events_of(s, det)
+        result["reference"] = {
+            "wall_seconds": time.time() - t1, "cpu_seconds": st.get("cpu_seconds"),
+            "steps": st.get("steps_run"),
+            "strain": float(s["strain_v"].iloc[-1] - s["strain_v"].iloc[0]),
+            "events": ev[["p_onset", "p_peak", "peak_ratio", "decay_rate_t", "undershoot",
+                          "undershoot_depth"]].to_dict("records")}
+    (HERE / "first_case.json").write_text(json.dumps(mr._jsonable(result), indent=1))
+    print(f"all done {time.time() - t0:.0f} s", flush=True)
+
+
+if __name__ == "__main__":
+    main()
