@@ -1,0 +1,281 @@
+"""Issue 29 item 2: candidate causes of the frictional rows' offset, each a change of ONE thing.
+
+At mu = 1, N = 1000, three seeds, the shipped ``default`` scene (gas to phi = 0.5 at 1e-2, relax,
+loading at 1e-4 to p_z = 0.022, checkpoint, on to phi = 0.70 at 1e-3; branch: window at 1e-5
+to p = 0.026, adaptive unloading to p = 1e-7), every candidate against the baseline on the same
+seeds. Each run is ``lmpflow run default --set particles.n=1000 --set material.mu=1 --set
+particles.seed=S [--set CHANGE] --out RUNS/<candidate>_s<S>``, then ``lmpflow summary``.
+
+Resumable: a run whose state.json says finished is skipped, a killed one resumed
+(``lmpflow run --resume``); summaries are cached beside each run (causes_summary.json).
+
+    .venv/bin/python analysis/mercury/causes.py [--runs runs/mercury_causes] [--jobs 2]
+
+writes benchmarks/mercury/causes.csv (one row per run) and benchmarks/mercury/causes.md (the
+paired differences against the baseline with their standard errors).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import re
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+BENCH = ROOT / "benchmarks" / "mercury"
+SEEDS = (1, 2, 3)
+COMMON = ("particles.n=1000", "material.mu=1")
+CANDIDATES: dict[str, tuple[tuple[str, ...], str]] = {
+    "baseline": ((), "lmpflow's defaults: spin lever = full radius (LAMMPS), background torque "
+                     "-gamma_br r^2 w with gamma_br/gamma_n = 0.02"),
+    "contact_point": (("material.contact_lever=contact_point",),
+                      "spin lever r - delta/2 in the contact velocity (MercuryDPM's contact "
+                      "point; torque arm unchanged, r - delta/2)"),
+    "no_torque": (("material.gammabr_over_gamman=0",),
+                  "no background torque (MercuryDPM's Kernel has none)"),
+}
+NOT_OFFERED = {
+    "torque_omega2": "background torque -gamma_br r^2 |w| w (eq. 12.5's w^2): not a config "
+                     "choice of lmpflow (the two-particle driver has it as torque=omega2, "
+                     "benchmarks/mercury/two_particle.md); with |w| ~ 1e-3 in slow compression "
+                     "it is next to no damping, so 'no_torque' bounds its effect",
+}
+LMPFLOW = [sys.executable, "-m", "lmpflow"]
+BUSY = 3   # lmpflow run's exit code when another process writes the folder
+
+
+def run_dir(runs: Path, cand: str, seed: int) -> Path:
+    return runs / f"{cand}_s{seed}"
+
+
+def status(out: Path) -> str | None:
+    try:
+        return json.loads((out / "state.json").read_text()).get("status")
+    except (OSError, ValueError):
+        return None
+
+
+def command(cand: str, seed: int, out: Path) -> list[str]:
+    sets = [*COMMON, f"particles.seed={seed}", *CANDIDATES[cand][0]]
+    return [*LMPFLOW, "run", "default", *(a for s in sets for a in ("--set", s)), "--out",
+            str(out), "--no-progress"]
+
+
+def ensure(cand: str, seed: int, runs: Path) -> Path:
+    """Run (or resume) one run until its state says finished."""
+    out = run_dir(runs, cand, seed)
+    while status(out) != "finished":
+        if (out / "state.json").exists():
+            cmd = [*LMPFLOW, "run", "--resume", "--out", str(out), "--no-progress"]
+        else:
+            cmd = command(cand, seed, out) + (["--redo-uncommitted"] if out.exists() else [])
+        print(f"[causes] {cand} seed {seed}: {' '.join(cmd[2:])}", flush=True)
+        with open(runs / f"{cand}_s{seed}.log", "a") as log:
+            rc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT).returncode
+        if rc == BUSY:
+            time.sleep(30)    # another process (an earlier invocation) is on it
+        elif rc != 0 and status(out) != "finished":
+            raise RuntimeError(f"{out}: lmpflow run exited {rc} (see {out}.log)")
+    return out
+
+
+def summary(out: Path) -> dict:
+    cache = out / "causes_summary.json"
+    if cache.exists() and cache.stat().st_mtime >= (out / "state.json").stat().st_mtime:
+        return json.loads(cache.read_text())
+    res = subprocess.run([*LMPFLOW, "summary", str(out)], capture_output=True, text=True,
+                         check=True)
+    cache.write_text(res.stdout)
+    return json.loads(res.stdout)
+
+
+# the quantities compared, from lmpflow summary's JSON: (column, label)
+QUANTITIES: list[tuple[str, str]] = [
+    ("phi_z", "phi_z (p = 0.022 on loading)"),
+    ("z_z", "z at p_z"),
+    ("phi_J_energy", "phi_J, energy criterion (loading, E_k/E_p < 1e-5)"),
+    ("phi_J_p0", "phi_J, loading p -> 0"),
+    ("phi_J_unload", "phi_J, unloading p -> 0"),
+    ("phi_J_unload_cross", "phi_J, unloading p < 1e-6"),
+    ("C_J_p0", "C_J, loading side (C_J_p0, scene's rule)"),
+    ("C_J_p0_rule4", "C_J, loading side, rattlers < 4 contacts"),
+    ("C_J_at_phi", "C_J_at_phi (loading z* at phi_J_p0)"),
+    ("C_J", "C_J as lmpflow summary reports it"),
+    ("ek_ep_z", "E_k/E_p at p_z"),
+]
+WOULD_BE = re.compile(r"value would be ([-+0-9.eE]+)")
+
+
+def _value(est: dict | None) -> tuple[float, str]:
+    """An estimator's value, or the value its flag says it would have had (a failed fit:
+    uncertainty over the limit), with the flag."""
+    if not est:
+        return math.nan, "missing"
+    flag = est.get("flag") or ""
+    if est.get("value") is not None:
+        return float(est["value"]), flag
+    m = WOULD_BE.search(flag)
+    return (float(m.group(1)) if m else math.nan), flag
+
+
+def extract(s: dict) -> dict:
+    ests = s.get("estimators", {})
+    row: dict = {}
+    for key in ("phi_z", "z_z", "ek_ep_z", "C_J"):
+        row[key] = math.nan if s.get(key) is None else float(s[key])
+    row["C_J_estimator"] = s.get("C_J_estimator", "")
+    row["C_J_flag"] = s.get("C_J_flag", "")
+    for key in ("phi_J_energy", "phi_J_p0", "phi_J_unload", "phi_J_unload_cross", "C_J_p0",
+                "C_J_p0_rule4", "C_J_at_phi"):
+        row[key], flag = _value(ests.get(key))
+        row[key + "_flag"] = flag
+    return row
+
+
+def paired(rows: list[dict], cand: str, key: str) -> tuple[float, float, int]:
+    """Mean and standard error of (candidate - baseline) over the seeds both have."""
+    by = {(r["candidate"], r["seed"]): r for r in rows}
+    d = [by[(cand, s)][key] - by[("baseline", s)][key] for s in SEEDS
+         if (cand, s) in by and ("baseline", s) in by
+         and _finite(by[(cand, s)][key]) and _finite(by[("baseline", s)][key])]
+    if not d:
+        return math.nan, math.nan, 0
+    mean = sum(d) / len(d)
+    se = (math.sqrt(sum((x - mean) ** 2 for x in d) / (len(d) - 1) / len(d))
+          if len(d) > 1 else math.nan)
+    return mean, se, len(d)
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--runs", type=Path, default=ROOT / "runs" / "mercury_causes")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--only", nargs="*", default=None, help="candidates to run (default all)")
+    ap.add_argument("--report-only", action="store_true", help="no runs: tables of what is done")
+    args = ap.parse_args(argv)
+    args.runs.mkdir(parents=True, exist_ok=True)
+    cands = args.only or list(CANDIDATES)
+    jobs = [(c, s) for s in SEEDS for c in cands]
+    jobs.sort(key=lambda j: run_dir(args.runs, *j).exists())  # another invocation's last
+    if not args.report_only:
+        with ThreadPoolExecutor(args.jobs) as pool:
+            for f in [pool.submit(ensure, c, s, args.runs) for c, s in jobs]:
+                f.result()
+    rows = []
+    for c, s in [(c, s) for c in CANDIDATES for s in SEEDS]:
+        out = run_dir(args.runs, c, s)
+        if status(out) == "finished":
+            rows.append({"candidate": c, "seed": s, **extract(summary(out))})
+    write(rows, args.runs)
+
+
+def cost(out: Path) -> tuple[float, float]:
+    """(CPU seconds, wall seconds) the run spent, from its state.json."""
+    try:
+        spent = json.loads((out / "state.json").read_text())["checkpoint"]["spent"]
+        return float(spent["cpu_seconds"]), float(spent["wall_seconds"])
+    except (OSError, ValueError, KeyError):
+        return math.nan, math.nan
+
+
+def _f(x: float, digits: int = 4) -> str:
+    return "—" if not _finite(x) else f"{x:.{digits}f}"
+
+
+def _g(x: float) -> str:
+    return "—" if not _finite(x) else f"{x:.3g}"
+
+
+COMMAND = ".venv/bin/python analysis/mercury/causes.py --jobs 2"
+
+
+def write(rows: list[dict], runs: Path) -> None:
+    BENCH.mkdir(parents=True, exist_ok=True)
+    cols = ["candidate", "seed", *(k for k, _ in QUANTITIES), "C_J_estimator", "C_J_flag",
+            *(k + "_flag" for k in ("phi_J_energy", "phi_J_p0", "phi_J_unload", "C_J_p0",
+                                    "C_J_p0_rule4", "C_J_at_phi")),
+            "cpu_seconds", "wall_seconds"]
+    for r in rows:
+        r["cpu_seconds"], r["wall_seconds"] = cost(run_dir(runs, r["candidate"], r["seed"]))
+    with open(BENCH / "causes.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.8g}" if isinstance(v, float) else v) for k, v in r.items()})
+    cpu = sum(r["cpu_seconds"] for r in rows if _finite(r["cpu_seconds"]))
+    lines = [
+        "## Causes tried at mu = 1 (issue 29 item 2): each a change of one thing",
+        "",
+        "Protocol: the shipped `default` scene at N = 1000, mu = 1 (gas to phi = 0.5 at 1e-2, "
+        "relax, loading at 1e-4 to p_z = 0.022, on to phi = 0.70 at 1e-3; branch at p_z: window "
+        "at 1e-5 to p = 0.026, adaptive unloading, inertial number <= 1e-3, 1e-6..1e-4, to "
+        "p = 1e-7), seeds " + ", ".join(map(str, SEEDS)) + ". Each run: `lmpflow run default "
+        "--set particles.n=1000 --set material.mu=1 --set particles.seed=S [--set CHANGE]`, "
+        "then `lmpflow summary RUN`. Every candidate is run on the baseline's seeds, so its "
+        "effect is the paired difference candidate - baseline per seed: mean ± standard error "
+        "(sd/sqrt(n) over the n seeds; n in the table).",
+        "",
+        f"Regenerate (resumable: finished runs are skipped, killed ones resumed): `{COMMAND}` "
+        f"(runs in `{runs.relative_to(ROOT) if runs.is_relative_to(ROOT) else runs}`; "
+        f"{len(rows)} runs, {cpu / 60:.0f} CPU minutes in all). Per-run values: `causes.csv`.",
+        "",
+        "### Candidates",
+        "",
+        "| candidate | change (one key) | what it is |",
+        "|---|---|---|",
+    ]
+    for c, (sets, what) in CANDIDATES.items():
+        lines.append(f"| {c} | {', '.join(f'`{x}`' for x in sets) or '—'} | {what} |")
+    for c, why in NOT_OFFERED.items():
+        lines.append(f"| {c} | not run | {why} |")
+    lines += ["", "### Baseline (mean ± sd over seeds) and paired effects (candidate - baseline,"
+              " mean ± s.e.)", ""]
+    head = "| quantity | baseline | " + " | ".join(f"Δ {c}" for c in CANDIDATES if
+                                                    c != "baseline") + " |"
+    lines += [head, "|---" * (2 + len(CANDIDATES) - 1) + "|"]
+    for key, label in QUANTITIES:
+        base = [r[key] for r in rows if r["candidate"] == "baseline" and _finite(r[key])]
+        if base:
+            m = sum(base) / len(base)
+            sd = (math.sqrt(sum((x - m) ** 2 for x in base) / (len(base) - 1))
+                  if len(base) > 1 else math.nan)
+        else:
+            m = sd = math.nan
+        fmt = _g if key == "ek_ep_z" else _f
+        cells = [f"{fmt(m)} ± {fmt(sd)} (n={len(base)})"]
+        for c in CANDIDATES:
+            if c == "baseline":
+                continue
+            d, se, n = paired(rows, c, key)
+            cells.append(f"{fmt(d)} ± {fmt(se)} (n={n})")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", "### Per run", "",
+              "| candidate | seed | phi_z | z_z | phi_J energy | phi_J load p0 | phi_J unload | "
+              "C_J_p0 (load) | C_J (summary, estimator) | CPU s |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        cj_load = _f(r["C_J_p0"], 3) + (" (failed fit)" if "failed" in r["C_J_p0_flag"] else "")
+        lines.append(f"| {r['candidate']} | {r['seed']} | {_f(r['phi_z'])} | {_f(r['z_z'], 3)} | "
+                     f"{_f(r['phi_J_energy'])} | {_f(r['phi_J_p0'])} | {_f(r['phi_J_unload'])} | "
+                     f"{cj_load} | {_f(r['C_J'], 3)} ({r['C_J_estimator']}) | "
+                     f"{_f(r['cpu_seconds'], 0)} |")
+    notes = BENCH / "causes_notes.md"
+    if notes.exists():
+        lines += ["", notes.read_text().rstrip()]
+    (BENCH / "causes.md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {BENCH / 'causes.csv'} and {BENCH / 'causes.md'}")
+
+
+if __name__ == "__main__":
+    main()
