@@ -54,7 +54,8 @@ OVERVIEW = "overview.png"
 
 OWN = (SCENE, DECK, "deck.resume-*.lmp", LOG, "log.resume-*.lammps", DATA, H5,
        f"{H5}.upgrade.tmp", f"{H5}.lock", STATE, f"{STATE}.*.tmp", DUMP, SUMMARY,
-       f"{SUMMARY}.*.tmp", OVERVIEW, "ladder_row*.json", "ladder_row*.json.*.tmp", "watchdog.*.txt", LOCK)
+       f"{SUMMARY}.*.tmp", OVERVIEW, f"{OVERVIEW}.*.tmp", "ladder_row*.json",
+       "ladder_row*.json.*.tmp", "watchdog.*.txt", LOCK)
 """Names (glob patterns) of the files lmpflow writes in a run folder, besides ``checkpoints/``."""
 OWN_CHECKPOINTS = ("*.restart", "*.restart.tmp", "*.json", "*.json.*.tmp", "*.link")
 """Names of the files lmpflow writes in ``checkpoints/``: restarts, their sidecars, the
