@@ -37,12 +37,15 @@ cluster: $(STAMP)
 		$(BIN)/python -m pytest -q -m cluster -s tests/test_cluster.py; rc=$$?; \
 	cluster/slurm.sh stop; exit $$rc
 
-# Fault injection (minutes): fuzzing, corruption, kill -9 + resume; rewrites RELIABILITY.md
+# Fault injection (minutes): fuzzing, corruption, kill -9 + resume, signals, readers beside a
+# writer, damaged read-side inputs, Slurm scripts, large requests; rewrites RELIABILITY.md
 FAULT := runs/fault
 fault: $(STAMP)
 	mkdir -p $(FAULT) && rm -f $(FAULT)/cases.jsonl
 	LMPFLOW_FAULT_LOG=$(FAULT)/cases.jsonl $(BIN)/python -m pytest -q -o addopts='' \
-		--junitxml $(FAULT)/junit.xml tests/test_fault.py tests/test_resume.py; rc=$$?; \
+		--junitxml $(FAULT)/junit.xml tests/test_fault.py tests/test_resume.py \
+		tests/test_fault_studies.py tests/test_fault_readside.py tests/test_data_safety.py \
+		tests/test_signals.py tests/test_estimate.py; rc=$$?; \
 	$(BIN)/python analysis/fault_report.py --log $(FAULT)/cases.jsonl \
 		--junit $(FAULT)/junit.xml --out RELIABILITY.md; exit $$rc
 

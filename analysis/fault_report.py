@@ -95,6 +95,33 @@ FOUND = [
      "The step bound uses the volume fraction before the stage."),
     ("fuzz", "A phi bound violated because an earlier stage moved phi named only the later key.",
      "The message names the key that set phi (`set by stages.generate.phi`)."),
+    ("30.1", "A reader kills the writer: `h5py.File(observables.h5, 'r')` held open, or "
+             "`read_series` polled, ended `lmpflow run` with exit 1 ('unable to lock file', "
+             "blamed on LAMMPS).",
+     "Writes open the file without HDF5's lock, under an exclusive flock on "
+     "`observables.h5.lock`; lmpflow's reads take it shared for one call."),
+    ("30.2", "`lmpflow demo --out DIR` deleted DIR with a user's files in it.",
+     "`RunFolder.clear()` removes lmpflow's own files only and refuses, naming them, a folder "
+     "with anything else (demo, the speed bench, discarding an uncommitted run)."),
+    ("30.3", "29 read-side tracebacks (status, report, summary, plot, export, tables on "
+             "damaged records and files; long path components; existing --out targets); "
+             "export and plot wrote output from damaged files.",
+     "Records validated through the models that write them; the series against the schema; "
+     "output targets written atomically (`lmpflow.io.output`); one line, exit 2."),
+    ("30.4", "Abbreviated `[execution.slurm]` keys (arr, dep, outp, job-n) reached sbatch's "
+             "reserved options; `#`, `\\`, `'` and newlines in paths changed or broke the "
+             "script.",
+     "Keys must be sbatch's full long option names; every #SBATCH line is read back as sbatch "
+     "reads it and refused unless unchanged."),
+    ("30.5", "SIGTERM to a sweep orphaned its runs; status said running forever; SIGTERM to a "
+             "run left state.json 'running'; about one SIGINT in ten was lost in a weakref "
+             "callback and the run finished with exit 0.",
+     "Signals set a flag read after every chunk: a resume checkpoint, state 'interrupted', "
+     "the resume command, exit 128+signum; sweeps forward them to each run's process group."),
+    ("30.6", "N = 5e6, a 1e10-step window or sample_every = 1 on 1e8 steps were accepted "
+             "silently.",
+     "`lmpflow info` and `lmpflow run` print steps, wall time, memory and disk first, with "
+     "warnings past a day, the machine's memory, the free disk or 10 GB."),
 ]
 
 OPEN = [

@@ -189,3 +189,41 @@ def test_demo_refuses_a_folder_with_a_users_file(tmp_path, quiet_run, content):
     assert (out / "notes.txt").read_text() == "my notes"
     assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
     record("data safety", f"demo --out a folder holding a user's file ({content})", "clear")
+
+
+def test_a_status_probe_does_not_turn_a_starting_writer_away(tmp_path):
+    """``lmpflow status`` probes a run's writer lock shared (runstate.busy); a writer that
+    starts during the probe waits for it instead of ending with exit 3 (BusyError), while a
+    lock held for longer than the writer's patience is still another writer."""
+    import fcntl
+    import os
+
+    from lmpflow.io import runstate
+
+    out = tmp_path / "run"
+    out.mkdir()
+    lock = RunFolder(out).lock
+    lock.touch()
+
+    def hold(seconds: float) -> threading.Thread:
+        fd = os.open(lock, os.O_RDONLY)
+        fcntl.flock(fd, fcntl.LOCK_SH)
+
+        def release() -> None:
+            time.sleep(seconds)
+            os.close(fd)
+
+        t = threading.Thread(target=release)
+        t.start()
+        return t
+
+    t = hold(0.1)
+    with runstate.writer_lock(out):
+        assert runstate.busy(out)
+    t.join()
+    t = hold(3.0)
+    with pytest.raises(runstate.BusyError):
+        with runstate.writer_lock(out):
+            pass
+    t.join()
+    record("data safety", "a writer starting while status probes its lock", "accepted")

@@ -24,6 +24,7 @@ import hashlib
 import json
 import os
 import shutil
+import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -88,6 +89,10 @@ class BusyError(RuntimeError):
     """Another process holds the run folder's writer lock."""
 
 
+LOCK_ATTEMPTS = 50
+"""Tries, 10 ms apart, to take a writer lock before it counts as held by another writer."""
+
+
 @contextlib.contextmanager
 def writer_lock(folder: str | Path) -> Iterator[None]:
     """Hold ``folder``'s writer lock (``folder/.writer.lock``, created with the folder) for
@@ -98,18 +103,24 @@ def writer_lock(folder: str | Path) -> Iterator[None]:
     Raises
     ------
     BusyError
-        At once, when another process holds it.
+        When another process holds it (after a moment: :func:`busy`'s probe, e.g. from
+        ``lmpflow status``, holds it shared for microseconds and must not look like a writer).
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     fd = os.open(RunFolder(folder).lock, os.O_RDWR | os.O_CREAT, 0o644)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
-            raise BusyError(f"{folder}: another process (pid {holder}) is writing this run; "
-                            "wait for it to end, or use another --out") from None
+        for attempt in range(LOCK_ATTEMPTS):
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if attempt + 1 < LOCK_ATTEMPTS:
+                    time.sleep(0.01)
+                    continue
+                holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+                raise BusyError(f"{folder}: another process (pid {holder}) is writing this "
+                                "run; wait for it to end, or use another --out") from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         yield
