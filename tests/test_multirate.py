@@ -308,6 +308,12 @@ def test_event_found_again_at_the_target_rate(study):
     assert set(s["provenance"]) <= set(sp.PROVENANCES)
     assert (study.out / "window.png").stat().st_size > 0
     json.loads((study.out / mr.RECORD).read_text())
+    # what the validation and the claims read: the events at the target rate, matched
+    res = mr.read(study.out)
+    hit = res.segment_events[res.segment_events["fast_event"] == int(big["index"])]
+    assert len(hit) == 1 and abs(hit["p_onset"].iloc[0] - big["p_onset"]) <= 5e-4
+    assert np.isfinite(hit["decay_rate_t"].iloc[0]) and hit["peak_ratio"].iloc[0] > 10
+    assert len(res.spliced) == len(s)
 
 
 def test_rerun_reuses_every_run(study, monkeypatch):

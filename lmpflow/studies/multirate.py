@@ -460,9 +460,19 @@ def probe_segment(study: Study, points: list[sp.Point], events: list[sp.Event],
     if base:
         return sp.Segment("baseline", base[0].start, base[0].strain_start,
                           base[0].strain_start + length, (), False)
-    c = fast_pts[len(fast_pts) // 2]
-    return sp.Segment("baseline", c.name, c.strain, min(window[1], c.strain + length), (),
-                      False)
+    # no gap holds it: from the first fast checkpoint of the largest gap between the event
+    # segments (it may run into an event: its tau is then flagged by the check if unsettled)
+    edges = [window[0]] + [x for s in segs for x in (s.strain_start, s.strain_stop)] + [
+        window[1]]
+    gaps = sorted(((edges[i], edges[i + 1]) for i in range(0, len(edges), 2)),
+                  key=lambda g: g[0] - g[1])
+    for a, z in gaps:
+        inside = [c for c in fast_pts if a <= c.strain < z]
+        if inside:
+            c = inside[0]
+            return sp.Segment("baseline", c.name, c.strain,
+                              min(window[1], c.strain + length), (), False)
+    return None
 
 
 def run_study(spec: MultirateSpec, out: str | Path, progress: bool = False,
@@ -545,6 +555,7 @@ def run_study(spec: MultirateSpec, out: str | Path, progress: bool = False,
     })
     spliced.to_csv(out / "spliced.csv", index=False)
     _events_table(events, checks, seg_runs).to_csv(out / "events.csv", index=False)
+    segment_events(checks, seg_runs, out).to_csv(out / "segment_events.csv", index=False)
     write_json(out / RECORD, _jsonable(record))
     try:
         figure(spliced, w, out / "window.png", events)
@@ -570,6 +581,50 @@ def _events_table(events: list[sp.Event], checks: list[sp.SegmentCheck],
                                undershoot_target=bool(hit["undershoot"]))
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def segment_events(checks: list[sp.SegmentCheck], runs: list[sp.Run], out: Path
+                   ) -> pd.DataFrame:
+    """Every counted event of every segment's target part, with all the detector's columns
+    (:data:`lmpflow.post.transitions.EVENT_COLUMNS`: peak over the baseline, decay rates,
+    undershoot depth and duration, the steps before and after for the contact snapshots),
+    its segment, the segment's run folder and the fast event it matches (-1: none). The
+    index columns (onset, peak, end, ...) count rows of the segment's target part."""
+    rows = []
+    for sc, r in zip(checks, runs):
+        match = {j: k for k, j in sc.found.items() if j is not None}
+        for j, (_, e) in enumerate(sc.events.iterrows()):
+            rows.append({**e.to_dict(), "segment": r.name, "kind": r.segment.kind,
+                         "folder": str(out / SEGMENTS / r.name), "fast_event": match.get(j, -1)})
+    return pd.DataFrame(rows, columns=[*tr.EVENT_COLUMNS, "strain_onset", "segment", "kind",
+                                       "folder", "fast_event"])
+
+
+@dataclass(frozen=True)
+class Result:
+    """A finished study as later steps read it (:func:`read`)."""
+
+    record: dict[str, Any]
+    spliced: pd.DataFrame
+    events: pd.DataFrame
+    """The fast pass's events and whether each was found again (``events.csv``)."""
+    segment_events: pd.DataFrame
+    """The events at the target rate (``segment_events.csv``)."""
+
+    @property
+    def flagged(self) -> bool:
+        return bool(self.record.get("flags"))
+
+
+def read(out: str | Path) -> Result:
+    """A finished study's outputs (ConfigError when ``out`` holds none)."""
+    out = Path(out)
+    if not (out / RECORD).exists():
+        raise ConfigError(f"{out}: no multirate study here (no {RECORD}); run lmpflow "
+                          "multirate FILE --out DIR first")
+    rec = json.loads((out / RECORD).read_text())
+    return Result(rec, pd.read_csv(out / "spliced.csv"), pd.read_csv(out / "events.csv"),
+                  pd.read_csv(out / "segment_events.csv"))
 
 
 def _jsonable(x: Any) -> Any:
