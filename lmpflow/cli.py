@@ -801,7 +801,7 @@ def multirate_cmd(spec: str, out: Path | None, dry_run: bool, strict: bool,
     a fast pass with checkpoints, its events rerun at the target rate from a checkpoint
     before each, spliced into one series whose every sample says whether it was simulated
     at the target rate (lmpflow/studies/multirate.py). Rerunning resumes and reuses."""
-    from lmpflow.simulate.runner import RunError
+    from lmpflow.simulate.runner import RunError, RunInterrupted
     from lmpflow.studies import multirate as mr
 
     with _clear_errors():
@@ -813,6 +813,10 @@ def multirate_cmd(spec: str, out: Path | None, dry_run: bool, strict: bool,
         try:
             res = mr.run_study(declared, folder, progress=progress,
                                say=lambda m: click.echo(m, err=True))
+        except RunInterrupted as err:  # a signal: the run it stopped resumes on a rerun
+            click.echo(f"lmpflow: {err}\n  the study resumes with: lmpflow multirate {spec} "
+                       f"--out {folder}", err=True)
+            sys.exit(err.exit_code)
         except RunError as err:
             click.echo(f"lmpflow: {err}", err=True)
             sys.exit(1)

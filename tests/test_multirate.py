@@ -327,3 +327,78 @@ def test_rerun_reuses_every_run(study, monkeypatch):
     assert again.record["segments"] == study.record["segments"]
     text = mr.dry_run(mr.load_spec(study.out.parent / "study.toml"), study.out)
     assert "[finished]" in text and "cost:" in text
+
+
+def test_cli(study, tmp_path):
+    from click.testing import CliRunner
+
+    from lmpflow.cli import main
+
+    spec = str(study.out.parent / "study.toml")
+    r = CliRunner().invoke(main, ["multirate", spec, "--out", str(study.out), "--dry-run"])
+    assert r.exit_code == 0 and "cost:" in r.output and "[finished]" in r.output
+    bad = tmp_path / "bad.toml"
+    bad.write_text("target_rate = 1e-6\nfast_factor = 0.5\n")
+    r = CliRunner().invoke(main, ["multirate", str(bad), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2 and "fast_factor = 0.5" in r.output
+    assert not (tmp_path / "o").exists()
+    r = CliRunner().invoke(main, ["multirate", "default", "--out", str(tmp_path / "d"),
+                                  "--dry-run"])
+    assert r.exit_code == 0 and "full window at the target rate" in r.output
+    assert not (tmp_path / "d").exists()
+
+
+# --------------------------------------------------------------------------------------------
+# Longer: against the full window at the target rate (make validate)
+
+FULL_SCENE = """
+name = "mrfull"
+base = "default"
+[output]
+sample_every = 200
+contacts_every = 0
+checkpoint_every = 0
+[[stages]]
+name = "load_max"
+remove = true
+[[stages]]
+name = "window"
+strain_rate = 1e-5
+[[stages]]
+name = "unload"
+remove = true
+"""
+"""The default scene (N = 500, mu = 0.1), its window at 1e-5."""
+
+
+@pytest.mark.validate
+def test_against_the_full_window(tmp_path):
+    """Every event of the full window at 1e-5 that lies in a segment's target part is found
+    there within match_p, and every fast event found again lies within match_p of a full
+    window's event (minutes: the preparation and the full window of 500 spheres)."""
+    from lmpflow.io import store
+    from lmpflow.model import config
+    from lmpflow.simulate import runner
+
+    (tmp_path / "scene.toml").write_text(FULL_SCENE)
+    (tmp_path / "study.toml").write_text(
+        'name = "v"\nbase = "scene.toml"\ntarget_rate = 1e-5\nfast_factor = 10\n'
+        "[checkpoints]\ncount = 20\n[forget]\nmin_strain = 2e-4\n")
+    res = mr.run_study(mr.load_spec(tmp_path / "study.toml"), tmp_path / "study")
+    full = tmp_path / "full"
+    runner.run(config.load(tmp_path / "scene.toml"), full, progress=False)
+    s = store.read_series(full)
+    s = s[s["stage"] == [x.name for x in config.load(tmp_path / "scene.toml").stages
+                         ].index("window")]
+    ref = tr.counted(tr.detect(s["ek_ep"].to_numpy(), s["time"].to_numpy(),
+                               s["p"].to_numpy()).events)
+    out = mr.read(tmp_path / "study")
+    for seg in res.record["segments"]:
+        lo = np.interp(seg["target_from"], s["strain_v"], s["p"])
+        hi = np.interp(seg["strain_stop"], s["strain_v"], s["p"])
+        inside = ref[(ref["p_onset"] > lo) & (ref["p_onset"] < hi)]
+        got = out.segment_events[out.segment_events["segment"] == seg["name"]]
+        for p in inside["p_onset"]:
+            assert len(got) and np.min(np.abs(got["p_onset"] - p)) <= 5e-4, (seg["name"], p)
+    for _, e in out.events[out.events["found"].astype(bool)].iterrows():
+        assert np.min(np.abs(ref["p_onset"] - e["p_onset_target"])) <= 5e-4

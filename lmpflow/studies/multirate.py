@@ -732,10 +732,7 @@ def figure(spliced: pd.DataFrame, fast: pd.DataFrame, path: str | Path,
         for _, seg in part.groupby("segment", sort=False):
             ax.semilogy(seg["p"], seg["ek_ep"], color=c, lw=1.0 if prov == "target" else 0.8)
         ax.plot([], [], color=c, label=prov)
-    p = spliced["p"].to_numpy()
-    nt = (spliced["provenance"] != "target").to_numpy()
-    for a, z in sp_runs(nt):
-        ax.axvspan(p[a], p[min(z, len(p) - 1)], color="0.85", alpha=0.6, lw=0, zorder=0)
+    shade(ax, spliced)
     for e in events or []:
         ax.axvline(e.p_onset, color="tab:red", lw=0.5, ls=":")
     ax.set_xlabel("p")
@@ -747,6 +744,15 @@ def figure(spliced: pd.DataFrame, fast: pd.DataFrame, path: str | Path,
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def shade(ax: Any, spliced: pd.DataFrame, x: str = "p", color: str = "0.85") -> None:
+    """Grey spans over the stretches of ``spliced`` (ordered along ``x``) not simulated at
+    the target rate: any figure of a multi-rate window marks them so (Figures 12.3-12.6)."""
+    v = spliced[x].to_numpy()
+    nt = (spliced["provenance"] != "target").to_numpy()
+    for a, z in sp_runs(nt):
+        ax.axvspan(v[a], v[min(z, len(v) - 1)], color=color, alpha=0.6, lw=0, zorder=0)
 
 
 def sp_runs(flag: np.ndarray) -> list[tuple[int, int]]:
