@@ -17,10 +17,16 @@ from lmpflow.deck.templates import _lmp_quote, render
 from lmpflow.model import config
 from lmpflow.simulate import session
 from lmpflow.simulate.inputs import resolve
+from lmpflow.version import __version__
 
 GOLDEN = Path(__file__).parent / "golden"
 PLUGIN = "/opt/lmpflow/lmpflow_hooke.so"
 """The plugin path the golden decks name (an input of rendering, not found by it)."""
+
+
+def _unversioned(deck: str) -> str:
+    """The deck without the package version in its header line."""
+    return re.sub(r"\A# ---- lmpflow \S+:", "# ---- lmpflow X:", deck)
 
 
 def render_deck(scene, resume=None, ranks=1):
@@ -30,11 +36,13 @@ def render_deck(scene, resume=None, ranks=1):
 @pytest.mark.parametrize("name", ["default", "chapter"])
 @pytest.mark.parametrize("engine", ["granular", "lmpflow"])
 def test_golden_decks(name, engine):
-    """Decks are compared as text, for both engines; regenerate with tests/golden/regen.py
-    and read the diff."""
+    """Decks are compared as text, for both engines, but the header's package version (a
+    release changes no deck's meaning); regenerate with tests/golden/regen.py and read the
+    diff."""
     text = render_deck(config.load(name, [f"integration.pair={engine}"])).text
     golden = f"{name}.lmp" if engine == "granular" else f"{name}.plugin.lmp"
-    assert text == (GOLDEN / golden).read_text()
+    assert text.startswith(f"# ---- lmpflow {__version__}: scene {name} ")
+    assert _unversioned(text) == _unversioned((GOLDEN / golden).read_text())
     loads = [ln.split()[2] for ln in text.splitlines() if ln.startswith("plugin load")]
     assert set(loads) == ({PLUGIN} if engine == "lmpflow" else set())
 

@@ -201,6 +201,37 @@ def test_shipped_study_identities_are_unchanged(tmp_path):
     assert re.fullmatch(r"[0-9a-f]{16}", got["friction"][0])
 
 
+def test_identities_do_not_depend_on_the_package_version(tmp_path, monkeypatch):
+    """A release (the package version moved in every module that holds it) leaves every
+    shipped study's identities and the estimator key as they were: they depend on
+    IDENTITY_VERSION and ESTIMATOR_VERSION, which are moved by hand only."""
+    import importlib
+    import sys
+
+    from lmpflow.bench import convergence
+
+    for name in _modules():
+        if not name.endswith("__main__"):
+            importlib.import_module(name)
+    before = {name: sorted(sweep.expand(sweep.load_spec(name), tmp_path / "a" / name,
+                                        tmp_path / "a" / "store").jobs)
+              for name in ("friction", "gamma_n_chapter")}
+    key = convergence.estimator_version()
+    for mod in [m for n, m in sys.modules.items() if n.split(".")[0] == "lmpflow"]:
+        if hasattr(mod, "__version__"):
+            monkeypatch.setattr(mod, "__version__", "99.0.0")
+    after = {name: sorted(sweep.expand(sweep.load_spec(name), tmp_path / "b" / name,
+                                       tmp_path / "b" / "store").jobs)
+             for name in before}
+    assert after == before and convergence.estimator_version() == key
+    import lmpflow.version as v
+
+    monkeypatch.setattr(sweep, "IDENTITY_VERSION", v.IDENTITY_VERSION + "x")
+    moved = sorted(sweep.expand(sweep.load_spec("friction"), tmp_path / "c" / "friction",
+                                tmp_path / "c" / "store").jobs)
+    assert moved != before["friction"]  # the identity does follow IDENTITY_VERSION
+
+
 def test_the_public_functions_survive_importing_every_submodule():
     """A subpackage or module named like a public function of lmpflow (run, study, summary,
     analyse, render...) replaces it as an attribute once imported: every name of __all__ is

@@ -43,7 +43,7 @@ from lmpflow.model.physics import CHAPTER_DT as DT
 from lmpflow.post import jamming
 from lmpflow.post.summary import summarize
 from lmpflow.studies import sweep
-from lmpflow.version import __version__
+from lmpflow.version import ESTIMATOR_VERSION
 
 MUS = (0.0, 1e-4, 0.1, 1.0)
 SEEDS = (1, 2, 3)
@@ -411,18 +411,10 @@ def usable(rows: "Any") -> "Any":
 
 
 def estimator_version() -> str:
-    """Short hash of the estimators' source (jamming.py, summary.py; import lines left out): a
-    row computed by other estimator code is recomputed from its run, and ``ladder.csv`` says
-    which code made each row (column ``estimators``)."""
-    import hashlib
-    import inspect
-
-    from lmpflow.post import summary
-
-    text = inspect.getsource(jamming) + inspect.getsource(summary)
-    code = [ln for ln in text.splitlines()  # a moved module's imports change no estimate
-            if not ln.lstrip().startswith(("from ", "import "))]
-    return hashlib.sha256("\n".join(code).encode()).hexdigest()[:10]
+    """The estimators' version (:data:`lmpflow.version.ESTIMATOR_VERSION`): a row computed
+    by other estimator code is recomputed from its run or archive, and ``ladder.csv`` says
+    which version made each row (column ``estimators``)."""
+    return ESTIMATOR_VERSION
 
 
 def rung_row(rung: Rung, folder: Path, unload: Path | None = None,
@@ -435,7 +427,7 @@ def rung_row(rung: Rung, folder: Path, unload: Path | None = None,
     if not done:
         unload = imax = None
     cache = RunFolder(folder).ladder_row(None if setting(rung, imax) == "ladder" else imax)
-    key = [__version__, estimator_version()] + [f.stat().st_mtime_ns for f in sources]
+    key = [estimator_version()] + [f.stat().st_mtime_ns for f in sources]
     path = None if archive is None else archive_path(archive, rung, imax)
     if cache.exists():
         stored = json.loads(cache.read_text())

@@ -61,7 +61,7 @@ from lmpflow.simulate import session
 from lmpflow.studies import record, stopping
 from lmpflow.studies import spec as spec_model
 from lmpflow.studies.spec import SweepSpec
-from lmpflow.version import __version__
+from lmpflow.version import IDENTITY_VERSION, __version__
 
 log = logging.getLogger("lmpflow.studies.sweep")
 
@@ -210,7 +210,8 @@ def expand(spec: SweepSpec | dict[str, Any], out: str | Path,
         prep_scene = {k: v for k, v in prep_raw.items() if k != "stages"}
         prep_scene["stages"] = prep_raw["stages"][:cut]
         prep_scene["name"] = f"{spec.name}-prepare"
-        pid = _digest({"v": __version__, **{k: v for k, v in prep_scene.items() if k != "name"}})
+        pid = _digest({"v": IDENTITY_VERSION,
+                       **{k: v for k, v in prep_scene.items() if k != "name"}})
         if pid not in jobs:
             prep_names = {st.get("name") for st in prep_scene["stages"]}
             jobs[pid] = Job(pid, "prepare", store / pid, prep_scene,
