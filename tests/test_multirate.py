@@ -166,6 +166,11 @@ def test_check_finds_the_event_again_or_flags_it():
     _, flags = sp.check(ev, [long], det, 5e-4, 1e-8)
     # its onset inside the forgetting span: unsettled, and not seen in the target part
     assert [(f.kind, f.event) for f in flags] == [("unsettled", 0), ("not_found", 0)]
+    # an event whose decay reaches the segment's end: found, and flagged truncated
+    late = sp.Run(seg, "seg", _with_event(s, 0.0079, width=60.0), 1e-3)
+    checks, flags = sp.check([sp.Event(0, 0.0079, 0.008, 0.022 + 0.3 * 0.0079)], [late], det,
+                             5e-4, 1e-8)
+    assert checks[0].found[0] is not None and [f.kind for f in flags] == ["truncated"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -188,6 +193,8 @@ def _spec(tmp_path: Path, text: str) -> Path:
     ("target_rate = '1e-6'\n", ["target_rate = '1e-6'"]),
     ("fast_factor = 10\n", ["target_rate", "Field required"]),
     ("target_rate = 1e-6\n[baseline]\ncount = -1\n", ["baseline.count = -1"]),
+    ("target_rate = 1e-6\n[after_event]\nduration_factor = 0\n",
+     ["after_event.duration_factor = 0", "gt 0"]),
 ])
 def test_bad_keys_are_named(tmp_path, text, words):
     with pytest.raises(ConfigError) as err:

@@ -73,6 +73,49 @@ def events_of(series: pd.DataFrame, det: tr.Detector) -> pd.DataFrame:
     return tr.counted(res.events)
 
 
+def markdown(res: dict, command: str) -> str:
+    """first_case.md from first_case.json."""
+    n, mu, rate = res["n"], res["mu"], res["target_rate"]
+    ref = res.get("reference")
+    out = [f"# Multi-rate window, first case: N = {n}, mu = {mu}, target rate {rate:g}", "",
+           "The default scene's packing prepared once to p_z = 0.022 (not counted below), "
+           "then the window p 0.022 -> 0.026 at the target rate in full (the reference), "
+           "and as a multi-rate window (`lmpflow multirate`) from a fast pass "
+           "10x and 100x faster. CPU seconds from each run's state.json on a 2-core machine "
+           "shared with other work (wall times are not comparable); steps are exact.", "",
+           f"Regenerate: `{command}`", "",
+           "| window | steps | CPU s | speed-up (steps) | speed-up (CPU) | events |",
+           "|---|---|---|---|---|---|"]
+    if ref:
+        out.append(f"| full at {rate:g} | {ref['steps']:.3g} | {ref['cpu_seconds']:.0f} | 1 | 1 | "
+                   f"{len(ref['events'])} at p_onset "
+                   f"{[round(e['p_onset'], 5) for e in ref['events']]} |")
+    for f, st in res["studies"].items():
+        c = st["cost"]
+        cpu_ref = ref["cpu_seconds"] if ref else float("nan")
+        tgt = [round(e["p_onset"], 5) for evs in st["target_events"].values() for e in evs]
+        out.append(f"| multi-rate, fast {f}x | {c['multirate_steps']:.3g} | "
+                   f"{st['cpu_seconds']:.0f} | {c['full_window_steps'] / c['multirate_steps']:.2f}"
+                   f" | {cpu_ref / st['cpu_seconds']:.2f} | fast pass: "
+                   f"{[round(e['p_onset'], 5) for e in st['fast_events']]}; at the target "
+                   f"rate: {tgt} |")
+    out += ["", "Per study: tau (the rate-drop transient's relaxation time, from the probe), "
+            "the forgetting strain, the segments and the check's flags.", ""]
+    for f, st in res["studies"].items():
+        out.append(f"- fast {f}x: tau = {st['tau']:.3g}, forgetting strain "
+                   f"{st['forget_strain']:.3g}; segments: " + "; ".join(
+                       f"{s['kind']} {s['name']} ({s['steps_run']:.3g} steps, events "
+                       f"{s['events']})" for s in st["segments"]))
+        for fl in st["flags"]:
+            out.append(f"  - flagged: {fl['message']}")
+    if ref:
+        out += ["", "Reference events (full window): " + "; ".join(
+            f"p_onset {e['p_onset']:.5f}, peak/baseline {e['peak_ratio']:.3g}, decay "
+            f"{e['decay_rate_t']:.3g}/time, undershoot {e['undershoot']}"
+            for e in ref["events"])]
+    return "\n".join(out) + "\n"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--work", type=Path, default=Path("/tmp/mr/bench"))
@@ -82,7 +125,13 @@ def main() -> None:
     ap.add_argument("--target", type=float, default=1e-6)
     ap.add_argument("--factors", default="10,100")
     ap.add_argument("--skip-reference", action="store_true")
+    ap.add_argument("--report", action="store_true", help="only write first_case.md from "
+                    "first_case.json")
     a = ap.parse_args()
+    if a.report:
+        res = json.loads((HERE / "first_case.json").read_text())
+        (HERE / "first_case.md").write_text(markdown(res, COMMAND))
+        return
     work = a.work
     work.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
@@ -135,7 +184,12 @@ def main() -> None:
             "events": ev[["p_onset", "p_peak", "peak_ratio", "decay_rate_t", "undershoot",
                           "undershoot_depth"]].to_dict("records")}
     (HERE / "first_case.json").write_text(json.dumps(mr._jsonable(result), indent=1))
+    (HERE / "first_case.md").write_text(markdown(result, COMMAND))
     print(f"all done {time.time() - t0:.0f} s", flush=True)
+
+
+COMMAND = (".venv/bin/python benchmarks/multirate/first_case.py --work /tmp/mr/bench --n 1000 "
+           "--target 1e-6 --factors 10,100")
 
 
 if __name__ == "__main__":

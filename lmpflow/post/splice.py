@@ -42,8 +42,10 @@ Check (:func:`check`)
     Each fast event must be found again, among the counted events of its segment's target part,
     with :math:`|p_{onset} - p_{onset}^{fast}| \\le` ``match_p``; its segment's transient must
     have settled (smoothed E_k/E_p within ``end_factor`` of its level, the detector's end level)
-    before the forgetting span ended and the span before the event's onset. Each failure is a
-    flag naming the event and the reason.
+    before the forgetting span ended and the span before the event's onset; the event found
+    again must end (return from any undershoot) before its segment does. Each failure is a
+    flag (``not_found``, ``unsettled``, ``truncated``, ``tau``) naming the event and the
+    reason.
 """
 
 from __future__ import annotations
@@ -111,7 +113,8 @@ class Segment:
 
 @dataclass(frozen=True)
 class Flag:
-    """A failed check: what (``not_found``, ``unsettled``, ``tau``), where, and why."""
+    """A failed check: what (``not_found``, ``unsettled``, ``truncated``, ``tau``), where,
+    and why."""
 
     kind: str
     event: int | None
@@ -325,6 +328,7 @@ def detect_segment(run: Run, detector: tr.Detector) -> pd.DataFrame:
     if len(ev):
         sv = part["strain_v"].to_numpy()
         ev["strain_onset"] = sv[ev["onset"].astype(int).to_numpy()]
+        ev["part_rows"] = len(part)
     return ev
 
 
@@ -364,6 +368,13 @@ def check(events: Sequence[Event], runs: Sequence[Run], detector: tr.Detector,
                 j = int(np.argmin(d))
                 hit = j if d[j] <= match_p else None
             sc.found[k] = hit
+            if hit is not None:
+                row = ev.iloc[hit]
+                if max(int(row["end"]), int(row["return_index"])) >= int(row["part_rows"]) - 1:
+                    flags.append(Flag("truncated", k, run.name,
+                                      f"event {k} (p = {e.p_onset:.5f}): its decay or "
+                                      f"undershoot reaches the end of segment {run.name}; "
+                                      "raise after_event (duration_factor, tau, min_strain)"))
             if hit is None:
                 flags.append(Flag("not_found", k, run.name,
                                   f"event {k} of the fast pass (p_onset = {e.p_onset:.5f}) "

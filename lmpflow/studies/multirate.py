@@ -15,7 +15,7 @@ A multirate file (TOML, e.g. ``inputs/multirate/default.toml``)::
     [forget]
     tau = 10                  # forgetting span: tau relaxation times of the rate drop ...
     min_strain = 1e-5         # ... and at least this strain
-    tau_prior = 84.0          # tau until measured (default m/gamma_b of the mean sphere)
+    tau_prior = 8.4           # tau until measured (default m/gamma_n of the mean sphere)
     [after_event]
     tau = 20                  # run past each event's end by tau relaxation times ...
     min_strain = 2e-4         # ... and at least this strain
@@ -31,9 +31,11 @@ Steps (:func:`run_study`; the planning, splice and check are :mod:`lmpflow.post.
    stages at :math:`f\\dot\\varepsilon` ending at evenly spaced pressures, a checkpoint stage
    before each (``WINDOW_c00`` is the window's start), the stages after the window dropped.
 2. Its events (:func:`lmpflow.post.transitions.detect`, the counted ones).
-3. A probe: one baseline segment at the target rate from a fast checkpoint, long enough at the
-   prior :math:`\\tau`; its rate-drop transient gives :math:`\\tau`
-   (:func:`lmpflow.post.splice.rate_drop_tau`, the prior where it cannot be fitted: flagged).
+3. A probe: one baseline segment at the target rate from a fast checkpoint, of
+   :math:`3\\varepsilon_f(\\tau_0) + \\varepsilon_b` at the prior :math:`\\tau_0`; its rate-drop
+   transient gives :math:`\\tau` (:func:`lmpflow.post.splice.rate_drop_tau`). A probe shorter
+   than :math:`\\varepsilon_f(\\tau) + \\varepsilon_b` (or not fitted) is run again twice as
+   long, at most ``PROBE_TRIES`` times; the prior is used, and flagged, where none fits.
 4. The plan with that :math:`\\tau` (:func:`lmpflow.post.splice.plan`) and its segments, each a
    run folder ``segments/NAME`` whose name comes from its checkpoint, rate and end: a rerun
    skips finished runs and resumes killed ones (the probe is kept as a segment).
@@ -100,14 +102,23 @@ class Forget(_Strict):
     tau: float = Field(10.0, gt=0, le=1e4, description="forgetting span in relaxation times")
     min_strain: float = Field(1e-5, ge=0, le=0.1, description="floor of the span (strain)")
     tau_prior: float | None = Field(None, gt=0, le=1e12, description="tau (time units) "
-                                    "until measured; default m/gamma_b of the mean sphere")
+                                    "until measured; default m/gamma_n of the mean sphere")
 
 
 class AfterEvent(_Strict):
-    """How far past an event's end (its return from any undershoot) a segment runs."""
+    """How far past an event's end (its return from any undershoot) a segment runs.
+
+    The end at the target rate is put where the fast pass's event, as long in time (the
+    decay in time is the same at every rate: the chapter, Section 12.3.2.1) times
+    ``duration_factor``, would end, and never beyond its end in strain at the fast rate:
+    :math:`\\varepsilon_z = \\min(\\varepsilon_z^{fast}, \\varepsilon_a + k\\,(t_z - t_a)^{fast}
+    \\dot\\varepsilon)`; then ``tau`` relaxation times or ``min_strain`` more. An event whose
+    decay or undershoot reaches its segment's end is flagged (``truncated``)."""
 
     tau: float = Field(20.0, ge=0, le=1e5, description="in relaxation times")
     min_strain: float = Field(2e-4, ge=0, le=0.1, description="and at least this strain")
+    duration_factor: float = Field(2.0, gt=0, le=1e6, description="k: the event's duration "
+                                   "at the target rate in units of the fast pass's, in time")
 
 
 class Baseline(_Strict):
@@ -305,13 +316,16 @@ class Study:
         return config.from_dict(raw)
 
     def tau_prior(self) -> float:
-        """:math:`m/\\gamma_b` of the mean sphere, :math:`m = \\frac43\\pi\\langle r\\rangle^3\\rho`
-        (the time background damping takes to relax its velocity), unless given."""
+        """:math:`m/\\gamma_n` of the mean sphere, :math:`m = \\frac43\\pi\\langle r\\rangle^3\\rho`
+        (the time the contact damping takes to relax its velocity relative to its neighbours;
+        8.4 at Table 12.1's values, where the probe measured 31 at N = 1000 and 6 at N = 300),
+        unless given; :math:`m/\\gamma_b` without contact damping."""
         if self.spec.forget.tau_prior is not None:
             return self.spec.forget.tau_prior
         m = self.scene.material
         mass = 4 / 3 * math.pi * self.scene.particles.mean_radius ** 3 * m.density
-        return mass / m.gamma_b if m.gamma_b > 0 else mass / max(m.gamma_n, 1e-300)
+        gamma = m.gamma_n if m.gamma_n > 0 else m.gamma_b
+        return mass / gamma if gamma > 0 else 100.0
 
     def forget(self, tau: float) -> float:
         f = self.spec.forget
@@ -417,16 +431,21 @@ def fast_window(study: Study, fast: Path) -> pd.DataFrame:
 
 
 def fast_events(study: Study, w: pd.DataFrame) -> tuple[list[sp.Event], tr.Transitions]:
-    """Counted events of the fast window, in strain (end: after the return from any
-    undershoot)."""
+    """Counted events of the fast window, in strain; the end is where the segment at the
+    target rate must reach (:class:`AfterEvent`): the fast event's end (after the return from
+    any undershoot) or, earlier, its duration in time x ``duration_factor`` at the target
+    rate."""
     res = tr.detect(w["ek_ep"].to_numpy(), w["time"].to_numpy(), w["p"].to_numpy(),
                     study.spec.detector.detector(), w["step"].to_numpy())
-    sv = w["strain_v"].to_numpy()
+    sv, t = w["strain_v"].to_numpy(), w["time"].to_numpy()
+    k_dur = study.spec.after_event.duration_factor
     out = []
     for k, (_, e) in enumerate(tr.counted(res.events).iterrows()):
+        a = int(e["onset"])
         end = min(max(int(e["end"]), int(e["return_index"])), len(sv) - 1)
-        out.append(sp.Event(k, float(sv[int(e["onset"])]), float(sv[end]), float(e["p_onset"]),
-                            float(e["p_peak"]), float(e["peak_ratio"])))
+        at_target = sv[a] + k_dur * (t[end] - t[a]) * study.spec.target_rate
+        out.append(sp.Event(k, float(sv[a]), float(min(sv[end], at_target)),
+                            float(e["p_onset"]), float(e["p_peak"]), float(e["peak_ratio"])))
     return out, res
 
 
@@ -448,13 +467,19 @@ def _cost(state: dict[str, Any]) -> dict[str, float]:
             for k in ("steps_run", "cpu_seconds", "wall_seconds")}
 
 
+PROBE_TRIES = 4
+"""Probes at most (each twice as long as the one before)."""
+
+
 def probe_segment(study: Study, points: list[sp.Point], events: list[sp.Event],
-                  window: tuple[float, float], tau: float) -> sp.Segment | None:
+                  window: tuple[float, float], tau: float, length: float | None = None
+                  ) -> sp.Segment | None:
     """The baseline segment that measures tau: from a fast checkpoint (not the window's start),
-    3 forgetting spans at the prior tau plus a baseline's strain, in the largest event-free
-    gap (else before or after the events wherever it fits)."""
+    ``length`` (default 3 forgetting spans at ``tau`` plus a baseline's strain) in the largest
+    event-free gap (else from the first fast checkpoint of the largest gap)."""
     fast_pts = [c for c in points if c.name != points[0].name] or points
-    length = 3 * study.forget(tau) + study.spec.baseline.strain
+    if length is None:
+        length = 3 * study.forget(tau) + study.spec.baseline.strain
     segs = sp.plan(fast_pts, events, window, study.forget(tau), study.after(tau), 1, length)
     base = [s for s in segs if s.kind == "baseline"]
     if base:
@@ -475,6 +500,49 @@ def probe_segment(study: Study, points: list[sp.Point], events: list[sp.Event],
     return None
 
 
+Probe = tuple[sp.Segment, tuple[sp.Run, dict[str, Any]] | None]
+"""A probe segment, with its run and state (None where not run)."""
+
+
+def measure_tau(study: Study, fast: Path, points: list[sp.Point], events: list[sp.Event],
+                window: tuple[float, float], out: Path, progress: bool = False,
+                say: Callable[[str], None] = lambda m: None, run: bool = True
+                ) -> tuple[float, list[Probe], sp.Flag | None]:
+    """tau from the probes (see the module doc, step 3): (tau, [(probe, its run and state, or
+    None where not run)], a flag where the prior was used). ``run = False`` (a dry run)
+    stops at the first probe not finished."""
+    spec = study.spec
+    tau0 = study.tau_prior()
+    tau, probes = tau0, list[Probe]()
+    length = 3 * study.forget(tau0) + spec.baseline.strain
+    by_name = {c.name: c for c in points}
+    for _ in range(PROBE_TRIES):
+        probe = probe_segment(study, points, events, window, tau0, length)
+        if probe is None:
+            break
+        folder = RunFolder(out / SEGMENTS / probe.name(spec.target_rate))
+        if not run and (folder.read_state() or {}).get("status") != "finished":
+            probes.append((probe, None))
+            return tau, probes, None
+        say(f"multirate: probe segment {probe.name(spec.target_rate)} (tau)")
+        got = _segment_run(study, fast, probe, by_name, out, progress)
+        probes.append((probe, got))
+        pr = got[0]
+        fit, _ = sp.rate_drop_tau(pr.series["time"].to_numpy(), pr.series["ek_ep"].to_numpy())
+        ok = bool(np.isfinite(fit) and fit > 0)
+        if ok and study.forget(fit) + spec.baseline.strain <= probe.strain + 1e-15:
+            return fit, probes, None
+        if probe.strain < length - 1e-12:  # at the window's end: no longer probe fits
+            tau = fit if ok else tau0
+            break
+        length *= 2
+    if probes and tau == tau0:
+        return tau0, probes, sp.Flag(
+            "tau", None, probes[-1][0].name(spec.target_rate), "the rate-drop transient of "
+            f"the probe could not be fitted within it: the prior tau = {tau0:.4g} was used")
+    return tau, probes, None
+
+
 def run_study(spec: MultirateSpec, out: str | Path, progress: bool = False,
               say: Callable[[str], None] = lambda m: None) -> Outcome:
     """Run (or resume, or reuse) the whole study into ``out`` (see the module doc)."""
@@ -493,21 +561,15 @@ def run_study(spec: MultirateSpec, out: str | Path, progress: bool = False,
         f"{[round(e.p_onset, 5) for e in events]}")
     tau0 = study.tau_prior()
     flags: list[sp.Flag] = []
-    probe = probe_segment(study, points, events, window, tau0)
     by_name = {c.name: c for c in points}
     runs: dict[str, tuple[sp.Run, dict[str, Any]]] = {}
-    tau = tau0
-    probe_name = probe.name(spec.target_rate) if probe is not None else None
-    if probe is not None:
-        say(f"multirate: probe segment {probe.name(spec.target_rate)} (tau)")
-        pr, pst = _segment_run(study, fast, probe, by_name, out, progress)
-        runs[pr.name] = (pr, pst)
-        fit, _ = sp.rate_drop_tau(pr.series["time"].to_numpy(), pr.series["ek_ep"].to_numpy())
-        if np.isfinite(fit) and fit > 0:
-            tau = fit
-        else:
-            flags.append(sp.Flag("tau", None, pr.name, "the rate-drop transient of the probe "
-                                 f"could not be fitted: the prior tau = {tau0:.4g} was used"))
+    tau, probes, flag = measure_tau(study, fast, points, events, window, out, progress, say)
+    for seg, got in probes:
+        if got is not None:
+            runs[got[0].name] = got  # at the target rate: kept as segments
+    probe_names = {p.name(spec.target_rate) for p, _ in probes}
+    if flag is not None:
+        flags.append(flag)
     forget, after = study.forget(tau), study.after(tau)
     segs = sp.plan(points, events, window, forget, after, spec.baseline.count,
                    spec.baseline.strain)
@@ -539,7 +601,7 @@ def run_study(spec: MultirateSpec, out: str | Path, progress: bool = False,
         "checkpoints": [vars(c) for c in points],
         "events": [vars(e) for e in events],
         "segments": [{**r.segment.to_dict(), "name": r.name, "forget": r.forget,
-                      "target_from": r.target_from, "probe": r.name == probe_name,
+                      "target_from": r.target_from, "probe": r.name in probe_names,
                       **seg_cost[r.name]} for r in seg_runs],
         "found": {sc.name: {str(k): v for k, v in sc.found.items()} for sc in checks},
         "settle": {sc.name: sc.settle for sc in checks},
@@ -596,7 +658,8 @@ def segment_events(checks: list[sp.SegmentCheck], runs: list[sp.Run], out: Path
         for j, (_, e) in enumerate(sc.events.iterrows()):
             rows.append({**e.to_dict(), "segment": r.name, "kind": r.segment.kind,
                          "folder": str(out / SEGMENTS / r.name), "fast_event": match.get(j, -1)})
-    return pd.DataFrame(rows, columns=[*tr.EVENT_COLUMNS, "strain_onset", "segment", "kind",
+    return pd.DataFrame(rows, columns=[*tr.EVENT_COLUMNS, "strain_onset", "part_rows",
+                                       "segment", "kind",
                                        "folder", "fast_event"])
 
 
@@ -680,20 +743,11 @@ def dry_run(spec: MultirateSpec, out: str | Path) -> str:
     points = checkpoint_points(study, fast)
     window = (points[0].strain, float(w["strain_v"].iloc[-1]))
     events, _ = fast_events(study, w)
-    probe = probe_segment(study, points, events, window, tau)
-    if probe is not None:
-        pf = out / SEGMENTS / probe.name(spec.target_rate)
-        if (RunFolder(pf).read_state() or {} if RunFolder(pf).state.exists() else {}).get(
-                "status") == "finished":
-            s = store.read_series(pf)
-            s = s[s["stage"] == 1]
-            fit, _ = sp.rate_drop_tau(s["time"].to_numpy(), s["ek_ep"].to_numpy())
-            tau = fit if np.isfinite(fit) and fit > 0 else tau
+    tau, probes, _ = measure_tau(study, fast, points, events, window, out, run=False)
     segs = sp.plan(points, events, window, study.forget(tau), study.after(tau),
                    spec.baseline.count, spec.baseline.strain)
-    if probe is not None and probe.name(spec.target_rate) not in {
-            s.name(spec.target_rate) for s in segs}:
-        segs.append(probe)
+    names = {x.name(spec.target_rate) for x in segs}
+    segs += [p for p, _ in probes if p.name(spec.target_rate) not in names]
     full = study.steps(window[1] - window[0], spec.target_rate)
     fw = float(w["step"].iloc[-1] - w["step"].iloc[0])
     seg_steps = sum(study.steps(s.strain, spec.target_rate) for s in segs)
