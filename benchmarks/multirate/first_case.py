@@ -108,6 +108,20 @@ def markdown(res: dict, command: str) -> str:
                        f"{s['events']})" for s in st["segments"]))
         for fl in st["flags"]:
             out.append(f"  - flagged: {fl['message']}")
+    if ref and "events_strain" in ref:
+        out += ["", "## Do the events agree?", ""]
+        for f, st in res["studies"].items():
+            spans = [(g["target_from"] if not g["fresh"] else g["strain_start"],
+                      g["strain_stop"], g["name"]) for g in st["segments"]]
+            for e in ref["events_strain"]:
+                inside = [nm for a, z, nm in spans if a <= e["strain_onset"] <= z]
+                got = [x for nm in inside for x in st["target_events"].get(nm, [])]
+                d = min((abs(x["p_onset"] - e["p_onset"]) for x in got), default=None)
+                verdict = ("outside every segment's target part (the method cannot see it)"
+                           if not inside else f"found again, |dp| = {d:.2g}" if d is not None
+                           and d <= 5e-4 else "in a segment but not found")
+                out.append(f"- fast {f}x: reference event at p_onset {e['p_onset']:.5f} "
+                           f"(peak/baseline {e['peak_ratio']:.3g}): {verdict}")
     if ref:
         out += ["", "Reference events (full window): " + "; ".join(
             f"p_onset {e['p_onset']:.5f}, peak/baseline {e['peak_ratio']:.3g}, decay "
@@ -125,13 +139,27 @@ def main() -> None:
     ap.add_argument("--target", type=float, default=1e-6)
     ap.add_argument("--factors", default="10,100")
     ap.add_argument("--skip-reference", action="store_true")
+    ap.add_argument("--json", default="first_case.json", help="results file (beside this "
+                    "script); the reference alone (--factors '') goes to its own")
     ap.add_argument("--report", action="store_true", help="only write first_case.md from "
-                    "first_case.json")
+                    "first_case.json and first_case_reference.json")
     a = ap.parse_args()
     if a.report:
         res = json.loads((HERE / "first_case.json").read_text())
+        if (HERE / "first_case_reference.json").exists():
+            res["reference"] = json.loads((HERE / "first_case_reference.json").read_text()
+                                          )["reference"]
+        if "reference" in res and (a.work / "reference").exists():
+            s = store.read_series(a.work / "reference")
+            s = s[s["stage"] == 1].reset_index(drop=True)
+            ev = events_of(s, tr.Detector())
+            res["reference"]["events_strain"] = [
+                {"p_onset": float(e["p_onset"]), "peak_ratio": float(e["peak_ratio"]),
+                 "strain_onset": float(s["strain_v"].iloc[int(e["onset"])])}
+                for _, e in ev.iterrows()]
         (HERE / "first_case.md").write_text(markdown(res, COMMAND))
         return
+    results = HERE / a.json
     work = a.work
     work.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
@@ -143,7 +171,7 @@ def main() -> None:
     det = tr.Detector()
     result: dict = {"n": a.n, "mu": a.mu, "seed": a.seed, "target_rate": a.target,
                     "studies": {}}
-    for f in [float(x) for x in a.factors.split(",")]:
+    for f in [float(x) for x in a.factors.split(",") if x.strip()]:
         spec_file = work / f"study_f{f:g}.toml"
         spec_file.write_text(f'name = "first_case_f{f:g}"\nbase = "window_scene.toml"\n'
                              f'window = "window"\ntarget_rate = {a.target!r}\n'
@@ -168,7 +196,7 @@ def main() -> None:
                                             "events", "fresh", "steps_run", "cpu_seconds")}
                          for s in rec["segments"]],
             "provenance_counts": rec["provenance_counts"]}
-        (HERE / "first_case.json").write_text(json.dumps(mr._jsonable(result), indent=1))
+        results.write_text(json.dumps(mr._jsonable(result), indent=1))
         print(f"study f={f:g} done {time.time() - t1:.0f} s", flush=True)
     if not a.skip_reference:
         ref = work / "reference"
@@ -183,13 +211,17 @@ def main() -> None:
             "strain": float(s["strain_v"].iloc[-1] - s["strain_v"].iloc[0]),
             "events": ev[["p_onset", "p_peak", "peak_ratio", "decay_rate_t", "undershoot",
                           "undershoot_depth"]].to_dict("records")}
-    (HERE / "first_case.json").write_text(json.dumps(mr._jsonable(result), indent=1))
-    (HERE / "first_case.md").write_text(markdown(result, COMMAND))
+    results.write_text(json.dumps(mr._jsonable(result), indent=1))
+    if "reference" in result and result["studies"]:
+        (HERE / "first_case.md").write_text(markdown(result, COMMAND))
     print(f"all done {time.time() - t0:.0f} s", flush=True)
 
 
 COMMAND = (".venv/bin/python benchmarks/multirate/first_case.py --work /tmp/mr/bench --n 1000 "
-           "--target 1e-6 --factors 10,100")
+           "--target 1e-6 --factors 10,100 --skip-reference & .venv/bin/python "
+           "benchmarks/multirate/first_case.py --work /tmp/mr/bench --n 1000 --target 1e-6 "
+           "--factors '' --json first_case_reference.json; wait; .venv/bin/python "
+           "benchmarks/multirate/first_case.py --report")
 
 
 if __name__ == "__main__":

@@ -17,7 +17,8 @@ A multirate file (TOML, e.g. ``inputs/multirate/default.toml``)::
     min_strain = 1e-5         # ... and at least this strain
     tau_prior = 8.4           # tau until measured (default m/gamma_n of the mean sphere)
     [after_event]
-    tau = 20                  # run past each event's end by tau relaxation times ...
+    duration_factor = 2       # an event lasts this x its fast-pass duration in time ...
+    tau = 20                  # ... then run tau relaxation times past its end ...
     min_strain = 2e-4         # ... and at least this strain
     [baseline]
     count = 2                 # baseline segments between events
