@@ -68,7 +68,8 @@ _PRESET_HELP = ("fast | balanced | accurate: a time step and stage rates picked 
                 "--preset NAME` lists what it changes")
 
 _set = click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
-                    help="override a config key, e.g. material.mu=0.1 or stages.window.strain_rate=1e-6")
+                    help="override a config key, e.g. material.mu=0.1 or "
+                         "stages.window.strain_rate=1e-6")
 
 
 @click.group()

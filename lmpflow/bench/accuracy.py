@@ -5,8 +5,9 @@ A *protocol* is a row setting of the rate ladder (:mod:`lmpflow.bench.convergenc
 rate through jamming, the time step, and the unloading that gives phi_J. Its error is the
 worst distance, over mu, of its seed means of phi_J (unloading, p -> 0), C_J (a
 quasi-static unloading's z* -> p = 0; over the mu whose estimate has one) and phi_z from the
-chapter-protocol estimate (the ladder extrapolated to the chapter's 1e-7), with that distance's own error (seed spread and the estimate's error in
-quadrature: the statistical floor); its cost is the CPU time of a Table 12.2 (4 mu x 3 seeds,
+chapter-protocol estimate (the ladder extrapolated to the chapter's 1e-7), with that
+distance's own error (seed spread and the estimate's error in quadrature: the statistical
+floor); its cost is the CPU time of a Table 12.2 (4 mu x 3 seeds,
 loading plus unloading), measured. No run of its own: it reads the ladder's records
 (``benchmarks/convergence/ladder.csv``).
 
@@ -167,7 +168,8 @@ def markdown(protocols: list[dict[str, Any]], picks: dict[str, dict[str, Any] | 
         lines.append(f"| {name} | {tol} | {what} | {v['cpu_hours']:.2f} | "
                      f"{preset_steps(name) / base:.3g} | "
                      f"{preset_steps(name, 'pz') / rate / 3600:.3g} h |")
-    lines += ["", f"The `chapter` config as shipped needs {preset_steps(None, 'pz') / rate / 3600:.3g}"
+    hours = preset_steps(None, "pz") / rate / 3600
+    lines += ["", f"The `chapter` config as shipped needs {hours:.3g}"
               f" h for the same loading (serial, at {rate:.0f} steps/s). Presets leave the "
               "window rate alone: it is the studied variable (Figure 12.3).", ""]
     return "\n".join(lines)

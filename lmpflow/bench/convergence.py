@@ -329,7 +329,7 @@ def setting(rung: Rung, imax: float | None) -> str:
     if rung.dt_factor == 1.0 and imax == UNLOAD_SLOW_IMAX:
         return SLOW_SETTING
     dt = "" if rung.dt_factor == 1.0 else f", dt x{rung.dt_factor:g}"
-    if hybrid(rung.dt_factor, imax):
+    if imax is not None and hybrid(rung.dt_factor, imax):
         return (f"rate {rung.rate:g}{dt}, unload I_v <= {FRONT_UNLOAD_IMAX:g}, "
                 f"{imax:g} below p = {HYBRID_P:g}")
     return f"rate {rung.rate:g}{dt}, unload I_v <= {imax:g}"
@@ -423,7 +423,7 @@ def rung_row(rung: Rung, folder: Path, unload: Path | None = None,
     cached in the rung's folder (``ladder_row*.json``) until its series, its unloading or
     the estimators' code change. Its series go to ``archive`` (:func:`write_archive`)."""
     done = unload is not None and sweep.run_status(unload) == "done"
-    sources = [RunFolder(folder).h5] + ([RunFolder(unload).h5] if done else [])
+    sources = [RunFolder(folder).h5] + ([RunFolder(unload).h5] if unload and done else [])
     if not done:
         unload = imax = None
     cache = RunFolder(folder).ladder_row(None if setting(rung, imax) == "ladder" else imax)
@@ -586,12 +586,13 @@ def ladder_table(out: Path, store: Path | None = None, known: "Any" = None,
             f = _leaf_folder(sw, r)
             if sweep.run_status(f) != "done":
                 continue
-            imaxes = list(unloads_of(r))
+            imaxes: list[float | None] = list(unloads_of(r))
             if r.dt_factor == 1.0 and r.rate > FIT_MAX_RATE:
                 imaxes.insert(0, None)  # the ladder's row of a rung it does not unload
             for imax in imaxes:
                 u = None if imax is None else unload_folder(out, f, imax)
-                if setting(r, imax) != "ladder" and sweep.run_status(u) != "done":
+                if setting(r, imax) != "ladder" and (u is None or
+                                                     sweep.run_status(u) != "done"):
                     continue  # a front row is its unloading
                 rows.append({"phase": phase, **rung_row(r, f, u, archive, imax)})
     merged = merge_rows(known, pd.DataFrame(rows))
@@ -926,7 +927,9 @@ def headline(rows: "Any", means: "Any", est: "Any", n: int = 1000) -> dict[str, 
     verdicts = []
     rows = with_defaults(rows)
     for (label, rate), g in means[means["n"] == n].groupby(["setting", "rate"]):
-        ok, worst, sigma = True, {}, {}
+        ok = True
+        worst: dict[Any, Any] = {}
+        sigma: dict[Any, Any] = {}
         for _, e in est.iterrows():
             m = g[g["mu"] == e["mu"]]
             for key, tol in ((phi_key, TOL_PHI), (TABLE_C, TOL_C), ("phi_z", TOL_PHI)):

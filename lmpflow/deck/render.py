@@ -80,7 +80,7 @@ class Adaptive:
     def inertial_bound(self, p: float) -> float:
         """The I_v bound at pressure ``p``: ``slow_max_inertial`` below ``slow_below_p``."""
         if self.slow_below_p is not None and p < self.slow_below_p:
-            return float(self.slow_max_inertial)
+            return float(self.slow_max_inertial or self.max_inertial)
         return self.max_inertial
 
     def deform_line(self, rate: float) -> str:
@@ -184,8 +184,8 @@ def processor_grid(ranks: int) -> tuple[int, int, int] | None:
         return None
     grids = [(px, py, ranks // (px * py)) for px in range(1, ranks + 1) if ranks % px == 0
              for py in range(1, ranks // px + 1) if (ranks // px) % py == 0]
-    best = min(grids, key=sum)
-    return tuple(sorted(best, reverse=True))
+    px, py, pz = sorted(min(grids, key=sum), reverse=True)
+    return px, py, pz
 
 
 def images_mode(scene: Scene, inputs: Inputs) -> bool:
@@ -244,17 +244,17 @@ def _block(stage, ctx: dict, steps_done: int) -> Block:
     if isinstance(stage, (Compress, Decompress)):
         sign = -1 if isinstance(stage, Compress) else 1
         template = "compress.lmp.j2" if sign < 0 else "decompress.lmp.j2"
-        caps = ({"max_phi": stage.max_phi} if sign < 0 else {"min_phi": stage.min_phi})
+        cap = stage.max_phi if isinstance(stage, Compress) else stage.min_phi
+        caps = {"max_phi": cap} if sign < 0 else {"min_phi": cap}
         text = render(template, name=name, rate=stage.strain_rate,
                       axis_rate=sign * stage.strain_rate / 3.0, until_phi=stage.until_phi,
                       until_p=stage.until_p, check_every=stage.check_every,
                       max_inertial=stage.max_inertial, max_rate=stage.max_rate, **caps)
         before, line, after = _split_run(text)
         stop = None if stage.until_phi is not None else f"lf_stop_{name}"
-        bound = stage.until_phi if stage.until_phi is not None else (
-            stage.max_phi if sign < 0 else stage.min_phi)
+        bound = stage.until_phi if stage.until_phi is not None else cap
         adaptive = None if stage.max_inertial is None else Adaptive(
-            stage.max_inertial, stage.strain_rate, float(stage.max_rate), sign, bound,
+            stage.max_inertial, stage.strain_rate, float(stage.max_rate or 0.0), sign, bound,
             stage.slow_below_p, stage.slow_max_inertial)
         return Block(name, "compress" if sign < 0 else "decompress", before,
                      RunSpec(f"lf_steps_{name}", stop, None, -sign * stage.strain_rate, line,

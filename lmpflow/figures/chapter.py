@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib.ticker
 import numpy as np
@@ -114,8 +115,8 @@ def figure_12_1(analyses: Sequence[RunAnalysis], path: Path) -> Path:
             y = np.concatenate([[0.0], scaled_pressure(above["p"], above["phi"],
                                                        above["z_star"], phi_j)])
             ax[1, 0].plot(x, y, "-", lw=1, color=c, label=lab)
-    for y in (p_z, p_z + WINDOW_WIDTH):
-        ax[0, 0].axhline(y, ls=":", color="k", lw=0.8)
+    for level in (p_z, p_z + WINDOW_WIDTH):
+        ax[0, 0].axhline(level, ls=":", color="k", lw=0.8)
     ax[0, 0].set(xlabel=r"$\phi$", ylabel="$p$", title="(a)")
     ax[0, 1].axhline(1e-5, ls="--", color="gray", lw=0.8)
     ax[0, 1].set(xlabel=r"$\phi$", ylabel="$E_k/E_p$", yscale="log", title="(b)")
@@ -190,7 +191,9 @@ def _largest_change(net: pd.DataFrame) -> tuple[int, int] | None:
     return int(net.index[net.index.get_loc(k) - 1]), k
 
 
-def _draw_changes(ax: Axes, a: RunAnalysis, ia: int, ib: int) -> None:
+def _draw_changes(ax: Any, a: RunAnalysis, ia: int, ib: int) -> None:
+    """Draw, on the 3-D axes ``ax`` (mpl_toolkits.mplot3d), the spheres that lost and gained
+    contacts between snapshots ``ia`` and ``ib``."""
     got = changed_positions(a.run_dir, ia, ib)
     if got is None:
         ax.text2D(0.5, 0.5, "run stored no positions", transform=ax.transAxes, ha="center")

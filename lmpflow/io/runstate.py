@@ -108,7 +108,7 @@ def writer_lock(folder: str | Path) -> Iterator[None]:
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    fd = os.open(RunFolder(folder).lock, os.O_RDWR | os.O_CREAT, 0o644)
+    fd = os.open(RunFolder(Path(folder)).lock, os.O_RDWR | os.O_CREAT, 0o644)
     try:
         for attempt in range(LOCK_ATTEMPTS):
             try:
@@ -130,7 +130,7 @@ def writer_lock(folder: str | Path) -> Iterator[None]:
 
 def busy(folder: str | Path) -> bool:
     """Whether a process holds ``folder``'s writer lock now."""
-    path = RunFolder(folder).lock
+    path = RunFolder(Path(folder)).lock
     if not path.exists():
         return False
     fd = os.open(path, os.O_RDONLY)
@@ -145,7 +145,7 @@ def busy(folder: str | Path) -> bool:
 
 def wait_for_writer(folder: str | Path) -> None:
     """Block until no process holds ``folder``'s writer lock (returns at once if none)."""
-    path = RunFolder(folder).lock
+    path = RunFolder(Path(folder)).lock
     if not path.exists():
         return
     fd = os.open(path, os.O_RDONLY)
@@ -175,20 +175,20 @@ def link_last(folder: Path, entry: Entry) -> None:
     src = folder / entry.path
     for suffix in (".restart", ".json"):
         target = src.with_suffix(suffix)
-        tmp = RunFolder(folder).checkpoints / f"{LAST}{suffix}.link"
+        tmp = RunFolder(Path(folder)).checkpoints / f"{LAST}{suffix}.link"
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
         try:
             os.link(target, tmp)
         except OSError:  # no hard links on this file system
             shutil.copyfile(target, tmp)
-        os.replace(tmp, RunFolder(folder).checkpoints / f"{LAST}{suffix}")
+        os.replace(tmp, RunFolder(Path(folder)).checkpoints / f"{LAST}{suffix}")
 
 
 def prune(folder: Path, keep: set[str]) -> None:
     """Delete resume-checkpoint generations (and temp files) not named in ``keep``."""
     names = {Path(p).with_suffix("").name for p in keep}
-    for f in RunFolder(folder).checkpoints.glob(f"{LAST}.*"):
+    for f in RunFolder(Path(folder)).checkpoints.glob(f"{LAST}.*"):
         stem = f.name.split(".")
         if len(stem) >= 3 and stem[1].isdigit() and f"{LAST}.{stem[1]}" not in names:
             f.unlink(missing_ok=True)
@@ -211,7 +211,7 @@ def read_state(folder: str | Path) -> dict[str, Any]:
     DamagedFileError
         Missing, empty, truncated or not a state file; the message names it.
     """
-    path = RunFolder(folder).state
+    path = RunFolder(Path(folder)).state
     try:
         text = path.read_text()
     except FileNotFoundError:
@@ -262,7 +262,7 @@ def _entry(path: Path, raw: Any, what: str) -> Entry:
 def entries(folder: str | Path, state: dict[str, Any], n_stages: int) -> list[Entry]:
     """The checkpoints ``state`` names, newest first (a state from before checksums names
     ``checkpoints/last.restart`` alone)."""
-    path = RunFolder(folder).state
+    path = RunFolder(Path(folder)).state
     out = []
     if "checkpoint" in state:
         out.append(_entry(path, state["checkpoint"], "checkpoint"))
@@ -308,7 +308,7 @@ def usable(folder: str | Path, candidates: list[Entry]) -> tuple[Entry, list[str
     DamagedFileError
         When none is intact.
     """
-    found = []
+    found: list[str] = []  # why each candidate is not intact
     for e in candidates:
         bad = damage(folder, e)
         if bad is None:

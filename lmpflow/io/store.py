@@ -31,10 +31,12 @@ a write fail; instead, every write holds an exclusive ``flock`` on the sidecar
 one call: lmpflow's readers see the file as of the last whole flush, never a write half done,
 and a read delays a write by at most its own duration. A reader that bypasses this module
 sees the file as it is on disk: between flushes it is whole (open it with ``locking=False``
-and reopen it to see new rows); during a flush it may read a block half written. A serial run writes its full buffers in a writer
-thread while LAMMPS runs (``background``); every call that reads the file, records a
-checkpoint or ends the run first waits for that write. Datasets carry Fletcher-32 checksums: bytes
-overwritten inside the file are an error on reading (:class:`DamagedFileError`), not data.
+and reopen it to see new rows); during a flush it may read a block half written.
+
+A serial run writes its full buffers in a writer thread while LAMMPS runs (``background``);
+every call that reads the file, records a checkpoint or ends the run first waits for that
+write. Datasets carry Fletcher-32 checksums: bytes overwritten inside the file are an error
+on reading (:class:`DamagedFileError`), not data.
 
 The readers check what they return, so that no command turns a damaged file into output: the
 ``config`` attribute a JSON object (:func:`read_attrs`, :func:`read_run`) and a valid scene

@@ -510,16 +510,15 @@ def _format_errors(err: ValidationError, raw: dict[str, Any]) -> str:
     stages = raw.get("stages", []) if isinstance(raw, dict) else []
     lines = []
     for e in err.errors():
-        loc = list(e["loc"])
+        loc: list[int | str] = list(e["loc"])
         if loc and loc[0] == "stages" and len(loc) > 1 and isinstance(loc[1], int):
             idx = loc[1]
             name = stages[idx].get("name", f"#{idx}") if idx < len(stages) and isinstance(
                 stages[idx], dict) else f"#{idx}"
             if not (isinstance(name, str) and re.match(STAGE_NAME, name)):
                 name = f"#{idx}"  # an invalid name is not repeated in the key
-            loc = ["stages", name] + [x for x in loc[2:] if x not in
-                                      ("generate", "compress", "decompress", "relax",
-                                       "checkpoint", "restart")]
+            loc = ["stages", name, *(x for x in loc[2:] if x not in (
+                "generate", "compress", "decompress", "relax", "checkpoint", "restart"))]
         key = ".".join(str(x) for x in loc)
         ctx = e.get("ctx") or {}
         bound = ", ".join(f"{k} {v}" for k, v in ctx.items()
@@ -611,9 +610,10 @@ def typed(overrides: Overrides | None) -> list[tuple[str, Any]]:
     if isinstance(overrides, Mapping):
         pairs = list(overrides.items())
     else:
-        pairs = [p if isinstance(p, tuple) else None for p in overrides]
-        if any(p is None for p in pairs):
-            pairs = parse_overrides(overrides)  # type: ignore[arg-type]
+        items = list(overrides)
+        pairs = [p for p in items if isinstance(p, tuple)]
+        if len(pairs) < len(items):
+            pairs = parse_overrides(items)  # type: ignore[arg-type]
     return [(k, copy.deepcopy(v)) for k, v in pairs]
 
 

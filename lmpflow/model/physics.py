@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 #: The chapter's time step (Table 12.1): t_c of the smallest pair / 61.6.
 CHAPTER_DT = 0.0037
@@ -52,7 +53,7 @@ def adaptive_rate(max_inertial: float, d: float, density: float, p: float, kn: f
     return min(rate_min * 2.0 ** (k / steps_per_octave), rate_max)
 
 
-def sphere_mass(radius: float, density: float) -> float:
+def sphere_mass(radius: Any, density: float) -> Any:
     """Mass of a solid sphere, :math:`m = \\tfrac{4}{3}\\pi r^3 \\rho`."""
     return 4.0 / 3.0 * math.pi * radius**3 * density
 
@@ -166,7 +167,8 @@ def timestep_problems(d: Derived) -> tuple[list[str], list[str]]:
         errors.append(
             f"integration.dt = {d.dt:g} is {d.dt_over_tc:.3g} of the shortest contact period "
             f"(t_c,min = {d.smallest_pair.t_c:.4g} from {CONTACT_KEYS}; tangential/normal "
-            f"frequency {d.tangential_ratio:.3g} from material.kt_over_kn); allowed range: dt/t_c < {DT_OVER_TC_UNSTABLE:g}, "
+            f"frequency {d.tangential_ratio:.3g} from material.kt_over_kn); allowed range: "
+            f"dt/t_c < {DT_OVER_TC_UNSTABLE:g}, "
             f"i.e. dt < {DT_OVER_TC_UNSTABLE * d.dt / d.dt_over_tc:.4g}")
     elif d.dt_over_tc > DT_OVER_TC_INACCURATE:
         warnings.append(

@@ -19,7 +19,7 @@ import pandas as pd
 
 from lmpflow.io.folder import is_run
 from lmpflow.io.store import RunData, read_radii, read_run, read_snapshot
-from lmpflow.model.config import Scene
+from lmpflow.model.config import Compress, Scene
 from lmpflow.post import network
 from lmpflow.post.summary import (
     default_p_z,
@@ -81,8 +81,8 @@ def run_params(scene: Scene) -> dict[str, float]:
     """The parameters the report groups and colours by (window rate: its first stage)."""
     m, st = scene.material, scene.stages
     idx = window_stage_indices(scene)
-    rate = st[idx[0]].strain_rate if idx else next(
-        (s.strain_rate for s in reversed(st) if s.type == "compress"), float("nan"))
+    rate = getattr(st[idx[0]], "strain_rate") if idx else next(
+        (s.strain_rate for s in reversed(st) if isinstance(s, Compress)), float("nan"))
     return {"mu": float(m.mu), "strain_rate": float(rate), "kt_over_kn": float(m.kt_over_kn),
             "gamma_n": float(m.gamma_n), "gammat_over_gamman": float(m.gammat_over_gamman),
             "n": int(scene.particles.n)}
@@ -177,7 +177,7 @@ def table(analyses: list[RunAnalysis]) -> pd.DataFrame:
     rows = []
     for a in analyses:
         s = a.summary
-        row = {"mu": a.params["mu"]}
+        row: dict[str, Any] = {"mu": a.params["mu"]}
         for k in ("phi_J", "phi_J_err", "phi_J_estimator", "C_J", "C_J_err", "C_J_estimator",
                   "phi_z", "phi_z_err", "ek_ep_z", "ek_ep_z_err"):
             row[k] = s.get(k)

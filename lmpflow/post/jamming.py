@@ -1,6 +1,7 @@
 """Jamming fraction and the pressure law of eq. (12.7).
 
-.. math::  p = \\lambda \\frac{\\phi C}{\\phi_J} (-\\varepsilon_v)\\,[1 - \\gamma_p (-\\varepsilon_v)],
+.. math::  p = \\lambda \\frac{\\phi C}{\\phi_J} (-\\varepsilon_v)
+           \\,[1 - \\gamma_p (-\\varepsilon_v)],
            \\qquad \\varepsilon_v = \\ln(\\phi_J/\\phi),
 
 with C the coordination number (rattlers excluded, ``z_star``). Given :math:`\\phi_J`, the
@@ -15,6 +16,7 @@ below the pressure law.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -227,7 +229,7 @@ def _fit_zero(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, n_boot: in
         return "p does not rise with phi in the window"
     x00 = float(-b0 / a0)
     lo = float(x.min()) - max(0.1, 20 * span)
-    fits = {}
+    fits: dict[str, tuple[Any, Callable[..., Any]]] = {}
     try:
         pl, _ = curve_fit(linear, x, y, p0=(min(x00, float(x.min())), a0),
                           bounds=([lo, 0], [float(x.min()), np.inf]))
@@ -262,7 +264,7 @@ def _fit_zero(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, n_boot: in
 
 def _combine(name: str, method: str, results: list[dict], max_err: float) -> Estimate:
     good = [r for r in results if "value" in r]
-    details = {"windows": results}
+    details: dict[str, Any] = {"windows": results}
     if len(good) < 2:
         why = "; ".join(sorted({r["reason"] for r in results if "reason" in r})) or "no data"
         return _failed(name, method, f"fewer than 2 acceptable fit windows ({why})", details)

@@ -67,8 +67,8 @@ def _crossing(y: np.ndarray, level: float, below: bool) -> int | None:
 
 def _choose(ests: dict[str, jamming.Estimate], order: tuple[str, ...]) -> jamming.Estimate | None:
     """The first estimator in ``order`` with a value and no flag, else the first with a value."""
-    have = [ests[k] for k in order if k in ests and ests[k].value is not None and
-            np.isfinite(ests[k].value)]
+    have = [e for e in (ests[k] for k in order if k in ests)
+            if e.value is not None and np.isfinite(e.value)]
     return next((e for e in have if not e.flag), have[0] if have else None)
 
 
@@ -157,7 +157,7 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
                  if pj is not None and
                  pj.name == "phi_J_unload" else ("C_J_p0", "C_J_at_phi"))
     out.update(_reported("C_J", cj, "" if cj is None else jamming.implausible_c(cj, mu)))
-    if pj is not None and len(phi):
+    if pj is not None and pj.value is not None and len(phi):
         k = int(np.searchsorted(np.maximum.accumulate(phi), pj.value))
         k = min(k, len(phi) - 1)
         out.update(z_J=float(load["z"][k]), z_star_J=float(load["z_star"][k]))
@@ -187,8 +187,9 @@ def default_p_z(scene: Scene) -> float:
     """until_p of the compression right before the first checkpoint, else 0.022."""
     st = scene.stages
     for i, s in enumerate(st):
-        if s.type == "checkpoint" and i > 0 and getattr(st[i - 1], "until_p", None):
-            return float(st[i - 1].until_p)
+        until = getattr(st[i - 1], "until_p", None) if i > 0 else None
+        if s.type == "checkpoint" and until:
+            return float(until)
     return 0.022
 
 

@@ -230,6 +230,6 @@ def decay_trend(x: np.ndarray, rate: np.ndarray, n_boot: int = 2000, seed: int =
         i = rng.integers(0, n, n)
         if np.ptp(lx[i]) > 0:
             boots.append(np.polyfit(lx[i], ly[i], 1)[0])
-    boots = np.array(boots)
-    other = float(np.mean(np.sign(boots) != np.sign(b))) if len(boots) else np.nan
-    return {"b": b, "b_err": float(np.std(boots)), "n_events": n, "p_other_sign": other}
+    slopes = np.array(boots)
+    other = float(np.mean(np.sign(slopes) != np.sign(b))) if len(slopes) else np.nan
+    return {"b": b, "b_err": float(np.std(slopes)), "n_events": n, "p_other_sign": other}

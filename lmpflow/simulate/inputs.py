@@ -55,6 +55,7 @@ def volumes(scene: Scene) -> tuple[float, float]:
     if isinstance(first, Generate):
         vsolid = generate.solid_volume(generate.radii(scene.particles))
         return vsolid, vsolid / first.phi
+    assert isinstance(first, Restart)  # a scene starts with generate or restart
     meta = restart_metadata(first.path or "")
     try:
         return float(meta["vsolid"]), float(meta["v0"])

@@ -55,7 +55,6 @@ from lmpflow.model.config import ConfigError, DamagedFileError, Generate, Scene,
 from lmpflow.post.contacts import network_stats, series_row
 from lmpflow.simulate import session
 from lmpflow.simulate.inputs import resolve, resumed_scene
-from lmpflow.simulate.signals import Interrupted, StopRequest
 from lmpflow.simulate.observe import (
     NETWORK_COMPUTE,
     SAMPLE_FIX,
@@ -69,6 +68,7 @@ from lmpflow.simulate.observe import (
     network_vector,
     sample_fix,
 )
+from lmpflow.simulate.signals import Interrupted, StopRequest
 from lmpflow.version import __version__
 
 logger = logging.getLogger("lmpflow.simulate.runner")
@@ -301,7 +301,7 @@ class _Driver:
         snapshot = (c, x, box_length(self.lmp)) if snap else None
         row = self.record(values, stats, rate, snapshot)
         if snap:
-            self.last_snap = values["step"]
+            self.last_snap = int(values["step"])
         return row
 
     def record(self, values: dict[str, float], stats: dict[str, float] | None, rate: float,

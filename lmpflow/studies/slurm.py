@@ -16,8 +16,8 @@ true`` for a flag such as ``requeue``). A key must be one of sbatch's full long 
 prefix could reach an option lmpflow sets itself (:data:`RESERVED`). Every line is read back
 as sbatch reads it (:func:`script_options`) and refused unless it says exactly what was meant:
 a path with white space, ``#``, a backslash, a quote or ``%`` cannot be written in one
-(sbatch cuts a line at ``#``, drops backslashes and quotes, and expands ``%`` in file names); a store path
-with a newline cannot be a line of a task list.
+(sbatch cuts a line at ``#``, drops backslashes and quotes, and expands ``%`` in file
+names); a store path with a newline cannot be a line of a task list.
 """
 
 from __future__ import annotations

@@ -137,8 +137,9 @@ def jobqueue_keys(kind: str) -> set[str]:
                          ) from None
     cls = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster}[kind]
     keys = {"kind", "jobs"}
-    own = next(c for c in cls.__mro__ if "__init__" in c.__dict__)  # JobQueueCluster's: it
-    for c in (own, *cls.job_cls.__mro__):  # passes the rest of its keys to the job class
+    own = next(c for c in cls.__mro__ if "__init__" in c.__dict__)  # JobQueueCluster's
+    job_cls = getattr(cls, "job_cls")  # JobQueueCluster passes the rest of its keys to it
+    for c in (own, *job_cls.__mro__):
         init = c.__dict__.get("__init__")
         if init is not None and c is not object:
             keys |= {n for n, p in inspect.signature(init).parameters.items()

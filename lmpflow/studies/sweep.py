@@ -431,7 +431,7 @@ def _watched(job_cls: type, refused: list[str]) -> type:
     raising it into Dask's event loop (where it is logged as a traceback and the cluster
     waits for the worker forever)."""
 
-    class Watched(job_cls):  # type: ignore[misc, valid-type]
+    class Watched(job_cls):
         async def start(self) -> None:
             try:
                 await super().start()
@@ -474,7 +474,8 @@ def executor(execution: dict[str, Any]) -> Iterator[Pool]:
             kind = jq.pop("kind", "slurm").lower()
             jobs = int(jq.pop("jobs", 1))
             cls = {"slurm": dask_jobqueue.SLURMCluster, "pbs": dask_jobqueue.PBSCluster}[kind]
-            cluster = cls(job_cls=_watched(cls.job_cls, refused), **jq)
+            watched: Any = _watched(getattr(cls, "job_cls"), refused)
+            cluster = cls(job_cls=watched, **jq)
             cluster.scale(jobs=jobs)
         else:
             cluster = LocalCluster(n_workers=int(execution["workers"]), threads_per_worker=1,
