@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test validate fault cluster cluster-up cluster-down bench convergence viscosity clean
+.PHONY: install demo test lint validate fault cluster cluster-up cluster-down bench convergence viscosity clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (or make PYTHON=python3)"; exit 1; }
@@ -21,6 +21,11 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# Lint (ruff: pyflakes, pycodestyle, import order, 100 columns) and types (mypy on lmpflow/)
+lint: $(STAMP)
+	$(BIN)/ruff check lmpflow tests analysis
+	$(BIN)/mypy
 
 validate: $(STAMP)
 	$(BIN)/python -m pytest -q -m validate -o addopts=''

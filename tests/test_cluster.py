@@ -38,7 +38,8 @@ COLUMNS = ("step", "phi", "p", "z", "ek_ep")
 
 def _spec_file(path: Path, execution: str, rates: tuple[float, ...] = (1e-3, 3e-4),
                extra_set: tuple[str, ...] = ()) -> Path:
-    path.write_text(f"name = \"tiny\"\nbase = \"default\"\nset = {json.dumps(SCALED + list(extra_set))}\n"
+    sets = json.dumps(SCALED + list(extra_set))
+    path.write_text(f"name = \"tiny\"\nbase = \"default\"\nset = {sets}\n"
                     "[axes]\n\"material.mu\" = [0.1]\n"
                     f"\"stages.window.strain_rate\" = {json.dumps(list(rates))}\n{execution}")
     return path

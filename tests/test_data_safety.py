@@ -15,11 +15,10 @@ import threading
 import time
 from pathlib import Path
 
-import h5py
 import numpy as np
 import pytest
-
 from fault_log import record
+
 from lmpflow.errors import ForeignFilesError
 from lmpflow.io import store
 from lmpflow.io.folder import RunFolder

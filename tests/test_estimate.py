@@ -17,8 +17,8 @@ import time
 from pathlib import Path
 
 import pytest
-
 from fault_log import record
+
 from lmpflow.io import store
 from lmpflow.model import config, estimate
 from lmpflow.simulate import runner

@@ -18,12 +18,12 @@ import time
 from pathlib import Path
 
 import pytest
-
 from fault_log import record
-from lmpflow.model import config
-from lmpflow.simulate import runner
 from test_resume import SCENE as BRANCHED
 from test_resume import assert_same_run
+
+from lmpflow.model import config
+from lmpflow.simulate import runner
 
 BIN = Path(sys.executable).parent
 

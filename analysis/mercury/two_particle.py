@@ -38,7 +38,8 @@ OUT = ROOT / "benchmarks" / "mercury"
 DT = physics.CHAPTER_DT
 KN, KT, GN, GT, GB, GBR, RHO = 1e5, 0.2e5, 1000.0, 200.0, 100.0, 20.0, 2000.0
 COMMAND = ("analysis/mercury/build_and_run.sh /work/scratch/mercury && .venv/bin/python "
-           "analysis/mercury/two_particle.py --driver /work/scratch/mercury/bin/two_particle_driver")
+           "analysis/mercury/two_particle.py "
+           "--driver /work/scratch/mercury/bin/two_particle_driver")
 
 
 # ---------------------------------------------------------------------------------------------
