@@ -684,7 +684,7 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
     if me == 0:
         first = scene.stages[0]
         # the gas first: a failed insertion leaves no half-written run folder behind
-        gas = generate.gas(scene.particles, first) if (
+        gas = generate.gas(scene.particles, first, progress=progress) if (
             point is None and isinstance(first, Generate)) else None
         folder.checkpoints.mkdir(parents=True, exist_ok=True)
         folder.deck(resumed_at).write_text(deck.text)
