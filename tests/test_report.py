@@ -297,3 +297,21 @@ def test_report_and_analyze_as_parquet(small_run, tmp_path):
                                         "--out", str(tmp_path / "x"), "--format", "xlsx"])
     assert res.exit_code == 2 and "csv" in res.output and "parquet" in res.output
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("value, err, flag, shown", [
+    (0.6613, 0.0003, "", "0.6613 ± 0.0003"),
+    (4.59, 1.09, "", "4.6 ± 1.1"),            # leading 1: two digits of the error
+    (0.6314, 0.00046, "", "0.6314 ± 0.0005"),
+    (3.58, 0.26, "", "3.58 ± 0.26"),
+    (0.7051, 3e-6, "", "0.705100 ± 0.000003"),  # never "± 0.0000"
+    (0.7051, 0.0, "", "0.7051"),
+    (0.0, 0.0, "failed: fewer than 2 windows", "– (failed: fewer than 2 windows)"),
+    (float("nan"), 0.1, "", "–"),
+])
+def test_table_numbers_follow_their_uncertainty(value, err, flag, shown):
+    """Table 12.2's cells: a value to its error's precision, and a flagged value without an
+    error (a failed fit's 0.00 ± 0.00) as "–" with the reason."""
+    from lmpflow.figures.chapter import plus_minus
+
+    assert plus_minus(value, err, 4, flag) == shown

@@ -264,10 +264,29 @@ def draw(name: str, analyses: Sequence[RunAnalysis], path: Path) -> Path:
     return figure_parameter(analyses, key, fmt, path, zoom=name == "fig12_5")
 
 
-def _pm(value: float | None, err: float | None, digits: int) -> str:
+def plus_minus(value: float | None, err: float | None, digits: int, flag: str | None = None
+        ) -> str:
+    """``value ± err`` to the error's precision: its first significant digit, two where
+    that digit is 1 or 2 (``4.6 ± 1.1``, ``0.6613 ± 0.0003``); ``digits`` decimals where the
+    error is unknown. "–" for no value, and for a value whose error is 0 or not finite while
+    its estimate is flagged ("– (the flag)"): a failed fit's zeros are not a result."""
     if value is None or not np.isfinite(value):
         return "–"
-    return f"{value:.{digits}f} ± {err:.{digits}f}" if err is not None else f"{value:.{digits}f}"
+    if err is not None and np.isfinite(err) and err > 0:
+        lead = int(np.floor(np.log10(err)))
+        d = max(0, -lead + (1 if f"{err:.1e}"[0] in "12" else 0))
+        return f"{value:.{d}f} ± {err:.{d}f}"
+    if flag:
+        return f"– ({flag})"
+    return f"{value:.{digits}f}"
+
+
+def _flag(row: pd.Series, name: str) -> str:
+    """The flag of the estimator ``row`` reports as ``name`` (its ``NAME_estimator``)."""
+    est = row.get(f"{name}_estimator")
+    flag = row.get(f"{est}_flag") if est else None
+    return "" if flag is None or flag == "not run" or (isinstance(flag, float) and
+                                                       not np.isfinite(flag)) else str(flag)
 
 
 def write_table(analyses: Sequence[RunAnalysis], out: Path, fmt: str = "csv"
@@ -280,12 +299,14 @@ def write_table(analyses: Sequence[RunAnalysis], out: Path, fmt: str = "csv"
     for _, r in t.iterrows():
         rows.append({
             "μ": f"{r['mu']:g}",
-            "φ_J": _pm(r["phi_J"], r["phi_J_err"], 4), "φ_J from": r["phi_J_estimator"] or "–",
-            "C_J": _pm(r["C_J"], r["C_J_err"], 2), "C_J from": r["C_J_estimator"] or "–",
-            "φ_z": _pm(r["phi_z"], r["phi_z_err"], 4),
+            "φ_J": plus_minus(r["phi_J"], r["phi_J_err"], 4, _flag(r, "phi_J")),
+            "φ_J from": r["phi_J_estimator"] or "–",
+            "C_J": plus_minus(r["C_J"], r["C_J_err"], 2, _flag(r, "C_J")),
+            "C_J from": r["C_J_estimator"] or "–",
+            "φ_z": plus_minus(r["phi_z"], r["phi_z_err"], 4),
             "E_k/E_p at p_z": (f"{r['ek_ep_z']:.3g}" if r["ek_ep_z"] is not None and
                                np.isfinite(r["ek_ep_z"]) else "–"),
-            "energy criterion φ_J": _pm(r["phi_J_energy"], r["phi_J_energy_err"], 4) + (
+            "energy criterion φ_J": plus_minus(r["phi_J_energy"], r["phi_J_energy_err"], 4) + (
                 " (rate-contaminated)" if str(r["phi_J_energy_flag"]).startswith("rate-cont")
                 else ""),
             "events in window": r["events_window"], "window rate": f"{r['strain_rate']:g}",
