@@ -191,14 +191,17 @@ def plan(points: Sequence[Point], events: Sequence[Event], window: tuple[float, 
     return sorted(merged + base, key=lambda s: s.strain_start)
 
 
-def rate_drop_tau(time: np.ndarray, ek_ep: np.ndarray, tail: float = 1 / 3
-                  ) -> tuple[float, float]:
+def rate_drop_tau(time: np.ndarray, ek_ep: np.ndarray, tail: float = 1 / 3,
+                  late: float = 10.0) -> tuple[float, float]:
     """Relaxation time :math:`\\tau` of the rate-drop transient of one segment, and its level b.
 
-    b is the median of E_k/E_p over the last ``tail`` of the segment; :math:`\\tau = -1/s`, s the
-    least-squares slope of :math:`\\ln(E_k/E_p/b - 1)` against :math:`t - t_0` over the samples
-    from the first until the excess first falls below 1/2. NaN where the transient is too short
-    (fewer than 3 such samples) or does not decay.
+    b is the median of E_k/E_p over the last ``tail`` of the segment; the excess is
+    :math:`x = E_k/E_p/b - 1`; :math:`\\tau = -1/s`, s the least-squares slope of
+    :math:`\\ln x` against :math:`t - t_0` over the samples from the first with
+    :math:`x \\le` ``late`` (the start where it is lower) until x first falls below 1/2: the
+    late, slowest part of the decay, which decides when the transient is over (measured at
+    N = 1000, 1e-5 -> 1e-6: the first tenth of the drop goes 2x faster than the rest). NaN
+    where the transient is too short (fewer than 3 such samples) or does not decay.
     """
     t, r = np.asarray(time, dtype=float), np.asarray(ek_ep, dtype=float)
     ok = np.isfinite(r) & (r > 0)
@@ -209,9 +212,11 @@ def rate_drop_tau(time: np.ndarray, ek_ep: np.ndarray, tail: float = 1 / 3
     x = r / b - 1.0
     below = np.flatnonzero(x < 0.5)
     stop = int(below[0]) if len(below) else len(x)
-    if stop < 3:
+    low = np.flatnonzero(x[:stop] <= late)
+    start = int(low[0]) if len(low) else 0
+    if stop - start < 3:
         return math.nan, b
-    s = np.polyfit(t[:stop] - t[0], np.log(x[:stop]), 1)[0]
+    s = np.polyfit(t[start:stop] - t[0], np.log(x[start:stop]), 1)[0]
     return (float(-1.0 / s) if s < 0 else math.nan), b
 
 

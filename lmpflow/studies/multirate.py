@@ -450,6 +450,23 @@ def fast_events(study: Study, w: pd.DataFrame) -> tuple[list[sp.Event], tr.Trans
     return out, res
 
 
+def usable_points(points: list[sp.Point], res: tr.Transitions, w: pd.DataFrame
+                  ) -> tuple[list[sp.Point], float]:
+    """The checkpoints a segment may restart from: the window's start (its state is the
+    full window's) and those past the fast pass's own start transient (the detector's
+    ``initial`` run: the rate change from the preparation's rate), whose E_k still carries
+    that earlier rate (measured at N = 1000: a checkpoint in it decays 3x slower, from a
+    5x higher excess). Returns them and the strain where that transient ends."""
+    ini = res.events[res.events["initial"].astype(bool)] if len(res.events) else res.events
+    if not len(ini):
+        return points, float(points[0].strain)
+    sv = w["strain_v"].to_numpy()
+    e = ini.iloc[0]
+    end = float(sv[min(max(int(e["end"]), int(e["return_index"])), len(sv) - 1)])
+    first = min(points, key=lambda c: c.strain)
+    return [first] + [c for c in points if c is not first and c.strain >= end], end
+
+
 def _segment_run(study: Study, fast: Path, seg: sp.Segment, points: dict[str, sp.Point],
                  out: Path, progress: bool) -> tuple[sp.Run, dict[str, Any]]:
     restart = RunFolder(fast).checkpoint(seg.start).resolve()
@@ -557,9 +574,10 @@ def run_study(spec: MultirateSpec, out: str | Path, progress: bool = False,
     w = fast_window(study, fast)
     points = checkpoint_points(study, fast)
     window = (points[0].strain, float(w["strain_v"].iloc[-1]))
-    events, _ = fast_events(study, w)
+    events, fres = fast_events(study, w)
+    points, initial_end = usable_points(points, fres, w)
     say(f"multirate: {len(events)} event(s) in the fast window at p_onset "
-        f"{[round(e.p_onset, 5) for e in events]}")
+        f"{[round(e.p_onset, 5) for e in events]}; {len(points)} checkpoints usable")
     tau0 = study.tau_prior()
     flags: list[sp.Flag] = []
     by_name = {c.name: c for c in points}
@@ -598,6 +616,7 @@ def run_study(spec: MultirateSpec, out: str | Path, progress: bool = False,
     sec_per_step = fc["cpu_seconds"] / fc["steps_run"] if fc["steps_run"] else math.nan
     record.update({
         "tau": tau, "tau_prior": tau0, "forget_strain": forget, "after_strain": after,
+        "fast_initial_end": initial_end,
         "target_level": level, "window_strain": [window[0], window[1]],
         "checkpoints": [vars(c) for c in points],
         "events": [vars(e) for e in events],
@@ -743,7 +762,8 @@ def dry_run(spec: MultirateSpec, out: str | Path) -> str:
     w = fast_window(study, fast)
     points = checkpoint_points(study, fast)
     window = (points[0].strain, float(w["strain_v"].iloc[-1]))
-    events, _ = fast_events(study, w)
+    events, fres = fast_events(study, w)
+    points, _ = usable_points(points, fres, w)
     tau, probes, _ = measure_tau(study, fast, points, events, window, out, run=False)
     segs = sp.plan(points, events, window, study.forget(tau), study.after(tau),
                    spec.baseline.count, spec.baseline.strain)
