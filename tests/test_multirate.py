@@ -56,6 +56,12 @@ def test_plan_merges_overlapping_segments_and_places_baselines():
     # the largest gap is (0.0050, 0.0080): a baseline of forget + 1e-3 from a checkpoint in it
     assert 0.005 - 1e-12 <= b.strain_start and b.strain_stop <= 0.008 + 1e-12
     assert b.strain == pytest.approx(2e-3)
+    # a baseline run already (the probe) counts, and the next goes in the largest gap left
+    (b2,) = [s for s in sp.plan(pts, ev, (0.0, 0.01), 1e-3, 5e-4, 2, 1e-3, given=[b])
+             if s.kind == "baseline"]
+    assert b2.strain_stop <= 0.0020 + 1e-12 or b2.strain_start >= b.strain_stop - 1e-12
+    assert sp.gaps_between([(0.2, 0.5), (0.4, 0.6), (0.8, 0.9)], 0.0, 1.0) == [
+        (0.6, 0.8), (0.0, 0.2), (0.9, 1.0)]
     # no two event segments overlap, segment names are deterministic and distinct
     names = [s.name(1e-6) for s in segs]
     assert len(set(names)) == len(names) and names == [s.name(1e-6) for s in sp.plan(

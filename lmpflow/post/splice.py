@@ -133,9 +133,22 @@ def _latest(points: Sequence[Point], before: float) -> Point:
     return max(ok, key=lambda c: c.strain) if ok else min(points, key=lambda c: c.strain)
 
 
+def gaps_between(spans: Sequence[tuple[float, float]], lo: float, hi: float
+                 ) -> list[tuple[float, float]]:
+    """The stretches of [lo, hi] outside every span, largest first."""
+    out, at = [], lo
+    for a, z in sorted(spans):
+        if a > at:
+            out.append((at, min(a, hi)))
+        at = max(at, z)
+    if hi > at:
+        out.append((at, hi))
+    return sorted((g for g in out if g[1] > g[0]), key=lambda g: g[0] - g[1])
+
+
 def plan(points: Sequence[Point], events: Sequence[Event], window: tuple[float, float],
-         forget: float, after: float, baseline_count: int = 0, baseline_strain: float = 0.0
-         ) -> list[Segment]:
+         forget: float, after: float, baseline_count: int = 0, baseline_strain: float = 0.0,
+         given: Sequence[Segment] = ()) -> list[Segment]:
     """The segments to run at the target rate (see the module doc).
 
     Parameters
@@ -150,6 +163,9 @@ def plan(points: Sequence[Point], events: Sequence[Event], window: tuple[float, 
         :math:`\\varepsilon_f` and the strain run past each event's end.
     baseline_count, baseline_strain
         How many baseline segments, and the strain each measures past its forgetting span.
+    given
+        Baseline segments run already (the probe): they count towards ``baseline_count``,
+        the others go in the largest gaps left; not returned.
     """
     if not points:
         raise ValueError("plan: no checkpoint")
@@ -168,14 +184,12 @@ def plan(points: Sequence[Point], events: Sequence[Event], window: tuple[float, 
                                  max(m.strain_stop, s.strain_stop), m.events + s.events, m.fresh)
         else:
             merged.append(s)
-    # baseline segments in the largest gaps between event segments
-    edges = [lo] + [x for s in merged for x in (s.strain_start, s.strain_stop)] + [hi]
-    gaps = sorted(((edges[i], edges[i + 1]) for i in range(0, len(edges), 2)
-                   if edges[i + 1] > edges[i]), key=lambda g: g[0] - g[1])
+    # baseline segments in the largest gaps between event segments (and those given)
+    gaps = gaps_between([(s.strain_start, s.strain_stop) for s in (*merged, *given)], lo, hi)
     need = forget + baseline_strain
     base: list[Segment] = []
     for a, z in gaps:
-        if len(base) >= baseline_count:
+        if len(base) + len(given) >= baseline_count:
             break
         mid = 0.5 * (a + z)
         inside = [c for c in points if a - 1e-15 <= c.strain <= z - need]

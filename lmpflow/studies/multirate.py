@@ -505,11 +505,7 @@ def probe_segment(study: Study, points: list[sp.Point], events: list[sp.Event],
                           base[0].strain_start + length, (), False)
     # no gap holds it: from the first fast checkpoint of the largest gap between the event
     # segments (it may run into an event: its tau is then flagged by the check if unsettled)
-    edges = [window[0]] + [x for s in segs for x in (s.strain_start, s.strain_stop)] + [
-        window[1]]
-    gaps = sorted(((edges[i], edges[i + 1]) for i in range(0, len(edges), 2)),
-                  key=lambda g: g[0] - g[1])
-    for a, z in gaps:
+    for a, z in sp.gaps_between([(s.strain_start, s.strain_stop) for s in segs], *window):
         inside = [c for c in fast_pts if a <= c.strain < z]
         if inside:
             c = inside[0]
@@ -591,7 +587,7 @@ def run_study(spec: MultirateSpec, out: str | Path, progress: bool = False,
         flags.append(flag)
     forget, after = study.forget(tau), study.after(tau)
     segs = sp.plan(points, events, window, forget, after, spec.baseline.count,
-                   spec.baseline.strain)
+                   spec.baseline.strain, given=[p for p, _ in probes[-1:]])
     say(f"multirate: tau = {tau:.4g} (prior {tau0:.4g}), forgetting strain {forget:.3g}; "
         f"{len(segs)} segment(s)")
     for seg in segs:
@@ -766,7 +762,7 @@ def dry_run(spec: MultirateSpec, out: str | Path) -> str:
     points, _ = usable_points(points, fres, w)
     tau, probes, _ = measure_tau(study, fast, points, events, window, out, run=False)
     segs = sp.plan(points, events, window, study.forget(tau), study.after(tau),
-                   spec.baseline.count, spec.baseline.strain)
+                   spec.baseline.count, spec.baseline.strain, given=[p for p, _ in probes[-1:]])
     names = {x.name(spec.target_rate) for x in segs}
     segs += [p for p, _ in probes if p.name(spec.target_rate) not in names]
     full = study.steps(window[1] - window[0], spec.target_rate)
