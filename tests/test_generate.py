@@ -144,3 +144,16 @@ def test_progress_only_when_asked(capsys):
     generate.gas(s.particles, s.stages[0], progress=True)
     out = capsys.readouterr()
     assert out.err == "" and out.out == ""
+
+
+def test_batched_gas_does_not_depend_on_chunks_or_threads(monkeypatch):
+    """Conflict checks in chunks of 500 trials on 1 or 2 threads: the same gas to the last bit
+    as in one chunk."""
+    s = _scene(2000, 0.25)
+    ref = generate.gas(s.particles, s.stages[0], sequential_max=0)
+    monkeypatch.setattr(generate, "_CHUNK", 500)
+    for workers in (1, 2):
+        monkeypatch.setattr(generate, "_WORKERS", workers)
+        g = generate.gas(s.particles, s.stages[0], sequential_max=0)
+        np.testing.assert_array_equal(g.x, ref.x)
+        np.testing.assert_array_equal(g.v, ref.v)
