@@ -56,6 +56,11 @@ def test_plan_merges_overlapping_segments_and_places_baselines():
     # the largest gap is (0.0050, 0.0080): a baseline of forget + 1e-3 from a checkpoint in it
     assert 0.005 - 1e-12 <= b.strain_start and b.strain_stop <= 0.008 + 1e-12
     assert b.strain == pytest.approx(2e-3)
+    # no baseline from a checkpoint inside a fast event's decay (to its end at the fast rate)
+    slow = [sp.Event(0, 0.0030, 0.0034, 0.023, strain_end_fast=0.0085)]
+    (b3,) = [s for s in sp.plan(pts, slow, (0.0, 0.01), 1e-3, 5e-4, 1, 1e-3)
+             if s.kind == "baseline"]
+    assert b3.strain_stop <= 0.0030 + 1e-12 or b3.strain_start >= 0.0085
     # a baseline run already (the probe) counts, and the next goes in the largest gap left
     (b2,) = [s for s in sp.plan(pts, ev, (0.0, 0.01), 1e-3, 5e-4, 2, 1e-3, given=[b])
              if s.kind == "baseline"]

@@ -28,8 +28,9 @@ Plan (:func:`plan`)
     n_{after}\\,\\tau\\,\\dot\\varepsilon)`
     (at most the window's end). Segments whose strain ranges overlap are merged into one run from
     the earlier checkpoint. Baseline segments of :math:`\\varepsilon_f + \\varepsilon_b` are put
-    in the largest event-free gaps, from the latest checkpoint that lets them end in the gap
-    at its middle or before.
+    in the largest gaps free of event segments and of the fast events' own spans (to their
+    end at the fast rate: a checkpoint there still carries the decay), from the latest
+    checkpoint that lets them end in the gap at its middle or before.
 Splice (:func:`splice`)
     Every stretch of strain is taken from the segment that is at the target rate there (past its
     forgetting span) and started earliest; else from a segment within its forgetting span
@@ -84,6 +85,9 @@ class Event:
     p_onset: float
     p_peak: float = math.nan
     peak_ratio: float = math.nan
+    strain_end_fast: float = math.nan
+    """Its end at the fast rate (NaN: ``strain_end``): a checkpoint before it still carries
+    the event's decay, so no baseline segment starts there."""
 
 
 @dataclass(frozen=True)
@@ -185,7 +189,10 @@ def plan(points: Sequence[Point], events: Sequence[Event], window: tuple[float, 
         else:
             merged.append(s)
     # baseline segments in the largest gaps between event segments (and those given)
-    gaps = gaps_between([(s.strain_start, s.strain_stop) for s in (*merged, *given)], lo, hi)
+    busy = [(e.strain_onset, e.strain_end if math.isnan(e.strain_end_fast)
+             else max(e.strain_end, e.strain_end_fast)) for e in events]
+    gaps = gaps_between([(s.strain_start, s.strain_stop) for s in (*merged, *given)] + busy,
+                        lo, hi)
     need = forget + baseline_strain
     base: list[Segment] = []
     for a, z in gaps:

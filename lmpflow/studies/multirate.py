@@ -446,7 +446,8 @@ def fast_events(study: Study, w: pd.DataFrame) -> tuple[list[sp.Event], tr.Trans
         end = min(max(int(e["end"]), int(e["return_index"])), len(sv) - 1)
         at_target = sv[a] + k_dur * (t[end] - t[a]) * study.spec.target_rate
         out.append(sp.Event(k, float(sv[a]), float(min(sv[end], at_target)),
-                            float(e["p_onset"]), float(e["p_peak"]), float(e["peak_ratio"])))
+                            float(e["p_onset"]), float(e["p_peak"]), float(e["peak_ratio"]),
+                            float(sv[end])))
     return out, res
 
 
