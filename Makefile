@@ -70,6 +70,11 @@ bench: $(STAMP)
 	$(BIN)/lmpflow bench convergence --from-csv --append BENCHMARKS.md
 	$(BIN)/python analysis/unload_cj.py --append BENCHMARKS.md
 	$(BIN)/python analysis/viscosity_claim.py --from-csv --append BENCHMARKS.md
+	$(BIN)/python analysis/sections.py --append BENCHMARKS.md $(SECTIONS)
+
+# Sections written by their own (long) scripts, each naming its command; `make bench` gathers them
+SECTIONS := benchmarks/resources/resources.md benchmarks/gas/gas_speed.md \
+	benchmarks/mercury/two_particle.md
 
 # The rate ladder (hours of CPU; resumable): runs every phase, rewrites benchmarks/convergence/
 convergence: $(STAMP)

@@ -318,3 +318,14 @@ def test_scaling_model_reads_lammps_decomposition_lines():
 def test_smaller_packings_are_timed_over_the_same_atom_steps():
     assert speed.steps_at(speed.LARGEST, 4000) == 4000
     assert speed.steps_at(1000, 4000) == 16000 and speed.steps_at(8192, 4000) == 4000
+
+
+def test_sections_are_appended_once_and_replaced_in_place():
+    """analysis/sections.py: a committed section goes to the end of BENCHMARKS.md, and a
+    second merge replaces it (up to the next heading of its level), keeping what follows."""
+    merge = _analysis("sections").merge
+    text = "# Benchmarks\n\n## A\nold a\n\n## B\nb\n"
+    assert merge(text, "## C\nc\n").endswith("## B\nb\n\n## C\nc\n")
+    again = merge(text, "## A\nnew a\n### sub\nx\n")
+    assert again == "# Benchmarks\n\n## A\nnew a\n### sub\nx\n\n## B\nb\n"
+    assert merge(again, "## A\nnew a\n### sub\nx\n") == again
