@@ -34,6 +34,10 @@ def test_plan_restarts_before_the_forgetting_span():
     assert s.start == "c04" and s.strain_start == pytest.approx(0.004)
     assert s.strain_stop == pytest.approx(0.0065)
     assert s.events == (0,) and not s.fresh
+    # an event the target rate may see earlier (lead): the forgetting span before that
+    (s,) = sp.plan(pts, [sp.Event(0, 0.0055, 0.006, 0.024, strain_lead=0.0045)], (0.0, 0.01),
+                   1.2e-3, 5e-4)
+    assert s.start == "c03"
     # an event too close to the window's start: from the start, which needs no forgetting
     (s,) = sp.plan(pts, [sp.Event(0, 0.0008, 0.001, 0.0223)], (0.0, 0.01), 1.2e-3, 5e-4)
     assert s.start == "c00" and s.fresh

@@ -21,7 +21,8 @@ Forgetting
     state the full slow window starts from) has no forgetting span: its samples are what the
     full slow window computes.
 Plan (:func:`plan`)
-    Event :math:`e` with onset :math:`\\varepsilon_a` and end :math:`\\varepsilon_z` (after its
+    Event :math:`e` with onset :math:`\\varepsilon_a` (the earliest the target rate may see it:
+    ``lead_p`` before the fast pass's onset in p) and end :math:`\\varepsilon_z` (after its
     return from any undershoot) is run from the latest checkpoint with
     :math:`\\varepsilon_c \\le \\varepsilon_a - \\varepsilon_f` (checkpoint 0 when there is none)
     until :math:`\\varepsilon_z + \\max(\\varepsilon_{after},
@@ -88,6 +89,14 @@ class Event:
     strain_end_fast: float = math.nan
     """Its end at the fast rate (NaN: ``strain_end``): a checkpoint before it still carries
     the event's decay, so no baseline segment starts there."""
+    strain_lead: float = math.nan
+    """The earliest onset expected at the target rate (NaN: ``strain_onset``): the fast pass
+    may see an event late (measured: +2.3e-4 in p at 100x)."""
+
+    @property
+    def earliest(self) -> float:
+        return self.strain_onset if math.isnan(self.strain_lead) else min(
+            self.strain_onset, self.strain_lead)
 
 
 @dataclass(frozen=True)
@@ -177,7 +186,7 @@ def plan(points: Sequence[Point], events: Sequence[Event], window: tuple[float, 
     lo, hi = window
     segs: list[Segment] = []
     for e in sorted(events, key=lambda e: e.strain_onset):
-        c = _latest(points, e.strain_onset - forget)
+        c = _latest(points, e.earliest - forget)
         segs.append(Segment("event", c.name, c.strain, min(hi, e.strain_end + after),
                             (e.index,), c.name == first.name))
     merged: list[Segment] = []
@@ -189,7 +198,7 @@ def plan(points: Sequence[Point], events: Sequence[Event], window: tuple[float, 
         else:
             merged.append(s)
     # baseline segments in the largest gaps between event segments (and those given)
-    busy = [(e.strain_onset, e.strain_end if math.isnan(e.strain_end_fast)
+    busy = [(e.earliest, e.strain_end if math.isnan(e.strain_end_fast)
              else max(e.strain_end, e.strain_end_fast)) for e in events]
     gaps = gaps_between([(s.strain_start, s.strain_stop) for s in (*merged, *given)] + busy,
                         lo, hi)

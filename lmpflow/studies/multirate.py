@@ -10,6 +10,7 @@ A multirate file (TOML, e.g. ``inputs/multirate/default.toml``)::
     target_rate = 1e-6        # the rate the window is studied at
     fast_factor = 10          # the fast pass runs at fast_factor * target_rate
     match_p = 5e-4            # an event found again within this of its fast-pass onset p
+    lead_p = 5e-4             # restart to see it this much earlier in p (default match_p)
     [checkpoints]
     count = 40                # checkpoints across the fast window, evenly spaced in p
     [forget]
@@ -156,7 +157,11 @@ class MultirateSpec(_Strict):
     fast_factor: float = Field(10.0, gt=1, le=1e4)
     p_start: float | None = Field(None, gt=0, le=1.0, description="p at the window's start, "
                                   "where the stages do not say it")
-    match_p: float = Field(5e-4, gt=0, le=1.0)
+    match_p: float = Field(5e-4, gt=0, le=1.0, description="an event found again within "
+                           "this of its fast-pass onset p")
+    lead_p: float | None = Field(None, ge=0, le=1.0, description="segments restart to see an "
+                                 "event up to this much earlier in p than the fast pass "
+                                 "(default match_p: the events it may match)")
     checkpoints: Checkpoints = Field(default_factory=Checkpoints)
     forget: Forget = Field(default_factory=Forget)
     after_event: AfterEvent = Field(default_factory=AfterEvent)
@@ -440,6 +445,8 @@ def fast_events(study: Study, w: pd.DataFrame) -> tuple[list[sp.Event], tr.Trans
                     study.spec.detector.detector(), w["step"].to_numpy())
     sv, t = w["strain_v"].to_numpy(), w["time"].to_numpy()
     k_dur = study.spec.after_event.duration_factor
+    lead = study.spec.match_p if study.spec.lead_p is None else study.spec.lead_p
+    pmax = np.maximum.accumulate(w["p"].to_numpy())  # p(strain) made monotone
     out = []
     for k, (_, e) in enumerate(tr.counted(res.events).iterrows()):
         a = int(e["onset"])
@@ -447,7 +454,8 @@ def fast_events(study: Study, w: pd.DataFrame) -> tuple[list[sp.Event], tr.Trans
         at_target = sv[a] + k_dur * (t[end] - t[a]) * study.spec.target_rate
         out.append(sp.Event(k, float(sv[a]), float(min(sv[end], at_target)),
                             float(e["p_onset"]), float(e["p_peak"]), float(e["peak_ratio"]),
-                            float(sv[end])))
+                            float(sv[end]), float(sv[min(int(np.searchsorted(
+                                pmax, e["p_onset"] - lead)), a)])))
     return out, res
 
 
