@@ -5,7 +5,8 @@
 Each FILE.md is written by its own script, which it names with its command (long runs:
 the cross-engine check, the multi-rate window, the gas and resource measurements); `make
 bench` gathers them so that BENCHMARKS.md holds every measured section. A section already
-in the target (same first line) is replaced, not repeated.
+in the target (same first line) is replaced, not repeated, up to the next heading of its level
+or a subheading it does not have (another script's, which stays).
 """
 
 from __future__ import annotations
@@ -23,8 +24,12 @@ def merge(text: str, section: str) -> str:
         return text.rstrip("\n") + "\n\n" + section.rstrip("\n") + "\n"
     i = starts[0]
     level = len(head) - len(head.lstrip("#"))
-    j = next((k for k in range(i + 1, len(lines)) if lines[k].startswith("#") and
-              len(lines[k]) - len(lines[k].lstrip("#")) <= level), len(lines))
+    own = {ln for ln in section.splitlines() if ln.startswith("#")}
+    # the old section ends at the next heading of its level or above, or at a subheading the
+    # new one lacks (appended there by another script)
+    j = next((k for k in range(i + 1, len(lines)) if lines[k].startswith("#") and (
+        len(lines[k]) - len(lines[k].lstrip("#")) <= level or
+        lines[k].rstrip("\n") not in own)), len(lines))
     return "".join(lines[:i]) + section.rstrip("\n") + "\n\n" + "".join(lines[j:])
 
 

@@ -329,3 +329,5 @@ def test_sections_are_appended_once_and_replaced_in_place():
     again = merge(text, "## A\nnew a\n### sub\nx\n")
     assert again == "# Benchmarks\n\n## A\nnew a\n### sub\nx\n\n## B\nb\n"
     assert merge(again, "## A\nnew a\n### sub\nx\n") == again
+    other = "## A\nold a\n### by another script\ny\n## B\nb\n"  # its subsection stays
+    assert merge(other, "## A\nnew a\n") == "## A\nnew a\n\n### by another script\ny\n## B\nb\n"
