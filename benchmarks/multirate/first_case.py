@@ -73,6 +73,28 @@ def events_of(series: pd.DataFrame, det: tr.Detector) -> pd.DataFrame:
     return tr.counted(res.events)
 
 
+NOTES = """## Notes
+
+- Before `lead_p` (commit 1f8e7bd) the 100x study restarted its event segment from a
+  checkpoint only the forgetting span before the fast pass's onset (p 0.02473); the event
+  happens at p 0.02450 at 1e-6, before that checkpoint, and the study's own check flagged
+  the window: `event 0 of the fast pass (p_onset = 0.02473) not found again at the target
+  rate`, and two segments `unsettled`. `lead_p` (default `match_p` = 5e-4) restarts early
+  enough for an onset up to 5e-4 earlier in p.
+- Before the start-transient rule (commit 8f1472e) the tau probe restarted from a
+  checkpoint at p 0.0222, still in the fast pass's own transient from the preparation's rate
+  (1e-4): tau came out 34 against 12 from a checkpoint past it.
+- Where the cost goes at slower targets: the fast window costs 1/fast_factor of the full
+  one; in a segment, the forgetting span (10 tau), the event's duration and the run after
+  it (20 tau) are times, so their strain falls with the target rate (to the floors
+  `forget.min_strain` 1e-5 and `after_event.min_strain` 2e-4), but the lead (`lead_p` =
+  5e-4 in p, ~1.3e-3 in strain here) does not: at 1e-8 an event segment would still be
+  ~1.5e-3 of the window's 0.0101. The fast pass's late onset measured here is 2.7e-5 in p
+  at 10x and 2.3e-4 at 100x: a lead set from that shift (item 2) rather than from
+  match_p would cut the 10x segments several-fold.
+"""
+
+
 def markdown(res: dict, command: str) -> str:
     """first_case.md from first_case.json."""
     n, mu, rate = res["n"], res["mu"], res["target_rate"]
@@ -127,7 +149,7 @@ def markdown(res: dict, command: str) -> str:
             f"p_onset {e['p_onset']:.5f}, peak/baseline {e['peak_ratio']:.3g}, decay "
             f"{e['decay_rate_t']:.3g}/time, undershoot {e['undershoot']}"
             for e in ref["events"])]
-    return "\n".join(out) + "\n"
+    return "\n".join(out) + "\n\n" + NOTES
 
 
 def main() -> None:
@@ -139,6 +161,8 @@ def main() -> None:
     ap.add_argument("--target", type=float, default=1e-6)
     ap.add_argument("--factors", default="10,100")
     ap.add_argument("--skip-reference", action="store_true")
+    ap.add_argument("--no-cover-fast", action="store_true", help="after_event.cover_fast = "
+                    "false in the studies")
     ap.add_argument("--json", default="first_case.json", help="results file (beside this "
                     "script); the reference alone (--factors '') goes to its own")
     ap.add_argument("--report", action="store_true", help="only write first_case.md from "
@@ -149,6 +173,9 @@ def main() -> None:
         if (HERE / "first_case_reference.json").exists():
             res["reference"] = json.loads((HERE / "first_case_reference.json").read_text()
                                           )["reference"]
+        if (HERE / "first_case_nocover.json").exists():  # after_event.cover_fast = false
+            other = json.loads((HERE / "first_case_nocover.json").read_text())["studies"]
+            res["studies"].update({f"{k}, cover_fast = false,": v for k, v in other.items()})
         if "reference" in res and (a.work / "reference").exists():
             s = store.read_series(a.work / "reference")
             s = s[s["stage"] == 1].reset_index(drop=True)
@@ -175,7 +202,8 @@ def main() -> None:
         spec_file = work / f"study_f{f:g}.toml"
         spec_file.write_text(f'name = "first_case_f{f:g}"\nbase = "window_scene.toml"\n'
                              f'window = "window"\ntarget_rate = {a.target!r}\n'
-                             f"fast_factor = {f!r}\n")
+                             f"fast_factor = {f!r}\n[after_event]\ncover_fast = "
+                             f"{'false' if a.no_cover_fast else 'true'}\n")
         t1 = time.time()
         out = mr.run_study(mr.load_spec(spec_file), work / f"study_f{f:g}",
                            say=lambda m: print(m, flush=True))

@@ -18,6 +18,7 @@ A multirate file (TOML, e.g. ``inputs/multirate/default.toml``)::
     min_strain = 1e-5         # ... and at least this strain
     tau_prior = 8.4           # tau until measured (default m/gamma_n of the mean sphere)
     [after_event]
+    cover_fast = true         # to the fast event's end in strain (hidden events), or
     duration_factor = 2       # an event lasts this x its fast-pass duration in time ...
     tau = 20                  # ... then run tau relaxation times past its end ...
     min_strain = 2e-4         # ... and at least this strain
@@ -115,12 +116,22 @@ class AfterEvent(_Strict):
     ``duration_factor``, would end, and never beyond its end in strain at the fast rate:
     :math:`\\varepsilon_z = \\min(\\varepsilon_z^{fast}, \\varepsilon_a + k\\,(t_z - t_a)^{fast}
     \\dot\\varepsilon)`; then ``tau`` relaxation times or ``min_strain`` more. An event whose
-    decay or undershoot reaches its segment's end is flagged (``truncated``)."""
+    decay or undershoot reaches its segment's end is flagged (``truncated``).
+
+    With ``cover_fast`` (the default) the segment runs to the fast event's end in strain
+    all the same: the fast pass's decay spans ``fast_factor`` times the strain of the target
+    rate's, and an event in it is not seen in the fast pass (measured: N = 1000, mu = 0.1, the
+    full window at 1e-6 has events at p 0.02450 and 0.02552, the 1e-5 and 1e-4 passes only
+    the first); its cost in steps, :math:`f\\,(t_z - t_a)^{fast}/\\Delta t`, does not grow as
+    the target rate falls."""
 
     tau: float = Field(20.0, ge=0, le=1e5, description="in relaxation times")
     min_strain: float = Field(2e-4, ge=0, le=0.1, description="and at least this strain")
     duration_factor: float = Field(2.0, gt=0, le=1e6, description="k: the event's duration "
                                    "at the target rate in units of the fast pass's, in time")
+    cover_fast: bool = Field(True, description="run to the fast event's end in strain (its "
+                             "decay at the fast rate) all the same: an event there is hidden "
+                             "in the fast pass (N = 1000, 1e-6: one of two) and seen only so")
 
 
 class Baseline(_Strict):
@@ -452,7 +463,8 @@ def fast_events(study: Study, w: pd.DataFrame) -> tuple[list[sp.Event], tr.Trans
         a = int(e["onset"])
         end = min(max(int(e["end"]), int(e["return_index"])), len(sv) - 1)
         at_target = sv[a] + k_dur * (t[end] - t[a]) * study.spec.target_rate
-        out.append(sp.Event(k, float(sv[a]), float(min(sv[end], at_target)),
+        stop = sv[end] if study.spec.after_event.cover_fast else min(sv[end], at_target)
+        out.append(sp.Event(k, float(sv[a]), float(stop),
                             float(e["p_onset"]), float(e["p_peak"]), float(e["peak_ratio"]),
                             float(sv[end]), float(sv[min(int(np.searchsorted(
                                 pmax, e["p_onset"] - lead)), a)])))
