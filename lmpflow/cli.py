@@ -125,6 +125,17 @@ def _machine(out: Path) -> tuple[float | None, float | None]:
     return free, ram
 
 
+def _start_phi(scene: config.Scene) -> float | None:
+    """phi of the restart file a scene starts from (its sidecar), None if unknown."""
+    first = scene.stages[0]
+    if not isinstance(first, config.Restart) or not first.path:
+        return None
+    try:
+        return float(config.restart_metadata(first.path)["phi"])
+    except (OSError, config.ConfigError, KeyError, TypeError, ValueError):
+        return None
+
+
 def _announce(scene: config.Scene, out: Path) -> None:
     """Print the scene's cost estimate and its warnings before a run starts (rank 0)."""
     from lmpflow.model.estimate import estimate
@@ -133,7 +144,7 @@ def _announce(scene: config.Scene, out: Path) -> None:
     comm = session.comm()
     if comm is not None and comm.Get_rank() != 0:
         return
-    est = estimate(scene.to_dict())
+    est = estimate(scene.to_dict(), _start_phi(scene))
     click.echo(f"lmpflow: estimate: {est.line()}", err=True)
     for w in est.warnings(*_machine(out)):
         click.echo(f"lmpflow: warning: {w}", err=True)
@@ -286,12 +297,14 @@ def info(cfg: str, sets: tuple[str, ...], preset: str | None) -> None:
         from lmpflow.model import presets
 
         done, skipped = presets.changes(preset, config.read_raw(cfg))
+        then = dict(config.parse_overrides(sets))  # --set applies after the preset
         rows += [(f"preset {preset}", f"{k}: {'default' if a is None else a} -> {b}"
-                  + (" (unchanged)" if a == b else "")) for k, a, b in done]
+                  + (" (unchanged)" if a == b else "")
+                  + (f", then --set {k}={then[k]}" if k in then else "")) for k, a, b in done]
         rows += [(f"preset {preset}", f"not applied: no stage {s!r} here") for s in skipped]
     from lmpflow.model.estimate import estimate
 
-    est = estimate(scene.to_dict())
+    est = estimate(scene.to_dict(), _start_phi(scene))
     rows.append(("estimate", est.line()))
     rows += [("warning", w) for w in est.warnings(*_machine(Path("runs") / scene.name))]
     width = max(len(r[0]) for r in rows)

@@ -82,8 +82,8 @@ def test_a_reader_polling_a_running_run_neither_stops_nor_changes_it(tmp_path, q
         stop.set()
         reader.join()
     assert not errors, errors[:3]
-    assert len(seen) > 10 and seen == sorted(seen) and seen[-1] == len(
-        store.read_series(out))
+    assert len(seen) > 10 and seen == sorted(seen) and 0 < seen[-1] <= len(
+        store.read_series(out))  # the last poll may come before the run's last flush
     assert_same_file(quiet_run, out)
     record("data safety", "read_series every 20 ms while the run writes (same process)",
            "accepted", reads=len(seen))
@@ -132,7 +132,7 @@ def test_a_reader_sees_the_last_flush_of_a_file_being_written(tmp_path):
         s.append({**row, "step": i})
     s._wait()
     assert list(store.read_series(path)["step"]) == list(range(6))
-    with store._guard(path, exclusive=False):  # a reader mid-read
+    with store.guard(path, exclusive=False):  # a reader mid-read
         for i in range(7, 9):
             s.append({**row, "step": i})  # the second write waits in the writer thread
         time.sleep(0.2)
@@ -143,7 +143,10 @@ def test_a_reader_sees_the_last_flush_of_a_file_being_written(tmp_path):
 
 
 # -- nothing deletes what lmpflow did not make ----------------------------------------------
-@pytest.mark.parametrize("where", ["notes.txt", "checkpoints/mine.txt", "mydata/"])
+@pytest.mark.parametrize("where", ["notes.txt", "checkpoints/mine.txt", "mydata/",
+                                   "checkpoints/notes.json", "checkpoints/my_packing.restart",
+                                   "ladder_row_notes_by_me.json", "watchdog.my-todo.txt",
+                                   "scene.json.bak"])
 def test_clear_refuses_a_run_folder_with_a_foreign_file_and_removes_nothing(quiet_run,
                                                                             tmp_path, where):
     out = tmp_path / "run"
@@ -159,6 +162,39 @@ def test_clear_refuses_a_run_folder_with_a_foreign_file_and_removes_nothing(quie
         RunFolder(out).clear()
     assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
     record("data safety", f"clear() a run folder holding {where}", "clear")
+
+
+def test_clear_refuses_a_run_being_written_and_a_link(tmp_path, quiet_run):
+    """A run another process writes (its writer lock held) is not cleared, nor is a link
+    to a run folder (its target's files would go)."""
+    from lmpflow.io import runstate
+
+    out = tmp_path / "run"
+    subprocess.run(["cp", "-a", str(quiet_run), str(out)], check=True)
+    before = sorted(p.relative_to(out) for p in out.rglob("*"))
+    ready, done = threading.Event(), threading.Event()
+
+    def writer() -> None:
+        with runstate.writer_lock(out):
+            ready.set()
+            done.wait(30)
+
+    t = threading.Thread(target=writer)
+    t.start()
+    ready.wait(30)
+    try:
+        with pytest.raises(ForeignFilesError, match="another process"):
+            RunFolder(out).clear()
+    finally:
+        done.set()
+        t.join()
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
+    link = tmp_path / "link"
+    link.symlink_to(out)
+    with pytest.raises(ForeignFilesError, match="a link"):
+        RunFolder(link).clear()
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before
+    record("data safety", "clear() a run being written, and a link to a run", "clear")
 
 
 def test_clear_removes_a_previous_run_whole(quiet_run, tmp_path):
@@ -226,3 +262,45 @@ def test_a_status_probe_does_not_turn_a_starting_writer_away(tmp_path):
             pass
     t.join()
     record("data safety", "a writer starting while status probes its lock", "accepted")
+
+
+def test_a_waiting_write_goes_before_the_reads_that_come_after_it(tmp_path):
+    """The turnstile: while a read holds the file, a write waits; a read that comes after
+    the write began waiting gets the file only after the write (readers polling back to back
+    would otherwise keep a shared lock held forever, and a serial run's LAMMPS waits for its
+    writes)."""
+    path = tmp_path / "o.h5"
+    s = store.RunStore(path, flush_every=1)
+    s.create({"config": "{}"})
+    order: list[str] = []
+    first_read, release = threading.Event(), threading.Event()
+
+    def long_read() -> None:
+        with store.guard(path, exclusive=False):
+            first_read.set()
+            release.wait(30)
+        order.append("first read done")
+
+    def write() -> None:
+        with store.guard(path, exclusive=True):
+            order.append("write")
+
+    def late_read() -> None:
+        with store.guard(path, exclusive=False):
+            order.append("late read")
+
+    a = threading.Thread(target=long_read)
+    a.start()
+    first_read.wait(30)
+    b = threading.Thread(target=write)
+    b.start()
+    time.sleep(0.2)  # the write waits, holding the gate
+    c = threading.Thread(target=late_read)
+    c.start()
+    time.sleep(0.2)
+    assert order == []  # neither the write nor the late read has the file
+    release.set()
+    for t in (a, b, c):
+        t.join(30)
+    assert order.index("write") < order.index("late read"), order
+    record("data safety", "a read that comes while a write waits queues behind it", "clear")

@@ -114,3 +114,17 @@ def test_run_prints_the_estimate_before_any_work_and_a_signal_ends_the_gas(tmp_p
     assert not out.exists()
     record("large requests", "lmpflow run default --set particles.n=5000000: estimate first, "
            "then SIGTERM during the gas", "clear")
+
+
+def test_a_scene_from_a_restart_is_estimated_from_its_phi():
+    """A scene whose first stage is a restart: its compression is counted from the restart's
+    phi when the caller knows it, and flagged as a guess when not (it was 0 steps)."""
+    raw = {"particles": {"n": 10**5},
+           "stages": [{"type": "restart", "path": "x.restart"},
+                      {"type": "compress", "strain_rate": 1e-7, "until_phi": 0.70}]}
+    known = estimate.estimate(raw, phi0=0.64)
+    assert known.steps == pytest.approx(math.log(0.70 / 0.64) / (1e-7 * 0.0037), rel=1e-12)
+    assert not known.start_unknown
+    guess = estimate.estimate(raw)
+    assert guess.steps == pytest.approx(known.steps) and guess.start_unknown
+    assert "unknown" in guess.warnings()[0]

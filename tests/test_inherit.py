@@ -147,10 +147,21 @@ def test_preset_changes_list_every_key_and_the_stages_it_cannot_reach():
 def test_info_shows_the_resolved_stages_and_the_preset_diff(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text('base = "default"\n[[stages]]\nname = "window"\nstrain_rate = 1e-6\n')
-    done = subprocess.run([str(BIN / "lmpflow"), "info", str(path), "--preset", "fast"],
+    done = subprocess.run([str(BIN / "lmpflow"), "info", str(path), "--preset", "fast",
+                           "--set", "integration.dt=0.001"],
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 0, done.stderr
     out = done.stdout
     assert "stage window" in out and "strain_rate = 1e-06" in out
     assert "stages.load_max.strain_rate: 0.001 -> 0.0001" in out
     assert "not applied: no stage 'approach'" in out
+    assert "integration.dt: 0.0037 -> 0.0074, then --set integration.dt=0.001" in out
+
+
+def test_a_base_path_is_relative_to_the_file_never_the_working_folder(tmp_path, monkeypatch):
+    (tmp_path / "common.toml").write_text('base = "default"\n')  # in the working folder only
+    (tmp_path / "scenes").mkdir()
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(config.ConfigError, match="no such file beside it"):
+        _scene(tmp_path / "scenes", 'base = "common.toml"\n')
+    assert _scene(tmp_path / "scenes", 'base = "../common.toml"\n').name == "default"

@@ -308,6 +308,10 @@ def test_report_and_analyze_as_parquet(small_run, tmp_path):
     (0.7051, 0.0, "", "0.7051"),
     (0.0, 0.0, "failed: fewer than 2 windows", "– (failed: fewer than 2 windows)"),
     (float("nan"), 0.1, "", "–"),
+    (0.6613, 0.00096, "", "0.6613 ± 0.0010"),   # rounded up to 1.0e-3: two digits
+    (0.66134, 0.000996, "", "0.6613 ± 0.0010"),
+    (1234.5, 250.0, "", "1230 ± 250"),
+    (12.3, 1e-12, "", "12.3000000 ± <1e-07"),
 ])
 def test_table_numbers_follow_their_uncertainty(value, err, flag, shown):
     """Table 12.2's cells: a value to its error's precision, and a flagged value without an

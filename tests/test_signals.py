@@ -129,3 +129,96 @@ def test_a_signal_handler_is_only_a_flag():
             os.kill(os.getpid(), signal.SIGTERM)
             time.sleep(0.01)
     assert signal.getsignal(signal.SIGTERM) == before
+
+
+UNTIL_P = {"name": "p", "particles": {"n": 60, "seed": 3},
+           "output": {"sample_every": 100, "checkpoint_every": 2000},
+           "stages": [{"type": "generate", "phi": 0.3},
+                      {"type": "compress", "name": "load", "strain_rate": 3e-2,
+                       "until_p": 1e-3, "check_every": 10},
+                      {"type": "relax", "name": "win", "max_steps": 3000}]}
+"""A stage that ends on a LAMMPS stop condition (until_p), then another."""
+
+
+def test_a_signal_in_the_chunk_that_ends_a_stage_resumes_to_the_same_series(tmp_path,
+                                                                            monkeypatch):
+    """The flag set in the chunk whose sample ends ``load`` (p >= until_p): the run stops at
+    the next block's boundary, after the stage-end checkpoint, and the resume gives the
+    uninterrupted run's rows (before, the checkpoint sat inside the ended stage and the
+    resume ran one more check interval of it)."""
+    ref = tmp_path / "ref"
+    runner.run(config.from_dict(UNTIL_P), ref, progress=False)
+    sample = runner._Driver.sample
+
+    def flagged(self, rate):
+        row = sample(self, rate)
+        if row is not None and self.stop.signum is None and row["p"] >= 1e-3 and \
+                self.names[self.stage_index] == "load":
+            self.stop.signum = signal.SIGTERM  # as the handler does, once the driver runs
+        return row
+
+    out = tmp_path / "run"
+    with monkeypatch.context() as m:
+        m.setattr(runner._Driver, "sample", flagged)
+        with pytest.raises(runner.RunInterrupted):
+            runner.run(config.from_dict(UNTIL_P), out, progress=False)
+    assert _state(out)["status"] == "interrupted"
+    runner.run(None, out, resume=True, progress=False)
+    assert_same_run(ref, out)
+    record("signals", "a signal in the chunk that ends an until_p stage, then --resume",
+           "recovered")
+
+
+def test_a_second_signal_while_the_first_is_carried_out_is_only_recorded(tmp_path,
+                                                                        monkeypatch):
+    """A signal that arrives while the run writes its stop checkpoint and state (here: at
+    _fail's start) does not cut them short: state.json says interrupted."""
+    fail = runner._fail
+
+    def late(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)  # the user presses Ctrl-C again
+        time.sleep(0.01)
+        return fail(*args, **kwargs)
+
+    def first(self, rate):
+        row = sample(self, rate)
+        if self.step() > 3000 and self.stop.signum is None:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.01)
+        return row
+
+    sample = runner._Driver.sample
+    out = tmp_path / "run"
+    with monkeypatch.context() as m:
+        m.setattr(runner, "_fail", late)
+        m.setattr(runner._Driver, "sample", first)
+        with pytest.raises(runner.RunInterrupted):
+            runner.run(config.from_dict(UNTIL_P), out, progress=False)
+    assert _state(out)["status"] == "interrupted"
+    record("signals", "a second signal while the stop is written", "clear")
+
+
+def test_a_signal_after_the_files_of_the_set_up_leaves_a_folder_to_start_again(tmp_path):
+    """SIGTERM once the HDF5 file exists but before the first step: exit 143, and the same
+    --out starts again (the uncommitted files are discarded, not left to refuse it)."""
+    from lmpflow.io import store as store_mod
+
+    out = tmp_path / "run"
+    create = store_mod.RunStore.create
+
+    def then_signal(self, attrs):
+        create(self, attrs)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.01)
+
+    store_mod.RunStore.create = then_signal
+    try:
+        with pytest.raises(runner.RunInterrupted) as err:
+            runner.run(config.from_dict(UNTIL_P), out, progress=False)
+    finally:
+        store_mod.RunStore.create = create
+    assert err.value.exit_code == 143 and "start it again" in str(err.value)
+    runner.run(config.from_dict(UNTIL_P), out, progress=False)
+    assert _state(out)["status"] == "finished"
+    record("signals", "SIGTERM after the set-up's files, then the same --out again",
+           "recovered")

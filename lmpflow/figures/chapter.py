@@ -273,8 +273,13 @@ def plus_minus(value: float | None, err: float | None, digits: int, flag: str | 
     if value is None or not np.isfinite(value):
         return "–"
     if err is not None and np.isfinite(err) and err > 0:
-        lead = int(np.floor(np.log10(err)))
-        d = max(0, -lead + (1 if f"{err:.1e}"[0] in "12" else 0))
+        first = float(f"{err:.1e}")  # the error to two significant digits decides
+        d = -int(np.floor(np.log10(first))) + (1 if f"{first:.1e}"[0] in "12" else 0)
+        d = min(d, digits + 3)  # an error far below the value's digits: shown as a bound
+        if round(err, d) == 0:
+            return f"{value:.{d}f} ± <{10.0 ** -d:g}"
+        if d < 0:  # an error of tens or more: the value rounded to it too
+            return f"{round(value, d):.0f} ± {round(err, d):.0f}"
         return f"{value:.{d}f} ± {err:.{d}f}"
     if flag:
         return f"– ({flag})"

@@ -7,7 +7,7 @@ A run folder holds::
     log.lammps            LAMMPS' log (log.resume-<step>.lammps)
     initial.data          the gas the first stage generated
     observables.h5        series, contact snapshots, provenance (lmpflow.io.store)
-    observables.h5.lock   orders its reads and writes (flock; lmpflow.io.store)
+    observables.h5.lock   orders its reads and writes (flock; .gate: its turnstile)
     state.json            the resume checkpoint's commit record (lmpflow.io.runstate)
     checkpoints/          NAME.restart + NAME.json per checkpoint stage; last.<gen>.* resume
     dump.lammpstrj        optional positions dump
@@ -24,9 +24,11 @@ Writes of JSON records are atomic (:func:`write_json`).
 from __future__ import annotations
 
 import contextlib
-import fnmatch
+import fcntl
 import json
 import os
+import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -52,23 +54,31 @@ OVERVIEW = "overview.png"
 """``lmpflow plot``'s figure of the run."""
 
 
-OWN = (SCENE, DECK, "deck.resume-*.lmp", LOG, "log.resume-*.lammps", DATA, H5,
-       f"{H5}.upgrade.tmp", f"{H5}.lock", STATE, f"{STATE}.*.tmp", DUMP, SUMMARY,
-       f"{SUMMARY}.*.tmp", OVERVIEW, f"{OVERVIEW}.*.tmp", "ladder_row*.json",
-       "ladder_row*.json.*.tmp", "watchdog.*.txt", LOCK)
-"""Names (glob patterns) of the files lmpflow writes in a run folder, besides ``checkpoints/``."""
-OWN_CHECKPOINTS = ("*.restart", "*.restart.tmp", "*.json", "*.json.*.tmp", "*.link")
-"""Names of the files lmpflow writes in ``checkpoints/``: restarts, their sidecars, the
-``last.*`` hard links and their temporary names."""
+_NUM = r"[0-9]+"
+_TMP = r"(\.[0-9]+\.tmp)?"  # write_json's and the output module's temporary names
+OWN = re.compile("|".join([
+    *(re.escape(n) + _TMP for n in (SCENE, DECK, LOG, DATA, H5, STATE, DUMP, SUMMARY,
+                                     OVERVIEW, LOCK)),
+    re.escape(H5) + r"\.(upgrade\.tmp|lock|gate)", rf"deck\.resume-{_NUM}\.lmp",
+    rf"log\.resume-{_NUM}\.lammps", r"ladder_row(-I[0-9.e+-]+)?\.json" + _TMP,
+    rf"watchdog\.{_NUM}\.txt"]))
+"""The names of the files lmpflow writes in a run folder, besides ``checkpoints/``."""
+_OWN_LAST = re.compile(rf"{LAST}(\.{_NUM})?\.(restart|json)(\.tmp|\.link|\.[0-9]+\.tmp)?")
+"""``checkpoints/``: the resume checkpoints, their links and temporary names."""
+
+
+def _own_checkpoint(name: str, stages: set[str]) -> bool:
+    """``name`` in ``checkpoints/`` is lmpflow's: a resume checkpoint's file, or a
+    checkpoint stage's restart or sidecar (of the stages named in the run's scene)."""
+    if _OWN_LAST.fullmatch(name):
+        return True
+    m = re.fullmatch(r"(.+)\.(restart|json)(\.tmp|\.[0-9]+\.tmp)?", name)
+    return m is not None and m.group(1) in stages
 
 
 def _is_file(p: Path) -> bool:
     """A file or a link (a link is removed, never what it points at)."""
     return p.is_symlink() or p.is_file()
-
-
-def _matches(name: str, patterns: tuple[str, ...]) -> bool:
-    return any(fnmatch.fnmatchcase(name, pat) for pat in patterns)
 
 
 def checkpoint(name: str) -> str:
@@ -186,21 +196,35 @@ class RunFolder:
 
     def discard_uncommitted(self) -> None:
         """Remove the files of a run killed before its first commit (lmpflow's own only)."""
-        for f in (self.h5, self.deck(), self.scene, self.data, self.log()):
+        stages = self._checkpoint_stages()  # before scene.json goes
+        for f in (self.h5, self.path / f"{H5}.lock", self.path / f"{H5}.gate", self.deck(),
+                  self.scene, self.data, self.log()):
             f.unlink(missing_ok=True)
-        self._remove_checkpoints()
+        self._remove_checkpoints(stages)
+
+    def _checkpoint_stages(self) -> set[str]:
+        """The checkpoint stages of the scene stored here (none if it is missing or damaged:
+        then no stage checkpoint counts as lmpflow's)."""
+        try:
+            stages = json.loads(self.scene.read_text()).get("stages", [])
+            return {st["name"] for st in stages if isinstance(st, dict) and
+                    st.get("type") == "checkpoint" and isinstance(st.get("name"), str)}
+        except (OSError, ValueError, AttributeError, KeyError, TypeError):
+            return set()
 
     def foreign(self) -> list[Path]:
         """The files and folders here that lmpflow did not write (:data:`OWN`, and in
-        ``checkpoints/`` :data:`OWN_CHECKPOINTS`), sorted; [] for a missing folder."""
+        ``checkpoints/`` the resume checkpoints and those of the scene's checkpoint stages),
+        sorted; [] for a missing folder."""
         if not self.path.is_dir():
             return []
+        stages = self._checkpoint_stages()
         out = []
         for p in self.path.iterdir():
             if p.name == CHECKPOINTS and p.is_dir() and not p.is_symlink():
                 out += [q for q in p.iterdir()
-                        if not (_is_file(q) and _matches(q.name, OWN_CHECKPOINTS))]
-            elif not (_is_file(p) and _matches(p.name, OWN)):
+                        if not (_is_file(q) and _own_checkpoint(q.name, stages))]
+            elif not (_is_file(p) and OWN.fullmatch(p.name)):
                 out.append(p)
         return sorted(out)
 
@@ -210,32 +234,57 @@ class RunFolder:
         Raises
         ------
         ForeignFilesError
-            Before removing anything, when the folder holds any file lmpflow did not write
-            (they are named): a folder with a user's files is never emptied.
+            Before removing anything: when the folder holds any file lmpflow did not write
+            (they are named), when another process writes the run (its writer lock), or when
+            the folder is a link or a file. A folder with a user's files is never emptied.
         """
-        if not self.path.exists():
+        if not self.path.exists() and not self.path.is_symlink():
             return
-        if not self.path.is_dir():
-            raise ForeignFilesError(f"{self.path}: a file, not a run folder: not removed")
-        foreign = self.foreign()
-        if foreign:
-            names = ", ".join(str(p.relative_to(self.path)) for p in foreign[:5])
-            more = f" and {len(foreign) - 5} more" if len(foreign) > 5 else ""
-            raise ForeignFilesError(
-                f"{self.path}: holds files lmpflow did not write ({names}{more}): nothing "
-                "removed; give another --out or move them")
-        for p in self.path.iterdir():
-            if _is_file(p):
-                p.unlink()
-        self._remove_checkpoints()
-        self.path.rmdir()
+        if self.path.is_symlink() or not self.path.is_dir():
+            raise ForeignFilesError(f"{self.path}: a {'link' if self.path.is_symlink() else 'file'}"
+                                    ", not a run folder: nothing removed")
+        with self._locked():
+            foreign = self.foreign()
+            if foreign:
+                names = ", ".join(str(p.relative_to(self.path)) for p in foreign[:5])
+                more = f" and {len(foreign) - 5} more" if len(foreign) > 5 else ""
+                raise ForeignFilesError(
+                    f"{self.path}: holds files lmpflow did not write ({names}{more}): "
+                    "nothing removed; give another --out or move them")
+            stages = self._checkpoint_stages()  # before scene.json goes
+            for p in self.path.iterdir():  # each checked again: only lmpflow's go
+                if _is_file(p) and OWN.fullmatch(p.name):
+                    p.unlink()
+            self._remove_checkpoints(stages)
+        with contextlib.suppress(OSError):  # not empty: a file appeared meanwhile, it stays
+            self.path.rmdir()
 
-    def _remove_checkpoints(self) -> None:
+    @contextlib.contextmanager
+    def _locked(self) -> Iterator[None]:
+        """Hold the run's writer lock (as ``lmpflow.io.runstate.writer_lock`` does), or refuse:
+        a run being written is not cleared."""
+        if not self.lock.exists():
+            yield
+            return
+        fd = os.open(self.lock, os.O_RDWR)
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+                raise ForeignFilesError(f"{self.path}: another process (pid {holder}) is "
+                                        "writing this run: nothing removed") from None
+            yield
+        finally:
+            os.close(fd)
+
+    def _remove_checkpoints(self, stages: set[str] | None = None) -> None:
         """Remove ``checkpoints/``'s own files, and the folder once empty."""
         if not self.checkpoints.is_dir():
             return
+        stages = self._checkpoint_stages() if stages is None else stages
         for q in self.checkpoints.iterdir():
-            if _is_file(q) and _matches(q.name, OWN_CHECKPOINTS):
+            if _is_file(q) and _own_checkpoint(q.name, stages):
                 q.unlink()
         with contextlib.suppress(OSError):  # not empty: it holds what lmpflow did not write
             self.checkpoints.rmdir()

@@ -29,7 +29,8 @@ no reader, lmpflow's or anyone's (a notebook's ``h5py.File(path, "r")`` held ope
 a write fail; instead, every write holds an exclusive ``flock`` on the sidecar
 ``observables.h5.lock`` and every read through this module a shared one, for the duration of
 one call: lmpflow's readers see the file as of the last whole flush, never a write half done,
-and a read delays a write by at most its own duration. A reader that bypasses this module
+and a waiting write goes before the reads that come after it (a turnstile), so that readers
+polling back to back delay a write by one read at most. A reader that bypasses this module
 sees the file as it is on disk: between flushes it is whole (open it with ``locking=False``
 and reopen it to see new rows); during a flush it may read a block half written.
 
@@ -49,6 +50,7 @@ of the first ones missing: :func:`read_series`, :func:`read_run`). Each failure 
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import json
 import os
@@ -276,9 +278,9 @@ class RunStore:
             if "snapshots" in f:
                 return False
         tmp = self.path.with_name(self.path.name + ".upgrade.tmp")
-        with _guard(self.path, exclusive=True):  # no reader sees it half replaced
+        with guard(self.path, exclusive=True):  # no reader sees it half replaced
             try:
-                with _open(self.path, "r", guard=False) as f, \
+                with _open(self.path, "r", locked=False) as f, \
                         h5py.File(tmp, "w", locking=False) as g:
                     for k, v in f.attrs.items():
                         g.attrs[k] = v
@@ -494,16 +496,37 @@ def lock_path(path: str | Path) -> Path:
     return path.with_name(path.name + ".lock")
 
 
+UNSUPPORTED = (errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL)
+"""flock's errors on a file system without it (NFS without lockd, Lustre without -o flock):
+there reads and writes go unordered, as before this lock existed, rather than failing."""
+
+
+def _lock(fd: int, how: int) -> bool:
+    """``flock(fd, how)``; False where the file system has no flock."""
+    try:
+        fcntl.flock(fd, how)
+        return True
+    except OSError as err:
+        if err.errno in UNSUPPORTED:
+            return False
+        raise
+
+
 @contextlib.contextmanager
-def _guard(path: str | Path, exclusive: bool) -> Iterator[None]:
-    """Hold ``flock`` on :func:`lock_path` (exclusive: a write; shared: a read) for the body.
+def guard(path: str | Path, exclusive: bool) -> Iterator[None]:
+    """Hold ``flock`` on :func:`lock_path` (exclusive: a write; shared: a read) for the body:
+    a reader of its own holds ``guard(h5, exclusive=False)`` around ``h5py.File(h5, "r",
+    locking=False)`` to see the file as of a whole flush, as lmpflow's readers do.
 
     ``flock`` locks belong to an open file description, so that two threads of one process
     exclude each other as two processes do (HDF5 refuses, within one process, to open a file
-    for writing that is open for reading). A reader finds no sidecar where no writer of this
-    version ever wrote (or a read-only copy): it reads without one, as nothing writes there.
+    for writing that is open for reading). A turnstile keeps readers from starving the
+    writer: a writer holds the gate (``observables.h5.gate``) while it waits for the lock,
+    and a reader passes the gate before it takes the lock, so a reader that comes while a
+    writer waits queues behind it. A reader finds no sidecar where no writer of this version
+    ever wrote (or a read-only copy): it reads without one, as nothing writes there.
     """
-    lock = lock_path(path)
+    lock, gate = lock_path(path), gate_path(path)
     try:
         fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644) if exclusive else \
             os.open(lock, os.O_RDONLY)
@@ -513,28 +536,48 @@ def _guard(path: str | Path, exclusive: bool) -> Iterator[None]:
         yield
         return
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        try:
+            gd = os.open(gate, os.O_RDWR | os.O_CREAT, 0o644) if exclusive else \
+                os.open(gate, os.O_RDONLY)
+        except OSError:
+            gd = -1
+        try:
+            if gd >= 0:
+                _lock(gd, fcntl.LOCK_EX)  # the writer: while it waits; a reader: passing
+                if not exclusive:
+                    os.close(gd)
+                    gd = -1
+            _lock(fd, fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH)
+        finally:
+            if gd >= 0:
+                os.close(gd)  # the writer holds the lock now: the gate opens
         yield
     finally:
         os.close(fd)  # releases the lock
+
+
+def gate_path(path: str | Path) -> Path:
+    """The turnstile of ``path``'s lock (``observables.h5.gate``): see :func:`guard`."""
+    path = Path(path)
+    return path.with_name(path.name + ".gate")
 
 
 @contextlib.contextmanager
 def _writing(path: str | Path, mode: str) -> Iterator[h5py.File]:
     """The file opened for writing under the exclusive lock, without HDF5's own file lock
     (which a reader holding the file open would make fail)."""
-    with _guard(path, exclusive=True), h5py.File(path, mode, locking=False) as f:
+    with guard(path, exclusive=True), h5py.File(path, mode, locking=False) as f:
         yield f
 
 
 @contextlib.contextmanager
-def _open(path: str | Path, mode: str, guard: bool = True) -> Iterator[h5py.File]:
+def _open(path: str | Path, mode: str, locked: bool = True) -> Iterator[h5py.File]:
     """``h5py.File`` whose failures (truncated, overwritten or missing file, missing groups)
     become a :class:`DamagedFileError` naming the file; under the sidecar lock (shared to
-    read, exclusive for ``mode="a"``) unless ``guard`` is False (the caller holds it)."""
+    read, exclusive for ``mode="a"``) unless ``locked`` is False (the caller holds it)."""
     if Path(path).is_dir():
         raise DamagedFileError(f"{path}: a folder, not an HDF5 file")
-    held = _guard(path, exclusive=mode != "r") if guard else contextlib.nullcontext()
+    held = guard(path, exclusive=mode != "r") if locked else contextlib.nullcontext()
     try:
         with held, h5py.File(path, mode, locking=False) as f:
             yield f

@@ -718,12 +718,19 @@ def read_raw(config: str | Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]
     if not isinstance(ref, str) or not ref:
         raise ConfigError(f"{path}: base = {_short(ref)}: allowed: a shipped config name "
                           f"{sorted(builtin_configs())} or a path to a TOML file")
-    beside = path.parent / ref
+    beside = path.parent / ref  # a path is relative to this file, never to the working folder
     chain = (*_seen, path.resolve())
-    try:
-        target = resolve_path(beside if beside.is_file() else ref)
-    except ConfigError as err:
-        raise ConfigError(f"{path}: base = {ref!r}: {err}") from None
+    if "/" in ref or Path(ref).suffix:
+        if not beside.is_file():
+            raise ConfigError(f"{path}: base = {ref!r}: no such file beside it ({beside}); "
+                              f"allowed: a path relative to {path.parent}, or a shipped "
+                              f"name {sorted(builtin_configs())}")
+        target = beside
+    else:
+        try:
+            target = resolve_path(ref) if ref in builtin_configs() else resolve_path(beside)
+        except ConfigError as err:
+            raise ConfigError(f"{path}: base = {ref!r}: {err}") from None
     if target.resolve() in chain:
         raise ConfigError(f"{path}: base = {ref!r}: a cycle "
                           f"({' -> '.join(p.name for p in (*chain, target))})")

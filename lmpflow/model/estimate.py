@@ -59,7 +59,9 @@ def stage_steps(raw: dict[str, Any], phi0: float | None = None
 
     Compression to phi is exact; to p it assumes phi(p) = phi_0 + p/0.45 with phi_0 = 0.64
     (the demo's loading curve); relaxations count their step cap; an adaptive rate counts as
-    half its ``max_rate``; a decompression without a target goes to phi - 0.05.
+    half its ``max_rate``; a decompression without a target goes to phi - 0.05. An unknown
+    start (a restart, without ``phi0``) counts as phi = 0.64 for a compression, 0.7 for a
+    decompression.
     """
     dt = raw.get("integration", {}).get("dt", 0.0037)
     phi = phi0
@@ -71,7 +73,7 @@ def stage_steps(raw: dict[str, Any], phi0: float | None = None
             phi = s.get("phi", 0.1)
         elif s["type"] == "compress":
             target = s.get("until_phi") or min(0.64 + s["until_p"] / 0.45, s.get("max_phi", 0.95))
-            start = phi if phi else target
+            start = phi if phi else min(0.64, target)  # an unknown start: a jammed one
             if target > start:
                 total += math.log(target / start) / (rate * dt)
             phi = max(start, target)
@@ -99,11 +101,17 @@ class Estimate:
     wall_seconds: float
     memory_bytes: float
     disk_bytes: float
+    start_unknown: bool = False
+    """The scene starts from a restart file whose phi is not known here: its compressions'
+    and decompressions' steps are guesses (from phi 0.64 and 0.7)."""
 
     def warnings(self, free_disk: float | None = None, ram: float | None = None) -> list[str]:
         """What a user should know before starting: a run over a day, more memory than the
         machine's ``ram``, more output than ``free_disk`` or :data:`BIG_DISK_BYTES`."""
         out = []
+        if self.start_unknown:
+            out.append("the phi of the restart file the scene starts from is unknown (no "
+                       "lmpflow sidecar beside it): the steps are a guess")
         if self.wall_seconds > LONG_RUN_SECONDS:
             out.append(f"about {duration(self.wall_seconds)} of one core (~{self.steps:.2g} "
                        f"steps of {self.n} atoms): check the rates and N, or use --np / a sweep")
@@ -123,11 +131,14 @@ class Estimate:
                 f"~{size(self.memory_bytes)}, disk ~{size(self.disk_bytes)}")
 
 
-def estimate(raw: dict[str, Any]) -> Estimate:
-    """The :class:`Estimate` of a scene given as its dict (``Scene.to_dict()``)."""
+def estimate(raw: dict[str, Any], phi0: float | None = None) -> Estimate:
+    """The :class:`Estimate` of a scene given as its dict (``Scene.to_dict()``); ``phi0``:
+    the volume fraction it starts from when its first stage is a restart (from the restart's
+    sidecar: the caller reads it)."""
     n = int(raw["particles"]["n"])
     out = raw.get("output", {})
-    steps, _ = stage_steps(raw)
+    from_restart = raw["stages"][0]["type"] == "restart"
+    steps, _ = stage_steps(raw, phi0 if from_restart else None)
     n_ckpt = sum(s["type"] == "checkpoint" for s in raw["stages"])
     sample, contacts, dump = (out.get(k, d) for k, d in (
         ("sample_every", 1000), ("contacts_every", 0), ("dump_every", 0)))
@@ -136,7 +147,8 @@ def estimate(raw: dict[str, Any]) -> Estimate:
             + (2 + n_ckpt) * RESTART_PER_ATOM * n
             + (steps / dump * DUMP_PER_ATOM * n if dump else 0.0))
     return Estimate(n=n, steps=steps, wall_seconds=steps * n / ATOM_STEPS_PER_SECOND,
-                    memory_bytes=MEMORY_BASE + MEMORY_PER_ATOM * n, disk_bytes=disk)
+                    memory_bytes=MEMORY_BASE + MEMORY_PER_ATOM * n, disk_bytes=disk,
+                    start_unknown=from_restart and phi0 is None)
 
 
 def duration(seconds: float) -> str:

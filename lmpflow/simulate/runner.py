@@ -431,7 +431,9 @@ class _Driver:
     # -- blocks ----------------------------------------------------------------------------
     def interrupt(self) -> None:
         """Stop on a signal: the resume checkpoint here (unless one is at this step), then
-        :class:`Interrupted` (collective: rank 0's signal decides)."""
+        :class:`Interrupted` (collective: rank 0's signal decides). Further signals are only
+        recorded from here: the checkpoint and the state's record are not cut short."""
+        self.stop.settle()
         if self.last_ckpt != self.step():
             self.cadence_checkpoint(force=True)
         raise Interrupted(self.bcast(self.stop.signum))
@@ -525,10 +527,10 @@ class _Driver:
                 if ad is not None:
                     state = self.bcast({"p": row["p"], "phi": row["phi"]} if row else None)
                 done, stop = self.bcast((done, self.stop.requested))
+                if done:  # a signal here stops the run at the next block's boundary, after
+                    break  # the stage-end checkpoint (as an uninterrupted run has it)
                 if stop:
                     self.interrupt()
-                if done:
-                    break
                 if self.cadence_checkpoint():
                     s0, first = self.step(), True  # init() reset fix deform: new segment
             if batched:
@@ -650,11 +652,15 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
                 _check_out(out)
 
     _on_root(comm, lambda: check(False))  # before any work: nothing is created
-    with _writing(out, comm), StopRequest() as stop:  # SIGINT/SIGTERM: stop at a chunk's end
+    # SIGINT/SIGTERM stop the run at a chunk's end; during the set-up at once, but for
+    # several ranks (an exception on one rank alone would leave the others in a collective)
+    with _writing(out, comm), StopRequest(immediate=comm is None) as stop:
         _on_root(comm, lambda: check(True))  # a writer may have finished meanwhile
         try:
             return _run(scene, out, resume, progress, comm, watchdog, stop)
         except Interrupted as err:  # in the set-up, before any step: nothing committed
+            if not resume and RunFolder(out).uncommitted():
+                RunFolder(out).discard_uncommitted()  # (serial only) so it can start again
             then = (f"resume with: lmpflow run --resume --out {out}" if resume else
                     "nothing to resume: start it again")
             raise RunInterrupted(f"{err} before its first step\n  {then}",
@@ -706,12 +712,14 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
             try:
                 driver.execute()
             except Interrupted as err:  # at a chunk's end, after its resume checkpoint
+                stop.settle()
                 where = _fail(store, me, driver, str(err), state, "interrupted")
                 then = (f"resume with: lmpflow run --resume --out {out}"
                         if driver.entry is not None else "no checkpoint was committed yet: "
                         "run it again into a new --out (or delete this one)")
                 raise RunInterrupted(f"{err} in {where}\n  {then}", err.exit_code) from None
             except KeyboardInterrupt:  # a second signal before the first was acted on
+                stop.settle()
                 _fail(store, me, driver, "interrupted at once (a second signal)", state,
                       "interrupted")
                 raise

@@ -8,7 +8,8 @@ chunk to its end: a C call is not interrupted), writes a resume checkpoint, mark
 ``interrupted`` and stops. Before that (the set-up: the gas, which takes minutes at large N,
 and the files) a signal raises :class:`Interrupted` at once, as nothing is committed yet. A
 second signal while the first is pending stops at once (``KeyboardInterrupt``): the user
-insists.
+insists; once the stop is being carried out (:meth:`StopRequest.settle`), further signals are
+only recorded, so that the checkpoint and ``state.json`` are written whole.
 """
 
 from __future__ import annotations
@@ -39,10 +40,12 @@ class StopRequest:
     thread (where handlers cannot be installed) it does nothing and :attr:`signum` stays None.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, immediate: bool = True) -> None:
         self.signum: int | None = None
-        self.immediate = True
+        self.immediate = immediate
         """Raise :class:`Interrupted` in the handler (the set-up), else only set the flag."""
+        self.settled = False
+        """Once the stop is being carried out: further signals are recorded, not raised."""
         self._previous: dict[int, object] = {}
 
     def __enter__(self) -> StopRequest:
@@ -66,7 +69,14 @@ class StopRequest:
         if self.signum is not None:
             raise Interrupted(self.signum)
 
+    def settle(self) -> None:
+        """From now on a signal is only recorded: the stop is being carried out (its resume
+        checkpoint and the state's record), which a second signal must not cut short."""
+        self.settled = True
+
     def _handle(self, signum: int, frame: FrameType | None) -> None:
+        if self.settled:
+            return
         if self.signum is not None:
             raise KeyboardInterrupt(f"{signal.Signals(signum).name} twice: stopping now")
         self.signum = signum

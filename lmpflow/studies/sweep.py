@@ -41,7 +41,6 @@ import hashlib
 import itertools
 import json
 import logging
-import math
 import os
 import signal
 import socket
@@ -57,6 +56,7 @@ from typing import Any
 from lmpflow.io import runstate
 from lmpflow.io.folder import RunFolder, SweepFolder, checkpoint, write_json
 from lmpflow.model.config import ConfigError, apply_overrides, from_dict, read_raw, typed
+from lmpflow.model.estimate import stage_steps
 from lmpflow.simulate import session
 from lmpflow.studies import record, stopping
 from lmpflow.studies import spec as spec_model
@@ -137,34 +137,9 @@ def estimate_steps(scene: dict[str, Any], phi0: float | None = None) -> float:
 
 def _estimate(scene: dict[str, Any], phi0: float | None = None
               ) -> tuple[float, dict[str, float | None]]:
-    """(steps, estimated phi at each checkpoint) of :func:`estimate_steps`."""
-    dt = scene.get("integration", {}).get("dt", 0.0037)
-    phi = phi0
-    total = 0.0
-    saved: dict[str, float | None] = {}
-    for s in scene["stages"]:
-        rate = s.get("max_rate", 0) / 2 if s.get("max_inertial") else s.get("strain_rate")
-        if s["type"] == "generate":
-            phi = s.get("phi", 0.1)
-        elif s["type"] == "compress":
-            target = s.get("until_phi") or min(0.64 + s["until_p"] / 0.45, s.get("max_phi", 0.95))
-            start = phi if phi else target
-            if target > start:
-                total += math.log(target / start) / (rate * dt)
-            phi = max(start, target)
-        elif s["type"] == "decompress":  # to until_phi, else to phi_J ~ phi - 0.05
-            start = phi if phi else 0.7
-            target = s.get("until_phi") or max(start - 0.05, s.get("min_phi", 0.3))
-            if start > target:
-                total += math.log(start / target) / (rate * dt)
-            phi = min(start, target)
-        elif s["type"] == "relax":
-            total += s.get("max_steps", 100_000)
-        elif s["type"] == "checkpoint":
-            saved[s["name"]] = phi
-        elif s["type"] == "restart" and s.get("checkpoint") in saved:
-            phi = saved[s["checkpoint"]]
-    return total, saved
+    """(steps, estimated phi at each checkpoint) of :func:`estimate_steps`: the scene cost
+    model's (:func:`lmpflow.model.estimate.stage_steps`)."""
+    return stage_steps(scene, phi0)
 
 
 def load_spec(path: str | Path) -> SweepSpec:
