@@ -75,6 +75,22 @@ def events_of(series: pd.DataFrame, det: tr.Detector) -> pd.DataFrame:
 
 NOTES = """## Notes
 
+- Measured at commit 3c33301 (cover_fast rows; `first_case.json`), df9b068 (cover_fast =
+  false rows, the rule before cover_fast existed; `first_case_nocover.json`) and the
+  reference (`first_case_reference.json`); figures `first_case_f10.png`,
+  `first_case_f100.png` (`window.png` of each study: grey = not at the target rate).
+- cover_fast (the default): the full window's second event (p 0.02552) is not an event of
+  either fast pass: it lies in the first event's decay, which at the fast rate spans 10x
+  (100x) the strain. With `after_event.cover_fast = false` it falls outside every segment
+  and nothing flags it (the check can only test the events the fast pass sees): 2.3-2.6x
+  cheaper than the full window, but one event of two missed. With it, the event segment runs
+  through the fast decay and both events are found: 1.4-1.5x cheaper here. That segment's
+  steps, fast_factor x the event's duration in time / dt, do not grow as the target rate
+  falls, so the ratio improves at slower targets.
+- Peak over baseline of the first event at the target rate: 1.4e7 (10x) and 2.0e7 (100x)
+  in the segments against 7.4e6 in the full window: the detector's running-median baseline
+  of a short target part differs from the full window's. Item 2 should measure heights
+  against the baseline segments' level (`target_level` in multirate.json).
 - Before `lead_p` (commit 1f8e7bd) the 100x study restarted its event segment from a
   checkpoint only the forgetting span before the fast pass's onset (p 0.02473); the event
   happens at p 0.02450 at 1e-6, before that checkpoint, and the study's own check flagged
@@ -89,7 +105,7 @@ NOTES = """## Notes
   it (20 tau) are times, so their strain falls with the target rate (to the floors
   `forget.min_strain` 1e-5 and `after_event.min_strain` 2e-4), but the lead (`lead_p` =
   5e-4 in p, ~1.3e-3 in strain here) does not: at 1e-8 an event segment would still be
-  ~1.5e-3 of the window's 0.0101. The fast pass's late onset measured here is 2.7e-5 in p
+  ~1.5e-3 of the window's 0.0109. The fast pass's late onset measured here is 2.7e-5 in p
   at 10x and 2.3e-4 at 100x: a lead set from that shift (item 2) rather than from
   match_p would cut the 10x segments several-fold.
 """
@@ -112,11 +128,14 @@ def markdown(res: dict, command: str) -> str:
         out.append(f"| full at {rate:g} | {ref['steps']:.3g} | {ref['cpu_seconds']:.0f} | 1 | 1 | "
                    f"{len(ref['events'])} at p_onset "
                    f"{[round(e['p_onset'], 5) for e in ref['events']]} |")
+    def label(f: str) -> str:
+        return f if "x" in f else f"{f}x"
+
     for f, st in res["studies"].items():
         c = st["cost"]
         cpu_ref = ref["cpu_seconds"] if ref else float("nan")
         tgt = [round(e["p_onset"], 5) for evs in st["target_events"].values() for e in evs]
-        out.append(f"| multi-rate, fast {f}x | {c['multirate_steps']:.3g} | "
+        out.append(f"| multi-rate, fast {label(f)} | {c['multirate_steps']:.3g} | "
                    f"{st['cpu_seconds']:.0f} | {c['full_window_steps'] / c['multirate_steps']:.2f}"
                    f" | {cpu_ref / st['cpu_seconds']:.2f} | fast pass: "
                    f"{[round(e['p_onset'], 5) for e in st['fast_events']]}; at the target "
@@ -124,7 +143,7 @@ def markdown(res: dict, command: str) -> str:
     out += ["", "Per study: tau (the rate-drop transient's relaxation time, from the probe), "
             "the forgetting strain, the segments and the check's flags.", ""]
     for f, st in res["studies"].items():
-        out.append(f"- fast {f}x: tau = {st['tau']:.3g}, forgetting strain "
+        out.append(f"- fast {label(f)}: tau = {st['tau']:.3g}, forgetting strain "
                    f"{st['forget_strain']:.3g}; segments: " + "; ".join(
                        f"{s['kind']} {s['name']} ({s['steps_run']:.3g} steps, events "
                        f"{s['events']})" for s in st["segments"]))
@@ -133,7 +152,7 @@ def markdown(res: dict, command: str) -> str:
     if ref and "events_strain" in ref:
         out += ["", "## Do the events agree?", ""]
         for f, st in res["studies"].items():
-            spans = [(g["target_from"] if not g["fresh"] else g["strain_start"],
+            spans = [(g["strain_start"] + (0.0 if g["fresh"] else st["forget_strain"]),
                       g["strain_stop"], g["name"]) for g in st["segments"]]
             for e in ref["events_strain"]:
                 inside = [nm for a, z, nm in spans if a <= e["strain_onset"] <= z]
@@ -142,7 +161,7 @@ def markdown(res: dict, command: str) -> str:
                 verdict = ("outside every segment's target part (the method cannot see it)"
                            if not inside else f"found again, |dp| = {d:.2g}" if d is not None
                            and d <= 5e-4 else "in a segment but not found")
-                out.append(f"- fast {f}x: reference event at p_onset {e['p_onset']:.5f} "
+                out.append(f"- fast {label(f)}: reference event at p_onset {e['p_onset']:.5f} "
                            f"(peak/baseline {e['peak_ratio']:.3g}): {verdict}")
     if ref:
         out += ["", "Reference events (full window): " + "; ".join(
@@ -175,7 +194,7 @@ def main() -> None:
                                           )["reference"]
         if (HERE / "first_case_nocover.json").exists():  # after_event.cover_fast = false
             other = json.loads((HERE / "first_case_nocover.json").read_text())["studies"]
-            res["studies"].update({f"{k}, cover_fast = false,": v for k, v in other.items()})
+            res["studies"].update({f"{k}x, cover_fast = false": v for k, v in other.items()})
         if "reference" in res and (a.work / "reference").exists():
             s = store.read_series(a.work / "reference")
             s = s[s["stage"] == 1].reset_index(drop=True)
