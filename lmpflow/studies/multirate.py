@@ -33,7 +33,9 @@ Steps (:func:`run_study`; the planning, splice and check are :mod:`lmpflow.post.
 1. The fast pass: the base scene up to its window, the window cut into ``count + 1`` compress
    stages at :math:`f\\dot\\varepsilon` ending at evenly spaced pressures, a checkpoint stage
    before each (``WINDOW_c00`` is the window's start), the stages after the window dropped.
-2. Its events (:func:`lmpflow.post.transitions.detect`, the counted ones).
+2. Its events (:func:`lmpflow.post.transitions.detect`, the counted ones); the checkpoints a
+   segment may restart from: the window's start and those past the fast pass's own start
+   transient (:func:`usable_points`).
 3. A probe: one baseline segment at the target rate from a fast checkpoint, of
    :math:`3\\varepsilon_f(\\tau_0) + \\varepsilon_b` at the prior :math:`\\tau_0`; its rate-drop
    transient gives :math:`\\tau` (:func:`lmpflow.post.splice.rate_drop_tau`). A probe shorter
@@ -43,10 +45,17 @@ Steps (:func:`run_study`; the planning, splice and check are :mod:`lmpflow.post.
    run folder ``segments/NAME`` whose name comes from its checkpoint, rate and end: a rerun
    skips finished runs and resumes killed ones (the probe is kept as a segment).
 5. The splice (``spliced.csv``: every sample with its ``provenance``), the check (flags in
-   ``multirate.json``), ``events.csv`` and the figure ``window.png`` (non-target parts grey).
+   ``multirate.json``), ``events.csv`` (the fast events, found again or not),
+   ``segment_events.csv`` (every event at the target rate, all the detector's columns) and
+   the figure ``window.png`` (non-target parts grey; :func:`shade` for other figures).
+   :func:`read` returns them.
 
-Study folder: ``DIR/multirate.json`` (spec, plan, tau, costs, flags), ``DIR/fast`` (the fast pass),
-``DIR/segments/*``. A folder whose fast pass was run from another scene is refused.
+Study folder: ``DIR/multirate.json`` (spec, plan, tau, costs, flags), ``DIR/fast`` (the fast
+pass), ``DIR/segments/*``. A run folder that holds another scene than planned is refused.
+
+Measured (``benchmarks/multirate/first_case.md``, N = 1000, mu = 0.1, 1e-6 from 1e-5 and
+1e-4): both events of the full window found again within 7e-5 in p, 1.4-1.5x cheaper; the
+event segments through the fast decay (``after_event.cover_fast``) are most of the cost.
 
 Cost of the window: the fast pass's window steps plus the segments' steps, against the full
 window at the target rate, :math:`\\Delta\\varepsilon_w/(\\dot\\varepsilon\\,\\Delta t)` steps.
@@ -765,12 +774,16 @@ def dry_run(spec: MultirateSpec, out: str | Path) -> str:
         strain = study.window_strain_estimate()
         full = study.steps(strain, spec.target_rate)
         fw = study.steps(strain, spec.fast_rate)
-        per_event = study.steps(study.forget(tau) + study.after(tau), spec.target_rate)
+        lead = spec.match_p if spec.lead_p is None else spec.lead_p
+        lead_strain = lead / (0.45 * (0.64 + study.p1 / 0.45))  # d eps/dp of that phi(p)
+        per_event = study.steps(lead_strain + study.forget(tau) + study.after(tau),
+                                spec.target_rate)
         lines += [f"  fast pass not run yet: window strain ~{strain:.3g} (estimated)",
                   f"  full window at the target rate: {full:.3g} steps",
-                  f"  fast window: {fw:.3g} steps; then per event ~{per_event:.3g} steps at the "
-                  f"prior tau = {tau:.3g} (forget {study.forget(tau):.3g} + after "
-                  f"{study.after(tau):.3g} strain); the probe and "
+                  f"  fast window: {fw:.3g} steps; then per event at least {per_event:.3g} "
+                  f"steps (lead {lead_strain:.3g} + forget {study.forget(tau):.3g} + after "
+                  f"{study.after(tau):.3g} strain at the prior tau = {tau:.3g}; more through "
+                  "its decay at the fast rate: cover_fast); the probe and "
                   f"{spec.baseline.count} baseline segment(s) "
                   f"~{study.steps(study.forget(tau) + spec.baseline.strain, spec.target_rate):.3g}"
                   " steps each",
