@@ -351,6 +351,49 @@ def test_rerun_reuses_every_run(study, monkeypatch):
     assert "[finished]" in text and "cost:" in text
 
 
+def test_a_killed_segment_resumes(study, tmp_path, monkeypatch):
+    """A study killed inside a segment's run (as by SIGKILL: an exception no handler of the
+    runner catches) resumes that run from its last checkpoint on the rerun, and ends with
+    the same segments and events as the study run in one go."""
+    import shutil
+
+    from lmpflow.io import store
+    from lmpflow.simulate import runner
+
+    class Killed(BaseException):
+        pass
+
+    for f in ("scene.toml", "study.toml"):
+        shutil.copy(study.out.parent / f, tmp_path / f)
+    shutil.copytree(study.out / mr.FAST, tmp_path / "out" / mr.FAST)  # the fast pass: reused
+    calls = {"n": 0}
+    original = runner._Driver.record
+
+    def record(self, *a, **k):
+        if "-window_c" in self.scene.name:  # a segment's run
+            calls["n"] += 1
+            if calls["n"] == 60:
+                raise Killed()
+        return original(self, *a, **k)
+
+    monkeypatch.setattr(runner._Driver, "record", record)
+    with pytest.raises(Killed):
+        mr.run_study(mr.load_spec(tmp_path / "study.toml"), tmp_path / "out")
+    monkeypatch.setattr(runner._Driver, "record", original)
+    done = mr.run_study(mr.load_spec(tmp_path / "study.toml"), tmp_path / "out")
+    resumed = list((tmp_path / "out" / mr.SEGMENTS).rglob("deck.resume-*.lmp"))
+    assert len(resumed) == 1, "the killed segment was not resumed"
+    assert [g["name"] for g in done.record["segments"]] == [
+        g["name"] for g in study.record["segments"]]
+    assert done.record["events"] == study.record["events"]
+    assert done.record["found"] == study.record["found"]
+    s = store.read_series(resumed[0].parent)
+    assert not s.duplicated(["branch", "step"]).any()
+    ref = store.read_series(study.out / mr.SEGMENTS / resumed[0].parent.name)
+    np.testing.assert_array_equal(s["step"], ref["step"])
+    np.testing.assert_allclose(s["phi"], ref["phi"], rtol=0, atol=1e-12)
+
+
 def test_cli(study, tmp_path):
     from click.testing import CliRunner
 
