@@ -73,7 +73,7 @@ def events_of(series: pd.DataFrame, det: tr.Detector) -> pd.DataFrame:
     return tr.counted(res.events)
 
 
-NOTES = """## Notes
+NOTES = """### Notes
 
 - Measured at commit 3c33301 (cover_fast rows; `first_case.json`), df9b068 (cover_fast =
   false rows, the rule before cover_fast existed; `first_case_nocover.json`) and the
@@ -115,7 +115,7 @@ def markdown(res: dict, command: str) -> str:
     """first_case.md from first_case.json."""
     n, mu, rate = res["n"], res["mu"], res["target_rate"]
     ref = res.get("reference")
-    out = [f"# Multi-rate window, first case: N = {n}, mu = {mu}, target rate {rate:g}", "",
+    out = [f"## Multi-rate window, first case: N = {n}, mu = {mu}, target rate {rate:g}", "",
            "The default scene's packing prepared once to p_z = 0.022 (not counted below), "
            "then the window p 0.022 -> 0.026 at the target rate in full (the reference), "
            "and as a multi-rate window (`lmpflow multirate`) from a fast pass "
@@ -150,7 +150,7 @@ def markdown(res: dict, command: str) -> str:
         for fl in st["flags"]:
             out.append(f"  - flagged: {fl['message']}")
     if ref and "events_strain" in ref:
-        out += ["", "## Do the events agree?", ""]
+        out += ["", "### Do the events agree?", ""]
         for f, st in res["studies"].items():
             spans = [(g["strain_start"] + (0.0 if g["fresh"] else st["forget_strain"]),
                       g["strain_stop"], g["name"]) for g in st["segments"]]
