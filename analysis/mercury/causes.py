@@ -1,6 +1,6 @@
 """Issue 29 item 2: candidate causes of the frictional rows' offset, each a change of ONE thing.
 
-At mu = 1, N = 1000, three seeds, the shipped ``default`` scene (gas to phi = 0.5 at 1e-2, relax,
+At mu = 1, N = 1000, five seeds, the shipped ``default`` scene (gas to phi = 0.5 at 1e-2, relax,
 loading at 1e-4 to p_z = 0.022, checkpoint, on to phi = 0.70 at 1e-3; branch: window at 1e-5
 to p = 0.026, adaptive unloading to p = 1e-7), every candidate against the baseline on the same
 seeds. Each run is ``lmpflow run default --set particles.n=1000 --set material.mu=1 --set
@@ -30,7 +30,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 BENCH = ROOT / "benchmarks" / "mercury"
-SEEDS = (1, 2, 3)
+SEEDS = (1, 2, 3, 4, 5)
 COMMON = ("particles.n=1000", "material.mu=1")
 CANDIDATES: dict[str, tuple[tuple[str, ...], str]] = {
     "baseline": ((), "lmpflow's defaults: spin lever = full radius (LAMMPS), background torque "
@@ -105,9 +105,9 @@ QUANTITIES: list[tuple[str, str]] = [
     ("phi_J_unload", "phi_J, unloading p -> 0"),
     ("phi_J_unload_cross", "phi_J, unloading p < 1e-6"),
     ("C_J_p0", "C_J, loading side (C_J_p0, scene's rule)"),
-    ("C_J_p0_rule4", "C_J, loading side, rattlers < 4 contacts"),
     ("C_J_at_phi", "C_J_at_phi (loading z* at phi_J_p0)"),
-    ("C_J", "C_J as lmpflow summary reports it"),
+    ("C_J_p0_unload", "C_J, unloading p -> 0 (C_J_p0_unload)"),
+    ("C_J", "C_J as lmpflow summary reports it (its estimator per run below)"),
     ("ek_ep_z", "E_k/E_p at p_z"),
 ]
 WOULD_BE = re.compile(r"value would be ([-+0-9.eE]+)")
@@ -133,7 +133,7 @@ def extract(s: dict) -> dict:
     row["C_J_estimator"] = s.get("C_J_estimator", "")
     row["C_J_flag"] = s.get("C_J_flag", "")
     for key in ("phi_J_energy", "phi_J_p0", "phi_J_unload", "phi_J_unload_cross", "C_J_p0",
-                "C_J_p0_rule4", "C_J_at_phi"):
+                "C_J_at_phi", "C_J_p0_unload"):
         row[key], flag = _value(ests.get(key))
         row[key + "_flag"] = flag
     return row
@@ -142,7 +142,8 @@ def extract(s: dict) -> dict:
 def paired(rows: list[dict], cand: str, key: str) -> tuple[float, float, int]:
     """Mean and standard error of (candidate - baseline) over the seeds both have."""
     by = {(r["candidate"], r["seed"]): r for r in rows}
-    d = [by[(cand, s)][key] - by[("baseline", s)][key] for s in SEEDS
+    seeds = sorted({r["seed"] for r in rows})
+    d = [by[(cand, s)][key] - by[("baseline", s)][key] for s in seeds
          if (cand, s) in by and ("baseline", s) in by
          and _finite(by[(cand, s)][key]) and _finite(by[("baseline", s)][key])]
     if not d:
@@ -162,18 +163,23 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--runs", type=Path, default=ROOT / "runs" / "mercury_causes")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--only", nargs="*", default=None, help="candidates to run (default all)")
+    ap.add_argument("--seeds", nargs="*", type=int, default=list(SEEDS),
+                    help=f"seeds to run (default {' '.join(map(str, SEEDS))}); the tables take "
+                         "every seed with finished runs")
     ap.add_argument("--report-only", action="store_true", help="no runs: tables of what is done")
     args = ap.parse_args(argv)
     args.runs.mkdir(parents=True, exist_ok=True)
     cands = args.only or list(CANDIDATES)
-    jobs = [(c, s) for s in SEEDS for c in cands]
+    jobs = [(c, s) for s in args.seeds for c in cands]
     jobs.sort(key=lambda j: run_dir(args.runs, *j).exists())  # another invocation's last
     if not args.report_only:
         with ThreadPoolExecutor(args.jobs) as pool:
             for f in [pool.submit(ensure, c, s, args.runs) for c, s in jobs]:
                 f.result()
     rows = []
-    for c, s in [(c, s) for c in CANDIDATES for s in SEEDS]:
+    done = sorted(int(p.name.rsplit("_s", 1)[1]) for p in args.runs.glob("baseline_s*")
+                  if p.is_dir() and p.name.rsplit("_s", 1)[1].isdigit())
+    for c, s in [(c, s) for c in CANDIDATES for s in done]:
         out = run_dir(args.runs, c, s)
         if status(out) == "finished":
             rows.append({"candidate": c, "seed": s, **extract(summary(out))})
@@ -198,13 +204,115 @@ def _g(x: float) -> str:
 
 
 COMMAND = ".venv/bin/python analysis/mercury/causes.py --jobs 2"
+"""Seeds 1-5 (three were asked for; with three every effect was within its noise, and the
+budget allowed two more)."""
+
+GAP = {"phi_z": -0.02, "phi_J_energy": -0.02, "C_J_p0": +0.5, "C_J": +0.5}
+"""Issue 29: at mu = 1 lmpflow's phi_z and energy phi_J are about 0.02 above the chapter's
+Table 12.2 and the loading-side C_J about 0.5 below it: the sign and size of the move that
+would close the gap."""
+
+
+def verdicts(rows: list[dict]) -> list[str]:
+    """For each candidate and gap quantity: the paired effect against the gap (toward or away
+    from the chapter, the fraction of the gap, and whether it exceeds 2 s.e.)."""
+    out = []
+    for c in CANDIDATES:
+        if c == "baseline":
+            continue
+        parts = []
+        for key, gap in GAP.items():
+            d, se, n = paired(rows, c, key)
+            if not _finite(d):
+                continue
+            toward = "toward" if d * gap > 0 else "away from"
+            sig = ("" if not _finite(se) else
+                   f", {abs(d) / se:.1f} s.e." if se > 0 else ", s.e. 0")
+            most = max(0.0, d * math.copysign(1.0, gap) + 2 * se)   # toward the chapter
+            bound = (f"; a move toward the chapter of at most {most:.4f} (2 s.e.) = "
+                     f"{100 * most / abs(gap):.0f} % of the gap" if _finite(se) else "")
+            parts.append(f"Δ{key} = {d:+.4f} ± {_f(se)} ({toward} the chapter, "
+                         f"{100 * abs(d / gap):.0f} % of the gap{sig}{bound})")
+        out.append(f"- **{c}** (n = {paired(rows, c, 'phi_z')[2]} seeds):\n  - "
+                   + "\n  - ".join(parts))
+    return out
+
+
+NOTES = """
+### The new choice against MercuryDPM's two-particle answers
+
+`material.contact_lever = "contact_point"` (the lmpflow/hooke plugin only; refused with
+`integration.pair = "granular"`), on the quarter-turn cases of `two_particle.md` (the same
+kinematics, `tests/test_contact_lever.py` checks them against the analytic answers):
+
+| case | lmpflow, radius (default) | lmpflow, contact_point | MercuryDPM | analytic (no slip) |
+|---|---|---|---|---|
+| rolling on a sphere, \\|F_t\\| after a quarter turn | 242.565 | 1.2e-12 | 5.6e-12 | 0 |
+| rigid quarter turn of a loaded contact, \\|F_t\\|/k_t xi_0 | 7.49455 | 0.9999998 | 0.999709 | 1 |
+
+(MercuryDPM turns the spring to first order, lmpflow projects and rescales it: the 3e-4 of the
+last row.)
+
+### Verdict (measured 2026-12-22, five seeds)
+
+Neither candidate is the cause of the frictional rows' offset. At mu = 1, against a gap of
+-0.02 in phi_z and phi_J and +0.5 in C_J, every paired effect is within 2.1 s.e. of zero and
+the largest move toward the chapter they allow (effect + 2 s.e.) is a fifth of the phi_z gap
+(contact_point, 0.004) and at most about half of the phi_J and summary-C_J gaps (whose
+s.e. are large). `contact_point` moves the loading-side C_J up by 0.07 ± 0.03 (2.1 s.e., 14 %
+of the gap) and phi_J_energy down by 0.003 ± 0.003: in the chapter's direction, but small;
+phi_z does not move (-0.0004 ± 0.0018). `no_torque` moves nothing beyond 1 s.e. (phi_z
++0.0008 ± 0.0016, the unloading phi_J +0.0019 ± 0.0022: denser if anything, away from the
+chapter). With seeds 1-4 alone contact_point's E_k/E_p at p_z looked 26 % lower (4 s.e.);
+seed 5 removed it (-4 % ± 25 %): read nothing from four seeds. The default stays 'radius'
+(today's decks, identities and results unchanged); 'contact_point' is the MercuryDPM-faithful
+choice for the cross-engine runs of item 1.
+
+Pairing buys nothing here: a one-key change decorrelates the packing from the gas stage on,
+so the paired s.e. in phi_z (0.0018) equals the unpaired sqrt(2/5) x 0.0028 (the baseline's sd
+over five seeds). Halving the s.e. takes four times the seeds (or N = 4000).
+
+### Reading the table
+
+- **Protocol and cost.** The shipped `default` scene, unchanged but for N, mu and the seed:
+  ~1.45e6 steps, ~3 CPU minutes a run here (2 cores shared with other work: ~11 minutes of
+  wall time each, two at a time). Its absolute values are not the chapter-protocol estimates
+  of issue 29 (that baseline, phi_z = 0.657 and energy phi_J = 0.600, came from the ladder's
+  approach, 1e-4 then slower through jamming; `default` compresses the gas at 1e-2 with
+  friction on, so its mu = 1 packings are looser): only the paired differences are read, on
+  the assumption that a cause shifts both protocols alike.
+- **Which estimator.** phi_J_energy is flagged *rate-contaminated* in every run (the elastic
+  baseline of E_k/E_p at 1e-4 loading is ~1e-3, within 10x of the 1e-5 threshold): its paired
+  difference still compares like with like. The loading-side C_J (C_J_p0) fails the summary's
+  0.3 uncertainty limit at N = 1000 in most runs; the table takes the value the fit would have
+  given (`value would be` in its flag; `(failed fit)` per run). The rule-4 rattler variants
+  are left out: at N = 1000 their fits scatter by more than 1 between seeds (2.49 unflagged
+  and -0.05 failed for contact_point seeds 1 and 2). `lmpflow summary`'s own C_J takes the first
+  usable of its estimators, so it can change estimator between a baseline and a candidate run
+  (see the per-run table): its Δ mixes estimators where they differ; C_J_p0_unload is the
+  like-for-like unloading one.
+- **contact_point** changes the spin's lever in the contact velocity only (the torque arm is
+  r - delta/2 for both levers, in LAMMPS and in MercuryDPM alike). With the full radius a
+  rolling contact slips by (delta/2)(w_i + w_j) x n: a spurious slip of relative size
+  delta/(2r) ~ delta/d ~ pi p/(phi z) ~ 0.019 of the rolling speed at p_z (baseline seed 1:
+  p = 0.022, phi = 0.649, z = 5.69), less below it.
+- **no_torque** removes lmpflow's background torque -gamma_br r^2 w (MercuryDPM's Kernel has
+  none, DPMBase.cc:3166-3179; the chapter's driver must have added one, form unknown). Less
+  spin damping lets spheres roll more freely, so the packings get denser, away from the
+  chapter.
+- **torque on w^2** (eq. 12.5 as printed) is not a config choice (not implemented here, as
+  asked): it is the linear torque times |w|, and near p_z the spins are tiny (rms |w| =
+  1.1e-4 from E_k,rot = 2.0e-5 per sphere, baseline seed 1, loading at 1e-4), so it is
+  effectively no spin damping there and its effect is that of `no_torque` (the gas and the
+  approach, at larger |w|, would be damped a little).
+"""
 
 
 def write(rows: list[dict], runs: Path) -> None:
     BENCH.mkdir(parents=True, exist_ok=True)
     cols = ["candidate", "seed", *(k for k, _ in QUANTITIES), "C_J_estimator", "C_J_flag",
             *(k + "_flag" for k in ("phi_J_energy", "phi_J_p0", "phi_J_unload", "C_J_p0",
-                                    "C_J_p0_rule4", "C_J_at_phi")),
+                                    "C_J_at_phi", "C_J_p0_unload")),
             "cpu_seconds", "wall_seconds"]
     for r in rows:
         r["cpu_seconds"], r["wall_seconds"] = cost(run_dir(runs, r["candidate"], r["seed"]))
@@ -220,8 +328,9 @@ def write(rows: list[dict], runs: Path) -> None:
         "Protocol: the shipped `default` scene at N = 1000, mu = 1 (gas to phi = 0.5 at 1e-2, "
         "relax, loading at 1e-4 to p_z = 0.022, on to phi = 0.70 at 1e-3; branch at p_z: window "
         "at 1e-5 to p = 0.026, adaptive unloading, inertial number <= 1e-3, 1e-6..1e-4, to "
-        "p = 1e-7), seeds " + ", ".join(map(str, SEEDS)) + ". Each run: `lmpflow run default "
-        "--set particles.n=1000 --set material.mu=1 --set particles.seed=S [--set CHANGE]`, "
+        "p = 1e-7), seeds " + ", ".join(map(str, sorted({r["seed"] for r in rows})))
+        + ". Each run: `lmpflow run default --set particles.n=1000 --set material.mu=1 "
+        "--set particles.seed=S [--set CHANGE]`, "
         "then `lmpflow summary RUN`. Every candidate is run on the baseline's seeds, so its "
         "effect is the paired difference candidate - baseline per seed: mean ± standard error "
         "(sd/sqrt(n) over the n seeds; n in the table).",
@@ -270,9 +379,7 @@ def write(rows: list[dict], runs: Path) -> None:
                      f"{_f(r['phi_J_energy'])} | {_f(r['phi_J_p0'])} | {_f(r['phi_J_unload'])} | "
                      f"{cj_load} | {_f(r['C_J'], 3)} ({r['C_J_estimator']}) | "
                      f"{_f(r['cpu_seconds'], 0)} |")
-    notes = BENCH / "causes_notes.md"
-    if notes.exists():
-        lines += ["", notes.read_text().rstrip()]
+    lines += ["", "### Against the chapter's gap", "", *verdicts(rows), "", NOTES.rstrip()]
     (BENCH / "causes.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {BENCH / 'causes.csv'} and {BENCH / 'causes.md'}")
 
