@@ -9,6 +9,7 @@ rigid motion do not slip and the contact's power on the pair is F_n v_n + F_t . 
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -144,6 +145,11 @@ def test_first_evaluation_force_torques_and_power(lever):
         assert abs(power_t - np.dot(ft, vt)) > 1e-3 * abs(np.dot(ft, vt))    # 0.4 % here
 
 
+def _unversioned(deck: str) -> str:
+    """The deck without the package version in its header line (as tests/test_deck.py)."""
+    return re.sub(r"\A# ---- lmpflow \S+:", "# ---- lmpflow X:", deck)
+
+
 def test_default_decks_name_no_lever_and_contact_point_is_one_line():
     """The default renders the golden decks unchanged (no key, no text); contact_point changes
     the pair_style line only (and adds its comment)."""
@@ -151,12 +157,13 @@ def test_default_decks_name_no_lever_and_contact_point_is_one_line():
         for key in ([], ["material.contact_lever=radius"]):
             scene = config.load(name, ["integration.pair=lmpflow", *key])
             text = render_deck(scene, resolve(scene, plugin_file=PLUGIN)).text
-            assert text == (GOLDEN / f"{name}.plugin.lmp").read_text()
+            assert _unversioned(text) == _unversioned(
+                (GOLDEN / f"{name}.plugin.lmp").read_text())
     scene = config.load("default", ["integration.pair=lmpflow",
                                     "material.contact_lever=contact_point"])
     text = render_deck(scene, resolve(scene, plugin_file=PLUGIN)).text
-    golden = (GOLDEN / "default.plugin.lmp").read_text()
-    new = [ln for ln in text.splitlines() if ln not in golden.splitlines()]
+    golden = _unversioned((GOLDEN / "default.plugin.lmp").read_text())
+    new = [ln for ln in _unversioned(text).splitlines() if ln not in golden.splitlines()]
     # the model block of the first block and of the restart (branch) block
     assert {ln for ln in new if not ln.startswith("#")} == {
         "pair_style      lmpflow/hooke images lever contact_point"}
