@@ -338,7 +338,7 @@ def test_serial_mode_handles_spheres_touching_their_own_images(small_box):
     ("newton on\ncomm_modify vel no\npair_style lmpflow/hooke images\npair_coeff * * 1 0 1 0 1",
      "images needs newton off for pairs"),
     ("newton off on\ncomm_modify vel yes\npair_style lmpflow/hooke fast\n",
-     "takes no argument or 'images': got 'fast'"),
+     r"takes \[images\] \[lever radius\|contact_point\]: got 'fast'"),
     ("newton off on\ncomm_modify vel no\npair_style lmpflow/hooke\npair_coeff * * 1 0 1 0 1",
      "needs comm_modify vel yes"),
     ("newton off on\ncomm_modify vel no\npair_style lmpflow/hooke images\n"
