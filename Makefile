@@ -74,7 +74,8 @@ bench: $(STAMP)
 
 # Sections written by their own (long) scripts, each naming its command; `make bench` gathers them
 SECTIONS := benchmarks/resources/resources.md benchmarks/gas/gas_speed.md \
-	benchmarks/mercury/two_particle.md benchmarks/multirate/first_case.md
+	benchmarks/mercury/two_particle.md benchmarks/mercury/causes.md \
+	benchmarks/multirate/first_case.md
 
 # The rate ladder (hours of CPU; resumable): runs every phase, rewrites benchmarks/convergence/
 convergence: $(STAMP)
