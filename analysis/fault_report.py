@@ -131,12 +131,13 @@ OPEN = [
     "The disk guard checks free space before each write; a disk filled by another process "
     "between the check and the write (or a folder made read-only mid-run) still fails at "
     "the write with the library's error, the previous checkpoint intact.",
-    "A kill during an HDF5 flush can leave the file unreadable (HDF5 is not crash-safe); "
-    "resume then names the file but cannot repair it. Measured in this run: 1 of 19 random "
-    "SIGKILLs landed in a flush and left a chunk of /snapshots/contacts/id1 failing its "
-    "checksum (rows written by earlier flushes included: a flush rewrites each ragged "
-    "column's last partial chunk in place). A crash-safe flush (each flush into chunks of "
-    "its own, or a journal of the rewritten chunk) is the open fix.",
+    "A kill during an HDF5 flush that tears HDF5's own metadata leaves the file unreadable "
+    "(HDF5 is not crash-safe); resume then names the file but cannot repair it. A torn "
+    "data chunk is repaired: a flush rewrites each column's last partial chunk in place (a "
+    "kill there failed 1 of 12 kill -9 runs of this suite, a chunk of "
+    "/snapshots/contacts/id1 failing its checksum, before the journal), so it first saves "
+    "those rows in observables.h5.journal.npz, from which a resume restores the file "
+    "(tests/test_store.py tears such a chunk on disk and repairs it).",
     "Kill/resume equality is checked for stages with deterministic step counts; stages "
     "stopped by until_p/until_ke/until_ek_ep diverge after a restart at round-off (chaos).",
     "The watchdog watches the chunked (de)compression and relaxation loops; a LAMMPS call "

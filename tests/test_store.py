@@ -240,3 +240,62 @@ def test_a_snapshot_needs_its_info_and_may_lack_its_box(tmp_path):
     got = store.read_snapshot(tmp_path / "o.h5", 0)
     assert np.isnan(got["box"]).all() and got["stage"] == 2 and "x" not in got
     assert store.read_radii(tmp_path / "o.h5") is None
+
+
+class _Cut(BaseException):
+    """Stands for SIGKILL in the middle of a write."""
+
+
+def test_a_write_cut_inside_a_rewritten_chunk_is_repaired_from_its_journal(tmp_path,
+                                                                         monkeypatch):
+    """A kill while a flush rewrites a column's last, partial chunk in place can leave that
+    chunk failing its checksum, rows of earlier flushes included (found by make fault: the
+    resume was refused). Simulated: the write of /snapshots/contacts/id1's chunk torn (its
+    bytes overwritten on disk) and the process 'killed'. verify() fails; recover() puts every
+    dataset back to the last whole write from the journal, and the file reads as it was."""
+    import pandas as pd
+
+    path = tmp_path / "o.h5"
+    s = store.RunStore(path, flush_every=1000)
+    s.create({"config": "{}"})
+    row = {c: 1.0 for c in store.COLUMNS}
+
+    for k in range(3):
+        s.append({**row, "step": k})
+        s.add_snapshot({"step": k, "time": k, "phi": 0.5, "p": 0.01, "stage": 0,
+                        "branch": 0}, contacts(np.random.default_rng(k), 300))
+    s.flush()
+    before = store.read_series(path), store.read_snapshots(path)
+    append = store._append
+
+    def torn(g, name, block):
+        append(g, name, block)
+        if name == "id1":  # its partial chunk rewritten: tear it on disk, then "die"
+            ds = g[name]
+            info = ds.id.get_chunk_info_by_coord((0,))
+            with open(path, "r+b") as raw:
+                raw.seek(info.byte_offset)
+                raw.write(b"\xff" * min(64, info.size))
+            raise _Cut()
+
+    with monkeypatch.context() as m:
+        m.setattr(store, "_append", torn)
+        s.append({**row, "step": 3})
+        s.add_snapshot({"step": 3, "time": 3, "phi": 0.5, "p": 0.01, "stage": 0,
+                        "branch": 0}, contacts(np.random.default_rng(3), 300))
+        with pytest.raises(_Cut):
+            s.flush()
+    assert store.journal_path(path).exists()
+    fresh = store.RunStore(path)  # the resumed process
+    with pytest.raises(DamagedFileError, match="id1.*lmpflow run --resume. repairs it"):
+        fresh.verify()
+    assert fresh.recover()
+    fresh.verify()
+    assert not store.journal_path(path).exists()
+    series, snaps = store.read_series(path), store.read_snapshots(path)
+    pd.testing.assert_frame_equal(series, before[0])
+    assert len(snaps) == 3
+    for a, b in zip(snaps, before[1]):
+        for k in ("id1", "id2", "fn", "sliding"):
+            np.testing.assert_array_equal(a[k], b[k])
+    assert not fresh.recover()  # nothing left to repair

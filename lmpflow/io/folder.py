@@ -59,7 +59,8 @@ _TMP = r"(\.[0-9]+\.tmp)?"  # write_json's and the output module's temporary nam
 OWN = re.compile("|".join([
     *(re.escape(n) + _TMP for n in (SCENE, DECK, LOG, DATA, H5, STATE, DUMP, SUMMARY,
                                      OVERVIEW, LOCK)),
-    re.escape(H5) + r"\.(upgrade\.tmp|lock|gate)", rf"deck\.resume-{_NUM}\.lmp",
+    re.escape(H5) + r"\.(upgrade\.tmp|lock|gate|journal(\.tmp)?\.npz)",
+    rf"deck\.resume-{_NUM}\.lmp",
     rf"log\.resume-{_NUM}\.lammps", r"ladder_row(-I[0-9.e+-]+)?\.json" + _TMP,
     rf"watchdog\.{_NUM}\.txt"]))
 """The names of the files lmpflow writes in a run folder, besides ``checkpoints/``."""

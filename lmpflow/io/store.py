@@ -22,7 +22,10 @@ core ~2 % at the demo's cadence). Files of that layout (``/contacts/<k>`` groups
 before, and :meth:`RunStore.upgrade` rewrites one before a resume appends to it.
 
 The file is opened, appended to and closed at each flush, so a killed run leaves a readable
-file holding everything up to the last flush.
+file holding everything up to the last flush. A flush rewrites each column's last, partial
+chunk in place, so a kill inside it could damage rows of earlier flushes too: before it
+writes, it saves those rows in a journal (``observables.h5.journal.npz``, removed when the
+write is whole), from which :meth:`RunStore.recover` (called by a resume) repairs the file.
 
 Readers and the writer coexist. The writer opens the file without HDF5's file lock, so that
 no reader, lmpflow's or anyone's (a notebook's ``h5py.File(path, "r")`` held open), can make
@@ -224,6 +227,7 @@ class RunStore:
             if "snapshots" not in f:
                 raise DamagedFileError(f"{self.path}: of the earlier layout (a group per "
                                        "snapshot): RunStore.upgrade() it before appending")
+            _save_journal(f, self.path, _appended(f, bool(rows), bool(snaps)))
             if rows:
                 g = f["series"]
                 block = np.array([[r[c] for c in COLUMNS] for r in rows], dtype=float)
@@ -233,6 +237,7 @@ class RunStore:
                 _append_snapshots(f, snaps)
                 if "particles" not in f and self._radius is not None:
                     f.create_dataset("particles/radius", data=self._radius, fletcher32=True)
+        journal_path(self.path).unlink(missing_ok=True)  # the write is whole: no repair
         self.largest_write = max(self.largest_write, self.path.stat().st_size - size0)
 
     def counts(self) -> tuple[int, int]:
@@ -240,6 +245,36 @@ class RunStore:
         self.flush()
         with _open(self.path, "r") as f:
             return int(f["series"]["step"].shape[0]), len(_snapshots(f))
+
+    def recover(self) -> bool:
+        """Undo a write a kill cut short, from its journal (see :func:`_save_journal`): each
+        dataset back to its length before that write, the rows of its last chunk written
+        anew into a fresh chunk; datasets the write created are removed. True when it did.
+
+        Raises
+        ------
+        DamagedFileError
+            When the file cannot be opened (HDF5's own metadata torn: not repairable).
+        """
+        self.flush()
+        journal = journal_path(self.path)
+        if not journal.exists():
+            return False
+        with np.load(journal, allow_pickle=False) as j:
+            entries = {k: j[k] for k in j.files}
+        with _open(self.path, "a") as f:
+            for name in sorted({k.rsplit(":", 1)[0] for k in entries}):
+                n, start = (int(v) for v in entries[f"{name}:len"])
+                if n < 0:  # created by the cut write
+                    if name in f:
+                        del f[name]
+                    continue
+                ds = f[name]
+                ds.resize((start, *ds.shape[1:]))  # the partial chunk goes whole
+                parent, leaf = name.rsplit("/", 1)
+                _append(f[parent], leaf, entries[f"{name}:rows"])
+        journal.unlink()
+        return True
 
     def verify(self) -> None:
         """Read every dataset once (their Fletcher-32 checksums are checked on reading):
@@ -261,7 +296,7 @@ class RunStore:
                 except (OSError, ValueError, KeyError) as err:
                     why = " ".join(str(err).split())
                     raise DamagedFileError(f"{self.path}: dataset /{name} is corrupted "
-                                           f"({why})") from None
+                                           f"({why}){_cut_short(self.path)}") from None
 
     def upgrade(self) -> bool:
         """Rewrite a file of the earlier layout (a ``/contacts/<k>`` group per snapshot) in
@@ -363,6 +398,57 @@ def _layout(f: h5py.File) -> None:
                          chunks=(_CHUNK,), **_filters(dtype))
     s.create_dataset("atoms/x", shape=(0, 3), maxshape=(None, 3), dtype="f8",
                      chunks=(_CHUNK, 3), **_filters("f8"))
+
+
+def _cut_short(path: str | Path) -> str:
+    """The hint for a damaged file whose last write was cut short (its journal is there)."""
+    return ("; its last write was cut short: `lmpflow run --resume` repairs it from "
+            f"{journal_path(path).name}" if journal_path(path).exists() else "")
+
+
+def journal_path(path: str | Path) -> Path:
+    """The journal of ``path``'s write in progress (``observables.h5.journal.npz``)."""
+    path = Path(path)
+    return path.with_name(path.name + ".journal.npz")
+
+
+def _appended(f: h5py.File, rows: bool, snaps: bool) -> list[str]:
+    """The datasets a write of series ``rows`` and of snapshots ``snaps`` appends to."""
+    names = [f"series/{c}" for c in COLUMNS if rows and f"series/{c}" in f]
+    if snaps:
+        names += [f"snapshots/contacts/{c}" for c in CONTACT_FIELDS]
+        names += ["snapshots/atoms/x", "snapshots/natoms", "snapshots/count",
+                  *(f"snapshots/{c}" for c in INFO), "particles/radius"]
+    return names
+
+
+def _save_journal(f: h5py.File, path: Path, names: list[str]) -> None:
+    r"""Before a write: save, for each dataset it appends to, its length and the rows of its
+    last, partial chunk, which the write rewrites in place (a kill during it can leave that
+    chunk failing its checksum, rows of earlier writes included); a dataset it creates is
+    recorded with length -1. Written to a temporary name and renamed (a kill meanwhile
+    leaves the old journal or none); removed once the write is whole. Not fsynced: it guards
+    against a killed process, whose writes the kernel still completes, not a power cut.
+
+    .. math:: s = n - (n \bmod c), \qquad \text{rows} = d[s:n]
+
+    for a dataset of n rows in chunks of c.
+    """
+    entries: dict[str, np.ndarray] = {}
+    for name in names:
+        if name not in f:
+            entries[f"{name}:len"] = np.array([-1, -1])
+            continue
+        if name == "particles/radius":  # written once, when it is created
+            continue
+        ds = f[name]
+        n = ds.shape[0]
+        start = n - n % ds.chunks[0] if ds.chunks else 0
+        entries[f"{name}:len"] = np.array([n, start])
+        entries[f"{name}:rows"] = ds[start:n]
+    tmp = path.with_name(path.name + ".journal.tmp.npz")
+    np.savez(tmp, **entries)  # type: ignore[arg-type]
+    os.replace(tmp, journal_path(path))
 
 
 def _append(g: h5py.Group, name: str, block: np.ndarray) -> None:
@@ -587,7 +673,8 @@ def _open(path: str | Path, mode: str, locked: bool = True) -> Iterator[h5py.Fil
         raise DamagedFileError(f"{path}: missing") from None
     except (OSError, KeyError, ValueError, TypeError, RuntimeError) as err:
         why = " ".join(str(err).split())  # HDF5 messages span lines
-        raise DamagedFileError(f"{path}: unreadable or corrupted HDF5 file ({why})") from None
+        raise DamagedFileError(f"{path}: unreadable or corrupted HDF5 file ({why})"
+                               f"{_cut_short(path)}") from None
 
 
 def _h5(path: str | Path) -> Path:

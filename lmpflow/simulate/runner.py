@@ -809,8 +809,10 @@ def _resume_point(out: Path, state: dict[str, Any]) -> tuple[Scene, Entry, int]:
 
 
 def _truncate(store: RunStore, entry: Entry) -> None:
-    """Check the HDF5 file, rewrite it in the current layout if it is of the earlier one,
-    then cut its series and snapshots back to what they were at ``entry``."""
+    """Repair a write a kill cut short (its journal), check the HDF5 file, rewrite it in the
+    current layout if it is of the earlier one, then cut its series and snapshots back to
+    what they were at ``entry``."""
+    store.recover()
     store.verify()
     store.upgrade()
     if entry.rows is not None and entry.snapshots is not None:
