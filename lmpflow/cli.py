@@ -136,17 +136,25 @@ def _start_phi(scene: config.Scene) -> float | None:
         return None
 
 
+def _estimate(scene: config.Scene, out: Path) -> tuple[str, list[str]]:
+    """The scene's cost estimate (one line) and its warnings for this machine, writing to
+    ``out``."""
+    from lmpflow.model.estimate import estimate
+
+    est = estimate(scene.to_dict(), _start_phi(scene))
+    return est.line(), est.warnings(*_machine(out))
+
+
 def _announce(scene: config.Scene, out: Path) -> None:
     """Print the scene's cost estimate and its warnings before a run starts (rank 0)."""
-    from lmpflow.model.estimate import estimate
     from lmpflow.simulate import session
 
     comm = session.comm()
     if comm is not None and comm.Get_rank() != 0:
         return
-    est = estimate(scene.to_dict(), _start_phi(scene))
-    click.echo(f"lmpflow: estimate: {est.line()}", err=True)
-    for w in est.warnings(*_machine(out)):
+    line, warnings = _estimate(scene, out)
+    click.echo(f"lmpflow: estimate: {line}", err=True)
+    for w in warnings:
         click.echo(f"lmpflow: warning: {w}", err=True)
 
 
@@ -302,11 +310,8 @@ def info(cfg: str, sets: tuple[str, ...], preset: str | None) -> None:
                   + (" (unchanged)" if a == b else "")
                   + (f", then --set {k}={then[k]}" if k in then else "")) for k, a, b in done]
         rows += [(f"preset {preset}", f"not applied: no stage {s!r} here") for s in skipped]
-    from lmpflow.model.estimate import estimate
-
-    est = estimate(scene.to_dict(), _start_phi(scene))
-    rows.append(("estimate", est.line()))
-    rows += [("warning", w) for w in est.warnings(*_machine(Path("runs") / scene.name))]
+    line, warnings = _estimate(scene, Path("runs") / scene.name)
+    rows += [("estimate", line), *(("warning", w) for w in warnings)]
     width = max(len(r[0]) for r in rows)
     for label, text in rows:
         click.echo(f"{label:<{width}}  {text}")

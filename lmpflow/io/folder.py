@@ -28,6 +28,7 @@ import fcntl
 import json
 import os
 import re
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,6 +76,24 @@ def _own_checkpoint(name: str, stages: set[str]) -> bool:
         return True
     m = re.fullmatch(r"(.+)\.(restart|json)(\.tmp|\.[0-9]+\.tmp)?", name)
     return m is not None and m.group(1) in stages
+
+
+LOCK_ATTEMPTS = 50
+"""Tries, 10 ms apart, to take a writer lock before it counts as held by another writer."""
+
+
+def lock_exclusively(fd: int) -> str | None:
+    """``flock`` the open writer lock ``fd`` exclusively; None when taken, else the pid the
+    holder wrote into it. Tried :data:`LOCK_ATTEMPTS` times 10 ms apart: a probe such as
+    ``lmpflow status``'s holds it shared for microseconds and must not look like a writer."""
+    for attempt in range(LOCK_ATTEMPTS):
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return None
+        except BlockingIOError:
+            if attempt + 1 < LOCK_ATTEMPTS:
+                time.sleep(0.01)
+    return os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
 
 
 def _is_file(p: Path) -> bool:
@@ -269,12 +288,10 @@ class RunFolder:
             return
         fd = os.open(self.lock, os.O_RDWR)
         try:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            holder = lock_exclusively(fd)
+            if holder is not None:
                 raise ForeignFilesError(f"{self.path}: another process (pid {holder}) is "
-                                        "writing this run: nothing removed") from None
+                                        "writing this run: nothing removed")
             yield
         finally:
             os.close(fd)

@@ -24,13 +24,21 @@ import hashlib
 import json
 import os
 import shutil
-import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from lmpflow.io.folder import CHECKPOINTS, LAST, RESUME, STATE, RunFolder, sidecar, write_json
+from lmpflow.io.folder import (
+    CHECKPOINTS,
+    LAST,
+    RESUME,
+    STATE,
+    RunFolder,
+    lock_exclusively,
+    sidecar,
+    write_json,
+)
 from lmpflow.model.config import ConfigError, DamagedFileError
 
 BUSY_EXIT = 3
@@ -89,10 +97,6 @@ class BusyError(RuntimeError):
     """Another process holds the run folder's writer lock."""
 
 
-LOCK_ATTEMPTS = 50
-"""Tries, 10 ms apart, to take a writer lock before it counts as held by another writer."""
-
-
 @contextlib.contextmanager
 def writer_lock(folder: str | Path) -> Iterator[None]:
     """Hold ``folder``'s writer lock (``folder/.writer.lock``, created with the folder) for
@@ -110,17 +114,10 @@ def writer_lock(folder: str | Path) -> Iterator[None]:
     folder.mkdir(parents=True, exist_ok=True)
     fd = os.open(RunFolder(Path(folder)).lock, os.O_RDWR | os.O_CREAT, 0o644)
     try:
-        for attempt in range(LOCK_ATTEMPTS):
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-                break
-            except BlockingIOError:
-                if attempt + 1 < LOCK_ATTEMPTS:
-                    time.sleep(0.01)
-                    continue
-                holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
-                raise BusyError(f"{folder}: another process (pid {holder}) is writing this "
-                                "run; wait for it to end, or use another --out") from None
+        holder = lock_exclusively(fd)
+        if holder is not None:
+            raise BusyError(f"{folder}: another process (pid {holder}) is writing this "
+                            "run; wait for it to end, or use another --out")
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         yield

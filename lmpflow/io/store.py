@@ -77,8 +77,6 @@ from lmpflow.model.config import DamagedFileError, Scene, from_stored
 if TYPE_CHECKING:  # pandas is imported where a series is read (a run's start does without)
     import pandas as pd
 
-_INT_COLUMNS = INT_COLUMNS
-
 #: /snapshots datasets, one row per snapshot, and their types ((k, 3) for ``box``)
 SNAPSHOT_INFO = {"count": "i8", "natoms": "i8", "step": "i8", "time": "f8", "phi": "f8",
                  "p": "f8", "stage": "i8", "branch": "i8", "box": "f8"}
@@ -327,7 +325,7 @@ class RunStore:
                     for c in COLUMNS:  # a column the file lacks: NaN as on reading (0:
                         #                 stage, branch: an earlier version's single branch)
                         _append(g["series"], c, f["series"][c][:] if c in f["series"] else
-                                np.zeros(n) if c in _INT_COLUMNS else np.full(n, np.nan))
+                                np.zeros(n) if c in INT_COLUMNS else np.full(n, np.nan))
                     old = _Groups(f)
                     _append_snapshots(g, [old.buffered(k) for k in range(len(old))])
                 fsync(tmp)
@@ -387,7 +385,7 @@ def _layout(f: h5py.File) -> None:
     g = f.create_group("series")
     for c in COLUMNS:
         g.create_dataset(c, shape=(0,), maxshape=(None,), chunks=(4096,),
-                         dtype="i8" if c in _INT_COLUMNS else "f8", fletcher32=True)
+                         dtype="i8" if c in INT_COLUMNS else "f8", fletcher32=True)
     s = f.create_group("snapshots")
     for name, dtype in SNAPSHOT_INFO.items():
         tail = (3,) if name == "box" else ()

@@ -59,13 +59,12 @@ def changes(name: str, raw: dict[str, Any]) -> tuple[list[tuple[str, Any, Any]],
     stages = raw.get("stages", []) if isinstance(raw.get("stages"), list) else []
     by_name = {s.get("name", s.get("type")): s for s in stages if isinstance(s, dict)}
     done: list[tuple[str, Any, Any]] = []
-    skipped: list[str] = []
-    for key, after in overrides(name, list(by_name)).items():
+    applied = overrides(name, list(by_name))
+    for key, after in applied.items():
         parts = key.split(".")
         node: Any = by_name.get(parts[1], {}) if parts[0] == "stages" else raw
         for p in parts[2:] if parts[0] == "stages" else parts:
             node = node.get(p) if isinstance(node, dict) else None
         done.append((key, node, after))
-    for stage in overrides(name).keys() - overrides(name, list(by_name)).keys():
-        skipped.append(stage.split(".")[1])
+    skipped = [key.split(".")[1] for key in overrides(name).keys() - applied.keys()]
     return done, sorted(set(skipped))

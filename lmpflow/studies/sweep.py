@@ -126,20 +126,9 @@ def _combinations(axes: dict[str, list[Any]], mode: str) -> list[dict[str, Any]]
 
 
 def estimate_steps(scene: dict[str, Any], phi0: float | None = None) -> float:
-    """Rough step count of a scene (for --dry-run and the ETA).
-
-    Compression to phi is exact; to p it assumes phi(p) = phi_0 + p/0.45 with phi_0 = 0.64
-    (the demo's loading curve); relaxations count their step cap; an adaptive rate counts as
-    half its ``max_rate``.
-    """
-    return _estimate(scene, phi0)[0]
-
-
-def _estimate(scene: dict[str, Any], phi0: float | None = None
-              ) -> tuple[float, dict[str, float | None]]:
-    """(steps, estimated phi at each checkpoint) of :func:`estimate_steps`: the scene cost
-    model's (:func:`lmpflow.model.estimate.stage_steps`)."""
-    return stage_steps(scene, phi0)
+    """Rough step count of a scene (for --dry-run and the ETA): the cost model's,
+    :func:`lmpflow.model.estimate.stage_steps`."""
+    return stage_steps(scene, phi0)[0]
 
 
 def load_spec(path: str | Path) -> SweepSpec:
@@ -205,7 +194,7 @@ def expand(spec: SweepSpec | dict[str, Any], out: str | Path,
                        "stages": stages[cut + 1:], "checkpoint": restart.get("checkpoint")})
         leaf_scene["name"] = f"{spec.name}-{bid[:8]}"
         if bid not in jobs:
-            phi_start = _estimate(prep_scene)[1].get(restart.get("checkpoint"))
+            phi_start = stage_steps(prep_scene)[1].get(restart.get("checkpoint"))
             jobs[bid] = Job(bid, "branch", store / bid, leaf_scene, combo, parent=pid,
                             est_steps=estimate_steps(leaf_scene, phi_start))
             jobs[pid].children.append(bid)
