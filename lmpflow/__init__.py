@@ -9,7 +9,8 @@ not import LAMMPS.
 
 from pathlib import Path
 
-from lmpflow.model.config import ConfigError, Scene, load
+from lmpflow.errors import ConfigError
+from lmpflow.model.config import Scene, load
 from lmpflow.version import __version__
 
 __all__ = ["ConfigError", "Scene", "__version__", "analyse", "load", "render", "reproduce", "run",

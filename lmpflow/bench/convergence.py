@@ -36,9 +36,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from lmpflow.errors import ConfigError
 from lmpflow.io.folder import RunFolder
 from lmpflow.io.store import read_series
-from lmpflow.model.config import ConfigError
 from lmpflow.model.physics import CHAPTER_DT as DT
 from lmpflow.post import jamming
 from lmpflow.post.summary import summarize

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from lmpflow.errors import ConfigError
 from lmpflow.io.output import replacing
 from lmpflow.io.store import check_run, read_snapshot, snapshot_count
-from lmpflow.model.config import ConfigError
 from lmpflow.post.analysis import changed_positions
 
 COLUMNS = ("id", "type", "x", "y", "z", "radius", "gained", "lost")

@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from lmpflow.errors import ConfigError, DamagedFileError
 from lmpflow.io.folder import (
     CHECKPOINTS,
     LAST,
@@ -39,7 +40,6 @@ from lmpflow.io.folder import (
     sidecar,
     write_json,
 )
-from lmpflow.model.config import ConfigError, DamagedFileError
 
 BUSY_EXIT = 3
 """Exit code of ``lmpflow run`` when another process is writing its folder."""

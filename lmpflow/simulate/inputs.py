@@ -11,15 +11,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from lmpflow.deck.render import ENGINES, Inputs
+from lmpflow.errors import ConfigError, DamagedFileError
 from lmpflow.model import generate
-from lmpflow.model.config import (
-    ConfigError,
-    DamagedFileError,
-    Generate,
-    Restart,
-    Scene,
-    restart_metadata,
-)
+from lmpflow.model.config import Generate, Restart, Scene, restart_metadata
 from lmpflow.simulate import plugin, session
 
 

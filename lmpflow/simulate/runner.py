@@ -37,6 +37,7 @@ from lmpflow.deck.render import (
     pair_style,
     render_deck,
 )
+from lmpflow.errors import ConfigError, DamagedFileError
 from lmpflow.io import runstate
 from lmpflow.io.folder import (
     LOCK,
@@ -51,7 +52,7 @@ from lmpflow.io.folder import (
 from lmpflow.io.runstate import Entry
 from lmpflow.io.store import RunStore
 from lmpflow.model import generate, physics
-from lmpflow.model.config import ConfigError, DamagedFileError, Generate, Scene, from_dict
+from lmpflow.model.config import Generate, Scene, from_dict
 from lmpflow.post.contacts import network_stats, series_row
 from lmpflow.simulate import session
 from lmpflow.simulate.inputs import resolve, resumed_scene

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lmpflow.model.config import ConfigError
+from lmpflow.errors import ConfigError
 from lmpflow.studies import sweep as sw
 
 _VALUE = re.compile(r"[A-Za-z0-9_.:,=+/@%-]{1,200}")

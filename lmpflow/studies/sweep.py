@@ -53,9 +53,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from lmpflow.errors import ConfigError
 from lmpflow.io import runstate
 from lmpflow.io.folder import RunFolder, SweepFolder, checkpoint, write_json
-from lmpflow.model.config import ConfigError, apply_overrides, from_dict, read_raw, typed
+from lmpflow.io.tables import seed_note
+from lmpflow.model.config import apply_overrides, from_dict, read_raw, typed
 from lmpflow.model.estimate import stage_steps
 from lmpflow.simulate import session
 from lmpflow.studies import record, stopping
