@@ -26,8 +26,9 @@ from pathlib import Path
 import numpy as np
 
 import lmpflow
+from lmpflow.contacts.stats import Contacts
 from lmpflow.figures.chapter import write_report
-from lmpflow.io.schema import COLUMNS, Contacts
+from lmpflow.io.schema import COLUMNS
 from lmpflow.io.store import RunStore
 from lmpflow.model import config
 from lmpflow.post.analysis import analyse_run

@@ -21,8 +21,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from lmpflow.contacts.stats import network_stats  # noqa: E402
 from lmpflow.model.config import Material  # noqa: E402
-from lmpflow.post.contacts import network_stats  # noqa: E402
 from lmpflow.simulate import (  # noqa: E402
     plugin,
     session,

@@ -8,8 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from lmpflow.contacts import network
 from lmpflow.io.dumps import find_contacts
-from lmpflow.post import jamming, network
+from lmpflow.post import jamming
 from lmpflow.post.transitions import Detector, counts_per_window, detect
 
 

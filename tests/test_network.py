@@ -1,5 +1,5 @@
 """The plugin's ``compute lmpflow/network`` (a sample's contact statistics, read by the driver
-at every sample) against :func:`lmpflow.post.contacts.network_stats` on the rows of compute
+at every sample) against :func:`lmpflow.contacts.stats.network_stats` on the rows of compute
 pair/local (the reference, and the driver's path with pair granular), through the real LAMMPS:
 jammed packings with sliding contacts and rattler cascades, spheres touching their own periodic
 images, both plugin modes, two MPI ranks, and whole runs of the driver."""
@@ -15,10 +15,9 @@ import numpy as np
 import packing_case as case
 import pytest
 
+from lmpflow.contacts.stats import NETWORK_STATS, Contacts, network_stats
 from lmpflow.io import store
-from lmpflow.io.schema import Contacts
 from lmpflow.model import config
-from lmpflow.post.contacts import NETWORK_STATS, network_stats
 from lmpflow.simulate import runner, session
 from lmpflow.simulate.observe import local_contacts, network_vector
 

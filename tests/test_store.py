@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 from legacy_h5 import downgrade
 
+from lmpflow.contacts.stats import Contacts
 from lmpflow.io import store
-from lmpflow.io.schema import COLUMNS, Contacts
+from lmpflow.io.schema import COLUMNS
 from lmpflow.model.config import DamagedFileError
 
 N = 40

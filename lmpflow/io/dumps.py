@@ -11,7 +11,7 @@ add the kinetic energy. Contacts are found from positions and radii alone: pairs
 * the elastic normal contact pressure, dimensionless,
   :math:`p = \\frac{d}{k_n}\\,\\frac{1}{3V}\\sum_c k_n \\delta_c |r_{ij}|` (no damping or
   tangential part, so close to LAMMPS's virial pressure only in quasi-static states);
-* z, z_star, contacts gained and lost (:mod:`lmpflow.post.network`).
+* z, z_star, contacts gained and lost (:mod:`lmpflow.contacts.network`).
 
 MDAnalysis keeps ``Timestep.positions`` and the box in float32 (about 2e-6 absolute error in
 a box of edge 20, enough to misclassify a contact with a tiny overlap); this module asks it
@@ -31,10 +31,10 @@ import numpy as np
 import pandas as pd
 from scipy.spatial import cKDTree
 
+from lmpflow.contacts import network
+from lmpflow.contacts.stats import coordination
 from lmpflow.model.generate import solid_volume
 from lmpflow.model.physics import sphere_mass
-from lmpflow.post import network
-from lmpflow.post.contacts import coordination
 
 
 @dataclass(frozen=True)

@@ -70,9 +70,10 @@ import h5py
 import numpy as np
 from h5py import h5d, h5s
 
+from lmpflow.contacts.stats import Contacts
 from lmpflow.errors import DamagedFileError
 from lmpflow.io.folder import RunFolder, fsync
-from lmpflow.io.schema import COLUMNS, FIRST_COLUMNS, INT_COLUMNS, Contacts, column_dtype
+from lmpflow.io.schema import COLUMNS, FIRST_COLUMNS, INT_COLUMNS, column_dtype
 from lmpflow.model.config import Scene, from_stored
 
 if TYPE_CHECKING:  # pandas is imported where a series is read (a run's start does without)

@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from lmpflow.contacts import network
 from lmpflow.io.folder import is_run
 from lmpflow.io.store import RunData, read_radii, read_run, read_snapshot
 from lmpflow.model.config import Compress, Scene
-from lmpflow.post import network
 from lmpflow.post.summary import (
     default_p_z,
     loading_branch,

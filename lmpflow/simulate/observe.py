@@ -1,9 +1,9 @@
 """Observe a live LAMMPS state (reads LAMMPS only): per-contact data, positions, the box and
 the global computes.
 
-The sample's row is :func:`lmpflow.post.contacts.series_row`, from what is read here: the
+The sample's row is :func:`lmpflow.contacts.stats.series_row`, from what is read here: the
 contacts' statistics (the plugin's ``compute lmpflow/network`` where there is one, else
-:func:`~lmpflow.post.contacts.network_stats` of the contacts: tested to give the same counts,
+:func:`~lmpflow.contacts.stats.network_stats` of the contacts: tested to give the same counts,
 the energies to roundoff).
 
 LAMMPS keeps the tangential spring :math:`\\xi` private, but after every force update (stick
@@ -21,9 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from lmpflow.io.schema import Contacts
+from lmpflow.contacts.stats import NETWORK_STATS, Contacts, stats_from_vector
 from lmpflow.model.config import Material
-from lmpflow.post.contacts import NETWORK_STATS, stats_from_vector
 
 _LOCAL, _ARRAY = 2, 2  # LMP_STYLE_LOCAL, LMP_TYPE_ARRAY
 _GLOBAL, _VECTOR = 0, 1  # LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR
@@ -108,7 +107,7 @@ def _plugin_contacts(lmp: Any, material: Material) -> Contacts:
 
 
 def network_vector(lmp: Any, compute: str = NETWORK_COMPUTE) -> dict[str, float]:
-    """A sample's contact statistics (:data:`~lmpflow.post.contacts.NETWORK_STATS`) from the
+    """A sample's contact statistics (:data:`~lmpflow.contacts.stats.NETWORK_STATS`) from the
     plugin's compute (lmpflow's, or the ``compute`` ID given), the same on every rank
     (collective: every rank must call it)."""
     vec = lmp.numpy.extract_compute(compute, _GLOBAL, _VECTOR)

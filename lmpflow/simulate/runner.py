@@ -28,6 +28,7 @@ from typing import Any
 
 from tqdm import tqdm
 
+from lmpflow.contacts.stats import network_stats, series_row
 from lmpflow.deck.render import (
     Adaptive,
     Block,
@@ -53,7 +54,6 @@ from lmpflow.io.runstate import Entry
 from lmpflow.io.store import RunStore
 from lmpflow.model import generate, physics
 from lmpflow.model.config import Generate, Scene, from_dict
-from lmpflow.post.contacts import network_stats, series_row
 from lmpflow.simulate import session
 from lmpflow.simulate.inputs import resolve, resumed_scene
 from lmpflow.simulate.observe import (

@@ -1,4 +1,5 @@
-"""Contact networks as pure functions on arrays: rattlers, coordination, one sample's row.
+"""One sample's contacts as pure functions on arrays: the per-contact record, rattlers,
+coordination, the sample's row.
 
 Rattlers: particles with fewer than ``min_contacts`` contacts are removed, and the removal is
 repeated until every remaining particle has at least ``min_contacts`` contacts among the
@@ -26,12 +27,52 @@ the lmpflow/hooke plugin's ``compute lmpflow/network``):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from lmpflow.io.schema import Contacts
 from lmpflow.model import physics
 from lmpflow.model.config import Material
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """Touching pairs (one row each) with the quantities lmpflow stores per contact."""
+
+    id1: np.ndarray
+    id2: np.ndarray
+    delta: np.ndarray
+    """Normal overlap delta_n = r_i + r_j - |x_i - x_j|."""
+    fn: np.ndarray
+    """Normal force magnitude (elastic + damping), as LAMMPS applies it."""
+    ft: np.ndarray
+    """Tangential force magnitude |F_t| (spring + dashpot)."""
+    et: np.ndarray
+    """Tangential elastic energy 1/2 k_t |xi|^2 of each contact."""
+    sliding: np.ndarray
+    """|F_t| at the Coulomb cap mu |F_n| (relative tolerance 1e-9)."""
+    dmin: np.ndarray
+    """Smaller diameter of the pair (for max delta/d)."""
+
+    @property
+    def n(self) -> int:
+        return len(self.id1)
+
+    @property
+    def max_overlap(self) -> float:
+        """Largest delta / smaller diameter over the contacts (0 without contacts)."""
+        return float(np.max(self.delta / self.dmin)) if self.n else 0.0
+
+    @staticmethod
+    def empty() -> "Contacts":
+        """No contacts."""
+        e = np.empty(0)
+        return Contacts(e.astype(np.int64), e.astype(np.int64), e, e, e, e, e.astype(bool), e)
+
+    @staticmethod
+    def concat(parts: list["Contacts"]) -> "Contacts":
+        return Contacts(*[np.concatenate([getattr(p, f) for p in parts])
+                          for f in Contacts.__dataclass_fields__])
 
 
 def rattlers(id1: np.ndarray, id2: np.ndarray, n_atoms: int, min_contacts: int) -> np.ndarray:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from lmpflow.post.contacts import coordination
+from lmpflow.contacts.stats import coordination
 
 _SHIFT = np.int64(1 << 32)
 

@@ -1,0 +1,1 @@
+"""Contacts: one sample's touching pairs, their statistics and their changes (pure, on arrays)."""
