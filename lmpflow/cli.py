@@ -853,5 +853,37 @@ def multirate_cmd(spec: str, out: Path | None, dry_run: bool, strict: bool,
             sys.exit(3)
 
 
+@main.command("claims")
+@click.option("--data", "data_dir", type=click.Path(path_type=Path), default=Path("benchmarks"),
+              show_default=True, help="folder of the committed study CSVs (convergence/, "
+              "viscosity/, multirate/, ratedrop/, kt/)")
+@click.option("--out", "md_out", type=click.Path(path_type=Path), default=None,
+              metavar="FILE.md", help="also write the table as Markdown (e.g. docs/claims.md)")
+@click.option("--csv", "csv_out", type=click.Path(path_type=Path), default=None,
+              metavar="FILE.csv", help="also write the table as CSV (e.g. docs/claims.csv)")
+def claims_cmd(data_dir: Path, md_out: Path | None, csv_out: Path | None) -> None:
+    """The chapter's claims, one row each: the quantity measured, its value, the events or
+    runs behind it, rates, N, CPU time and a verdict (holds / contradicted / not resolved,
+    with the reason), from the study CSVs under --data (lmpflow/post/claims.py)."""
+    from lmpflow.post import claims as cl
+
+    try:
+        rows, cpu = cl.report(data_dir)
+    except FileNotFoundError as err:
+        click.echo(f"lmpflow: {err}", err=True)
+        sys.exit(2)
+    command = "lmpflow claims" + (f" --data {data_dir}" if data_dir != Path("benchmarks")
+                                  else "")
+    command += (f" --out {md_out}" if md_out else "") + (f" --csv {csv_out}" if csv_out else "")
+    text = cl.markdown(rows, cpu, command)
+    click.echo(text)
+    for path, write in ((md_out, lambda p: p.write_text(text + "\n")),
+                        (csv_out, lambda p: cl.table(rows).to_csv(p, index=False))):
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write(path)
+            click.echo(f"wrote {path}", err=True)
+
+
 if __name__ == "__main__":
     main()

@@ -1,0 +1,376 @@
+"""The claims table (lmpflow/post/claims.py): each verdict on synthetic studies with a known
+answer, both ways, and "not resolved" on too few data; the CLI on a folder of real files."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+from scipy.stats import binomtest
+
+from lmpflow.cli import main
+from lmpflow.post import claims as cl
+
+MUS4 = (0.0, 1e-4, 0.1, 1.0)
+
+
+# ------------------------------------------------------------------ helpers
+
+
+def estimates(phi_j=(0.662, 0.661, 0.631, 0.601), phi_z=(0.706, 0.706, 0.676, 0.657),
+              c_j=(5.92, 5.93, 5.11, 4.05), err_phi=0.0015, err_c=0.06) -> pd.DataFrame:
+    """A chapter_estimates table: one row per mu, values with errors (the table estimators
+    phi_J_unload, phi_z and C_J_p0 only)."""
+    return pd.DataFrame({"mu": MUS4, "phi_J_unload": phi_j, "phi_J_unload_err": err_phi,
+                         "phi_z": phi_z, "phi_z_err": err_phi, "C_J_p0": c_j,
+                         "C_J_p0_err": err_c})
+
+
+def windows(spec: dict, method: str = "full", n: int = 1000, cpu: float = 10.0,
+            fast_factor: float = float("nan"), check_ok: bool = True) -> pd.DataFrame:
+    """front_windows rows: spec maps (mu, rate) -> list of (n_events, baseline) per seed."""
+    rows = []
+    for (mu, rate), seeds in spec.items():
+        for seed, (ne, base) in enumerate(seeds, start=1):
+            rows.append({"mu": mu, "seed": seed, "n": n, "rate": rate, "method": method,
+                         "fast_factor": fast_factor, "n_events": ne,
+                         "baseline_median": base, "baseline_q16": base / 2,
+                         "baseline_q84": base * 2, "steps": 1000, "cpu_s": cpu,
+                         "check_ok": check_ok, "flags": ""})
+    return pd.DataFrame(rows)
+
+
+def events(rows: list[dict], n: int = 1000, method: str = "full") -> pd.DataFrame:
+    """front_events rows with defaults for the columns a test does not set."""
+    base = {"n": n, "method": method, "fast_factor": float("nan"), "p_onset": 0.024,
+            "peak_over_baseline": 100.0, "decay_rate": 0.02, "undershoot": False,
+            "undershoot_depth": 0.0, "undershoot_duration": 0.0, "gained": 20, "lost": 100,
+            "at_target": True}
+    return pd.DataFrame([{**base, "event": i, **r} for i, r in enumerate(rows)])
+
+
+def windows_of(ev: pd.DataFrame, cpu: float = 10.0) -> pd.DataFrame:
+    """One usable full window per (mu, seed, n, rate) of ``ev``, its event count."""
+    g = ev.groupby(["mu", "seed", "n", "rate"]).size().reset_index(name="n_events")
+    return g.assign(method="full", fast_factor=float("nan"), baseline_median=1e-10,
+                    cpu_s=cpu, check_ok=True)
+
+
+# ------------------------------------------------------------------- tests
+
+
+def test_sign_and_trend_rules():
+    assert cl.sign_at(1.0, 0.4) == 1 and cl.sign_at(-1.0, 0.4) == -1
+    assert cl.sign_at(0.7, 0.4) == 0 and cl.sign_at(math.nan, 0.1) == 0
+    assert cl.ordered_trend([3, 2, 1], [0.1] * 3, -1)[0] == cl.HOLDS
+    assert cl.ordered_trend([1, 2, 3], [0.1] * 3, -1)[0] == cl.CONTRADICTED
+    # end to end falling, one step rising at 2 sigma: contradicted
+    assert cl.ordered_trend([3, 3.5, 1], [0.1] * 3, -1)[0] == cl.CONTRADICTED
+    assert cl.ordered_trend([3, 2.9, 2.85], [0.1] * 3, -1)[0] == cl.NOT_RESOLVED
+    assert cl.ordered_trend([3], [0.1], -1)[0] == cl.NOT_RESOLVED
+
+
+def test_count_ratio_interval_matches_the_binomial_interval():
+    # independently: the exact binomial interval of t1 | T, mapped to the ratio of rates
+    for t1, k1, t2, k2 in ((7, 3, 2, 3), (0, 2, 5, 4), (12, 5, 12, 5), (4, 1, 0, 2)):
+        r, lo, hi = cl.count_ratio_ci(t1, k1, t2, k2)
+        ci = binomtest(t1, t1 + t2).proportion_ci(confidence_level=0.95, method="exact")
+
+        def rho(p, k1=k1, k2=k2):
+            return math.inf if p >= 1 else p * k2 / ((1 - p) * k1)
+
+        assert lo == pytest.approx(rho(ci.low), rel=1e-9, abs=1e-12)
+        assert hi == pytest.approx(rho(ci.high), rel=1e-9) or hi == rho(ci.high) == math.inf
+        assert lo <= r <= hi
+    r, lo, hi = cl.count_ratio_ci(12, 5, 12, 5)
+    assert r == 1 and lo * hi == pytest.approx(1.0)  # symmetric in log about 1
+    assert cl.count_ratio_ci(0, 3, 0, 3) is None
+    with pytest.raises(ValueError, match="windows k1 = 0"):
+        cl.count_ratio_ci(1, 0, 1, 1)
+
+
+def test_slope_recovers_a_known_slope_with_group_intercepts():
+    rng = np.random.default_rng(3)
+    x = np.tile(np.arange(5.0), 3)
+    g = np.repeat([0, 1, 2], 5)
+    y = 10.0 * g - 0.7 * x + rng.normal(0, 0.01, x.size)
+    b, se, dof = cl.slope(x, y, g)
+    assert b == pytest.approx(-0.7, abs=4 * se) and se < 0.01 and dof == 15 - 3 - 1
+    assert cl.slope(np.ones(4), np.arange(4.0)) is None  # one distinct x: no fit
+    assert cl.slope([0.0, 1.0], [0.0, 1.0]) is None  # no residual degree of freedom
+
+
+def test_c1_overlap_both_ways_and_without_power():
+    assert cl.c1_overlap(estimates()).verdict == cl.HOLDS
+    far = estimates(phi_j=(0.672, 0.661, 0.631, 0.601))  # mu = 0 jams 0.011 denser
+    c = cl.c1_overlap(far)
+    assert c.verdict == cl.CONTRADICTED and "phi_J" in c.reason and c.value > 2
+    wide = estimates(err_phi=0.02)  # 2 sigma_d = 0.057 > half the mu = 0.1 effect (0.015)
+    c = cl.c1_overlap(wide)
+    assert c.verdict == cl.NOT_RESOLVED and "half the mu = 0.1 effect" in c.reason
+
+
+def test_c1_looser_and_coordination_both_ways():
+    assert cl.c1_looser(estimates()).verdict == cl.HOLDS
+    assert cl.c1_looser(estimates(phi_j=(0.60, 0.60, 0.63, 0.66))).verdict == cl.CONTRADICTED
+    flat = estimates(phi_j=(0.66, 0.66, 0.6605, 0.6601))
+    assert cl.c1_looser(flat).verdict == cl.NOT_RESOLVED
+    c = cl.c1_coordination(estimates())
+    assert c.verdict == cl.HOLDS and c.value == pytest.approx(4.05)
+    assert cl.c1_coordination(estimates(c_j=(5.9, 5.9, 5.1, 5.6))).verdict == cl.CONTRADICTED
+    far = cl.c1_coordination(estimates(c_j=(5.9, 5.9, 5.1, 4.6)))  # falls, but not to 4
+    assert far.verdict == cl.CONTRADICTED and "differs from 4" in far.reason
+    vague = cl.c1_coordination(estimates(c_j=(5.9, 5.9, 5.1, 4.1), err_c=0.45))
+    assert vague.verdict == cl.NOT_RESOLVED
+
+
+def test_c1_prefers_the_table_estimator_where_every_mu_has_it():
+    est = estimates().assign(C_J_p0_unload_low=[5.9, 5.9, 5.1, np.nan],
+                             C_J_p0_unload_low_err=[0.05, 0.05, 0.05, np.nan])
+    c = cl.c1_coordination(est)
+    assert "0.0001 -> 0.1 (C_J_p0_unload_low)" in c.detail and "0.1 -> 1 (C_J_p0)" in c.detail
+
+
+def test_c9_gap_both_ways_and_unresolved():
+    est = estimates(phi_j=(0.650, 0.650, 0.620, 0.601), phi_z=(0.706, 0.706, 0.676, 0.657),
+                    err_phi=0.0008)
+    c = cl.c9_gap(est)
+    assert c.verdict == cl.HOLDS and c.value == pytest.approx(0.056, abs=1e-4)
+    est = estimates(phi_j=(0.662, 0.661, 0.631, 0.601), err_phi=0.0008)  # gaps 0.044..0.056
+    c = cl.c9_gap(est)
+    assert c.verdict == cl.CONTRADICTED and "outside" in c.reason
+    est = estimates(phi_j=(0.650, 0.650, 0.620, 0.601), err_phi=0.003)
+    assert cl.c9_gap(est).verdict == cl.NOT_RESOLVED
+    assert cl.c9_gap(est, phi_j="phi_J_energy").reason == "no phi_J_energy column"
+
+
+def test_usable_windows_prefer_full_and_drop_failed_checks():
+    full = windows({(0.1, 1e-7): [(1, 1e-12)]})
+    mr = windows({(0.1, 1e-7): [(5, 1e-12)], (0.1, 1e-8): [(2, 1e-13)]}, method="multirate",
+                 fast_factor=10.0)
+    bad = windows({(1.0, 1e-8): [(3, 1e-13)]}, method="multirate", fast_factor=10.0,
+                  check_ok=False)
+    w = cl.usable_windows(pd.concat([mr, full, bad]))
+    assert len(w) == 2
+    assert w[w["rate"] == 1e-7]["method"].item() == "full"
+    assert w[w["rate"] == 1e-8]["method"].item() == "multirate"
+    ev = events([{"mu": 0.1, "seed": 1, "rate": 1e-7},
+                 {"mu": 0.1, "seed": 1, "rate": 1e-7, "method": "multirate",
+                  "fast_factor": 10.0}])
+    assert len(cl.window_events(pd.concat([mr, full]), ev)) == 1  # not counted twice
+
+
+def test_c2_baseline_and_events_both_ways():
+    spec = {(1e-4, 1e-7): [(8, 1e-10), (9, 1.2e-10), (7, 0.9e-10)],
+            (0.1, 1e-7): [(3, 1e-12), (2, 1.1e-12), (4, 0.9e-12)],
+            (1.0, 1e-7): [(0, 1e-14), (1, 1.1e-14), (0, 0.9e-14)]}
+    w = windows(spec)
+    a, b = cl.c2_baseline(w), cl.c2_events(w)
+    assert a.verdict == cl.HOLDS and a.value == pytest.approx(-4, abs=0.05)
+    assert b.verdict == cl.HOLDS and b.n == 34 and a.cpu_s == 90
+    rev = windows({(m, r): [(10 - ne, 1 / base) for ne, base in s] for (m, r), s in
+                   spec.items()})
+    assert cl.c2_baseline(rev).verdict == cl.CONTRADICTED
+    assert cl.c2_events(rev).verdict == cl.CONTRADICTED
+    one = windows({(m, r): s[:1] for (m, r), s in spec.items()})  # one seed per mu
+    assert cl.c2_baseline(one).verdict == cl.NOT_RESOLVED
+    few = windows({(1e-4, 1e-7): [(1, 1e-10), (1, 1e-10)], (1.0, 1e-7): [(0, 1e-14)] * 2})
+    c = cl.c2_events(few)
+    assert c.verdict == cl.NOT_RESOLVED and "2 events: too few" in c.reason
+    # the slowest rate with two mus of two windows is the one used
+    slow = pd.concat([w, windows({(0.1, 1e-9): [(1, 1e-16)] * 2,
+                                  (1.0, 1e-9): [(5, 1e-15)] * 2})])
+    assert cl.c2_baseline(slow).rates == "1e-09"
+
+
+def test_c3_contact_loss_both_ways_and_too_few():
+    lose = [{"mu": 0.1, "seed": s, "rate": 1e-7, "lost": 150, "gained": 25,
+             "peak_over_baseline": 10.0 * s} for s in range(1, 9)]
+    ev = events(lose)
+    c = cl.c3_contact_loss(windows_of(ev), ev)
+    assert c.verdict == cl.HOLDS and c.value == 1.0 and "150 lost, 25 gained" in c.detail
+    gain = events([{**r, "lost": 5, "gained": 30} for r in lose])
+    assert cl.c3_contact_loss(windows_of(gain), gain).verdict == cl.CONTRADICTED
+    few = events(lose[:3])
+    c = cl.c3_contact_loss(windows_of(few), few)
+    assert c.verdict == cl.NOT_RESOLVED and c.reason == "3 events: too few to decide"
+
+
+def _under(mu, rate, k, n, seed0=1):
+    return [{"mu": mu, "seed": seed0 + i, "rate": rate, "undershoot": i < k} for i in range(n)]
+
+
+def test_c4_undershoots_by_rate_both_ways_and_no_slow_run():
+    ev = events(_under(0.1, 1e-8, 7, 8) + _under(0.1, 1e-6, 0, 8))
+    c = cl.c4_rate(windows_of(ev), ev)
+    assert c.verdict == cl.HOLDS and c.value == pytest.approx(7 / 8)
+    ev = events(_under(0.1, 1e-8, 0, 8) + _under(0.1, 1e-6, 7, 8))
+    assert cl.c4_rate(windows_of(ev), ev).verdict == cl.CONTRADICTED
+    ev = events(_under(0.1, 1e-6, 3, 8))
+    c = cl.c4_rate(windows_of(ev), ev)
+    assert c.verdict == cl.NOT_RESOLVED and c.reason == "no run at 1e-08 or slower"
+    ev = events(_under(0.1, 1e-8, 1, 1) + _under(0.1, 1e-6, 0, 2))
+    assert "too few to decide" in cl.c4_rate(windows_of(ev), ev).reason
+
+
+def test_c4_no_undershoots_at_mu_1_both_ways():
+    ev = events(_under(1.0, 1e-8, 0, 8) + _under(0.1, 1e-8, 7, 8))
+    assert cl.c4_mu1(windows_of(ev), ev).verdict == cl.HOLDS
+    ev = events(_under(1.0, 1e-8, 8, 8) + _under(0.1, 1e-8, 1, 8))
+    assert cl.c4_mu1(windows_of(ev), ev).verdict == cl.CONTRADICTED
+    ev = events(_under(1.0, 1e-7, 0, 8) + _under(0.1, 1e-8, 7, 8))
+    assert cl.c4_mu1(windows_of(ev), ev).verdict == cl.NOT_RESOLVED
+
+
+def test_c5_count_against_rate_both_ways_per_mu():
+    same = windows({(0.1, 1e-6): [(10, 1e-9)] * 4, (0.1, 1e-8): [(10, 1e-13)] * 4})
+    differ = windows({(0.1, 1e-6): [(20, 1e-9)] * 4, (0.1, 1e-8): [(3, 1e-13)] * 4})
+    assert cl.c5_count(same, 0.1).verdict == cl.HOLDS
+    assert cl.c5_count(differ, 0.1).verdict == cl.CONTRADICTED
+    lo = differ.assign(mu=1e-4)
+    c = cl.c5_count(lo, 1e-4)
+    assert c.verdict == cl.HOLDS and c.value == pytest.approx(3 / 20)
+    assert cl.c5_count(same.assign(mu=1e-4), 1e-4).verdict == cl.CONTRADICTED
+    few = windows({(1.0, 1e-6): [(1, 1e-9)], (1.0, 1e-8): [(1, 1e-13)]})
+    c = cl.c5_count(few, 1.0)
+    assert c.verdict == cl.NOT_RESOLVED and "2 events: too few" in c.reason
+    one_rate = windows({(1.0, 1e-6): [(1, 1e-9)] * 3})
+    assert "one rate only" in cl.c5_count(one_rate, 1.0).reason
+
+
+def _sloped(column, b, rates=(1e-6, 1e-7, 1e-8), mus=(0.1, 1.0), per=4, noise=0.05,
+            xcol="rate"):
+    """Events with log10(column) = 2 + b log10(x) +- noise (alternating by seed: the
+    least-squares slope is b exactly, its standard error set by noise)."""
+    rows = []
+    for m in mus:
+        for r in rates:
+            for s in range(per):
+                x = r if xcol == "rate" else m
+                rows.append({"mu": m, "rate": r, "seed": s + 1,
+                             column: 10 ** (2 + b * math.log10(x) + noise * (-1) ** s)})
+    return events(rows)
+
+
+def test_c5_peak_slope_both_ways_and_too_few():
+    ev = _sloped("peak_over_baseline", -0.5)
+    c = cl.c5_peak(windows_of(ev), ev)
+    assert c.verdict == cl.HOLDS and c.value == pytest.approx(-0.5, abs=4 * c.uncertainty)
+    ev = _sloped("peak_over_baseline", 0.5)
+    assert cl.c5_peak(windows_of(ev), ev).verdict == cl.CONTRADICTED
+    ev = _sloped("peak_over_baseline", -0.5, rates=(1e-6,), per=2)
+    assert cl.c5_peak(windows_of(ev), ev).verdict == cl.NOT_RESOLVED
+
+
+def test_c6_decay_same_in_time_or_in_pressure():
+    ev = _sloped("decay_rate", 0.0)  # the same in time
+    c = cl.c6_decay(windows_of(ev), ev)
+    assert c.verdict == cl.HOLDS and abs(c.value) < 4 * c.uncertainty
+    ev = _sloped("decay_rate", 1.0)  # the same against pressure: lambda_t ~ rate
+    assert cl.c6_decay(windows_of(ev), ev).verdict == cl.CONTRADICTED
+    ev = _sloped("decay_rate", 0.5, rates=(1e-6, 1e-7), per=2, noise=1.0)
+    assert cl.c6_decay(windows_of(ev), ev).verdict == cl.NOT_RESOLVED
+
+
+def test_c6_beta_both_ways_and_from_windows():
+    ok = pd.DataFrame({"mu": [1e-4, 0.1, 1.0], "beta": [2.05, 1.97, 2.0],
+                       "beta_err": [0.05, 0.06, 0.04]})
+    c = cl.c6_beta(ok, "t")
+    assert c.verdict == cl.HOLDS and c.value == pytest.approx(2.0, abs=0.05)
+    assert cl.c6_beta(ok.assign(beta=[1.0, 2.0, 2.0]), "t").verdict == cl.CONTRADICTED
+    assert cl.c6_beta(ok.assign(beta_err=0.6), "t").verdict == cl.NOT_RESOLVED
+    spec = {(m, r): [(1, 1e-4 * m * r**2 * f) for f in (0.9, 1.0, 1.1)]
+            for m in (0.1, 1.0) for r in (1e-6, 1e-7, 1e-8)}
+    beta = cl.beta_from_windows(windows(spec))
+    assert beta["beta"].to_numpy() == pytest.approx([2.0, 2.0], abs=0.05)
+
+
+def test_c7_kt_both_ways_and_no_data():
+    rows = [{"kt_over_kn": kt, "undershoot": u, "rate": 1e-7, "n": 1000}
+            for kt, u in [(0.8, True)] * 6 + [(0.5, True)] * 2 + [(0.01, False)] * 8]
+    assert cl.c7_kt(pd.DataFrame(rows)).verdict == cl.HOLDS
+    flip = pd.DataFrame(rows).assign(undershoot=lambda d: ~d["undershoot"])
+    assert cl.c7_kt(flip).verdict == cl.CONTRADICTED
+    c = cl.c7_kt(None)
+    assert c.verdict == cl.NOT_RESOLVED and c.reason.startswith("no data")
+
+
+def test_c8_gamma_trends_both_ways_and_too_few():
+    t = pd.DataFrame({"reading": ["fixed", "scaled", "few"], "b": [-0.12, 0.3, -1.0],
+                      "b_err": [0.04, 0.1, 0.1], "n_events": [7, 7, 3]})
+    assert cl.c8_gamma(t, "fixed").verdict == cl.HOLDS
+    assert cl.c8_gamma(t, "scaled").verdict == cl.CONTRADICTED
+    c = cl.c8_gamma(t, "few")
+    assert c.verdict == cl.NOT_RESOLVED and c.reason == "3 events: too few to decide"
+    weak = t.assign(b=[-0.05, 0.3, -1.0])
+    assert cl.c8_gamma(weak, "fixed").verdict == cl.NOT_RESOLVED
+    tn = t.assign(b=-0.3, b_err=0.04)
+    tt = t.assign(b=-0.05, b_err=0.01)
+    assert cl.c8_gamma_t(tt, tn).verdict == cl.HOLDS  # slows, less than gamma_n
+    assert cl.c8_gamma_t(t.assign(b=-0.6, b_err=0.04), tn).verdict == cl.CONTRADICTED
+    assert cl.c8_gamma_t(t.assign(b=0.2, b_err=0.04), tn).verdict == cl.CONTRADICTED
+    assert cl.c8_gamma_t(t.assign(b=-0.05, b_err=0.1), tn).verdict == cl.NOT_RESOLVED
+    assert cl.c8_gamma_t(None, tn).verdict == cl.NOT_RESOLVED
+
+
+def test_c8_mu_no_effect_both_ways():
+    ev = _sloped("decay_rate", 0.0, mus=(1e-4, 0.1, 1.0), xcol="mu", noise=0.02)
+    c = cl.c8_mu(windows_of(ev), ev)
+    assert c.verdict == cl.HOLDS
+    ev = _sloped("decay_rate", 0.2, mus=(1e-4, 0.1, 1.0), xcol="mu", noise=0.02)
+    c = cl.c8_mu(windows_of(ev), ev)
+    assert c.verdict == cl.CONTRADICTED and c.value == pytest.approx(0.8, abs=0.1)
+    ev = _sloped("decay_rate", 0.0, mus=(1e-4, 1.0), xcol="mu", noise=0.5, per=2,
+                 rates=(1e-7,))
+    assert cl.c8_mu(windows_of(ev), ev).verdict == cl.NOT_RESOLVED
+
+
+def test_claim_rejects_an_unknown_verdict():
+    with pytest.raises(ValueError, match="verdict = 'maybe'"):
+        cl._claim("C3", "q", "maybe", "r")
+
+
+# ------------------------------------------------------------------- CLI
+
+
+def _data_folder(root: Path) -> Path:
+    d = root / "bench data"
+    (d / "convergence").mkdir(parents=True)
+    (d / "multirate").mkdir()
+    estimates().to_csv(d / "convergence" / "chapter_estimates.csv", index=False)
+    ev = events([{"mu": 0.1, "seed": s, "rate": 1e-7, "lost": 150, "gained": 25}
+                 for s in range(1, 9)])
+    ev.to_csv(d / "multirate" / "front_events.csv", index=False)
+    windows_of(ev).to_csv(d / "multirate" / "front_windows.csv", index=False)
+    return d
+
+
+def test_cli_claims_writes_the_table(tmp_path):
+    d = _data_folder(tmp_path)
+    md, csv = tmp_path / "out" / "claims.md", tmp_path / "out" / "claims.csv"
+    res = CliRunner().invoke(main, ["claims", "--data", str(d), "--out", str(md),
+                                    "--csv", str(csv)])
+    assert res.exit_code == 0, res.output
+    assert "| C1b |" in res.output and "CPU time of this report" in res.output
+    assert md.read_text().startswith("## The chapter's claims")
+    assert f"--out {md}" in md.read_text()
+    table = pd.read_csv(csv).set_index("id")
+    assert table.loc["C1b", "verdict"] == cl.HOLDS
+    assert table.loc["C3", "verdict"] == cl.HOLDS and table.loc["C3", "n"] == 8
+    assert table.loc["C3", "cpu_s"] == 80
+    assert table.loc["C8a [fixed]", "reason"].startswith("no data")
+    assert table.loc["C1a (N = 4096)", "reason"].startswith("no data")
+    assert set(table["verdict"]) <= set(cl.VERDICTS)
+
+
+def test_cli_claims_on_an_empty_folder_and_a_missing_one(tmp_path):
+    res = CliRunner().invoke(main, ["claims", "--data", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert "Verdicts: holds 0, contradicted 0, not resolved" in res.output
+    assert res.output.count("no data:") == len(cl.evaluate(cl.Data()))
+    res = CliRunner().invoke(main, ["claims", "--data", str(tmp_path / "nope")])
+    assert res.exit_code == 2 and "does not exist" in res.output
