@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint validate fault cluster cluster-up cluster-down bench convergence viscosity clean
+.PHONY: install demo test lint docs validate fault cluster cluster-up cluster-down bench convergence viscosity clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (or make PYTHON=python3)"; exit 1; }
@@ -26,6 +26,14 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check lmpflow tests analysis
 	$(BIN)/mypy
+
+# The documentation site (mkdocs.yml: docs/guide, the README, reference pages written from the
+# code) into build/site, warnings as errors; open build/site/index.html
+$(VENV)/.docs-installed: pyproject.toml $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[docs]'
+	touch $@
+docs: $(VENV)/.docs-installed
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
 validate: $(STAMP)
 	$(BIN)/python -m pytest -q -m validate -o addopts=''

@@ -48,7 +48,7 @@ def svg() -> str:
     gap = 22
     # the main branch (branch 0): the prepare part
     main = [("generate", "gas at φ = 0.1", PREPARE), ("gas", "compress to φ 0.5", PREPARE),
-            ("relax", "relax", PREPARE), ("load", "compress to p_z", PREPARE),
+            ("relax", "until KE ≈ 0", PREPARE), ("load", "compress to p_z", PREPARE),
             ("pz", "checkpoint", CHECK), ("load_max", "compress to φ 0.70", PREPARE)]
     x, y1 = 20.0, 52.0
     xs: dict[str, tuple[float, float]] = {}
@@ -97,8 +97,8 @@ def svg() -> str:
     for k, text in enumerate(lines):
         parts.append(f'<text x="{20 + (118 if k == 0 else 0)}" y="{y3 + 18 * k:.0f}">'
                      f'{escape(text)}</text>')
-    parts.insert(0, f'<text x="20" y="24" font-weight="bold">A scene</text>'
-                    f'<text x="82" y="24">= [material] [particles] [integration] [output] + '
+    parts.insert(0, '<text x="20" y="24" font-weight="bold">A scene</text>'
+                    '<text x="82" y="24">= [material] [particles] [integration] [output] + '
                     '[[stages]], run in order (shipped: default; a preset changes dt and '
                     'rates)</text>')
     width = max(width, 20 + len(lines[1]) * CHAR)

@@ -79,14 +79,14 @@ def on_files(files: Files, config: Any) -> Files:
         src = queue.pop()
         for link in _links(src.read_text(encoding="utf-8")):
             real = _target(src, link)
-            uri = _site_uri(real, docs_dir)
-            if uri is None:
+            site = _site_uri(real, docs_dir)
+            if site is None:
                 log.warning(f"{src.relative_to(ROOT)}: link {link!r} leaves the repository")
             elif not real.is_file():
                 log.warning(f"{src.relative_to(ROOT)}: link {link!r}: no such file {real}")
             elif real not in seen and not real.is_relative_to(docs_dir):
                 seen.add(real)
-                files.append(File.generated(config, uri, abs_src_path=str(real),
+                files.append(File.generated(config, site, abs_src_path=str(real),
                                             inclusion=InclusionLevel.NOT_IN_NAV))
                 if real.suffix == ".md":
                     queue.append(real)
