@@ -865,10 +865,11 @@ def claims_cmd(data_dir: Path, md_out: Path | None, csv_out: Path | None) -> Non
     """The chapter's claims, one row each: the quantity measured, its value, the events or
     runs behind it, rates, N, CPU time and a verdict (holds / contradicted / not resolved,
     with the reason), from the study CSVs under --data (lmpflow/post/claims.py)."""
+    from lmpflow.bench.convergence import FIT_MAX_RATE, SLOW_SETTING
     from lmpflow.post import claims as cl
 
     try:
-        rows, cpu = cl.report(data_dir)
+        rows, cpu = cl.report(data_dir, cl.LadderProtocol(FIT_MAX_RATE, SLOW_SETTING))
     except FileNotFoundError as err:
         click.echo(f"lmpflow: {err}", err=True)
         sys.exit(2)

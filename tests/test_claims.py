@@ -329,6 +329,18 @@ def test_c8_mu_no_effect_both_ways():
     assert cl.c8_mu(windows_of(ev), ev).verdict == cl.NOT_RESOLVED
 
 
+def test_ladder_cost_sums_the_rows_behind_the_estimate():
+    means = pd.DataFrame({"n": 1000, "rate": [1e-5, 1e-5, 1e-3, 1e-5],
+                          "setting": ["ladder", "slow", "ladder", "other"],
+                          "seeds": [3, 2, 3, 3], "cpu_seconds": [100.0, 100.0, 7.0, 9.0],
+                          "unload_cpu_seconds": [10.0, 50.0, 1.0, 1.0]})
+    proto = cl.LadderProtocol(max_rate=1e-4, slow_setting="slow")
+    # ladder at 1e-5: 3 x (100 + 10); slow unloading: 2 x 50; the 1e-3 rung is not fitted
+    assert cl.ladder_cost(means, 1000, proto) == (430.0, "1e-05")
+    assert cl.ladder_cost(means, 1000, None) == (None, "")
+    assert cl.ladder_cost(means, 4096, proto)[0] == 0.0
+
+
 def test_claim_rejects_an_unknown_verdict():
     with pytest.raises(ValueError, match="verdict = 'maybe'"):
         cl._claim("C3", "q", "maybe", "r")

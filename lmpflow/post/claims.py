@@ -1071,28 +1071,39 @@ def load(folder: str | Path) -> Data:
     return Data(**got)
 
 
-def ladder_cost(means: pd.DataFrame | None, n: int) -> tuple[float | None, str]:
-    """(CPU seconds, rates) of the ladder runs behind the chapter estimate at size ``n``:
-    loading and unloading of the ``ladder`` rows at rate <= 1e-4 plus the unloading of the
-    slowly unloaded rows, each the per-seed mean times the seeds."""
-    from lmpflow.bench.convergence import FIT_MAX_RATE, SLOW_SETTING
+@dataclass(frozen=True)
+class LadderProtocol:
+    """Which ladder rows the chapter estimate is extrapolated from (the caller passes
+    :data:`lmpflow.bench.convergence.FIT_MAX_RATE` and ``SLOW_SETTING``: post sits below
+    bench and does not import it)."""
 
-    if means is None or means.empty:
+    max_rate: float
+    slow_setting: str
+
+
+def ladder_cost(means: pd.DataFrame | None, n: int, ladder: LadderProtocol | None
+                ) -> tuple[float | None, str]:
+    """(CPU seconds, rates) of the ladder runs behind the chapter estimate at size ``n``:
+    loading and unloading of the ``ladder`` rows at rate <= ``ladder.max_rate`` plus the
+    unloading of the slowly unloaded rows, each the per-seed mean times the seeds. (None, "")
+    without the table or the protocol."""
+    if means is None or means.empty or ladder is None:
         return None, ""
-    m = means[(means["n"] == n) & (means["rate"] <= FIT_MAX_RATE)]
-    lad, slow = m[m["setting"] == "ladder"], m[m["setting"] == SLOW_SETTING]
+    m = means[(means["n"] == n) & (means["rate"] <= ladder.max_rate)]
+    lad, slow = m[m["setting"] == "ladder"], m[m["setting"] == ladder.slow_setting]
     cpu = float((lad["cpu_seconds"] * lad["seeds"]).sum()
                 + (lad["unload_cpu_seconds"].fillna(0) * lad["seeds"]).sum()
                 + (slow["unload_cpu_seconds"].fillna(0) * slow["seeds"]).sum())
     return cpu, _rates(lad["rate"])
 
 
-def _size_cost(data: Data, n: int) -> tuple[float | None, str]:
+def _size_cost(data: Data, n: int, ladder: LadderProtocol | None
+               ) -> tuple[float | None, str]:
     """CPU and rates behind the chapter estimate at size n (N = 4096's adds the N = 1000
     ladder it is shifted from, :func:`lmpflow.bench.convergence.chapter_estimates_at`)."""
-    cpu, rates = ladder_cost(data.ladder_means, n)
-    if n != 1000:
-        cpu1, rates1 = ladder_cost(data.ladder_means, 1000)
+    cpu, rates = ladder_cost(data.ladder_means, n, ladder)
+    if n != 1000 and cpu is not None:
+        cpu1, rates1 = ladder_cost(data.ladder_means, 1000, ladder)
         cpu = None if cpu is None or cpu1 is None else cpu + cpu1
         rates = f"{rates} (+ N = 1000 at {rates1})"
     return cpu, rates
@@ -1102,14 +1113,15 @@ def _sized(c: Claim, n: int) -> Claim:
     return c if n == 1000 else replace(c, id=f"{c.id} (N = {n})")
 
 
-def evaluate(data: Data) -> list[Claim]:
-    """Every claim on ``data``, in the order of :data:`STATEMENTS`."""
+def evaluate(data: Data, ladder: LadderProtocol | None = None) -> list[Claim]:
+    """Every claim on ``data``, in the order of :data:`STATEMENTS`; ``ladder`` says which
+    ladder rows the chapter estimates' CPU time sums (without it: not given)."""
     out: list[Claim] = []
     sizes = ((1000, data.estimates, "estimates"), (4096, data.estimates_n4096,
                                                    "estimates_n4096"))
     for fn in (c1_overlap, c1_looser, c1_coordination):
         for n, est, key in sizes:
-            cpu, rates = _size_cost(data, n)
+            cpu, rates = _size_cost(data, n, ladder)
             c = fn(est if est is not None else pd.DataFrame(), n, cpu_s=cpu, rates=rates)
             out.append(_sized(c if est is not None else no_data(c.id, c.quantity, FILES[key]),
                               n))
@@ -1153,7 +1165,7 @@ def evaluate(data: Data) -> list[Claim]:
     out.append(c8_gamma_t(data.gamma_t_trend, data.viscosity_trend))
     out.append(c8_mu(ws, evs))
     for n, est, key in sizes:
-        cpu, rates = _size_cost(data, n)
+        cpu, rates = _size_cost(data, n, ladder)
         for phi_j in (("phi_J_unload", "phi_J_energy") if n == 1000 else ("phi_J_unload",)):
             if est is None:
                 c = no_data(f"C9 [{phi_j}]", "phi_z - phi_J", FILES[key])
@@ -1198,12 +1210,12 @@ def markdown(claims: Sequence[Claim], cpu_s: float, command: str) -> str:
     return "\n".join(lines)
 
 
-def report(folder: str | Path, clock: Callable[[], float] | None = None
-           ) -> tuple[list[Claim], float]:
-    """(claims, CPU seconds of evaluating them) for the data folder ``folder``."""
+def report(folder: str | Path, ladder: LadderProtocol | None = None,
+           clock: Callable[[], float] | None = None) -> tuple[list[Claim], float]:
+    """(claims, CPU seconds of reading and evaluating them) for the data folder ``folder``."""
     import time
 
     clock = clock or time.process_time
     t0 = clock()
-    claims = evaluate(load(folder))
+    claims = evaluate(load(folder), ladder)
     return claims, clock() - t0
