@@ -13,8 +13,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 
 import lmpflow
-from lmpflow.io.export import export_changes
-from lmpflow.post.analysis import analyse_run, changed_positions
+from lmpflow.io.export import changed_positions, export_changes
+from lmpflow.post.analysis import analyse_run
 from lmpflow.post.transitions import counted
 
 SMALL = os.environ.get("LMPFLOW_NOTEBOOK_SMALL") == "1"

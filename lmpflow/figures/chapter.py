@@ -32,9 +32,10 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from lmpflow.io.export import changed_positions
 from lmpflow.io.output import staged_folder
 from lmpflow.io.tables import write_table as write_tables
-from lmpflow.post.analysis import WINDOW_WIDTH, RunAnalysis, changed_positions, table
+from lmpflow.post.analysis import WINDOW_WIDTH, RunAnalysis, table
 from lmpflow.post.jamming import scaled_pressure, strain
 from lmpflow.post.transitions import counted, counts_per_window, largest
 

@@ -1,4 +1,5 @@
-"""Contact changes of a run as a file OVITO and ParaView open: a LAMMPS text dump.
+"""Contact changes of a run, per particle between two of its snapshots, and as a file OVITO and
+ParaView open: a LAMMPS text dump.
 
 Chosen over VTK or extended XYZ because OVITO reads LAMMPS dumps natively (custom columns
 become particle properties: colour by ``gained``/``lost``, size by ``radius``), ParaView
@@ -14,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
+from lmpflow.contacts import network
 from lmpflow.errors import ConfigError
 from lmpflow.io.output import replacing
-from lmpflow.io.store import check_run, read_snapshot, snapshot_count
-from lmpflow.post.analysis import changed_positions
+from lmpflow.io.store import check_run, read_radii, read_snapshot, snapshot_count
 
 COLUMNS = ("id", "type", "x", "y", "z", "radius", "gained", "lost")
 
@@ -41,6 +42,21 @@ def wrapped(x: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     lengths only; a shift by whole periods is the same packing) and that box as (3, 2)."""
     edges = np.broadcast_to(np.asarray(edges, dtype=float).ravel(), (3,))
     return np.mod(x, edges), np.column_stack([np.zeros(3), edges])
+
+
+def changed_positions(run_dir: str | Path, snap_a: int, snap_b: int
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """(x, radius, gained-count, lost-count) per particle between two snapshots; x from B.
+
+    None when the run stored no positions (runs made before lmpflow 0.2).
+    """
+    a, b = read_snapshot(run_dir, snap_a, ("id1", "id2")), read_snapshot(run_dir, snap_b)
+    if "x" not in b:
+        return None
+    r = read_radii(run_dir)
+    g, lo = network.snapshot_changes(a, b)
+    gc, lc = network.changed_particles(g, lo, len(b["x"]))
+    return b["x"], (r if r is not None else np.ones(len(b["x"]))), gc, lc
 
 
 def export_changes(run_dir: str | Path, snap_a: int, snap_b: int, path: str | Path) -> Path:

@@ -19,7 +19,7 @@ import pandas as pd
 
 from lmpflow.contacts import network
 from lmpflow.io.folder import is_run
-from lmpflow.io.store import RunData, read_radii, read_run, read_snapshot
+from lmpflow.io.store import RunData, read_run
 from lmpflow.model.config import Compress, Scene
 from lmpflow.post.summary import (
     default_p_z,
@@ -191,19 +191,4 @@ def table(analyses: list[RunAnalysis]) -> pd.DataFrame:
                     "strain_rate": a.params["strain_rate"], "run": a.label})
         rows.append(row)
     return pd.DataFrame(rows).sort_values(["mu", "run"]).reset_index(drop=True)
-
-
-def changed_positions(run_dir: str | Path, snap_a: int, snap_b: int
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
-    """(x, radius, gained-count, lost-count) per particle between two snapshots; x from B.
-
-    None when the run stored no positions (runs made before lmpflow 0.2).
-    """
-    a, b = read_snapshot(run_dir, snap_a, ("id1", "id2")), read_snapshot(run_dir, snap_b)
-    if "x" not in b:
-        return None
-    r = read_radii(run_dir)
-    g, lo = network.snapshot_changes(a, b)
-    gc, lc = network.changed_particles(g, lo, len(b["x"]))
-    return b["x"], (r if r is not None else np.ones(len(b["x"]))), gc, lc
 
