@@ -39,8 +39,9 @@ import pandas as pd
 from lmpflow.errors import DamagedFileError
 from lmpflow.io import runstate
 from lmpflow.io.folder import RunFolder
+from lmpflow.model.estimate import duration
 from lmpflow.studies import record
-from lmpflow.studies.sweep import ATOM_STEPS_PER_SECOND, _dur
+from lmpflow.studies.sweep import ATOM_STEPS_PER_SECOND
 
 COLUMNS = ("id", "kind", "status", "progress", "wall_seconds", "reason", "params")
 SHOWN = ("done", "running", "failed", "skipped", "interrupted", "damaged", "pending")
@@ -137,7 +138,7 @@ def report(sweep_dir: str | Path) -> str:
     lines = [f"sweep {rec['name']!r} in {sweep_dir}: "
              + ", ".join(f"{s} {int(count.get(s, 0))}" for s in SHOWN
                          if s not in ("interrupted", "damaged") or count.get(s, 0))
-             + f" | ETA {_dur(eta_seconds(df, workers))} on {workers} workers"]
+             + f" | ETA {duration(eta_seconds(df, workers))} on {workers} workers"]
     for r in df.itertuples():
         params = ", ".join(f"{k}={v}" for k, v in r.params.items()) or "(base)"
         tail = f"  {r.reason}" if r.status in ("failed", "skipped", "interrupted",
