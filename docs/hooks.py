@@ -8,6 +8,8 @@
   on the repository's web view (``../../BENCHMARKS.md``, ``../fig12_3.png``): the file is put
   on the site under ``repo/`` and the link rewritten to it. A link to a file that does not
   exist, or outside the repository, is a warning (so ``--strict`` fails on it).
+- A linked notebook (``../../notebooks/quickstart.ipynb``, which the repository's web view
+  renders) becomes a page with its stored outputs (``docs/notebook_page.py``).
 """
 
 from __future__ import annotations
@@ -29,17 +31,20 @@ LINK = re.compile(r"(!?\[[^\]\n]*\]\()([^)\s]+)((?:\s+\"[^\"]*\")?\))")
 FENCE = re.compile(r"^```.*?^```", re.S | re.M)
 
 
-def _generator() -> Any:
-    spec = importlib.util.spec_from_file_location("gen_reference", ROOT / "docs" /
-                                                  "gen_reference.py")
+def _docs_module(name: str) -> Any:
+    spec = importlib.util.spec_from_file_location(name, ROOT / "docs" / f"{name}.py")
     assert spec and spec.loader
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
 
 
+SOURCES: dict[str, Path] = {}
+"""Generated pages' repository files by their site path (for the links inside them)."""
+
+
 def on_pre_build(config: Any) -> None:
-    for path in _generator().write():
+    for path in _docs_module("gen_reference").write():
         log.warning(f"{path.relative_to(ROOT)} was stale (the code's fields or columns "
                     "changed): rewritten; commit it")
 
@@ -60,6 +65,8 @@ def _site_uri(real: Path, docs_dir: Path) -> str | None:
     if real.is_relative_to(docs_dir):
         return real.relative_to(docs_dir).as_posix()
     rel = real.relative_to(ROOT).as_posix() if real.is_relative_to(ROOT) else None
+    if rel is not None and real.suffix == ".ipynb":
+        rel = rel.removesuffix(".ipynb") + ".md"
     return None if rel is None else MOUNTED.get(rel, f"repo/{rel}")
 
 
@@ -75,9 +82,24 @@ def on_files(files: Files, config: Any) -> Files:
         files.append(File.generated(config, uri, abs_src_path=str(ROOT / rel)))
         queue.append(ROOT / rel)
     seen = set(queue)
+    notebook = _docs_module("notebook_page")
     while queue:
         src = queue.pop()
-        for link in _links(src.read_text(encoding="utf-8")):
+        if src.suffix == ".ipynb":
+            text, images = notebook.render_file(src)
+            page = _site_uri(src, docs_dir)
+            assert page is not None
+            files.append(File.generated(config, page, content=text,
+                                        inclusion=InclusionLevel.NOT_IN_NAV))
+            SOURCES[page] = src
+            for name, data in images.items():
+                files.append(File.generated(config, posixpath.join(posixpath.dirname(page),
+                                                                   name), content=data))
+        else:
+            text, images = src.read_text(encoding="utf-8"), {}
+        for link in _links(text):
+            if link in images:  # a notebook's figure, written beside its page
+                continue
             real = _target(src, link)
             site = _site_uri(real, docs_dir)
             if site is None:
@@ -86,6 +108,9 @@ def on_files(files: Files, config: Any) -> Files:
                 log.warning(f"{src.relative_to(ROOT)}: link {link!r}: no such file {real}")
             elif real not in seen and not real.is_relative_to(docs_dir):
                 seen.add(real)
+                if real.suffix == ".ipynb":
+                    queue.append(real)
+                    continue
                 files.append(File.generated(config, site, abs_src_path=str(real),
                                             inclusion=InclusionLevel.NOT_IN_NAV))
                 if real.suffix == ".md":
@@ -95,7 +120,7 @@ def on_files(files: Files, config: Any) -> Files:
 
 def on_page_markdown(markdown: str, page: Any, config: Any, files: Files) -> str:
     docs_dir = Path(config["docs_dir"]).resolve()
-    src = Path(page.file.abs_src_path)
+    src = SOURCES.get(page.file.src_uri) or Path(page.file.abs_src_path)
     here = posixpath.dirname(page.file.src_uri)
 
     def rewrite(m: re.Match[str]) -> str:

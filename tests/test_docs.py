@@ -216,6 +216,36 @@ def test_hooks_rewrite_links_to_repository_files():
     assert hooks._site_uri(Path("/etc/passwd"), docs_dir) is None
 
 
+def test_notebook_page_shows_the_stored_outputs():
+    import base64
+
+    page = _module("notebook_page")
+    png = b"\x89PNG\r\n\x1a\n" + bytes(range(40))
+    nb = {"metadata": {"kernelspec": {"language": "python"}}, "cells": [
+        {"cell_type": "markdown", "source": ["# Title\n", "Some *prose*."]},
+        {"cell_type": "code", "source": "print('hi')\nx = 1", "outputs": [
+            {"output_type": "stream", "name": "stdout", "text": ["\x1b[31mhi\x1b[0m\n"]}]},
+        {"cell_type": "code", "source": "df", "outputs": [
+            {"output_type": "execute_result",
+             "data": {"text/html": "<table><tr><td>1</td></tr></table>",
+                      "text/plain": "   a\n0  1"}}]},
+        {"cell_type": "code", "source": "plt.plot()", "outputs": [
+            {"output_type": "display_data",
+             "data": {"image/png": base64.b64encode(png).decode(), "text/plain": "<Figure>"}}]},
+        {"cell_type": "code", "source": "1/0", "outputs": [
+            {"output_type": "error", "ename": "ZeroDivisionError", "evalue": "division by zero",
+             "traceback": []}]},
+        {"cell_type": "code", "source": "   ", "outputs": []}]}
+    text, images = page.render(nb, "demo")
+    assert text.startswith("# Title\nSome *prose*.\n\n```python")
+    assert "```python\nprint('hi')\nx = 1\n```" in text
+    assert "```text\nhi\n```" in text                       # colour codes stripped
+    assert "<table><tr><td>1</td></tr></table>" in text and "0  1" not in text
+    assert images == {"demo-1.png": png} and "![output 1](demo-1.png)" in text
+    assert "ZeroDivisionError: division by zero" in text
+    assert text.count("```python") == 4                      # the empty cell is left out
+
+
 @pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None
                     or importlib.util.find_spec("material") is None,
                     reason="mkdocs and mkdocs-material not installed (pip install '.[docs]')")
@@ -227,7 +257,8 @@ def test_site_builds_with_warnings_as_errors(tmp_path):
                               + ":/usr/bin:/bin"})
     assert out.returncode == 0, out.stderr[-3000:]
     for page in ("index.html", "tutorial.html", "reference/config.html", "reference/hdf5.html",
-                 "repo/BENCHMARKS.html", "repo/RELIABILITY.html"):
+                 "repo/BENCHMARKS.html", "repo/RELIABILITY.html",
+                 *(f"repo/notebooks/{p.stem}.html" for p in (ROOT / "notebooks").glob("*.ipynb"))):
         assert (tmp_path / "site" / page).is_file(), page
     html = (tmp_path / "site" / "reference" / "hdf5.html").read_text()
     assert all(f"<code>{c}</code>" in html for c in schema.COLUMNS)
