@@ -115,13 +115,14 @@ COLUMN_MEANINGS: dict[str, str] = {
     "phi": "volume fraction Σ(4/3)πr³ / V",
     "p": "P·d/k_n with P the contact (virial) pressure, `compute pressure NULL virial`, "
          "d = 2⟨r⟩",
-    "ek_trans": "Σ½m v²: non-affine, because `remap x` leaves v relative to the affine flow "
-                "(tested)",
+    "ek_trans": "Σ½m v² over all spheres (LAMMPS `compute ke`, not per atom): non-affine, "
+                "because `remap x` leaves v relative to the affine flow (tested)",
     "ek_rot": "Σ½Iω²",
     "ep_normal": "Σ½k_n δ², δ = r_i + r_j − |x_i − x_j|",
     "ep_tangential": "Σ½k_t|ξ|²: the plugin's stored springs; with pair granular "
                      "k_tξ = −(F_t + γ_t v_t,rel) reconstructed per contact (see `observe.py`)",
-    "ek_ep": "ek_trans/(ep_normal + ep_tangential); inf when E_p = 0",
+    "ek_ep": "ek_trans/(ep_normal + ep_tangential); inf when E_p = 0 < E_k, NaN when both "
+             "are 0",
     "z": "2 N_c/N",
     "z_star": "mean contacts after iterated rattler removal (particles below "
               "`rattler_min_contacts` removed until none remain)",
