@@ -93,6 +93,18 @@ def test_count_ratio_interval_matches_the_binomial_interval():
         cl.count_ratio_ci(1, 0, 1, 1)
 
 
+def test_counts_decidable_knows_when_no_outcome_could_decide():
+    assert not cl.counts_decidable(2, 1, 1)  # 2 events: even 2 to 0 leaves 1 inside
+    assert cl.counts_decidable(10, 3, 3)  # 10 to 0 excludes a ratio of 1
+    assert not cl.counts_decidable(0, 3, 3)
+    # "the same within a factor 2" needs many events even when they split evenly
+    assert cl.counts_decidable(100, 4, 4, equivalence=True)
+    r, lo, hi = cl.count_ratio_ci(50, 4, 50, 4)
+    assert 0.5 <= lo < 1 < hi <= 2
+    r, lo, hi = cl.count_ratio_ci(10, 4, 10, 4)
+    assert lo < 0.5  # 20 events split evenly: not yet "the same"
+
+
 def test_slope_recovers_a_known_slope_with_group_intercepts():
     rng = np.random.default_rng(3)
     x = np.tile(np.arange(5.0), 3)
@@ -162,6 +174,20 @@ def test_usable_windows_prefer_full_and_drop_failed_checks():
                  {"mu": 0.1, "seed": 1, "rate": 1e-7, "method": "multirate",
                   "fast_factor": 10.0}])
     assert len(cl.window_events(pd.concat([mr, full]), ev)) == 1  # not counted twice
+    fast_part = events([{"mu": 0.1, "seed": 1, "rate": 1e-8, "method": "multirate",
+                         "fast_factor": 10.0, "at_target": False}])
+    assert cl.window_events(mr, fast_part).empty  # simulated at the fast rate: not used
+
+
+def test_counted_windows_count_only_events_at_the_window_rate():
+    w = windows({(0.1, 1e-7): [(5, 1e-12), (4, 1e-12)]}, method="multirate",
+                fast_factor=10.0)
+    ev = events([{"mu": 0.1, "seed": 1, "rate": 1e-7, "at_target": t}
+                 for t in (True, True, False, False, False)], method="multirate")
+    ev["fast_factor"] = 10.0
+    got = cl.counted_windows(w, ev).set_index("seed")["n_events"]
+    assert got.to_dict() == {1: 2, 2: 0}
+    assert cl.counted_windows(w, None)["n_events"].tolist() == [5, 4]
 
 
 def test_c2_baseline_and_events_both_ways():

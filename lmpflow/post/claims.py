@@ -470,15 +470,33 @@ def usable_windows(windows: pd.DataFrame) -> pd.DataFrame:
 
 
 def window_events(windows: pd.DataFrame, events: pd.DataFrame) -> pd.DataFrame:
-    """The events of the :func:`usable_windows` (no physical event counted twice), with the
-    window's cpu_s."""
+    """The events of the :func:`usable_windows` (no physical event counted twice) that were
+    simulated at the window's rate (``at_target``; an event of a multi-rate window's fast
+    part is not an event at its rate)."""
     w = usable_windows(windows)
     if events is None or events.empty or w.empty:
         return pd.DataFrame(columns=[*WINDOW_KEY, "method", "fast_factor"])
     ev = events.reset_index(drop=True)
+    if "at_target" in ev:
+        ev = ev[ev["at_target"].map(_truthy)].reset_index(drop=True)
     ev["fast_factor"] = pd.to_numeric(ev.get("fast_factor"), errors="coerce").fillna(1.0)
     key = [*WINDOW_KEY, "method", "fast_factor"]
     return ev.merge(w[key], on=key, how="inner")
+
+
+def counted_windows(windows: pd.DataFrame, events: pd.DataFrame | None) -> pd.DataFrame:
+    """The :func:`usable_windows` with ``n_events`` recounted from ``events`` (those
+    :func:`window_events` keeps, simulated at the window's rate) when an events table is
+    given; the windows' own count otherwise."""
+    w = usable_windows(windows)
+    if events is None or w.empty:
+        return w
+    ev = window_events(windows, events)
+    key = [*WINDOW_KEY, "method", "fast_factor"]
+    n = ev.groupby(key).size().rename("_n").reset_index() if len(ev) else \
+        pd.DataFrame(columns=[*key, "_n"])
+    w = w.merge(n, on=key, how="left")
+    return w.assign(n_events=w["_n"].fillna(0).astype(int)).drop(columns="_n")
 
 
 def _one_size(df: pd.DataFrame) -> pd.DataFrame:
@@ -546,6 +564,23 @@ def c2_baseline(windows: pd.DataFrame) -> Claim:
                   n=len(at), **_windows_meta(at))
 
 
+def counts_decidable(total: int, k1: int, k2: int, equivalence: bool = False) -> bool:
+    """Whether ``total`` events over k1 and k2 windows could decide at all: some split
+    :math:`t_1 + t_2 = T` gives a ratio interval (:func:`count_ratio_ci`) that excludes 1
+    (the extreme splits are the most decisive) or, with ``equivalence``, the split in
+    proportion to the windows gives one within [1/f, f]. False means "too few to decide"."""
+    for t1 in (0, total):
+        ci = count_ratio_ci(t1, k1, total - t1, k2)
+        if ci is not None and (ci[1] > 1 or ci[2] < 1):
+            return True
+    if equivalence and total > 0:
+        t1 = round(total * k1 / (k1 + k2))
+        ci = count_ratio_ci(t1, k1, total - t1, k2)
+        return ci is not None and ci[1] >= 1 / EQUIVALENCE_FACTOR and \
+            ci[2] <= EQUIVALENCE_FACTOR
+    return False
+
+
 def _count_compare(t1: int, k1: int, t2: int, k2: int) -> tuple[int, int, str]:
     """(differs, same, text): differs = +1/-1 if the per-window count ratio's 95 % interval
     lies above/below 1, same = 1 if it lies within [1/f, f] (:data:`EQUIVALENCE_FACTOR`)."""
@@ -558,18 +593,20 @@ def _count_compare(t1: int, k1: int, t2: int, k2: int) -> tuple[int, int, str]:
     return differs, same, f"ratio {r:.3g} [{lo:.3g}, {hi:.3g}]"
 
 
-def c2_events(windows: pd.DataFrame) -> Claim:
+def c2_events(windows: pd.DataFrame, events: pd.DataFrame | None = None) -> Claim:
     """C2b: the number of events in the window falls as mu rises.
 
     At the rate chosen as in :func:`c2_baseline` (two windows per mu): per mu, t events in k
-    windows; each step mu_i -> mu_{i+1} and the end points compared by the per-window count
-    ratio :math:`\\rho = (t_{i+1}/k_{i+1})/(t_i/k_i)` and its exact 95 % interval
+    windows (:func:`counted_windows`: counted from ``events`` when given); each step
+    mu_i -> mu_{i+1} and the end points compared by the per-window count ratio
+    :math:`\\rho = (t_{i+1}/k_{i+1})/(t_i/k_i)` and its exact 95 % interval
     (:func:`count_ratio_ci`). Holds if the end-point interval lies below 1 and no step's lies
     above 1; contradicted if a step's or the end points' lies above 1; else not resolved
-    (the total count says whether there were too few). Value: the end-point ratio.
+    ("too few to decide" when no split of the end points' events could decide,
+    :func:`counts_decidable`). Value: the end-point ratio.
     """
     cid, q = "C2b", "events per window, mu_max over mu_min"
-    w = _one_size(usable_windows(windows))
+    w = _one_size(counted_windows(windows, events))
     if w.empty:
         return no_data(cid, q, "benchmarks/multirate/front_windows.csv")
     rate = _pick_rate(w, MUS, 2)
@@ -592,7 +629,9 @@ def c2_events(windows: pd.DataFrame) -> Claim:
     elif d_end == -1:
         verdict, reason = HOLDS, "fewer events at larger mu (end-point interval below 1)"
     else:
-        verdict, reason = NOT_RESOLVED, (f"{total} events: too few to decide" if total < 10
+        few = not counts_decidable(cnt[mus[-1]][0] + cnt[mus[0]][0], cnt[mus[-1]][1],
+                                   cnt[mus[0]][1])
+        verdict, reason = NOT_RESOLVED, (f"{total} events: too few to decide" if few
                                          else "end-point interval contains 1")
     return _claim(cid, q, verdict, reason, value=ci[0] if ci else math.nan, detail=detail,
                   n=total, **{**meta, "n_unit": "events in " + str(len(at)) + " " +
@@ -730,21 +769,24 @@ def c4_mu1(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
                   n=na + nb, **meta)
 
 
-def c5_count(windows: pd.DataFrame, mu: float) -> Claim:
+def c5_count(windows: pd.DataFrame, mu: float, events: pd.DataFrame | None = None
+             ) -> Claim:
     """C5a at one mu: the number of events against the rate (independent for mu = 0.1 and 1,
     dependent for mu = 1e-4).
 
-    Usable windows of this mu (most common N); per-window count ratio between the slowest and
+    Usable windows of this mu (most common N; counts as in :func:`counted_windows`);
+    per-window count ratio between the slowest and
     the fastest rate, :math:`\\rho = (t_s/k_s)/(t_f/k_f)` with its exact 95 % interval
     (:func:`count_ratio_ci`). "Depends" if the interval excludes 1; "independent" if it lies
     within [1/f, f] (f = :data:`EQUIVALENCE_FACTOR`). For mu = 1e-4 the claim holds on
     "depends" and is contradicted on "independent"; for the other mus the reverse; else not
-    resolved. Value: rho.
+    resolved ("too few to decide" when no outcome of that many events could decide,
+    :func:`counts_decidable`). Value: rho.
     """
     depends = mu < 0.01
     cid = f"C5a [mu = {mu:g}]"
     q = "events per window, slowest rate over fastest"
-    w = _one_size(usable_windows(windows))
+    w = _one_size(counted_windows(windows, events))
     w = w[w["mu"] == mu] if not w.empty else w
     if w.empty:
         return no_data(cid, q, f"no usable window at mu = {mu:g}")
@@ -766,7 +808,8 @@ def c5_count(windows: pd.DataFrame, mu: float) -> Claim:
         reason = f"the same within a factor {EQUIVALENCE_FACTOR:g} (95 % interval)"
     else:
         verdict = NOT_RESOLVED
-        reason = (f"{ts + tf} events: too few to decide" if ts + tf < 20
+        few = not counts_decidable(ts + tf, len(s), len(f), equivalence=True)
+        reason = (f"{ts + tf} events: too few to decide" if few
                   else "interval neither excludes 1 nor lies within the factor")
     return _claim(cid, q, verdict, reason, value=ci[0] if ci else math.nan, detail=detail,
                   statement=STATEMENTS["C5a"], **meta)
@@ -1128,11 +1171,11 @@ def evaluate(data: Data, ladder: LadderProtocol | None = None) -> list[Claim]:
     w, ev = data.windows, data.events
     empty = pd.DataFrame()
     out += [c2_baseline(w if w is not None else empty),
-            c2_events(w if w is not None else empty)]
+            c2_events(w if w is not None else empty, ev)]
     evs = ev if ev is not None else empty
     ws = w if w is not None else empty
     out += [c3_contact_loss(ws, evs), c4_rate(ws, evs), c4_mu1(ws, evs)]
-    out += [c5_count(ws, m) for m in MUS]
+    out += [c5_count(ws, m, ev) for m in MUS]
     out.append(c5_peak(ws, evs))
     rd = data.ratedrop
     rd_cpu = _cpu(rd) if rd is not None else None
