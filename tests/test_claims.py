@@ -105,6 +105,12 @@ def test_counts_decidable_knows_when_no_outcome_could_decide():
     assert lo < 0.5  # 20 events split evenly: not yet "the same"
 
 
+def test_share_se_is_the_laplace_binomial_error():
+    assert cl.share_se(5, 10) == pytest.approx(math.sqrt(0.25 / 12))
+    assert cl.share_se(0, 8) == pytest.approx(math.sqrt(0.1 * 0.9 / 10)) and \
+        cl.share_se(8, 8) == pytest.approx(cl.share_se(0, 8))
+
+
 def test_slope_recovers_a_known_slope_with_group_intercepts():
     rng = np.random.default_rng(3)
     x = np.tile(np.arange(5.0), 3)

@@ -215,6 +215,13 @@ def share_greater(a: int, na: int, b: int, nb: int) -> tuple[float, float]:
     return p, 1.0 / math.comb(na + nb, na)
 
 
+def share_se(k: int, n: int) -> float:
+    """Standard error of a share k/n, from the Laplace estimate :math:`\\tilde s =
+    (k+1)/(n+2)`: :math:`\\sqrt{\\tilde s(1-\\tilde s)/(n+2)}` (not zero at k = 0 or n)."""
+    t = (k + 1) / (n + 2)
+    return math.sqrt(t * (1 - t) / (n + 2))
+
+
 def slope(x: Any, y: Any, groups: Any = None) -> tuple[float, float, int] | None:
     """(b, se, dof) of the least-squares slope of y on x, with one intercept per group.
 
@@ -646,8 +653,8 @@ def c3_contact_loss(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
     P(K \\ge k))`, :math:`K \\sim \\mathrm{Bin}(m, 1/2)`. Holds if p < :data:`ALPHA` and
     k > m/2; contradicted if p < ALPHA and k < m/2; not resolved otherwise ("too few" when even
     k = m could not reach ALPHA: :math:`2^{1-m} \\ge \\alpha`). Value: the share k/m and its
-    binomial standard error; the detail gives the largest event at mu = 0.1 (the chapter's
-    ~150 lost, ~25 gained).
+    standard error (:func:`share_se`); the detail gives the largest event at mu = 0.1
+    (the chapter's ~150 lost, ~25 gained).
     """
     from scipy.stats import binomtest
 
@@ -672,7 +679,7 @@ def c3_contact_loss(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
         return _claim(cid, q, NOT_RESOLVED, "no event with lost != gained", detail=detail,
                       **meta)
     share = k / m
-    se = math.sqrt(share * (1 - share) / m)
+    se = share_se(k, m)
     p = float(binomtest(k, m, 0.5).pvalue)
     if p < ALPHA:
         verdict = HOLDS if k > m / 2 else CONTRADICTED
@@ -718,7 +725,7 @@ def c4_rate(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
         return _claim(cid, q, NOT_RESOLVED, "no event at a fast rate", detail=detail,
                       n=na + nb, **meta)
     diff = a / na - b / nb
-    se = math.sqrt(a / na * (1 - a / na) / na + b / nb * (1 - b / nb) / nb)
+    se = math.hypot(share_se(a, na), share_se(b, nb))
     p_up, pmin = share_greater(a, na, b, nb)
     p_down, _ = share_greater(b, nb, a, na)
     if p_up < ALPHA:
@@ -754,7 +761,7 @@ def c4_mu1(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
         return _claim(cid, q, NOT_RESOLVED, f"no event at {SLOW_RATE:g} or slower at "
                       + ("mu = 1" if na == 0 else "mu < 1"), detail=detail, n=na + nb, **meta)
     diff = a / na - b / nb
-    se = math.sqrt(a / na * (1 - a / na) / na + b / nb * (1 - b / nb) / nb)
+    se = math.hypot(share_se(a, na), share_se(b, nb))
     p_low, pmin = share_greater(b, nb, a, na)
     p_high, _ = share_greater(a, na, b, nb)
     if p_low < ALPHA:
