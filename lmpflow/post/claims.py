@@ -1201,10 +1201,10 @@ def evaluate(data: Data, ladder: LadderProtocol | None = None) -> list[Claim]:
     if data.estimates is not None and "ek_ep_beta" in data.estimates:
         est = data.estimates.rename(columns={"ek_ep_beta": "beta",
                                              "ek_ep_beta_err": "beta_err"})
-        lm = data.ladder_means
-        cpu = (float((lm[lm["n"] == 1000]["cpu_seconds"] * lm[lm["n"] == 1000]["seeds"]).sum())
-               if lm is not None else None)
-        rates = _rates(lm[lm["n"] == 1000]["load_rate"]) if lm is not None else ""
+        lm = data.ladder_means  # the loadings of every ladder rung (its E_k/E_p fit)
+        lad = None if lm is None else lm[(lm["n"] == 1000) & (lm["setting"] == "ladder")]
+        cpu = None if lad is None else float((lad["cpu_seconds"] * lad["seeds"]).sum())
+        rates = "" if lad is None else _rates(lad["load_rate"])
         out.append(c6_beta(est, "E_k/E_p at p_z after loading, ladder", cpu_s=cpu,
                            rates=rates, N="1000"))
     out.append(c6_decay(ws, evs))
