@@ -1,0 +1,835 @@
+"""The validation front of the multi-rate window (issue 28, item 2): full windows at the
+target rate against multi-rate windows from a fast pass 10x and 100x faster.
+
+For each mu and seed, the default scene's packing is prepared once to p_z = 0.022 (N
+particles), and from that state
+* the full window p 0.022 -> 0.026 at the target rate (``reference``) and at 10x and 100x
+  the target rate: those two are the multi-rate studies' fast passes (``study_fF/fast``: the
+  same window at that rate, cut into 41 compress stages with a checkpoint before each);
+* the multi-rate window (``lmpflow multirate``, :mod:`lmpflow.studies.multirate`) for the
+  target rate from the fast pass ``F`` x faster (``study_fF``).
+Every run is a run folder under ``--work`` (default ``runs/multirate_validate``), run with
+:func:`lmpflow.studies.multirate.ensure_run` or :func:`~lmpflow.studies.multirate.run_study`:
+a rerun skips finished work and resumes killed work. The driver runs at most ``--jobs``
+simulations at once (each a subprocess of this script, ``--job KEY``), in an order where
+partial results are already useful (every mu of the first seed first).
+
+The report (``--report``, also written after the runs) compares, for every event of the
+full window at the target rate: found again or not, |dp_onset|, peak over the baseline
+(each against its own window's target-rate baseline level: the full window's event-free
+samples, the multi-rate window's baseline segments), decay rate in time, undershoot
+presence, depth and duration, contacts gained and lost; the baseline E_k/E_p; and the cost
+(steps, CPU s from each run's ``state.json``). It writes ``front.md``, ``front.png``,
+``front_windows.csv`` and ``front_events.csv`` beside this file (and ``front_compare.csv``,
+one row per event of each reference against each other window).
+
+    .venv/bin/python benchmarks/multirate/validate.py              # run, then report
+    .venv/bin/python benchmarks/multirate/validate.py --report     # report what finished
+    .venv/bin/python benchmarks/multirate/validate.py --plan       # the jobs and their state
+"""
+
+from __future__ import annotations
+
+import argparse
+import fcntl
+import json
+import math
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+sys.path.insert(0, str(HERE))
+
+import first_case as fc  # noqa: E402  (the preparation and window scenes)
+
+from lmpflow.errors import ConfigError  # noqa: E402
+from lmpflow.io import store  # noqa: E402
+from lmpflow.io.folder import RunFolder  # noqa: E402
+from lmpflow.model import config  # noqa: E402
+from lmpflow.post import transitions as tr  # noqa: E402
+from lmpflow.studies import multirate as mr  # noqa: E402
+
+MUS = (1e-4, 0.1, 1.0)
+SEEDS = (1, 2)
+FACTORS = (10, 100)
+MATCH_P = 5e-4
+"""A window's event is the reference's when their onsets are within this in p (the studies'
+``match_p``)."""
+
+WINDOW_COLUMNS = ["mu", "seed", "n", "rate", "method", "fast_factor", "n_events",
+                  "baseline_median", "baseline_q16", "baseline_q84", "ekrot_baseline_median",
+                  "steps", "cpu_s", "check_ok", "flags"]
+EVENT_COLUMNS = ["mu", "seed", "n", "rate", "method", "fast_factor", "event", "p_onset",
+                 "peak_over_baseline", "decay_rate", "undershoot", "undershoot_depth",
+                 "undershoot_duration", "gained", "lost", "at_target"]
+
+
+# --------------------------------------------------------------------------------------------
+# Layout
+
+
+@dataclass(frozen=True)
+class Case:
+    """One packing: N, mu, seed, and the target rate of its windows."""
+
+    work: Path
+    n: int
+    mu: float
+    seed: int
+    target: float
+
+    @property
+    def dir(self) -> Path:
+        return self.work / f"n{self.n}_mu{self.mu:g}_s{self.seed}"
+
+    @property
+    def prep(self) -> Path:
+        return self.dir / "prep"
+
+    @property
+    def reference(self) -> Path:
+        return self.dir / "reference"
+
+    @property
+    def scene_file(self) -> Path:
+        return self.dir / "window_scene.toml"
+
+    def study_dir(self, f: int) -> Path:
+        return self.dir / f"study_f{f}"
+
+    def spec_file(self, f: int) -> Path:
+        return self.dir / f"study_f{f}.toml"
+
+    def write_files(self) -> None:
+        """The window scene (restart from the prepared p_z checkpoint, the window at the
+        target rate) and the studies' files; needs the preparation finished."""
+        self.dir.mkdir(parents=True, exist_ok=True)
+        text = fc.window_toml(self.prep.resolve(), self.n, self.mu, self.seed, self.target)
+        if not self.scene_file.exists() or self.scene_file.read_text() != text:
+            self.scene_file.write_text(text)
+        for f in FACTORS:
+            spec = (f'name = "validate_f{f}"\nbase = "window_scene.toml"\nwindow = "window"\n'
+                    f"target_rate = {self.target!r}\nfast_factor = {float(f)!r}\n")
+            if not self.spec_file(f).exists() or self.spec_file(f).read_text() != spec:
+                self.spec_file(f).write_text(spec)
+
+    def spec(self, f: int) -> mr.MultirateSpec:
+        self.write_files()
+        return mr.load_spec(self.spec_file(f))
+
+    def label(self) -> str:
+        return f"mu={self.mu:g} seed={self.seed}"
+
+
+def finished(folder: Path) -> bool:
+    rf = RunFolder(folder)
+    return rf.state.exists() and (rf.read_state() or {}).get("status") == "finished"
+
+
+# --------------------------------------------------------------------------------------------
+# Jobs
+
+
+@dataclass(frozen=True)
+class Job:
+    """One unit of work: ``prep``, ``full`` (the reference), ``fast`` (a full window at F x
+    the target rate: the study's fast pass) or ``study``; ``f`` the fast factor."""
+
+    kind: str
+    case: Case
+    f: int = 1
+
+    @property
+    def key(self) -> str:
+        return f"{self.kind}:{self.case.mu:g}:{self.case.seed}:{self.f}"
+
+    def deps(self) -> list[Job]:
+        if self.kind == "prep":
+            return []
+        if self.kind == "study":
+            return [Job("fast", self.case, self.f)]
+        return [Job("prep", self.case)]
+
+    def done(self) -> bool:
+        c = self.case
+        if self.kind == "prep":
+            return finished(c.prep)
+        if self.kind == "full":
+            return finished(c.reference)
+        if self.kind == "fast":
+            return finished(c.study_dir(self.f) / mr.FAST)
+        rec = c.study_dir(self.f) / mr.RECORD
+        return rec.exists() and json.loads(rec.read_text()).get("validate") == 1
+
+    def run(self) -> None:
+        c = self.case
+        if self.kind == "prep":
+            mr.ensure_run(fc.prep_scene(c.n, c.mu, c.seed), c.prep)
+        elif self.kind == "full":
+            c.write_files()
+            mr.ensure_run(config.load(c.scene_file), c.reference)
+        elif self.kind == "fast":
+            study = mr.resolve(c.spec(self.f))
+            mr.ensure_run(study.fast_scene(), c.study_dir(self.f) / mr.FAST)
+        else:
+            out = mr.run_study(c.spec(self.f), c.study_dir(self.f),
+                               say=lambda m: print(m, flush=True))
+            rec = c.study_dir(self.f) / mr.RECORD  # marks the study as run by this script
+            data = json.loads(rec.read_text())
+            data["validate"] = 1
+            rec.write_text(json.dumps(data, indent=1))
+            print(f"study flagged: {out.record['flagged']}", flush=True)
+
+
+def plan_jobs(work: Path, n: int, mus: tuple[float, ...], seeds: tuple[int, ...],
+              target: float, f100_seeds: tuple[int, ...]) -> list[Job]:
+    """The jobs in the order they are started: per seed, the preparations, the cheap full
+    windows at 100x and 10x, then the reference and the 10x study of each mu, then the 100x
+    studies (of ``f100_seeds``)."""
+    jobs: list[Job] = []
+    for seed in seeds:
+        cases = [Case(work, n, mu, seed, target) for mu in mus]
+        jobs += [Job("prep", c) for c in cases]
+        jobs += [Job("fast", c, 100) for c in cases]
+        jobs += [Job("fast", c, 10) for c in cases]
+        for c in cases:
+            jobs += [Job("full", c), Job("study", c, 10)]
+        if seed in f100_seeds:
+            jobs += [Job("study", c, 100) for c in cases]
+    return jobs
+
+
+def lock_path(work: Path, key: str) -> Path:
+    return work / "logs" / f"{key.replace(':', '_')}.lock"
+
+
+def busy(work: Path, key: str) -> bool:
+    """Whether a process (of this driver or another) holds the job's lock."""
+    path = lock_path(work, key)
+    if not path.exists():
+        return False
+    with path.open("a") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return True
+        fcntl.flock(fh, fcntl.LOCK_UN)
+    return False
+
+
+def cpu_used(work: Path) -> float:
+    """CPU seconds of every run folder under ``work`` (their state.json)."""
+    total = 0.0
+    for st in work.rglob("state.json"):
+        try:
+            total += float(json.loads(st.read_text()).get("cpu_seconds") or 0.0)
+        except (OSError, ValueError):
+            pass
+    return total
+
+
+def drive(jobs: list[Job], args: argparse.Namespace) -> None:
+    """Run the jobs not done, at most ``args.jobs`` at once, each as ``--job KEY``; stop
+    starting new ones once ``args.max_cpu_min`` CPU minutes are used under the work folder."""
+    logs = args.work / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    todo = [j for j in jobs if not j.done()]
+    failed: set[str] = set()
+    running: dict[str, tuple[subprocess.Popen, Job]] = {}
+    base = [sys.executable, str(Path(__file__).resolve()), "--work", str(args.work), "--n",
+            str(args.n), "--target", repr(args.target)]
+    while todo or running:
+        for key, (proc, job) in list(running.items()):
+            if proc.poll() is not None:
+                del running[key]
+                ok = proc.returncode == 0 and job.done()
+                print(f"{time.strftime('%H:%M:%S')} {key} {'done' if ok else 'FAILED'} "
+                      f"(rc {proc.returncode}); CPU used {cpu_used(args.work) / 60:.1f} min",
+                      flush=True)
+                if not ok:
+                    failed.add(key)
+        blocked = [j for j in todo if any(d.key in failed for d in j.deps())]
+        for j in blocked:
+            print(f"{j.key}: not started (a job it needs failed)", flush=True)
+            failed.add(j.key)
+            todo.remove(j)
+        over = args.max_cpu_min is not None and cpu_used(args.work) / 60 > args.max_cpu_min
+        elsewhere = [j for j in todo if busy(args.work, j.key)]  # another driver's child
+        todo = [j for j in todo if j in elsewhere or not j.done()]
+        while len(running) + len(elsewhere) < args.jobs and not over:
+            ready = [j for j in todo if all(d.done() for d in j.deps())
+                     and j not in elsewhere]
+            if not ready:
+                break
+            j = ready[0]
+            todo.remove(j)
+            log = (logs / f"{j.key.replace(':', '_')}.log").open("a")
+            print(f"{time.strftime('%H:%M:%S')} start {j.key}", flush=True)
+            running[j.key] = (subprocess.Popen(
+                ["nice", "-n", "5", *base, "--job", j.key], stdout=log, stderr=subprocess.STDOUT,
+                cwd=ROOT), j)
+        if over and not running:
+            print(f"CPU budget {args.max_cpu_min} min used: {len(todo)} job(s) not started: "
+                  f"{[j.key for j in todo]}", flush=True)
+            break
+        if not running and todo and not elsewhere:
+            print(f"nothing ready: {[j.key for j in todo]}", flush=True)
+            break
+        time.sleep(5)
+
+
+# --------------------------------------------------------------------------------------------
+# Measuring one window
+
+
+def baseline_mask(n: int, events: pd.DataFrame) -> np.ndarray:
+    """Samples outside every event (the start transient included), from its onset to its
+    end or its return from an undershoot, whichever is later."""
+    m = np.ones(n, dtype=bool)
+    for _, e in events.iterrows():
+        m[int(e["onset"]):max(int(e["end"]), int(e["return_index"])) + 1] = False
+    return m
+
+
+def ekrot_ep(s: pd.DataFrame) -> np.ndarray:
+    """Rotational E_k over E_p: ek_rot * (ek_ep / ek_trans)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (s["ek_rot"] * s["ek_ep"] / s["ek_trans"]).to_numpy(dtype=float)
+
+
+def level_stats(ek: np.ndarray, rot: np.ndarray) -> dict[str, float]:
+    ek, rot = ek[np.isfinite(ek)], rot[np.isfinite(rot)]
+    if not len(ek):
+        return dict(baseline_median=math.nan, baseline_q16=math.nan, baseline_q84=math.nan,
+                    ekrot_baseline_median=math.nan)
+    return dict(baseline_median=float(np.median(ek)), baseline_q16=float(np.quantile(ek, .16)),
+                baseline_q84=float(np.quantile(ek, .84)),
+                ekrot_baseline_median=float(np.median(rot)) if len(rot) else math.nan)
+
+
+_NET: dict[str, tuple[list[dict[str, Any]], pd.DataFrame]] = {}
+
+
+def pair_keys(snap: dict[str, Any]) -> np.ndarray:
+    """The contacts of a snapshot as sorted unique keys of the unordered id pairs."""
+    a = np.asarray(snap["id1"], dtype=np.int64)
+    b = np.asarray(snap["id2"], dtype=np.int64)
+    return np.unique(np.minimum(a, b) * (1 << 32) + np.maximum(a, b))
+
+
+def bracket(steps: np.ndarray, step_a: int, step_b: int) -> tuple[int, int] | None:
+    """Indices of the last snapshot at or before ``step_a`` and the first at or after
+    ``step_b`` (``steps`` ascending); None when either is missing."""
+    i = int(np.searchsorted(steps, step_a, side="right")) - 1
+    j = int(np.searchsorted(steps, step_b, side="left"))
+    return None if i < 0 or j >= len(steps) else (i, j)
+
+
+def contacts(folder: Path, events: pd.DataFrame, branch: int) -> pd.DataFrame:
+    """``events`` with ``gained``/``lost``: contacts present in the snapshot after the event
+    settles (the first at or after ``step_settled``) and not in the one before its onset (the
+    last at or before ``step_onset``), and the other way round; NaN without both."""
+    key = str(folder)
+    if key not in _NET:
+        snaps = [x for x in store.read_run(folder).snapshots if int(x["branch"]) == branch]
+        steps = pd.DataFrame({"step": [int(x["step"]) for x in snaps]})
+        _NET[key] = (snaps, steps)
+    snaps, steps = _NET[key]
+    ev = events.copy()
+    ev["gained"], ev["lost"] = math.nan, math.nan
+    st = steps["step"].to_numpy()
+    for k, row in ev.iterrows():
+        br = bracket(st, int(row["step_onset"]), int(row["step_settled"]))
+        if br is None:
+            continue
+        a, b = pair_keys(snaps[br[0]]), pair_keys(snaps[br[1]])
+        ev.loc[k, "gained"] = float(len(np.setdiff1d(b, a)))
+        ev.loc[k, "lost"] = float(len(np.setdiff1d(a, b)))
+    return ev
+
+
+def event_rows(ev: pd.DataFrame, ek: np.ndarray, level: float, at_target: bool,
+               ) -> list[dict[str, Any]]:
+    rows = []
+    for _, e in ev.iterrows():
+        rows.append({"p_onset": float(e["p_onset"]),
+                     "peak_over_baseline": float(ek[int(e["peak"])] / level),
+                     "decay_rate": float(e["decay_rate_t"]), "undershoot": bool(e["undershoot"]),
+                     "undershoot_depth": float(e["undershoot_depth"]),
+                     "undershoot_duration": float(e["undershoot_duration"]),
+                     "gained": float(e.get("gained", math.nan)),
+                     "lost": float(e.get("lost", math.nan)), "at_target": at_target})
+    return rows
+
+
+def full_window(folder: Path | None, series: pd.DataFrame, det: tr.Detector
+                ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """A full window's baseline statistics and events (peaks over its baseline median;
+    contacts gained and lost from the snapshots of ``folder``, NaN where None)."""
+    s = series.reset_index(drop=True)
+    ek = s["ek_ep"].to_numpy(dtype=float)
+    res = tr.detect(ek, s["time"].to_numpy(), s["p"].to_numpy(), det, s["step"].to_numpy())
+    m = baseline_mask(len(s), res.events)
+    stats = level_stats(ek[m], ekrot_ep(s)[m])
+    ev = tr.counted(res.events)
+    ev = contacts(folder, ev, int(s["branch"].iloc[0])) if folder is not None else ev
+    return stats, event_rows(ev, ek, stats["baseline_median"], True)
+
+
+def study_window(case: Case, f: int, det: tr.Detector
+                 ) -> tuple[dict[str, Any], list[dict[str, Any]], dict[str, Any]]:
+    """A multi-rate window: the baseline segments' statistics, its events (those of each
+    segment's target part that the splice takes from it; the fast pass's events found again
+    nowhere, ``at_target`` false) and its record."""
+    out = case.study_dir(f)
+    rec = json.loads((out / mr.RECORD).read_text())
+    spliced = pd.read_csv(out / "spliced.csv")
+    level = float(rec["target_level"]) if rec.get("target_level") is not None else math.nan
+    ek_b, rot_b, rows = [], [], []
+    sv_spl = spliced["strain_v"].to_numpy()
+    for seg in rec["segments"]:
+        folder = out / mr.SEGMENTS / seg["name"]
+        s = store.read_series(folder)
+        s = s[s["stage"] == 1].reset_index(drop=True)
+        part = s if seg["fresh"] else s[s["strain_v"] >= seg["target_from"]]
+        part = part.reset_index(drop=True)
+        if seg["kind"] == "baseline":
+            ek_b.append(part["ek_ep"].to_numpy(dtype=float))
+            rot_b.append(ekrot_ep(part))
+        if len(part) < 3:
+            continue
+        ek = part["ek_ep"].to_numpy(dtype=float)
+        res = tr.detect(ek, part["time"].to_numpy(), part["p"].to_numpy(), det,
+                        part["step"].to_numpy())
+        ev = tr.counted(res.events)
+        if not len(ev):
+            continue
+        # keep an event only where the splice takes its onset from this segment, at the target
+        # rate (overlapping segments would count it twice)
+        on = part["strain_v"].to_numpy()[ev["onset"].astype(int).to_numpy()]
+        j = np.clip(np.searchsorted(sv_spl, on), 0, len(spliced) - 1)
+        own = ((spliced["segment"].to_numpy()[j] == seg["name"])
+               & (spliced["provenance"].to_numpy()[j] == "target"))
+        ev = ev[own]
+        if not len(ev):
+            continue
+        ev = contacts(folder, ev, int(part["branch"].iloc[0]))
+        rows += event_rows(ev, ek, level, True)
+    stats = level_stats(np.concatenate(ek_b) if ek_b else np.array([]),
+                        np.concatenate(rot_b) if rot_b else np.array([]))
+    # fast events that no target event matches: what the spliced window shows there is fast
+    w = mr.fast_window(mr.resolve(case.spec(f)), out / mr.FAST)
+    wek = w["ek_ep"].to_numpy(dtype=float)
+    fres = tr.detect(wek, w["time"].to_numpy(), w["p"].to_numpy(), det, w["step"].to_numpy())
+    got = np.array([r["p_onset"] for r in rows])
+    fast_ev = tr.counted(fres.events)
+    lone = [k for k, (_, e) in enumerate(fast_ev.iterrows())
+            if not len(got) or np.min(np.abs(got - e["p_onset"])) > MATCH_P]
+    if lone:
+        ev = contacts(out / mr.FAST, fast_ev.iloc[lone], int(w["branch"].iloc[0]))
+        rows += event_rows(ev, wek, level, False)
+    rows.sort(key=lambda r: r["p_onset"])
+    return stats, rows, rec
+
+
+def study_cost(case: Case, f: int, rec: dict[str, Any]) -> tuple[float, float]:
+    """Steps and CPU s of a multi-rate window: the fast pass's window (its share of the fast
+    pass's CPU, by steps) and every segment run (probes included)."""
+    out = case.study_dir(f)
+    st = RunFolder(out / mr.FAST).read_state() or {}
+    c = rec["cost"]
+    frac = c["fast_window_steps"] / max(float(st.get("steps_run") or 1), 1.0)
+    cpu = float(st.get("cpu_seconds") or 0.0) * frac + sum(float(s["cpu_seconds"])
+                                                           for s in rec["segments"])
+    return float(c["multirate_steps"]), cpu
+
+
+# --------------------------------------------------------------------------------------------
+# The report
+
+
+def measure(cases: list[Case], det: tr.Detector, say: Any = print
+            ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """front_windows and front_events rows of every finished window of ``cases``."""
+    wins, evs = [], []
+
+    def add(c: Case, rate: float, method: str, f: int, stats: dict[str, Any],
+            rows: list[dict[str, Any]], steps: float, cpu: float, ok: bool, flags: str) -> None:
+        head = {"mu": c.mu, "seed": c.seed, "n": c.n, "rate": rate, "method": method,
+                "fast_factor": f}
+        wins.append({**head, "n_events": len(rows), **stats, "steps": steps, "cpu_s": cpu,
+                     "check_ok": ok, "flags": flags})
+        evs.extend({**head, "event": k, **r} for k, r in enumerate(rows))
+
+    for c in cases:
+        if finished(c.reference):
+            s = store.read_series(c.reference)
+            st = RunFolder(c.reference).read_state() or {}
+            stats, rows = full_window(c.reference, s[s["stage"] == 1], det)
+            add(c, c.target, "full", 1, stats, rows, float(st["steps_run"]),
+                float(st["cpu_seconds"]), True, "")
+            say(f"{c.label()}: full at {c.target:g}: {len(rows)} events")
+        for f in FACTORS:
+            fast = c.study_dir(f) / mr.FAST
+            if finished(fast):
+                study = mr.resolve(c.spec(f))
+                w = mr.fast_window(study, fast)
+                st = RunFolder(fast).read_state() or {}
+                steps = float(w["step"].iloc[-1] - w["step"].iloc[0])
+                cpu = float(st["cpu_seconds"]) * steps / max(float(st["steps_run"]), 1.0)
+                stats, rows = full_window(fast, w, det)
+                add(c, study.spec.fast_rate, "full", 1, stats, rows, steps, cpu, True, "")
+                say(f"{c.label()}: full at {study.spec.fast_rate:g}: {len(rows)} events")
+            if Job("study", c, f).done():
+                stats, rows, rec = study_window(c, f, det)
+                steps, cpu = study_cost(c, f, rec)
+                flags = "; ".join(f"{x['kind']}: {x['message']}" for x in rec["flags"])
+                add(c, c.target, "multirate", f, stats, rows, steps, cpu, not rec["flagged"],
+                    flags)
+                say(f"{c.label()}: multirate {f}x: {len(rows)} events, flags {len(rec['flags'])}")
+    return (pd.DataFrame(wins, columns=WINDOW_COLUMNS), pd.DataFrame(evs, columns=EVENT_COLUMNS))
+
+
+CMP_COLUMNS = ["mu", "seed", "n", "method", "factor", "rate", "ref_event", "ref_p_onset",
+               "ref_peak", "ref_decay", "ref_undershoot", "ref_gained", "ref_lost", "found",
+               "at_target", "dp_onset", "peak", "decay", "undershoot", "undershoot_depth",
+               "undershoot_duration", "gained", "lost", "extra"]
+"""front_compare.csv: ``ref_event`` -1 is the row that counts the window's extra events."""
+
+
+def compare(wins: pd.DataFrame, evs: pd.DataFrame, target: float) -> pd.DataFrame:
+    """One row per event of each full window at the target rate (the reference) against each
+    other window of the same mu and seed: the nearest of its events with onset within
+    MATCH_P in p, matched one to one (nearest pairs first)."""
+    rows = []
+    key = ["mu", "seed", "n"]
+    for (mu, seed, n), grp in wins.groupby(key):
+        ref = grp[(grp["method"] == "full") & np.isclose(grp["rate"], target)]
+        if not len(ref):
+            continue
+        e_of = evs[(evs["mu"] == mu) & (evs["seed"] == seed) & (evs["n"] == n)]
+        re = e_of[(e_of["method"] == "full") & np.isclose(e_of["rate"], target)]
+        for _, w in grp.iterrows():
+            if w["method"] == "full" and math.isclose(w["rate"], target):
+                continue
+            f = int(w["fast_factor"]) if w["method"] == "multirate" else int(
+                round(w["rate"] / target))
+            oe = e_of[(e_of["method"] == w["method"]) & np.isclose(e_of["rate"], w["rate"])
+                      & (e_of["fast_factor"] == w["fast_factor"])]
+            pairs = sorted((abs(a["p_onset"] - b["p_onset"]), i, j)
+                           for i, a in re.iterrows() for j, b in oe.iterrows()
+                           if abs(a["p_onset"] - b["p_onset"]) <= MATCH_P)
+            used_r: dict[int, int] = {}
+            used_o: set[int] = set()
+            for _, i, j in pairs:
+                if i not in used_r and j not in used_o:
+                    used_r[i] = j
+                    used_o.add(j)
+            for i, a in re.iterrows():
+                b = oe.loc[used_r[i]] if i in used_r else None
+                row = {"mu": mu, "seed": seed, "n": n, "method": w["method"], "factor": f,
+                       "rate": w["rate"], "ref_event": int(a["event"]),
+                       "ref_p_onset": a["p_onset"], "ref_peak": a["peak_over_baseline"],
+                       "ref_decay": a["decay_rate"], "ref_undershoot": bool(a["undershoot"]),
+                       "ref_gained": a["gained"], "ref_lost": a["lost"],
+                       "found": b is not None}
+                if b is not None:
+                    row.update(at_target=bool(b["at_target"]),
+                               dp_onset=abs(b["p_onset"] - a["p_onset"]),
+                               peak=b["peak_over_baseline"], decay=b["decay_rate"],
+                               undershoot=bool(b["undershoot"]),
+                               undershoot_depth=b["undershoot_depth"],
+                               undershoot_duration=b["undershoot_duration"],
+                               gained=b["gained"], lost=b["lost"])
+                rows.append(row)
+            rows.append({"mu": mu, "seed": seed, "n": n, "method": w["method"], "factor": f,
+                         "rate": w["rate"], "ref_event": -1, "extra": len(oe) - len(used_o),
+                         "found": False})
+    return pd.DataFrame(rows, columns=CMP_COLUMNS)
+
+
+def summary(wins: pd.DataFrame, cmp: pd.DataFrame, target: float) -> pd.DataFrame:
+    """One row per window against its reference: events found, missed, extra; median errors;
+    baseline ratio; cost."""
+    out = []
+    if not len(cmp):
+        return pd.DataFrame()
+    for (mu, seed, n, method, f), g in cmp.groupby(["mu", "seed", "n", "method", "factor"]):
+        ev = g[g["ref_event"] >= 0]
+        ex = int(g.loc[g["ref_event"] < 0, "extra"].sum())
+        fo = ev[ev["found"].astype(bool)]
+        ref = wins[(wins["mu"] == mu) & (wins["seed"] == seed) & (wins["method"] == "full")
+                   & np.isclose(wins["rate"], target)].iloc[0]
+        rate = target if method == "multirate" else target * f
+        me = wins[(wins["mu"] == mu) & (wins["seed"] == seed) & (wins["method"] == method)
+                  & np.isclose(wins["rate"], rate)
+                  & (wins["fast_factor"] == (f if method == "multirate" else 1))].iloc[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lpk = np.abs(np.log10(fo["peak"].astype(float) / fo["ref_peak"].astype(float)))
+            dec = np.abs(fo["decay"].astype(float) / fo["ref_decay"].astype(float) - 1)
+        n_ref = len(ev)
+        out.append({
+            "mu": mu, "seed": seed, "n": n, "method": method, "factor": f,
+            "n_ref": n_ref, "found": len(fo), "found_at_target": int(
+                fo["at_target"].astype(bool).sum()) if len(fo) else 0,
+            "extra": ex, "miss_frac": ((n_ref - len(fo)) + ex) / n_ref if n_ref else math.nan,
+            "dp_median": float(fo["dp_onset"].median()) if len(fo) else math.nan,
+            "dp_max": float(fo["dp_onset"].max()) if len(fo) else math.nan,
+            "log_peak_err": float(np.nanmedian(lpk)) if len(fo) else math.nan,
+            "decay_err": float(np.nanmedian(dec)) if len(fo) and np.isfinite(dec).any()
+            else math.nan,
+            "undershoot_agree": int((fo["undershoot"].astype(bool)
+                                     == fo["ref_undershoot"].astype(bool)).sum()),
+            "gained_err": float(np.nanmedian(np.abs(fo["gained"].astype(float)
+                                                    - fo["ref_gained"].astype(float))))
+            if len(fo) and fo["gained"].notna().any() and fo["ref_gained"].notna().any()
+            else math.nan,
+            "lost_err": float(np.nanmedian(np.abs(fo["lost"].astype(float)
+                                                  - fo["ref_lost"].astype(float))))
+            if len(fo) and fo["lost"].notna().any() and fo["ref_lost"].notna().any()
+            else math.nan,
+            "baseline_ratio": me["baseline_median"] / ref["baseline_median"],
+            "cpu_s": me["cpu_s"], "ref_cpu_s": ref["cpu_s"],
+            "speedup_cpu": ref["cpu_s"] / me["cpu_s"], "speedup_steps":
+            ref["steps"] / me["steps"], "check_ok": bool(me["check_ok"])})
+    return pd.DataFrame(out)
+
+
+def figure(summ: pd.DataFrame, wins: pd.DataFrame, target: float, path: Path) -> None:
+    """Run time (CPU s) against three errors, per method and fast factor, medians large."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), sharey=True)
+    styles = {("multirate", 10): ("tab:blue", "multi-rate, fast 10x"),
+              ("multirate", 100): ("tab:purple", "multi-rate, fast 100x"),
+              ("full", 10): ("tab:orange", "full window at 10x"),
+              ("full", 100): ("tab:red", "full window at 100x")}
+    markers = {1e-4: "o", 0.1: "s", 1.0: "^"}
+    errs = [("miss_frac", "(missed + extra events) / reference events", False),
+            ("log_peak_err", "median |log10(peak / peak_ref)| (found events)", True),
+            ("baseline_ratio", "|log10(baseline / baseline_ref)|", True)]
+    ref = wins[(wins["method"] == "full") & np.isclose(wins["rate"], target)]
+    for ax, (col, lab, log) in zip(axes, errs):
+        plotted = False
+        for (method, f), (color, name) in styles.items():
+            g = summ[(summ["method"] == method) & (summ["factor"] == f)]
+            if not len(g):
+                continue
+            x = g[col].astype(float).to_numpy()
+            if col == "baseline_ratio":
+                x = np.abs(np.log10(x))
+            if log:
+                x = np.maximum(x, 1e-3)
+            for (_, r), xi in zip(g.iterrows(), x):
+                ax.scatter(xi, r["cpu_s"], color=color, marker=markers.get(r["mu"], "o"),
+                           s=22, alpha=0.6)
+            ok = np.isfinite(x)
+            plotted |= bool(ok.any())
+            if ok.any():
+                ax.scatter(np.median(x[ok]), np.median(g["cpu_s"]), color=color, marker="*",
+                           s=220, edgecolor="k", label=name, zorder=5)
+        if len(ref):
+            ax.axhline(float(np.median(ref["cpu_s"])), color="k", ls="--", lw=0.8,
+                       label=f"full window at {target:g} (median)")
+        if log and plotted:
+            ax.set_xscale("log")
+        ax.set_xlabel(lab + (" (floor 1e-3)" if log else ""), fontsize=8)
+    axes[0].set_yscale("log")
+    axes[0].set_ylabel("CPU s of the window")
+    for mu, m in markers.items():
+        axes[2].scatter([], [], color="0.4", marker=m, label=f"mu = {mu:g}")
+    axes[2].legend(fontsize=7, loc="best", markerscale=0.6)
+    fig.suptitle(f"Multi-rate window against the full window at {target:g} (stars: medians)",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _fmt(x: Any, spec: str = ".3g") -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    return format(x, spec)
+
+
+def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: float,
+             command: str, missing: list[str], notes: str) -> str:
+    n_txt = ", ".join(sorted({str(int(x)) for x in wins["n"]})) or "-"
+    out = [f"## Multi-rate window: the validation front (N = {n_txt}, target {target:g})", "",
+           f"Regenerate: `{command}`", "",
+           "For mu = 1e-4, 0.1, 1 and seeds 1, 2 the default scene's packing is prepared once to "
+           "p_z = 0.022, then the window p 0.022 -> 0.026 is run in full at the target rate "
+           f"{target:g} (the reference), in full at 10x and 100x that rate (these are the "
+           "multi-rate studies' fast passes), and as a multi-rate window (`lmpflow multirate`, "
+           "the shipped defaults) from the fast pass 10x and 100x faster. Every event of the "
+           "reference (the detector's counted events) is looked for in each other window "
+           f"(onset within {MATCH_P:g} in p, one to one). Peaks over the baseline: the peak's "
+           "E_k/E_p over the window's own baseline level at its target rate (the full "
+           "window's samples outside every event; the multi-rate window's baseline "
+           "segments). CPU s from each run's state.json on 2 cores shared with other work; "
+           "steps are exact. Per window: `front_windows.csv`; per event: `front_events.csv`; "
+           "per reference event against each window: `front_compare.csv`.", "",
+           "### The front", "",
+           "![front](front.png)", "",
+           "| mu | seed | window | ref. events | found (at target) | extra | median, max \\|dp\\| "
+           "| median \\|log10 peak ratio\\| | median \\|decay err\\| | undershoot agrees | "
+           "median \\|dgained\\|, \\|dlost\\| | baseline / ref | CPU s | speed-up (CPU, steps) | "
+           "check |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    order = (summ.sort_values(["method", "factor", "mu", "seed"],
+                              ascending=[False, True, True, True]) if len(summ) else summ)
+    for _, r in order.iterrows():
+        name = (f"multi-rate {r['factor']}x" if r["method"] == "multirate"
+                else f"full at {target * r['factor']:g}")
+        out.append(f"| {r['mu']:g} | {r['seed']} | {name} | {r['n_ref']} | {r['found']} "
+                   f"({r['found_at_target']}) | {r['extra']} | {_fmt(r['dp_median'], '.2g')}, "
+                   f"{_fmt(r['dp_max'], '.2g')} | {_fmt(r['log_peak_err'], '.2f')} | "
+                   f"{_fmt(r['decay_err'], '.2f')} | {r['undershoot_agree']}/{r['found']} | "
+                   f"{_fmt(r['gained_err'], '.3g')}, {_fmt(r['lost_err'], '.3g')} | "
+                   f"{_fmt(r['baseline_ratio'], '.3g')} | {r['cpu_s']:.0f} | "
+                   f"{r['speedup_cpu']:.2f}, {r['speedup_steps']:.2f} | "
+                   f"{'ok' if r['check_ok'] else 'flagged'} |")
+    if len(summ):
+        out += ["", "Medians over the (mu, seed) cases (16th-84th percentile):", "",
+                "| window | cases | events found / reference | median \\|log10 peak ratio\\| | "
+                "baseline / ref | speed-up (CPU) |", "|---|---|---|---|---|---|"]
+        for (method, f), g in summ.groupby(["method", "factor"], sort=False):
+            name = (f"multi-rate {f}x" if method == "multirate" else f"full at {target * f:g}")
+
+            def q(x: pd.Series, spec: str = ".3g") -> str:
+                x = x.astype(float).dropna()
+                if not len(x):
+                    return "-"
+                return (f"{np.median(x):{spec}} ({np.quantile(x, .16):{spec}}-"
+                        f"{np.quantile(x, .84):{spec}})")
+            out.append(f"| {name} | {len(g)} | {int(g['found'].sum())}/{int(g['n_ref'].sum())} "
+                       f"| {q(g['log_peak_err'], '.2f')} | {q(g['baseline_ratio'])} | "
+                       f"{q(g['speedup_cpu'], '.2f')} |")
+    out += ["", "### The windows", "",
+            "| mu | seed | rate | window | events | baseline E_k/E_p median (q16-q84) | "
+            "E_rot/E_p median | steps | CPU s | check |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
+    for _, w in wins.sort_values(["mu", "seed", "method", "rate", "fast_factor"]).iterrows():
+        name = "full" if w["method"] == "full" else f"multi-rate {w['fast_factor']}x"
+        out.append(f"| {w['mu']:g} | {w['seed']} | {w['rate']:g} | {name} | {w['n_events']} | "
+                   f"{_fmt(w['baseline_median'])} ({_fmt(w['baseline_q16'])}-"
+                   f"{_fmt(w['baseline_q84'])}) | {_fmt(w['ekrot_baseline_median'])} | "
+                   f"{w['steps']:.3g} | {w['cpu_s']:.0f} | "
+                   f"{'ok' if w['check_ok'] else 'flagged: ' + str(w['flags'])[:300]} |")
+    if len(cmp):
+        out += ["", "### Each event of the reference", "",
+                "p_onset, peak over baseline, decay rate (per time unit), undershoot (depth, "
+                "duration), contacts gained/lost of the reference event, then what each "
+                "window finds there.", ""]
+        ev = cmp[cmp["ref_event"] >= 0]
+        for (mu, seed), g in ev.groupby(["mu", "seed"]):
+            out.append(f"- mu = {mu:g}, seed {seed}:")
+            for k, e in g.groupby("ref_event"):
+                a = e.iloc[0]
+                parts = []
+                for _, b in e.iterrows():
+                    name = (f"mr {b['factor']}x" if b["method"] == "multirate"
+                            else f"full {target * b['factor']:g}")
+                    if not b["found"]:
+                        parts.append(f"{name}: not found")
+                    else:
+                        parts.append(
+                            f"{name}: dp {b['dp_onset']:.1e}, peak {b['peak']:.3g}, decay "
+                            f"{_fmt(b['decay'])}, us {'y' if b['undershoot'] else 'n'}, "
+                            f"+{_fmt(b['gained'], '.0f')}/-{_fmt(b['lost'], '.0f')}"
+                            + ("" if b["at_target"] else " (fast part)"))
+                out.append(f"  - {k}: p {a['ref_p_onset']:.5f}, peak {a['ref_peak']:.3g}, "
+                           f"decay {_fmt(a['ref_decay'])}, undershoot "
+                           f"{'yes' if a['ref_undershoot'] else 'no'}, +"
+                           f"{_fmt(a['ref_gained'], '.0f')}/-{_fmt(a['ref_lost'], '.0f')}; "
+                           + "; ".join(parts))
+    if missing:
+        out += ["", "### Not run yet", "", "Resume with the command above (finished runs are "
+                "skipped, killed ones resumed): " + ", ".join(missing) + "."]
+    return "\n".join(out) + "\n" + (("\n" + notes) if notes else "")
+
+
+def report(args: argparse.Namespace, jobs: list[Job]) -> None:
+    det = tr.Detector()
+    cases = list({j.case: None for j in jobs})
+    wins, evs = measure(cases, det)
+    wins.to_csv(args.out / "front_windows.csv", index=False)
+    evs.to_csv(args.out / "front_events.csv", index=False)
+    cmp = compare(wins, evs, args.target)
+    cmp.to_csv(args.out / "front_compare.csv", index=False)
+    summ = summary(wins, cmp, args.target)
+    if len(summ):
+        figure(summ, wins, args.target, args.out / "front.png")
+    missing = [j.key for j in jobs if not j.done()]
+    notes_file = args.out / "front_notes.md"
+    notes = notes_file.read_text() if notes_file.exists() else ""
+    if not len(wins):
+        print("no finished window yet", flush=True)
+        return
+    (args.out / "front.md").write_text(markdown(summ, cmp, wins, args.target, COMMAND,
+                                                missing, notes))
+    print(f"wrote {args.out / 'front.md'}: {len(wins)} windows, {len(evs)} events", flush=True)
+
+
+COMMAND = ".venv/bin/python benchmarks/multirate/validate.py"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--work", type=Path, default=ROOT / "runs" / "multirate_validate")
+    ap.add_argument("--out", type=Path, default=HERE, help="where the report goes")
+    ap.add_argument("--n", type=int, default=1000)
+    ap.add_argument("--target", type=float, default=1e-6)
+    ap.add_argument("--mus", default=",".join(f"{m:g}" for m in MUS))
+    ap.add_argument("--seeds", default=",".join(str(s) for s in SEEDS))
+    ap.add_argument("--f100-seeds", default="1,2", help="seeds whose 100x study is run (after "
+                    "every other job of their seed)")
+    ap.add_argument("--jobs", type=int, default=2, help="simulations at once")
+    ap.add_argument("--max-cpu-min", type=float, default=None, help="start no job once this "
+                    "many CPU minutes are used by the run folders under --work")
+    ap.add_argument("--job", help="run this one job (KIND:MU:SEED:F) and exit")
+    ap.add_argument("--plan", action="store_true", help="list the jobs and whether done")
+    ap.add_argument("--report", action="store_true", help="only write the report")
+    a = ap.parse_args()
+    a.work = a.work.resolve()
+    mus = tuple(float(x) for x in a.mus.split(",") if x)
+    seeds = tuple(int(x) for x in a.seeds.split(",") if x)
+    f100 = tuple(int(x) for x in a.f100_seeds.split(",") if x)
+    jobs = plan_jobs(a.work, a.n, mus, seeds, a.target, f100)
+    if a.job:
+        kind, mu, seed, f = a.job.split(":")
+        job = Job(kind, Case(a.work, a.n, float(mu), int(seed), a.target), int(f))
+        lock_path(a.work, job.key).parent.mkdir(parents=True, exist_ok=True)
+        with lock_path(a.work, job.key).open("a") as fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                sys.exit(f"validate: job {job.key} is running in another process")
+            job.run()
+        return
+    if a.plan:
+        for j in jobs:
+            print(f"{j.key:24s} {'done' if j.done() else 'to run'}")
+        print(f"CPU used under {a.work}: {cpu_used(a.work) / 60:.1f} min")
+        return
+    if not a.report:
+        try:
+            drive(jobs, a)
+        except ConfigError as err:
+            sys.exit(f"validate: {err}")
+    report(a, jobs)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,115 @@
+"""The validation front's estimators (benchmarks/multirate/validate.py, issue 28 item 2):
+the baseline samples, the contact changes per event, the one-to-one matching of events, and
+a full window's baseline and peak on a synthetic series through the real detector."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks" / "multirate"))
+
+import validate as va  # noqa: E402
+
+from lmpflow.post import transitions as tr  # noqa: E402
+
+
+def test_baseline_mask_drops_each_event_to_its_end_or_return():
+    ev = pd.DataFrame({"onset": [2, 10], "end": [4, 12], "return_index": [6, 11]})
+    m = va.baseline_mask(20, ev)
+    out = set(np.flatnonzero(~m))
+    assert out == {2, 3, 4, 5, 6, 10, 11, 12}
+
+
+def test_level_stats_are_the_quantiles_of_the_finite_samples():
+    x = np.concatenate([np.arange(1.0, 101.0), [np.nan]])
+    st = va.level_stats(x, 2 * x)
+    assert st["baseline_median"] == pytest.approx(50.5)
+    assert st["baseline_q16"] == pytest.approx(np.quantile(np.arange(1.0, 101.0), 0.16))
+    assert st["baseline_q84"] == pytest.approx(np.quantile(np.arange(1.0, 101.0), 0.84))
+    assert st["ekrot_baseline_median"] == pytest.approx(101.0)
+    assert np.isnan(va.level_stats(np.array([np.nan]), np.array([]))["baseline_median"])
+
+
+def test_contact_changes_count_the_unordered_pairs_against_sets():
+    rng = np.random.default_rng(3)
+    a = rng.integers(1, 40, size=(120, 2))
+    b = np.concatenate([a[30:], rng.integers(1, 40, size=(25, 2))])
+    b = b[:, ::-1]  # the same contact with its ids swapped is the same contact
+    snap_a = {"id1": a[:, 0], "id2": a[:, 1]}
+    snap_b = {"id1": b[:, 0], "id2": b[:, 1]}
+    ka, kb = va.pair_keys(snap_a), va.pair_keys(snap_b)
+    sa = {frozenset(p) for p in a.tolist()}
+    sb = {frozenset(p) for p in b.tolist()}
+    assert len(np.setdiff1d(kb, ka)) == len(sb - sa)
+    assert len(np.setdiff1d(ka, kb)) == len(sa - sb)
+    assert len(ka) == len(sa)
+
+
+def test_bracket_takes_the_snapshots_around_the_event():
+    steps = np.array([0, 5000, 10000, 15000])
+    assert va.bracket(steps, 7000, 9000) == (1, 2)
+    assert va.bracket(steps, 5000, 10000) == (1, 2)
+    assert va.bracket(steps, -1, 100) is None
+    assert va.bracket(steps, 100, 20000) is None
+
+
+def _windows(rate_other: float, method: str, f: int) -> pd.DataFrame:
+    head = dict(mu=0.1, seed=1, n=200, n_events=0, baseline_median=1.0, baseline_q16=1.0,
+                baseline_q84=1.0, ekrot_baseline_median=1.0, check_ok=True, flags="")
+    return pd.DataFrame([{**head, "rate": 1e-6, "method": "full", "fast_factor": 1,
+                          "steps": 100.0, "cpu_s": 10.0},
+                         {**head, "rate": rate_other, "method": method, "fast_factor": f,
+                          "steps": 50.0, "cpu_s": 4.0, "baseline_median": 2.0}])
+
+
+def _events(rate: float, method: str, f: int, ps: list[float]) -> pd.DataFrame:
+    return pd.DataFrame([dict(mu=0.1, seed=1, n=200, rate=rate, method=method, fast_factor=f,
+                              event=k, p_onset=p, peak_over_baseline=100.0 * (k + 1),
+                              decay_rate=0.02, undershoot=False, undershoot_depth=np.nan,
+                              undershoot_duration=np.nan, gained=10.0, lost=20.0,
+                              at_target=True) for k, p in enumerate(ps)])
+
+
+def test_compare_matches_one_to_one_nearest_first():
+    wins = _windows(1e-6, "multirate", 10)
+    ref = _events(1e-6, "full", 1, [0.0230, 0.0240, 0.0250])
+    # 0.02380 and 0.02401 are both within match_p of the second reference event, which
+    # takes the nearer; 0.02380 and 0.0259 are extra, the third is not found
+    oth = _events(1e-6, "multirate", 10, [0.02301, 0.02380, 0.02401, 0.0259])
+    cmp = va.compare(wins, pd.concat([ref, oth], ignore_index=True), 1e-6)
+    ev = cmp[cmp["ref_event"] >= 0].set_index("ref_event")
+    assert list(ev["found"]) == [True, True, False]
+    assert ev.loc[0, "dp_onset"] == pytest.approx(1e-5)
+    assert ev.loc[1, "dp_onset"] == pytest.approx(1e-5)
+    assert int(cmp.loc[cmp["ref_event"] < 0, "extra"].iloc[0]) == 2
+    summ = va.summary(wins, cmp, 1e-6)
+    (r,) = summ.to_dict("records")
+    assert (r["n_ref"], r["found"], r["extra"]) == (3, 2, 2)
+    assert r["miss_frac"] == pytest.approx((1 + 2) / 3)
+    # the matched peaks: 100 vs 100 and 300 vs 200 (log10 1.5)
+    assert r["log_peak_err"] == pytest.approx(np.median([0.0, np.log10(1.5)]))
+    assert r["baseline_ratio"] == pytest.approx(2.0)
+    assert r["speedup_cpu"] == pytest.approx(2.5)
+
+
+def test_full_window_measures_a_spike_over_the_event_free_baseline():
+    rng = np.random.default_rng(1)
+    n = 600
+    ek = 1e-6 * np.exp(rng.normal(0, 0.05, n))
+    ek[300:320] = 1e-6 * 1e4 * np.exp(-0.3 * np.arange(20))  # an event: 1e4 x, then decays
+    t = np.arange(n) * 10.0
+    s = pd.DataFrame({"ek_ep": ek, "time": t, "p": 0.022 + 4e-3 * np.arange(n) / n,
+                      "step": np.arange(n) * 500, "branch": 0, "ek_trans": 2 * ek,
+                      "ek_rot": ek})
+    stats, rows = va.full_window(None, s, tr.Detector())
+    assert stats["baseline_median"] == pytest.approx(1e-6, rel=0.02)
+    assert stats["ekrot_baseline_median"] == pytest.approx(0.5e-6, rel=0.02)
+    (e,) = rows
+    assert e["p_onset"] == pytest.approx(0.022 + 4e-3 * 300 / n, abs=2e-5)
+    assert e["peak_over_baseline"] == pytest.approx(1e4, rel=0.05)
+    assert e["decay_rate"] == pytest.approx(0.03, rel=0.1)  # 0.3 per sample of 10 time units
