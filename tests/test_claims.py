@@ -314,7 +314,11 @@ def test_c6_beta_both_ways_and_from_windows():
     c = cl.c6_beta(ok, "t")
     assert c.verdict == cl.HOLDS and c.value == pytest.approx(2.0, abs=0.05)
     assert cl.c6_beta(ok.assign(beta=[1.0, 2.0, 2.0]), "t").verdict == cl.CONTRADICTED
+    assert cl.c6_beta(ok.assign(beta=[2.6, 2.0, 2.0]), "t").verdict == cl.CONTRADICTED
+    # 2.04 +- 0.014 differs from 2 at 3 sigma, but lies well within the tolerance
+    assert cl.c6_beta(ok.assign(beta=2.04, beta_err=0.014), "t").verdict == cl.HOLDS
     assert cl.c6_beta(ok.assign(beta_err=0.6), "t").verdict == cl.NOT_RESOLVED
+    assert cl.c6_beta(ok.assign(beta=[2.2, 2.0, 2.0]), "t").verdict == cl.NOT_RESOLVED
     spec = {(m, r): [(1, 1e-4 * m * r**2 * f) for f in (0.9, 1.0, 1.1)]
             for m in (0.1, 1.0) for r in (1e-6, 1e-7, 1e-8)}
     beta = cl.beta_from_windows(windows(spec))

@@ -6,7 +6,7 @@ error, the number of events or runs behind it, the rates and N, the CPU time of 
 a verdict, ``holds``, ``contradicted`` or ``not resolved`` with the reason. Reading the CSV
 files is at the edge (:func:`load`); :func:`evaluate` runs every claim on what was read.
 
-Decision rules (the equation of each is in its function's docstring) share four tests:
+Decision rules (the equation of each is in its function's docstring) share five tests:
 
 * a **difference** or a **slope** is decided at two standard errors,
   :math:`|d| > 2\\sigma_d`; an **overlap** is :math:`|d| \\le 2\\sigma_d`, and counts only
@@ -19,6 +19,9 @@ Decision rules (the equation of each is in its function's docstring) share four 
   conditional interval (Clopper-Pearson on :math:`t_1 \\sim \\mathrm{Bin}(t_1+t_2,\\pi)`,
   :math:`\\rho = \\pi k_2 / ((1-\\pi) k_1)`, 95 %): a difference when it excludes 1, "the
   same" when it lies inside :math:`[1/f, f]` with :data:`EQUIVALENCE_FACTOR` f = 2;
+* an **equivalence** ("the same", "scales as rate^2") holds when the 2 sigma band lies
+  inside a stated margin (a factor 2 for counts and decay rates, 2 +- 0.25 for an exponent)
+  and is contradicted when the band misses the margin;
 * a **share of events** (undershoots) compared between two sets by Fisher's exact test,
   one-sided, at :data:`ALPHA` = 0.05; a comparison whose most extreme outcome could not reach
   that level says "too few to decide".
@@ -48,6 +51,9 @@ ALPHA = 0.05
 EQUIVALENCE_FACTOR = 2.0
 """Two per-window event counts or two decay rates are "the same" when their ratio's 95 %
 interval lies within [1/f, f]."""
+BETA_TOLERANCE = 0.25
+"""C6a: an exponent within 2 +- 0.25 is "rate^2" (over Figure 12.3's three decades of rate,
+a factor 10^0.75 = 5.6 at the ends, visible on its log axis)."""
 MIN_TREND_EVENTS = 5
 """A slope over events needs at least this many (three residual degrees of freedom)."""
 SLOW_RATE = 1e-8
@@ -868,11 +874,13 @@ def c5_peak(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
 
 def c6_beta(beta: pd.DataFrame, source: str, cpu_s: float | None = None, rates: str = "",
             N: str = "") -> Claim:
-    """C6a: the baseline scales as :math:`\\dot\\varepsilon^2`: per mu the measured exponent
-    :math:`\\beta_\\mu \\pm \\sigma_\\mu`. Contradicted if some mu has
-    :math:`|\\beta_\\mu - 2| > 2\\sigma_\\mu`; holds if none does and every
-    :math:`2\\sigma_\\mu < 1` (the test tells 2 from 1 and 3); else not resolved. Value: the
-    weighted mean of beta and its standard error. ``beta`` has columns mu, beta, beta_err."""
+    """C6a: the baseline scales as :math:`\\dot\\varepsilon^2`, read as an equivalence:
+    per mu the measured exponent :math:`\\beta_\\mu \\pm \\sigma_\\mu` and its band
+    :math:`[\\beta_\\mu - 2\\sigma_\\mu, \\beta_\\mu + 2\\sigma_\\mu]`, against
+    :math:`2 \\pm \\tau` (:data:`BETA_TOLERANCE` tau = 0.25). A mu is "rate^2" when its band
+    lies inside :math:`[2-\\tau, 2+\\tau]`, "not rate^2" when the band misses it. Holds if
+    every mu is rate^2; contradicted if some mu is not; else not resolved. Value: the weighted
+    mean of beta and its standard error. ``beta`` has columns mu, beta, beta_err."""
     cid, q = f"C6a [{source}]", f"exponent beta of baseline ~ rate^beta ({source})"
     if beta is None or beta.empty:
         return no_data(cid, q, source)
@@ -880,22 +888,27 @@ def c6_beta(beta: pd.DataFrame, source: str, cpu_s: float | None = None, rates: 
     e = pd.to_numeric(beta["beta_err"], errors="coerce").to_numpy(float)
     mus = beta["mu"].to_numpy(float)
     ok = np.isfinite(b) & np.isfinite(e) & (e > 0)
-    meta: dict[str, Any] = {"rates": rates, "N": N, "cpu_s": math.nan if cpu_s is None else cpu_s,
-            "n_unit": "mu", "n": int(ok.sum())}
+    meta: dict[str, Any] = {"rates": rates, "N": N,
+                            "cpu_s": math.nan if cpu_s is None else cpu_s,
+                            "n_unit": "mu", "n": int(ok.sum())}
     if not ok.any():
         return _claim(cid, q, NOT_RESOLVED, "no beta with an error", **meta)
     b, e, mus = b[ok], e[ok], mus[ok]
     w = 1 / e**2
     mean, se = float(np.sum(w * b) / np.sum(w)), float(1 / math.sqrt(np.sum(w)))
     detail = ", ".join(f"mu {m:g}: {_fmt(x, s)}" for m, x, s in zip(mus, b, e))
-    off = [f"{m:g}" for m, x, s in zip(mus, b, e) if sign_at(x - 2.0, s) != 0]
+    tau = BETA_TOLERANCE
+    off = [f"{m:g}" for m, x, s in zip(mus, b, e) if abs(x - 2.0) - K_SIGMA * s > tau]
+    inside = [abs(x - 2.0) + K_SIGMA * s <= tau for x, s in zip(b, e)]
     if off:
-        verdict, reason = CONTRADICTED, f"beta differs from 2 at {K_SIGMA:g} sigma at mu = " \
-            + ", ".join(off)
-    elif (K_SIGMA * e >= 1).any():
-        verdict, reason = NOT_RESOLVED, "2 sigma of beta >= 1 at some mu"
+        verdict, reason = CONTRADICTED, (f"beta outside 2 +- {tau:g} at {K_SIGMA:g} sigma at "
+                                         f"mu = {', '.join(off)}")
+    elif all(inside):
+        verdict, reason = HOLDS, f"every mu within 2 +- {tau:g} at {K_SIGMA:g} sigma"
     else:
-        verdict, reason = HOLDS, f"every mu within {K_SIGMA:g} sigma of 2"
+        wide = [f"{m:g}" for m, k in zip(mus, inside) if not k]
+        verdict, reason = NOT_RESOLVED, (f"the {K_SIGMA:g} sigma band of beta straddles "
+                                         f"2 +- {tau:g} at mu = {', '.join(wide)}")
     return _claim(cid, q, verdict, reason, value=mean, uncertainty=se, detail=detail, **meta)
 
 
