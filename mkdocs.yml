@@ -20,6 +20,9 @@ theme:
 hooks:
   - docs/hooks.py
 
+extra_css:
+  - css/extra.css
+
 markdown_extensions:
   - tables
   - admonition

@@ -249,11 +249,12 @@ def _default(field: FieldInfo) -> str:
 
 
 def _cell(text: str) -> str:
-    return " ".join(text.split()).replace("|", "\\|")
+    """One table cell: one line, its bars escaped, and no ``<`` read as HTML (``<r>``)."""
+    return " ".join(text.split()).replace("|", "\\|").replace("<", "&lt;")
 
 
 def _doc(model: type[BaseModel]) -> str:
-    return " ".join((model.__doc__ or "").split())
+    return _cell((model.__doc__ or "").replace("\\|", "|")).replace("\\|", "|")
 
 
 def scene_fields() -> list[tuple[str, FieldInfo]]:
@@ -315,7 +316,7 @@ def _table(rows: list[tuple[str, FieldInfo]], notes: dict[str, str], prefix: str
     if prefix == "stage":  # the name first, then the keys in the model's order
         rows = sorted(rows, key=lambda r: not r[0].endswith(".name"))
     for key, field in rows:
-        shown = key.split(".", 2)[-1] if prefix == "stage" else key
+        shown = key.split(".", 2)[-1] if prefix == "stage" else key.removeprefix(prefix)
         note = notes.get(key) or (STAGE_NAME_NOTE if prefix == "stage" and shown == "name"
                                   else None)
         text = _cell("; ".join(p for p in (field.description, note) if p))
@@ -351,8 +352,10 @@ def config_reference() -> str:
         model = field.annotation
         if group == "stages" or not (isinstance(model, type) and issubclass(model, BaseModel)):
             continue
-        out += [f"## `[{group}]`", "", _doc(model), "",
-                _table([(k, f) for k, f in fields if k.startswith(f"{group}.")], NOTES), ""]
+        out += [f"## `[{group}]`", "", _doc(model) + f" In `--set`, sweeps and presets: "
+                f"`{group}.KEY`.", "",
+                _table([(k, f) for k, f in fields if k.startswith(f"{group}.")], NOTES,
+                       prefix=f"{group}."), ""]
     out += ["## `[[stages]]`", "",
             "A list of stages, run in order, each with a `type` and a unique `name` (letters, "
             "digits and `_`, starting with a letter; `last` and `resume` are reserved), "

@@ -46,9 +46,25 @@ def _cells(page: str) -> list[list[str]]:
 # The generated reference
 
 
+def _rows_by_key(page: str) -> dict[str, list[str]]:
+    """Table rows by dotted key: a group table's ``kn`` under ``## `[material]` `` is
+    ``material.kn``; a sweep file's keys are ``sweep:KEY``; stage tables are left out."""
+    rows: dict[str, list[str]] = {}
+    group: str | None = None
+    for line in page.splitlines():
+        m = re.match(r"^## `\[(\w+)\]`", line)
+        if line.startswith("## "):
+            group = (f"{m.group(1)}." if m else "" if line == "## Scene" else
+                     "sweep:" if line == "## Sweep files" else None)
+        if group is not None and line.startswith("| ") and "---" not in line:
+            cells = _cells(line)[0]
+            rows[group + cells[0].strip("`")] = cells
+    return rows
+
+
 def test_config_reference_names_every_scene_key_with_a_meaning():
     page = gen.config_reference()
-    rows = {r[0].strip("`"): r for r in _cells(page)}
+    rows = _rows_by_key(page)
     sections = re.split(r"^### `(\w+)`$", page, flags=re.M)
     stage_tables = {sections[i]: sections[i + 1] for i in range(1, len(sections), 2)}
     fields = gen.scene_fields()
@@ -64,20 +80,21 @@ def test_config_reference_names_every_scene_key_with_a_meaning():
             row = rows[key]
         assert row[4], f"{key}: no meaning (add a description in the model, or a note)"
         if field.description:
-            assert " ".join(field.description.split())[:40] in row[4].replace("\\|", "|")
+            assert " ".join(field.description.split())[:40].replace("<", "&lt;") in \
+                row[4].replace("\\|", "|")
     # every stage type has its section, and every section is a stage type
     kinds = [typing.get_args(m.model_fields["type"].annotation)[0] for m in gen.stage_models()]
     assert sorted(stage_tables) == sorted(kinds) == sorted(gen.STAGE_NOTES)
 
 
 def test_config_reference_states_defaults_and_ranges_from_the_models():
-    rows = {r[0].strip("`"): r for r in _cells(gen.config_reference())}
+    rows = _rows_by_key(gen.config_reference())
     assert rows["material.kn"][2:4] == ["`1e5`", "≥ 1e-100, ≤ 1e100"]
     assert rows["particles.n"][2:4] == ["`4096`", "≥ 2, ≤ 5e7"]
     assert rows["integration.dt"][2] == "`0.0037`"
     assert rows["integration.pair"][1] == '`"auto"` \\| `"lmpflow"` \\| `"granular"`'
     assert rows["output.rattler_min_contacts"][1:3] == ["int (optional)", "none"]
-    assert rows["execution.ranks"][2:4] == ["`1`", "≥ 1, ≤ 1e5"]
+    assert rows["sweep:execution.ranks"][2:4] == ["`1`", "≥ 1, ≤ 1e5"]
 
 
 def test_notes_name_only_keys_that_exist():
