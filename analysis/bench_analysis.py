@@ -8,8 +8,8 @@ Writes a Markdown section (appended to BENCHMARKS.md by ``make bench``):
    ``write_report`` (all figures and tables).
 2. The same contacts written as a LAMMPS custom dump (positions of a random packing), read
    back with MDAnalysis and analysed by ``lmpflow.io.dumps.analyze_dump``: time per frame.
-3. The event detector on synthetic signals (tests' generator): recall and precision at the
-   default threshold for three noise levels.
+3. The event detector on synthetic signals (:mod:`lmpflow.bench.detection`, which the tests
+   use too): recall and precision at the default threshold for four noise levels.
 
 Medians of ``--rounds`` rounds. Uses only the public API.
 """
@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -26,10 +25,12 @@ from pathlib import Path
 import numpy as np
 
 import lmpflow
+from lmpflow.bench.detection import recall_precision
 from lmpflow.contacts.stats import Contacts
 from lmpflow.figures.chapter import write_report
 from lmpflow.io.schema import COLUMNS
 from lmpflow.io.store import RunStore
+from lmpflow.io.tables import emit
 from lmpflow.model import config
 from lmpflow.post.analysis import analyse_run
 
@@ -85,27 +86,6 @@ def write_dump(path: Path, frames: int, seed: int = 0) -> None:
             np.savetxt(f, data, fmt=["%d"] + ["%.17g"] * 7)
 
 
-def recall_precision() -> list[tuple[float, float, float]]:
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-    from test_analysis import _match, synthetic  # the tests' generator and matcher
-
-    from lmpflow.post.transitions import detect
-
-    out = []
-    for sigma in (0.02, 0.08, 0.15, 0.25):
-        found = hit = n_true = n_det = 0
-        for seed in range(30):
-            t, p, r, _, truth = synthetic(seed, sigma=sigma)
-            tr = detect(r, t, p)
-            rec, prec = _match(tr.events, truth)
-            found += rec * len(truth)
-            hit += prec * tr.n_events
-            n_true += len(truth)
-            n_det += tr.n_events
-        out.append((sigma, found / n_true, hit / max(n_det, 1)))
-    return out
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default="-", help="Markdown file to append to ('-': stdout)")
@@ -152,12 +132,7 @@ def main() -> None:
         "10^1.5 to 10^5, default threshold: factor 10 and 6 sigma):", "",
         "| noise sigma (log10) | recall | precision |", "|---|---|---|",
         *[f"| {s:g} | {r:.3f} | {p:.3f} |" for s, r, p in recall_precision()], ""]
-    text = "\n".join(lines)
-    if args.out == "-":
-        print(text)
-    else:
-        with open(args.out, "a") as f:
-            f.write(text)
+    emit("\n".join(lines), None if args.out == "-" else args.out)
 
 
 if __name__ == "__main__":

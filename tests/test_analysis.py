@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pandas as pd
 import pytest
 
+from lmpflow.bench.detection import recall_precision, synthetic
 from lmpflow.contacts import network
 from lmpflow.io.dumps import find_contacts
 from lmpflow.post import jamming
@@ -72,59 +72,12 @@ def test_periodic_contacts_across_every_face_and_corner():
 
 
 # -- transitions -------------------------------------------------------------------------------
-def synthetic(seed: int, n: int = 4000, sigma: float = 0.08, n_events: int = 8,
-              undershoot: bool = True):
-    """A baseline ~ p^2 with lognormal noise (sigma in log10) and known events.
-
-    Event k: ratio 1 + A exp(-lam (t - t0)) for t >= t0, A = 10^U(1.5, 5); with an undershoot
-    factor 1 - D s exp(1 - s), s = (t - t0 - t_u)/tau_u for t > t0 + t_u (depth D).
-    """
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * 2.0
-    p = np.linspace(0.022, 0.026, n)
-    base = 1e-9 * (p / 0.022) ** 2
-    onsets = np.sort(rng.choice(np.arange(200, n - 400, 350), size=n_events, replace=False))
-    onsets = onsets + rng.integers(0, 50, size=n_events)
-    factor = np.ones(n)
-    truth = []
-    for k0 in onsets:
-        amp, lam = 10 ** rng.uniform(1.5, 5), rng.uniform(0.03, 0.1)
-        tau = t - t[k0]
-        on = tau >= 0
-        factor[on] *= 1 + amp * np.exp(-lam * tau[on])
-        depth = rng.uniform(0.5, 0.8) if undershoot and rng.random() < 0.5 else 0.0
-        if depth:
-            t_u = math.log(amp * 5) / lam  # the peak has decayed to 20% above baseline
-            s = (tau - t_u) / 40.0
-            dip = s > 0
-            factor[dip] *= 1 - depth * s[dip] * np.exp(1 - s[dip])
-        truth.append({"onset": k0, "amp": amp, "lam": lam, "depth": depth})
-    noise = 10 ** (sigma * rng.standard_normal(n))
-    return t, p, base * factor * noise, base, pd.DataFrame(truth)
-
-
-def _match(events: pd.DataFrame, truth: pd.DataFrame, tol: int = 3):
-    ev = events[~events["initial"].astype(bool)]
-    hits = [int(np.abs(truth["onset"].to_numpy() - o).min() <= tol) for o in ev["onset"]]
-    found = [int(np.abs(ev["onset"].to_numpy() - o).min() <= tol) if len(ev) else 0
-             for o in truth["onset"]]
-    return sum(found) / len(truth), (sum(hits) / len(hits) if hits else 1.0)
-
-
 @pytest.mark.parametrize("sigma", [0.02, 0.08, 0.15])
 def test_event_recall_and_precision_on_synthetic_signals(sigma):
-    found = hit = total_true = total_det = 0
-    for seed in range(12):
-        t, p, r, _, truth = synthetic(seed, sigma=sigma)
-        tr = detect(r, t, p)
-        recall, precision = _match(tr.events, truth)
-        n_det = tr.n_events
-        found += recall * len(truth)
-        hit += precision * n_det
-        total_true += len(truth)
-        total_det += n_det
-    assert found / total_true >= 0.95
-    assert hit / max(total_det, 1) >= 0.95
+    """12 synthetic signals of 8 known events each (lmpflow.bench.detection): the default
+    detector finds at least 95% of the onsets, and 95% of what it finds are onsets."""
+    [(_, recall, precision)] = recall_precision([sigma], seeds=12)
+    assert recall >= 0.95 and precision >= 0.95
 
 
 def test_pure_noise_has_no_events_and_a_flat_baseline():
