@@ -26,13 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
+from lmpflow.bench.spheres import spheres
+from lmpflow.model import physics
+from lmpflow.simulate.observe import local_contacts
+
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tests"))  # the project's two-particle LAMMPS set-up
-
-from helpers import spheres  # noqa: E402
-
-from lmpflow.model import physics  # noqa: E402
-from lmpflow.simulate.observe import local_contacts  # noqa: E402
 
 OUT = ROOT / "benchmarks" / "mercury"
 DT = physics.CHAPTER_DT
@@ -448,7 +446,7 @@ def periodic(driver):
         sm = mercury(driver, "periodic", r1=r1, r2=r2, delta=delta, v0=v0, L=L,
                      across=across, steps=1, dt=1e-9, mu=0.1)
         a = {k: v[-1] for k, v in sm.extra.items()}
-        # lmpflow on the same pair (the box of tests/helpers.py is [-10, 10]^3: L = 20)
+        # lmpflow on the same pair (the box of lmpflow/bench/spheres.py is [-10, 10]^3: L = 20)
         if across:
             pos = [[-10 + 0.3, 0, 0], [10 + 0.3 - (r1 + r2 - delta), 0, 0]]
         else:
@@ -514,7 +512,7 @@ def write(commit: str):
              f"MercuryDPM: github:kuwt/MercuryDPM_fork at {commit}, Kernel only, built in a "
              "scratch folder; driver `analysis/mercury/two_particle_driver.cpp` "
              "(LinearViscoelasticSlidingFrictionSpecies, Table 12.1). lmpflow: the LAMMPS "
-             "wheel with lmpflow's model block (`tests/helpers.py`), default pair. Same "
+             "wheel with lmpflow's model block (`lmpflow/bench/spheres.py`), default pair. Same "
              "kinematics in both (prescribed motions are set before each force evaluation). "
              "Relative difference = (MercuryDPM - lmpflow)/|lmpflow|.", "",
              f"Regenerate: `{COMMAND}`", ""]
