@@ -17,7 +17,7 @@ from pathlib import Path
 import click
 
 from lmpflow.io.folder import RunFolder, SweepFolder, is_run, runs_under
-from lmpflow.io.tables import FORMATS
+from lmpflow.io.tables import FORMATS, emit
 from lmpflow.model import config, physics
 from lmpflow.simulate import plugin
 from lmpflow.version import __version__
@@ -652,11 +652,10 @@ def bench() -> None:
 
 
 def _emit(text: str, append: Path | None) -> None:
-    if append is None:
-        click.echo(text)
-    else:
-        with open(append, "a") as f:
-            f.write("\n" + text)
+    """A bench section: printed, or appended to ``append`` (:func:`lmpflow.io.tables.emit`,
+    the one writer of BENCHMARKS.md's sections), saying so."""
+    emit(text, append)
+    if append is not None:
         click.echo(f"appended to {append}")
 
 
