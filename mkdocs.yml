@@ -50,6 +50,7 @@ nav:
       - Config reference: reference/config.md
       - HDF5 schema: reference/hdf5.md
       - Run folder: reference/run-folder.md
+      - Modules: reference/modules.md
   - Inside:
       - The flow: flow.md
       - Contact engine: contact-engine.md

@@ -443,6 +443,27 @@ def folder_reference() -> str:
                       after.replace(":func:", ""), ""])
 
 
+def modules_reference() -> str:
+    """Every module of ``lmpflow/`` with the first sentence of its docstring (read with
+    :mod:`ast`, nothing imported). Not committed: the docs build writes it on the site only
+    (``docs/hooks.py``), so that it follows every module as it is."""
+    import ast
+
+    pkg = ROOT / "lmpflow"
+    out = ["# Modules", "",
+           "Every module of `lmpflow/` and what its docstring says it is, written by the docs "
+           "build from the source (see [the flow](../flow.md) for how they fit together).", ""]
+    for folder in [pkg, *sorted(p.parent for p in pkg.rglob("*/__init__.py"))]:
+        rows = []
+        for path in sorted(folder.glob("*.py")):
+            doc = ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or ""
+            first = " ".join(doc.split("\n\n")[0].split())
+            rows.append(f"| `{path.relative_to(ROOT).as_posix()}` | {_cell(first)} |")
+        out += [f"## `{folder.relative_to(ROOT).as_posix()}/`", "", "| module | what it is |",
+                "|---|---|", *rows, ""]
+    return "\n".join(out)
+
+
 PAGES = {"config.md": config_reference, "hdf5.md": schema_reference,
          "run-folder.md": folder_reference}
 

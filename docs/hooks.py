@@ -8,6 +8,7 @@
   on the repository's web view (``../../BENCHMARKS.md``, ``../fig12_3.png``): the file is put
   on the site under ``repo/`` and the link rewritten to it. A link to a file that does not
   exist, or outside the repository, is a warning (so ``--strict`` fails on it).
+- ``reference/modules.md`` (every module and its docstring) is written on the site only.
 - A linked notebook (``../../notebooks/quickstart.ipynb``, which the repository's web view
   renders) becomes a page with its stored outputs (``docs/notebook_page.py``).
 """
@@ -81,6 +82,9 @@ def on_files(files: Files, config: Any) -> Files:
     for rel, uri in MOUNTED.items():
         files.append(File.generated(config, uri, abs_src_path=str(ROOT / rel)))
         queue.append(ROOT / rel)
+    files.append(File.generated(config, "reference/modules.md",
+                                content=_docs_module("gen_reference").modules_reference()))
+    SOURCES["reference/modules.md"] = docs_dir / "reference" / "modules.md"  # links from there
     seen = set(queue)
     notebook = _docs_module("notebook_page")
     while queue:
@@ -120,7 +124,10 @@ def on_files(files: Files, config: Any) -> Files:
 
 def on_page_markdown(markdown: str, page: Any, config: Any, files: Files) -> str:
     docs_dir = Path(config["docs_dir"]).resolve()
-    src = SOURCES.get(page.file.src_uri) or Path(page.file.abs_src_path)
+    src = SOURCES.get(page.file.src_uri) or (
+        Path(page.file.abs_src_path) if page.file.abs_src_path else None)
+    if src is None:
+        return markdown
     here = posixpath.dirname(page.file.src_uri)
 
     def rewrite(m: re.Match[str]) -> str:

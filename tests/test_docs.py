@@ -135,6 +135,14 @@ def test_run_folder_reference_lists_every_file_name_of_the_folder_module():
         assert f"\n{name} " in page, name
 
 
+def test_modules_page_lists_every_module_with_its_docstring():
+    page = gen.modules_reference()
+    rows = {r[0].strip("`"): r[1] for r in _cells(page)}
+    modules = sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "lmpflow").rglob("*.py"))
+    assert sorted(m for m in rows if m.endswith(".py")) == modules
+    assert rows["lmpflow/model/inherit.py"].startswith("Scenes that inherit")
+
+
 def test_committed_reference_pages_are_what_the_code_gives():
     assert gen.stale() == [], "run: python docs/gen_reference.py"
 
