@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 from helpers import atom, spheres
 
-from lmpflow.deck.render import Inputs, render_deck
+from lmpflow.deck.render import render_deck
 from lmpflow.errors import ConfigError
 from lmpflow.model import config
 from lmpflow.simulate.inputs import resolve
@@ -180,8 +181,7 @@ def test_contact_point_is_refused_with_pair_granular():
     scene = config.load("default", ["material.contact_lever=contact_point"])
     inputs = resolve(scene, plugin_file=PLUGIN)
     with pytest.raises(ConfigError, match="only the lmpflow/hooke plugin"):
-        render_deck(scene, Inputs("granular", None, inputs.vsolid, inputs.v0,
-                                  ranks=inputs.ranks))
+        render_deck(scene, replace(inputs, engine="granular", plugin=None))
 
 
 def test_the_plugin_refuses_an_unknown_lever():

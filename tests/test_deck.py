@@ -330,3 +330,31 @@ def test_the_deform_line_is_the_templates():
     assert deform_line(-7e-5).split()[7] == repr(-7e-5 / 3)
     g = config.load("default", ["integration.pair=granular"])
     assert deform_line(-1e-2) in render_deck(g).text.splitlines()
+
+
+def test_a_restart_block_with_a_changed_contact_law(tmp_path):
+    """The restart block the stability bench runs is the deck's own: unchanged, the block
+    render_deck writes for a restart stage; with mu = 1e3 (beyond a scene's range) and no
+    damping, those numbers in its pair_coeff and fix; an unknown variable is refused."""
+    import json
+
+    from lmpflow.deck.render import restart_block
+
+    (tmp_path / "x.restart").write_bytes(b"")
+    (tmp_path / "x.json").write_text(json.dumps({"phi": 0.6, "vsolid": 100.0, "v0": 200.0,
+                                                  "pair_style": "lmpflow/hooke"}))
+    path = str(tmp_path / "x.restart")
+    scene = config.from_dict({"integration": {"pair": "lmpflow"}, "stages": [
+        {"type": "restart", "name": "r", "path": path},
+        {"type": "relax", "name": "x", "max_steps": 10}]})
+    inputs = resolve(scene, plugin_file=PLUGIN)
+    assert restart_block(scene, inputs, "r", path) == render_deck(scene).blocks[0].before
+    m = scene.material
+    text = restart_block(scene, inputs, "trial", path, mu=1e3, gamma_n=0.0, gamma_b=0.0,
+                         gamma_br=0.0)
+    assert f"pair_coeff      * * {m.kn!r} 0.0 {m.kt!r} {m.gammat_over_gamman!r} 1000.0" in text
+    assert "fix             lf_nve all lmpflow/nve/sphere 0.0 0.0" in text
+    frictionless = restart_block(scene, inputs, "trial", path, mu=0.0)
+    assert f"pair_coeff      * * {m.kn!r} {m.gamma_n!r} 0.0 0.0 0.0" in frictionless
+    with pytest.raises(ValueError, match=r"model variables \['friction'\]: unknown"):
+        restart_block(scene, inputs, "trial", path, friction=1.0)

@@ -32,8 +32,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from lmpflow.deck.render import deform_line, model_context
-from lmpflow.deck.templates import render
+from lmpflow.deck.render import deform_line, restart_block
 from lmpflow.io.folder import checkpoint
 from lmpflow.model import physics
 from lmpflow.model.config import Scene, from_dict
@@ -66,12 +65,12 @@ def packing(folder: Path, n: int = STABILITY_N, seed: int = 7) -> tuple[Scene, P
     return scene, path
 
 
-def _open(scene: Scene, restart: Path, **ctx_changes: Any) -> Any:
-    ctx = model_context(scene, resolve(scene))
-    ctx.update(ctx_changes)
-    ctx["frictional"] = ctx["mu"] > 0
+def _open(scene: Scene, restart: Path, **model: Any) -> Any:
+    """LAMMPS continuing from ``restart`` through the deck's restart block, with the contact
+    law's variables ``model`` changed (:func:`lmpflow.deck.render.restart_block`: the trials'
+    settings, mu = 1e3 or a background damping alone, lie outside a scene's ranges)."""
     lmp = session.open_lammps(None)
-    lmp.commands_string(render("restart.lmp.j2", name="trial", path=str(restart), **ctx))
+    lmp.commands_string(restart_block(scene, resolve(scene), "trial", str(restart), **model))
     return lmp
 
 

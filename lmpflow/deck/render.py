@@ -4,16 +4,18 @@ The deck text is exactly what the driver executes, except that the driver splits
 ``run N`` into chunks (``run C start S0 stop S0+N``), which LAMMPS treats as one run (fix deform
 keeps its origin). The text alone runs unchanged under the plain ``lmp`` executable from the run
 folder. Rendering touches no files: what it needs from outside the scene (engine, plugin path,
-volumes) comes in as :class:`Inputs` (found by :func:`lmpflow.simulate.inputs.resolve`).
+volumes, the names of the run folder's files) comes in as :class:`Inputs` (found by
+:func:`lmpflow.simulate.inputs.resolve`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 from lmpflow.deck.templates import render
 from lmpflow.errors import ConfigError
-from lmpflow.io.folder import DATA, DUMP, RESUME, checkpoint
 from lmpflow.model.config import Checkpoint, Compress, Decompress, Generate, Relax, Restart, Scene
 from lmpflow.version import __version__
 
@@ -21,6 +23,20 @@ ENGINES = {"lmpflow/hooke": "lmpflow", "granular": "granular"}
 """pair style -> ``integration.pair`` value."""
 PAIR_STYLES = {v: k for k, v in ENGINES.items()}
 """``integration.pair`` value -> pair style."""
+
+
+@dataclass(frozen=True)
+class Files:
+    """The run folder's files a deck names, relative to the folder it runs in (named by
+    :mod:`lmpflow.io.folder`, passed in by :func:`lmpflow.simulate.inputs.resolve`)."""
+
+    data: str
+    """The data file the generate block writes (``write_data``)."""
+    dump: str
+    """The dump of ``output.dump_every``."""
+    checkpoints: Mapping[str, str]
+    """The restart file of each checkpoint stage, by stage name (what a ``restart`` stage with
+    ``checkpoint = NAME`` reads)."""
 
 
 @dataclass(frozen=True)
@@ -35,6 +51,7 @@ class Inputs:
     v0 : volume at the protocol's origin (strain_v = ln(V0/V)).
     ranks : MPI processes the deck runs on: on more than one, the deck sets LAMMPS's
         processor grid (:func:`processor_grid`).
+    files : the run folder's files the deck names (keyword only).
     """
 
     engine: str
@@ -42,6 +59,7 @@ class Inputs:
     vsolid: float
     v0: float
     ranks: int = 1
+    files: Files = field(kw_only=True)
 
     def __post_init__(self) -> None:
         if self.engine not in PAIR_STYLES:
@@ -165,11 +183,29 @@ def model_context(scene: Scene, inputs: Inputs) -> dict:
         kn=m.kn, kt=m.kt, gamma_n=m.gamma_n, x_gamma_t=m.gammat_over_gamman, mu=m.mu,
         frictional=m.mu > 0, gamma_b=m.gamma_b, gamma_br=m.gamma_br, skin=scene.integration.skin,
         dt=scene.integration.dt, d=p.d, vsolid=inputs.vsolid,
-        sample_every=scene.output.sample_every, data_file=DATA,
-        dump_every=scene.output.dump_every, dump_file=DUMP, pair_plugin=inputs.plugin,
+        sample_every=scene.output.sample_every, data_file=inputs.files.data,
+        dump_every=scene.output.dump_every, dump_file=inputs.files.dump, pair_plugin=inputs.plugin,
         images=images, ghost_velocity=not images, processors=processor_grid(inputs.ranks),
         min_contacts=scene.rattler_min_contacts, contact_lever=m.contact_lever,
     )
+
+
+def restart_block(scene: Scene, inputs: Inputs, name: str, path: str, **model: Any) -> str:
+    """The text of a block that continues ``scene`` from the restart file ``path`` (as a
+    ``restart`` stage named ``name`` does), with variables of the model commands changed
+    (``model``: keys of :func:`model_context`, such as ``dt``, ``kt``, ``mu``, ``gamma_n``,
+    ``x_gamma_t``, ``gamma_b``, ``gamma_br``; ``frictional`` follows ``mu``).
+
+    For stress tests of a contact law outside a scene's ranges (sticking friction at mu = 1e3,
+    a background damping without gamma_n: :mod:`lmpflow.bench.stability`). Unchanged, it is
+    the block :func:`render_deck` renders for such a stage."""
+    ctx = model_context(scene, inputs)
+    unknown = sorted(set(model) - set(ctx))
+    if unknown:
+        raise ValueError(f"model variables {unknown}: unknown; allowed: {sorted(ctx)}")
+    ctx.update(model)
+    ctx["frictional"] = ctx["mu"] > 0
+    return render("restart.lmp.j2", name=name, path=path, **ctx)
 
 
 def processor_grid(ranks: int) -> tuple[int, int, int] | None:
@@ -197,11 +233,12 @@ def images_mode(scene: Scene, inputs: Inputs) -> bool:
 
 @dataclass(frozen=True)
 class ResumePoint:
-    """Where a killed run continues: stage index, steps already done in it, restart file."""
+    """Where a killed run continues: stage index, steps already done in it, the restart file
+    (relative to the run folder) its resume block reads."""
 
     stage_index: int
     steps_done: int
-    path: str = RESUME
+    path: str
 
 
 def render_deck(scene: Scene, inputs: Inputs, resume: ResumePoint | None = None) -> Deck:
@@ -219,7 +256,7 @@ def render_deck(scene: Scene, inputs: Inputs, resume: ResumePoint | None = None)
                             reads=resume.path))
     for i, stage in enumerate(scene.stages[start:], start):
         done = resume.steps_done if (resume is not None and i == start) else 0
-        blocks.append(_block(stage, ctx, done))
+        blocks.append(_block(stage, ctx, done, inputs.files))
     return Deck(blocks=blocks, vsolid=inputs.vsolid, v0=inputs.v0, engine=inputs.engine,
                 start_index=start, steps_done=done0)
 
@@ -229,16 +266,16 @@ def pair_style(deck: Deck) -> str:
     return PAIR_STYLES[deck.engine]
 
 
-def _block(stage, ctx: dict, steps_done: int) -> Block:
+def _block(stage, ctx: dict, steps_done: int, files: Files) -> Block:
     name = stage.name
     if isinstance(stage, Generate):
         return Block(name, "generate", render("setup.lmp.j2", **ctx))
     if isinstance(stage, Restart):
-        path = checkpoint(stage.checkpoint) if stage.checkpoint else stage.path
+        path = files.checkpoints[stage.checkpoint] if stage.checkpoint else stage.path
         return Block(name, "restart", render("restart.lmp.j2", name=name, path=path, **ctx),
                      reads=path)
     if isinstance(stage, Checkpoint):
-        path = checkpoint(name)
+        path = files.checkpoints[name]
         return Block(name, "checkpoint", render("checkpoint.lmp.j2", name=name, path=path),
                      checkpoint=path)
     if isinstance(stage, (Compress, Decompress)):

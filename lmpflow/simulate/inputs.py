@@ -1,4 +1,5 @@
-"""What a deck needs from outside its scene: the engine, the plugin's path, the volumes.
+"""What a deck needs from outside its scene: the engine, the plugin's path, the volumes, the
+names of the run folder's files.
 
 This is the only I/O before rendering (:func:`lmpflow.deck.render.render_deck` is a pure function of
 a :class:`~lmpflow.model.config.Scene` and an :class:`Inputs`): it reads restart sidecars (which
@@ -10,10 +11,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from lmpflow.deck.render import ENGINES, Inputs
+from lmpflow.deck.render import ENGINES, Files, Inputs
 from lmpflow.errors import ConfigError, DamagedFileError
+from lmpflow.io.folder import DATA, DUMP, checkpoint
 from lmpflow.model import generate
-from lmpflow.model.config import Generate, Restart, Scene, restart_metadata
+from lmpflow.model.config import Checkpoint, Generate, Restart, Scene, restart_metadata
 from lmpflow.simulate import plugin, session
 
 
@@ -76,12 +78,18 @@ def plugin_path(choice: str, build: bool = True) -> str | None:
         return None
 
 
+def files(scene: Scene) -> Files:
+    """The run folder's files the deck of ``scene`` names (:mod:`lmpflow.io.folder`)."""
+    return Files(DATA, DUMP, {s.name: checkpoint(s.name) for s in scene.stages
+                              if isinstance(s, Checkpoint)})
+
+
 def resolve(scene: Scene, *, build: bool = True, plugin_file: str | None = None,
             ranks: int | None = None) -> Inputs:
     """The :class:`Inputs` of ``scene``: engine (``auto`` resolved), plugin path
     (``plugin_file`` if given, else found or built, see :func:`plugin_path`), volumes, MPI
-    ranks (``ranks``, else this process's MPI world); ConfigError if a restart stage was
-    written by the other engine."""
+    ranks (``ranks``, else this process's MPI world), the run folder's files (:func:`files`);
+    ConfigError if a restart stage was written by the other engine."""
     choice = engine(scene)
     if plugin_file is not None:
         path = None if choice == "granular" else plugin_file
@@ -91,7 +99,8 @@ def resolve(scene: Scene, *, build: bool = True, plugin_file: str | None = None,
     for stage in scene.stages:
         if isinstance(stage, Restart) and stage.path:
             refuse_crossover(f"stages.{stage.name}.path", stage.path, used)
-    return Inputs(used, path, *volumes(scene), ranks=ranks or session.world_size())
+    return Inputs(used, path, *volumes(scene), ranks=ranks or session.world_size(),
+                  files=files(scene))
 
 
 def resumed_scene(scene: Scene, restart: str | Path) -> Scene:

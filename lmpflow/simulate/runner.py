@@ -424,7 +424,7 @@ class _Driver:
         s = self.step()
         if force or (every and s - self.last_ckpt >= every):
             self.resume_checkpoint(ResumePoint(self.stage_index,
-                                               self.stage_done0 + s - self.stage_s0))
+                                               self.stage_done0 + s - self.stage_s0, RESUME))
             self.last_ckpt = s
             return True
         return False
