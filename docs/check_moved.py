@@ -4,7 +4,8 @@ The README was cut to a first page in December 2026 and the rest moved to ``docs
 This takes the README of a revision (default: the last one before the move), splits it into
 its code spans and its numbers (the facts most easily lost: ``material.kn``, ``2.38×``,
 ``1e-5``, ``0.0009 ± 0.0019``), and prints those that appear neither in today's README nor in
-any page of ``docs/guide/`` (the generated reference included). Exit 1 if any is missing.
+any page of ``docs/guide/`` (the generated reference included, whose group tables name
+``kn`` under ``[material]``). Exit 1 if any is missing.
 
 Usage: ``python docs/check_moved.py [REVISION]``.
 """
@@ -41,6 +42,11 @@ def corpus() -> str:
     pages = [ROOT / "README.md", *sorted((ROOT / "docs" / "guide").rglob("*.md")),
              *sorted((ROOT / "docs" / "guide").rglob("*.toml"))]
     text = "\n".join(p.read_text() for p in pages)
+    # the config reference writes `kn` under `[material]`: count `material.kn` as said
+    sys.path.insert(0, str(ROOT / "docs"))
+    import gen_reference
+
+    text += " ".join(key for key, _ in gen_reference.scene_fields())
     return re.sub(r"\s+", " ", text.replace("\\|", "|"))
 
 
