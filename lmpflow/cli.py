@@ -127,11 +127,13 @@ def _machine(out: Path) -> tuple[float | None, float | None]:
 
 def _start_phi(scene: config.Scene) -> float | None:
     """phi of the restart file a scene starts from (its sidecar), None if unknown."""
+    from lmpflow.io.runstate import restart_metadata
+
     first = scene.stages[0]
     if not isinstance(first, config.Restart) or not first.path:
         return None
     try:
-        return float(config.restart_metadata(first.path)["phi"])
+        return float(restart_metadata(first.path)["phi"])
     except (OSError, config.ConfigError, KeyError, TypeError, ValueError):
         return None
 

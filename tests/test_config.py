@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from lmpflow.model import config
+from lmpflow.simulate.inputs import resolve
 
 
 @pytest.mark.parametrize("override,key,fragment", [
@@ -118,18 +119,50 @@ def test_cli_render_takes_the_plugin_path_as_input(tmp_path):
 
 
 def test_restart_path_without_lmpflow_metadata_is_a_config_error(tmp_path):
+    """Describing a scene reads no file; resolving it (before anything is rendered, written
+    or started) refuses a restart file without lmpflow's sidecar, and checks the protocol
+    against the phi the sidecar holds."""
     bare = tmp_path / "foreign.restart"
     bare.write_bytes(b"")
     raw = {"stages": [{"type": "restart", "name": "r", "path": str(bare)},
                       {"type": "relax", "name": "x", "max_steps": 10}]}
+    scene = config.from_dict(raw)  # no file is read
     with pytest.raises(config.ConfigError) as err:
-        config.from_dict(raw)
+        resolve(scene, build=False)
     assert "stages.r.path" in str(err.value) and "foreign.json" in str(err.value)
     bare.with_suffix(".json").write_text('{"phi": 0.6, "vsolid": 1.0, "v0": 2.0}')
     raw["stages"].append({"type": "compress", "name": "c", "strain_rate": 1e-3,
                           "until_phi": 0.55})
-    with pytest.raises(config.ConfigError, match="current phi = 0.6"):
-        config.from_dict(raw)
+    scene = config.from_dict(raw)
+    with pytest.raises(config.ConfigError, match=r"stages\.c\.until_phi = 0\.55: allowed range "
+                                                 r"is above the current phi = 0\.6 \(set by "
+                                                 r"stages\.r\.path\)"):
+        resolve(scene, build=False)
+    raw["stages"][-1]["until_phi"] = 0.65
+    assert resolve(config.from_dict(raw), build=False).vsolid == 1.0
+
+
+def test_describing_a_scene_opens_no_file(tmp_path, monkeypatch):
+    """Validation is pure: with every way of opening a file refused, a scene that restarts
+    from a file still validates; its file is read when it is resolved."""
+    import builtins
+    import io
+    import pathlib
+
+    raw = {"stages": [{"type": "restart", "name": "r", "path": str(tmp_path / "x.restart")},
+                      {"type": "compress", "name": "c", "strain_rate": 1e-3, "until_phi": 0.7}]}
+
+    def refuse(*args, **kwargs):
+        raise AssertionError(f"a file was opened: {args[:1]}")
+
+    with monkeypatch.context() as m:
+        for mod, name in ((builtins, "open"), (io, "open"), (pathlib.Path, "open"),
+                          (pathlib.Path, "exists"), (pathlib.Path, "read_text")):
+            m.setattr(mod, name, refuse)
+        scene = config.from_dict(raw)
+    assert scene.stages[0].path == str(tmp_path / "x.restart")
+    with pytest.raises(config.ConfigError, match=r"stages\.r\.path = .*x\.json"):
+        resolve(scene, build=False)
 
 
 @pytest.mark.parametrize("name", ["a\nprint INJECTED", "x\nshell rm -rf /", "../../../escape",
@@ -319,14 +352,15 @@ def test_a_time_step_that_makes_a_compression_endless_is_refused():
 def test_a_stored_scene_reloads_without_its_restart_file(tmp_path):
     """A run's stored scene validates as a Scene though the restart file it started from is
     gone (the run folder moved; the file was checked when it ran); a new scene naming that
-    file is refused; a stored config that is no scene is a damaged file, named."""
+    file is refused when it is resolved; a stored config that is no scene is a damaged file,
+    named."""
     raw = {"stages": [{"type": "restart", "name": "r", "path": str(tmp_path / "gone.restart")},
                       {"type": "compress", "name": "c", "strain_rate": 1e-3, "until_phi": 0.7}]}
     scene = config.from_stored(raw)
     assert scene.stages[0].path == str(tmp_path / "gone.restart")
     assert config.from_stored(scene.to_dict()) == scene
     with pytest.raises(config.ConfigError, match=r"stages\.r\.path"):
-        config.from_dict(raw)
+        resolve(config.from_dict(raw), build=False)
     with pytest.raises(config.DamagedFileError, match="run/x: not a valid lmpflow scene"):
         config.from_stored({"material": {"mu": -1}}, "run/x")
     # after a restart from a file, phi is unknown (not the previous stage's): no false check

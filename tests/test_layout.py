@@ -1,4 +1,5 @@
-"""The code's structure: who names run-folder files, the import graph, typed overrides.
+"""The code's structure: who names run-folder files, the import graph and its layers, typed
+overrides.
 
 Static checks read the package's source with :mod:`ast` (no import); the property tests use
 hypothesis where the input space is large (override values, config round trips, identities).
@@ -29,10 +30,10 @@ RUN_FOLDER_NAMES = [folder.SCENE, folder.DECK, folder.LOG, folder.DATA, folder.H
                     "ladder_row", "watchdog.", "deck.resume", "log.resume"]
 
 
-def _modules() -> dict[str, Path]:
+def _modules(package: Path = PACKAGE) -> dict[str, Path]:
     out = {}
-    for p in sorted(PACKAGE.rglob("*.py")):
-        parts = list(p.relative_to(PACKAGE.parent).with_suffix("").parts)
+    for p in sorted(package.rglob("*.py")):
+        parts = list(p.relative_to(package.parent).with_suffix("").parts)
         if parts[-1] == "__init__":
             parts = parts[:-1]
         out[".".join(parts)] = p
@@ -79,10 +80,16 @@ def test_the_path_check_can_fail(tmp_path):
     assert [v for _, v in _path_literals(bad)] == ["state.json", "/observables.h5"]
 
 
-def _imports(name: str, path: Path, modules: set[str]) -> set[str]:
-    """The package modules ``name`` imports, at module level or inside functions."""
-    pkg = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
-    out = set()
+def _package_of(name: str, path: Path) -> str:
+    return name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+
+
+def _import_lines(name: str, path: Path, modules: set[str]) -> list[tuple[int, str, str]]:
+    """(line, package module, imported name) of every import of a package module by ``name``,
+    at module level or inside functions; the name is "" for ``import X``, else the one
+    ``from X import NAME`` binds (a submodule counts as the module imported)."""
+    pkg = _package_of(name, path)
+    out = []
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.ImportFrom):
             if node.level:
@@ -92,10 +99,16 @@ def _imports(name: str, path: Path, modules: set[str]) -> set[str]:
                 target = node.module or ""
             for alias in node.names:
                 sub = f"{target}.{alias.name}"
-                out.add(sub if sub in modules else target)
+                out.append((node.lineno, sub, "") if sub in modules else
+                           (node.lineno, target, alias.name))
         elif isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
-    return {m for m in out if m in modules and m != name}
+            out.extend((node.lineno, a.name, "") for a in node.names)
+    return sorted({(ln, m, n) for ln, m, n in out if m in modules and m != name})
+
+
+def _imports(name: str, path: Path, modules: set[str]) -> set[str]:
+    """The package modules ``name`` imports, at module level or inside functions."""
+    return {m for _, m, _ in _import_lines(name, path, modules)}
 
 
 def test_no_import_cycle_and_no_upward_import():
@@ -106,6 +119,158 @@ def test_no_import_cycle_and_no_upward_import():
     upward = {n: sorted(d for d in deps if n.startswith(d + ".")) for n, deps in graph.items()}
     assert {n: d for n, d in upward.items() if d} == {}
     graphlib.TopologicalSorter(graph).prepare()  # CycleError names the cycle
+
+
+LAYERS = (
+    ("lmpflow.errors", "lmpflow.version", "lmpflow.resources"),
+    ("lmpflow.model",),
+    ("lmpflow.contacts", "lmpflow.deck"),
+    ("lmpflow.io",),
+    ("lmpflow.simulate", "lmpflow.post"),
+    ("lmpflow.figures",),
+    ("lmpflow.studies",),
+    ("lmpflow.bench",),
+    ("lmpflow.cli", "lmpflow"),
+    ("lmpflow.__main__",),
+)
+"""The layers of the package, lowest first: a module imports only from its own unit (the
+package or module named here that holds it) and from the layers below its own; the units of one
+layer import nothing of each other. From the bottom: the errors and versions every layer
+raises and records; the scene's description (model: it reads configs and presets, no other
+file); the pure steps on a scene (deck: render) and on one sample's contacts (contacts: the
+statistics that simulate, io and post share); the files (io); the driver (simulate: resolve,
+run, observe) beside the analysis of what it wrote (post, which needs no LAMMPS); figures;
+studies and benchmarks that drive them all; the CLI and the public functions of ``lmpflow``.
+"""
+
+
+def _unit(name: str) -> tuple[int, str] | None:
+    """(layer index, unit) of module ``name``: its longest prefix among :data:`LAYERS` (the
+    unit ``lmpflow`` is ``lmpflow/__init__.py`` alone)."""
+    found = [(len(u), i, u) for i, layer in enumerate(LAYERS) for u in layer
+             if name == u or ("." in u and name.startswith(u + "."))]
+    return max(found)[1:] if found else None
+
+
+def layer_breaches(package: Path) -> list[str]:
+    """Every import of the package at ``package`` against :data:`LAYERS`, as "path:line: rule";
+    a module in no layer is one too."""
+    mods = _modules(package)
+    out = []
+    for name, path in mods.items():
+        where = _unit(name)
+        rel = path.relative_to(package.parent)
+        if where is None:
+            out.append(f"{rel}: {name} is in no layer of LAYERS")
+            continue
+        layer, unit = where
+        for line, target, _ in _import_lines(name, path, set(mods)):
+            to = _unit(target)
+            if to is None or to[1] == unit or to[0] < layer:
+                continue
+            rule = (f"{unit} and {to[1]} share layer {layer} and import nothing of each other"
+                    if to[0] == layer else f"{unit} (layer {layer}) imports only layers below "
+                    f"it, and {to[1]} is layer {to[0]}")
+            out.append(f"{rel}:{line}: {name} imports {target}: {rule}")
+    return sorted(set(out))
+
+
+def test_imports_follow_the_layers():
+    """No import, at module level or inside a function, runs against :data:`LAYERS`: the
+    failure names the module, the line and the rule it breaks."""
+    assert layer_breaches(PACKAGE) == []
+
+
+def private_imports(package: Path) -> list[str]:
+    """Every use of a private name (one underscore, not a dunder) of one package module by
+    another: ``from lmpflow.x import _y``, or ``x._y`` on a module bound by an import."""
+    mods = _modules(package)
+    out = []
+    for name, path in mods.items():
+        rel = path.relative_to(package.parent)
+        tree = ast.parse(path.read_text())
+        for line, target, what in _import_lines(name, path, set(mods)):
+            if _private(what):
+                out.append(f"{rel}:{line}: {name} imports {target}.{what}")
+        bound = set()  # the local names of imported package modules
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                bound.update(a.asname for a in node.names if a.asname and a.name in mods)
+            elif isinstance(node, ast.ImportFrom):
+                pkg = _package_of(name, path) if node.level else ""
+                base = ".".join(pkg.split(".")[:len(pkg.split(".")) - node.level + 1]
+                                + [node.module or ""]) if node.level else node.module
+                bound.update(a.asname or a.name for a in node.names
+                             if f"{base}.{a.name}".strip(".") in mods)
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                    and node.value.id in bound and _private(node.attr)):
+                out.append(f"{rel}:{node.lineno}: {name} uses {node.value.id}.{node.attr}")
+    return out
+
+
+def _private(attr: str) -> bool:
+    return attr.startswith("_") and not (attr.startswith("__") and attr.endswith("__"))
+
+
+def test_no_module_uses_a_private_name_of_another():
+    """A name with a leading underscore belongs to its module: another module that needs it
+    needs a public name (the failure names the module, the line and the name)."""
+    assert private_imports(PACKAGE) == []
+
+
+def error_imports(package: Path) -> list[str]:
+    """Every import of an error class of ``lmpflow/errors.py`` from another module."""
+    errors = {n.name for n in ast.parse((package / "errors.py").read_text()).body
+              if isinstance(n, ast.ClassDef)}
+    mods = _modules(package)
+    return [f"{p.relative_to(package.parent)}:{line}: {name} imports {what} from {target}"
+            for name, p in mods.items() for line, target, what in _import_lines(name, p, set(mods))
+            if what in errors and target != f"{package.name}.errors"]
+
+
+def test_errors_come_from_the_errors_module():
+    """ConfigError and its kin are imported from ``lmpflow.errors``, where they are defined,
+    not through a module that imports them (which would tie the importer to that module)."""
+    assert error_imports(PACKAGE) == []
+
+
+def test_the_structure_checks_can_fail(tmp_path):
+    """Each check finds the breach it is written for, in a package made to hold one."""
+    pkg = tmp_path / "lmpflow"
+    for sub in ("model", "io", "post"):
+        (pkg / sub).mkdir(parents=True)
+        (pkg / sub / "__init__.py").write_text("")
+    (pkg / "__init__.py").write_text("")
+    (pkg / "errors.py").write_text("")
+    (pkg / "io" / "folder.py").write_text("def _name():\n    pass\n")
+    (pkg / "post" / "analysis.py").write_text("X = 1\n")
+    (pkg / "model" / "config.py").write_text(
+        "from lmpflow.errors import X\n\n\ndef f():\n"
+        "    from lmpflow.post.analysis import X\n    from lmpflow.io.folder import _name\n")
+    (pkg / "io" / "store.py").write_text("from lmpflow.io import folder\nfolder._name()\n")
+    (pkg / "odd.py").write_text("")
+    assert layer_breaches(pkg) == [
+        "lmpflow/model/config.py:5: lmpflow.model.config imports lmpflow.post.analysis: "
+        "lmpflow.model (layer 1) imports only layers below it, and lmpflow.post is layer 4",
+        "lmpflow/model/config.py:6: lmpflow.model.config imports lmpflow.io.folder: "
+        "lmpflow.model (layer 1) imports only layers below it, and lmpflow.io is layer 3",
+        "lmpflow/odd.py: lmpflow.odd is in no layer of LAYERS"]
+    assert private_imports(pkg) == [
+        "lmpflow/io/store.py:2: lmpflow.io.store uses folder._name",
+        "lmpflow/model/config.py:6: lmpflow.model.config imports lmpflow.io.folder._name"]
+    (pkg / "errors.py").write_text("class ConfigError(ValueError):\n    pass\n")
+    (pkg / "post" / "analysis.py").write_text("from lmpflow.errors import ConfigError\n")
+    (pkg / "io" / "tables.py").write_text("from lmpflow.post.analysis import ConfigError\n")
+    assert error_imports(pkg) == [
+        "lmpflow/io/tables.py:1: lmpflow.io.tables imports ConfigError from lmpflow.post.analysis"]
+    (pkg / "post" / "network.py").write_text("import lmpflow.simulate.runner\n")
+    (pkg / "simulate").mkdir()
+    (pkg / "simulate" / "__init__.py").write_text("")
+    (pkg / "simulate" / "runner.py").write_text("")
+    assert layer_breaches(pkg)[-1] == (
+        "lmpflow/post/network.py:1: lmpflow.post.network imports lmpflow.simulate.runner: "
+        "lmpflow.post and lmpflow.simulate share layer 4 and import nothing of each other")
 
 
 # -- typed overrides --------------------------------------------------------------------------

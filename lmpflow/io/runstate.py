@@ -314,6 +314,30 @@ def usable(folder: str | Path, candidates: list[Entry]) -> tuple[Entry, list[str
     raise DamagedFileError("no intact checkpoint to resume from: " + "; ".join(found))
 
 
+def restart_metadata(path: str | Path) -> dict[str, Any]:
+    """The JSON sidecar lmpflow writes beside every restart file (``X.restart`` -> ``X.json``:
+    phi, volumes, engine, sha256).
+
+    Raises
+    ------
+    FileNotFoundError
+        When there is none (not a restart file lmpflow wrote).
+    DamagedFileError
+        When it is unreadable, or holds no number ``phi``.
+    """
+    meta = sidecar(path)
+    if not meta.exists():
+        raise FileNotFoundError(f"no lmpflow metadata {meta.name} beside it")
+    try:
+        data = json.loads(meta.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise DamagedFileError(f"{meta}: unreadable restart metadata ({err})") from None
+    phi = data.get("phi") if isinstance(data, dict) else None
+    if not isinstance(phi, (int, float)) or isinstance(phi, bool):
+        raise DamagedFileError(f"{meta}: not lmpflow restart metadata (no number phi)")
+    return data
+
+
 def verify_restart(path: str | Path) -> None:
     """Check a restart file against the sha256 of its sidecar (when it has one) before
     LAMMPS reads it: a corrupted file can make ``read_restart`` hang."""

@@ -1,8 +1,11 @@
 """Describe a scene: material, particles, integration, outputs and the protocol stages.
 
-Frozen pydantic models, validated on construction; no I/O except :func:`load`. A config error is
-raised as :class:`ConfigError` naming the key, the value and the allowed range, before any file
-is written or LAMMPS is started.
+Frozen pydantic models, validated on construction; no I/O except :func:`load` (which reads the
+config files): validation reads no file. A config error is raised as :class:`ConfigError`
+naming the key, the value and the allowed range, before any file is written or LAMMPS is
+started. What only the files a scene names can tell (the volume fraction a restart file starts
+from) is checked after describing, by :func:`lmpflow.simulate.inputs.resolve`, through
+:func:`with_restart_phi`.
 """
 
 from __future__ import annotations
@@ -27,7 +30,6 @@ from pydantic import (
 )
 
 from lmpflow.errors import ConfigError, DamagedFileError
-from lmpflow.io.folder import sidecar
 from lmpflow.model import inherit, physics, presets
 
 STAGE_NAME = r"^[A-Za-z][A-Za-z0-9_]{0,47}$"
@@ -336,14 +338,9 @@ class Scene(_Model):
                     raise ValueError(f"{where}.checkpoint = {s.checkpoint!r}: allowed values are "
                                      f"earlier checkpoint stages {sorted(checkpoints)}")
                 phi, src = checkpoints[s.checkpoint]
-            if isinstance(s, Restart) and s.path is not None and _stored(info):
-                phi = None  # unknown without its file: its checks were made when it ran
-            elif isinstance(s, Restart) and s.path is not None:
-                try:
-                    phi, src = float(restart_metadata(s.path)["phi"]), f"{where}.path"
-                except (FileNotFoundError, DamagedFileError) as err:
-                    raise ValueError(f"{where}.path = {s.path!r}: {err}; allowed: a restart "
-                                     "file written by lmpflow") from None
+            if isinstance(s, Restart) and s.path is not None:
+                # the file's phi where resolve passed it (with_restart_phi), else unknown
+                phi, src = _restart_phi(info, s.name), f"{where}.path"
             if isinstance(s, Checkpoint):
                 checkpoints[s.name] = (phi, src)
             if isinstance(s, (Compress, Decompress)) and phi is not None:
@@ -462,18 +459,33 @@ class Scene(_Model):
         return json.dumps(self.to_dict(), sort_keys=True)
 
 
-def _stored(info: ValidationInfo | None) -> bool:
-    """Validation of a stored scene (:func:`from_stored`): its files were checked when it ran."""
-    return bool(info is not None and info.context and info.context.get("stored"))
+def _restart_phi(info: ValidationInfo | None, stage: str) -> float | None:
+    """The volume fraction the restart file of stage ``stage`` holds, where the validation
+    was given it (:func:`with_restart_phi`); None (unknown) otherwise."""
+    known = (info.context or {}).get("restart_phi", {}) if info is not None else {}
+    return known.get(stage)
+
+
+def with_restart_phi(scene: Scene, restart_phi: Mapping[str, float]) -> Scene:
+    """``scene`` validated again knowing the volume fraction of each restart file it reads
+    (``restart_phi``, by stage name; read from the files' sidecars by
+    :func:`lmpflow.simulate.inputs.resolve`): the protocol's checks after such a restart (a
+    compression ends above the phi it starts from, a stage's steps are bounded) then run too.
+    ConfigError naming the keys, as :func:`from_dict`."""
+    raw = scene.to_dict()
+    try:
+        return Scene.model_validate(raw, context={"restart_phi": dict(restart_phi)})
+    except ValidationError as err:
+        raise ConfigError(_format_errors(err, raw)) from None
 
 
 def from_stored(raw: dict[str, Any], where: str = "stored config") -> Scene:
     """The :class:`Scene` a run stored (``scene.json``, the HDF5 ``config`` attribute,
-    ``state.json``), validated without touching other files: a restart stage's file need not
-    exist any more (the run was checked against it when it ran; a run folder may have moved).
-    DamagedFileError, naming ``where``, if it is not a valid scene."""
+    ``state.json``), validated as every scene is, without touching other files: a restart
+    stage's file need not exist any more (the run was checked against it when it ran; a run
+    folder may have moved). DamagedFileError, naming ``where``, if it is not a valid scene."""
     try:
-        return Scene.model_validate(raw, context={"stored": True})
+        return Scene.model_validate(raw)
     except ValidationError as err:
         raise DamagedFileError(f"{where}: not a valid lmpflow scene: "
                                f"{_format_errors(err, raw)}") from None
@@ -482,24 +494,6 @@ def from_stored(raw: dict[str, Any], where: str = "stored config") -> Scene:
 def rattler_rule(mu: float, chosen: int | None = None) -> int:
     """Minimum contacts of a non-rattler: ``chosen``, else d+1 = 4 if mu = 0, else 2."""
     return int(chosen) if chosen else (4 if mu == 0 else 2)
-
-
-def restart_metadata(path: str) -> dict[str, Any]:
-    """The JSON sidecar lmpflow writes beside every restart file (``X.restart`` -> ``X.json``)."""
-    meta = sidecar(path)
-    if not meta.exists():
-        raise FileNotFoundError(f"no lmpflow metadata {meta.name} beside it")
-    try:
-        data = json.loads(meta.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise DamagedFileError(f"{meta}: unreadable restart metadata ({err})") from None
-    if not isinstance(data, dict) or not _is_number(data.get("phi")):
-        raise DamagedFileError(f"{meta}: not lmpflow restart metadata (no number phi)")
-    return data
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,10 +1,12 @@
 """What a deck needs from outside its scene: the engine, the plugin's path, the volumes, the
 names of the run folder's files.
 
-This is the only I/O before rendering (:func:`lmpflow.deck.render.render_deck` is a pure function of
-a :class:`~lmpflow.model.config.Scene` and an :class:`Inputs`): it reads restart sidecars (which
-engine wrote a restart, its solid volume and protocol origin), and finds or builds the
-``lmpflow/hooke`` plugin.
+The resolve step, after describing (:mod:`lmpflow.model`, whose validation reads no file) and
+before rendering (:func:`lmpflow.deck.render.render_deck` is a pure function of a
+:class:`~lmpflow.model.config.Scene` and an :class:`Inputs`), and the only I/O between them: it
+reads the sidecars of the restart files a scene names (the volume fraction each starts from,
+against which the scene's protocol is checked again, which engine wrote it, its solid volume
+and protocol origin), and finds or builds the ``lmpflow/hooke`` plugin.
 """
 
 from __future__ import annotations
@@ -14,9 +16,25 @@ from pathlib import Path
 from lmpflow.deck.render import ENGINES, Files, Inputs
 from lmpflow.errors import ConfigError, DamagedFileError
 from lmpflow.io.folder import DATA, DUMP, checkpoint
+from lmpflow.io.runstate import restart_metadata
 from lmpflow.model import generate
-from lmpflow.model.config import Checkpoint, Generate, Restart, Scene, restart_metadata
+from lmpflow.model.config import Checkpoint, Generate, Restart, Scene, with_restart_phi
 from lmpflow.simulate import plugin, session
+
+
+def check_restarts(scene: Scene) -> Scene:
+    """``scene`` checked against the restart files it reads: each must carry lmpflow's sidecar,
+    and the protocol is validated again from the volume fraction each holds
+    (:func:`lmpflow.model.config.with_restart_phi`). ConfigError naming the stage's key."""
+    phis = {}
+    for s in scene.stages:
+        if isinstance(s, Restart) and s.path is not None:
+            try:
+                phis[s.name] = float(restart_metadata(s.path)["phi"])
+            except (FileNotFoundError, DamagedFileError) as err:
+                raise ConfigError(f"invalid config:\n  stages.{s.name}.path = {s.path!r}: {err}; "
+                                  "allowed: a restart file written by lmpflow") from None
+    return with_restart_phi(scene, phis) if phis else scene
 
 
 def written_by(path: str | Path) -> str:
@@ -89,7 +107,9 @@ def resolve(scene: Scene, *, build: bool = True, plugin_file: str | None = None,
     """The :class:`Inputs` of ``scene``: engine (``auto`` resolved), plugin path
     (``plugin_file`` if given, else found or built, see :func:`plugin_path`), volumes, MPI
     ranks (``ranks``, else this process's MPI world), the run folder's files (:func:`files`);
-    ConfigError if a restart stage was written by the other engine."""
+    ConfigError if a restart file lacks lmpflow's sidecar, contradicts the protocol
+    (:func:`check_restarts`) or was written by the other engine."""
+    check_restarts(scene)
     choice = engine(scene)
     if plugin_file is not None:
         path = None if choice == "granular" else plugin_file
