@@ -69,6 +69,7 @@ from lmpflow.simulate.observe import (
     network_vector,
     sample_fix,
 )
+from lmpflow.simulate.progress import Remaining, target_of
 from lmpflow.simulate.signals import Interrupted, StopRequest
 from lmpflow.version import __version__
 
@@ -474,10 +475,16 @@ class _Driver:
         s0 = self.step()
         s1 = s0 + max(total, 0)
         chunk = self.scene.output.sample_every
-        bar = tqdm(total=s1 - s0, desc=block.stage, unit="step", disable=not self.progress,
-                   dynamic_ncols=True, leave=True)
-        first = True
         ad = spec.adaptive
+        # the bar's total: the stage's length where the deck knows it, else the steps left
+        # estimated after every chunk, or none (lmpflow.simulate.progress)
+        stage = self.scene.stages[self.names.index(block.stage)] if (
+            block.stage in self.names) else None
+        remain = None if stage is None else Remaining(target_of(stage, self.dt, ad is not None))
+        known = remain is None or remain.target.exact
+        bar = tqdm(total=s1 - s0 if known else None, desc=block.stage, unit="step",
+                   disable=not self.progress, dynamic_ncols=True, leave=True)
+        first = True
         rate = abs(spec.strain_rate)
         state = {"p": float(self.lmp.extract_variable("lf_p")),
                  "phi": float(self.lmp.extract_variable("lf_phi"))} if ad else {}
@@ -522,9 +529,16 @@ class _Driver:
                     if ad is not None and ad.target_phi is not None and (
                             -ad.sign * (row["phi"] - ad.target_phi) >= -1e-12):
                         done = True
+                    if not known and remain is not None:  # the steps left at the next rate
+                        remain.observe(row["phi"], row["p"])
+                        more = None if done else remain.steps(
+                            self._adapt(ad, row["p"]) if ad is not None else rate)
+                        bar.total = (bar.n + after - before if done else None if more is None
+                                     else bar.n + after - before + math.ceil(more))
                     bar.update(after - before)
                     bar.set_postfix(phi=f"{row['phi']:.4f}", p=f"{row['p']:.3g}",
-                                    ek_ep=f"{row['ek_ep']:.2e}", refresh=False)
+                                    ek_ep=f"{row['ek_ep']:.2e}", refresh=False,
+                                    **({"rate": f"{rate:.2g}"} if ad is not None else {}))
                 if ad is not None:
                     state = self.bcast({"p": row["p"], "phi": row["phi"]} if row else None)
                 done, stop = self.bcast((done, self.stop.requested))
