@@ -605,6 +605,13 @@ def sweep(spec: str, out: Path | None, store: Path | None, dry_run: bool, worker
     try:
         sw.run_sweep(plan)
     except Interrupted as err:  # its runs stopped and recorded; one line already logged
+        import shlex
+
+        again = ["lmpflow", "sweep", spec, "--out", str(plan.out)]
+        for flag, value in (("--store", store), ("--workers", workers),
+                            ("--scheduler", scheduler), ("--address", address)):
+            again += [flag, str(value)] if value is not None else []
+        click.echo("lmpflow: resume with: " + shlex.join(again), err=True)
         sys.exit(128 + err.signum)
     failed = [j for j in plan.jobs.values() if j.status in ("failed", "skipped")]
     for j in failed:

@@ -99,10 +99,18 @@ class Sweep:
     jobs: dict[str, Job]
     execution: dict[str, Any]
     leaves: list[str]
+    store: Path | None = None
+    """Where its prepares and branches live (shared by the studies that name it)."""
 
     @property
     def prepares(self) -> list[Job]:
         return [j for j in self.jobs.values() if j.kind == "prepare"]
+
+    @property
+    def roots(self) -> list[Job]:
+        """The jobs that wait for none: the prepares, and the branches of a base that starts
+        from a restart file."""
+        return [j for j in self.jobs.values() if j.parent is None]
 
 
 def _digest(obj: Any) -> str:
@@ -176,35 +184,67 @@ def expand(spec: SweepSpec | dict[str, Any], out: str | Path,
         prep_scene = {k: v for k, v in prep_raw.items() if k != "stages"}
         prep_scene["stages"] = prep_raw["stages"][:cut]
         prep_scene["name"] = f"{spec.name}-prepare"
-        pid = _digest({"v": IDENTITY_VERSION,
-                       **{k: v for k, v in prep_scene.items() if k != "name"}})
-        if pid not in jobs:
+        pid: str | None = None  # a base that starts from a restart file prepares nothing
+        if cut > 0:
+            pid = _digest({"v": IDENTITY_VERSION,
+                           **{k: v for k, v in prep_scene.items() if k != "name"}})
+        if pid is not None and pid not in jobs:
             prep_names = {st.get("name") for st in prep_scene["stages"]}
             jobs[pid] = Job(pid, "prepare", store / pid, prep_scene,
                             {k: v for k, v in combo.items() if not _key_in(k, reuse) and (
                                 not k.startswith("stages.") or k.split(".")[1] in prep_names)})
             jobs[pid].est_steps = estimate_steps(prep_scene)
-        prep_dir = store / pid
         branch_stages = [{"type": "restart", "name": restart["name"],
-                          "path": str(prep_dir / checkpoint(restart["checkpoint"]))
+                          "path": str(store / str(pid) / checkpoint(restart["checkpoint"]))
                           if restart.get("checkpoint") else restart["path"]}]
         branch_stages += stages[cut + 1:]
         leaf_scene = {k: v for k, v in leaf_raw.items() if k != "stages"}
         leaf_scene["stages"] = branch_stages
+        source = {} if pid is not None else {"v": IDENTITY_VERSION,
+                                             "source": _restart_identity(restart["path"])}
         bid = _digest({"parent": pid, **{k: v for k, v in leaf_scene.items()
                                          if k not in ("name", "stages")},
-                       "stages": stages[cut + 1:], "checkpoint": restart.get("checkpoint")})
+                       "stages": stages[cut + 1:], "checkpoint": restart.get("checkpoint"),
+                       **source})
         leaf_scene["name"] = f"{spec.name}-{bid[:8]}"
         if bid not in jobs:
-            phi_start = stage_steps(prep_scene)[1].get(restart.get("checkpoint"))
+            phi_start = (stage_steps(prep_scene)[1].get(restart.get("checkpoint"))
+                         if pid is not None else _restart_phi(restart["path"]))
             jobs[bid] = Job(bid, "branch", store / bid, leaf_scene, combo, parent=pid,
                             est_steps=estimate_steps(leaf_scene, phi_start))
-            jobs[pid].children.append(bid)
+            if pid is not None:
+                jobs[pid].children.append(bid)
             leaves.append(bid)
     check_scheduler(execution)
-    sw = Sweep(spec.name, out, jobs, execution, leaves)
+    sw = Sweep(spec.name, out, jobs, execution, leaves, store)
     refresh_status(sw)
     return sw
+
+
+def _restart_identity(path: str) -> dict[str, Any]:
+    """What names the restart file a base scene starts from in its branches' identity: its
+    absolute path and content (the sha256 of its lmpflow sidecar, else of the file), so a
+    file rewritten in place is a new starting point."""
+    try:
+        sha = runstate.restart_metadata(path).get("sha256")
+    except (OSError, ConfigError):
+        sha = None
+    if not isinstance(sha, str):
+        try:
+            sha = runstate.sha256(path)
+        except OSError as err:
+            raise ConfigError(f"sweep base: restart path = {path!r}: cannot be read "
+                              f"({err.strerror or err}); allowed: an existing restart "
+                              "file") from None
+    return {"path": str(Path(path).resolve()), "sha256": sha}
+
+
+def _restart_phi(path: str) -> float | None:
+    """phi of a restart file from its lmpflow sidecar, None if unknown."""
+    try:
+        return float(runstate.restart_metadata(path)["phi"])
+    except (OSError, ConfigError, KeyError, TypeError, ValueError):
+        return None
 
 
 ADDRESS_TIMEOUT = 5.0
@@ -285,9 +325,14 @@ def tree(sw: Sweep) -> str:
     """The stage tree with cache state and estimated cost (``--dry-run``)."""
     lines = [f"sweep {sw.name!r} -> {sw.out}"]
     todo = 0.0
-    for p in sw.prepares:
-        lines.append(f"prepare {p.id}  {_params(p.params)}  [{p.status}]  "
-                     f"~{p.est_steps:.3g} steps, ~{_dur(p.est_seconds)}")
+    for p in sw.roots:
+        if p.kind == "branch":  # its base starts from a restart file
+            lines.append(f"branch {p.id}  {_params(p.params)}  [{p.status}]  "
+                         f"~{p.est_steps:.3g} steps, ~{_dur(p.est_seconds)}  (from "
+                         f"{p.scene['stages'][0]['path']})")
+        else:
+            lines.append(f"prepare {p.id}  {_params(p.params)}  [{p.status}]  "
+                         f"~{p.est_steps:.3g} steps, ~{_dur(p.est_seconds)}")
         todo += p.est_seconds if p.status != "cached" else 0.0
         for cid in p.children:
             c = sw.jobs[cid]
@@ -298,8 +343,24 @@ def tree(sw: Sweep) -> str:
     workers = int(sw.execution["workers"])
     lines.append(f"{len(sw.jobs)} jobs: {n['cached']} cached, {n['resume']} to resume, "
                  f"{n['pending']} to run; estimated {_dur(todo)} of CPU, "
-                 f"~{_dur(todo / workers)} on {workers} workers")
+                 f"~{_dur(todo / workers)} on {workers} worker{'s' * (workers != 1)}")
+    lines.append(f"seeds: {seed_note(leaf_seeds(sw))}")
+    if sw.store is not None:
+        lines.append(f"store {sw.store}" + ("" if sw.store.exists() else
+                                              " (a new folder: created when the sweep runs)"))
     return "\n".join(lines)
+
+
+def leaf_seeds(sw: Sweep) -> list[tuple[str, int]]:
+    """(parameter point, seed) of each branch: its parameters but the seed, and its scene's
+    ``particles.seed``."""
+    out = []
+    for jid in sw.leaves:
+        j = sw.jobs[jid]
+        point = json.dumps({k: v for k, v in j.params.items() if k != "particles.seed"},
+                           sort_keys=True, default=str)
+        out.append((point, int(j.scene.get("particles", {}).get("seed", 1))))
+    return out
 
 
 def _params(p: dict[str, Any]) -> str:
@@ -475,6 +536,10 @@ def link_branch(link: Path, folder: Path) -> None:
 def lay_out(sw: Sweep) -> None:
     """The study folder, its links to the branches, and each job's scene file in the store
     (what a job's process reads: ``lmpflow run STORE/<id>.json``)."""
+    if sw.store is not None and not sw.store.exists():  # said once, where it appears
+        log.info(f"[{sw.name}] created the store {sw.store}: the runs of this study live "
+                 f"there (shared by the studies that use it; --store DIR to choose), "
+                 f"{sw.out}/runs links to them")
     sw.out.mkdir(parents=True, exist_ok=True)
     (sw.out / "runs").mkdir(exist_ok=True)
     for j in sw.jobs.values():
@@ -525,7 +590,8 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
                 job.reason = _reason(job, rc, err)
         save(sw)
         if progress:
-            log.info(_progress_line(sw, t0, job))
+            log.info(_progress_line(sw, t0, job, _busy(running, local,
+                                                        int(sw.execution["workers"]))))
         for cid in job.children:
             child = sw.jobs[cid]
             if stopped:
@@ -537,7 +603,7 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
 
     signals = stopping.stop_on_signals(runs) if runs is not None else contextlib.nullcontext()
     with signals, executor(sw.execution) as pool:
-        for p in sw.prepares:
+        for p in sw.roots:
             start(p)
         while running:  # a timeout keeps Ctrl-C responsive
             done, _ = wait(list(running), timeout=0.5, return_when=FIRST_COMPLETED)
@@ -567,9 +633,25 @@ def run_sweep(sw: Sweep, progress: bool = True) -> Sweep:
     return sw
 
 
-def _progress_line(sw: Sweep, t0: float, job: Job) -> str:
+def _busy(running: dict[Future, Job], local: bool, workers: int) -> tuple[int, int]:
+    """(jobs a worker runs now, jobs submitted and waiting for one) among ``running``: a
+    local pool's futures say when a worker took them; a Dask cluster's do not, so there at
+    most ``workers`` of them run."""
+    live = [f for f in running if not f.done()]
+    now = sum(f.running() for f in live) if local else min(len(live), workers)
+    return now, len(live) - now
+
+
+def _progress_line(sw: Sweep, t0: float, job: Job, busy: tuple[int, int] | None = None
+                   ) -> str:
+    """One line per finished job: what it did, the counts and the ETA. ``busy``: (running,
+    queued) from :func:`_busy`; a job submitted but waiting for a worker counts as pending
+    (default: every submitted one runs)."""
     count = {s: sum(j.status == s for j in sw.jobs.values())
              for s in ("done", "running", "failed", "cached", "pending", "resume", "skipped")}
+    if busy is not None:
+        count["running"], queued = busy
+        count["pending"] += queued
     done_cost = sum(j.est_seconds for j in sw.jobs.values() if j.status == "done")
     left = sum(j.est_seconds for j in sw.jobs.values()
                if j.status in ("running", "pending", "resume"))
@@ -606,3 +688,12 @@ def leaf_folders(sweep_dir: str | Path) -> list[Path]:
         if run_status(folder) == "done":
             out.append(folder)
     return out
+
+
+def unfinished_leaves(sweep_dir: str | Path) -> list[Path]:
+    """Branch runs of a sweep folder that have not finished (the ones :func:`leaf_folders`
+    leaves out)."""
+    sweep_dir = Path(sweep_dir)
+    rec = record.read(sweep_dir)
+    return [sweep_dir / rec.jobs[jid].folder for jid in rec.leaves
+            if run_status(sweep_dir / rec.jobs[jid].folder) != "done"]
