@@ -357,7 +357,11 @@ def summary(run_dir: Path, threshold: float, p_z: float | None) -> None:
     from lmpflow.post.summary import summarize_run
 
     with _clear_errors():
-        click.echo(_brief(summarize_run(run_dir, threshold=threshold, p_z=p_z)))
+        res = summarize_run(run_dir, threshold=threshold, p_z=p_z)
+    click.echo(_brief(res))
+    if res.get("unfinished"):
+        click.echo(f"lmpflow: warning: {run_dir} is an unfinished run, so no phi_J or C_J "
+                   f"is given: {res['unfinished']}", err=True)
 
 
 def _brief(summary: dict) -> str:
@@ -402,12 +406,18 @@ def _detector(factor: float, noise_sigmas: float, window: int):
 
 def run_folders(paths: tuple[Path, ...]) -> list[Path]:
     """Run folders among ``paths``: each path itself, or the runs found below it (a sweep)."""
-    from lmpflow.studies.sweep import leaf_folders
+    from lmpflow.studies.sweep import leaf_folders, unfinished_leaves
 
     found: list[Path] = []
     for p in paths:
         if SweepFolder(p).is_sweep():
             found.extend(leaf_folders(p))
+            left = unfinished_leaves(p)
+            if left:  # said, not silently left out
+                click.echo(f"lmpflow: warning: {p}: {len(left)} of its runs are unfinished "
+                           f"and not read: {', '.join(str(f) for f in left[:4])}"
+                           + (", ..." if len(left) > 4 else "") +
+                           f" (`lmpflow status {p}` shows each)", err=True)
         elif is_run(p):
             found.append(p)
         else:
@@ -429,7 +439,9 @@ def report(runs: tuple[Path, ...], out: Path, factor: float, noise_sigmas: float
     files stay); the report is written whole or not at all. A file at OUT is refused."""
     from lmpflow.figures.chapter import write_report
     from lmpflow.io.output import check_folder
+    from lmpflow.io.tables import seed_note
     from lmpflow.post.analysis import analyse_run
+    from lmpflow.post.summary import unfinished, withhold
 
     det = _detector(factor, noise_sigmas, window)
     with _clear_errors():
@@ -438,8 +450,17 @@ def report(runs: tuple[Path, ...], out: Path, factor: float, noise_sigmas: float
         if not folders:
             raise config.ConfigError(f"no lmpflow runs (observables.h5) under "
                                      f"{list(map(str, runs))}")
-        for path in write_report([analyse_run(f, det) for f in folders], out, fmt):
+        analyses = [analyse_run(f, det) for f in folders]
+        for a in analyses:
+            why = unfinished(a.run_dir)
+            if why is not None:  # its rows say so; its phi_J is not a result
+                withhold(a.summary, why)
+                click.echo(f"lmpflow: warning: {a.run_dir} is an unfinished run: in the "
+                           f"report without its phi_J and C_J: {why}", err=True)
+        for path in write_report(analyses, out, fmt):
             click.echo(path)
+    click.echo("seeds: " + seed_note((json.dumps(a.params, sort_keys=True),  # its point
+                                      a.scene.particles.seed) for a in analyses))
 
 
 @main.command()
@@ -645,14 +666,15 @@ def job(folder: Path, ranks: int, watchdog: float | None) -> None:
 
 
 @main.command()
-@click.argument("sweep_dir", type=click.Path(path_type=Path))
-def status(sweep_dir: Path) -> None:
+@click.argument("folder", type=click.Path(path_type=Path))
+def status(folder: Path) -> None:
     """Done / running / failed / pending per job of a sweep, with progress, ETA and reasons
-    (from the sweep's own records: works while it runs elsewhere)."""
+    (from the sweep's own records: works while it runs elsewhere); for a run folder, the
+    stage it is in or stopped in, and how to resume it."""
     from lmpflow.studies import status as st
 
     with _clear_errors():
-        click.echo(st.report(sweep_dir))
+        click.echo(st.run_report(folder) if st.is_run_folder(folder) else st.report(folder))
 
 
 @main.group()

@@ -193,10 +193,67 @@ def default_p_z(scene: Scene) -> float:
     return 0.022
 
 
+def unfinished(run_dir: str | Path) -> str | None:
+    """Why the run in ``run_dir`` is not finished, from its ``state.json``: the stage and
+    step it stopped in and how to resume it; None for a finished run, and for one without
+    a state file (made outside ``lmpflow run``: nothing says it is unfinished)."""
+    from lmpflow.io import runstate
+
+    folder = RunFolder(Path(run_dir))
+    state = folder.read_state()
+    if state is None or state.get("status") == "finished":
+        return None
+    status = state.get("status")
+    if status == "damaged":
+        return f"its state file {folder.state} is damaged: whether it finished is unknown"
+    try:
+        names = [st.get("name", st.get("type")) for st in state["config"]["stages"]]
+        index = int(state.get("stage_index", 0))
+        stage = state.get("failed_stage") or (names[index] if index < len(names) else "end")
+        where = f"stage {stage!r} (stage {min(index + 1, len(names))} of {len(names)})"
+    except (KeyError, TypeError, ValueError, AttributeError):
+        stage, where = None, "an unknown stage"
+    step = state.get("failed_step", state.get("step"))
+    at = f" at step {step}" if isinstance(step, int) and step >= 0 else ""
+    resume = f"resume with: lmpflow run --resume --out {folder.path.resolve()}"
+    if runstate.busy(folder.path):
+        return f"still running: in {where}{at} at its last checkpoint"
+    if status == "interrupted":
+        return f"interrupted in {where}{at}; {resume}"
+    if status == "failed":
+        return f"failed in {where}{at}: {state.get('error', 'unknown error')}; {resume}"
+    return f"stopped in {where} after its last checkpoint{at} (killed); {resume}"
+
+
+WITHHELD = ("phi_J", "C_J")
+"""The results a summary of an unfinished run does not give (:func:`withhold`)..."""
+DERIVED = ("z_J", "z_star_J", "lambda", "lambda_err", "gamma_p", "gamma_p_err", "law_r2",
+           "phi_J_extrap", "phi_J_extrap_err")
+"""... nor what is read at its phi_J."""
+
+
+def withhold(summary: dict[str, Any], why: str) -> dict[str, Any]:
+    """Mark ``summary`` as that of an unfinished run (``why``: :func:`unfinished`): its
+    ``unfinished`` key says why, phi_J and C_J (values, errors, estimators) are None with
+    the reason as their flag, and so is what is read at phi_J (:data:`DERIVED`), so that no
+    table shows a partial run's number as a result. The estimators keep their values (what
+    the run had so far). In place; returned."""
+    summary["unfinished"] = why
+    summary.update({k: None for k in DERIVED if k in summary})
+    short = why.split("; resume with")[0]  # the command is in ``unfinished``
+    for key in WITHHELD:
+        before = summary.get(f"{key}_flag")
+        summary.update({key: None, f"{key}_err": None, f"{key}_estimator": None,
+                        f"{key}_flag": f"unfinished run: {short}" + (f"; {before}" if before
+                                                                     else "")})
+    return summary
+
+
 def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | None = None,
                   write: bool = True) -> dict[str, Any]:
     """:func:`summarize` on a run folder; writes ``summary.json`` there when ``write``
-    (atomically: a kill leaves the old file or the new one).
+    (atomically: a kill leaves the old file or the new one). An unfinished run's summary
+    says so and gives no phi_J or C_J (:func:`withhold`).
 
     Raises
     ------
@@ -210,6 +267,9 @@ def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | 
     res = summarize(data.series, stage_types(scene), threshold=threshold,
                     p_z=default_p_z(scene) if p_z is None else p_z, mu=scene.material.mu,
                     rule=scene.output.rattler_min_contacts)
+    why = unfinished(run_dir)
+    if why is not None:
+        withhold(res, why)
     if write:
         write_json(RunFolder(run_dir).summary, res, sort_keys=False)
     return res

@@ -1,4 +1,5 @@
-"""``lmpflow status SWEEP_DIR``: where a sweep stands, from its own records only.
+"""``lmpflow status SWEEP_DIR``: where a sweep stands, from its own records only (and
+``lmpflow status RUN_DIR``: where one run stands, :func:`run_report`).
 
 Reads ``SWEEP_DIR/sweep.json`` (written by the sweep at every job's end and when it stops)
 and each job's ``state.json`` (written by the run at every checkpoint and stage end), both
@@ -127,6 +128,50 @@ def eta_seconds(df: pd.DataFrame, workers: int) -> float:
         n = df["n"].dropna()
         speed = ATOM_STEPS_PER_SECOND / (float(n.median()) if len(n) else 1000.0)
     return left / speed / max(1, workers)
+
+
+def is_run_folder(folder: str | Path) -> bool:
+    """``folder`` holds one run (its state or its series), not a sweep."""
+    f = RunFolder(Path(folder))
+    return not (Path(folder) / "sweep.json").exists() and (f.state.exists() or f.h5.exists())
+
+
+def run_report(folder: str | Path) -> str:
+    """The text ``lmpflow status RUN_DIR`` prints: the run's state (finished, running,
+    interrupted, failed, killed: :func:`lmpflow.post.summary.unfinished`) and its stages,
+    those done, the one it is in or stopped in, those left."""
+    from lmpflow.post.summary import unfinished
+
+    folder = Path(folder)
+    run = RunFolder(folder)
+    state = run.read_state()
+    if state is None:  # its series, no commit yet
+        if runstate.busy(folder):
+            return f"run in {folder}: running, before its first checkpoint"
+        return (f"run in {folder}: killed before its first checkpoint (no state.json): "
+                "nothing to resume; start it again into a new --out (or delete this one)")
+    why = unfinished(folder)
+    try:
+        names = [st.get("name", st.get("type")) for st in state["config"]["stages"]]
+        name = state["config"].get("name", "scene")
+    except (KeyError, TypeError, AttributeError):
+        return f"run in {folder}: {why or 'finished'}"
+    if why is None:
+        cost = ", ".join(f"{state[k]:{form}}{unit}" for k, form, unit in (
+            ("steps_run", "d", " steps"), ("wall_seconds", ".3g", " s wall"),
+            ("cpu_seconds", ".3g", " s CPU")) if isinstance(state.get(k), (int, float)))
+        return (f"run {name!r} in {folder}: finished" + (f" ({cost})" if cost else "") +
+                "\n  stages done: " + ", ".join(names))
+    here = state.get("failed_stage")
+    index = names.index(here) if here in names else int(state.get("stage_index", 0))
+    lines = [f"run {name!r} in {folder}: {why}"]
+    if names[:index]:
+        lines.append("  stages done: " + ", ".join(names[:index]))
+    if index < len(names):
+        lines.append(f"  {'in' if runstate.busy(folder) else 'stopped in'}: {names[index]}")
+    if names[index + 1:]:
+        lines.append("  stages left: " + ", ".join(names[index + 1:]))
+    return "\n".join(lines)
 
 
 def report(sweep_dir: str | Path) -> str:
