@@ -299,6 +299,9 @@ def _lammps_path(path: str) -> bool:
 
 Stage = Annotated[Union[Generate, Compress, Decompress, Relax, Checkpoint, Restart],
                   Field(discriminator="type")]
+_STAGE_MODELS = {"generate": Generate, "compress": Compress, "decompress": Decompress,
+                 "relax": Relax, "checkpoint": Checkpoint, "restart": Restart}
+"""The stage models by their ``type`` (for the keys a misspelt one may have meant)."""
 
 
 class Scene(_Model):
@@ -336,7 +339,8 @@ class Scene(_Model):
             if isinstance(s, Restart) and s.checkpoint is not None:
                 if s.checkpoint not in checkpoints:
                     raise ValueError(f"{where}.checkpoint = {s.checkpoint!r}: allowed values are "
-                                     f"earlier checkpoint stages {sorted(checkpoints)}")
+                                     f"earlier checkpoint stages {sorted(checkpoints)}"
+                                     + did_you_mean(s.checkpoint, checkpoints))
                 phi, src = checkpoints[s.checkpoint]
             if isinstance(s, Restart) and s.path is not None:
                 # the file's phi where resolve passed it (with_restart_phi), else unknown
@@ -519,7 +523,7 @@ def _format_errors(err: ValidationError, raw: dict[str, Any]) -> str:
                           if k in ("gt", "ge", "lt", "le", "min_length", "expected"))
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
-            msg = "unknown key"
+            msg = "unknown key" + did_you_mean(e["loc"][-1], _keys_at(e["loc"]))
         if e["type"] in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
             msg = "out of range"  # pydantic writes 1e-100 out in full; the range follows
         if e["type"] == "string_pattern_mismatch":
@@ -534,7 +538,7 @@ def _format_errors(err: ValidationError, raw: dict[str, Any]) -> str:
             value = ctx.get("tag") if e["type"] == "union_tag_invalid" else None
             allowed = ctx.get("expected_tags", "")
             msg = ("unknown stage type" if value is not None else "missing") + \
-                f"; allowed: {allowed}"
+                f"; allowed: {allowed}" + did_you_mean(value, _STAGE_MODELS)
             lines.append(f"  {key}" + (f" = {_short(value)}" if value is not None else "") +
                          f": {msg}")
             continue
@@ -550,6 +554,33 @@ def _format_errors(err: ValidationError, raw: dict[str, Any]) -> str:
         # a check across keys (loc empty) names its keys in the message itself
         lines.append(f"  {key}{shown}: {msg}{rng}" if key else f"  {msg}{rng}")
     return "invalid config:\n" + "\n".join(lines)
+
+
+def did_you_mean(word: Any, options: Any) -> str:
+    """``"; did you mean 'x'?"`` for the option closest to a misspelt ``word`` (difflib's
+    ratio at least 0.6), else ``""``."""
+    import difflib
+
+    if not isinstance(word, str):
+        return ""
+    close = difflib.get_close_matches(word, [o for o in options if isinstance(o, str)], 1)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def _keys_at(loc: Sequence[int | str]) -> list[str]:
+    """The keys allowed beside the last key of a validation error's ``loc`` (the fields of
+    the model that holds it; a stage's by its type, the tag in ``loc``)."""
+    model: Any = Scene
+    for part in loc[:-1]:
+        if isinstance(part, int):
+            continue
+        if model is None and part in _STAGE_MODELS:
+            model = _STAGE_MODELS[part]
+            continue
+        field = model.model_fields.get(part) if model is not None else None
+        ann = field.annotation if field is not None else None
+        model = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+    return list(model.model_fields) if model is not None else []
 
 
 def _short(value: Any, limit: int = 60) -> str:
@@ -627,7 +658,8 @@ def apply_overrides(raw: dict[str, Any], overrides: Overrides) -> dict[str, Any]
             names = stage_names(raw)
             if parts[1] not in names:
                 raise ConfigError(f"override {key!r}: no stage named {parts[1]!r}; "
-                                  f"allowed: {[n for n in names if n is not None]}")
+                                  f"allowed: {[n for n in names if n is not None]}"
+                                  + did_you_mean(parts[1], names))
             node = raw["stages"][names.index(parts[1])]
             parts = parts[2:]
         for p in parts[:-1]:
@@ -664,7 +696,8 @@ def resolve_path(config: str | Path) -> Path:
     shipped = builtin_configs()
     if str(config) in shipped:
         return shipped[str(config)]
-    raise ConfigError(f"config {str(config)!r}: no such file; shipped configs: {sorted(shipped)}")
+    raise ConfigError(f"config {str(config)!r}: no such file; shipped configs: {sorted(shipped)}"
+                      + did_you_mean(str(config), shipped))
 
 
 def load(config: str | Path, overrides: Overrides | None = None,
