@@ -183,7 +183,8 @@ def report(sweep_dir: str | Path) -> str:
     lines = [f"sweep {rec['name']!r} in {sweep_dir}: "
              + ", ".join(f"{s} {int(count.get(s, 0))}" for s in SHOWN
                          if s not in ("interrupted", "damaged") or count.get(s, 0))
-             + f" | ETA {duration(eta_seconds(df, workers))} on {workers} workers"]
+             + f" | ETA {duration(eta_seconds(df, workers))} on {workers} worker"
+             + "s" * (workers != 1)]
     for r in df.itertuples():
         params = ", ".join(f"{k}={v}" for k, v in r.params.items()) or "(base)"
         tail = f"  {r.reason}" if r.status in ("failed", "skipped", "interrupted",
