@@ -157,13 +157,15 @@ def run_report(folder: str | Path) -> str:
     except (KeyError, TypeError, AttributeError):
         return f"run in {folder}: {why or 'finished'}"
     if why is None:
-        cost = ", ".join(f"{state[k]:{form}}{unit}" for k, form, unit in (
-            ("steps_run", "d", " steps"), ("wall_seconds", ".3g", " s wall"),
-            ("cpu_seconds", ".3g", " s CPU")) if isinstance(state.get(k), (int, float)))
+        cost = ", ".join(f"{float(state[k]):{form}}{unit}" for k, form, unit in (
+            ("steps_run", ".0f", " steps"), ("wall_seconds", ".3g", " s wall"),
+            ("cpu_seconds", ".3g", " s CPU")) if isinstance(state.get(k), (int, float))
+            and not isinstance(state.get(k), bool))
         return (f"run {name!r} in {folder}: finished" + (f" ({cost})" if cost else "") +
                 "\n  stages done: " + ", ".join(names))
-    here = state.get("failed_stage")
-    index = names.index(here) if here in names else int(state.get("stage_index", 0))
+    here, at = state.get("failed_stage"), state.get("stage_index", 0)
+    index = names.index(here) if here in names else at if (
+        isinstance(at, int) and 0 <= at <= len(names)) else len(names)
     lines = [f"run {name!r} in {folder}: {why}"]
     if names[:index]:
         lines.append("  stages done: " + ", ".join(names[:index]))
