@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Build MercuryDPM's Kernel in a scratch folder (never inside lmpflow) and compile lmpflow's
-# two-particle driver against it; with --run, run analysis/mercury/two_particle.py after.
+# drivers against it (two_particle_driver.cpp, packing_driver.cpp); with --run, run
+# analysis/mercury/two_particle.py after (the packing comparison: analysis/mercury/packing.py).
 #
 #   analysis/mercury/build_and_run.sh SCRATCH [--source DIR] [--run] [-j N]
 #
@@ -10,7 +11,7 @@
 #                Only CMakeLists.txt, CMakeModules, Configuration, Kernel and Tools are exported
 #                (the snapshot's large documentation files may be absent).
 # SCRATCH/build  CMake build with MercuryDPM_KERNEL_ONLY=ON, Release: target MercuryBase only.
-# SCRATCH/bin    two_particle_driver
+# SCRATCH/bin    two_particle_driver, packing_driver
 #
 # Needs cmake, g++ and gfortran (the Kernel's bundled BLAS/LAPACK is Fortran).
 set -euo pipefail
@@ -63,12 +64,14 @@ if [ ! -f "$build/CMakeCache.txt" ]; then
 fi
 make -C "$build" -j"$jobs" MercuryBase > "$build/make.log"
 
-g++ -std=c++17 -O2 -DUNIX \
-  -I"$src/Kernel" -I"$build/Kernel" \
-  "$here/two_particle_driver.cpp" \
-  "$build/Kernel/libMercuryBase.a" "$build/Kernel/Math/libLinearAlgebra.a" \
-  -lgfortran -ldl -o "$scratch/bin/two_particle_driver"
-echo "$scratch/bin/two_particle_driver"
+for driver in two_particle_driver packing_driver; do
+  g++ -std=c++17 -O2 -DUNIX \
+    -I"$src/Kernel" -I"$build/Kernel" \
+    "$here/$driver.cpp" \
+    "$build/Kernel/libMercuryBase.a" "$build/Kernel/Math/libLinearAlgebra.a" \
+    -lgfortran -ldl -o "$scratch/bin/$driver"
+  echo "$scratch/bin/$driver"
+done
 
 if [ "$run" = 1 ]; then
   cd "$repo"

@@ -1,0 +1,459 @@
+"""Issue 29 item 1, the packing-level cross-engine check: lmpflow against MercuryDPM on the same
+packings.
+
+Per seed, lmpflow prepares the ladder's frictionless phi = 0.5 packing (``packing_prep.toml``:
+gas at 1e-2 to phi = 0.5, relax). ``export`` writes its positions, radii and box twice: as a
+text file for MercuryDPM's ``packing_driver`` (built by ``build_and_run.sh``) and as a LAMMPS
+restart file with velocities, spins and contact history zero (and a sidecar) for lmpflow's
+``packing_load.toml``. Both engines then load the same packing with friction mu switched on, at
+a constant true volumetric rate (V = V0 exp(-rate t); per axis rate/3): an approach at
+``APPROACH_RATE`` to ``APPROACH_PHI[mu]`` (below jamming in both engines), then at ``RATE``
+until p = 0.03 (past p_z = 0.022), sampled every 1000 steps with the same observables (phi, p
+from the contact virial, z, z* with lmpflow's iterated rattler rule, E_k translational and
+rotational, E_p normal and tangential). ``compare`` applies lmpflow's own estimators
+(:mod:`lmpflow.post.jamming`) to both engines' series.
+
+    .venv/bin/python analysis/mercury/packing.py run [--jobs 2] [--mu 1 0.1 0] [--seeds 1 2]
+    .venv/bin/python analysis/mercury/packing.py compare
+
+``run`` is resumable (finished series are skipped). Runs in ``runs/mercury_packing``; writes
+benchmarks/mercury/packing.{csv,md,png}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import shutil
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1].parent
+HERE = ROOT / "analysis" / "mercury"
+BENCH = ROOT / "benchmarks" / "mercury"
+RUNS = ROOT / "runs" / "mercury_packing"
+DRIVER = Path("/work/scratch/mercury/bin/packing_driver")
+LMPFLOW = [sys.executable, "-m", "lmpflow"]
+RATE = 1e-4
+APPROACH_RATE = 1e-3
+APPROACH = {1e-4: 1e-3, 1e-3: 1e-2}
+"""The approach's rate for each loading rate (the loading's x 10; 1e-2 is the gas's rate)."""
+APPROACH_PHI = {0.0: 0.625, 0.1: 0.59, 1.0: 0.57}
+"""Where the approach at APPROACH_RATE ends: below lmpflow's loading phi_J (p -> 0) at each mu
+(about 0.64, 0.61, 0.588 at N = 1000, 1e-4) by at least 0.015, and below its energy-criterion
+phi_J by more (the chapter's preparation approaches at one rate; this one saves MercuryDPM's
+CPU: it runs ~25x slower than lmpflow here)."""
+UNTIL_P = 0.03
+EVERY = 1000
+
+
+def tag(mu: float, seed: int) -> str:
+    return f"mu{mu:g}_s{seed}"
+
+
+# --------------------------------------------------------------------------------------------
+# preparation and export
+
+def prepare(seed: int) -> Path:
+    """lmpflow's phi = 0.5 packing of ``seed`` (packing_prep.toml), run once."""
+    out = RUNS / f"prep_s{seed}"
+    if not (out / "checkpoints" / "phi0.restart").exists():
+        if out.exists():
+            shutil.rmtree(out)
+        subprocess.run([*LMPFLOW, "run", str(HERE / "packing_prep.toml"), "--set",
+                        f"particles.seed={seed}", "--out", str(out), "--no-progress"],
+                       check=True, stdout=subprocess.DEVNULL)
+    return out / "checkpoints" / "phi0.restart"
+
+
+def export(seed: int) -> tuple[Path, Path]:
+    """The packing of ``seed`` as MercuryDPM's text file and as a restart file for lmpflow (both
+    with zero velocities, spins and no contact history)."""
+    text, restart = RUNS / f"packing_s{seed}.txt", RUNS / f"packing_s{seed}.restart"
+    if text.exists() and restart.exists() and restart.with_suffix(".json").exists():
+        return text, restart
+    src = prepare(seed)
+    from lmpflow.io.runstate import sha256
+    from lmpflow.simulate import session
+    from lmpflow.simulate.inputs import plugin_path
+    from lmpflow.simulate.observe import gather_positions
+
+    lmp = session.open_lammps()
+    lmp.commands_string(
+        f"atom_modify map array\nplugin load {plugin_path('lmpflow')}\nread_restart {src}\n"
+        "velocity all set 0 0 0\nset group all omega 0 0 0\n"
+        # the restart's pair style is re-issued (frictionless: no history to carry)
+        "comm_modify vel yes\npair_style lmpflow/hooke\n"
+        "pair_coeff * * 100000.0 1000.0 0.0 0.0 0.0\n")
+    x, r = gather_positions(lmp)
+    lo, hi = lmp.extract_box()[:2]
+    tmp = restart.with_suffix(".tmp")
+    lmp.command(f"write_restart {tmp}")
+    lmp.close()
+    lines = [str(len(x)), " ".join(f"{a:.17g} {b:.17g}" for a, b in zip(lo, hi))]
+    lines += [f"{p[0]:.17g} {p[1]:.17g} {p[2]:.17g} {rr:.17g}" for p, rr in zip(x, r)]
+    text.write_text("\n".join(lines) + "\n")
+    meta = json.loads(src.with_suffix(".json").read_text())
+    meta.update(sha256=sha256(tmp), note="phi0 of prep_s%d with v = omega = 0" % seed)
+    restart.with_suffix(".json").write_text(json.dumps(meta, indent=1, sort_keys=True))
+    tmp.rename(restart)
+    return text, restart
+
+
+# --------------------------------------------------------------------------------------------
+# the two engines' loadings
+
+def _rate_tag(rate: float) -> str:
+    return "" if rate == RATE else f"_r{rate:g}"
+
+
+def mercury_csv(mu: float, seed: int, rate: float = RATE) -> Path:
+    return RUNS / f"mercury_{tag(mu, seed)}{_rate_tag(rate)}.csv"
+
+
+def lmpflow_dir(mu: float, seed: int, rate: float = RATE) -> Path:
+    return RUNS / f"lmpflow_{tag(mu, seed)}{_rate_tag(rate)}"
+
+
+def run_mercury(mu: float, seed: int, rate: float = RATE) -> Path:
+    out = mercury_csv(mu, seed, rate)
+    if out.exists():
+        return out
+    text, _ = export(seed)
+    part = out.with_suffix(".part")
+    cmd = [str(DRIVER), str(text), f"mu={mu!r}", f"rate={rate!r}", f"until_p={UNTIL_P!r}",
+           f"every={EVERY}", f"approach_rate={APPROACH[rate]!r}",
+           f"approach_phi={APPROACH_PHI[mu]!r}"]
+    print(f"[packing] mercury {tag(mu, seed)}: {' '.join(cmd)}", flush=True)
+    t0 = time.process_time()
+    with open(part, "w") as f, open(out.with_suffix(".log"), "w") as log:
+        subprocess.run(cmd, stdout=f, stderr=log, check=True)
+    part.rename(out)
+    print(f"[packing] mercury {tag(mu, seed)} done ({time.process_time() - t0:.0f} s)", flush=True)
+    return out
+
+
+def run_lmpflow(mu: float, seed: int, rate: float = RATE) -> Path:
+    out = lmpflow_dir(mu, seed, rate)
+    state = out / "state.json"
+    if state.exists() and json.loads(state.read_text()).get("status") == "finished":
+        return out
+    _, restart = export(seed)
+    if out.exists():
+        shutil.rmtree(out)
+    sets = [f"material.mu={mu!r}", f"particles.seed={seed}",
+            f"stages.load_from.path={restart}", f"stages.approach.strain_rate={APPROACH[rate]!r}",
+            f"stages.approach.until_phi={APPROACH_PHI[mu]!r}", f"stages.load.strain_rate={rate!r}",
+            f"stages.load.until_p={UNTIL_P!r}", f"output.sample_every={EVERY}"]
+    cmd = [*LMPFLOW, "run", str(HERE / "packing_load.toml"),
+           *(a for s in sets for a in ("--set", s)), "--out", str(out), "--no-progress"]
+    print(f"[packing] lmpflow {tag(mu, seed)}", flush=True)
+    with open(str(out) + ".log", "w") as log:
+        subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=True)
+    return out
+
+
+def run(mus: list[float], seeds: list[int], jobs: int, rate: float = RATE) -> None:
+    RUNS.mkdir(parents=True, exist_ok=True)
+    for s in seeds:
+        export(s)
+    # mu by mu (the first mu first), the seeds of a mu on different workers; lmpflow's run of
+    # a packing (~25x faster) right before MercuryDPM's on the same worker
+    work = [(kind, mu, s) for mu in mus for s in seeds for kind in ("l", "m")]
+    queues: list[list[tuple[str, float, int]]] = [[] for _ in range(jobs)]
+    for k, item in enumerate(work):
+        queues[(k // 2) % jobs].append(item)
+
+    def worker(q: list[tuple[str, float, int]]) -> None:
+        for kind, mu, s in q:
+            (run_mercury if kind == "m" else run_lmpflow)(mu, s, rate)
+
+    with ThreadPoolExecutor(jobs) as pool:
+        for f in [pool.submit(worker, q) for q in queues]:
+            f.result()
+
+
+# --------------------------------------------------------------------------------------------
+# comparison: lmpflow's own estimators on both engines' series
+
+P_Z = 0.022
+Z_AT = (1e-3, 3e-3, 1e-2, 0.022)
+"""Pressures at which z* is compared (median over the loading samples within a factor 1.2,
+past the last sample below p/3: pre-jamming pressure bursts do not count)."""
+ENGINES = ("mercury", "lmpflow")
+
+
+def read_mercury(path: Path) -> pd.DataFrame:
+    """packing_driver's CSV; MercuryDPM's own log lines on the same stdout are dropped."""
+    import io
+    lines = path.read_text().splitlines()
+    keep = [ln for ln in lines if ln.startswith("step,") or ln[:1].isdigit()]
+    df = pd.read_csv(io.StringIO("\n".join(keep)))
+    return df.drop_duplicates("step", keep="last").reset_index(drop=True)
+
+
+def mercury_file(mu: float, seed: int, rate: float = RATE) -> Path:
+    """The finished series, else the one still being written (``.part``)."""
+    f = mercury_csv(mu, seed, rate)
+    return f if f.exists() else f.with_suffix(".part")
+
+
+def mercury_series(mu: float, seed: int, rate: float = RATE) -> tuple[pd.DataFrame, list[str]]:
+    """MercuryDPM's series in lmpflow's columns, as one compress stage after a restart."""
+    df = read_mercury(mercury_file(mu, seed, rate))
+    df["stage"], df["branch"] = 1, 0
+    return df, ["restart", "compress"]
+
+
+def lmpflow_series(mu: float, seed: int, rate: float = RATE) -> tuple[pd.DataFrame, list[str]]:
+    from lmpflow.io.store import read_scene, read_series
+    out = lmpflow_dir(mu, seed, rate)
+    df = read_series(out)
+    df["branch"] = 0   # one branch: the restart from the exported packing (lmpflow counts it 1)
+    return df, [st.type for st in read_scene(out).stages]
+
+
+def z_star_at(load: pd.DataFrame, p_at: float) -> float:
+    p, z = load["p"].to_numpy(), load["z_star"].to_numpy()
+    below = np.flatnonzero(p < p_at / 3)
+    start = int(below[-1]) + 1 if len(below) else 0
+    sel = (np.arange(len(p)) >= start) & (p >= p_at / 1.2) & (p <= p_at * 1.2)
+    return float(np.median(z[sel])) if sel.any() else math.nan
+
+
+def cpu_seconds(engine: str, mu: float, seed: int, rate: float = RATE) -> float:
+    """MercuryDPM: the driver's CPU time; lmpflow: the wall time its log reports."""
+    if engine == "mercury":
+        return float(read_mercury(mercury_file(mu, seed, rate))["cpu_s"].iloc[-1])
+    text = Path(str(lmpflow_dir(mu, seed, rate)) + ".log").read_text()
+    m = re.findall(r"steps in ([0-9.]+) s", text)
+    return float(m[-1]) if m else math.nan
+
+
+def measure(engine: str, mu: float, seed: int, rate: float = RATE) -> dict:
+    """One run's row: lmpflow.post.summary.summarize on its series, plus z*(p) and the
+    translational and rotational E_k/E_p at p_z."""
+    from lmpflow.post.summary import loading_branch, summarize
+    df, types = (mercury_series if engine == "mercury" else lmpflow_series)(mu, seed, rate)
+    s = summarize(df, types, p_z=P_Z, mu=mu, unload=df.iloc[0:0])
+    load = loading_branch(df, types)
+    est = s["estimators"]
+    row: dict = {"engine": engine, "rate": rate, "mu": mu, "seed": seed,
+                 "n_samples": len(load),
+                 "phi_end": float(load["phi"].iloc[-1]), "p_end": float(load["p"].iloc[-1]),
+                 "partial": engine == "mercury" and not mercury_csv(mu, seed, rate).exists(),
+                 "phi_z": s["phi_z"], "phi_z_err": s["phi_z_err"], "z_z": s["z_z"]}
+    for key in ("phi_J_energy", "phi_J_p0", "C_J_p0", "C_J_at_phi"):
+        e = est.get(key, {})
+        row[key], row[key + "_err"] = e.get("value"), e.get("err")
+        row[key + "_flag"] = e.get("flag", "")
+        if row[key] is None and "value would be" in (e.get("flag") or ""):
+            row[key] = float(e["flag"].split("value would be ")[1].rstrip(")"))
+    p = load["p"].to_numpy()
+    ep = (load["ep_normal"] + load["ep_tangential"]).to_numpy()
+    kz = int(np.flatnonzero(p >= P_Z)[0]) if (p >= P_Z).any() else None
+    near = (p >= 0.9 * P_Z) & (p <= P_Z * 1.0001)
+    for col, name in (("ek_trans", "ek_ep_trans_z"), ("ek_rot", "ek_ep_rot_z")):
+        r = load[col].to_numpy() / ep
+        row[name] = float(r[kz]) if kz is not None else math.nan
+        row[name + "_median"] = float(np.median(r[near])) if near.any() else math.nan
+    row["ep_tangential_frac_z"] = (float(load["ep_tangential"].to_numpy()[kz] / ep[kz])
+                                   if kz is not None else math.nan)
+    for pa in Z_AT:
+        row[f"z_star_at_{pa:g}"] = z_star_at(load, pa)
+    row["cpu_s"] = cpu_seconds(engine, mu, seed, rate)
+    if row["partial"]:   # a series still being written: only what its inputs fully cover
+        pe = row["p_end"]
+        need = {"phi_J_energy": 2e-3, "phi_J_p0": 1e-2, "C_J_p0": 1e-2, "C_J_at_phi": 1e-2,
+                **{f"z_star_at_{pa:g}": 1.2 * pa for pa in Z_AT}}
+        for key, p_needed in need.items():
+            if not pe >= p_needed:
+                row[key] = math.nan
+                if key + "_err" in row:
+                    row[key + "_err"] = None
+    return row
+
+
+QUANTITIES: list[tuple[str, str, str]] = [
+    ("phi_end", "last sample: phi", ".4f"),
+    ("p_end", "last sample: p", ".3g"),
+    ("phi_z", "phi_z (p = 0.022 on loading)", ".4f"),
+    ("phi_J_energy", "phi_J, energy criterion (E_k/E_p < 1e-5 on loading)", ".4f"),
+    ("phi_J_p0", "phi_J, p -> 0 on loading", ".4f"),
+    ("C_J_p0", "C_J, loading (z* -> p = 0)", ".3f"),
+    ("C_J_at_phi", "C_J_at_phi (z* at phi_J p -> 0)", ".3f"),
+    ("z_z", "z at p_z", ".3f"),
+    *[(f"z_star_at_{pa:g}", f"z* at p = {pa:g}", ".3f") for pa in Z_AT],
+    ("ek_ep_trans_z", "E_k,trans/E_p at p_z", ".3g"),
+    ("ek_ep_rot_z", "E_k,rot/E_p at p_z", ".3g"),
+    ("ek_ep_trans_z_median", "E_k,trans/E_p, median 0.9 p_z..p_z", ".3g"),
+    ("ek_ep_rot_z_median", "E_k,rot/E_p, median 0.9 p_z..p_z", ".3g"),
+    ("ep_tangential_frac_z", "E_t/E_p at p_z", ".3g"),
+]
+
+
+def _fmt(v: float, f: str) -> str:
+    return "—" if v is None or not np.isfinite(v) else format(v, f)
+
+
+def paired(rows: pd.DataFrame, rate: float, mu: float, key: str) -> tuple[float, float, int]:
+    """Mean and standard error (sd/sqrt(n)) of mercury - lmpflow over the seeds both have."""
+    case = rows[(rows.rate == rate) & (rows.mu == mu)]
+    a = case[(case.engine == "mercury") & ~case.partial.astype(bool)].set_index("seed")[key]
+    b = case[case.engine == "lmpflow"].set_index("seed")[key]
+    d = (a - b).dropna()
+    d = d[np.isfinite(d.astype(float))].astype(float)
+    if not len(d):
+        return math.nan, math.nan, 0
+    se = float(d.std(ddof=1) / math.sqrt(len(d))) if len(d) > 1 else math.nan
+    return float(d.mean()), se, len(d)
+
+
+def figure(cases: list[tuple[float, float]], seeds: dict[tuple[float, float], list[int]]
+           ) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lmpflow.post.summary import loading_branch
+    fig, ax = plt.subplots(2, len(cases), figsize=(4.2 * len(cases), 7), squeeze=False)
+    colors = {"mercury": "C3", "lmpflow": "C0"}
+    for j, (rate, mu) in enumerate(cases):
+        for eng in ENGINES:
+            for k, seed in enumerate(seeds[(rate, mu)]):
+                df, types = (mercury_series if eng == "mercury" else lmpflow_series)(mu, seed,
+                                                                                     rate)
+                load = loading_branch(df, types)
+                load = load[load.p > 0]
+                ls = ("-", "--", ":")[k % 3]
+                lab = f"{'MercuryDPM' if eng == 'mercury' else 'lmpflow'} seed {seed}"
+                ax[0, j].semilogy(load.phi, load.p, ls, color=colors[eng], lw=1, label=lab)
+                past = load[load.p > 1e-5]
+                ax[1, j].semilogx(past.p, past.z_star, ls, color=colors[eng], lw=1, label=lab)
+        ax[0, j].axhline(P_Z, color="k", lw=0.5)
+        ax[0, j].set(title=f"mu = {mu:g}, loading at {rate:g}", xlabel="phi",
+                     ylabel="p = P d / k_n", ylim=(1e-6, 0.05))
+        ax[1, j].set(xlabel="p", ylabel="z* (non-rattlers)", xlim=(1e-5, 0.05))
+        ax[0, j].legend(fontsize=7)
+    fig.suptitle("Same packings, same protocol: MercuryDPM (red) and lmpflow (blue), N = 1000")
+    fig.tight_layout()
+    fig.savefig(BENCH / "packing.png", dpi=110)
+
+
+def compare() -> None:
+    done = []
+    pat = re.compile(r"mercury_mu([0-9.]+)_s([0-9]+)(?:_r([0-9.e-]+))?$")
+    for f in sorted(set(RUNS.glob("mercury_mu*.csv")) | set(RUNS.glob("mercury_mu*.part"))):
+        m = pat.match(f.stem)
+        if m is None or (f.suffix == ".part" and f.with_suffix(".csv").exists()):
+            continue
+        mu, seed, rate = float(m[1]), int(m[2]), float(m[3]) if m[3] else RATE
+        state = lmpflow_dir(mu, seed, rate) / "state.json"
+        if state.exists() and json.loads(state.read_text()).get("status") == "finished":
+            done.append((rate, mu, seed))
+    if not done:
+        raise SystemExit(f"no finished pair of runs in {RUNS}")
+    rows = pd.DataFrame([measure(e, mu, s, rate) for rate, mu, s in done for e in ENGINES])
+    BENCH.mkdir(parents=True, exist_ok=True)
+    rows.to_csv(BENCH / "packing.csv", index=False, float_format="%.8g")
+    cases = sorted({(rate, mu) for rate, mu, _ in done}, key=lambda c: (c[0], -c[1]))
+    seeds = {c: sorted(s for r, m, s in done if (r, m) == c) for c in cases}
+    figure(cases, seeds)
+    (BENCH / "packing.md").write_text(report(rows, cases, seeds))
+    print(BENCH / "packing.md")
+
+
+def report(rows: pd.DataFrame, cases: list[tuple[float, float]],
+           seeds: dict[tuple[float, float], list[int]]) -> str:
+    L: list[str] = [
+        "## Cross-engine check, step 2: packings (lmpflow against MercuryDPM)", "",
+        "The same N = 1000 packings in both engines: lmpflow's frictionless phi = 0.5 packing "
+        "of each seed (the ladder's preparation, `analysis/mercury/packing_prep.toml`), "
+        "exported with velocities, spins and contact history zero; friction mu switched on; "
+        "compressed at a constant true volumetric rate (per axis rate/3; MercuryDPM: "
+        "StressStrainControlBoundary, lmpflow: fix deform ... remap x), "
+        f"{APPROACH_RATE:g} up to phi_a (mu = 1: {APPROACH_PHI[1.0]}, 0.1: {APPROACH_PHI[0.1]}, "
+        f"0: {APPROACH_PHI[0.0]}), then {RATE:g} to p = {UNTIL_P}; Table 12.1 contact model "
+        "(MercuryDPM's LinearViscoelasticSlidingFrictionSpecies; the background torque "
+        "-gamma_br r^2 w added in `analysis/mercury/packing_driver.cpp`), dt = 0.0037, sampled "
+        f"every {EVERY} steps with the same observables. Both engines' series go through "
+        "lmpflow's own estimators (`lmpflow.post.summary.summarize`, `lmpflow.post.jamming`), "
+        "rattler rule: iterated removal of spheres with < 4 contacts (mu = 0) or < 2 (mu > 0). "
+        "MercuryDPM: github:kuwt/MercuryDPM_fork at "
+        "fb0ebf1d47d46acc10f2e21c29018d43ef585932, Kernel only, built in a scratch folder.", "",
+        "Regenerate (resumable: finished runs are skipped; runs in `runs/mercury_packing`):", "",
+        "```",
+        "analysis/mercury/build_and_run.sh /work/scratch/mercury",
+        ".venv/bin/python analysis/mercury/packing.py run --jobs 2 --mu 1 0 0.1 --seeds 1 2",
+        ".venv/bin/python analysis/mercury/packing.py compare",
+        "```", "",
+        "Per-run values: `packing.csv`; figure: `packing.png` (p against phi, z* against p). "
+        "Paired difference: MercuryDPM - lmpflow on the same packing, mean ± standard error "
+        "(sd/sqrt(n) over the n seeds; with n = 2 the s.e. is itself uncertain by ~70 %).", ""]
+    for rate, mu in cases:
+        ss = seeds[(rate, mu)]
+        part = rows[(rows.rate == rate) & (rows.mu == mu) & rows.partial.astype(bool)]
+        note = (" — MercuryDPM still running (last sample in the table)" if len(part) else "")
+        L += [f"### mu = {mu:g}, loading at {rate:g} (seeds {', '.join(map(str, ss))}){note}",
+              ""]
+        head = "| quantity | " + " | ".join(f"MercuryDPM s{s} | lmpflow s{s}" for s in ss) + \
+            " | Δ (Mercury - lmpflow) | Δ / s.e. |"
+        L += [head, "|" + "---|" * (3 + 2 * len(ss))]
+        for key, label, f in QUANTITIES:
+            cells = []
+            for s in ss:
+                for e in ENGINES:
+                    r = rows[(rows.engine == e) & (rows.mu == mu) & (rows.seed == s)
+                             & (rows.rate == rate)]
+                    v = float(r[key].iloc[0]) if len(r) and r[key].iloc[0] is not None else math.nan
+                    err = (r[key + "_err"].iloc[0] if key + "_err" in r and len(r) else None)
+                    flag = (r[key + "_flag"].iloc[0] if key + "_flag" in r and len(r) else "")
+                    c = _fmt(v, f)
+                    if err is not None and np.isfinite(float(err)) and c != "—":
+                        c += f" ± {float(err):{f}}"
+                    if isinstance(flag, str) and flag.startswith("failed"):
+                        c += " (failed fit)"
+                    cells.append(c)
+            m, se, n = paired(rows, rate, mu, key)
+            t = abs(m) / se if np.isfinite(se) and se > 0 else math.nan
+            d = "—" if not np.isfinite(m) else (f"{m:+{f}} ± {se:{f}}" if np.isfinite(se)
+                                                else f"{m:+{f}}")
+            L.append(f"| {label} | " + " | ".join(cells) + f" | {d} | {_fmt(t, '.1f')} |")
+        L.append("")
+    cpu = rows.groupby("engine")["cpu_s"].sum()
+    L += [f"Cost: MercuryDPM {cpu.get('mercury', math.nan):.0f} CPU s (the driver's clock), "
+          f"lmpflow {cpu.get('lmpflow', math.nan):.0f} wall s (its log) for these runs, on 2 "
+          "cores shared with other work (load 8-14).", ""]
+    return "\n".join(L) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run")
+    r.add_argument("--jobs", type=int, default=2, choices=(1, 2))
+    r.add_argument("--mu", type=float, nargs="+", default=[1.0, 0.1, 0.0])
+    r.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
+    r.add_argument("--rate", type=float, default=RATE, choices=sorted(APPROACH),
+                   help="loading rate (the approach runs 10x faster)")
+    sub.add_parser("compare")
+    a = ap.parse_args()
+    for mu in getattr(a, "mu", []):
+        if mu not in APPROACH_PHI:
+            ap.error(f"--mu {mu}: allowed values {sorted(APPROACH_PHI)}")
+    if a.cmd == "run":
+        run(a.mu, a.seeds, a.jobs, a.rate)
+    else:
+        compare()
+
+
+if __name__ == "__main__":
+    main()
