@@ -39,7 +39,7 @@ import pandas as pd
 
 from lmpflow.errors import DamagedFileError
 from lmpflow.io import runstate
-from lmpflow.io.folder import RunFolder
+from lmpflow.io.folder import SWEEP, RunFolder
 from lmpflow.model.estimate import duration
 from lmpflow.studies import record
 from lmpflow.studies.sweep import ATOM_STEPS_PER_SECOND
@@ -133,7 +133,7 @@ def eta_seconds(df: pd.DataFrame, workers: int) -> float:
 def is_run_folder(folder: str | Path) -> bool:
     """``folder`` holds one run (its state or its series), not a sweep."""
     f = RunFolder(Path(folder))
-    return not (Path(folder) / "sweep.json").exists() and (f.state.exists() or f.h5.exists())
+    return not (Path(folder) / SWEEP).exists() and (f.state.exists() or f.h5.exists())
 
 
 def run_report(folder: str | Path) -> str:
