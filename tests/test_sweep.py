@@ -371,3 +371,23 @@ def test_a_sweep_declaration_is_a_validated_model():
         TINY.with_execution(workers=0)
     plan = sw.expand(two, Path("unused"))
     assert plan.execution == {"scheduler": "local", "workers": 2, "ranks": 1}
+
+
+def test_a_base_restarting_from_a_file_is_checked_against_it_before_any_work(tmp_path):
+    """Describing a scene reads no file, so the sweep resolves its restart files itself: a
+    base whose file has no lmpflow sidecar, or whose compression ends below the phi the
+    file holds, is refused by expand, naming the key, with nothing written."""
+    restart = tmp_path / "p.restart"
+    restart.write_bytes(b"")
+    base = tmp_path / "base.json"
+    base.write_text(json.dumps({"stages": [
+        {"type": "restart", "name": "r", "path": str(restart)},
+        {"type": "compress", "name": "window", "strain_rate": 1e-3, "until_phi": 0.55}]}))
+    spec = {"name": "ff", "base": str(base), "axes": {"stages.window.strain_rate": [1e-3]}}
+    with pytest.raises(config.ConfigError, match=r"stages\.r\.path = .*p\.json beside it"):
+        sw.expand(spec, tmp_path / "x" / "sweep")
+    restart.with_suffix(".json").write_text('{"phi": 0.6, "vsolid": 1.0, "v0": 2.0}')
+    with pytest.raises(config.ConfigError, match=r"stages\.window\.until_phi = 0\.55: allowed "
+                                                 r"range is above the current phi = 0\.6"):
+        sw.expand(spec, tmp_path / "x" / "sweep")
+    assert not (tmp_path / "x").exists()

@@ -60,6 +60,7 @@ from lmpflow.io.tables import seed_note
 from lmpflow.model.config import apply_overrides, from_dict, read_raw, typed
 from lmpflow.model.estimate import stage_steps
 from lmpflow.simulate import session
+from lmpflow.simulate.inputs import check_restarts
 from lmpflow.studies import record, stopping
 from lmpflow.studies import spec as spec_model
 from lmpflow.studies.spec import SweepSpec
@@ -172,7 +173,9 @@ def expand(spec: SweepSpec | dict[str, Any], out: str | Path,
         prep_overrides = common + [(k, v) for k, v in combo.items() if not _key_in(k, reuse)]
         leaf_raw = apply_overrides(base, overrides)
         prep_raw = apply_overrides(base, prep_overrides)
-        from_dict(leaf_raw)  # the whole scene must be valid, before any work
+        # the whole scene must be valid, also against the restart files it reads, before
+        # any work
+        check_restarts(from_dict(leaf_raw))
         from_dict(prep_raw)
         stages = leaf_raw["stages"]
         cut = max((i for i, s in enumerate(stages) if s["type"] == "restart"), default=None)
