@@ -5,6 +5,9 @@ loading at 1e-4 to p_z = 0.022, checkpoint, on to phi = 0.70 at 1e-3; branch: wi
 to p = 0.026, adaptive unloading to p = 1e-7), every candidate against the baseline on the same
 seeds. Each run is ``lmpflow run default --set particles.n=1000 --set material.mu=1 --set
 particles.seed=S [--set CHANGE] --out RUNS/<candidate>_s<S>``, then ``lmpflow summary``.
+The preparation candidates (PREP_CANDIDATES) change the gas stage's rate, or (PREPARED) run the
+preparation at mu = 0 in a run of its own (``causes_prep.toml``) and load it with friction on
+(``causes_from_prep.toml``, a restart from its phi = 0.5 checkpoint), on seeds SEEDS_OF.
 
 Resumable: a run whose state.json says finished is skipped, a killed one resumed
 (``lmpflow run --resume``); summaries are cached beside each run (causes_summary.json).
@@ -40,7 +43,34 @@ CANDIDATES: dict[str, tuple[tuple[str, ...], str]] = {
                       "point; torque arm unchanged, r - delta/2)"),
     "no_torque": (("material.gammabr_over_gamman=0",),
                   "no background torque (MercuryDPM's Kernel has none)"),
+    "prep_frictionless": (("material.mu=0 in the preparation",),
+                          "gas (1e-2) and relax at mu = 0, friction on from phi = 0.5 (the "
+                          "chapter's 12.2.2: every mu starts from one packing at phi_0 that "
+                          "originates from mu = 0; the ladder's preparation, with default's "
+                          "relax): two runs, PREPARED below"),
+    "gas_slow": (("stages.gas.strain_rate=1e-3",),
+                 "friction on, gas compressed to phi = 0.5 at 1e-3 instead of 1e-2"),
+    "gas_slower": (("stages.gas.strain_rate=1e-4",),
+                   "friction on, gas compressed to phi = 0.5 at 1e-4 (seed 1 only)"),
+    "relax_long": (("stages.relax.max_steps=1000000",),
+                   "friction on, gas at 1e-2, the relax run until the mean translational KE "
+                   "per sphere is below 1e-8 (its until_ke; at most 1e6 steps) instead of "
+                   "ending at its 20000 steps: the chapter's 'relaxed at phi_1 ... dissipate "
+                   "their kinetic energy and reach zero pressure' (seed 1 only)"),
 }
+PREPARED: dict[str, tuple[str, tuple[str, ...]]] = {
+    "prep_frictionless": ("prep_mu0", ("material.mu=0",))}
+"""Candidates run in two steps: ``causes_prep.toml`` (the default scene's generate, gas and
+relax, then a checkpoint ``phi0``) with COMMON, the seed and these overrides, into
+``RUNS/<name>_s<S>``; then ``causes_from_prep.toml`` (the default scene from its
+``load`` stage on, started from that checkpoint) with COMMON and the seed: only the friction
+of the preparation differs from the baseline."""
+SEEDS_OF: dict[str, tuple[int, ...]] = {"prep_frictionless": (1, 2, 3), "gas_slow": (1, 2, 3),
+                                        "gas_slower": (1,), "relax_long": (1,)}
+"""Seeds a candidate is run on (default SEEDS): the preparation candidates had a budget of
+~25 CPU minutes."""
+PREP_CANDIDATES = ("prep_frictionless", "gas_slow", "gas_slower", "relax_long")
+"""The candidates of the preparation (the second half of the verdict)."""
 NOT_OFFERED = {
     "torque_omega2": "background torque -gamma_br r^2 |w| w (eq. 12.5's w^2): not a config "
                      "choice of lmpflow (the two-particle driver has it as torque=omega2, "
@@ -62,38 +92,101 @@ def status(out: Path) -> str | None:
         return None
 
 
+HERE = Path(__file__).resolve().parent
+
+
+def prep_dir(runs: Path, cand: str, seed: int) -> Path:
+    """The preparation run of a PREPARED candidate."""
+    return runs / f"{PREPARED[cand][0]}_s{seed}"
+
+
 def command(cand: str, seed: int, out: Path) -> list[str]:
-    sets = [*COMMON, f"particles.seed={seed}", *CANDIDATES[cand][0]]
-    return [*LMPFLOW, "run", "default", *(a for s in sets for a in ("--set", s)), "--out",
+    """The ``lmpflow run`` of one run (for a PREPARED candidate its second step, from the
+    ``phi0`` checkpoint of ``prep_dir``)."""
+    sets = [*COMMON, f"particles.seed={seed}"]
+    if cand in PREPARED:
+        restart = prep_dir(out.parent, cand, seed) / "checkpoints" / "phi0.restart"
+        sets.append(f"stages.prepared.path={restart.resolve()}")
+        config = str(HERE / "causes_from_prep.toml")
+    else:
+        sets += CANDIDATES[cand][0]
+        config = "default"
+    return _lmpflow_run(config, sets, out)
+
+
+def prep_command(cand: str, seed: int, out: Path) -> list[str]:
+    """The ``lmpflow run`` of a PREPARED candidate's preparation."""
+    return _lmpflow_run(str(HERE / "causes_prep.toml"),
+                        [*COMMON, f"particles.seed={seed}", *PREPARED[cand][1]], out)
+
+
+def _lmpflow_run(config: str, sets: list[str], out: Path) -> list[str]:
+    return [*LMPFLOW, "run", config, *(a for s in sets for a in ("--set", s)), "--out",
             str(out), "--no-progress"]
 
 
 def ensure(cand: str, seed: int, runs: Path) -> Path:
-    """Run (or resume) one run until its state says finished."""
+    """Run (or resume) one run until its state says finished (a PREPARED candidate's
+    preparation first)."""
+    if cand in PREPARED:
+        out = prep_dir(runs, cand, seed)
+        _finish(out, prep_command(cand, seed, out), f"{cand} seed {seed} (preparation)")
     out = run_dir(runs, cand, seed)
+    _finish(out, command(cand, seed, out), f"{cand} seed {seed}")
+    return out
+
+
+def _finish(out: Path, fresh: list[str], what: str) -> None:
     while status(out) != "finished":
         if (out / "state.json").exists():
             cmd = [*LMPFLOW, "run", "--resume", "--out", str(out), "--no-progress"]
         else:
-            cmd = command(cand, seed, out) + (["--redo-uncommitted"] if out.exists() else [])
-        print(f"[causes] {cand} seed {seed}: {' '.join(cmd[2:])}", flush=True)
-        with open(runs / f"{cand}_s{seed}.log", "a") as log:
+            cmd = fresh + (["--redo-uncommitted"] if out.exists() else [])
+        print(f"[causes] {what}: {' '.join(cmd[2:])}", flush=True)
+        with open(out.parent / f"{out.name}.log", "a") as log:
             rc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT).returncode
         if rc == BUSY:
             time.sleep(30)    # another process (an earlier invocation) is on it
         elif rc != 0 and status(out) != "finished":
             raise RuntimeError(f"{out}: lmpflow run exited {rc} (see {out}.log)")
-    return out
 
 
-def summary(out: Path) -> dict:
+def summary(out: Path, from_restart: bool = False) -> dict:
+    """``lmpflow summary`` of a run, cached beside it. ``from_restart``: a scene whose first
+    stage is a restart (``causes_from_prep.toml``), whose loading is branch 1, not the branch
+    0 that ``lmpflow summary`` reads as the loading: the same summary with the branches
+    numbered from its first stage."""
     cache = out / "causes_summary.json"
     if cache.exists() and cache.stat().st_mtime >= (out / "state.json").stat().st_mtime:
         return json.loads(cache.read_text())
-    res = subprocess.run([*LMPFLOW, "summary", str(out)], capture_output=True, text=True,
-                         check=True)
-    cache.write_text(res.stdout)
-    return json.loads(res.stdout)
+    if from_restart:
+        res = json.dumps(_summary_from_restart(out), indent=1)
+    else:
+        res = subprocess.run([*LMPFLOW, "summary", str(out)], capture_output=True, text=True,
+                             check=True).stdout
+    cache.write_text(res)
+    return json.loads(res)
+
+
+def _summary_from_restart(out: Path) -> dict:
+    """:func:`lmpflow.post.summary.summarize_run` (its arguments, not writing summary.json)
+    with the series' branch shifted down by one, so the run's first branch (its loading, after
+    the starting restart) is branch 0."""
+    from lmpflow.io.store import read_run
+    from lmpflow.post import summary as summ
+
+    data = read_run(out, snapshots=False)
+    scene = data.scene
+    if scene.stages[0].type != "restart":
+        raise ValueError(f"{out}: its first stage is {scene.stages[0].type!r}, not a restart")
+    series = data.series.copy()
+    series["branch"] = series["branch"] - 1
+    res = summ.summarize(series, summ.stage_types(scene), p_z=summ.default_p_z(scene),
+                         mu=scene.material.mu, rule=scene.output.rattler_min_contacts)
+    why = summ.unfinished(out)
+    if why is not None:
+        summ.withhold(res, why)
+    return res
 
 
 # the quantities compared, from lmpflow summary's JSON: (column, label)
@@ -139,13 +232,14 @@ def extract(s: dict) -> dict:
     return row
 
 
-def paired(rows: list[dict], cand: str, key: str) -> tuple[float, float, int]:
-    """Mean and standard error of (candidate - baseline) over the seeds both have."""
+def paired(rows: list[dict], cand: str, key: str, ref: str = "baseline"
+           ) -> tuple[float, float, int]:
+    """Mean and standard error of (candidate - ref) over the seeds both have."""
     by = {(r["candidate"], r["seed"]): r for r in rows}
     seeds = sorted({r["seed"] for r in rows})
-    d = [by[(cand, s)][key] - by[("baseline", s)][key] for s in seeds
-         if (cand, s) in by and ("baseline", s) in by
-         and _finite(by[(cand, s)][key]) and _finite(by[("baseline", s)][key])]
+    d = [by[(cand, s)][key] - by[(ref, s)][key] for s in seeds
+         if (cand, s) in by and (ref, s) in by
+         and _finite(by[(cand, s)][key]) and _finite(by[(ref, s)][key])]
     if not d:
         return math.nan, math.nan, 0
     mean = sum(d) / len(d)
@@ -170,7 +264,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     args.runs.mkdir(parents=True, exist_ok=True)
     cands = args.only or list(CANDIDATES)
-    jobs = [(c, s) for s in args.seeds for c in cands]
+    jobs = [(c, s) for s in args.seeds for c in cands if s in SEEDS_OF.get(c, SEEDS)]
     jobs.sort(key=lambda j: run_dir(args.runs, *j).exists())  # another invocation's last
     if not args.report_only:
         with ThreadPoolExecutor(args.jobs) as pool:
@@ -182,7 +276,8 @@ def main(argv: list[str] | None = None) -> None:
     for c, s in [(c, s) for c in CANDIDATES for s in done]:
         out = run_dir(args.runs, c, s)
         if status(out) == "finished":
-            rows.append({"candidate": c, "seed": s, **extract(summary(out))})
+            rows.append({"candidate": c, "seed": s,
+                         **extract(summary(out, from_restart=c in PREPARED))})
     write(rows, args.runs)
 
 
@@ -207,22 +302,24 @@ COMMAND = ".venv/bin/python analysis/mercury/causes.py --jobs 2"
 """Seeds 1-5 (three were asked for; with three every effect was within its noise, and the
 budget allowed two more)."""
 
-GAP = {"phi_z": -0.02, "phi_J_energy": -0.02, "C_J_p0": +0.5, "C_J": +0.5}
+GAP = {"phi_z": -0.02, "phi_J_energy": -0.02, "phi_J_p0": -0.02, "C_J_p0": +0.5, "C_J": +0.5}
 """Issue 29: at mu = 1 lmpflow's phi_z and energy phi_J are about 0.02 above the chapter's
 Table 12.2 and the loading-side C_J about 0.5 below it: the sign and size of the move that
-would close the gap."""
+would close the gap. phi_J_p0 (p -> 0 on loading) is given the energy phi_J's gap: the table
+has one phi_J, and a cause in the packing's density moves both alike."""
 
 
-def verdicts(rows: list[dict]) -> list[str]:
+def verdicts(rows: list[dict], ref: str = "baseline") -> list[str]:
     """For each candidate and gap quantity: the paired effect against the gap (toward or away
     from the chapter, the fraction of the gap, and whether it exceeds 2 s.e.)."""
     out = []
+    have = {r["candidate"] for r in rows}
     for c in CANDIDATES:
-        if c == "baseline":
+        if c in ("baseline", ref) or c not in have:
             continue
         parts = []
         for key, gap in GAP.items():
-            d, se, n = paired(rows, c, key)
+            d, se, n = paired(rows, c, key, ref)
             if not _finite(d):
                 continue
             toward = "toward" if d * gap > 0 else "away from"
@@ -233,7 +330,7 @@ def verdicts(rows: list[dict]) -> list[str]:
                      f"{100 * most / abs(gap):.0f} % of the gap" if _finite(se) else "")
             parts.append(f"Δ{key} = {d:+.4f} ± {_f(se)} ({toward} the chapter, "
                          f"{100 * abs(d / gap):.0f} % of the gap{sig}{bound})")
-        out.append(f"- **{c}** (n = {paired(rows, c, 'phi_z')[2]} seeds):\n  - "
+        out.append(f"- **{c}** (n = {paired(rows, c, 'phi_z', ref)[2]} seeds):\n  - "
                    + "\n  - ".join(parts))
     return out
 
@@ -308,6 +405,31 @@ over five seeds). Halving the s.e. takes four times the seeds (or N = 4000).
 """
 
 
+def _mean_sd(xs: list[float]) -> tuple[float, float]:
+    if not xs:
+        return math.nan, math.nan
+    m = sum(xs) / len(xs)
+    sd = math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1)) if len(xs) > 1 else math.nan
+    return m, sd
+
+
+def effect_table(rows: list[dict], ref: str, cands: list[str]) -> list[str]:
+    """Markdown: the reference's mean ± sd over its seeds, and each candidate's paired effect
+    (candidate - ref, mean ± s.e. over the seeds both have)."""
+    lines = [f"| quantity | {ref} | " + " | ".join(f"Δ {c}" for c in cands) + " |",
+             "|---" * (2 + len(cands)) + "|"]
+    for key, label in QUANTITIES:
+        m, sd = _mean_sd([r[key] for r in rows if r["candidate"] == ref and _finite(r[key])])
+        n_ref = sum(1 for r in rows if r["candidate"] == ref and _finite(r[key]))
+        fmt = _g if key == "ek_ep_z" else _f
+        cells = [f"{fmt(m)} ± {fmt(sd)} (n={n_ref})"]
+        for c in cands:
+            d, se, n = paired(rows, c, key, ref)
+            cells.append(f"{fmt(d)} ± {fmt(se)} (n={n})")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def write(rows: list[dict], runs: Path) -> None:
     BENCH.mkdir(parents=True, exist_ok=True)
     cols = ["candidate", "seed", *(k for k, _ in QUANTITIES), "C_J_estimator", "C_J_flag",
@@ -315,25 +437,40 @@ def write(rows: list[dict], runs: Path) -> None:
                                     "C_J_at_phi", "C_J_p0_unload")),
             "cpu_seconds", "wall_seconds"]
     for r in rows:
-        r["cpu_seconds"], r["wall_seconds"] = cost(run_dir(runs, r["candidate"], r["seed"]))
+        c, seed = r["candidate"], r["seed"]
+        r["cpu_seconds"], r["wall_seconds"] = cost(run_dir(runs, c, seed))
+        if c in PREPARED:   # the preparation's cost too
+            cpu, wall = cost(prep_dir(runs, c, seed))
+            r["cpu_seconds"] += cpu
+            r["wall_seconds"] += wall
     with open(BENCH / "causes.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
         for r in rows:
             w.writerow({k: (f"{v:.8g}" if isinstance(v, float) else v) for k, v in r.items()})
     cpu = sum(r["cpu_seconds"] for r in rows if _finite(r["cpu_seconds"]))
+    have = [c for c in CANDIDATES if c != "baseline" and any(r["candidate"] == c for r in rows)]
+    seeds_of = {c: sorted(r["seed"] for r in rows if r["candidate"] == c) for c in CANDIDATES}
     lines = [
         "## Causes tried at mu = 1 (issue 29 item 2): each a change of one thing",
         "",
-        "Protocol: the shipped `default` scene at N = 1000, mu = 1 (gas to phi = 0.5 at 1e-2, "
-        "relax, loading at 1e-4 to p_z = 0.022, on to phi = 0.70 at 1e-3; branch at p_z: window "
-        "at 1e-5 to p = 0.026, adaptive unloading, inertial number <= 1e-3, 1e-6..1e-4, to "
-        "p = 1e-7), seeds " + ", ".join(map(str, sorted({r["seed"] for r in rows})))
-        + ". Each run: `lmpflow run default --set particles.n=1000 --set material.mu=1 "
-        "--set particles.seed=S [--set CHANGE]`, "
-        "then `lmpflow summary RUN`. Every candidate is run on the baseline's seeds, so its "
+        "Protocol: the shipped `default` scene at N = 1000, mu = 1 (gas to phi = 0.5 at 1e-2 "
+        "with friction on, relax, loading at 1e-4 to p_z = 0.022, on to phi = 0.70 at 1e-3; "
+        "branch at p_z: window at 1e-5 to p = 0.026, adaptive unloading, inertial number "
+        "<= 1e-3, 1e-6..1e-4, to p = 1e-7). Each run: `lmpflow run default --set "
+        "particles.n=1000 --set material.mu=1 --set particles.seed=S [--set CHANGE]`, "
+        "then `lmpflow summary RUN`; `prep_frictionless` is two runs, `lmpflow run "
+        "analysis/mercury/causes_prep.toml --set particles.n=1000 --set material.mu=0 --set "
+        "particles.seed=S` (default's generate, gas and relax, checkpoint `phi0`), then `lmpflow "
+        "run analysis/mercury/causes_from_prep.toml --set particles.n=1000 --set material.mu=1 "
+        "--set particles.seed=S --set stages.prepared.path=PREP/checkpoints/phi0.restart` "
+        "(default from its `load` stage on: friction switched on at the restart, as the "
+        "ladder's sweep does with reuse_prepared). Seeds: "
+        + "; ".join(f"{c} {', '.join(map(str, seeds_of[c]))}" for c in CANDIDATES
+                    if seeds_of[c])
+        + ". Every candidate is run on seeds the baseline has, so its "
         "effect is the paired difference candidate - baseline per seed: mean ± standard error "
-        "(sd/sqrt(n) over the n seeds; n in the table).",
+        "(sd/sqrt(n) over the n seeds; n in the table; n = 1: one difference, no s.e.).",
         "",
         f"Regenerate (resumable: finished runs are skipped, killed ones resumed): `{COMMAND}` "
         f"(runs in `{runs.relative_to(ROOT) if runs.is_relative_to(ROOT) else runs}`; "
@@ -345,30 +482,18 @@ def write(rows: list[dict], runs: Path) -> None:
         "|---|---|---|",
     ]
     for c, (sets, what) in CANDIDATES.items():
-        lines.append(f"| {c} | {', '.join(f'`{x}`' for x in sets) or '—'} | {what} |")
+        if c == "baseline" or c in have:
+            lines.append(f"| {c} | {', '.join(f'`{x}`' for x in sets) or '—'} | {what} |")
     for c, why in NOT_OFFERED.items():
         lines.append(f"| {c} | not run | {why} |")
     lines += ["", "### Baseline (mean ± sd over seeds) and paired effects (candidate - baseline,"
-              " mean ± s.e.)", ""]
-    head = "| quantity | baseline | " + " | ".join(f"Δ {c}" for c in CANDIDATES if
-                                                    c != "baseline") + " |"
-    lines += [head, "|---" * (2 + len(CANDIDATES) - 1) + "|"]
-    for key, label in QUANTITIES:
-        base = [r[key] for r in rows if r["candidate"] == "baseline" and _finite(r[key])]
-        if base:
-            m = sum(base) / len(base)
-            sd = (math.sqrt(sum((x - m) ** 2 for x in base) / (len(base) - 1))
-                  if len(base) > 1 else math.nan)
-        else:
-            m = sd = math.nan
-        fmt = _g if key == "ek_ep_z" else _f
-        cells = [f"{fmt(m)} ± {fmt(sd)} (n={len(base)})"]
-        for c in CANDIDATES:
-            if c == "baseline":
-                continue
-            d, se, n = paired(rows, c, key)
-            cells.append(f"{fmt(d)} ± {fmt(se)} (n={n})")
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+              " mean ± s.e.)", "", *effect_table(rows, "baseline", have)]
+    ref = "prep_frictionless"
+    others = [c for c in have if c != ref]
+    if ref in have and others:
+        lines += ["", f"### Against the ladder-style frictionless preparation ({ref}: mean ± sd;"
+                  f" paired effects candidate - {ref}, mean ± s.e.)", "",
+                  *effect_table(rows, ref, others + ["baseline"])]
     lines += ["", "### Per run", "",
               "| candidate | seed | phi_z | z_z | phi_J energy | phi_J load p0 | phi_J unload | "
               "C_J_p0 (load) | C_J (summary, estimator) | CPU s |",
@@ -379,7 +504,11 @@ def write(rows: list[dict], runs: Path) -> None:
                      f"{_f(r['phi_J_energy'])} | {_f(r['phi_J_p0'])} | {_f(r['phi_J_unload'])} | "
                      f"{cj_load} | {_f(r['C_J'], 3)} ({r['C_J_estimator']}) | "
                      f"{_f(r['cpu_seconds'], 0)} |")
-    lines += ["", "### Against the chapter's gap", "", *verdicts(rows), "", NOTES.rstrip()]
+    lines += ["", "### Against the chapter's gap", "", *verdicts(rows)]
+    if ref in have and others:
+        lines += ["", f"Against {ref} (the same lines, the reference being the frictionless "
+                  "preparation):", "", *verdicts(rows, ref)]
+    lines += ["", NOTES.rstrip()]
     (BENCH / "causes.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {BENCH / 'causes.csv'} and {BENCH / 'causes.md'}")
 
