@@ -316,6 +316,6 @@ def test_report_and_analyze_as_parquet(small_run, tmp_path):
 def test_table_numbers_follow_their_uncertainty(value, err, flag, shown):
     """Table 12.2's cells: a value to its error's precision, and a flagged value without an
     error (a failed fit's 0.00 ± 0.00) as "–" with the reason."""
-    from lmpflow.figures.chapter import plus_minus
+    from lmpflow.io.tables import plus_minus
 
     assert plus_minus(value, err, 4, flag) == shown

@@ -34,6 +34,7 @@ from matplotlib.figure import Figure
 
 from lmpflow.io.export import changed_positions
 from lmpflow.io.output import staged_folder
+from lmpflow.io.tables import plus_minus
 from lmpflow.io.tables import write_table as write_tables
 from lmpflow.post.analysis import WINDOW_WIDTH, RunAnalysis, table
 from lmpflow.post.jamming import scaled_pressure, strain
@@ -263,28 +264,6 @@ def draw(name: str, analyses: Sequence[RunAnalysis], path: Path) -> Path:
         return figure_12_2(analyses, path)
     key, fmt = PARAMETER_FIGURES[name]
     return figure_parameter(analyses, key, fmt, path, zoom=name == "fig12_5")
-
-
-def plus_minus(value: float | None, err: float | None, digits: int, flag: str | None = None
-        ) -> str:
-    """``value ± err`` to the error's precision: its first significant digit, two where
-    that digit is 1 or 2 (``4.6 ± 1.1``, ``0.6613 ± 0.0003``); ``digits`` decimals where the
-    error is unknown. "–" for no value, and for a value whose error is 0 or not finite while
-    its estimate is flagged ("– (the flag)"): a failed fit's zeros are not a result."""
-    if value is None or not np.isfinite(value):
-        return "–"
-    if err is not None and np.isfinite(err) and err > 0:
-        first = float(f"{err:.1e}")  # the error to two significant digits decides
-        d = -int(np.floor(np.log10(first))) + (1 if f"{first:.1e}"[0] in "12" else 0)
-        d = min(d, digits + 3)  # an error far below the value's digits: shown as a bound
-        if round(err, d) == 0:
-            return f"{value:.{d}f} ± <{10.0 ** -d:g}"
-        if d < 0:  # an error of tens or more: the value rounded to it too
-            return f"{round(value, d):.0f} ± {round(err, d):.0f}"
-        return f"{value:.{d}f} ± {err:.{d}f}"
-    if flag:
-        return f"– ({flag})"
-    return f"{value:.{digits}f}"
 
 
 def _flag(row: pd.Series, name: str) -> str:
