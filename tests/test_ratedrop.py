@@ -68,6 +68,9 @@ def test_a_series_that_never_settles_is_flagged() -> None:
     est = run(s)
     assert "never_settled" in est.flags
     assert not est.ok
+    # its value is the late level: the median of the last third, a bound, not a settled value
+    r = s["ek"] / s["ep"]
+    assert est.ek_ep == pytest.approx(float(np.median(r[-round(len(r) / 3):])), rel=1e-12)
 
 
 def test_a_slow_drift_through_the_tail_is_flagged() -> None:

@@ -24,7 +24,9 @@ Forgetting point
     after it the running level is stationary within its noise (or within ``tol``, whichever is
     wider). ``forget_time`` and ``forget_strain`` are measured from the series' first sample.
 Settled part and the estimate
-    The samples from the forgetting point on; with ``p_at`` only those with
+    The samples from the forgetting point on (where there is none, ``never_settled``, the
+    last ``tail`` of the series: the late level, a bound rather than a settled value); with
+    ``p_at`` only those with
     :math:`|p - p_{at}| \\le` ``half_width`` (E_k/E_p *at* p_at). The estimate is the median of
     r over them with the 16 and 84 % quantiles (the spread of the samples, not an error of the
     median), and the same for :math:`E_{k,rot}/E_p`.
@@ -192,30 +194,41 @@ def estimate(time: np.ndarray, strain: np.ndarray, ek: np.ndarray, ek_rot: np.nd
     tau = relaxation_time(t, r, level, sigma, late)
     if not math.isfinite(tau):
         flags.append("no_tau")
-    if kf > n - min_settled:
-        flags.append("never_settled")
-    sel = np.arange(kf, n)
-    if p_at is not None and half_width is not None:
-        sel = sel[np.abs(pp[sel] - p_at) <= half_width]
-        if not len(sel):
-            flags.append("no_window")
-    if 0 < len(sel) < min_settled:
-        flags.append("short")
-    drift = math.nan
-    if len(sel) >= 3:
-        ts = t[sel]
-        A = np.vstack([ts - ts.mean(), np.ones_like(ts)]).T
-        coef, *_ = np.linalg.lstsq(A, y[sel], rcond=None)
+    def window_of(idx: np.ndarray) -> np.ndarray:
+        if p_at is None or half_width is None:
+            return idx
+        return idx[np.abs(pp[idx] - p_at) <= half_width]
+
+    def trend(idx: np.ndarray) -> tuple[float, float]:
+        """Least-squares change of y across idx, and its standard error."""
+        if len(idx) < 3 or t[idx[-1]] <= t[idx[0]]:
+            return math.nan, math.inf
+        ts = t[idx]
+        a = np.vstack([ts - ts.mean(), np.ones_like(ts)]).T
+        coef, *_ = np.linalg.lstsq(a, y[idx], rcond=None)
         span = float(ts[-1] - ts[0])
-        drift = float(coef[0] * span)
-        resid = y[sel] - A @ coef
-        se = (math.sqrt(float(resid @ resid) / max(1, len(sel) - 2)
-                        / float(((ts - ts.mean()) ** 2).sum())) * span
-              if len(sel) > 2 and span > 0 else math.inf)
-        if abs(drift) > math.log1p(tol) and abs(drift) > 3 * se and "never_settled" not in flags:
-            flags.append("never_settled")
-    if len(ev) and (ev["end"].astype(int) > kf).any():
+        resid = y[idx] - a @ coef
+        se = math.sqrt(float(resid @ resid) / max(1, len(idx) - 2)
+                       / float(((ts - ts.mean()) ** 2).sum())) * span
+        return float(coef[0] * span), se
+
+    settled = kf <= n - min_settled
+    sel = window_of(np.arange(kf, n)) if settled else np.arange(0)
+    drift, se = trend(sel)
+    if settled and abs(drift) > math.log1p(tol) and abs(drift) > 3 * se:
+        settled = False          # the "settled" part still drifts
+    if not settled:
+        flags.append("never_settled")
+        kf = n
+        sel = window_of(np.arange(n - ny, n))   # the late level: a bound, not settled
+        drift, _ = trend(sel)
+    if not len(sel):
+        flags.append("no_window")
+    elif len(sel) < min_settled:
+        flags.append("short")
+    if len(ev) and (ev["end"].astype(int) > min(kf, n - ny)).any():
         flags.append("event")
+
     def q(a: np.ndarray, f: float) -> float:
         return float(np.quantile(a, f)) if len(a) else math.nan
 
