@@ -107,10 +107,11 @@ def _tag(p: float) -> str:
     return f"p{round(p * 1e5):05d}"
 
 
-PARTS = {(1e-4, 1e-7): 2, (0.1, 1e-7): 2}
+PARTS = {(0.1, 1e-7): 2}
 """Drops run on in further parts (each restarts from the previous part's end for the same
-strain): mu = 1e-4 and 0.1 at 1e-7 had not settled after 2e-4 (E_k/E_p fell below its
-later level and was still rising, x 1.9 over the last 1.4e-4)."""
+strain): mu = 0.1 at 1e-7 had not settled after 2e-4 (E_k/E_p fell below its later level and
+was still rising, x 1.9 over the last 1.4e-4); it settled in the second part. mu = 1e-4 at
+1e-7 is the same but was not run on (CPU budget): ``(1e-4, 1e-7): 2`` here would."""
 
 
 def part_names(d: Drop) -> list[str]:
@@ -270,12 +271,12 @@ def _block_boot(r: np.ndarray, rng: np.random.Generator, n_boot: int) -> np.ndar
 
 
 def fit_beta(mu: float, rows: list[dict], n_boot: int = 2000) -> dict[str, Any]:
-    """E_k/E_p = a rate^beta by least squares in log-log over the drops of one mu (those not
-    flagged never_settled/no_window). beta_err: the larger of the fit's standard error (from
+    """E_k/E_p = a rate^beta by least squares in log-log over the drops of one mu at 1e-5 ...
+    1e-7 (a never_settled drop enters with its late level; the tables say which). beta_err:
+    the larger of the fit's standard error (from
     its residuals, 3 or more rates) and the spread (16-84 % half-range) of beta over a
     moving-block bootstrap of each rate's settled samples."""
-    use = [r for r in rows if not set(r["flags"].split(";")) & {"never_settled", "no_window"}
-           and r["rate"] >= 1e-7 and math.isfinite(r["ek_ep_median"])]
+    use = [r for r in rows if r["rate"] >= 1e-7 and math.isfinite(r["ek_ep_median"])]
     out: dict[str, Any] = {"mu": mu, "beta": math.nan, "beta_err": math.nan,
                            "n_rates": len(use)}
     if len(use) < 2:
@@ -290,7 +291,8 @@ def fit_beta(mu: float, rows: list[dict], n_boot: int = 2000) -> dict[str, Any]:
         est, ser = r["_est"], r["_series"]
         ep = (ser["ep_normal"] + ser["ep_tangential"]).to_numpy()
         rr = ser["ek_trans"].to_numpy() / ep
-        sel = np.arange(len(rr)) >= est.forget_index
+        sel = np.arange(len(rr)) >= (est.forget_index if "never_settled" not in est.flags
+                                     else len(rr) - max(3, round(len(rr) / 3)))
         if r["_drop"].until_p is not None:
             sel &= np.abs(ser["p"].to_numpy() - P_Z) <= HALF_WIDTH
         boots.append(np.log10(_block_boot(rr[sel], rng, n_boot)))
@@ -319,7 +321,7 @@ def figure(rows: list[dict], betas: list[dict], path: Path) -> None:
         y = np.array([r["ek_ep_median"] for r in rs])
         lo = y - np.array([r["ek_ep_q16"] for r in rs])
         hi = np.array([r["ek_ep_q84"] for r in rs]) - y
-        lab = f"mu = {mu:g}" + (f": beta = {b['beta']:.2f} ± {b['beta_err']:.2f}"
+        lab = f"mu = {mu:g}" + (f": beta = {b['beta']:.2f} ± {b['beta_err']:.3f}"
                                 if math.isfinite(b["beta"]) else "")
         ax.errorbar(x, y, yerr=[lo, hi], fmt="o-", color=c, capsize=3, label=lab)
         ax.plot(x, [r["ekrot_ep_median"] for r in rs], "s:", mfc="none", color=c)
@@ -363,7 +365,9 @@ def markdown(rows: list[dict], betas: list[dict], path: Path, tiny: bool) -> Non
         f"{HALF_WIDTH:g}, E_k/E_p read over the settled samples with |p - p_z| <= {HALF_WIDTH:g}; "
         "1e-7 (strain 2e-4) and 1e-8 (strain 2e-5) from the p_z checkpoint itself, where "
         "p rises by < 1e-4 over the whole drop, E_k/E_p read over the whole settled part "
-        "(so at p_z + at most 7e-5). Settled part: from the first sample after which the "
+        "(so at p_z + at most 7e-5); μ = 0.1 at 1e-7 had not settled after 2e-4 and was "
+        "run on for 2e-4 more from its end (its row: both parts joined). Settled part: "
+        "from the first sample after which the "
         "running median of ln(E_k/E_p) (25 samples) stays within max(3 of its own noise, "
         "ln 1.2) of the level of the drop's last third; tau: exponential fit of the late "
         "decay of the excess over that level (module doc of `lmpflow.post.ratedrop`). "
@@ -384,15 +388,16 @@ def markdown(rows: list[dict], betas: list[dict], path: Path, tiny: bool) -> Non
             f"{r['forget_strain']:.2g} | {r['forget_time']:.0f} | {r['steps']:.3g} | "
             f"{r['cpu_s']:.0f} | {r['flags'] or '–'} |")
     lines += ["", "E_k/E_p ∝ rate^β per μ (least squares of log10 E_k/E_p on log10 rate over "
-              "the drops at 1e-5 ... 1e-7 not flagged never_settled; error: the larger of "
+              "the drops at 1e-5 ... 1e-7, a never_settled one with its late level (the "
+              "median of its last third); error: the larger of "
               "the fit's standard error from its residuals and the 16–84 % half-range of β "
               "over a moving-block bootstrap of each rate's settled samples; the 1e-8 point "
               "is shown against the fit, not fitted):", "",
               "| μ | β | rates | fit s.e. | bootstrap |", "|---|---|---|---|---|"]
     for b in betas:
-        lines.append(f"| {b['mu']:g} | {b['beta']:.2f} ± {b['beta_err']:.2f} | "
-                     f"{b['n_rates']} | {b.get('fit_se', math.nan):.2f} | "
-                     f"{b.get('boot', math.nan):.2f} |")
+        lines.append(f"| {b['mu']:g} | {b['beta']:.3f} ± {b['beta_err']:.3f} | "
+                     f"{b['n_rates']} | {b.get('fit_se', math.nan):.3f} | "
+                     f"{b.get('boot', math.nan):.3f} |")
     for b in betas:
         r8 = [r for r in rows if r["mu"] == b["mu"] and r["rate"] < 5e-8]
         for r in r8:
@@ -402,8 +407,11 @@ def markdown(rows: list[dict], betas: list[dict], path: Path, tiny: bool) -> Non
                           f" (16–84 % {_f(r['ek_ep_q16'])} – {_f(r['ek_ep_q84'])}), the fit "
                           f"from 1e-5 ... 1e-7 gives {_f(pred)}: ratio "
                           f"{r['ek_ep_median'] / pred:.2f}."]
-    lines += ["", f"CPU: {total:.0f} s for the drops (the four preparations, ~1 CPU min "
-              "each, not counted).", "",
+    prep = [json.loads(f.read_text()).get("cpu_seconds") or 0.0
+            for f in sorted(path.parent.parent.parent.glob("runs/ratedrop/prep_mu*/state.json"))]
+    lines += ["", f"CPU: {total:.0f} s for the drops, {sum(prep):.0f} s for the "
+              f"{len(prep)} preparations (CPU seconds of the runs, over their resumes; 2 "
+              "shared cores, so wall times were 5–10 × longer).", "",
               "![E_k/E_p against rate](benchmarks/ratedrop/ratedrop.png)", ""]
     path.write_text("\n".join(lines))
 
@@ -427,7 +435,9 @@ def chapter_values() -> dict[float, dict[str, float]]:
         v = d[np.isclose(d["mu"], mu)].drop_duplicates("seed")["ek_ep_z"].to_numpy(float)
         g = float(np.exp(np.mean(np.log(v))))
         out[mu] = {"rung_1e-5": g, "ours_extrapolated": g * 1e-4, "factor": fac,
-                   "chapter": fac * g * 1e-4, "seeds": len(v)}
+                   "chapter": fac * g * 1e-4, "seeds": len(v),
+                   "chapter_lo": fac * float(v.min()) * 1e-4,
+                   "chapter_hi": fac * float(v.max()) * 1e-4}
     return out
 
 
@@ -466,13 +476,32 @@ def predict(keys: frozenset[str], mu: float, r7: dict, beta: float, aff: dict,
     return ek
 
 
+def _aff_ep(a: dict, eii: float, n: int) -> float:
+    """E_aff/E_p at per-axis rate eii for n spheres (S ~ N^(5/3), E_p ~ N)."""
+    return 0.5 * eii ** 2 * a["S"] * (n / a["n"]) ** (2 / 3) / a["ep"]
+
+
+def r6_or(rows: list[dict], mu: float, rate: float) -> float:
+    """E_k/E_p of our drop of this mu and rate (NaN if none)."""
+    return next((r["ek_ep_median"] for r in rows if r["mu"] == mu and r["rate"] == rate),
+                math.nan)
+
+
 def units(rows: list[dict], betas: list[dict], aff: dict, path: Path) -> None:
     import itertools
 
     chap = chapter_values()
-    bmap = {b["mu"]: b for b in betas}
     r7 = {r["mu"]: r for r in rows if r["rate"] == 1e-7}
-    mus = [mu for mu in FACTORS if mu in r7 and mu in aff and math.isfinite(bmap[mu]["beta"])]
+    r6 = {r["mu"]: r for r in rows if r["rate"] == 1e-6}
+    # the slope the rate readings use: the local one between our 1e-6 and 1e-7 drops (3e-7
+    # lies between them), else the fitted beta
+    bmap = {}
+    for b in betas:
+        mu = b["mu"]
+        loc = (math.log10(r6[mu]["ek_ep_median"] / r7[mu]["ek_ep_median"])
+               if mu in r6 and mu in r7 else math.nan)
+        bmap[mu] = {**b, "local": loc, "use": loc if math.isfinite(loc) else b["beta"]}
+    mus = [mu for mu in FACTORS if mu in r7 and mu in aff and math.isfinite(bmap[mu]["use"])]
     if not mus:
         return
     keys = list(READINGS)
@@ -482,7 +511,7 @@ def units(rows: list[dict], betas: list[dict], aff: dict, path: Path) -> None:
             cs = frozenset(c)
             if {"d+", "d-"} <= cs or {"e1", "e2"} <= cs:
                 continue
-            ratio = {mu: chap[mu]["chapter"] / predict(cs, mu, r7[mu], bmap[mu]["beta"],
+            ratio = {mu: chap[mu]["chapter"] / predict(cs, mu, r7[mu], bmap[mu]["use"],
                                                        aff[mu], N_CHAPTER) for mu in mus}
             lg = np.log10(list(ratio.values()))
             combos.append((float(np.max(np.abs(lg))), cs, ratio, float(np.mean(lg))))
@@ -501,17 +530,20 @@ def units(rows: list[dict], betas: list[dict], aff: dict, path: Path) -> None:
         "with slope 2. So the chapter's value = factor x rung x 1e-4, and the factor to "
         "explain is that over our *measured* 1e-7 drop:",
         "",
-        "| μ | ladder 1e-5 rung | issue's factor | chapter (reconstructed) | ours, 1e-7 drop "
-        "| chapter / ours | β (ours) | E_rot/E_k | E_t/E_n at p_z |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| μ | ladder 1e-5 rung | issue's factor | chapter (reconstructed) | from the seeds' "
+        "min / max | ours, 1e-7 drop (flags) | chapter / ours | β fitted | β 1e-6 → 1e-7 "
+        "| E_rot/E_k | E_t/E_n at p_z |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for mu in mus:
         c, r = chap[mu], r7[mu]
         lines.append(
             f"| {mu:g} | {_f(c['rung_1e-5'])} ({c['seeds']} seeds) | {c['factor']:g} | "
-            f"{_f(c['chapter'])} | {_f(r['ek_ep_median'])} | "
+            f"{_f(c['chapter'])} | {_f(c['chapter_lo'])} / {_f(c['chapter_hi'])} | "
+            f"{_f(r['ek_ep_median'])} ({r['flags'] or '–'}) | "
             f"{c['chapter'] / r['ek_ep_median']:.3g} | {bmap[mu]['beta']:.2f} ± "
-            f"{bmap[mu]['beta_err']:.2f} | {r['ekrot_ep_median'] / r['ek_ep_median']:.2f} | "
+            f"{bmap[mu]['beta_err']:.2f} | {bmap[mu]['local']:.2f} | "
+            f"{r['ekrot_ep_median'] / r['ek_ep_median']:.2f} | "
             f"{aff[mu]['ep_tangential'] / aff[mu]['ep_normal']:.3f} |")
     lines += [
         "",
@@ -536,8 +568,9 @@ def units(rows: list[dict], betas: list[dict], aff: dict, path: Path) -> None:
     lines += [
         "",
         "**Readings**, each a change of the chapter's quantity against ours, applied to "
-        "our measured 1e-7 drop (translational E_k/E_p, E_k,rot/E_p, β, E_t/E_n of the same "
-        "μ; (a), (d) through our measured β, so that E_k/E_p ∝ rate^β):",
+        "our measured 1e-7 drop (translational E_k/E_p, E_k,rot/E_p, E_t/E_n of the same "
+        "μ; (a), (d) through our measured slope between the 1e-6 and 1e-7 drops, so that "
+        "E_k/E_p ∝ rate^β; (b) with the rate of (a), (d) where combined):",
         "",
     ]
     lines += [f"- ({k}) {v}" for k, v in READINGS.items()]
@@ -558,8 +591,66 @@ def units(rows: list[dict], betas: list[dict], aff: dict, path: Path) -> None:
     lines += [row(c) for c in sorted([c for c in combos if len(c[1]) <= 1],
                                      key=lambda c: sorted(c[1]))]
     best = combos[0]
-    lines += ["", f"Best: **{'+'.join(sorted(best[1])) or 'none'}**, the four factors "
-              + ", ".join(f"{best[2][mu]:.2g}" for mu in mus) + f" (worst {10 ** best[0]:.2g}x)."]
+    lines += ["", f"Smallest worst factor: **{'+'.join(sorted(best[1])) or 'none'}**, the four "
+              "factors " + ", ".join(f"{best[2][mu]:.2g}" for mu in mus)
+              + f" (worst {10 ** best[0]:.2g}x)."]
+    by = {frozenset(c[1]): c[2] for c in combos}
+    ab, dp = by[frozenset({"a", "b"})], by[frozenset({"d+"})]
+    none = by[frozenset()]
+    # Table 12.1's dimensional column against t_u = 1e-4 s and 1e-6 s (m_u = 1e-9 kg)
+    tu = {1e-4: None, 1e-6: None}
+    for t_u in tu:
+        tu[t_u] = (1e5 * 1e-9 / t_u ** 2, 1000 * 1e-9 / t_u, 0.0037 * t_u)
+    spread = max(none.values()) / min(none.values())
+    lines += [
+        "",
+        "### What the numbers say",
+        "",
+        "- **No reading brings all four to ~1.** The factors to explain fall with μ, "
+        + ", ".join(f"{none[mu]:.3g}" for mu in mus) + f" (× {spread:.0f} from μ = 0 to 1), "
+        "while every multiplicative reading (a, d, e, c) changes the four nearly alike: our "
+        "slopes between the 1e-6 and 1e-7 drops are "
+        + ", ".join(f"{bmap[mu]['local']:.2f}" for mu in mus) + ", and E_rot/E_k and "
+        "E_t/E_n are below 0.35 and 0.12. Only an additive term the same for every μ, or "
+        "kinetic energy that grows as μ falls, can close a gap that grows as μ falls.",
+        "- **(a) + (b) explains μ = 1, and μ = 0.1 to within a few times.** With "
+        "the quoted rate per axis (MercuryDPM's StressStrainControlBoundary takes per-axis "
+        "rates: ε̇_v = 3 × quoted) and the affine part in E_k, the chapter / reading factors "
+        "are " + ", ".join(f"{ab[mu]:.3g}" for mu in mus) + ". At μ = 1 the reading is "
+        f"{1 / ab[1.0]:.2f} × the chapter; there the affine part is "
+        f"{_aff_ep(aff[1.0], 1e-7, N_CHAPTER):.2e}"
+        " of E_p at N = 4096, ~50 × the non-affine E_k/E_p, so the chapter's μ = 1 value "
+        "would be almost all affine. The chapter says it *subtracted* the affine part; "
+        "MercuryDPM's boundary moves positions affinely and leaves the stored velocities "
+        "non-affine (`benchmarks/mercury/model_differences.md`), so subtracting ε̇_ii (x − c) "
+        "from them adds ½ m ε̇_ii² |x − c|² per sphere on average (the cross term averages "
+        "to zero): reading (b) is what that subtraction gives. The affine part is nearly "
+        "μ-independent (E_aff/E_p differs by E_p only), so it cannot make the chapter's "
+        "values fall with μ.",
+        "- **μ ≤ 1e-4 stay 35–135 above any reading.** Their reconstructed values rest on "
+        "the ladder's 1e-5 rungs, which scatter over the seeds by × "
+        f"{chap[0.0]['chapter_hi'] / chap[0.0]['chapter_lo']:.0f} (μ = 0) and × "
+        f"{chap[1e-4]['chapter_hi'] / chap[1e-4]['chapter_lo']:.1f} (μ = 1e-4): E_k/E_p at "
+        "p_z at 1e-5 is event-dominated for weak friction (our μ = 0 drop to 1e-5 is flagged "
+        "event and never settles, median "
+        + _f(r6_or(rows, 0.0, 1e-5)) + " against " + _f(r6[0.0]['ek_ep_median'] * 100 ** 2.0 / 100)
+        + " on the β = 2 line from 1e-6). A chapter value taken on the loading at 1e-7 with "
+        "N = 4096 (4 × the spheres of N = 1000, so more events per strain) near an event "
+        "would be as far above "
+        "the event-free baseline the rate drops measure. That events, and not units, make "
+        "the rest is the reading the data leave; it is not tested here (one seed, drops "
+        "read between events).",
+        "- **(d) is contradicted by Table 12.1 itself.** With m_u = 1e-9 kg, t_u = 1e-4 s "
+        f"gives k_n = {tu[1e-4][0]:.3g} kg/s² and γ_n = {tu[1e-4][1]:.3g} kg/s (the table's "
+        f"1e4 and 1e-2) and Δt = {tu[1e-4][2]:.2g} s; t_u = 1e-6 s gives the table's Δt "
+        f"({tu[1e-6][2]:.2g} s) but k_n = {tu[1e-6][0]:.3g} and γ_n = {tu[1e-6][1]:.3g}. So "
+        "the Δt entry is the odd one (3.7e-7 s was meant). Read as a rate 100 × ours, (d+) "
+        "overshoots the frictional rows 7–23 × (" + ", ".join(f"{dp[mu]:.3g}" for mu in mus)
+        + ") and (d−) misses by 1e6 or more.",
+        "- **(c) and (e) are small.** Rotational E_k adds 27–32 % (μ > 0; 0 at μ = 0, where "
+        "nothing exerts a torque); the normal-only E_p 3–12 % (μ = 0.1, 1); a doubly counted "
+        "E_p halves the ratio, away from the chapter.",
+    ]
     path.write_text("\n".join(lines) + "\n")
     (path.with_suffix(".json")).write_text(json.dumps(
         [{"reading": sorted(c[1]), "ratios": {f"{m:g}": v for m, v in c[2].items()},
