@@ -189,21 +189,32 @@ class Job:
             print(f"study flagged: {out.record['flagged']}", flush=True)
 
 
+def fast_event_count(case: Case, f: int) -> float:
+    """Counted events of a finished fast pass (inf where not run): a study's cost grows with
+    them (an event segment each), and is a probe and baseline segments without any."""
+    fast = case.study_dir(f) / mr.FAST
+    if not case.scene_file.exists() or not finished(fast):
+        return math.inf
+    study = mr.resolve(case.spec(f))
+    return float(len(mr.fast_events(study, mr.fast_window(study, fast))[0]))
+
+
 def plan_jobs(work: Path, n: int, mus: tuple[float, ...], seeds: tuple[int, ...],
               target: float, f100_seeds: tuple[int, ...]) -> list[Job]:
     """The jobs in the order they are started: per seed, the preparations, the cheap full
-    windows at 100x and 10x, then the reference and the 10x study of each mu, then the 100x
-    studies (of ``f100_seeds``)."""
+    windows at 100x and 10x, the references (the longest runs, started first), then the
+    studies (the 100x ones of ``f100_seeds`` only), those with fewer fast events (cheaper)
+    first."""
     jobs: list[Job] = []
     for seed in seeds:
         cases = [Case(work, n, mu, seed, target) for mu in mus]
         jobs += [Job("prep", c) for c in cases]
         jobs += [Job("fast", c, 100) for c in cases]
         jobs += [Job("fast", c, 10) for c in cases]
-        for c in cases:
-            jobs += [Job("full", c), Job("study", c, 10)]
-        if seed in f100_seeds:
-            jobs += [Job("study", c, 100) for c in cases]
+        jobs += [Job("full", c) for c in cases]
+        studies = [Job("study", c, f) for f in FACTORS for c in cases
+                   if f != 100 or seed in f100_seeds]
+        jobs += sorted(studies, key=lambda j: fast_event_count(j.case, j.f))  # stable
     return jobs
 
 
@@ -386,14 +397,16 @@ def full_window(folder: Path | None, series: pd.DataFrame, det: tr.Detector
 
 def study_window(case: Case, f: int, det: tr.Detector
                  ) -> tuple[dict[str, Any], list[dict[str, Any]], dict[str, Any]]:
-    """A multi-rate window: the baseline segments' statistics, its events (those of each
-    segment's target part that the splice takes from it; the fast pass's events found again
-    nowhere, ``at_target`` false) and its record."""
+    """A multi-rate window: the baseline segments' statistics (their target parts' samples
+    outside every event the detector finds there, as for a full window), its events (those
+    of each segment's target part that the splice takes from it; the fast pass's events found
+    again nowhere, ``at_target`` false), peaks over the median of those samples, and its
+    record."""
     out = case.study_dir(f)
     rec = json.loads((out / mr.RECORD).read_text())
     spliced = pd.read_csv(out / "spliced.csv")
-    level = float(rec["target_level"]) if rec.get("target_level") is not None else math.nan
-    ek_b, rot_b, rows = [], [], []
+    level = 1.0  # the peaks' E_k/E_p, over the baseline below once it is known
+    ek_b, rot_b, rows, p_b = [], [], [], []
     sv_spl = spliced["strain_v"].to_numpy()
     for seg in rec["segments"]:
         folder = out / mr.SEGMENTS / seg["name"]
@@ -401,14 +414,16 @@ def study_window(case: Case, f: int, det: tr.Detector
         s = s[s["stage"] == 1].reset_index(drop=True)
         part = s if seg["fresh"] else s[s["strain_v"] >= seg["target_from"]]
         part = part.reset_index(drop=True)
-        if seg["kind"] == "baseline":
-            ek_b.append(part["ek_ep"].to_numpy(dtype=float))
-            rot_b.append(ekrot_ep(part))
         if len(part) < 3:
             continue
         ek = part["ek_ep"].to_numpy(dtype=float)
         res = tr.detect(ek, part["time"].to_numpy(), part["p"].to_numpy(), det,
                         part["step"].to_numpy())
+        if seg["kind"] == "baseline":  # its samples outside any event (a fresh segment's
+            m = baseline_mask(len(part), res.events)  # start transient included)
+            ek_b.append(ek[m])
+            rot_b.append(ekrot_ep(part)[m])
+            p_b.append((float(part["p"].min()), float(part["p"].max())))
         ev = tr.counted(res.events)
         if not len(ev):
             continue
@@ -425,6 +440,7 @@ def study_window(case: Case, f: int, det: tr.Detector
         rows += event_rows(ev, ek, level, True)
     stats = level_stats(np.concatenate(ek_b) if ek_b else np.array([]),
                         np.concatenate(rot_b) if rot_b else np.array([]))
+    stats["p_ranges"] = p_b  # where the baseline was measured (not a CSV column)
     # fast events that no target event matches: what the spliced window shows there is fast
     w = mr.fast_window(mr.resolve(case.spec(f)), out / mr.FAST)
     wek = w["ek_ep"].to_numpy(dtype=float)
@@ -436,6 +452,8 @@ def study_window(case: Case, f: int, det: tr.Detector
     if lone:
         ev = contacts(out / mr.FAST, fast_ev.iloc[lone], int(w["branch"].iloc[0]))
         rows += event_rows(ev, wek, level, False)
+    for r in rows:
+        r["peak_over_baseline"] /= stats["baseline_median"]
     rows.sort(key=lambda r: r["p_onset"])
     return stats, rows, rec
 
@@ -473,7 +491,11 @@ def measure(cases: list[Case], det: tr.Detector, say: Any = print
         if finished(c.reference):
             s = store.read_series(c.reference)
             st = RunFolder(c.reference).read_state() or {}
-            stats, rows = full_window(c.reference, s[s["stage"] == 1], det)
+            ref_s = s[s["stage"] == 1].reset_index(drop=True)
+            stats, rows = full_window(c.reference, ref_s, det)
+            res = tr.detect(ref_s["ek_ep"].to_numpy(), ref_s["time"].to_numpy(),
+                            ref_s["p"].to_numpy(), det, ref_s["step"].to_numpy())
+            ref_base = ref_s[baseline_mask(len(ref_s), res.events)]
             add(c, c.target, "full", 1, stats, rows, float(st["steps_run"]),
                 float(st["cpu_seconds"]), True, "")
             say(f"{c.label()}: full at {c.target:g}: {len(rows)} events")
@@ -490,18 +512,26 @@ def measure(cases: list[Case], det: tr.Detector, say: Any = print
                 say(f"{c.label()}: full at {study.spec.fast_rate:g}: {len(rows)} events")
             if Job("study", c, f).done():
                 stats, rows, rec = study_window(c, f, det)
+                if finished(c.reference):
+                    pr = ref_base["p"].to_numpy()
+                    inside = np.zeros(len(pr), dtype=bool)
+                    for lo, hi in stats["p_ranges"]:
+                        inside |= (pr >= lo) & (pr <= hi)
+                    stats["baseline_ref_same_p"] = (float(np.median(ref_base["ek_ep"][inside]))
+                                                    if inside.any() else math.nan)
                 steps, cpu = study_cost(c, f, rec)
                 flags = "; ".join(f"{x['kind']}: {x['message']}" for x in rec["flags"])
                 add(c, c.target, "multirate", f, stats, rows, steps, cpu, not rec["flagged"],
                     flags)
                 say(f"{c.label()}: multirate {f}x: {len(rows)} events, flags {len(rec['flags'])}")
-    return (pd.DataFrame(wins, columns=WINDOW_COLUMNS), pd.DataFrame(evs, columns=EVENT_COLUMNS))
+    return (pd.DataFrame(wins, columns=[*WINDOW_COLUMNS, "baseline_ref_same_p"]),
+            pd.DataFrame(evs, columns=EVENT_COLUMNS))
 
 
 CMP_COLUMNS = ["mu", "seed", "n", "method", "factor", "rate", "ref_event", "ref_p_onset",
                "ref_peak", "ref_decay", "ref_undershoot", "ref_gained", "ref_lost", "found",
-               "at_target", "dp_onset", "peak", "decay", "undershoot", "undershoot_depth",
-               "undershoot_duration", "gained", "lost", "extra"]
+               "at_target", "dp_onset", "dp_signed", "peak", "decay", "undershoot",
+               "undershoot_depth", "undershoot_duration", "gained", "lost", "extra"]
 """front_compare.csv: ``ref_event`` -1 is the row that counts the window's extra events."""
 
 
@@ -544,6 +574,7 @@ def compare(wins: pd.DataFrame, evs: pd.DataFrame, target: float) -> pd.DataFram
                 if b is not None:
                     row.update(at_target=bool(b["at_target"]),
                                dp_onset=abs(b["p_onset"] - a["p_onset"]),
+                               dp_signed=b["p_onset"] - a["p_onset"],
                                peak=b["peak_over_baseline"], decay=b["decay_rate"],
                                undershoot=bool(b["undershoot"]),
                                undershoot_depth=b["undershoot_depth"],
@@ -580,9 +611,10 @@ def summary(wins: pd.DataFrame, cmp: pd.DataFrame, target: float) -> pd.DataFram
             "mu": mu, "seed": seed, "n": n, "method": method, "factor": f,
             "n_ref": n_ref, "found": len(fo), "found_at_target": int(
                 fo["at_target"].astype(bool).sum()) if len(fo) else 0,
-            "extra": ex, "miss_frac": ((n_ref - len(fo)) + ex) / n_ref if n_ref else math.nan,
+            "extra": ex, "miss_frac": ((n_ref - len(fo)) + ex) / max(n_ref, 1),
             "dp_median": float(fo["dp_onset"].median()) if len(fo) else math.nan,
             "dp_max": float(fo["dp_onset"].max()) if len(fo) else math.nan,
+            "dp_signed_median": float(fo["dp_signed"].median()) if len(fo) else math.nan,
             "log_peak_err": float(np.nanmedian(lpk)) if len(fo) else math.nan,
             "decay_err": float(np.nanmedian(dec)) if len(fo) and np.isfinite(dec).any()
             else math.nan,
@@ -597,6 +629,9 @@ def summary(wins: pd.DataFrame, cmp: pd.DataFrame, target: float) -> pd.DataFram
             if len(fo) and fo["lost"].notna().any() and fo["ref_lost"].notna().any()
             else math.nan,
             "baseline_ratio": me["baseline_median"] / ref["baseline_median"],
+            "baseline_ratio_same_p": me["baseline_median"] / me.get("baseline_ref_same_p",
+                                                                    math.nan)
+            if method == "multirate" else math.nan,
             "cpu_s": me["cpu_s"], "ref_cpu_s": ref["cpu_s"],
             "speedup_cpu": ref["cpu_s"] / me["cpu_s"], "speedup_steps":
             ref["steps"] / me["steps"], "check_ok": bool(me["check_ok"])})
@@ -616,7 +651,7 @@ def figure(summ: pd.DataFrame, wins: pd.DataFrame, target: float, path: Path) ->
               ("full", 10): ("tab:orange", "full window at 10x"),
               ("full", 100): ("tab:red", "full window at 100x")}
     markers = {1e-4: "o", 0.1: "s", 1.0: "^"}
-    errs = [("miss_frac", "(missed + extra events) / reference events", False),
+    errs = [("miss_frac", "(missed + extra events) / max(1, reference events)", False),
             ("log_peak_err", "median |log10(peak / peak_ref)| (found events)", True),
             ("baseline_ratio", "|log10(baseline / baseline_ref)|", True)]
     ref = wins[(wins["method"] == "full") & np.isclose(wins["rate"], target)]
@@ -644,6 +679,7 @@ def figure(summ: pd.DataFrame, wins: pd.DataFrame, target: float, path: Path) ->
                        label=f"full window at {target:g} (median)")
         if log and plotted:
             ax.set_xscale("log")
+            ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel(lab + (" (floor 1e-3)" if log else ""), fontsize=8)
     axes[0].set_yscale("log")
     axes[0].set_ylabel("CPU s of the window")
@@ -682,9 +718,11 @@ def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: 
            "per reference event against each window: `front_compare.csv`.", "",
            "### The front", "",
            "![front](front.png)", "",
-           "| mu | seed | window | ref. events | found (at target) | extra | median, max \\|dp\\| "
-           "| median \\|log10 peak ratio\\| | median \\|decay err\\| | undershoot agrees | "
-           "median \\|dgained\\|, \\|dlost\\| | baseline / ref | CPU s | speed-up (CPU, steps) | "
+           "| mu | seed | window | ref. events | found (at target) | extra | "
+           "median dp, max \\|dp\\| | median \\|log10 peak ratio\\| | median \\|decay err\\| | "
+           "undershoot agrees | "
+           "median \\|dgained\\|, \\|dlost\\| | baseline / ref (at the same p) | CPU s | "
+           "speed-up (CPU, steps) | "
            "check |",
            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     order = (summ.sort_values(["method", "factor", "mu", "seed"],
@@ -693,11 +731,14 @@ def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: 
         name = (f"multi-rate {r['factor']}x" if r["method"] == "multirate"
                 else f"full at {target * r['factor']:g}")
         out.append(f"| {r['mu']:g} | {r['seed']} | {name} | {r['n_ref']} | {r['found']} "
-                   f"({r['found_at_target']}) | {r['extra']} | {_fmt(r['dp_median'], '.2g')}, "
+                   f"({r['found_at_target']}) | {r['extra']} | "
+                   f"{_fmt(r['dp_signed_median'], '+.2g')}, "
                    f"{_fmt(r['dp_max'], '.2g')} | {_fmt(r['log_peak_err'], '.2f')} | "
                    f"{_fmt(r['decay_err'], '.2f')} | {r['undershoot_agree']}/{r['found']} | "
                    f"{_fmt(r['gained_err'], '.3g')}, {_fmt(r['lost_err'], '.3g')} | "
-                   f"{_fmt(r['baseline_ratio'], '.3g')} | {r['cpu_s']:.0f} | "
+                   f"{_fmt(r['baseline_ratio'], '.3g')} "
+                   f"({_fmt(r['baseline_ratio_same_p'], '.3g')}) | "
+                   f"{r['cpu_s']:.0f} | "
                    f"{r['speedup_cpu']:.2f}, {r['speedup_steps']:.2f} | "
                    f"{'ok' if r['check_ok'] else 'flagged'} |")
     if len(summ):
@@ -764,7 +805,7 @@ def report(args: argparse.Namespace, jobs: list[Job]) -> None:
     det = tr.Detector()
     cases = list({j.case: None for j in jobs})
     wins, evs = measure(cases, det)
-    wins.to_csv(args.out / "front_windows.csv", index=False)
+    wins.to_csv(args.out / "front_windows.csv", index=False, columns=WINDOW_COLUMNS)
     evs.to_csv(args.out / "front_events.csv", index=False)
     cmp = compare(wins, evs, args.target)
     cmp.to_csv(args.out / "front_compare.csv", index=False)
