@@ -299,8 +299,8 @@ def _g(x: float) -> str:
 
 
 COMMAND = ".venv/bin/python analysis/mercury/causes.py --jobs 2"
-"""Seeds 1-5 (three were asked for; with three every effect was within its noise, and the
-budget allowed two more)."""
+"""Seeds 1-5 for the lever and the torque (three were asked for; with three every effect was
+within its noise, and the budget allowed two more); the preparation candidates on SEEDS_OF."""
 
 GAP = {"phi_z": -0.02, "phi_J_energy": -0.02, "phi_J_p0": -0.02, "C_J_p0": +0.5, "C_J": +0.5}
 """Issue 29: at mu = 1 lmpflow's phi_z and energy phi_J are about 0.02 above the chapter's
@@ -309,12 +309,14 @@ would close the gap. phi_J_p0 (p -> 0 on loading) is given the energy phi_J's ga
 has one phi_J, and a cause in the packing's density moves both alike."""
 
 
-def verdicts(rows: list[dict], ref: str = "baseline") -> list[str]:
-    """For each candidate and gap quantity: the paired effect against the gap (toward or away
-    from the chapter, the fraction of the gap, and whether it exceeds 2 s.e.)."""
+def verdicts(rows: list[dict], ref: str = "baseline", cands: tuple[str, ...] | None = None
+             ) -> list[str]:
+    """For each candidate (of ``cands``, default all) and gap quantity: the paired effect
+    against the gap (toward or away from the chapter, the fraction of the gap, and whether it
+    exceeds 2 s.e.)."""
     out = []
     have = {r["candidate"] for r in rows}
-    for c in CANDIDATES:
+    for c in cands or tuple(CANDIDATES):
         if c in ("baseline", ref) or c not in have:
             continue
         parts = []
@@ -335,6 +337,67 @@ def verdicts(rows: list[dict], ref: str = "baseline") -> list[str]:
     return out
 
 
+PREP_NOTES = """
+### Verdict on the preparation (measured 2026-12-22; three seeds, one for gas_slower and relax_long)
+
+**The preparation is a real cause, and it explains the phi offsets, not C_J's.** At mu = 1
+the gas compression decides the jammed density; the relax after it does not:
+
+{prep_table}
+
+- **The frictionless preparation (the ladder's, and the chapter-protocol estimates of issue
+  29) makes the mu = 1 packings denser, away from the chapter**: +0.0104 ± 0.0014 in phi_z,
+  +0.0103 ± 0.0003 in phi_J (p -> 0 on loading), +0.0105 ± 0.0005 on unloading, +0.0077 ±
+  0.0032 in the energy phi_J; no C_J estimator moves beyond 1.2 s.e. Its phi_z, 0.6579 ±
+  0.0004, is the ladder's (0.6570 / 0.6593 / 0.6584 in issue 29, approached more slowly):
+  the difference between the `default` scene and the ladder at mu = 1 is this preparation.
+- **A slower friction-on gas makes them looser, toward the chapter.** `gas_slow` against the
+  default: phi_z -0.0111 ± 0.0004 (56 % of the 0.02 gap), phi_J energy -0.0161 ± 0.0015
+  (81 %), phi_J p -> 0 -0.0161 ± 0.0051 (80 %), unloading -0.0116 ± 0.0008. Against the
+  frictionless preparation (the ladder's, where the gap was measured): phi_z -0.0215 ±
+  0.0011, phi_J energy -0.0238 ± 0.0020, phi_J p -> 0 -0.0264 ± 0.0051: **107 %, 119 % and
+  132 % of the gap, each more than 5 s.e.** Subtracting them from the ladder's chapter-protocol
+  estimates (phi_z 0.657, energy phi_J 0.600) gives 0.636 and 0.576, where the chapter's
+  table is (about 0.637 and 0.580 by issue 29's "about 0.02 above"). The effect does not
+  saturate by 1e-3: on seed 1, phi_z is 0.6493, 0.6380, 0.6292 for gas rates 1e-2, 1e-3,
+  1e-4 (-0.011 and -0.009 a decade), so a gas at 1e-4 overshoots the chapter by about 0.008.
+- **C_J is not explained.** No preparation moves a C_J estimator by more than 2 s.e.:
+  C_J_p0 (loading, mostly failed fits at N = 1000) +0.15 ± 0.09 for gas_slow, +0.27 for
+  gas_slower (one seed), +0.04 ± 0.26 for prep_frictionless; the unloading C_J_p0_unload
+  -0.04 ± 0.06 and -0.16 ± 0.13. The +0.5 gap in C_J at mu = 1 has another cause (or an
+  estimator difference: the rattler rule behind C is the next candidate).
+- **It is the gas, not the relax.** The relax after the 1e-2 gas ends at its 20000 steps
+  with KE/sphere 0.34 (translational) and 0.42 (rotational), p = 4e-6; relaxed to 1e-8
+  (`relax_long`) phi_z moves by -0.0004 on seed 1, within the baseline's seed scatter
+  (sd 0.0028), and phi_J p -> 0 by +0.002. What differs at phi = 0.5 is how hot the gas was
+  when friction acted: at the end of the gas (seed 1) KE/sphere is 7.5 at 1e-2, 0.078 at
+  1e-3 and 0.0009 at 1e-4 (frictionless 1e-2: 8.7), with 1.5, 0.64 and 0.70 contacts per
+  sphere (frictionless: 0.45). A reading, not measured here: a colder frictional gas meets
+  in contacts that stick, building a looser structure (as in random loose packing) that the
+  loading at 1e-4 does not undo.
+- **E_k/E_p at p_z** is unchanged by the frictionless preparation (-2.2e-8 ± 1.0e-8, on
+  1.2e-7) and scattered by the slow gas (1.0e-7, 6.6e-7, 1.5e-6 for seeds 1-3: looser
+  packings rearrange more near p_z); the chapter's 400x larger value at mu = 1 is not this.
+- **Which reading lmpflow takes.** The chapter's 12.2.2 describes one preparation for every
+  sample (random generation, isotropic compression to phi_1 = 0.5, relax to zero pressure, all
+  compression "during the sample preparation" at 1e-7) with no friction switched on part-way;
+  12.3.1's "all starting from the same initial configuration at phi_0, which originates from
+  mu = 0" does not define phi_0 (it appears nowhere else). Read as a shared phi = 0.5 packing
+  prepared at mu = 0 (the ladder's reading), it puts the mu = 1 rows 0.02 above the chapter's
+  table; read as the shared random configuration that each mu then compresses with its own
+  friction (the `default` and `chapter` scenes' reading), it matches the table, to issue 29's
+  "about", at a gas rate of 1e-3 here (the `default` scene's 1e-2 gets half-way). lmpflow's
+  shipped scenes take the second reading (friction on from the gas): the text describes no
+  switch of friction part-way, and the measured numbers agree with it. The ladder (`lmpflow
+  bench convergence`, `inputs/configs/ladder.toml`, reuse_prepared = material.mu) takes the
+  first, so its frictional rows at mu = 1 are 0.02 denser than a friction-on gas at 1e-3
+  gives.
+- **Cost.** A gas at 1e-3 adds 3.9e5 steps at low density: +30 s CPU on a 3-minute run at
+  N = 1000 (`gas_slow` 205-213 s against the baseline's 170-193 s); at 1e-4 +4e6 steps,
+  +250 s. The chapter's literal 1e-7 gas (the `chapter` scene) is 4e9 steps, and since the
+  trend does not saturate by 1e-4, what it gives at mu = 1 is not known here.
+"""
+
 NOTES = """
 ### The new choice against MercuryDPM's two-particle answers
 
@@ -350,7 +413,7 @@ kinematics, `tests/test_contact_lever.py` checks them against the analytic answe
 (MercuryDPM turns the spring to first order, lmpflow projects and rescales it: the 3e-4 of the
 last row.)
 
-### Verdict (measured 2026-12-22, five seeds)
+### Verdict on the contact lever and the background torque (measured 2026-12-22, five seeds)
 
 Neither candidate is the cause of the frictional rows' offset. At mu = 1, against a gap of
 -0.02 in phi_z and phi_J and +0.5 in C_J, every paired effect is within 2.1 s.e. of zero and
@@ -375,9 +438,20 @@ over five seeds). Halving the s.e. takes four times the seeds (or N = 4000).
   ~1.45e6 steps, ~3 CPU minutes a run here (2 cores shared with other work: ~11 minutes of
   wall time each, two at a time). Its absolute values are not the chapter-protocol estimates
   of issue 29 (that baseline, phi_z = 0.657 and energy phi_J = 0.600, came from the ladder's
-  approach, 1e-4 then slower through jamming; `default` compresses the gas at 1e-2 with
-  friction on, so its mu = 1 packings are looser): only the paired differences are read, on
-  the assumption that a cause shifts both protocols alike.
+  frictionless preparation and its approach, 1e-4 then slower through jamming; `default`
+  compresses the gas at 1e-2 with friction on, so its mu = 1 packings are looser: by 0.0104
+  ± 0.0014 in phi_z, `prep_frictionless` above): only the paired differences are read, on
+  the assumption that a cause shifts both protocols alike. The preparation candidates'
+  lines against `prep_frictionless` are not one change from it (friction in the preparation
+  as well as the candidate's key): they say where each lands against the ladder's start.
+- **How prep_frictionless is run.** No config key switches friction per stage; the restart
+  does (as the ladder's sweep does with reuse_prepared): `causes_prep.toml` runs default's
+  generate, gas and relax at mu = 0 (its deck's `pair_coeff * * 100000.0 1000.0 0.0 0.0
+  0.0`: k_t, gamma_t and mu all 0), `causes_from_prep.toml` restarts from its phi0
+  checkpoint with mu = 1 (`pair_coeff ... 20000.0 0.2 1.0`). Such a run's loading is on
+  branch 1 (the starting restart opens a branch), which `lmpflow summary` does not read as
+  loading (it takes branch 0): causes.py summarises it with lmpflow's own
+  `summarize` on the series with the branches renumbered from 0.
 - **Which estimator.** phi_J_energy is flagged *rate-contaminated* in every run (the elastic
   baseline of E_k/E_p at 1e-4 loading is ~1e-3, within 10x of the 1e-5 threshold): its paired
   difference still compares like with like. The loading-side C_J (C_J_p0) fails the summary's
@@ -427,6 +501,27 @@ def effect_table(rows: list[dict], ref: str, cands: list[str]) -> list[str]:
             d, se, n = paired(rows, c, key, ref)
             cells.append(f"{fmt(d)} ± {fmt(se)} (n={n})")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
+PREP_ORDER = ("prep_frictionless", "baseline", "relax_long", "gas_slow", "gas_slower")
+"""The preparations, densest first (as measured)."""
+
+
+def prep_table(rows: list[dict]) -> list[str]:
+    """Markdown: phi_z of each preparation, seed 1, mean ± sd over its seeds, and the paired
+    effect against the baseline."""
+    lines = ["| preparation (Candidates above) | phi_z, seed 1 | phi_z, mean ± sd (seeds) | "
+             "Δphi_z, paired against baseline |", "|---|---|---|---|"]
+    for c in PREP_ORDER:
+        mine = {r["seed"]: r["phi_z"] for r in rows if r["candidate"] == c}
+        if not mine:
+            continue
+        m, sd = _mean_sd([v for v in mine.values() if _finite(v)])
+        d, se, n = paired(rows, c, "phi_z")
+        eff = "—" if c == "baseline" else f"{d:+.4f} ± {_f(se)} (n = {n})"
+        lines.append(f"| {c} | {_f(mine.get(1, math.nan))} | {_f(m)} ± {_f(sd)} "
+                     f"(n = {len(mine)}) | {eff} |")
     return lines
 
 
@@ -489,7 +584,7 @@ def write(rows: list[dict], runs: Path) -> None:
     lines += ["", "### Baseline (mean ± sd over seeds) and paired effects (candidate - baseline,"
               " mean ± s.e.)", "", *effect_table(rows, "baseline", have)]
     ref = "prep_frictionless"
-    others = [c for c in have if c != ref]
+    others = [c for c in have if c in PREP_CANDIDATES and c != ref]  # one change from ref
     if ref in have and others:
         lines += ["", f"### Against the ladder-style frictionless preparation ({ref}: mean ± sd;"
                   f" paired effects candidate - {ref}, mean ± s.e.)", "",
@@ -507,8 +602,9 @@ def write(rows: list[dict], runs: Path) -> None:
     lines += ["", "### Against the chapter's gap", "", *verdicts(rows)]
     if ref in have and others:
         lines += ["", f"Against {ref} (the same lines, the reference being the frictionless "
-                  "preparation):", "", *verdicts(rows, ref)]
-    lines += ["", NOTES.rstrip()]
+                  "preparation):", "", *verdicts(rows, ref, PREP_CANDIDATES)]
+    notes = PREP_NOTES.replace("{prep_table}", "\n".join(prep_table(rows)))
+    lines += ["", notes.rstrip(), "", NOTES.lstrip("\n").rstrip()]
     (BENCH / "causes.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {BENCH / 'causes.csv'} and {BENCH / 'causes.md'}")
 
