@@ -141,8 +141,18 @@ def run_mercury(mu: float, seed: int, rate: float = RATE) -> Path:
     return out
 
 
-def run_lmpflow(mu: float, seed: int, rate: float = RATE) -> Path:
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "lever": ("material.contact_lever=contact_point",),
+}
+"""lmpflow variants, each a change of one key, run on the same packings: ``lever`` takes the
+spin's lever in the contact velocity at MercuryDPM's contact point (r - delta/2) instead of the
+full radius (benchmarks/mercury/two_particle.md, table c)."""
+
+
+def run_lmpflow(mu: float, seed: int, rate: float = RATE, variant: str = "") -> Path:
     out = lmpflow_dir(mu, seed, rate)
+    if variant:
+        out = out.with_name(out.name.replace("lmpflow_", f"lmpflow-{variant}_"))
     state = out / "state.json"
     if state.exists() and json.loads(state.read_text()).get("status") == "finished":
         return out
@@ -152,22 +162,25 @@ def run_lmpflow(mu: float, seed: int, rate: float = RATE) -> Path:
     sets = [f"material.mu={mu!r}", f"particles.seed={seed}",
             f"stages.load_from.path={restart}", f"stages.approach.strain_rate={APPROACH[rate]!r}",
             f"stages.approach.until_phi={APPROACH_PHI[mu]!r}", f"stages.load.strain_rate={rate!r}",
-            f"stages.load.until_p={UNTIL_P!r}", f"output.sample_every={EVERY}"]
+            f"stages.load.until_p={UNTIL_P!r}", f"output.sample_every={EVERY}",
+            *(VARIANTS[variant] if variant else ())]
     cmd = [*LMPFLOW, "run", str(HERE / "packing_load.toml"),
            *(a for s in sets for a in ("--set", s)), "--out", str(out), "--no-progress"]
-    print(f"[packing] lmpflow {tag(mu, seed)}", flush=True)
+    print(f"[packing] lmpflow{'-' + variant if variant else ''} {tag(mu, seed)}", flush=True)
     with open(str(out) + ".log", "w") as log:
         subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=True)
     return out
 
 
-def run(mus: list[float], seeds: list[int], jobs: int, rate: float = RATE) -> None:
+def run(mus: list[float], seeds: list[int], jobs: int, rate: float = RATE,
+        engines: tuple[str, ...] = ("lmpflow", "mercury")) -> None:
     RUNS.mkdir(parents=True, exist_ok=True)
     for s in seeds:
         export(s)
     # mu by mu (the first mu first), the seeds of a mu on different workers; lmpflow's run of
     # a packing (~25x faster) right before MercuryDPM's on the same worker
-    work = [(kind, mu, s) for mu in mus for s in seeds for kind in ("l", "m")]
+    kinds = tuple(e[0] for e in ("lmpflow", "mercury") if e in engines)
+    work = [(kind, mu, s) for mu in mus for s in seeds for kind in kinds]
     queues: list[list[tuple[str, float, int]]] = [[] for _ in range(jobs)]
     for k, item in enumerate(work):
         queues[(k // 2) % jobs].append(item)
@@ -213,9 +226,12 @@ def mercury_series(mu: float, seed: int, rate: float = RATE) -> tuple[pd.DataFra
     return df, ["restart", "compress"]
 
 
-def lmpflow_series(mu: float, seed: int, rate: float = RATE) -> tuple[pd.DataFrame, list[str]]:
+def lmpflow_series(mu: float, seed: int, rate: float = RATE, variant: str = ""
+                   ) -> tuple[pd.DataFrame, list[str]]:
     from lmpflow.io.store import read_scene, read_series
     out = lmpflow_dir(mu, seed, rate)
+    if variant:
+        out = out.with_name(out.name.replace("lmpflow_", f"lmpflow-{variant}_"))
     df = read_series(out)
     df["branch"] = 0   # one branch: the restart from the exported packing (lmpflow counts it 1)
     return df, [st.type for st in read_scene(out).stages]
@@ -242,7 +258,10 @@ def measure(engine: str, mu: float, seed: int, rate: float = RATE) -> dict:
     """One run's row: lmpflow.post.summary.summarize on its series, plus z*(p) and the
     translational and rotational E_k/E_p at p_z."""
     from lmpflow.post.summary import loading_branch, summarize
-    df, types = (mercury_series if engine == "mercury" else lmpflow_series)(mu, seed, rate)
+    if engine.startswith("lmpflow-"):
+        df, types = lmpflow_series(mu, seed, rate, engine.removeprefix("lmpflow-"))
+    else:
+        df, types = (mercury_series if engine == "mercury" else lmpflow_series)(mu, seed, rate)
     s = summarize(df, types, p_z=P_Z, mu=mu, unload=df.iloc[0:0])
     load = loading_branch(df, types)
     est = s["estimators"]
@@ -269,7 +288,7 @@ def measure(engine: str, mu: float, seed: int, rate: float = RATE) -> dict:
                                    if kz is not None else math.nan)
     for pa in Z_AT:
         row[f"z_star_at_{pa:g}"] = z_star_at(load, pa)
-    row["cpu_s"] = cpu_seconds(engine, mu, seed, rate)
+    row["cpu_s"] = cpu_seconds(engine, mu, seed, rate) if "-" not in engine else math.nan
     if row["partial"]:   # a series still being written: only what its inputs fully cover
         pe = row["p_end"]
         need = {"phi_J_energy": 2e-3, "phi_J_p0": 1e-2, "C_J_p0": 1e-2, "C_J_at_phi": 1e-2,
@@ -336,12 +355,14 @@ def figure(cases: list[tuple[float, float]], seeds: dict[tuple[float, float], li
                 ls = ("-", "--", ":")[k % 3]
                 lab = f"{'MercuryDPM' if eng == 'mercury' else 'lmpflow'} seed {seed}"
                 ax[0, j].semilogy(load.phi, load.p, ls, color=colors[eng], lw=1, label=lab)
-                past = load[load.p > 1e-5]
+                low = np.flatnonzero(load.p.to_numpy() < 1e-4)   # jammed for good after it
+                past = load.iloc[int(low[-1]) + 1 if len(low) else 0:]
                 ax[1, j].semilogx(past.p, past.z_star, ls, color=colors[eng], lw=1, label=lab)
         ax[0, j].axhline(P_Z, color="k", lw=0.5)
         ax[0, j].set(title=f"mu = {mu:g}, loading at {rate:g}", xlabel="phi",
                      ylabel="p = P d / k_n", ylim=(1e-6, 0.05))
-        ax[1, j].set(xlabel="p", ylabel="z* (non-rattlers)", xlim=(1e-5, 0.05))
+        ax[1, j].set(xlabel="p (past the last sample below 1e-4)", ylabel="z* (non-rattlers)",
+                     xlim=(1e-4, 0.05))
         ax[0, j].legend(fontsize=7)
     fig.suptitle("Same packings, same protocol: MercuryDPM (red) and lmpflow (blue), N = 1000")
     fig.tight_layout()
@@ -362,13 +383,82 @@ def compare() -> None:
     if not done:
         raise SystemExit(f"no finished pair of runs in {RUNS}")
     rows = pd.DataFrame([measure(e, mu, s, rate) for rate, mu, s in done for e in ENGINES])
+    # lmpflow runs without a MercuryDPM counterpart (the rate's effect on lmpflow alone)
+    alone = []
+    for d in sorted(RUNS.glob("lmpflow_mu*_s*")):
+        m = re.match(r"lmpflow_mu([0-9.]+)_s([0-9]+)(?:_r([0-9.e-]+))?$", d.name)
+        if m is None or not d.is_dir():
+            continue
+        mu, seed, rate = float(m[1]), int(m[2]), float(m[3]) if m[3] else RATE
+        state = d / "state.json"
+        if (rate, mu, seed) not in done and state.exists() and json.loads(
+                state.read_text()).get("status") == "finished":
+            alone.append(measure("lmpflow", mu, seed, rate))
+    if alone:
+        rows = pd.concat([rows, pd.DataFrame(alone).assign(partial=False)], ignore_index=True)
+    var = []
+    for name in VARIANTS:
+        for rate, mu, seed in done:
+            d = lmpflow_dir(mu, seed, rate)
+            d = d.with_name(d.name.replace("lmpflow_", f"lmpflow-{name}_"))
+            state = d / "state.json"
+            if state.exists() and json.loads(state.read_text()).get("status") == "finished":
+                var.append(measure(f"lmpflow-{name}", mu, seed, rate))
+    if var:
+        rows = pd.concat([rows, pd.DataFrame(var).assign(partial=False)], ignore_index=True)
     BENCH.mkdir(parents=True, exist_ok=True)
     rows.to_csv(BENCH / "packing.csv", index=False, float_format="%.8g")
-    cases = sorted({(rate, mu) for rate, mu, _ in done}, key=lambda c: (c[0], -c[1]))
+    cases = sorted({(rate, mu) for rate, mu, _ in done}, key=lambda c: (-c[0], -c[1]))
     seeds = {c: sorted(s for r, m, s in done if (r, m) == c) for c in cases}
     figure(cases, seeds)
     (BENCH / "packing.md").write_text(report(rows, cases, seeds))
     print(BENCH / "packing.md")
+
+
+def verdict(rows: pd.DataFrame, cases: list[tuple[float, float]]) -> list[str]:
+    """The verdict, with the paired numbers it rests on."""
+    def d(rate: float, mu: float, key: str, f: str) -> str:
+        m, se, n = paired(rows, rate, mu, key)
+        if not np.isfinite(m):
+            return "—"
+        return f"{m:+{f}} ± {se:{f}} (n = {n})" if n > 1 else f"{m:+{f}} (n = 1)"
+
+    def sd(rate: float, mu: float, key: str, f: str) -> str:
+        v = rows[(rows.engine == "lmpflow") & (rows.rate == rate) & (rows.mu == mu)][key]
+        v = v.astype(float).dropna()
+        return format(float(v.std(ddof=1)), f) if len(v) > 1 else "—"
+
+    L = ["### Verdict", ""]
+    for rate, mu in cases:
+        L.append(
+            f"- mu = {mu:g}, {rate:g}: Δphi_z = {d(rate, mu, 'phi_z', '.4f')}, "
+            f"Δphi_J (p -> 0) = {d(rate, mu, 'phi_J_p0', '.4f')}, Δphi_J (energy) = "
+            f"{d(rate, mu, 'phi_J_energy', '.4f')}, Δz* at p_z = "
+            f"{d(rate, mu, 'z_star_at_0.022', '.3f')}, ΔE_k,trans/E_p at p_z (median) = "
+            f"{d(rate, mu, 'ek_ep_trans_z_median', '.2g')}, ΔE_k,rot/E_p = "
+            f"{d(rate, mu, 'ek_ep_rot_z_median', '.2g')}; lmpflow's seed sd: phi_z "
+            f"{sd(rate, mu, 'phi_z', '.4f')}, phi_J (p -> 0) {sd(rate, mu, 'phi_J_p0', '.4f')}.")
+    L += ["", VERDICT, ""]
+    return L
+
+
+VERDICT = (
+    "On the same packings and protocol MercuryDPM and lmpflow agree, at the packing level, "
+    "to within the seeds' spread: phi_z and both phi_J estimates differ by at most ~0.002 "
+    "(MercuryDPM slightly lower in phi_J p -> 0, by 0.0016-0.0020 in all three packings: the "
+    "size of one estimator's error, not resolved with n <= 2), against the 0.02 by which "
+    "lmpflow's mu = 1 phi_J and phi_z lie above the chapter's table. The frictional offset "
+    "to the chapter is therefore not in the contact law, integrator, damping, rattler rule "
+    "or estimators (shared here): it lies in what the two engines were *not* given "
+    "identically here, i.e. the chapter's own protocol (preparation, rates, units). "
+    "The one systematic tendency is in the contact network at p_z: MercuryDPM's z* is "
+    "lower by ~0.05-0.1 in every packing (mu = 1 and 0.1) and its rotational E_k/E_p "
+    "higher at p_z in the single samples; lmpflow with MercuryDPM's contact-point lever "
+    "(`lever`) moves E_k,rot/E_p toward MercuryDPM but not z* (Δ +0.01 ± 0.03): within "
+    "2 seeds neither is resolved beyond the seed spread. Caveat: measured at 1e-3, not the "
+    "1e-4 asked for (see the top); the rate moves lmpflow's mu = 1 phi_z by 0.005 and its "
+    "phi_J (p -> 0) by < 0.002 between 1e-3 and 1e-4 on these packings.")
+"""Written from the tables above (regenerating with other runs needs a look at it)."""
 
 
 def report(rows: pd.DataFrame, cases: list[tuple[float, float]],
@@ -392,9 +482,28 @@ def report(rows: pd.DataFrame, cases: list[tuple[float, float]],
         "Regenerate (resumable: finished runs are skipped; runs in `runs/mercury_packing`):", "",
         "```",
         "analysis/mercury/build_and_run.sh /work/scratch/mercury",
-        ".venv/bin/python analysis/mercury/packing.py run --jobs 2 --mu 1 0 0.1 --seeds 1 2",
-        ".venv/bin/python analysis/mercury/packing.py compare",
+        "PK=analysis/mercury/packing.py",
+        ".venv/bin/python $PK run --jobs 1 --rate 1e-3 --mu 1 --seeds 1 2",
+        ".venv/bin/python $PK run --jobs 1 --rate 1e-3 --mu 0.1 0 --seeds 1",
+        ".venv/bin/python $PK variant lever --rate 1e-3 --mu 1 --seeds 1 2",
+        ".venv/bin/python $PK run --rate 1e-4 --mu 1 --seeds 1 2 --engines lmpflow",
+        ".venv/bin/python $PK compare",
         "```", "",
+        "**What was run, and what was not.** The brief asked for loading at 1e-4 (and one "
+        "1e-5 run). MercuryDPM's Kernel runs this N = 1000 packing at 1.7-3.7 ms of CPU per "
+        "step below jamming and ~13 ms per step at z ~ 5-6 (the driver's clock; about 5 us per "
+        "contact and step, 20-80x lmpflow), so a 1e-4 loading from phi = 0.5 to p = 0.03 "
+        "(~490 000 steps) costs ~50 CPU minutes per packing, more than the whole budget (35), "
+        "and on the shared cores (load 8-14) it advanced at 60-100 steps/s of wall time. Two "
+        "1e-4 MercuryDPM runs (mu = 1, seeds 1, 2) were started and stopped before jamming "
+        "(phi = 0.592); the comparison was made at **1e-3** instead (approach at 1e-2, the "
+        "gas's rate), where both engines run the same protocol on the same packings: mu = 1 "
+        "seeds 1 and 2, mu = 0.1 and mu = 0 seed 1. lmpflow's own 1e-4 loadings of the mu = 1 "
+        "packings are listed for the rate's effect. At 1e-3 E_k/E_p stays above 1e-5 up to "
+        "p_z, so the energy-criterion phi_J is rate-set (it lies past phi_z) and the loading "
+        "C_J fits fail (flagged): the engine comparison holds for them, the chapter comparison "
+        "does not. To finish the 1e-4 set: `packing.py run --rate 1e-4 ...` (the commands "
+        "above; ~50 CPU minutes per MercuryDPM packing).", "",
         "Per-run values: `packing.csv`; figure: `packing.png` (p against phi, z* against p). "
         "Paired difference: MercuryDPM - lmpflow on the same packing, mean ± standard error "
         "(sd/sqrt(n) over the n seeds; with n = 2 the s.e. is itself uncertain by ~70 %).", ""]
@@ -428,7 +537,75 @@ def report(rows: pd.DataFrame, cases: list[tuple[float, float]],
                                                 else f"{m:+{f}}")
             L.append(f"| {label} | " + " | ".join(cells) + f" | {d} | {_fmt(t, '.1f')} |")
         L.append("")
-    cpu = rows.groupby("engine")["cpu_s"].sum()
+    paired_keys = {(r, m, s) for r, m, s in zip(rows.rate, rows.mu, rows.seed)
+                   if ((rows.engine == "mercury") & (rows.rate == r) & (rows.mu == m)
+                       & (rows.seed == s)).any()}
+    alone = rows[[(r, m, s) not in paired_keys and e == "lmpflow"
+                  for r, m, s, e in zip(rows.rate, rows.mu, rows.seed, rows.engine)]]
+    variants = rows[rows.engine.str.startswith("lmpflow-")]
+    for (eng, rate, mu), grp in variants.groupby(["engine", "rate", "mu"]):
+        name = eng.removeprefix("lmpflow-")
+        ss = sorted(grp.seed)
+        L += [f"### Cheap test of a cause: lmpflow with `{' '.join(VARIANTS[name])}` "
+              f"(mu = {mu:g}, {rate:g})", "",
+              "| quantity | " + " | ".join(f"MercuryDPM s{s} | lmpflow s{s} | {name} s{s}"
+                                          for s in ss) +
+              f" | Δ ({name} - lmpflow) | Δ (MercuryDPM - {name}) |",
+              "|" + "---|" * (3 + 3 * len(ss))]
+        case = rows[(rows.rate == rate) & (rows.mu == mu)]
+        for key, label, f in QUANTITIES[2:]:
+            cells = []
+            for sd in ss:
+                for e in ("mercury", "lmpflow", eng):
+                    r = case[(case.engine == e) & (case.seed == sd)]
+                    cells.append(_fmt(float(r[key].iloc[0]) if len(r) and r[key].iloc[0]
+                                      is not None else math.nan, f))
+            diffs = []
+            for a_eng, b_eng in ((eng, "lmpflow"), ("mercury", eng)):
+                a = case[case.engine == a_eng].set_index("seed")[key].astype(float)
+                b = case[case.engine == b_eng].set_index("seed")[key].astype(float)
+                dd = (a - b).dropna()
+                dd = dd[np.isfinite(dd)]
+                diffs.append("—" if not len(dd) else (
+                    f"{dd.mean():+{f}} ± {dd.std(ddof=1) / math.sqrt(len(dd)):{f}}"
+                    if len(dd) > 1 else f"{dd.mean():+{f}}"))
+            L.append(f"| {label} | " + " | ".join(cells) + f" | {diffs[0]} | {diffs[1]} |")
+        L.append("")
+    if len(alone):
+        L += ["### lmpflow alone on the same packings (no MercuryDPM run: see the cost below)",
+              "", "| mu | rate | seed | phi_z | phi_J energy | phi_J p -> 0 | C_J (loading) | "
+              "z* at p_z | E_k,trans/E_p at p_z | E_k,rot/E_p at p_z |", "|---" * 10 + "|"]
+        for _, r in alone.sort_values(["mu", "rate", "seed"], ascending=[False, False, True]
+                                      ).iterrows():
+            L.append(f"| {r.mu:g} | {r.rate:g} | {r.seed} | {_fmt(r.phi_z, '.4f')} | "
+                     f"{_fmt(r.phi_J_energy, '.4f')} | {_fmt(r.phi_J_p0, '.4f')} | "
+                     f"{_fmt(r.C_J_p0, '.3f')} | {_fmt(r['z_star_at_0.022'], '.3f')} | "
+                     f"{_fmt(r.ek_ep_trans_z, '.3g')} | {_fmt(r.ek_ep_rot_z, '.3g')} |")
+        L.append("")
+    L += ["### Agreement, quantity by quantity", "",
+          "A paired difference counts as a disagreement when |Δ| exceeds 2 s.e. and also the "
+          "seeds' own spread (the larger sd of the two engines over seeds): with 2 seeds the "
+          "s.e. of a difference can come out small by chance.", ""]
+    for rate, mu in cases:
+        case = rows[(rows.rate == rate) & (rows.mu == mu)]
+        full = case[~case.partial.astype(bool)]
+        agree, differ = [], []
+        for key, label, f in QUANTITIES[2:]:
+            m, se, n = paired(rows, rate, mu, key)
+            if n < 2 or not np.isfinite(m):
+                continue
+            sd = max(float(full[full.engine == e][key].astype(float).std(ddof=1))
+                     for e in ENGINES)
+            bound = max(2 * se, sd) if np.isfinite(sd) else 2 * se
+            (differ if abs(m) > bound else agree).append(
+                f"{label} {m:+{f}} (s.e. {se:{f}}, seed sd {sd:{f}})")
+        L.append(f"- mu = {mu:g}, {rate:g}: " + (
+            "no quantity differs beyond its uncertainty" if not differ else
+            "**differs**: " + "; ".join(differ)) + (
+            f" (agree: {len(agree)} quantities)" if agree else " (fewer than 2 full seeds)"))
+    L.append("")
+    L += verdict(rows, cases)
+    cpu = rows[rows.engine.isin(ENGINES)].groupby("engine")["cpu_s"].sum()
     L += [f"Cost: MercuryDPM {cpu.get('mercury', math.nan):.0f} CPU s (the driver's clock), "
           f"lmpflow {cpu.get('lmpflow', math.nan):.0f} wall s (its log) for these runs, on 2 "
           "cores shared with other work (load 8-14).", ""]
@@ -444,13 +621,24 @@ def main() -> None:
     r.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
     r.add_argument("--rate", type=float, default=RATE, choices=sorted(APPROACH),
                    help="loading rate (the approach runs 10x faster)")
+    r.add_argument("--engines", nargs="+", default=["lmpflow", "mercury"],
+                   choices=["lmpflow", "mercury"])
+    v = sub.add_parser("variant", help="lmpflow only, one key changed (VARIANTS)")
+    v.add_argument("name", choices=sorted(VARIANTS))
+    v.add_argument("--mu", type=float, nargs="+", default=[1.0])
+    v.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
+    v.add_argument("--rate", type=float, default=RATE, choices=sorted(APPROACH))
     sub.add_parser("compare")
     a = ap.parse_args()
     for mu in getattr(a, "mu", []):
         if mu not in APPROACH_PHI:
             ap.error(f"--mu {mu}: allowed values {sorted(APPROACH_PHI)}")
     if a.cmd == "run":
-        run(a.mu, a.seeds, a.jobs, a.rate)
+        run(a.mu, a.seeds, a.jobs, a.rate, tuple(a.engines))
+    elif a.cmd == "variant":
+        for mu in a.mu:
+            for seed in a.seeds:
+                run_lmpflow(mu, seed, a.rate, a.name)
     else:
         compare()
 
