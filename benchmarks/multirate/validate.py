@@ -529,7 +529,8 @@ def measure(cases: list[Case], det: tr.Detector, say: Any = print
 
 
 CMP_COLUMNS = ["mu", "seed", "n", "method", "factor", "rate", "ref_event", "ref_p_onset",
-               "ref_peak", "ref_decay", "ref_undershoot", "ref_gained", "ref_lost", "found",
+               "ref_peak", "ref_decay", "ref_undershoot", "ref_us_depth", "ref_us_duration",
+               "ref_gained", "ref_lost", "found",
                "at_target", "dp_onset", "dp_signed", "peak", "decay", "undershoot",
                "undershoot_depth", "undershoot_duration", "gained", "lost", "extra"]
 """front_compare.csv: ``ref_event`` -1 is the row that counts the window's extra events."""
@@ -569,6 +570,8 @@ def compare(wins: pd.DataFrame, evs: pd.DataFrame, target: float) -> pd.DataFram
                        "rate": w["rate"], "ref_event": int(a["event"]),
                        "ref_p_onset": a["p_onset"], "ref_peak": a["peak_over_baseline"],
                        "ref_decay": a["decay_rate"], "ref_undershoot": bool(a["undershoot"]),
+                       "ref_us_depth": a["undershoot_depth"],
+                       "ref_us_duration": a["undershoot_duration"],
                        "ref_gained": a["gained"], "ref_lost": a["lost"],
                        "found": b is not None}
                 if b is not None:
@@ -771,8 +774,8 @@ def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: 
     if len(cmp):
         out += ["", "### Each event of the reference", "",
                 "p_onset, peak over baseline, decay rate (per time unit), undershoot (depth, "
-                "duration), contacts gained/lost of the reference event, then what each "
-                "window finds there.", ""]
+                "duration in time units), contacts gained/lost of the reference event, then "
+                "what each window finds there.", ""]
         ev = cmp[cmp["ref_event"] >= 0]
         for (mu, seed), g in ev.groupby(["mu", "seed"]):
             out.append(f"- mu = {mu:g}, seed {seed}:")
@@ -787,12 +790,16 @@ def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: 
                     else:
                         parts.append(
                             f"{name}: dp {b['dp_onset']:.1e}, peak {b['peak']:.3g}, decay "
-                            f"{_fmt(b['decay'])}, us {'y' if b['undershoot'] else 'n'}, "
+                            f"{_fmt(b['decay'])}, us "
+                            + (f"y ({b['undershoot_depth']:.2f}, {b['undershoot_duration']:.0f})"
+                               if b["undershoot"] else "n") + ", "
                             f"+{_fmt(b['gained'], '.0f')}/-{_fmt(b['lost'], '.0f')}"
                             + ("" if b["at_target"] else " (fast part)"))
                 out.append(f"  - {k}: p {a['ref_p_onset']:.5f}, peak {a['ref_peak']:.3g}, "
                            f"decay {_fmt(a['ref_decay'])}, undershoot "
-                           f"{'yes' if a['ref_undershoot'] else 'no'}, +"
+                           + (f"yes (depth {a['ref_us_depth']:.2f}, duration "
+                              f"{a['ref_us_duration']:.0f})" if a["ref_undershoot"] else "no")
+                           + ", +"
                            f"{_fmt(a['ref_gained'], '.0f')}/-{_fmt(a['ref_lost'], '.0f')}; "
                            + "; ".join(parts))
     if missing:
