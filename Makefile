@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint docs validate fault cluster cluster-up cluster-down bench convergence viscosity clean
+.PHONY: install demo test lint docs validate fault cluster cluster-up cluster-down bench convergence viscosity claims clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (or make PYTHON=python3)"; exit 1; }
@@ -82,8 +82,13 @@ bench: $(STAMP)
 
 # Sections written by their own (long) scripts, each naming its command; `make bench` gathers them
 SECTIONS := benchmarks/resources/resources.md benchmarks/gas/gas_speed.md \
-	benchmarks/mercury/two_particle.md benchmarks/mercury/causes.md \
-	benchmarks/multirate/first_case.md
+	benchmarks/mercury/two_particle.md benchmarks/mercury/packing.md \
+	benchmarks/mercury/causes.md benchmarks/ratedrop/ratedrop.md benchmarks/ratedrop/units.md \
+	benchmarks/multirate/first_case.md benchmarks/multirate/front.md
+
+# The chapter's claims with verdicts (seconds; reads the committed CSVs under benchmarks/)
+claims: $(STAMP)
+	$(BIN)/lmpflow claims --out docs/claims.md --csv docs/claims.csv
 
 # The rate ladder (hours of CPU; resumable): runs every phase, rewrites benchmarks/convergence/
 convergence: $(STAMP)
