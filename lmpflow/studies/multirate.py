@@ -77,7 +77,7 @@ import pandas as pd
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from lmpflow.errors import ConfigError
-from lmpflow.io import store
+from lmpflow.io import runstate, store
 from lmpflow.io.folder import RunFolder, write_json
 from lmpflow.model import config
 from lmpflow.model.config import Compress, Restart, Scene
@@ -279,7 +279,7 @@ def start_pressure(scene: Scene, index: int) -> float | None:
             if s.checkpoint is not None:
                 p = saved.get(s.checkpoint)
             else:
-                meta = config.restart_metadata(s.path)  # type: ignore[arg-type]
+                meta = runstate.restart_metadata(s.path)  # type: ignore[arg-type]
                 p = float(meta["p"]) if isinstance(meta.get("p"), (int, float)) else None
         elif s.type == "checkpoint":
             saved[s.name] = p
@@ -440,7 +440,7 @@ def checkpoint_points(study: Study, fast: Path) -> list[sp.Point]:
     """The fast pass's window checkpoints, with :math:`\\varepsilon_v = \\ln(V_0\\phi/V_s)`."""
     pts = []
     for name in study.stage_names()[1]:
-        meta = config.restart_metadata(str(RunFolder(fast).checkpoint(name)))
+        meta = runstate.restart_metadata(str(RunFolder(fast).checkpoint(name)))
         strain = math.log(float(meta["v0"]) * float(meta["phi"]) / float(meta["vsolid"]))
         pts.append(sp.Point(name, strain, float(meta["p"]), float(meta["time"])))
     return pts
@@ -500,7 +500,7 @@ def usable_points(points: list[sp.Point], res: tr.Transitions, w: pd.DataFrame
 def _segment_run(study: Study, fast: Path, seg: sp.Segment, points: dict[str, sp.Point],
                  out: Path, progress: bool) -> tuple[sp.Run, dict[str, Any]]:
     restart = RunFolder(fast).checkpoint(seg.start).resolve()
-    phi0 = float(config.restart_metadata(str(restart))["phi"])
+    phi0 = float(runstate.restart_metadata(str(restart))["phi"])
     scene = study.segment_scene(restart, seg, phi0)
     name = seg.name(study.spec.target_rate)
     folder = out / SEGMENTS / name
