@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint docs validate fault cluster cluster-up cluster-down bench convergence viscosity claims clean
+.PHONY: install demo test lint docs validate fault cluster cluster-up cluster-down bench convergence viscosity claims multirate-front clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (or make PYTHON=python3)"; exit 1; }
@@ -85,6 +85,10 @@ SECTIONS := benchmarks/resources/resources.md benchmarks/gas/gas_speed.md \
 	benchmarks/mercury/two_particle.md benchmarks/mercury/packing.md \
 	benchmarks/mercury/causes.md benchmarks/ratedrop/ratedrop.md benchmarks/ratedrop/units.md \
 	benchmarks/multirate/first_case.md benchmarks/multirate/front.md
+
+# The multi-rate window's validation front (issue 28 item 2: ~90 CPU min; resumable)
+multirate-front: $(STAMP)
+	$(BIN)/python benchmarks/multirate/validate.py
 
 # The chapter's claims with verdicts (seconds; reads the committed CSVs under benchmarks/)
 claims: $(STAMP)

@@ -6,13 +6,31 @@ Each FILE.md is written by its own script, which it names with its command (long
 the cross-engine check, the multi-rate window, the gas and resource measurements); `make
 bench` gathers them so that BENCHMARKS.md holds every measured section. A section already
 in the target (same first line) is replaced, not repeated, up to the next heading of its level
-or a subheading it does not have (another script's, which stays).
+or a subheading it does not have (another script's, which stays). Links relative to a
+section's own folder (``![front](front.png)``) are rewritten relative to the target's folder.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import re
 from pathlib import Path
+
+LINK = re.compile(r"(!?\[[^\]]*\]\()([^)\s#]+)(#[^)\s]*)?\)")
+
+
+def relink(section: str, source: Path, target: Path) -> str:
+    """``section`` (read from ``source``) with each relative link to a file that exists beside
+    ``source`` rewritten relative to ``target``'s folder; other links are left as they are."""
+    def fix(m: re.Match[str]) -> str:
+        href = m.group(2)
+        here = source.parent / href
+        if "://" in href or href.startswith("/") or not here.exists():
+            return m.group(0)
+        rel = os.path.relpath(here, target.parent).replace(os.sep, "/")
+        return f"{m.group(1)}{rel}{m.group(3) or ''})"
+    return LINK.sub(fix, section)
 
 
 def merge(text: str, section: str) -> str:
@@ -40,7 +58,7 @@ def main() -> None:
     args = ap.parse_args()
     text = args.append.read_text()
     for s in args.sections:
-        text = merge(text, s.read_text())
+        text = merge(text, relink(s.read_text(), s, args.append))
     args.append.write_text(text.rstrip("\n") + "\n")
 
 

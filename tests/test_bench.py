@@ -331,3 +331,19 @@ def test_sections_are_appended_once_and_replaced_in_place():
     assert merge(again, "## A\nnew a\n### sub\nx\n") == again
     other = "## A\nold a\n### by another script\ny\n## B\nb\n"  # its subsection stays
     assert merge(other, "## A\nnew a\n") == "## A\nnew a\n\n### by another script\ny\n## B\nb\n"
+
+
+def test_section_links_are_rewritten_relative_to_the_target(tmp_path):
+    """A section's link to a file beside it (``![f](front.png)``) still resolves once the
+    section is merged into a file in another folder; web links, anchors and links to files
+    that do not exist are left alone."""
+    relink = _analysis("sections").relink
+    folder = tmp_path / "benchmarks" / "multirate"
+    folder.mkdir(parents=True)
+    (folder / "front.png").write_bytes(b"png")
+    (folder / "first.md").write_text("# x\n")
+    text = "![f](front.png) [w](https://x.org/a.png) [m](missing.png) [a](first.md#x) [h](#h)"
+    out = relink(text, folder / "front.md", tmp_path / "BENCHMARKS.md")
+    assert out == ("![f](benchmarks/multirate/front.png) [w](https://x.org/a.png) "
+                   "[m](missing.png) [a](benchmarks/multirate/first.md#x) [h](#h)")
+    assert (tmp_path / "benchmarks/multirate/front.png").exists()
