@@ -730,18 +730,33 @@ def c4_rate(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
     if nb == 0:
         return _claim(cid, q, NOT_RESOLVED, "no event at a fast rate", detail=detail,
                       n=na + nb, **meta)
+    return _shares_claim(cid, q, (a, na), (b, nb), +1, ("slow > fast", "fast > slow"),
+                         detail, meta)
+
+
+def _shares_claim(cid: str, q: str, first: tuple[int, int], second: tuple[int, int],
+                  sign: int, says: tuple[str, str], detail: str, meta: dict[str, Any]
+                  ) -> Claim:
+    """A claim that the share a/na of ``first`` is above (``sign`` = +1) or below (-1) the
+    share b/nb of ``second``: Fisher's exact one-sided test, holds at p < ALPHA in the
+    claimed direction, contradicted at p < ALPHA in the other, else not resolved ("too few
+    to decide" when even the most extreme outcome could not reach ALPHA). Value:
+    a/na - b/nb with the standard error of a difference of two shares. ``says`` names the
+    claimed and the other direction in the reason."""
+    (a, na), (b, nb) = first, second
     diff = a / na - b / nb
     se = math.hypot(share_se(a, na), share_se(b, nb))
-    p_up, pmin = share_greater(a, na, b, nb)
-    p_down, _ = share_greater(b, nb, a, na)
-    if p_up < ALPHA:
-        verdict, reason = HOLDS, f"Fisher p = {p_up:.2g} (slow > fast)"
-    elif p_down < ALPHA:
-        verdict, reason = CONTRADICTED, f"Fisher p = {p_down:.2g} (fast > slow)"
+    hi, lo = (first, second) if sign > 0 else (second, first)
+    p_claim, pmin = share_greater(*hi, *lo)
+    p_other, _ = share_greater(*lo, *hi)
+    if p_claim < ALPHA:
+        verdict, reason = HOLDS, f"Fisher p = {p_claim:.2g} ({says[0]})"
+    elif p_other < ALPHA:
+        verdict, reason = CONTRADICTED, f"Fisher p = {p_other:.2g} ({says[1]})"
     elif pmin >= ALPHA:
         verdict, reason = NOT_RESOLVED, f"{na} + {nb} events: too few to decide"
     else:
-        verdict, reason = NOT_RESOLVED, f"Fisher p = {p_up:.2g}"
+        verdict, reason = NOT_RESOLVED, f"Fisher p = {p_claim:.2g}"
     return _claim(cid, q, verdict, reason, value=diff, uncertainty=se, detail=detail,
                   n=na + nb, **meta)
 
@@ -766,20 +781,8 @@ def c4_mu1(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
     if na == 0 or nb == 0:
         return _claim(cid, q, NOT_RESOLVED, f"no event at {SLOW_RATE:g} or slower at "
                       + ("mu = 1" if na == 0 else "mu < 1"), detail=detail, n=na + nb, **meta)
-    diff = a / na - b / nb
-    se = math.hypot(share_se(a, na), share_se(b, nb))
-    p_low, pmin = share_greater(b, nb, a, na)
-    p_high, _ = share_greater(a, na, b, nb)
-    if p_low < ALPHA:
-        verdict, reason = HOLDS, f"Fisher p = {p_low:.2g} (fewer at mu = 1)"
-    elif p_high < ALPHA:
-        verdict, reason = CONTRADICTED, f"Fisher p = {p_high:.2g} (more at mu = 1)"
-    elif pmin >= ALPHA:
-        verdict, reason = NOT_RESOLVED, f"{na} + {nb} events: too few to decide"
-    else:
-        verdict, reason = NOT_RESOLVED, f"Fisher p = {p_low:.2g}"
-    return _claim(cid, q, verdict, reason, value=diff, uncertainty=se, detail=detail,
-                  n=na + nb, **meta)
+    return _shares_claim(cid, q, (a, na), (b, nb), -1,
+                         ("fewer at mu = 1", "more at mu = 1"), detail, meta)
 
 
 def c5_count(windows: pd.DataFrame, mu: float, events: pd.DataFrame | None = None
