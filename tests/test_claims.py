@@ -422,3 +422,50 @@ def test_cli_claims_on_an_empty_folder_and_a_missing_one(tmp_path):
     assert res.output.count("no data:") == len(cl.evaluate(cl.Data()))
     res = CliRunner().invoke(main, ["claims", "--data", str(tmp_path / "nope")])
     assert res.exit_code == 2 and "does not exist" in res.output
+
+
+def test_equivalence_is_decided_against_its_margin_not_against_zero():
+    """"The same" within a factor 2 (0.301 decades): a small, tightly measured change is
+    still the same; a band straddling the margin is not resolved; a band beyond it
+    contradicts; no error decides nothing."""
+    m = math.log10(2.0)
+    assert cl.equivalence(0.1, 0.01, m)[0] == cl.HOLDS  # differs from 0 at 10 se
+    assert cl.equivalence(0.3, 0.1, m)[0] == cl.NOT_RESOLVED
+    assert cl.equivalence(-0.8, 0.1, m)[0] == cl.CONTRADICTED
+    assert cl.equivalence(0.1, 0.0, m)[0] == cl.NOT_RESOLVED
+    assert cl.equivalence(math.nan, 0.1, m)[0] == cl.NOT_RESOLVED
+
+
+def test_c6_and_c8_a_small_but_resolved_effect_is_still_the_same():
+    """A decay rate changing by 0.05 decades per decade (0.1 over the two decades of rate,
+    a factor 1.26) at tiny noise: it differs from 0 at many se, yet it is the same within
+    the factor 2 the claim allows. The old rule (differs from 0: contradicted) fails this."""
+    ev = _sloped("decay_rate", 0.05, noise=0.001)
+    c = cl.c6_decay(windows_of(ev), ev)
+    assert c.verdict == cl.HOLDS and c.value == pytest.approx(0.05, abs=0.01)
+    ev = _sloped("decay_rate", 0.02, mus=(1e-4, 0.1, 1.0), xcol="mu", noise=0.001)
+    assert cl.c8_mu(windows_of(ev), ev).verdict == cl.HOLDS
+
+
+def test_c5_a_count_that_differs_but_within_the_factor_is_not_a_contradiction():
+    """mu = 0.1: 400 against 300 events in 4 windows each (ratio 0.75, its 95 % interval
+    0.64-0.87 excludes 1 but lies inside [1/2, 2]): "independent of the rate" holds within
+    the factor, where the old rule said contradicted; 400 against 200 (interval around 1/2)
+    is not resolved; at mu = 1e-4 ("depends") both hold."""
+    w = windows({(0.1, 1e-6): [(100, 1e-9)] * 4, (0.1, 1e-8): [(75, 1e-13)] * 4})
+    assert cl.c5_count(w, 0.1).verdict == cl.HOLDS
+    assert cl.c5_count(w.assign(mu=1e-4), 1e-4).verdict == cl.HOLDS
+    w = windows({(0.1, 1e-6): [(100, 1e-9)] * 4, (0.1, 1e-8): [(50, 1e-13)] * 4})
+    c = cl.c5_count(w, 0.1)
+    assert c.verdict == cl.NOT_RESOLVED and "not beyond a factor" in c.reason
+
+
+def test_no_error_decides_nothing():
+    """Zero or missing errors (a failed fit's) never give a verdict: a trend with zero
+    errors, an overlap with zero errors, a gamma_n trend with b_err = 0 or NaN."""
+    assert cl.sign_at(1.0, 0.0) == 0 and cl.sign_at(1.0, math.nan) == 0
+    assert cl.ordered_trend([1, 0.9], [0, 0], -1)[0] == cl.NOT_RESOLVED
+    for b, e in ((-0.2, 0.0), (math.nan, math.nan)):
+        trend = pd.DataFrame([{"reading": "fixed", "b": b, "b_err": e, "n_events": 9}])
+        c = cl.c8_gamma(trend, "fixed")
+        assert c.verdict == cl.NOT_RESOLVED and "nothing decided" in c.reason

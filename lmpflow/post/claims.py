@@ -147,8 +147,9 @@ def no_data(cid: str, quantity: str, what: str) -> Claim:
 
 
 def sign_at(d: float, s: float, k: float = K_SIGMA) -> int:
-    """+1 if :math:`d - k s > 0`, -1 if :math:`d + k s < 0`, else 0 (undecided)."""
-    if not (np.isfinite(d) and np.isfinite(s)):
+    """+1 if :math:`d - k s > 0`, -1 if :math:`d + k s < 0`, else 0 (undecided); 0 also
+    when d or s is not finite or s is not positive (no error: nothing decided)."""
+    if not (np.isfinite(d) and np.isfinite(s) and s > 0):
         return 0
     return 1 if d - k * s > 0 else (-1 if d + k * s < 0 else 0)
 
@@ -311,7 +312,10 @@ def c1_overlap(est: pd.DataFrame, n: int = 1000, cpu_s: float | None = None,
             continue
         c, v, e = got
         d, s = v[0] - v[1], math.hypot(e[0], e[1])
-        z = abs(d) / s if s > 0 else math.inf
+        if not (math.isfinite(d) and math.isfinite(s) and s > 0):
+            weak.append(f"{name}: no finite error at mu = 0 and 1e-4")
+            continue
+        z = abs(d) / s
         zs.append(z)
         parts.append(f"{name} ({c}): {_fmt(v[0], e[0], 4)} vs {_fmt(v[1], e[1], 4)}, "
                      f"z = {z:.2f}")
@@ -795,7 +799,9 @@ def c5_count(windows: pd.DataFrame, mu: float, events: pd.DataFrame | None = Non
     the fastest rate, :math:`\\rho = (t_s/k_s)/(t_f/k_f)` with its exact 95 % interval
     (:func:`count_ratio_ci`). "Depends" if the interval excludes 1; "independent" if it lies
     within [1/f, f] (f = :data:`EQUIVALENCE_FACTOR`). For mu = 1e-4 the claim holds on
-    "depends" and is contradicted on "independent"; for the other mus the reverse; else not
+    "depends" and is contradicted on "independent"; for the other mus it holds on
+    "independent" and is contradicted only when the interval lies wholly outside [1/f, f]
+    (an equivalence is contradicted when its band misses the margin); else not
     resolved ("too few to decide" when no outcome of that many events could decide,
     :func:`counts_decidable`). Value: rho.
     """
@@ -816,12 +822,22 @@ def c5_count(windows: pd.DataFrame, mu: float, events: pd.DataFrame | None = Non
     ci = count_ratio_ci(ts, len(s), tf, len(f))
     detail = (f"rate {rates[0]:g}: {ts} in {len(s)}; rate {rates[-1]:g}: {tf} in {len(f)}; "
               f"{txt}")
-    if differs:
-        verdict = HOLDS if depends else CONTRADICTED
-        reason = "the count depends on the rate (95 % interval excludes 1)"
-    elif same:
-        verdict = CONTRADICTED if depends else HOLDS
+    outside = ci is not None and (ci[2] < 1 / EQUIVALENCE_FACTOR or ci[1] > EQUIVALENCE_FACTOR)
+    if depends and differs:
+        verdict, reason = HOLDS, "the count depends on the rate (95 % interval excludes 1)"
+    elif depends and same:
+        verdict = CONTRADICTED
         reason = f"the same within a factor {EQUIVALENCE_FACTOR:g} (95 % interval)"
+    elif not depends and same:
+        verdict = HOLDS
+        reason = f"the same within a factor {EQUIVALENCE_FACTOR:g} (95 % interval)"
+    elif not depends and outside:
+        verdict = CONTRADICTED
+        reason = f"differs by more than a factor {EQUIVALENCE_FACTOR:g} (95 % interval)"
+    elif not depends and differs:
+        verdict = NOT_RESOLVED
+        reason = (f"the count differs (95 % interval excludes 1) but not beyond a factor "
+                  f"{EQUIVALENCE_FACTOR:g}: the equivalence margin is not decided")
     else:
         verdict = NOT_RESOLVED
         few = not counts_decidable(ts + tf, len(s), len(f), equivalence=True)
@@ -930,14 +946,28 @@ def beta_from_windows(windows: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["mu", "beta", "beta_err", "n_rates"])
 
 
+def equivalence(change: float, se: float, margin: float) -> tuple[str, str]:
+    """Verdict of "the same": a change ``change`` ± ``se`` (log10 units) against the margin
+    ``margin``: holds if :math:`|c| + 2se < m` (the band inside the margin), contradicted if
+    :math:`|c| - 2se > m` (the band outside it), else not resolved. A non-finite change or
+    an error that is not positive decides nothing."""
+    if not (math.isfinite(change) and math.isfinite(se) and se > 0):
+        return NOT_RESOLVED, "no finite error: nothing decided"
+    if abs(change) + K_SIGMA * se < margin:
+        return HOLDS, f"change within a factor {10 ** margin:g} at {K_SIGMA:g} se"
+    if abs(change) - K_SIGMA * se > margin:
+        return CONTRADICTED, f"change beyond a factor {10 ** margin:g} at {K_SIGMA:g} se"
+    return NOT_RESOLVED, f"the {K_SIGMA:g} se band straddles a factor {10 ** margin:g}"
+
+
 def c6_decay(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
     """C6b: the decay after an event is the same in time for every rate.
 
     Events of the usable windows: :math:`\\log_{10}\\lambda_t = a_\\mu + b
     \\log_{10}\\dot\\varepsilon` (:func:`slope`, one intercept per mu). Same in time is
-    b = 0; the same against pressure would be b = 1 (:math:`\\lambda_t = \\lambda_p
-    \\dot p`). Holds if :math:`|b| \\le 2se` and :math:`|b - 1| > 2se`; contradicted if
-    :math:`|b| > 2se`; else not resolved. Value: b.
+    b = 0 (the same against pressure would be b = 1). Over the span :math:`S` decades of
+    rate the decay rate changes by :math:`bS \\pm seS` decades: an equivalence within a
+    factor f (:func:`equivalence`, f = :data:`EQUIVALENCE_FACTOR`). Value: b.
     """
     cid, q = "C6b", "slope d log10(decay rate in time) / d log10(rate)"
     ev = window_events(windows, events)
@@ -950,14 +980,11 @@ def c6_decay(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
         return _claim(cid, q, NOT_RESOLVED, f"{len(ev)} events over {ev['rate'].nunique()} "
                       "rate(s): too few for a slope", **meta)
     b, se, dof = fit
-    if sign_at(b, se) != 0:
-        verdict, reason = CONTRADICTED, f"slope differs from 0 at {K_SIGMA:g} se"
-    elif sign_at(b - 1.0, se) != 0:
-        verdict, reason = HOLDS, f"slope within {K_SIGMA:g} se of 0 and not 1"
-    else:
-        verdict, reason = NOT_RESOLVED, "slope consistent with both 0 and 1"
-    return _claim(cid, q, verdict, reason, value=b, uncertainty=se, detail=f"{dof} dof",
-                  **meta)
+    span = math.log10(ev["rate"].max() / ev["rate"].min())
+    verdict, reason = equivalence(b * span, se * span, math.log10(EQUIVALENCE_FACTOR))
+    return _claim(cid, q, verdict, f"{reason} over {span:g} decades of rate", value=b,
+                  uncertainty=se, detail=f"{dof} dof; change {_fmt(b * span, se * span)} "
+                  "decades", **meta)
 
 
 def c7_kt(events: pd.DataFrame | None, large: float = 0.5) -> Claim:
@@ -1011,8 +1038,12 @@ def c8_gamma(trend: pd.DataFrame | None, reading: str, rates: str = "", N: str =
                       uncertainty=e, **meta)
     sgn = sign_at(b, e)
     verdict = {-1: HOLDS, 1: CONTRADICTED, 0: NOT_RESOLVED}[sgn]
-    reason = (f"b {'<' if sgn < 0 else '>'} 0 at {K_SIGMA:g} sigma ({abs(b) / e:.1f} sigma)"
-              if sgn else f"b within {K_SIGMA:g} sigma of 0 ({abs(b) / e:.1f} sigma)")
+    if not (math.isfinite(b) and math.isfinite(e) and e > 0):
+        reason = "no finite trend or error: nothing decided"
+    elif sgn:
+        reason = f"b {'<' if sgn < 0 else '>'} 0 at {K_SIGMA:g} sigma ({abs(b) / e:.1f} sigma)"
+    else:
+        reason = f"b within {K_SIGMA:g} sigma of 0 ({abs(b) / e:.1f} sigma)"
     other = float(r["p_other_sign"]) if "p_other_sign" in r else math.nan
     detail = f"bootstrap share of the other sign {other:.3g}" if np.isfinite(other) else ""
     return _claim(cid, q, verdict, reason, value=b, uncertainty=e, detail=detail, **meta)
@@ -1056,8 +1087,8 @@ def c8_mu(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
     Events of the usable windows at the mus of :data:`MUS`: :math:`\\log_{10}\\lambda_t =
     a_{rate} + b \\log_{10}\\mu` (one intercept per rate, :func:`slope`); over the span
     :math:`S = \\log_{10}(\\mu_{max}/\\mu_{min})` decades the change is :math:`bS \\pm seS`.
-    Contradicted if :math:`|b| > 2se`; holds if :math:`(|b| + 2se) S < \\log_{10} f`
-    (f = :data:`EQUIVALENCE_FACTOR`: less than a factor f over the range); else not resolved.
+    An equivalence within a factor f over the range (:func:`equivalence`,
+    f = :data:`EQUIVALENCE_FACTOR`).
     Value: b S (decades of decay rate over the mu range).
     """
     cid, q = "C8c", "change of log10 decay rate over the mu range (b x decades of mu)"
@@ -1072,14 +1103,7 @@ def c8_mu(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
                       "mu(s): too few for a slope", **meta)
     b, se, dof = fit
     span = math.log10(ev["mu"].max() / ev["mu"].min())
-    if sign_at(b, se) != 0:
-        verdict, reason = CONTRADICTED, f"slope differs from 0 at {K_SIGMA:g} se"
-    elif (abs(b) + K_SIGMA * se) * span < math.log10(EQUIVALENCE_FACTOR):
-        verdict, reason = HOLDS, f"change below a factor {EQUIVALENCE_FACTOR:g} at " \
-            f"{K_SIGMA:g} se"
-    else:
-        verdict, reason = NOT_RESOLVED, "slope within noise, but the bound is wider than " \
-            f"a factor {EQUIVALENCE_FACTOR:g}"
+    verdict, reason = equivalence(b * span, se * span, math.log10(EQUIVALENCE_FACTOR))
     return _claim(cid, q, verdict, reason, value=b * span, uncertainty=se * span,
                   detail=f"b = {_fmt(b, se)} per decade of mu, {dof} dof", **meta)
 
