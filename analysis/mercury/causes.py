@@ -385,13 +385,14 @@ the gas compression decides the jammed density; the relax after it does not:
   mu = 0" does not define phi_0 (it appears nowhere else). Read as a shared phi = 0.5 packing
   prepared at mu = 0 (the ladder's reading), it puts the mu = 1 rows 0.02 above the chapter's
   table; read as the shared random configuration that each mu then compresses with its own
-  friction (the `default` and `chapter` scenes' reading), it matches the table, to issue 29's
-  "about", at a gas rate of 1e-3 here (the `default` scene's 1e-2 gets half-way). lmpflow's
-  shipped scenes take the second reading (friction on from the gas): the text describes no
-  switch of friction part-way, and the measured numbers agree with it. The ladder (`lmpflow
-  bench convergence`, `inputs/configs/ladder.toml`, reuse_prepared = material.mu) takes the
-  first, so its frictional rows at mu = 1 are 0.02 denser than a friction-on gas at 1e-3
-  gives.
+  friction (the `default` and `chapter` scenes' reading), it is consistent with the table,
+  to issue 29's "about" (the table itself is withheld here), at a gas rate of 1e-3, a rate
+  chosen after the fact on 3 seeds (the `default` scene's 1e-2 gets half-way; a 1e-4 gas,
+  one seed, overshoots by ~0.008). lmpflow's shipped scenes take the second reading (friction
+  on from the gas) because the text describes no switch of friction part-way. The ladder
+  (`lmpflow bench convergence`, `inputs/configs/ladder.toml`, reuse_prepared = material.mu)
+  takes the first: its frictionless preparation alone makes mu = 1 packings 0.010 denser
+  than the `default` scene's, and 0.02 denser than a friction-on gas at 1e-3 gives.
 - **Cost.** A gas at 1e-3 adds 3.9e5 steps at low density: +30 s CPU on a 3-minute run at
   N = 1000 (`gas_slow` 205-213 s against the baseline's 170-193 s); at 1e-4 +4e6 steps,
   +250 s. The chapter's literal 1e-7 gas (the `chapter` scene) is 4e9 steps, and since the

@@ -323,6 +323,11 @@ def _fmt(v: float, f: str) -> str:
     return "—" if v is None or not np.isfinite(v) else format(v, f)
 
 
+UNTALLIED = ("C_J_p0", "phi_J_energy")
+"""Quantities left out of the agreement tally: at 1e-3 the loading C_J fit fails in both
+engines and the energy-criterion phi_J lies past phi_z (set by the rate)."""
+
+
 def paired(rows: pd.DataFrame, rate: float, mu: float, key: str) -> tuple[float, float, int]:
     """Mean and standard error (sd/sqrt(n)) of mercury - lmpflow over the seeds both have."""
     case = rows[(rows.rate == rate) & (rows.mu == mu)]
@@ -443,8 +448,9 @@ def verdict(rows: pd.DataFrame, cases: list[tuple[float, float]]) -> list[str]:
 
 
 VERDICT = (
-    "**lmpflow agrees with MercuryDPM at the packing level within the seeds' uncertainty.** "
-    "On the same packings and protocol, phi_z differs by -0.0001 ± 0.0004 (mu = 1, 2 "
+    "**No packing-level difference between lmpflow and MercuryDPM is resolved** (at 1e-3; "
+    "2 seeds at mu = 1, one seed each at mu = 0.1 and 0, where nothing is tested against a "
+    "seed spread). On the same packings and protocol, phi_z differs by -0.0001 ± 0.0004 (mu = 1, 2 "
     "seeds), -0.0004 (mu = 0.1) and +0.0014 (mu = 0), and both phi_J estimates by at most "
     "0.002: MercuryDPM's loading phi_J (p -> 0) is lower in all three frictional packings "
     "(by 0.0018, 0.0007, 0.0020; -0.0012 ± 0.0005 at mu = 1), less than one estimate's own "
@@ -455,8 +461,9 @@ VERDICT = (
     "pairs differ by 20-30 %, inside the spread of these rate-set values). None of this "
     "approaches the 0.02 by which lmpflow's mu = 1 phi_J and phi_z lie above the chapter's "
     "table (issue 29): the chapter's engine, given lmpflow's protocol, reproduces lmpflow's "
-    "numbers, so that offset is not in the contact law, the integrator or the bookkeeping "
-    "but in the protocol or its reading (preparation, rates, units). Not tested by this "
+    "numbers at 1e-3, so that offset is not in the contact law, the integrator or the "
+    "bookkeeping at that rate; what appears only at slower rates is not tested here. The "
+    "preparation explains about half of it (causes.md). Not tested by this "
     "comparison, because both drivers share them: the background torque (added to "
     "MercuryDPM as -gamma_br r^2 w, as lmpflow has it), the rattler rule and the estimators. "
     "The cheap test of the one model difference the two-particle laws found, the spin's "
@@ -595,12 +602,16 @@ def report(rows: pd.DataFrame, cases: list[tuple[float, float]],
     L += ["### Agreement, quantity by quantity", "",
           "A paired difference counts as a disagreement when |Δ| exceeds 2 s.e. and also the "
           "seeds' own spread (the larger sd of the two engines over seeds): with 2 seeds the "
-          "s.e. of a difference can come out small by chance.", ""]
+          "s.e. of a difference can come out small by chance. Not tallied: "
+          + ", ".join(UNTALLIED) + " (a failed fit, or rate-set past phi_z, in every run at "
+          "1e-3; their values are in the table).", ""]
     for rate, mu in cases:
         case = rows[(rows.rate == rate) & (rows.mu == mu)]
         full = case[~case.partial.astype(bool)]
         agree, differ = [], []
         for key, label, f in QUANTITIES[2:]:
+            if key in UNTALLIED:
+                continue
             m, se, n = paired(rows, rate, mu, key)
             if n < 2 or not np.isfinite(m):
                 continue
@@ -609,10 +620,12 @@ def report(rows: pd.DataFrame, cases: list[tuple[float, float]],
             bound = max(2 * se, sd) if np.isfinite(sd) else 2 * se
             (differ if abs(m) > bound else agree).append(
                 f"{label} {m:+{f}} (s.e. {se:{f}}, seed sd {sd:{f}})")
+        if not agree and not differ:
+            L.append(f"- mu = {mu:g}, {rate:g}: not tested (fewer than 2 full seeds)")
+            continue
         L.append(f"- mu = {mu:g}, {rate:g}: " + (
             "no quantity differs beyond its uncertainty" if not differ else
-            "**differs**: " + "; ".join(differ)) + (
-            f" (agree: {len(agree)} quantities)" if agree else " (fewer than 2 full seeds)"))
+            "**differs**: " + "; ".join(differ)) + f" (agree: {len(agree)} quantities)")
     L.append("")
     L += verdict(rows, cases)
     cpu = rows[rows.engine.isin(ENGINES)].groupby("engine")["cpu_s"].sum()
