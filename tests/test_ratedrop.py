@@ -155,3 +155,21 @@ def test_a_real_rate_drop_through_lammps(tmp_path) -> None:
     half = r[len(r) // 2:]
     assert est.ek_ep_q16 <= float(np.median(half)) <= est.ek_ep_q84
     assert 0 < est.forget_time < col["time"][-1] - col["time"][0]
+
+
+def test_forgetting_counts_from_the_first_sample_and_missing_rotation_is_flagged() -> None:
+    """The same series with its first 50 samples of E_k missing: the forgetting time is
+    measured from the series' first sample (t[forget_index] - t[0]), as for the whole
+    series; E_k,rot missing in the settled part is flagged, not reported as a value."""
+    s = synthetic()
+    whole = run(s)
+    s["ek"][:50] = np.nan
+    cut = run(s)
+    assert cut.forget_index == whole.forget_index
+    assert cut.forget_time == pytest.approx(s["time"][cut.forget_index] - s["time"][0])
+    assert cut.forget_time == pytest.approx(whole.forget_time)
+    s = synthetic()
+    s["ek_rot"][-10:] = np.nan
+    est = run(s)
+    assert "no_rot" in est.flags and math.isnan(est.ekrot_ep)
+    assert "no_rot" not in run(synthetic()).flags

@@ -35,7 +35,9 @@ Flags
     in the p window), ``never_settled`` (no forgetting point before the last ``min_settled``
     samples, or the settled part still drifts: its least-squares change in y across it exceeds
     :math:`\\ln(1 + \\text{tol})` and 3 of its standard errors), ``event`` (an event of
-    :func:`lmpflow.post.transitions.detect` starts inside the settled part), ``no_tau``.
+    :func:`lmpflow.post.transitions.detect` ends after the start of the settled part),
+    ``no_tau``, ``no_rot`` (E_k,rot not finite in the settled part: its quantiles are NaN).
+    Forgetting time and strain count from the series' first sample, given or not finite.
 """
 
 from __future__ import annotations
@@ -161,6 +163,7 @@ def estimate(time: np.ndarray, strain: np.ndarray, ek: np.ndarray, ek_rot: np.nd
     if half_width is not None:
         _check("half_width", half_width, 0.0, math.inf)
     t, e, k, kr, u, pp = arrs
+    t_first, e_first = t[0], e[0]   # forgetting is counted from the series' first sample
     r_all = k / u
     ok = np.isfinite(r_all) & (r_all > 0) & np.isfinite(t)
     idx = np.flatnonzero(ok)
@@ -185,8 +188,9 @@ def estimate(time: np.ndarray, strain: np.ndarray, ek: np.ndarray, ek_rot: np.nd
     ym = _running_median(np.where(masked, np.nan, y), w)
     ym = pd.Series(ym).interpolate(limit_direction="both").to_numpy()
     res = (y - ym)[-ny:][~masked[-ny:]]
-    sigma = float(1.4826 * np.median(np.abs(res - np.median(res))))
-    sigma_m = 1.2533 * sigma / math.sqrt(w)
+    sigma = (float(1.4826 * np.median(np.abs(res - np.median(res)))) if len(res)
+             else math.nan)   # a tail masked whole by events has no noise of its own
+    sigma_m = 1.2533 * sigma / math.sqrt(w) if math.isfinite(sigma) else 0.0
     delta = max(3.0 * sigma_m, math.log1p(tol))
     outside = np.flatnonzero((np.abs(ym - math.log(level)) > delta) & ~masked)
     kf = int(outside[-1]) + 1 if len(outside) else 0
@@ -233,10 +237,14 @@ def estimate(time: np.ndarray, strain: np.ndarray, ek: np.ndarray, ek_rot: np.nd
         return float(np.quantile(a, f)) if len(a) else math.nan
 
     rr, rk = r[sel], (kr / u)[sel]
+    if len(rk) and not np.isfinite(rk).all():
+        flags.append("no_rot")   # E_k,rot missing: its quantiles are NaN, not a value
+    t0 = t_first if math.isfinite(t_first) else t[0]
+    e0 = e_first if math.isfinite(e_first) else e[0]
     return RateDropEstimate(
         ek_ep=q(rr, 0.5), ek_ep_q16=q(rr, 0.16), ek_ep_q84=q(rr, 0.84),
         ekrot_ep=q(rk, 0.5), ekrot_ep_q16=q(rk, 0.16), ekrot_ep_q84=q(rk, 0.84),
         tau=tau, forget_index=int(idx[kf]) if kf < n else -1,
-        forget_time=float(t[kf] - t[0]) if kf < n else math.nan,
-        forget_strain=float(e[kf] - e[0]) if kf < n else math.nan,
+        forget_time=float(t[kf] - t0) if kf < n else math.nan,
+        forget_strain=float(e[kf] - e0) if kf < n else math.nan,
         level=level, sigma=sigma, n_settled=int(len(sel)), drift=drift, flags=tuple(flags))
