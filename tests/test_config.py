@@ -161,8 +161,9 @@ def test_describing_a_scene_opens_no_file(tmp_path, monkeypatch):
             m.setattr(mod, name, refuse)
         scene = config.from_dict(raw)
     assert scene.stages[0].path == str(tmp_path / "x.restart")
-    with pytest.raises(config.ConfigError, match=r"stages\.r\.path = .*x\.json"):
-        resolve(scene, build=False)
+    with pytest.raises(config.ConfigError, match=r"stages\.r\.path = .*x\.restart'?: no such "
+                                                 r"file"):
+        resolve(scene, build=False)  # a missing file says so, not "no metadata beside it"
 
 
 @pytest.mark.parametrize("name", ["a\nprint INJECTED", "x\nshell rm -rf /", "../../../escape",

@@ -29,6 +29,9 @@ def check_restarts(scene: Scene) -> Scene:
     phis = {}
     for s in scene.stages:
         if isinstance(s, Restart) and s.path is not None:
+            if not Path(s.path).is_file():
+                raise ConfigError(f"invalid config:\n  stages.{s.name}.path = {s.path!r}: no "
+                                  "such file; allowed: a restart file written by lmpflow")
             try:
                 phis[s.name] = float(restart_metadata(s.path)["phi"])
             except (FileNotFoundError, DamagedFileError) as err:
