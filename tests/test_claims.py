@@ -183,6 +183,8 @@ def test_usable_windows_prefer_full_and_drop_failed_checks():
     fast_part = events([{"mu": 0.1, "seed": 1, "rate": 1e-8, "method": "multirate",
                          "fast_factor": 10.0, "at_target": False}])
     assert cl.window_events(mr, fast_part).empty  # simulated at the fast rate: not used
+    far = windows({(1e-4, 1e-8): [(0, 1e-13)]}, method="multirate", fast_factor=100.0)
+    assert cl.usable_windows(far).empty  # past the validated factor, though its check passed
 
 
 def test_counted_windows_count_only_events_at_the_window_rate():

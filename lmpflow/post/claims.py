@@ -49,6 +49,8 @@ K_SIGMA = 2.0
 ALPHA = 0.05
 """Level of the exact tests (counts, shares) and of the 95 % intervals."""
 EQUIVALENCE_FACTOR = 2.0
+MAX_FAST_FACTOR = 10.0
+"""The largest fast factor of a multi-rate window the claims take in place of a full one."""
 """Two per-window event counts or two decay rates are "the same" when their ratio's 95 %
 interval lies within [1/f, f]."""
 BETA_TOLERANCE = 0.25
@@ -473,15 +475,17 @@ def _truthy(x: Any) -> bool:
 
 def usable_windows(windows: pd.DataFrame) -> pd.DataFrame:
     """One window per (mu, seed, n, rate): the full window if there is one, else the
-    multi-rate window with the smallest fast_factor whose own check passed (``check_ok``);
-    a multi-rate window that failed its check is never used."""
+    multi-rate window with the smallest fast_factor whose own check passed (``check_ok``)
+    and which is at most :data:`MAX_FAST_FACTOR` (the factor the validation front found
+    every event at; at 100x the check passed on a window that missed both events of
+    mu = 1e-4, benchmarks/multirate/front.md); other multi-rate windows are never used."""
     if windows is None or windows.empty:
         return pd.DataFrame(columns=[*WINDOW_KEY, "method", "fast_factor", "n_events"])
     w = windows.reset_index(drop=True)
     w["fast_factor"] = pd.to_numeric(w.get("fast_factor"), errors="coerce").fillna(1.0)
     full = w["method"].astype(str) == "full"
     ok = w["check_ok"].map(_truthy) if "check_ok" in w else pd.Series(False, index=w.index)
-    w = w[full | ok].assign(_rank=(~full).astype(int))
+    w = w.assign(_rank=(~full).astype(int))[full | (ok & (w["fast_factor"] <= MAX_FAST_FACTOR))]
     w = w.sort_values(["_rank", "fast_factor"]).drop_duplicates(WINDOW_KEY, keep="first")
     return w.drop(columns="_rank").reset_index(drop=True)
 
