@@ -183,7 +183,7 @@ def _announce(scene: config.Scene, out: Path) -> None:
 def run_cmd(cfg: str | None, sets: tuple[str, ...], out: Path | None, resume: bool,
             preset: str | None, ranks: str, progress: bool, redo_uncommitted: bool,
             watchdog: float | None) -> None:
-    """Run CONFIG (a TOML file or a shipped name: default, chapter).
+    """Run CONFIG (a TOML file or a shipped name: default, chapter, accuracy, ladder).
 
     One process writes a run folder at a time: another one that tries ends with exit
     code 3 before any work."""
