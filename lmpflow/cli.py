@@ -278,8 +278,13 @@ def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | N
 @click.option("--preset", default=None, metavar="NAME", help=_PRESET_HELP)
 def info(cfg: str, sets: tuple[str, ...], preset: str | None) -> None:
     """Derived numbers of CONFIG: masses, collision times, restitution, dt/t_c, and the run's
-    estimated steps, wall time, memory and disk (with warnings for large requests)."""
+    estimated steps, wall time, memory and disk (with warnings for large requests). A scene
+    that restarts from a file is checked against it first, as `run` checks it."""
+    from lmpflow.simulate.inputs import check_restarts
+
     scene = _load(cfg, sets, preset)
+    with _clear_errors():
+        scene = check_restarts(scene)
     d = scene.derived()
     m = scene.material
     rows = [

@@ -128,3 +128,18 @@ def test_a_scene_from_a_restart_is_estimated_from_its_phi():
     guess = estimate.estimate(raw)
     assert guess.steps == pytest.approx(known.steps) and guess.start_unknown
     assert "unknown" in guess.warnings()[0]
+
+
+def test_info_checks_a_restart_file_as_run_does(tmp_path):
+    """``lmpflow info`` of a scene that restarts from a missing file ends with one line
+    naming the key and exit 2, as ``run`` would, instead of printing a cost for a scene
+    that cannot run."""
+    scene = tmp_path / "s.toml"
+    scene.write_text('[[stages]]\ntype = "restart"\nname = "r"\npath = "'
+                     + str(tmp_path / "gone.restart") + '"\n\n[[stages]]\ntype = "relax"\n'
+                     'name = "x"\nmax_steps = 10\n')
+    done = subprocess.run([str(BIN / "lmpflow"), "info", str(scene)], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 2, done.stdout
+    assert "stages.r.path" in done.stderr and "no such file" in done.stderr
+    assert "estimate" not in done.stdout
