@@ -202,11 +202,25 @@ def private_imports(package: Path) -> list[str]:
                                 + [node.module or ""]) if node.level else node.module
                 bound.update(a.asname or a.name for a in node.names
                              if f"{base}.{a.name}".strip(".") in mods)
+        plain = {a.name for node in ast.walk(tree) if isinstance(node, ast.Import)
+                 for a in node.names if not a.asname and a.name in mods}  # import a.b.c
         for node in ast.walk(tree):
-            if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
-                    and node.value.id in bound and _private(node.attr)):
+            if not (isinstance(node, ast.Attribute) and _private(node.attr)):
+                continue
+            if isinstance(node.value, ast.Name) and node.value.id in bound:
                 out.append(f"{rel}:{node.lineno}: {name} uses {node.value.id}.{node.attr}")
+            elif _dotted(node.value) in plain:
+                out.append(f"{rel}:{node.lineno}: {name} uses {_dotted(node.value)}.{node.attr}")
     return out
+
+
+def _dotted(node: ast.expr) -> str:
+    """``a.b.c`` for the expression ``a.b.c`` (names and attributes only), else ""."""
+    parts = []
+    while isinstance(node, ast.Attribute):
+        parts.append(node.attr)
+        node = node.value
+    return ".".join([node.id, *reversed(parts)]) if isinstance(node, ast.Name) else ""
 
 
 def _private(attr: str) -> bool:
@@ -248,7 +262,8 @@ def test_the_structure_checks_can_fail(tmp_path):
     (pkg / "model" / "config.py").write_text(
         "from lmpflow.errors import X\n\n\ndef f():\n"
         "    from lmpflow.post.analysis import X\n    from lmpflow.io.folder import _name\n")
-    (pkg / "io" / "store.py").write_text("from lmpflow.io import folder\nfolder._name()\n")
+    (pkg / "io" / "store.py").write_text("from lmpflow.io import folder\nfolder._name()\n"
+                                         "import lmpflow.io.folder\nlmpflow.io.folder._name()\n")
     (pkg / "odd.py").write_text("")
     assert layer_breaches(pkg) == [
         "lmpflow/model/config.py:5: lmpflow.model.config imports lmpflow.post.analysis: "
@@ -258,6 +273,7 @@ def test_the_structure_checks_can_fail(tmp_path):
         "lmpflow/odd.py: lmpflow.odd is in no layer of LAYERS"]
     assert private_imports(pkg) == [
         "lmpflow/io/store.py:2: lmpflow.io.store uses folder._name",
+        "lmpflow/io/store.py:4: lmpflow.io.store uses lmpflow.io.folder._name",
         "lmpflow/model/config.py:6: lmpflow.model.config imports lmpflow.io.folder._name"]
     (pkg / "errors.py").write_text("class ConfigError(ValueError):\n    pass\n")
     (pkg / "post" / "analysis.py").write_text("from lmpflow.errors import ConfigError\n")
