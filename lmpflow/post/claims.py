@@ -964,6 +964,22 @@ def equivalence(change: float, se: float, margin: float) -> tuple[str, str]:
     return NOT_RESOLVED, f"the {K_SIGMA:g} se band straddles a factor {10 ** margin:g}"
 
 
+def _decay_equivalence(ev: pd.DataFrame, xcol: str, group: str
+                       ) -> tuple[float, float, int, float, str, str] | str:
+    """The decay rate "the same" against ``xcol`` (one intercept per ``group``): the slope
+    b ± se of log10 decay rate on log10 x, its dof, the span S of x in decades and the
+    :func:`equivalence` verdict of the change bS ± seS within a factor
+    :data:`EQUIVALENCE_FACTOR`; or the reason no slope can be fitted."""
+    fit = _event_slope(ev, "decay_rate", xcol, group) if len(ev) else None
+    if fit is None:
+        return (f"{len(ev)} events over {ev[xcol].nunique()} {xcol}(s): too few for a "
+                "slope")
+    b, se, dof = fit
+    span = math.log10(ev[xcol].max() / ev[xcol].min())
+    verdict, reason = equivalence(b * span, se * span, math.log10(EQUIVALENCE_FACTOR))
+    return b, se, dof, span, verdict, reason
+
+
 def c6_decay(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
     """C6b: the decay after an event is the same in time for every rate.
 
@@ -979,13 +995,10 @@ def c6_decay(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
         return no_data(cid, q, "benchmarks/multirate/front_events.csv")
     ev = ev[pd.to_numeric(ev["decay_rate"], errors="coerce") > 0]
     meta = _events_meta(windows, ev)
-    fit = _event_slope(ev, "decay_rate", "rate", "mu") if len(ev) else None
-    if fit is None:
-        return _claim(cid, q, NOT_RESOLVED, f"{len(ev)} events over {ev['rate'].nunique()} "
-                      "rate(s): too few for a slope", **meta)
-    b, se, dof = fit
-    span = math.log10(ev["rate"].max() / ev["rate"].min())
-    verdict, reason = equivalence(b * span, se * span, math.log10(EQUIVALENCE_FACTOR))
+    got = _decay_equivalence(ev, "rate", "mu")
+    if isinstance(got, str):
+        return _claim(cid, q, NOT_RESOLVED, got, **meta)
+    b, se, dof, span, verdict, reason = got
     return _claim(cid, q, verdict, f"{reason} over {span:g} decades of rate", value=b,
                   uncertainty=se, detail=f"{dof} dof; change {_fmt(b * span, se * span)} "
                   "decades", **meta)
@@ -1101,13 +1114,10 @@ def c8_mu(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
         return no_data(cid, q, "benchmarks/multirate/front_events.csv")
     ev = ev[ev["mu"].isin(MUS) & (pd.to_numeric(ev["decay_rate"], errors="coerce") > 0)]
     meta = _events_meta(windows, ev)
-    fit = _event_slope(ev, "decay_rate", "mu", "rate") if len(ev) else None
-    if fit is None:
-        return _claim(cid, q, NOT_RESOLVED, f"{len(ev)} events over {ev['mu'].nunique()} "
-                      "mu(s): too few for a slope", **meta)
-    b, se, dof = fit
-    span = math.log10(ev["mu"].max() / ev["mu"].min())
-    verdict, reason = equivalence(b * span, se * span, math.log10(EQUIVALENCE_FACTOR))
+    got = _decay_equivalence(ev, "mu", "rate")
+    if isinstance(got, str):
+        return _claim(cid, q, NOT_RESOLVED, got, **meta)
+    b, se, dof, span, verdict, reason = got
     return _claim(cid, q, verdict, reason, value=b * span, uncertainty=se * span,
                   detail=f"b = {_fmt(b, se)} per decade of mu, {dof} dof", **meta)
 
