@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint docs validate fault cluster cluster-up cluster-down bench convergence viscosity claims multirate-front clean
+.PHONY: install demo test lint docs wheel validate fault cluster cluster-up cluster-down bench convergence viscosity claims multirate-front clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (or make PYTHON=python3)"; exit 1; }
@@ -34,6 +34,10 @@ $(VENV)/.docs-installed: pyproject.toml $(STAMP)
 	touch $@
 docs: $(VENV)/.docs-installed
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
+# The wheel built and installed in a clean venv outside the checkout (2-3 min; in .ci/run)
+wheel: $(STAMP)
+	.ci/wheel.sh $(BIN)/python
 
 validate: $(STAMP)
 	$(BIN)/python -m pytest -q -m validate -o addopts=''
