@@ -364,8 +364,9 @@ the gas compression decides the jammed density; the relax after it does not:
 - **C_J is not explained.** No preparation moves a C_J estimator by more than 2 s.e.:
   C_J_p0 (loading, mostly failed fits at N = 1000) +0.15 ± 0.09 for gas_slow, +0.27 for
   gas_slower (one seed), +0.04 ± 0.26 for prep_frictionless; the unloading C_J_p0_unload
-  -0.04 ± 0.06 and -0.16 ± 0.13. The +0.5 gap in C_J at mu = 1 has another cause (or an
-  estimator difference: the rattler rule behind C is the next candidate).
+  -0.04 ± 0.06 and -0.16 ± 0.13. The +0.5 gap in C_J at mu = 1 has another cause: not
+  the rattler rule (every other rule lowers C_J), but the estimator, z* read at the energy
+  phi_J (+0.55 ± 0.06 on the ladder at 1e-5): "The rattler rule and the C_J estimator" below.
 - **It is the gas, not the relax.** The relax after the 1e-2 gas ends at its 20000 steps
   with KE/sphere 0.34 (translational) and 0.42 (rotational), p = 4e-6; relaxed to 1e-8
   (`relax_long`) phi_z moves by -0.0004 on seed 1, within the baseline's seed scatter
@@ -526,6 +527,51 @@ def prep_table(rows: list[dict]) -> list[str]:
     return lines
 
 
+RATTLER_COMMAND = ".venv/bin/python analysis/mercury/rattler.py"
+
+
+def rattler_rows() -> list[str]:
+    """The rattler-rule and C_J-estimator candidates (``rattler.py``, re-applied to the saved
+    series of these runs and of the ladder: no run of their own), from ``rattler.csv``:
+    the paired Delta C_J of each against rule2 / C_J_p0 (Delta phi_z = 0: post-processing)."""
+    path = BENCH / "rattler.csv"
+    if not path.exists():
+        return []
+    with open(path, newline="") as fh:
+        rr = list(csv.DictReader(fh))
+    val = {(r["source"], int(r["seed"]), r["rule"], r["estimator"]): float(r["value"] or "nan")
+           for r in rr}
+    cases = [("rule -> none (every sphere)", ("none", "C_J_p0")),
+             ("rule -> rule4_once (< 4, one pass)", ("rule4_once", "C_J_p0")),
+             ("rule -> rule4 (< 4, iterated)", ("rule4", "C_J_p0")),
+             ("estimator -> z* at the energy phi_J", ("rule2", "C_J_at_phi_energy"))]
+    out = ["", "### The rattler rule and the C_J estimator (re-applied to saved series)", "",
+           f"Regenerate: `{RATTLER_COMMAND}` (no runs, ~1 CPU minute; full tables in "
+           "`rattler.md`). Each is one change of how C_J is read from the same packings, so "
+           "Delta phi_z = 0 exactly; Delta C_J = candidate - C_J_p0 under rule2 (the "
+           "scene's), paired per seed, mean ± s.e. (n seeds).", "",
+           "| candidate | " + " | ".join(sorted({r["source"] for r in rr},
+                                                key=[r["source"] for r in rr].index)) + " |",
+           "|---|" + "---|" * len({r["source"] for r in rr})]
+    sources = sorted({r["source"] for r in rr}, key=[r["source"] for r in rr].index)
+    for label, (rule, est) in cases:
+        cells = []
+        for src in sources:
+            seeds = sorted({int(r["seed"]) for r in rr if r["source"] == src})
+            d = [val[(src, s, rule, est)] - val[(src, s, "rule2", "C_J_p0")] for s in seeds
+                 if _finite(val.get((src, s, rule, est), math.nan))
+                 and _finite(val.get((src, s, "rule2", "C_J_p0"), math.nan))]
+            if not d:
+                cells.append("– (no valid value)")
+                continue
+            m = sum(d) / len(d)
+            se = (math.sqrt(sum((x - m) ** 2 for x in d) / (len(d) - 1) / len(d))
+                  if len(d) > 1 else math.nan)
+            cells.append(f"{m:+.2f} ± {_f(se, 2)} (n={len(d)})")
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
+    return out
+
+
 def write(rows: list[dict], runs: Path) -> None:
     BENCH.mkdir(parents=True, exist_ok=True)
     cols = ["candidate", "seed", *(k for k, _ in QUANTITIES), "C_J_estimator", "C_J_flag",
@@ -605,7 +651,7 @@ def write(rows: list[dict], runs: Path) -> None:
         lines += ["", f"Against {ref} (the same lines, the reference being the frictionless "
                   "preparation):", "", *verdicts(rows, ref, PREP_CANDIDATES)]
     notes = PREP_NOTES.replace("{prep_table}", "\n".join(prep_table(rows)))
-    lines += ["", notes.rstrip(), "", NOTES.lstrip("\n").rstrip()]
+    lines += ["", notes.rstrip(), "", NOTES.lstrip("\n").rstrip(), *rattler_rows()]
     (BENCH / "causes.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {BENCH / 'causes.csv'} and {BENCH / 'causes.md'}")
 

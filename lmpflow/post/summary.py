@@ -15,7 +15,10 @@ uncertainty, method and flag:
   same on the unloading branch; ``C_J_p0_unload_low`` (and its rules) the same from the
   pressure windows next to p = 0, failed where the unloading is dynamic there (a quasi-static
   unloading's C_J); ``C_J_at_phi``: z* of the loading branch at the loading branch's own
-  phi_J (``phi_J_p0``, else ``phi_J_energy``).
+  phi_J (``phi_J_p0``, else ``phi_J_energy``); ``C_J_at_phi_energy``: z* at the energy
+  criterion's phi_J (the chapter's phi_J; never chosen as ``C_J``: z* rises steeply past
+  jamming, so at a finite rate it lies well above z* -> p = 0, +0.55 at mu = 1 loaded at 1e-5,
+  benchmarks/mercury/rattler.md).
 
 ``phi_J`` (``phi_J_err``, ``phi_J_estimator``) is the first usable of ``phi_J_unload``,
 ``phi_J_p0``, ``phi_J_energy``; ``C_J`` is the first usable of ``C_J_p0_unload_low``,
@@ -150,6 +153,8 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
     if on_load is not None:
         ests["C_J_at_phi"] = jamming.coordination_at_phi(phi, load["z_star"].to_numpy(),
                                                          on_load)
+    ests["C_J_at_phi_energy"] = jamming.coordination_at_phi(
+        phi, load["z_star"].to_numpy(), ests["phi_J_energy"], name="C_J_at_phi_energy")
     impossible = ("" if pj is None or out["phi_z"] is None or pj.value < out["phi_z"] else
                   f"impossible: phi_J = {pj.value:.4f} at or past phi_z = {out['phi_z']:.4f}")
     out.update(_reported("phi_J", pj, impossible))
