@@ -66,6 +66,11 @@ def load_scene(cfg: str, sets: tuple[str, ...], preset: str | None = None) -> co
         scene = config.load(cfg, list(sets), preset)
     for w in scene.warnings():
         warn(w)
+    if preset is not None:  # where the preset was not measured: what it cannot promise
+        from lmpflow.model import presets
+
+        for w in presets.caveats(preset, scene):
+            warn(w)
     return scene
 
 

@@ -68,3 +68,72 @@ def changes(name: str, raw: dict[str, Any]) -> tuple[list[tuple[str, Any, Any]],
         done.append((key, node, after))
     skipped = [key.split(".")[1] for key in overrides(name).keys() - applied.keys()]
     return done, sorted(set(skipped))
+
+
+MEASURED_ON: dict[str, Any] = {
+    "config": "ladder",
+    "sizes": (1000, 4096),
+    "mu": (0.0, 1e-4, 0.1, 1.0),
+    "stages": ("generate", "gas", "relax", "phi0", "branch", "approach", "jam", "load", "pz"),
+    "text": "the rate ladder (`lmpflow bench convergence`, inputs/configs/ladder.toml): "
+            "N = 1000 (4096 for the finite-size rows), mu = 0, 1e-4, 0.1, 1, one frictionless "
+            "preparation to phi = 0.5 shared by every mu (reuse_prepared), an approach at 1e-4 "
+            "to phi = 0.55, the rung's rate through jamming to p_z, unloaded from p_z",
+}
+"""The protocol every shipped preset was measured on: :mod:`lmpflow.bench.accuracy` picks them
+from the rate ladder's front, so their tolerances hold there and nowhere else measured."""
+
+FRICTIONLESS_MU = 1e-4
+"""Largest mu whose own preparation counts as the ladder's frictionless one (the chapter's
+and lmpflow's mu = 1e-4 rows equal the mu = 0 rows within their errors)."""
+
+DEFAULT_SCENE_FINDING = (
+    "measured on `default` at N = 1000 (issue 29, preset accurate, seed 5): phi_z 4 of 4 and "
+    "phi_J 3 of 4 inside the chapter's bands, but the unloading is not quasi-static next to "
+    "p = 0 for mu <= 1e-4 (median E_k/E_p 0.032), so C_J falls back to C_J_at_phi there")
+"""What the presets gave on the shipped ``default`` scene, the one measurement off the ladder."""
+
+
+def caveats(name: str, scene: Any) -> list[str]:
+    """What preset ``name`` cannot promise on ``scene`` (a validated
+    :class:`lmpflow.model.config.Scene`): one warning naming the scene, the protocol the preset
+    was measured on (:data:`MEASURED_ON`) and each difference found (stages, N, mu, a
+    preparation with friction on); empty on the protocol it was measured on."""
+    from lmpflow.bench.accuracy import PRESET_RULES  # the tolerances it was picked for
+
+    read(name)  # an unknown preset: the ConfigError naming the allowed ones
+    m = MEASURED_ON
+    have = [s.name for s in scene.stages]
+    diffs = []
+    missing = [s for s in m["stages"] if s not in have]
+    extra = [s for s in have if s is not None and s not in m["stages"]
+             and s not in ("window", "unload")]  # the ladder's rungs add these too
+    if missing:
+        skipped = [s for s in missing if s in read(name).get("rates", {})]
+        diffs.append(f"stages {', '.join(missing)} absent"
+                     + (f" (the preset's rate for {', '.join(skipped)} is not applied)"
+                        if skipped else ""))
+    if extra:
+        diffs.append(f"stages {', '.join(extra)} not in the measured protocol")
+    n, mu = scene.particles.n, scene.material.mu
+    if n not in m["sizes"]:
+        diffs.append(f"N = {n} (measured at {' and '.join(map(str, m['sizes']))}: its "
+                     "seed-to-seed spread and finite-size shift there are not this N's)")
+    if not any(abs(mu - x) <= 1e-12 for x in m["mu"]):
+        diffs.append(f"mu = {mu:g} (measured at {', '.join(f'{x:g}' for x in m['mu'])})")
+    if mu > FRICTIONLESS_MU and scene.stages[0].type == "generate":
+        diffs.append(f"the preparation runs with friction on (mu = {mu:g} from the gas): the "
+                     "measured one is frictionless, and at mu = 1, N = 1000 the friction-on "
+                     "gas at 1e-2 alone gives phi_z and phi_J 0.010 lower "
+                     "(benchmarks/mercury/causes.md)")
+    if not diffs:
+        return []
+    tol_phi, tol_c = PRESET_RULES[name]
+    promise = (f"phi_J and phi_z within {tol_phi:g}" + (f" and C_J within {tol_c:g}"
+                                                         if tol_c != float("inf") else "")
+               + " of the chapter-protocol estimates, at its quoted cost")
+    out = (f"preset {name!r} on scene {scene.name!r}: measured on {m['text']}; not on this "
+           f"scene, so it cannot promise {promise}. What differs: " + "; ".join(diffs) + ".")
+    if scene.name == "default":
+        out += f" Known: {DEFAULT_SCENE_FINDING}."
+    return [out]
