@@ -1,11 +1,22 @@
-"""The ``lmpflow/hooke`` pair style: lmpflow's contact model as a LAMMPS plugin, built on first use.
+"""lmpflow's LAMMPS plugin (pair ``lmpflow/hooke`` and the fixes and compute around it), built on
+first use.
 
 pair granular evaluates every contact through a chain of sub-model objects; this plugin
-(``lmpflow_hooke.cpp``) evaluates the same model, with the same floating-point operations (but
-one square root less in the spring's rotation), in a loop over the neighbour list that the
-compiler vectorises, and keeps the tangential springs in its own per-contact history fix. It
-is compiled against the headers the ``lammps`` wheel ships and MPICH's ``mpi.h``, for the CPU
-it runs on (``-march=native``; no fused multiply-add, so that the arithmetic stays pair
+evaluates the same model, with the same floating-point operations (but one square root less in
+the spring's rotation), in a loop over the neighbour list that the compiler vectorises, and
+keeps the tangential springs in its own per-contact history fix. Its sources, one file per
+LAMMPS style (:data:`SOURCES`)::
+
+    lmpflow_contact.h          the contact law and the pair's flat neighbour entries (shared)
+    pair_lmpflow_hooke.h       pair_style lmpflow/hooke
+    fix_lmpflow_history.h      fix lmpflow/history: the pair's tangential springs
+    fix_lmpflow_nve_sphere.h   fix lmpflow/nve/sphere: velocity Verlet with background damping
+    compute_lmpflow_network.h  compute lmpflow/network: a sample's contact statistics
+    fix_lmpflow_sample.h       fix lmpflow/sample: lmpflow's samples inside a run
+    lmpflow_plugin.cpp         the entry point that registers them (one translation unit)
+
+It is compiled against the headers the ``lammps`` wheel ships and MPICH's ``mpi.h``, for the
+CPU it runs on (``-march=native``; no fused multiply-add, so that the arithmetic stays pair
 granular's), once per source, LAMMPS version, compiler and CPU, into a cache folder
 (``$LMPFLOW_CACHE``, else ``~/.cache/lmpflow``); ``make install`` builds it. Decks load it
 with ``plugin load PATH``.
@@ -24,7 +35,12 @@ import warnings
 from functools import cache
 from pathlib import Path
 
-SOURCE = Path(__file__).with_name("lmpflow_hooke.cpp")
+FOLDER = Path(__file__).parent
+ENTRY = FOLDER / "lmpflow_plugin.cpp"
+"""The plugin's one translation unit: the entry point, which includes every style's header."""
+SOURCES = tuple(sorted(FOLDER.glob("*.h"))) + (ENTRY,)
+"""Every source file of the plugin (the headers of the contact law and of each style, and the
+entry point): the build's cache key hashes them all, so that editing any one rebuilds."""
 
 
 class PluginError(RuntimeError):
@@ -93,7 +109,7 @@ def build_command(out: Path) -> list[str]:
     mpi_inc = _mpi_include()
     return [_compiler(), *CODEGEN, "-fPIC", "-shared",
             "-DLAMMPS_SMALLBIG", f'-DLMPFLOW_LAMMPS_VERSION="{_lammps_version()}"',
-            f"-I{lmp_dir / 'include' / 'lammps'}", f"-I{mpi_inc}", str(SOURCE), "-o", str(out)]
+            f"-I{lmp_dir / 'include' / 'lammps'}", f"-I{mpi_inc}", str(ENTRY), "-o", str(out)]
 
 
 def expected_path() -> Path:
@@ -101,9 +117,14 @@ def expected_path() -> Path:
     folder is keyed by their hash. Nothing is compiled or written (PluginError if there is no
     compiler, headers or MPI)."""
     cmd = build_command(Path("OUT"))
-    key = hashlib.sha256("\0".join([SOURCE.read_text(), *cmd[:-1], _compiler_version(cmd[0]),
+    key = hashlib.sha256("\0".join([source_text(), *cmd[:-1], _compiler_version(cmd[0]),
                                     _native_target(cmd[0])]).encode()).hexdigest()[:16]
     return _cache_dir() / "plugin" / key / "lmpflow_hooke.so"
+
+
+def source_text() -> str:
+    """The names and texts of all :data:`SOURCES`, as the build's cache key reads them."""
+    return "\0".join(f"{p.name}\0{p.read_text()}" for p in SOURCES)
 
 
 @cache
