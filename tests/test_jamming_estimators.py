@@ -135,7 +135,11 @@ def test_summary_prefers_unloading_and_names_every_estimator():
     shaken = _series(uphi, 0.45 * np.clip(uphi - 0.646, 0, None), 2, ek_ep=0.1)
     s = summarize(pd.concat([load, shaken], ignore_index=True),
                   ["generate", "compress", "decompress"], p_z=0.01, mu=0.1)
-    assert s["C_J_estimator"] == "C_J_p0_unload" and abs(s["C_J"] - 5.0) < 0.3
+    # within the package's own C tolerance (the accurate preset's 0.1), not its 0.3 fit limit
+    from lmpflow.bench.convergence import TOL_C
+
+    assert s["C_J_estimator"] == "C_J_p0_unload" and s["C_J"] == pytest.approx(5.0, abs=TOL_C)
+    assert s["C_J_err"] < TOL_C
     assert "dynamic unloading" in s["estimators"]["C_J_p0_unload_low"]["flag"]
     assert s["phi_J_flag"] == "" and s["C_J_flag"] == ""
 
@@ -238,3 +242,22 @@ def test_quasistatic_coordination_on_real_unloadings():
     fast = np.load(here / "unload_mu0.npz")
     failed = jamming.coordination_quasistatic(fast["p"], fast["z_star"], fast["ek_ep"])
     assert failed.value is None and "dynamic" in failed.flag
+
+
+def test_summary_reads_z_star_at_the_energy_phi_j():
+    """C_J_at_phi_energy is z* at the energy criterion's phi_J (the chapter's phi_J), never the
+    reported C_J: on a loading whose E_k/E_p drops below 1e-5 at phi = 0.650, past the
+    pressure's phi_J = 0.640, z* = 5 + 10 sqrt(p) there is 5 + 10 sqrt(0.45 * 0.010)."""
+    from lmpflow.post.summary import summarize
+
+    phi = np.linspace(0.62, 0.68, 3001)
+    p = 0.45 * np.clip(phi - 0.640, 0, None)
+    load = _series(phi, p, 1)
+    load["ek_ep"] = np.where(phi < 0.650, 1e-3, 1e-7)
+    s = summarize(load, ["generate", "compress"], p_z=0.01, mu=0.1)
+    e = s["estimators"]["C_J_at_phi_energy"]
+    want = 5.0 + 10 * np.sqrt(0.45 * 0.010)
+    assert s["estimators"]["phi_J_energy"]["value"] == pytest.approx(0.650, abs=2e-5)
+    assert e["value"] == pytest.approx(want, abs=0.01) and e["err"] < 0.02
+    assert s["C_J_estimator"] != "C_J_at_phi_energy"
+    assert s["C_J"] == pytest.approx(5.0, abs=0.1)  # z* -> p = 0, the jamming point's own

@@ -105,3 +105,22 @@ def seed_note(runs: Iterable[tuple[Hashable, int]]) -> str:
         text += (": a point's ± is its own run's fit error, not the spread between packings "
                  "(seeds), often several times larger; an axis \"particles.seed\" measures it")
     return text
+
+
+def plus_minus_noise(value: float | None, err: float | None, noise: float | None,
+                     digits: int, flag: str | None = None, n: int | None = None) -> str:
+    """A single run's cell with its realisation noise: ``value ± total`` with total =
+    sqrt(err^2 + noise^2) and, after it, both parts ("fit 0.0004, seeds 0.0019 at N =
+    1000"); without a measured noise the fit's ± alone, saying that the spread between
+    packings is not in it. A failed value is :func:`plus_minus`'s "–" with its reason."""
+    if value is None or not math.isfinite(value) or (flag and not (err and err > 0)):
+        return plus_minus(value, err, digits, flag)
+    at = f" at N = {n}" if n is not None else ""
+    fit = err if err is not None and math.isfinite(err) else 0.0
+    if noise is None or not math.isfinite(noise):
+        return f"{plus_minus(value, err, digits)} (fit only; seed noise not measured{at})"
+    total = math.hypot(fit, noise)
+    cell = plus_minus(value, total, digits)
+    short = plus_minus(0.0, fit, digits).split(" ± ")[-1] if fit > 0 else "0"
+    seeds = plus_minus(0.0, noise, digits).split(" ± ")[-1] if noise > 0 else "0"
+    return f"{cell} (fit {short}, seeds {seeds}{at})"

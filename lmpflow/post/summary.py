@@ -30,10 +30,16 @@ estimator, a phi_J at or past phi_z, a C_J outside the isostatic bounds.
 (:func:`lmpflow.post.jamming.fit_pressure_law`). ``phi_z``, ``ek_ep_z``: where p first reaches
 ``p_z`` on the loading branch (interpolated; ``phi_z_err`` half the sample spacing,
 ``ek_ep_z_err`` the 16-84 % half-range of E_k/E_p over 0.9 p_z <= p <= p_z).
+
+A run's ``_err`` is its own fit's; a chaotic packing's realisation noise (two seeds of one
+protocol) is often several times larger. :func:`summarize_run` adds it to ``phi_J``, ``C_J`` and
+``phi_z`` where it was measured for the estimator, mu and N (``<key>_noise``,
+``<key>_noise_note``, ``<key>_err_total``: :func:`add_noise`), and says so where it was not.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
@@ -254,6 +260,81 @@ def withhold(summary: dict[str, Any], why: str) -> dict[str, Any]:
     return summary
 
 
+NOISE_KEYS = ("phi_J", "C_J", "phi_z")
+"""The reported results that carry their realisation noise (:func:`add_noise`)."""
+NOISE_TABLE = "seed_spread.csv"
+"""The seed-to-seed spread per estimator, mu and N, in the shipped ``inputs/presets`` (from the
+rate ladder's seeds: ``benchmarks/noise/seed_spread.py``, ``benchmarks/noise/seed_spread.md``)."""
+
+
+def noise_table(path: str | Path | None = None) -> pd.DataFrame:
+    """The table of seed-to-seed spread (:data:`NOISE_TABLE`, or ``path``): one row per
+    (quantity, mu, n) with its pooled sd and dof."""
+    if path is None:
+        from lmpflow.model.presets import preset_dir
+
+        path = preset_dir() / NOISE_TABLE
+    return pd.read_csv(path)
+
+
+def realisation_noise(estimator: str, mu: float, n: int,
+                      table: pd.DataFrame | None = None) -> tuple[float | None, str]:
+    """``(sd, note)``: the seed-to-seed standard deviation of ``estimator`` for ``mu`` and
+    ``n`` spheres, and where it comes from. At a measured N its measured sd; between two
+    measured sizes interpolated in log sd against log N; outside them (or for an estimator
+    or mu not measured) None, the note saying so and, off the sizes, the N^-1/2 guess from
+    the nearest measured N (not applied)."""
+    t = noise_table() if table is None else table
+    rows = t[(t["quantity"] == estimator) & np.isclose(t["mu"], mu, rtol=1e-9, atol=1e-12)]
+    rows = rows[np.isfinite(rows["sd"])].sort_values("n")
+    if rows.empty:
+        return None, (f"realisation noise of {estimator} not measured at mu = {mu:g} "
+                      f"({NOISE_TABLE})")
+    sizes, sd = rows["n"].to_numpy(int), rows["sd"].to_numpy(float)
+    where = f"mu = {mu:g}, the rate ladder's seeds ({NOISE_TABLE})"
+    if n in sizes:
+        r = rows[rows["n"] == n].iloc[0]
+        return float(r["sd"]), (f"seed-to-seed sd of {estimator} measured at N = {n}, "
+                                f"{where} (dof {int(r['dof'])})")
+    if sizes[0] < n < sizes[-1] and (sd > 0).all():
+        k = int(np.searchsorted(sizes, n))
+        f = (math.log(n) - math.log(sizes[k - 1])) / (math.log(sizes[k]) - math.log(sizes[k - 1]))
+        v = math.exp((1 - f) * math.log(sd[k - 1]) + f * math.log(sd[k]))
+        return v, (f"seed-to-seed sd of {estimator} interpolated (log-log) between N = "
+                   f"{sizes[k - 1]} and {sizes[k]}, {where}")
+    near = int(np.argmin(np.abs(np.log(sizes) - math.log(max(n, 1)))))
+    guess = sd[near] * math.sqrt(sizes[near] / max(n, 1))
+    return None, (f"realisation noise not measured at N = {n} (measured at N = "
+                  f"{', '.join(map(str, sizes))}, {where}); N^-1/2 from N = {sizes[near]} "
+                  f"would give {guess:.2g}, not applied")
+
+
+def add_noise(summary: dict[str, Any], mu: float, n: int,
+              table: pd.DataFrame | None = None) -> dict[str, Any]:
+    """Give each reported result of :data:`NOISE_KEYS` its realisation noise: ``<key>_noise``
+    (the seed-to-seed sd of its estimator at this mu and N, None where not measured),
+    ``<key>_noise_note`` (where it comes from, or why there is none) and ``<key>_err_total``
+    = sqrt(err^2 + sd^2), the uncertainty of this one packing as a sample of its protocol's
+    ensemble (None without a noise). A result that is None gets none. In place; returned."""
+    missing = ""
+    try:
+        t: pd.DataFrame | None = noise_table() if table is None else table
+    except OSError as exc:  # a source tree without it
+        t, missing = None, f"no table of realisation noise ({exc})"
+    for key in NOISE_KEYS:
+        value = summary.get(key)
+        if value is None:
+            continue
+        est = summary.get(f"{key}_estimator") or key
+        sd, note = (None, missing) if t is None else realisation_noise(est, mu, n, t)
+        fit = summary.get(f"{key}_err")
+        summary[f"{key}_noise"] = sd
+        summary[f"{key}_noise_note"] = note
+        summary[f"{key}_err_total"] = (None if sd is None else
+                                       float(math.hypot(fit or 0.0, sd)))
+    return summary
+
+
 def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | None = None,
                   write: bool = True) -> dict[str, Any]:
     """:func:`summarize` on a run folder; writes ``summary.json`` there when ``write``
@@ -275,6 +356,7 @@ def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | 
     why = unfinished(run_dir)
     if why is not None:
         withhold(res, why)
+    add_noise(res, scene.material.mu, scene.particles.n)
     if write:
         write_json(RunFolder(run_dir).summary, res, sort_keys=False)
     return res

@@ -1,0 +1,106 @@
+"""Realisation noise (issue 31 item 4): the seed-to-seed spread table, its lookup per N and the
+cells that carry it, on known answers."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from lmpflow.io.tables import plus_minus_noise
+from lmpflow.post import summary as summ
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("seed_spread",
+                                                  ROOT / "benchmarks/noise/seed_spread.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _ladder(groups):
+    """A ladder.csv-like frame: one protocol group per entry, its seeds' phi_z values."""
+    rows = []
+    for g, values in enumerate(groups):
+        for s, v in enumerate(values, 1):
+            row = {"phase": "x", "setting": "s", "rate": 10.0 ** -(g + 3), "dt_factor": 1.0,
+                   "unload_imax": np.nan, "mu": 0.1, "n": 1000, "seed": s, "ek_ep_z": 1e-7}
+            for q in _script().QUANTITIES:
+                row[q], row[f"{q}_err"] = np.nan, np.nan
+            row["phi_z"], row["phi_z_err"] = v, 1e-5
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def test_pooled_spread_of_known_groups():
+    # group sds 1 (dof 2) and sqrt(8) (dof 1): pooled sqrt((2*1 + 1*8)/3); a single-seed
+    # group adds nothing
+    t = _script().spread(_ladder([[1.0, 2.0, 3.0], [10.0, 14.0], [7.0]]))
+    r = t[t["quantity"] == "phi_z"].iloc[0]
+    assert r["sd"] == pytest.approx(math.sqrt(10 / 3)) and r["dof"] == 3 and r["groups"] == 2
+    assert r["runs"] == 5 and r["median_fit_err"] == pytest.approx(1e-5)
+
+
+def test_shipped_table_is_the_one_the_ladder_gives():
+    """inputs/presets/seed_spread.csv is what benchmarks/noise/seed_spread.py computes from the
+    committed benchmarks/convergence/ladder.csv (rerun it when the ladder changes)."""
+    mod = _script()
+    want = mod.spread(pd.read_csv(mod.LADDER))
+    have = summ.noise_table()
+    assert len(have) == len(want)
+    np.testing.assert_allclose(have["sd"], want["sd"], rtol=1e-5)
+    assert (have["quantity"] == want["quantity"]).all() and (have["n"] == want["n"]).all()
+
+
+TABLE = pd.DataFrame({"quantity": ["phi_J_unload"] * 2, "mu": [1.0, 1.0], "n": [1000, 4096],
+                      "sd": [0.004, 0.001], "dof": [10, 4]})
+
+
+def test_noise_at_between_and_outside_the_measured_sizes():
+    sd, note = summ.realisation_noise("phi_J_unload", 1.0, 1000, TABLE)
+    assert sd == 0.004 and "measured at N = 1000" in note and "dof 10" in note
+    # log-log between 1000 and 4096: sd = 0.004 (N/1000)^(ln(1/4)/ln 4.096), so at N = 2048
+    # there 0.004 * 4^(-ln 2.048 / ln 4.096)
+    sd, note = summ.realisation_noise("phi_J_unload", 1.0, 2048, TABLE)
+    want = 0.004 * 4.0 ** (-math.log(2.048) / math.log(4.096))
+    assert sd == pytest.approx(want, rel=1e-12) and "interpolated" in note
+    assert 0.001 < sd < 0.004
+    sd, note = summ.realisation_noise("phi_J_unload", 1.0, 250, TABLE)
+    assert sd is None and "not measured at N = 250" in note
+    assert f"would give {0.004 * 2:.2g}" in note  # N^-1/2 from 1000: twice, not applied
+    sd, note = summ.realisation_noise("phi_J_unload", 0.1, 1000, TABLE)
+    assert sd is None and "not measured at mu = 0.1" in note
+    sd, _ = summ.realisation_noise("C_J_p0", 1.0, 1000, TABLE)
+    assert sd is None
+
+
+def test_a_summary_carries_its_noise_in_quadrature():
+    s = {"phi_J": 0.59, "phi_J_err": 0.003, "phi_J_estimator": "phi_J_unload",
+         "C_J": None, "C_J_err": None, "C_J_estimator": None, "phi_z": 0.65, "phi_z_err": 1e-5}
+    summ.add_noise(s, 1.0, 1000, TABLE)
+    assert s["phi_J_noise"] == 0.004 and s["phi_J_err_total"] == pytest.approx(0.005)
+    assert "C_J_noise" not in s  # a failed value gets no noise
+    assert s["phi_z_noise"] is None and s["phi_z_err_total"] is None
+    assert "not measured" in s["phi_z_noise_note"]
+
+
+def test_shipped_noise_at_n1000_exceeds_the_fit_error_of_phi_z():
+    """What issue 31 saw: a run's printed error is far below the spread between packings."""
+    sd, note = summ.realisation_noise("phi_z", 0.0, 1000)
+    assert sd is not None and 5e-4 < sd < 1e-2 and "measured at N = 1000" in note
+
+
+def test_cells_with_noise():
+    assert plus_minus_noise(0.6602, 0.0004, 0.0019, 4, n=1000) == \
+        "0.6602 ± 0.0019 (fit 0.0004, seeds 0.0019 at N = 1000)"
+    assert plus_minus_noise(0.6602, 0.0004, None, 4, n=500) == \
+        "0.6602 ± 0.0004 (fit only; seed noise not measured at N = 500)"
+    assert plus_minus_noise(None, None, 0.1, 2, "failed: fit") == "– (failed: fit)"
+    assert plus_minus_noise(0.0, 0.0, 0.1, 2, "failed: zeros") == "– (failed: zeros)"
