@@ -13,13 +13,15 @@ LAMMPS style (:data:`SOURCES`)::
     fix_lmpflow_nve_sphere.h   fix lmpflow/nve/sphere: velocity Verlet with background damping
     compute_lmpflow_network.h  compute lmpflow/network: a sample's contact statistics
     fix_lmpflow_sample.h       fix lmpflow/sample: lmpflow's samples inside a run
+    fix_lmpflow_adapt.h        fix lmpflow/adapt: a (de)compression at a pressure-adapted rate
     lmpflow_plugin.cpp         the entry point that registers them (one translation unit)
 
 It is compiled against the headers the ``lammps`` wheel ships and MPICH's ``mpi.h``, for the
 CPU it runs on (``-march=native``; no fused multiply-add, so that the arithmetic stays pair
 granular's), once per source, LAMMPS version, compiler and CPU, into a cache folder
 (``$LMPFLOW_CACHE``, else ``~/.cache/lmpflow``); ``make install`` builds it. Decks load it
-with ``plugin load PATH``.
+with ``plugin load PATH``: a run folder's deck its copy beside it
+(:func:`lmpflow.deck.folder.install_plugin`).
 """
 
 from __future__ import annotations

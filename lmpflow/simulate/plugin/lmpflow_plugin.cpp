@@ -7,8 +7,10 @@
 //   fix_lmpflow_nve_sphere.h     fix lmpflow/nve/sphere (velocity Verlet with background damping)
 //   compute_lmpflow_network.h    compute lmpflow/network (a sample's contact statistics)
 //   fix_lmpflow_sample.h         fix lmpflow/sample (lmpflow's samples inside a run)
+//   fix_lmpflow_adapt.h          fix lmpflow/adapt (a (de)compression at a pressure-adapted rate)
 
 #include "compute_lmpflow_network.h"
+#include "fix_lmpflow_adapt.h"
 #include "fix_lmpflow_history.h"
 #include "fix_lmpflow_nve_sphere.h"
 #include "fix_lmpflow_sample.h"
@@ -56,6 +58,10 @@ static void *create_sample(void *lmp, int narg, char **arg)
 {
   return new FixSample(static_cast<LAMMPS *>(lmp), narg, arg);
 }
+static void *create_adapt(void *lmp, int narg, char **arg)
+{
+  return new FixAdapt(static_cast<LAMMPS *>(lmp), narg, arg);
+}
 
 #ifndef LMPFLOW_LAMMPS_VERSION
 #error "build with -DLMPFLOW_LAMMPS_VERSION=<the LAMMPS version string>"
@@ -97,6 +103,12 @@ void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   plugin.name = SAMPLE_STYLE;
   plugin.info = "lmpflow's samples inside a run (the driver's observables every N steps)";
   plugin.creator.v2 = &create_sample;
+  (*reg)(&plugin, lmp);
+
+  plugin.style = "fix";
+  plugin.name = ADAPT_STYLE;
+  plugin.info = "lmpflow's (de)compression at a rate adapted to the pressure (inertial number)";
+  plugin.creator.v2 = &create_adapt;
   (*reg)(&plugin, lmp);
 }
 }
