@@ -210,12 +210,33 @@ def _spec(tmp_path: Path, text: str) -> Path:
     ("target_rate = 1e-6\n[baseline]\ncount = -1\n", ["baseline.count = -1"]),
     ("target_rate = 1e-6\n[after_event]\nduration_factor = 0\n",
      ["after_event.duration_factor = 0", "gt 0"]),
+    ("target_rate = 1e-6\nlead_time = 0\n", ["lead_time = 0", "gt 0"]),
+    ("target_rate = 1e-6\nlead_p = 1e-4\nlead_time = 30.0\n",
+     ["multirate: lead_p = 0.0001 and lead_time = 30.0", "give one of them"]),
 ])
 def test_bad_keys_are_named(tmp_path, text, words):
     with pytest.raises(ConfigError) as err:
         mr.load_spec(_spec(tmp_path, text))
     for w in words:
         assert w in str(err.value)
+
+
+def test_the_lead_in_time_or_in_p(tmp_path):
+    """lead_time: that many time units at the fast rate before the fast onset, in strain;
+    lead_p (default match_p): the strain where p was that much lower, never past the onset."""
+    def strain_of_p(p: float) -> float:  # a linear p(strain): p = 0.022 + 0.3 * strain
+        return (p - 0.022) / 0.3
+
+    t = mr.load_spec(_spec(tmp_path, "target_rate = 1e-7\nlead_time = 30.0\n"))
+    assert t.fast_rate == 1e-6
+    assert t.lead_strain(0.005, 0.0235, strain_of_p) == pytest.approx(0.005 - 30 * 1e-6)
+    lp = mr.load_spec(_spec(tmp_path, "target_rate = 1e-7\nlead_p = 1e-4\n"))
+    assert lp.lead_strain(0.005, 0.0235, strain_of_p) == pytest.approx((0.0234 - 0.022) / 0.3)
+    d = mr.load_spec(_spec(tmp_path, "target_rate = 1e-7\n"))
+    assert d.lead_strain(0.005, 0.0235, strain_of_p) == pytest.approx(
+        (0.0235 - d.match_p - 0.022) / 0.3)
+    # a p(strain) that reaches p - lead only after the onset: the onset itself
+    assert lp.lead_strain(0.001, 0.0235, lambda p: 0.002) == 0.001
 
 
 @pytest.mark.parametrize("text, words", [

@@ -11,6 +11,7 @@ A multirate file (TOML, e.g. ``inputs/multirate/default.toml``)::
     fast_factor = 10          # the fast pass runs at fast_factor * target_rate
     match_p = 5e-4            # an event found again within this of its fast-pass onset p
     lead_p = 5e-4             # restart to see it this much earlier in p (default match_p)
+    # lead_time = 30          # or this much earlier in time at the fast rate (not both)
     [checkpoints]
     count = 40                # checkpoints across the fast window, evenly spaced in p
     [forget]
@@ -59,6 +60,15 @@ event segments through the fast decay (``after_event.cover_fast``) are most of t
 
 Cost of the window: the fast pass's window steps plus the segments' steps, against the full
 window at the target rate, :math:`\\Delta\\varepsilon_w/(\\dot\\varepsilon\\,\\Delta t)` steps.
+
+Lead (``lead_time`` or ``lead_p``): the 1e-6 front's fast passes saw events up to 10.6 time
+units late at 10x and 100x alike (``benchmarks/multirate/lead.md``); ``lead_time = 30``
+(:data:`LEAD_TIME_MEASURED`) covers them at both, a few checkpoint spacings less than the
+default lead_p at 10x.
+
+Size (over 500 lines): the declaration, fast pass, probe, run, dry run and figure are the
+steps of one study sharing its :class:`Study` layout; the splice and plan are in
+:mod:`lmpflow.post.splice`.
 """
 
 from __future__ import annotations
@@ -74,7 +84,7 @@ from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from lmpflow.errors import ConfigError
 from lmpflow.io import runstate, store
@@ -87,6 +97,13 @@ from lmpflow.post import transitions as tr
 log = logging.getLogger("lmpflow.studies.multirate")
 
 RECORD = "multirate.json"
+
+LEAD_TIME_MEASURED = 30.0
+"""A ``lead_time`` the 1e-6 front supports (``benchmarks/multirate/lead.md``): the fast
+passes at 10x and 100x saw each event they found at most 10.6 time units later than the full
+1e-6 window (9 late of 13; the late shift is the same in time at both factors, 2.8-9.8 at
+10x, 6.0 and 10.6 at 100x, not in p); 30 is 2.8x that. Not the default: the front at 1e-6
+was measured with the default ``lead_p`` (``match_p``)."""
 FAST = "fast"
 SEGMENTS = "segments"
 
@@ -182,12 +199,31 @@ class MultirateSpec(_Strict):
     lead_p: float | None = Field(None, ge=0, le=1.0, description="segments restart to see an "
                                  "event up to this much earlier in p than the fast pass "
                                  "(default match_p: the events it may match)")
+    lead_time: float | None = Field(None, gt=0, le=1e9, description="instead of lead_p: "
+                                    "the lead in time units of the fast pass, "
+                                    ":data:`LEAD_TIME_MEASURED` validated at 10x and 100x")
     checkpoints: Checkpoints = Field(default_factory=Checkpoints)
     forget: Forget = Field(default_factory=Forget)
     after_event: AfterEvent = Field(default_factory=AfterEvent)
     baseline: Baseline = Field(default_factory=Baseline)
     detector: DetectorKeys = Field(default_factory=DetectorKeys)
     folder: str = "."
+
+    @model_validator(mode="after")
+    def _one_lead(self) -> MultirateSpec:
+        if self.lead_p is not None and self.lead_time is not None:
+            raise ValueError(f"lead_p = {self.lead_p!r} and lead_time = {self.lead_time!r}: "
+                             "give one of them (the lead in p, or in time at the fast rate)")
+        return self
+
+    def lead_strain(self, strain_onset: float, p_onset: float, strain_of_p: Any) -> float:
+        """The earliest onset expected at the target rate, in strain: ``lead_time`` x the
+        fast rate before the fast pass's onset, or the strain where p was ``lead_p``
+        (default ``match_p``) lower (``strain_of_p``: p -> strain of the fast window)."""
+        if self.lead_time is not None:
+            return strain_onset - self.lead_time * self.fast_rate
+        lead = self.match_p if self.lead_p is None else self.lead_p
+        return min(float(strain_of_p(p_onset - lead)), strain_onset)
 
     @field_validator("set")
     @classmethod
@@ -218,8 +254,8 @@ def _message(err: ValidationError) -> str:
         bound = ", ".join(f"{k} {v}" for k, v in ctx.items()
                           if k in ("gt", "ge", "lt", "le", "expected", "pattern"))
         shown = "" if isinstance(value, dict) or e["type"] == "missing" else f" = {value!r}"
-        lines.append(f"multirate key {key}{shown}: {msg}" +
-                     (f" (allowed: {bound})" if bound else ""))
+        head = f"multirate key {key}{shown}" if key else "multirate"  # a rule on two keys
+        lines.append(f"{head}: {msg}" + (f" (allowed: {bound})" if bound else ""))
     return "; ".join(lines)
 
 
@@ -465,8 +501,11 @@ def fast_events(study: Study, w: pd.DataFrame) -> tuple[list[sp.Event], tr.Trans
                     study.spec.detector.detector(), w["step"].to_numpy())
     sv, t = w["strain_v"].to_numpy(), w["time"].to_numpy()
     k_dur = study.spec.after_event.duration_factor
-    lead = study.spec.match_p if study.spec.lead_p is None else study.spec.lead_p
     pmax = np.maximum.accumulate(w["p"].to_numpy())  # p(strain) made monotone
+
+    def strain_of_p(p: float) -> float:
+        return float(sv[min(int(np.searchsorted(pmax, p)), len(sv) - 1)])
+
     out = []
     for k, (_, e) in enumerate(tr.counted(res.events).iterrows()):
         a = int(e["onset"])
@@ -475,8 +514,8 @@ def fast_events(study: Study, w: pd.DataFrame) -> tuple[list[sp.Event], tr.Trans
         stop = sv[end] if study.spec.after_event.cover_fast else min(sv[end], at_target)
         out.append(sp.Event(k, float(sv[a]), float(stop),
                             float(e["p_onset"]), float(e["p_peak"]), float(e["peak_ratio"]),
-                            float(sv[end]), float(sv[min(int(np.searchsorted(
-                                pmax, e["p_onset"] - lead)), a)])))
+                            float(sv[end]), study.spec.lead_strain(
+                                float(sv[a]), float(e["p_onset"]), strain_of_p)))
     return out, res
 
 
@@ -775,7 +814,8 @@ def dry_run(spec: MultirateSpec, out: str | Path) -> str:
         full = study.steps(strain, spec.target_rate)
         fw = study.steps(strain, spec.fast_rate)
         lead = spec.match_p if spec.lead_p is None else spec.lead_p
-        lead_strain = lead / (0.45 * (0.64 + study.p1 / 0.45))  # d eps/dp of that phi(p)
+        lead_strain = (spec.lead_time * spec.fast_rate if spec.lead_time is not None
+                       else lead / (0.45 * (0.64 + study.p1 / 0.45)))  # d eps/dp of phi(p)
         per_event = study.steps(lead_strain + study.forget(tau) + study.after(tau),
                                 spec.target_rate)
         lines += [f"  fast pass not run yet: window strain ~{strain:.3g} (estimated)",
