@@ -58,17 +58,22 @@ def test_bracket_takes_the_snapshots_around_the_event():
     assert va.bracket(steps, 100, 20000) is None
 
 
-def _windows(rate_other: float, method: str, f: int) -> pd.DataFrame:
-    head = dict(mu=0.1, seed=1, n=200, n_events=0, baseline_median=1.0, baseline_q16=1.0,
-                baseline_q84=1.0, ekrot_baseline_median=1.0, check_ok=True, flags="")
-    return pd.DataFrame([{**head, "rate": 1e-6, "method": "full", "fast_factor": 1,
+def _windows(rate_other: float, method: str, f: int, target: float = 1e-6,
+             partial: bool = False, p_end: float = 0.026) -> pd.DataFrame:
+    head = dict(target=target, mu=0.1, seed=1, n=200, n_events=0, baseline_median=1.0,
+                baseline_q16=1.0, baseline_q84=1.0, ekrot_baseline_median=1.0, check_ok=True,
+                flags="", partial=False, p_end=0.026)
+    ref = {**head, "partial": partial, "p_end": p_end}
+    return pd.DataFrame([{**ref, "rate": target, "method": "full", "fast_factor": 1,
                           "steps": 100.0, "cpu_s": 10.0},
                          {**head, "rate": rate_other, "method": method, "fast_factor": f,
                           "steps": 50.0, "cpu_s": 4.0, "baseline_median": 2.0}])
 
 
-def _events(rate: float, method: str, f: int, ps: list[float]) -> pd.DataFrame:
-    return pd.DataFrame([dict(mu=0.1, seed=1, n=200, rate=rate, method=method, fast_factor=f,
+def _events(rate: float, method: str, f: int, ps: list[float], target: float = 1e-6
+            ) -> pd.DataFrame:
+    return pd.DataFrame([dict(target=target, mu=0.1, seed=1, n=200, rate=rate, method=method,
+                              fast_factor=f,
                               event=k, p_onset=p, peak_over_baseline=100.0 * (k + 1),
                               decay_rate=0.02, undershoot=False, undershoot_depth=np.nan,
                               undershoot_duration=np.nan, gained=10.0, lost=20.0,
@@ -95,6 +100,42 @@ def test_compare_matches_one_to_one_nearest_first():
     assert r["log_peak_err"] == pytest.approx(np.median([0.0, np.log10(1.5)]))
     assert r["baseline_ratio"] == pytest.approx(2.0)
     assert r["speedup_cpu"] == pytest.approx(2.5)
+
+
+def test_a_partial_reference_is_compared_where_it_got_to_and_targets_apart():
+    # the 1e-7 reference reached p 0.0245: its events and the multi-rate window's above
+    # 0.0245 - PARTIAL_MARGIN_P are not compared (neither missed nor extra)
+    w7 = _windows(1e-7, "multirate", 10, target=1e-7, partial=True, p_end=0.0245)
+    ref7 = _events(1e-7, "full", 1, [0.0230, 0.0240], target=1e-7)
+    mr7 = _events(1e-7, "multirate", 10, [0.02301, 0.0252], target=1e-7)
+    # a 1e-6 front of the same packing: its rows must not enter the 1e-7 comparison
+    w6 = _windows(1e-6, "multirate", 10)
+    e6 = pd.concat([_events(1e-6, "full", 1, [0.0240]),
+                    _events(1e-6, "multirate", 10, [0.0241, 0.0242])])
+    wins = pd.concat([w7, w6], ignore_index=True)
+    evs = pd.concat([ref7, mr7, e6], ignore_index=True)
+    cmp = va.compare(wins, evs, 1e-7)
+    ev = cmp[cmp["ref_event"] >= 0].set_index("ref_event")
+    assert list(ev["found"]) == [True, False]  # 0.0240 is below the cut, and not found
+    assert int(cmp.loc[cmp["ref_event"] < 0, "extra"].iloc[0]) == 0  # 0.0252 is past it
+    assert set(cmp["rate"]) == {1e-7}
+    # without the cut the event at 0.0252 would be extra
+    full = va.compare(pd.concat([_windows(1e-7, "multirate", 10, target=1e-7)]), evs, 1e-7)
+    assert int(full.loc[full["ref_event"] < 0, "extra"].iloc[0]) == 1
+
+
+def test_targets_have_their_own_folders_and_keys(tmp_path):
+    c6 = va.Case(tmp_path, 1000, 0.1, 1, 1e-6)
+    c7 = va.Case(tmp_path, 1000, 0.1, 1, 1e-7, 30.0)
+    assert c6.prep == c7.prep  # one preparation per packing
+    assert c6.dir != c7.dir and c6.reference != c7.reference
+    assert c6.study_dir(10) != c7.study_dir(10)
+    for kind in ("fast", "full", "study"):
+        assert va.Job(kind, c6, 10).key != va.Job(kind, c7, 10).key
+    assert va.Job("prep", c6).key == va.Job("prep", c7).key
+    assert va.Job("study", c6, 10).key == "study:0.1:1:10"  # the 1e-6 front's keys stay
+    assert va.Job("study", c7, 10).key == "study:0.1:1:10:t1e-07:lt30"
+    assert not c6.staged_reference and c7.staged_reference
 
 
 def test_full_window_measures_a_spike_over_the_event_free_baseline():

@@ -64,69 +64,124 @@ MATCH_P = 5e-4
 """A window's event is the reference's when their onsets are within this in p (the studies'
 ``match_p``)."""
 
-WINDOW_COLUMNS = ["mu", "seed", "n", "rate", "method", "fast_factor", "n_events",
+WINDOW_COLUMNS = ["target", "mu", "seed", "n", "rate", "method", "fast_factor", "n_events",
                   "baseline_median", "baseline_q16", "baseline_q84", "ekrot_baseline_median",
-                  "steps", "cpu_s", "check_ok", "flags"]
-EVENT_COLUMNS = ["mu", "seed", "n", "rate", "method", "fast_factor", "event", "p_onset",
+                  "steps", "cpu_s", "check_ok", "flags", "p_end", "partial"]
+"""``target``: the front the window belongs to (a 1e-7 front's fast pass is a full window at
+1e-6 too, and is not the 1e-6 front's reference); ``partial``: a staged reference not
+finished, measured up to ``p_end``."""
+EVENT_COLUMNS = ["target", "mu", "seed", "n", "rate", "method", "fast_factor", "event",
+                 "p_onset",
                  "peak_over_baseline", "decay_rate", "undershoot", "undershoot_depth",
                  "undershoot_duration", "gained", "lost", "at_target"]
+PARTIAL_MARGIN_P = 2e-4
+"""Against a partial reference (run to p_end) only events with onset below p_end minus this
+are compared (an event near the end may not have been detected yet)."""
+TARGETS = {1e-6: dict(lead_time=None), 1e-7: dict(lead_time=mr.LEAD_TIME_MEASURED)}
+"""The fronts the report gathers, and the lead of their multi-rate studies."""
 
 
 # --------------------------------------------------------------------------------------------
 # Layout
 
 
+DEFAULT_TARGET = 1e-6
+"""The target rate of the first front: its folders and job keys carry no target suffix."""
+
 @dataclass(frozen=True)
 class Case:
-    """One packing: N, mu, seed, and the target rate of its windows."""
+    """One packing: N, mu, seed, the target rate of its windows, and the ``lead_time`` of
+    its multi-rate studies (None: the shipped default, ``lead_p`` = ``match_p``)."""
 
     work: Path
     n: int
     mu: float
     seed: int
     target: float
+    lead_time: float | None = None
 
     @property
-    def dir(self) -> Path:
+    def base(self) -> Path:
+        """The packing's folder: its preparation is the same for every target rate."""
         return self.work / f"n{self.n}_mu{self.mu:g}_s{self.seed}"
 
     @property
+    def dir(self) -> Path:
+        """The windows at this target rate (the first front's at 1e-6: ``base`` itself)."""
+        if math.isclose(self.target, DEFAULT_TARGET):
+            return self.base
+        return self.work / f"n{self.n}_mu{self.mu:g}_s{self.seed}_t{self.target:g}"
+
+    @property
     def prep(self) -> Path:
-        return self.dir / "prep"
+        return self.base / "prep"
 
     @property
     def reference(self) -> Path:
         return self.dir / "reference"
 
     @property
+    def staged_reference(self) -> bool:
+        """Whether the reference is the window cut into checkpointed stages (every target but
+        the first front's: a 1e-7 window is an hour, and a killed one resumes from its last
+        checkpoint; its stages are those of a fast pass at the target rate)."""
+        return not math.isclose(self.target, DEFAULT_TARGET)
+
+    @property
     def scene_file(self) -> Path:
         return self.dir / "window_scene.toml"
 
+    @property
+    def reference_spec_file(self) -> Path:
+        return self.dir / "reference.toml"
+
     def study_dir(self, f: int) -> Path:
-        return self.dir / f"study_f{f}"
+        lead = "" if self.lead_time is None else f"_lt{self.lead_time:g}"
+        return self.dir / f"study_f{f}{lead}"
 
     def spec_file(self, f: int) -> Path:
-        return self.dir / f"study_f{f}.toml"
+        lead = "" if self.lead_time is None else f"_lt{self.lead_time:g}"
+        return self.dir / f"study_f{f}{lead}.toml"
 
     def write_files(self) -> None:
         """The window scene (restart from the prepared p_z checkpoint, the window at the
         target rate) and the studies' files; needs the preparation finished."""
         self.dir.mkdir(parents=True, exist_ok=True)
         text = fc.window_toml(self.prep.resolve(), self.n, self.mu, self.seed, self.target)
-        if not self.scene_file.exists() or self.scene_file.read_text() != text:
-            self.scene_file.write_text(text)
+        _write_if_changed(self.scene_file, text)
+        lead = "" if self.lead_time is None else f"lead_time = {self.lead_time!r}\n"
         for f in FACTORS:
             spec = (f'name = "validate_f{f}"\nbase = "window_scene.toml"\nwindow = "window"\n'
-                    f"target_rate = {self.target!r}\nfast_factor = {float(f)!r}\n")
-            if not self.spec_file(f).exists() or self.spec_file(f).read_text() != spec:
-                self.spec_file(f).write_text(spec)
+                    f"target_rate = {self.target!r}\nfast_factor = {float(f)!r}\n{lead}")
+            _write_if_changed(self.spec_file(f), spec)
+        if self.staged_reference:  # a study at target/10 whose fast pass is the reference
+            _write_if_changed(self.reference_spec_file, (
+                'name = "validate_reference"\nbase = "window_scene.toml"\nwindow = "window"\n'
+                f"target_rate = {float(f'{self.target / 10:.12g}')!r}\nfast_factor = 10.0\n"))
 
     def spec(self, f: int) -> mr.MultirateSpec:
         self.write_files()
         return mr.load_spec(self.spec_file(f))
 
+    def reference_study(self) -> mr.Study:
+        """The staged reference's layout (:attr:`staged_reference`)."""
+        self.write_files()
+        return mr.resolve(mr.load_spec(self.reference_spec_file))
+
+    def reference_window(self) -> pd.DataFrame:
+        """The reference's window rows (the staged one's so far, when it is not finished)."""
+        if self.staged_reference:
+            return mr.fast_window(self.reference_study(), self.reference)
+        s = store.read_series(self.reference)
+        return s[s["stage"] == 1].reset_index(drop=True)
+
     def label(self) -> str:
         return f"mu={self.mu:g} seed={self.seed}"
+
+
+def _write_if_changed(path: Path, text: str) -> None:
+    if not path.exists() or path.read_text() != text:
+        path.write_text(text)
 
 
 def finished(folder: Path) -> bool:
@@ -149,7 +204,15 @@ class Job:
 
     @property
     def key(self) -> str:
-        return f"{self.kind}:{self.case.mu:g}:{self.case.seed}:{self.f}"
+        """KIND:MU:SEED:F, then :tTARGET where the target is not the first front's and
+        :ltLEAD for a study with its own lead (a 1e-7 job is not the 1e-6 one)."""
+        c = self.case
+        key = f"{self.kind}:{c.mu:g}:{c.seed}:{self.f}"
+        if not math.isclose(c.target, DEFAULT_TARGET) and self.kind != "prep":
+            key += f":t{c.target:g}"
+        if c.lead_time is not None and self.kind in ("study", "fast"):
+            key += f":lt{c.lead_time:g}"
+        return key
 
     def deps(self) -> list[Job]:
         if self.kind == "prep":
@@ -173,6 +236,8 @@ class Job:
         c = self.case
         if self.kind == "prep":
             mr.ensure_run(fc.prep_scene(c.n, c.mu, c.seed), c.prep)
+        elif self.kind == "full" and c.staged_reference:
+            mr.ensure_run(c.reference_study().fast_scene(), c.reference)
         elif self.kind == "full":
             c.write_files()
             mr.ensure_run(config.load(c.scene_file), c.reference)
@@ -200,19 +265,19 @@ def fast_event_count(case: Case, f: int) -> float:
 
 
 def plan_jobs(work: Path, n: int, mus: tuple[float, ...], seeds: tuple[int, ...],
-              target: float, f100_seeds: tuple[int, ...]) -> list[Job]:
+              target: float, f100_seeds: tuple[int, ...], factors: tuple[int, ...] = FACTORS,
+              lead_time: float | None = None) -> list[Job]:
     """The jobs in the order they are started: per seed, the preparations, the cheap full
     windows at 100x and 10x, the references (the longest runs, started first), then the
     studies (the 100x ones of ``f100_seeds`` only), those with fewer fast events (cheaper)
     first."""
     jobs: list[Job] = []
     for seed in seeds:
-        cases = [Case(work, n, mu, seed, target) for mu in mus]
+        cases = [Case(work, n, mu, seed, target, lead_time) for mu in mus]
         jobs += [Job("prep", c) for c in cases]
-        jobs += [Job("fast", c, 100) for c in cases]
-        jobs += [Job("fast", c, 10) for c in cases]
+        jobs += [Job("fast", c, f) for f in sorted(factors, reverse=True) for c in cases]
         jobs += [Job("full", c) for c in cases]
-        studies = [Job("study", c, f) for f in FACTORS for c in cases
+        studies = [Job("study", c, f) for f in factors for c in cases
                    if f != 100 or seed in f100_seeds]
         jobs += sorted(studies, key=lambda j: fast_event_count(j.case, j.f))  # stable
     return jobs
@@ -470,6 +535,20 @@ def study_cost(case: Case, f: int, rec: dict[str, Any]) -> tuple[float, float]:
     return float(c["multirate_steps"]), cpu
 
 
+def started_reference(c: Case) -> pd.DataFrame | None:
+    """The reference's window rows: a finished one's, or a staged one's so far (None when
+    there are none yet)."""
+    if finished(c.reference):
+        return c.reference_window()
+    if not c.staged_reference or not (c.reference / "observables.h5").exists():
+        return None
+    try:
+        w = c.reference_window()
+    except Exception:  # noqa: BLE001  (an unfinished file mid-write: not yet)
+        return None
+    return w if len(w) > 10 else None
+
+
 # --------------------------------------------------------------------------------------------
 # The report
 
@@ -481,24 +560,30 @@ def measure(cases: list[Case], det: tr.Detector, say: Any = print
 
     def add(c: Case, rate: float, method: str, f: int, stats: dict[str, Any],
             rows: list[dict[str, Any]], steps: float, cpu: float, ok: bool, flags: str) -> None:
-        head = {"mu": c.mu, "seed": c.seed, "n": c.n, "rate": rate, "method": method,
-                "fast_factor": f}
+        head = {"target": c.target, "mu": c.mu, "seed": c.seed, "n": c.n, "rate": rate,
+                "method": method, "fast_factor": f}
+        stats = {"p_end": math.nan, "partial": False, **stats}
         wins.append({**head, "n_events": len(rows), **stats, "steps": steps, "cpu_s": cpu,
                      "check_ok": ok, "flags": flags})
         evs.extend({**head, "event": k, **r} for k, r in enumerate(rows))
 
     for c in cases:
-        if finished(c.reference):
-            s = store.read_series(c.reference)
+        ref_s = started_reference(c)
+        if ref_s is not None:
             st = RunFolder(c.reference).read_state() or {}
-            ref_s = s[s["stage"] == 1].reset_index(drop=True)
+            done = finished(c.reference)
             stats, rows = full_window(c.reference, ref_s, det)
             res = tr.detect(ref_s["ek_ep"].to_numpy(), ref_s["time"].to_numpy(),
                             ref_s["p"].to_numpy(), det, ref_s["step"].to_numpy())
             ref_base = ref_s[baseline_mask(len(ref_s), res.events)]
-            add(c, c.target, "full", 1, stats, rows, float(st["steps_run"]),
-                float(st["cpu_seconds"]), True, "")
-            say(f"{c.label()}: full at {c.target:g}: {len(rows)} events")
+            steps = float(st["steps_run"]) if done else float(
+                ref_s["step"].iloc[-1] - ref_s["step"].iloc[0])
+            cpu = float(st.get("cpu_seconds") or math.nan) if done else math.nan
+            add(c, c.target, "full", 1, {**stats, "p_end": float(ref_s["p"].max()),
+                                         "partial": not done}, rows, steps, cpu, True,
+                "" if done else "partial: not finished (resumable)")
+            say(f"{c.label()}: full at {c.target:g}: {len(rows)} events"
+                + ("" if done else f" (partial, to p {ref_s['p'].max():.5f})"))
         for f in FACTORS:
             fast = c.study_dir(f) / mr.FAST
             if finished(fast):
@@ -508,11 +593,12 @@ def measure(cases: list[Case], det: tr.Detector, say: Any = print
                 steps = float(w["step"].iloc[-1] - w["step"].iloc[0])
                 cpu = float(st["cpu_seconds"]) * steps / max(float(st["steps_run"]), 1.0)
                 stats, rows = full_window(fast, w, det)
+                stats["p_end"] = float(w["p"].max())
                 add(c, study.spec.fast_rate, "full", 1, stats, rows, steps, cpu, True, "")
                 say(f"{c.label()}: full at {study.spec.fast_rate:g}: {len(rows)} events")
             if Job("study", c, f).done():
                 stats, rows, rec = study_window(c, f, det)
-                if finished(c.reference):
+                if ref_s is not None:
                     pr = ref_base["p"].to_numpy()
                     inside = np.zeros(len(pr), dtype=bool)
                     for lo, hi in stats["p_ranges"]:
@@ -521,8 +607,8 @@ def measure(cases: list[Case], det: tr.Detector, say: Any = print
                                                     if inside.any() else math.nan)
                 steps, cpu = study_cost(c, f, rec)
                 flags = "; ".join(f"{x['kind']}: {x['message']}" for x in rec["flags"])
-                add(c, c.target, "multirate", f, stats, rows, steps, cpu, not rec["flagged"],
-                    flags)
+                add(c, c.target, "multirate", f, {**stats, "p_end": float(rec["p_window"][1])},
+                    rows, steps, cpu, not rec["flagged"], flags)
                 say(f"{c.label()}: multirate {f}x: {len(rows)} events, flags {len(rec['flags'])}")
     return (pd.DataFrame(wins, columns=[*WINDOW_COLUMNS, "baseline_ref_same_p"]),
             pd.DataFrame(evs, columns=EVENT_COLUMNS))
@@ -542,11 +628,15 @@ def compare(wins: pd.DataFrame, evs: pd.DataFrame, target: float) -> pd.DataFram
     MATCH_P in p, matched one to one (nearest pairs first)."""
     rows = []
     key = ["mu", "seed", "n"]
+    wins = wins[np.isclose(wins["target"].astype(float), target)]
+    evs = evs[np.isclose(evs["target"].astype(float), target)]
     for (mu, seed, n), grp in wins.groupby(key):
         ref = grp[(grp["method"] == "full") & np.isclose(grp["rate"], target)]
         if not len(ref):
             continue
         e_of = evs[(evs["mu"] == mu) & (evs["seed"] == seed) & (evs["n"] == n)]
+        if _truthy(ref["partial"].iloc[0]):  # only where the reference has got to
+            e_of = e_of[e_of["p_onset"] <= float(ref["p_end"].iloc[0]) - PARTIAL_MARGIN_P]
         re = e_of[(e_of["method"] == "full") & np.isclose(e_of["rate"], target)]
         for _, w in grp.iterrows():
             if w["method"] == "full" and math.isclose(w["rate"], target):
@@ -600,12 +690,13 @@ def summary(wins: pd.DataFrame, cmp: pd.DataFrame, target: float) -> pd.DataFram
         ev = g[g["ref_event"] >= 0]
         ex = int(g.loc[g["ref_event"] < 0, "extra"].sum())
         fo = ev[ev["found"].astype(bool)]
-        ref = wins[(wins["mu"] == mu) & (wins["seed"] == seed) & (wins["method"] == "full")
-                   & np.isclose(wins["rate"], target)].iloc[0]
+        wt = wins[np.isclose(wins["target"].astype(float), target)]
+        ref = wt[(wt["mu"] == mu) & (wt["seed"] == seed) & (wt["method"] == "full")
+                 & np.isclose(wt["rate"], target)].iloc[0]
         rate = target if method == "multirate" else target * f
-        me = wins[(wins["mu"] == mu) & (wins["seed"] == seed) & (wins["method"] == method)
-                  & np.isclose(wins["rate"], rate)
-                  & (wins["fast_factor"] == (f if method == "multirate" else 1))].iloc[0]
+        me = wt[(wt["mu"] == mu) & (wt["seed"] == seed) & (wt["method"] == method)
+                & np.isclose(wt["rate"], rate)
+                & (wt["fast_factor"] == (f if method == "multirate" else 1))].iloc[0]
         with np.errstate(divide="ignore", invalid="ignore"):
             lpk = np.abs(np.log10(fo["peak"].astype(float) / fo["ref_peak"].astype(float)))
             dec = np.abs(fo["decay"].astype(float) / fo["ref_decay"].astype(float) - 1)
@@ -696,6 +787,12 @@ def figure(summ: pd.DataFrame, wins: pd.DataFrame, target: float, path: Path) ->
     plt.close(fig)
 
 
+def _truthy(x: Any) -> bool:
+    if isinstance(x, str):
+        return x.strip().lower() in ("true", "1", "yes")
+    return bool(x) and not (isinstance(x, float) and math.isnan(x))
+
+
 def _fmt(x: Any, spec: str = ".3g") -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "-"
@@ -703,10 +800,13 @@ def _fmt(x: Any, spec: str = ".3g") -> str:
 
 
 def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: float,
-             command: str, missing: list[str], notes: str) -> str:
+             command: str, missing: list[str], notes: str,
+             figure_name: str | None = "front.png", intro: str | None = None) -> str:
+    wins = wins[np.isclose(wins["target"].astype(float), target)]
     n_txt = ", ".join(sorted({str(int(x)) for x in wins["n"]})) or "-"
     out = [f"## Multi-rate window: the validation front (N = {n_txt}, target {target:g})", "",
            f"Regenerate: `{command}`", "",
+           *([intro, ""] if intro else []),
            "For mu = 1e-4, 0.1, 1 and seeds 1, 2 the default scene's packing is prepared once to "
            "p_z = 0.022, then the window p 0.022 -> 0.026 is run in full at the target rate "
            f"{target:g} (the reference), in full at 10x and 100x that rate (these are the "
@@ -720,7 +820,7 @@ def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: 
            "steps are exact. Per window: `front_windows.csv`; per event: `front_events.csv`; "
            "per reference event against each window: `front_compare.csv`.", "",
            "### The front", "",
-           "![front](front.png)", "",
+           *([f"![front]({figure_name})", ""] if figure_name else []),
            "| mu | seed | window | ref. events | found (at target) | extra | "
            "median dp, max \\|dp\\| | median \\|log10 peak ratio\\| | median \\|decay err\\| | "
            "undershoot agrees | "
@@ -808,25 +908,80 @@ def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: 
     return "\n".join(out) + "\n" + (("\n" + notes) if notes else "")
 
 
-def report(args: argparse.Namespace, jobs: list[Job]) -> None:
+def events_list(evs: pd.DataFrame) -> list[str]:
+    """Markdown table of every window's events (for a front without a finished reference)."""
+    out = ["| mu | seed | window | p onset | peak / baseline | decay rate | undershoot (depth, "
+           "duration) | +gained/-lost | at target |", "|---|---|---|---|---|---|---|---|---|"]
+    for _, e in evs.sort_values(["mu", "seed", "method", "rate", "p_onset"]).iterrows():
+        name = (f"multi-rate {e['fast_factor']}x at {e['rate']:g}" if e["method"] == "multirate"
+                else f"full at {e['rate']:g}")
+        us = (f"yes ({e['undershoot_depth']:.2f}, {_fmt(e['undershoot_duration'], '.0f')})"
+              if _truthy(e["undershoot"]) else "no")
+        out.append(f"| {e['mu']:g} | {e['seed']} | {name} | {e['p_onset']:.5f} | "
+                   f"{_fmt(e['peak_over_baseline'])} | {_fmt(e['decay_rate'])} | {us} | "
+                   f"+{_fmt(e['gained'], '.0f')}/-{_fmt(e['lost'], '.0f')} | "
+                   f"{'yes' if _truthy(e['at_target']) else 'no'} |")
+    return out
+
+
+def report(args: argparse.Namespace, mus: tuple[float, ...], seeds: tuple[int, ...],
+           f100: tuple[int, ...]) -> None:
+    """Measure every finished window of every front in :data:`TARGETS` (the 1e-6 one with
+    both fast factors, the others at 10x), write the CSVs (a ``target`` column) and front.md
+    (the 1e-6 front, then a section per other target)."""
     det = tr.Detector()
-    cases = list({j.case: None for j in jobs})
-    wins, evs = measure(cases, det)
-    wins.to_csv(args.out / "front_windows.csv", index=False, columns=WINDOW_COLUMNS)
-    evs.to_csv(args.out / "front_events.csv", index=False)
-    cmp = compare(wins, evs, args.target)
-    cmp.to_csv(args.out / "front_compare.csv", index=False)
-    summ = summary(wins, cmp, args.target)
-    if len(summ):
-        figure(summ, wins, args.target, args.out / "front.png")
-    missing = [j.key for j in jobs if not j.done()]
-    notes_file = args.out / "front_notes.md"
-    notes = notes_file.read_text() if notes_file.exists() else ""
-    if not len(wins):
+    parts, wins_all, evs_all, cmp_all = [], [], [], []
+    for target, opts in TARGETS.items():
+        first = math.isclose(target, DEFAULT_TARGET)
+        jobs = plan_jobs(args.work, args.n, mus, seeds if first else (1,), target, f100,
+                         FACTORS if first else (10,), opts["lead_time"])
+        cases = list({j.case: None for j in jobs})
+        wins, evs = measure(cases, det)
+        if not len(wins):
+            continue
+        cmp = compare(wins, evs, target)
+        summ = summary(wins, cmp, target)
+        tag = "" if first else f"_{target:g}"
+        if len(summ):
+            figure(summ, wins, target, args.out / f"front{tag}.png")
+        missing = [j.key for j in jobs if not j.done()]
+        notes_file = args.out / f"front_notes{tag}.md"
+        notes = notes_file.read_text() if notes_file.exists() else ""
+        intro = None if first else (
+            f"Run: `{COMMAND} --target {target:g} --factors 10 --lead-time "
+            f"{opts['lead_time']:g} --seeds 1 --jobs 1` (one simulation at a time; the "
+            f"report: `{COMMAND} --report`). The same windows as below for seed 1 at target "
+            f"{target:g}: the reference is the window at {target:g} cut into the 41 "
+            "checkpointed stages of a fast pass (a killed one resumes; a partial one is "
+            f"compared where it got to, events below its last p minus {PARTIAL_MARGIN_P:g}), "
+            f"the fast pass is the full window at {10 * target:g}, and the multi-rate window "
+            "uses the shipped defaults but for its lead; the text below on seeds, 100x and "
+            "the first case is the 1e-6 front's.")
+        md = markdown(summ, cmp, wins, target, COMMAND + ("" if first else " --report"),
+                      missing, notes, figure_name=f"front{tag}.png" if len(summ) else None,
+                      intro=intro)
+        if not first:  # a section of the 1e-6 front's file
+            lead = opts["lead_time"]
+            md = md.replace("\n### ", "\n#### ").replace(
+                "## Multi-rate window: the validation front", "### Target", 1)
+            md = md.replace("(N = ", "(", 1)
+            md += ("\n#### Events of each window\n\n" + "\n".join(events_list(evs)) + "\n"
+                   + (f"\nThe multi-rate windows of this target run with `lead_time = "
+                      f"{lead:g}` (`lead.md`); their fast passes are the full windows at "
+                      f"{10 * target:g} in this section's tables.\n" if lead else ""))
+        parts.append(md)
+        wins_all.append(wins)
+        evs_all.append(evs)
+        cmp_all.append(cmp.assign(target=target))
+    if not parts:
         print("no finished window yet", flush=True)
         return
-    (args.out / "front.md").write_text(markdown(summ, cmp, wins, args.target, COMMAND,
-                                                missing, notes))
+    wins, evs = pd.concat(wins_all), pd.concat(evs_all)
+    wins.to_csv(args.out / "front_windows.csv", index=False, columns=WINDOW_COLUMNS)
+    evs.to_csv(args.out / "front_events.csv", index=False, columns=EVENT_COLUMNS)
+    cmp = pd.concat(cmp_all)
+    cmp.to_csv(args.out / "front_compare.csv", index=False, columns=["target", *CMP_COLUMNS])
+    (args.out / "front.md").write_text("\n".join(parts))
     print(f"wrote {args.out / 'front.md'}: {len(wins)} windows, {len(evs)} events", flush=True)
 
 
@@ -843,6 +998,11 @@ def main() -> None:
     ap.add_argument("--seeds", default=",".join(str(s) for s in SEEDS))
     ap.add_argument("--f100-seeds", default="1,2", help="seeds whose 100x study is run (after "
                     "every other job of their seed)")
+    ap.add_argument("--factors", default=",".join(str(f) for f in FACTORS),
+                    help="fast factors of the multi-rate windows")
+    ap.add_argument("--lead-time", type=float, default=None, help="lead_time of the "
+                    "multi-rate studies (default: none, their lead_p = match_p; "
+                    f"{mr.LEAD_TIME_MEASURED:g} is the one the 1e-6 front supports)")
     ap.add_argument("--jobs", type=int, default=2, help="simulations at once")
     ap.add_argument("--max-cpu-min", type=float, default=None, help="start no job once this "
                     "many CPU minutes are used by the run folders under --work")
@@ -854,10 +1014,11 @@ def main() -> None:
     mus = tuple(float(x) for x in a.mus.split(",") if x)
     seeds = tuple(int(x) for x in a.seeds.split(",") if x)
     f100 = tuple(int(x) for x in a.f100_seeds.split(",") if x)
-    jobs = plan_jobs(a.work, a.n, mus, seeds, a.target, f100)
+    factors = tuple(int(x) for x in a.factors.split(",") if x)
+    jobs = plan_jobs(a.work, a.n, mus, seeds, a.target, f100, factors, a.lead_time)
     if a.job:
-        kind, mu, seed, f = a.job.split(":")
-        job = Job(kind, Case(a.work, a.n, float(mu), int(seed), a.target), int(f))
+        kind, mu, seed, f = a.job.split(":")[:4]  # the key's :t / :lt parts: the options'
+        job = Job(kind, Case(a.work, a.n, float(mu), int(seed), a.target, a.lead_time), int(f))
         lock_path(a.work, job.key).parent.mkdir(parents=True, exist_ok=True)
         with lock_path(a.work, job.key).open("a") as fh:
             try:
@@ -876,7 +1037,7 @@ def main() -> None:
             drive(jobs, a)
         except ConfigError as err:
             sys.exit(f"validate: {err}")
-    report(a, jobs)
+    report(a, mus, seeds, f100)
 
 
 if __name__ == "__main__":
