@@ -381,7 +381,10 @@ def test_ladder_cost_sums_the_rows_behind_the_estimate():
 
 def test_claim_rejects_an_unknown_verdict():
     with pytest.raises(ValueError, match="verdict = 'maybe'"):
-        cl._claim("C3", "q", "maybe", "r")
+        cl.Claim("C3", cl.STATEMENTS["C3"], "q", 1.0, 0.1, "", 1, "runs", "1e-6", "1000",
+                 1.0, "maybe", "r")
+    assert cl.Claim("C3", "s", "q", 1.0, 0.1, "", 1, "runs", "", "", 1.0, cl.HOLDS,
+                    "r").verdict == cl.HOLDS
 
 
 # ------------------------------------------------------------------- CLI
