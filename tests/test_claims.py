@@ -187,6 +187,28 @@ def test_usable_windows_prefer_full_and_drop_failed_checks():
     assert cl.usable_windows(far).empty  # past the validated factor, though its check passed
 
 
+def test_a_full_window_in_two_fronts_counts_once():
+    # the 1e-6 front's reference and the 1e-7 front's fast pass: both full windows at 1e-6
+    # of the same packing; the reference is taken and its events alone are counted
+    ref = windows({(0.1, 1e-6): [(2, 1e-11)]}).assign(target=1e-6)
+    fast = windows({(0.1, 1e-6): [(3, 1e-11)]}).assign(target=1e-7)
+    mr7 = windows({(0.1, 1e-7): [(2, 1e-13)]}, method="multirate",
+                  fast_factor=10.0).assign(target=1e-7)
+    ev = events([{"mu": 0.1, "seed": 1, "rate": 1e-6, "target": t}
+                 for t in (1e-6, 1e-6, 1e-7, 1e-7, 1e-7)]
+                + [{"mu": 0.1, "seed": 1, "rate": 1e-7, "target": 1e-7,
+                    "method": "multirate", "fast_factor": 10.0}])
+    for order in ([fast, ref, mr7], [ref, fast, mr7]):
+        w = cl.usable_windows(pd.concat(order))
+        assert len(w) == 2
+        assert w[w["rate"] == 1e-6]["target"].item() == 1e-6
+        got = cl.counted_windows(pd.concat(order), ev).set_index("rate")["n_events"]
+        assert got.to_dict() == {1e-6: 2, 1e-7: 1}
+    # only the 1e-7 front's fast pass: it is the 1e-6 window
+    got = cl.counted_windows(pd.concat([fast, mr7]), ev).set_index("rate")["n_events"]
+    assert got.to_dict() == {1e-6: 3, 1e-7: 1}
+
+
 def test_counted_windows_count_only_events_at_the_window_rate():
     w = windows({(0.1, 1e-7): [(5, 1e-12), (4, 1e-12)]}, method="multirate",
                 fast_factor=10.0)

@@ -33,16 +33,31 @@ def usable_windows(windows: pd.DataFrame) -> pd.DataFrame:
     multi-rate window with the smallest fast_factor whose own check passed (``check_ok``)
     and which is at most :data:`MAX_FAST_FACTOR` (the factor the validation front found
     every event at; at 100x the check passed on a window that missed both events of
-    mu = 1e-4, benchmarks/multirate/front.md); other multi-rate windows are never used."""
+    mu = 1e-4, benchmarks/multirate/front.md); other multi-rate windows are never used.
+
+    With a ``target`` column (the front a window belongs to: a 1e-7 front's fast pass is a
+    full 1e-6 window of the same packing as the 1e-6 front's reference), a full window is
+    taken from the front whose target is its rate first."""
     if windows is None or windows.empty:
         return pd.DataFrame(columns=[*WINDOW_KEY, "method", "fast_factor", "n_events"])
     w = windows.reset_index(drop=True)
     w["fast_factor"] = pd.to_numeric(w.get("fast_factor"), errors="coerce").fillna(1.0)
     full = w["method"].astype(str) == "full"
     ok = w["check_ok"].map(truthy) if "check_ok" in w else pd.Series(False, index=w.index)
-    w = w.assign(_rank=(~full).astype(int))[full | (ok & (w["fast_factor"] <= MAX_FAST_FACTOR))]
-    w = w.sort_values(["_rank", "fast_factor"]).drop_duplicates(WINDOW_KEY, keep="first")
-    return w.drop(columns="_rank").reset_index(drop=True)
+    own = (~np.isclose(pd.to_numeric(w["target"], errors="coerce"), w["rate"].astype(float))
+           if "target" in w else pd.Series(False, index=w.index))
+    w = w.assign(_rank=(~full).astype(int), _own=own.astype(int))
+    w = w[full | (ok & (w["fast_factor"] <= MAX_FAST_FACTOR))]
+    w = w.sort_values(["_rank", "fast_factor", "_own"], kind="stable")
+    w = w.drop_duplicates(WINDOW_KEY, keep="first")
+    return w.drop(columns=["_rank", "_own"]).reset_index(drop=True)
+
+
+def _key(windows: pd.DataFrame, events: pd.DataFrame | None) -> list[str]:
+    """The columns that name one window in both tables (``target`` where both have it)."""
+    key = [*WINDOW_KEY, "method", "fast_factor"]
+    both = events is not None and "target" in windows and "target" in events
+    return [*key, "target"] if both else key
 
 
 def window_events(windows: pd.DataFrame, events: pd.DataFrame) -> pd.DataFrame:
@@ -56,7 +71,7 @@ def window_events(windows: pd.DataFrame, events: pd.DataFrame) -> pd.DataFrame:
     if "at_target" in ev:
         ev = ev[ev["at_target"].map(truthy)].reset_index(drop=True)
     ev["fast_factor"] = pd.to_numeric(ev.get("fast_factor"), errors="coerce").fillna(1.0)
-    key = [*WINDOW_KEY, "method", "fast_factor"]
+    key = _key(w, ev)
     return ev.merge(w[key], on=key, how="inner")
 
 
@@ -68,7 +83,7 @@ def counted_windows(windows: pd.DataFrame, events: pd.DataFrame | None) -> pd.Da
     if events is None or w.empty:
         return w
     ev = window_events(windows, events)
-    key = [*WINDOW_KEY, "method", "fast_factor"]
+    key = _key(w, events)
     n = ev.groupby(key).size().rename("_n").reset_index() if len(ev) else \
         pd.DataFrame(columns=[*key, "_n"])
     w = w.merge(n, on=key, how="left")
