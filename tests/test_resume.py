@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lmpflow.errors import DamagedFileError
 from lmpflow.io import runstate, store
 from lmpflow.model import config
-from lmpflow.model.config import DamagedFileError
 from lmpflow.simulate import runner
 
 BIN = Path(sys.executable).parent
@@ -98,13 +98,36 @@ def kill_at(monkeypatch, owner: object, name: str, call: int, after: bool = Fals
     monkeypatch.setattr(owner, name, wrapped)
 
 
-def killed_run(tmp_path: Path, monkeypatch, owner: object, name: str, call: int,
+def kill_hooks(where: str, call: int) -> runner.RunHooks:
+    """Hooks that raise :class:`Killed` just after the ``call``-th stored series row
+    (``where = "record"``) or checkpoint stage (``"stage_checkpoint"``) of a run."""
+    count = {"n": 0}
+
+    def hit() -> None:
+        count["n"] += 1
+        if count["n"] == call:
+            raise Killed(where)
+
+    if where == "record":
+        return runner.RunHooks(after_record=lambda row: hit())
+    assert where == "stage_checkpoint", where
+    return runner.RunHooks(after_checkpoint=lambda kind, step: hit() if kind == "stage" else None)
+
+
+def killed_run(tmp_path: Path, monkeypatch, where: str, call: int,
                after: bool = False) -> Path:
+    """A run killed at ``where``: a function of :mod:`lmpflow.io.runstate` (before or just
+    after its ``call``-th call), or a run hook (:func:`kill_hooks`, always just after)."""
     out = tmp_path / "run"
+    hooks = None
     with monkeypatch.context() as m:
-        kill_at(m, owner, name, call, after)
+        if where in ("record", "stage_checkpoint"):
+            assert after, where
+            hooks = kill_hooks(where, call)
+        else:
+            kill_at(m, runstate, where, call, after)
         with pytest.raises(Killed):
-            runner.run(scene(), out, progress=False)
+            runner.run(scene(), out, progress=False, hooks=hooks)
     assert json.loads((out / "state.json").read_text())["status"] == "running"
     return out
 
@@ -126,8 +149,7 @@ KILLS = [
 def test_a_kill_at_each_point_resumes_to_the_uninterrupted_series(tmp_path, monkeypatch,
                                                                   reference, where, call,
                                                                   after):
-    owner = runner._Driver if where in ("record", "stage_checkpoint") else runstate
-    out = killed_run(tmp_path, monkeypatch, owner, where, call, after)
+    out = killed_run(tmp_path, monkeypatch, where, call, after)
     runner.run(None, out, resume=True, progress=False)
     assert_same_run(reference, out)
 
@@ -135,7 +157,7 @@ def test_a_kill_at_each_point_resumes_to_the_uninterrupted_series(tmp_path, monk
 def test_resume_inside_the_branch_keeps_branch_0(tmp_path, monkeypatch, reference):
     """Item 1: truncating by searchsorted on ``step`` (not monotonic once the branch restarts
     from an earlier step) cut branch-0 rows and snapshots."""
-    out = killed_run(tmp_path, monkeypatch, runner._Driver, "record", 27, True)
+    out = killed_run(tmp_path, monkeypatch, "record", 27, True)
     before = store.read_series(out)
     assert before["branch"].iloc[-1] == 1 and (before["branch"] == 0).sum() == 21
     runner.run(None, out, resume=True, progress=False)
@@ -145,11 +167,9 @@ def test_resume_inside_the_branch_keeps_branch_0(tmp_path, monkeypatch, referenc
 
 
 def test_a_kill_twice_in_a_row_still_resumes(tmp_path, monkeypatch, reference):
-    out = killed_run(tmp_path, monkeypatch, runner._Driver, "record", 10, True)
-    with monkeypatch.context() as m:
-        kill_at(m, runner._Driver, "record", 12, True)
-        with pytest.raises(Killed):
-            runner.run(None, out, resume=True, progress=False)
+    out = killed_run(tmp_path, monkeypatch, "record", 10, True)
+    with pytest.raises(Killed):
+        runner.run(None, out, resume=True, progress=False, hooks=kill_hooks("record", 12))
     runner.run(None, out, resume=True, progress=False)
     assert_same_run(reference, out)
 
@@ -186,7 +206,7 @@ def test_sigkill_of_a_real_run_inside_the_branch(tmp_path, reference):
 # -- damaged files: a clear error naming the file, or the previous good checkpoint ----------
 def _interrupted(tmp_path: Path, monkeypatch) -> Path:
     """A run killed mid-branch with two checkpoint generations on disk."""
-    return killed_run(tmp_path, monkeypatch, runner._Driver, "record", 25, True)
+    return killed_run(tmp_path, monkeypatch, "record", 25, True)
 
 
 def _flip_bytes(path: Path, offset: int, n: int = 256) -> None:
@@ -297,7 +317,7 @@ def test_an_hdf5_file_with_fewer_rows_than_recorded_is_refused(tmp_path, monkeyp
 def test_a_corrupted_branch_checkpoint_is_named_before_lammps_reads_it(tmp_path, monkeypatch):
     """The branch's restart (checkpoints/pz.restart) is verified against its sidecar's sha256
     before read_restart: 256 random bytes in it made LAMMPS hang."""
-    out = killed_run(tmp_path, monkeypatch, runner._Driver, "record", 15, True)
+    out = killed_run(tmp_path, monkeypatch, "record", 15, True)
     _flip_bytes(out / "checkpoints" / "pz.restart", 1500)
     with pytest.raises(DamagedFileError, match="pz.restart: corrupted"):
         runner.run(None, out, resume=True, progress=False)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
+import resource
 import signal
 import subprocess
 import sys
@@ -61,15 +61,25 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    assert json.loads(state.read_text())["status"] == "running"
+    killed = json.loads(state.read_text())
+    assert killed["status"] == "running"
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     done = subprocess.run([str(BIN / "lmpflow"), "run", "--resume", "--out", str(out),
                            "--no-progress"], capture_output=True, text=True, timeout=300)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     assert done.returncode == 0, done.stderr
     final = json.loads(state.read_text())
     assert final["status"] == "finished"
-    # CPU time and wall time are both summed over the resume; CPU is the cost measure
-    assert 0 < final["cpu_seconds"] <= final["wall_seconds"] * (os.cpu_count() or 1) + 0.5
+    # the cost is summed over the resume: the steps of the checkpoint it resumed from plus the
+    # resumed process's own (the steps the killed process ran past it are redone, not
+    # counted), so every step of the trajectory once; the resumed process's CPU seconds are
+    # at most what the kernel charged it (its whole life, imports included)
     a, b = store.read_series(ref.out), store.read_series(out)
+    spent = killed["checkpoint"]["spent"]
+    assert spent["steps_run"] == killed["step"] > 0
+    assert final["steps_run"] == int(b["step"].iloc[-1]) > spent["steps_run"]
+    charged = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    assert 0 < final["cpu_seconds"] - spent["cpu_seconds"] <= charged + 0.002
     assert np.all(np.diff(b["step"]) > 0)
     # same protocol end: compression target reached, relax ran its full length
     for stage in (1, 2):
@@ -241,8 +251,8 @@ def test_the_watchdog_ends_a_run_without_progress_with_its_stacks(tmp_path):
     """Reliability item 7. One chunk of ~2e5 steps (sample_every = 1e6) under a 0.2 s
     watchdog is a run with no progress: it ends (exit 1) with the stacks of every thread in
     watchdog.0.txt, the LAMMPS call inside run_block among them; it resumes (watchdog off)
-    to the series of the uninterrupted run; a sweep names the file as the job's reason."""
-    from lmpflow.studies import sweep
+    to the series of the uninterrupted run; the run folder names the file as a stall."""
+    from lmpflow.io.folder import RunFolder
 
     cfg = tmp_path / "wd.json"
     cfg.write_text(json.dumps(STALL))
@@ -258,8 +268,7 @@ def test_the_watchdog_ends_a_run_without_progress_with_its_stacks(tmp_path):
     stacks = (out / "watchdog.0.txt").read_text()
     assert stacks.startswith("Timeout (0:00:00.200000)!") and "in run_block" in stacks
     assert "lammps" in stacks  # stopped inside the LAMMPS call, not after it
-    job = sweep.Job("x", "prepare", out, {}, {})
-    assert "watchdog" in sweep._reason(job, 1, "") and "watchdog.0.txt" in sweep._reason(job, 1, "")
+    assert RunFolder(out).stalled() == [out / "watchdog.0.txt"]  # what a sweep's reason names
     again = subprocess.run(lmpflow + ["--resume", str(out), "--watchdog", "0"],
                            capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
@@ -275,13 +284,13 @@ def test_the_watchdog_rearms_at_most_once_per_slack_and_still_fires(tmp_path, mo
     still fires (the real faulthandler, in a child process)."""
     import faulthandler
 
-    from lmpflow.simulate import runner
+    from lmpflow.simulate.watchdog import Watchdog
 
     calls = []
     real = faulthandler.dump_traceback_later
     monkeypatch.setattr(faulthandler, "dump_traceback_later",
                         lambda *a, **k: (calls.append(a), real(*a, **k)))
-    dog = runner._Watchdog(30.0, tmp_path / "w.txt")
+    dog = Watchdog(30.0, tmp_path / "w.txt")
     for _ in range(1000):
         dog.feed()
     assert len(calls) == 1 and dog.slack == 1.0
@@ -289,8 +298,8 @@ def test_the_watchdog_rearms_at_most_once_per_slack_and_still_fires(tmp_path, mo
     dog.feed()
     assert len(calls) == 2
     dog.close()
-    code = ("import time; from pathlib import Path; from lmpflow.simulate import runner\n"
-            f"d = runner._Watchdog(0.5, Path({str(tmp_path / 'c.txt')!r}))\n"
+    code = ("import time; from pathlib import Path; from lmpflow.simulate.watchdog import "
+            f"Watchdog\nd = Watchdog(0.5, Path({str(tmp_path / 'c.txt')!r}))\n"
             "for _ in range(100): d.feed(); time.sleep(0.001)\n"
             "time.sleep(5)\n")
     child = subprocess.run([str(BIN / "python"), "-c", code], capture_output=True, timeout=60)
@@ -312,14 +321,19 @@ def test_the_disk_guard_asks_the_file_system_again_unless_a_sample_fits_a_fresh_
     """A series sample reuses a reading younger than ``fresh`` with twice the space needed;
     snapshots and checkpoints, stale readings and tight ones ask again (the guard itself on a
     real full disk: test_resume.test_a_full_disk_stops_the_run_cleanly...)."""
+    from collections import namedtuple
+
+    from lmpflow.simulate import disk
+
     calls, free = [], [10 << 20]
+    usage_of = namedtuple("usage_of", "total used free")
 
     def usage(path):
         calls.append(path)
-        return shutil._ntuple_diskusage(total=1 << 30, used=0, free=free[0])
+        return usage_of(total=1 << 30, used=0, free=free[0])
 
-    monkeypatch.setattr(runner.shutil, "disk_usage", usage)
-    guard = runner._DiskGuard(tmp_path, margin=1 << 20, fresh=60.0)
+    monkeypatch.setattr(disk.shutil, "disk_usage", usage)
+    guard = disk.DiskGuard(tmp_path, margin=1 << 20, fresh=60.0)
     assert guard.problem("series sample", small=True) is None and len(calls) == 1
     assert guard.problem("series sample", small=True) is None and len(calls) == 1
     assert guard.problem("checkpoint") is None and len(calls) == 2
@@ -328,7 +342,7 @@ def test_the_disk_guard_asks_the_file_system_again_unless_a_sample_fits_a_fresh_
     assert guard.problem("series sample", small=True) is None and len(calls) == 4
     free[0] = 1 << 19
     assert "disk full" in guard.problem("series sample", small=True) and len(calls) == 5
-    stale = runner._DiskGuard(tmp_path, fresh=0.0)
+    stale = disk.DiskGuard(tmp_path, fresh=0.0)
     stale.problem("series sample", small=True)
     stale.problem("series sample", small=True)
     assert len(calls) == 7
@@ -354,10 +368,8 @@ def test_sampling_leaves_the_trajectory_unchanged(tmp_path, monkeypatch):
         s = config.from_dict({"name": "t", "particles": {"n": 150, "seed": 5}, "stages": stages,
                               "output": {"sample_every": every, "contacts_every": 3 * every,
                                          "checkpoint_every": 0}})
-        with monkeypatch.context() as m:
-            if not batched:
-                m.setattr(runner._Driver, "batched", lambda self, spec: False)
-            runner.run(s, tmp_path / f"e{every}{batched}", progress=False)
+        runner.run(s, tmp_path / f"e{every}{batched}", progress=False,
+                   hooks=runner.RunHooks(in_run_samples=batched))
         df = store.read_series(tmp_path / f"e{every}{batched}").set_index("step")
         np.testing.assert_array_equal(df["time"], df.index * s.integration.dt)
         rows[name] = df
@@ -393,13 +405,9 @@ def test_batches_checkpoint_and_stop_where_single_samples_do(tmp_path, monkeypat
                               "output": {"sample_every": 100, "contacts_every": 700,
                                          "checkpoint_every": 1500}})
         steps = []
-        with monkeypatch.context() as m:
-            if not batched:
-                m.setattr(runner._Driver, "batched", lambda self, spec: False)
-            original = runner._Driver.resume_checkpoint
-            m.setattr(runner._Driver, "resume_checkpoint",
-                      lambda self, point: steps.append(self.step()) or original(self, point))
-            runner.run(s, tmp_path / f"b{batched}", progress=False)
+        runner.run(s, tmp_path / f"b{batched}", progress=False, hooks=runner.RunHooks(
+            in_run_samples=batched, after_checkpoint=lambda kind, step: steps.append(step)
+            if kind == "resume" else None))
         rows[batched] = store.read_series(tmp_path / f"b{batched}")
         ckpts[batched] = steps
     assert len(ckpts[True]) > 20 and ckpts[True] == ckpts[False]
@@ -409,15 +417,13 @@ def test_batches_checkpoint_and_stop_where_single_samples_do(tmp_path, monkeypat
 def test_a_batch_holds_half_the_watchdog_time_at_the_last_pace():
     """BATCH samples without a watchdog; under one, one sample until a chunk's pace is known,
     then as many as half the watchdog's time allows (at least one, at most BATCH)."""
-    from types import SimpleNamespace
+    from lmpflow.simulate import schedule
 
     def samples(seconds, pace):
-        me = SimpleNamespace(watchdog=SimpleNamespace(seconds=seconds),
-                             scene=SimpleNamespace(output=SimpleNamespace(sample_every=500)))
-        return runner._Driver.batch_samples(me, pace)
+        return schedule.batch_samples(seconds, pace, 500)
 
-    assert samples(0.0, None) == samples(0.0, 1.0) == runner.BATCH
+    assert samples(0.0, None) == samples(0.0, 1.0) == schedule.BATCH == 20
     assert samples(3600.0, None) == 1
-    assert samples(3600.0, 1e-5) == runner.BATCH  # 5 ms per sample
+    assert samples(3600.0, 1e-5) == schedule.BATCH  # 5 ms per sample
     assert samples(100.0, 0.01) == 10  # 5 s per sample: 10 in 50 s
     assert samples(100.0, 1.0) == 1  # a sample takes longer than the watchdog allows

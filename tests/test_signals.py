@@ -148,20 +148,19 @@ def test_a_signal_in_the_chunk_that_ends_a_stage_resumes_to_the_same_series(tmp_
     resume ran one more check interval of it)."""
     ref = tmp_path / "ref"
     runner.run(config.from_dict(UNTIL_P), ref, progress=False)
-    sample = runner._Driver.sample
+    sent = []
 
-    def flagged(self, rate):
-        row = sample(self, rate)
-        if row is not None and self.stop.signum is None and row["p"] >= 1e-3 and \
-                self.names[self.stage_index] == "load":
-            self.stop.signum = signal.SIGTERM  # as the handler does, once the driver runs
-        return row
+    def flagged(stage, row):
+        if not sent and row["p"] >= 1e-3 and stage == "load":
+            sent.append(row["step"])
+            os.kill(os.getpid(), signal.SIGTERM)  # the handler sets the flag
+            time.sleep(0.01)
 
     out = tmp_path / "run"
-    with monkeypatch.context() as m:
-        m.setattr(runner._Driver, "sample", flagged)
-        with pytest.raises(runner.RunInterrupted):
-            runner.run(config.from_dict(UNTIL_P), out, progress=False)
+    with pytest.raises(runner.RunInterrupted):
+        runner.run(config.from_dict(UNTIL_P), out, progress=False,
+                   hooks=runner.RunHooks(after_sample=flagged))
+    assert len(sent) == 1
     assert _state(out)["status"] == "interrupted"
     runner.run(None, out, resume=True, progress=False)
     assert_same_run(ref, out)
@@ -171,29 +170,36 @@ def test_a_signal_in_the_chunk_that_ends_a_stage_resumes_to_the_same_series(tmp_
 
 def test_a_second_signal_while_the_first_is_carried_out_is_only_recorded(tmp_path,
                                                                         monkeypatch):
-    """A signal that arrives while the run writes its stop checkpoint and state (here: at
-    _fail's start) does not cut them short: state.json says interrupted."""
-    fail = runner._fail
+    """A signal that arrives while the run writes its stop checkpoint and state (here: after
+    the stop checkpoint, and at the start of the record of the stop) does not cut them short:
+    state.json says interrupted."""
+    fail, sent = runner.record_failure, []
 
     def late(*args, **kwargs):
         os.kill(os.getpid(), signal.SIGINT)  # the user presses Ctrl-C again
         time.sleep(0.01)
+        sent.append("record")
         return fail(*args, **kwargs)
 
-    def first(self, rate):
-        row = sample(self, rate)
-        if self.step() > 3000 and self.stop.signum is None:
+    def first(stage, row):
+        if row["step"] > 3000 and not sent:
+            sent.append("first")
             os.kill(os.getpid(), signal.SIGTERM)
             time.sleep(0.01)
-        return row
 
-    sample = runner._Driver.sample
+    def checkpointed(kind, step):
+        if sent == ["first"]:  # the stop checkpoint: Ctrl-C again
+            sent.append("checkpoint")
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.01)
+
     out = tmp_path / "run"
     with monkeypatch.context() as m:
-        m.setattr(runner, "_fail", late)
-        m.setattr(runner._Driver, "sample", first)
+        m.setattr(runner, "record_failure", late)
         with pytest.raises(runner.RunInterrupted):
-            runner.run(config.from_dict(UNTIL_P), out, progress=False)
+            runner.run(config.from_dict(UNTIL_P), out, progress=False, hooks=runner.RunHooks(
+                after_sample=first, after_checkpoint=checkpointed))
+    assert sent == ["first", "checkpoint", "record"]
     assert _state(out)["status"] == "interrupted"
     record("signals", "a second signal while the stop is written", "clear")
 

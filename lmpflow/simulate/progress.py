@@ -25,7 +25,10 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
+
+from tqdm import tqdm
 
 HISTORY = 6
 """Samples of a stage the pressure line is fitted through."""
@@ -129,3 +132,50 @@ class Remaining:
         if abs(dphi) > REACH * (max(xs) - min(xs)):  # too far beyond what it was fitted to
             return None
         return phi + dphi
+
+
+class StageBar:
+    """The progress bar of one run block: its total where the deck knows the stage's length,
+    else the steps left estimated after every chunk (:class:`Remaining`), or none.
+
+    Parameters
+    ----------
+    stage
+        The scene's stage the block runs (None: a block of no stage, such as a resume's).
+    name
+        The bar's label.
+    steps
+        The block's step budget.
+    dt
+        The time step.
+    adaptive
+        Whether the block's rate is adaptive (then no rate-fixed length is known).
+    show
+        False: no bar (it still counts).
+    """
+
+    def __init__(self, stage: object | None, name: str, steps: int, dt: float,
+                 adaptive: bool, show: bool) -> None:
+        self.remain = None if stage is None else Remaining(target_of(stage, dt, adaptive))
+        self.known = self.remain is None or self.remain.target.exact
+        self.bar = tqdm(total=steps if self.known else None, desc=name, unit="step",
+                        disable=not show, dynamic_ncols=True, leave=True)
+
+    def chunk(self, row: dict[str, float], steps: int, done: bool,
+              next_rate: Callable[[], float], rate: float | None = None) -> None:
+        """A chunk of ``steps`` steps ended with the sample ``row`` (``done``: the block's
+        last); ``next_rate()``: the rate of the next chunk, for the steps left; ``rate``: an
+        adaptive rate in use, shown."""
+        bar = self.bar
+        if not self.known and self.remain is not None:  # the steps left at the next rate
+            self.remain.observe(row["phi"], row["p"])
+            more = None if done else self.remain.steps(next_rate())
+            bar.total = (bar.n + steps if done else None if more is None
+                         else bar.n + steps + math.ceil(more))
+        bar.update(steps)
+        bar.set_postfix(phi=f"{row['phi']:.4f}", p=f"{row['p']:.3g}",
+                        ek_ep=f"{row['ek_ep']:.2e}", refresh=False,
+                        **({"rate": f"{rate:.2g}"} if rate is not None else {}))
+
+    def close(self) -> None:
+        self.bar.close()

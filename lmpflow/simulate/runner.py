@@ -8,54 +8,48 @@ batch of samples (up to the next contact snapshot or checkpoint, at most ``BATCH
 the plugin's ``fix lmpflow/sample`` records the samples inside the run, and the driver samples
 the chunk's last step itself. Chunks and samples leave the trajectory bitwise unchanged.
 Every rank executes the same commands; rank 0 alone writes files.
+
+The parts of a run live beside this module: where chunks end (:mod:`.schedule`), the adaptive
+rate (:mod:`.adaptive`), the watchdog (:mod:`.watchdog`), the disk guard (:mod:`.disk`), why a
+run stopped (:mod:`.diagnosis`), claiming the folder (:mod:`.locking`), and the checkpoint
+commit (:mod:`lmpflow.io.checkpoint`). :class:`RunHooks` are the public points at which a
+caller (a test, a benchmark) sees into a run.
+
+What stays here, ~550 lines, is the driver (the only code that runs LAMMPS's chunks, samples
+and checkpoint commands) and :func:`run`, its entry with the error handling around it: one
+concept, kept whole because the benchmarks time the driver's sampling by replacing its names
+(``analysis/bench_core.py``).
 """
 
 from __future__ import annotations
 
 import contextlib
-import faulthandler
 import json
 import logging
 import math
 import os
-import shutil
-import tempfile
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
 from lmpflow.contacts.stats import network_stats, series_row
-from lmpflow.deck.render import (
-    Adaptive,
-    Block,
-    Deck,
-    ResumePoint,
-    RunSpec,
-    pair_style,
-    render_deck,
-)
+from lmpflow.deck.render import Block, Deck, ResumePoint, RunSpec, pair_style, render_deck
 from lmpflow.errors import ConfigError, DamagedFileError
-from lmpflow.io import runstate
-from lmpflow.io.folder import (
-    LOCK,
-    RESUME,
-    STATE,
-    RunFolder,
-    fsync,
-    generation_path,
-    sidecar,
-    write_json,
-)
+from lmpflow.io import checkpoint, runstate
+from lmpflow.io.folder import RESUME, STATE, RunFolder, generation_path
 from lmpflow.io.runstate import Entry
 from lmpflow.io.store import RunStore
-from lmpflow.model import generate, physics
-from lmpflow.model.config import Generate, Scene, from_dict
-from lmpflow.simulate import session
+from lmpflow.model import generate
+from lmpflow.model.config import Generate, Scene
+from lmpflow.simulate import schedule, session
+from lmpflow.simulate.adaptive import AdaptiveRate
+from lmpflow.simulate.diagnosis import RunError, RunInterrupted, likely_cause, record_failure
+from lmpflow.simulate.disk import DiskFullError, DiskGuard
+from lmpflow.simulate.hooks import RunHooks
 from lmpflow.simulate.inputs import resolve, resumed_scene
+from lmpflow.simulate.locking import check_out, discard_uncommitted, on_root, writing
 from lmpflow.simulate.observe import (
     NETWORK_COMPUTE,
     SAMPLE_FIX,
@@ -69,34 +63,16 @@ from lmpflow.simulate.observe import (
     network_vector,
     sample_fix,
 )
-from lmpflow.simulate.progress import Remaining, target_of
+from lmpflow.simulate.progress import StageBar
+from lmpflow.simulate.schedule import BATCH
 from lmpflow.simulate.signals import Interrupted, StopRequest
+from lmpflow.simulate.watchdog import WATCHDOG_SECONDS, Watchdog
 from lmpflow.version import __version__
 
+__all__ = ["BATCH", "WATCHDOG_SECONDS", "DiskFullError", "RunError", "RunHooks",
+           "RunInterrupted", "RunResult", "likely_cause", "run"]
+
 logger = logging.getLogger("lmpflow.simulate.runner")
-
-_CAUSES = (
-    ("Lost atoms", "particles moved too far in one step: time step too large for the contact "
-                   "stiffness, or overlaps exploded (see the dt/t_c numbers of `lmpflow info`)"),
-    ("Out of range atoms", "positions became huge: unstable integration (dt, damping)"),
-    ("Neighbor list overflow", "far too many neighbours: overlaps exploded or skin too large"),
-    ("nan", "a NaN appeared: unstable integration (dt, damping, strain rate)"),
-    ("Cannot open", "a file named in the deck is missing or not readable"),
-    ("No space left", "the disk is full: free space, then resume the run"),
-)
-
-
-class RunError(RuntimeError):
-    """A run that stopped; the message names stage, step and the likely cause."""
-
-
-class RunInterrupted(RunError):
-    """A signal stopped the run at a chunk's end, after its resume checkpoint; ``state.json``
-    says ``interrupted`` and the message gives the resume command."""
-
-    def __init__(self, message: str, exit_code: int) -> None:
-        super().__init__(message)
-        self.exit_code = exit_code
 
 
 @dataclass(frozen=True)
@@ -122,109 +98,18 @@ def _inside(path: Path) -> Iterator[None]:
         os.chdir(old)
 
 
-def likely_cause(message: str) -> str:
-    low = message.lower()
-    for key, cause in _CAUSES:
-        if key.lower() in low:
-            return cause
-    return "see log.lammps in the run folder"
-
-
-class DiskFullError(RuntimeError):
-    """Too little free space left for the run's next write."""
-
-
-class _DiskGuard:
-    """Stops a run before a write that could fill the disk (a full disk mid-write corrupts
-    HDF5 files and leaves partial restart files): each series sample, snapshot and
-    checkpoint first checks that the free space exceeds twice the largest such write seen so
-    far plus ``margin`` bytes. The run then fails with the committed checkpoint intact and
-    resumes once space is back. A series sample that only adds a row to the buffer (no write)
-    reuses a reading less than ``fresh`` seconds old that had twice the space needed (the file
-    system is asked ~50 µs per call while the run writes, a sample's share of a small scene's
-    chunk); every write is checked against a new reading."""
-
-    def __init__(self, folder: Path, margin: int = 1 << 20, fresh: float = 0.5) -> None:
-        self.folder, self.margin, self.largest, self.fresh = folder, margin, 0, fresh
-        self._read: tuple[float, int] | None = None   # (time.monotonic(), free bytes)
-
-    def learn(self, nbytes: int) -> None:
-        self.largest = max(self.largest, int(nbytes))
-
-    def problem(self, what: str, small: bool = False) -> str | None:
-        """Why ``what`` cannot be written now (None if it can); ``small``: a series sample."""
-        need = 2 * self.largest + self.margin
-        now = time.monotonic()
-        if small and self._read is not None and now - self._read[0] < self.fresh and (
-                self._read[1] >= 2 * need):
-            return None
-        free = shutil.disk_usage(self.folder).free
-        self._read = (now, free)
-        if free >= need:
-            return None
-        return (f"disk full: {free / 2**20:.2f} MiB free in {self.folder}, the next {what} "
-                f"needs up to {need / 2**20:.2f} MiB; free space, then lmpflow run --resume "
-                f"{self.folder}")
-
-
-BATCH = 20
-"""Most samples one chunk holds where the samples are taken inside the run."""
-
-WATCHDOG_SECONDS = 3600.0
-"""Default time a run may go without finishing a chunk (its steps, sample and checkpoint)."""
-
-
-class _Watchdog:
-    """A run that makes no progress for ``seconds`` is ended with the Python stacks of every
-    thread in ``watchdog.<rank>.txt`` (:func:`faulthandler.dump_traceback_later`, a C
-    thread: it fires while LAMMPS or MPI holds the interpreter). Fed before every chunk of
-    a (de)compression, paused between them; 0 = off. A chunk that holds several samples is
-    sized to half the time at the last chunk's pace (:meth:`_Driver.batch_samples`). The run
-    stays resumable, like a killed one."""
-
-    def __init__(self, seconds: float, path: Path | None) -> None:
-        self.seconds = float(seconds)
-        self.path = path
-        self.file = open(path, "w") if self.seconds > 0 and path is not None else None
-        self.armed: float | None = None   # time.monotonic() of the last arming
-        self.slack = min(1.0, self.seconds / 10)
-
-    def feed(self) -> None:
-        """Re-arm, unless armed less than ``slack`` (1 s, or a tenth of the timeout) ago:
-        arming costs ~1 ms (faulthandler restarts its thread), as much as a small scene's
-        chunk, and the deadline moves by at most the slack."""
-        if self.file is None:
-            return
-        now = time.monotonic()
-        if self.armed is None or now - self.armed >= self.slack:
-            faulthandler.dump_traceback_later(self.seconds, exit=True, file=self.file)
-            self.armed = now
-
-    def pause(self) -> None:
-        if self.file is not None:
-            faulthandler.cancel_dump_traceback_later()
-            self.armed = None
-
-    def close(self) -> None:
-        """Stop watching; the (empty) stacks file goes."""
-        if self.file is not None:
-            self.pause()
-            self.file.close()
-            self.file = None
-            if self.path is not None and self.path.stat().st_size == 0:
-                self.path.unlink(missing_ok=True)
-
-
 class _Driver:
     def __init__(self, scene: Scene, deck: Deck, store: RunStore, progress: bool, lmp: Any,
-                 comm: Any, state: dict[str, Any], watchdog: Any = None,
+                 comm: Any, state: dict[str, Any], watchdog: Watchdog | None = None,
                  started: tuple[float, float] | None = None,
-                 stop: StopRequest | None = None) -> None:
+                 stop: StopRequest | None = None, hooks: RunHooks | None = None) -> None:
         self.scene, self.deck, self.store = scene, deck, store
+        self.hooks = hooks if hooks is not None else RunHooks()
         self.stop = stop if stop is not None else StopRequest()
         """Set by SIGINT/SIGTERM; read after every chunk and block (:meth:`interrupt`)."""
-        self.watchdog = watchdog if watchdog is not None else _Watchdog(0.0, None)
-        self.disk = _DiskGuard(store.path.parent)  # the run folder
+        self.watchdog = watchdog if watchdog is not None else Watchdog(0.0, None)
+        self.disk = DiskGuard(store.path.parent)  # the run folder
+        self.cadence = schedule.Cadence.of(scene.output)
         self.lmp, self.comm, self.me = lmp, comm, (0 if comm is None else comm.Get_rank())
         self.progress = progress and self.me == 0
         self.names = [s.name for s in scene.stages]
@@ -232,7 +117,7 @@ class _Driver:
         self.branch = resumed.branch if resumed else 0
         self.stage_index = deck.start_index
         self.stage_done0 = 0
-        self.last_ckpt = self.last_snap = -(10**18)
+        self.last_ckpt = self.last_snap = schedule.NEVER
         if resumed is not None:  # the cadences continue as in the uninterrupted run
             self.last_ckpt = resumed.step
             if resumed.last_snap is not None:
@@ -285,8 +170,7 @@ class _Driver:
 
     # -- sampling ------------------------------------------------------------------------
     def sample(self, rate: float) -> dict[str, float] | None:
-        every = self.scene.output.contacts_every
-        snap = bool(every) and self.step() // every > self.last_snap // every  # aligned
+        snap = schedule.snapshot_due(self.step(), self.last_snap, self.cadence.contacts_every)
         # the statistics from the plugin's compute where there is one, at every sample (one
         # path, so a row does not depend on whether it has a snapshot); the contacts
         # themselves for a snapshot, or without it (collective: every rank calls these)
@@ -325,48 +209,18 @@ class _Driver:
             info = {k: row[k] for k in ("step", "time", "phi", "p", "stage", "branch")}
             self.store.add_snapshot(info, c, x, box)
         self.disk.learn(self.store.largest_write)  # the largest write so far
+        if self.hooks.after_record is not None:
+            self.hooks.after_record(row)
         return row
 
-    def batch_samples(self, seconds_per_step: float | None) -> int:
-        """Most samples the next chunk may hold: ``BATCH``, or under a watchdog as many as
-        half its time allows at the last chunk's pace (one while that is unknown), so that
-        the watchdog, fed once per chunk, still ends a stall after its time."""
-        if self.watchdog.seconds <= 0:
-            return BATCH
-        if seconds_per_step is None:
-            return 1
-        per_sample = seconds_per_step * self.scene.output.sample_every
-        return max(1, min(BATCH, int(0.5 * self.watchdog.seconds / max(per_sample, 1e-12))))
 
-    def chunk_end(self, before: int, s1: int, samples: int) -> int:
-        """The last step of a chunk from ``before``: the next sample step (a multiple of
-        ``sample_every``) for ``samples`` = 1; for more, the first sample step at which a
-        contact snapshot or a cadence checkpoint is due, at most ``samples`` samples on (the
-        steps at which one-sample chunks would snapshot and checkpoint). At most ``s1``."""
-        out = self.scene.output
-        every = out.sample_every
-
-        def sample_at_or_after(step: int) -> int:
-            return -(-step // every) * every
-
-        first = (before // every + 1) * every
-        end = min(s1, first + (samples - 1) * every)
-        if out.contacts_every:
-            due = (self.last_snap // out.contacts_every + 1) * out.contacts_every
-            end = min(end, sample_at_or_after(max(first, due)))
-        if out.checkpoint_every:
-            end = min(end, sample_at_or_after(max(first, self.last_ckpt +
-                                                   out.checkpoint_every)))
-        return end
-
-    def batched(self, spec: "RunSpec") -> bool:
-        """Whether a block's samples can be taken inside its runs: its stop conditions are all
-        LAMMPS's (a fix halt that checks at every sample step: a per-sample chunk would see no
-        more), and the plugin's sampling fix and network compute are there."""
-        every = self.scene.output.sample_every
-        return (spec.adaptive is None and spec.until_ek_ep is None and (
-            spec.stop_variable is None or every % spec.check_every == 0)
-            and can_sample_in_run(self.lmp))
+    def batched(self, spec: RunSpec) -> bool:
+        """Whether a block's samples are taken inside its runs (:func:`schedule.samples_in_run`,
+        and the plugin's sampling fix and network compute are there)."""
+        return (self.hooks.in_run_samples and schedule.samples_in_run(
+            self.cadence.sample_every, adaptive=spec.adaptive is not None,
+            until_ek_ep=spec.until_ek_ep, stop_variable=spec.stop_variable,
+            check_every=spec.check_every) and can_sample_in_run(self.lmp))
 
     # -- checkpoints -----------------------------------------------------------------------
     def write_restart(self, rel: str) -> str | None:
@@ -378,18 +232,21 @@ class _Driver:
         if self.me != 0:
             return None
         self.disk.learn(Path(tmp).stat().st_size)
-        fsync(tmp)
-        os.replace(tmp, rel)
-        return runstate.sha256(rel)
+        return checkpoint.settle_restart(tmp, rel)
+
+    def checkpoint_written(self, kind: str) -> None:
+        if self.me == 0 and self.hooks.after_checkpoint is not None:
+            self.hooks.after_checkpoint(kind, self.step())
 
     def stage_checkpoint(self, rel: str, stage: str) -> None:
         """A checkpoint stage: restart file, sidecar (metadata, sha256), HDF5 record."""
         sha = self.write_restart(rel)
         meta = self.meta()  # collective
         if self.me == 0:
-            write_json(sidecar(rel), {**meta, "sha256": sha})
+            checkpoint.write_sidecar(rel, meta, sha)
             self.store.add_checkpoint(stage, meta)
         self.barrier()
+        self.checkpoint_written("stage")
 
     def resume_checkpoint(self, point: ResumePoint) -> None:
         """The resume checkpoint, in the order of :mod:`lmpflow.io.runstate`: restart file and
@@ -399,21 +256,16 @@ class _Driver:
         sha = self.write_restart(rel)
         meta = self.meta()  # collective
         if self.me == 0:
-            write_json(sidecar(rel), {**meta, "sha256": sha})
+            checkpoint.write_sidecar(rel, meta, sha)
             rows, snaps = self.store.counts()
             entry = Entry(rel, sha, rows, snaps, point.stage_index, point.steps_done,
                           int(meta["step"]), self.branch, gen, self.last_snap, self.spent())
             prev = self.entry if self.entry is not None and self.entry.sha256 else None
-            runstate.write_state(Path(STATE), {
-                "config": self.scene.to_dict(), "stage_index": point.stage_index,
-                "steps_done": point.steps_done, "step": entry.step, "branch": self.branch,
-                "status": "running", "generation": gen, "checkpoint": entry.to_dict(),
-                "previous": prev.to_dict() if prev else None})
-            runstate.link_last(Path("."), entry)
-            runstate.prune(Path("."), {entry.path} | ({prev.path} if prev else set()))
+            checkpoint.commit_resume(Path("."), self.scene.to_dict(), entry, prev)
             self.entry = entry
         self.generation = gen
         self.barrier()
+        self.checkpoint_written("resume")
 
     def cadence_checkpoint(self, force: bool = False) -> bool:
         """Write the resume checkpoint if due; True when written.
@@ -421,9 +273,8 @@ class _Driver:
         ``write_restart`` calls ``lmp->init()``, which resets fix deform's reference box: the
         caller must start a new run segment (``start`` = now, ``pre yes``) after it.
         """
-        every = self.scene.output.checkpoint_every
         s = self.step()
-        if force or (every and s - self.last_ckpt >= every):
+        if force or schedule.checkpoint_due(s, self.last_ckpt, self.cadence.checkpoint_every):
             self.resume_checkpoint(ResumePoint(self.stage_index,
                                                self.stage_done0 + s - self.stage_s0, RESUME))
             self.last_ckpt = s
@@ -451,7 +302,7 @@ class _Driver:
             self.stage_done0 = self.deck.steps_done if resumed else 0
             if block.kind == "restart" and block.stage != "resume":
                 self.branch += 1
-                self.last_snap = -(10**18)  # a branch snapshots on its own cadence
+                self.last_snap = schedule.NEVER  # a branch snapshots on its own cadence
             if block.reads:  # LAMMPS can hang on a corrupted restart file
                 runstate.verify_restart(block.reads)
             self.lmp.commands_string(block.before)
@@ -475,19 +326,14 @@ class _Driver:
         s0 = self.step()
         s1 = s0 + max(total, 0)
         chunk = self.scene.output.sample_every
-        ad = spec.adaptive
-        # the bar's total: the stage's length where the deck knows it, else the steps left
-        # estimated after every chunk, or none (lmpflow.simulate.progress)
+        # the adaptive rate (lmpflow.simulate.adaptive): chosen before every chunk
+        adapt = None if spec.adaptive is None else AdaptiveRate(
+            spec.adaptive, self.scene, self.lmp, self.bcast, spec.strain_rate)
         stage = self.scene.stages[self.names.index(block.stage)] if (
             block.stage in self.names) else None
-        remain = None if stage is None else Remaining(target_of(stage, self.dt, ad is not None))
-        known = remain is None or remain.target.exact
-        bar = tqdm(total=s1 - s0 if known else None, desc=block.stage, unit="step",
-                   disable=not self.progress, dynamic_ncols=True, leave=True)
+        bar = StageBar(stage, block.stage, s1 - s0, self.dt, adapt is not None, self.progress)
         first = True
         rate = abs(spec.strain_rate)
-        state = {"p": float(self.lmp.extract_variable("lf_p")),
-                 "phi": float(self.lmp.extract_variable("lf_phi"))} if ad else {}
         batched = self.batched(spec)
         if batched:  # after the stage's fix deform: it samples the deformed box
             self.lmp.command(sample_fix(chunk))
@@ -496,18 +342,15 @@ class _Driver:
             while self.step() < s1:
                 self.watchdog.feed()  # the chunk, its samples and checkpoint: within the time
                 before = self.step()
-                samples = self.bcast(self.batch_samples(pace)) if batched else 1
-                n = self.chunk_end(before, s1, samples) - before  # samples on multiples of chunk
-                if ad is not None:  # the rate for this chunk, from the last sample's p
-                    new = self.bcast(self._adapt(ad, state["p"]))
-                    if new != rate:
-                        self.lmp.command("unfix lf_deform")
-                        self.lmp.command(ad.deform_line(new))
-                        s0, first, rate = before, True, new  # fix deform's origin is now
-                    if ad.target_phi is not None:
-                        left = math.log(ad.target_phi / state["phi"]) * -ad.sign / (rate *
-                                                                                  self.dt)
-                        n = max(1, min(n, math.ceil(left - 1e-9)))
+                samples = self.bcast(schedule.batch_samples(
+                    self.watchdog.seconds, pace, chunk)) if batched else 1
+                n = schedule.chunk_end(before, s1, samples, self.cadence, self.last_snap,
+                                       self.last_ckpt) - before  # samples on multiples of chunk
+                if adapt is not None:  # the rate for this chunk, from the last sample's p
+                    n, changed = adapt.begin_chunk(n)
+                    if changed:
+                        s0, first = before, True  # fix deform's origin is now
+                    rate = adapt.rate
                 t0 = time.perf_counter()
                 self.lmp.command(f"run {n} start {s0} stop {s1} pre {'yes' if first else 'no'} "
                                  f"post no")
@@ -519,28 +362,23 @@ class _Driver:
                     for values, stats in in_run_samples(self.lmp):
                         if before < values["step"] < after:
                             self.record(values, stats, spec.strain_rate)
-                row = self.sample(-ad.sign * rate if ad else spec.strain_rate)
+                row = self.sample(adapt.signed if adapt is not None else spec.strain_rate)
+                if row is not None and self.hooks.after_sample is not None:
+                    self.hooks.after_sample(block.stage, row)
                 done = after < before + n
                 if spec.stop_variable and not done:
                     done = float(self.lmp.extract_variable(spec.stop_variable)) > 0.5
                 if self.me == 0 and row is not None:
                     if spec.until_ek_ep is not None and row["ek_ep"] <= spec.until_ek_ep:
                         done = True
-                    if ad is not None and ad.target_phi is not None and (
-                            -ad.sign * (row["phi"] - ad.target_phi) >= -1e-12):
+                    if adapt is not None and adapt.reached(row):
                         done = True
-                    if not known and remain is not None:  # the steps left at the next rate
-                        remain.observe(row["phi"], row["p"])
-                        more = None if done else remain.steps(
-                            self._adapt(ad, row["p"]) if ad is not None else rate)
-                        bar.total = (bar.n + after - before if done else None if more is None
-                                     else bar.n + after - before + math.ceil(more))
-                    bar.update(after - before)
-                    bar.set_postfix(phi=f"{row['phi']:.4f}", p=f"{row['p']:.3g}",
-                                    ek_ep=f"{row['ek_ep']:.2e}", refresh=False,
-                                    **({"rate": f"{rate:.2g}"} if ad is not None else {}))
-                if ad is not None:
-                    state = self.bcast({"p": row["p"], "phi": row["phi"]} if row else None)
+                    p = row["p"]
+                    bar.chunk(row, after - before, done, lambda: (
+                        adapt.rate_for(p) if adapt is not None else rate),
+                        rate if adapt is not None else None)
+                if adapt is not None:
+                    adapt.follow(row)
                 done, stop = self.bcast((done, self.stop.requested))
                 if done:  # a signal here stops the run at the next block's boundary, after
                     break  # the stage-end checkpoint (as an uninterrupted run has it)
@@ -558,33 +396,6 @@ class _Driver:
     def dt(self) -> float:
         return self.scene.integration.dt
 
-    def _adapt(self, ad: "Adaptive", p: float) -> float:
-        m = self.scene.material
-        return physics.adaptive_rate(ad.inertial_bound(p), self.scene.particles.d, m.density, p,
-                                     m.kn, ad.rate_min, ad.rate_max)
-
-
-def _check_out(out: Path) -> None:
-    """Refuse a run folder that holds a run, is a file, or cannot be created or written
-    (before any work; nothing is created)."""
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"run folder {out}: a file; allowed: a new or an empty folder")
-    if RunFolder(out).uncommitted():
-        raise FileExistsError(f"{out} holds a run killed before its first checkpoint (no "
-                              "state.json): nothing to resume; delete it, or use another --out")
-    if RunFolder(out).holds_run():
-        raise FileExistsError(f"{out} already holds a run: use --resume, or another --out")
-    base = out
-    while not base.exists():
-        base = base.parent
-    if not base.is_dir():
-        raise ConfigError(f"run folder {out}: {base} is a file, not a folder")
-    try:  # a probe: read-only folders and file systems (also for root)
-        os.rmdir(tempfile.mkdtemp(prefix=".lmpflow-probe-", dir=base))
-    except OSError as err:
-        raise ConfigError(f"run folder {out}: cannot write in {base} "
-                          f"({err.strerror or err}); allowed: a writable location") from None
-
 
 def _provenance(scene: Scene, deck: Deck, lmp: Any) -> dict[str, Any]:
     return {"config": scene.to_json(), "deck": deck.text, "lmpflow_version": __version__,
@@ -592,51 +403,17 @@ def _provenance(scene: Scene, deck: Deck, lmp: Any) -> dict[str, Any]:
             "pair_style": pair_style(deck), **session.version_info(lmp)}
 
 
-def _discard_uncommitted(out: Path) -> None:
-    logger.warning(f"lmpflow: warning: {out} holds a run killed before its first checkpoint "
-                   "(no state.json): its files are discarded and the run starts again")
-    RunFolder(out).discard_uncommitted()
-
-
-@contextlib.contextmanager
-def _writing(out: Path, comm: Any) -> Iterator[None]:
-    """Hold ``out``'s writer lock (:func:`runstate.writer_lock`) on rank 0 for the body;
-    every rank raises :class:`runstate.BusyError` if another process holds it. A run that
-    fails before writing anything takes the folder it created with it."""
-    created = not out.exists()
-    top = out  # the outermost folder this run creates
-    while not top.parent.exists():
-        top = top.parent
-    me = 0 if comm is None else comm.Get_rank()
-    with contextlib.ExitStack() as stack:
-        err = None
-        if me == 0:
-            try:
-                stack.enter_context(runstate.writer_lock(out))
-            except runstate.BusyError as e:
-                err = str(e)
-        err = err if comm is None else comm.bcast(err, root=0)
-        if err is not None:
-            raise runstate.BusyError(err)
-        try:
-            yield
-        except BaseException:
-            if me == 0 and created and out.is_dir() and {
-                    p.name for p in out.iterdir()} <= {LOCK}:
-                shutil.rmtree(top, ignore_errors=True)
-            raise
-
-
 def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
         progress: bool = True, redo_uncommitted: bool = False,
-        watchdog: float = WATCHDOG_SECONDS) -> RunResult:
+        watchdog: float = WATCHDOG_SECONDS, hooks: RunHooks | None = None) -> RunResult:
     """Run ``scene`` into folder ``out`` (created), or continue the killed run in ``out``.
 
     One process writes a run folder at a time (its writer lock). ``redo_uncommitted``
     starts a fresh run over the files of one killed before its first checkpoint (sweeps
     pass it for their store entries; by hand such a folder is refused). ``watchdog``: seconds
     a (de)compression may go without finishing a chunk before the run is ended with its
-    stacks (:class:`_Watchdog`; 0 = off).
+    stacks (:class:`~lmpflow.simulate.watchdog.Watchdog`; 0 = off). ``hooks``: callbacks
+    into the run (:class:`RunHooks`).
 
     Raises
     ------
@@ -662,17 +439,17 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
             raise ConfigError(f"{out}: the run has finished: nothing to resume")
         if not resume:
             if under_lock and redo_uncommitted and RunFolder(out).uncommitted():
-                _discard_uncommitted(out)
+                discard_uncommitted(out)
             if under_lock or not (redo_uncommitted and RunFolder(out).uncommitted()):
-                _check_out(out)
+                check_out(out)
 
-    _on_root(comm, lambda: check(False))  # before any work: nothing is created
+    on_root(comm, lambda: check(False))  # before any work: nothing is created
     # SIGINT/SIGTERM stop the run at a chunk's end; during the set-up at once, but for
     # several ranks (an exception on one rank alone would leave the others in a collective)
-    with _writing(out, comm), StopRequest(immediate=comm is None) as stop:
-        _on_root(comm, lambda: check(True))  # a writer may have finished meanwhile
+    with writing(out, comm), StopRequest(immediate=comm is None) as stop:
+        on_root(comm, lambda: check(True))  # a writer may have finished meanwhile
         try:
-            return _run(scene, out, resume, progress, comm, watchdog, stop)
+            return _run(scene, out, resume, progress, comm, watchdog, stop, hooks)
         except Interrupted as err:  # in the set-up, before any step: nothing committed
             if not resume and RunFolder(out).uncommitted():
                 RunFolder(out).discard_uncommitted()  # (serial only) so it can start again
@@ -683,14 +460,15 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
 
 
 def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any,
-         watchdog: float, stop: StopRequest) -> RunResult:
+         watchdog: float, stop: StopRequest, hooks: RunHooks | None = None) -> RunResult:
     me = 0 if comm is None else comm.Get_rank()
     state: dict[str, Any] = {}
     resumed: dict[str, Any] = {}
     point = None
     if resume:
         state = runstate.read_state(out)
-        scene, entry, generation = _resume_point(out, state)
+        scene, entry, generation = checkpoint.resume_point(out, state)
+        scene = resumed_scene(scene, out / entry.path)
         point = ResumePoint(entry.stage_index, entry.steps_done, entry.path)
         resumed = {"entry": entry, "generation": generation}
     assert scene is not None
@@ -701,7 +479,7 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
     # interpreter); on several ranks the other core is busy
     store = RunStore(folder.h5, scene.output.flush_every, background=comm is None)
     if point is not None:  # before anything is written: the series ends at the checkpoint
-        _on_root(comm, lambda: _truncate(store, resumed["entry"]))
+        on_root(comm, lambda: checkpoint.rewind(store, resumed["entry"]))
     if me == 0:
         first = scene.stages[0]
         # the gas first: a failed insertion leaves no half-written run folder behind
@@ -718,12 +496,12 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
     t0, c0 = time.perf_counter(), time.process_time()
     with _inside(out):
         lmp = session.open_lammps(folder.log(resumed_at).name)
-        dog = _Watchdog(watchdog, folder.watchdog(me))
+        dog = Watchdog(watchdog, folder.watchdog(me))
         try:
             if me == 0 and point is None:
                 store.create(_provenance(scene, deck, lmp))
             driver = _Driver(scene, deck, store, progress, lmp, comm, resumed, dog,
-                             started=(t0, c0), stop=stop)  # the cost includes LAMMPS' start
+                             started=(t0, c0), stop=stop, hooks=hooks)  # cost from LAMMPS' start
             try:
                 driver.execute()
             except Interrupted as err:  # at a chunk's end, after its resume checkpoint
@@ -756,12 +534,9 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
             steps = driver.steps_run
             if me == 0:
                 store.flush()
-                st = json.loads(Path(STATE).read_text())
-                st["status"] = "finished"
                 # summed over the processes that made it (a resume adds to its checkpoint's);
                 # CPU time: the run's cost whatever else the machine does
-                st.update(driver.spent())
-                write_json(Path(STATE), st)
+                checkpoint.mark_finished(Path(STATE), driver.spent())
         finally:
             store.close()
             dog.close()
@@ -771,82 +546,11 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
 
 def _fail(store: RunStore, me: int, driver: _Driver, msg: str, state: dict[str, Any],
           status: str = "failed") -> str:
-    """Record why the run ended early (``status``: failed or interrupted) in ``state.json``
-    and the HDF5 file; returns where (stage and step)."""
+    """:func:`record_failure` at the driver's stage and step; returns where."""
     names = driver.names
     stage = names[driver.stage_index] if driver.stage_index < len(names) else "end"
     try:
         step = driver.step()
     except Exception:
         step = -1
-    where = f"stage {stage!r} at step {step}"
-    if me == 0:
-        try:
-            store.flush()
-        except Exception as err:  # e.g. the writer thread's last write (disk full): recorded
-            msg = f"{msg}; the HDF5 file's last write failed too: {' '.join(str(err).split())}"
-        path = Path(STATE)
-        try:
-            st = json.loads(path.read_text()) if path.exists() else dict(state)
-        except (OSError, ValueError):
-            st = dict(state)
-        if st:  # else nothing was committed: the folder stays one to start over in
-            st.update({"status": status, "error": msg, "failed_stage": stage,
-                       "failed_step": step})
-            if status == "failed":
-                st["likely_cause"] = likely_cause(msg)
-            write_json(path, st)
-        with contextlib.suppress(Exception):
-            store.set_attr("error", f"{where}: {msg}")
-    return where
-
-
-def _resume_point(out: Path, state: dict[str, Any]) -> tuple[Scene, Entry, int]:
-    """The scene, the intact checkpoint to continue from and the newest generation number
-    of a killed run's ``state``.
-
-    Raises
-    ------
-    DamagedFileError
-        When the state's config is invalid, or no checkpoint it names is intact.
-    """
-    try:
-        scene = from_dict(state["config"])
-    except ConfigError as err:
-        raise DamagedFileError(f"{out / STATE}: its config is not valid: {err}") from None
-    candidates = runstate.entries(out, state, len(scene.stages))
-    entry, damage = runstate.usable(out, candidates)
-    for bad in damage:
-        logger.warning(f"lmpflow: warning: {bad}; resuming from the previous checkpoint "
-                       f"{entry.path} (step {entry.step})")
-    generation = max(e.generation for e in candidates)
-    return resumed_scene(scene, out / entry.path), entry, generation
-
-
-def _truncate(store: RunStore, entry: Entry) -> None:
-    """Repair a write a kill cut short (its journal), check the HDF5 file, rewrite it in the
-    current layout if it is of the earlier one, then cut its series and snapshots back to
-    what they were at ``entry``."""
-    store.recover()
-    store.verify()
-    store.upgrade()
-    if entry.rows is not None and entry.snapshots is not None:
-        store.truncate_to(entry.rows, entry.snapshots)
-    else:  # a state file from before row counts
-        store.truncate_through(entry.branch, entry.step)
-
-
-def _on_root(comm: Any, fn: Any) -> None:
-    """Call ``fn`` on rank 0 only and raise the refusal it raises (a damaged file, a busy or
-    occupied folder, a bad input) on every rank: the others would wait at the next
-    collective forever, and a rank that looked at the folder itself could find rank 0's own
-    lock and fail alone."""
-    err: Exception | None = None
-    if comm is None or comm.Get_rank() == 0:
-        try:
-            fn()
-        except (runstate.BusyError, FileExistsError, ConfigError) as e:  # DamagedFileError too
-            err = e
-    err = err if comm is None else comm.bcast(err, root=0)
-    if err is not None:
-        raise err
+    return record_failure(store, me, stage, step, msg, state, status)
