@@ -8,7 +8,61 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lmpflow.bench import convergence as cv
+from lmpflow.bench.ladder_plan import (
+    approach_end,
+    phase_rungs,
+    plan,
+    plans,
+    recorded,
+    recorded_phi_a,
+    spec,
+)
+from lmpflow.bench.ladder_protocol import (
+    CHAPTER_RATE,
+    FRONT_SETTING,
+    FRONT_UNLOAD_IMAX,
+    HYBRID_SETTING,
+    MUS,
+    PHASES,
+    SEEDS,
+    SLOW_SETTING,
+    UNLOAD_MAX_INERTIAL,
+    UNLOAD_SLOW_IMAX,
+    Rung,
+    rung_key,
+    setting,
+    unload_stage,
+    unloads_of,
+    with_defaults,
+)
+from lmpflow.bench.ladder_report import finite_size_lines
+from lmpflow.bench.ladder_rows import (
+    ESTIMATORS,
+    TABLE_C,
+    estimator_version,
+    merge_rows,
+    refresh,
+    row_of,
+)
+from lmpflow.bench.ladder_series import (
+    RungSeries,
+    archive_path,
+    read_archive,
+    write_archive,
+)
+from lmpflow.bench.ladder_stats import (
+    TABLE_QUANTITIES,
+    c_compared,
+    chapter_estimates,
+    chapter_estimates_at,
+    extrapolate,
+    extrapolate_ek_ep,
+    finite_size_shift,
+    headline,
+    seed_means,
+)
+from lmpflow.bench.ladder_unload import merge_unload_rates, unload_rate_row, unload_scene
+from lmpflow.model.physics import CHAPTER_DT as DT
 from lmpflow.studies import sweep
 
 
@@ -17,17 +71,17 @@ def test_extrapolation_recovers_the_slow_limit():
     the error covers the choice between the two forms."""
     rate = np.array([1e-4, 1e-5, 1e-6])
     v = 0.66 - 2.0 * np.sqrt(rate)
-    x = cv.extrapolate(rate, v, np.full(3, 1e-4))
+    x = extrapolate(rate, v, np.full(3, 1e-4))
     truth = 0.66 - 2.0 * np.sqrt(1e-7)
     assert abs(x["value"] - truth) <= x["err"]
     assert x["err"] < 0.01
-    assert cv.extrapolate([1e-4], [0.6], [1e-3])["value"] is None
+    assert extrapolate([1e-4], [0.6], [1e-3])["value"] is None
 
 
 def test_ek_ep_scaling_is_measured():
     rate = np.array([1e-3, 1e-4, 1e-5])
     logv = np.log10(3.0 * rate**2)
-    x = cv.extrapolate_ek_ep(rate, logv, np.full(3, 0.05))
+    x = extrapolate_ek_ep(rate, logv, np.full(3, 0.05))
     assert x["beta"] == pytest.approx(2.0, abs=1e-9)
     assert x["value"] == pytest.approx(3e-14, rel=1e-6)
 
@@ -36,32 +90,32 @@ def test_seed_means_combine_spread_and_run_errors():
     rows = pd.DataFrame({"mu": 0.1, "rate": 1e-5, "n": 1000, "seed": [1, 2, 3],
                          "phi_J_p0": [0.62, 0.63, 0.64], "phi_J_p0_err": [0.003] * 3,
                          "cpu_seconds": 10.0})
-    for c in cv.ESTIMATORS + ("phi_z",):
+    for c in ESTIMATORS + ("phi_z",):
         if c != "phi_J_p0":
             rows[c], rows[f"{c}_err"] = np.nan, np.nan
-    m = cv.seed_means(rows).iloc[0]
+    m = seed_means(rows).iloc[0]
     assert m["phi_J_p0"] == pytest.approx(0.63)
     assert m["phi_J_p0_err"] == pytest.approx(np.sqrt(0.01**2 / 3 + 0.003**2 / 3))
 
 
 def test_approach_end_and_sampling():
-    assert cv.approach_end(0.6312) == pytest.approx(0.615)
-    assert cv.approach_end(0.52) == 0.51
-    assert cv.Rung(0.1, 1e-6, 1).sample_every == 1000
-    assert cv.Rung(0.1, 1e-3, 1).sample_every == 10
+    assert approach_end(0.6312) == pytest.approx(0.615)
+    assert approach_end(0.52) == 0.51
+    assert Rung(0.1, 1e-6, 1).sample_every == 1000
+    assert Rung(0.1, 1e-3, 1).sample_every == 10
 
 
 def test_the_ladder_shares_one_frictionless_preparation_per_seed(tmp_path):
     """Every mu of a seed branches from one prepare job (mu = 0: the chapter's preparation)."""
-    rungs = cv.phase_rungs("fast", {})
-    sw = sweep.expand(cv.spec(rungs), tmp_path / "c", tmp_path / "store")
-    assert len(sw.prepares) == len(cv.SEEDS)
+    rungs = phase_rungs("fast", {})
+    sw = sweep.expand(spec(rungs), tmp_path / "c", tmp_path / "store")
+    assert len(sw.prepares) == len(SEEDS)
     assert all(p.scene["material"]["mu"] == 0.0 for p in sw.prepares)
     assert len(sw.leaves) == len(rungs)
     mus = {sw.jobs[j].scene["material"]["mu"] for j in sw.leaves}
-    assert mus == set(cv.MUS)
+    assert mus == set(MUS)
     with pytest.raises(Exception, match="scout"):
-        cv.plan("mid", tmp_path / "c" / "mid", tmp_path / "store")
+        plan("mid", tmp_path / "c" / "mid", tmp_path / "store")
 
 
 def _recorded(rungs):
@@ -73,34 +127,33 @@ def _recorded(rungs):
 def test_a_recorded_ladder_plans_only_its_missing_rungs(tmp_path):
     """On a machine without the run folders, ladder.csv gives phi_a (as its slow rungs used
     it) and the rungs it holds are not rerun."""
-    known = _recorded([cv.Rung(0.0, 1e-5, 1, phi_a=0.615), cv.Rung(1.0, 1e-6, 1, phi_a=0.575)])
-    assert cv.recorded_phi_a(known) == {(0.0, 1, 1000): 0.615, (1.0, 1, 1000): 0.575}
+    known = _recorded([Rung(0.0, 1e-5, 1, phi_a=0.615), Rung(1.0, 1e-6, 1, phi_a=0.575)])
+    assert recorded_phi_a(known) == {(0.0, 1, 1000): 0.615, (1.0, 1, 1000): 0.575}
     with pytest.raises(Exception, match="scout"):  # mu = 1e-4 and 0.1 have no phi_a
-        cv.plan("slow", tmp_path / "slow", tmp_path / "store", known=known)
-    known = _recorded([cv.Rung(mu, 1e-5, 1, phi_a=0.6) for mu in cv.MUS] +
-                      [cv.Rung(1.0, 1e-6, 1, phi_a=0.6)])
-    sw = cv.plan("slow", tmp_path / "slow", tmp_path / "store", known=known, skip_known=True)
+        plan("slow", tmp_path / "slow", tmp_path / "store", known=known)
+    known = _recorded([Rung(mu, 1e-5, 1, phi_a=0.6) for mu in MUS] +
+                      [Rung(1.0, 1e-6, 1, phi_a=0.6)])
+    sw = plan("slow", tmp_path / "slow", tmp_path / "store", known=known, skip_known=True)
     left = sorted(sw.jobs[j].params["material.mu"] for j in sw.leaves)
     assert left == [0.0, 1e-4, 0.1]
     assert {sw.jobs[j].params["stages.approach.until_phi"] for j in sw.leaves} == {0.6}
-    every = _recorded(cv.phase_rungs("fast", {}))
-    assert cv.plan("fast", tmp_path / "fast", tmp_path / "store", known=every,
+    every = _recorded(phase_rungs("fast", {}))
+    assert plan("fast", tmp_path / "fast", tmp_path / "store", known=every,
                    skip_known=True) is None
 
 
 def test_new_rows_replace_their_recorded_rung_and_keep_the_others():
-    known = _recorded([cv.Rung(0.0, 1e-4, 1), cv.Rung(0.1, 1e-4, 1)])
-    new = _recorded([cv.Rung(0.1, 1e-4, 1), cv.Rung(1.0, 1e-6, 1)]).assign(phi_J_p0=0.7)
-    out = cv.merge_rows(known, new)
+    known = _recorded([Rung(0.0, 1e-4, 1), Rung(0.1, 1e-4, 1)])
+    new = _recorded([Rung(0.1, 1e-4, 1), Rung(1.0, 1e-6, 1)]).assign(phi_J_p0=0.7)
+    out = merge_rows(known, new)
     got = {(r.mu, r.rate): r.phi_J_p0 for r in out.itertuples()}
     assert got == {(0.0, 1e-4): 0.6, (0.1, 1e-4): 0.7, (1.0, 1e-6): 0.7}
-    assert cv.merge_rows(None, new).equals(new.reset_index(drop=True))
-    assert len(cv.merge_rows(known, pd.DataFrame())) == 2
+    assert merge_rows(None, new).equals(new.reset_index(drop=True))
+    assert len(merge_rows(known, pd.DataFrame())) == 2
 
 
-def test_archived_series_give_the_same_row(tmp_path):
-    """write_archive/read_archive keep what the estimators read, so refresh recomputes a row
-    made by other estimator code to the same numbers as from the run itself."""
+def _series() -> RungSeries:
+    """A synthetic rung's series: jamming at phi = 0.64, p = 0.5 (phi - 0.64) above it."""
     phi = np.linspace(0.60, 0.70, 400)
     p = np.clip(0.5 * (phi - 0.64), 1e-9, None) + 1e-7
     load = pd.DataFrame({"phi": phi, "p": p, "ek_ep": 1e-3 * np.exp(-200 * (phi - 0.6)),
@@ -110,96 +163,106 @@ def test_archived_series_give_the_same_row(tmp_path):
     for c in ("z_star", "z_star_2", "z_star_4", "z_star_4_once"):
         load[c] = np.where(phi > 0.64, 6 + 10 * np.sqrt(np.clip(p, 0, None)), 0.0)
     unload = load[phi > 0.64].iloc[::-1].assign(strain_rate=-1e-5)
-    rs = cv.RungSeries(load, unload, ["compress"] * 3 + ["checkpoint", "decompress"],
-                       ["approach", "jam", "load", "pz", "unload"], 12.5, 1000, 3.0, 200)
-    rung = cv.Rung(0.0, 1e-4, 1)
-    row = cv.row_of(rung, rs, "r1")
-    path = cv.write_archive(cv.archive_path(tmp_path, rung), rs)
-    again = cv.row_of(rung, cv.read_archive(path), "r1")
+    return RungSeries(load, unload, ["compress"] * 3 + ["checkpoint", "decompress"],
+                      ["approach", "jam", "load", "pz", "unload"], 12.5, 1000, 3.0, 200)
+
+
+def _same(a, b) -> bool:
+    """Equal, NaN equal to NaN (bit for bit otherwise: no tolerance)."""
+    return a == b or (isinstance(a, float) and isinstance(b, float) and np.isnan(a)
+                      and np.isnan(b))
+
+
+def test_archived_series_give_the_same_row(tmp_path):
+    """write_archive/read_archive keep what the estimators read at full precision (float64 in,
+    float64 out), so a row recomputed from the archive equals the run's own, bit for bit, and
+    refresh recomputes a row made by other estimator code to those numbers."""
+    rs = _series()
+    rung = Rung(0.0, 1e-4, 1)
+    row = row_of(rung, rs, "r1")
+    path = write_archive(archive_path(tmp_path, rung), rs)
+    again = row_of(rung, read_archive(path), "r1")
     assert again.keys() == row.keys()
     for k, v in row.items():
-        if isinstance(v, float):
-            assert again[k] == pytest.approx(v, rel=1e-5, abs=1e-6, nan_ok=True), k
-        else:
-            assert again[k] == v, k
+        assert _same(again[k], v), (k, again[k], v)
     assert row["phi_J_unload"] == pytest.approx(0.64, abs=2e-3)
     stale = pd.DataFrame([{**row, "phase": "fast", "estimators": "old", "C_J": -1.0}])
-    fresh = cv.refresh(stale, tmp_path).iloc[0]
-    assert fresh["estimators"] == cv.estimator_version()
-    assert fresh["C_J"] == pytest.approx(row["C_J"], nan_ok=True) and fresh["phase"] == "fast"
+    fresh = refresh(stale, tmp_path).iloc[0]
+    assert fresh["estimators"] == estimator_version()
+    assert _same(fresh["C_J"], row["C_J"]) and fresh["phase"] == "fast"
     other = stale.assign(seed=2)  # no archive: kept as recorded
-    assert cv.refresh(other, tmp_path).iloc[0]["C_J"] == -1.0
+    assert refresh(other, tmp_path).iloc[0]["C_J"] == -1.0
 
 
 def test_rungs_can_be_selected_and_partly_planned(tmp_path):
-    known = _recorded([cv.Rung(mu, 1e-5, 1, phi_a=0.6) for mu in cv.MUS])
-    sw = cv.plan("mid", tmp_path / "mid", tmp_path / "store", known=known, mus=(0.1, 1.0),
+    known = _recorded([Rung(mu, 1e-5, 1, phi_a=0.6) for mu in MUS])
+    sw = plan("mid", tmp_path / "mid", tmp_path / "store", known=known, mus=(0.1, 1.0),
                  seeds=(1,))
     assert sorted(sw.jobs[j].params["material.mu"] for j in sw.leaves) == [0.1, 1.0]
     with pytest.raises(Exception, match="scout"):  # seeds 2, 3 have no phi_a
-        cv.plan("mid", tmp_path / "mid", tmp_path / "store", known=known)
-    part = cv.plan("mid", tmp_path / "mid", tmp_path / "store", known=known, partial=True)
-    assert len(part.leaves) == len(cv.MUS)
-    phases = dict(cv.plans(tmp_path, tmp_path / "store", known))
-    assert set(phases) == set(cv.PHASES)
-    assert len(phases["mid"].leaves) == len(phases["slow"].leaves) == len(cv.MUS)
+        plan("mid", tmp_path / "mid", tmp_path / "store", known=known)
+    part = plan("mid", tmp_path / "mid", tmp_path / "store", known=known, partial=True)
+    assert len(part.leaves) == len(MUS)
+    phases = dict(plans(tmp_path, tmp_path / "store", known))
+    assert set(phases) == set(PHASES)
+    assert len(phases["mid"].leaves) == len(phases["slow"].leaves) == len(MUS)
 
 
 def test_front_settings_and_their_unloadings():
     """The ladder unloads its rungs at or below 1e-4 (chapter's dt) at UNLOAD_MAX_INERTIAL;
     the accuracy front unloads the 1e-3 rungs at N = 1000 and the dt x 2 rungs at
     FRONT_UNLOAD_IMAX; each (rung, unloading) is its own row, keyed by its setting."""
-    ladder, fast, big = cv.Rung(0.1, 1e-4, 1), cv.Rung(0.1, 1e-3, 1), cv.Rung(0.1, 1e-3, 1, 4096)
-    dt2 = cv.Rung(0.1, 1e-4, 1, dt_factor=2.0)
-    slow = cv.UNLOAD_SLOW_IMAX  # C_J's reference on the ladder's rungs, the hybrid on dt x 2
-    assert cv.unloads_of(ladder) == (cv.UNLOAD_MAX_INERTIAL, slow)
-    assert cv.unloads_of(fast) == (cv.FRONT_UNLOAD_IMAX,) and cv.unloads_of(big) == ()
-    assert cv.unloads_of(dt2) == (cv.FRONT_UNLOAD_IMAX, slow)
-    assert cv.unloads_of(cv.Rung(1.0, 1e-4, 1)) == (cv.UNLOAD_MAX_INERTIAL,)  # collapses
-    assert cv.unloads_of(cv.Rung(0.0, 1e-5, 2)) == (cv.UNLOAD_MAX_INERTIAL, slow)
-    assert cv.unloads_of(cv.Rung(0.0, 1e-6, 1)) == (cv.UNLOAD_MAX_INERTIAL, slow)
-    assert cv.unloads_of(cv.Rung(0.0, 1e-6, 2)) == (cv.UNLOAD_MAX_INERTIAL,)  # one seed there
-    big2 = cv.Rung(0.0, 1e-4, 1, n=4096, dt_factor=2.0)
-    assert cv.unloads_of(big2) == (cv.FRONT_UNLOAD_IMAX, slow)
-    assert cv.setting(ladder, cv.UNLOAD_MAX_INERTIAL) == cv.setting(fast, None) == "ladder"
-    assert cv.setting(dt2, 1e-3) == "rate 0.0001, dt x2, unload I_v <= 0.001"
-    assert cv.setting(ladder, slow) == cv.SLOW_SETTING == "ladder, unload I_v <= 3e-05"
-    assert cv.setting(dt2, slow) == "rate 0.0001, dt x2, unload I_v <= 0.001, 3e-05 below p = 0.002"
+    ladder, fast, big = Rung(0.1, 1e-4, 1), Rung(0.1, 1e-3, 1), Rung(0.1, 1e-3, 1, 4096)
+    dt2 = Rung(0.1, 1e-4, 1, dt_factor=2.0)
+    slow = UNLOAD_SLOW_IMAX  # C_J's reference on the ladder's rungs, the hybrid on dt x 2
+    assert unloads_of(ladder) == (UNLOAD_MAX_INERTIAL, slow)
+    assert unloads_of(fast) == (FRONT_UNLOAD_IMAX,) and unloads_of(big) == ()
+    assert unloads_of(dt2) == (FRONT_UNLOAD_IMAX, slow)
+    assert unloads_of(Rung(1.0, 1e-4, 1)) == (UNLOAD_MAX_INERTIAL,)  # collapses
+    assert unloads_of(Rung(0.0, 1e-5, 2)) == (UNLOAD_MAX_INERTIAL, slow)
+    assert unloads_of(Rung(0.0, 1e-6, 1)) == (UNLOAD_MAX_INERTIAL, slow)
+    assert unloads_of(Rung(0.0, 1e-6, 2)) == (UNLOAD_MAX_INERTIAL,)  # one seed there
+    big2 = Rung(0.0, 1e-4, 1, n=4096, dt_factor=2.0)
+    assert unloads_of(big2) == (FRONT_UNLOAD_IMAX, slow)
+    assert setting(ladder, UNLOAD_MAX_INERTIAL) == setting(fast, None) == "ladder"
+    assert setting(dt2, 1e-3) == "rate 0.0001, dt x2, unload I_v <= 0.001"
+    assert setting(ladder, slow) == SLOW_SETTING == "ladder, unload I_v <= 3e-05"
+    assert setting(dt2, slow) == "rate 0.0001, dt x2, unload I_v <= 0.001, 3e-05 below p = 0.002"
     # the slow unloading's stage: fully slow at the chapter's dt, the hybrid at dt x 2
-    assert cv.unload_stage(slow) == {"type": "decompress", "name": "unload",
+    assert unload_stage(slow) == {"type": "decompress", "name": "unload",
                                      "strain_rate": 1e-7, "max_inertial": slow,
                                      "max_rate": 1e-4, "until_p": 1e-7, "min_phi": 0.5}
-    assert cv.unload_stage(slow, 2.0) == {**cv.unload_stage(slow), "max_inertial": 1e-3,
+    assert unload_stage(slow, 2.0) == {**unload_stage(slow), "max_inertial": 1e-3,
                                           "slow_below_p": 2e-3, "slow_max_inertial": slow}
-    assert cv.unload_stage(1e-3, 2.0)["max_inertial"] == 1e-3
-    assert "slow_below_p" not in cv.unload_stage(1e-3, 2.0)
-    assert dt2.overrides()["integration.dt"] == pytest.approx(2 * cv.DT)
+    assert unload_stage(1e-3, 2.0)["max_inertial"] == 1e-3
+    assert "slow_below_p" not in unload_stage(1e-3, 2.0)
+    assert dt2.overrides()["integration.dt"] == pytest.approx(2 * DT)
     assert "integration.dt" not in ladder.overrides()  # recorded rungs keep their hashes
     assert (ladder.sample_every, dt2.sample_every) == (50, 30)  # the same strain per sample
     old = _recorded([fast, ladder]).assign(unload_cpu_seconds=[np.nan, 100.0])
-    d = cv.with_defaults(old)
+    d = with_defaults(old)
     assert list(d["setting"]) == ["ladder", "ladder"] and list(d["dt_factor"]) == [1.0, 1.0]
     assert np.isnan(d["unload_imax"].iloc[0]) and d["unload_imax"].iloc[1] == 3e-4
-    front = _recorded([fast]).assign(setting=cv.setting(fast, 1e-3))
-    assert len(cv.merge_rows(old, front)) == 3  # same rung, another protocol: a new row
-    assert cv.recorded(old) == {cv.rung_key(fast), cv.rung_key(ladder)}
-    assert cv.rung_key(dt2) not in cv.recorded(old)
+    front = _recorded([fast]).assign(setting=setting(fast, 1e-3))
+    assert len(merge_rows(old, front)) == 3  # same rung, another protocol: a new row
+    assert recorded(old) == {rung_key(fast), rung_key(ladder)}
+    assert rung_key(dt2) not in recorded(old)
 
 
 def test_a_rerun_keeps_the_least_cost_measured_for_the_same_run(tmp_path):
     """The same run (same folder id) measured twice on a shared machine: the smaller cost."""
-    known = _recorded([cv.Rung(0.1, 1e-4, 1)]).assign(run="abc", cpu_seconds=70.0,
+    known = _recorded([Rung(0.1, 1e-4, 1)]).assign(run="abc", cpu_seconds=70.0,
                                                         unload_cpu_seconds=90.0)
     new = known.assign(cpu_seconds=200.0, unload_cpu_seconds=80.0, phi_J_p0=0.61)
-    out = cv.merge_rows(known, new).iloc[0]
+    out = merge_rows(known, new).iloc[0]
     assert (out["cpu_seconds"], out["unload_cpu_seconds"], out["phi_J_p0"]) == (70.0, 80.0, 0.61)
     other = new.assign(run="xyz")  # another computation: its own cost
-    assert cv.merge_rows(known, other).iloc[0]["cpu_seconds"] == 200.0
-    assert cv.archive_path(tmp_path, cv.Rung(0.1, 1e-3, 2), 1e-3
+    assert merge_rows(known, other).iloc[0]["cpu_seconds"] == 200.0
+    assert archive_path(tmp_path, Rung(0.1, 1e-3, 2), 1e-3
                            ).name == "mu0.1_rate0.001_seed2_n1000_I0.001.npz"
-    assert cv.archive_path(tmp_path, cv.Rung(0.1, 1e-4, 2, dt_factor=2.0), 1e-3
+    assert archive_path(tmp_path, Rung(0.1, 1e-4, 2, dt_factor=2.0), 1e-3
                            ).name == "mu0.1_rate0.0001_seed2_n1000_dt2_I0.001.npz"
-    assert cv.archive_path(tmp_path, cv.Rung(0.1, 1e-4, 2), 3e-4
+    assert archive_path(tmp_path, Rung(0.1, 1e-4, 2), 3e-4
                            ).name == "mu0.1_rate0.0001_seed2_n1000.npz"
 
 
@@ -213,12 +276,12 @@ def test_a_committed_archive_reproduces_its_recorded_row():
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1] / "benchmarks" / "convergence"
-    rows = cv.with_defaults(pd.read_csv(root / "ladder.csv"))
+    rows = with_defaults(pd.read_csv(root / "ladder.csv"))
     r = rows[(rows["mu"] == 0) & (rows["rate"] == 1e-3) & (rows["seed"] == 1) &
              (rows["n"] == 1000) & (rows["setting"] == "ladder")].iloc[0]
-    rung = cv.Rung(0.0, 1e-3, 1, 1000, float(r["phi_a"]))
-    row = cv.row_of(rung, cv.read_archive(cv.archive_path(root / "series", rung)))
-    for k in cv.ESTIMATORS:
+    rung = Rung(0.0, 1e-3, 1, 1000, float(r["phi_a"]))
+    row = row_of(rung, read_archive(archive_path(root / "series", rung)))
+    for k in ESTIMATORS:
         if pd.isna(r[k]):
             assert row[k] is None, k
         else:
@@ -235,15 +298,15 @@ def test_the_slow_unloading_and_its_row(tmp_path):
     rung = tmp_path / "rung"
     rung.mkdir()
     (rung / "scene.json").write_text(json.dumps(config.load("ladder").to_dict()))
-    fast, slow = (cv.unload_scene(rung, i)["stages"][1] for i in (cv.UNLOAD_MAX_INERTIAL,
-                                                                  cv.UNLOAD_SLOW_IMAX))
-    assert fast["strain_rate"] == 1e-6 and slow["strain_rate"] == cv.CHAPTER_RATE == 1e-7
+    fast, slow = (unload_scene(rung, i)["stages"][1] for i in (UNLOAD_MAX_INERTIAL,
+                                                                  UNLOAD_SLOW_IMAX))
+    assert fast["strain_rate"] == 1e-6 and slow["strain_rate"] == CHAPTER_RATE == 1e-7
     assert slow["max_inertial"] == 3e-5 and fast["max_inertial"] == 3e-4
     rng = np.random.default_rng(4)
     p = np.append(np.geomspace(0.022, 2e-7, 3000), 0.0)  # the unloading's order
     phi = 0.64 + p / 0.5
     z = np.where(p > 0, 6 + 20 * np.sqrt(p) + rng.normal(0, 0.01, len(p)), 0.0)
-    row = cv.unload_rate_row(pd.DataFrame({"phi": phi, "p": p, "z_star": z,
+    row = unload_rate_row(pd.DataFrame({"phi": phi, "p": p, "z_star": z,
                                            "ek_ep": np.full(len(p), 1e-6)}))
     assert row["phi_J_unload"] == pytest.approx(0.64, abs=2e-4)
     assert row["C_J_p0_unload"] == pytest.approx(6.0, abs=0.05) and row["C_J_p0_unload_err"] < 0.1
@@ -255,10 +318,10 @@ def test_remeasured_unload_rates_replace_only_their_own_rows():
                         "max_inertial": [1e-4, 3e-4, 1e-4], "phi_J_unload": [1.0, 2.0, 3.0]})
     new = pd.DataFrame({"rung": ["a", "c"], "mu": [0.1, 0.0], "max_inertial": [3e-4, 3e-5],
                         "phi_J_unload": [20.0, 4.0]})
-    got = cv.merge_unload_rates(old, new)
+    got = merge_unload_rates(old, new)
     assert sorted(zip(got["rung"], got["max_inertial"], got["phi_J_unload"])) == [
         ("a", 1e-4, 1.0), ("a", 3e-4, 20.0), ("b", 1e-4, 3.0), ("c", 3e-5, 4.0)]
-    assert cv.merge_unload_rates(old, new.iloc[:0]).equals(old)
+    assert merge_unload_rates(old, new.iloc[:0]).equals(old)
 
 
 def _means(records: list[dict]) -> pd.DataFrame:
@@ -268,7 +331,7 @@ def _means(records: list[dict]) -> pd.DataFrame:
         rec = {"mu": r["mu"], "rate": r["rate"], "n": r["n"], "setting": r.get("setting",
                "ladder"), "seeds": r.get("seeds", 3), "load_rate": max(r["rate"], 1e-5),
                "log10_ek_ep_z": np.nan, "log10_ek_ep_z_err": np.nan}
-        for c in cv.TABLE_QUANTITIES:
+        for c in TABLE_QUANTITIES:
             rec[c] = r.get(c, np.nan)
             rec[f"{c}_err"] = r.get(f"{c}_err", 1e-4 if np.isfinite(rec[c]) else np.nan)
         out.append(rec)
@@ -285,29 +348,29 @@ def test_the_estimate_at_n_4096_is_the_n_1000_limit_plus_the_finite_size_shift()
         recs.append({"mu": 0.1, "rate": rate, "n": 1000, "phi_J_unload": v,
                      "phi_z": v + 0.05, "C_J_p0_unload": 9.0})
     for rate in (1e-4, 1e-5):  # C_J from the slow unloadings' rates only
-        recs.append({"mu": 0.1, "rate": rate, "n": 1000, "setting": cv.SLOW_SETTING,
-                     cv.TABLE_C: 5.2 - 10 * np.sqrt(rate)})
+        recs.append({"mu": 0.1, "rate": rate, "n": 1000, "setting": SLOW_SETTING,
+                     TABLE_C: 5.2 - 10 * np.sqrt(rate)})
     v4 = 0.66 - 2.0 * np.sqrt(1e-4) + 0.002
     recs.append({"mu": 0.1, "rate": 1e-4, "n": 4096, "seeds": 1, "phi_J_unload": v4,
                  "phi_z": v4 + 0.05})
-    recs += [{"mu": 0.1, "rate": 1e-4, "n": n, "setting": cv.HYBRID_SETTING, cv.TABLE_C: c}
+    recs += [{"mu": 0.1, "rate": 1e-4, "n": n, "setting": HYBRID_SETTING, TABLE_C: c}
              for n, c in ((1000, 5.0), (4096, 5.07))]
-    recs += [{"mu": 0.1, "rate": 1e-4, "n": n, "setting": cv.FRONT_SETTING, cv.TABLE_C: c}
+    recs += [{"mu": 0.1, "rate": 1e-4, "n": n, "setting": FRONT_SETTING, TABLE_C: c}
              for n, c in ((1000, 5.0), (4096, 5.5))]  # the hybrid's shift comes first
-    est = cv.chapter_estimates_at(_means(recs), 4096).set_index("mu")
+    est = chapter_estimates_at(_means(recs), 4096).set_index("mu")
     truth = 0.66 - 2.0 * np.sqrt(1e-7) + 0.002
     e = est.loc[0.1]
     assert abs(e["phi_J_unload"] - truth) <= e["phi_J_unload_err"] < 0.003
     assert abs(e["phi_z"] - truth - 0.05) <= e["phi_z_err"]
-    assert e["phi_J_unload_shift"] == "ladder" and e[f"{cv.TABLE_C}_shift"] == "hybrid"
-    base = cv.chapter_estimates(_means(recs), 1000).set_index("mu").loc[0.1]
+    assert e["phi_J_unload_shift"] == "ladder" and e[f"{TABLE_C}_shift"] == "hybrid"
+    base = chapter_estimates(_means(recs), 1000).set_index("mu").loc[0.1]
     # two rates: the mean of the kappa = 1/2 (exact here) and 1 forms, half their spread
-    assert abs(base[cv.TABLE_C] - (5.2 - 10 * np.sqrt(1e-7))) <= base[f"{cv.TABLE_C}_err"] < 0.02
-    assert base[f"{cv.TABLE_C}_rates"] == 2 and base["C_J_p0_unload"] == pytest.approx(9.0)
-    assert e[cv.TABLE_C] == pytest.approx(base[cv.TABLE_C] + 0.07)
-    shift = cv.finite_size_shift(_means(recs), 4096).iloc[0]
+    assert abs(base[TABLE_C] - (5.2 - 10 * np.sqrt(1e-7))) <= base[f"{TABLE_C}_err"] < 0.02
+    assert base[f"{TABLE_C}_rates"] == 2 and base["C_J_p0_unload"] == pytest.approx(9.0)
+    assert e[TABLE_C] == pytest.approx(base[TABLE_C] + 0.07)
+    shift = finite_size_shift(_means(recs), 4096).iloc[0]
     assert shift["phi_J_unload"] == pytest.approx(0.002) and shift["seeds"] == 1
-    assert cv.finite_size_shift(_means(recs), 2048).empty
+    assert finite_size_shift(_means(recs), 2048).empty
 
 
 def test_the_n_4096_section_is_left_out_without_its_runs():
@@ -315,14 +378,14 @@ def test_the_n_4096_section_is_left_out_without_its_runs():
     only) gives no N = 4096 estimate and no section, rather than an error; an N = 1000
     estimate that failed (one rate only) gives NaN, not a TypeError."""
     one = _means([{"mu": 0.1, "rate": 1e-4, "n": 1000, "phi_J_unload": 0.63, "phi_z": 0.68}])
-    assert cv.chapter_estimates_at(one, 4096).empty
-    assert cv.finite_size_shift(one, 4096).empty
+    assert chapter_estimates_at(one, 4096).empty
+    assert finite_size_shift(one, 4096).empty
     both = _means([{"mu": 0.1, "rate": 1e-4, "n": n, "phi_J_unload": 0.63, "phi_z": 0.68}
                    for n in (1000, 4096)])
-    est = cv.chapter_estimates_at(both, 4096)
+    est = chapter_estimates_at(both, 4096)
     assert len(est) == 1 and np.isnan(est["phi_J_unload"].iloc[0])
     rows = pd.DataFrame({"rate": [1e-4], "n": [1000], "setting": ["ladder"]})
-    assert cv.finite_size_lines(rows, one) == []
+    assert finite_size_lines(rows, one) == []
 
 
 def test_the_cli_offers_every_phase():
@@ -331,7 +394,7 @@ def test_the_cli_offers_every_phase():
     from lmpflow import cli
 
     opt = next(p for p in cli.bench_convergence.params if p.name == "phases")
-    assert tuple(opt.type.choices) == cv.PHASES + ("unload",)
+    assert tuple(opt.type.choices) == PHASES + ("unload",)
 
 
 def test_the_front_compares_c_j_where_the_estimate_has_one():
@@ -339,30 +402,30 @@ def test_the_front_compares_c_j_where_the_estimate_has_one():
     within, whatever it has at mu = 1 (no quasi-static C_J there); one 0.2 off in C at
     mu = 0 is not; with no C_J estimate at all, nothing is certified in C. The cost is its
     12 runs' loading plus unloading."""
-    est = pd.DataFrame({"mu": list(cv.MUS), "phi_J_unload": [0.66, 0.66, 0.63, 0.60],
+    est = pd.DataFrame({"mu": list(MUS), "phi_J_unload": [0.66, 0.66, 0.63, 0.60],
                         "phi_z": [0.70, 0.70, 0.68, 0.66],
-                        cv.TABLE_C: [5.9, 5.9, 5.1, np.nan]})
-    for c in ("phi_J_unload", "phi_z", cv.TABLE_C):
+                        TABLE_C: [5.9, 5.9, 5.1, np.nan]})
+    for c in ("phi_J_unload", "phi_z", TABLE_C):
         est[f"{c}_err"] = 0.01
     recs = []
     for label, dc in (("good", 0.05), ("off", 0.2)):
         for mu, e in est.set_index("mu").iterrows():
-            c = e[cv.TABLE_C] + (dc if mu == 0 or label == "good" else 0.0)
+            c = e[TABLE_C] + (dc if mu == 0 or label == "good" else 0.0)
             recs.append({"mu": mu, "rate": 1e-4, "n": 1000, "setting": label,
                          "phi_J_unload": e["phi_J_unload"] + 0.002, "phi_z": e["phi_z"],
-                         cv.TABLE_C: c if np.isfinite(c) else np.nan})
+                         TABLE_C: c if np.isfinite(c) else np.nan})
     means = _means(recs)
     rows = pd.DataFrame([{"mu": mu, "rate": 1e-4, "seed": s, "n": 1000, "setting": label,
                           "cpu_seconds": 100.0, "unload_cpu_seconds": 50.0, "dt_factor": 1.0,
                           "unload_imax": 3e-5}
-                         for label in ("good", "off") for mu in cv.MUS for s in cv.SEEDS])
-    h = {v["setting"]: v for v in cv.headline(rows, means, est)["rates"]}
+                         for label in ("good", "off") for mu in MUS for s in SEEDS])
+    h = {v["setting"]: v for v in headline(rows, means, est)["rates"]}
     assert h["good"]["within"] and not h["off"]["within"]
-    assert h["good"][f"max_err_{cv.TABLE_C}"] == pytest.approx(0.05)
-    assert h["off"][f"max_err_{cv.TABLE_C}"] == pytest.approx(0.2)
+    assert h["good"][f"max_err_{TABLE_C}"] == pytest.approx(0.05)
+    assert h["off"][f"max_err_{TABLE_C}"] == pytest.approx(0.2)
     assert h["good"]["cpu_hours"] == pytest.approx(12 * 150 / 3600) and h["good"]["complete"]
-    assert cv.c_compared(est) == [0.0, 1e-4, 0.1]
-    none = cv.headline(rows, means, est.assign(**{cv.TABLE_C: np.nan}))["rates"]
+    assert c_compared(est) == [0.0, 1e-4, 0.1]
+    none = headline(rows, means, est.assign(**{TABLE_C: np.nan}))["rates"]
     assert not any(v["within"] for v in none)
 
 
@@ -376,8 +439,9 @@ def test_a_single_seed_borrows_the_spread_of_one_protocol_not_of_two_pooled():
     recs.append({"mu": 0.1, "rate": 1e-6, "n": 1000, "seed": 1, "setting": "ladder",
                  "phi_J_p0": 0.65, "phi_J_p0_err": 0.0, "cpu_seconds": 1.0})
     rows = pd.DataFrame(recs)
-    for c in cv.ESTIMATORS + ("phi_z",):
+    for c in ESTIMATORS + ("phi_z",):
         if c != "phi_J_p0":
             rows[c], rows[f"{c}_err"] = np.nan, np.nan
-    m = cv.seed_means(rows).set_index(["rate", "setting"])
+    m = seed_means(rows).set_index(["rate", "setting"])
     assert m.loc[(1e-6, "ladder"), "phi_J_p0_err"] == pytest.approx(0.01)  # not 0.055
+
