@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import re
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -223,16 +222,27 @@ def test_the_kernel_deck_freezes_the_list_and_counts_its_contacts(tmp_path):
 
 
 def test_speed_timers_run_the_real_executables(tmp_path):
+    """The timers read LAMMPS's own account of the run they time: plain lmp's output holds the
+    warm-up and the timed run, and the rate is the timed run's steps over its Loop time, read
+    here from the same output; an lmpflow run does exactly the steps asked for, as its state
+    file and its LAMMPS log both count them. No wall-clock inequality: on a loaded machine
+    every wall time moves."""
     pack = speed.make_packing(tmp_path, 150, phi=0.62)
     assert (pack / "packing.data").exists()
-    t0 = time.perf_counter()
-    rate = speed.time_lmp(pack, speed.peer_deck(), 50, 200)  # checks the timed run's 200
-    wall = time.perf_counter() - t0
-    assert 200 / wall < rate < 1e7  # the loop is part of the process's wall time
+    text = speed.run_lmp(pack, speed.peer_deck(), 50, 200)
+    loops = re.findall(r"Loop time of ([0-9.eE+-]+) on 1 procs for (\d+) steps", text)
+    assert [int(n) for _, n in loops][-2:] == [50, 200]  # the warm-up, then the timed run
+    assert speed.loop_steps(text) == sum(int(n) for _, n in loops)
+    assert speed.loop_rate(text, 200) == 200 / float(loops[-1][0])
+    with pytest.raises(RuntimeError, match="ran 200 steps, not 250"):
+        speed.loop_rate(text, 250)
+    ran = {}
     for n in (100, 3100):  # the lmpflow run does exactly the steps asked for
-        steps, seconds = speed.lmpflow_wall(pack, n, 1)
-        assert abs(steps - n) <= 1 and 0 < seconds
-    assert speed.time_lmpflow(pack, 100, 3000) > 0
+        ran[n], _ = speed.lmpflow_wall(pack, n, 1)
+        assert abs(ran[n] - n) <= 1
+        log = (pack / "speed-run" / "log.lammps").read_text()
+        assert speed.loop_steps(log) == ran[n]  # LAMMPS's count of the chunks' steps
+    assert abs(ran[3100] - ran[100] - 3000) <= 2  # what time_lmpflow divides by
     with pytest.raises(RuntimeError, match="Loop time"):
         speed.loop_rate("no timing here")
     log = ("Loop time of 0.5 on 1 procs for 50 steps with 150 atoms\n"
@@ -271,7 +281,7 @@ def test_bench_core_pairs_rounds_and_times_samples_on_both_paths(tmp_path):
     the plugin's compute in the default run, none with the compute switched off (the bench
     raises if the switch did not take effect), and the switch undone afterwards."""
     from lmpflow.model import config
-    from lmpflow.simulate import runner
+    from lmpflow.simulate import observe, runner
 
     core = _analysis("bench_core")
     assert core.paired([2.0, 3.3, 1.1], [1.0, 3.0, 1.0]) == "1.100 (1.100-2.000)"
@@ -279,10 +289,13 @@ def test_bench_core_pairs_rounds_and_times_samples_on_both_paths(tmp_path):
         "particles.n=60", "stages.relax.max_steps=1000", "stages.load.strain_rate=1e-2",
         "stages.load_max.until_phi=0.6", "stages.window.strain_rate=1e-2",
         "integration.pair=lmpflow"]))
+    names = (runner.NETWORK_COMPUTE, runner.network_vector)
     for native in (True, False):
         spent, n, wall = core.sample_cost(scene, tmp_path / str(native), native)
         assert n > 10 and 0 < spent < wall
-    assert runner.NETWORK_COMPUTE == "lf_net" and runner.network_vector.__name__ == "network_vector"
+    # the switch undone: the driver's names are the observe module's objects again
+    assert runner.NETWORK_COMPUTE == names[0] == observe.NETWORK_COMPUTE
+    assert runner.network_vector is names[1] is observe.network_vector
 
 
 def test_scaling_model_ghost_geometry_is_the_shell_volume():

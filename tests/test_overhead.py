@@ -69,17 +69,66 @@ def _stamp(tmp_path, tag: str, sleep: float = 0.3) -> Command:
     return Command([sys.executable, "-c", code, f"{tag}.json"], tmp_path)
 
 
+PAIR = """import json, os, sys, time
+from pathlib import Path
+me, other, hold = Path(sys.argv[1]), Path(sys.argv[2]), float(sys.argv[3])
+start = time.monotonic()
+me.with_suffix(".start").write_text(str(os.getpid()))
+
+
+def until(ready):  # a partner that never comes: False after 20 s
+    for _ in range(2000):
+        if ready():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+def reaped():
+    try:
+        os.kill(int(other.with_suffix(".start").read_text()), 0)  # a zombie answers
+    except ProcessLookupError:
+        return True
+    return False
+
+
+met = until(other.with_suffix(".start").exists)  # the other is running now
+saw_reaped = hold > 0 and until(lambda: other.exists()) and until(reaped)
+time.sleep(hold)
+json.dump({"cpus": sorted(os.sched_getaffinity(0)), "start": start, "met": met,
+           "saw_reaped": saw_reaped, "end": time.monotonic()}, open(me, "w"))
+"""
+"""A process of a pair: it waits until its partner runs; with ``hold`` > 0 it then waits
+until the partner has ended and been reaped (its pid is gone, not a zombie), then ``hold``
+seconds more."""
+
+
+def _partner(tmp_path, me: str, other: str, hold: float) -> Command:
+    script = tmp_path / "pair.py"
+    script.write_text(PAIR)
+    return Command([sys.executable, str(script), f"{me}.json", f"{other}.json", str(hold)],
+                   tmp_path)
+
+
 @pytest.mark.skipif(len(os.sched_getaffinity(0)) < 2, reason="needs two processors")
 def test_pairs_run_at_the_same_time_on_cores_swapped_every_round(tmp_path):
-    walls = overhead.side_by_side(lambda k: _stamp(tmp_path, f"a{k}"),
-                                  lambda k: _stamp(tmp_path, f"b{k}", 0.6), rounds=3)
+    """Each of a pair sees the other running (so they ran at the same time), on the processors
+    swapped every round; the first is reaped while the second still runs (the second sees its
+    pid go), and each wall covers its own process's life and no more: the second outlives the
+    first's reaping by a second, so its wall is the longer. No wall-clock window: each check
+    is an ordering of events, the last one with a second of the second process's own sleep as
+    its margin."""
+    walls = overhead.side_by_side(lambda k: _partner(tmp_path, f"a{k}", f"b{k}", 0.0),
+                                  lambda k: _partner(tmp_path, f"b{k}", f"a{k}", 1.0),
+                                  rounds=3)
     cpus = sorted(os.sched_getaffinity(0))[:2]
     for k, (wa, wb) in enumerate(walls):
         a, b = (json.loads((tmp_path / f"{t}{k}.json").read_text()) for t in "ab")
         assert a["cpus"] == [cpus[k % 2]] and b["cpus"] == [cpus[1 - k % 2]]
-        assert a["start"] < b["end"] and b["start"] < a["end"]  # at the same time
-        # each wall is its own process's: the shorter one is reaped while the other runs
-        assert 0.3 <= wa < 0.6 <= wb < 3.0
+        assert a["met"] and b["met"]  # at the same time
+        assert b["saw_reaped"]  # the shorter one is reaped while the other runs
+        assert wa >= a["end"] - a["start"] and wb >= b["end"] - b["start"] >= 1.0
+        assert wa < wb  # each wall is its own process's, not the pair's
 
 
 def test_a_failing_command_of_a_pair_raises_with_its_output(tmp_path):

@@ -108,27 +108,30 @@ def test_analysis_of_a_real_run(small_run):
     assert len(merged) >= 20
     np.testing.assert_allclose(merged["z"], merged["z_series"])
     np.testing.assert_allclose(merged["z_star"], merged["z_star_series"])
-    # C_J: the chosen estimate is the named estimator's value with a finite error; one the
-    # data cannot support (error above 0.3, or outside the isostatic bounds) carries a flag
-    # saying so; if none is usable, every candidate says why it failed
+    # the jamming numbers, computed here from the loading branch (branch 0, the compressions
+    # gas and load) of the series: this 200-sphere run's z* -> p = 0 fit fails (error 0.39 >
+    # 0.3), so C_J is z* interpolated in phi at phi_J_p0, with phi_J -/+ its error and half
+    # the jump of z* there as its uncertainty (> 0.3: flagged)
     s, ests = a.summary, a.summary["estimators"]
-    candidates = ("C_J_p0", "C_J_at_phi")  # this run has no unloading
-    assert "C_J_p0_unload" not in ests and all(c in ests for c in candidates)
-    if s["C_J"] is not None:
-        chosen = ests[s["C_J_estimator"]]
-        assert s["C_J_estimator"] in candidates and s["C_J"] == chosen["value"]
-        assert s["C_J_err"] == chosen["err"] and 0 < s["C_J_err"] < np.inf
-        if s["C_J_err"] > 0.3:
-            assert "uncertainty above 0.3" in s["C_J_flag"]
-        elif not 4 - 3 * s["C_J_err"] - 0.2 <= s["C_J"] <= 6 + 3 * s["C_J_err"] + 0.2:
-            assert "isostatic" in s["C_J_flag"]
-        else:
-            assert s["C_J_flag"] == (f"{chosen['flag']}" and f"{s['C_J_estimator']}: "
-                                     f"{chosen['flag']}")
-    else:
-        assert s["C_J_flag"] == "no estimator of C_J succeeded"
-        assert all(str(ests[c]["flag"]).startswith("failed: ") for c in candidates)
-    assert s["phi_J"] is None or s["phi_J"] < s["phi_z"] or "impossible" in s["phi_J_flag"]
+    load = series[(series["branch"] == 0) & series["stage"].isin([1, 2])]
+    phi, p, zs = (load[c].to_numpy() for c in ("phi", "p", "z_star"))
+    assert np.all(np.diff(phi) > 0)
+    assert "C_J_p0_unload" not in ests  # this run has no unloading
+    assert ests["C_J_p0"]["value"] is None and "uncertainty" in ests["C_J_p0"]["flag"]
+    pj, pj_err = s["phi_J"], s["phi_J_err"]
+    assert s["phi_J_estimator"] == "phi_J_p0" and 0 < pj_err < 0.01
+    assert s["C_J_estimator"] == "C_J_at_phi"
+    at = [float(np.interp(pj + d, phi, zs)) for d in (0.0, -pj_err, pj_err)]
+    k = int(np.searchsorted(phi, pj))
+    err = max(abs(at[1] - at[0]), abs(at[2] - at[0]), abs(zs[k] - zs[k - 1]) / 2)
+    assert s["C_J"] == pytest.approx(at[0], rel=1e-12)
+    assert s["C_J_err"] == pytest.approx(err, rel=1e-12) and err > 0.3
+    assert "uncertainty above 0.3" in s["C_J_flag"]
+    # phi_J before the pressure reaches p_z (phi at p = p_z, interpolated here)
+    kz = int(np.flatnonzero(p >= s["p_z"])[0])
+    phi_z = phi[kz - 1] + (s["p_z"] - p[kz - 1]) / (p[kz] - p[kz - 1]) * (phi[kz] - phi[kz - 1])
+    assert s["phi_z"] == pytest.approx(phi_z, rel=1e-12) and pj < phi_z
+    assert s["phi_J_flag"] == ""  # no "impossible: phi_J at or past phi_z"
 
 
 def _data_artists(ax) -> int:
