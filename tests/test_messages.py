@@ -145,8 +145,8 @@ def test_active_jobs_are_those_a_worker_runs():
         deadline = time.time() + 10
         while not any(f.running() for f in futs) and time.time() < deadline:
             time.sleep(0.01)
-        assert sw._busy(futs, True, 1) == (1, 2)  # type: ignore[arg-type]
-        assert sw._busy(futs, False, 2) == (2, 1)  # type: ignore[arg-type]  # a Dask pool
+        assert sw.busy_counts(futs, True, 1) == (1, 2)  # type: ignore[arg-type]
+        assert sw.busy_counts(futs, False, 2) == (2, 1)  # type: ignore[arg-type]  # a Dask pool
         go.set()
 
 

@@ -42,7 +42,7 @@ from lmpflow.io import runstate
 from lmpflow.io.folder import SWEEP, RunFolder
 from lmpflow.model.estimate import duration
 from lmpflow.studies import record
-from lmpflow.studies.sweep import ATOM_STEPS_PER_SECOND
+from lmpflow.studies.jobs import ATOM_STEPS_PER_SECOND
 
 COLUMNS = ("id", "kind", "status", "progress", "wall_seconds", "reason", "params")
 SHOWN = ("done", "running", "failed", "skipped", "interrupted", "damaged", "pending")
