@@ -7,15 +7,17 @@ group per snapshot) written with plain h5py as lmpflow wrote it until this layou
 
 from __future__ import annotations
 
+import os
+
 import h5py
 import numpy as np
 import pytest
 from legacy_h5 import downgrade
 
 from lmpflow.contacts.stats import Contacts
-from lmpflow.io import store
+from lmpflow.errors import DamagedFileError
+from lmpflow.io import h5writer, store
 from lmpflow.io.schema import COLUMNS
-from lmpflow.model.config import DamagedFileError
 
 N = 40
 FIELDS = ("id1", "id2", "delta_n", "fn", "ft", "sliding")
@@ -165,7 +167,7 @@ def test_rows_past_the_count_are_ignored_and_missing_rows_are_damage(tmp_path):
 def test_overwritten_bytes_in_a_contact_column_are_found(tmp_path, monkeypatch, rows):
     """Bytes overwritten in the third chunk of fn are found by :meth:`RunStore.verify`,
     also when it reads the column a block of ``rows`` at a time."""
-    monkeypatch.setattr(store, "_VERIFY_ROWS", rows)
+    monkeypatch.setattr(h5writer, "VERIFY_ROWS", rows)
     h5 = tmp_path / "o.h5"
     write(h5, [1500, 1500])
     store.RunStore(h5).verify()
@@ -223,7 +225,7 @@ def test_an_upgrade_that_fails_leaves_the_file_as_it_was(tmp_path, monkeypatch):
     def fail(*args):
         raise OSError("no space left on device")
 
-    monkeypatch.setattr(store.os, "replace", fail)
+    monkeypatch.setattr(os, "replace", fail)
     with pytest.raises(OSError, match="no space"):
         store.RunStore(old).upgrade()
     assert old.read_bytes() == before and not list(tmp_path.glob("*.tmp"))
@@ -267,7 +269,7 @@ def test_a_write_cut_inside_a_rewritten_chunk_is_repaired_from_its_journal(tmp_p
                         "branch": 0}, contacts(np.random.default_rng(k), 300))
     s.flush()
     before = store.read_series(path), store.read_snapshots(path)
-    append = store._append
+    append = h5writer.append_block
 
     def torn(g, name, block):
         append(g, name, block)
@@ -280,7 +282,7 @@ def test_a_write_cut_inside_a_rewritten_chunk_is_repaired_from_its_journal(tmp_p
             raise _Cut()
 
     with monkeypatch.context() as m:
-        m.setattr(store, "_append", torn)
+        m.setattr(h5writer, "append_block", torn)
         s.append({**row, "step": 3})
         s.add_snapshot({"step": 3, "time": 3, "phi": 0.5, "p": 0.01, "stage": 0,
                         "branch": 0}, contacts(np.random.default_rng(3), 300))
