@@ -167,15 +167,31 @@ def test_describing_a_scene_opens_no_file(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("name", ["a\nprint INJECTED", "x\nshell rm -rf /", "../../../escape",
-                                  "last", "resume", "", "pzé", "a b", "1st", "x" * 49])
+                                  "", "pzé", "a b", "1st", "x" * 49])
 def test_stage_names_are_identifiers(name):
-    """A stage name becomes LAMMPS variable and file names: anything but an identifier (and
-    the reserved resume names) is refused before any work, and the key does not repeat it."""
+    """A stage name becomes LAMMPS variable and file names: anything but an identifier is
+    refused before any work, on one line whose key names the stage by its place
+    (``stages.#1``), not by the name (which would carry a line break or a path into the
+    message); the name is shown quoted after it."""
     raw = {"stages": [{"type": "generate"}, {"type": "checkpoint", "name": name}]}
     with pytest.raises(config.ConfigError) as err:
         config.from_dict(raw)
-    msg = str(err.value)
-    assert "\nprint" not in msg.split(" = ")[0] and ("reserved" in msg or "stages.#1.name" in msg)
+    assert str(err.value).splitlines() == [
+        "invalid config:",
+        f"  stages.#1.name = {name!r}: not a valid name; allowed: letters, digits and '_', "
+        "starting with a letter, at most 48 characters"]
+
+
+@pytest.mark.parametrize("name", ["last", "resume", "LAST", "Resume"])
+def test_the_resume_names_are_reserved(name):
+    """``last`` and ``resume`` (any case: checkpoint files collide on case-blind disks) name
+    lmpflow's own resume files: refused, naming the stage."""
+    raw = {"stages": [{"type": "generate"}, {"type": "checkpoint", "name": name}]}
+    with pytest.raises(config.ConfigError) as err:
+        config.from_dict(raw)
+    assert str(err.value).splitlines() == [
+        "invalid config:",
+        f"  stage names [{name!r}]: reserved for lmpflow's own files; allowed: any other name"]
 
 
 @pytest.mark.parametrize("name", ["", "../x", "a/b", "a\nb", ".hidden"])
