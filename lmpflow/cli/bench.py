@@ -15,7 +15,8 @@ from lmpflow.io.tables import emit
 
 @click.group()
 def bench() -> None:
-    """Benchmarks for BENCHMARKS.md: stability map, run time against error, speed."""
+    """Benchmarks for BENCHMARKS.md: stability map, run time against error, the rate ladder,
+    speed."""
 
 
 def say(message: str) -> None:
