@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+import re
 
 import numpy as np
 import pandas as pd
@@ -40,14 +42,19 @@ from lmpflow.bench.ladder_rows import (
     ESTIMATORS,
     TABLE_C,
     estimator_version,
+    ladder_table,
     merge_rows,
     refresh,
     row_of,
 )
 from lmpflow.bench.ladder_series import (
+    MANIFEST,
     RungSeries,
     archive_path,
     read_archive,
+    read_manifest,
+    verify_archive,
+    verify_archives,
     write_archive,
 )
 from lmpflow.bench.ladder_stats import (
@@ -62,6 +69,7 @@ from lmpflow.bench.ladder_stats import (
     seed_means,
 )
 from lmpflow.bench.ladder_unload import merge_unload_rates, unload_rate_row, unload_scene
+from lmpflow.errors import DamagedFileError
 from lmpflow.model.physics import CHAPTER_DT as DT
 from lmpflow.studies import sweep
 
@@ -266,10 +274,11 @@ def test_a_rerun_keeps_the_least_cost_measured_for_the_same_run(tmp_path):
                            ).name == "mu0.1_rate0.0001_seed2_n1000.npz"
 
 
-def test_a_committed_archive_reproduces_its_recorded_row():
+def test_an_archive_reproduces_its_recorded_row():
     """benchmarks/convergence: the mu = 0, 1e-3, seed 1 rung's loading p -> 0 fit sits on
     its acceptance threshold (error 0.0089 against 0.01); from a float32 archive it failed
-    (0.012). Recomputed from the committed archive, every estimator equals ladder.csv to 1e-9:
+    (0.012). Recomputed from its archive (not tracked by git: skipped where the ladder has
+    not written it), every estimator equals ladder.csv to 1e-9:
     the fit's least squares and numpy's sums take the kernels of the processor they run on
     (OpenBLAS's and numpy's dispatch), whose roundoff differs: 2.6e-10 in phi_J_p0 between
     the machine that wrote the row and an AMD EPYC; from a float32 archive the fit fails."""
@@ -280,7 +289,10 @@ def test_a_committed_archive_reproduces_its_recorded_row():
     r = rows[(rows["mu"] == 0) & (rows["rate"] == 1e-3) & (rows["seed"] == 1) &
              (rows["n"] == 1000) & (rows["setting"] == "ladder")].iloc[0]
     rung = Rung(0.0, 1e-3, 1, 1000, float(r["phi_a"]))
-    row = row_of(rung, read_archive(archive_path(root / "series", rung)))
+    path = archive_path(root / "series", rung)
+    if not path.exists():
+        pytest.skip(f"{path}: absent (`make convergence` writes it from the run folders)")
+    row = row_of(rung, read_archive(path))
     for k in ESTIMATORS:
         if pd.isna(r[k]):
             assert row[k] is None, k
@@ -445,3 +457,51 @@ def test_a_single_seed_borrows_the_spread_of_one_protocol_not_of_two_pooled():
     m = seed_means(rows).set_index(["rate", "setting"])
     assert m.loc[(1e-6, "ladder"), "phi_J_p0_err"] == pytest.approx(0.01)  # not 0.055
 
+
+def test_an_archive_is_verified_against_its_manifest(tmp_path):
+    """write_archive enters the archive's SHA-256 in SHA256SUMS (sha256sum's format, sorted);
+    the same series written again gives the same bytes, so the recorded checksum holds; an
+    archive damaged by one byte, one the manifest does not list, or a malformed manifest line
+    is a DamagedFileError naming the file, from read_archive and from ladder_table."""
+    rs = _series()
+    a = write_archive(archive_path(tmp_path, Rung(0.0, 1e-4, 2)), rs)
+    b = write_archive(archive_path(tmp_path, Rung(0.0, 1e-4, 1)), rs)
+    sums = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in (a, b)}
+    assert (tmp_path / MANIFEST).read_text() == "".join(
+        f"{sums[n]}  {n}\n" for n in sorted(sums))
+    assert read_manifest(tmp_path) == sums and verify_archives(tmp_path) == sorted([a, b])
+    write_archive(a, rs)  # regenerated from the same series
+    assert read_manifest(tmp_path) == sums
+    data = bytearray(a.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    a.write_bytes(bytes(data))
+    with pytest.raises(DamagedFileError, match=f"{re.escape(str(a))}: SHA-256 .* differs"):
+        read_archive(a)
+    with pytest.raises(DamagedFileError, match=re.escape(str(a))):
+        ladder_table(tmp_path / "runs", tmp_path / "store", archive=tmp_path)
+    foreign = tmp_path / "mu1_rate0.001_seed1_n1000.npz"
+    foreign.write_bytes(b.read_bytes())
+    with pytest.raises(DamagedFileError, match=f"{re.escape(str(foreign))}: archive not listed"):
+        verify_archive(foreign)
+    (tmp_path / MANIFEST).write_text(f"{sums[b.name]} {b.name}\n")  # one space: not the format
+    with pytest.raises(DamagedFileError, match=f"{MANIFEST}:1: "):
+        read_archive(b)
+
+
+def test_the_manifest_lists_the_archive_of_every_archived_row():
+    """SHA256SUMS (committed) names exactly the archives of ladder.csv's rows made since rows
+    were archived (those with an ``estimators`` version), and every archive present on disk
+    has its recorded checksum."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "benchmarks" / "convergence"
+    rows = with_defaults(pd.read_csv(root / "ladder.csv"))
+    want = set()
+    for r in rows[rows["estimators"].notna()].itertuples():
+        rung = Rung(float(r.mu), float(r.rate), int(r.seed), int(r.n), float(r.phi_a),
+                    float(r.dt_factor))
+        imax = None if not np.isfinite(r.unload_imax) else float(r.unload_imax)
+        want.add(archive_path(root / "series", rung, imax).name)
+    assert set(read_manifest(root / "series")) == want
+    for path in verify_archives(root / "series"):
+        assert path.name in want

@@ -32,6 +32,7 @@ from lmpflow.bench.ladder_series import (
     archive_path,
     read_archive,
     read_rung,
+    verify_archives,
     write_archive,
 )
 from lmpflow.io.folder import RunFolder
@@ -158,7 +159,11 @@ def ladder_table(out: Path, store: Path | None = None, known: "Any" = None,
                  archive: Path | None = None) -> "Any":
     """One row per finished rung of every phase (pandas DataFrame), merged into the rows
     recorded in ``known`` (``ladder.csv``): a rung's new row replaces its recorded one, and a
-    recorded rung whose run folder is gone (another machine, a cleaned store) keeps its row."""
+    recorded rung whose run folder is gone (another machine, a cleaned store) keeps its row.
+    The archives present in ``archive`` are verified against its manifest first
+    (:func:`lmpflow.bench.ladder_series.verify_archives`)."""
+    if archive is not None and archive.is_dir():
+        verify_archives(archive)
     rows = []
     for phase, sw in plans(out, store, known):
         for r in rungs_of(sw):
