@@ -257,11 +257,14 @@ class FixAdapt : public Fix {
   void decide(bool may_stop)
   {
     const bigint now = update->ntimestep;
+    // as fix halt: the computes the variables name are evaluated afresh at this step (a flag
+    // left from an earlier step's evaluation would hand back that step's pressure)
+    modify->clearstep_compute();
     last_p = input->variable->compute_equal(ip);
     last_phi = input->variable->compute_equal(iphi);
+    const bool stop = may_stop && istop >= 0 && input->variable->compute_equal(istop) > 0.5;
     if (may_stop) {
       const bool reached = has_target && -sign * (last_phi - target_phi) >= -1e-12;
-      const bool stop = istop >= 0 && input->variable->compute_equal(istop) > 0.5;
       if (reached || stop) {
         done = true;
         return;
