@@ -11,13 +11,19 @@
   curve per value of strain rate, k_t/k_n, gamma_n (with zoom-ins on the largest event) and
   gamma_t/gamma_n, coloured in the captions' order: red, grey, blue, green, brown, orange.
 * ``table12_2.csv`` / ``.md``: mu, phi_J, C_J, phi_z, E_k/E_p at p_z, events in the window.
-* ``events.csv`` (every event of every run) and ``events_per_window.csv`` (event counts in
-  8 pressure bins of the window, one column per run).
+* ``events.csv`` (every event of every run: its folder ``run`` and its ``name`` by its
+  parameters) and ``events_per_window.csv`` (event counts in 8 pressure bins of the window,
+  one column per run, named by the parameters that differ between the runs).
 
 The tables are ``.parquet`` instead of ``.csv`` with ``fmt="parquet"`` (the Markdown stays).
 
 In every E_k/E_p panel the detected baseline is drawn dashed, event peaks are marked with a
-triangle and undershoots are shaded, so that a reader sees what the detector counted.
+triangle and undershoots are shaded, so that a reader sees what the detector counted; the
+legend has an entry for each. Window panels span the pressures the windows reached (from
+p_z), with their E_k/E_p range fitted to that span; every panel has its letter, the ticks of
+an axis never collide (:func:`lmpflow.figures.style.fit_ticks`), numbers in labels follow
+their uncertainty (:mod:`lmpflow.figures.format`), and :mod:`lmpflow.figures.check` lists what
+a drawn figure still lacks (logged when it is saved).
 """
 
 from __future__ import annotations
@@ -30,11 +36,11 @@ import matplotlib.ticker
 import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
-from matplotlib.figure import Figure
 
+from lmpflow.figures import style
+from lmpflow.figures.format import POWER_KEYS, run_names, tex_number, value_error
 from lmpflow.io.export import changed_positions
 from lmpflow.io.output import staged_folder
-from lmpflow.io.tables import plus_minus
 from lmpflow.io.tables import write_table as write_tables
 from lmpflow.post.analysis import WINDOW_WIDTH, RunAnalysis, table
 from lmpflow.post.jamming import scaled_pressure, strain
@@ -46,12 +52,12 @@ CAPTION_COLOURS = ("tab:red", "tab:grey", "tab:blue", "tab:green", "tab:brown", 
 MU_COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:orange", "tab:purple")
 VIOLET = "darkviolet"
 
-#: figure -> (parameter key, legend label format)
+#: figure -> (parameter key, legend label format: ``fmt.format(tex_number(value))``)
 PARAMETER_FIGURES = {
-    "fig12_3": ("strain_rate", r"$\dot\varepsilon_v = {:.0e}$"),
-    "fig12_4": ("kt_over_kn", r"$k_t/k_n = {:g}$"),
-    "fig12_5": ("gamma_n", r"$\gamma_n = {:g}$"),
-    "fig12_6": ("gammat_over_gamman", r"$\gamma_t/\gamma_n = {:g}$"),
+    "fig12_3": ("strain_rate", r"$\dot\varepsilon_v = {}$"),
+    "fig12_4": ("kt_over_kn", r"$k_t/k_n = {}$"),
+    "fig12_5": ("gamma_n", r"$\gamma_n = {}$"),
+    "fig12_6": ("gammat_over_gamman", r"$\gamma_t/\gamma_n = {}$"),
 }
 
 
@@ -69,9 +75,19 @@ def _mu_colour(mus: list[float], mu: float) -> str:
     return MU_COLOURS[mus.index(mu) % len(MU_COLOURS)]
 
 
+def _mu_label(mu: float) -> str:
+    return rf"$\mu = {tex_number(mu)}$"
+
+
+def _value_label(key: str, fmt: str, value: float) -> str:
+    return fmt.format(tex_number(value, key in POWER_KEYS))
+
+
 def draw_ek_ep(ax: Axes, a: RunAnalysis, colour: str, label: str,
                x: str = "p", annotate: bool = True) -> None:
-    """E_k/E_p of the window against ``x`` with baseline, event peaks and undershoots."""
+    """E_k/E_p of the window against ``x`` with baseline, event peaks and undershoots (their
+    artists carry the gid "baseline", "event", "undershoot": :func:`style.proxies` gives
+    their legend entries)."""
     w = a.window
     if w.empty:
         return
@@ -79,56 +95,86 @@ def draw_ek_ep(ax: Axes, a: RunAnalysis, colour: str, label: str,
     ax.plot(xs, w["ek_ep"], "-", lw=0.9, color=colour, label=label)
     if not annotate:
         return
-    ax.plot(xs, a.transitions.baseline, "--", lw=0.9, color="k", alpha=0.6)
+    ax.plot(xs, a.transitions.baseline, gid="baseline", **style.BASELINE)
+    peaks = [int(e["peak"]) for _, e in counted(a.events).iterrows()]
+    if peaks:
+        ax.plot(xs[peaks], w["ek_ep"].iloc[peaks], mfc=colour, gid="event", **style.EVENT)
     for _, e in counted(a.events).iterrows():
-        k = int(e["peak"])
-        ax.plot(xs[k], w["ek_ep"].iloc[k], "v", color=colour, ms=6, mec="k", mew=0.5)
         if bool(e["undershoot"]):
             lo, hi = int(e["end"]), min(int(e["return_index"]), len(xs) - 1)
             ax.fill_between(xs[lo:hi + 1], w["ek_ep"].iloc[lo:hi + 1],
-                            a.transitions.baseline[lo:hi + 1], color=colour, alpha=0.25, lw=0)
+                            a.transitions.baseline[lo:hi + 1], color=colour, alpha=0.25, lw=0,
+                            gid="undershoot")
 
 
-def _window_axes(ax: Axes, p_z: float) -> None:
+def window_range(analyses: Sequence[RunAnalysis], p_z: float) -> tuple[float, float]:
+    """The pressures the windows cover: from p_z (a branch's first samples may dip below it)
+    to the highest pressure reached; p_z to p_z + 0.004 for runs without a window."""
+    got = style.data_range([a.window["p"].to_numpy() for a in analyses if len(a.window)])
+    if got is None or got[1] <= p_z:
+        return p_z, p_z + WINDOW_WIDTH
+    return max(p_z, got[0]), got[1]
+
+
+def _window_axes(ax: Axes, p_range: tuple[float, float]) -> None:
     ax.set(xlabel="$p$", ylabel="$E_k/E_p$", yscale="log")
-    ax.set_xlim(p_z, p_z + WINDOW_WIDTH)
+    style.set_range(ax, "x", *p_range, margin=0.01)
+    style.fit_y_to_view(ax)
 
 
 def _p_z(analyses: Sequence[RunAnalysis]) -> float:
     return float(analyses[0].summary["p_z"])
 
 
+def _no_data(ax: Axes, why: str) -> None:
+    """Say in an empty panel why it is empty (the figure checks still count it empty)."""
+    ax.text(0.5, 0.5, why, transform=ax.transAxes, ha="center", va="center", fontsize=9,
+            wrap=True, gid="no-data")
+
+
 def figure_12_1(analyses: Sequence[RunAnalysis], path: Path) -> Path:
     """Figure 12.1 (a-d) from the loading branches (see module doc)."""
     mus = _mus(analyses)
     p_z = _p_z(analyses)
-    fig = Figure(figsize=(10, 8), constrained_layout=True)
+    fig = style.new_figure(10, 8)
     ax = fig.subplots(2, 2)
+    drawn_c = False
     for a in analyses:
-        c, lab = _mu_colour(mus, a.params["mu"]), rf"$\mu = {a.params['mu']:g}$"
+        c, lab = _mu_colour(mus, a.params["mu"]), _mu_label(a.params["mu"])
         ld = a.loading
-        ax[0, 0].plot(ld["phi"], ld["p"], "-", lw=1, color=c, label=lab)
+        ax[0, 0].plot(ld["phi"], ld["p"].where(ld["p"] > 0), "-", lw=1, color=c, label=lab)
         ax[0, 1].plot(ld["phi"], ld["ek_ep"], "-", lw=0.8, color=c, label=lab)
         ax[1, 1].plot(ld["phi"], ld["z_star"], "-", lw=1, color=c, label=lab)
-        phi_j = a.summary.get("phi_J")  # (c): the chosen estimator, where p -> 0
+        s = a.summary
+        phi_j = s.get("phi_J")  # (c): the chosen estimator, where p -> 0
         if phi_j and 0 < phi_j < 1:
             above = ld[(ld["phi"] > phi_j) & (ld["z_star"] > 0) & (ld["p"] > 0)]
+            if len(above) < 2:
+                continue
             x = np.concatenate([[0.0], strain(above["phi"], phi_j)])
             y = np.concatenate([[0.0], scaled_pressure(above["p"], above["phi"],
                                                        above["z_star"], phi_j)])
-            ax[1, 0].plot(x, y, "-", lw=1, color=c, label=lab)
-    for level in (p_z, p_z + WINDOW_WIDTH):
-        ax[0, 0].axhline(level, ls=":", color="k", lw=0.8)
-    ax[0, 0].set(xlabel=r"$\phi$", ylabel="$p$", title="(a)")
-    ax[0, 1].axhline(1e-5, ls="--", color="gray", lw=0.8)
-    ax[0, 1].set(xlabel=r"$\phi$", ylabel="$E_k/E_p$", yscale="log", title="(b)")
-    ax[1, 0].set(xlabel=r"$-\varepsilon_v$", ylabel=r"$p\phi_J/(C\phi)$", title="(c)")
-    ax[1, 1].set(xlabel=r"$\phi$", ylabel="$C$", title="(d)")
+            jam = value_error(phi_j, s.get("phi_J_err"), tex=True)
+            ax[1, 0].plot(x, y, "-", lw=1, color=c, label=rf"{lab}, $\phi_J$ = {jam}")
+            drawn_c = True
+    lo, hi = window_range(analyses, p_z)
+    ax[0, 0].axhline(lo, label=rf"window: $p = {tex_number(lo, lo < 1e-3)}$ to "
+                     rf"${tex_number(round(hi, 6), hi < 1e-3)}$", **style.LEVEL)
+    ax[0, 0].axhline(hi, **style.LEVEL)
+    ax[0, 0].set(xlabel=r"$\phi$", ylabel="$p$", yscale="log", title="(a) pressure")
+    ax[0, 1].axhline(1e-5, label=r"$E_k/E_p = 10^{-5}$ ($\phi_J$ criterion)",
+                     **{**style.LEVEL, "ls": "--", "color": "grey"})
+    ax[0, 1].set(xlabel=r"$\phi$", ylabel="$E_k/E_p$", yscale="log",
+                 title="(b) energy ratio")
+    ax[1, 0].set(xlabel=r"$-\varepsilon_v = \ln(\phi/\phi_J)$",
+                 ylabel=r"$p\,\phi_J/(C\phi)$", title="(c) scaled pressure")
+    if not drawn_c:
+        _no_data(ax[1, 0], "no run has a jamming point $\\phi_J$ with loading data above it")
+    ax[1, 1].set(xlabel=r"$\phi$", ylabel="$C$ (no rattlers)",
+                 title="(d) coordination number")
     for a_ in ax.flat:
-        if a_.get_legend_handles_labels()[0]:
-            a_.legend(fontsize=8)
-    fig.savefig(path, dpi=130)
-    return path
+        style.legend(a_, loc="best")
+    return style.save(fig, path)
 
 
 def _event_run(analyses: Sequence[RunAnalysis]) -> RunAnalysis:
@@ -136,51 +182,71 @@ def _event_run(analyses: Sequence[RunAnalysis]) -> RunAnalysis:
     return min(analyses, key=lambda a: (abs(np.log10(max(a.params["mu"], 1e-6)) + 1), a.label))
 
 
+def _count_axis(ax: Axes, counts: np.ndarray) -> None:
+    """Gained/lost counts: a symmetric-log axis where a few events dwarf the rest."""
+    pos = counts[np.isfinite(counts) & (counts > 0)]
+    if len(pos) and pos.max() > 30 * max(float(np.median(pos)), 1.0):
+        ax.set_yscale("symlog", linthresh=1.0, linscale=0.5)
+        ax.set_ylim(0, pos.max() * 1.5)
+    else:
+        ax.set_ylim(0, max(float(pos.max()) if len(pos) else 1.0, 1.0) * 1.08)
+
+
 def figure_12_2(analyses: Sequence[RunAnalysis], path: Path) -> Path:
     """Figure 12.2 (a-d) from the windows and snapshots (see module doc)."""
     mus = _mus(analyses)
-    p_z = _p_z(analyses)
-    fig = Figure(figsize=(11, 8.5), constrained_layout=True)
+    p_range = window_range(analyses, _p_z(analyses))
+    fig = style.new_figure(11, 8.5)
     ax_a, ax_b = fig.add_subplot(2, 2, 1), fig.add_subplot(2, 2, 2)
     ax_c, ax_d = fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4, projection="3d")
     for a in analyses:
-        c, lab = _mu_colour(mus, a.params["mu"]), rf"$\mu = {a.params['mu']:g}$"
+        c, lab = _mu_colour(mus, a.params["mu"]), _mu_label(a.params["mu"])
         draw_ek_ep(ax_a, a, c, lab)
         ax_b.plot(a.window["p"], a.window["z_star"], "-", lw=1, color=c, label=lab)
-    _window_axes(ax_a, p_z)
-    ax_a.set_title("(a)")
-    ax_a.legend(fontsize=8)
-    ax_b.set(xlabel="$p$", ylabel="$C$", title="(b)", xlim=(p_z, p_z + WINDOW_WIDTH))
-    ax_b.legend(fontsize=8)
+    _window_axes(ax_a, p_range)
+    ax_a.set_title("(a) energy ratio in the window")
+    style.legend(ax_a, style.proxies(fig), loc="best")
+    ax_b.set(xlabel="$p$", ylabel="$C$ (no rattlers)", title="(b) coordination number")
+    style.set_range(ax_b, "x", *p_range, margin=0.01)
+    ax_b.set_yscale("linear")
+    style.fit_y_to_view(ax_b)
+    style.legend(ax_b, loc="best")
     a = _event_run(analyses)
     net = a.network
     branch = int(a.window["branch"].iloc[0]) if len(a.window) else 0
     nb = net[(net["branch"] == branch)] if len(net) else net
-    ax_c.set(xlabel="$p$", ylabel="contacts gained / lost",
-             title=rf"(c) $\mu = {a.params['mu']:g}$: GC (red), LC (blue), C (violet)")
-    ax_d.set_title("(d) gained (red) and lost (blue) contacts, A to B")
-    if len(nb):
-        ax_c.plot(nb["p"], nb["gained"], ".-", color="tab:red", lw=0.8, ms=3, label="GC")
-        ax_c.plot(nb["p"], nb["lost"], ".-", color="tab:blue", lw=0.8, ms=3, label="LC")
-        tw = ax_c.twinx()
-        tw.plot(nb["p"], nb["z_star"], "-", color=VIOLET, lw=1)
-        tw.set_ylabel("$C$", color=VIOLET)
-        ax_c.set_xlim(p_z, p_z + WINDOW_WIDTH)
-        e = largest(a.events.dropna(subset=["snap_a"])) if "snap_a" in a.events else None
-        pair = (int(e["snap_a"]), int(e["snap_b"])) if e is not None else _largest_change(nb)
-        if e is None and pair is not None:  # said, not hidden: an empty panel looks broken
-            ax_d.set_title("(d) no counted event: the largest change between snapshots, "
-                           "A to B", fontsize=9)
-        if pair is not None:
-            ia, ib = pair
-            for i, name in ((ia, "A"), (ib, "B")):
-                ax_c.axvline(net.loc[i, "p"], color="k", lw=0.6, ls="--")
-                ax_c.annotate(name, (net.loc[i, "p"], ax_c.get_ylim()[1]), ha="center",
-                              va="bottom", fontsize=9)
-            _draw_changes(ax_d, a, ia, ib)
-        ax_c.legend(fontsize=8, loc="upper left")
-    fig.savefig(path, dpi=130)
-    return path
+    if len(nb):  # the snapshots inside the window (a restart's first ones may lie below)
+        nb = nb[(nb["p"] >= p_range[0]) & (nb["p"] <= p_range[1])]
+    ax_c.set(xlabel="$p$", ylabel="contacts gained / lost between snapshots",
+             title=rf"(c) contact changes, $\mu = {tex_number(a.params['mu'])}$")
+    ax_d.set_title("(d) particles that gained and lost contacts, A to B")
+    if not len(nb):
+        _no_data(ax_c, "the run stored no contact snapshots in the window")
+        _no_data(ax_d, "no snapshots")
+        return style.save(fig, path)
+    ax_c.plot(nb["p"], nb["gained"], ".-", color="tab:red", lw=0.8, ms=3, label="gained (GC)")
+    ax_c.plot(nb["p"], nb["lost"], ".-", color="tab:blue", lw=0.8, ms=3, label="lost (LC)")
+    tw = ax_c.twinx()
+    tw.plot(nb["p"], nb["z_star"], "-", color=VIOLET, lw=1, label="$C$ (right axis)")
+    tw.set_ylabel("$C$ (no rattlers)", color=VIOLET)
+    style.set_range(ax_c, "x", *p_range, margin=0.01)
+    _count_axis(ax_c, nb[["gained", "lost"]].to_numpy(dtype=float).ravel())
+    style.fit_y_to_view(tw)
+    e = largest(a.events.dropna(subset=["snap_a"])) if "snap_a" in a.events else None
+    pair = (int(e["snap_a"]), int(e["snap_b"])) if e is not None else _largest_change(nb)
+    if e is None and pair is not None:  # said, not hidden: an empty panel looks broken
+        ax_d.set_title("(d) no counted event: the largest change between\nsnapshots, A to B",
+                       fontsize=10)
+    if pair is not None:
+        ia, ib = pair
+        for k, (i, name) in enumerate(((ia, "A"), (ib, "B"))):
+            ax_c.axvline(net.loc[i, "p"], label="frames A, B" if k == 0 else "_",
+                         **{**style.LEVEL, "ls": "--", "lw": 0.6})
+            ax_c.annotate(f" {name} ", (net.loc[i, "p"], 1.0), fontsize=9, va="bottom",
+                          xycoords=("data", "axes fraction"), ha="right" if k == 0 else "left")
+        _draw_changes(ax_d, a, ia, ib)
+    style.legend(ax_c, axes=[tw], loc="upper left")
+    return style.save(fig, path)
 
 
 def _largest_change(net: pd.DataFrame) -> tuple[int, int] | None:
@@ -198,31 +264,35 @@ def _draw_changes(ax: Any, a: RunAnalysis, ia: int, ib: int) -> None:
     contacts between snapshots ``ia`` and ``ib``."""
     got = changed_positions(a.run_dir, ia, ib)
     if got is None:
-        ax.text2D(0.5, 0.5, "run stored no positions", transform=ax.transAxes, ha="center")
+        _no_data(ax, "run stored no positions")
         return
     x, r, gc, lc = got
     x = x - x.min(axis=0)
     rest = (gc == 0) & (lc == 0)
     s = 20 * r**2
-    ax.scatter(*x[rest].T, s=s[rest] * 0.3, color="lightgrey", alpha=0.15, lw=0)
+    ax.scatter(*x[rest].T, s=s[rest] * 0.3, color="lightgrey", alpha=0.15, lw=0,
+               label="unchanged")
     ax.scatter(*x[lc > 0].T, s=s[lc > 0], color="tab:blue", alpha=0.8, lw=0,
                label=f"lost ({int(lc.sum() // 2)} contacts)")
     ax.scatter(*x[gc > 0].T, s=s[gc > 0], color="tab:red", alpha=0.8, lw=0,
                label=f"gained ({int(gc.sum() // 2)} contacts)")
-    ax.set(xlabel="x", ylabel="y", zlabel="z")
+    ax.set(xlabel="$x$", ylabel="$y$", zlabel="$z$")
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
     ax.legend(fontsize=8, loc="upper left")
 
 
 def figure_parameter(analyses: Sequence[RunAnalysis], key: str, fmt: str, path: Path,
                      zoom: bool = False) -> Path:
-    """One panel per mu, one curve per value of ``key`` (caption colour order)."""
+    """One panel per mu, one curve per value of ``key`` (caption colour order); ``fmt``
+    labels a value, as ``fmt.format(tex_number(value))`` (``{}`` in it)."""
     mus = _mus(analyses)
-    p_z = _p_z(analyses)
+    p_range = window_range(analyses, _p_z(analyses))
     values = sorted({a.params[key] for a in analyses})
     if key == "strain_rate":
         values = values[::-1]  # the caption lists 1e-6 first
     rows = 2 if zoom else 1
-    fig = Figure(figsize=(4.6 * len(mus), 3.8 * rows), constrained_layout=True)
+    fig = style.new_figure(max(4.2 * len(mus), 5.0), 3.6 * rows + 0.7)
     ax = fig.subplots(rows, len(mus), squeeze=False)
     letters = "abcdefghijkl"
     for col, mu in enumerate(mus):
@@ -231,28 +301,28 @@ def figure_parameter(analyses: Sequence[RunAnalysis], key: str, fmt: str, path: 
         for a in runs:
             colour = CAPTION_COLOURS[values.index(a.params[key]) % len(CAPTION_COLOURS)]
             for r in range(rows):
-                draw_ek_ep(ax[r, col], a, colour, fmt.format(a.params[key]))
+                draw_ek_ep(ax[r, col], a, colour, _value_label(key, fmt, a.params[key]))
         for r in range(rows):
-            _window_axes(ax[r, col], p_z)
-            ax[r, col].set_title(f"({letters[r * len(mus) + col]}) " + rf"$\mu = {mu:g}$")
-        ax[0, col].legend(fontsize=7)
+            ax[r, col].set_title(f"({letters[r * len(mus) + col]}) " + _mu_label(mu))
+            _window_axes(ax[r, col], p_range)
         if zoom:
             _zoom(ax[1, col], runs)
-    fig.savefig(path, dpi=130)
-    return path
+    style.figure_legend(fig, ax.flat, style.proxies(fig), ncols=5)
+    return style.save(fig, path)
 
 
 def _zoom(ax: Axes, runs: list[RunAnalysis]) -> None:
     """Zoom on the largest event of these runs: from its onset over a few decay lengths."""
     best = largest(pd.concat([a.events for a in runs], ignore_index=True))
     if best is None:
+        ax.set_title(ax.get_title() + ": no event to zoom on", fontsize=10)
         return
     rate = best["decay_rate_p"]
-    span = 12.0 / rate if np.isfinite(rate) and rate > 0 else 0.3 * WINDOW_WIDTH
     lo, hi = ax.get_xlim()  # the window
+    span = 12.0 / rate if np.isfinite(rate) and rate > 0 else 0.3 * (hi - lo)
     left = max(lo, best["p_onset"] - 0.1 * span)
     ax.set_xlim(left, min(hi, left + 1.1 * span))
-    ax.xaxis.set_major_locator(matplotlib.ticker.MaxNLocator(4))
+    style.fit_y_to_view(ax)
     ax.set_title(ax.get_title() + " (zoom)")
 
 
@@ -284,14 +354,13 @@ def write_table(analyses: Sequence[RunAnalysis], out: Path, fmt: str = "csv"
     for _, r in t.iterrows():
         rows.append({
             "μ": f"{r['mu']:g}",
-            "φ_J": plus_minus(r["phi_J"], r["phi_J_err"], 4, _flag(r, "phi_J")),
+            "φ_J": value_error(r["phi_J"], r["phi_J_err"], 4, _flag(r, "phi_J")),
             "φ_J from": r["phi_J_estimator"] or "–",
-            "C_J": plus_minus(r["C_J"], r["C_J_err"], 2, _flag(r, "C_J")),
+            "C_J": value_error(r["C_J"], r["C_J_err"], 2, _flag(r, "C_J")),
             "C_J from": r["C_J_estimator"] or "–",
-            "φ_z": plus_minus(r["phi_z"], r["phi_z_err"], 4),
-            "E_k/E_p at p_z": (f"{r['ek_ep_z']:.3g}" if r["ek_ep_z"] is not None and
-                               np.isfinite(r["ek_ep_z"]) else "–"),
-            "energy criterion φ_J": plus_minus(r["phi_J_energy"], r["phi_J_energy_err"], 4) + (
+            "φ_z": value_error(r["phi_z"], r["phi_z_err"], 4),
+            "E_k/E_p at p_z": value_error(r["ek_ep_z"], r["ek_ep_z_err"], 3),
+            "energy criterion φ_J": value_error(r["phi_J_energy"], r["phi_J_energy_err"], 4) + (
                 " (rate-contaminated)" if str(r["phi_J_energy_flag"]).startswith("rate-cont")
                 else ""),
             "events in window": r["events_window"], "window rate": f"{r['strain_rate']:g}",
@@ -333,11 +402,12 @@ def _write_report(analyses: Sequence[RunAnalysis], out: Path, fmt: str) -> list[
     p_z = _p_z(analyses)
     edges = np.linspace(p_z, p_z + WINDOW_WIDTH, 9)
     counts = pd.DataFrame({"p_lo": edges[:-1], "p_hi": edges[1:]})
-    for a in analyses:
-        counts[a.label] = counts_per_window(a.events, edges)
+    names = run_names([a.params for a in analyses], [a.label for a in analyses])
+    for a, name in zip(analyses, names):  # a column per run, named by its parameters
+        counts[name] = counts_per_window(a.events, edges)
     paths.append(write_tables(counts, out / "events_per_window", fmt))
-    events = [a.events.assign(run=a.label, mu=a.params["mu"]) for a in analyses
-              if len(a.events)]
+    events = [a.events.assign(run=a.label, name=name, mu=a.params["mu"])
+              for a, name in zip(analyses, names) if len(a.events)]
     if events:
         paths.append(write_tables(pd.concat(events, ignore_index=True), out / "events", fmt))
     return paths
