@@ -1,12 +1,18 @@
-"""Chapter Figure 12.4: its study at the scaled-down default (runs or reuses it), then the figure.
+"""Chapter Figure 12.4 into docs/fig12_4.png, from the shipped study 'kt' at the
+scaled-down default (inputs/sweeps/kt.toml;
+`lmpflow sweep kt --dry-run` gives its CPU cost).
 
-Run: `.venv/bin/python analysis/fig12_4.py` (the README lists its wall time here). Finished runs
-(in runs/, with the shared stages in runs/store) are reused, not recomputed.
+Run from the repository's root: `.venv/bin/python analysis/fig12_4.py [OUT_DIR]` (default
+docs/). Finished runs (runs/kt, the shared stages in runs/store) are reused, not
+recomputed: with the study done, this only reads its results and draws (seconds);
+without it, it runs the study first.
 """
 
+import sys
 from pathlib import Path
 
 import lmpflow
 
-for path in lmpflow.reproduce("fig12_4", Path(__file__).resolve().parent / "out"):
+out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path(__file__).resolve().parents[1] / "docs"
+for path in lmpflow.reproduce("fig12_4", out):
     print(path)
