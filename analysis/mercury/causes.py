@@ -57,6 +57,10 @@ CANDIDATES: dict[str, tuple[tuple[str, ...], str]] = {
                    "per sphere is below 1e-8 (its until_ke; at most 1e6 steps) instead of "
                    "ending at its 20000 steps: the chapter's 'relaxed at phi_1 ... dissipate "
                    "their kinetic energy and reach zero pressure' (seed 1 only)"),
+    "dt_half": (("integration.dt=0.00185",),
+                "the time step halved (0.00185 instead of the chapter's 0.0037): the "
+                "integration error of every stage (seeds 1-3 planned; dt x 2 against x 1 on "
+                "the ladder's committed series is in rattler.md)"),
 }
 PREPARED: dict[str, tuple[str, tuple[str, ...]]] = {
     "prep_frictionless": ("prep_mu0", ("material.mu=0",))}
@@ -66,7 +70,8 @@ relax, then a checkpoint ``phi0``) with COMMON, the seed and these overrides, in
 ``load`` stage on, started from that checkpoint) with COMMON and the seed: only the friction
 of the preparation differs from the baseline."""
 SEEDS_OF: dict[str, tuple[int, ...]] = {"prep_frictionless": (1, 2, 3), "gas_slow": (1, 2, 3),
-                                        "gas_slower": (1,), "relax_long": (1,)}
+                                        "gas_slower": (1,), "relax_long": (1,),
+                                        "dt_half": (1, 2, 3)}
 """Seeds a candidate is run on (default SEEDS): the preparation candidates had a budget of
 ~25 CPU minutes."""
 PREP_CANDIDATES = ("prep_frictionless", "gas_slow", "gas_slower", "relax_long")
@@ -569,6 +574,27 @@ def rattler_rows() -> list[str]:
                   if len(d) > 1 else math.nan)
             cells.append(f"{m:+.2f} ± {_f(se, 2)} (n={len(d)})")
         out.append(f"| {label} | " + " | ".join(cells) + " |")
+    a, b = "ladder N=1000, 1e-4, dt x1", "ladder N=1000, 1e-4, dt x2"
+    parts = []
+    for key, est in (("phi_z", "C_J_p0"), ("C_J_p0", "C_J_p0")):
+        col = "phi_z" if key == "phi_z" else "value"
+        d = []
+        for sd in (1, 2, 3):
+            x = [float(r[col] or "nan") for r in rr if r["source"] == a and int(r["seed"]) == sd
+                 and r["rule"] == "rule2" and r["estimator"] == est]
+            y = [float(r[col] or "nan") for r in rr if r["source"] == b and int(r["seed"]) == sd
+                 and r["rule"] == "rule2" and r["estimator"] == est]
+            if x and y and _finite(x[0]) and _finite(y[0]):
+                d.append(y[0] - x[0])
+        if len(d) > 1:
+            m = sum(d) / len(d)
+            se = math.sqrt(sum((v - m) ** 2 for v in d) / (len(d) - 1) / len(d))
+            parts.append(f"Δ{key} = {m:+.4f} ± {se:.4f}" if key == "phi_z" else
+                         f"Δ{key} = {m:+.2f} ± {se:.2f}")
+    if parts:
+        out += ["", "The time step (same script, the ladder's committed mu = 1 series at 1e-4, "
+                "dt x 2 against the chapter's dt, seeds 1-3 paired, loading side): "
+                + ", ".join(parts) + f" (n = {len(d)}): not the cause."]
     return out
 
 

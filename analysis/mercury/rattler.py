@@ -56,7 +56,13 @@ SOURCES: list[tuple[str, str, tuple[int, ...]]] = [
     ("default, gas at 1e-3", "gas_slow", (1, 2, 3)),
     ("ladder N=1000, 1e-5", "mu1_rate1e-05_seed{s}_n1000.npz", (1, 2, 3)),
     ("ladder N=4096, 1e-4", "mu1_rate0.0001_seed{s}_n4096_dt2_I3e-05.npz", (1, 2, 3)),
+    ("ladder N=1000, 1e-4, dt x1", "mu1_rate0.0001_seed{s}_n1000.npz", (1, 2, 3)),
+    ("ladder N=1000, 1e-4, dt x2", "mu1_rate0.0001_seed{s}_n1000_dt2_I0.001.npz", (1, 2, 3)),
 ]
+DT_PAIR = ("ladder N=1000, 1e-4, dt x1", "ladder N=1000, 1e-4, dt x2")
+"""The time step as one change: the ladder's 1e-4 rung at dt = 0.0037 (the chapter's) and the
+accuracy front's at dt x 2, same seeds, the whole run (preparation included) at its dt; the
+unloading bounds differ (I_v <= 3e-4 and 1e-3), so only the loading side is compared."""
 
 
 def _branches(source: str, seed: int) -> tuple[pd.DataFrame, pd.DataFrame] | None:
@@ -202,6 +208,22 @@ def write(df: pd.DataFrame) -> None:
         m, s, n = _ms(v["C_J_at_phi_energy"], sd=True)
         cells.append(f"{m:.2f} ± {s:.2f} sd (n={n})")
         lines.append(f"| {lab} | " + " | ".join(cells) + " |")
+    a, b = DT_PAIR
+    lines += ["", "### The time step: dt x 2 against dt x 1 (ladder, mu = 1, N = 1000, loading "
+              "at 1e-4, seeds 1-3, paired; rule2)", "",
+              "| quantity | dt x 1 (mean ± sd) | Δ (dt x 2 - dt x 1), mean ± s.e. |",
+              "|---|---|---|"]
+    for q, est in (("phi_z", None), ("phi_J_p0", None), ("phi_J_energy", None),
+                   ("C_J_p0", "C_J_p0"), ("C_J_at_phi_p0", "C_J_at_phi_p0"),
+                   ("C_J_at_phi_energy", "C_J_at_phi_energy")):
+        sel = df[df["rule"] == "rule2"]
+        sel = sel[sel["estimator"] == (est or "C_J_p0")]
+        col = "value" if est else q
+        x = sel[sel["source"] == a].set_index("seed")[col]
+        y = sel[sel["source"] == b].set_index("seed")[col]
+        m0, s0, n0 = _ms(x, sd=True)
+        nd = 2 if est else 4
+        lines.append(f"| {q} | {m0:.{nd}f} ± {s0:.{nd}f} (n={n0}) | {_pm(*_ms(y - x), nd=nd)} |")
     lines += ["", NOTES.strip(), ""]
     (BENCH / "rattler.md").write_text("\n".join(lines))
 
@@ -242,11 +264,12 @@ NOTES = """
   packing, `none` counts spheres that carry no load), and identities and stores stay as they
   are. Table 12.2 reports C_J -> p = 0 (the jamming point's own) and z* at the energy phi_J
   beside it.
+- **The time step is not the cause.** Doubling dt (ladder, 1e-4, seeds 1-3, paired) moves
+  phi_z and the C_J estimators by far less than the gaps (table above); lmpflow's dt is the
+  chapter's 0.0037 already. A halved dt on the `default` scene is `dt_half` in causes.md.
 - **Not tried: the size distribution** (uniform in r, lmpflow's and the chapter's "uniform
   size distribution", against uniform in volume or by number of a given volume): it needs a
-  generate option in lmpflow.model.config (owned elsewhere this session) and new runs; the
-  time step: dt x 2 at N = 4096 (the ladder's front rows) gives C_J_p0 3.78 ± 0.03 against
-  3.99 ± 0.09 at N = 1000 dt x 1, which mixes N, dt and rate and is no one-change measure.
+  generate option in lmpflow.model.config (owned elsewhere this session) and new runs.
 """
 
 
