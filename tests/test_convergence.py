@@ -43,6 +43,7 @@ from lmpflow.bench.ladder_rows import (
     TABLE_C,
     estimator_version,
     ladder_table,
+    made_now,
     merge_rows,
     refresh,
     row_of,
@@ -200,6 +201,24 @@ def test_archived_series_give_the_same_row(tmp_path):
     assert _same(fresh["C_J"], row["C_J"]) and fresh["phase"] == "fast"
     other = stale.assign(seed=2)  # no archive: kept as recorded
     assert refresh(other, tmp_path).iloc[0]["C_J"] == -1.0
+
+
+def test_a_current_row_read_back_from_the_csv_is_not_recomputed(tmp_path):
+    """ladder.csv's ``estimators`` column comes back from pandas as a float (2.0 for the
+    version "2"): such a row is current and stays as recorded, while a row of another
+    version, or of none, is recomputed from its archive (before, every row was recomputed on
+    every run, as 2.0 != "2")."""
+    rs, rung = _series(), Rung(0.0, 1e-4, 1)
+    write_archive(archive_path(tmp_path, rung), rs)
+    row = row_of(rung, rs, "r1")
+    pd.DataFrame([{**row, "phase": "fast", "C_J": -1.0}]).to_csv(tmp_path / "l.csv", index=False)
+    back = pd.read_csv(tmp_path / "l.csv")
+    assert made_now(back["estimators"].iloc[0]) and made_now(estimator_version())
+    assert refresh(back, tmp_path).iloc[0]["C_J"] == -1.0  # current: kept as recorded
+    for old in ("1", float("nan"), None):
+        again = refresh(back.assign(estimators=old), tmp_path).iloc[0]
+        assert _same(again["C_J"], row["C_J"]) and again["estimators"] == estimator_version()
+    assert not made_now("2.0x") and not made_now(float("nan"))
 
 
 def test_rungs_can_be_selected_and_partly_planned(tmp_path):

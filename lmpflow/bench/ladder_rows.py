@@ -85,6 +85,19 @@ def estimator_version() -> str:
     return ESTIMATOR_VERSION
 
 
+def made_now(version: Any) -> bool:
+    """Whether a row's ``estimators`` entry is :func:`estimator_version`, as written or as
+    pandas reads it back from ``ladder.csv`` (the version "2" comes back as the float 2.0; a
+    row with none predates the column)."""
+    now = estimator_version()
+    if isinstance(version, str):
+        return version == now
+    try:
+        return float(version) == float(now)
+    except (TypeError, ValueError):  # no version, or a version that is not a number
+        return False
+
+
 def rung_row(rung: Rung, folder: Path, unload: Path | None = None,
              archive: Path | None = None, imax: float | None = None) -> dict[str, Any]:
     """Every estimator of one finished rung (and its unloading at ``imax``, if it ran);
@@ -141,14 +154,13 @@ def refresh(rows: "Any", archive: Path) -> "Any":
     without an archive stay as recorded: their ``estimators`` column says so)."""
     if rows.empty:
         return rows
-    now = estimator_version()
     out = []
     for r in with_defaults(rows).to_dict("records"):
         rung = Rung(float(r["mu"]), float(r["rate"]), int(r["seed"]), int(r["n"]),
                     float(r["phi_a"]), float(r["dt_factor"]))
         imax = None if not np.isfinite(r["unload_imax"]) else float(r["unload_imax"])
         path = archive_path(archive, rung, imax)
-        if r.get("estimators") != now and path.exists():
+        if not made_now(r.get("estimators")) and path.exists():
             r = {"phase": r.get("phase"),
                  **row_of(rung, read_archive(path), r.get("run", ""), imax)}
         out.append(r)
