@@ -52,7 +52,8 @@ def gather(work: Path = WORK, seed: int = SEED) -> tuple[list[fs.RateSeries], li
             w = c6.reference_window()
             out.append(fs.series_full(w, mu, 1e-6))
             notes.append(f"mu = {mu:g}, 1e-6: full window ({len(w)} samples)")
-        c7 = va.Case(work, 1000, mu, seed, 1e-7, va.TARGETS[1e-7]["lead_time"])
+        o7 = va.target_options(1e-7)
+        c7 = va.Case(work, 1000, mu, seed, 1e-7, o7["lead_time"], o7["extra"])
         rec = c7.study_dir(10) / mr.RECORD
         if va.Job("study", c7, 10).done():
             s = pd.read_csv(c7.study_dir(10) / "spliced.csv")

@@ -77,8 +77,26 @@ EVENT_COLUMNS = ["target", "mu", "seed", "n", "rate", "method", "fast_factor", "
 PARTIAL_MARGIN_P = 2e-4
 """Against a partial reference (run to p_end) only events with onset below p_end minus this
 are compared (an event near the end may not have been detected yet)."""
-TARGETS = {1e-6: dict(lead_time=None), 1e-7: dict(lead_time=mr.LEAD_TIME_MEASURED)}
-"""The fronts the report gathers, and the lead of their multi-rate studies."""
+TARGETS: dict[float, dict[str, Any]] = {
+    1e-6: dict(lead_time=None, extra=""),
+    1e-7: dict(lead_time=mr.LEAD_TIME_MEASURED,
+               extra="[after_event]\ncover_fast = false\nmin_strain = 5e-5\n"
+                     "[baseline]\ncount = 1\n")}
+"""The fronts the report gathers, the lead of their multi-rate studies and what else their
+files set. At 1e-7 the shipped after_event and baseline keys would make the window longer
+than this session's budget (6.1e6 segment steps, 2.9x cheaper than the full window): the
+segments there end at the fast event's duration in time x 2 at the target rate plus
+5e-5 in strain (500 time units at 1e-7; the 1e-6 front's longest event with its undershoot
+lasted 507), not at the fast event's end in strain (``cover_fast``: an event hidden in the
+fast decay is missed), and the probe is the one baseline segment."""
+
+
+def target_options(target: float) -> dict[str, Any]:
+    """:data:`TARGETS`' entry of ``target`` (none: the shipped defaults)."""
+    for t, opts in TARGETS.items():
+        if math.isclose(t, target):
+            return opts
+    return dict(lead_time=None, extra="")
 
 
 # --------------------------------------------------------------------------------------------
@@ -99,6 +117,8 @@ class Case:
     seed: int
     target: float
     lead_time: float | None = None
+    extra: str = ""
+    """TOML lines appended to the multi-rate studies' files (:data:`TARGETS`)."""
 
     @property
     def base(self) -> Path:
@@ -152,7 +172,8 @@ class Case:
         lead = "" if self.lead_time is None else f"lead_time = {self.lead_time!r}\n"
         for f in FACTORS:
             spec = (f'name = "validate_f{f}"\nbase = "window_scene.toml"\nwindow = "window"\n'
-                    f"target_rate = {self.target!r}\nfast_factor = {float(f)!r}\n{lead}")
+                    f"target_rate = {self.target!r}\nfast_factor = {float(f)!r}\n{lead}"
+                    f"{self.extra}")
             _write_if_changed(self.spec_file(f), spec)
         if self.staged_reference:  # a study at target/10 whose fast pass is the reference
             _write_if_changed(self.reference_spec_file, (
@@ -273,7 +294,8 @@ def plan_jobs(work: Path, n: int, mus: tuple[float, ...], seeds: tuple[int, ...]
     first."""
     jobs: list[Job] = []
     for seed in seeds:
-        cases = [Case(work, n, mu, seed, target, lead_time) for mu in mus]
+        extra = target_options(target)["extra"]
+        cases = [Case(work, n, mu, seed, target, lead_time, extra) for mu in mus]
         jobs += [Job("prep", c) for c in cases]
         jobs += [Job("fast", c, f) for f in sorted(factors, reverse=True) for c in cases]
         jobs += [Job("full", c) for c in cases]
@@ -804,9 +826,10 @@ def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: 
              figure_name: str | None = "front.png", intro: str | None = None) -> str:
     wins = wins[np.isclose(wins["target"].astype(float), target)]
     n_txt = ", ".join(sorted({str(int(x)) for x in wins["n"]})) or "-"
-    out = [f"## Multi-rate window: the validation front (N = {n_txt}, target {target:g})", "",
-           f"Regenerate: `{command}`", "",
-           *([intro, ""] if intro else []),
+    head = (f"## Multi-rate window: the validation front (N = {n_txt}, target {target:g})"
+            if intro is None else f"### Target {target:g} (N = {n_txt})")
+    out = [head, "", f"Regenerate: `{command}`", ""]
+    out += [intro, ""] if intro else [
            "For mu = 1e-4, 0.1, 1 and seeds 1, 2 the default scene's packing is prepared once to "
            "p_z = 0.022, then the window p 0.022 -> 0.026 is run in full at the target rate "
            f"{target:g} (the reference), in full at 10x and 100x that rate (these are the "
@@ -818,16 +841,16 @@ def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: 
            "window's samples outside every event; the multi-rate window's baseline "
            "segments). CPU s from each run's state.json on 2 cores shared with other work; "
            "steps are exact. Per window: `front_windows.csv`; per event: `front_events.csv`; "
-           "per reference event against each window: `front_compare.csv`.", "",
-           "### The front", "",
-           *([f"![front]({figure_name})", ""] if figure_name else []),
-           "| mu | seed | window | ref. events | found (at target) | extra | "
-           "median dp, max \\|dp\\| | median \\|log10 peak ratio\\| | median \\|decay err\\| | "
-           "undershoot agrees | "
-           "median \\|dgained\\|, \\|dlost\\| | baseline / ref (at the same p) | CPU s | "
-           "speed-up (CPU, steps) | "
-           "check |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "per reference event against each window: `front_compare.csv`.", ""]
+    h3 = "###" if intro is None else "####"
+    if len(summ) or intro is None:
+        out += [f"{h3} The front", "",
+                *([f"![front]({figure_name})", ""] if figure_name else []),
+                "| mu | seed | window | ref. events | found (at target) | extra | "
+                "median dp, max \\|dp\\| | median \\|log10 peak ratio\\| | median \\|decay "
+                "err\\| | undershoot agrees | median \\|dgained\\|, \\|dlost\\| | baseline / ref "
+                "(at the same p) | CPU s | speed-up (CPU, steps) | check |",
+                "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     order = (summ.sort_values(["method", "factor", "mu", "seed"],
                               ascending=[False, True, True, True]) if len(summ) else summ)
     for _, r in order.iterrows():
@@ -860,7 +883,7 @@ def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: 
             out.append(f"| {name} | {len(g)} | {int(g['found'].sum())}/{int(g['n_ref'].sum())} "
                        f"| {q(g['log_peak_err'], '.2f')} | {q(g['baseline_ratio'])} | "
                        f"{q(g['speedup_cpu'], '.2f')} |")
-    out += ["", "### The windows", "",
+    out += ["", f"{h3} The windows", "",
             "| mu | seed | rate | window | events | baseline E_k/E_p median (q16-q84) | "
             "E_rot/E_p median | steps | CPU s | check |",
             "|---|---|---|---|---|---|---|---|---|---|"]
@@ -872,7 +895,7 @@ def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: 
                    f"{w['steps']:.3g} | {w['cpu_s']:.0f} | "
                    f"{'ok' if w['check_ok'] else 'flagged: ' + str(w['flags'])[:300]} |")
     if len(cmp):
-        out += ["", "### Each event of the reference", "",
+        out += ["", f"{h3} Each event of the reference", "",
                 "p_onset, peak over baseline, decay rate (per time unit), undershoot (depth, "
                 "duration in time units), contacts gained/lost of the reference event, then "
                 "what each window finds there.", ""]
@@ -903,7 +926,7 @@ def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: 
                            f"{_fmt(a['ref_gained'], '.0f')}/-{_fmt(a['ref_lost'], '.0f')}; "
                            + "; ".join(parts))
     if missing:
-        out += ["", "### Not run yet", "", "Resume with the command above (finished runs are "
+        out += ["", f"{h3} Not run yet", "", "Resume with the command above (finished runs are "
                 "skipped, killed ones resumed): " + ", ".join(missing) + "."]
     return "\n".join(out) + "\n" + (("\n" + notes) if notes else "")
 
@@ -955,16 +978,16 @@ def report(args: argparse.Namespace, mus: tuple[float, ...], seeds: tuple[int, .
             "checkpointed stages of a fast pass (a killed one resumes; a partial one is "
             f"compared where it got to, events below its last p minus {PARTIAL_MARGIN_P:g}), "
             f"the fast pass is the full window at {10 * target:g}, and the multi-rate window "
-            "uses the shipped defaults but for its lead; the text below on seeds, 100x and "
-            "the first case is the 1e-6 front's.")
+            "uses the shipped defaults but for these keys of its file: `lead_time = "
+            f"{opts['lead_time']:g}` and " + ", ".join(
+                f"`{x}`" for x in opts["extra"].strip().splitlines()) + " (see TARGETS in "
+            "validate.py: the session's budget; an event hidden in the fast decay is missed "
+            "without cover_fast).")
         md = markdown(summ, cmp, wins, target, COMMAND + ("" if first else " --report"),
                       missing, notes, figure_name=f"front{tag}.png" if len(summ) else None,
                       intro=intro)
         if not first:  # a section of the 1e-6 front's file
             lead = opts["lead_time"]
-            md = md.replace("\n### ", "\n#### ").replace(
-                "## Multi-rate window: the validation front", "### Target", 1)
-            md = md.replace("(N = ", "(", 1)
             md += ("\n#### Events of each window\n\n" + "\n".join(events_list(evs)) + "\n"
                    + (f"\nThe multi-rate windows of this target run with `lead_time = "
                       f"{lead:g}` (`lead.md`); their fast passes are the full windows at "
@@ -1018,7 +1041,8 @@ def main() -> None:
     jobs = plan_jobs(a.work, a.n, mus, seeds, a.target, f100, factors, a.lead_time)
     if a.job:
         kind, mu, seed, f = a.job.split(":")[:4]  # the key's :t / :lt parts: the options'
-        job = Job(kind, Case(a.work, a.n, float(mu), int(seed), a.target, a.lead_time), int(f))
+        job = Job(kind, Case(a.work, a.n, float(mu), int(seed), a.target, a.lead_time,
+                             target_options(a.target)["extra"]), int(f))
         lock_path(a.work, job.key).parent.mkdir(parents=True, exist_ok=True)
         with lock_path(a.work, job.key).open("a") as fh:
             try:
