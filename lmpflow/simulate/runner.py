@@ -15,10 +15,10 @@ run stopped (:mod:`.diagnosis`), claiming the folder (:mod:`.locking`), and the 
 commit (:mod:`lmpflow.io.checkpoint`). :class:`RunHooks` are the public points at which a
 caller (a test, a benchmark) sees into a run.
 
-What stays here, ~550 lines, is the driver (the only code that runs LAMMPS's chunks, samples
-and checkpoint commands) and :func:`run`, its entry with the error handling around it: one
-concept, kept whole because the benchmarks time the driver's sampling by replacing its names
-(``analysis/bench_core.py``).
+What stays here, over 500 lines, is the driver (the only code that runs LAMMPS's chunks,
+samples and checkpoint commands) and :func:`run`, its entry with the error handling around it:
+one concept, kept whole because the benchmarks time the driver's sampling by replacing its
+names (``analysis/bench_core.py``).
 """
 
 from __future__ import annotations
