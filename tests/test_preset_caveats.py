@@ -48,6 +48,13 @@ def test_each_difference_alone():
     assert w.startswith("mu = 0.5 (measured at 0, 0.0001, 0.1, 1)") and "friction on" in w
 
 
+def test_the_promised_tolerances_are_the_ones_the_presets_were_picked_for():
+    from lmpflow.bench.accuracy import PRESET_RULES
+
+    assert presets.TOLERANCES == PRESET_RULES
+    assert set(presets.TOLERANCES) == set(presets.names())
+
+
 def test_unknown_preset_is_refused_by_name():
     with pytest.raises(config.ConfigError, match="preset 'quick': unknown; allowed"):
         presets.caveats("quick", config.load("ladder"))

@@ -83,6 +83,12 @@ MEASURED_ON: dict[str, Any] = {
 """The protocol every shipped preset was measured on: :mod:`lmpflow.bench.accuracy` picks them
 from the rate ladder's front, so their tolerances hold there and nowhere else measured."""
 
+TOLERANCES: dict[str, tuple[float, float]] = {
+    "accurate": (0.005, 0.1), "balanced": (0.01, 0.3), "fast": (0.02, float("inf"))}
+"""Each preset's promise on its measured protocol, (phi, C) against the chapter-protocol
+estimates: :data:`lmpflow.bench.accuracy.PRESET_RULES`, which picked it (the same numbers,
+tested; kept here so that the model layer does not import the bench)."""
+
 FRICTIONLESS_MU = 1e-4
 """Largest mu whose own preparation counts as the ladder's frictionless one (the chapter's
 and lmpflow's mu = 1e-4 rows equal the mu = 0 rows within their errors)."""
@@ -99,8 +105,6 @@ def caveats(name: str, scene: Any) -> list[str]:
     :class:`lmpflow.model.config.Scene`): one warning naming the scene, the protocol the preset
     was measured on (:data:`MEASURED_ON`) and each difference found (stages, N, mu, a
     preparation with friction on); empty on the protocol it was measured on."""
-    from lmpflow.bench.accuracy import PRESET_RULES  # the tolerances it was picked for
-
     read(name)  # an unknown preset: the ConfigError naming the allowed ones
     m = MEASURED_ON
     have = [s.name for s in scene.stages]
@@ -128,7 +132,7 @@ def caveats(name: str, scene: Any) -> list[str]:
                      "(benchmarks/mercury/causes.md)")
     if not diffs:
         return []
-    tol_phi, tol_c = PRESET_RULES[name]
+    tol_phi, tol_c = TOLERANCES.get(name, (float("inf"), float("inf")))
     promise = (f"phi_J and phi_z within {tol_phi:g}" + (f" and C_J within {tol_c:g}"
                                                          if tol_c != float("inf") else "")
                + " of the chapter-protocol estimates, at its quoted cost")
