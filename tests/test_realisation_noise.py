@@ -104,3 +104,35 @@ def test_cells_with_noise():
         "0.6602 ± 0.0004 (fit only; seed noise not measured at N = 500)"
     assert plus_minus_noise(None, None, 0.1, 2, "failed: fit") == "– (failed: fit)"
     assert plus_minus_noise(0.0, 0.0, 0.1, 2, "failed: zeros") == "– (failed: zeros)"
+
+
+def test_a_real_run_summary_carries_its_noise_or_says_why_not(tmp_path):
+    """Through LAMMPS: 50 spheres loaded to p_z = 2e-3 (~2 s). N = 50 is off the measured
+    sizes, so the summary says so, with the N^-1/2 guess from N = 1000's spread; given a table
+    measured at N = 50 its phi_z carries that sd in quadrature with its own error."""
+    from lmpflow.model import config
+    from lmpflow.simulate import runner
+
+    scene = {"name": "pack", "particles": {"n": 50, "seed": 1},
+             "integration": {"dt": 0.0037}, "material": {"mu": 0.1},
+             "output": {"sample_every": 200, "contacts_every": 0},
+             "stages": [{"type": "generate", "phi": 0.1},
+                        {"type": "compress", "name": "gas", "strain_rate": 3e-2,
+                         "until_phi": 0.5},
+                        {"type": "relax", "name": "relax", "max_steps": 2000},
+                        {"type": "compress", "name": "load", "strain_rate": 3e-3,
+                         "until_p": 2e-3},
+                        {"type": "checkpoint", "name": "pz"}]}
+    out = tmp_path / "run"
+    runner.run(config.from_dict(scene), out, progress=False)
+    s = summ.summarize_run(out, p_z=2e-3, write=False)
+    assert s["phi_z"] is not None and s["phi_z_noise"] is None
+    sd1000 = summ.realisation_noise("phi_z", 0.1, 1000)[0]
+    note = s["phi_z_noise_note"]
+    assert "not measured at N = 50" in note
+    assert f"would give {sd1000 * math.sqrt(1000 / 50):.2g}" in note
+    table = pd.DataFrame({"quantity": ["phi_z"], "mu": [0.1], "n": [50], "sd": [0.01],
+                          "dof": [4]})
+    summ.add_noise(s, 0.1, 50, table)
+    assert s["phi_z_noise"] == 0.01
+    assert s["phi_z_err_total"] == pytest.approx(math.hypot(s["phi_z_err"], 0.01))
