@@ -19,15 +19,25 @@ half replaced or left half written:
   or folder is removed, and so are the parent folders made for it: nothing is written.
 * a path the file system cannot hold (a component longer than its ``NAME_MAX``, a NUL
   byte) is refused before any work (:func:`check_target`).
+
+What a read-side command computed from a run is kept for the next command that needs it
+(:func:`cached_json`): the fits behind a summary take seconds, reading it back milliseconds.
+An entry is named by a digest of its inputs (the data themselves, not a file's name or date)
+and of the code that computes it, so a changed run, other arguments or an edited analysis
+never meet an old entry; it lives outside the run folder (:func:`cache_folder`), so a
+read-only run is cached too.
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import json
 import os
 import shutil
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 from lmpflow.errors import ConfigError
 
@@ -204,3 +214,108 @@ def staged_folder(out: str | Path, option: str = "--out") -> Iterator[Path]:
         if isinstance(err, OSError):
             raise _cannot_write(out, err) from None
         raise
+
+
+# ---- the analysis cache: what a read-side command computed, kept for the next one ------
+
+CACHE_ENV = "LMPFLOW_CACHE"
+"""The cache root, the plugin's too (:mod:`lmpflow.simulate.plugin`); the analysis cache is its
+``analysis/`` folder."""
+NO_CACHE_ENV = "LMPFLOW_NO_CACHE"
+"""Set (non-empty) to compute every analysis afresh and cache nothing."""
+CACHE_ENTRIES = 2000
+"""At most this many cached results (the oldest are removed; one is tens of kB)."""
+
+
+def cache_folder() -> Path | None:
+    """Where analysis results are cached: ``$LMPFLOW_CACHE/analysis``, else
+    ``~/.cache/lmpflow/analysis``; None when ``$LMPFLOW_NO_CACHE`` is set."""
+    if os.environ.get(NO_CACHE_ENV):
+        return None
+    return Path(os.environ.get(CACHE_ENV) or Path.home() / ".cache" / "lmpflow") / "analysis"
+
+
+def code_version(*folders: Path) -> str:
+    """A digest of the source of every ``.py`` file in ``folders`` (and the package version):
+    a result cached under it is recomputed after any edit to the code that computes it."""
+    from lmpflow.version import __version__
+
+    h = hashlib.blake2b(__version__.encode(), digest_size=16)
+    for folder in folders:
+        for p in sorted(Path(folder).glob("*.py")):
+            h.update(p.name.encode())
+            h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def fingerprint(*parts: Any) -> str:
+    """A digest of the inputs of a computation: DataFrames and arrays by their column names,
+    dtypes and bytes; anything else by its JSON text (sorted keys)."""
+    import numpy as np
+
+    h = hashlib.blake2b(digest_size=20)
+
+    def add(part: Any) -> None:
+        if hasattr(part, "columns") and hasattr(part, "__getitem__"):  # a DataFrame
+            h.update(b"frame")
+            for col in part.columns:
+                h.update(str(col).encode())
+                add(part[col].to_numpy())
+        elif isinstance(part, np.ndarray):
+            arr = np.ascontiguousarray(part)
+            h.update(f"array{arr.dtype.str}{arr.shape}".encode())
+            h.update(arr.tobytes() if arr.dtype != object else repr(arr.tolist()).encode())
+        else:
+            h.update(json.dumps(part, sort_keys=True, default=repr).encode())
+
+    for part in parts:
+        add(part)
+    return h.hexdigest()
+
+
+def cached_json(kind: str, key: str, compute: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    """``compute()``, or what it returned earlier for the same ``key`` (from
+    :func:`fingerprint` of its inputs and :func:`code_version` of its code), from
+    :func:`cache_folder`. The value is always the JSON round trip of the result (floats,
+    lists, dicts), cached or not, so that both paths give equal values of equal types. A
+    cache that cannot be read or written (a read-only home, a damaged entry) is ignored."""
+    folder = cache_folder()
+    path = None if folder is None else folder / f"{kind}-{key}.json"
+    if path is not None:
+        try:
+            hit = json.loads(path.read_text())
+            with contextlib.suppress(OSError):
+                os.utime(path)  # recently used: pruned last
+            return hit
+        except (OSError, ValueError):
+            pass
+    value = compute()
+    try:
+        text = json.dumps(value)
+    except (TypeError, ValueError):  # not JSON (a numpy integer): as computed, uncached
+        return value
+    if path is not None:
+        with contextlib.suppress(OSError):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+            tmp.write_text(text)
+            os.replace(tmp, path)
+            _prune(path.parent)
+    return json.loads(text)
+
+
+def _prune(folder: Path) -> None:
+    """Remove the oldest entries beyond :data:`CACHE_ENTRIES`."""
+    entries = list(folder.glob("*.json"))
+    if len(entries) <= CACHE_ENTRIES:
+        return
+    def mtime(p: Path) -> float:
+        try:
+            return p.stat().st_mtime
+        except OSError:
+            return 0.0
+
+    entries.sort(key=mtime)
+    for p in entries[: len(entries) - CACHE_ENTRIES]:
+        with contextlib.suppress(OSError):
+            p.unlink()

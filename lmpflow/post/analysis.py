@@ -25,7 +25,7 @@ from lmpflow.post.summary import (
     default_p_z,
     loading_branch,
     stage_types,
-    summarize,
+    summarize_cached,
     unloading_branch,
 )
 from lmpflow.post.transitions import Detector, Transitions, detect
@@ -116,7 +116,8 @@ def event_contacts(snapshots: list[dict[str, Any]], net: pd.DataFrame, events: p
 
 def analyse(data: RunData, loading: RunData | None = None, detector: Detector = Detector(),
             *, threshold: float = 1e-5, p_z: float | None = None) -> RunAnalysis:
-    """One run's analysis from its data (pure: no file is read). ``loading``: the data of
+    """One run's analysis from its data (no run file is read; the summary may come from the
+    analysis cache: :func:`lmpflow.post.summary.summarize_cached`). ``loading``: the data of
     the run it was prepared from (:func:`prepared_from`), whose loading branch is its own."""
     scene = data.scene
     df = data.series
@@ -124,8 +125,9 @@ def analyse(data: RunData, loading: RunData | None = None, detector: Detector = 
     load_types = stage_types(load_scene)
     p_z = default_p_z(load_scene) if p_z is None else p_z
     own_unload = unloading_branch(df, stage_types(scene))
-    summ = summarize(load_df, load_types, threshold=threshold, p_z=p_z, mu=scene.material.mu,
-                     rule=scene.output.rattler_min_contacts, unload=own_unload)
+    summ = summarize_cached(load_df, load_types, threshold=threshold, p_z=p_z,
+                            mu=scene.material.mu, rule=scene.output.rattler_min_contacts,
+                            unload=own_unload)
     win = window_rows(df, scene, p_z)
     tr = detect(win["ek_ep"].to_numpy(), win["time"].to_numpy(), win["p"].to_numpy(),
                 detector, step=win["step"].to_numpy())

@@ -40,17 +40,21 @@ protocol) is often several times larger. :func:`summarize_run` adds it to ``phi_
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
 from lmpflow.io.folder import RunFolder, write_json
+from lmpflow.io.output import cached_json, code_version, fingerprint
 from lmpflow.io.store import read_run, read_scene
 from lmpflow.io.store import scene_of as scene_of  # re-exported: the store validates it
 from lmpflow.model.config import Scene, rattler_rule
-from lmpflow.post import jamming
+
+if TYPE_CHECKING:  # imported where it fits: a cached summary needs no scipy.optimize
+    from lmpflow.post import jamming
 
 RULE_COLUMNS = {"rule2": "z_star_2",  # iterated removal of particles with < 2 contacts
                 "rule4": "z_star_4",  # the same with < 4
@@ -93,6 +97,8 @@ def _reported(key: str, est: jamming.Estimate | None, extra: str) -> dict[str, A
 def estimators(load: pd.DataFrame, unload: pd.DataFrame | None, *,
                threshold: float) -> dict[str, jamming.Estimate]:
     """Every jamming estimator of a loading (and optional unloading) branch."""
+    from lmpflow.post import jamming
+
     phi, p = load["phi"].to_numpy(), load["p"].to_numpy()
     out = {"phi_J_energy": jamming.energy_criterion(phi, p, load["ek_ep"].to_numpy(), threshold),
            "phi_J_p0": jamming.phi_j_from_pressure(phi, p)}
@@ -111,6 +117,8 @@ def _coordination(branch: pd.DataFrame, name: str, quasistatic: bool = False
     """C_J of one branch (z* -> p = 0) under the scene's rattler rule (``name``) and under
     each other rule whose z* the series has (``name_rule2``, ...); with ``quasistatic`` from
     the windows next to p = 0 (:func:`lmpflow.post.jamming.coordination_quasistatic`)."""
+    from lmpflow.post import jamming
+
     p = branch["p"].to_numpy()
 
     def fit(z: np.ndarray, key: str) -> jamming.Estimate:
@@ -118,10 +126,14 @@ def _coordination(branch: pd.DataFrame, name: str, quasistatic: bool = False
             return jamming.coordination_quasistatic(p, z, branch["ek_ep"].to_numpy(), name=key)
         return jamming.coordination_at_jamming(p, z, name=key)
 
-    out = {name: fit(branch["z_star"].to_numpy(), name)}
+    z = branch["z_star"].to_numpy()
+    out = {name: fit(z, name)}
     for key, col in RULE_COLUMNS.items():
         if col in branch and np.isfinite(branch[col]).any():
-            out[f"{name}_{key}"] = fit(branch[col].to_numpy(), f"{name}_{key}")
+            zc = branch[col].to_numpy()  # the scene's own rule's column: the same fit
+            out[f"{name}_{key}"] = (replace(out[name], name=f"{name}_{key}")
+                                    if np.array_equal(zc, z, equal_nan=True)
+                                    else fit(zc, f"{name}_{key}"))
     return out
 
 
@@ -132,6 +144,8 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
 
     ``unload`` defaults to the run's own decompression stages.
     """
+    from lmpflow.post import jamming
+
     rule = rattler_rule(mu, rule)
     load = loading_branch(df, stage_types)
     if unload is None:
@@ -182,6 +196,17 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
     out["phi_J_extrap"], out["phi_J_extrap_err"] = p0.value, p0.err
     out["estimators"] = {k: e.as_dict() for k, e in ests.items()}
     return out
+
+
+def summarize_cached(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e-5,
+                     p_z: float = 0.022, mu: float = 0.1, rule: int | None = None,
+                     unload: pd.DataFrame | None = None) -> dict[str, Any]:
+    """:func:`summarize`, computed once per input: kept under a digest of the series, the
+    arguments and this package's code (:func:`lmpflow.io.output.cached_json`), so that a
+    second ``summary`` or ``report`` of the same run reads it back instead of refitting."""
+    kw: dict[str, Any] = {"threshold": threshold, "p_z": p_z, "mu": mu, "rule": rule}
+    key = fingerprint(df, stage_types, unload, kw, code_version(Path(__file__).parent))
+    return cached_json("summary", key, lambda: summarize(df, stage_types, unload=unload, **kw))
 
 
 def stored_scene(run_dir: str | Path) -> Scene:
@@ -350,9 +375,9 @@ def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | 
     run_dir = Path(run_dir)
     data = read_run(run_dir, snapshots=False)  # the HDF5 file, once, validated
     scene = data.scene
-    res = summarize(data.series, stage_types(scene), threshold=threshold,
-                    p_z=default_p_z(scene) if p_z is None else p_z, mu=scene.material.mu,
-                    rule=scene.output.rattler_min_contacts)
+    res = summarize_cached(data.series, stage_types(scene), threshold=threshold,
+                           p_z=default_p_z(scene) if p_z is None else p_z,
+                           mu=scene.material.mu, rule=scene.output.rattler_min_contacts)
     why = unfinished(run_dir)
     if why is not None:
         withhold(res, why)
