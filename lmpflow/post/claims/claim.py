@@ -11,8 +11,6 @@ from typing import Any
 import numpy as np
 
 HOLDS, CONTRADICTED, NOT_RESOLVED = "holds", "contradicted", "not resolved"
-
-
 VERDICTS = (HOLDS, CONTRADICTED, NOT_RESOLVED)
 MUS = (1e-4, 0.1, 1.0)
 """The frictional mus of the chapter's window (Section 12.3.2)."""

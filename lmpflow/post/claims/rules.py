@@ -25,8 +25,6 @@ interval lies within [1/f, f]."""
 BETA_TOLERANCE = 0.25
 """C6a: an exponent within 2 +- 0.25 is "rate^2" (over Figure 12.3's three decades of rate,
 a factor 10^0.75 = 5.6 at the ends, visible on its log axis)."""
-
-
 MIN_TREND_EVENTS = 5
 """A slope over events needs at least this many (three residual degrees of freedom)."""
 
