@@ -192,8 +192,8 @@ class FixAdapt : public Fix {
           utils::logmesg(lmp, "fix {} {}: stage done at step {} (phi {} p {})\n", ADAPT_STYLE,
                          id, update->ntimestep, last_phi, last_p);
       }
+      modify->addstep_compute_all(next_decision);    // the pressure's virial is needed then
     }
-    modify->addstep_compute_all(next_decision);
   }
 
   void post_run() override
