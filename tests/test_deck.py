@@ -14,6 +14,7 @@ import pytest
 from lmpflow.deck.render import pair_style, processor_grid
 from lmpflow.deck.render import render_deck as _render_deck
 from lmpflow.deck.templates import _lmp_quote, render
+from lmpflow.io.folder import PLUGIN as PLUGIN_COPY
 from lmpflow.model import config
 from lmpflow.simulate import session
 from lmpflow.simulate.inputs import resolve
@@ -50,9 +51,10 @@ def test_golden_decks(name, engine):
 @pytest.mark.parametrize("ranks", [1, 2])
 @pytest.mark.parametrize("name", ["default", "chapter"])
 def test_plugin_deck_differs_from_granular_only_in_the_model_and_contact_computes(name, ranks):
-    """The model block (pair, the integration fixes, the images mode's communication) and the
-    per-contact computes differ; everything else (stages, observables, output, the processor
-    grid on two ranks) is the same text."""
+    """The model block (pair, the integration fixes, the images mode's communication), the
+    per-contact computes and the adaptive unloading's box fix (the plugin's fix lmpflow/adapt,
+    pair granular's fix deform at the floor rate) differ; everything else (stages, observables,
+    output, the processor grid on two ranks) is the same text."""
     plugin_deck = render_deck(config.load(name, ["integration.pair=lmpflow"]),
                               ranks=ranks).text.splitlines()
     granular = render_deck(config.load(name, ["integration.pair=granular"]),
@@ -75,10 +77,13 @@ def test_plugin_deck_differs_from_granular_only_in_the_model_and_contact_compute
     assert {ln.split()[1] for ln in only_plugin if ln.startswith("compute")} == {"lf_cpp",
                                                                                  "lf_net"}
     assert {tuple(ln.split()[1:4]) for ln in only_plugin if ln.startswith("fix")} == {
-        ("lf_nve", "all", "lmpflow/nve/sphere")}
+        ("lf_nve", "all", "lmpflow/nve/sphere"), ("lf_deform", "all", "lmpflow/adapt")}
     assert {tuple(ln.split()[1:4]) for ln in only_granular if ln.startswith("fix")} == {
         ("lf_nve", "all", "nve/sphere"), ("lf_visc", "all", "viscous"),
-        ("lf_viscr", "all", "viscous/sphere")}
+        ("lf_viscr", "all", "viscous/sphere"), ("lf_deform", "all", "deform")}
+    # the adaptive stage is the only one whose fix deform the plugin's deck replaces
+    adaptive = [s.name for s in config.load(name, []).stages if getattr(s, "max_inertial", None)]
+    assert len([ln for ln in only_plugin if "lmpflow/adapt" in ln.split()[3:4]]) == len(adaptive)
     assert "pair_style      lmpflow/hooke images" in only_plugin
 
 
@@ -237,8 +242,8 @@ def test_restart_path_with_spaces_and_quotes_round_trips(tmp_path):
 @pytest.mark.parametrize("load_max_phi", [0.22, 0.205])
 def test_rendered_deck_runs_unchanged_under_plain_lmp(tmp_path, load_max_phi):
     """The saved deck.lmp of a run executes under the lmp binary and reaches the same state
-    (up to the last stage with a fixed rate: an adaptive stage runs at its minimum rate under
-    plain lmp), also where a compression's target phi is passed before it starts (0.205: the
+    (an adaptive stage too: tests/test_portable.py), also where a compression's target phi is
+    passed before it starts (0.205: the
     load stage ends at 0.21; the driver runs it for 0 steps, and so does the deck, whose step
     count would be negative otherwise: `run -N` is an error)."""
     from lmpflow.io import store
@@ -256,6 +261,8 @@ def test_rendered_deck_runs_unchanged_under_plain_lmp(tmp_path, load_max_phi):
     plain = tmp_path / "plain"
     plain.mkdir()
     shutil.copy(res.out / "initial.data", plain / "initial.data")
+    if (res.out / PLUGIN_COPY).exists():  # the plugin's copy the deck loads
+        shutil.copy(res.out / PLUGIN_COPY, plain / PLUGIN_COPY)
     (plain / "checkpoints").mkdir()
     shutil.copy(res.out / "deck.lmp", plain / "deck.lmp")
     done = subprocess.run([str(lmp_bin), "-in", "deck.lmp", "-log", "log.lammps"], cwd=plain,

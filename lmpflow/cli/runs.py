@@ -184,7 +184,9 @@ def maybe_mpiexec(ranks: str, cfg: str | None, sets: tuple[str, ...],
 @click.command()
 @click.argument("cfg", metavar="CONFIG")
 @set_option
-@click.option("-o", "--output", type=click.Path(path_type=Path), help="write the deck here")
+@click.option("-o", "--output", type=click.Path(path_type=Path),
+              help="write the deck here, and beside it what it reads (the gas of a generate "
+                   "scene, the plugin's copy): the folder runs under plain lmp")
 @preset_option
 @click.option("--plugin", "plugin_file", default=None, metavar="PATH",
               help="the lmpflow/hooke plugin the deck loads (default: its cache path, where "
@@ -194,20 +196,26 @@ def maybe_mpiexec(ranks: str, cfg: str | None, sets: tuple[str, ...],
                    "velocities, and refuses to run on more)")
 def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | None,
            plugin_file: str | None, ranks: int) -> None:
-    """Print the LAMMPS deck of CONFIG. Nothing is started, compiled or written (but -o)."""
-    from lmpflow.deck.render import render_deck
+    """Print the LAMMPS deck of CONFIG. Nothing is started, compiled or written (but -o, which
+    builds the plugin if needed and writes the deck with its files)."""
+    from lmpflow.deck.folder import write_beside
+    from lmpflow.deck.render import beside, render_deck
+    from lmpflow.io.folder import PLUGIN
     from lmpflow.simulate.inputs import resolve
 
     scene = load_scene(cfg, sets, preset)
     with clear_errors():
         try:
-            text = render_deck(scene, resolve(scene, build=False, plugin_file=plugin_file,
-                                              ranks=ranks)).text
+            inputs = resolve(scene, build=output is not None, plugin_file=plugin_file,
+                             ranks=ranks)
+            inputs = beside(inputs, PLUGIN) if output else inputs
+            text = render_deck(scene, inputs).text
         except plugin.PluginError as err:
             raise ConfigError(f"integration.pair = 'lmpflow': {err}; allowed: --plugin "
                               "PATH, or integration.pair = 'granular'") from None
     if output:
-        output.write_text(text)
+        with clear_errors():
+            write_beside(output, text, scene, inputs)
     else:
         click.echo(text, nl=False)
 

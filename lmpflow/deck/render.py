@@ -11,10 +11,10 @@ volumes, the names of the run folder's files) comes in as :class:`Inputs` (found
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
-from lmpflow.deck.templates import render
+from lmpflow.deck.templates import number, render
 from lmpflow.errors import ConfigError
 from lmpflow.model.config import Checkpoint, Compress, Decompress, Generate, Relax, Restart, Scene
 from lmpflow.version import __version__
@@ -37,6 +37,9 @@ class Files:
     checkpoints: Mapping[str, str]
     """The restart file of each checkpoint stage, by stage name (what a ``restart`` stage with
     ``checkpoint = NAME`` reads)."""
+    plugin: str | None = None
+    """The copy of the plugin beside the deck, which the deck then loads (a run folder's: see
+    :func:`beside`); None: the deck loads :attr:`Inputs.plugin` where it is."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +74,16 @@ class Inputs:
             raise ValueError(f"ranks = {self.ranks!r}: allowed an integer >= 1")
 
 
+def beside(inputs: Inputs, plugin: str) -> Inputs:
+    """``inputs`` for a deck that loads the plugin from its copy ``plugin`` beside it (a name
+    relative to the deck's folder), as a run folder holds it: the folder then runs under plain
+    ``lmp`` from anywhere (:mod:`lmpflow.deck.folder` writes the copy). Unchanged for pair
+    granular."""
+    if inputs.plugin is None:
+        return inputs
+    return replace(inputs, files=replace(inputs.files, plugin=plugin))
+
+
 def deform_line(rate: float) -> str:
     """``fix deform`` of the compress and decompress templates at the signed true volumetric
     ``rate`` (> 0 expands): each axis at rate/3, V = V0 exp(rate t), velocities left alone
@@ -80,9 +93,15 @@ def deform_line(rate: float) -> str:
             "remap x units box")
 
 
+ADAPT_FIX = "lf_deform"
+"""The ID of a (de)compression's box fix: ``fix deform``, or the plugin's ``lmpflow/adapt``."""
+
+
 @dataclass(frozen=True)
 class Adaptive:
-    """A rate chosen between chunks (:func:`lmpflow.model.physics.adaptive_rate`)."""
+    """A rate adapted to the pressure (:func:`lmpflow.model.physics.adaptive_rate`): inside
+    LAMMPS by the plugin's ``fix lmpflow/adapt`` (``in_lammps``; :func:`adapt_line`), else,
+    with pair granular, chosen by the driver between chunks."""
 
     max_inertial: float
     rate_min: float
@@ -94,6 +113,9 @@ class Adaptive:
     on it (the step budget, counted at the minimum rate, would overshoot the cap)."""
     slow_below_p: float | None = None
     slow_max_inertial: float | None = None
+    in_lammps: bool = False
+    """The deck's ``fix lf_deform all lmpflow/adapt`` sets the rate (the plugin is loaded):
+    the driver only reads it (:mod:`lmpflow.simulate.adaptive`)."""
 
     def inertial_bound(self, p: float) -> float:
         """The I_v bound at pressure ``p``: ``slow_max_inertial`` below ``slow_below_p``."""
@@ -104,6 +126,26 @@ class Adaptive:
     def deform_line(self, rate: float) -> str:
         """The ``fix deform`` the template issues, at ``rate``."""
         return deform_line(self.sign * rate)
+
+
+def adapt_line(ad: Adaptive, every: int, d: float, density: float, kn: float,
+               stop: str | None) -> str:
+    """The plugin's ``fix lmpflow/adapt`` for ``ad``: the rate of
+    :func:`lmpflow.model.physics.adaptive_rate` from ``v_lf_p`` at every multiple of ``every``
+    steps (``d``, ``density``, ``kn``: the scene's), the stage ending at ``ad.target_phi`` or
+    where the variable ``stop`` is > 0.5 (see ``lmpflow/simulate/plugin/fix_lmpflow_adapt.h``)."""
+    num = number
+    words = [f"fix             {ADAPT_FIX} all lmpflow/adapt {every}",
+             "compress" if ad.sign < 0 else "expand", f"rate {num(ad.rate_min)} {num(ad.rate_max)}",
+             f"inertial {num(ad.max_inertial)}", f"d {num(d)} density {num(density)} kn {num(kn)}",
+             "pressure lf_p phi lf_phi"]
+    if ad.slow_below_p is not None and ad.slow_max_inertial is not None:
+        words.append(f"slow {num(ad.slow_below_p)} {num(ad.slow_max_inertial)}")
+    if ad.target_phi is not None:
+        words.append(f"target {num(ad.target_phi)}")
+    if stop is not None:
+        words.append(f"stop {stop}")
+    return " ".join(words)
 
 
 @dataclass(frozen=True)
@@ -182,9 +224,12 @@ def model_context(scene: Scene, inputs: Inputs) -> dict:
         newton_pair="on" if scene.integration.newton and not images else "off",
         kn=m.kn, kt=m.kt, gamma_n=m.gamma_n, x_gamma_t=m.gammat_over_gamman, mu=m.mu,
         frictional=m.mu > 0, gamma_b=m.gamma_b, gamma_br=m.gamma_br, skin=scene.integration.skin,
-        dt=scene.integration.dt, d=p.d, vsolid=inputs.vsolid,
+        dt=scene.integration.dt, d=p.d, density=m.density, vsolid=inputs.vsolid,
         sample_every=scene.output.sample_every, data_file=inputs.files.data,
-        dump_every=scene.output.dump_every, dump_file=inputs.files.dump, pair_plugin=inputs.plugin,
+        dump_every=scene.output.dump_every, dump_file=inputs.files.dump,
+        pair_plugin=(f"./{inputs.files.plugin}" if inputs.plugin and inputs.files.plugin
+                     else inputs.plugin),
+        plugin_built=inputs.plugin,
         images=images, ghost_velocity=not images, processors=processor_grid(inputs.ranks),
         min_contacts=scene.rattler_min_contacts, contact_lever=m.contact_lever,
     )
@@ -283,16 +328,19 @@ def _block(stage, ctx: dict, steps_done: int, files: Files) -> Block:
         template = "compress.lmp.j2" if sign < 0 else "decompress.lmp.j2"
         cap = stage.max_phi if isinstance(stage, Compress) else stage.min_phi
         caps = {"max_phi": cap} if sign < 0 else {"min_phi": cap}
-        text = render(template, name=name, rate=stage.strain_rate,
-                      axis_rate=sign * stage.strain_rate / 3.0, until_phi=stage.until_phi,
-                      until_p=stage.until_p, check_every=stage.check_every,
-                      max_inertial=stage.max_inertial, max_rate=stage.max_rate, **caps)
-        before, line, after = _split_run(text)
         stop = None if stage.until_phi is not None else f"lf_stop_{name}"
         bound = stage.until_phi if stage.until_phi is not None else cap
         adaptive = None if stage.max_inertial is None else Adaptive(
             stage.max_inertial, stage.strain_rate, float(stage.max_rate or 0.0), sign, bound,
-            stage.slow_below_p, stage.slow_max_inertial)
+            stage.slow_below_p, stage.slow_max_inertial, in_lammps=bool(ctx["pair_plugin"]))
+        adapt = None if adaptive is None or not adaptive.in_lammps else adapt_line(
+            adaptive, ctx["sample_every"], ctx["d"], ctx["density"], ctx["kn"], stop)
+        text = render(template, name=name, rate=stage.strain_rate,
+                      axis_rate=sign * stage.strain_rate / 3.0, until_phi=stage.until_phi,
+                      until_p=stage.until_p, check_every=stage.check_every,
+                      max_inertial=stage.max_inertial, max_rate=stage.max_rate,
+                      adapt_line=adapt, sample_every=ctx["sample_every"], **caps)
+        before, line, after = _split_run(text)
         return Block(name, "compress" if sign < 0 else "decompress", before,
                      RunSpec(f"lf_steps_{name}", stop, None, -sign * stage.strain_rate, line,
                              adaptive, stage.check_every), after)

@@ -26,7 +26,7 @@ def _lmp_quote(value: Any) -> str:
     return f'"""{text}"""' if '"' in text else f'"{text}"'
 
 
-def _num(value: float) -> str:
+def number(value: float) -> str:
     """Full-precision float for a deck (repr round-trips exactly)."""
     return repr(float(value))
 
@@ -39,7 +39,7 @@ def environment() -> jinja2.Environment:
         trim_blocks=True, lstrip_blocks=True, autoescape=False,
     )
     env.filters["q"] = _lmp_quote
-    env.filters["num"] = _num
+    env.filters["num"] = number
     return env
 
 

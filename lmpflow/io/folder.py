@@ -6,6 +6,7 @@ A run folder holds::
     deck.lmp              the rendered deck (deck.resume-<step>.lmp for each resume)
     log.lammps            LAMMPS' log (log.resume-<step>.lammps)
     initial.data          the gas the first stage generated
+    lmpflow_hooke.so      the plugin the deck loads (a link to, or a copy of, the built one)
     observables.h5        series, contact snapshots, provenance (lmpflow.io.store)
     observables.h5.lock   orders its reads and writes (flock; .gate: its turnstile)
     state.json            the resume checkpoint's commit record (lmpflow.io.runstate)
@@ -44,6 +45,8 @@ H5 = "observables.h5"
 STATE = "state.json"
 CHECKPOINTS = "checkpoints"
 DUMP = "dump.lammpstrj"
+PLUGIN = "lmpflow_hooke.so"
+"""The plugin's copy beside the deck (:func:`lmpflow.deck.folder.install_plugin`)."""
 LOCK = ".writer.lock"
 """Held (``flock``, exclusive) by the one process that writes a run folder."""
 LAST = "last"
@@ -60,6 +63,7 @@ _TMP = r"(\.[0-9]+\.tmp)?"  # write_json's and the output module's temporary nam
 OWN = re.compile("|".join([
     *(re.escape(n) + _TMP for n in (SCENE, DECK, LOG, DATA, H5, STATE, DUMP, SUMMARY,
                                      OVERVIEW, LOCK)),
+    rf"\.?{re.escape(PLUGIN)}" + _TMP,
     re.escape(H5) + r"\.(upgrade\.tmp|lock|gate|journal(\.tmp)?\.npz)",
     rf"deck\.resume-{_NUM}\.lmp",
     rf"log\.resume-{_NUM}\.lammps", r"ladder_row(-I[0-9.e+-]+)?\.json" + _TMP,

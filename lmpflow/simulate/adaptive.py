@@ -1,7 +1,12 @@
-"""The adaptive strain rate of a (de)compression block (``RunSpec.adaptive``), chosen in Python
-between chunks.
+"""The adaptive strain rate of a (de)compression block (``RunSpec.adaptive``).
 
-Before every chunk the rate is set from the last sample's pressure by
+With the plugin the rate lives inside LAMMPS: the deck's ``fix lf_deform all lmpflow/adapt``
+(``Adaptive.in_lammps``; ``lmpflow/simulate/plugin/fix_lmpflow_adapt.h``) sets it at every
+multiple of ``sample_every`` steps from the pressure, cuts the stage at its phi target and ends
+it, all inside the run, so that the saved deck under plain ``lmp`` takes the same steps: the
+driver only reads the fix (the rate of the last step for the series, whether the stage is
+done). With pair granular (no plugin), the rate is chosen in Python between chunks: before every
+chunk the rate is set from the last sample's pressure by
 :func:`lmpflow.model.physics.adaptive_rate` (the inertial number bound of the stage, clamped
 to ``[rate_min, rate_max]``); where it changed, ``fix deform`` is redefined, and the run
 starts a new segment there (its origin is now). A chunk toward a volume-fraction target is
@@ -15,7 +20,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-from lmpflow.deck.render import Adaptive
+from lmpflow.deck.render import ADAPT_FIX, Adaptive
 from lmpflow.model import physics
 from lmpflow.model.config import Scene
 
@@ -42,6 +47,8 @@ class AdaptiveRate:
         self.ad, self.scene, self.lmp, self.bcast = ad, scene, lmp, bcast
         self.rate = abs(rate)
         """The magnitude of the rate in use."""
+        self.in_lammps = ad.in_lammps
+        """The deck's fix lmpflow/adapt sets the rate (the driver reads it)."""
         self.p = float(lmp.extract_variable("lf_p"))
         self.phi = float(lmp.extract_variable("lf_phi"))
 
@@ -51,10 +58,18 @@ class AdaptiveRate:
         return physics.adaptive_rate(self.ad.inertial_bound(p), self.scene.particles.d,
                                      m.density, p, m.kn, self.ad.rate_min, self.ad.rate_max)
 
+    def _fix(self, k: int) -> float:
+        """Element ``k`` of fix lmpflow/adapt's vector: 0 the signed rate of the last step's
+        box, 1 done, 2 the signed rate of the next step (each process holds them all)."""
+        from lammps import LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR
+
+        return float(self.lmp.extract_fix(ADAPT_FIX, LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR, k))
+
     @property
     def signed(self) -> float:
-        """The volumetric rate in use, signed as the series stores it (< 0 decompressing)."""
-        return -self.ad.sign * self.rate
+        """The volumetric rate of the last chunk's end, signed as the series stores it (< 0
+        decompressing)."""
+        return self._fix(0) if self.in_lammps else -self.ad.sign * self.rate
 
     def begin_chunk(self, n: int) -> tuple[int, bool]:
         """Set the rate of a chunk of ``n`` steps from the last sample's pressure (collective).
@@ -65,6 +80,9 @@ class AdaptiveRate:
             The chunk's length, cut at the phi target (at least one step); whether fix deform
             was redefined (then a new run segment starts at the chunk's first step).
         """
+        if self.in_lammps:  # the fix decides inside the run: the chunk stays as it is
+            self.rate = abs(self._fix(2))
+            return n, False
         new = self.bcast(self.rate_for(self.p))
         changed = new != self.rate
         if changed:
@@ -78,7 +96,10 @@ class AdaptiveRate:
         return n, changed
 
     def reached(self, row: dict[str, float]) -> bool:
-        """Whether the sample ``row`` is at or past the phi target (False without one)."""
+        """Whether the sample ``row`` is at or past the phi target (False without one); with
+        the fix, whether the fix ended the stage (at its target or its stop condition)."""
+        if self.in_lammps:
+            return self._fix(1) > 0.5
         return self.ad.target_phi is not None and (
             -self.ad.sign * (row["phi"] - self.ad.target_phi) >= -1e-12)
 

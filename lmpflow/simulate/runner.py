@@ -35,10 +35,11 @@ from pathlib import Path
 from typing import Any
 
 from lmpflow.contacts.stats import network_stats, series_row
-from lmpflow.deck.render import Block, Deck, ResumePoint, RunSpec, pair_style, render_deck
+from lmpflow.deck.folder import install_plugin
+from lmpflow.deck.render import Block, Deck, ResumePoint, RunSpec, beside, pair_style, render_deck
 from lmpflow.errors import ConfigError, DamagedFileError
 from lmpflow.io import checkpoint, runstate
-from lmpflow.io.folder import RESUME, STATE, RunFolder, generation_path
+from lmpflow.io.folder import PLUGIN, RESUME, STATE, RunFolder, generation_path
 from lmpflow.io.runstate import Entry
 from lmpflow.io.store import RunStore
 from lmpflow.model import generate
@@ -472,7 +473,8 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
         point = ResumePoint(entry.stage_index, entry.steps_done, entry.path)
         resumed = {"entry": entry, "generation": generation}
     assert scene is not None
-    deck = render_deck(scene, resolve(scene), point)
+    inputs = beside(resolve(scene), PLUGIN)  # the deck loads the plugin's copy in the folder
+    deck = render_deck(scene, inputs, point)
     folder = RunFolder(out)
     resumed_at = None if point is None else resumed["entry"].step
     # serial: full buffers are written in a thread while LAMMPS runs (it releases the
@@ -487,6 +489,7 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
             point is None and isinstance(first, Generate)) else None
         folder.checkpoints.mkdir(parents=True, exist_ok=True)
         folder.deck(resumed_at).write_text(deck.text)
+        install_plugin(inputs, out)  # what the deck reads beside it: the folder runs anywhere
         if point is None:
             folder.scene.write_text(json.dumps(scene.to_dict(), indent=1))
         if gas is not None:
