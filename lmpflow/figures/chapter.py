@@ -205,18 +205,18 @@ def figure_12_2(analyses: Sequence[RunAnalysis], path: Path) -> Path:
         ax_b.plot(a.window["p"], a.window["z_star"], "-", lw=1, color=c, label=lab)
     _window_axes(ax_a, p_range)
     ax_a.set_title("(a) energy ratio in the window")
-    style.legend(ax_a, style.proxies(fig), loc="best")
     ax_b.set(xlabel="$p$", ylabel="$C$ (no rattlers)", title="(b) coordination number")
     style.set_range(ax_b, "x", *p_range, margin=0.01)
-    ax_b.set_yscale("linear")
     style.fit_y_to_view(ax_b)
-    style.legend(ax_b, loc="best")
+    style.figure_legend(fig, [ax_a], style.proxies(fig), ncols=7, where="upper")
     a = _event_run(analyses)
     net = a.network
     branch = int(a.window["branch"].iloc[0]) if len(a.window) else 0
     nb = net[(net["branch"] == branch)] if len(net) else net
-    if len(nb):  # the snapshots inside the window (a restart's first ones may lie below)
-        nb = nb[(nb["p"] >= p_range[0]) & (nb["p"] <= p_range[1])]
+    if len(nb) and len(a.window):  # the window's snapshots (not a later unloading's),
+        steps = a.window["step"]  # inside the span drawn (a restart's first may lie below)
+        nb = nb[(nb["step"] >= steps.min()) & (nb["step"] <= steps.max())
+                & (nb["p"] >= p_range[0]) & (nb["p"] <= p_range[1])]
     ax_c.set(xlabel="$p$", ylabel="contacts gained / lost between snapshots",
              title=rf"(c) contact changes, $\mu = {tex_number(a.params['mu'])}$")
     ax_d.set_title("(d) particles that gained and lost contacts, A to B")

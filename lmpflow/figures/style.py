@@ -67,15 +67,16 @@ def legend(ax: Axes, extra: Sequence[tuple[Any, str]] = (), axes: Iterable[Axes]
 
 
 def figure_legend(fig: Figure, axes: Iterable[Axes], extra: Sequence[tuple[Any, str]] = (),
-                  ncols: int = 4) -> None:
-    """One legend below the panels, for curves whose colours mean the same in each."""
+                  ncols: int = 4, where: str = "lower") -> None:
+    """One legend below (``where`` "lower") or above ("upper") the panels, for curves whose
+    colours mean the same in each."""
     seen: dict[str, Any] = {}
     for ax in axes:
         for h, lab in zip(*ax.get_legend_handles_labels()):
             seen.setdefault(lab, h)
     items = list(seen.items()) + [(lab, h) for h, lab in extra]
     if items:
-        fig.legend([h for _, h in items], [lab for lab, _ in items], loc="outside lower center",
+        fig.legend([h for _, h in items], [lab for lab, _ in items], loc=f"outside {where} center",
                    ncols=min(ncols, len(items)), fontsize=8, frameon=False)
 
 
