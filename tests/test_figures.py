@@ -428,3 +428,14 @@ def test_runs_are_named_by_the_parameters_that_differ():
     assert run_names(same, ["ab12", "cd34"]) == ["μ = 0.1 (ab12)", "μ = 0.1 (cd34)"]
     with pytest.raises(KeyError, match="run parameter 'gamma': unknown; allowed"):
         run_name(runs[0], ("gamma",))
+
+
+def test_a_flagged_value_without_an_error_is_a_dash_with_the_runs_reason():
+    """Before: the friction study's mu = 0 row printed C_J as "0.00" (its estimator had no
+    flag of its own; the run's flag said why)."""
+    row = pd.Series({"C_J": 0.0, "C_J_err": 0.0, "C_J_estimator": "C_J_at_phi",
+                     "C_J_at_phi_flag": "", "flags": "impossible: phi_J = 0.7; "
+                     "C_J = 0.00 below the frictionless isostatic 6"})
+    flag = chapter._flag(row, "C_J")
+    assert flag == "C_J = 0.00 below the frictionless isostatic 6"
+    assert value_error(row["C_J"], row["C_J_err"], 2, flag) == f"– ({flag})"

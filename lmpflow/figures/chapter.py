@@ -337,11 +337,17 @@ def draw(name: str, analyses: Sequence[RunAnalysis], path: Path) -> Path:
 
 
 def _flag(row: pd.Series, name: str) -> str:
-    """The flag of the estimator ``row`` reports as ``name`` (its ``NAME_estimator``)."""
+    """The flag of the estimator ``row`` reports as ``name`` (its ``NAME_estimator``), else
+    the run's own flag on ``name`` (in ``flags``: "C_J = 0.00 below the frictionless
+    isostatic 6"), so that a value without an error shows as "– (why)", not "0.00"."""
     est = row.get(f"{name}_estimator")
     flag = row.get(f"{est}_flag") if est else None
-    return "" if flag is None or flag == "not run" or (isinstance(flag, float) and
-                                                       not np.isfinite(flag)) else str(flag)
+    if flag is None or flag == "not run" or (isinstance(flag, float) and not np.isfinite(flag)):
+        flag = ""
+    if not flag:
+        own = [f for f in str(row.get("flags") or "").split("; ") if f.startswith(f"{name} ")]
+        flag = own[0] if own else ""
+    return str(flag)
 
 
 def write_table(analyses: Sequence[RunAnalysis], out: Path, fmt: str = "csv"

@@ -76,7 +76,8 @@ def figure_legend(fig: Figure, axes: Iterable[Axes], extra: Sequence[tuple[Any, 
             seen.setdefault(lab, h)
     items = list(seen.items()) + [(lab, h) for h, lab in extra]
     if items:
-        fig.legend([h for _, h in items], [lab for lab, _ in items], loc=f"outside {where} center",
+        loc: Any = "outside upper center" if where == "upper" else "outside lower center"
+        fig.legend([h for _, h in items], [lab for lab, _ in items], loc=loc,
                    ncols=min(ncols, len(items)), fontsize=8, frameon=False)
 
 
