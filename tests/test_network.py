@@ -19,6 +19,7 @@ from lmpflow.contacts.stats import NETWORK_STATS, Contacts, network_stats
 from lmpflow.io import store
 from lmpflow.model import config
 from lmpflow.simulate import runner, session
+from lmpflow.simulate.hooks import RunHooks
 from lmpflow.simulate.observe import local_contacts, network_vector
 
 HERE = Path(__file__).parent
@@ -197,16 +198,14 @@ def test_a_run_gives_its_snapshots_statistics_and_does_not_depend_on_them(tmp_pa
     are read from the compute by the driver, or inside the run by fix lmpflow/sample: no row
     has them from the contacts in Python.)"""
     calls, python = [], []
-    record = runner._Driver.record
-    monkeypatch.setattr(runner._Driver, "record",
-                        lambda self, *a, **k: calls.append(1) or record(self, *a, **k))
+    hooks = RunHooks(after_record=lambda row: calls.append(1))
     monkeypatch.setattr(runner, "network_stats", lambda *a, **k: python.append(1))
     series, n = {}, {}
     for contacts in (200, 0):
         cfg = tmp_path / f"s{contacts}.toml"
         cfg.write_text(SCENE.format(contacts=contacts))
         scene = config.load(cfg, ["integration.pair=lmpflow"])
-        runner.run(scene, tmp_path / f"r{contacts}", progress=False)
+        runner.run(scene, tmp_path / f"r{contacts}", progress=False, hooks=hooks)
         series[contacts] = store.read_series(tmp_path / f"r{contacts}")
         n[contacts], calls[:] = len(calls), []
     a, b = series[200], series[0]
