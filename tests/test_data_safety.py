@@ -130,13 +130,13 @@ def test_a_reader_sees_the_last_flush_of_a_file_being_written(tmp_path):
     row = {c: 1.0 for c in store.COLUMNS}
     for i in range(7):
         s.append({**row, "step": i})
-    s._wait()
+    s.wait()
     assert list(store.read_series(path)["step"]) == list(range(6))
     with store.guard(path, exclusive=False):  # a reader mid-read
         for i in range(7, 9):
             s.append({**row, "step": i})  # the second write waits in the writer thread
         time.sleep(0.2)
-        assert s._pending is not None and not s._pending.done()
+        assert s.writing
     s.flush()
     s.close()
     assert list(store.read_series(path)["step"]) == list(range(9))

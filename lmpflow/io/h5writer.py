@@ -139,6 +139,16 @@ class RunStore:
             warnings.warn(f"{self.path}: the last HDF5 write failed: {pending.exception()}",
                           RuntimeWarning, stacklevel=2)
 
+    @property
+    def writing(self) -> bool:
+        """True while the writer thread has a write in flight (not yet done)."""
+        return self._pending is not None and not self._pending.done()
+
+    def wait(self) -> None:
+        """Wait for the writer thread's write in flight, if any (its error is raised here);
+        what is buffered stays buffered (:meth:`flush` writes it)."""
+        self._wait()
+
     def _wait(self) -> None:
         """Wait for the writer thread's write; its error is raised here, and what it held goes
         back to the front of the buffers. Interrupted while waiting (Ctrl-C), the write stays
