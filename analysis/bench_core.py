@@ -48,7 +48,7 @@ def plain_deck(run_dir: Path, folder: Path) -> Command:
     with :func:`lmpflow.bench.speed.lmp_binary`'s environment."""
     folder.mkdir(parents=True)
     (folder / "checkpoints").mkdir()
-    for name in ("deck.lmp", "initial.data"):
+    for name in ("deck.lmp", "initial.data", "lmpflow_hooke.so"):
         shutil.copy(run_dir / name, folder / name)
     return Command([str(lmp_binary()[0]), "-in", "deck.lmp", "-screen", "none"], folder)
 

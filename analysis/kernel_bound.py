@@ -6,11 +6,11 @@
 2. This core's limits, measured by ``analysis/kernel_bound.cpp`` compiled with the plugin's
    own code generation (``lmpflow.simulate.plugin.CODEGEN``): vector sqrt and division
    throughput, gathered doubles, bytes streamed from L2 and from memory.
-3. The kernel's demand per neighbour entry, counted from ``lmpflow_hooke.cpp`` (DEMAND), and
-   its lower bound: the largest of the divider time (sqrt + div, one unit), the gather time
-   and the L2 traffic time (optimistic: they are taken to overlap perfectly). It is the floor
-   of this design (two passes, their traffic between them, every entry evaluated), not of
-   every possible kernel.
+3. The kernel's demand per neighbour entry, counted from ``lmpflow_contact.h`` and
+   ``pair_lmpflow_hooke.h`` (DEMAND), and its lower bound: the largest of the divider time (sqrt +
+   div, one unit), the gather time and the L2 traffic time (optimistic: they are taken to overlap
+   perfectly). It is the floor of this design (two passes, their traffic between them, every entry
+   evaluated), not of every possible kernel.
 4. The whole step of lmpflow's deck (plugin, nve/sphere with damping, deform) per entry, and
    its ratio to that bound.
 
@@ -34,7 +34,7 @@ ROUNDS, STEPS = 3, 2000
 HERE = Path(__file__).parent
 
 DEMAND = {
-    # per neighbour entry of pass 1 and pass 2 (lmpflow_hooke.cpp: contact_law, contacts,
+    # per neighbour entry of pass 1 and pass 2 (lmpflow_contact.h: contact_law, contacts,
     # sum_onto_atoms); every entry is evaluated, touching or not (the loop is branch-free)
     "friction": {"sqrt": 3,   # |x_ij|; the rotation's length ratio |xi| / |xi_t|; |F_t|
                  "div": 3,    # 1/|x_ij|; the rotation's length ratio; the Coulomb scale

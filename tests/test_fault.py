@@ -345,7 +345,7 @@ def interrupted(tmp_path_factory) -> dict[str, Path]:
 
 
 DAMAGE = ["empty", "half", "flip", "delete"]
-NOT_READ_ON_RESUME = {"deck.lmp", "initial.data", "log.lammps", "scene.json"}
+NOT_READ_ON_RESUME = {"deck.lmp", "initial.data", "log.lammps", "scene.json", "lmpflow_hooke.so"}
 """Written for the user (and plain lmp); deleting them is the one damage tried."""
 
 
