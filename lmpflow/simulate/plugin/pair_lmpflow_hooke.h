@@ -21,6 +21,9 @@
 // a sphere owned elsewhere always arrives from another process.
 //
 // compute pair/local reads the pair's single(): p1-p12 as pair granular's, p13-p17 lmpflow's.
+//
+// Over 500 lines because it is one LAMMPS class: its two passes, the images mode and single()
+// share the class's members and its neighbour-list layout.
 
 #include "fix_lmpflow_history.h"
 #include "lmpflow_contact.h"
