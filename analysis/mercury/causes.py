@@ -59,7 +59,8 @@ CANDIDATES: dict[str, tuple[tuple[str, ...], str]] = {
                    "their kinetic energy and reach zero pressure' (seed 1 only)"),
     "dt_half": (("integration.dt=0.00185",),
                 "the time step halved (0.00185 instead of the chapter's 0.0037): the "
-                "integration error of every stage (seeds 1-3 planned; dt x 2 against x 1 on "
+                "integration error of every stage (seed 1 run, 6 CPU minutes; seeds 2-3: "
+                "`causes.py --only dt_half --seeds 2 3`; dt x 2 against x 1 on "
                 "the ladder's committed series is in rattler.md)"),
 }
 PREPARED: dict[str, tuple[str, tuple[str, ...]]] = {
