@@ -207,6 +207,13 @@ def test_a_full_window_in_two_fronts_counts_once():
     # only the 1e-7 front's fast pass: it is the 1e-6 window
     got = cl.counted_windows(pd.concat([fast, mr7]), ev).set_index("rate")["n_events"]
     assert got.to_dict() == {1e-6: 3, 1e-7: 1}
+    # a partial full window at 1e-7 (a reference still running) is not used: the
+    # multi-rate window is
+    part = windows({(0.1, 1e-7): [(0, 1e-13)]}).assign(target=1e-7, partial=True)
+    w = cl.usable_windows(pd.concat([ref.assign(partial=False), part, mr7]))
+    assert w[w["rate"] == 1e-7]["method"].item() == "multirate"
+    w = cl.usable_windows(pd.concat([part.assign(partial=False), mr7]))
+    assert w[w["rate"] == 1e-7]["method"].item() == "full"
 
 
 def test_counted_windows_count_only_events_at_the_window_rate():
@@ -296,6 +303,14 @@ def test_c5_count_against_rate_both_ways_per_mu():
     assert c.verdict == cl.NOT_RESOLVED and "2 events: too few" in c.reason
     one_rate = windows({(1.0, 1e-6): [(1, 1e-9)] * 3})
     assert "one rate only" in cl.c5_count(one_rate, 1.0).reason
+    # one window at a slower rate does not replace the two-window ends; it is named
+    lo1 = pd.concat([lo, windows({(1e-4, 1e-9): [(0, 1e-15)]})])
+    c = cl.c5_count(lo1, 1e-4)
+    assert c.verdict == cl.HOLDS and c.value == pytest.approx(3 / 20)
+    assert "not compared (fewer than two windows): rate 1e-09: 0 in 1" in c.detail
+    # with two windows there it is the slow end
+    lo2 = pd.concat([lo, windows({(1e-4, 1e-9): [(20, 1e-15)] * 2})])
+    assert cl.c5_count(lo2, 1e-4).value == pytest.approx((40 / 2) / (80 / 4))
 
 
 def _sloped(column, b, rates=(1e-6, 1e-7, 1e-8), mus=(0.1, 1.0), per=4, noise=0.05,

@@ -47,6 +47,9 @@ from lmpflow.post.claims.windows import (
     windows_meta,
 )
 
+C5_MIN_WINDOWS = 2
+"""C5a compares the slowest and fastest rates with this many windows (as C2 does): one
+window at a new, slower rate (a 1e-7 multi-rate window) does not replace two."""
 SLOW_RATE = 1e-8
 """C4: the chapter's undershoots appear at 1e-8 and 1e-9 only: "slow" is at or below this."""
 
@@ -271,8 +274,9 @@ def c5_count(windows: pd.DataFrame, mu: float, events: pd.DataFrame | None = Non
     dependent for mu = 1e-4).
 
     Usable windows of this mu (most common N; counts as in :func:`counted_windows`);
-    per-window count ratio between the slowest and
-    the fastest rate, :math:`\\rho = (t_s/k_s)/(t_f/k_f)` with its exact 95 % interval
+    per-window count ratio between the slowest and the fastest rate (of those with
+    :data:`C5_MIN_WINDOWS` windows, where two rates have them; the others are named in the
+    detail), :math:`\\rho = (t_s/k_s)/(t_f/k_f)` with its exact 95 % interval
     (:func:`count_ratio_ci`). "Depends" if the interval excludes 1; "independent" if it lies
     within [1/f, f] (f = :data:`EQUIVALENCE_FACTOR`). For mu = 1e-4 the claim holds on
     "depends" and is contradicted on "independent"; for the other mus it holds on
@@ -292,12 +296,21 @@ def c5_count(windows: pd.DataFrame, mu: float, events: pd.DataFrame | None = Non
     meta: dict[str, Any] = {**windows_meta(w), "n": len(w)}
     if len(rates) < 2:
         return new_claim(cid, q, NOT_RESOLVED, f"one rate only ({rates[0]:g})", **meta)
+    per = w.groupby("rate").size()
+    paired = [r for r in rates if per[r] >= C5_MIN_WINDOWS]
+    aside = ""
+    if len(paired) >= 2 and len(paired) < len(rates):  # the ends with two windows each
+        left = [r for r in rates if r not in paired]
+        aside = "; not compared (fewer than two windows): " + ", ".join(
+            f"rate {r:g}: {int(pd.to_numeric(w.loc[w['rate'] == r, 'n_events']).sum())} in "
+            f"{per[r]}" for r in left)
+        rates = paired
     s, f = w[w["rate"] == rates[0]], w[w["rate"] == rates[-1]]
     ts, tf = int(pd.to_numeric(s["n_events"]).sum()), int(pd.to_numeric(f["n_events"]).sum())
     differs, same, txt = count_compare(ts, len(s), tf, len(f))
     ci = count_ratio_ci(ts, len(s), tf, len(f))
     detail = (f"rate {rates[0]:g}: {ts} in {len(s)}; rate {rates[-1]:g}: {tf} in {len(f)}; "
-              f"{txt}")
+              f"{txt}{aside}")
     outside = ci is not None and (ci[2] < 1 / EQUIVALENCE_FACTOR or ci[1] > EQUIVALENCE_FACTOR)
     if depends and differs:
         verdict, reason = HOLDS, "the count depends on the rate (95 % interval excludes 1)"

@@ -37,7 +37,8 @@ def usable_windows(windows: pd.DataFrame) -> pd.DataFrame:
 
     With a ``target`` column (the front a window belongs to: a 1e-7 front's fast pass is a
     full 1e-6 window of the same packing as the 1e-6 front's reference), a full window is
-    taken from the front whose target is its rate first."""
+    taken from the front whose target is its rate first. A window that did not reach its
+    end (``partial`` true: a reference still running) is never used."""
     if windows is None or windows.empty:
         return pd.DataFrame(columns=[*WINDOW_KEY, "method", "fast_factor", "n_events"])
     w = windows.reset_index(drop=True)
@@ -47,7 +48,8 @@ def usable_windows(windows: pd.DataFrame) -> pd.DataFrame:
     own = (~np.isclose(pd.to_numeric(w["target"], errors="coerce"), w["rate"].astype(float))
            if "target" in w else pd.Series(False, index=w.index))
     w = w.assign(_rank=(~full).astype(int), _own=own.astype(int))
-    w = w[full | (ok & (w["fast_factor"] <= MAX_FAST_FACTOR))]
+    done = ~w["partial"].map(truthy) if "partial" in w else pd.Series(True, index=w.index)
+    w = w[(full | (ok & (w["fast_factor"] <= MAX_FAST_FACTOR))) & done]
     w = w.sort_values(["_rank", "fast_factor", "_own"], kind="stable")
     w = w.drop_duplicates(WINDOW_KEY, keep="first")
     return w.drop(columns=["_rank", "_own"]).reset_index(drop=True)
