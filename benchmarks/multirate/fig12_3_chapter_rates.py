@@ -116,7 +116,8 @@ def main() -> None:
              "`docs/fig12_3_chapter_rates.png`.", "",
              f"Regenerate: `{COMMAND}` (from the run folders of "
              "`benchmarks/multirate/validate.py`)", "",
-             "![Figure 12.3 at the chapter's rates](../../docs/fig12_3_chapter_rates.png)", "",
+             "![Figure 12.3 at the chapter's rates](docs/fig12_3_chapter_rates.png) (path from the "
+             "repository root, where BENCHMARKS.md is)", "",
              "N = 1000, seed 1; E_k/E_p against p in the window, one panel per mu, the "
              "caption's colours (1e-6 red, 1e-7 grey; 1e-5, not a chapter rate, brown). A "
              "multi-rate window is solid where simulated at its rate and faded over a grey "

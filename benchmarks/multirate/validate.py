@@ -77,6 +77,9 @@ EVENT_COLUMNS = ["target", "mu", "seed", "n", "rate", "method", "fast_factor", "
 PARTIAL_MARGIN_P = 2e-4
 """Against a partial reference (run to p_end) only events with onset below p_end minus this
 are compared (an event near the end may not have been detected yet)."""
+MIN_PARTIAL_P = 0.023
+"""A partial reference is compared only once its cut (p_end - PARTIAL_MARGIN_P) is past
+this: a quarter of the window (before it no window of the front had an event)."""
 TARGETS: dict[float, dict[str, Any]] = {
     1e-6: dict(lead_time=None, extra=""),
     1e-7: dict(lead_time=mr.LEAD_TIME_MEASURED,
@@ -658,7 +661,10 @@ def compare(wins: pd.DataFrame, evs: pd.DataFrame, target: float) -> pd.DataFram
             continue
         e_of = evs[(evs["mu"] == mu) & (evs["seed"] == seed) & (evs["n"] == n)]
         if _truthy(ref["partial"].iloc[0]):  # only where the reference has got to
-            e_of = e_of[e_of["p_onset"] <= float(ref["p_end"].iloc[0]) - PARTIAL_MARGIN_P]
+            cut = float(ref["p_end"].iloc[0]) - PARTIAL_MARGIN_P
+            if cut < MIN_PARTIAL_P:
+                continue
+            e_of = e_of[e_of["p_onset"] <= cut]
         re = e_of[(e_of["method"] == "full") & np.isclose(e_of["rate"], target)]
         for _, w in grp.iterrows():
             if w["method"] == "full" and math.isclose(w["rate"], target):
@@ -893,7 +899,8 @@ def markdown(summ: pd.DataFrame, cmp: pd.DataFrame, wins: pd.DataFrame, target: 
                    f"{_fmt(w['baseline_median'])} ({_fmt(w['baseline_q16'])}-"
                    f"{_fmt(w['baseline_q84'])}) | {_fmt(w['ekrot_baseline_median'])} | "
                    f"{w['steps']:.3g} | {w['cpu_s']:.0f} | "
-                   f"{'ok' if w['check_ok'] else 'flagged: ' + str(w['flags'])[:300]} |")
+                   + (f"partial: to p {w['p_end']:.5f} (resumable) |" if _truthy(w["partial"])
+                      else f"{'ok' if w['check_ok'] else 'flagged: ' + str(w['flags'])[:300]} |"))
     if len(cmp):
         out += ["", f"{h3} Each event of the reference", "",
                 "p_onset, peak over baseline, decay rate (per time unit), undershoot (depth, "
