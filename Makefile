@@ -88,7 +88,8 @@ bench: $(STAMP)
 SECTIONS := benchmarks/resources/resources.md benchmarks/gas/gas_speed.md \
 	benchmarks/mercury/two_particle.md benchmarks/mercury/packing.md \
 	benchmarks/mercury/causes.md benchmarks/ratedrop/ratedrop.md benchmarks/ratedrop/units.md \
-	benchmarks/multirate/first_case.md benchmarks/multirate/front.md
+	benchmarks/multirate/first_case.md benchmarks/multirate/front.md \
+	benchmarks/mercury/rattler.md benchmarks/noise/seed_spread.md benchmarks/reading/timings.md
 
 # The multi-rate window's validation front (issue 28 item 2: ~90 CPU min; resumable)
 multirate-front: $(STAMP)
