@@ -79,17 +79,17 @@ def test_the_analysis_reads_a_run_once_and_computes_on_its_data(small_run, monke
     from lmpflow.post.analysis import analyse
 
     opened = []
-    real = store._open
+    real = store.open_h5
 
     def counting(path, mode):
         opened.append(Path(path).name)
         return real(path, mode)
 
-    monkeypatch.setattr(store, "_open", counting)
+    monkeypatch.setattr(store, "open_h5", counting)
     a = analyse_run(small_run)
     assert opened == ["observables.h5"]
     data = store.read_run(small_run)
-    monkeypatch.setattr(store, "_open", None)  # no file from here on
+    monkeypatch.setattr(store, "open_h5", None)  # no file from here on
     b = analyse(data)
     pd.testing.assert_frame_equal(a.window, b.window)
     pd.testing.assert_frame_equal(a.network, b.network)

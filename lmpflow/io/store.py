@@ -79,9 +79,8 @@ __all__ = [
     "scene_of", "snapshot_count",
 ]
 
-_open = open_h5
-"""What the readers below open the file with (:func:`lmpflow.io.h5file.open_h5`), looked up
-here at each call."""
+# The readers below open files with open_h5, looked up in this module at each call (a test
+# counts the opens by replacing store.open_h5).
 
 
 _KINDS = {"i8": "iu", "f8": "f"}
@@ -209,7 +208,7 @@ def read_series(path: str | Path) -> pd.DataFrame:
         missing, of strings, or shorter than the others: :func:`_series_columns`).
     """
     h5 = h5_of(path)
-    with _open(h5, "r") as f:
+    with open_h5(h5, "r") as f:
         return _series(f, h5)
 
 
@@ -217,7 +216,7 @@ def read_attrs(path: str | Path) -> dict[str, Any]:
     """Root attributes (provenance) of a run's HDF5 file; DamagedFileError when its
     ``config`` attribute is missing or not a JSON object (see :func:`_attrs`)."""
     h5 = h5_of(path)
-    with _open(h5, "r") as f:
+    with open_h5(h5, "r") as f:
         return _attrs(f, h5)
 
 
@@ -243,10 +242,10 @@ def iter_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
                    ) -> Iterator[dict[str, Any]]:
     """Per-contact snapshots one at a time: a dict of arrays (all, or ``fields``) plus attrs."""
     h5 = h5_of(path)
-    with _open(h5, "r") as f:
+    with open_h5(h5, "r") as f:
         n = len(snapshots_of(f))
     for k in range(n):  # the file is open (and locked) only while one snapshot is read
-        with _open(h5, "r") as f:
+        with open_h5(h5, "r") as f:
             snap = snapshots_of(f).read(k, fields)
         yield snap
 
@@ -254,12 +253,12 @@ def iter_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
 def read_snapshots(path: str | Path, fields: tuple[str, ...] | None = None
                    ) -> list[dict[str, Any]]:
     """All per-contact snapshots in a list (see :func:`iter_snapshots`)."""
-    with _open(h5_of(path), "r") as f:
+    with open_h5(h5_of(path), "r") as f:
         return snapshots_of(f).read_all(fields)
 
 
 def snapshot_count(path: str | Path) -> int:
-    with _open(h5_of(path), "r") as f:
+    with open_h5(h5_of(path), "r") as f:
         return len(snapshots_of(f))
 
 
@@ -267,7 +266,7 @@ def read_snapshot(path: str | Path, index: int, fields: tuple[str, ...] | None =
                   ) -> dict[str, Any]:
     """Snapshot number ``index`` (0-based, in step order): its arrays (all, or ``fields``)
     and attrs."""
-    with _open(h5_of(path), "r") as f:
+    with open_h5(h5_of(path), "r") as f:
         snaps = snapshots_of(f)
         if not -len(snaps) <= index < len(snaps):
             raise IndexError(f"{path}: snapshot {index} of {len(snaps)}")
@@ -298,7 +297,7 @@ def read_run(path: str | Path, fields: tuple[str, ...] | None = ("id1", "id2"),
     its attributes and series validated as :func:`read_attrs` and :func:`read_series` do
     them (and its scene on first use of :attr:`RunData.scene`)."""
     h5 = h5_of(path)
-    with _open(h5, "r") as f:
+    with open_h5(h5, "r") as f:
         attrs, series = _attrs(f, h5), _series(f, h5)
         snaps = snapshots_of(f).read_all(fields) if snapshots else []
         return RunData(Path(path), attrs, series, snaps)
@@ -306,5 +305,5 @@ def read_run(path: str | Path, fields: tuple[str, ...] | None = ("id1", "id2"),
 
 def read_radii(path: str | Path) -> np.ndarray | None:
     """Radii ordered by id, if the run stored positions with its snapshots."""
-    with _open(h5_of(path), "r") as f:
+    with open_h5(h5_of(path), "r") as f:
         return f["particles/radius"][:] if "particles" in f else None
