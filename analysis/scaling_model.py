@@ -263,7 +263,7 @@ def markdown(res: dict) -> str:
         lengths = tuple(x * (n / big) ** (1 / 3) for x in ref["box"])
         t1 = predict(n, lengths, (1, 1, 1), rc, cal, CLUSTER["alpha"], CLUSTER["beta"])
         for p in (1, 2, 8, 16, 64):
-            procs = _grid_of(p)
+            procs = grid_of(p)
             t = predict(n, lengths, procs, rc, cal, CLUSTER["alpha"], CLUSTER["beta"])
             g = ghosts(n, lengths, procs, rc) if p > 1 else 0.0
             lines.append(f"| {n} | {p} | {n / p:.0f} | {g:.0f} | {1 / t:.0f} | "
@@ -285,7 +285,7 @@ def markdown(res: dict) -> str:
     return "\n".join(lines)
 
 
-def _grid_of(p: int) -> tuple[int, int, int]:
+def grid_of(p: int) -> tuple[int, int, int]:
     """The processor grid of lmpflow's decks on p ranks (one on one rank)."""
     return processor_grid(p) or (1, 1, 1)
 
@@ -295,7 +295,7 @@ def _break_even(p: int, lengths0: tuple[float, ...], n0: int, rc: float, cal: di
     def eff(n: float) -> float:
         lengths = tuple(x * (n / n0) ** (1 / 3) for x in lengths0)
         t1 = predict(int(n), lengths, (1, 1, 1), rc, cal, CLUSTER["alpha"], CLUSTER["beta"])
-        t = predict(int(n), lengths, _grid_of(p), rc, cal, CLUSTER["alpha"],
+        t = predict(int(n), lengths, grid_of(p), rc, cal, CLUSTER["alpha"],
                     CLUSTER["beta"])
         return t1 / (p * t)
     lo, hi = 100.0, 1e9

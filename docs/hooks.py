@@ -50,7 +50,7 @@ def on_pre_build(config: Any) -> None:
                     "changed): rewritten; commit it")
 
 
-def _links(text: str) -> list[str]:
+def links(text: str) -> list[str]:
     """Relative link targets of a Markdown text, outside fenced code."""
     text = FENCE.sub("", text)
     out = []
@@ -61,7 +61,7 @@ def _links(text: str) -> list[str]:
     return out
 
 
-def _site_uri(real: Path, docs_dir: Path) -> str | None:
+def site_uri(real: Path, docs_dir: Path) -> str | None:
     """Where a repository file is on the site; None outside the repository."""
     if real.is_relative_to(docs_dir):
         return real.relative_to(docs_dir).as_posix()
@@ -91,7 +91,7 @@ def on_files(files: Files, config: Any) -> Files:
         src = queue.pop()
         if src.suffix == ".ipynb":
             text, images = notebook.render_file(src)
-            page = _site_uri(src, docs_dir)
+            page = site_uri(src, docs_dir)
             assert page is not None
             files.append(File.generated(config, page, content=text,
                                         inclusion=InclusionLevel.NOT_IN_NAV))
@@ -101,11 +101,11 @@ def on_files(files: Files, config: Any) -> Files:
                                                                    name), content=data))
         else:
             text, images = src.read_text(encoding="utf-8"), {}
-        for link in _links(text):
+        for link in links(text):
             if link in images:  # a notebook's figure, written beside its page
                 continue
             real = _target(src, link)
-            site = _site_uri(real, docs_dir)
+            site = site_uri(real, docs_dir)
             if site is None:
                 log.warning(f"{src.relative_to(ROOT)}: link {link!r} leaves the repository")
             elif not real.is_file():
@@ -135,7 +135,7 @@ def on_page_markdown(markdown: str, page: Any, config: Any, files: Files) -> str
         if re.match(r"^([a-z][a-z0-9+.-]*:|#|/)", link):
             return m.group(0)
         real = _target(src, link)
-        uri = _site_uri(real, docs_dir)
+        uri = site_uri(real, docs_dir)
         if uri is None or not real.is_file():
             return m.group(0)  # reported by on_files
         anchor = "#" + link.split("#", 1)[1] if "#" in link else ""

@@ -314,7 +314,7 @@ def test_scaling_model_ghost_geometry_is_the_shell_volume():
     assert m.remote_ghosts(n, (side,) * 3, (2, 1, 1), rc) == pytest.approx(
         rho * 2 * rc * (side + 2 * rc) ** 2)
     assert m.exchange(n, (side,) * 3, (2, 2, 1), rc)[0] == 8
-    assert m._grid_of(8) == (2, 2, 2) and m._grid_of(1) == (1, 1, 1) and m._grid_of(2) == (2, 1, 1)
+    assert m.grid_of(8) == (2, 2, 2) and m.grid_of(1) == (1, 1, 1) and m.grid_of(2) == (2, 1, 1)
 
 
 def test_scaling_model_reads_lammps_decomposition_lines():

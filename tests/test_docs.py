@@ -231,14 +231,14 @@ def test_tutorial_study_expands(tmp_path):
 
 def test_hooks_rewrite_links_to_repository_files():
     hooks = _module("hooks")
-    assert hooks._links("see [b](../../BENCHMARKS.md) and [x](https://a.b) [y](#z)\n"
+    assert hooks.links("see [b](../../BENCHMARKS.md) and [x](https://a.b) [y](#z)\n"
                         "```\n[c](nope.md)\n```\n") == ["../../BENCHMARKS.md"]
     docs_dir = GUIDE.resolve()
-    assert hooks._site_uri(ROOT / "BENCHMARKS.md", docs_dir) == "repo/BENCHMARKS.md"
-    assert hooks._site_uri(ROOT / "README.md", docs_dir) == "index.md"
-    assert hooks._site_uri(GUIDE / "tutorial.md", docs_dir) == "tutorial.md"
-    assert hooks._site_uri(ROOT / "docs" / "fig12_3.png", docs_dir) == "repo/docs/fig12_3.png"
-    assert hooks._site_uri(Path("/etc/passwd"), docs_dir) is None
+    assert hooks.site_uri(ROOT / "BENCHMARKS.md", docs_dir) == "repo/BENCHMARKS.md"
+    assert hooks.site_uri(ROOT / "README.md", docs_dir) == "index.md"
+    assert hooks.site_uri(GUIDE / "tutorial.md", docs_dir) == "tutorial.md"
+    assert hooks.site_uri(ROOT / "docs" / "fig12_3.png", docs_dir) == "repo/docs/fig12_3.png"
+    assert hooks.site_uri(Path("/etc/passwd"), docs_dir) is None
 
 
 def test_notebook_page_shows_the_stored_outputs():

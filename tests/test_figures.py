@@ -436,6 +436,6 @@ def test_a_flagged_value_without_an_error_is_a_dash_with_the_runs_reason():
     row = pd.Series({"C_J": 0.0, "C_J_err": 0.0, "C_J_estimator": "C_J_at_phi",
                      "C_J_at_phi_flag": "", "flags": "impossible: phi_J = 0.7; "
                      "C_J = 0.00 below the frictionless isostatic 6"})
-    flag = chapter._flag(row, "C_J")
+    flag = chapter.cell_flag(row, "C_J")
     assert flag == "C_J = 0.00 below the frictionless isostatic 6"
     assert value_error(row["C_J"], row["C_J_err"], 2, flag) == f"– ({flag})"

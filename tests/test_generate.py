@@ -151,9 +151,9 @@ def test_batched_gas_does_not_depend_on_chunks_or_threads(monkeypatch):
     as in one chunk."""
     s = _scene(2000, 0.25)
     ref = generate.gas(s.particles, s.stages[0], sequential_max=0)
-    monkeypatch.setattr(generate, "_CHUNK", 500)
+    monkeypatch.setattr(generate, "CHUNK", 500)
     for workers in (1, 2):
-        monkeypatch.setattr(generate, "_WORKERS", workers)
+        monkeypatch.setattr(generate, "WORKERS", workers)
         g = generate.gas(s.particles, s.stages[0], sequential_max=0)
         np.testing.assert_array_equal(g.x, ref.x)
         np.testing.assert_array_equal(g.v, ref.v)

@@ -336,7 +336,7 @@ def draw(name: str, analyses: Sequence[RunAnalysis], path: Path) -> Path:
     return figure_parameter(analyses, key, fmt, path, zoom=name == "fig12_5")
 
 
-def _flag(row: pd.Series, name: str) -> str:
+def cell_flag(row: pd.Series, name: str) -> str:
     """The flag of the estimator ``row`` reports as ``name`` (its ``NAME_estimator``), else
     the run's own flag on ``name`` (in ``flags``: "C_J = 0.00 below the frictionless
     isostatic 6"), so that a value without an error shows as "– (why)", not "0.00"."""
@@ -360,9 +360,9 @@ def write_table(analyses: Sequence[RunAnalysis], out: Path, fmt: str = "csv"
     for _, r in t.iterrows():
         rows.append({
             "μ": f"{r['mu']:g}",
-            "φ_J": value_error(r["phi_J"], r["phi_J_err"], 4, _flag(r, "phi_J")),
+            "φ_J": value_error(r["phi_J"], r["phi_J_err"], 4, cell_flag(r, "phi_J")),
             "φ_J from": r["phi_J_estimator"] or "–",
-            "C_J": value_error(r["C_J"], r["C_J_err"], 2, _flag(r, "C_J")),
+            "C_J": value_error(r["C_J"], r["C_J_err"], 2, cell_flag(r, "C_J")),
             "C_J from": r["C_J_estimator"] or "–",
             "φ_z": value_error(r["phi_z"], r["phi_z_err"], 4),
             "E_k/E_p at p_z": value_error(r["ek_ep_z"], r["ek_ep_z_err"], 3),

@@ -58,8 +58,8 @@ lmpflow has always made); larger N use the batched cell-list insertion."""
 _CROWD = 0.1           # batched path: new spheres' excluded volume per round / box volume
 _MAX_ROUND = 1 << 19   # the largest round (a progress update each)
 _WAVE = 1024           # the fewest trials in a wave
-_CHUNK = 1 << 16       # trials per conflict check (~40 candidate pairs each at phi = 0.3)
-_WORKERS = min(2, os.cpu_count() or 1)  # threads of the conflict checks
+CHUNK = 1 << 16       # trials per conflict check (~40 candidate pairs each at phi = 0.3)
+WORKERS = min(2, os.cpu_count() or 1)  # threads of the conflict checks
 
 
 def gas(particles: Particles, stage: Generate, max_tries: int = 2000,
@@ -210,19 +210,19 @@ class _Cells:
         return out
 
     def overlaps(self, x: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`pairs` in chunks of ``_CHUNK`` trials (memory), sorted by cell (locality),
-        on ``_WORKERS`` threads (numpy releases the GIL); the same pairs in any case."""
+        """:meth:`pairs` in chunks of ``CHUNK`` trials (memory), sorted by cell (locality),
+        on ``WORKERS`` threads (numpy releases the GIL); the same pairs in any case."""
         order = np.argsort(_cell_of(x, self.L, self.nc))
         xs, rs = x[order], r[order]
         _ = self.start  # built once, before the threads
 
         def one(a: int) -> tuple[np.ndarray, np.ndarray]:
-            t, p = self.pairs(xs[a:a + _CHUNK], rs[a:a + _CHUNK])
+            t, p = self.pairs(xs[a:a + CHUNK], rs[a:a + CHUNK])
             return order[a + t], p
 
-        starts = range(0, len(x), _CHUNK)
-        if _WORKERS > 1 and len(starts) > 1:
-            with ThreadPoolExecutor(_WORKERS) as pool:
+        starts = range(0, len(x), CHUNK)
+        if WORKERS > 1 and len(starts) > 1:
+            with ThreadPoolExecutor(WORKERS) as pool:
                 got = list(pool.map(one, starts))
         else:
             got = [one(a) for a in starts]
@@ -307,7 +307,7 @@ def _batched(r: np.ndarray, L: float, rng: np.random.Generator, phi: float, max_
     what sequential insertion of the round would keep; the first is always placed, so every
     round progresses). The rejected retry first in the next round. A sphere with
     ``max_tries`` trials and no place: ``RuntimeError``. Vectorised numpy, O(N) work per
-    round, the checks on ``_WORKERS`` threads; the result does not depend on them.
+    round, the checks on ``WORKERS`` threads; the result does not depend on them.
     """
     n = len(r)
     order = np.argsort(-r)                       # rank -> sphere
