@@ -13,7 +13,7 @@ import pytest
 
 from lmpflow.deck.render import pair_style, processor_grid
 from lmpflow.deck.render import render_deck as _render_deck
-from lmpflow.deck.templates import _lmp_quote, render
+from lmpflow.deck.templates import lmp_quote, render
 from lmpflow.io.folder import PLUGIN as PLUGIN_COPY
 from lmpflow.model import config
 from lmpflow.simulate import session
@@ -209,7 +209,7 @@ def test_unquotable_paths_are_refused(bad):
     path fails inside LAMMPS): the quote refuses them, and a restart stage's path is a
     config error naming the key, before any work."""
     with pytest.raises(ValueError, match="cannot quote"):
-        _lmp_quote(bad)
+        lmp_quote(bad)
     with pytest.raises(config.ConfigError, match=r"stages\.r.*path = .*ASCII paths"):
         config.from_dict({"stages": [{"type": "restart", "name": "r", "path": bad},
                                      {"type": "relax", "name": "x", "max_steps": 10}]})
@@ -234,7 +234,7 @@ def test_restart_path_with_spaces_and_quotes_round_trips(tmp_path):
                         "create_box 1 b\ncreate_atoms 1 single 1 1 1\n")
     lmp.command(render("checkpoint.lmp.j2", name="x", path=str(target)).splitlines()[-1])
     lmp.command("clear")
-    lmp.command(f"read_restart {_lmp_quote(target)}")
+    lmp.command(f"read_restart {lmp_quote(target)}")
     assert lmp.get_natoms() == 1
     lmp.close()
 

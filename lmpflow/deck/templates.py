@@ -14,7 +14,7 @@ import jinja2
 from lmpflow.resources import inputs_dir
 
 
-def _lmp_quote(value: Any) -> str:
+def lmp_quote(value: Any) -> str:
     """Quote a path or word for a LAMMPS command line (handles spaces and quotes)."""
     text = str(value)
     if ('"""' in text or "\n" in text or "\r" in text or not text.isascii()
@@ -38,7 +38,7 @@ def environment() -> jinja2.Environment:
         undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
         trim_blocks=True, lstrip_blocks=True, autoescape=False,
     )
-    env.filters["q"] = _lmp_quote
+    env.filters["q"] = lmp_quote
     env.filters["num"] = number
     return env
 
