@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from lmpflow.bench.ladder_series import read_archive
 from lmpflow.io.tables import plus_minus
 from lmpflow.post import jamming
 from lmpflow.post.summary import noise_table, realisation_noise
@@ -63,24 +64,43 @@ def cell(value: float, err: float, estimator: str, mu: float, n: int, noise: pd.
             "total": total, "estimator": estimator, "text": text, "noise_note": note}
 
 
+ZCSV = CONV / "z_at_energy_phi.csv"
+"""z* at the energy phi_J per mu and seed, recorded from the archives (which git does not
+track: benchmarks/convergence/series/SHA256SUMS), so a clone without them builds the same
+table."""
+
+
 def z_at_energy_phi(mu: float) -> tuple[float, float, int]:
     """Mean and sd over seeds of z* (the scene's rule) at the energy-criterion phi_J on the
-    ladder's N = 1000 loading at 1e-5 (committed series)."""
-    vals = []
-    for s in (1, 2, 3):
-        path = CONV / "series" / f"mu{mu:g}_rate1e-05_seed{s}_n1000.npz"
-        if not path.exists():
-            continue
-        z = np.load(path)
-        phi, p, r, c = (z[f"load/{k}"] for k in ("phi", "p", "ek_ep", "z_star"))
-        pj = jamming.energy_criterion(phi, p, r)
-        e = jamming.coordination_at_phi(phi, c, pj, name="C_J_at_phi_energy")
-        if e.value is not None:
-            vals.append(e.value)
-    if not vals:
+    ladder's N = 1000 loading at 1e-5: from the verified archives where any is present (the
+    values recorded in ZCSV), else from ZCSV."""
+    paths = [CONV / "series" / f"mu{mu:g}_rate1e-05_seed{s}_n1000.npz" for s in (1, 2, 3)]
+    if any(p.exists() for p in paths):
+        vals = []
+        for s, path in zip((1, 2, 3), paths):
+            if not path.exists():
+                continue
+            load = read_archive(path).load
+            phi, p, r, c = (load[k].to_numpy() for k in ("phi", "p", "ek_ep", "z_star"))
+            pj = jamming.energy_criterion(phi, p, r)
+            e = jamming.coordination_at_phi(phi, c, pj, name="C_J_at_phi_energy")
+            if e.value is not None:
+                vals.append((s, e.value))
+        rec = pd.read_csv(ZCSV) if ZCSV.exists() else pd.DataFrame(columns=["mu", "seed", "z"])
+        rec = rec[~np.isclose(rec["mu"].astype(float), mu)]
+        new = pd.DataFrame([{"mu": mu, "seed": s, "z": v} for s, v in vals])
+        pd.concat([rec, new] if len(rec) else [new]).sort_values(["mu", "seed"]).to_csv(
+            ZCSV, index=False, float_format="%.10g")
+        values = [v for _, v in vals]
+    elif ZCSV.exists():
+        rec = pd.read_csv(ZCSV)
+        values = list(rec.loc[np.isclose(rec["mu"], mu), "z"].astype(float))
+    else:
+        values = []
+    if not values:
         return math.nan, math.nan, 0
-    return float(np.mean(vals)), float(np.std(vals, ddof=1)) if len(vals) > 1 else math.nan, \
-        len(vals)
+    return float(np.mean(values)), float(np.std(values, ddof=1)) if len(values) > 1 \
+        else math.nan, len(values)
 
 
 def cost_hours(ladder: pd.DataFrame, mu: float, n: int) -> tuple[float, int]:
