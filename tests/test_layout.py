@@ -437,3 +437,55 @@ def test_overrides_apply_in_order_and_never_edit_the_callers_values():
     table = {"mu": 0.5}
     got = config.apply_overrides(base, [("material", table), ("material.kn", 2e5)])
     assert got["material"] == {"mu": 0.5, "kn": 2e5} and table == {"mu": 0.5}
+
+
+def private_uses_in(files: list[Path], package: Path = PACKAGE) -> list[str]:
+    """Every use, in scripts outside the package (the tests), of a private name of a package
+    module: ``from lmpflow.x import _y``, ``x._y`` on an imported package module (also
+    ``x._Y.z``), or ``monkeypatch.setattr(x, "_y", ...)``."""
+    mods = set(_modules(package))
+    out = []
+    for path in files:
+        tree = ast.parse(path.read_text())
+        bound = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                bound.update(a.asname for a in node.names if a.asname and a.name in mods)
+            elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                for a in node.names:
+                    if node.module in mods and _private(a.name):
+                        out.append(f"{path.name}:{node.lineno}: imports {node.module}.{a.name}")
+                    if f"{node.module}.{a.name}" in mods:
+                        bound.add(a.asname or a.name)
+        plain = {a.name for node in ast.walk(tree) if isinstance(node, ast.Import)
+                 for a in node.names if not a.asname and a.name in mods}
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Attribute) and _private(node.attr) and (
+                    (isinstance(node.value, ast.Name) and node.value.id in bound)
+                    or _dotted(node.value) in plain):
+                out.append(f"{path.name}:{node.lineno}: uses {_dotted(node)}")
+            elif (isinstance(node, ast.Call) and _dotted(node.func).endswith("setattr")
+                  and len(node.args) >= 2 and isinstance(node.args[0], ast.Name)
+                  and node.args[0].id in bound and isinstance(node.args[1], ast.Constant)
+                  and isinstance(node.args[1].value, str) and _private(node.args[1].value)):
+                out.append(f"{path.name}:{node.lineno}: patches {node.args[0].id}."
+                           f"{node.args[1].value}")
+    return out
+
+
+def test_tests_use_public_names_only():
+    """A test reaches the package through its public names (or a public hook such as
+    :class:`lmpflow.simulate.hooks.RunHooks`), never a module's private one: a refactor
+    that keeps the public API keeps the tests."""
+    assert private_uses_in(sorted(Path(__file__).parent.glob("*.py"))) == []
+
+
+def test_the_test_check_can_fail(tmp_path):
+    bad = tmp_path / "test_bad.py"
+    bad.write_text("from lmpflow.simulate import runner\nfrom lmpflow.io.store import _x\n"
+                   "import lmpflow.io.h5writer as w\n"
+                   "def test(monkeypatch):\n    runner._Driver.record\n    w._wait()\n"
+                   "    monkeypatch.setattr(runner, '_Driver', None)\n")
+    assert sorted(f.split(": ", 1)[1] for f in private_uses_in([bad])) == [
+        "imports lmpflow.io.store._x", "patches runner._Driver", "uses runner._Driver",
+        "uses w._wait"]

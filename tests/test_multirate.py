@@ -372,14 +372,14 @@ def test_rerun_reuses_every_run(study, monkeypatch):
     assert "[finished]" in text and "cost:" in text
 
 
-def test_a_killed_segment_resumes(study, tmp_path, monkeypatch):
+def test_a_killed_segment_resumes(study, tmp_path):
     """A study killed inside a segment's run (as by SIGKILL: an exception no handler of the
     runner catches) resumes that run from its last checkpoint on the rerun, and ends with
     the same segments and events as the study run in one go."""
     import shutil
 
     from lmpflow.io import store
-    from lmpflow.simulate import runner
+    from lmpflow.simulate.hooks import RunHooks
 
     class Killed(BaseException):
         pass
@@ -388,19 +388,15 @@ def test_a_killed_segment_resumes(study, tmp_path, monkeypatch):
         shutil.copy(study.out.parent / f, tmp_path / f)
     shutil.copytree(study.out / mr.FAST, tmp_path / "out" / mr.FAST)  # the fast pass: reused
     calls = {"n": 0}
-    original = runner._Driver.record
 
-    def record(self, *a, **k):
-        if "-window_c" in self.scene.name:  # a segment's run
-            calls["n"] += 1
-            if calls["n"] == 60:
-                raise Killed()
-        return original(self, *a, **k)
+    def record(row):  # a segment's row (the hooks reach the segments' runs only)
+        calls["n"] += 1
+        if calls["n"] == 60:
+            raise Killed()
 
-    monkeypatch.setattr(runner._Driver, "record", record)
     with pytest.raises(Killed):
-        mr.run_study(mr.load_spec(tmp_path / "study.toml"), tmp_path / "out")
-    monkeypatch.setattr(runner._Driver, "record", original)
+        mr.run_study(mr.load_spec(tmp_path / "study.toml"), tmp_path / "out",
+                     hooks=RunHooks(after_record=record))
     done = mr.run_study(mr.load_spec(tmp_path / "study.toml"), tmp_path / "out")
     resumed = list((tmp_path / "out" / mr.SEGMENTS).rglob("deck.resume-*.lmp"))
     assert len(resumed) == 1, "the killed segment was not resumed"

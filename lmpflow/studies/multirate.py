@@ -93,6 +93,7 @@ from lmpflow.model import config
 from lmpflow.model.config import Compress, Restart, Scene
 from lmpflow.post import splice as sp
 from lmpflow.post import transitions as tr
+from lmpflow.simulate.hooks import RunHooks
 
 log = logging.getLogger("lmpflow.studies.multirate")
 
@@ -452,9 +453,11 @@ class Outcome:
     flags: list[sp.Flag] = field(default_factory=list)
 
 
-def ensure_run(scene: Scene, folder: Path, progress: bool = False) -> dict[str, Any]:
+def ensure_run(scene: Scene, folder: Path, progress: bool = False,
+               hooks: RunHooks | None = None) -> dict[str, Any]:
     """Run ``scene`` into ``folder`` unless it holds it finished; resume it if killed.
-    Returns its ``state.json``. A folder holding another scene is refused."""
+    Returns its ``state.json``. A folder holding another scene is refused. ``hooks``: the
+    run's callbacks (:class:`lmpflow.simulate.hooks.RunHooks`)."""
     from lmpflow.simulate import runner
 
     rf = RunFolder(folder)
@@ -466,9 +469,10 @@ def ensure_run(scene: Scene, folder: Path, progress: bool = False) -> dict[str, 
                               "changed); allowed: another --out, or delete the folder")
         if state.get("status") != "finished":
             log.info(f"multirate: resuming {folder}")
-            runner.run(None, folder, resume=True, progress=progress)
+            runner.run(None, folder, resume=True, progress=progress, hooks=hooks)
     else:
-        runner.run(scene, folder, progress=progress, redo_uncommitted=rf.uncommitted())
+        runner.run(scene, folder, progress=progress, redo_uncommitted=rf.uncommitted(),
+                   hooks=hooks)
     return rf.read_state() or {}
 
 
@@ -537,13 +541,14 @@ def usable_points(points: list[sp.Point], res: tr.Transitions, w: pd.DataFrame
 
 
 def _segment_run(study: Study, fast: Path, seg: sp.Segment, points: dict[str, sp.Point],
-                 out: Path, progress: bool) -> tuple[sp.Run, dict[str, Any]]:
+                 out: Path, progress: bool, hooks: RunHooks | None = None
+                 ) -> tuple[sp.Run, dict[str, Any]]:
     restart = RunFolder(fast).checkpoint(seg.start).resolve()
     phi0 = float(runstate.restart_metadata(str(restart))["phi"])
     scene = study.segment_scene(restart, seg, phi0)
     name = seg.name(study.spec.target_rate)
     folder = out / SEGMENTS / name
-    state = ensure_run(scene, folder, progress)
+    state = ensure_run(scene, folder, progress, hooks)
     s = store.read_series(folder)
     s = s[s["stage"] == 1].reset_index(drop=True)
     return sp.Run(seg, name, s, 0.0), state
@@ -589,8 +594,8 @@ Probe = tuple[sp.Segment, tuple[sp.Run, dict[str, Any]] | None]
 
 def measure_tau(study: Study, fast: Path, points: list[sp.Point], events: list[sp.Event],
                 window: tuple[float, float], out: Path, progress: bool = False,
-                say: Callable[[str], None] = lambda m: None, run: bool = True
-                ) -> tuple[float, list[Probe], sp.Flag | None]:
+                say: Callable[[str], None] = lambda m: None, run: bool = True,
+                hooks: RunHooks | None = None) -> tuple[float, list[Probe], sp.Flag | None]:
     """tau from the probes (see the module doc, step 3): (tau, [(probe, its run and state, or
     None where not run)], a flag where the prior was used). ``run = False`` (a dry run)
     stops at the first probe not finished."""
@@ -608,7 +613,7 @@ def measure_tau(study: Study, fast: Path, points: list[sp.Point], events: list[s
             probes.append((probe, None))
             return tau, probes, None
         say(f"multirate: probe segment {probe.name(spec.target_rate)} (tau)")
-        got = _segment_run(study, fast, probe, by_name, out, progress)
+        got = _segment_run(study, fast, probe, by_name, out, progress, hooks)
         probes.append((probe, got))
         pr = got[0]
         fit, _ = sp.rate_drop_tau(pr.series["time"].to_numpy(), pr.series["ek_ep"].to_numpy())
@@ -627,8 +632,10 @@ def measure_tau(study: Study, fast: Path, points: list[sp.Point], events: list[s
 
 
 def run_study(spec: MultirateSpec, out: str | Path, progress: bool = False,
-              say: Callable[[str], None] = lambda m: None) -> Outcome:
-    """Run (or resume, or reuse) the whole study into ``out`` (see the module doc)."""
+              say: Callable[[str], None] = lambda m: None,
+              hooks: RunHooks | None = None) -> Outcome:
+    """Run (or resume, or reuse) the whole study into ``out`` (see the module doc).
+    ``hooks``: callbacks of every segment's run (not the fast pass's)."""
     study = resolve(spec)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -647,7 +654,8 @@ def run_study(spec: MultirateSpec, out: str | Path, progress: bool = False,
     flags: list[sp.Flag] = []
     by_name = {c.name: c for c in points}
     runs: dict[str, tuple[sp.Run, dict[str, Any]]] = {}
-    tau, probes, flag = measure_tau(study, fast, points, events, window, out, progress, say)
+    tau, probes, flag = measure_tau(study, fast, points, events, window, out, progress, say,
+                                    hooks=hooks)
     for seg, got in probes:
         if got is not None:
             runs[got[0].name] = got  # at the target rate: kept as segments
@@ -663,7 +671,7 @@ def run_study(spec: MultirateSpec, out: str | Path, progress: bool = False,
         name = seg.name(spec.target_rate)
         if name not in runs:
             say(f"multirate: segment {name} ({seg.kind}, strain {seg.strain:.3g})")
-            runs[name] = _segment_run(study, fast, seg, by_name, out, progress)
+            runs[name] = _segment_run(study, fast, seg, by_name, out, progress, hooks)
     seg_runs = [sp.Run(r.segment, r.name, r.series, forget) for r, _ in runs.values()]
     spliced = sp.splice(w, seg_runs, spec.target_rate, spec.fast_rate)
     base_parts = [r.series[r.series["strain_v"] >= r.target_from]["ek_ep"]
