@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint docs wheel validate fault cluster cluster-up cluster-down bench convergence viscosity claims multirate-front clean
+.PHONY: install demo test lint docs wheel multirate-front-1e-7 validate fault cluster cluster-up cluster-down bench convergence viscosity claims multirate-front clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (or make PYTHON=python3)"; exit 1; }
@@ -89,11 +89,20 @@ SECTIONS := benchmarks/resources/resources.md benchmarks/gas/gas_speed.md \
 	benchmarks/mercury/two_particle.md benchmarks/mercury/packing.md \
 	benchmarks/mercury/causes.md benchmarks/ratedrop/ratedrop.md benchmarks/ratedrop/units.md \
 	benchmarks/multirate/first_case.md benchmarks/multirate/front.md \
-	benchmarks/mercury/rattler.md benchmarks/noise/seed_spread.md benchmarks/reading/timings.md
+	benchmarks/mercury/rattler.md benchmarks/noise/seed_spread.md benchmarks/reading/timings.md \
+	benchmarks/multirate/lead.md benchmarks/multirate/fig12_3_chapter_rates.md
 
 # The multi-rate window's validation front (issue 28 item 2: ~90 CPU min; resumable)
 multirate-front: $(STAMP)
 	$(BIN)/python benchmarks/multirate/validate.py
+
+# The multi-rate front at target 1e-7 (N = 1000, seed 1; one simulation at a time, resumable;
+# the full 1e-7 reference window alone is ~75 CPU min)
+multirate-front-1e-7: $(STAMP)
+	nice -n 5 $(BIN)/python benchmarks/multirate/validate.py --target 1e-7 --factors 10 \
+		--lead-time 30 --seeds 1 --jobs 1
+	$(BIN)/python benchmarks/multirate/lead.py
+	$(BIN)/python benchmarks/multirate/fig12_3_chapter_rates.py
 
 # The chapter's claims with verdicts (seconds; reads the committed CSVs under benchmarks/)
 claims: $(STAMP)

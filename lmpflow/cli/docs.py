@@ -21,7 +21,7 @@ from lmpflow.cli.common import fail
 def claims_cmd(data_dir: Path, md_out: Path | None, csv_out: Path | None) -> None:
     """The chapter's claims, one row each: the quantity measured, its value, the events or
     runs behind it, rates, N, CPU time and a verdict (holds / contradicted / not resolved,
-    with the reason), from the study CSVs under --data (lmpflow/post/claims.py)."""
+    with the reason), from the study CSVs under --data (lmpflow/post/claims/)."""
     from lmpflow.bench.convergence import FIT_MAX_RATE, SLOW_SETTING
     from lmpflow.post import claims as cl
 
