@@ -137,3 +137,37 @@ def test_load_errors_name_what_is_wrong(config, words):
         lmpflow.load(config)
     for w in words:
         assert w in str(err.value)
+
+
+def test_the_cache_key_sees_an_edit_anywhere_in_the_package(tmp_path):
+    """The code digest covers every module of the package, not only ``post``: an edit to
+    the rattler rule (``model``) or to the contact statistics (``contacts``) keys a cached
+    summary afresh (a reviewer's stale-cache case), and an unedited copy keys the same."""
+    import shutil
+    from pathlib import Path
+
+    src = Path(lmpflow.__file__).parent
+    copy = tmp_path / "lmpflow"
+    shutil.copytree(src, copy, ignore=shutil.ignore_patterns("__pycache__", "*.so", "*.h",
+                                                              "*.cpp"))
+    base = output.code_version(copy)
+    assert output.code_version(copy) == base
+    for module in ("model/config.py", "contacts/stats.py", "post/jamming.py"):
+        edited = tmp_path / module.replace("/", "_")
+        shutil.copytree(copy, edited)
+        (edited / module).write_text((edited / module).read_text() + "\n# an edit\n")
+        assert output.code_version(edited) != base, module
+
+
+def test_a_temporary_file_left_by_a_killed_writer_is_pruned(monkeypatch):
+    import os
+    import time
+
+    folder = output.cache_folder()
+    folder.mkdir(parents=True)
+    old, new = folder / "summary-a.json.1.2.tmp", folder / "summary-b.json.1.3.tmp"
+    for p in (old, new):
+        p.write_text("{")
+    os.utime(old, (time.time() - 2 * output.TMP_AGE,) * 2)
+    output.cached_json("t", "k", lambda: {"x": 1})
+    assert not old.exists() and new.exists()

@@ -31,11 +31,13 @@ read-only run is cached too.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import os
 import shutil
 import threading
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -236,16 +238,25 @@ def cache_folder() -> Path | None:
     return Path(os.environ.get(CACHE_ENV) or Path.home() / ".cache" / "lmpflow") / "analysis"
 
 
-def code_version(*folders: Path) -> str:
-    """A digest of the source of every ``.py`` file in ``folders`` (and the package version):
-    a result cached under it is recomputed after any edit to the code that computes it."""
-    from lmpflow.version import __version__
+def code_version(root: Path | None = None) -> str:
+    """A digest of the source of every ``.py`` file under ``root`` (default: the whole
+    ``lmpflow`` package, subpackages included) and of the package's versions
+    (``__version__``, ``ESTIMATOR_VERSION``, ``IDENTITY_VERSION``): a result cached under it
+    is recomputed after any edit to the code, wherever the code it depends on lives (the
+    estimators in ``post``, the rattler rule in ``model``, the contact statistics in
+    ``contacts``)."""
+    return _code_version(Path(root or Path(__file__).resolve().parents[1]))
 
-    h = hashlib.blake2b(__version__.encode(), digest_size=16)
-    for folder in folders:
-        for p in sorted(Path(folder).glob("*.py")):
-            h.update(p.name.encode())
-            h.update(p.read_bytes())
+
+@functools.lru_cache(maxsize=8)
+def _code_version(root: Path) -> str:
+    from lmpflow.version import ESTIMATOR_VERSION, IDENTITY_VERSION, __version__
+
+    h = hashlib.blake2b(f"{__version__}|{ESTIMATOR_VERSION}|{IDENTITY_VERSION}".encode(),
+                        digest_size=16)
+    for p in sorted(root.rglob("*.py")):
+        h.update(p.relative_to(root).as_posix().encode())
+        h.update(p.read_bytes())
     return h.hexdigest()
 
 
@@ -306,8 +317,18 @@ def cached_json(kind: str, key: str, compute: Callable[[], dict[str, Any]]) -> d
     return json.loads(text)
 
 
+TMP_AGE = 3600.0
+"""Seconds after which a cache's temporary file (of a writer killed mid-write) is removed."""
+
+
 def _prune(folder: Path) -> None:
-    """Remove the oldest entries beyond :data:`CACHE_ENTRIES`."""
+    """Remove the oldest entries beyond :data:`CACHE_ENTRIES`, and temporary files older
+    than :data:`TMP_AGE`."""
+    now = time.time()
+    for tmp in folder.glob("*.tmp"):
+        with contextlib.suppress(OSError):
+            if now - tmp.stat().st_mtime > TMP_AGE:
+                tmp.unlink()
     entries = list(folder.glob("*.json"))
     if len(entries) <= CACHE_ENTRIES:
         return

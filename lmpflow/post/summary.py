@@ -205,7 +205,7 @@ def summarize_cached(df: pd.DataFrame, stage_types: list[str], *, threshold: flo
     arguments and this package's code (:func:`lmpflow.io.output.cached_json`), so that a
     second ``summary`` or ``report`` of the same run reads it back instead of refitting."""
     kw: dict[str, Any] = {"threshold": threshold, "p_z": p_z, "mu": mu, "rule": rule}
-    key = fingerprint(df, stage_types, unload, kw, code_version(Path(__file__).parent))
+    key = fingerprint(df, stage_types, unload, kw, code_version())
     return cached_json("summary", key, lambda: summarize(df, stage_types, unload=unload, **kw))
 
 
