@@ -337,7 +337,8 @@ def config_reference() -> str:
     out = [HEADER, "# Config reference", "",
            "Every key a scene file (`inputs/configs/*.toml`, or one's own) and a sweep file "
            "(`inputs/sweeps/*.toml`) takes, read from lmpflow's own models "
-           "(`lmpflow/model/config.py`, `lmpflow/studies/spec.py`): type, default, allowed "
+           "(`lmpflow/model/config.py`, `lmpflow/model/stages.py`, `lmpflow/studies/spec.py`): "
+           "type, default, allowed "
            "range and meaning. Defaults are the chapter's Table 12.1, in its dimensionless "
            "units (length ⟨r⟩, time t_u, mass density 2000; pressure p = P d/k_n). A value "
            "outside its range, an unknown key or a wrong type is refused before any work, "
@@ -378,7 +379,8 @@ def schema_reference() -> str:
     from lmpflow.io import schema, store
 
     out = [HEADER, "# HDF5 schema (`observables.h5`)", "",
-           "One file per run, written by `lmpflow/io/store.py`; the columns and their types "
+           "One file per run, written by `lmpflow/io/h5writer.py` and read by "
+           "`lmpflow/io/store.py`; the columns and their types "
            "are those of `lmpflow/io/schema.py`. Units are the chapter's (lengths in ⟨r⟩, "
            "time in t_u, energies in m_u x_u²/t_u², pressure p = P d/k_n with d = 2⟨r⟩).", "",
            "## `/series/<column>`", "",

@@ -50,7 +50,8 @@ class _Deform(StrictModel):
     strain_rate: float = Field(gt=0, le=1.0, description="rate; the minimum rate when "
                                "max_inertial is given")
     max_inertial: float | None = Field(None, gt=0, le=1.0, description="adapt the rate "
-                                       "between chunks to keep I_v <= this (see max_rate)")
+                                       "every output.sample_every steps to keep I_v <= this "
+                                       "(see max_rate; inside LAMMPS with the plugin)")
     max_rate: float | None = Field(None, gt=0, le=1.0, description="fastest adapted rate")
     slow_below_p: float | None = Field(None, gt=0, le=1.0, description="below this pressure "
                                        "the adapted rate keeps I_v <= slow_max_inertial")
@@ -94,10 +95,13 @@ class _Deform(StrictModel):
 class Compress(_Deform):
     """Isotropic compression at a true volumetric rate: V = V0 exp(-rate t).
 
-    With ``max_inertial`` the rate is chosen between chunks (every ``output.sample_every``
-    steps) as min(max_rate, max(strain_rate, I_max sqrt(P/rho)/d)) from the last sample's
-    pressure (:func:`lmpflow.model.physics.adaptive_rate`): slow through jamming, fast above it.
-    With ``slow_below_p`` the bound is ``slow_max_inertial`` where p < slow_below_p.
+    With ``max_inertial`` the rate is chosen every ``output.sample_every`` steps as
+    min(max_rate, max(strain_rate, I_max sqrt(P/rho)/d)), rounded down to the grid
+    strain_rate 2^(k/4), from the pressure then (:func:`lmpflow.model.physics.adaptive_rate`):
+    slow through jamming, fast above it. With the plugin the deck's ``fix lmpflow/adapt``
+    applies it inside LAMMPS (so plain ``lmp`` runs the same steps); with pair granular the
+    driver sets ``fix deform`` between chunks. With ``slow_below_p`` the bound is
+    ``slow_max_inertial`` where p < slow_below_p.
     """
 
     type: Literal["compress"]
