@@ -312,3 +312,15 @@ def test_a_study_says_how_many_seeds_it_ran():
     three = seed_note([(mu, s) for mu in ("a", "b") for s in (1, 2, 3)])
     assert three == "3 seeds per point (particles.seed 1, 2, 3; 2 points)"
     assert seed_note([("a", 1), ("a", 2), ("b", 1)]).startswith("1-2 seeds per point")
+
+
+def test_a_ladder_rebuild_from_a_folder_without_records_says_so(tmp_path):
+    """`bench convergence --from-csv` on a folder without ladder.csv: one line naming the
+    file and what --csv-dir needs, exit 1, no traceback, nothing written."""
+    done = subprocess.run([str(BIN / "lmpflow"), "bench", "convergence", "--from-csv",
+                           "--csv-dir", str(tmp_path), "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True)
+    assert done.returncode == 1, done.stderr
+    assert "Traceback" not in done.stderr
+    assert f"{tmp_path / 'ladder.csv'}: no such file" in done.stderr and "--csv-dir" in done.stderr
+    assert not list(tmp_path.iterdir())

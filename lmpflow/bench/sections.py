@@ -88,6 +88,10 @@ def convergence_section(out: Path, phases: tuple[str, ...], workers: int | None,
             continue
         say(sweep.tree(sw))
         sweep.run_sweep(sw)
+    if from_csv and not (csv_dir / "ladder.csv").is_file():
+        raise NoRecords(f"{csv_dir / 'ladder.csv'}: no such file; --from-csv rebuilds the "
+                        "tables from it (allowed: --csv-dir a folder holding ladder.csv, such "
+                        "as benchmarks/convergence)")
     csv_dir.mkdir(parents=True, exist_ok=True)
     if from_csv:
         rows = pd.read_csv(csv_dir / "ladder.csv")
