@@ -51,8 +51,10 @@ def _raw_mapping(config: Mapping[str, Any], where: str) -> dict[str, Any]:
         return raw
     ref = raw["base"]
     if not isinstance(ref, str) or not ref:
-        raise ConfigError(f"{where}: base = {ref!r}: allowed: a shipped config name or a path "
-                          "to a TOML file")
+        from lmpflow.model.loading import builtin_configs
+
+        raise ConfigError(f"{where}: base = {ref!r}: allowed: a shipped config name "
+                          f"({', '.join(builtin_configs())}) or a path to a TOML file")
     try:
         base = read_raw(ref)
     except ConfigError as err:

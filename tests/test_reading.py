@@ -131,6 +131,7 @@ def test_load_of_a_mapping_inherits_and_takes_overrides():
     ({"base": "no-such-scene"}, ["no-such-scene"]),
     ("base = 'default'\n[material\nmu = 1", ["config text", "TOML"]),
     (3, ["int", "mapping"]),
+    ({"base": 3}, ["base = 3", "default", "chapter", "path"]),
 ])
 def test_load_errors_name_what_is_wrong(config, words):
     with pytest.raises(lmpflow.ConfigError) as err:
