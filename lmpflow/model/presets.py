@@ -10,11 +10,14 @@ given with ``--set`` are applied after the preset.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 from typing import Any
 
 from lmpflow.errors import ConfigError
+from lmpflow.model.loading import read_raw
+from lmpflow.model.overrides import apply_overrides, stage_names
 from lmpflow.model.physics import CHAPTER_DT
 
 
@@ -100,44 +103,136 @@ DEFAULT_SCENE_FINDING = (
 """What the presets gave on the shipped ``default`` scene, the one measurement off the ladder."""
 
 
-def caveats(name: str, scene: Any) -> list[str]:
-    """What preset ``name`` cannot promise on ``scene`` (a validated
-    :class:`lmpflow.model.config.Scene`): one warning naming the scene, the protocol the preset
-    was measured on (:data:`MEASURED_ON`) and each difference found (stages, N, mu, a
-    preparation with friction on); empty on the protocol it was measured on."""
-    read(name)  # an unknown preset: the ConfigError naming the allowed ones
-    m = MEASURED_ON
+SHOWN_DIFFERENCES = 6
+"""At most this many differences are listed in a caveat, then ``and K more``."""
+
+RUNG_STAGES = ("window", "unload")
+"""Stages the ladder's rungs add to its scene (:mod:`lmpflow.bench.ladder_protocol`): not in
+``inputs/configs/ladder.toml``, so only the keys the preset sets on them are compared."""
+
+
+def _show(value: Any) -> str:
+    """A config value as a message shows it (floats to 6 significant digits)."""
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return repr(value) if isinstance(value, str) else str(value)
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal config values; floats to a relative 1e-9 (the preset's ``dt_factor x 0.0037``
+    computed on both sides)."""
+    if isinstance(a, float) and isinstance(b, float):
+        return math.isclose(a, b, rel_tol=1e-9, abs_tol=0.0)
+    return bool(a == b)
+
+
+def _value(scene: Any, key: str) -> Any:
+    """The value of dotted ``key`` (``integration.dt``, ``stages.NAME.KEY``) in ``scene``;
+    None where the scene lacks the stage or the key."""
+    parts = key.split(".")
+    if parts[0] == "stages":
+        stage = next((s for s in scene.stages if s.name == parts[1]), None)
+        return getattr(stage, parts[2], None) if stage is not None else None
+    node = scene
+    for part in parts:
+        node = getattr(node, part, None)
+    return node
+
+
+def measured_scene(name: str, scene_type: Any) -> Any:
+    """The scene preset ``name`` was measured on: ``inputs/configs/ladder.toml`` with the
+    preset applied, as ``lmpflow.model.config.load('ladder', preset=name)`` gives it, validated
+    by ``scene_type`` (the :class:`~lmpflow.model.config.Scene` class; passed in, since config
+    imports this module)."""
+    raw = read_raw(MEASURED_ON["config"])
+    return scene_type.model_validate(apply_overrides(raw, overrides(name, stage_names(raw))))
+
+
+def differences(name: str, scene: Any) -> list[str]:
+    """Each way ``scene`` (validated, loaded with preset ``name``) differs from the protocol
+    preset ``name`` was measured on: the ``ladder`` scene with the same preset, compared key
+    by key (material, integration, particles but N and seed, each stage's keys by stage
+    name), N and mu against the measured sizes and frictions, a preparation with friction on,
+    and first every preset key a ``--set`` overrode. One line each, naming the key, this
+    scene's value and the measured one."""
+    p, m = read(name), MEASURED_ON
+    measured = measured_scene(name, type(scene))
     have = [s.name for s in scene.stages]
-    diffs = []
-    missing = [s for s in m["stages"] if s not in have]
-    extra = [s for s in have if s is not None and s not in m["stages"]
-             and s not in ("window", "unload")]  # the ladder's rungs add these too
-    if missing:
-        skipped = [s for s in missing if s in read(name).get("rates", {})]
-        diffs.append(f"stages {', '.join(missing)} absent"
-                     + (f" (the preset's rate for {', '.join(skipped)} is not applied)"
-                        if skipped else ""))
-    if extra:
-        diffs.append(f"stages {', '.join(extra)} not in the measured protocol")
+    out = []
+    preset_keys = overrides(name, list(have))
+    for key, value in preset_keys.items():
+        got = _value(scene, key)
+        if not _same(got, value):
+            out.append(f"--set {key}={_show(got)} overrides the preset's {_show(value)}")
     n, mu = scene.particles.n, scene.material.mu
     if n not in m["sizes"]:
-        diffs.append(f"N = {n} (measured at {' and '.join(map(str, m['sizes']))}: its "
-                     "seed-to-seed spread and finite-size shift there are not this N's)")
+        out.append(f"N = {n} (measured at {' and '.join(map(str, m['sizes']))}: its "
+                   "seed-to-seed spread and finite-size shift there are not this N's)")
     if not any(abs(mu - x) <= 1e-12 for x in m["mu"]):
-        diffs.append(f"mu = {mu:g} (measured at {', '.join(f'{x:g}' for x in m['mu'])})")
+        out.append(f"mu = {mu:g} (measured at {', '.join(f'{x:g}' for x in m['mu'])})")
     if mu > FRICTIONLESS_MU and scene.stages[0].type == "generate":
-        diffs.append(f"the preparation runs with friction on (mu = {mu:g} from the gas): the "
-                     "measured one is frictionless, and at mu = 1, N = 1000 the friction-on "
-                     "gas at 1e-2 alone gives phi_z and phi_J 0.010 lower "
-                     "(benchmarks/mercury/causes.md)")
+        out.append(f"the preparation runs with friction on (mu = {mu:g} from the gas): the "
+                   "measured one is frictionless, and at mu = 1, N = 1000 the friction-on "
+                   "gas at 1e-2 alone gives phi_z and phi_J 0.010 lower "
+                   "(benchmarks/mercury/causes.md)")
+    missing = [s for s in m["stages"] if s not in have]
+    if missing:
+        skipped = [s for s in missing if s in p.get("rates", {})]
+        out.append(f"stages {', '.join(missing)} absent"
+                   + (f" (the preset's rate for {', '.join(skipped)} is not applied)"
+                      if skipped else ""))
+    extra = [s for s in have if s is not None and s not in m["stages"] and s not in RUNG_STAGES]
+    if extra:
+        out.append(f"stages {', '.join(extra)} not in the measured protocol")
+    shared = [s for s in have if s in m["stages"]]
+    if shared != [s for s in m["stages"] if s in shared]:
+        out.append(f"stage order {', '.join(map(str, shared))} (measured: "
+                   f"{', '.join(s for s in m['stages'] if s in shared)})")
+
+    def compare(prefix: str, mine: dict[str, Any], theirs: dict[str, Any]) -> None:
+        for k, v in theirs.items():
+            key = f"{prefix}.{k}"
+            if key not in preset_keys and not _same(mine.get(k), v):  # overrides: above
+                out.append(f"{key} = {_show(mine.get(k))} (measured: {_show(v)})")
+
+    compare("material", {**scene.material.model_dump(), "mu": None},
+            {**measured.material.model_dump(), "mu": None})  # mu: against m["mu"], above
+    compare("particles", scene.particles.model_dump(),
+            {k: v for k, v in measured.particles.model_dump().items() if k not in ("n", "seed")})
+    compare("integration", scene.integration.model_dump(), measured.integration.model_dump())
+    for stage in scene.stages:
+        if stage.name not in m["stages"]:
+            continue
+        ref = measured.stage(stage.name)
+        if stage.type != ref.type:
+            out.append(f"stages.{stage.name}.type = {stage.type!r} (measured: {ref.type!r})")
+        else:
+            compare(f"stages.{stage.name}", stage.model_dump(), ref.model_dump())
+    return out
+
+
+def caveats(name: str, scene: Any) -> list[str]:
+    """What preset ``name`` cannot promise on ``scene`` (a validated
+    :class:`lmpflow.model.config.Scene` loaded with that preset): one warning naming the
+    scene, what the preset promises on its measured protocol (:data:`TOLERANCES`), the
+    protocol it was measured on (:data:`MEASURED_ON`) and the first
+    :data:`SHOWN_DIFFERENCES` of its :func:`differences` (then ``and K more``), one a line;
+    empty on the protocol it was measured on."""
+    read(name)  # an unknown preset: the ConfigError naming the allowed ones
+    diffs = differences(name, scene)
     if not diffs:
         return []
     tol_phi, tol_c = TOLERANCES.get(name, (float("inf"), float("inf")))
     promise = (f"phi_J and phi_z within {tol_phi:g}" + (f" and C_J within {tol_c:g}"
                                                          if tol_c != float("inf") else "")
                + " of the chapter-protocol estimates, at its quoted cost")
-    out = (f"preset {name!r} on scene {scene.name!r}: measured on {m['text']}; not on this "
-           f"scene, so it cannot promise {promise}. What differs: " + "; ".join(diffs) + ".")
+    lines = [f"preset {name!r} on scene {scene.name!r}: not the protocol it was measured on, "
+             f"so it cannot promise {promise}.",
+             f"  measured on {MEASURED_ON['text']}. What differs:"]
+    lines += [f"  - {d}" for d in diffs[:SHOWN_DIFFERENCES]]
+    if len(diffs) > SHOWN_DIFFERENCES:
+        lines.append(f"  - and {len(diffs) - SHOWN_DIFFERENCES} more (`lmpflow info "
+                     f"{MEASURED_ON['config']} --preset {name}` shows the measured scene)")
     if scene.name == "default":
-        out += f" Known: {DEFAULT_SCENE_FINDING}."
-    return [out]
+        lines.append(f"  Known: {DEFAULT_SCENE_FINDING}.")
+    return ["\n".join(lines)]
