@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import re
 import shutil
+import stat
 import subprocess
 import sys
 from pathlib import Path
@@ -20,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lmpflow.deck.folder import install_plugin, write_beside
+from lmpflow.deck.folder import READ_ONLY, install_plugin, write_beside
 from lmpflow.deck.render import beside, render_deck
 from lmpflow.io import store
 from lmpflow.io.folder import DATA, DECK, DUMP, PLUGIN
@@ -167,14 +168,18 @@ def test_a_run_killed_inside_the_adaptive_stage_resumes_to_its_steps(tmp_path):
 
 def test_the_run_deck_names_no_absolute_path(adaptive_run):
     """The deck's commands name files relative to its folder: the data file and the plugin's
-    copy (a link to, or a copy of, the built plugin, which loads)."""
+    copy (a read-only copy of the built plugin, a file of its own: not the cache's inode)."""
     deck = (adaptive_run / DECK).read_text()
     assert f"plugin load     ./{PLUGIN}" in _commands(deck)
     named = [ln.split()[-1] if ln.startswith(("plugin", "read_data")) else ln.split()[5]
              for ln in _commands(deck) if ln.startswith(("plugin", "read_data", "dump "))]
     assert named == [DATA, f"./{PLUGIN}", DUMP]
     assert str(adaptive_run) not in "\n".join(_commands(deck))
-    assert (adaptive_run / PLUGIN).read_bytes() == Path(resolve(_scene()).plugin).read_bytes()
+    built = Path(resolve(_scene()).plugin)
+    assert (adaptive_run / PLUGIN).read_bytes() == built.read_bytes()
+    copy, cached = (adaptive_run / PLUGIN).stat(), built.stat()
+    assert (copy.st_dev, copy.st_ino) != (cached.st_dev, cached.st_ino) and copy.st_nlink == 1
+    assert stat.S_IMODE(copy.st_mode) == READ_ONLY
 
 
 def test_render_writes_what_the_deck_reads(tmp_path):
@@ -185,6 +190,7 @@ def test_render_writes_what_the_deck_reads(tmp_path):
     inputs = beside(resolve(s), PLUGIN)
     written = write_beside(tmp_path / "d" / DECK, render_deck(s, inputs).text, s, inputs)
     assert [p.name for p in written] == [DECK, DATA, PLUGIN]
+    assert sorted(p.name for p in (tmp_path / "d").iterdir()) == [DECK, DATA, PLUGIN]
     runs, phi, p, _ = _plain(tmp_path / "d", s)
     assert runs[0] == 0 and runs[1] > 0 and p >= 0.01 and 0.5 < phi < 0.75
 

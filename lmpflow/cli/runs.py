@@ -198,11 +198,16 @@ def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | N
            plugin_file: str | None, ranks: int) -> None:
     """Print the LAMMPS deck of CONFIG. Nothing is started, compiled or written (but -o, which
     builds the plugin if needed and writes the deck with its files)."""
-    from lmpflow.deck.folder import write_beside
+    from lmpflow.deck.folder import check_deck_target, write_beside
     from lmpflow.deck.render import beside, render_deck
     from lmpflow.io.folder import PLUGIN
+    from lmpflow.io.output import check_file
     from lmpflow.simulate.inputs import resolve
 
+    if output is not None:  # before any work (the plugin's build, the gas)
+        with clear_errors():
+            check_file(output, "-o")
+            check_deck_target(output, "-o")
     scene = load_scene(cfg, sets, preset)
     with clear_errors():
         try:

@@ -6,7 +6,7 @@ A run folder holds::
     deck.lmp              the rendered deck (deck.resume-<step>.lmp for each resume)
     log.lammps            LAMMPS' log (log.resume-<step>.lammps)
     initial.data          the gas the first stage generated
-    lmpflow_hooke.so      the plugin the deck loads (a link to, or a copy of, the built one)
+    lmpflow_hooke.so      the plugin the deck loads (a read-only copy of the built one)
     observables.h5        series, contact snapshots, provenance (lmpflow.io.store)
     observables.h5.lock   orders its reads and writes (flock; .gate: its turnstile)
     state.json            the resume checkpoint's commit record (lmpflow.io.runstate)
