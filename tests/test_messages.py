@@ -324,3 +324,27 @@ def test_a_ladder_rebuild_from_a_folder_without_records_says_so(tmp_path):
     assert "Traceback" not in done.stderr
     assert f"{tmp_path / 'ladder.csv'}: no such file" in done.stderr and "--csv-dir" in done.stderr
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("extra,words", [
+    (["--set", "material.mu=1"], ["--set material.mu=1", "would be ignored"]),
+    (["--preset", "fast"], ["--preset fast", "would be ignored"]),
+    (["default"], ["CONFIG default", "would be ignored"]),
+])
+def test_resume_refuses_what_it_would_ignore(tmp_path, extra, words):
+    """--resume continues the stored scene: a --set, --preset or CONFIG beside it was
+    silently dropped (the new-user trial's --resume --set material.mu=1 finished at the
+    stored mu); now one line, exit 2, before any work."""
+    done = subprocess.run([str(BIN / "lmpflow"), "run", "--resume", "--out", str(tmp_path),
+                           *extra], capture_output=True, text=True)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    for w in words:
+        assert w in done.stderr
+    assert not list(tmp_path.iterdir())
+
+
+def test_resume_without_a_folder_names_what_it_needs():
+    done = subprocess.run([str(BIN / "lmpflow"), "run", "--resume"], capture_output=True,
+                          text=True)
+    assert done.returncode == 2 and "needs the run folder" in done.stderr
+    assert "None" not in done.stderr

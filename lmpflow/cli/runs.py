@@ -135,8 +135,16 @@ def run_cmd(cfg: str | None, sets: tuple[str, ...], out: Path | None, resume: bo
     code 3 before any work."""
     maybe_mpiexec(ranks, cfg, sets, preset)
     if resume:
+        given = [f"--set {v}" for v in sets] + ([f"--preset {preset}"] if preset else []) + (
+            [f"CONFIG {cfg}"] if cfg and out else [])
+        if given:
+            fail(f"--resume continues the scene stored in the run folder; {', '.join(given)} "
+                 "would be ignored (allowed: `lmpflow run --resume DIR` alone, or a new run "
+                 "with another --out)")
         folder = out or (Path(cfg) if cfg else None)
-        if folder is None or not RunFolder(folder).state.exists():
+        if folder is None:
+            fail("--resume needs the run folder: `lmpflow run --resume DIR` (or --out DIR)")
+        if not RunFolder(folder).state.exists():
             fail(f"--resume: {folder} holds no lmpflow run (state.json)")
         execute(None, folder, True, progress, watchdog=watchdog)
         return
