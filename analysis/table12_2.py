@@ -56,12 +56,36 @@ def cell(value: float, err: float, estimator: str, mu: float, n: int, noise: pd.
         text = f"– ({missing})" if missing else "–"
     elif sd is None:
         text = f"{plus_minus(value, err, digits)} (estimate only: {note})"
+    elif not math.isfinite(err):
+        text = f"{plus_minus(value, None, digits)} (no total: the estimate's error is missing)"
     else:
         text = (f"{plus_minus(value, total, digits)} (est. "
                 f"{plus_minus(0.0, err, digits).split(' ± ')[-1]}, seeds "
-                f"{plus_minus(0.0, sd, digits).split(' ± ')[-1]})")
+                f"{plus_minus(0.0, sd, digits).split(' ± ')[-1] if sd > 0 else '0'})")
     return {"value": value, "err": err, "seed_sd": sd if sd is not None else math.nan,
             "total": total, "estimator": estimator, "text": text, "noise_note": note}
+
+
+def _span(t: pd.DataFrame, q: str, n: int, col: str) -> str:
+    v = t.loc[(t["quantity"] == q) & (t["n"] == n), col].astype(float)
+    v = v[np.isfinite(v)]
+    return f"{v.min():.2g}-{v.max():.2g}" if len(v) else "not measured"
+
+
+def noise_bullet(t: pd.DataFrame) -> str:
+    """The seed-spread line of "Seeds and cost", from the noise table (no number typed in)."""
+    x = t.loc[t["n"] == 1000].set_index("quantity")["sd_over_fit_err"]
+    ratio = {q: x.loc[[q]].astype(float) for q in ("phi_J_unload", "phi_z") if q in x.index}
+    r = {q: f"{v.min():.0f}-{v.max():.0f}x" if q == "phi_z" else f"{v.min():.1f}-{v.max():.1f}x"
+         for q, v in ratio.items()}
+    return ("- Realisation sd at N = 1000 against 4096 (same estimator, protocol groups "
+            "pooled, fit scatter taken out): phi_J unloading "
+            f"{_span(t, 'phi_J_unload', 1000, 'sd')} against "
+            f"{_span(t, 'phi_J_unload', 4096, 'sd')}, phi_z "
+            f"{_span(t, 'phi_z', 1000, 'sd')} against {_span(t, 'phi_z', 4096, 'sd')} "
+            "(benchmarks/noise/seed_spread.md; N = 4096 from 3 packings, dof 2): the error a "
+            f"single run prints is {r.get('phi_J_unload', '?')} (unloading phi_J) to "
+            f"{r.get('phi_z', '?')} (phi_z, half a sample spacing) below it at N = 1000.")
 
 
 ZCSV = CONV / "z_at_energy_phi.csv"
@@ -225,9 +249,11 @@ def markdown(df: pd.DataFrame, ladder: pd.DataFrame) -> str:
         "packing of that size (as the chapter's table is): the quadrature sqrt(est.^2 + "
         "seeds^2) of the estimate's own error (*est.*: the extrapolation's, which includes the "
         "standard error of the 3-seed means) and the seed-to-seed standard deviation of one "
-        "packing at that N (*seeds*: pooled over the ladder's protocol groups, "
-        "`benchmarks/noise/seed_spread.md`). Where the seed spread of an estimator was not "
-        "measured at that N the cell says so and carries the estimate's error only. "
+        "packing at that N (*seeds*: the realisation sd sqrt(max(s^2 - mean(e^2), 0)) of the "
+        "seed spread s pooled over the ladder's protocol groups, the runs' mean squared fit "
+        "error e^2 taken out, `benchmarks/noise/seed_spread.md`). Where the seed spread of an "
+        "estimator was not measured at that N (or from too few packings) the cell says so "
+        "and carries the estimate's error only. "
         "A failed value is \"–\" with its reason.", "",
         "**Which phi_J.** The table's phi_J is the chapter's: the energy criterion (first phi "
         "on loading with E_k/E_p < 1e-5), at its chapter-protocol estimate (not its value at "
@@ -292,11 +318,7 @@ def markdown(df: pd.DataFrame, ladder: pd.DataFrame) -> str:
         f"{tot.get(4096, math.nan):.1f} CPU-h for N = 4096 (which includes N = 1000's; "
         "per μ in the last column). A single `accurate`-preset run per μ and seed costs "
         "0.58/12 CPU-h at N = 1000 (BENCHMARKS.md); its cell carries the seed spread above.",
-        "- Seed-to-seed sd at N = 1000 against 4096 (same estimator, same protocol group): "
-        "phi_J unloading 0.0013-0.0024 against 0.00014-0.0013, phi_z 0.0013-0.0023 against "
-        "0.0002-0.0012 (benchmarks/noise/seed_spread.md): the error a single run prints is "
-        "5-7x (unloading phi_J) to 250-460x (phi_z, half a sample spacing) below it at "
-        "N = 1000.", ""]
+        noise_bullet(noise_table()), ""]
     return "\n".join(lines)
 
 

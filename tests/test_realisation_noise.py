@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -136,3 +137,120 @@ def test_a_real_run_summary_carries_its_noise_or_says_why_not(tmp_path):
     summ.add_noise(s, 0.1, 50, table)
     assert s["phi_z_noise"] == 0.01
     assert s["phi_z_err_total"] == pytest.approx(math.hypot(s["phi_z_err"], 0.01))
+
+
+def _variants(values, unload=(None, 3e-5), seeds=None, q="phi_z", err=1e-5):
+    """One loading protocol, its seeds' loading values repeated over the unloading variants
+    (as ladder.csv repeats a loading run per unloading bound); ``seeds[i]``: variant i's seeds
+    (default all)."""
+    rows = []
+    for i, imax in enumerate(unload):
+        for s, v in enumerate(values, 1):
+            if seeds is not None and s not in seeds[i]:
+                continue
+            row = {"phase": "x", "setting": f"unload {imax}", "rate": 1e-4, "dt_factor": 1.0,
+                   "unload_imax": np.nan if imax is None else imax, "mu": 0.1, "n": 1000,
+                   "seed": s, "ek_ep_z": 1e-7}
+            for k in _script().QUANTITIES:
+                row[k], row[f"{k}_err"] = np.nan, np.nan
+            row[q], row[f"{q}_err"] = v, err
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def test_loading_values_count_once_per_packing():
+    # seeds 1-3 give phi_z 0, 1, 3; the variant with unload bound 3e-5 repeats seeds 2, 3.
+    # One protocol, three packings: sd of (0, 1, 3) = sqrt(7/3), dof 2 (counted per
+    # unloading group it was sqrt((2 * 7/3 + 1 * 2) / 3) = sqrt(20/9), dof 3)
+    t = _script().spread(_variants([0.0, 1.0, 3.0], seeds=[(1, 2, 3), (2, 3)], err=0.0))
+    r = t[t["quantity"] == "phi_z"].iloc[0]
+    assert r["sd_seeds"] == pytest.approx(math.sqrt(7 / 3), rel=1e-12)
+    assert r["dof"] == 2 and r["packings"] == 3 and r["runs"] == 3
+
+
+def test_unloading_values_have_the_packings_dof():
+    # phi_J_unload differs between the two unloading bounds, so both groups are pooled
+    # (dof_pooled 2 + 2), but they are 3 packings of one loading protocol: dof 2
+    d = _variants([0.0, 1.0, 3.0], q="phi_J_unload", err=0.0)
+    d.loc[d["unload_imax"] == 3e-5, "phi_J_unload"] += 0.5
+    r = _script().spread(d).set_index("quantity").loc["phi_J_unload"]
+    assert r["dof_pooled"] == 4 and r["dof"] == 2
+    assert r["sd_seeds"] == pytest.approx(math.sqrt(7 / 3), rel=1e-12)
+
+
+def test_loading_values_that_differ_between_variants_are_an_error():
+    d = _variants([0.0, 1.0, 3.0])
+    d.loc[d.index[-1], "phi_z"] = 9.0
+    with pytest.raises(ValueError, match="phi_z differs between the unloading variants"):
+        _script().spread(d)
+
+
+def test_too_few_packings_give_no_number_and_say_why():
+    mod = _script()
+    t = mod.spread(_variants([0.0, 1.0]))  # 2 packings: dof 1
+    r = t[t["quantity"] == "phi_z"].iloc[0]
+    assert r["dof"] == 1 and math.isnan(r["sd"]) and "dof 1 < 2" in r["note"]
+    assert r["sd_seeds"] == pytest.approx(math.sqrt(0.5))  # the raw spread is kept
+    assert "no sd: dof 1 < 2 (2 packings)" in mod.markdown(t)
+    sd, note = summ.realisation_noise("phi_z", 0.1, 1000, t)
+    assert sd is None and "too few packings" in note and "dof 1 < 2" in note
+
+
+def test_fit_scatter_is_taken_out_of_the_seed_spread_once():
+    # values 1, 2, 3 (s_seeds = 1) each with fit error 0.5: sigma_real = sqrt(1 - 0.25)
+    mod = _script()
+    r = mod.spread(_variants([1.0, 2.0, 3.0], err=0.5)).set_index("quantity").loc["phi_z"]
+    assert r["sd_seeds"] == pytest.approx(1.0) and r["mean_fit_var"] == pytest.approx(0.25)
+    assert r["sd"] == pytest.approx(math.sqrt(0.75), rel=1e-12)
+    # fit errors larger than the spread: sigma_real clipped to 0, not imaginary
+    r = mod.spread(_variants([1.0, 2.0, 3.0], err=2.0)).set_index("quantity").loc["phi_z"]
+    assert r["sd"] == 0.0 and r["sd_seeds"] == pytest.approx(1.0)
+    # a run's total then counts its own fit error once: hypot(0.5, sqrt(0.75)) = 1 = s_seeds
+    t = mod.spread(_variants([1.0, 2.0, 3.0], err=0.5))
+    s = {"phi_z": 2.0, "phi_z_err": 0.5}
+    summ.add_noise(s, 0.1, 1000, t)
+    assert s["phi_z_err_total"] == pytest.approx(1.0, rel=1e-12)
+
+
+def test_shipped_table_stores_raw_spread_and_fit_variance():
+    t = summ.noise_table()
+    ok = np.isfinite(t["sd"])
+    want = np.sqrt(np.maximum(t["sd_seeds"] ** 2 - t["mean_fit_var"].fillna(0.0), 0.0))
+    np.testing.assert_allclose(t.loc[ok, "sd"], want[ok], rtol=1e-5, atol=1e-12)
+    assert (t.loc[~ok, "dof"] < 2).all() and (t.loc[ok, "dof"] >= 2).all()
+    # the front4096 duplicates no longer count: mu = 1, N = 4096 phi_J_energy has dof 2
+    r = t[(t["quantity"] == "phi_J_energy") & (t["mu"] == 1.0) & (t["n"] == 4096)].iloc[0]
+    assert r["dof"] == 2 and r["packings"] == 3
+
+
+def test_shipped_markdown_is_the_one_the_ladder_gives():
+    mod = _script()
+    assert mod.OUT_MD.read_text() == mod.markdown(mod.spread(pd.read_csv(mod.LADDER)))
+
+
+def test_a_missing_fit_error_gives_no_total_and_says_why():
+    for err in (None, math.nan):
+        s = {"phi_J": 0.59, "phi_J_err": err, "phi_J_estimator": "phi_J_unload",
+             "phi_J_flag": "flagged: few points"}
+        summ.add_noise(s, 1.0, 1000, TABLE)
+        assert s["phi_J_noise"] == 0.004  # the noise is still known
+        assert s["phi_J_err_total"] is None
+        assert "phi_J_err is missing" in s["phi_J_noise_note"]
+        assert "flagged: few points" in s["phi_J_noise_note"]
+    assert plus_minus_noise(0.6602, None, 0.0019, 4, n=1000) == \
+        "0.6602 (no total: fit error missing)"
+
+
+def _fields(text: str) -> set[str]:
+    return set(re.findall(r"<key>_(\w+)", text))
+
+
+def test_documented_noise_fields_are_the_ones_written():
+    s = {"phi_J": 0.59, "phi_J_err": 0.003, "phi_J_estimator": "phi_J_unload"}
+    summ.add_noise(s, 1.0, 1000, TABLE)
+    written = {k[len("phi_J_"):] for k in s if k.startswith("phi_J_")} - {"err", "estimator"}
+    mod = _script()
+    md = mod.markdown(mod.spread(pd.read_csv(mod.LADDER)))
+    assert _fields(md) == written, (_fields(md), written)
+    assert _fields(summ.add_noise.__doc__ or "") >= written
+    assert _fields(summ.__doc__ or "") >= written

@@ -112,11 +112,15 @@ def plus_minus_noise(value: float | None, err: float | None, noise: float | None
     """A single run's cell with its realisation noise: ``value ± total`` with total =
     sqrt(err^2 + noise^2) and, after it, both parts ("fit 0.0004, seeds 0.0019 at N =
     1000"); without a measured noise the fit's ± alone, saying that the spread between
-    packings is not in it. A failed value is :func:`plus_minus`'s "–" with its reason."""
+    packings is not in it. A failed value is :func:`plus_minus`'s "–" with its reason; a value
+    without its fit error (None or NaN) gets no total, saying so (the noise alone is not the
+    value's uncertainty)."""
     if value is None or not math.isfinite(value) or (flag and not (err and err > 0)):
         return plus_minus(value, err, digits, flag)
     at = f" at N = {n}" if n is not None else ""
-    fit = err if err is not None and math.isfinite(err) else 0.0
+    if err is None or not math.isfinite(err):
+        return f"{plus_minus(value, None, digits)} (no total: fit error missing)"
+    fit = err
     if noise is None or not math.isfinite(noise):
         return f"{plus_minus(value, err, digits)} (fit only; seed noise not measured{at})"
     total = math.hypot(fit, noise)

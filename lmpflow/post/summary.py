@@ -294,7 +294,9 @@ rate ladder's seeds: ``benchmarks/noise/seed_spread.py``, ``benchmarks/noise/see
 
 def noise_table(path: str | Path | None = None) -> pd.DataFrame:
     """The table of seed-to-seed spread (:data:`NOISE_TABLE`, or ``path``): one row per
-    (quantity, mu, n) with its pooled sd and dof."""
+    (quantity, mu, n) with its realisation sd ``sd`` (NaN where too few packings), effective
+    ``dof`` and, in the shipped table, the raw pooled seed sd ``sd_seeds`` and the runs' mean
+    fit variance ``mean_fit_var`` it was corrected by (``benchmarks/noise/seed_spread.py``)."""
     if path is None:
         from lmpflow.model.presets import preset_dir
 
@@ -304,19 +306,42 @@ def noise_table(path: str | Path | None = None) -> pd.DataFrame:
 
 def realisation_noise(estimator: str, mu: float, n: int,
                       table: pd.DataFrame | None = None) -> tuple[float | None, str]:
-    """``(sd, note)``: the seed-to-seed standard deviation of ``estimator`` for ``mu`` and
-    ``n`` spheres, and where it comes from. At a measured N its measured sd; between two
-    measured sizes interpolated in log sd against log N; outside them (or for an estimator
-    or mu not measured) None, the note saying so and, off the sizes, the N^-1/2 guess from
-    the nearest measured N (not applied)."""
+    r"""The realisation sd of ``estimator`` for ``mu`` and ``n`` spheres, and where it comes from.
+
+    The table's ``sd`` is the seed spread with the fit scatter taken out once,
+
+    .. math::
+
+        \sigma_\mathrm{real} = \sqrt{\max(s_\mathrm{seeds}^2 - \overline{e^2},\, 0)},
+
+    :math:`s_\mathrm{seeds}` the pooled sd of the fitted values over seeds and
+    :math:`\overline{e^2}` those runs' mean squared fit error (a fitted value scatters by its
+    packing and by its fit).
+
+    Returns
+    -------
+    tuple of (float or None, str)
+        ``(sd, note)``. At a measured N its measured sd; a cell measured with too few packings
+        (``dof`` < 2, ``sd`` NaN) gives None and says so; between two measured sizes the sd
+        interpolated in log sd against log N; outside them (or for an estimator or mu not
+        measured) None, the note saying so and, off the sizes, the N^-1/2 guess from the
+        nearest measured N (not applied).
+    """
     t = noise_table() if table is None else table
-    rows = t[(t["quantity"] == estimator) & np.isclose(t["mu"], mu, rtol=1e-9, atol=1e-12)]
-    rows = rows[np.isfinite(rows["sd"])].sort_values("n")
+    every = t[(t["quantity"] == estimator) & np.isclose(t["mu"], mu, rtol=1e-9, atol=1e-12)]
+    where = f"mu = {mu:g}, the rate ladder's seeds ({NOISE_TABLE})"
+    here = every[(every["n"] == n) & ~np.isfinite(every["sd"].astype(float))]
+    if not here.empty:
+        r = here.iloc[0]
+        why = r["note"] if "note" in r and isinstance(r["note"], str) and r["note"] else (
+            f"dof {int(r['dof'])} < 2")
+        return None, (f"realisation noise of {estimator} at N = {n}, {where}: too few "
+                      f"packings ({why})")
+    rows = every[np.isfinite(every["sd"].astype(float))].sort_values("n")
     if rows.empty:
         return None, (f"realisation noise of {estimator} not measured at mu = {mu:g} "
                       f"({NOISE_TABLE})")
     sizes, sd = rows["n"].to_numpy(int), rows["sd"].to_numpy(float)
-    where = f"mu = {mu:g}, the rate ladder's seeds ({NOISE_TABLE})"
     if n in sizes:
         r = rows[rows["n"] == n].iloc[0]
         return float(r["sd"]), (f"seed-to-seed sd of {estimator} measured at N = {n}, "
@@ -336,11 +361,23 @@ def realisation_noise(estimator: str, mu: float, n: int,
 
 def add_noise(summary: dict[str, Any], mu: float, n: int,
               table: pd.DataFrame | None = None) -> dict[str, Any]:
-    """Give each reported result of :data:`NOISE_KEYS` its realisation noise: ``<key>_noise``
-    (the seed-to-seed sd of its estimator at this mu and N, None where not measured),
-    ``<key>_noise_note`` (where it comes from, or why there is none) and ``<key>_err_total``
-    = sqrt(err^2 + sd^2), the uncertainty of this one packing as a sample of its protocol's
-    ensemble (None without a noise). A result that is None gets none. In place; returned."""
+    r"""Give each reported result of :data:`NOISE_KEYS` its realisation noise.
+
+    Writes ``<key>_noise`` (:math:`\sigma_\mathrm{real}`, the seed-to-seed sd of its
+    estimator at this mu and N with the fit scatter taken out, :func:`realisation_noise`;
+    None where not measured), ``<key>_noise_note`` (where it comes from, or why there is none)
+    and ``<key>_err_total``,
+
+    .. math::
+
+        e_\mathrm{total} = \sqrt{e^2 + \sigma_\mathrm{real}^2},
+
+    :math:`e` the run's own fit error ``<key>_err``: the uncertainty of this one packing as a
+    sample of its protocol's ensemble, the fit error counted once. None without a noise, and
+    None when the fit error is missing (a failed or flagged estimate), the note then saying
+    why (a total from the noise alone would pass for a complete error bar). A result that is
+    None gets none. In place; returned.
+    """
     missing = ""
     try:
         t: pd.DataFrame | None = noise_table() if table is None else table
@@ -353,10 +390,17 @@ def add_noise(summary: dict[str, Any], mu: float, n: int,
         est = summary.get(f"{key}_estimator") or key
         sd, note = (None, missing) if t is None else realisation_noise(est, mu, n, t)
         fit = summary.get(f"{key}_err")
+        total = None
+        if sd is not None:
+            if fit is None or not math.isfinite(float(fit)):
+                flag = summary.get(f"{key}_flag")
+                note += (f"; no {key}_err_total: the fit error {key}_err is missing"
+                         + (f" ({flag})" if flag else ""))
+            else:
+                total = float(math.hypot(float(fit), sd))
         summary[f"{key}_noise"] = sd
         summary[f"{key}_noise_note"] = note
-        summary[f"{key}_err_total"] = (None if sd is None else
-                                       float(math.hypot(fit or 0.0, sd)))
+        summary[f"{key}_err_total"] = total
     return summary
 
 
