@@ -253,18 +253,25 @@ def test_the_report_names_runs_by_their_parameters(real, tmp_path):
 
 # -- each check fails on a broken figure ----------------------------------------------------
 
-@pytest.fixture
-def fig12_1(study_figures) -> Figure:
-    fig = copy(study_figures["fig12_1"])
-    assert check.problems(fig) == []  # the mutations below start from a clean figure
-    return fig
+@pytest.fixture(scope="module")
+def clean(study_figures) -> dict[str, bytes]:
+    """Figures 12.1 and 12.3 pickled once, each copy checked clean once: the mutations
+    below start from a copy that passes (copies of one pickle are identical)."""
+    out = {}
+    for name in ("fig12_1", "fig12_3"):
+        out[name] = pickle.dumps(study_figures[name])
+        assert check.problems(pickle.loads(out[name])) == []
+    return out
 
 
 @pytest.fixture
-def fig12_3(study_figures) -> Figure:
-    fig = copy(study_figures["fig12_3"])
-    assert check.problems(fig) == []
-    return fig
+def fig12_1(clean) -> Figure:
+    return pickle.loads(clean["fig12_1"])
+
+
+@pytest.fixture
+def fig12_3(clean) -> Figure:
+    return pickle.loads(clean["fig12_3"])
 
 
 def _found(fig: Figure, pattern: str) -> list[str]:
@@ -288,6 +295,77 @@ def test_a_labelled_line_missing_from_the_legends_fails(fig12_1):
     fig12_1.axes[1].get_legend().remove()
     found = _found(fig12_1, r"'\(b\) energy ratio': Line2D '.*' is in no legend")
     assert any("criterion" in p for p in found)
+
+
+def test_an_invisible_legend_explains_nothing(fig12_1):
+    """Before: entries were matched by label text whether their legend was shown or not."""
+    fig12_1.axes[1].get_legend().set_visible(False)
+    found = _found(fig12_1, r"'\(b\) energy ratio': Line2D '.*' is in no legend")
+    assert any("criterion" in p for p in found)
+
+
+@pytest.mark.filterwarnings("ignore:constrained_layout not applied")  # cannot fit: meant
+def test_a_legend_off_the_figure_explains_nothing(fig12_1):
+    """Before: a legend five axes-widths right of its panel (not in the image) passed."""
+    leg = fig12_1.axes[1].get_legend()
+    leg.set_bbox_to_anchor((5.0, 0.5), transform=fig12_1.axes[1].transAxes)
+    assert _found(fig12_1, r"'\(b\) energy ratio': Line2D '.*criterion.*' is in no legend")
+    assert _found(fig12_1, r"a legend entry '.*' runs off the figure")
+
+
+def test_a_label_running_off_the_figure_fails(fig12_1):
+    """Before: a y label longer than the figure is tall passed (cut off in the image)."""
+    fig12_1.axes[3].set_ylabel("coordination number " * 12)
+    assert _found(fig12_1, r"'\(d\) coordination number': the y label 'coordination .*' "
+                           r"runs off the figure")
+
+
+@pytest.mark.filterwarnings("ignore:constrained_layout not applied")  # cannot fit: meant
+def test_a_title_pushed_off_the_figure_fails(fig12_3):
+    ax = fig12_3.axes[0]
+    ax.set_title(ax.get_title(), y=3.0)
+    assert _found(fig12_3, r"'\(a\) .*': the title '\(a\) .*' runs off the figure")
+
+
+def test_a_line_that_no_longer_looks_like_its_entry_fails(fig12_3):
+    """Before: a line recoloured after legend() still matched its entry by label."""
+    line = next(ln for ln in check.data_lines(fig12_3.axes[0])
+                if not str(ln.get_label()).startswith("_"))
+    line.set_color("#123456")
+    found = _found(fig12_3, r"'\(a\) .*': Line2D '.*' \(\('line', '.*', '#123456'.*\) does "
+                            r"not look like its legend entry")
+    assert len(found) == 1
+
+
+@pytest.mark.filterwarnings("ignore:constrained_layout not applied")  # cannot fit: meant
+def test_the_text_and_legend_checks_on_a_figure_of_their_own():
+    """Independent of the chapter code: one panel with a legend passes; hiding or moving
+    the legend, a long label, a recoloured line or marker each fail."""
+    def base() -> tuple[Figure, object]:
+        fig = style.new_figure(4.0, 3.0)
+        ax = fig.subplots()
+        x = np.linspace(1, 10, 50)
+        ax.plot(x, x**2, "-o", color="C0", label="data")
+        ax.set(xlabel="x", ylabel="y", title="(a) panel")
+        ax.legend()
+        return fig, ax
+
+    fig, _ = base()
+    assert check.problems(fig) == []
+    broken = {"hidden": lambda ax: ax.get_legend().set_visible(False),
+              "moved": lambda ax: ax.get_legend().set_bbox_to_anchor(
+                  (5.0, 0.5), transform=ax.transAxes),
+              "label": lambda ax: ax.set_ylabel("y " * 200),
+              "colour": lambda ax: ax.lines[0].set_color("C3"),
+              "style": lambda ax: ax.lines[0].set_linestyle("--"),
+              "marker": lambda ax: ax.lines[0].set_marker("s")}
+    want = {"hidden": "is in no legend", "moved": "is in no legend",
+            "label": "the y label 'y y y .*' runs off", "colour": "#d62728.* does not look",
+            "style": "'--'.* does not look", "marker": "'s'.* does not look"}
+    for name, breaks in broken.items():
+        fig, ax = base()
+        breaks(ax)
+        assert _found(fig, want[name]), (name, check.problems(fig))
 
 
 def test_an_unlabelled_baseline_without_a_legend_entry_fails(fig12_3):

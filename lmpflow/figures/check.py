@@ -4,11 +4,15 @@ it): :func:`problems` lists them, one sentence each naming the panel.
 * **empty**: a panel (or a twin axis) that draws no data: no line with a finite point, no
   scatter, fill or image.
 * **label**: an axis without a label (x and y; z in 3-D; a twin's own y).
-* **legend**: a labelled line, scatter or fill whose label is in no legend of the figure, or
-  an unlabelled one that no legend entry explains by its style: the same line style, colour
-  and marker; for a marker-only line the same marker and edge colour (its face is its run's
-  colour, which the run's curve explains); for a fill any legend patch. Reference lines
-  (``axhline``) count: a dashed baseline or a dotted level needs its entry.
+* **legend**: a labelled line, scatter or fill whose label is in no shown legend of the
+  figure (a legend counts if visible and drawn, at least partly, on the figure), or whose
+  style (below) is not that of any entry with its label (a line recoloured after the legend
+  was made), or an unlabelled one that no legend entry explains by its style: the same line
+  style, colour and marker; for a marker-only line the same marker and edge colour (its
+  face is its run's colour, which the run's curve explains); for a fill any legend patch.
+  Reference lines (``axhline``) count: a dashed baseline or a dotted level needs its entry.
+* **off the figure**: a text (axis label, title, text, legend entry or title, figure text)
+  whose drawn box leaves the figure's box, so the saved image cuts it.
 * **ticks**: two tick labels of one axis whose boxes overlap once drawn ("0.00200.0025").
 * **letter**: a panel without its letter, "(a)" at the start of a title or a text, or
   letters that repeat or skip ("(a)", "(c)").
@@ -17,6 +21,11 @@ it): :func:`problems` lists them, one sentence each naming the panel.
 * **decades**: a linear axis on which most points sit in the bottom 10 % of its range and
   span over two decades there (the gas pressure below jamming on a linear p axis): the
   quantity wants a log axis.
+
+Limits: only figures handed to :func:`problems` are checked; the committed images
+(``docs/fig12_*.png``) are drawn from studies' stored results and are not redrawn by the
+tests, so a figure committed before a check existed is checked only when it is regenerated.
+A fill's style is "a fill" (its colour is not compared with its entry's).
 """
 
 from __future__ import annotations
@@ -109,17 +118,81 @@ def _style(artist: Any) -> tuple[Any, ...] | None:
 
 
 def legends(fig: Figure) -> list[Legend]:
+    """Every legend of ``fig``: the figure's, then each axes' (shown or not)."""
     out = list(fig.legends)
     out += [leg for ax in fig.axes if (leg := ax.get_legend()) is not None]
     return out
 
 
-def _legend_entries(fig: Figure) -> tuple[set[str], set[tuple[Any, ...]]]:
-    labels, styles = set(), set()
+def _inside(box: Bbox, fig: Figure, pad: float = 1.0) -> bool:
+    """Whether a drawn box lies within the figure's box (``pad`` pixels of slack)."""
+    return bool(box.x0 >= -pad and box.y0 >= -pad and box.x1 <= fig.bbox.width + pad
+                and box.y1 <= fig.bbox.height + pad)
+
+
+def shown_legends(fig: Figure, renderer: Any) -> list[Legend]:
+    """The legends a reader sees: visible, and drawn (at least partly) on the figure; the
+    figure must have been laid out with ``renderer``."""
+    out = []
     for leg in legends(fig):
-        labels |= {t.get_text() for t in leg.get_texts()}
-        styles |= {s for h in leg.legend_handles if (s := _style(h)) is not None}
+        if not leg.get_visible():
+            continue
+        box = leg.get_window_extent(renderer)
+        if box.overlaps(fig.bbox) and box.width > 0 and box.height > 0:
+            out.append(leg)
+    return out
+
+
+def _legend_entries(legs: list[Legend]) -> tuple[dict[str, set[Any]], set[tuple[Any, ...]]]:
+    """The entries of ``legs``: each label's handle styles, and every handle's style."""
+    labels: dict[str, set[Any]] = {}
+    styles: set[tuple[Any, ...]] = set()
+    for leg in legs:
+        for text, handle in zip(leg.get_texts(), leg.legend_handles):
+            s = _style(handle) if handle is not None else None
+            labels.setdefault(text.get_text(), set()).add(s)
+            if s is not None:
+                styles.add(s)
     return labels, styles
+
+
+def _texts(fig: Figure) -> Iterator[tuple[str, Text]]:
+    """Every text a reader reads, with where it is: axis labels, titles, texts, legends'
+    entries and titles, the figure's own texts."""
+    for ax in fig.axes:
+        if not ax.get_visible():
+            continue
+        where = f"panel {panel_name(ax)}"
+        for name, axis in axes_axes(ax):
+            if axis.get_visible():
+                yield f"{where}: the {name} label", axis.label
+        for loc in ("left", "center", "right"):
+            yield f"{where}: the title", getattr(ax, {"center": "title"}.get(loc, f"_{loc}_title"))
+        for t in ax.texts:
+            yield f"{where}: a text", t
+    for t in fig.texts:
+        yield "the figure: a text", t
+    for leg in legends(fig):
+        if leg.get_visible():
+            for t in [leg.get_title(), *leg.get_texts()]:
+                yield "a legend entry", t
+
+
+def offfigure_texts(fig: Figure, renderer: Any) -> list[str]:
+    """A sentence for each visible, non-empty text of ``fig`` whose drawn box leaves the
+    figure's box (it is cut off in the saved image); ``fig`` laid out with ``renderer``."""
+    out = []
+    for where, t in _texts(fig):
+        text = t.get_text()
+        if not t.get_visible() or not text.strip():
+            continue
+        box = t.get_window_extent(renderer)
+        if not _inside(box, fig):
+            short = text if len(text) <= 40 else text[:37] + "..."
+            out.append(f"{where} {short!r} runs off the figure (its box "
+                       f"{box.x0:.0f}..{box.x1:.0f} x {box.y0:.0f}..{box.y1:.0f} px, the "
+                       f"figure's {fig.bbox.width:.0f} x {fig.bbox.height:.0f})")
+    return out
 
 
 def _ticklabels(axis: Axis) -> list[Text]:
@@ -228,8 +301,8 @@ def problems(fig: Figure) -> list[str]:
     """Every problem of the module doc in ``fig``, as sentences naming the panel; an empty
     list for a figure fit to publish. Draws the figure (on Agg) to measure its text."""
     renderer = renderer_of(fig)
-    labels, styles = _legend_entries(fig)
-    out: list[str] = []
+    labels, styles = _legend_entries(shown_legends(fig, renderer))
+    out: list[str] = offfigure_texts(fig, renderer)
     letters: list[str] = []
     for ax in fig.axes:
         if not ax.get_visible() or ax.get_label() == "<colorbar>":
@@ -248,6 +321,9 @@ def problems(fig: Figure) -> list[str]:
             if lab and not lab.startswith("_"):
                 if lab not in labels:
                     out.append(f"{where}: {type(art).__name__} {lab!r} is in no legend")
+                elif _style(art) not in labels[lab]:
+                    out.append(f"{where}: {type(art).__name__} {lab!r} ({_style(art)}) does "
+                               f"not look like its legend entry ({sorted(map(str, labels[lab]))})")
             elif _style(art) not in styles:
                 out.append(f"{where}: an unlabelled {type(art).__name__} ({_style(art)}) "
                            "has no legend entry")
