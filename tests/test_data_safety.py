@@ -304,3 +304,27 @@ def test_a_waiting_write_goes_before_the_reads_that_come_after_it(tmp_path):
         t.join(30)
     assert order.index("write") < order.index("late read"), order
     record("data safety", "a read that comes while a write waits queues behind it", "clear")
+
+
+@pytest.mark.parametrize("mine", ["notes.txt", "checkpoints/important.restart", "data/"])
+def test_a_run_refuses_an_out_folder_holding_a_users_files(tmp_path, mine):
+    """`lmpflow run --out DIR` where DIR holds files lmpflow did not write (the new-user
+    trial's folder with its own checkpoints/important.restart): one line naming them, exit
+    2, before any work; the folder is left exactly as it was."""
+    out = tmp_path / "out"
+    target = out / mine
+    if mine.endswith("/"):
+        target.mkdir(parents=True)
+        (target / "x.csv").write_text("1\n")
+    else:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_text("keep\n")
+    before = sorted(str(p.relative_to(out)) for p in out.rglob("*"))
+    done = subprocess.run([str(BIN / "lmpflow"), "run", "docs/guide/examples/first.toml",
+                           "--out", str(out)], capture_output=True, text=True,
+                          cwd=Path(__file__).resolve().parents[1])
+    assert done.returncode == 2, done.stderr
+    assert "holds files lmpflow did not write" in done.stderr
+    assert mine.rstrip("/") in done.stderr and "Traceback" not in done.stderr
+    assert sorted(str(p.relative_to(out)) for p in out.rglob("*")) == before
+    record("data safety", f"run --out a folder holding a user's {mine}", "refused")

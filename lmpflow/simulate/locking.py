@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from lmpflow.errors import ConfigError
+from lmpflow.errors import ConfigError, ForeignFilesError
 from lmpflow.io import runstate
 from lmpflow.io.folder import LOCK, RunFolder
 
@@ -24,8 +24,9 @@ logger = logging.getLogger("lmpflow.simulate.locking")
 
 
 def check_out(out: Path) -> None:
-    """Refuse a run folder that holds a run, is a file, or cannot be created or written
-    (before any work; nothing is created)."""
+    """Refuse a run folder that holds a run, holds files lmpflow did not write
+    (:meth:`RunFolder.foreign`), is a file, or cannot be created or written (before any
+    work; nothing is created)."""
     if out.exists() and not out.is_dir():
         raise ConfigError(f"run folder {out}: a file; allowed: a new or an empty folder")
     if RunFolder(out).uncommitted():
@@ -33,6 +34,13 @@ def check_out(out: Path) -> None:
                               "state.json): nothing to resume; delete it, or use another --out")
     if RunFolder(out).holds_run():
         raise FileExistsError(f"{out} already holds a run: use --resume, or another --out")
+    foreign = RunFolder(out).foreign()
+    if foreign:  # a run replaces lmpflow's own file names only; a user's files stay refused
+        named = ", ".join(str(p.relative_to(out)) for p in foreign[:5]) + (
+            f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+        raise ForeignFilesError(f"run folder {out} holds files lmpflow did not write ({named}); "
+                                "allowed: a new or an empty folder, or one holding only "
+                                "lmpflow's files")
     base = out
     while not base.exists():
         base = base.parent
