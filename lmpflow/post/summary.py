@@ -73,8 +73,15 @@ def unloading_branch(df: pd.DataFrame, stage_types: list[str]) -> pd.DataFrame:
     return df[df["stage"].isin(idx)].reset_index(drop=True)
 
 
-def _crossing(y: np.ndarray, level: float, below: bool) -> int | None:
-    hit = np.flatnonzero(y < level) if below else np.flatnonzero(y >= level)
+def pz_crossing(p: np.ndarray, p_z: float) -> int | None:
+    """The sample where the loading reaches p_z to stay: the first k with p[k] >= p_z and
+    p >= p_z/2 at every later sample. A dynamic pressure that passes p_z before jamming (a
+    fast gas compression, then its relaxation to p ~ 0) is not the packing's p_z; an event's
+    pressure drop (a few per cent) does not undo the crossing."""
+    above = p >= p_z
+    # stays[k]: no sample from k on falls below p_z / 2
+    stays = np.minimum.accumulate((p >= 0.5 * p_z)[::-1])[::-1]
+    hit = np.flatnonzero(above & stays)
     return int(hit[0]) if len(hit) else None
 
 
@@ -154,7 +161,7 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
                            "rattler_rule": f"iterated removal of particles with < {rule} "
                                            "contacts"}
     phi, p, r = load["phi"].to_numpy(), load["p"].to_numpy(), load["ek_ep"].to_numpy()
-    kz = _crossing(p, p_z, below=False)
+    kz = pz_crossing(p, p_z)
     if kz is None:
         out.update(phi_z=None, phi_z_err=None, ek_ep_z=None, ek_ep_z_err=None, z_z=None)
     else:
