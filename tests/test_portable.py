@@ -206,3 +206,21 @@ def test_granular_adaptive_decks_say_they_are_not_portable():
     plugin = render_deck(_scene(), resolve(_scene())).text
     assert "fix             lf_deform all lmpflow/adapt 200 expand rate 1e-05 0.01" in plugin
     assert install_plugin(resolve(_scene()), Path("/nonexistent")) is None
+
+
+def test_a_rendered_deck_runs_under_plain_lmp_in_a_fresh_folder(tmp_path):
+    """`lmpflow render -o DIR/deck.lmp` then `cd DIR && lmp -in deck.lmp`, with no
+    checkpoints/ folder made by hand: the deck makes it (the new-user trial's plain run
+    stopped at the first checkpoint stage, "Cannot open restart file")."""
+    from lmpflow.bench.speed import lmp_binary
+
+    root = Path(__file__).resolve().parents[1]
+    exe = Path(sys.executable).parent / "lmpflow"
+    subprocess.run([str(exe), "render", str(root / "docs/guide/examples/first.toml"), "-o",
+                    str(tmp_path / "deck.lmp")], check=True, capture_output=True)
+    assert not (tmp_path / "checkpoints").exists()
+    lmp, env = lmp_binary()
+    done = subprocess.run([str(lmp), "-in", "deck.lmp", "-screen", "none"], cwd=tmp_path,
+                          env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    assert (tmp_path / "checkpoints" / "pz.restart").stat().st_size > 0
