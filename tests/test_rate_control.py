@@ -83,7 +83,9 @@ def test_decompress_unjams_and_gives_phi_j(tmp_path):
     s = _jammed_then([{"type": "decompress", "name": "unload", "strain_rate": 1e-5,
                        "until_p": 1e-7, **ADAPT}])
     text = deck.render_deck(s, resolve(s)).text
-    assert "x trate 3.3333333333333337e-06" in text  # expansion: positive trate
+    # expansion (plugin: the in-LAMMPS fix; pair granular: fix deform with a positive trate)
+    assert ("lmpflow/adapt 200 expand rate 1e-05 0.01" in text
+            if "plugin load" in text else "x trate 3.3333333333333337e-06" in text)
     runner.run(s, tmp_path / "r", progress=False)
     df = store.read_series(tmp_path / "r")
     un = df[df["stage"] == 3]

@@ -128,8 +128,9 @@ def _p_z(analyses: Sequence[RunAnalysis]) -> float:
 
 def _no_data(ax: Axes, why: str) -> None:
     """Say in an empty panel why it is empty (the figure checks still count it empty)."""
-    ax.text(0.5, 0.5, why, transform=ax.transAxes, ha="center", va="center", fontsize=9,
-            wrap=True, gid="no-data")
+    text = getattr(ax, "text2D", ax.text)  # a 3-D panel's text() takes x, y, z
+    text(0.5, 0.5, why, transform=ax.transAxes, ha="center", va="center", fontsize=9,
+         wrap=True, gid="no-data")
 
 
 def figure_12_1(analyses: Sequence[RunAnalysis], path: Path) -> Path:
