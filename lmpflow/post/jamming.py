@@ -23,6 +23,9 @@ from typing import Any
 import numpy as np
 from scipy.optimize import curve_fit
 
+from lmpflow.post import lsq
+from lmpflow.post.lsq import free, linear, power
+
 
 @dataclass(frozen=True)
 class PressureLaw:
@@ -201,27 +204,36 @@ def _bic(y: np.ndarray, fitted: np.ndarray, k: int) -> float:
 
 
 def _bootstrap_sigma(refit, fitted: np.ndarray, resid: np.ndarray, rng: np.random.Generator,
-                     n_boot: int) -> float | None:
+                     n_boot: int, batch: Callable[[np.ndarray], np.ndarray] | None = None
+                     ) -> float | None:
     """Standard deviation of ``refit(fitted + resampled residuals)`` (the parameter of
-    interest); None when fewer than half the refits converge."""
+    interest); None when fewer than half the refits converge.
+
+    ``batch``, when given, refits every resample at once (rows of its argument) and returns
+    the parameter of each, NaN where it cannot vouch for the answer; ``refit`` then runs on
+    those resamples only. The resamples are the same either way (one draw from ``rng``)."""
+    samples = fitted + _block_bootstrap(resid, n_boot, rng)
+    got = np.full(n_boot, np.nan) if batch is None else np.asarray(batch(samples), dtype=float)
     vals = []
-    for r in _block_bootstrap(resid, n_boot, rng):
+    for yb, v in zip(samples, got):
+        if np.isfinite(v):
+            vals.append(float(v))
+            continue
         try:
-            vals.append(refit(fitted + r))
+            vals.append(refit(yb))
         except (RuntimeError, ValueError):
             continue
     return float(np.std(vals)) if len(vals) >= n_boot // 2 else None
 
 
-def _fit_zero(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, n_boot: int
-              ) -> tuple[float, float, float, str] | str:
+def _fit_zero(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, n_boot: int,
+              fast: bool = True) -> tuple[float, float, float, str] | str:
     """Fit y = A (x - x0)^alpha, alpha free in [0.5, 3], or alpha = 1 where the data do not
-    tell them apart (BIC). Returns (x0, bootstrap sigma, alpha, form) or a reason."""
-    def power(f, x0, a, al):
-        return a * np.clip(f - x0, 0, None) ** al
+    tell them apart (BIC). Returns (x0, bootstrap sigma, alpha, form) or a reason.
 
-    def linear(f, x0, a):
-        return a * (f - x0)
+    ``fast``: the bootstrap refits go through :func:`lmpflow.post.lsq.refit_rows` (analytic
+    Jacobian, all resamples at once), and ``curve_fit`` only where it cannot vouch for a
+    row; otherwise every refit is a ``curve_fit`` with a numerical Jacobian (the reference)."""
 
     span = float(x.max() - x.min())
     a0, b0 = np.polyfit(x, y, 1)
@@ -250,8 +262,12 @@ def _fit_zero(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, n_boot: in
         return "the fit explains less than 90% of the variance"
     bounds = ([lo, 0] + ([0.5] if form == "power" else []),
               [float(x.min()), np.inf] + ([3.0] if form == "power" else []))
-    sigma = _bootstrap_sigma(lambda yb: curve_fit(fn, x, yb, p0=par, bounds=bounds,
-                                                  maxfev=2000)[0][0], fitted, resid, rng, n_boot)
+    jac = lsq.power_jac if form == "power" else lsq.linear_jac
+    batch = (None if not fast else
+             lambda ys: lsq.refit_rows(fn, jac, x, ys, np.asarray(par), bounds)[:, 0])
+    sigma = _bootstrap_sigma(lambda yb: curve_fit(fn, x, yb, p0=par, bounds=bounds, maxfev=2000,
+                                                  jac=jac if fast else None)[0][0],
+                             fitted, resid, rng, n_boot, batch)
     if sigma is None:
         return "the bootstrap fits did not converge"
     alpha = float(par[2]) if form == "power" else 1.0
@@ -283,11 +299,13 @@ def _combine(name: str, method: str, results: list[dict], max_err: float) -> Est
 def phi_j_from_pressure(phi: np.ndarray, p: np.ndarray, *, name: str = "phi_J_p0",
                         windows: tuple[tuple[float, float], ...] = P_WINDOWS,
                         min_points: int = 8, max_err: float = 0.01, n_boot: int = 40,
-                        seed: int = 0) -> Estimate:
+                        seed: int = 0, fast: bool = True) -> Estimate:
     """phi_J where p extrapolates to zero: p = A (phi - phi_J)^alpha fitted on each pressure
     window (alpha = 1, the Hookean scaling, unless the data prefer a free alpha by BIC).
 
     Works on a loading or an unloading branch alike (the root lies below the window's phi).
+    ``fast=False`` refits every bootstrap resample with ``curve_fit`` (the reference
+    computation; the default agrees with it to the solvers' tolerance, see :func:`_fit_zero`).
     """
     method = "p = A (phi - phi_J)^alpha -> 0, median over pressure windows"
     phi, p = np.asarray(phi, dtype=float), np.asarray(p, dtype=float)
@@ -304,7 +322,7 @@ def phi_j_from_pressure(phi: np.ndarray, p: np.ndarray, *, name: str = "phi_J_p0
             row["reason"] = f"fewer than {min_points} samples"
         else:
             order = _thin(np.argsort(phi[sel]))
-            fit = _fit_zero(phi[sel][order], p[sel][order], rng, n_boot)
+            fit = _fit_zero(phi[sel][order], p[sel][order], rng, n_boot, fast)
             if isinstance(fit, str):
                 row["reason"] = fit
             else:
@@ -316,19 +334,17 @@ def phi_j_from_pressure(phi: np.ndarray, p: np.ndarray, *, name: str = "phi_J_p0
 def coordination_at_jamming(p: np.ndarray, zstar: np.ndarray, *, name: str = "C_J_p0",
                             windows: tuple[tuple[float, float], ...] = C_WINDOWS,
                             min_points: int = 8, max_err: float = 0.3, n_boot: int = 40,
-                            seed: int = 0) -> Estimate:
+                            seed: int = 0, fast: bool = True) -> Estimate:
     """C_J = z* extrapolated to p -> 0: z* = C_J + B p^beta on each window, with beta = 1/2
     (z* - C_J ~ (phi - phi_J)^(1/2) ~ p^(1/2) near jamming for Hookean contacts) unless the
     data prefer a free beta inside (0.2, 1) (BIC, as :func:`phi_j_from_pressure`; a free fit
     whose beta or C_J ends on a bound is no evidence for it, and the square root stands).
+    ``fast`` as in :func:`phi_j_from_pressure`.
     """
     method = "z* = C_J + B p^beta -> p = 0 (beta = 1/2 unless BIC prefers it free), median over " \
              "pressure windows"
     p, c = np.asarray(p, dtype=float), np.asarray(zstar, dtype=float)
     rng = np.random.default_rng(seed)
-
-    def free(x, cj, b, beta):
-        return cj + b * x**beta
 
     def sqrt_fit(x, y):
         a = np.column_stack([np.ones_like(x), np.sqrt(x)])
@@ -362,13 +378,22 @@ def coordination_at_jamming(p: np.ndarray, zstar: np.ndarray, *, name: str = "C_
                 form, fitted = "free", fit_f
         except (RuntimeError, ValueError):
             pass
+        batch: Callable[[np.ndarray], np.ndarray] | None = None
         if form == "sqrt":
             def refit(yb):
                 return sqrt_fit(x, yb)[0]
+            if fast:  # every resample's least squares at once (the same normal equations)
+                def batch(ys, x=x):
+                    a = np.column_stack([np.ones_like(x), np.sqrt(x)])
+                    return np.linalg.lstsq(a, ys.T, rcond=None)[0][0]
         else:
             def refit(yb):
-                return curve_fit(free, x, yb, p0=par_f, bounds=bounds, maxfev=2000)[0][0]
-        sigma = _bootstrap_sigma(refit, fitted, y - fitted, rng, n_boot)
+                return curve_fit(free, x, yb, p0=par_f, bounds=bounds, maxfev=2000,
+                                 jac=lsq.free_jac if fast else None)[0][0]
+            if fast:
+                def batch(ys, x=x, par_f=par_f):
+                    return lsq.refit_rows(free, lsq.free_jac, x, ys, par_f, bounds)[:, 0]
+        sigma = _bootstrap_sigma(refit, fitted, y - fitted, rng, n_boot, batch)
         if sigma is None:
             row["reason"] = "the bootstrap fits did not converge"
         else:
