@@ -25,7 +25,7 @@ import pandas as pd
 from lmpflow.bench.ladder_series import read_archive
 from lmpflow.io.tables import plus_minus
 from lmpflow.post import jamming
-from lmpflow.post.summary import noise_table, realisation_noise
+from lmpflow.post.noise import noise_table, realisation_noise
 
 ROOT = Path(__file__).resolve().parents[1]
 CONV = ROOT / "benchmarks" / "convergence"

@@ -131,8 +131,10 @@ def test_summary_prefers_unloading_and_names_every_estimator():
     # a quasi-static unloading (E_k/E_p = 1e-7): C_J from the windows next to p = 0
     assert s["C_J_estimator"] == "C_J_p0_unload_low"
     assert abs(s["C_J"] - 5.0) < 0.05 and s["C_J_err"] is not None
-    # a dynamic one: the higher windows' estimate, the low one failed and saying why
-    shaken = _series(uphi, 0.45 * np.clip(uphi - 0.646, 0, None), 2, ek_ep=0.1)
+    # dynamic next to p = 0 only (E_k/E_p = 0.1 up to p = 3e-4, 1e-7 above): the higher
+    # windows' estimate, the low one failed and saying why, and a note on C_J and phi_J
+    up = 0.45 * np.clip(uphi - 0.646, 0, None)
+    shaken = _series(uphi, up, 2).assign(ek_ep=np.where(up <= 3e-4, 0.1, 1e-7))
     s = summarize(pd.concat([load, shaken], ignore_index=True),
                   ["generate", "compress", "decompress"], p_z=0.01, mu=0.1)
     # within the package's own C tolerance (the accurate preset's 0.1), not its 0.3 fit limit
@@ -142,6 +144,21 @@ def test_summary_prefers_unloading_and_names_every_estimator():
     assert s["C_J_err"] < TOL_C
     assert "dynamic unloading" in s["estimators"]["C_J_p0_unload_low"]["flag"]
     assert s["phi_J_flag"] == "" and s["C_J_flag"] == ""
+    assert "dynamic next to p = 0" in s["C_J_note"] and "C_J_p0_unload_low" in s["C_J_note"]
+    assert "dynamic next to p = 0" in s["phi_J_note"]
+    # dynamic in C_J_p0_unload's own windows too: flagged, so C_J is the loading's, and
+    # the note says why; phi_J_unload flagged likewise, so phi_J is the loading's
+    flowing = _series(uphi, up, 2, ek_ep=0.1)
+    s = summarize(pd.concat([load, flowing], ignore_index=True),
+                  ["generate", "compress", "decompress"], p_z=0.01, mu=0.1)
+    assert "dynamic unloading in its fit windows" in s["estimators"]["C_J_p0_unload"]["flag"]
+    assert "dynamic unloading in its fit windows" in s["estimators"]["phi_J_unload"]["flag"]
+    assert s["phi_J_estimator"] == "phi_J_p0" and s["C_J_estimator"] == "C_J_p0"
+    assert s["C_J_note"].startswith("not from the unloading") and s["phi_J_note"] == ""
+    # a quasi-static unloading has no note
+    s = summarize(pd.concat([load, unload], ignore_index=True),
+                  ["generate", "compress", "decompress"], p_z=0.01, mu=0.1)
+    assert s["C_J_note"] == "" and s["phi_J_note"] == ""
 
 
 def test_summary_flags_a_phi_j_past_phi_z():

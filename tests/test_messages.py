@@ -242,8 +242,14 @@ def test_status_of_a_run_folder_says_where_it_stopped(stopped):
 
 
 def test_summary_of_an_unfinished_run_gives_no_phi_j(stopped):
-    res = subprocess.run([str(BIN / "lmpflow"), "summary", str(stopped)], capture_output=True,
-                         text=True)
+    text = subprocess.run([str(BIN / "lmpflow"), "summary", str(stopped)],
+                          capture_output=True, text=True)
+    assert text.returncode == 0, text.stderr
+    assert "UNFINISHED: interrupted in stage 'window'" in text.stdout
+    assert re.search(r"^phi_J +– \(unfinished run", text.stdout, re.M)  # no value, and why
+    assert re.search(r"^run mu=0.1 rate=0.0001 N=50 seed=1 ", text.stdout)  # by parameters
+    res = subprocess.run([str(BIN / "lmpflow"), "summary", str(stopped), "--json"],
+                         capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert out["phi_J"] is None and out["C_J"] is None and out["z_J"] is None
@@ -252,6 +258,16 @@ def test_summary_of_an_unfinished_run_gives_no_phi_j(stopped):
     assert "unfinished run" in res.stderr
     assert json.loads((stopped / "summary.json").read_text())["phi_J"] is None
     assert out["estimators"]  # what it had so far stays, for a look
+
+
+def test_summary_of_a_run_from_a_checkpoint_takes_that_runs_loading(packing, stopped):
+    """As ``report`` does: a sweep branch's phi_z and loading estimators are those of the run
+    that wrote its restart file, so ``summary`` and ``report`` give one answer."""
+    pack = packing.parent.parent
+    branch, own = summarize_run(stopped, write=False), summarize_run(pack, write=False)
+    assert branch["loading_from"] == str(pack) and own["loading_from"] is None
+    assert branch["phi_z"] == own["phi_z"] and branch["phi_z"] is not None
+    assert branch["estimators"]["phi_J_p0"] == own["estimators"]["phi_J_p0"]
 
 
 def test_report_of_an_unfinished_run_shows_a_dash_and_why(stopped, tmp_path):

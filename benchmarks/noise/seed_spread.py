@@ -24,7 +24,7 @@ within the ladder (rates 1e-6..1e-3, dt x 1 and x 2); the per-group spreads are 
     .venv/bin/python benchmarks/noise/seed_spread.py
 
 writes inputs/presets/seed_spread.csv (shipped: ``lmpflow summary`` reads it to give a single
-run's estimate its realisation noise, :func:`lmpflow.post.summary.realisation_noise`) and
+run's estimate its realisation noise, :func:`lmpflow.post.noise.realisation_noise`) and
 benchmarks/noise/seed_spread.md. Cost: a second (reads one CSV).
 """
 

@@ -81,9 +81,66 @@ def brief(summary: dict) -> str:
     return json.dumps({**summary, "estimators": est}, indent=1)
 
 
+SUMMARY_DIGITS = {"phi": 4, "C": 2}
+"""Decimals of a value whose error is unknown, by its kind (phi_*, C_J_*)."""
+
+
+def summary_text(summary: dict, run_dir: Path) -> str:
+    """A run's summary as a reader wants it: the run named by its parameters, phi_J and C_J
+    (value ± fit error, ± the total with the realisation noise where measured, the
+    estimator, any flag and note), the state at p_z, the pressure law, then every estimator
+    one a line; what ``summary --json`` prints in full is in RUN_DIR/summary.json."""
+    from lmpflow.figures.format import value_error
+    from lmpflow.io.folder import RunFolder
+    from lmpflow.post.analysis import name_values, run_name
+    from lmpflow.post.summary import stored_scene
+
+    def digits(key: str) -> int:
+        return SUMMARY_DIGITS["C" if key.startswith("C_J") else "phi"]
+
+    s = summary
+    values = name_values(stored_scene(run_dir))
+    lines = [f"run {run_name(values, ['mu', 'strain_rate', 'n', 'seed'])}  ({run_dir})"]
+    if s.get("loading_from"):
+        lines.append(f"  loading branch (phi_z, phi_J on loading, C_J on loading) from the run "
+                     f"it was prepared from: {s['loading_from']}")
+    if s.get("unfinished"):
+        lines.append(f"  UNFINISHED: {s['unfinished']}")
+    rows: list[tuple[str, str, str]] = []
+    for key in ("phi_J", "C_J"):
+        flag = s.get(f"{key}_flag") or ""
+        text = value_error(s.get(key), s.get(f"{key}_err"), digits(key), flag)
+        total = s.get(f"{key}_err_total")
+        if s.get(key) is not None and total is not None:
+            text += f" (fit); ± {total:.2g} with the seed-to-seed noise"
+        rows.append((key, text, s.get(f"{key}_estimator") or "–"))
+        if flag and s.get(key) is not None:
+            rows.append(("", f"flag: {flag}", ""))
+        if s.get(f"{key}_note"):
+            rows.append(("", f"note: {s[f'{key}_note']}", ""))
+    rows.append(("phi_z", value_error(s.get("phi_z"), s.get("phi_z_err"), 4),
+                 f"p_z = {s.get('p_z', float('nan')):g}"))
+    rows.append(("E_k/E_p at p_z", value_error(s.get("ek_ep_z"), s.get("ek_ep_z_err"), 3),
+                 "16-84 % half-range"))
+    if s.get("lambda") is not None:
+        rows.append(("lambda, gamma_p", value_error(s["lambda"], s.get("lambda_err"), 3) + ", "
+                     + value_error(s.get("gamma_p"), s.get("gamma_p_err"), 3), "eq. (12.7)"))
+    rows.append(("estimators", "", ""))
+    for name, e in s.get("estimators", {}).items():
+        shown = value_error(e.get("value"), e.get("err"), digits(name), e.get("flag"))
+        flag = e.get("flag") if e.get("value") is not None else ""
+        rows.append((f"  {name}", shown + (f"  flagged: {flag}" if flag else ""), ""))
+    width = max(len(r[0]) for r in rows)
+    lines += [(f"{a:<{width}}  {b}" + (f"  [{c}]" if c else "")).rstrip() for a, b, c in rows]
+    lines.append(f"rattler rule: {s.get('rattler_rule')}; threshold {s.get('threshold'):g}; "
+                 f"every field: {RunFolder(run_dir).summary} (or --json)")
+    return "\n".join(lines)
+
+
 PRESET_HELP = ("a preset is a named protocol, fast | balanced | accurate: the time step and "
                "stage rates picked from the accuracy bench's front (BENCHMARKS.md), applied "
-               "before --set; `lmpflow info CONFIG --preset NAME` lists what it changes")
+               "before --set; `lmpflow info CONFIG --preset NAME` lists what it changes and "
+               "says when two names are one protocol (balanced is accurate's now)")
 
 set_option = click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
                           help="override a config key, e.g. material.mu=0.1 or "

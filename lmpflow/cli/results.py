@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, TypeVar
 
 import click
 
-from lmpflow.cli.common import brief, clear_errors, fail, nonempty, warn
+from lmpflow.cli.common import brief, clear_errors, fail, nonempty, summary_text, warn
 from lmpflow.errors import ConfigError
 from lmpflow.io.folder import SweepFolder, is_run, runs_under
 from lmpflow.io.tables import FORMATS
@@ -28,14 +28,18 @@ F = TypeVar("F", bound=Callable[..., object])
 @click.option("--threshold", type=float, default=1e-5, show_default=True,
               help="ek_ep level defining phi_J")
 @click.option("--p-z", type=float, default=None, help="default: the scene's checkpoint pressure")
-def summary(run_dir: Path, threshold: float, p_z: float | None) -> None:
-    """JSON summary of a run: phi_J and C_J (error, estimator, flags), every estimator, the
-    state at p_z; the per-window fit details are in RUN_DIR/summary.json."""
+@click.option("--json", "as_json", is_flag=True,
+              help="print the summary as JSON (every field but the per-window fit details)")
+def summary(run_dir: Path, threshold: float, p_z: float | None, as_json: bool) -> None:
+    """Summary of a run, named by its parameters: phi_J and C_J (error, estimator, flags,
+    notes), the state at p_z, every estimator; --json for machines. A sweep branch's
+    loading is the run it was prepared from, as in `report`. Everything, with the
+    per-window fit details, is in RUN_DIR/summary.json."""
     from lmpflow.post.summary import summarize_run
 
     with clear_errors():
         res = summarize_run(run_dir, threshold=threshold, p_z=p_z)
-    click.echo(brief(res))
+        click.echo(brief(res) if as_json else summary_text(res, run_dir))
     if res.get("unfinished"):
         warn(f"{run_dir} is an unfinished run, so no phi_J or C_J is given: "
              f"{res['unfinished']}")

@@ -9,13 +9,13 @@ from pathlib import Path
 import click
 
 from lmpflow.cli.common import (
-    brief,
     clear_errors,
     fail,
     load_scene,
     nonempty,
     preset_option,
     set_option,
+    summary_text,
     warn,
 )
 from lmpflow.errors import ConfigError
@@ -278,6 +278,8 @@ def info(cfg: str, sets: tuple[str, ...], preset: str | None) -> None:
                   + (" (unchanged)" if a == b else "")
                   + (f", then --set {k}={then[k]}" if k in then else "")) for k, a, b in done]
         rows += [(f"preset {preset}", f"not applied: no stage {s!r} here") for s in skipped]
+        if presets.identity_note(preset):
+            rows.append((f"preset {preset}", presets.identity_note(preset)))
     line, warnings = estimate_line(scene, Path("runs") / scene.name)
     rows += [("estimate", line), *(("warning", w) for w in warnings)]
     width = max(len(r[0]) for r in rows)
@@ -307,5 +309,5 @@ def demo(out: Path, progress: bool) -> None:
 
     scene = load_scene("default", ())
     execute(scene, out, False, progress)
-    click.echo(brief(summarize_run(out)))
+    click.echo(summary_text(summarize_run(out), out))
     click.echo(f"figure: {plot_run(out)}")

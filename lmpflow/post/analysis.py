@@ -18,16 +18,15 @@ import numpy as np
 import pandas as pd
 
 from lmpflow.contacts import network
-from lmpflow.io.folder import is_run
 from lmpflow.io.store import RunData, read_run
 from lmpflow.model.config import Compress, Scene
 from lmpflow.post.summary import (
     default_p_z,
     loading_branch,
     stage_types,
-    summarize_cached,
-    unloading_branch,
+    summarize_data,
 )
+from lmpflow.post.summary import prepared_from as prepared_from  # its home: summary
 from lmpflow.post.transitions import Detector, Transitions, detect
 
 WINDOW_WIDTH = 0.004
@@ -124,10 +123,7 @@ def analyse(data: RunData, loading: RunData | None = None, detector: Detector = 
     load_df, load_scene = (df, scene) if loading is None else (loading.series, loading.scene)
     load_types = stage_types(load_scene)
     p_z = default_p_z(load_scene) if p_z is None else p_z
-    own_unload = unloading_branch(df, stage_types(scene))
-    summ = summarize_cached(load_df, load_types, threshold=threshold, p_z=p_z,
-                            mu=scene.material.mu, rule=scene.output.rattler_min_contacts,
-                            unload=own_unload)
+    summ = summarize_data(data, loading, threshold=threshold, p_z=p_z)  # as `summary` gives it
     win = window_rows(df, scene, p_z)
     tr = detect(win["ek_ep"].to_numpy(), win["time"].to_numpy(), win["p"].to_numpy(),
                 detector, step=win["step"].to_numpy())
@@ -158,39 +154,62 @@ def analyse_run(run_dir: str | Path, detector: Detector = Detector(), *,
     return analyse(data, loading, detector, threshold=threshold, p_z=p_z)
 
 
-def prepared_from(scene: Scene) -> Path | None:
-    """The run folder that wrote the restart file this run starts from, if it is an lmpflow
-    run (``<run>/checkpoints/<name>.restart``): its loading branch is this run's."""
-    first = scene.stages[0]
-    if first.type != "restart" or not first.path:
-        return None
-    folder = Path(first.path).parent.parent
-    return folder if is_run(folder) else None
-
-
 TABLE_ESTIMATORS = ("phi_J_energy", "phi_J_p0", "phi_J_unload", "phi_J_unload_cross",
                     "C_J_p0", "C_J_p0_unload", "C_J_at_phi",
                     "C_J_p0_rule2", "C_J_p0_rule4", "C_J_p0_rule4_once", "C_J_p0_unload_low")
 
 
+NAME_KEYS: tuple[tuple[str, str], ...] = (
+    ("mu", "mu"), ("strain_rate", "rate"), ("kt_over_kn", "kt/kn"), ("gamma_n", "gamma_n"),
+    ("gammat_over_gamman", "gt/gn"), ("n", "N"), ("seed", "seed"))
+"""The parameters a run is named by (:func:`run_name`), as ``key=value``, in this order."""
+
+
+def name_values(scene: Scene) -> dict[str, float]:
+    """The values of :data:`NAME_KEYS` of a run of ``scene``."""
+    return {**run_params(scene), "seed": int(scene.particles.seed)}
+
+
+def run_name(values: dict[str, float], keys: list[str] | None = None) -> str:
+    """A run named by its parameters: ``mu=0.1 rate=0.0003 seed=2`` (``keys`` of
+    :data:`NAME_KEYS`; default all of them)."""
+    keys = [k for k, _ in NAME_KEYS] if keys is None else keys
+    short = dict(NAME_KEYS)
+    return " ".join(f"{short[k]}={values[k]:g}" for k in keys if k in values)
+
+
+def run_names(analyses: list[RunAnalysis]) -> list[str]:
+    """One name per run by the parameters of :data:`NAME_KEYS` that differ between these
+    runs (``mu`` when none does); runs that still share a name get their folder's name in
+    brackets."""
+    values = [name_values(a.scene) for a in analyses]
+    keys = [k for k, _ in NAME_KEYS if len({v[k] for v in values}) > 1] or ["mu"]
+    names = [run_name(v, keys) for v in values]
+    return [f"{n} ({a.label})" if names.count(n) > 1 else n for n, a in zip(names, analyses)]
+
+
 def table(analyses: list[RunAnalysis]) -> pd.DataFrame:
     """Table 12.2: one row per run (sorted by mu), with each number's uncertainty and the
-    estimator it comes from, and every other estimator beside it."""
+    estimator it comes from, and every other estimator beside it. ``run`` names the run by
+    its parameters (:func:`run_names`), ``folder`` is its folder; ``flags`` holds the flags
+    and then the notes (``note: ...``) of phi_J and C_J."""
     rows = []
-    for a in analyses:
+    for a, name in zip(analyses, run_names(analyses)):
         s = a.summary
         row: dict[str, Any] = {"mu": a.params["mu"]}
         for k in ("phi_J", "phi_J_err", "phi_J_estimator", "C_J", "C_J_err", "C_J_estimator",
                   "phi_z", "phi_z_err", "ek_ep_z", "ek_ep_z_err"):
             row[k] = s.get(k)
+        notes = [f"note: {k} {s[f'{k}_note']}" for k in ("phi_J", "C_J") if s.get(f"{k}_note")]
         row.update(events_window=s["events_window"], flags="; ".join(
-            f for f in (s.get("phi_J_flag"), s.get("C_J_flag")) if f))
+            f for f in (s.get("phi_J_flag"), s.get("C_J_flag"), *notes) if f))
         for name in TABLE_ESTIMATORS:
             e = s.get("estimators", {}).get(name, {})
             row[name], row[f"{name}_err"] = e.get("value"), e.get("err")
             row[f"{name}_flag"] = e.get("flag", "not run")
         row.update({"lambda": s.get("lambda"), "gamma_p": s.get("gamma_p"), "n": a.params["n"],
-                    "strain_rate": a.params["strain_rate"], "run": a.label})
+                    "strain_rate": a.params["strain_rate"], "run": name,
+                    "folder": str(a.run_dir)})
         rows.append(row)
     return pd.DataFrame(rows).sort_values(["mu", "run"]).reset_index(drop=True)
 

@@ -26,6 +26,11 @@ uncertainty, method and flag:
 the scene's rattler rule.
 ``phi_J_flag`` / ``C_J_flag`` say why a value is not to be trusted: a failed or flagged
 estimator, a phi_J at or past phi_z, a C_J outside the isostatic bounds.
+An unloading estimator whose own fit windows are dynamic (median E_k/E_p there above
+:data:`lmpflow.post.jamming.DYNAMIC_EK_EP`, :func:`dynamic_unloading`) is flagged, and so not
+chosen. An unloading that is dynamic next to p = 0 only (1e-6 <= p <= 3e-4, where
+``C_J_p0_unload_low`` then fails) still gives ``phi_J_unload`` and ``C_J_p0_unload`` from
+their windows above it, and ``phi_J_note`` / ``C_J_note`` say so.
 ``lambda``, ``gamma_p`` (with ``_err``): fit of eq. (12.7) on the loading branch above phi_J
 (:func:`lmpflow.post.jamming.fit_pressure_law`). ``phi_z``, ``ek_ep_z``: where p first reaches
 ``p_z`` on the loading branch (interpolated; ``phi_z_err`` half the sample spacing,
@@ -39,7 +44,6 @@ protocol) is often several times larger. :func:`summarize_run` adds it to ``phi_
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -47,11 +51,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
-from lmpflow.io.folder import RunFolder, write_json
+from lmpflow.io.folder import RunFolder, is_run, write_json
 from lmpflow.io.output import cached_json, code_version, fingerprint
-from lmpflow.io.store import read_run, read_scene
+from lmpflow.io.store import RunData, read_run, read_scene
 from lmpflow.io.store import scene_of as scene_of  # re-exported: the store validates it
 from lmpflow.model.config import Scene, rattler_rule
+from lmpflow.post.noise import NOISE_KEYS as NOISE_KEYS  # re-exported: a summary's error bars
+from lmpflow.post.noise import NOISE_TABLE as NOISE_TABLE
+from lmpflow.post.noise import add_noise as add_noise
+from lmpflow.post.noise import noise_table as noise_table
+from lmpflow.post.noise import realisation_noise as realisation_noise
 
 if TYPE_CHECKING:  # imported where it fits: a cached summary needs no scipy.optimize
     from lmpflow.post import jamming
@@ -115,8 +124,34 @@ def estimators(load: pd.DataFrame, unload: pd.DataFrame | None, *,
         out["phi_J_unload_cross"] = jamming.unloading_crossing(uphi, up)
         out.update(_coordination(unload, "C_J_p0_unload"))
         out.update(_coordination(unload, "C_J_p0_unload_low", quasistatic=True))
+        for key, windows in (("C_J_p0_unload", jamming.C_WINDOWS),
+                             ("phi_J_unload", jamming.P_WINDOWS)):
+            dyn = dynamic_unloading(unload, windows=windows)  # its own fit windows flow
+            if dyn and out[key].value is not None:
+                out[key] = replace(out[key], flag="; ".join(
+                    f for f in (out[key].flag, f"dynamic unloading in its fit windows "
+                                f"({dyn})") if f))
     out.update(_coordination(load, "C_J_p0"))
     return out
+
+
+def dynamic_unloading(unload: pd.DataFrame,
+                      windows: tuple[tuple[float, float], ...] | None = None) -> str:
+    """Why the unloading is not quasi-static over ``windows`` (default: the windows next to
+    p = 0 of :data:`lmpflow.post.jamming.C_WINDOWS_LOW`, 1e-6 <= p <= 3e-4): its median
+    E_k/E_p there above :data:`lmpflow.post.jamming.DYNAMIC_EK_EP`, as
+    :func:`lmpflow.post.jamming.coordination_quasistatic` decides; '' when it is quasi-static
+    there or has no sample there."""
+    from lmpflow.post import jamming
+
+    windows = jamming.C_WINDOWS_LOW if windows is None else windows
+    lo, hi = min(w[0] for w in windows), max(w[1] for w in windows)
+    p, r = unload["p"].to_numpy(dtype=float), unload["ek_ep"].to_numpy(dtype=float)
+    near = r[(p >= lo) & (p <= hi) & np.isfinite(r)]
+    if not len(near) or float(np.median(near)) <= jamming.DYNAMIC_EK_EP:
+        return ""
+    return (f"median E_k/E_p = {float(np.median(near)):.2g} at {lo:g} <= p <= {hi:g}, "
+            f"> {jamming.DYNAMIC_EK_EP:g}")
 
 
 def _coordination(branch: pd.DataFrame, name: str, quasistatic: bool = False
@@ -189,6 +224,24 @@ def summarize(df: pd.DataFrame, stage_types: list[str], *, threshold: float = 1e
                  if pj is not None and
                  pj.name == "phi_J_unload" else ("C_J_p0", "C_J_at_phi"))
     out.update(_reported("C_J", cj, "" if cj is None else jamming.implausible_c(cj, mu)))
+    dyn = "" if not len(unload) else dynamic_unloading(unload)
+    out["phi_J_note"] = (f"from an unloading that is dynamic next to p = 0 ({dyn}); "
+                         "its p -> 0 fit uses 1e-4 <= p <= 1e-2 only (on the rate ladder "
+                         "such unloadings, I_v <= 1e-3, gave phi_J_unload within 0.002 of "
+                         "the chapter-protocol estimate, BENCHMARKS.md)"
+                         if dyn and pj is not None and pj.name == "phi_J_unload" else "")
+    fix = (" (a quasi-static unloading there, e.g. max_inertial <= 3e-5 below p = 2e-3 as "
+           "preset accurate sets, gives C_J_p0_unload_low)")
+    unl = ests.get("C_J_p0_unload")
+    if not dyn or (cj is not None and cj.name == "C_J_p0_unload_low"):
+        out["C_J_note"] = ""
+    elif cj is not None and cj.name == "C_J_p0_unload":
+        out["C_J_note"] = (f"from the unloading's windows 1e-4 <= p <= 1e-2: it is dynamic "
+                           f"next to p = 0 ({dyn}), so C_J_p0_unload_low failed" + fix)
+    else:
+        out["C_J_note"] = (f"not from the unloading, dynamic next to p = 0 ({dyn}; "
+                           f"C_J_p0_unload: {(unl.flag if unl is not None else '') or 'not run'})"
+                           ": " + (f"{cj.name} instead" if cj is not None else "no C_J") + fix)
     if pj is not None and pj.value is not None and len(phi):
         k = int(np.searchsorted(np.maximum.accumulate(phi), pj.value))
         k = min(k, len(phi) - 1)
@@ -214,6 +267,34 @@ def summarize_cached(df: pd.DataFrame, stage_types: list[str], *, threshold: flo
     kw: dict[str, Any] = {"threshold": threshold, "p_z": p_z, "mu": mu, "rule": rule}
     key = fingerprint(df, stage_types, unload, kw, code_version())
     return cached_json("summary", key, lambda: summarize(df, stage_types, unload=unload, **kw))
+
+
+def prepared_from(scene: Scene) -> Path | None:
+    """The run folder that wrote the restart file this run starts from, if it is an lmpflow
+    run (``<run>/checkpoints/<name>.restart``): its loading branch is this run's."""
+    first = scene.stages[0]
+    if first.type != "restart" or not first.path:
+        return None
+    folder = Path(first.path).parent.parent
+    return folder if is_run(folder) else None
+
+
+def summarize_data(data: RunData, loading: RunData | None = None, *,
+                   threshold: float = 1e-5, p_z: float | None = None) -> dict[str, Any]:
+    """The summary of one run's data, as ``summary`` and ``report`` both give it: the
+    loading branch, jamming point and p_z state from ``loading`` (the data of the run it was
+    prepared from, :func:`prepared_from`) when given, else from the run itself; its own
+    unloading; p_z the loading scene's checkpoint pressure unless given; mu and rattler rule
+    the run's (:func:`summarize_cached`)."""
+    scene = data.scene
+    load_df, load_scene = ((data.series, scene) if loading is None
+                           else (loading.series, loading.scene))
+    res = summarize_cached(load_df, stage_types(load_scene), threshold=threshold,
+                           p_z=default_p_z(load_scene) if p_z is None else p_z,
+                           mu=scene.material.mu, rule=scene.output.rattler_min_contacts,
+                           unload=unloading_branch(data.series, stage_types(scene)))
+    res["loading_from"] = None if loading is None else str(loading.path)
+    return res
 
 
 def stored_scene(run_dir: str | Path) -> Scene:
@@ -292,129 +373,12 @@ def withhold(summary: dict[str, Any], why: str) -> dict[str, Any]:
     return summary
 
 
-NOISE_KEYS = ("phi_J", "C_J", "phi_z")
-"""The reported results that carry their realisation noise (:func:`add_noise`)."""
-NOISE_TABLE = "seed_spread.csv"
-"""The seed-to-seed spread per estimator, mu and N, in the shipped ``inputs/presets`` (from the
-rate ladder's seeds: ``benchmarks/noise/seed_spread.py``, ``benchmarks/noise/seed_spread.md``)."""
-
-
-def noise_table(path: str | Path | None = None) -> pd.DataFrame:
-    """The table of seed-to-seed spread (:data:`NOISE_TABLE`, or ``path``): one row per
-    (quantity, mu, n) with its realisation sd ``sd`` (NaN where too few packings), effective
-    ``dof`` and, in the shipped table, the raw pooled seed sd ``sd_seeds`` and the runs' mean
-    fit variance ``mean_fit_var`` it was corrected by (``benchmarks/noise/seed_spread.py``)."""
-    if path is None:
-        from lmpflow.model.presets import preset_dir
-
-        path = preset_dir() / NOISE_TABLE
-    return pd.read_csv(path)
-
-
-def realisation_noise(estimator: str, mu: float, n: int,
-                      table: pd.DataFrame | None = None) -> tuple[float | None, str]:
-    r"""The realisation sd of ``estimator`` for ``mu`` and ``n`` spheres, and where it comes from.
-
-    The table's ``sd`` is the seed spread with the fit scatter taken out once,
-
-    .. math::
-
-        \sigma_\mathrm{real} = \sqrt{\max(s_\mathrm{seeds}^2 - \overline{e^2},\, 0)},
-
-    :math:`s_\mathrm{seeds}` the pooled sd of the fitted values over seeds and
-    :math:`\overline{e^2}` those runs' mean squared fit error (a fitted value scatters by its
-    packing and by its fit).
-
-    Returns
-    -------
-    tuple of (float or None, str)
-        ``(sd, note)``. At a measured N its measured sd; a cell measured with too few packings
-        (``dof`` < 2, ``sd`` NaN) gives None and says so; between two measured sizes the sd
-        interpolated in log sd against log N; outside them (or for an estimator or mu not
-        measured) None, the note saying so and, off the sizes, the N^-1/2 guess from the
-        nearest measured N (not applied).
-    """
-    t = noise_table() if table is None else table
-    every = t[(t["quantity"] == estimator) & np.isclose(t["mu"], mu, rtol=1e-9, atol=1e-12)]
-    where = f"mu = {mu:g}, the rate ladder's seeds ({NOISE_TABLE})"
-    here = every[(every["n"] == n) & ~np.isfinite(every["sd"].astype(float))]
-    if not here.empty:
-        r = here.iloc[0]
-        why = r["note"] if "note" in r and isinstance(r["note"], str) and r["note"] else (
-            f"dof {int(r['dof'])} < 2")
-        return None, (f"realisation noise of {estimator} at N = {n}, {where}: too few "
-                      f"packings ({why})")
-    rows = every[np.isfinite(every["sd"].astype(float))].sort_values("n")
-    if rows.empty:
-        return None, (f"realisation noise of {estimator} not measured at mu = {mu:g} "
-                      f"({NOISE_TABLE})")
-    sizes, sd = rows["n"].to_numpy(int), rows["sd"].to_numpy(float)
-    if n in sizes:
-        r = rows[rows["n"] == n].iloc[0]
-        return float(r["sd"]), (f"seed-to-seed sd of {estimator} measured at N = {n}, "
-                                f"{where} (dof {int(r['dof'])})")
-    if sizes[0] < n < sizes[-1] and (sd > 0).all():
-        k = int(np.searchsorted(sizes, n))
-        f = (math.log(n) - math.log(sizes[k - 1])) / (math.log(sizes[k]) - math.log(sizes[k - 1]))
-        v = math.exp((1 - f) * math.log(sd[k - 1]) + f * math.log(sd[k]))
-        return v, (f"seed-to-seed sd of {estimator} interpolated (log-log) between N = "
-                   f"{sizes[k - 1]} and {sizes[k]}, {where}")
-    near = int(np.argmin(np.abs(np.log(sizes) - math.log(max(n, 1)))))
-    guess = sd[near] * math.sqrt(sizes[near] / max(n, 1))
-    return None, (f"realisation noise not measured at N = {n} (measured at N = "
-                  f"{', '.join(map(str, sizes))}, {where}); N^-1/2 from N = {sizes[near]} "
-                  f"would give {guess:.2g}, not applied")
-
-
-def add_noise(summary: dict[str, Any], mu: float, n: int,
-              table: pd.DataFrame | None = None) -> dict[str, Any]:
-    r"""Give each reported result of :data:`NOISE_KEYS` its realisation noise.
-
-    Writes ``<key>_noise`` (:math:`\sigma_\mathrm{real}`, the seed-to-seed sd of its
-    estimator at this mu and N with the fit scatter taken out, :func:`realisation_noise`;
-    None where not measured), ``<key>_noise_note`` (where it comes from, or why there is none)
-    and ``<key>_err_total``,
-
-    .. math::
-
-        e_\mathrm{total} = \sqrt{e^2 + \sigma_\mathrm{real}^2},
-
-    :math:`e` the run's own fit error ``<key>_err``: the uncertainty of this one packing as a
-    sample of its protocol's ensemble, the fit error counted once. None without a noise, and
-    None when the fit error is missing (a failed or flagged estimate), the note then saying
-    why (a total from the noise alone would pass for a complete error bar). A result that is
-    None gets none. In place; returned.
-    """
-    missing = ""
-    try:
-        t: pd.DataFrame | None = noise_table() if table is None else table
-    except OSError as exc:  # a source tree without it
-        t, missing = None, f"no table of realisation noise ({exc})"
-    for key in NOISE_KEYS:
-        value = summary.get(key)
-        if value is None:
-            continue
-        est = summary.get(f"{key}_estimator") or key
-        sd, note = (None, missing) if t is None else realisation_noise(est, mu, n, t)
-        fit = summary.get(f"{key}_err")
-        total = None
-        if sd is not None:
-            if fit is None or not math.isfinite(float(fit)):
-                flag = summary.get(f"{key}_flag")
-                note += (f"; no {key}_err_total: the fit error {key}_err is missing"
-                         + (f" ({flag})" if flag else ""))
-            else:
-                total = float(math.hypot(float(fit), sd))
-        summary[f"{key}_noise"] = sd
-        summary[f"{key}_noise_note"] = note
-        summary[f"{key}_err_total"] = total
-    return summary
-
-
 def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | None = None,
                   write: bool = True) -> dict[str, Any]:
     """:func:`summarize` on a run folder; writes ``summary.json`` there when ``write``
-    (atomically: a kill leaves the old file or the new one). An unfinished run's summary
+    (atomically: a kill leaves the old file or the new one). A run started from another
+    run's checkpoint (a sweep branch) takes that run's loading branch, as ``report`` does
+    (:func:`summarize_data`), so both give one phi_J and C_J. An unfinished run's summary
     says so and gives no phi_J or C_J (:func:`withhold`).
 
     Raises
@@ -426,9 +390,9 @@ def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | 
     run_dir = Path(run_dir)
     data = read_run(run_dir, snapshots=False)  # the HDF5 file, once, validated
     scene = data.scene
-    res = summarize_cached(data.series, stage_types(scene), threshold=threshold,
-                           p_z=default_p_z(scene) if p_z is None else p_z,
-                           mu=scene.material.mu, rule=scene.output.rattler_min_contacts)
+    prep = prepared_from(scene)  # a sweep branch: its loading is its prepare's, as in report
+    res = summarize_data(data, None if prep is None else read_run(prep, snapshots=False),
+                         threshold=threshold, p_z=p_z)
     why = unfinished(run_dir)
     if why is not None:
         withhold(res, why)
