@@ -41,6 +41,33 @@ def read(name: str) -> dict[str, Any]:
     return tomllib.loads(path.read_text())
 
 
+def same_as(name: str) -> list[str]:
+    """The other shipped presets that set exactly what preset ``name`` sets (time step, rates
+    and stage keys): one protocol under two names, as when the accuracy front picks the same
+    cheapest protocol for two tolerance bands."""
+    mine = read(name)
+    return [other for other in names() if other != name and read(other) == mine]
+
+
+def identity_note(name: str) -> str:
+    """What ``lmpflow info --preset NAME`` says of a preset that is another one's protocol
+    (:func:`same_as`), and why; '' for a preset of its own."""
+    twins = same_as(name)
+    if not twins:
+        return ""
+    tol = {k: TOLERANCES.get(k, (math.inf, math.inf)) for k in (name, *twins)}
+    tight = min(tol, key=lambda k: tol[k])
+    loose = max(tol, key=lambda k: tol[k])
+    band = ", ".join(f"{k} {tol[k][0]:g} in phi / {tol[k][1]:g} in C" for k in tol)
+    return (f"the same protocol as {', '.join(repr(t) for t in twins)} (time step, rates and "
+            f"stage keys alike): the accuracy front (`lmpflow bench accuracy`, BENCHMARKS.md "
+            f"'Run time against error: presets') picked one protocol for the tolerance bands "
+            f"({band}): no complete protocol cheaper than {tight}'s lies inside {loose}'s "
+            "looser band (the cheaper ones have no quasi-static C_J: their unloading is "
+            "dynamic next to p = 0); both names stay, so that a re-measured front can tell "
+            "them apart")
+
+
 def overrides(name: str, stage_names: list[str | None] | None = None) -> dict[str, Any]:
     """Typed ``{key: value}`` overrides of preset ``name`` (rates only for ``stage_names``
     if given)."""

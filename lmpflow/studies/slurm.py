@@ -18,10 +18,19 @@ as sbatch reads it (:func:`script_options`) and refused unless it says exactly w
 a path with white space, ``#``, a backslash, a quote or ``%`` cannot be written in one
 (sbatch cuts a line at ``#``, drops backslashes and quotes, and expands ``%`` in file
 names); a store path with a newline cannot be a line of a task list.
+
+Unless that table sets them, each array asks for the time and memory of lmpflow's own cost
+model (:mod:`lmpflow.model.estimate`, the numbers ``lmpflow info`` and ``sweep --dry-run``
+print) with a safety margin (:func:`requests`): ``--time`` is :data:`TIME_MARGIN` times its
+longest task's serial estimate (at least :data:`MIN_TIME_SECONDS`), ``--mem`` is
+:data:`MEM_MARGIN` times its largest task's (at least :data:`MIN_MEM_BYTES`); a comment in the
+script says where each number came from. ``time`` sets the time; ``mem``, ``mem-per-cpu`` or
+``mem-per-gpu`` the memory (sbatch takes one of them).
 """
 
 from __future__ import annotations
 
+import math
 import re
 import shlex
 import subprocess
@@ -31,7 +40,9 @@ from pathlib import Path
 from typing import Any
 
 from lmpflow.errors import ConfigError
+from lmpflow.model import estimate
 from lmpflow.studies import sweep as sw
+from lmpflow.studies.jobs import Job
 
 _VALUE = re.compile(r"[A-Za-z0-9_.:,=+/@%-]{1,200}")
 
@@ -147,6 +158,74 @@ class Array:
     folders: list[Path]
 
 
+TIME_MARGIN = 4.0
+"""``--time`` over the estimate: the cost model's rate R was measured between 3.8e6 and 1.1e7
+atom-steps/s on this project's machine (a slower or busier node takes up to ~1.3x the
+estimate), and an adaptive stage is counted at half its ``max_rate`` (one that holds its rate
+near the floor takes longer): 4x covers both; a task that runs out of time anyway resumes from
+its checkpoint when the sweep is submitted again."""
+MIN_TIME_SECONDS = 1800.0
+"""``--time`` of a short task: start-up (Python, LAMMPS, the plugin's first build on a node)
+and the queue's granularity dwarf a seconds-long estimate."""
+MEM_MARGIN = 2.0
+"""``--mem`` over the estimate: the measured line M_0 + m_a N has ~5 % scatter, and the end of
+a run (the HDF5 file's last chunks, a restart's read on resume) lies outside it."""
+MIN_MEM_BYTES = 1e9
+"""``--mem`` of a small task."""
+MEMORY_KEYS = ("mem", "mem-per-cpu", "mem-per-gpu")
+"""``[execution.slurm]`` keys that set the memory (sbatch refuses more than one)."""
+
+
+def slurm_time(seconds: float) -> str:
+    """``seconds`` rounded up to whole minutes as sbatch's ``--time`` reads it:
+    ``HH:MM:SS``, or ``D-HH:MM:SS`` from a day on."""
+    minutes = max(1, math.ceil(seconds / 60.0))
+    d, rest = divmod(minutes, 24 * 60)
+    h, m = divmod(rest, 60)
+    return f"{d}-{h:02d}:{m:02d}:00" if d else f"{h:02d}:{m:02d}:00"
+
+
+def task_memory(job: Job, ranks: int) -> float:
+    """Estimated resident bytes of one task: each of its ``ranks`` MPI ranks a Python and
+    LAMMPS of its own (M_0 each), the atoms' share (m_a N) split between them
+    (:mod:`lmpflow.model.estimate`)."""
+    n = int(job.scene["particles"]["n"])
+    return ranks * estimate.MEMORY_BASE + estimate.MEMORY_PER_ATOM * n
+
+
+def requests(todo: list[Job], ranks: int, table: dict[str, Any]) -> list[str]:
+    """The ``--time`` and ``--mem`` lines of an array of the jobs ``todo`` (see the module
+    doc), each after a comment saying where it came from; none for what ``table`` (the
+    sweep's ``[execution.slurm]``) sets."""
+    out = []
+    if "time" in table:
+        out.append("# --time: the sweep's [execution.slurm] time")
+    else:
+        longest = max(todo, key=lambda j: j.est_seconds)
+        est = longest.est_seconds
+        want = max(TIME_MARGIN * est, MIN_TIME_SECONDS)
+        out += [f"# --time: {TIME_MARGIN:g} x lmpflow's estimate of the longest task "
+                f"({longest.id[:8]}: ~{longest.est_steps:.3g} steps of "
+                f"{longest.scene['particles']['n']} atoms at {estimate.ATOM_STEPS_PER_SECOND:.2g} "
+                f"atom-steps/s, ~{estimate.duration(est)} serial; lmpflow/model/estimate.py), "
+                f"at least {estimate.duration(MIN_TIME_SECONDS)}; set execution.slurm.time "
+                "to override", f"#SBATCH --time={slurm_time(want)}"]
+    given = [k for k in MEMORY_KEYS if k in table]
+    if given:
+        out.append(f"# --{given[0]}: the sweep's [execution.slurm] {given[0]}")
+    else:
+        big = max(todo, key=lambda j: task_memory(j, ranks))
+        mem = task_memory(big, ranks)
+        want_mb = math.ceil(max(MEM_MARGIN * mem, MIN_MEM_BYTES) / 1e6)
+        out += [f"# --mem: {MEM_MARGIN:g} x lmpflow's estimate of the largest task "
+                f"({big.scene['particles']['n']} atoms, {ranks} rank(s): {ranks} x "
+                f"{estimate.size(estimate.MEMORY_BASE)} + "
+                f"{estimate.size(estimate.MEMORY_PER_ATOM)} per atom = {estimate.size(mem)}), "
+                f"at least {estimate.size(MIN_MEM_BYTES)}; set execution.slurm.mem to override",
+                f"#SBATCH --mem={want_mb}M"]
+    return out
+
+
 def options(execution: dict[str, Any]) -> list[str]:
     """``#SBATCH`` lines of ``[execution.slurm]`` (ConfigError naming a bad key or value)."""
     table = execution.get("slurm", {})
@@ -200,7 +279,8 @@ def arrays(plan: sw.Sweep, python: str = sys.executable) -> list[Array]:
     logs = plan.out / "slurm"
     out = []
     for kind in ("prepare", "branch"):
-        todo = [j.folder for j in plan.jobs.values() if j.kind == kind and j.status != "cached"]
+        jobs = [j for j in plan.jobs.values() if j.kind == kind and j.status != "cached"]
+        todo = [j.folder for j in jobs]
         if not todo:
             continue
         listing = logs / f"{kind}.txt"
@@ -221,6 +301,7 @@ def arrays(plan: sw.Sweep, python: str = sys.executable) -> list[Array]:
                  f"#SBATCH --ntasks={ranks}",
                  output,
                  *extra,
+                 *requests(jobs, ranks, plan.execution.get("slurm", {})),
                  "set -euo pipefail",
                  f'folder=$(sed -n "$((SLURM_ARRAY_TASK_ID + 1))p" {shlex.quote(str(listing))})',
                  " ".join(a if a == '"$folder"' else shlex.quote(a) for a in job), ""]

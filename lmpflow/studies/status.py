@@ -187,10 +187,34 @@ def report(sweep_dir: str | Path) -> str:
                          if s not in ("interrupted", "damaged") or count.get(s, 0))
              + f" | ETA {duration(eta_seconds(df, workers))} on {workers} worker"
              + "s" * (workers != 1)]
-    for r in df.itertuples():
-        params = ", ".join(f"{k}={v}" for k, v in r.params.items()) or "(base)"
+    names = [param_name(r.params, list(df["params"])) for r in df.itertuples()]
+    width = max([len(n) for n in names] + [4])
+    lines.append(f"  {'kind':7s} {'run':{width}s}  {'status':11s} {'done':>6s}  id")
+    for r, name in zip(df.itertuples(), names):
         tail = f"  {r.reason}" if r.status in ("failed", "skipped", "interrupted",
                                                  "damaged") and r.reason else ""
         pct = f"{100 * r.progress:5.1f}%"
-        lines.append(f"  {r.kind:7s} {r.id[:8]}  {r.status:11s} {pct}  {params}{tail}")
+        lines.append(f"  {r.kind:7s} {name:{width}s}  {r.status:11s} {pct}  {r.id[:8]}{tail}")
     return "\n".join(lines)
+
+
+def short_keys(keys: list[str]) -> dict[str, str]:
+    """Each dotted sweep key by its last part (``material.mu`` -> ``mu``), or by as many
+    last parts as tell it from the others (``load.strain_rate``, ``window.strain_rate``)."""
+    out = {}
+    for k in keys:
+        parts = k.split(".")
+        n = 1
+        while n < len(parts) and sum(o.split(".")[-n:] == parts[-n:] for o in keys) > 1:
+            n += 1
+        out[k] = ".".join(parts[-n:])
+    return out
+
+
+def param_name(params: dict[str, Any], every: list[dict[str, Any]] | None = None) -> str:
+    """A job named by its sweep parameters, ``mu=0.1 seed=2`` (short keys:
+    :func:`short_keys` over the keys of ``every`` job), ``(base)`` without any."""
+    keys = sorted({k for p in (every or [params]) for k in p}, key=str)
+    short = short_keys(keys)
+    return " ".join(f"{short[k]}={v:g}" if isinstance(v, float) else f"{short[k]}={v}"
+                    for k, v in params.items()) or "(base)"

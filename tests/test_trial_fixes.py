@@ -1,0 +1,108 @@
+"""What a new user's trial found, fixed: two preset names for one protocol say so, Slurm
+scripts ask for the time and memory lmpflow estimates, sweep jobs and runs are named by their
+parameters."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+from lmpflow.cli import main
+from lmpflow.model import estimate, presets
+from lmpflow.studies import slurm, sweep
+from lmpflow.studies.status import param_name, short_keys
+
+TINY_SET = sweep.load_spec("tiny").set  # a list of "KEY=VALUE" strings
+
+
+# -- presets ----------------------------------------------------------------------------------
+def test_two_preset_names_for_one_protocol_say_so():
+    same = {name: presets.same_as(name) for name in presets.names()}
+    for name, twins in same.items():  # symmetric, and exactly the presets that read alike
+        assert all(name in same[t] for t in twins)
+        assert twins == [o for o in presets.names() if o != name
+                         and presets.read(o) == presets.read(name)]
+        note = presets.identity_note(name)
+        assert bool(note) == bool(twins)
+        assert all(repr(t) in note for t in twins)
+    if same.get("balanced"):
+        res = CliRunner().invoke(main, ["info", "default", "--preset", "balanced"])
+        assert res.exit_code == 0, res.output
+        assert "the same protocol as 'accurate'" in res.output
+
+
+# -- Slurm requests ---------------------------------------------------------------------------
+@pytest.mark.parametrize("seconds, shown", [(1, "00:01:00"), (60, "00:01:00"),
+                                            (61, "00:02:00"), (3600 * 25 + 1, "1-01:01:00")])
+def test_slurm_time_rounds_up_to_whole_minutes(seconds, shown):
+    assert slurm.slurm_time(seconds) == shown
+
+
+def _dry_run(tmp_path: Path, execution: str = "") -> list[list[str]]:
+    spec = tmp_path / "s.toml"
+    spec.write_text(f'name = "ft"\nbase = "default"\nset = {json.dumps(TINY_SET)}\n'
+                    '[axes]\n"material.mu" = [0.1]\n'
+                    f'"stages.window.strain_rate" = [1e-3]\n{execution}')
+    res = CliRunner().invoke(main, ["sweep", str(spec), "--out", str(tmp_path / "s"),
+                                    "--submit", "slurm", "--dry-run"])
+    assert res.exit_code == 0, res.output
+    return [("#!/bin/bash" + s).splitlines() for s in res.output.split("#!/bin/bash")[1:]]
+
+
+def test_slurm_scripts_ask_for_the_estimated_time_and_memory(tmp_path):
+    scripts = _dry_run(tmp_path)
+    assert len(scripts) == 2  # the prepare array and the branch array
+    for lines in scripts:
+        opts = slurm.script_options("\n".join(lines))
+        time = next(o for o in opts if o.startswith("--time="))
+        mem = next(o for o in opts if o.startswith("--mem="))
+        h, m, _ = (int(x) for x in time.split("=")[1].split(":"))
+        # 50 atoms: seconds of work, so the floor (30 min) and the memory floor (1 GB)
+        assert 60 * h + m == slurm.MIN_TIME_SECONDS / 60
+        want = max(slurm.MEM_MARGIN * (estimate.MEMORY_BASE + estimate.MEMORY_PER_ATOM * 50),
+                   slurm.MIN_MEM_BYTES)
+        assert int(mem.split("=")[1].rstrip("M")) == pytest.approx(want / 1e6, abs=1)
+        k = lines.index(f"#SBATCH {time}")
+        assert "lmpflow's estimate of the longest task" in lines[k - 1]
+
+
+def test_slurm_scripts_keep_the_time_and_memory_a_sweep_sets(tmp_path):
+    for lines in _dry_run(tmp_path, '[execution.slurm]\ntime = "02:00:00"\n'
+                                    '"mem-per-cpu" = "3G"\n'):
+        opts = slurm.script_options("\n".join(lines))
+        assert [o for o in opts if o.startswith("--time")] == ["--time=02:00:00"]
+        assert [o for o in opts if o.startswith("--mem")] == ["--mem-per-cpu=3G"]
+
+
+def test_a_long_task_gets_its_margin_over_the_estimate():
+    class J:  # the fields requests() reads of a sweep job
+        def __init__(self, n: int, steps: float):
+            self.id, self.scene = "abcdef0123", {"particles": {"n": n}}
+            self.est_steps = steps
+            self.est_seconds = steps * n / estimate.ATOM_STEPS_PER_SECOND
+
+    jobs = [J(1000, 1e6), J(200_000, 5e7)]
+    lines = slurm.requests(jobs, 2, {})
+    time = next(x for x in lines if x.startswith("#SBATCH --time="))
+    h, m, _ = (int(x) for x in time.split("=")[1].split("-")[-1].split(":"))
+    d = int(time.split("=")[1].split("-")[0]) if "-" in time else 0
+    assert (d * 24 * 60 + h * 60 + m) * 60 == pytest.approx(
+        slurm.TIME_MARGIN * jobs[1].est_seconds, abs=60)
+    mem = next(x for x in lines if x.startswith("#SBATCH --mem="))
+    assert int(mem.split("=")[1].rstrip("M")) == pytest.approx(
+        slurm.MEM_MARGIN * slurm.task_memory(jobs[1], 2) / 1e6, abs=1)
+
+
+# -- names by parameters ----------------------------------------------------------------------
+def test_sweep_keys_are_shortened_only_as_far_as_they_stay_apart():
+    keys = ["material.mu", "stages.load.strain_rate", "stages.window.strain_rate",
+            "particles.seed"]
+    assert short_keys(keys) == {"material.mu": "mu", "stages.load.strain_rate":
+                                "load.strain_rate", "stages.window.strain_rate":
+                                "window.strain_rate", "particles.seed": "seed"}
+    every = [{"material.mu": 0.1, "particles.seed": 2}, {"material.mu": 1.0}]
+    assert param_name(every[0], every) == "mu=0.1 seed=2"
+    assert param_name({}, every) == "(base)"
