@@ -374,6 +374,37 @@ def test_c7_kt_both_ways_and_no_data():
     assert c.verdict == cl.NOT_RESOLVED and c.reason.startswith("no data")
 
 
+def test_c7_kt_of_one_mu_counts_only_its_events_and_names_its_runs():
+    """mu = 0.1 holds while mu = 1 says the opposite: the pooled claim is not the panel's."""
+    rows = ([{"mu": 0.1, "kt_over_kn": kt, "undershoot": u}
+             for kt, u in [(0.8, True)] * 6 + [(0.01, False)] * 6]
+            + [{"mu": 1.0, "kt_over_kn": kt, "undershoot": u}
+               for kt, u in [(0.8, False)] * 6 + [(0.01, True)] * 6])
+    runs = pd.DataFrame([{"mu": m, "kt_over_kn": kt, "events": 6, "cpu_s": 10.0,
+                          "rate": 1e-5, "n": 500} for m in (0.1, 1.0) for kt in (0.01, 0.8)]
+                        + [{"mu": 0.1, "kt_over_kn": 0.1, "events": 0, "cpu_s": 10.0,
+                            "rate": 1e-5, "n": 500}])
+    ev = pd.DataFrame(rows)
+    c = cl.c7_kt(ev, mu=0.1, runs=runs)
+    assert c.verdict == cl.HOLDS and c.id == "C7 [mu = 0.1]" and c.n == 12
+    assert c.value == pytest.approx(1.0) and c.cpu_s == pytest.approx(30.0)
+    assert "0.1: 0 in 1 run(s)" in c.detail  # a run without events is named
+    assert cl.c7_kt(ev, mu=1.0, runs=runs).verdict == cl.CONTRADICTED
+    assert cl.c7_kt(ev, runs=runs).verdict == cl.NOT_RESOLVED  # pooled: half and half
+    none = cl.c7_kt(ev.iloc[:0], mu=0.1, runs=runs[runs["events"] == 0])
+    assert none.verdict == cl.NOT_RESOLVED and "too few to decide" in none.reason
+
+
+def test_c8_gamma_t_compares_the_trend_of_its_mu():
+    tn = pd.DataFrame({"reading": ["fixed"], "b": [-0.3], "b_err": [0.04], "n_events": [7]})
+    tt = pd.DataFrame({"reading": ["fixed"] * 2, "mu": [0.1, 1.0], "b": [-0.05, 0.5],
+                       "b_err": [0.01, 0.05], "n_events": [12, 12], "rate": [1e-5] * 2,
+                       "n": [500] * 2, "cpu_s": [100.0] * 2})
+    c = cl.c8_gamma_t(tt, tn)
+    assert c.verdict == cl.HOLDS and c.id == "C8b [mu = 0.1]" and "mu 1: b_t" in c.detail
+    assert cl.c8_gamma_t(tt, tn, mu=1.0).verdict == cl.CONTRADICTED
+
+
 def test_c8_gamma_trends_both_ways_and_too_few():
     t = pd.DataFrame({"reading": ["fixed", "scaled", "few"], "b": [-0.12, 0.3, -1.0],
                       "b_err": [0.04, 0.1, 0.1], "n_events": [7, 7, 3]})

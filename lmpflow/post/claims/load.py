@@ -27,6 +27,7 @@ class Data:
     ratedrop: pd.DataFrame | None = None
     beta: pd.DataFrame | None = None
     kt_events: pd.DataFrame | None = None
+    kt_runs: pd.DataFrame | None = None
 
 
 FILES = {
@@ -41,6 +42,7 @@ FILES = {
     "ratedrop": "ratedrop/ratedrop.csv",
     "beta": "ratedrop/beta.csv",
     "kt_events": "kt/events.csv",
+    "kt_runs": "kt/runs.csv",
 }
 """Where each table is, relative to the data folder (``benchmarks/``)."""
 VISCOSITY_SETUP = ("500", "1e-05")

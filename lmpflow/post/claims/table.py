@@ -23,7 +23,7 @@ from lmpflow.post.claims.events import (
 )
 from lmpflow.post.claims.load import FILES, VISCOSITY_SETUP, Data, LadderProtocol, ladder_cost, load
 from lmpflow.post.claims.packing import c1_coordination, c1_looser, c1_overlap, c9_gap
-from lmpflow.post.claims.parameters import c7_kt, c8_gamma, c8_gamma_t, c8_mu
+from lmpflow.post.claims.parameters import C7_MU, c7_kt, c8_gamma, c8_gamma_t, c8_mu
 from lmpflow.post.claims.rates import beta_from_windows, c6_beta, c6_decay
 from lmpflow.post.claims.rules import ALPHA, K_SIGMA
 from lmpflow.post.claims.windows import cpu_sum, one_size, usable_windows
@@ -90,7 +90,8 @@ def evaluate(data: Data, ladder: LadderProtocol | None = None) -> list[Claim]:
         out.append(c6_beta(est, "E_k/E_p at p_z after loading, ladder", cpu_s=cpu,
                            rates=rates, N="1000"))
     out.append(c6_decay(ws, evs))
-    out.append(c7_kt(data.kt_events))
+    out.append(c7_kt(data.kt_events, runs=data.kt_runs))  # every mu, pooled
+    out.append(c7_kt(data.kt_events, mu=C7_MU, runs=data.kt_runs))  # Figure 12.4(b)
     for reading in ("fixed", "scaled"):  # the viscosity CSVs record no CPU time
         out.append(c8_gamma(data.viscosity_trend, reading, N=VISCOSITY_SETUP[0],
                             rates=VISCOSITY_SETUP[1]))
