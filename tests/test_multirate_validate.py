@@ -4,6 +4,7 @@ a full window's baseline and peak on a synthetic series through the real detecto
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -154,3 +155,48 @@ def test_full_window_measures_a_spike_over_the_event_free_baseline():
     assert e["p_onset"] == pytest.approx(0.022 + 4e-3 * 300 / n, abs=2e-5)
     assert e["peak_over_baseline"] == pytest.approx(1e4, rel=0.05)
     assert e["decay_rate"] == pytest.approx(0.03, rel=0.1)  # 0.3 per sample of 10 time units
+
+
+def test_case_extra_adds_checkpoints_only_where_the_target_sets_them():
+    assert va.case_extra(1e-7, 1e-4) == va.TARGETS[1e-7]["extra"]  # as it was run
+    assert va.case_extra(1e-7, 0.1).endswith("[checkpoints]\ncount = 200\n")
+    assert va.case_extra(1e-8, 1.0).startswith(va.TARGETS[1e-8]["extra"])
+    assert va.case_extra(1e-6, 0.1) == ""
+    assert va.target_options(1e-8)["factors"] == (100,)
+    assert va.target_options(3e-7)["checkpoints"] == {}
+
+
+def test_no_reference_plans_no_full_window(tmp_path):
+    keys = [j.key for j in va.plan_jobs(tmp_path, 1000, (0.1, 1.0), (1,), 1e-7, (1,), (10,),
+                                         30.0, reference=False)]
+    assert not [k for k in keys if k.startswith("full:")]
+    assert "study:1:1:10:t1e-07:lt30" in keys and "fast:0.1:1:10:t1e-07:lt30" in keys
+    keys = [j.key for j in va.plan_jobs(tmp_path, 1000, (0.1,), (1,), 1e-7, (1,), (10,), 30.0)]
+    assert "full:0.1:1:1:t1e-07" in keys
+
+
+def _finished_fast(folder: Path, scene: dict) -> None:
+    folder.mkdir(parents=True)
+    (folder / "scene.json").write_text(json.dumps(scene))
+    (folder / "state.json").write_text(json.dumps({"status": "finished"}))
+
+
+def test_share_fast_links_only_a_finished_pass_of_the_same_scene(tmp_path):
+    c7 = va.Case(tmp_path, 1000, 0.1, 1, 1e-7, 30.0)
+    c8 = va.Case(tmp_path, 1000, 0.1, 1, 1e-8, 30.0)
+    scene = {"name": "window", "stages": [{"strain_rate": 1e-6}]}
+    src = c7.study_dir(10) / "fast"
+    _finished_fast(src, scene)
+    other = va.Case(tmp_path, 1000, 1.0, 1, 1e-7, 30.0).study_dir(10) / "fast"
+    _finished_fast(other, {**scene, "name": "another packing"})
+    dst = c8.study_dir(100) / "fast"
+    assert va.share_fast(c8, {**scene, "stages": [{"strain_rate": 1e-7}]}, dst) is None
+    assert not dst.exists()  # another scene: run it
+    assert va.share_fast(c8, scene, dst) == src
+    assert dst.is_symlink() and dst.resolve() == src.resolve()
+    assert not Path(str(dst.readlink())).is_absolute()  # the work folder may move
+    assert va.finished(dst)
+    assert va.share_fast(c8, scene, dst) is None  # there already: left alone
+    unfinished = va.Case(tmp_path, 1000, 0.1, 2, 1e-8, 30.0)
+    (tmp_path / f"{unfinished.base.name}_t1e-07" / "study_f10_lt30" / "fast").mkdir(parents=True)
+    assert va.share_fast(unfinished, scene, unfinished.study_dir(100) / "fast") is None

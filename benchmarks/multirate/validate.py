@@ -81,25 +81,50 @@ MIN_PARTIAL_P = 0.023
 """A partial reference is compared only once its cut (p_end - PARTIAL_MARGIN_P) is past
 this: a quarter of the window (before it no window of the front had an event)."""
 TARGETS: dict[float, dict[str, Any]] = {
-    1e-6: dict(lead_time=None, extra=""),
+    1e-6: dict(lead_time=None, extra="", factors=FACTORS),
     1e-7: dict(lead_time=mr.LEAD_TIME_MEASURED,
                extra="[after_event]\ncover_fast = false\nmin_strain = 5e-5\n"
-                     "[baseline]\ncount = 1\n")}
-"""The fronts the report gathers, the lead of their multi-rate studies and what else their
-files set. At 1e-7 the shipped after_event and baseline keys would make the window longer
-than this session's budget (6.1e6 segment steps, 2.9x cheaper than the full window): the
-segments there end at the fast event's duration in time x 2 at the target rate plus
-5e-5 in strain (500 time units at 1e-7; the 1e-6 front's longest event with its undershoot
-lasted 507), not at the fast event's end in strain (``cover_fast``: an event hidden in the
-fast decay is missed), and the probe is the one baseline segment."""
+                     "[baseline]\ncount = 1\n", factors=(10, 100),
+               checkpoints={0.1: 200}),
+    1e-8: dict(lead_time=mr.LEAD_TIME_MEASURED,
+               extra="[forget]\nmin_strain = 1e-6\n"
+                     "[after_event]\ncover_fast = false\nmin_strain = 5e-6\n"
+                     "[baseline]\ncount = 1\nstrain = 3e-5\n", factors=(100,),
+               checkpoints={0.1: 200, 1.0: 200})}
+"""The fronts the report gathers, the lead of their multi-rate studies, what else their
+files set, their fast factors and the checkpoint count of each mu's fast pass where it is
+not the shipped 40.
+
+At 1e-7 the shipped after_event and baseline keys would make the window longer than the
+first 1e-7 session's budget (6.1e6 segment steps, 2.9x cheaper than the full window): the
+segments there end at the fast event's duration in time x 2 at the target rate plus 5e-5 in
+strain (500 time units at 1e-7; the 1e-6 front's longest event with its undershoot lasted
+507), not at the fast event's end in strain (``cover_fast``: an event hidden in the fast
+decay is missed), and the probe is the one baseline segment. mu = 1e-4 ran with the 40
+checkpoints; mu = 0.1 and 1 with 200 (a segment restarts on average half a spacing before
+its lead: 1.3e-4 in strain with 40, 13000 time units at 1e-8), so that their fast passes at
+1e-6 serve the 1e-8 front's 100x studies too (:func:`share_fast`).
+
+At 1e-8 the keys in strain are those of 1e-7 divided by ten, i.e. the same in time (a
+segment costs its time, not its strain): forgetting span floor 1e-6 (100 time units), 5e-6
+(500) after an event, a 3e-5 (3000) baseline probe; the lead is 30 time units at the fast
+rate as at 1e-7 (``lead.md``: the fast pass's late shift is the same in time at 10x and
+100x), which is 3000 time units at 1e-8."""
 
 
 def target_options(target: float) -> dict[str, Any]:
     """:data:`TARGETS`' entry of ``target`` (none: the shipped defaults)."""
     for t, opts in TARGETS.items():
         if math.isclose(t, target):
-            return opts
-    return dict(lead_time=None, extra="")
+            return {"factors": FACTORS, "checkpoints": {}, **opts}
+    return dict(lead_time=None, extra="", factors=FACTORS, checkpoints={})
+
+
+def case_extra(target: float, mu: float) -> str:
+    """The TOML lines the studies of (``target``, ``mu``) append (:data:`TARGETS`)."""
+    opts = target_options(target)
+    count = next((c for m, c in opts["checkpoints"].items() if math.isclose(m, mu)), None)
+    return opts["extra"] + (f"[checkpoints]\ncount = {count}\n" if count else "")
 
 
 # --------------------------------------------------------------------------------------------
@@ -267,7 +292,11 @@ class Job:
             mr.ensure_run(config.load(c.scene_file), c.reference)
         elif self.kind == "fast":
             study = mr.resolve(c.spec(self.f))
-            mr.ensure_run(study.fast_scene(), c.study_dir(self.f) / mr.FAST)
+            fast = c.study_dir(self.f) / mr.FAST
+            src = share_fast(c, study.fast_scene().to_dict(), fast)
+            if src is not None:
+                print(f"fast pass shared: {fast} -> {src}", flush=True)
+            mr.ensure_run(study.fast_scene(), fast)
         else:
             out = mr.run_study(c.spec(self.f), c.study_dir(self.f),
                                say=lambda m: print(m, flush=True))
@@ -276,6 +305,25 @@ class Job:
             data["validate"] = 1
             rec.write_text(json.dumps(data, indent=1))
             print(f"study flagged: {out.record['flagged']}", flush=True)
+
+
+def share_fast(case: Case, scene: dict[str, Any], fast: Path) -> Path | None:
+    """Make ``fast`` (not there yet) a relative symlink to a finished fast pass of the same
+    packing holding the same scene (the 1e-7 front's 10x pass is the 1e-8 front's 100x one:
+    the same window at 1e-6 with the same checkpoints); returns it, or None where there is
+    none (``fast`` is then run). The study's cost counts the shared pass in full."""
+    if fast.exists() or fast.is_symlink():
+        return None
+    for cand in sorted(case.work.glob(f"{case.base.name}*/study_f*/{mr.FAST}")):
+        if cand.is_symlink() or not finished(cand):
+            continue
+        rf = RunFolder(cand)
+        if rf.scene.exists() and json.loads(rf.scene.read_text()) == scene:
+            fast.parent.mkdir(parents=True, exist_ok=True)
+            rel = Path("..", "..", cand.parent.parent.name, cand.parent.name, cand.name)
+            fast.symlink_to(rel, target_is_directory=True)
+            return cand
+    return None
 
 
 def fast_event_count(case: Case, f: int) -> float:
@@ -290,18 +338,18 @@ def fast_event_count(case: Case, f: int) -> float:
 
 def plan_jobs(work: Path, n: int, mus: tuple[float, ...], seeds: tuple[int, ...],
               target: float, f100_seeds: tuple[int, ...], factors: tuple[int, ...] = FACTORS,
-              lead_time: float | None = None) -> list[Job]:
+              lead_time: float | None = None, reference: bool = True) -> list[Job]:
     """The jobs in the order they are started: per seed, the preparations, the cheap full
-    windows at 100x and 10x, the references (the longest runs, started first), then the
-    studies (the 100x ones of ``f100_seeds`` only), those with fewer fast events (cheaper)
-    first."""
+    windows at 100x and 10x, the references (the longest runs, started first; none without
+    ``reference``), then the studies (the 100x ones of ``f100_seeds`` only), those with
+    fewer fast events (cheaper) first."""
     jobs: list[Job] = []
     for seed in seeds:
-        extra = target_options(target)["extra"]
-        cases = [Case(work, n, mu, seed, target, lead_time, extra) for mu in mus]
+        cases = [Case(work, n, mu, seed, target, lead_time, case_extra(target, mu))
+                 for mu in mus]
         jobs += [Job("prep", c) for c in cases]
         jobs += [Job("fast", c, f) for f in sorted(factors, reverse=True) for c in cases]
-        jobs += [Job("full", c) for c in cases]
+        jobs += [Job("full", c) for c in cases] if reference else []
         studies = [Job("study", c, f) for f in factors for c in cases
                    if f != 100 or seed in f100_seeds]
         jobs += sorted(studies, key=lambda j: fast_event_count(j.case, j.f))  # stable
@@ -964,7 +1012,7 @@ def report(args: argparse.Namespace, mus: tuple[float, ...], seeds: tuple[int, .
     for target, opts in TARGETS.items():
         first = math.isclose(target, DEFAULT_TARGET)
         jobs = plan_jobs(args.work, args.n, mus, seeds if first else (1,), target, f100,
-                         FACTORS if first else (10,), opts["lead_time"])
+                         FACTORS if first else opts["factors"], opts["lead_time"])
         cases = list({j.case: None for j in jobs})
         wins, evs = measure(cases, det)
         if not len(wins):
@@ -977,17 +1025,21 @@ def report(args: argparse.Namespace, mus: tuple[float, ...], seeds: tuple[int, .
         missing = [j.key for j in jobs if not j.done()]
         notes_file = args.out / f"front_notes{tag}.md"
         notes = notes_file.read_text() if notes_file.exists() else ""
+        fac = int(opts["factors"][0])
         intro = None if first else (
-            f"Run: `{COMMAND} --target {target:g} --factors 10 --lead-time "
-            f"{opts['lead_time']:g} --seeds 1 --jobs 1` (one simulation at a time; the "
+            f"Run: `{COMMAND} --target {target:g} --factors {fac} --lead-time "
+            f"{opts['lead_time']:g} --seeds 1 --jobs 1` (one simulation at a time; "
+            "`--no-reference` plans no full window at the target rate; the "
             f"report: `{COMMAND} --report`). The same windows as below for seed 1 at target "
             f"{target:g}: the reference is the window at {target:g} cut into the 41 "
             "checkpointed stages of a fast pass (a killed one resumes; a partial one is "
             f"compared where it got to, events below its last p minus {PARTIAL_MARGIN_P:g}), "
-            f"the fast pass is the full window at {10 * target:g}, and the multi-rate window "
+            f"the fast pass is the full window at {fac * target:g}, and the multi-rate window "
             "uses the shipped defaults but for these keys of its file: `lead_time = "
             f"{opts['lead_time']:g}` and " + ", ".join(
-                f"`{x}`" for x in opts["extra"].strip().splitlines()) + " (see TARGETS in "
+                f"`{x}`" for x in opts["extra"].strip().splitlines())
+            + "".join(f", `[checkpoints] count = {c}` for mu = {m:g}"
+                      for m, c in opts["checkpoints"].items()) + " (see TARGETS in "
             "validate.py: the session's budget; an event hidden in the fast decay is missed "
             "without cover_fast).")
         md = markdown(summ, cmp, wins, target, COMMAND + ("" if first else " --report"),
@@ -998,7 +1050,7 @@ def report(args: argparse.Namespace, mus: tuple[float, ...], seeds: tuple[int, .
             md += ("\n#### Events of each window\n\n" + "\n".join(events_list(evs)) + "\n"
                    + (f"\nThe multi-rate windows of this target run with `lead_time = "
                       f"{lead:g}` (`lead.md`); their fast passes are the full windows at "
-                      f"{10 * target:g} in this section's tables.\n" if lead else ""))
+                      f"{fac * target:g} in this section's tables.\n" if lead else ""))
         parts.append(md)
         wins_all.append(wins)
         evs_all.append(evs)
@@ -1036,6 +1088,9 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2, help="simulations at once")
     ap.add_argument("--max-cpu-min", type=float, default=None, help="start no job once this "
                     "many CPU minutes are used by the run folders under --work")
+    ap.add_argument("--no-reference", action="store_true", help="plan no full window at "
+                    "the target rate (the multi-rate windows unvalidated there; a reference "
+                    "already run is still reported)")
     ap.add_argument("--job", help="run this one job (KIND:MU:SEED:F) and exit")
     ap.add_argument("--plan", action="store_true", help="list the jobs and whether done")
     ap.add_argument("--report", action="store_true", help="only write the report")
@@ -1045,11 +1100,12 @@ def main() -> None:
     seeds = tuple(int(x) for x in a.seeds.split(",") if x)
     f100 = tuple(int(x) for x in a.f100_seeds.split(",") if x)
     factors = tuple(int(x) for x in a.factors.split(",") if x)
-    jobs = plan_jobs(a.work, a.n, mus, seeds, a.target, f100, factors, a.lead_time)
+    jobs = plan_jobs(a.work, a.n, mus, seeds, a.target, f100, factors, a.lead_time,
+                     reference=not a.no_reference)
     if a.job:
         kind, mu, seed, f = a.job.split(":")[:4]  # the key's :t / :lt parts: the options'
         job = Job(kind, Case(a.work, a.n, float(mu), int(seed), a.target, a.lead_time,
-                             target_options(a.target)["extra"]), int(f))
+                             case_extra(a.target, float(mu))), int(f))
         lock_path(a.work, job.key).parent.mkdir(parents=True, exist_ok=True)
         with lock_path(a.work, job.key).open("a") as fh:
             try:
