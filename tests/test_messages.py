@@ -9,6 +9,7 @@ real ``lmpflow sweep`` and ``lmpflow run`` processes, then ``status``, ``summary
 from __future__ import annotations
 
 import json
+import os
 import logging
 import math
 import re
@@ -268,6 +269,37 @@ def test_summary_of_a_run_from_a_checkpoint_takes_that_runs_loading(packing, sto
     assert branch["loading_from"] == str(pack) and own["loading_from"] is None
     assert branch["phi_z"] == own["phi_z"] and branch["phi_z"] is not None
     assert branch["estimators"]["phi_J_p0"] == own["estimators"]["phi_J_p0"]
+
+
+def test_summary_reprints_its_file_while_the_run_and_code_are_unchanged(packing):
+    """``summary`` prints the summary.json an earlier call wrote (no HDF5 read) while the
+    files it was computed from, the code and the arguments are the same; else recomputes."""
+    from lmpflow.io.output import fresh_json
+
+    pack = packing.parent.parent
+    path = pack / "summary.json"
+
+    def phi_z(*extra: str) -> float:
+        res = subprocess.run([str(BIN / "lmpflow"), "summary", str(pack), "--json", *extra],
+                             capture_output=True, text=True)
+        assert res.returncode == 0, res.stderr
+        return json.loads(res.stdout)["phi_z"]
+
+    real = phi_z()
+    stored = json.loads(path.read_text())
+    assert fresh_json(path, {"threshold": 1e-5, "p_z": None}) == stored
+    assert fresh_json(path, {"threshold": 1e-4, "p_z": None}) is None  # other arguments
+    path.write_text(json.dumps({**stored, "phi_z": 123.0}))  # a sentinel: is it reread?
+    assert phi_z() == 123.0
+    assert phi_z("--threshold", "1e-4") == real  # other arguments: computed afresh
+    path.write_text(json.dumps({**stored, "phi_z": 123.0}))
+    h5 = pack / "observables.h5"
+    st = h5.stat()
+    os.utime(h5, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))  # the run's file changed
+    assert phi_z() == real
+    path.write_text(json.dumps({**stored, "phi_z": 123.0,
+                                "provenance": {**stored["provenance"], "code": "older"}}))
+    assert fresh_json(path, {"threshold": 1e-5, "p_z": None}) is None  # other code
 
 
 def test_report_of_an_unfinished_run_shows_a_dash_and_why(stopped, tmp_path):

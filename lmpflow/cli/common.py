@@ -78,7 +78,8 @@ def brief(summary: dict) -> str:
     """A run's summary as JSON without the per-window fit details."""
     est = {k: {kk: vv for kk, vv in e.items() if kk != "details"}
            for k, e in summary.get("estimators", {}).items()}
-    return json.dumps({**summary, "estimators": est}, indent=1)
+    return json.dumps({**{k: v for k, v in summary.items() if k != "provenance"},
+                       "estimators": est}, indent=1)
 
 
 SUMMARY_DIGITS = {"phi": 4, "C": 2}
@@ -92,15 +93,12 @@ def summary_text(summary: dict, run_dir: Path) -> str:
     one a line; what ``summary --json`` prints in full is in RUN_DIR/summary.json."""
     from lmpflow.figures.format import value_error
     from lmpflow.io.folder import RunFolder
-    from lmpflow.post.analysis import name_values, run_name
-    from lmpflow.post.summary import stored_scene
 
     def digits(key: str) -> int:
         return SUMMARY_DIGITS["C" if key.startswith("C_J") else "phi"]
 
     s = summary
-    values = name_values(stored_scene(run_dir))
-    lines = [f"run {run_name(values, ['mu', 'strain_rate', 'n', 'seed'])}  ({run_dir})"]
+    lines = [f"run {s.get('run_name') or RunFolder(run_dir).path.name}  ({run_dir})"]
     if s.get("loading_from"):
         lines.append(f"  loading branch (phi_z, phi_J on loading, C_J on loading) from the run "
                      f"it was prepared from: {s['loading_from']}")

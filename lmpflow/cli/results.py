@@ -35,10 +35,17 @@ def summary(run_dir: Path, threshold: float, p_z: float | None, as_json: bool) -
     notes), the state at p_z, every estimator; --json for machines. A sweep branch's
     loading is the run it was prepared from, as in `report`. Everything, with the
     per-window fit details, is in RUN_DIR/summary.json."""
-    from lmpflow.post.summary import summarize_run
+    from lmpflow.io.folder import RunFolder
+    from lmpflow.io.output import fresh_json
 
+    # the summary.json an earlier call wrote, while its inputs and the code are unchanged
+    # (no HDF5 read, no pandas: a fraction of a second); else computed and written
+    res = fresh_json(RunFolder(run_dir).summary, {"threshold": threshold, "p_z": p_z})
     with clear_errors():
-        res = summarize_run(run_dir, threshold=threshold, p_z=p_z)
+        if res is None:
+            from lmpflow.post.summary import summarize_run
+
+            res = summarize_run(run_dir, threshold=threshold, p_z=p_z)
         click.echo(brief(res) if as_json else summary_text(res, run_dir))
     if res.get("unfinished"):
         warn(f"{run_dir} is an unfinished run, so no phi_J or C_J is given: "

@@ -285,6 +285,38 @@ def fingerprint(*parts: Any) -> str:
     return h.hexdigest()
 
 
+def stamps(paths: list[Path]) -> dict[str, list[int]]:
+    """Each file's ``[size, mtime_ns]`` (``[-1, -1]`` for one that is not there), by its
+    resolved path: what :func:`fresh_json` compares to tell that a result's inputs are
+    unchanged without reading them."""
+    out = {}
+    for p in paths:
+        try:
+            st = Path(p).stat()
+            out[str(Path(p).resolve())] = [st.st_size, st.st_mtime_ns]
+        except OSError:
+            out[str(Path(p).resolve())] = [-1, -1]
+    return out
+
+
+def fresh_json(path: Path, args: dict[str, Any]) -> dict[str, Any] | None:
+    """The JSON result at ``path`` if it is still the answer: its ``provenance`` records
+    this :func:`code_version`, these ``args`` and :func:`stamps` of its input files that
+    still hold; else None (also when ``LMPFLOW_NO_CACHE`` is set, or the file cannot be
+    read). Nothing but the file and the inputs' metadata is read: no HDF5, no pandas."""
+    if os.environ.get("LMPFLOW_NO_CACHE"):
+        return None
+    try:
+        res = json.loads(Path(path).read_text())
+        prov = res["provenance"]
+        if prov["code"] != code_version() or prov["args"] != json.loads(json.dumps(args)):
+            return None
+        files = prov["files"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return res if files and stamps([Path(p) for p in files]) == files else None
+
+
 def cached_json(kind: str, key: str, compute: Callable[[], dict[str, Any]]) -> dict[str, Any]:
     """``compute()``, or what it returned earlier for the same ``key`` (from
     :func:`fingerprint` of its inputs and :func:`code_version` of its code), from

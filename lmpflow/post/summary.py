@@ -52,7 +52,7 @@ import numpy as np
 import pandas as pd
 
 from lmpflow.io.folder import RunFolder, is_run, write_json
-from lmpflow.io.output import cached_json, code_version, fingerprint
+from lmpflow.io.output import cached_json, code_version, fingerprint, stamps
 from lmpflow.io.store import RunData, read_run, read_scene
 from lmpflow.io.store import scene_of as scene_of  # re-exported: the store validates it
 from lmpflow.model.config import Scene, rattler_rule
@@ -373,6 +373,12 @@ def withhold(summary: dict[str, Any], why: str) -> dict[str, Any]:
     return summary
 
 
+def _noise_path() -> Path:
+    from lmpflow.model.presets import preset_dir
+
+    return preset_dir() / NOISE_TABLE
+
+
 def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | None = None,
                   write: bool = True) -> dict[str, Any]:
     """:func:`summarize` on a run folder; writes ``summary.json`` there when ``write``
@@ -391,12 +397,22 @@ def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | 
     data = read_run(run_dir, snapshots=False)  # the HDF5 file, once, validated
     scene = data.scene
     prep = prepared_from(scene)  # a sweep branch: its loading is its prepare's, as in report
+    # what this summary was computed from, stamped before it is read (lmpflow.io.output
+    # .fresh_json: a later `summary` prints summary.json while they hold)
+    inputs = [RunFolder(run_dir).h5, RunFolder(run_dir).state, _noise_path()]
+    inputs += [] if prep is None else [RunFolder(prep).h5]
+    files = stamps(inputs)
     res = summarize_data(data, None if prep is None else read_run(prep, snapshots=False),
                          threshold=threshold, p_z=p_z)
     why = unfinished(run_dir)
     if why is not None:
         withhold(res, why)
     add_noise(res, scene.material.mu, scene.particles.n)
+    from lmpflow.post.analysis import name_values, run_name
+
+    res["run_name"] = run_name(name_values(scene), ["mu", "strain_rate", "n", "seed"])
+    res["provenance"] = {"code": code_version(), "args": {"threshold": threshold, "p_z": p_z},
+                         "files": files}
     if write:
         write_json(RunFolder(run_dir).summary, res, sort_keys=False)
     return res
