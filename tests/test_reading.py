@@ -172,3 +172,47 @@ def test_a_temporary_file_left_by_a_killed_writer_is_pruned(monkeypatch):
     os.utime(old, (time.time() - 2 * output.TMP_AGE,) * 2)
     output.cached_json("t", "k", lambda: {"x": 1})
     assert not old.exists() and new.exists()
+
+
+def test_a_cached_file_is_made_once_per_key_and_copied_after(tmp_path, monkeypatch):
+    made = []
+
+    def make(path):
+        made.append(path)
+        path.write_text(f"drawn {len(made)}")
+        return path
+
+    a, b = tmp_path / "a" / "fig.png", tmp_path / "b" / "fig.png"
+    a.parent.mkdir(), b.parent.mkdir()
+    assert output.cached_file("figure", "k1", a, make).read_text() == "drawn 1"
+    assert output.cached_file("figure", "k1", b, make).read_text() == "drawn 1"  # a copy
+    assert made == [a]
+    assert output.cached_file("figure", "k2", b, make).read_text() == "drawn 2"  # other key
+    monkeypatch.setattr(output, "CACHE_FIGURES", 2)
+    output.cached_file("figure", "k3", b, make)  # a third figure: the oldest one goes
+    assert len(list(output.cache_folder().glob("figure-*.png"))) == 2
+    monkeypatch.setenv(output.NO_CACHE_ENV, "1")
+    assert output.cached_file("figure", "k1", b, make).read_text() == "drawn 4"
+    assert made == [a, b, b, b]
+
+
+def test_the_report_figure_key_sees_a_change_in_what_is_drawn(tmp_path):
+    """One number of one run's tables changes the key; the same analyses give the same."""
+    from dataclasses import replace
+
+    from lmpflow.figures.chapter import figure_key
+    from lmpflow.model import config
+    from lmpflow.post.transitions import Transitions
+
+    scene = config.load("default")
+    tr = Transitions(np.ones(3), 0.1, 10.0, pd.DataFrame({"p_peak": [0.023]}))
+    from lmpflow.post.analysis import RunAnalysis
+
+    a = RunAnalysis(tmp_path, scene, {"mu": 0.1}, _loading(), _loading(50), tr,
+                    pd.DataFrame({"z": [4.0]}), {"phi_J": 0.64})
+    key = figure_key("fig12_1", [a])
+    assert figure_key("fig12_1", [a]) == key and figure_key("fig12_2", [a]) != key
+    other = a.loading.copy()
+    other.loc[3, "p"] += 1e-12
+    assert figure_key("fig12_1", [replace(a, loading=other)]) != key
+    assert figure_key("fig12_1", [replace(a, summary={"phi_J": 0.65})]) != key

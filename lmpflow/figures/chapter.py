@@ -40,7 +40,8 @@ from matplotlib.axes import Axes
 from lmpflow.figures import style
 from lmpflow.figures.format import POWER_KEYS, run_names, tex_number, value_error
 from lmpflow.io.export import changed_positions
-from lmpflow.io.output import staged_folder
+from lmpflow.io.folder import RunFolder
+from lmpflow.io.output import cached_file, code_version, fingerprint, staged_folder, stamps
 from lmpflow.io.tables import write_table as write_tables
 from lmpflow.post.analysis import WINDOW_WIDTH, RunAnalysis, table
 from lmpflow.post.jamming import scaled_pressure, strain
@@ -403,8 +404,26 @@ def write_report(analyses: Sequence[RunAnalysis], out: str | Path, fmt: str = "c
     return [out / p.name for p in paths]
 
 
+def figure_key(name: str, analyses: Sequence[RunAnalysis]) -> str:
+    """What figure ``name`` of ``analyses`` is drawn from, as one digest: every table and
+    number of each analysis, its run's files (Figure 12.2(d) reads snapshots), the code and
+    matplotlib's version (:func:`lmpflow.io.output.cached_file`)."""
+    import matplotlib
+
+    parts: list[Any] = [name, code_version(), matplotlib.__version__]
+    for a in analyses:
+        tr = a.transitions
+        parts += [str(a.run_dir), a.scene.model_dump(mode="json"), a.params, a.loading,
+                  a.window, tr.baseline, tr.sigma, tr.threshold, tr.events, a.network,
+                  a.summary, a.events,
+                  stamps([RunFolder(a.run_dir).h5, RunFolder(a.run_dir).state])]
+    return fingerprint(*parts)
+
+
 def _write_report(analyses: Sequence[RunAnalysis], out: Path, fmt: str) -> list[Path]:
-    paths = [draw(name, analyses, out / f"{name}.png") for name in FIGURE_NAMES]
+    paths = [cached_file("figure", figure_key(name, analyses), out / f"{name}.png",
+                         lambda path, name=name: draw(name, analyses, path))
+             for name in FIGURE_NAMES]
     paths.extend(write_table(analyses, out, fmt))
     p_z = _p_z(analyses)
     edges = np.linspace(p_z, p_z + WINDOW_WIDTH, 9)

@@ -228,6 +228,8 @@ NO_CACHE_ENV = "LMPFLOW_NO_CACHE"
 """Set (non-empty) to compute every analysis afresh and cache nothing."""
 CACHE_ENTRIES = 2000
 """At most this many cached results (the oldest are removed; one is tens of kB)."""
+CACHE_FIGURES = 200
+"""At most this many cached figures (:func:`cached_file`; one is 50-300 kB)."""
 
 
 def cache_folder() -> Path | None:
@@ -317,6 +319,30 @@ def fresh_json(path: Path, args: dict[str, Any]) -> dict[str, Any] | None:
     return res if files and stamps([Path(p) for p in files]) == files else None
 
 
+def cached_file(kind: str, key: str, dest: Path, make: Callable[[Path], Path]) -> Path:
+    """``make(dest)`` (which writes the file ``dest``), or a copy of the file it wrote
+    earlier for the same ``key`` (:func:`fingerprint` of its inputs and the code), from
+    :func:`cache_folder` as ``kind-key`` with ``dest``'s suffix. Used for the report's
+    figures: a report of unchanged runs copies them instead of drawing them again. A cache
+    that cannot be read or written is ignored (the file is made)."""
+    folder = cache_folder()
+    hit = None if folder is None else folder / f"{kind}-{key}{dest.suffix}"
+    if hit is not None and hit.is_file():
+        with contextlib.suppress(OSError):
+            shutil.copyfile(hit, dest)
+            os.utime(hit)  # recently used: pruned last
+            return dest
+    made = make(dest)
+    if hit is not None:
+        with contextlib.suppress(OSError):
+            hit.parent.mkdir(parents=True, exist_ok=True)
+            tmp = hit.with_name(f"{hit.name}.{os.getpid()}.{threading.get_ident()}.tmp")
+            shutil.copyfile(made, tmp)
+            os.replace(tmp, hit)
+            _prune(hit.parent)
+    return made
+
+
 def cached_json(kind: str, key: str, compute: Callable[[], dict[str, Any]]) -> dict[str, Any]:
     """``compute()``, or what it returned earlier for the same ``key`` (from
     :func:`fingerprint` of its inputs and :func:`code_version` of its code), from
@@ -354,23 +380,25 @@ TMP_AGE = 3600.0
 
 
 def _prune(folder: Path) -> None:
-    """Remove the oldest entries beyond :data:`CACHE_ENTRIES`, and temporary files older
-    than :data:`TMP_AGE`."""
+    """Remove the oldest results beyond :data:`CACHE_ENTRIES`, the oldest figures beyond
+    :data:`CACHE_FIGURES`, and temporary files older than :data:`TMP_AGE`."""
     now = time.time()
     for tmp in folder.glob("*.tmp"):
         with contextlib.suppress(OSError):
             if now - tmp.stat().st_mtime > TMP_AGE:
                 tmp.unlink()
-    entries = list(folder.glob("*.json"))
-    if len(entries) <= CACHE_ENTRIES:
-        return
+
     def mtime(p: Path) -> float:
         try:
             return p.stat().st_mtime
         except OSError:
             return 0.0
 
-    entries.sort(key=mtime)
-    for p in entries[: len(entries) - CACHE_ENTRIES]:
-        with contextlib.suppress(OSError):
-            p.unlink()
+    for pattern, keep in (("*.json", CACHE_ENTRIES), ("*.png", CACHE_FIGURES)):
+        entries = list(folder.glob(pattern))
+        if len(entries) <= keep:
+            continue
+        entries.sort(key=mtime)
+        for p in entries[: len(entries) - keep]:
+            with contextlib.suppress(OSError):
+                p.unlink()
