@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -113,14 +114,25 @@ def figure(events: pd.DataFrame, table: pd.DataFrame, path: Path) -> Path:
         ev = events[events["reading"] == r]
         ax.scatter(ev["gamma_n"] * dx, ev["decay_rate_t"], s=10, alpha=0.35, color=colour)
         t = table[table["reading"] == r].sort_values("gamma_n")
-        ax.errorbar(t["gamma_n"] * dx, t["decay_median"],
-                    yerr=[t["decay_median"] - t["decay_p16"], t["decay_p84"] - t["decay_median"]],
-                    color=colour, marker="o", capsize=3,
-                    label=f"{r}: gamma_b = {'0.1 gamma_n' if r == 'scaled' else '100'}")
+        _median_bars(ax, t["gamma_n"] * dx, t, color=colour,
+                     label=f"{r}: gamma_b = {'0.1 gamma_n' if r == 'scaled' else '100'}")
     t = table[table["reading"] == "scaled"].sort_values("gamma_n")
     ax.plot(t["gamma_n"], t["contact_rate"], "k--", lw=1, label="gamma_n/m_r (one contact)")
-    ax.set(xscale="log", yscale="log", xlabel="gamma_n", ylabel="decay rate lambda_t of E_k/E_p",
-           title="Decay after events against gamma_n (mu = 0.1, N = 500)")
+    return _save_decay(fig, ax, "gamma_n",
+                       "Decay after events against gamma_n (mu = 0.1, N = 500)", path)
+
+
+def _median_bars(ax: Any, x: pd.Series, t: pd.DataFrame, **kw: Any) -> None:
+    """The median decay rate per value with its 16-84 % range of events."""
+    ax.errorbar(x, t["decay_median"], yerr=[t["decay_median"] - t["decay_p16"],
+                                            t["decay_p84"] - t["decay_median"]],
+                marker="o", capsize=3, **kw)
+
+
+def _save_decay(fig: Any, ax: Any, xlabel: str, title: str, path: Path) -> Path:
+    """Log axes, labels and legend of a decay-rate figure, saved to ``path``."""
+    ax.set(xscale="log", yscale="log", xlabel=xlabel, ylabel="decay rate lambda_t of E_k/E_p",
+           title=title)
     ax.legend(fontsize=8)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -241,16 +253,9 @@ def figure_t(events: pd.DataFrame, table: pd.DataFrame, path: Path) -> Path:
             continue
         ax.scatter(ev["gamma_t"] * dx, ev["decay_rate_t"], s=10, alpha=0.35, color=colour)
         t = t.sort_values("gamma_t")
-        ax.errorbar(t["gamma_t"] * dx, t["decay_median"],
-                    yerr=[t["decay_median"] - t["decay_p16"], t["decay_p84"] - t["decay_median"]],
-                    color=colour, marker="o", capsize=3, label=f"mu = {mu:g}")
-    ax.set(xscale="log", yscale="log", xlabel="gamma_t", ylabel="decay rate lambda_t of E_k/E_p",
-           title="Decay after events against gamma_t (gamma_n = 1000, N = 500)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    return path
+        _median_bars(ax, t["gamma_t"] * dx, t, color=colour, label=f"mu = {mu:g}")
+    return _save_decay(fig, ax, "gamma_t",
+                       "Decay after events against gamma_t (gamma_n = 1000, N = 500)", path)
 
 
 def markdown_t(table: pd.DataFrame, tr: pd.DataFrame, fig: str) -> str:
