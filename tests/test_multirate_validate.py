@@ -200,3 +200,30 @@ def test_share_fast_links_only_a_finished_pass_of_the_same_scene(tmp_path):
     unfinished = va.Case(tmp_path, 1000, 0.1, 2, 1e-8, 30.0)
     (tmp_path / f"{unfinished.base.name}_t1e-07" / "study_f10_lt30" / "fast").mkdir(parents=True)
     assert va.share_fast(unfinished, scene, unfinished.study_dir(100) / "fast") is None
+
+
+def test_the_report_keeps_the_committed_rows_of_packings_not_run_here(tmp_path):
+    cols = {"target": 1e-7, "n": 1000, "rate": 1e-7, "method": "multirate"}
+    pd.DataFrame([{**cols, "mu": 1e-4, "seed": 1, "n_events": 2},
+                  {**cols, "mu": 0.1, "seed": 1, "n_events": 9},
+                  {**cols, "target": 1e-6, "mu": 1.0, "seed": 1, "n_events": 1}]
+                 ).to_csv(tmp_path / "front_windows.csv", index=False)
+    pd.DataFrame([{**cols, "mu": 1e-4, "seed": 1, "event": 0},
+                  {**cols, "mu": 0.1, "seed": 1, "event": 0}]
+                 ).to_csv(tmp_path / "front_events.csv", index=False)
+    here_w = pd.DataFrame([{**cols, "mu": 0.1, "seed": 1, "n_events": 3}])
+    here_e = pd.DataFrame([{**cols, "mu": 0.1, "seed": 1, "event": k} for k in range(3)])
+    wins, evs, kept = va.keep_committed(here_w, here_e, tmp_path, 1e-7)
+    assert kept == {(1e-4, 1)}  # mu = 0.1 was measured here: its old rows go
+    assert sorted(zip(wins["mu"], wins["n_events"])) == [(1e-4, 2), (0.1, 3)]
+    assert len(evs) == 4 and set(evs["target"]) == {1e-7}  # another target's rows stay out
+    assert va.keep_committed(here_w, here_e, tmp_path / "none", 1e-7)[2] == set()
+
+
+def test_a_committed_section_is_found_by_its_target():
+    text = ("## front 1e-6\nbody\n### Target 1e-07 (N = 1000)\nseven\n"
+            "### Target 1e-08 (N = 1000)\neight\n")
+    assert va.committed_section(text, 1e-6) == "## front 1e-6\nbody\n"
+    assert va.committed_section(text, 1e-7) == "### Target 1e-07 (N = 1000)\nseven\n"
+    assert va.committed_section(text, 1e-8).endswith("eight\n")
+    assert va.committed_section(text, 1e-9) is None

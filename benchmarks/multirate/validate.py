@@ -34,6 +34,7 @@ import argparse
 import fcntl
 import json
 import math
+import re
 import subprocess
 import sys
 import time
@@ -84,7 +85,7 @@ TARGETS: dict[float, dict[str, Any]] = {
     1e-6: dict(lead_time=None, extra="", factors=FACTORS),
     1e-7: dict(lead_time=mr.LEAD_TIME_MEASURED,
                extra="[after_event]\ncover_fast = false\nmin_strain = 5e-5\n"
-                     "[baseline]\ncount = 1\n", factors=(10, 100),
+                     "[baseline]\ncount = 1\n", factors=(10,),
                checkpoints={0.1: 200}),
     1e-8: dict(lead_time=mr.LEAD_TIME_MEASURED,
                extra="[forget]\nmin_strain = 1e-6\n"
@@ -1002,6 +1003,45 @@ def events_list(evs: pd.DataFrame) -> list[str]:
     return out
 
 
+def keep_committed(wins: pd.DataFrame, evs: pd.DataFrame, out: Path, target: float
+                   ) -> tuple[pd.DataFrame, pd.DataFrame, set[tuple[float, int]]]:
+    """``wins`` and ``evs`` (measured from the runs on this machine) with the committed rows
+    of ``out``'s front_windows.csv and front_events.csv for this ``target`` whose packing
+    (mu, seed) has no window measured here: the runs live in a work folder that a new
+    machine does not have, and their report stays until they are run again. Returns the
+    merged frames and the (mu, seed) kept from the files."""
+    paths = out / "front_windows.csv", out / "front_events.csv"
+    if not all(p.exists() for p in paths):
+        return wins, evs, set()
+    old_w, old_e = (pd.read_csv(p) for p in paths)
+    old_w = old_w[np.isclose(old_w["target"], target)]
+    old_e = old_e[np.isclose(old_e["target"], target)]
+    here = {(round(float(m), 12), int(sd)) for m, sd in zip(wins.get("mu", []),
+                                                           wins.get("seed", []))}
+
+    def kept(df: pd.DataFrame) -> pd.Series:
+        return pd.Series([(round(float(m), 12), int(sd)) not in here
+                          for m, sd in zip(df["mu"], df["seed"])], index=df.index, dtype=bool)
+
+    old_w, old_e = old_w[kept(old_w)], old_e[kept(old_e)]
+    got = {(float(m), int(sd)) for m, sd in zip(old_w["mu"], old_w["seed"])}
+    return (pd.concat([wins, old_w], ignore_index=True) if len(old_w) else wins,
+            pd.concat([evs, old_e], ignore_index=True) if len(old_e) else evs, got)
+
+
+def committed_section(text: str, target: float) -> str | None:
+    """The part of a written front.md that is target ``target``'s: from its start (the
+    1e-6 front) or its "### Target ..." heading to the next target's heading; None if none."""
+    heads = [m.start() for m in re.finditer(r"^### Target ", text, re.M)]
+    if math.isclose(target, DEFAULT_TARGET):
+        return text[:heads[0]] if heads else text
+    for k, h in enumerate(heads):
+        m = re.match(r"### Target ([0-9.e+-]+)", text[h:])
+        if m and math.isclose(float(m.group(1)), target):
+            return text[h:heads[k + 1] if k + 1 < len(heads) else len(text)]
+    return None
+
+
 def report(args: argparse.Namespace, mus: tuple[float, ...], seeds: tuple[int, ...],
            f100: tuple[int, ...]) -> None:
     """Measure every finished window of every front in :data:`TARGETS` (the 1e-6 one with
@@ -1015,14 +1055,21 @@ def report(args: argparse.Namespace, mus: tuple[float, ...], seeds: tuple[int, .
                          FACTORS if first else opts["factors"], opts["lead_time"])
         cases = list({j.case: None for j in jobs})
         wins, evs = measure(cases, det)
+        ran_here = len(wins) > 0
+        wins, evs, kept = keep_committed(wins, evs, args.out, target)
         if not len(wins):
             continue
+        old_md = args.out / "front.md"
+        same = (None if ran_here or not old_md.exists()
+                else committed_section(old_md.read_text(), target))
         cmp = compare(wins, evs, target)
         summ = summary(wins, cmp, target)
         tag = "" if first else f"_{target:g}"
-        if len(summ):
+        if len(summ) and same is None:  # else the committed figure stays
             figure(summ, wins, target, args.out / f"front{tag}.png")
-        missing = [j.key for j in jobs if not j.done()]
+        missing = [j.key for j in jobs if not j.done()
+                   and (round(j.case.mu, 12), j.case.seed) not in
+                   {(round(m, 12), sd) for m, sd in kept}]
         notes_file = args.out / f"front_notes{tag}.md"
         notes = notes_file.read_text() if notes_file.exists() else ""
         fac = int(opts["factors"][0])
@@ -1045,13 +1092,19 @@ def report(args: argparse.Namespace, mus: tuple[float, ...], seeds: tuple[int, .
         md = markdown(summ, cmp, wins, target, COMMAND + ("" if first else " --report"),
                       missing, notes, figure_name=f"front{tag}.png" if len(summ) else None,
                       intro=intro)
+        if kept:
+            md += ("\nThe windows of " + ", ".join(f"mu = {m:g} seed {sd}" for m, sd in
+                                                 sorted(kept))
+                   + " are the committed rows of `front_windows.csv` and `front_events.csv`"
+                   " (their runs were not in the work folder of the machine that wrote this "
+                   "report).\n")
         if not first:  # a section of the 1e-6 front's file
             lead = opts["lead_time"]
             md += ("\n#### Events of each window\n\n" + "\n".join(events_list(evs)) + "\n"
                    + (f"\nThe multi-rate windows of this target run with `lead_time = "
                       f"{lead:g}` (`lead.md`); their fast passes are the full windows at "
                       f"{fac * target:g} in this section's tables.\n" if lead else ""))
-        parts.append(md)
+        parts.append(md if same is None else same.rstrip("\n") + "\n")  # nothing new here
         wins_all.append(wins)
         evs_all.append(evs)
         cmp_all.append(cmp.assign(target=target))
