@@ -57,8 +57,10 @@ def _time(cmd: list[str], env: dict[str, str]) -> tuple[float, float]:
     return wall, cpu
 
 
-def measure(work: Path, repeat: int) -> dict[str, dict[str, list[float]]]:
-    """Wall and CPU seconds of each command, ``repeat`` times."""
+def measure(work: Path, repeat: int, code: Path | None = None
+            ) -> dict[str, dict[str, list[float]]]:
+    """Wall and CPU seconds of each command, ``repeat`` times (the lmpflow package of the
+    checkout ``code`` when given, first on PYTHONPATH: another commit, side by side)."""
     sweep = work / "tiny"
     if not (sweep / "sweep.json").exists() or len(_leaves(sweep)) < 4:
         subprocess.run(LMPFLOW + ["sweep", "tiny", "--out", str(sweep), "--workers", "1"],
@@ -76,6 +78,8 @@ def measure(work: Path, repeat: int) -> dict[str, dict[str, list[float]]]:
     # its own analysis cache (the plugin's cache root too: neither command builds it)
     env = {**os.environ, "LMPFLOW_CACHE": str(work / "cache")}
     env.pop("LMPFLOW_NO_CACHE", None)
+    if code is not None:
+        env["PYTHONPATH"] = str(code.resolve())
     times: dict[str, dict[str, list[float]]] = {}
     for name, (cmd, cold) in cmds.items():
         times[name] = {"wall": [], "cpu": []}
@@ -132,15 +136,18 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--work", type=Path, default=Path("/tmp/lmpflow-bench-reading"))
     ap.add_argument("--note", default="", help="a line about this label's code")
+    ap.add_argument("--code", type=Path, default=None, help="time the lmpflow of this "
+                    "checkout (e.g. a git worktree of the commit before a change) instead of "
+                    "this one's")
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     OUT.mkdir(parents=True, exist_ok=True)
     store = OUT / "timings.json"
     results = json.loads(store.read_text()) if store.exists() else {}
     load = " ".join(f"{x:.1f}" for x in os.getloadavg())
-    times = measure(args.work, args.repeat)
+    times = measure(args.work, args.repeat, args.code)
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True, cwd=ROOT).stdout.strip()
+                            text=True, cwd=args.code or ROOT).stdout.strip()
     results[args.label] = {"times": times, "repeat": args.repeat, "commit": commit,
                            "when": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                            "load": f"{load} -> " + " ".join(f"{x:.1f}" for x in
