@@ -9,9 +9,9 @@ real ``lmpflow sweep`` and ``lmpflow run`` processes, then ``status``, ``summary
 from __future__ import annotations
 
 import json
-import os
 import logging
 import math
+import os
 import re
 import shlex
 import signal

@@ -28,7 +28,7 @@ a drawn figure still lacks (logged when it is saved).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -421,9 +421,11 @@ def figure_key(name: str, analyses: Sequence[RunAnalysis]) -> str:
 
 
 def _write_report(analyses: Sequence[RunAnalysis], out: Path, fmt: str) -> list[Path]:
+    def drawer(name: str) -> Callable[[Path], Path]:
+        return lambda path: draw(name, analyses, path)
+
     paths = [cached_file("figure", figure_key(name, analyses), out / f"{name}.png",
-                         lambda path, name=name: draw(name, analyses, path))
-             for name in FIGURE_NAMES]
+                         drawer(name)) for name in FIGURE_NAMES]
     paths.extend(write_table(analyses, out, fmt))
     p_z = _p_z(analyses)
     edges = np.linspace(p_z, p_z + WINDOW_WIDTH, 9)
