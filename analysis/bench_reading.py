@@ -45,12 +45,13 @@ def _forget(runs: list[Path], cache: Path) -> None:
         (run / "summary.json").unlink(missing_ok=True)
 
 
-def _time(cmd: list[str], env: dict[str, str]) -> tuple[float, float]:
-    """Wall seconds and CPU seconds (user + system, of the child) of one command."""
+def _time(cmd: list[str], env: dict[str, str], cwd: Path = ROOT) -> tuple[float, float]:
+    """Wall seconds and CPU seconds (user + system, of the child) of one command, run in
+    ``cwd`` (``python -m`` puts it first on the path: the checkout whose code runs)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                   cwd=ROOT, env=env)
+                   cwd=cwd, env=env)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -78,7 +79,7 @@ def measure(work: Path, repeat: int, code: Path | None = None
     # its own analysis cache (the plugin's cache root too: neither command builds it)
     env = {**os.environ, "LMPFLOW_CACHE": str(work / "cache")}
     env.pop("LMPFLOW_NO_CACHE", None)
-    if code is not None:
+    if code is not None:  # its package first on the path (and the working folder)
         env["PYTHONPATH"] = str(code.resolve())
     times: dict[str, dict[str, list[float]]] = {}
     for name, (cmd, cold) in cmds.items():
@@ -86,7 +87,7 @@ def measure(work: Path, repeat: int, code: Path | None = None
         for _ in range(repeat):
             if cold:
                 _forget(every, work / "cache" / "analysis")
-            wall, cpu = _time(cmd, env)
+            wall, cpu = _time(cmd, env, ROOT if code is None else code.resolve())
             times[name]["wall"].append(round(wall, 3))
             times[name]["cpu"].append(round(cpu, 3))
         print(f"{name}: {times[name]}", flush=True)
@@ -98,8 +99,8 @@ def markdown(results: dict[str, dict]) -> str:
     names = list(dict.fromkeys(n for r in results.values() for n in r["times"]))
     lines = ["## Analysis timings: summary and report at the speed of reading", "",
              "Regenerate: `.venv/bin/python analysis/bench_reading.py --label after` (after "
-             "`--label before` on the code before a change; each label is kept in "
-             "`benchmarks/reading/timings.json`).", "",
+             "`--label before --code DIR` on a git worktree of the commit before a change, "
+             "run just before; each label is kept in `benchmarks/reading/timings.json`).", "",
              "Wall seconds and CPU seconds (user + system) of each command as a user types "
              "it (a fresh process: imports count), median over the repetitions (min-max in "
              "brackets). `summary` reads one "
