@@ -106,3 +106,25 @@ def test_sweep_keys_are_shortened_only_as_far_as_they_stay_apart():
     every = [{"material.mu": 0.1, "particles.seed": 2}, {"material.mu": 1.0}]
     assert param_name(every[0], every) == "mu=0.1 seed=2"
     assert param_name({}, every) == "(base)"
+
+
+def test_table_rows_are_named_by_the_parameters_that_differ(tmp_path):
+    """Each row's ``run`` is its parameters, not the last estimator's name (a loop once
+    reused the variable), and ``folder`` is its folder."""
+    import numpy as np
+    import pandas as pd
+
+    import lmpflow
+    from lmpflow.post.analysis import RunAnalysis, table
+    from lmpflow.post.transitions import Transitions
+
+    rows = []
+    for mu in (0.1, 1.0):
+        scene = lmpflow.load({"base": "default", "material": {"mu": mu}})
+        tr = Transitions(np.ones(1), 0.1, 10.0, pd.DataFrame())
+        rows.append(RunAnalysis(tmp_path / f"r{mu:g}", scene,
+                                {"mu": mu, "n": 1000, "strain_rate": 1e-5}, pd.DataFrame(),
+                                pd.DataFrame(), tr, pd.DataFrame(), {"events_window": 0}))
+    t = table(rows)
+    assert list(t["run"]) == ["mu=0.1", "mu=1"]
+    assert list(t["folder"]) == [str(tmp_path / "r0.1"), str(tmp_path / "r1")]

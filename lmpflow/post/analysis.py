@@ -203,10 +203,10 @@ def table(analyses: list[RunAnalysis]) -> pd.DataFrame:
         notes = [f"note: {k} {s[f'{k}_note']}" for k in ("phi_J", "C_J") if s.get(f"{k}_note")]
         row.update(events_window=s["events_window"], flags="; ".join(
             f for f in (s.get("phi_J_flag"), s.get("C_J_flag"), *notes) if f))
-        for name in TABLE_ESTIMATORS:
-            e = s.get("estimators", {}).get(name, {})
-            row[name], row[f"{name}_err"] = e.get("value"), e.get("err")
-            row[f"{name}_flag"] = e.get("flag", "not run")
+        for est in TABLE_ESTIMATORS:
+            e = s.get("estimators", {}).get(est, {})
+            row[est], row[f"{est}_err"] = e.get("value"), e.get("err")
+            row[f"{est}_flag"] = e.get("flag", "not run")
         row.update({"lambda": s.get("lambda"), "gamma_p": s.get("gamma_p"), "n": a.params["n"],
                     "strain_rate": a.params["strain_rate"], "run": name,
                     "folder": str(a.run_dir)})
