@@ -116,7 +116,8 @@ def load(config: "str | Path | Mapping[str, Any]", overrides: "Overrides | None"
                           "a shipped name, TOML text, or a mapping of a scene's keys")
     raw = _raw_mapping(config, where)
     if preset is not None:
-        raw = model.apply_overrides(raw, presets.overrides(preset, stage_names(raw)))
+        raw = model.apply_overrides(raw, presets.overrides(preset, stage_names(raw),
+                                                         presets.plain_stages(raw)))
     return model.from_dict(model.apply_overrides(raw, model.typed(overrides)))
 
 

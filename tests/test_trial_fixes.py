@@ -128,3 +128,21 @@ def test_table_rows_are_named_by_the_parameters_that_differ(tmp_path):
     t = table(rows)
     assert list(t["run"]) == ["mu=0.1", "mu=1"]
     assert list(t["folder"]) == [str(tmp_path / "r0.1"), str(tmp_path / "r1")]
+
+
+def test_a_preset_leaves_a_plain_unload_plain_and_says_so(tmp_path):
+    """A scene whose ``unload`` is a plain decompress (no max_rate): the preset's adaptive
+    keys are not applied to it (they would make it invalid), and ``info`` says why."""
+    from lmpflow.model import config
+
+    path = tmp_path / "mine.toml"
+    path.write_text('base = "default"\n[[stages]]\nname = "unload"\ntype = "decompress"\n'
+                    'strain_rate = 1e-5\nuntil_p = 1e-7\nmin_phi = 0.5\n')
+    scene = config.load(str(path), preset="fast")  # raised ConfigError before
+    unload = scene.stage("unload")
+    assert unload.strain_rate == 1e-5 and unload.max_inertial is None
+    res = CliRunner().invoke(main, ["info", str(path), "--preset", "fast"])
+    assert res.exit_code == 0, res.output
+    assert "not applied to stage 'unload': max_inertial, slow_below_p" in res.output
+    adaptive = config.load("default", preset="fast").stage("unload")  # the shipped one adapts
+    assert adaptive.max_inertial == presets.read("fast")["stages"]["unload"]["max_inertial"]

@@ -272,12 +272,13 @@ def info(cfg: str, sets: tuple[str, ...], preset: str | None) -> None:
     if preset is not None:
         from lmpflow.model import presets
 
-        done, skipped = presets.changes(preset, config.read_raw(cfg))
+        raw = config.read_raw(cfg)
+        done, _ = presets.changes(preset, raw)
         then = dict(config.parse_overrides(sets))  # --set applies after the preset
         rows += [(f"preset {preset}", f"{k}: {'default' if a is None else a} -> {b}"
                   + (" (unchanged)" if a == b else "")
                   + (f", then --set {k}={then[k]}" if k in then else "")) for k, a, b in done]
-        rows += [(f"preset {preset}", f"not applied: no stage {s!r} here") for s in skipped]
+        rows += [(f"preset {preset}", why) for why in presets.unapplied(preset, raw)]
         if presets.identity_note(preset):
             rows.append((f"preset {preset}", presets.identity_note(preset)))
     line, warnings = estimate_line(scene, Path("runs") / scene.name)

@@ -328,5 +328,6 @@ def load(config: str | Path, overrides: Overrides | None = None,
     validate."""
     raw = read_raw(config)
     if preset is not None:
-        raw = apply_overrides(raw, presets.overrides(preset, stage_names(raw)))
+        raw = apply_overrides(raw, presets.overrides(preset, stage_names(raw),
+                                                         presets.plain_stages(raw)))
     return from_dict(apply_overrides(raw, typed(overrides)))

@@ -68,9 +68,23 @@ def identity_note(name: str) -> str:
             "them apart")
 
 
-def overrides(name: str, stage_names: list[str | None] | None = None) -> dict[str, Any]:
-    """Typed ``{key: value}`` overrides of preset ``name`` (rates only for ``stage_names``
-    if given)."""
+ADAPTIVE_KEYS = ("max_inertial", "slow_below_p", "slow_max_inertial")
+"""Stage keys of an adaptive (de)compression (one with ``max_rate``): a preset sets them only
+on a stage that is adaptive in the scene (on a plain one they would make it invalid)."""
+
+
+def plain_stages(raw: dict[str, Any]) -> list[str]:
+    """Names of the raw config's stages that are not adaptive (neither ``max_rate`` nor
+    ``max_inertial`` set)."""
+    stages = raw.get("stages", []) if isinstance(raw.get("stages"), list) else []
+    return [str(s.get("name", s.get("type"))) for s in stages if isinstance(s, dict)
+            and "max_rate" not in s and "max_inertial" not in s]
+
+
+def overrides(name: str, stage_names: list[str | None] | None = None,
+              plain: list[str] | tuple[str, ...] = ()) -> dict[str, Any]:
+    """Typed ``{key: value}`` overrides of preset ``name`` (stage keys only for
+    ``stage_names`` if given; none of :data:`ADAPTIVE_KEYS` for the ``plain`` stages)."""
     p = read(name)
     out: dict[str, Any] = {"integration.dt": CHAPTER_DT * float(p.get("dt_factor", 1.0))}
     for stage, rate in p.get("rates", {}).items():
@@ -78,7 +92,25 @@ def overrides(name: str, stage_names: list[str | None] | None = None) -> dict[st
             out[f"stages.{stage}.strain_rate"] = float(rate)
     for stage, keys in p.get("stages", {}).items():
         if stage_names is None or stage in stage_names:
-            out.update({f"stages.{stage}.{k}": v for k, v in keys.items()})
+            out.update({f"stages.{stage}.{k}": v for k, v in keys.items()
+                        if not (stage in plain and k in ADAPTIVE_KEYS)})
+    return out
+
+
+def unapplied(name: str, raw: dict[str, Any]) -> list[str]:
+    """Why keys of preset ``name`` are not applied to the raw config ``raw``, one sentence
+    a stage: a stage it names that ``raw`` lacks, or adaptive keys for a plain stage."""
+    stages = raw.get("stages", []) if isinstance(raw.get("stages"), list) else []
+    names = {s.get("name", s.get("type")) for s in stages if isinstance(s, dict)}
+    p, plain, out = read(name), plain_stages(raw), []
+    for stage in sorted(set(p.get("rates", {})) | set(p.get("stages", {}))):
+        if stage not in names:
+            out.append(f"not applied: no stage {stage!r} here")
+        elif stage in plain:
+            keys = [k for k in p.get("stages", {}).get(stage, {}) if k in ADAPTIVE_KEYS]
+            if keys:
+                out.append(f"not applied to stage {stage!r}: {', '.join(keys)} (it is not "
+                           "adaptive here: no max_rate; give it max_rate to adapt its rate)")
     return out
 
 
@@ -89,7 +121,7 @@ def changes(name: str, raw: dict[str, Any]) -> tuple[list[tuple[str, Any, Any]],
     stages = raw.get("stages", []) if isinstance(raw.get("stages"), list) else []
     by_name = {s.get("name", s.get("type")): s for s in stages if isinstance(s, dict)}
     done: list[tuple[str, Any, Any]] = []
-    applied = overrides(name, list(by_name))
+    applied = overrides(name, list(by_name), plain_stages(raw))
     for key, after in applied.items():
         parts = key.split(".")
         node: Any = by_name.get(parts[1], {}) if parts[0] == "stages" else raw
@@ -97,7 +129,7 @@ def changes(name: str, raw: dict[str, Any]) -> tuple[list[tuple[str, Any, Any]],
             node = node.get(p) if isinstance(node, dict) else None
         done.append((key, node, after))
     skipped = [key.split(".")[1] for key in overrides(name).keys() - applied.keys()]
-    return done, sorted(set(skipped))
+    return done, sorted(set(skipped) - set(by_name))
 
 
 MEASURED_ON: dict[str, Any] = {
