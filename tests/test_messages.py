@@ -248,7 +248,7 @@ def test_summary_of_an_unfinished_run_gives_no_phi_j(stopped):
     assert text.returncode == 0, text.stderr
     assert "UNFINISHED: interrupted in stage 'window'" in text.stdout
     assert re.search(r"^phi_J +– \(unfinished run", text.stdout, re.M)  # no value, and why
-    assert re.search(r"^run mu=0.1 rate=0.0001 N=50 seed=1 ", text.stdout)  # by parameters
+    assert re.search(r"^run hold: mu=0.1, window rate=0.0001, N=50, seed=1 ", text.stdout)
     res = subprocess.run([str(BIN / "lmpflow"), "summary", str(stopped), "--json"],
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stderr

@@ -111,11 +111,15 @@ def summary_text(summary: dict, run_dir: Path) -> str:
         total = s.get(f"{key}_err_total")
         if s.get(key) is not None and total is not None:
             text += f" (fit); ± {total:.2g} with the seed-to-seed noise"
+        elif s.get(key) is not None and s.get(f"{key}_noise_note"):
+            text += " (the fit's error only)"
         rows.append((key, text, s.get(f"{key}_estimator") or "–"))
         if flag and s.get(key) is not None:
             rows.append(("", f"flag: {flag}", ""))
         if s.get(f"{key}_note"):
             rows.append(("", f"note: {s[f'{key}_note']}", ""))
+        if s.get(key) is not None and total is None and s.get(f"{key}_noise_note"):
+            rows.append(("", f"seed noise: {s[f'{key}_noise_note']}", ""))
     rows.append(("phi_z", value_error(s.get("phi_z"), s.get("phi_z_err"), 4),
                  f"p_z = {s.get('p_z', float('nan')):g}"))
     rows.append(("E_k/E_p at p_z", value_error(s.get("ek_ep_z"), s.get("ek_ep_z_err"), 3),

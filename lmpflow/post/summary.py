@@ -408,9 +408,11 @@ def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | 
     if why is not None:
         withhold(res, why)
     add_noise(res, scene.material.mu, scene.particles.n)
-    from lmpflow.post.analysis import name_values, run_name
+    from lmpflow.post.analysis import run_params
 
-    res["run_name"] = run_name(name_values(scene), ["mu", "strain_rate", "n", "seed"])
+    v = run_params(scene)
+    res["run_name"] = (f"{scene.name}: mu={v['mu']:g}, window rate={v['strain_rate']:g}, "
+                       f"N={v['n']}, seed={scene.particles.seed}")
     res["provenance"] = {"code": code_version(), "args": {"threshold": threshold, "p_z": p_z},
                          "files": files}
     if write:
