@@ -68,6 +68,9 @@ def assert_same_run(ref: Path, got: Path) -> float:
         np.testing.assert_array_equal(b[col].to_numpy(), a[col].to_numpy(), err_msg=col)
     dphi = float(np.max(np.abs(a["phi"].to_numpy() - b["phi"].to_numpy())))
     assert dphi < 1e-12
+    # the particles' trajectory too, bit for bit (phi is the box's alone while compressing)
+    for col in ("p", "ek_ep", "z"):
+        np.testing.assert_array_equal(b[col].to_numpy(), a[col].to_numpy(), err_msg=col)
     assert snapshot_keys(got) == snapshot_keys(ref)
     st, st_ref = (json.loads((r / "state.json").read_text()) for r in (got, ref))
     assert st["status"] == "finished"

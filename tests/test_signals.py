@@ -197,7 +197,9 @@ def test_a_second_signal_while_the_first_is_carried_out_is_only_recorded(tmp_pat
     with monkeypatch.context() as m:
         m.setattr(runner, "record_failure", late)
         with pytest.raises(runner.RunInterrupted):
-            runner.run(config.from_dict(UNTIL_P), out, progress=False, hooks=runner.RunHooks(
+            # checkpoints at stage ends only: the stop writes its own resume checkpoint
+            scene = {**UNTIL_P, "output": {**UNTIL_P["output"], "checkpoint_every": 0}}
+            runner.run(config.from_dict(scene), out, progress=False, hooks=runner.RunHooks(
                 after_sample=first, after_checkpoint=checkpointed))
     assert sent == ["first", "checkpoint", "record"]
     assert _state(out)["status"] == "interrupted"
@@ -228,3 +230,36 @@ def test_a_signal_after_the_files_of_the_set_up_leaves_a_folder_to_start_again(t
     assert _state(out)["status"] == "finished"
     record("signals", "SIGTERM after the set-up's files, then the same --out again",
            "recovered")
+
+
+DENSE = {"name": "dense", "particles": {"n": 60, "seed": 3}, "material": {"mu": 0.5},
+         "output": {"sample_every": 200, "checkpoint_every": 3000, "contacts_every": 1000,
+                    "flush_every": 2},
+         "stages": [{"type": "generate", "phi": 0.1},
+                    {"type": "compress", "name": "gas", "strain_rate": 3e-2, "until_phi": 0.5},
+                    {"type": "compress", "name": "load", "strain_rate": 3e-3, "until_p": 3e-3},
+                    {"type": "relax", "name": "hold", "max_steps": 6000}]}
+"""60 frictional spheres loaded past jamming (tangential histories, a chaotic packing: a
+neighbour list rebuilt one step off parts the trajectories within a few thousand steps)."""
+
+
+def test_a_signal_inside_a_jammed_load_resumes_to_the_same_bits(tmp_path):
+    """The stop writes no checkpoint off the cadence (a new run segment there would part the
+    resumed trajectory from the uninterrupted one: found by a new user, p off by 1e-4); the
+    resume runs the steps since the last checkpoint again, exactly."""
+    ref = tmp_path / "ref"
+    runner.run(config.from_dict(DENSE), ref, progress=False)
+    rows = {"n": 0}
+
+    def ctrl_c(row):
+        rows["n"] += 1
+        if rows["n"] == 100:  # inside 'load', between two cadence checkpoints
+            os.kill(os.getpid(), signal.SIGINT)
+
+    out = tmp_path / "run"
+    with pytest.raises(runner.RunInterrupted, match="resumes from its checkpoint at step"):
+        runner.run(config.from_dict(DENSE), out, progress=False,
+                   hooks=runner.RunHooks(after_record=ctrl_c))
+    runner.run(None, out, progress=False, resume=True)
+    assert_same_run(ref, out)
+    record("signals", "SIGINT inside a jammed frictional load, resumed: the same bits", "clear")

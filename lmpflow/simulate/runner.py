@@ -284,13 +284,27 @@ class _Driver:
 
     # -- blocks ----------------------------------------------------------------------------
     def interrupt(self) -> None:
-        """Stop on a signal: the resume checkpoint here (unless one is at this step), then
-        :class:`Interrupted` (collective: rank 0's signal decides). Further signals are only
-        recorded from here: the checkpoint and the state's record are not cut short."""
+        """Stop on a signal, then :class:`Interrupted` (collective: rank 0's signal decides).
+        Further signals are only recorded from here: the state's record is not cut short.
+
+        Where this branch has a resume checkpoint at most ``checkpoint_every`` steps back, no
+        checkpoint is written here: the resume starts from that one and runs the steps since
+        again, to the uninterrupted run's trajectory bit for bit (a checkpoint is also a new
+        run segment, ``pre yes``: one written off the cadence would make the resumed run
+        rebuild its neighbour lists where the uninterrupted one did not, and part from it).
+        Otherwise (none yet, or ``checkpoint_every = 0``) the resume checkpoint is written
+        here, and the resumed run continues from it: the same statistics, not the same bits.
+        """
         self.stop.settle()
-        if self.last_ckpt != self.step():
+        s, every, e = self.step(), self.cadence.checkpoint_every, self.entry
+        exact = (e is not None and every > 0 and e.branch == self.branch
+                 and 0 <= s - e.step <= every)
+        if not exact and self.last_ckpt != s:
             self.cadence_checkpoint(force=True)
-        raise Interrupted(self.bcast(self.stop.signum))
+        note = (f"; it resumes from its checkpoint at step {e.step}, {s - e.step} steps "
+                "back, and runs them again exactly" if exact and e is not None and e.step != s
+                else "")
+        raise Interrupted(self.bcast(self.stop.signum), note)
 
     def execute(self) -> None:
         self.stop.immediate = False  # from here a signal stops the run at a chunk's end
@@ -507,7 +521,7 @@ def _run(scene: Scene | None, out: Path, resume: bool, progress: bool, comm: Any
                              started=(t0, c0), stop=stop, hooks=hooks)  # cost from LAMMPS' start
             try:
                 driver.execute()
-            except Interrupted as err:  # at a chunk's end, after its resume checkpoint
+            except Interrupted as err:  # at a chunk's end (its resume checkpoint committed)
                 stop.settle()
                 where = _fail(store, me, driver, str(err), state, "interrupted")
                 then = (f"resume with: lmpflow run --resume --out {out}"

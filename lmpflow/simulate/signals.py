@@ -22,10 +22,11 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class Interrupted(Exception):
-    """The run stopped on a signal (:attr:`signum`), after its resume checkpoint."""
+    """The run stopped on a signal (:attr:`signum`), its resume checkpoint committed
+    (``note``: which one, where it is not at the stopping step)."""
 
-    def __init__(self, signum: int) -> None:
-        super().__init__(f"interrupted by {signal.Signals(signum).name}")
+    def __init__(self, signum: int, note: str = "") -> None:
+        super().__init__(f"interrupted by {signal.Signals(signum).name}{note}")
         self.signum = signum
 
     @property
