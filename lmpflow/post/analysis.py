@@ -19,7 +19,8 @@ import pandas as pd
 
 from lmpflow.contacts import network
 from lmpflow.io.store import RunData, read_run
-from lmpflow.model.config import Compress, Scene
+from lmpflow.model.config import Scene
+from lmpflow.post.params import NAME_KEYS, name_values, run_name, run_params, window_stage_indices
 from lmpflow.post.summary import (
     default_p_z,
     loading_branch,
@@ -56,15 +57,6 @@ class RunAnalysis:
         return self.run_dir.name
 
 
-def window_stage_indices(scene: Scene) -> list[int]:
-    """Compression stages after the last restart stage (empty without a restart)."""
-    st = scene.stages
-    last = max((i for i, s in enumerate(st) if s.type == "restart"), default=None)
-    if last is None:
-        return []
-    return [i for i, s in enumerate(st) if i > last and s.type == "compress"]
-
-
 def window_rows(df: pd.DataFrame, scene: Scene, p_z: float) -> pd.DataFrame:
     """Series rows of the window (see module doc)."""
     idx = window_stage_indices(scene)
@@ -74,17 +66,6 @@ def window_rows(df: pd.DataFrame, scene: Scene, p_z: float) -> pd.DataFrame:
         load = loading_branch(df, stage_types(scene))
         rows = load[(load["p"] >= p_z) & (load["p"] <= p_z + WINDOW_WIDTH)]
     return rows.reset_index(drop=True)
-
-
-def run_params(scene: Scene) -> dict[str, float]:
-    """The parameters the report groups and colours by (window rate: its first stage)."""
-    m, st = scene.material, scene.stages
-    idx = window_stage_indices(scene)
-    rate = getattr(st[idx[0]], "strain_rate") if idx else next(
-        (s.strain_rate for s in reversed(st) if isinstance(s, Compress)), float("nan"))
-    return {"mu": float(m.mu), "strain_rate": float(rate), "kt_over_kn": float(m.kt_over_kn),
-            "gamma_n": float(m.gamma_n), "gammat_over_gamman": float(m.gammat_over_gamman),
-            "n": int(scene.particles.n)}
 
 
 def bracket(net: pd.DataFrame, step_a: int, step_b: int, branch: int) -> tuple[int, int] | None:
@@ -157,25 +138,6 @@ def analyse_run(run_dir: str | Path, detector: Detector = Detector(), *,
 TABLE_ESTIMATORS = ("phi_J_energy", "phi_J_p0", "phi_J_unload", "phi_J_unload_cross",
                     "C_J_p0", "C_J_p0_unload", "C_J_at_phi",
                     "C_J_p0_rule2", "C_J_p0_rule4", "C_J_p0_rule4_once", "C_J_p0_unload_low")
-
-
-NAME_KEYS: tuple[tuple[str, str], ...] = (
-    ("mu", "mu"), ("strain_rate", "rate"), ("kt_over_kn", "kt/kn"), ("gamma_n", "gamma_n"),
-    ("gammat_over_gamman", "gt/gn"), ("n", "N"), ("seed", "seed"))
-"""The parameters a run is named by (:func:`run_name`), as ``key=value``, in this order."""
-
-
-def name_values(scene: Scene) -> dict[str, float]:
-    """The values of :data:`NAME_KEYS` of a run of ``scene``."""
-    return {**run_params(scene), "seed": int(scene.particles.seed)}
-
-
-def run_name(values: dict[str, float], keys: list[str] | None = None) -> str:
-    """A run named by its parameters: ``mu=0.1 rate=0.0003 seed=2`` (``keys`` of
-    :data:`NAME_KEYS`; default all of them)."""
-    keys = [k for k, _ in NAME_KEYS] if keys is None else keys
-    short = dict(NAME_KEYS)
-    return " ".join(f"{short[k]}={values[k]:g}" for k in keys if k in values)
 
 
 def run_names(analyses: list[RunAnalysis]) -> list[str]:

@@ -61,6 +61,7 @@ from lmpflow.post.noise import NOISE_TABLE as NOISE_TABLE
 from lmpflow.post.noise import add_noise as add_noise
 from lmpflow.post.noise import noise_table as noise_table
 from lmpflow.post.noise import realisation_noise as realisation_noise
+from lmpflow.post.params import run_params
 
 if TYPE_CHECKING:  # imported where it fits: a cached summary needs no scipy.optimize
     from lmpflow.post import jamming
@@ -408,8 +409,6 @@ def summarize_run(run_dir: str | Path, *, threshold: float = 1e-5, p_z: float | 
     if why is not None:
         withhold(res, why)
     add_noise(res, scene.material.mu, scene.particles.n)
-    from lmpflow.post.analysis import run_params
-
     v = run_params(scene)
     res["run_name"] = (f"{scene.name}: mu={v['mu']:g}, window rate={v['strain_rate']:g}, "
                        f"N={v['n']}, seed={scene.particles.seed}")
