@@ -146,3 +146,44 @@ def test_a_preset_leaves_a_plain_unload_plain_and_says_so(tmp_path):
     assert "not applied to stage 'unload': max_inertial, slow_below_p" in res.output
     adaptive = config.load("default", preset="fast").stage("unload")  # the shipped one adapts
     assert adaptive.max_inertial == presets.read("fast")["stages"]["unload"]["max_inertial"]
+
+
+def test_figure_12_1_draws_each_loading_once_named_by_what_differs(tmp_path):
+    """Two branches of one prepared packing share its loading: one curve, not two with one
+    name; loadings are named by the parameters that differ between them (not the window's
+    rate, which a loading does not have)."""
+    import numpy as np
+    import pandas as pd
+
+    from lmpflow.figures.chapter import distinct_loadings, loading_labels
+    from lmpflow.model import config
+    from lmpflow.post.analysis import RunAnalysis
+    from lmpflow.post.transitions import Transitions
+
+    def branch(prep: str, mu: float, rate: float) -> RunAnalysis:
+        (tmp_path / prep).mkdir(exist_ok=True)
+        (tmp_path / prep / "observables.h5").touch()  # a run folder
+        scene = config.from_dict({"name": "b", "material": {"mu": mu}, "stages": [
+            {"type": "restart", "name": "start",
+             "path": str(tmp_path / prep / "checkpoints" / "pz.restart")},
+            {"type": "compress", "name": "window", "strain_rate": rate, "until_p": 0.026}]})
+        return RunAnalysis(tmp_path / f"{prep}-{rate:g}", scene,
+                           {"mu": mu, "strain_rate": rate, "n": 1000}, pd.DataFrame(),
+                           pd.DataFrame(), Transitions(np.ones(1), 0.1, 10.0, pd.DataFrame()),
+                           pd.DataFrame(), {})
+
+    runs = [branch("p01", 0.1, 1e-3), branch("p01", 0.1, 3e-4), branch("p1", 1.0, 1e-3)]
+    loads = distinct_loadings(runs)
+    assert [a.run_dir for a in loads] == [runs[0].run_dir, runs[2].run_dir]
+    assert loading_labels(loads) == [r"$\mu = 0.1$", r"$\mu = 1$"]
+
+
+def test_summary_of_a_sweep_folder_names_a_run_to_give_it(tmp_path):
+    sweep_dir = tmp_path / "s"
+    (sweep_dir / "runs" / "abc123").mkdir(parents=True)
+    (sweep_dir / "runs" / "abc123" / "observables.h5").touch()
+    (sweep_dir / "sweep.json").write_text("{}")
+    res = CliRunner().invoke(main, ["summary", str(sweep_dir)])
+    assert res.exit_code == 2
+    assert "is a sweep folder: summary takes one run, e.g. " in res.output
+    assert str(sweep_dir / "runs" / "abc123") in res.output and "lmpflow report" in res.output

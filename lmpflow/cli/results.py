@@ -38,6 +38,14 @@ def summary(run_dir: Path, threshold: float, p_z: float | None, as_json: bool) -
     from lmpflow.io.folder import RunFolder
     from lmpflow.io.output import fresh_json
 
+    if not is_run(run_dir) and (run_dir / "sweep.json").exists():
+        leaves = run_dir / "runs"  # links into the store
+        runs = sorted(p for p in leaves.iterdir() if is_run(p)) if leaves.is_dir() else []
+        fail(f"{run_dir} is a sweep folder: summary takes one run, e.g. "
+             f"{runs[0] if runs else leaves / 'ID'} (one of its {len(runs)} in {leaves}; "
+             f"`lmpflow status {run_dir}` names them by parameters); `lmpflow report "
+             f"{run_dir} --out DIR` tabulates them all")
+
     # the summary.json an earlier call wrote, while its inputs and the code are unchanged
     # (no HDF5 read, no pandas: a fraction of a second); else computed and written
     res = fresh_json(RunFolder(run_dir).summary, {"threshold": threshold, "p_z": p_z})

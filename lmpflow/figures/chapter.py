@@ -38,12 +38,12 @@ import pandas as pd
 from matplotlib.axes import Axes
 
 from lmpflow.figures import style
-from lmpflow.figures.format import POWER_KEYS, run_names, tex_number, value_error
+from lmpflow.figures.format import POWER_KEYS, run_name, run_names, tex_number, value_error
 from lmpflow.io.export import changed_positions
 from lmpflow.io.folder import RunFolder
 from lmpflow.io.output import cached_file, code_version, fingerprint, staged_folder, stamps
 from lmpflow.io.tables import write_table as write_tables
-from lmpflow.post.analysis import WINDOW_WIDTH, RunAnalysis, table
+from lmpflow.post.analysis import WINDOW_WIDTH, RunAnalysis, prepared_from, table
 from lmpflow.post.jamming import scaled_pressure, strain
 from lmpflow.post.transitions import counted, counts_per_window, largest
 
@@ -134,6 +134,24 @@ def _no_data(ax: Axes, why: str) -> None:
          wrap=True, gid="no-data")
 
 
+def distinct_loadings(analyses: Sequence[RunAnalysis]) -> list[RunAnalysis]:
+    """One run per loading branch: the branches of one prepared packing share its loading
+    (:func:`lmpflow.post.analysis.prepared_from`), drawn once (the first run's phi_J)."""
+    seen: dict[str, RunAnalysis] = {}
+    for a in analyses:
+        seen.setdefault(str(prepared_from(a.scene) or a.run_dir), a)
+    return list(seen.values())
+
+
+def loading_labels(loads: Sequence[RunAnalysis]) -> list[str]:
+    """Each loading named by the parameters that differ between the loadings, the window's
+    rate left out (a loading has none); by mu where nothing differs."""
+    params = [{k: v for k, v in a.params.items() if k != "strain_rate"} for a in loads]
+    keys = [k for k in ("mu", "kt_over_kn", "gamma_n", "gammat_over_gamman", "n")
+            if len({p.get(k) for p in params}) > 1] or ["mu"]
+    return [run_name(p, keys, tex=True) for p in params]
+
+
 def figure_12_1(analyses: Sequence[RunAnalysis], path: Path) -> Path:
     """Figure 12.1 (a-d) from the loading branches (see module doc)."""
     mus = _mus(analyses)
@@ -141,8 +159,10 @@ def figure_12_1(analyses: Sequence[RunAnalysis], path: Path) -> Path:
     fig = style.new_figure(10, 8)
     ax = fig.subplots(2, 2)
     drawn_c = False
-    for a in analyses:
-        c, lab = _mu_colour(mus, a.params["mu"]), _mu_label(a.params["mu"])
+    loads = distinct_loadings(analyses)
+    labels = loading_labels(loads)
+    for a, lab in zip(loads, labels):
+        c = _mu_colour(mus, a.params["mu"])
         ld = a.loading
         ax[0, 0].plot(ld["phi"], ld["p"].where(ld["p"] > 0), "-", lw=1, color=c, label=lab)
         ax[0, 1].plot(ld["phi"], ld["ek_ep"], "-", lw=0.8, color=c, label=lab)
@@ -436,6 +456,8 @@ def _write_report(analyses: Sequence[RunAnalysis], out: Path, fmt: str) -> list[
     paths.append(write_tables(counts, out / "events_per_window", fmt))
     events = [a.events.assign(run=a.label, name=name, mu=a.params["mu"])
               for a, name in zip(analyses, names) if len(a.events)]
-    if events:
-        paths.append(write_tables(pd.concat(events, ignore_index=True), out / "events", fmt))
+    cols = next((list(a.events.columns) for a in analyses if len(a.events.columns)), [])
+    every = (pd.concat(events, ignore_index=True) if events  # none: the header alone
+             else pd.DataFrame(columns=[*cols, "run", "name", "mu"]))
+    paths.append(write_tables(every, out / "events", fmt))
     return paths
