@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 import types
 import typing
@@ -248,8 +249,14 @@ def _default(field: FieldInfo) -> str:
     return f"`{_number(value)}`" if isinstance(value, (int, float)) else f"`{value!r}`"
 
 
+ROLE = re.compile(r":(?:func|mod|data|class|meth|attr):`~?([^`]+)`")
+"""A Sphinx cross-reference in a docstring (``:func:`x```), shown as code (``x``)."""
+
+
 def _cell(text: str) -> str:
-    """One table cell: one line, its bars escaped, and no ``<`` read as HTML (``<r>``)."""
+    """One table cell: one line, its bars escaped, no ``<`` read as HTML (``<r>``), and a
+    docstring's Sphinx roles as code."""
+    text = ROLE.sub(r"`\1`", text)
     return " ".join(text.split()).replace("|", "\\|").replace("<", "&lt;")
 
 
@@ -345,7 +352,17 @@ def config_reference() -> str:
            "with the key, the value and the allowed range.", "",
            "A scene file may instead name a `base` (a shipped name or a path relative to the "
            "file) and hold only what differs: see the [tutorial](../tutorial.md#2-a-scene-of-"
-           "your-own).", "",
+           "your-own). In such a file a `[[stages]]` entry names a stage of the base: "
+           "without `type` its keys update that stage, with `type` it replaces it whole, "
+           "`remove = true` removes it; an entry with a new name is added at the end, or "
+           "`after = \"NAME\"` / `before = \"NAME\"` a stage of the base "
+           "(`lmpflow/model/inherit.py`).", "",
+           "| key (in an inheriting scene's `[[stages]]`) | type | meaning |",
+           "|---|---|---|",
+           "| `remove` | bool | `true`: the base's stage of this name is removed |",
+           "| `after` | str | a new stage goes right after the base's stage of this name |",
+           "| `before` | str | a new stage goes right before the base's stage of this name |",
+           "",
            "## Scene", ""]
     top = [(k, f) for k, f in fields if "." not in k]
     out += [_table(top, NOTES), ""]
