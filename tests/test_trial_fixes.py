@@ -187,3 +187,20 @@ def test_summary_of_a_sweep_folder_names_a_run_to_give_it(tmp_path):
     assert res.exit_code == 2
     assert "is a sweep folder: summary takes one run, e.g. " in res.output
     assert str(sweep_dir / "runs" / "abc123") in res.output and "lmpflow report" in res.output
+
+
+def test_small_messages_a_new_user_missed(tmp_path):
+    """info shows the material (mu among it); render -o says what it wrote and how to run
+    it; an empty sweep axis is refused, naming it."""
+    res = CliRunner().invoke(main, ["info", "default", "--set", "material.mu=0.5"])
+    assert res.exit_code == 0 and "mu = 0.5, k_n = 100000" in res.output
+    deck = tmp_path / "d" / "deck.lmp"
+    res = CliRunner().invoke(main, ["render", "default", "-o", str(deck)])
+    assert res.exit_code == 0, res.output
+    assert f"wrote {deck}" in res.output and "lmp -in deck.lmp" in res.output
+    spec = tmp_path / "e.toml"
+    spec.write_text('name = "e"\nbase = "default"\n[axes]\n"material.mu" = []\n')
+    res = CliRunner().invoke(main, ["sweep", str(spec), "--out", str(tmp_path / "o"),
+                                    "--dry-run"])
+    assert res.exit_code == 2 and "axes.material.mu = []" in res.output
+    assert not (tmp_path / "o").exists()

@@ -228,7 +228,9 @@ def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | N
                               "PATH, or integration.pair = 'granular'") from None
     if output:
         with clear_errors():
-            write_beside(output, text, scene, inputs)
+            paths = write_beside(output, text, scene, inputs)
+        click.echo("wrote " + ", ".join(str(p) for p in paths)
+                   + f" (run it: cd {output.parent} && lmp -in {output.name})", err=True)
     else:
         click.echo(text, nl=False)
 
@@ -253,6 +255,8 @@ def info(cfg: str, sets: tuple[str, ...], preset: str | None) -> None:
                       f"<r> = {scene.particles.mean_radius:g}"),
         ("masses", f"m(r_min) = {d.m_min:.5g}, m(<r>) = {d.m_mean_radius:.5g}, "
                    f"m(r_max) = {d.m_max:.5g}"),
+        ("material", f"mu = {m.mu:g}, k_n = {m.kn:g}, k_t/k_n = {m.kt_over_kn:g}, "
+                     f"gamma_n = {m.gamma_n:g}, density = {m.density:g}"),
         ("k_t, gamma_t", f"{m.kt:g}, {m.gamma_t:g}"),
         ("gamma_b, gamma_br", f"{m.gamma_b:g}, {m.gamma_br:g}"),
     ]

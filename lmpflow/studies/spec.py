@@ -103,6 +103,15 @@ class SweepSpec(_Strict):
             raise ValueError(str(err)) from None
         return v
 
+    @field_validator("axes")
+    @classmethod
+    def _values(cls, axes: dict[str, Any]) -> dict[str, Any]:
+        for k, v in axes.items():
+            if isinstance(v, list) and not v:
+                raise ValueError(f"axes.{k} = []: an axis needs at least one value (a sweep "
+                                 "of it would have no job)")
+        return axes
+
     @field_validator("reuse_prepared")
     @classmethod
     def _not_stages(cls, keys: list[str]) -> list[str]:
