@@ -278,3 +278,11 @@ def test_summary_reads_z_star_at_the_energy_phi_j():
     assert e["value"] == pytest.approx(want, abs=0.01) and e["err"] < 0.02
     assert s["C_J_estimator"] != "C_J_at_phi_energy"
     assert s["C_J"] == pytest.approx(5.0, abs=0.1)  # z* -> p = 0, the jamming point's own
+
+
+def test_a_failed_uncertainty_is_shown_with_digits_enough_to_exceed_its_limit():
+    from lmpflow.post.jamming import _combine
+
+    rows = [{"value": 5.0, "sigma": 0.3004}, {"value": 5.0, "sigma": 0.3004}]
+    est = _combine("C_J_p0", "m", rows, 0.3)
+    assert "uncertainty 0.3004 exceeds 0.3" in est.flag

@@ -290,9 +290,10 @@ def _combine(name: str, method: str, results: list[dict], max_err: float) -> Est
     value, err = float(np.median(vals)), float(np.hypot(sig, spread / 2))
     details.update(stat_err=sig, window_spread=spread)
     if err > max_err:
+        d = next(k for k in range(2, 7) if k == 6 or float(f"{err:.{k}g}") > max_err)  # 0.304
         return Estimate(name, None, None, method,
-                        f"failed: uncertainty {err:.2g} exceeds {max_err:g} (value would be "
-                        f"{value:.4f})", details)
+                        f"failed: uncertainty {err:.{d}g} exceeds {max_err:g} (value would "
+                        f"be {value:.4f})", details)
     return Estimate(name, value, err, method, "", details)
 
 
