@@ -281,8 +281,5 @@ def test_summary_reads_z_star_at_the_energy_phi_j():
 
 
 def test_a_failed_uncertainty_is_shown_with_digits_enough_to_exceed_its_limit():
-    from lmpflow.post.jamming import _combine
-
-    rows = [{"value": 5.0, "sigma": 0.3004}, {"value": 5.0, "sigma": 0.3004}]
-    est = _combine("C_J_p0", "m", rows, 0.3)
-    assert "uncertainty 0.3004 exceeds 0.3" in est.flag
+    assert jamming.exceeds(0.3004, 0.3) == "uncertainty 0.3004 exceeds 0.3"
+    assert jamming.exceeds(0.59, 0.3) == "uncertainty 0.59 exceeds 0.3"

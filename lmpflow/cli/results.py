@@ -38,7 +38,7 @@ def summary(run_dir: Path, threshold: float, p_z: float | None, as_json: bool) -
     from lmpflow.io.folder import RunFolder
     from lmpflow.io.output import fresh_json
 
-    if not is_run(run_dir) and (run_dir / "sweep.json").exists():
+    if not is_run(run_dir) and SweepFolder(run_dir).is_sweep():
         leaves = run_dir / "runs"  # links into the store
         runs = sorted(p for p in leaves.iterdir() if is_run(p)) if leaves.is_dir() else []
         fail(f"{run_dir} is a sweep folder: summary takes one run, e.g. "

@@ -16,6 +16,7 @@ below the pressure law.
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -214,15 +215,10 @@ def _bootstrap_sigma(refit, fitted: np.ndarray, resid: np.ndarray, rng: np.rando
     those resamples only. The resamples are the same either way (one draw from ``rng``)."""
     samples = fitted + _block_bootstrap(resid, n_boot, rng)
     got = np.full(n_boot, np.nan) if batch is None else np.asarray(batch(samples), dtype=float)
-    vals = []
-    for yb, v in zip(samples, got):
-        if np.isfinite(v):
-            vals.append(float(v))
-            continue
-        try:
+    vals = [float(v) for v in got if np.isfinite(v)]
+    for yb in samples[~np.isfinite(got)]:  # those the batch left, one by one
+        with contextlib.suppress(RuntimeError, ValueError):
             vals.append(refit(yb))
-        except (RuntimeError, ValueError):
-            continue
     return float(np.std(vals)) if len(vals) >= n_boot // 2 else None
 
 
@@ -278,6 +274,12 @@ def _fit_zero(x: np.ndarray, y: np.ndarray, rng: np.random.Generator, n_boot: in
     return float(par[0]), sigma, alpha, form
 
 
+def exceeds(err: float, limit: float) -> str:
+    """"uncertainty 0.3004 exceeds 0.3": digits enough to tell the error from its limit."""
+    d = next(k for k in range(2, 7) if k == 6 or float(f"{err:.{k}g}") > limit)
+    return f"uncertainty {err:.{d}g} exceeds {limit:g}"
+
+
 def _combine(name: str, method: str, results: list[dict], max_err: float) -> Estimate:
     good = [r for r in results if "value" in r]
     details: dict[str, Any] = {"windows": results}
@@ -290,10 +292,8 @@ def _combine(name: str, method: str, results: list[dict], max_err: float) -> Est
     value, err = float(np.median(vals)), float(np.hypot(sig, spread / 2))
     details.update(stat_err=sig, window_spread=spread)
     if err > max_err:
-        d = next(k for k in range(2, 7) if k == 6 or float(f"{err:.{k}g}") > max_err)  # 0.304
-        return Estimate(name, None, None, method,
-                        f"failed: uncertainty {err:.{d}g} exceeds {max_err:g} (value would "
-                        f"be {value:.4f})", details)
+        return Estimate(name, None, None, method, f"failed: {exceeds(err, max_err)} (value "
+                        f"would be {value:.4f})", details)
     return Estimate(name, value, err, method, "", details)
 
 
