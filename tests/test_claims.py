@@ -542,3 +542,22 @@ def test_no_error_decides_nothing():
         trend = pd.DataFrame([{"reading": "fixed", "b": b, "b_err": e, "n_events": 9}])
         c = cl.c8_gamma(trend, "fixed")
         assert c.verdict == cl.NOT_RESOLVED and "nothing decided" in c.reason
+
+
+def test_c4_names_the_slow_windows_it_does_not_use():
+    """A 1e-8 window from a 100x fast pass is not used (MAX_FAST_FACTOR), and the reason says
+    what it shows instead of "no run at 1e-8"."""
+    head = {"seed": 1, "n": 1000, "check_ok": True, "partial": False, "target": 1e-6}
+    wins = pd.DataFrame([{**head, "mu": 0.1, "rate": 1e-6, "method": "full",
+                          "fast_factor": 1, "n_events": 2},
+                         {**head, "target": 1e-8, "mu": 0.1, "rate": 1e-8,
+                          "method": "multirate", "fast_factor": 100, "n_events": 2}])
+    ev = pd.DataFrame([{**head, "mu": 0.1, "rate": 1e-6, "method": "full", "fast_factor": 1,
+                        "event": k, "undershoot": False, "at_target": True} for k in (0, 1)]
+                      + [{**head, "target": 1e-8, "mu": 0.1, "rate": 1e-8,
+                          "method": "multirate", "fast_factor": 100, "event": k,
+                          "undershoot": k == 0, "at_target": True} for k in (0, 1)])
+    c = cl.c4_rate(wins, ev)
+    assert c.verdict == cl.NOT_RESOLVED
+    assert "only multi-rate windows from a pass 100x faster" in c.reason
+    assert "1 of 2 of their events with an undershoot" in c.reason

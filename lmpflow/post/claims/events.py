@@ -35,6 +35,7 @@ from lmpflow.post.claims.rules import (
     sign_at,
 )
 from lmpflow.post.claims.windows import (
+    MAX_FAST_FACTOR,
     WINDOW_KEY,
     counted_windows,
     event_slope,
@@ -186,6 +187,23 @@ def undershoot_counts(ev: pd.DataFrame) -> tuple[int, int]:
     return int(u.sum()), len(u)
 
 
+def unused_slow(events: pd.DataFrame) -> str:
+    """What the events at <= :data:`SLOW_RATE` of mu < 1 that the claims do not use (multi-rate
+    windows from a fast pass more than :data:`MAX_FAST_FACTOR` faster) show: '' if none."""
+    need = {"rate", "mu", "method", "fast_factor", "undershoot"}
+    if events is None or events.empty or not need <= set(events.columns):
+        return ""
+    ev = events[(events["rate"] <= SLOW_RATE) & (events["mu"] < 1.0)
+                & (events["method"] == "multirate") & (events["fast_factor"] > MAX_FAST_FACTOR)]
+    if ev.empty:
+        return ""
+    k, m = undershoot_counts(ev)
+    return (f" that it uses (only multi-rate windows from a pass "
+            f"{', '.join(f'{f:g}' for f in sorted(set(ev['fast_factor'])))}x faster, beyond "
+            f"its {MAX_FAST_FACTOR:g}x: {k} of {m} of their events with an undershoot, "
+            f"mu = {', '.join(f'{x:g}' for x in sorted(set(ev['mu'])))})")
+
+
 def c4_rate(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
     """C4a: for mu = 1e-4 and 0.1 undershoots appear only at slow rates.
 
@@ -208,8 +226,8 @@ def c4_rate(windows: pd.DataFrame, events: pd.DataFrame) -> Claim:
     del meta["n"]
     detail = f"slow: {a} of {na}; fast: {b} of {nb}"
     if na == 0:
-        return new_claim(cid, q, NOT_RESOLVED, f"no run at {SLOW_RATE:g} or slower",
-                      detail=detail, n=na + nb, **meta)
+        return new_claim(cid, q, NOT_RESOLVED, f"no run at {SLOW_RATE:g} or slower"
+                         + unused_slow(events), detail=detail, n=na + nb, **meta)
     if nb == 0:
         return new_claim(cid, q, NOT_RESOLVED, "no event at a fast rate", detail=detail,
                       n=na + nb, **meta)
