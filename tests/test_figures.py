@@ -517,3 +517,15 @@ def test_a_flagged_value_without_an_error_is_a_dash_with_the_runs_reason():
     flag = chapter.cell_flag(row, "C_J")
     assert flag == "C_J = 0.00 below the frictionless isostatic 6"
     assert value_error(row["C_J"], row["C_J_err"], 2, flag) == f"– ({flag})"
+
+
+def test_a_parameter_figure_of_runs_that_do_not_vary_it_says_so(scene, tmp_path, drawn):
+    """Figure 12.4 of runs that all have k_t/k_n = 0.2 and differ in the window's rate (the
+    tiny sweep): each curve names its rate, the figure says that k_t does not vary, and it
+    passes the checks (a new user's trial found two curves labelled alike)."""
+    runs = [synthetic(scene, mu=mu, strain_rate=r) for mu in (0.1, 1.0) for r in (1e-3, 3e-4)]
+    fig = draw("fig12_4", runs, tmp_path, drawn)
+    labels = [t.get_text() for leg in fig.legends for t in leg.get_texts()]
+    assert sum("varepsilon" in lab and "k_t/k_n = 0.2" in lab for lab in labels) == 2
+    assert "is the same in every run: these runs vary" in fig.get_suptitle()
+    assert check.problems(fig) == []

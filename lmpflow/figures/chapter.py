@@ -38,7 +38,15 @@ import pandas as pd
 from matplotlib.axes import Axes
 
 from lmpflow.figures import style
-from lmpflow.figures.format import POWER_KEYS, run_name, run_names, tex_number, value_error
+from lmpflow.figures.format import (
+    PARAMETER_SYMBOLS,
+    POWER_KEYS,
+    run_name,
+    run_names,
+    tex_number,
+    value_error,
+    varying_keys,
+)
 from lmpflow.io.export import changed_positions
 from lmpflow.io.folder import RunFolder
 from lmpflow.io.output import cached_file, code_version, fingerprint, staged_folder, stamps
@@ -85,7 +93,7 @@ def _value_label(key: str, fmt: str, value: float) -> str:
 
 
 def draw_ek_ep(ax: Axes, a: RunAnalysis, colour: str, label: str,
-               x: str = "p", annotate: bool = True) -> None:
+               x: str = "p", annotate: bool = True, ls: Any = "-") -> None:
     """E_k/E_p of the window against ``x`` with baseline, event peaks and undershoots (their
     artists carry the gid "baseline", "event", "undershoot": :func:`style.proxies` gives
     their legend entries)."""
@@ -93,7 +101,7 @@ def draw_ek_ep(ax: Axes, a: RunAnalysis, colour: str, label: str,
     if w.empty:
         return
     xs = w[x].to_numpy()
-    ax.plot(xs, w["ek_ep"], "-", lw=0.9, color=colour, label=label)
+    ax.plot(xs, w["ek_ep"], ls=ls, lw=0.9, color=colour, label=label)
     if not annotate:
         return
     ax.plot(xs, a.transitions.baseline, gid="baseline", **style.BASELINE)
@@ -181,7 +189,7 @@ def figure_12_1(analyses: Sequence[RunAnalysis], path: Path) -> Path:
             drawn_c = True
     lo, hi = window_range(analyses, p_z)
     ax[0, 0].axhline(lo, label=rf"window: $p = {tex_number(lo, lo < 1e-3)}$ to "
-                     rf"${tex_number(round(hi, 6), hi < 1e-3)}$", **style.LEVEL)
+                     rf"${tex_number(float(f'{hi:.3g}'), hi < 1e-3)}$", **style.LEVEL)
     ax[0, 0].axhline(hi, **style.LEVEL)
     ax[0, 0].set(xlabel=r"$\phi$", ylabel="$p$", yscale="log", title="(a) pressure")
     ax[0, 1].axhline(1e-5, label=r"$E_k/E_p = 10^{-5}$ ($\phi_J$ criterion)",
@@ -214,6 +222,10 @@ def _count_axis(ax: Axes, counts: np.ndarray) -> None:
         ax.set_ylim(0, max(float(pos.max()) if len(pos) else 1.0, 1.0) * 1.08)
 
 
+RATE_STYLES: tuple[Any, ...] = ("-", "-.", ":", (0, (6, 2, 1, 2, 1, 2)))
+"""Line styles of the window rates in Figure 12.2 (dashed is the detected baseline's)."""
+
+
 def figure_12_2(analyses: Sequence[RunAnalysis], path: Path) -> Path:
     """Figure 12.2 (a-d) from the windows and snapshots (see module doc)."""
     mus = _mus(analyses)
@@ -221,10 +233,13 @@ def figure_12_2(analyses: Sequence[RunAnalysis], path: Path) -> Path:
     fig = style.new_figure(11, 8.5)
     ax_a, ax_b = fig.add_subplot(2, 2, 1), fig.add_subplot(2, 2, 2)
     ax_c, ax_d = fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4, projection="3d")
-    for a in analyses:
-        c, lab = _mu_colour(mus, a.params["mu"]), _mu_label(a.params["mu"])
-        draw_ek_ep(ax_a, a, c, lab)
-        ax_b.plot(a.window["p"], a.window["z_star"], "-", lw=1, color=c, label=lab)
+    names = run_names([a.params for a in analyses], [a.label for a in analyses], tex=True)
+    rates = sorted({a.params["strain_rate"] for a in analyses})
+    for a, lab in zip(analyses, names):  # colour by mu, line style by the window's rate
+        c, ls = _mu_colour(mus, a.params["mu"]), RATE_STYLES[
+            rates.index(a.params["strain_rate"]) % len(RATE_STYLES)]
+        draw_ek_ep(ax_a, a, c, lab, ls=ls)
+        ax_b.plot(a.window["p"], a.window["z_star"], ls=ls, lw=1, color=c, label=lab)
     _window_axes(ax_a, p_range)
     ax_a.set_title("(a) energy ratio in the window")
     ax_b.set(xlabel="$p$", ylabel="$C$ (no rattlers)", title="(b) coordination number")
@@ -264,8 +279,9 @@ def figure_12_2(analyses: Sequence[RunAnalysis], path: Path) -> Path:
         for k, (i, name) in enumerate(((ia, "A"), (ib, "B"))):
             ax_c.axvline(net.loc[i, "p"], label="frames A, B" if k == 0 else "_",
                          **{**style.LEVEL, "ls": "--", "lw": 0.6})
-            ax_c.annotate(f" {name} ", (net.loc[i, "p"], 1.0), fontsize=9, va="bottom",
+            ax_c.annotate(f" {name} ", (net.loc[i, "p"], 0.99), fontsize=9, va="top",
                           xycoords=("data", "axes fraction"), ha="right" if k == 0 else "left")
+            # inside the axes, below the title (above it, the letters met the title)
         _draw_changes(ax_d, a, ia, ib)
     style.legend(ax_c, axes=[tw], loc="upper left")
     return style.save(fig, path)
@@ -317,13 +333,24 @@ def figure_parameter(analyses: Sequence[RunAnalysis], key: str, fmt: str, path: 
     fig = style.new_figure(max(4.2 * len(mus), 5.0), 3.6 * rows + 0.7)
     ax = fig.subplots(rows, len(mus), squeeze=False)
     letters = "abcdefghijkl"
+    # what else differs between the runs (mu is the panel): named beside the value
+    others = [k for k in varying_keys([a.params for a in analyses]) if k not in ("mu", key)
+              and len({a.params[k] for a in analyses}) > 1]
+    if len(values) == 1 and others:
+        fig.suptitle(f"${PARAMETER_SYMBOLS[key][1]}$ is the same in every run: these runs vary "
+                     + ", ".join(f"${PARAMETER_SYMBOLS[k][1]}$" for k in others)
+                     + " (the chapter's figure varies it)", fontsize=10)
     for col, mu in enumerate(mus):
         runs = sorted((a for a in analyses if a.params["mu"] == mu),
                       key=lambda a: values.index(a.params[key]))
         for a in runs:
             colour = CAPTION_COLOURS[values.index(a.params[key]) % len(CAPTION_COLOURS)]
+            label = _value_label(key, fmt, a.params[key]) + (
+                ", " + run_name(a.params, others, tex=True) if others else "")
+            ls = RATE_STYLES[sorted({x.params["strain_rate"] for x in analyses}).index(
+                a.params["strain_rate"]) % len(RATE_STYLES)] if key != "strain_rate" else "-"
             for r in range(rows):
-                draw_ek_ep(ax[r, col], a, colour, _value_label(key, fmt, a.params[key]))
+                draw_ek_ep(ax[r, col], a, colour, label, ls=ls)
         for r in range(rows):
             ax[r, col].set_title(f"({letters[r * len(mus) + col]}) " + _mu_label(mu))
             _window_axes(ax[r, col], p_range)

@@ -6,6 +6,7 @@ baseline, event and undershoot marks the E_k/E_p panels draw); what
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -77,8 +78,16 @@ def figure_legend(fig: Figure, axes: Iterable[Axes], extra: Sequence[tuple[Any, 
     items = list(seen.items()) + [(lab, h) for h, lab in extra]
     if items:
         loc: Any = "outside upper center" if where == "upper" else "outside lower center"
+        fits = int(0.95 * fig.get_figwidth() * 72 / max(_entry_points(lab) for lab, _ in items))
         fig.legend([h for _, h in items], [lab for lab, _ in items], loc=loc,
-                   ncols=min(ncols, len(items)), fontsize=8, frameon=False)
+                   ncols=max(1, min(ncols, len(items), fits)), fontsize=8, frameon=False)
+
+
+def _entry_points(label: str, size: float = 8.0) -> float:
+    """A legend entry's width in points, estimated from its visible characters (TeX commands
+    and markup not counted; ~0.65 em a character, math included) plus the handle and gaps."""
+    visible = re.sub(r"\\[A-Za-z]+|[${}^_\\]", "", label)
+    return 0.65 * size * len(visible) + 3.5 * size
 
 
 def data_range(values: Iterable[np.ndarray], log: bool = False) -> tuple[float, float] | None:
