@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint docs wheel multirate-front-1e-7 validate fault cluster cluster-up cluster-down bench convergence viscosity claims multirate-front clean
+.PHONY: install demo test lint docs wheel multirate-front-1e-7 multirate-front-1e-8 validate fault cluster cluster-up cluster-down bench convergence viscosity claims multirate-front clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (or make PYTHON=python3)"; exit 1; }
@@ -102,6 +102,13 @@ multirate-front-1e-7: $(STAMP)
 	nice -n 5 $(BIN)/python benchmarks/multirate/validate.py --target 1e-7 --factors 10 \
 		--lead-time 30 --seeds 1 --jobs 1
 	$(BIN)/python benchmarks/multirate/lead.py
+	$(BIN)/python benchmarks/multirate/fig12_3_chapter_rates.py
+
+# The 1e-8 multi-rate windows from the 1e-6 fast passes (100x; they share the 1e-7 studies'
+# passes where those ran with 200 checkpoints), without the full 1e-8 windows (~14 CPU h each)
+multirate-front-1e-8: $(STAMP)
+	nice -n 5 $(BIN)/python benchmarks/multirate/validate.py --target 1e-8 --factors 100 \
+		--lead-time 30 --seeds 1 --jobs 1 --no-reference --mus 0.1
 	$(BIN)/python benchmarks/multirate/fig12_3_chapter_rates.py
 
 # The chapter's claims with verdicts (seconds; reads the committed CSVs under benchmarks/)

@@ -94,7 +94,9 @@ def slow_window(work: Path, mu: float, seed: int, target: float
             f"multi-rate window from the {fast:g} fast pass ({f}x; {len(s)} samples, "
             f"{100 * share:.0f} % at {target:g}; {cost['multirate_steps']:.3g} steps against "
             f"{cost['full_window_steps']:.3g} for the full window; {flagged}; "
-            "no full window at this rate to validate it)")
+            + ("the full window at this rate, partial, is compared in front.md)"
+               if va.started_reference(c) is not None else
+               "no full window at this rate to validate it)"))
     if va.finished(c.reference):
         w = c.reference_window()
         return fs.series_full(w, mu, target), f"full window ({len(w)} samples)"
@@ -218,9 +220,11 @@ def main() -> None:
              "multi-rate window is solid where simulated at its rate and faded over a grey "
              "span where not (its fast pass at 10x or 100x the rate, or a segment's "
              "rate-drop transient). The windows below 1e-6 are multi-rate windows whose "
-             "method was validated against full windows at target 1e-6 only "
-             "(`front.md`); at 1e-7 and 1e-8 no full window of these mu has been compared "
-             "yet (`front_notes_1e-07.md`, `front_notes_1e-08.md`).", "", "Drawn:", ""]
+             "method was validated against full windows at target 1e-6 (`front.md`); at "
+             "1e-7 only against the partial full window of mu = 0.1, which has an event the "
+             "multi-rate window missed (too small to stand out at the fast rate: "
+             "`front_notes_1e-07.md`); at 1e-8 against none (`front_notes_1e-08.md`).", "",
+             "Drawn:", ""]
     lines += [f"- {n}" for n in notes]
     lines += ["", "Not reached (cost at N = 1000, CPU s per step of the 1e-6 references on "
               "this shared machine; the events per window are 0-6 at 1e-6):", ""]
