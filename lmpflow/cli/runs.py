@@ -229,8 +229,10 @@ def render(cfg: str, sets: tuple[str, ...], output: Path | None, preset: str | N
     if output:
         with clear_errors():
             paths = write_beside(output, text, scene, inputs)
-        click.echo("wrote " + ", ".join(str(p) for p in paths)
-                   + f" (run it: cd {output.parent} && lmp -in {output.name})", err=True)
+        here = str(output.parent) in ("", ".")
+        click.echo("wrote " + ", ".join(str(p) for p in paths) + " (run it: "
+                   + ("" if here else f"cd {output.parent} && ") + f"lmp -in {output.name})",
+                   err=True)
     else:
         click.echo(text, nl=False)
 
