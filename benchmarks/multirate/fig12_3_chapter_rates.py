@@ -94,7 +94,7 @@ def slow_window(work: Path, mu: float, seed: int, target: float
             f"multi-rate window from the {fast:g} fast pass ({f}x; {len(s)} samples, "
             f"{100 * share:.0f} % at {target:g}; {cost['multirate_steps']:.3g} steps against "
             f"{cost['full_window_steps']:.3g} for the full window; {flagged}; "
-            + ("the full window at this rate, partial, is compared in front.md)"
+            + ("the full window at this rate is compared with it in front.md)"
                if va.started_reference(c) is not None else
                "no full window at this rate to validate it)"))
     if va.finished(c.reference):
@@ -221,7 +221,7 @@ def main() -> None:
              "span where not (its fast pass at 10x or 100x the rate, or a segment's "
              "rate-drop transient). The windows below 1e-6 are multi-rate windows whose "
              "method was validated against full windows at target 1e-6 (`front.md`); at "
-             "1e-7 only against the partial full window of mu = 0.1, which has an event the "
+             "1e-7 only against the full window of mu = 0.1, which has an event the "
              "multi-rate window missed (too small to stand out at the fast rate: "
              "`front_notes_1e-07.md`); at 1e-8 against none (`front_notes_1e-08.md`).", "",
              "Drawn:", ""]
