@@ -226,6 +226,12 @@ RATE_STYLES: tuple[Any, ...] = ("-", "-.", ":", (0, (6, 2, 1, 2, 1, 2)))
 """Line styles of the window rates in Figure 12.2 (dashed is the detected baseline's)."""
 
 
+def rate_styles(analyses: Sequence[RunAnalysis]) -> dict[float, Any]:
+    """The line style of each window rate of ``analyses`` (:data:`RATE_STYLES` in order)."""
+    rates = sorted({a.params["strain_rate"] for a in analyses})
+    return {r: RATE_STYLES[k % len(RATE_STYLES)] for k, r in enumerate(rates)}
+
+
 def figure_12_2(analyses: Sequence[RunAnalysis], path: Path) -> Path:
     """Figure 12.2 (a-d) from the windows and snapshots (see module doc)."""
     mus = _mus(analyses)
@@ -234,10 +240,9 @@ def figure_12_2(analyses: Sequence[RunAnalysis], path: Path) -> Path:
     ax_a, ax_b = fig.add_subplot(2, 2, 1), fig.add_subplot(2, 2, 2)
     ax_c, ax_d = fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4, projection="3d")
     names = run_names([a.params for a in analyses], [a.label for a in analyses], tex=True)
-    rates = sorted({a.params["strain_rate"] for a in analyses})
+    style_of = rate_styles(analyses)
     for a, lab in zip(analyses, names):  # colour by mu, line style by the window's rate
-        c, ls = _mu_colour(mus, a.params["mu"]), RATE_STYLES[
-            rates.index(a.params["strain_rate"]) % len(RATE_STYLES)]
+        c, ls = _mu_colour(mus, a.params["mu"]), style_of[a.params["strain_rate"]]
         draw_ek_ep(ax_a, a, c, lab, ls=ls)
         ax_b.plot(a.window["p"], a.window["z_star"], ls=ls, lw=1, color=c, label=lab)
     _window_axes(ax_a, p_range)
@@ -340,6 +345,7 @@ def figure_parameter(analyses: Sequence[RunAnalysis], key: str, fmt: str, path: 
         fig.suptitle(f"${PARAMETER_SYMBOLS[key][1]}$ is the same in every run: these runs vary "
                      + ", ".join(f"${PARAMETER_SYMBOLS[k][1]}$" for k in others)
                      + " (the chapter's figure varies it)", fontsize=10)
+    style_of = rate_styles(analyses)
     for col, mu in enumerate(mus):
         runs = sorted((a for a in analyses if a.params["mu"] == mu),
                       key=lambda a: values.index(a.params[key]))
@@ -347,8 +353,7 @@ def figure_parameter(analyses: Sequence[RunAnalysis], key: str, fmt: str, path: 
             colour = CAPTION_COLOURS[values.index(a.params[key]) % len(CAPTION_COLOURS)]
             label = _value_label(key, fmt, a.params[key]) + (
                 ", " + run_name(a.params, others, tex=True) if others else "")
-            ls = RATE_STYLES[sorted({x.params["strain_rate"] for x in analyses}).index(
-                a.params["strain_rate"]) % len(RATE_STYLES)] if key != "strain_rate" else "-"
+            ls = style_of[a.params["strain_rate"]] if key != "strain_rate" else "-"
             for r in range(rows):
                 draw_ek_ep(ax[r, col], a, colour, label, ls=ls)
         for r in range(rows):
