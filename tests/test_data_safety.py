@@ -326,5 +326,23 @@ def test_a_run_refuses_an_out_folder_holding_a_users_files(tmp_path, mine):
     assert done.returncode == 2, done.stderr
     assert "holds files lmpflow did not write" in done.stderr
     assert mine.rstrip("/") in done.stderr and "Traceback" not in done.stderr
+    assert "estimate" not in done.stderr  # refused before the estimate is printed
     assert sorted(str(p.relative_to(out)) for p in out.rglob("*")) == before
     record("data safety", f"run --out a folder holding a user's {mine}", "refused")
+
+
+def test_a_run_refuses_a_folder_holding_a_run_before_its_estimate(tmp_path):
+    """`lmpflow run --out DIR` where DIR already holds a run (its state.json): one line
+    saying so, exit 2, and no cost estimate first (the trial's finding: it printed the
+    estimate of a run it then refused); the folder is untouched."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "state.json").write_text('{"status": "finished"}\n')
+    done = subprocess.run([str(BIN / "lmpflow"), "run", "docs/guide/examples/first.toml",
+                           "--out", str(out)], capture_output=True, text=True,
+                          cwd=Path(__file__).resolve().parents[1])
+    assert done.returncode == 2, done.stderr
+    assert "already holds a run" in done.stderr, done.stderr
+    assert "estimate" not in done.stderr and "Traceback" not in done.stderr
+    assert [p.name for p in out.iterdir()] == ["state.json"]
+    record("data safety", "run --out a folder holding a run", "refused before its estimate")

@@ -36,6 +36,13 @@ def execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool,
     from lmpflow.simulate.runner import WATCHDOG_SECONDS, RunError, RunInterrupted, run
 
     if scene is not None:
+        if not redo_uncommitted:  # a refused folder ends the command before its estimate
+            from lmpflow.simulate.locking import check_out
+
+            try:
+                check_out(out)
+            except (FileExistsError, ConfigError) as err:
+                fail(str(err))
         announce(scene, out)
     try:
         res = run(scene, out, resume=resume, progress=progress,
