@@ -35,6 +35,51 @@ def test_steps_of_a_compression_are_its_closed_form():
     assert steps == pytest.approx(math.log(0.6 / 0.1) / (1e-4 * 0.002) + 777, rel=1e-12)
 
 
+def _adaptive_unloading(**keys: float) -> dict:
+    return {"particles": {"n": 10}, "integration": {"dt": 0.004},
+            "material": {"kn": 1e5, "density": 2000.0},
+            "stages": [{"type": "generate", "phi": 0.1},
+                       {"type": "compress", "strain_rate": 1e-3, "until_phi": 0.69},
+                       {"type": "decompress", "name": "u", "strain_rate": 1e-12,
+                        "max_inertial": 1e-3, "max_rate": 1.0, "until_p": 1e-7, **keys}]}
+
+
+def _exact_unloading(i_max: float, lo: float, hi: float) -> float:
+    """The steps of an unclipped adaptive rate rate = I sqrt(p k_n/(d rho))/d, at the model's
+    p = 0.45 (phi - 0.64), d = 2, by scipy's quadrature: S = int dphi/(phi rate dt)."""
+    from scipy.integrate import quad
+
+    def inverse_rate(phi: float) -> float:
+        p = 0.45 * (phi - 0.64)
+        return 1.0 / (phi * i_max * math.sqrt(p * 1e5 / (2 * 2000.0)) / 2 * 0.004)
+
+    return quad(inverse_rate, lo, hi, limit=200, points=[0.64 + 1e-7 / 0.45])[0]
+
+
+def test_steps_of_an_adaptive_unloading_are_its_integral():
+    """An adaptive decompression from phi = 0.69 to p = 1e-7 (the trial's finding: it was
+    counted at half its max_rate, so the presets fast and balanced estimated the same): the
+    estimate is the integral of dphi/(phi rate(p) dt) along the model's p(phi), within the
+    rate grid's rounding down (at most 2^(1/4) slower), and the slow bound below slow_below_p
+    multiplies the steps spent there by max_inertial/slow_max_inertial."""
+    base = _adaptive_unloading()
+    comp = math.log(0.69 / 0.1) / (1e-3 * 0.004)
+    lo, hi, mid = 0.64 + 1e-7 / 0.45, 0.69, 0.64 + 2e-3 / 0.45
+    exact = _exact_unloading(1e-3, lo, hi)
+    got = estimate.stage_steps(base)[0] - comp
+    assert exact <= got <= 2 ** 0.25 * exact * 1.001, (got, exact)
+    slow = estimate.stage_steps(_adaptive_unloading(slow_below_p=2e-3,
+                                                    slow_max_inertial=1e-4))[0] - comp
+    exact_slow = _exact_unloading(1e-3, mid, hi) + _exact_unloading(1e-4, lo, mid)
+    assert exact_slow <= slow <= 2 ** 0.25 * exact_slow * 1.001, (slow, exact_slow)
+    # the part below p = 2e-3 costs 10x: 9x its steps at the fast bound more
+    assert slow - got == pytest.approx(9 * _exact_unloading(1e-3, lo, mid), rel=0.2)
+    capped = _adaptive_unloading()
+    capped["stages"][-1].update(strain_rate=1e-6, max_rate=2e-6)  # clipped to [1e-6, 2e-6]
+    steps = estimate.stage_steps(capped)[0] - comp
+    assert math.log(hi / lo) / (2e-6 * 0.004) <= steps <= math.log(hi / lo) / (1e-6 * 0.004)
+
+
 def test_disk_estimate_bounds_what_a_real_run_writes(tmp_path):
     """A run with snapshots: the estimate is at least what it wrote (series, snapshots and
     checkpoints; it is meant as an upper bound) and within 5x of it."""
@@ -79,7 +124,7 @@ def _info(*sets: str) -> str:
 
 
 @pytest.mark.parametrize("sets, expect", [
-    (("particles.n=5000000",), ["19 d", "memory ~22.7 GB"]),
+    (("particles.n=5000000",), ["18 d", "memory ~22.7 GB"]),
     (("stages.window.strain_rate=3e-10",), ["e+10 steps", "d of one core"]),
     (("output.sample_every=1", "stages.window.strain_rate=3e-8"), ["GB", "sample_every"]),
 ])

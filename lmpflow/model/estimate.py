@@ -53,35 +53,88 @@ BIG_DISK_BYTES = 10e9
 """Output larger than this is warned about (also: larger than the free space, where known)."""
 
 
+PHI_0 = 0.64
+"""phi_0 of the pressure model p = P_SLOPE (phi - phi_0) (the demo's loading curve)."""
+P_SLOPE = 0.45
+"""Its slope dp/dphi."""
+
+
+def phi_of_p(p: float) -> float:
+    """phi where the pressure model reaches p: :math:`\\phi = \\phi_0 + p/0.45`."""
+    return PHI_0 + p / P_SLOPE
+
+
+def adaptive_steps(stage: dict[str, Any], lo: float, hi: float, dt: float,
+                   material: dict[str, Any], mean_radius: float = 1.0,
+                   points: int = 400) -> float:
+    """Steps of an adaptive (de)compression between phi = ``lo`` and ``hi``: the rate keeps
+    :math:`I_v \\le I_{max}` (``slow_max_inertial`` below ``slow_below_p``) at the model's
+    pressure :math:`p(\\phi) = 0.45\\,\\max(\\phi - 0.64, 0)`
+    (:func:`lmpflow.model.physics.adaptive_rate`, clipped to [strain_rate, max_rate]):
+
+    .. math:: S = \\int_{\\phi_{lo}}^{\\phi_{hi}}
+              \\frac{d\\phi}{\\phi\\,\\dot\\varepsilon(p(\\phi))\\,\\Delta t}
+
+    by the midpoint rule on a grid that is geometric in p above phi_0 (the rate goes as
+    sqrt(p) where it is not clipped, so most steps are spent next to p = 0)."""
+    from lmpflow.model.physics import adaptive_rate
+
+    kn, rho = material.get("kn", 1e5), material.get("density", 2000.0)
+    d = 2.0 * mean_radius
+    slow_p, slow_i = stage.get("slow_below_p"), stage.get("slow_max_inertial")
+
+    def rate(phi: float) -> float:
+        p = P_SLOPE * max(phi - PHI_0, 0.0)
+        i_max = slow_i if slow_p is not None and p < slow_p else stage["max_inertial"]
+        return adaptive_rate(i_max, d, rho, p, kn, stage["strain_rate"], stage["max_rate"])
+
+    if hi > PHI_0:  # geometric in p = 0.45 (phi - phi_0) above phi_0
+        p_lo, p_hi = P_SLOPE * max(lo - PHI_0, 1e-12), P_SLOPE * (hi - PHI_0)
+        grid = [p_lo * (p_hi / p_lo) ** (k / points) for k in range(points + 1)]
+        edges = ([lo] if lo < PHI_0 else []) + [phi_of_p(p) for p in grid]
+    else:  # all below phi_0: p = 0, the minimum rate
+        edges = [lo + (hi - lo) * k / points for k in range(points + 1)]
+    return sum(math.log(b / a) / (rate(0.5 * (a + b)) * dt)
+               for a, b in zip(edges[:-1], edges[1:]) if b > a)
+
+
 def stage_steps(raw: dict[str, Any], phi0: float | None = None
                 ) -> tuple[float, dict[str, float | None]]:
     """Rough step count of a scene (its dict form) and the estimated phi at each checkpoint.
 
     Compression to phi is exact; to p it assumes phi(p) = phi_0 + p/0.45 with phi_0 = 0.64
-    (the demo's loading curve); relaxations count their step cap; an adaptive rate counts as
-    half its ``max_rate``; a decompression without a target goes to phi - 0.05. An unknown
-    start (a restart, without ``phi0``) counts as phi = 0.64 for a compression, 0.7 for a
-    decompression.
+    (the demo's loading curve), and so does a decompression to p (one below that curve's
+    start goes to phi - 0.05); relaxations count their step cap; an adaptive rate is
+    integrated along that curve (:func:`adaptive_steps`). An unknown start (a restart,
+    without ``phi0``) counts as phi = 0.64 for a compression, 0.7 for a decompression.
     """
     dt = raw.get("integration", {}).get("dt", 0.0037)
     phi = phi0
     total = 0.0
     saved: dict[str, float | None] = {}
+
+    def steps(s: dict[str, Any], lo: float, hi: float) -> float:
+        if s.get("max_inertial"):
+            return adaptive_steps(s, lo, hi, dt, raw.get("material", {}),
+                                  raw.get("particles", {}).get("mean_radius", 1.0))
+        return math.log(hi / lo) / (s["strain_rate"] * dt)
+
     for s in raw["stages"]:
-        rate = s.get("max_rate", 0) / 2 if s.get("max_inertial") else s.get("strain_rate")
         if s["type"] == "generate":
             phi = s.get("phi", 0.1)
         elif s["type"] == "compress":
-            target = s.get("until_phi") or min(0.64 + s["until_p"] / 0.45, s.get("max_phi", 0.95))
-            start = phi if phi else min(0.64, target)  # an unknown start: a jammed one
+            target = s.get("until_phi") or min(phi_of_p(s["until_p"]), s.get("max_phi", 0.95))
+            start = phi if phi else min(PHI_0, target)  # an unknown start: a jammed one
             if target > start:
-                total += math.log(target / start) / (rate * dt)
+                total += steps(s, start, target)
             phi = max(start, target)
-        elif s["type"] == "decompress":  # to until_phi, else to phi_J ~ phi - 0.05
+        elif s["type"] == "decompress":  # to until_phi, else to phi(until_p)
             start = phi if phi else 0.7
-            target = s.get("until_phi") or max(start - 0.05, s.get("min_phi", 0.3))
+            to_p = phi_of_p(s.get("until_p") or 0.0)
+            target = s.get("until_phi") or max(to_p if to_p < start else start - 0.05,
+                                               s.get("min_phi", 0.3))
             if start > target:
-                total += math.log(start / target) / (rate * dt)
+                total += steps(s, target, start)
             phi = min(start, target)
         elif s["type"] == "relax":
             total += s.get("max_steps", 100_000)
