@@ -24,6 +24,8 @@ from lmpflow.simulate.inputs import resolve
     ("stages.load_max.until_phi=0.4", "stages.load_max.until_phi", "current phi = 0.5"),
     ("stages.window.max_phi=0.45", "stages.window.max_phi", "current phi = 0.5"),
     ("integration.dt=0.2", "integration.dt", "dt < "),
+    ("stages.window.until_p=0.02", "stages.window.until_p", "p >= 0.022 (set by stages.load"),
+    ("stages.window.until_p=0.022", "stages.window.until_p", "runs no step"),
     ("stages.gas.strain_rate=0", "stages.gas.strain_rate", "gt 0"),
 ])
 def test_bad_values_are_reported_with_key_value_and_range(override, key, fragment):
@@ -31,6 +33,23 @@ def test_bad_values_are_reported_with_key_value_and_range(override, key, fragmen
         config.load("default", [override])
     text = str(err.value)
     assert key in text and fragment in text, text
+
+
+def test_a_pressure_target_is_checked_only_where_the_pressure_is_known():
+    """A compression to until_p after one to a higher until_p runs no step (refused above);
+    after a relax or a decompression in between, or from a restart file, the pressure it
+    starts from is unknown, so the same target is accepted."""
+    gen = {"type": "generate", "phi": 0.2}
+    load = {"type": "compress", "name": "load", "strain_rate": 1e-3, "until_p": 0.02}
+    again = {"type": "compress", "name": "again", "strain_rate": 1e-3, "until_p": 0.01}
+    with pytest.raises(config.ConfigError, match="again.until_p = 0.01: allowed range is above"):
+        config.from_dict({"stages": [gen, load, {"type": "checkpoint", "name": "pz"},
+                                     {"type": "restart", "name": "r", "checkpoint": "pz"},
+                                     again]})
+    for between in ({"type": "relax", "name": "rest", "max_steps": 10},
+                    {"type": "decompress", "name": "down", "strain_rate": 1e-3,
+                     "until_phi": 0.5}):
+        config.from_dict({"stages": [gen, load, between, again]})
 
 
 def test_unknown_stage_in_override():

@@ -1,6 +1,7 @@
 """The checks across a scene's stages: unique, unreserved names; a first stage that makes or
 reads a packing; a restart that names an earlier checkpoint; a compression that ends above
-the volume fraction it starts from; a (de)compression that ends in a bounded number of steps.
+the volume fraction it starts from, and one to a pressure above the pressure it starts from;
+a (de)compression that ends in a bounded number of steps.
 
 Pure: the volume fraction a restart file holds is known only where the caller passes it
 (``restart_phi``, read from the files' sidecars by :func:`lmpflow.simulate.inputs.resolve`);
@@ -40,10 +41,15 @@ def check_protocol(stages: Sequence[Stage], dt: float,
     first = stages[0]
     if not isinstance(first, (Generate, Restart)):
         raise ValueError("the first stage must be 'generate' or 'restart'")
-    # phi is a lower bound on the volume fraction at each point of the protocol
+    # phi is a lower bound on the volume fraction at each point of the protocol, and
+    # p_low on the pressure where a compression to until_p set it (no stage in between that
+    # can lower it: a relax, a decompression or a restart file)
     checkpoints: dict[str, tuple[float | None, str]] = {}
+    checkpoint_p: dict[str, tuple[float | None, str]] = {}
     phi: float | None = first.phi if isinstance(first, Generate) else None
     src = f"stages.{first.name}.phi"  # the key that set phi (named in messages)
+    p_low: float | None = None
+    p_src = ""
     for i, s in enumerate(stages):
         where = f"stages.{s.name}"
         if isinstance(s, Generate) and i > 0:
@@ -54,11 +60,16 @@ def check_protocol(stages: Sequence[Stage], dt: float,
                                  f"earlier checkpoint stages {sorted(checkpoints)}"
                                  + did_you_mean(s.checkpoint, checkpoints))
             phi, src = checkpoints[s.checkpoint]
+            p_low, p_src = checkpoint_p[s.checkpoint]
         if isinstance(s, Restart) and s.path is not None:
             # the file's phi where resolve passed it (with_restart_phi), else unknown
             phi, src = known.get(s.name), f"{where}.path"
+            p_low = None
         if isinstance(s, Checkpoint):
             checkpoints[s.name] = (phi, src)
+            checkpoint_p[s.name] = (p_low, p_src)
+        if not isinstance(s, (Checkpoint, Compress, Restart)):  # a relax, a decompression
+            p_low = None
         if isinstance(s, (Compress, Decompress)) and phi is not None:
             check_steps(s, phi, src, dt)
         if isinstance(s, Compress):
@@ -67,6 +78,12 @@ def check_protocol(stages: Sequence[Stage], dt: float,
             if phi is not None and target <= phi:
                 raise ValueError(f"{where}.{key} = {target:g}: allowed range is above the "
                                  f"current phi = {phi:g} (set by {src})")
+            if s.until_p is not None:
+                if p_low is not None and s.until_p <= p_low:
+                    raise ValueError(f"{where}.until_p = {s.until_p:g}: allowed range is above "
+                                     f"the pressure it starts from, p >= {p_low:g} (set by "
+                                     f"{p_src}); at or below it the stage runs no step")
+                p_low, p_src = s.until_p, f"{where}.until_p"
             if s.until_phi is not None:
                 phi, src = s.until_phi, f"{where}.until_phi"
         if isinstance(s, Decompress):
