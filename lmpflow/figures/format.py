@@ -16,6 +16,7 @@ import math
 from collections.abc import Mapping, Sequence
 
 from lmpflow.io.tables import plus_minus
+from lmpflow.post.params import differing, disambiguate
 
 FIXED_RANGE = (1e-3, 1e5)
 """Magnitudes shown in fixed notation; smaller and larger ones share a power of ten."""
@@ -148,9 +149,7 @@ def run_name(params: Mapping[str, float], keys: Sequence[str] = ("mu", "strain_r
 def varying_keys(params: Sequence[Mapping[str, float]]) -> list[str]:
     """The parameters (of :data:`PARAMETER_SYMBOLS`, in its order) whose values differ
     between these runs; ``mu`` when none does."""
-    keys = [k for k in PARAMETER_SYMBOLS
-            if all(k in p for p in params) and len({float(p[k]) for p in params}) > 1]
-    return keys or ["mu"]
+    return differing(params, list(PARAMETER_SYMBOLS))
 
 
 def run_names(params: Sequence[Mapping[str, float]], labels: Sequence[str] | None = None,
@@ -159,7 +158,4 @@ def run_names(params: Sequence[Mapping[str, float]], labels: Sequence[str] | Non
     runs that still share a name get their ``labels`` (folder names) appended."""
     keys = varying_keys(params)
     names = [run_name(p, keys, tex) for p in params]
-    if labels is None:
-        return names
-    return [f"{name} ({label})" if names.count(name) > 1 else name
-            for name, label in zip(names, labels)]
+    return names if labels is None else disambiguate(names, labels)

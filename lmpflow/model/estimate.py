@@ -85,7 +85,8 @@ def adaptive_steps(stage: dict[str, Any], lo: float, hi: float, dt: float,
 
     def rate(phi: float) -> float:
         p = P_SLOPE * max(phi - PHI_0, 0.0)
-        i_max = slow_i if slow_p is not None and p < slow_p else stage["max_inertial"]
+        slow = slow_i is not None and slow_p is not None and p < slow_p
+        i_max = float(stage["slow_max_inertial"] if slow else stage["max_inertial"])
         return adaptive_rate(i_max, d, rho, p, kn, stage["strain_rate"], stage["max_rate"])
 
     if hi > PHI_0:  # geometric in p = 0.45 (phi - phi_0) above phi_0

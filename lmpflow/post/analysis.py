@@ -20,7 +20,15 @@ import pandas as pd
 from lmpflow.contacts import network
 from lmpflow.io.store import RunData, read_run
 from lmpflow.model.config import Scene
-from lmpflow.post.params import NAME_KEYS, name_values, run_name, run_params, window_stage_indices
+from lmpflow.post.params import (
+    NAME_KEYS,
+    differing,
+    disambiguate,
+    name_values,
+    run_name,
+    run_params,
+    window_stage_indices,
+)
 from lmpflow.post.summary import (
     default_p_z,
     loading_branch,
@@ -145,9 +153,8 @@ def run_names(analyses: list[RunAnalysis]) -> list[str]:
     runs (``mu`` when none does); runs that still share a name get their folder's name in
     brackets."""
     values = [name_values(a.scene) for a in analyses]
-    keys = [k for k, _ in NAME_KEYS if len({v[k] for v in values}) > 1] or ["mu"]
-    names = [run_name(v, keys) for v in values]
-    return [f"{n} ({a.label})" if names.count(n) > 1 else n for n, a in zip(names, analyses)]
+    keys = differing(values, [k for k, _ in NAME_KEYS])
+    return disambiguate([run_name(v, keys) for v in values], [a.label for a in analyses])
 
 
 def table(analyses: list[RunAnalysis]) -> pd.DataFrame:

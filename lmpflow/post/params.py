@@ -1,7 +1,11 @@
 """The parameters a run is named and grouped by, read from its scene: mu, the window's rate,
-k_t/k_n, the viscosities, N and the seed (:func:`run_params`, :func:`run_name`)."""
+k_t/k_n, the viscosities, N and the seed (:func:`run_params`, :func:`run_name`), and which of
+them tell a set of runs apart (:func:`differing`, :func:`disambiguate`: shared by Table 12.2's
+plain names and the figures' TeX ones)."""
 
 from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
 
 from lmpflow.model.config import Compress, Scene
 
@@ -43,3 +47,17 @@ def run_name(values: dict[str, float], keys: list[str] | None = None) -> str:
     keys = [k for k, _ in NAME_KEYS] if keys is None else keys
     short = dict(NAME_KEYS)
     return " ".join(f"{short[k]}={values[k]:g}" for k in keys if k in values)
+
+
+def differing(values: Sequence[Mapping[str, float]], order: Sequence[str]) -> list[str]:
+    """The keys of ``order`` (in its order) that every run has and whose values differ
+    between these runs; ``["mu"]`` when none does."""
+    keys = [k for k in order
+            if all(k in v for v in values) and len({float(v[k]) for v in values}) > 1]
+    return keys or ["mu"]
+
+
+def disambiguate(names: Sequence[str], labels: Sequence[str]) -> list[str]:
+    """``names`` with ``(label)`` appended to those that more than one run shares."""
+    return [f"{n} ({label})" if list(names).count(n) > 1 else n
+            for n, label in zip(names, labels)]
