@@ -128,6 +128,15 @@ def test_a_real_run_summary_carries_its_noise_or_says_why_not(tmp_path):
     runner.run(config.from_dict(scene), out, progress=False)
     s = summ.summarize_run(out, p_z=2e-3, write=False)
     assert s["phi_z"] is not None and s["phi_z_noise"] is None
+    # its loading at 3e-3 ends at I_v = 3e-3 * 2 sqrt(2000 * 2 / (2e-3 * 1e5)) = 0.027 > 1e-3
+    assert s["loading_warnings"] == [
+        "stages.load.strain_rate = 0.003: inertial number 0.027 at p = 0.002, above the "
+        "quasi-static 0.001 (stages[3])"], s["loading_warnings"]
+    from lmpflow.cli.common import summary_text
+    assert "loading not quasi-static: stages.load.strain_rate = 0.003" in summary_text(s, out)
+    slow = config.from_dict({**scene, "stages": [*scene["stages"][:3], {
+        **scene["stages"][3], "strain_rate": 1e-4}, scene["stages"][4]]})
+    assert summ.loading_warnings(slow) == []   # I_v = 9e-4
     sd1000 = summ.realisation_noise("phi_z", 0.1, 1000)[0]
     note = s["phi_z_noise_note"]
     assert "not measured at N = 50" in note

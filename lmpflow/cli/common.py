@@ -104,6 +104,8 @@ def summary_text(summary: dict, run_dir: Path) -> str:
                      f"it was prepared from: {s['loading_from']}")
     if s.get("unfinished"):
         lines.append(f"  UNFINISHED: {s['unfinished']}")
+    for w in s.get("loading_warnings") or []:
+        lines.append(f"  loading not quasi-static: {w}")
     rows: list[tuple[str, str, str]] = []
     for key in ("phi_J", "C_J"):
         flag = s.get(f"{key}_flag") or ""

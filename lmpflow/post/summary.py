@@ -295,7 +295,16 @@ def summarize_data(data: RunData, loading: RunData | None = None, *,
                            mu=scene.material.mu, rule=scene.output.rattler_min_contacts,
                            unload=unloading_branch(data.series, stage_types(scene)))
     res["loading_from"] = None if loading is None else str(loading.path)
+    res["loading_warnings"] = loading_warnings(load_scene)
     return res
+
+
+def loading_warnings(scene: Scene) -> list[str]:
+    """The compressions of ``scene`` (its loading) that end above the quasi-static inertial
+    number, :math:`I_v = \\dot\\varepsilon_v d \\sqrt{\\rho d/(p k_n)} > 10^{-3}` at their
+    until_p (:meth:`Scene.warnings`): where phi_z and E_k/E_p at p_z are read from a loading
+    that is not quasi-static, the summary says so."""
+    return [w for w in scene.warnings() if "inertial number" in w]
 
 
 def stored_scene(run_dir: str | Path) -> Scene:
