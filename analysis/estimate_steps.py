@@ -2,7 +2,7 @@
 preset (their adaptive unloadings differ only in the inertial bound next to p = 0), run for
 real at small N (the step count of a rate-set protocol does not depend on N).
 
-    .venv/bin/python analysis/estimate_steps.py          # ~2 min; writes benchmarks/resources/steps.{csv,md}
+    .venv/bin/python analysis/estimate_steps.py          # ~2 min: benchmarks/resources/steps.*
     .venv/bin/python analysis/estimate_steps.py --n 1000 # at another N
 
 The estimate is :func:`lmpflow.model.estimate.estimate` as ``lmpflow info`` prints it; the
