@@ -341,8 +341,23 @@ def paired(rows: pd.DataFrame, rate: float, mu: float, key: str) -> tuple[float,
     return float(d.mean()), se, len(d)
 
 
-def figure(cases: list[tuple[float, float]], seeds: dict[tuple[float, float], list[int]]
-           ) -> None:
+def with_committed(rows: pd.DataFrame) -> pd.DataFrame:
+    """``rows`` measured here, and the committed rows of ``packing.csv`` for every run
+    (engine, rate, mu, seed) not measured here: a machine without some run folders
+    regenerates the report without losing them (their values are those committed)."""
+    path = BENCH / "packing.csv"
+    if not path.exists():
+        return rows
+    old = pd.read_csv(path)
+    key = ["engine", "rate", "mu", "seed"]
+    have = set(map(tuple, rows[key].itertuples(index=False))) if len(rows) else set()
+    keep = old[[tuple(k) not in have for k in old[key].itertuples(index=False)]]
+    keep = keep.assign(partial=keep.partial.astype(bool))
+    return pd.concat([rows, keep], ignore_index=True) if len(rows) else keep.reset_index(drop=True)
+
+
+def figure(cases: list[tuple[float, float]], seeds: dict[tuple[float, float], list[int]],
+           path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -371,7 +386,8 @@ def figure(cases: list[tuple[float, float]], seeds: dict[tuple[float, float], li
         ax[0, j].legend(fontsize=7)
     fig.suptitle("Same packings, same protocol: MercuryDPM (red) and lmpflow (blue), N = 1000")
     fig.tight_layout()
-    fig.savefig(BENCH / "packing.png", dpi=110)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def compare() -> None:
@@ -385,8 +401,6 @@ def compare() -> None:
         state = lmpflow_dir(mu, seed, rate) / "state.json"
         if state.exists() and json.loads(state.read_text()).get("status") == "finished":
             done.append((rate, mu, seed))
-    if not done:
-        raise SystemExit(f"no finished pair of runs in {RUNS}")
     rows = pd.DataFrame([measure(e, mu, s, rate) for rate, mu, s in done for e in ENGINES])
     # lmpflow runs without a MercuryDPM counterpart (the rate's effect on lmpflow alone)
     alone = []
@@ -411,11 +425,20 @@ def compare() -> None:
                 var.append(measure(f"lmpflow-{name}", mu, seed, rate))
     if var:
         rows = pd.concat([rows, pd.DataFrame(var).assign(partial=False)], ignore_index=True)
+    drawn = {(rate, mu) for rate, mu, _ in done}   # cases whose series are here
+    rows = with_committed(rows)
+    if not len(rows):
+        raise SystemExit(f"no finished pair of runs in {RUNS} and none committed")
+    both = rows[rows.engine.isin(ENGINES)].groupby(["rate", "mu", "seed"]).engine.nunique()
+    done = sorted(tuple(k) for k in both[both == len(ENGINES)].index)
     BENCH.mkdir(parents=True, exist_ok=True)
     rows.to_csv(BENCH / "packing.csv", index=False, float_format="%.8g")
     cases = sorted({(rate, mu) for rate, mu, _ in done}, key=lambda c: (-c[0], -c[1]))
     seeds = {c: sorted(s for r, m, s in done if (r, m) == c) for c in cases}
-    figure(cases, seeds)
+    for rate in sorted({r for r, _ in cases}):   # a rate's figure where all its series are here
+        mine = [c for c in cases if c[0] == rate]
+        if all(c in drawn for c in mine):
+            figure(mine, seeds, BENCH / f"packing_r{rate:g}.png")
     (BENCH / "packing.md").write_text(report(rows, cases, seeds))
     print(BENCH / "packing.md")
 
@@ -521,7 +544,8 @@ def report(rows: pd.DataFrame, cases: list[tuple[float, float]],
         "C_J fits fail (flagged): the engine comparison holds for them, the chapter comparison "
         "does not. To finish the 1e-4 set: `packing.py run --rate 1e-4 ...` (the commands "
         "above; ~50 CPU minutes per MercuryDPM packing).", "",
-        "Per-run values: `packing.csv`; figure: `packing.png` (p against phi, z* against p). "
+        "Per-run values: `packing.csv`; figures, one per loading rate: `packing_r0.001.png`, "
+        "`packing_r0.0001.png` (p against phi, z* against p). "
         "Paired difference: MercuryDPM - lmpflow on the same packing, mean ± standard error "
         "(sd/sqrt(n) over the n seeds; with n = 2 the s.e. is itself uncertain by ~70 %).", ""]
     for rate, mu in cases:
