@@ -195,6 +195,132 @@ def run(mus: list[float], seeds: list[int], jobs: int, rate: float = RATE,
 
 
 # --------------------------------------------------------------------------------------------
+# the rate drop in both engines (issue 29 item 3)
+
+DROP_FROM, DROP_P, DROP_UNTIL, DROP_EVERY = 1e-4, 0.019, 0.0225, 500
+"""The drop's protocol, analysis/ratedrop.py's 1e-5 drop: loading at DROP_FROM (after the
+approach) to p = DROP_P, then the dropped rate to p = DROP_UNTIL = p_z + 0.0005, sampled every
+DROP_EVERY steps; E_k/E_p read where it has forgotten the faster rate, within 0.0005 of p_z
+(:func:`lmpflow.post.ratedrop.estimate`)."""
+DROP_HALF_WIDTH = 5e-4
+
+
+def drop_tag(mu: float, seed: int, rate: float) -> str:
+    return f"{tag(mu, seed)}_drop{rate:g}"
+
+
+def run_mercury_drop(mu: float, seed: int, rate: float) -> Path:
+    out = RUNS / f"mercury_{drop_tag(mu, seed, rate)}.csv"
+    if out.exists():
+        return out
+    text, _ = export(seed)
+    part = out.with_suffix(".part")
+    cmd = [str(DRIVER), str(text), f"mu={mu!r}", f"rate={DROP_FROM!r}",
+           f"until_p={DROP_UNTIL!r}", f"every={DROP_EVERY}",
+           f"approach_rate={APPROACH[DROP_FROM]!r}",
+           f"approach_phi={APPROACH_PHI[mu]!r}", f"drop_p={DROP_P!r}", f"drop_rate={rate!r}"]
+    print(f"[packing] mercury drop {drop_tag(mu, seed, rate)}: {' '.join(cmd)}", flush=True)
+    with open(part, "w") as f, open(out.with_suffix(".log"), "w") as log:
+        subprocess.run(cmd, stdout=f, stderr=log, check=True)
+    part.rename(out)
+    return out
+
+
+def run_lmpflow_drop(mu: float, seed: int, rate: float) -> Path:
+    out = RUNS / f"lmpflow_{drop_tag(mu, seed, rate)}"
+    state = out / "state.json"
+    if state.exists() and json.loads(state.read_text()).get("status") == "finished":
+        return out
+    _, restart = export(seed)
+    if out.exists():
+        shutil.rmtree(out)
+    sets = [f"material.mu={mu!r}", f"particles.seed={seed}", f"stages.load_from.path={restart}",
+            f"stages.approach.strain_rate={APPROACH[DROP_FROM]!r}",
+            f"stages.approach.until_phi={APPROACH_PHI[mu]!r}",
+            f"stages.load.strain_rate={DROP_FROM!r}", f"stages.load.until_p={DROP_P!r}",
+            f"stages.drop.strain_rate={rate!r}", f"stages.drop.until_p={DROP_UNTIL!r}"]
+    cmd = [*LMPFLOW, "run", str(HERE / "packing_drop.toml"),
+           *(a for x in sets for a in ("--set", x)), "--out", str(out), "--no-progress"]
+    print(f"[packing] lmpflow drop {drop_tag(mu, seed, rate)}", flush=True)
+    with open(str(out) + ".log", "w") as log:
+        subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=True)
+    return out
+
+
+def drop_series(engine: str, mu: float, seed: int, rate: float) -> tuple[pd.DataFrame, float]:
+    """The series from the rate drop on (time, strain_v, energies, p) and the run's CPU
+    seconds: MercuryDPM from the first sample after the one that reached DROP_P (its log
+    names the step), lmpflow its ``drop`` stage."""
+    if engine == "mercury":
+        f = RUNS / f"mercury_{drop_tag(mu, seed, rate)}.csv"
+        df = read_mercury(f if f.exists() else f.with_suffix(".part"))
+        m = re.search(r"rate dropped to \S+ at step (\d+)", f.with_suffix(".log").read_text())
+        if m is None:
+            raise SystemExit(f"{f}: the rate was not dropped yet")
+        df = df[df.step >= int(m[1])].reset_index(drop=True)
+        df["strain_v"] = np.log(df.phi / df.phi.iloc[0])
+        return df, float(df.cpu_s.iloc[-1])
+    from lmpflow.io.store import read_scene, read_series
+    out = RUNS / f"lmpflow_{drop_tag(mu, seed, rate)}"
+    df = read_series(out)
+    k = [st.name for st in read_scene(out).stages].index("drop")
+    state = json.loads((out / "state.json").read_text())
+    return (df[df.stage == k].reset_index(drop=True),
+            float(state.get("cpu_seconds") or math.nan))
+
+
+def measure_drop(engine: str, mu: float, seed: int, rate: float) -> dict:
+    from lmpflow.post import ratedrop as rd
+    df, cpu = drop_series(engine, mu, seed, rate)
+    est = rd.estimate(df["time"].to_numpy(), df["strain_v"].to_numpy(),
+                      df["ek_trans"].to_numpy(), df["ek_rot"].to_numpy(),
+                      (df["ep_normal"] + df["ep_tangential"]).to_numpy(), df["p"].to_numpy(),
+                      p_at=P_Z, half_width=DROP_HALF_WIDTH)
+    return {"engine": engine, "mu": mu, "seed": seed, "rate": rate, "ek_ep": est.ek_ep,
+            "ek_ep_q16": est.ek_ep_q16, "ek_ep_q84": est.ek_ep_q84, "ekrot_ep": est.ekrot_ep,
+            "tau": est.tau, "forget_strain": est.forget_strain,
+            "forget_time": est.forget_time, "n_settled": est.n_settled,
+            "flags": ";".join(est.flags) or "–", "samples": len(df), "cpu_s": cpu}
+
+
+def drop_report(mu: float, seeds: list[int], rate: float) -> None:
+    rows = pd.DataFrame([measure_drop(e, mu, s, rate) for s in seeds for e in ENGINES])
+    BENCH.mkdir(parents=True, exist_ok=True)
+    rows.to_csv(BENCH / "ratedrop.csv", index=False, float_format="%.6g")
+    L = ["## Cross-engine check, step 3: a rate drop in both engines (E_k/E_p at p_z)", "",
+         f"The packing of each seed (step 2's frictionless phi = 0.5 packing, friction mu = "
+         f"{mu:g} switched on) approached at {APPROACH[DROP_FROM]:g} to phi = "
+         f"{APPROACH_PHI[mu]}, loaded at {DROP_FROM:g} to p = {DROP_P}, then compressed at the "
+         f"dropped rate {rate:g} to p = {DROP_UNTIL} (analysis/ratedrop.py's drop), in "
+         f"MercuryDPM (`packing_driver ... drop_p={DROP_P} drop_rate={rate:g}`, the rate "
+         f"switched at the first {DROP_EVERY}-step sample past p = {DROP_P}) and in lmpflow "
+         "(`analysis/mercury/packing_drop.toml`), sampled every "
+         f"{DROP_EVERY} steps. Both series from the drop on go through lmpflow's rate-drop "
+         "estimator (`lmpflow.post.ratedrop.estimate`: E_k/E_p over the samples that have "
+         f"forgotten the faster rate, within {DROP_HALF_WIDTH} of p_z; median and 16-84 % of "
+         "those samples; E_k translational, non-affine, E_k,rot beside it).", "",
+         "Regenerate (resumable; runs in `runs/mercury_packing`): "
+         f"`.venv/bin/python analysis/mercury/packing.py drop --mu {mu:g} --seeds "
+         f"{' '.join(map(str, seeds))} --rate {rate:g}`.", "",
+         "| engine | seed | E_k/E_p at p_z (median) | 16-84 % | E_k,rot/E_p | tau | "
+         "forgetting strain | settled samples | flags | CPU s |", "|---" * 10 + "|"]
+    for _, r in rows.iterrows():
+        L.append(f"| {'MercuryDPM' if r.engine == 'mercury' else 'lmpflow'} | {r.seed} | "
+                 f"{r.ek_ep:.3g} | {r.ek_ep_q16:.3g} – {r.ek_ep_q84:.3g} | {r.ekrot_ep:.3g} | "
+                 f"{r.tau:.3g} | {r.forget_strain:.2g} | {r.n_settled} | {r.flags} | "
+                 f"{r.cpu_s:.0f} |")
+    ratio = []
+    for sd in seeds:
+        a = rows[(rows.engine == "mercury") & (rows.seed == sd)].ek_ep
+        b = rows[(rows.engine == "lmpflow") & (rows.seed == sd)].ek_ep
+        if len(a) and len(b):
+            ratio.append(f"seed {sd}: {float(a.iloc[0]) / float(b.iloc[0]):.3g}")
+    L += ["", "MercuryDPM / lmpflow, E_k/E_p at p_z: " + (", ".join(ratio) or "—") + ".", ""]
+    (BENCH / "ratedrop.md").write_text("\n".join(L) + "\n")
+    print(BENCH / "ratedrop.md")
+
+
+# --------------------------------------------------------------------------------------------
 # comparison: lmpflow's own estimators on both engines' series
 
 P_Z = 0.022
@@ -676,6 +802,11 @@ def main() -> None:
     v.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
     v.add_argument("--rate", type=float, default=RATE, choices=sorted(APPROACH))
     sub.add_parser("compare")
+    dp = sub.add_parser("drop", help="a rate drop in both engines (DROP_*), then its report")
+    dp.add_argument("--mu", type=float, nargs="+", default=[1.0])
+    dp.add_argument("--seeds", type=int, nargs="+", default=[1])
+    dp.add_argument("--rate", type=float, default=1e-5, choices=(1e-5, 1e-6))
+    dp.add_argument("--report-only", action="store_true")
     a = ap.parse_args()
     for mu in getattr(a, "mu", []):
         if mu not in APPROACH_PHI:
@@ -686,6 +817,15 @@ def main() -> None:
         for mu in a.mu:
             for seed in a.seeds:
                 run_lmpflow(mu, seed, a.rate, a.name)
+    elif a.cmd == "drop":
+        if len(a.mu) != 1:
+            ap.error("drop: one --mu at a time (its report is one table)")
+        if not a.report_only:
+            RUNS.mkdir(parents=True, exist_ok=True)
+            for seed in a.seeds:
+                run_lmpflow_drop(a.mu[0], seed, a.rate)
+                run_mercury_drop(a.mu[0], seed, a.rate)
+        drop_report(a.mu[0], a.seeds, a.rate)
     else:
         compare()
 

@@ -27,7 +27,10 @@
 //       gbr_over_gn rho min_contacts (0: lmpflow's rule, 4 if mu = 0 else 2) hgrid_levels
 //       (levels of MercuryDPM's hierarchical grid: speed only) approach_rate approach_phi (if
 //       approach_rate > 0: that rate until phi >= approach_phi, then rate; lmpflow's two
-//       compress stages, switched at the first step that reaches approach_phi)
+//       compress stages, switched at the first step that reaches approach_phi) drop_p drop_rate
+//       (if drop_rate > 0: a rate drop, drop_rate from the first sample with p >= drop_p on,
+//       lmpflow's compress stage to until_p = drop_p followed by one at drop_rate; p is read
+//       at the samples, every `every` steps)
 //
 // One CSV row every `every` steps (and at the start and the end), after the whole step (the
 // velocities are then those of the full step, as LAMMPS reports them), in lmpflow's series
@@ -108,8 +111,8 @@ class Packing : public Mercury3D {
   }
 
   StressStrainControlBoundary *boundary = nullptr;
-  double approachPhi = 0.0, loadRate = 0.0;
-  bool approaching = false;
+  double approachPhi = 0.0, loadRate = 0.0, dropP = 0.0, dropRate = 0.0;
+  bool approaching = false, dropped = false;
 
   void setRate(double rateV)
   {
@@ -128,7 +131,14 @@ class Packing : public Mercury3D {
       setRate(loadRate);
       std::fprintf(stderr, "approach ended at step %ld, phi %.6f\n", step, phi());
     }
-    if (step % every == 0) row();
+    if (step % every == 0) {
+      row();
+      if (dropRate > 0.0 && !dropped && !approaching && lastP >= dropP) {
+        dropped = true;
+        setRate(dropRate);
+        std::fprintf(stderr, "rate dropped to %g at step %ld, p %.6g\n", dropRate, step, lastP);
+      }
+    }
   }
 
   bool continueSolve() const override
@@ -213,7 +223,7 @@ int main(int argc, char *argv[])
        {"max_phi", 0.8}, {"dt", 0.0037}, {"kn", 1e5}, {"kt_over_kn", 0.2}, {"gamma_n", 1000.0},
        {"gt_over_gn", 0.2}, {"gb_over_gn", 0.1}, {"gbr_over_gn", 0.02}, {"rho", 2000.0},
        {"min_contacts", 0}, {"hgrid_levels", 1}, {"approach_rate", 0.0},
-       {"approach_phi", 0.0}};
+       {"approach_phi", 0.0}, {"drop_p", 0.0}, {"drop_rate", 0.0}};
   for (int k = 2; k < argc; k++) {
     std::string arg = argv[k];
     const auto eq = arg.find('=');
@@ -314,6 +324,12 @@ int main(int argc, char *argv[])
   sim.boundary = sim.boundaryHandler.copyAndAddObject(b);
   sim.loadRate = par("rate");
   sim.approachPhi = par("approach_phi");
+  sim.dropP = par("drop_p");
+  sim.dropRate = par("drop_rate");
+  if (!(sim.dropRate >= 0.0 && sim.dropRate <= 1.0)) {
+    std::fprintf(stderr, "drop_rate = %g: allowed range 0 <= drop_rate <= 1\n", sim.dropRate);
+    return 2;
+  }
   sim.approaching = par("approach_rate") > 0.0 && sim.phi() < sim.approachPhi;
   sim.setRate(sim.approaching ? par("approach_rate") : sim.loadRate);
 
