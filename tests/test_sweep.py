@@ -297,9 +297,21 @@ def test_a_folder_being_written_is_refused_with_exit_3_and_nothing_touched(tmp_p
             assert proc.returncode == runstate.BUSY_EXIT, proc.stderr
             assert "another process" in proc.stderr and "writing this run" in proc.stderr
             assert sorted(p.name for p in out.iterdir()) == before
+            assert "estimate" not in proc.stderr  # refused before the estimate
         assert runstate.busy(out)
     assert not runstate.busy(out)  # released with the holder's file descriptor
     runstate.wait_for_writer(out)  # returns at once when nobody writes
+    # a writer before its first commit (observables.h5, no state.json): busy, not "delete it"
+    young = tmp_path / "young"
+    young.mkdir()
+    (young / "observables.h5").write_bytes(b"")
+    with runstate.writer_lock(young):
+        for extra in ([], ["--redo-uncommitted"]):
+            proc = subprocess.run(LMPFLOW + ["run", "default", "--set", "particles.n=50",
+                                             "--out", str(young), *extra],
+                                  capture_output=True, text=True, timeout=120)
+            assert proc.returncode == runstate.BUSY_EXIT, proc.stderr
+            assert "delete" not in proc.stderr and "another process" in proc.stderr
 
 
 def test_a_sweep_redoes_an_entry_killed_before_its_first_checkpoint(tmp_path):

@@ -35,14 +35,17 @@ def execute(scene: config.Scene | None, out: Path, resume: bool, progress: bool,
     from lmpflow.io.runstate import BUSY_EXIT, BusyError
     from lmpflow.simulate.runner import WATCHDOG_SECONDS, RunError, RunInterrupted, run
 
-    if scene is not None:
-        if not redo_uncommitted:  # a refused folder ends the command before its estimate
-            from lmpflow.simulate.locking import check_out
+    if scene is not None:  # a refused folder ends the command before its estimate
+        from lmpflow.simulate import session
+        from lmpflow.simulate.locking import on_root
+        from lmpflow.simulate.runner import precheck
 
-            try:
-                check_out(out)
-            except (FileExistsError, ConfigError) as err:
-                fail(str(err))
+        try:
+            on_root(session.comm(), lambda: precheck(out.resolve(), False, redo_uncommitted))
+        except BusyError as err:
+            fail(str(err), BUSY_EXIT)
+        except (FileExistsError, ConfigError) as err:
+            fail(str(err))
         announce(scene, out)
     try:
         res = run(scene, out, resume=resume, progress=progress,

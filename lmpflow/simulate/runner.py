@@ -418,6 +418,27 @@ def _provenance(scene: Scene, deck: Deck, lmp: Any) -> dict[str, Any]:
             "pair_style": pair_style(deck), **session.version_info(lmp)}
 
 
+def precheck(out: Path, resume: bool = False, redo_uncommitted: bool = False,
+             under_lock: bool = False) -> None:
+    """The refusals of a run into ``out`` (resolved) before any work, on rank 0
+    (:func:`~lmpflow.simulate.locking.on_root`): another process writing it (BusyError, first),
+    then a folder that holds a run, a user's files or cannot be written
+    (:func:`~lmpflow.simulate.locking.check_out`; one killed before its first checkpoint is
+    discarded under the lock with ``redo_uncommitted``). ``lmpflow run`` calls it before it
+    prints the estimate, :func:`run` again before and under the writer lock."""
+    if not under_lock and runstate.busy(out):
+        raise runstate.BusyError(f"{out}: another process is writing this run; wait for "
+                                 "it to end, or use another --out")
+    if resume and under_lock and (RunFolder(out).read_state() or {}).get(
+            "status") == "finished":  # another writer finished it since it was looked at
+        raise ConfigError(f"{out}: the run has finished: nothing to resume")
+    if not resume:
+        if under_lock and redo_uncommitted and RunFolder(out).uncommitted():
+            discard_uncommitted(out)
+        if under_lock or not (redo_uncommitted and RunFolder(out).uncommitted()):
+            check_out(out)
+
+
 def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
         progress: bool = True, redo_uncommitted: bool = False,
         watchdog: float = WATCHDOG_SECONDS, hooks: RunHooks | None = None) -> RunResult:
@@ -446,17 +467,7 @@ def run(scene: Scene | None, out: str | Path, *, resume: bool = False,
     assert resume or scene is not None
 
     def check(under_lock: bool) -> None:
-        if not under_lock and runstate.busy(out):
-            raise runstate.BusyError(f"{out}: another process is writing this run; wait for "
-                                     "it to end, or use another --out")
-        if resume and under_lock and (RunFolder(out).read_state() or {}).get(
-                "status") == "finished":  # another writer finished it since it was looked at
-            raise ConfigError(f"{out}: the run has finished: nothing to resume")
-        if not resume:
-            if under_lock and redo_uncommitted and RunFolder(out).uncommitted():
-                discard_uncommitted(out)
-            if under_lock or not (redo_uncommitted and RunFolder(out).uncommitted()):
-                check_out(out)
+        precheck(out, resume, redo_uncommitted, under_lock)
 
     on_root(comm, lambda: check(False))  # before any work: nothing is created
     # SIGINT/SIGTERM stop the run at a chunk's end; during the set-up at once, but for
