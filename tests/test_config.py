@@ -24,7 +24,8 @@ from lmpflow.simulate.inputs import resolve
     ("stages.load_max.until_phi=0.4", "stages.load_max.until_phi", "current phi = 0.5"),
     ("stages.window.max_phi=0.45", "stages.window.max_phi", "current phi = 0.5"),
     ("integration.dt=0.2", "integration.dt", "dt < "),
-    ("stages.window.until_p=0.02", "stages.window.until_p", "p >= 0.022 (set by stages.load"),
+    ("stages.window.until_p=0.02", "stages.window.until_p", "until_p > 0.022, the pressure "
+     "stages.load.until_p already reached"),
     ("stages.window.until_p=0.022", "stages.window.until_p", "runs no step"),
     ("stages.gas.strain_rate=0", "stages.gas.strain_rate", "gt 0"),
 ])
@@ -42,7 +43,7 @@ def test_a_pressure_target_is_checked_only_where_the_pressure_is_known():
     gen = {"type": "generate", "phi": 0.2}
     load = {"type": "compress", "name": "load", "strain_rate": 1e-3, "until_p": 0.02}
     again = {"type": "compress", "name": "again", "strain_rate": 1e-3, "until_p": 0.01}
-    with pytest.raises(config.ConfigError, match="again.until_p = 0.01: allowed range is above"):
+    with pytest.raises(config.ConfigError, match="again.until_p = 0.01: allowed range is until_p > 0.02"):
         config.from_dict({"stages": [gen, load, {"type": "checkpoint", "name": "pz"},
                                      {"type": "restart", "name": "r", "checkpoint": "pz"},
                                      again]})
@@ -50,6 +51,14 @@ def test_a_pressure_target_is_checked_only_where_the_pressure_is_known():
                     {"type": "decompress", "name": "down", "strain_rate": 1e-3,
                      "until_phi": 0.5}):
         config.from_dict({"stages": [gen, load, between, again]})
+    # a load that a given max_phi may stop first: the pressure it reached is unknown
+    config.from_dict({"stages": [gen, {**load, "max_phi": 0.62}, again]})
+    # from a restart file: unknown; above the pressure reached: accepted
+    config.from_dict({"stages": [{"type": "restart", "name": "r", "path": "x.restart"}, again]})
+    config.from_dict({"stages": [gen, load, {**again, "until_p": 0.03}]})
+    # a run made before the check stays readable (its stored scene is not refused)
+    stored = config.from_stored({"stages": [gen, load, again]})
+    assert stored.stage("again").until_p == 0.01
 
 
 def test_unknown_stage_in_override():

@@ -181,7 +181,9 @@ class Scene(StrictModel):
 
     @model_validator(mode="after")
     def _protocol(self, info: ValidationInfo) -> "Scene":
-        check_protocol(self.stages, self.integration.dt, _restart_phi(info))
+        stored = bool(info is not None and (info.context or {}).get("stored"))
+        check_protocol(self.stages, self.integration.dt, _restart_phi(info),
+                       pressure=not stored)
         errors = self._stability_errors()
         if errors and not self.integration.force_unstable:
             raise ValueError("; ".join(errors) + " (set integration.force_unstable = true to run "
@@ -300,8 +302,8 @@ def from_stored(raw: dict[str, Any], where: str = "stored config") -> Scene:
     ``state.json``), validated as every scene is, without touching other files: a restart
     stage's file need not exist any more (the run was checked against it when it ran; a run
     folder may have moved). DamagedFileError, naming ``where``, if it is not a valid scene."""
-    try:
-        return Scene.model_validate(raw)
+    try:  # "stored": the checks added since a run was made do not make its data unreadable
+        return Scene.model_validate(raw, context={"stored": True})
     except ValidationError as err:
         raise DamagedFileError(f"{where}: not a valid lmpflow scene: "
                                f"{_invalid(err, raw)}") from None

@@ -24,10 +24,13 @@ MAX_STAGE_STEPS = 10**12
 
 
 def check_protocol(stages: Sequence[Stage], dt: float,
-                   restart_phi: Mapping[str, float] | None = None) -> None:
+                   restart_phi: Mapping[str, float] | None = None,
+                   pressure: bool = True) -> None:
     """Check the stages of a scene run with time step ``dt`` against each other, following
     a lower bound on the volume fraction through the protocol; ``restart_phi``: the volume
-    fraction of each restart file read, by stage name (unknown where missing)."""
+    fraction of each restart file read, by stage name (unknown where missing).
+    ``pressure``: also refuse a compression to a pressure already reached (off for the
+    scenes of runs already made, which ran with it)."""
     known = restart_phi or {}
     names = [s.name for s in stages]
     reserved = sorted({n for n in names if n.lower() in RESERVED_STAGE_NAMES})
@@ -79,11 +82,13 @@ def check_protocol(stages: Sequence[Stage], dt: float,
                 raise ValueError(f"{where}.{key} = {target:g}: allowed range is above the "
                                  f"current phi = {phi:g} (set by {src})")
             if s.until_p is not None:
-                if p_low is not None and s.until_p <= p_low:
-                    raise ValueError(f"{where}.until_p = {s.until_p:g}: allowed range is above "
-                                     f"the pressure it starts from, p >= {p_low:g} (set by "
-                                     f"{p_src}); at or below it the stage runs no step")
-                p_low, p_src = s.until_p, f"{where}.until_p"
+                if pressure and p_low is not None and s.until_p <= p_low:
+                    raise ValueError(f"{where}.until_p = {s.until_p:g}: allowed range is "
+                                     f"until_p > {p_low:g}, the pressure {p_src} already "
+                                     "reached (at or below it the stage runs no step)")
+                # a max_phi below the default may stop it first: the pressure is then unknown
+                p_low, p_src = ((None, "") if s.max_phi < Compress.model_fields["max_phi"].default
+                                else (s.until_p, f"{where}.until_p"))
             if s.until_phi is not None:
                 phi, src = s.until_phi, f"{where}.until_phi"
         if isinstance(s, Decompress):
