@@ -80,6 +80,24 @@ def test_steps_of_an_adaptive_unloading_are_its_integral():
     assert math.log(hi / lo) / (2e-6 * 0.004) <= steps <= math.log(hi / lo) / (1e-6 * 0.004)
 
 
+def test_an_unloading_from_a_restart_file_is_estimated_from_its_own_jamming_point():
+    """A decompression from a restart file (a frictional packing jams below 0.64): the model
+    takes phi_J = phi0 - p0/0.45 from the file's phi and p, so the estimate is the same as
+    for the demo's packing at the same pressure, and continuous in phi0 where p0 is unknown
+    (it jumped 4000x below phi = 0.64: review finding)."""
+    raw = {"particles": {"n": 10}, "material": {"kn": 1e5, "density": 2000.0},
+           "stages": [{"type": "restart", "name": "r", "path": "x.restart"},
+                      {"type": "decompress", "name": "u", "strain_rate": 1e-8,
+                       "max_inertial": 1e-3, "max_rate": 1e-4, "slow_below_p": 2e-3,
+                       "slow_max_inertial": 3e-5, "until_p": 1e-7}]}
+    demo = estimate.stage_steps(raw, 0.64 + 0.022 / 0.45, 0.022)[0]
+    low = estimate.stage_steps(raw, 0.60 + 0.022 / 0.45, 0.022)[0]
+    # the same p path; only dphi/phi differs: steps scale as 1/phi
+    assert low / demo == pytest.approx((0.64 + 0.022 / 0.45) / (0.60 + 0.022 / 0.45), rel=0.01)
+    unknown = [estimate.stage_steps(raw, phi0)[0] for phi0 in (0.60, 0.62, 0.639, 0.641, 0.70)]
+    assert max(unknown) / min(unknown) < 1.3, unknown
+
+
 def test_disk_estimate_bounds_what_a_real_run_writes(tmp_path):
     """A run with snapshots: the estimate is at least what it wrote (series, snapshots and
     checkpoints; it is meant as an upper bound) and within 5x of it."""

@@ -82,17 +82,20 @@ def machine(out: Path) -> tuple[float | None, float | None]:
     return free, ram
 
 
-def start_phi(scene: config.Scene) -> float | None:
-    """phi of the restart file a scene starts from (its sidecar), None if unknown."""
+def start_state(scene: config.Scene) -> tuple[float | None, float | None]:
+    """(phi, p) of the restart file a scene starts from (its sidecar), None where unknown."""
     from lmpflow.io.runstate import restart_metadata
 
     first = scene.stages[0]
     if not isinstance(first, config.Restart) or not first.path:
-        return None
+        return None, None
     try:
-        return float(restart_metadata(first.path)["phi"])
+        meta = restart_metadata(first.path)
+        phi = float(meta["phi"])
     except (OSError, ConfigError, KeyError, TypeError, ValueError):
-        return None
+        return None, None
+    p = meta.get("p")
+    return phi, (float(p) if isinstance(p, (int, float)) and p >= 0 else None)
 
 
 def estimate_line(scene: config.Scene, out: Path) -> tuple[str, list[str]]:
@@ -100,7 +103,7 @@ def estimate_line(scene: config.Scene, out: Path) -> tuple[str, list[str]]:
     ``out``."""
     from lmpflow.model.estimate import estimate
 
-    est = estimate(scene.to_dict(), start_phi(scene))
+    est = estimate(scene.to_dict(), *start_state(scene))
     return est.line(), est.warnings(*machine(out))
 
 

@@ -8,7 +8,8 @@ from a 10-day one, and a 50 MB run from a 50 GB one, before any work, not to the
 .. math::
 
     S = \\sum_{\\text{stages}} \\frac{\\ln(\\phi_1/\\phi_0)}{\\dot\\varepsilon_v\\,\\Delta t}
-        \\;(+\\ \\text{relaxation caps}), \\qquad
+        \\;\\Big(\\text{adaptive: } \\int \\frac{d\\phi}{\\phi\\,\\dot\\varepsilon(p(\\phi))\\,
+        \\Delta t}\\Big) \\;(+\\ \\text{relaxation caps}), \\qquad
     t_{\\text{wall}} \\approx \\frac{S\\,N}{R}, \\qquad
     M \\approx M_0 + m_a N,
 
@@ -54,84 +55,98 @@ BIG_DISK_BYTES = 10e9
 
 
 PHI_0 = 0.64
-"""phi_0 of the pressure model p = P_SLOPE (phi - phi_0) (the demo's loading curve)."""
+"""phi_J of the pressure model p = P_SLOPE (phi - phi_J) for a packing made here (the demo's
+loading curve); a packing restarted from a file has its own (:func:`stage_steps`)."""
 P_SLOPE = 0.45
 """Its slope dp/dphi."""
+UNKNOWN_P_SHIFT = 0.05
+"""A restart file whose pressure is not known is taken this far above its phi_J (p ~ 0.022,
+the p_z a scene usually restarts from)."""
 
 
-def phi_of_p(p: float) -> float:
-    """phi where the pressure model reaches p: :math:`\\phi = \\phi_0 + p/0.45`."""
-    return PHI_0 + p / P_SLOPE
+def phi_of_p(p: float, jam: float = PHI_0) -> float:
+    """phi where the pressure model reaches p: :math:`\\phi = \\phi_J + p/0.45`."""
+    return jam + p / P_SLOPE
 
 
 def adaptive_steps(stage: dict[str, Any], lo: float, hi: float, dt: float,
                    material: dict[str, Any], mean_radius: float = 1.0,
-                   points: int = 400) -> float:
-    """Steps of an adaptive (de)compression between phi = ``lo`` and ``hi``: the rate keeps
-    :math:`I_v \\le I_{max}` (``slow_max_inertial`` below ``slow_below_p``) at the model's
-    pressure :math:`p(\\phi) = 0.45\\,\\max(\\phi - 0.64, 0)`
-    (:func:`lmpflow.model.physics.adaptive_rate`, clipped to [strain_rate, max_rate]):
+                   jam: float = PHI_0, points: int = 400) -> float:
+    """Steps of an adaptive (de)compression between phi = ``lo`` and ``hi`` (0.0 when
+    hi <= lo): the rate keeps :math:`I_v \\le I_{max}` (``slow_max_inertial`` below
+    ``slow_below_p``) at the model's pressure :math:`p(\\phi) = 0.45\\,\\max(\\phi -
+    \\phi_J, 0)` (``jam`` = phi_J; :func:`lmpflow.model.physics.adaptive_rate`, clipped to
+    [strain_rate, max_rate]):
 
     .. math:: S = \\int_{\\phi_{lo}}^{\\phi_{hi}}
               \\frac{d\\phi}{\\phi\\,\\dot\\varepsilon(p(\\phi))\\,\\Delta t}
 
-    by the midpoint rule on a grid that is geometric in p above phi_0 (the rate goes as
-    sqrt(p) where it is not clipped, so most steps are spent next to p = 0)."""
+    by the midpoint rule on a grid that is geometric in p above phi_J (the rate goes as
+    sqrt(p) where it is not clipped, so most steps are spent next to p = 0). Below phi_J it
+    counts the minimum rate: an upper bound, a gas's collisions lift the rate above it."""
     from lmpflow.model.physics import adaptive_rate
 
+    if not hi > lo:
+        return 0.0
     kn, rho = material.get("kn", 1e5), material.get("density", 2000.0)
     d = 2.0 * mean_radius
     slow_p, slow_i = stage.get("slow_below_p"), stage.get("slow_max_inertial")
 
     def rate(phi: float) -> float:
-        p = P_SLOPE * max(phi - PHI_0, 0.0)
+        p = P_SLOPE * max(phi - jam, 0.0)
         slow = slow_i is not None and slow_p is not None and p < slow_p
         i_max = float(stage["slow_max_inertial"] if slow else stage["max_inertial"])
         return adaptive_rate(i_max, d, rho, p, kn, stage["strain_rate"], stage["max_rate"])
 
-    if hi > PHI_0:  # geometric in p = 0.45 (phi - phi_0) above phi_0
-        p_lo, p_hi = P_SLOPE * max(lo - PHI_0, 1e-12), P_SLOPE * (hi - PHI_0)
+    if hi > jam:  # geometric in p = 0.45 (phi - phi_J) above phi_J
+        p_lo, p_hi = P_SLOPE * max(lo - jam, 1e-12), P_SLOPE * (hi - jam)
         grid = [p_lo * (p_hi / p_lo) ** (k / points) for k in range(points + 1)]
-        edges = ([lo] if lo < PHI_0 else []) + [phi_of_p(p) for p in grid]
-    else:  # all below phi_0: p = 0, the minimum rate
+        edges = ([lo] if lo < jam else []) + [phi_of_p(p, jam) for p in grid]
+    else:  # all below phi_J: p = 0, the minimum rate
         edges = [lo + (hi - lo) * k / points for k in range(points + 1)]
     return sum(math.log(b / a) / (rate(0.5 * (a + b)) * dt)
                for a, b in zip(edges[:-1], edges[1:]) if b > a)
 
 
-def stage_steps(raw: dict[str, Any], phi0: float | None = None
+def stage_steps(raw: dict[str, Any], phi0: float | None = None, p0: float | None = None
                 ) -> tuple[float, dict[str, float | None]]:
     """Rough step count of a scene (its dict form) and the estimated phi at each checkpoint.
 
-    Compression to phi is exact; to p it assumes phi(p) = phi_0 + p/0.45 with phi_0 = 0.64
-    (the demo's loading curve), and so does a decompression to p (one below that curve's
-    start goes to phi - 0.05); relaxations count their step cap; an adaptive rate is
-    integrated along that curve (:func:`adaptive_steps`). An unknown start (a restart,
-    without ``phi0``) counts as phi = 0.64 for a compression, 0.7 for a decompression.
+    Compression to phi is exact; to p it assumes phi(p) = phi_J + p/0.45 with phi_J = 0.64
+    for a packing made here (the demo's loading curve), and so does a decompression to p
+    (one that starts below it goes to phi - 0.05); relaxations count their step cap; an
+    adaptive rate is integrated along that curve (:func:`adaptive_steps`). A restart file at
+    ``phi0`` with pressure ``p0`` has phi_J = phi0 - p0/0.45 (without ``p0``: phi0 -
+    :data:`UNKNOWN_P_SHIFT`, at most 0.64); an unknown start (a restart, without ``phi0``)
+    counts as phi = 0.64 for a compression, 0.7 for a decompression.
     """
     dt = raw.get("integration", {}).get("dt", 0.0037)
     phi = phi0
+    jam = PHI_0
+    if phi0 is not None:
+        jam = phi0 - p0 / P_SLOPE if p0 is not None else min(PHI_0, phi0 - UNKNOWN_P_SHIFT)
     total = 0.0
-    saved: dict[str, float | None] = {}
+    saved: dict[str, tuple[float | None, float]] = {}
 
     def steps(s: dict[str, Any], lo: float, hi: float) -> float:
         if s.get("max_inertial"):
             return adaptive_steps(s, lo, hi, dt, raw.get("material", {}),
-                                  raw.get("particles", {}).get("mean_radius", 1.0))
+                                  raw.get("particles", {}).get("mean_radius", 1.0), jam)
         return math.log(hi / lo) / (s["strain_rate"] * dt)
 
     for s in raw["stages"]:
         if s["type"] == "generate":
-            phi = s.get("phi", 0.1)
+            phi, jam = s.get("phi", 0.1), PHI_0
         elif s["type"] == "compress":
-            target = s.get("until_phi") or min(phi_of_p(s["until_p"]), s.get("max_phi", 0.95))
-            start = phi if phi else min(PHI_0, target)  # an unknown start: a jammed one
+            target = s.get("until_phi") or min(phi_of_p(s["until_p"], jam),
+                                               s.get("max_phi", 0.95))
+            start = phi if phi else min(jam, target)  # an unknown start: a jammed one
             if target > start:
                 total += steps(s, start, target)
             phi = max(start, target)
         elif s["type"] == "decompress":  # to until_phi, else to phi(until_p)
             start = phi if phi else 0.7
-            to_p = phi_of_p(s.get("until_p") or 0.0)
+            to_p = phi_of_p(s.get("until_p") or 0.0, jam)
             target = s.get("until_phi") or max(to_p if to_p < start else start - 0.05,
                                                s.get("min_phi", 0.3))
             if start > target:
@@ -140,10 +155,10 @@ def stage_steps(raw: dict[str, Any], phi0: float | None = None
         elif s["type"] == "relax":
             total += s.get("max_steps", 100_000)
         elif s["type"] == "checkpoint":
-            saved[s["name"]] = phi
+            saved[s["name"]] = (phi, jam)
         elif s["type"] == "restart" and s.get("checkpoint") in saved:
-            phi = saved[s["checkpoint"]]
-    return total, saved
+            phi, jam = saved[s["checkpoint"]]
+    return total, {k: v[0] for k, v in saved.items()}
 
 
 @dataclass(frozen=True)
@@ -185,14 +200,15 @@ class Estimate:
                 f"~{size(self.memory_bytes)}, disk ~{size(self.disk_bytes)}")
 
 
-def estimate(raw: dict[str, Any], phi0: float | None = None) -> Estimate:
-    """The :class:`Estimate` of a scene given as its dict (``Scene.to_dict()``); ``phi0``:
-    the volume fraction it starts from when its first stage is a restart (from the restart's
-    sidecar: the caller reads it)."""
+def estimate(raw: dict[str, Any], phi0: float | None = None,
+             p0: float | None = None) -> Estimate:
+    """The :class:`Estimate` of a scene given as its dict (``Scene.to_dict()``); ``phi0``,
+    ``p0``: the volume fraction and pressure it starts from when its first stage is a
+    restart (from the restart's sidecar: the caller reads it; None where unknown)."""
     n = int(raw["particles"]["n"])
     out = raw.get("output", {})
     from_restart = raw["stages"][0]["type"] == "restart"
-    steps, _ = stage_steps(raw, phi0 if from_restart else None)
+    steps, _ = stage_steps(raw, phi0 if from_restart else None, p0 if from_restart else None)
     n_ckpt = sum(s["type"] == "checkpoint" for s in raw["stages"])
     sample, contacts, dump = (out.get(k, d) for k, d in (
         ("sample_every", 1000), ("contacts_every", 0), ("dump_every", 0)))

@@ -161,9 +161,10 @@ class Array:
 TIME_MARGIN = 4.0
 """``--time`` over the estimate: the cost model's rate R was measured between 3.8e6 and 1.1e7
 atom-steps/s on this project's machine (a slower or busier node takes up to ~1.3x the
-estimate), and an adaptive stage is counted at half its ``max_rate`` (one that holds its rate
-near the floor takes longer): 4x covers both; a task that runs out of time anyway resumes from
-its checkpoint when the sweep is submitted again."""
+estimate), and the steps follow a model p(phi) (measured 1.00-1.14x the steps run on the
+default scene and its presets, benchmarks/resources/steps.md; a packing whose pressure rises
+more slowly spends longer at an adaptive rate's floor): 4x covers both; a task that runs out
+of time anyway resumes from its checkpoint when the sweep is submitted again."""
 MIN_TIME_SECONDS = 1800.0
 """``--time`` of a short task: start-up (Python, LAMMPS, the plugin's first build on a node)
 and the queue's granularity dwarf a seconds-long estimate."""
