@@ -43,7 +43,8 @@ def test_a_pressure_target_is_checked_only_where_the_pressure_is_known():
     gen = {"type": "generate", "phi": 0.2}
     load = {"type": "compress", "name": "load", "strain_rate": 1e-3, "until_p": 0.02}
     again = {"type": "compress", "name": "again", "strain_rate": 1e-3, "until_p": 0.01}
-    with pytest.raises(config.ConfigError, match="again.until_p = 0.01: allowed range is until_p > 0.02"):
+    with pytest.raises(config.ConfigError, match="again.until_p = 0.01: allowed range is until_p "
+                                                 "> 0.02"):
         config.from_dict({"stages": [gen, load, {"type": "checkpoint", "name": "pz"},
                                      {"type": "restart", "name": "r", "checkpoint": "pz"},
                                      again]})

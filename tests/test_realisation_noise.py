@@ -137,6 +137,12 @@ def test_a_real_run_summary_carries_its_noise_or_says_why_not(tmp_path):
     slow = config.from_dict({**scene, "stages": [*scene["stages"][:3], {
         **scene["stages"][3], "strain_rate": 1e-4}, scene["stages"][4]]})
     assert summ.loading_warnings(slow) == []   # I_v = 9e-4
+    # a fast window after the restart is not the loading: not listed
+    window = config.from_dict({**scene, "stages": [
+        *slow.to_dict()["stages"], {"type": "restart", "name": "from", "checkpoint": "pz"},
+        {"type": "compress", "name": "window", "strain_rate": 1e-2, "until_p": 3e-3}]})
+    assert any("stages.window" in w for w in window.warnings())
+    assert summ.loading_warnings(window) == []
     sd1000 = summ.realisation_noise("phi_z", 0.1, 1000)[0]
     note = s["phi_z_noise_note"]
     assert "not measured at N = 50" in note

@@ -235,14 +235,20 @@ class Scene(StrictModel):
         if self.integration.force_unstable:
             out = [f"integration.force_unstable = true: running although {e}" for e in errors
                    ] + out
+        out += [inertial_warning(self.stages[i], i, i_v) for i, i_v in self.fast_compressions()]
+        return out
+
+    def fast_compressions(self) -> list[tuple[int, float]]:
+        """(stage index, I_v) of the compressions that end above the quasi-static inertial
+        number: :math:`I_v = \\dot\\varepsilon_v d \\sqrt{\\rho d/(p k_n)} > 10^{-3}` at
+        their until_p (:func:`lmpflow.model.physics.inertial_number`)."""
+        out = []
         for i, s in enumerate(self.stages):
             if isinstance(s, Compress) and s.until_p is not None:
                 i_v = physics.inertial_number(s.strain_rate, self.particles.d,
                                               self.material.density, s.until_p, self.material.kn)
                 if i_v > physics.QUASI_STATIC_INERTIAL_NUMBER:
-                    out.append(f"stages.{s.name}.strain_rate = {s.strain_rate:g}: inertial number "
-                               f"{i_v:.2g} at p = {s.until_p:g}, above the quasi-static "
-                               f"{physics.QUASI_STATIC_INERTIAL_NUMBER:g} (stages[{i}])")
+                    out.append((i, i_v))
         return out
 
     def derived(self) -> physics.Derived:
@@ -307,6 +313,14 @@ def from_stored(raw: dict[str, Any], where: str = "stored config") -> Scene:
     except ValidationError as err:
         raise DamagedFileError(f"{where}: not a valid lmpflow scene: "
                                f"{_invalid(err, raw)}") from None
+
+
+def inertial_warning(s: Stage, index: int, i_v: float) -> str:
+    """The warning of a compression ``s`` (stage ``index``) that ends at inertial number
+    ``i_v`` (:meth:`Scene.fast_compressions`)."""
+    return (f"stages.{s.name}.strain_rate = {getattr(s, 'strain_rate'):g}: inertial number "
+            f"{i_v:.2g} at p = {getattr(s, 'until_p'):g}, above the quasi-static "
+            f"{physics.QUASI_STATIC_INERTIAL_NUMBER:g} (stages[{index}])")
 
 
 def rattler_rule(mu: float, chosen: int | None = None) -> int:

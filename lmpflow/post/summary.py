@@ -300,11 +300,15 @@ def summarize_data(data: RunData, loading: RunData | None = None, *,
 
 
 def loading_warnings(scene: Scene) -> list[str]:
-    """The compressions of ``scene`` (its loading) that end above the quasi-static inertial
-    number, :math:`I_v = \\dot\\varepsilon_v d \\sqrt{\\rho d/(p k_n)} > 10^{-3}` at their
-    until_p (:meth:`Scene.warnings`): where phi_z and E_k/E_p at p_z are read from a loading
-    that is not quasi-static, the summary says so."""
-    return [w for w in scene.warnings() if "inertial number" in w]
+    """The compressions of ``scene``'s loading (its stages before the first restart that is
+    not its first stage: branch 0, where phi_z and E_k/E_p at p_z are read) that end above
+    the quasi-static inertial number, :math:`I_v = \\dot\\varepsilon_v d
+    \\sqrt{\\rho d/(p k_n)} > 10^{-3}` at their until_p (:meth:`Scene.fast_compressions`)."""
+    from lmpflow.model.config import inertial_warning
+
+    st = scene.stages
+    end = next((i for i, s in enumerate(st) if i > 0 and s.type == "restart"), len(st))
+    return [inertial_warning(st[i], i, i_v) for i, i_v in scene.fast_compressions() if i < end]
 
 
 def stored_scene(run_dir: str | Path) -> Scene:
