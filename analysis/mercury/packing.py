@@ -468,9 +468,10 @@ def paired(rows: pd.DataFrame, rate: float, mu: float, key: str) -> tuple[float,
 
 
 def with_committed(rows: pd.DataFrame) -> pd.DataFrame:
-    """``rows`` measured here, and the committed rows of ``packing.csv`` for every run
-    (engine, rate, mu, seed) not measured here: a machine without some run folders
-    regenerates the report without losing them (their values are those committed)."""
+    """``rows`` measured here, and the rows ``packing.csv`` holds (as last written) for every
+    run (engine, rate, mu, seed) not measured here, marked ``source = kept``: a machine
+    without some run folders regenerates the report without losing them. Delete a row from
+    the CSV to drop a run."""
     path = BENCH / "packing.csv"
     if not path.exists():
         return rows
@@ -478,7 +479,8 @@ def with_committed(rows: pd.DataFrame) -> pd.DataFrame:
     key = ["engine", "rate", "mu", "seed"]
     have = set(map(tuple, rows[key].itertuples(index=False))) if len(rows) else set()
     keep = old[[tuple(k) not in have for k in old[key].itertuples(index=False)]]
-    keep = keep.assign(partial=keep.partial.astype(bool))
+    keep = keep.assign(partial=keep["partial"].fillna(False).astype(bool) if "partial" in keep
+                       else False, source="kept")
     return pd.concat([rows, keep], ignore_index=True) if len(rows) else keep.reset_index(drop=True)
 
 
@@ -551,8 +553,8 @@ def compare() -> None:
                 var.append(measure(f"lmpflow-{name}", mu, seed, rate))
     if var:
         rows = pd.concat([rows, pd.DataFrame(var).assign(partial=False)], ignore_index=True)
-    drawn = {(rate, mu) for rate, mu, _ in done}   # cases whose series are here
-    rows = with_committed(rows)
+    here = set(done)   # (rate, mu, seed) whose series are on this machine
+    rows = with_committed(rows.assign(source="measured") if len(rows) else rows)
     if not len(rows):
         raise SystemExit(f"no finished pair of runs in {RUNS} and none committed")
     both = rows[rows.engine.isin(ENGINES)].groupby(["rate", "mu", "seed"]).engine.nunique()
@@ -563,9 +565,11 @@ def compare() -> None:
     seeds = {c: sorted(s for r, m, s in done if (r, m) == c) for c in cases}
     for rate in sorted({r for r, _ in cases}):   # a rate's figure where all its series are here
         mine = [c for c in cases if c[0] == rate]
-        if all(c in drawn for c in mine):
+        if all((r, m, sd) in here for r, m in mine for sd in seeds[(r, m)]):
             figure(mine, seeds, BENCH / f"packing_r{rate:g}.png")
-    (BENCH / "packing.md").write_text(report(rows, cases, seeds))
+    figures = [f"packing_r{r:g}.png" for r in sorted({r for r, _ in cases}, reverse=True)
+               if (BENCH / f"packing_r{r:g}.png").exists()]
+    (BENCH / "packing.md").write_text(report(rows, cases, seeds, figures))
     print(BENCH / "packing.md")
 
 
@@ -625,7 +629,7 @@ VERDICT = (
 
 
 def report(rows: pd.DataFrame, cases: list[tuple[float, float]],
-           seeds: dict[tuple[float, float], list[int]]) -> str:
+           seeds: dict[tuple[float, float], list[int]], figures: list[str]) -> str:
     L: list[str] = [
         "## Cross-engine check, step 2: packings (lmpflow against MercuryDPM)", "",
         "The same N = 1000 packings in both engines: lmpflow's frictionless phi = 0.5 packing "
@@ -670,8 +674,9 @@ def report(rows: pd.DataFrame, cases: list[tuple[float, float]],
         "C_J fits fail (flagged): the engine comparison holds for them, the chapter comparison "
         "does not. To finish the 1e-4 set: `packing.py run --rate 1e-4 ...` (the commands "
         "above; ~50 CPU minutes per MercuryDPM packing).", "",
-        "Per-run values: `packing.csv`; figures, one per loading rate: `packing_r0.001.png`, "
-        "`packing_r0.0001.png` (p against phi, z* against p). "
+        "Per-run values: `packing.csv` (`source`: measured in the last `compare`, or kept "
+        "from the CSV for runs not on that machine); figures, one per loading rate: "
+        + ", ".join(f"`{f}`" for f in figures) + " (p against phi, z* against p). "
         "Paired difference: MercuryDPM - lmpflow on the same packing, mean ± standard error "
         "(sd/sqrt(n) over the n seeds; with n = 2 the s.e. is itself uncertain by ~70 %).", ""]
     for rate, mu in cases:
