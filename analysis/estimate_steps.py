@@ -1,6 +1,8 @@
 """The step estimate against the steps a run takes: the shipped ``default`` scene with each
 preset (their adaptive unloadings differ only in the inertial bound next to p = 0), run for
-real at small N (the step count of a rate-set protocol does not depend on N).
+real at small N (the stages to a phi are N-independent; those to a pressure follow the
+packing's p(phi), which moves with N, the seed and mu by about a percent in phi: one seed
+and one mu measured here).
 
     .venv/bin/python analysis/estimate_steps.py          # ~2 min: benchmarks/resources/steps.*
     .venv/bin/python analysis/estimate_steps.py --n 1000 # at another N
@@ -35,7 +37,9 @@ def measure(n: int, preset: str | None, work: Path) -> dict[str, object]:
     out = work / (preset or "none")
     cmd = [sys.executable, "-m", "lmpflow", "run", "default", "--set", sets[0], "--out",
            str(out), "--no-progress", *(("--preset", preset) if preset else ())]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}):\n{done.stderr}")
     steps = json.loads((out / "state.json").read_text())["steps_run"]
     return {"preset": preset or "(none)", "n": n, "estimate": est, "steps": steps,
             "ratio": est / steps}

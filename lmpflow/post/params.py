@@ -5,6 +5,7 @@ plain names and the figures' TeX ones)."""
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Mapping, Sequence
 
 from lmpflow.model.config import Compress, Scene
@@ -51,7 +52,7 @@ def run_name(values: dict[str, float], keys: list[str] | None = None) -> str:
 
 def differing(values: Sequence[Mapping[str, float]], order: Sequence[str]) -> list[str]:
     """The keys of ``order`` (in its order) that every run has and whose values differ
-    between these runs; ``["mu"]`` when none does."""
+    between these runs; ``["mu"]`` (the parameter a study varies first) when none does."""
     keys = [k for k in order
             if all(k in v for v in values) and len({float(v[k]) for v in values}) > 1]
     return keys or ["mu"]
@@ -59,5 +60,6 @@ def differing(values: Sequence[Mapping[str, float]], order: Sequence[str]) -> li
 
 def disambiguate(names: Sequence[str], labels: Sequence[str]) -> list[str]:
     """``names`` with ``(label)`` appended to those that more than one run shares."""
-    return [f"{n} ({label})" if list(names).count(n) > 1 else n
-            for n, label in zip(names, labels)]
+    counts = Counter(names)
+    return [f"{n} ({label})" if counts[n] > 1 else n for n, label in zip(names, labels,
+                                                                          strict=True)]
