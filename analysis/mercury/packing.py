@@ -512,7 +512,8 @@ def figure(cases: list[tuple[float, float]], seeds: dict[tuple[float, float], li
         ax[1, j].set(xlabel="p (past the last sample below 1e-4)", ylabel="z* (non-rattlers)",
                      xlim=(1e-4, 0.05))
         ax[0, j].legend(fontsize=7)
-    fig.suptitle("Same packings, same protocol: MercuryDPM (red) and lmpflow (blue), N = 1000")
+    fig.suptitle("Same packings, same protocol (N = 1000):\nMercuryDPM (red), lmpflow (blue)",
+                 fontsize=10 if len(cases) > 1 else 9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -601,7 +602,7 @@ def verdict(rows: pd.DataFrame, cases: list[tuple[float, float]]) -> list[str]:
 
 
 VERDICT = (
-    "**No packing-level difference between lmpflow and MercuryDPM is resolved** (at 1e-3; "
+    "**No packing-level difference between lmpflow and MercuryDPM is resolved.** At 1e-3 ("
     "2 seeds at mu = 1, one seed each at mu = 0.1 and 0, where nothing is tested against a "
     "seed spread). On the same packings and protocol, phi_z differs by -0.0001 ± 0.0004 (mu = 1, 2 "
     "seeds), -0.0004 (mu = 0.1) and +0.0014 (mu = 0), and both phi_J estimates by at most "
@@ -622,9 +623,17 @@ VERDICT = (
     "The cheap test of the one model difference the two-particle laws found, the spin's "
     "lever (lmpflow with MercuryDPM's contact point, `lever`), changes nothing resolvable "
     "on these packings (|Δ| <= 0.0014 in phi, <= 0.04 in z*), as causes.md found at 1e-4. "
-    "Caveat: measured at 1e-3, not the 1e-4 asked for (see the top); between 1e-3 and 1e-4 "
-    "lmpflow's mu = 1 phi_z moves by 0.005-0.006 and its phi_J (p -> 0) by <= 0.002 on these "
-    "packings, while the energy-criterion phi_J at 1e-3 is rate-set (past phi_z).")
+    "**At 1e-4** (mu = 1, seed 1; measured 2026-12-22) the engines agree as closely: phi_z "
+    "0.6596 against 0.6587 (+0.0009: 3x the sd of lmpflow's two 1e-4 seeds, 0.0003, but "
+    "below the realisation sd of phi_z at N = 1000, 0.0013-0.0023, seed_spread.md, which "
+    "bounds a paired difference once the two trajectories have diverged), the energy-criterion "
+    "phi_J 0.6168 in both (here it falls before p_z: not rate-set), phi_J (p -> 0) +0.0009, "
+    "the loading C_J fit 3.804 against 3.818 (both fail the 0.3 limit at N = 1000), z* within "
+    "0.05 from p = 1e-3 to p_z, and E_k/E_p at p_z 8.47e-8 against 8.84e-8 (translational; "
+    "rotational 2.93e-8 against 3.22e-8): the same within the 16-84 % spread of a rate-set "
+    "value. So the chapter's engine, given this protocol at 1e-4, gives lmpflow's E_k/E_p, "
+    "not the chapter's 400x larger one (issue 29), and lmpflow's phi_z and phi_J, not the "
+    "chapter's 0.02 looser ones: neither gap is in the engine at 1e-4 either.")
 """Written from the tables above (regenerating with other runs needs a look at it)."""
 
 
@@ -656,24 +665,24 @@ def report(rows: pd.DataFrame, cases: list[tuple[float, float]],
         ".venv/bin/python $PK run --jobs 1 --rate 1e-3 --mu 1 --seeds 1 2",
         ".venv/bin/python $PK run --jobs 1 --rate 1e-3 --mu 0.1 0 --seeds 1",
         ".venv/bin/python $PK variant lever --rate 1e-3 --mu 1 --seeds 1 2",
-        ".venv/bin/python $PK run --rate 1e-4 --mu 1 --seeds 1 2 --engines lmpflow",
+        ".venv/bin/python $PK run --jobs 1 --rate 1e-4 --mu 1 --seeds 1 2",
         ".venv/bin/python $PK compare",
         "```", "",
-        "**What was run, and what was not.** The brief asked for loading at 1e-4 (and one "
-        "1e-5 run). MercuryDPM's Kernel runs this N = 1000 packing at 1.7-3.7 ms of CPU per "
-        "step below jamming and ~13 ms per step at z ~ 5-6 (the driver's clock; about 5 us per "
-        "contact and step, 20-80x lmpflow), so a 1e-4 loading from phi = 0.5 to p = 0.03 "
-        "(~490 000 steps) costs ~50 CPU minutes per packing, more than the whole budget (35), "
-        "and on the shared cores (load 8-14) it advanced at 60-100 steps/s of wall time. Two "
-        "1e-4 MercuryDPM runs (mu = 1, seeds 1, 2) were started and stopped before jamming "
-        "(phi = 0.592); the comparison was made at **1e-3** instead (approach at 1e-2, the "
-        "gas's rate), where both engines run the same protocol on the same packings: mu = 1 "
-        "seeds 1 and 2, mu = 0.1 and mu = 0 seed 1. lmpflow's own 1e-4 loadings of the mu = 1 "
-        "packings are listed for the rate's effect. At 1e-3 E_k/E_p stays above 1e-5 up to "
-        "p_z, so the energy-criterion phi_J is rate-set (it lies past phi_z) and the loading "
-        "C_J fits fail (flagged): the engine comparison holds for them, the chapter comparison "
-        "does not. To finish the 1e-4 set: `packing.py run --rate 1e-4 ...` (the commands "
-        "above; ~50 CPU minutes per MercuryDPM packing).", "",
+        "**What was run, and what was not.** The brief asked for loading at 1e-4 and 1e-5, "
+        "three seeds, mu = 0, 0.1 and 1. MercuryDPM's Kernel finds contacts every step (no "
+        "neighbour list: 46 % of its time in Mercury3D::hGridFindContactsWithTargetCell, "
+        "`perf`; one hgrid level is fastest, 2 and 3 levels 5 % and 29 % slower): 1.3-2 ms of "
+        "CPU per step below jamming, 6-8 ms at z ~ 5-6, 20-80x lmpflow. A 1e-4 loading from "
+        "phi = 0.5 to p = 0.03 (~480 000 steps) costs ~30-50 CPU minutes per packing, a 1e-5 "
+        "one ~10x that. Run: at **1e-3** (approach at 1e-2), mu = 1 seeds 1 and 2, mu = 0.1 "
+        "and mu = 0 seed 1; at **1e-4** (approach at 1e-3), mu = 1 seed 1 (seed 2 when its "
+        "row is in the table), on 2 cores shared with other simulations. Not run: 1e-5 "
+        "loadings, mu = 0 and 0.1 at 1e-4, a third seed (about 8 CPU hours in all); the "
+        "1e-5 rate is reached by a rate drop instead (`ratedrop.md`, step 3). At 1e-3 E_k/E_p "
+        "stays above 1e-5 up to p_z, so the energy-criterion phi_J is rate-set (it lies past "
+        "phi_z) and the loading C_J fits fail (flagged): the engine comparison holds for "
+        "them, the chapter comparison does not; at 1e-4 the energy criterion falls before "
+        "p_z.", "",
         "Per-run values: `packing.csv` (`source`: measured in the last `compare`, or kept "
         "from the CSV for runs not on that machine); figures, one per loading rate: "
         + ", ".join(f"`{f}`" for f in figures) + " (p against phi, z* against p). "
