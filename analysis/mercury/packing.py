@@ -149,27 +149,34 @@ spin's lever in the contact velocity at MercuryDPM's contact point (r - delta/2)
 full radius (benchmarks/mercury/two_particle.md, table c)."""
 
 
-def run_lmpflow(mu: float, seed: int, rate: float = RATE, variant: str = "") -> Path:
-    out = lmpflow_dir(mu, seed, rate)
-    if variant:
-        out = out.with_name(out.name.replace("lmpflow_", f"lmpflow-{variant}_"))
+def lmpflow_run(out: Path, toml: str, seed: int, sets: list[str], label: str) -> Path:
+    """lmpflow's run of ``toml`` (in this folder) on the exported packing of ``seed`` with
+    ``sets``, into ``out`` (skipped when finished there; an unfinished one starts over)."""
     state = out / "state.json"
     if state.exists() and json.loads(state.read_text()).get("status") == "finished":
         return out
     _, restart = export(seed)
     if out.exists():
         shutil.rmtree(out)
-    sets = [f"material.mu={mu!r}", f"particles.seed={seed}",
-            f"stages.load_from.path={restart}", f"stages.approach.strain_rate={APPROACH[rate]!r}",
-            f"stages.approach.until_phi={APPROACH_PHI[mu]!r}", f"stages.load.strain_rate={rate!r}",
-            f"stages.load.until_p={UNTIL_P!r}", f"output.sample_every={EVERY}",
-            *(VARIANTS[variant] if variant else ())]
-    cmd = [*LMPFLOW, "run", str(HERE / "packing_load.toml"),
-           *(a for s in sets for a in ("--set", s)), "--out", str(out), "--no-progress"]
-    print(f"[packing] lmpflow{'-' + variant if variant else ''} {tag(mu, seed)}", flush=True)
+    sets = [f"particles.seed={seed}", f"stages.load_from.path={restart}", *sets]
+    cmd = [*LMPFLOW, "run", str(HERE / toml), *(a for x in sets for a in ("--set", x)),
+           "--out", str(out), "--no-progress"]
+    print(f"[packing] {label}", flush=True)
     with open(str(out) + ".log", "w") as log:
         subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=True)
     return out
+
+
+def run_lmpflow(mu: float, seed: int, rate: float = RATE, variant: str = "") -> Path:
+    out = lmpflow_dir(mu, seed, rate)
+    if variant:
+        out = out.with_name(out.name.replace("lmpflow_", f"lmpflow-{variant}_"))
+    sets = [f"material.mu={mu!r}", f"stages.approach.strain_rate={APPROACH[rate]!r}",
+            f"stages.approach.until_phi={APPROACH_PHI[mu]!r}", f"stages.load.strain_rate={rate!r}",
+            f"stages.load.until_p={UNTIL_P!r}", f"output.sample_every={EVERY}",
+            *(VARIANTS[variant] if variant else ())]
+    return lmpflow_run(out, "packing_load.toml", seed, sets,
+                       f"lmpflow{'-' + variant if variant else ''} {tag(mu, seed)}")
 
 
 def run(mus: list[float], seeds: list[int], jobs: int, rate: float = RATE,
@@ -227,24 +234,12 @@ def run_mercury_drop(mu: float, seed: int, rate: float) -> Path:
 
 
 def run_lmpflow_drop(mu: float, seed: int, rate: float) -> Path:
-    out = RUNS / f"lmpflow_{drop_tag(mu, seed, rate)}"
-    state = out / "state.json"
-    if state.exists() and json.loads(state.read_text()).get("status") == "finished":
-        return out
-    _, restart = export(seed)
-    if out.exists():
-        shutil.rmtree(out)
-    sets = [f"material.mu={mu!r}", f"particles.seed={seed}", f"stages.load_from.path={restart}",
-            f"stages.approach.strain_rate={APPROACH[DROP_FROM]!r}",
+    sets = [f"material.mu={mu!r}", f"stages.approach.strain_rate={APPROACH[DROP_FROM]!r}",
             f"stages.approach.until_phi={APPROACH_PHI[mu]!r}",
             f"stages.load.strain_rate={DROP_FROM!r}", f"stages.load.until_p={DROP_P!r}",
             f"stages.drop.strain_rate={rate!r}", f"stages.drop.until_p={DROP_UNTIL!r}"]
-    cmd = [*LMPFLOW, "run", str(HERE / "packing_drop.toml"),
-           *(a for x in sets for a in ("--set", x)), "--out", str(out), "--no-progress"]
-    print(f"[packing] lmpflow drop {drop_tag(mu, seed, rate)}", flush=True)
-    with open(str(out) + ".log", "w") as log:
-        subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, check=True)
-    return out
+    return lmpflow_run(RUNS / f"lmpflow_{drop_tag(mu, seed, rate)}", "packing_drop.toml", seed,
+                       sets, f"lmpflow drop {drop_tag(mu, seed, rate)}")
 
 
 def drop_series(engine: str, mu: float, seed: int, rate: float) -> tuple[pd.DataFrame, float]:
