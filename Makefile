@@ -85,9 +85,11 @@ bench: $(STAMP)
 	$(BIN)/python analysis/sections.py --append BENCHMARKS.md $(SECTIONS)
 
 # Sections written by their own (long) scripts, each naming its command; `make bench` gathers them
-SECTIONS := benchmarks/resources/resources.md benchmarks/gas/gas_speed.md \
+SECTIONS := benchmarks/resources/resources.md benchmarks/resources/steps.md \
+	benchmarks/gas/gas_speed.md \
 	benchmarks/mercury/two_particle.md benchmarks/mercury/packing.md \
-	benchmarks/mercury/causes.md benchmarks/ratedrop/ratedrop.md benchmarks/ratedrop/units.md \
+	benchmarks/mercury/causes.md benchmarks/mercury/ratedrop.md benchmarks/ratedrop/ratedrop.md \
+	benchmarks/ratedrop/units.md \
 	benchmarks/multirate/first_case.md benchmarks/multirate/front.md \
 	benchmarks/mercury/rattler.md benchmarks/noise/seed_spread.md benchmarks/reading/timings.md \
 	benchmarks/multirate/lead.md benchmarks/multirate/fig12_3_chapter_rates.md
