@@ -302,7 +302,7 @@ def drop_report(mu: float, seeds: list[int], rate: float) -> None:
     for _, r in rows.iterrows():
         L.append(f"| {'MercuryDPM' if r.engine == 'mercury' else 'lmpflow'} | {r.seed} | "
                  f"{r.ek_ep:.3g} | {r.ek_ep_q16:.3g} – {r.ek_ep_q84:.3g} | {r.ekrot_ep:.3g} | "
-                 f"{r.tau:.3g} | {r.forget_strain:.2g} | {r.n_settled} | {r.flags} | "
+                 f"{r.tau:.3g} | {r.forget_strain:.2g} | {r.n_settled} | {r['flags']} | "
                  f"{r.cpu_s:.0f} |")
     ratio = []
     for sd in seeds:
@@ -311,6 +311,22 @@ def drop_report(mu: float, seeds: list[int], rate: float) -> None:
         if len(a) and len(b):
             ratio.append(f"seed {sd}: {float(a.iloc[0]) / float(b.iloc[0]):.3g}")
     L += ["", "MercuryDPM / lmpflow, E_k/E_p at p_z: " + (", ".join(ratio) or "—") + ".", ""]
+    pk = pd.read_csv(BENCH / "packing.csv") if (BENCH / "packing.csv").exists() else None
+    betas = []
+    for _, r in rows.iterrows():   # against the same packing's loading at DROP_FROM (step 2)
+        if pk is None:
+            break
+        m = pk[(pk.engine == r.engine) & (pk.rate == DROP_FROM) & (pk.mu == mu)
+               & (pk.seed == r.seed)]
+        if len(m) and np.isfinite(r.ek_ep) and r.ek_ep > 0:
+            load = float(m.ek_ep_trans_z_median.iloc[0])
+            betas.append(f"{'MercuryDPM' if r.engine == 'mercury' else 'lmpflow'} seed "
+                         f"{r.seed}: {load:.3g} at {DROP_FROM:g} -> {r.ek_ep:.3g} at {rate:g}, "
+                         f"beta = {math.log10(load / r.ek_ep) / math.log10(DROP_FROM / rate):.2f}")
+    if betas:
+        L += ["E_k/E_p ∝ rate^beta between the loading at " + f"{DROP_FROM:g} (step 2's "
+              "median over 0.9 p_z..p_z, a rate-set value) and the drop: " + "; ".join(betas)
+              + ".", ""]
     (BENCH / "ratedrop.md").write_text("\n".join(L) + "\n")
     print(BENCH / "ratedrop.md")
 
