@@ -17,6 +17,7 @@ from typing import Any
 from lmpflow.deck.templates import number, render
 from lmpflow.errors import ConfigError
 from lmpflow.model.config import Checkpoint, Compress, Decompress, Generate, Relax, Restart, Scene
+from lmpflow.model.physics import inertial_bound
 from lmpflow.version import __version__
 
 ENGINES = {"lmpflow/hooke": "lmpflow", "granular": "granular"}
@@ -119,9 +120,7 @@ class Adaptive:
 
     def inertial_bound(self, p: float) -> float:
         """The I_v bound at pressure ``p``: ``slow_max_inertial`` below ``slow_below_p``."""
-        if self.slow_below_p is not None and p < self.slow_below_p:
-            return float(self.slow_max_inertial or self.max_inertial)
-        return self.max_inertial
+        return inertial_bound(p, self.max_inertial, self.slow_below_p, self.slow_max_inertial)
 
     def deform_line(self, rate: float) -> str:
         """The ``fix deform`` the template issues, at ``rate``."""

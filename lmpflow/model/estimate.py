@@ -84,18 +84,17 @@ def adaptive_steps(stage: dict[str, Any], lo: float, hi: float, dt: float,
     by the midpoint rule on a grid that is geometric in p above phi_J (the rate goes as
     sqrt(p) where it is not clipped, so most steps are spent next to p = 0). Below phi_J it
     counts the minimum rate: an upper bound, a gas's collisions lift the rate above it."""
-    from lmpflow.model.physics import adaptive_rate
+    from lmpflow.model.physics import adaptive_rate, inertial_bound
 
     if not hi > lo:
         return 0.0
     kn, rho = material.get("kn", 1e5), material.get("density", 2000.0)
     d = 2.0 * mean_radius
-    slow_p, slow_i = stage.get("slow_below_p"), stage.get("slow_max_inertial")
 
     def rate(phi: float) -> float:
         p = P_SLOPE * max(phi - jam, 0.0)
-        slow = slow_i is not None and slow_p is not None and p < slow_p
-        i_max = float(stage["slow_max_inertial"] if slow else stage["max_inertial"])
+        i_max = inertial_bound(p, stage["max_inertial"], stage.get("slow_below_p"),
+                               stage.get("slow_max_inertial"))
         return adaptive_rate(i_max, d, rho, p, kn, stage["strain_rate"], stage["max_rate"])
 
     if hi > jam:  # geometric in p = 0.45 (phi - phi_J) above phi_J

@@ -38,6 +38,15 @@ def inertial_number(strain_rate: float, d: float, density: float, p: float, kn: 
     return strain_rate * d * math.sqrt(density * d / (p * kn))
 
 
+def inertial_bound(p: float, max_inertial: float, slow_below_p: float | None = None,
+                   slow_max_inertial: float | None = None) -> float:
+    """The I_v bound of an adaptive rate at pressure ``p``: ``slow_max_inertial`` where
+    p < ``slow_below_p`` (both given), else ``max_inertial``."""
+    if slow_below_p is not None and p < slow_below_p:
+        return float(slow_max_inertial or max_inertial)
+    return float(max_inertial)
+
+
 def adaptive_rate(max_inertial: float, d: float, density: float, p: float, kn: float,
                   rate_min: float, rate_max: float, steps_per_octave: int = 4) -> float:
     """The rate that keeps :math:`I_v \\le I_{max}` at pressure p, inverted from
