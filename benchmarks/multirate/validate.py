@@ -34,6 +34,7 @@ import argparse
 import fcntl
 import json
 import math
+import os
 import re
 import subprocess
 import sys
@@ -86,15 +87,15 @@ TARGETS: dict[float, dict[str, Any]] = {
     1e-7: dict(lead_time=mr.LEAD_TIME_MEASURED,
                extra="[after_event]\ncover_fast = false\nmin_strain = 5e-5\n"
                      "[baseline]\ncount = 1\n", factors=(10,),
-               checkpoints={0.1: 200}),
+               checkpoints={(0.1, 10): 200}),
     1e-8: dict(lead_time=mr.LEAD_TIME_MEASURED,
                extra="[forget]\nmin_strain = 1e-6\n"
                      "[after_event]\ncover_fast = false\nmin_strain = 5e-6\n"
-                     "[baseline]\ncount = 1\nstrain = 3e-5\n", factors=(100,),
-               checkpoints={0.1: 200, 1.0: 200})}
+                     "[baseline]\ncount = 1\nstrain = 3e-5\n", factors=(10, 100),
+               checkpoints={(0.1, 100): 200, (1.0, 100): 200})}
 """The fronts the report gathers, the lead of their multi-rate studies, what else their
-files set, their fast factors and the checkpoint count of each mu's fast pass where it is
-not the shipped 40.
+files set, their fast factors and the checkpoint count of each (mu, fast factor)'s fast pass
+where it is not the shipped 40.
 
 At 1e-7 the shipped after_event and baseline keys would make the window longer than the
 first 1e-7 session's budget (6.1e6 segment steps, 2.9x cheaper than the full window): the
@@ -121,11 +122,17 @@ def target_options(target: float) -> dict[str, Any]:
     return dict(lead_time=None, extra="", factors=FACTORS, checkpoints={})
 
 
-def case_extra(target: float, mu: float) -> str:
-    """The TOML lines the studies of (``target``, ``mu``) append (:data:`TARGETS`)."""
-    opts = target_options(target)
-    count = next((c for m, c in opts["checkpoints"].items() if math.isclose(m, mu)), None)
-    return opts["extra"] + (f"[checkpoints]\ncount = {count}\n" if count else "")
+def case_extra(target: float) -> str:
+    """The TOML lines every study of ``target`` appends (:data:`TARGETS`)."""
+    return str(target_options(target)["extra"])
+
+
+def checkpoint_lines(target: float, mu: float, f: int) -> str:
+    """The ``[checkpoints]`` lines of the study of (``target``, ``mu``, ``f``) where its count
+    is not the shipped one (:data:`TARGETS`)."""
+    count = next((c for (m, ff), c in target_options(target)["checkpoints"].items()
+                  if math.isclose(m, mu) and ff == f), None)
+    return f"[checkpoints]\ncount = {count}\n" if count else ""
 
 
 # --------------------------------------------------------------------------------------------
@@ -202,7 +209,7 @@ class Case:
         for f in FACTORS:
             spec = (f'name = "validate_f{f}"\nbase = "window_scene.toml"\nwindow = "window"\n'
                     f"target_rate = {self.target!r}\nfast_factor = {float(f)!r}\n{lead}"
-                    f"{self.extra}")
+                    f"{self.extra}{checkpoint_lines(self.target, self.mu, f)}")
             _write_if_changed(self.spec_file(f), spec)
         if self.staged_reference:  # a study at target/10 whose fast pass is the reference
             _write_if_changed(self.reference_spec_file, (
@@ -311,18 +318,20 @@ class Job:
 def share_fast(case: Case, scene: dict[str, Any], fast: Path) -> Path | None:
     """Make ``fast`` (not there yet) a relative symlink to a finished fast pass of the same
     packing holding the same scene (the 1e-7 front's 10x pass is the 1e-8 front's 100x one:
-    the same window at 1e-6 with the same checkpoints); returns it, or None where there is
-    none (``fast`` is then run). The study's cost counts the shared pass in full."""
+    the same window at 1e-6 with the same checkpoints; the 1e-7 front's staged reference is
+    the 1e-8 front's 10x pass); returns it, or None where there is none (``fast`` is then
+    run). The study's cost counts the shared pass in full."""
     if fast.exists() or fast.is_symlink():
         return None
-    for cand in sorted(case.work.glob(f"{case.base.name}*/study_f*/{mr.FAST}")):
+    cands = [*case.work.glob(f"{case.base.name}*/study_f*/{mr.FAST}"),
+             *case.work.glob(f"{case.base.name}_t*/reference")]
+    for cand in sorted(cands):
         if cand.is_symlink() or not finished(cand):
             continue
         rf = RunFolder(cand)
         if rf.scene.exists() and json.loads(rf.scene.read_text()) == scene:
             fast.parent.mkdir(parents=True, exist_ok=True)
-            rel = Path("..", "..", cand.parent.parent.name, cand.parent.name, cand.name)
-            fast.symlink_to(rel, target_is_directory=True)
+            fast.symlink_to(os.path.relpath(cand, fast.parent), target_is_directory=True)
             return cand
     return None
 
@@ -346,7 +355,7 @@ def plan_jobs(work: Path, n: int, mus: tuple[float, ...], seeds: tuple[int, ...]
     fewer fast events (cheaper) first."""
     jobs: list[Job] = []
     for seed in seeds:
-        cases = [Case(work, n, mu, seed, target, lead_time, case_extra(target, mu))
+        cases = [Case(work, n, mu, seed, target, lead_time, case_extra(target))
                  for mu in mus]
         jobs += [Job("prep", c) for c in cases]
         jobs += [Job("fast", c, f) for f in sorted(factors, reverse=True) for c in cases]
@@ -1085,8 +1094,8 @@ def report(args: argparse.Namespace, mus: tuple[float, ...], seeds: tuple[int, .
             "uses the shipped defaults but for these keys of its file: `lead_time = "
             f"{opts['lead_time']:g}` and " + ", ".join(
                 f"`{x}`" for x in opts["extra"].strip().splitlines())
-            + "".join(f", `[checkpoints] count = {c}` for mu = {m:g}"
-                      for m, c in opts["checkpoints"].items()) + " (see TARGETS in "
+            + "".join(f", `[checkpoints] count = {c}` for mu = {m:g} at {ff}x"
+                      for (m, ff), c in opts["checkpoints"].items()) + " (see TARGETS in "
             "validate.py: the session's budget; an event hidden in the fast decay is missed "
             "without cover_fast).")
         md = markdown(summ, cmp, wins, target, COMMAND + ("" if first else " --report"),
@@ -1158,7 +1167,7 @@ def main() -> None:
     if a.job:
         kind, mu, seed, f = a.job.split(":")[:4]  # the key's :t / :lt parts: the options'
         job = Job(kind, Case(a.work, a.n, float(mu), int(seed), a.target, a.lead_time,
-                             case_extra(a.target, float(mu))), int(f))
+                             case_extra(a.target)), int(f))
         lock_path(a.work, job.key).parent.mkdir(parents=True, exist_ok=True)
         with lock_path(a.work, job.key).open("a") as fh:
             try:
