@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ from lmpflow.bench.detection import recall_precision, synthetic
 from lmpflow.contacts import network
 from lmpflow.io.dumps import find_contacts
 from lmpflow.post import jamming
-from lmpflow.post.transitions import Detector, counts_per_window, detect
+from lmpflow.post.transitions import Detector, counted, counts_per_window, detect
 
 
 # -- contact networks ------------------------------------------------------------------------
@@ -110,6 +111,30 @@ def test_event_peak_decay_and_undershoot_are_measured():
     assert counts.sum() == len(truth)
 
 
+def test_a_noise_crossing_at_the_start_of_an_undershoot_cuts_it_unless_the_return_holds():
+    """Recorded at N = 1000, mu = 1e-4, 1e-7 (``tests/data/undershoot_split.npz``: time, p,
+    E_k/E_p of one event's multi-rate segment and of the full window over the same strain;
+    ``benchmarks/multirate/undershoot_miss.md``). The segment's smoothed residual touches 0
+    for one sample as the decay ends, so with ``return_hold = 1`` its 0.54-deep undershoot
+    is cut before its deep part and not counted; with the return held for 5 samples it is,
+    at the full window's depth (0.535) within 0.02. The full window has it either way."""
+    data = np.load(Path(__file__).parent / "data" / "undershoot_split.npz")
+
+    def event(series: str, hold: int):
+        t, p, r = data[series].T
+        ev = counted(detect(r, t, p, Detector(return_hold=hold)).events)
+        assert len(ev) == 1 and ev["p_onset"].iloc[0] == pytest.approx(0.024636, abs=2e-6)
+        return ev.iloc[0]
+
+    assert not bool(event("seg", 1)["undershoot"])
+    held = event("seg", 5)
+    assert bool(held["undershoot"])
+    for hold in (1, 5):
+        full = event("full", hold)
+        assert bool(full["undershoot"])
+        assert held["undershoot_depth"] == pytest.approx(full["undershoot_depth"], abs=0.02)
+
+
 def test_transient_at_the_start_is_not_an_event():
     n = 500
     t = np.arange(n, dtype=float)
@@ -118,7 +143,8 @@ def test_transient_at_the_start_is_not_an_event():
     assert tr.n_events == 0 and bool(tr.events["initial"].iloc[0])
 
 
-@pytest.mark.parametrize("kw", [{"factor": 1.0}, {"end_factor": 20.0}, {"window": 0}])
+@pytest.mark.parametrize("kw", [{"factor": 1.0}, {"end_factor": 20.0}, {"window": 0},
+                                {"return_hold": 0}])
 def test_detector_refuses_bad_parameters(kw):
     with pytest.raises(ValueError, match=next(iter(kw))):
         Detector(**kw)

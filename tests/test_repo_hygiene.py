@@ -25,6 +25,10 @@ ALLOWED = {
     "tests/data/unload_mu0.npz": "22 kB: a recorded mu = 0 unloading of the ladder (I_v <= 3e-4) "
     "that the quasi-static C_J estimator must fail on; a synthetic branch does not show the "
     "dynamic unloading's signature (test_jamming_estimators.py)",
+    "tests/data/undershoot_split.npz": "56 kB: one event of the 1e-7 multi-rate window "
+    "(mu = 1e-4) and the full window over the same strain, whose undershoot the detector's "
+    "return rule must count in both; the noise crossing that splits it is the recorded "
+    "one (test_analysis.py, benchmarks/multirate/undershoot_miss.md)",
     "tests/data/unload_mu0_slow.npz": "52 kB: the slow (I_v <= 3e-5) unloading of the same "
     "packing, every 4th sample, whose C_J near 6 the estimator must recover",
 }

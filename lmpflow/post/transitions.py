@@ -28,7 +28,11 @@ Undershoot
     ratio :math:`r_{min} = 10^{\\min\\rho}`, present when
     :math:`\\min\\rho < -\\max(\\log_{10} u, 3\\sigma)` (``undershoot_factor`` u = 1.5);
     ``undershoot_depth`` = :math:`1 - r_{min}`; ``undershoot_duration`` = time below the
-    baseline; ``return_time`` = time from the peak to the return.
+    baseline; ``return_time`` = time from the peak to the return. "Back at 0" is the first
+    sample from which the smoothed residual stays :math:`\\ge 0` for ``return_hold``
+    samples (default 1, the rule every committed result used: a single sample at 0 ends the
+    undershoot, so a noise crossing just after the decay can cut a dip in two and leave the
+    deep part uncounted; ``benchmarks/multirate/undershoot_miss.md``).
 """
 
 from __future__ import annotations
@@ -55,6 +59,7 @@ class Detector:
     window: int = 101
     iterations: int = 3
     smooth: int = 5
+    return_hold: int = 1
 
     def __post_init__(self) -> None:
         for key, lo in (("factor", 1.0), ("end_factor", 1.0), ("undershoot_factor", 1.0)):
@@ -63,7 +68,7 @@ class Detector:
         if self.end_factor > self.factor:
             raise ValueError(f"transitions.end_factor = {self.end_factor!r}: must be <= "
                              f"factor = {self.factor!r}")
-        for key in ("window", "iterations", "smooth"):
+        for key in ("window", "iterations", "smooth", "return_hold"):
             if int(getattr(self, key)) < 1:
                 raise ValueError(f"transitions.{key} = {getattr(self, key)!r}: must be >= 1")
 
@@ -113,6 +118,16 @@ def _runs(flag: np.ndarray) -> list[tuple[int, int]]:
     """[start, stop) of maximal runs of True."""
     d = np.diff(np.concatenate([[0], flag.astype(np.int8), [0]]))
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
+
+
+def _return_index(smooth: np.ndarray, start: int, stop: int, hold: int) -> int:
+    """First index in [start, stop) from which ``smooth`` stays >= 0 for ``hold`` samples
+    (or up to ``stop``); ``stop`` where there is none."""
+    up = smooth[start:stop] >= 0
+    for a, z in _runs(up):
+        if z - a >= hold or start + z == stop:
+            return start + int(a)
+    return stop
 
 
 def _slope(x: np.ndarray, y: np.ndarray) -> float:
@@ -165,8 +180,7 @@ def detect(ek_ep: np.ndarray, time: np.ndarray, p: np.ndarray,
         dips = np.flatnonzero(smooth[z:nxt] < 0)
         if len(dips):  # below the baseline after the decay: look for the return
             first_below = z + int(dips[0])
-            back = np.flatnonzero(smooth[first_below:nxt] >= 0)
-            ret = first_below + int(back[0]) if len(back) else nxt
+            ret = _return_index(smooth, first_below, nxt, detector.return_hold)
             m = float(smooth[first_below:ret].min())
         else:
             first_below = ret = z

@@ -178,6 +178,7 @@ class DetectorKeys(_Strict):
     window: int = Field(101, ge=1, le=10**6)
     iterations: int = Field(3, ge=1, le=100)
     smooth: int = Field(5, ge=1, le=10**4)
+    return_hold: int = Field(1, ge=1, le=10**4)
 
     def detector(self) -> tr.Detector:
         return tr.Detector(**self.model_dump())
