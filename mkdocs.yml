@@ -43,6 +43,7 @@ nav:
   - Use:
       - Scenes and stages: scenes.md
       - Studies and clusters: studies.md
+      - Slow windows (multirate): multirate.md
       - Command line and Python: cli.md
       - Analysis and figures: analysis.md
       - Notebooks: notebooks.md

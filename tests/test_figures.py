@@ -529,3 +529,23 @@ def test_a_parameter_figure_of_runs_that_do_not_vary_it_says_so(scene, tmp_path,
     assert sum("varepsilon" in lab and "k_t/k_n = 0.2" in lab for lab in labels) == 2
     assert "is the same in every run: these runs vary" in fig.get_suptitle()
     assert check.problems(fig) == []
+
+
+def test_save_replaces_a_figure_whole_or_not_at_all(tmp_path, monkeypatch):
+    """style.save renders into a temporary folder and renames the file into place: no
+    temporary is left, and a save that fails midway leaves the earlier figure as it was."""
+    from lmpflow.figures import style
+
+    path = tmp_path / "f.png"
+    style.save(style.new_figure(3, 2), path)
+    first = path.read_bytes()
+    assert first[:8] == b"\x89PNG\r\n\x1a\n" and [p.name for p in tmp_path.iterdir()] == ["f.png"]
+
+    def broken(fig, target, *args, **kwargs):
+        Path(target).write_bytes(b"half")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(Figure, "savefig", broken)
+    with pytest.raises(OSError, match="disk full"):
+        style.save(style.new_figure(3, 2), path)
+    assert path.read_bytes() == first and [p.name for p in tmp_path.iterdir()] == ["f.png"]

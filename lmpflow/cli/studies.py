@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -119,18 +120,35 @@ def status(folder: Path) -> None:
 @click.option("--strict", is_flag=True, help="exit 3 when the study's own check flags the "
               "window (an event not found again, a transient not settled)")
 @click.option("--progress/--no-progress", default=False, show_default=True)
+@click.option("--point", default=None, metavar="LABEL", help="a file with [axes]: run this "
+              "point only (e.g. one Slurm array task per point)")
+@click.option("--list-points", is_flag=True, help="a file with [axes]: print its points' "
+              "labels, one per line, and run nothing")
 def multirate_cmd(spec: str, out: Path | None, dry_run: bool, strict: bool,
-                  progress: bool) -> None:
+                  progress: bool, point: str | None, list_points: bool) -> None:
     """The event-located multi-rate window (a multirate TOML file, or a shipped name):
     a fast pass with checkpoints, its events rerun at the target rate from a checkpoint
     before each, spliced into one series whose every sample says whether it was simulated
-    at the target rate (lmpflow/studies/multirate.py). Rerunning resumes and reuses."""
+    at the target rate (lmpflow/studies/multirate.py). Rerunning resumes and reuses. A file
+    with [axes] is one window per point (lmpflow/studies/multirate_points.py), drawn as the
+    chapter's parameter figure in DIR/points.png."""
     from lmpflow.simulate.runner import RunError, RunInterrupted
     from lmpflow.studies import multirate as mr
 
     with clear_errors():
         declared = mr.load_spec(spec)
         folder = out or Path("runs") / "multirate" / declared.name
+        if declared.axes:
+            if list_points:
+                from lmpflow.studies import multirate_points as mp
+
+                click.echo("\n".join(p.label for p in mp.points(declared)))
+                return
+            _multirate_points(declared, spec, folder, dry_run, strict, progress, point)
+            return
+        if point is not None or list_points:
+            fail(f"multirate --{'point' if point is not None else 'list-points'}: {spec} has "
+                 "no [axes] (a single window)", 2)
         if dry_run:
             click.echo(mr.dry_run(declared, folder))
             return
@@ -152,5 +170,49 @@ def multirate_cmd(spec: str, out: Path | None, dry_run: bool, strict: bool,
     if res.flags:
         click.echo(f"lmpflow: the window is flagged ({len(res.flags)} check(s) failed; "
                    f"see {folder / mr.RECORD})", err=True)
+        if strict:
+            sys.exit(3)
+
+
+def _multirate_points(declared: Any, spec: str, folder: Path, dry_run: bool, strict: bool,
+                      progress: bool, point: str | None) -> None:
+    """``lmpflow multirate`` on a file with [axes]: every point (or ``--point``), then the
+    figure of those finished; exit 1 when a point failed, 3 with ``--strict`` when one is
+    flagged."""
+    from lmpflow.simulate.runner import RunInterrupted
+    from lmpflow.studies import multirate as mr
+    from lmpflow.studies import multirate_points as mp
+
+    pts = mp.select(mp.points(declared), point)
+    if dry_run:
+        for pt in pts:
+            click.echo(f"point {pt.label} -> {pt.folder(folder)}")
+            click.echo(mr.dry_run(pt.spec, pt.folder(folder)))
+        return
+    try:
+        outcomes = mp.run(declared, folder, point, progress=progress,
+                          say=lambda m: click.echo(m, err=True))
+    except RunInterrupted as err:
+        fail(f"{err}\n  the points resume with: lmpflow multirate {spec} --out {folder}",
+             err.exit_code)
+    flagged = []
+    for o in outcomes:
+        if o.outcome is None:
+            click.echo(f"point {o.point.label}: failed: {o.error}")
+            continue
+        cost = o.outcome.record["cost"]
+        click.echo(f"point {o.point.label}: {len(o.outcome.record['events'])} event(s), "
+                   f"{cost['multirate_steps']:.3g} steps ({cost['speedup']:.2f}x)"
+                   + (" flagged" if o.outcome.flags else ""))
+        if o.outcome.flags:
+            flagged.append(o.point.label)
+    png = mp.figure(declared, folder) if any(o.outcome for o in outcomes) else None
+    if png is not None:
+        click.echo(f"figure: {png}")
+    if any(o.outcome is None for o in outcomes):
+        sys.exit(1)
+    if flagged:
+        click.echo(f"lmpflow: flagged points: {', '.join(flagged)} (see each point's "
+                   f"{mr.RECORD})", err=True)
         if strict:
             sys.exit(3)

@@ -21,6 +21,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -131,9 +132,6 @@ def draw(series: Sequence[RateSeries], missing: Mapping[float, str] | None = Non
          p_range: tuple[float, float] = (0.022, 0.026)) -> Figure:
     """Figure 12.3 from ``series`` (any mus and rates); ``missing``: the chapter's rates not
     drawn, each with what it would cost (written above the panels)."""
-    from matplotlib.lines import Line2D
-    from matplotlib.patches import Patch
-
     if not series:
         raise ValueError("spliced.draw: no series to draw")
     mus = sorted({s.mu for s in series})
@@ -147,17 +145,72 @@ def draw(series: Sequence[RateSeries], missing: Mapping[float, str] | None = Non
                title=f"({'abcdef'[k]}) " + rf"$\mu = {tex_number(mu)}$")
         style.set_range(ax, "x", *p_range, margin=0.01)
         style.fit_y_to_view(ax)
-    extra = []
-    if any(not s.at_target.all() for s in series):
-        extra = [(Line2D([], [], color="0.4", alpha=FADED_ALPHA), "not simulated at the "
-                  "curve's rate (fast pass or rate-drop transient)"),
-                 (Patch(color=SPAN_COLOUR, lw=0), "stretch not at the target rate")]
-    style.figure_legend(fig, axes, extra, ncols=3)
+    style.figure_legend(fig, axes, _not_target_legend(series), ncols=3)
     if missing:
         text = "Not reached: " + "; ".join(
             f"${tex_number(r, True)}$: {why}" for r, why in sorted(missing.items(), reverse=True))
         fig.suptitle(text, fontsize=8)
     return fig
+
+
+def _not_target_legend(series: Sequence[RateSeries]) -> list[tuple[Any, str]]:
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    if all(s.at_target.all() for s in series):
+        return []
+    return [(Line2D([], [], color="0.4", alpha=FADED_ALPHA), "not simulated at the "
+             "curve's rate (fast pass or rate-drop transient)"),
+            (Patch(color=SPAN_COLOUR, lw=0), "stretch not at the target rate")]
+
+
+def value_label(param: str, value: float) -> str:
+    """The legend label of a parameter value: the chapter's caption wording where the
+    parameter is one of its figures' (:data:`PARAMETER_FIGURES`), else ``param = value``."""
+    for key, fmt in PARAMETER_FIGURES.values():
+        if key == param:
+            return fmt.format(tex_number(value))
+    return f"{param} = ${tex_number(value)}$"
+
+
+def draw_parameter(series: Sequence[tuple[float, RateSeries, bool]], param: str,
+                   missing: Sequence[str] = (), p_range: tuple[float, float] = (0.022, 0.026)
+                   ) -> Figure:
+    """Figures 12.4-12.6 from multi-rate (or full) windows: a panel per mu, a curve per
+    value of ``param`` in the caption's colour order (its values sorted), each faded where
+    not simulated at its rate; ``series`` items are (value, series, flagged), a flagged
+    window's label says so; ``missing``: points not drawn (named under the title)."""
+    if not series:
+        raise ValueError("spliced.draw_parameter: no series to draw")
+    mus = sorted({s.mu for _, s, _ in series})
+    values = sorted({v for v, _, _ in series})
+    fig = style.new_figure(max(4.2 * len(mus), 5.0), 4.6)
+    axes = fig.subplots(1, len(mus), squeeze=False)[0]
+    for k, (ax, mu) in enumerate(zip(axes, mus)):
+        for v, s, flagged in sorted((x for x in series if x[1].mu == mu), key=lambda x: x[0]):
+            label = value_label(param, v) + (" (flagged)" if flagged else "")
+            _draw(ax, s, CAPTION_COLOURS[values.index(v) % len(CAPTION_COLOURS)], label)
+        rate = {s.rate for _, s, _ in series if s.mu == mu}
+        fast = {s.fast_rate for _, s, _ in series if s.mu == mu and s.method == "multirate"}
+        sub = ", ".join(f"${tex_number(r, True)}$" for r in sorted(rate))
+        if fast:
+            sub += " (fast pass " + ", ".join(f"${tex_number(r, True)}$" for r in sorted(fast))
+            sub += ")"
+        ax.set(xlabel="$p$", ylabel="$E_k/E_p$", yscale="log",
+               title=f"({'abcdef'[k]}) " + rf"$\mu = {tex_number(mu)}$, " + sub)
+        style.set_range(ax, "x", *p_range, margin=0.01)
+        style.fit_y_to_view(ax)
+    style.figure_legend(fig, axes, _not_target_legend([s for _, s, _ in series]), ncols=4)
+    if missing:
+        fig.suptitle("Not run: " + ", ".join(missing), fontsize=8)
+    return fig
+
+
+def figure_parameter(series: Sequence[tuple[float, RateSeries, bool]], param: str,
+                     path: str | Path, missing: Sequence[str] = (),
+                     p_range: tuple[float, float] = (0.022, 0.026)) -> Path:
+    """:func:`draw_parameter` saved to ``path``."""
+    return style.save(draw_parameter(series, param, missing, p_range), Path(path))
 
 
 def figure(series: Sequence[RateSeries], path: str | Path,

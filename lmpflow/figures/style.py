@@ -6,6 +6,7 @@ baseline, event and undershoot marks the E_k/E_p panels draw); what
 
 from __future__ import annotations
 
+import os
 import re
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -162,8 +163,18 @@ def fit_ticks(fig: Figure, max_ticks: int = MAX_TICKS) -> None:
 
 
 def save(fig: Figure, path: str | Path, dpi: int = 130, **kw: Any) -> Path:
-    """Fit the ticks (:func:`fit_ticks`) and save. :func:`lmpflow.figures.check.problems`
-    is not run here (it lays the figure out once more): the tests run it on every figure."""
+    """Fit the ticks (:func:`fit_ticks`) and save, through a temporary file renamed into
+    place (two writers of one figure, e.g. two Slurm tasks, leave one whole file).
+    :func:`lmpflow.figures.check.problems` is not run here (it lays the figure out once
+    more): the tests run it on every figure."""
     fit_ticks(fig)
-    fig.savefig(path, dpi=dpi, **kw)
-    return Path(path)
+    path = Path(path)
+    tmp = path.parent / f".{path.name}.{os.getpid()}.tmp" / path.name  # the same file name
+    tmp.parent.mkdir(exist_ok=True)
+    try:
+        fig.savefig(tmp, dpi=dpi, **kw)
+        os.replace(tmp, path)  # readers never see half a file
+    finally:
+        tmp.unlink(missing_ok=True)
+        tmp.parent.rmdir()
+    return path

@@ -73,6 +73,7 @@ steps of one study sharing its :class:`Study` layout; the splice and plan are in
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
@@ -209,6 +210,9 @@ class MultirateSpec(_Strict):
     after_event: AfterEvent = Field(default_factory=AfterEvent)
     baseline: Baseline = Field(default_factory=Baseline)
     detector: DetectorKeys = Field(default_factory=DetectorKeys)
+    axes: dict[str, list[Any]] = Field(default_factory=dict, description="scene keys and "
+                                       "their values: one window per combination "
+                                       "(:mod:`lmpflow.studies.multirate_points`)")
     folder: str = "."
 
     @model_validator(mode="after")
@@ -226,6 +230,24 @@ class MultirateSpec(_Strict):
             return strain_onset - self.lead_time * self.fast_rate
         lead = self.match_p if self.lead_p is None else self.lead_p
         return min(float(strain_of_p(p_onset - lead)), strain_onset)
+
+    @field_validator("axes")
+    @classmethod
+    def _axes(cls, axes: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        for k, v in axes.items():
+            if not v:
+                raise ValueError(f"axes.{k} = []: an axis needs at least one value")
+            if k.startswith("stages."):
+                raise ValueError(f"axes.{k}: a stage key changes the fast pass's stages; "
+                                 "the window's rate is target_rate (allowed: material, "
+                                 "particles, integration keys)")
+            if len(set(map(repr, v))) != len(v):
+                raise ValueError(f"axes.{k} = {v!r}: a value is repeated")
+            try:
+                config.typed({k: x for x in v})
+            except ConfigError as err:
+                raise ValueError(str(err)) from None
+        return axes
 
     @field_validator("set")
     @classmethod
@@ -410,6 +432,9 @@ class Study:
 
 def resolve(spec: MultirateSpec) -> Study:
     """Check the spec against its scene before any work (ConfigError naming the key)."""
+    if spec.axes:
+        raise ConfigError(f"multirate {spec.name!r}: its [axes] make it one window per "
+                          "point (lmpflow.studies.multirate_points); run each point's spec")
     scene = base_scene(spec)
     names = [s.name for s in scene.stages]
     if spec.window not in names:
@@ -736,7 +761,9 @@ def _events_table(events: list[sp.Event], checks: list[sp.SegmentCheck],
                                peak_ratio_target=float(hit["peak_ratio"]),
                                undershoot_target=bool(hit["undershoot"]))
         rows.append(row)
-    return pd.DataFrame(rows)
+    cols = [f.name for f in dataclasses.fields(sp.Event)] + [
+        "segment", "found", "p_onset_target", "peak_ratio_target", "undershoot_target"]
+    return pd.DataFrame(rows, columns=cols)  # the header also without events
 
 
 def segment_events(checks: list[sp.SegmentCheck], runs: list[sp.Run], out: Path
@@ -780,8 +807,17 @@ def read(out: str | Path) -> Result:
         raise ConfigError(f"{out}: no multirate study here (no {RECORD}); run lmpflow "
                           "multirate FILE --out DIR first")
     rec = json.loads((out / RECORD).read_text())
-    return Result(rec, pd.read_csv(out / "spliced.csv"), pd.read_csv(out / "events.csv"),
-                  pd.read_csv(out / "segment_events.csv"))
+    return Result(rec, pd.read_csv(out / "spliced.csv"), _read_table(out / "events.csv"),
+                  _read_table(out / "segment_events.csv"))
+
+
+def _read_table(path: Path) -> pd.DataFrame:
+    """A CSV table; an empty one (a study without events written before the tables kept
+    their header) as an empty frame."""
+    try:
+        return pd.read_csv(path)
+    except pd.errors.EmptyDataError:
+        return pd.DataFrame()
 
 
 def _jsonable(x: Any) -> Any:

@@ -1,0 +1,158 @@
+"""A multi-rate window per parameter point: the chapter's Figures 12.4-12.6 at its rates.
+
+A multirate file with an ``[axes]`` table (e.g. ``inputs/multirate/fig12_4_1e-8.toml``)::
+
+    name = "fig12_4_1e-8"
+    base = "default"
+    set = ["particles.n=1000"]
+    window = "window"
+    target_rate = 1e-8
+    fast_factor = 10
+    [axes]                       # every combination is one point
+    "material.mu" = [0.0001, 0.1, 1.0]
+    "material.kt_over_kn" = [0.001, 0.01, 0.1, 0.5, 0.8]
+
+is one multi-rate window (:mod:`lmpflow.studies.multirate`) per combination of the axes'
+values: the point's spec is the file's with ``set`` extended by the point's values and no
+axes, run into ``DIR/points/LABEL`` (LABEL: each key's last part and value, e.g.
+``mu0.1_kt_over_kn0.5``). Each point prepares its own packing (its fast pass is the whole
+base scene up to the window), as the chapter does for mu and k_t ("we repeat the
+preparation step"). Points run one after the other; each resumes and is reused like any
+multi-rate study, so a killed sweep loses only the run it stopped, and ``--point LABEL``
+runs one point (a Slurm array task per point). A point that fails is reported and the others
+go on.
+
+:func:`points` expands the file; :func:`run` runs them; :func:`figure` draws the finished
+ones as the chapter's parameter figure (:func:`lmpflow.figures.spliced.draw_parameter`:
+a panel per mu, a curve per value of the other axis, the stretches not simulated at the
+target rate faded).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from lmpflow.errors import ConfigError
+from lmpflow.figures import spliced as fs
+from lmpflow.studies import multirate as mr
+
+POINTS = "points"
+MU = "material.mu"
+
+
+@dataclass(frozen=True)
+class Point:
+    """One combination of the axes' values and its multi-rate spec."""
+
+    label: str
+    values: dict[str, Any]
+    spec: mr.MultirateSpec
+
+    def folder(self, out: str | Path) -> Path:
+        return Path(out) / POINTS / self.label
+
+
+def _short(key: str, value: Any) -> str:
+    return f"{key.rsplit('.', 1)[-1]}{value:g}" if isinstance(value, float) else \
+        f"{key.rsplit('.', 1)[-1]}{value}"
+
+
+def points(spec: mr.MultirateSpec) -> list[Point]:
+    """Every combination of ``spec.axes`` (the product, in the file's order) as a
+    :class:`Point`; ConfigError where the file has no axes or a point's scene is invalid."""
+    if not spec.axes:
+        raise ConfigError(f"multirate {spec.name!r}: no [axes] table (a single window: run "
+                          "it with lmpflow multirate FILE)")
+    keys = list(spec.axes)
+    out = []
+    for combo in itertools.product(*(spec.axes[k] for k in keys)):
+        values = dict(zip(keys, combo))
+        label = "_".join(_short(k, v) for k, v in values.items())
+        extra = [f"{k}={v!r}" if isinstance(v, str) else f"{k}={v}" for k, v in values.items()]
+        base_set = list(spec.set) if isinstance(spec.set, list) else \
+            [f"{k}={v!r}" if isinstance(v, str) else f"{k}={v}" for k, v in spec.set.items()]
+        child = spec.model_copy(update={"axes": {}, "set": base_set + extra,
+                                        "name": f"{spec.name}-{label}"[:80]})
+        mr.resolve(child)  # the point's scene, checked before any work
+        out.append(Point(label, values, child))
+    return out
+
+
+def select(pts: list[Point], label: str | None) -> list[Point]:
+    """All points, or the one named ``label`` (ConfigError naming the labels otherwise)."""
+    if label is None:
+        return pts
+    hit = [p for p in pts if p.label == label]
+    if not hit:
+        raise ConfigError(f"multirate --point {label!r}: no such point; allowed: "
+                          f"{[p.label for p in pts]}")
+    return hit
+
+
+@dataclass
+class PointOutcome:
+    point: Point
+    outcome: mr.Outcome | None
+    error: str | None = None
+
+
+def run(spec: mr.MultirateSpec, out: str | Path, label: str | None = None,
+        progress: bool = False, say: Callable[[str], None] = lambda m: None
+        ) -> list[PointOutcome]:
+    """Run (or resume, or reuse) every point, or the one named ``label``, into
+    ``out/points/LABEL``. A point whose run fails (RunError) is reported with its reason and
+    the others go on; a signal (RunInterrupted) stops them all."""
+    from lmpflow.simulate.runner import RunError
+
+    done = []
+    for pt in select(points(spec), label):
+        say(f"multirate point {pt.label} -> {pt.folder(out)}")
+        try:
+            res = mr.run_study(pt.spec, pt.folder(out), progress=progress, say=say)
+        except RunError as err:
+            say(f"multirate point {pt.label} failed: {err}")
+            done.append(PointOutcome(pt, None, str(err)))
+            continue
+        done.append(PointOutcome(pt, res))
+    return done
+
+
+def finished(spec: mr.MultirateSpec, out: str | Path) -> list[tuple[Point, mr.Result]]:
+    """The points of ``spec`` whose study in ``out`` has finished, with their results."""
+    got = []
+    for pt in points(spec):
+        if (pt.folder(out) / mr.RECORD).exists():
+            got.append((pt, mr.read(pt.folder(out))))
+    return got
+
+
+def curve_key(spec: mr.MultirateSpec) -> str:
+    """The axis the figure's curves stand for: the last axis that is not mu."""
+    others = [k for k in spec.axes if k != MU]
+    if not others:
+        return MU
+    return others[-1]
+
+
+def figure(spec: mr.MultirateSpec, out: str | Path, path: str | Path | None = None) -> Path:
+    """The chapter's parameter figure of the finished points (``out/points.png`` by
+    default): a panel per mu, a curve per value of :func:`curve_key`, each point's spliced
+    series faded where not simulated at the target rate (ConfigError when none finished)."""
+    got = finished(spec, out)
+    if not got:
+        raise ConfigError(f"{out}: no finished point of {spec.name!r} to draw; run lmpflow "
+                          f"multirate FILE --out {out} first")
+    key = curve_key(spec)
+    series = []
+    for pt, res in got:
+        mu = float(pt.values.get(MU, mr.base_scene(pt.spec).material.mu))
+        s = fs.series_spliced(res.spliced, mu, pt.spec.target_rate, pt.spec.fast_rate)
+        series.append((float(pt.values[key]), s, bool(res.flagged)))
+    missing = [pt.label for pt in points(spec) if pt.label not in {p.label for p, _ in got}]
+    return fs.figure_parameter(series, key.rsplit(".", 1)[-1], Path(path or Path(out) /
+                                                                    "points.png"),
+                               missing=missing)

@@ -1,0 +1,208 @@
+"""A multi-rate window per parameter point (lmpflow.studies.multirate_points) and its
+figure (lmpflow.figures.spliced.draw_parameter)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import matplotlib.colors as mcolors
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from lmpflow.cli import main
+from lmpflow.errors import ConfigError
+from lmpflow.figures import spliced as fs
+from lmpflow.figures.chapter import CAPTION_COLOURS
+from lmpflow.studies import multirate as mr
+from lmpflow.studies import multirate_points as mp
+
+AXES = """
+name = "pts"
+target_rate = 1e-6
+set = ["particles.n=400"]
+[axes]
+"material.mu" = [0.1, 1.0]
+"material.kt_over_kn" = [0.01, 0.5]
+"""
+
+
+def _spec(tmp_path: Path, text: str, name: str = "m.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_points_are_the_product_of_the_axes(tmp_path):
+    spec = mr.load_spec(_spec(tmp_path, AXES))
+    pts = mp.points(spec)
+    assert [p.label for p in pts] == ["mu0.1_kt_over_kn0.01", "mu0.1_kt_over_kn0.5",
+                                      "mu1_kt_over_kn0.01", "mu1_kt_over_kn0.5"]
+    for p in pts:
+        scene = mr.base_scene(p.spec)
+        assert not p.spec.axes and p.spec.name == f"pts-{p.label}"
+        assert scene.particles.n == 400  # the file's set, then the point's values
+        assert scene.material.mu == p.values["material.mu"]
+        assert scene.material.kt_over_kn == p.values["material.kt_over_kn"]
+        assert p.folder(tmp_path) == tmp_path / "points" / p.label
+    assert mp.curve_key(spec) == "material.kt_over_kn"
+    assert [p.label for p in mp.select(pts, "mu1_kt_over_kn0.5")] == ["mu1_kt_over_kn0.5"]
+    with pytest.raises(ConfigError, match="no such point.*mu0.1_kt_over_kn0.01"):
+        mp.select(pts, "mu2")
+
+
+@pytest.mark.parametrize("axes, words", [
+    ('"stages.window.strain_rate" = [1e-6]', ["stages.window.strain_rate", "target_rate"]),
+    ('"material.mu" = []', ["axes.material.mu = []", "at least one value"]),
+    ('"material.mu" = [0.1, 0.1]', ["axes.material.mu", "repeated"]),
+])
+def test_bad_axes_are_named(tmp_path, axes, words):
+    with pytest.raises(ConfigError) as err:
+        mr.load_spec(_spec(tmp_path, f"target_rate = 1e-6\n[axes]\n{axes}\n"))
+    for w in words:
+        assert w in str(err.value)
+
+
+def test_a_point_that_breaks_the_scene_is_refused_before_any_work(tmp_path):
+    spec = mr.load_spec(_spec(tmp_path, 'target_rate = 1e-6\n[axes]\n"particles.n" = [300, -5]\n'))
+    with pytest.raises(ConfigError, match="particles.n"):
+        mp.points(spec)
+
+
+def test_a_file_with_axes_is_not_one_window(tmp_path):
+    spec = mr.load_spec(_spec(tmp_path, AXES))
+    with pytest.raises(ConfigError, match="one window per point"):
+        mr.resolve(spec)
+    with pytest.raises(ConfigError, match="no \\[axes\\]"):
+        mp.points(mr.load_spec(_spec(tmp_path, "target_rate = 1e-6\n", "one.toml")))
+
+
+def test_cli_lists_points_and_names_a_bad_one(tmp_path):
+    f = str(_spec(tmp_path, AXES))
+    r = CliRunner().invoke(main, ["multirate", f, "--out", str(tmp_path / "o"), "--dry-run"])
+    assert r.exit_code == 0, r.output
+    assert r.output.count("multirate study pts-") == 4 and "point mu1_kt_over_kn0.5" in r.output
+    r = CliRunner().invoke(main, ["multirate", f, "--out", str(tmp_path / "o"),
+                                  "--point", "mu3", "--dry-run"])
+    assert r.exit_code == 2 and "no such point" in r.output
+    r = CliRunner().invoke(main, ["multirate", f, "--list-points"])
+    assert r.exit_code == 0 and r.output.split() == [p.label for p in mp.points(
+        mr.load_spec(f))]
+    one = str(_spec(tmp_path, "target_rate = 1e-6\n", "one.toml"))
+    r = CliRunner().invoke(main, ["multirate", one, "--out", str(tmp_path / "p"),
+                                  "--point", "mu1"])
+    assert r.exit_code == 2 and "has no [axes]" in r.output
+    assert not (tmp_path / "o").exists() and not (tmp_path / "p").exists()
+
+
+def _spliced(level: float, fast_until: float) -> pd.DataFrame:
+    p = np.linspace(0.022, 0.026, 200)
+    prov = np.where(p < fast_until, "fast", "target")
+    return pd.DataFrame({"p": p, "ek_ep": level * (1 + 0 * p), "provenance": prov})
+
+
+def test_parameter_figure_colours_values_in_caption_order_and_marks_non_target_parts():
+    """Values take the caption's colours in sorted order whatever the order given; a panel
+    per mu; the fast-pass stretch is drawn faded with the NOT_TARGET gid; a flagged window
+    says so in its label."""
+    series = [(0.5, fs.series_spliced(_spliced(1e-12, 0.023), 0.1, 1e-8, 1e-7), False),
+              (0.01, fs.series_spliced(_spliced(1e-11, 0.022), 0.1, 1e-8, 1e-7), True),
+              (0.01, fs.series_spliced(_spliced(1e-11, 0.022), 1.0, 1e-8, 1e-7), False)]
+    fig = fs.draw_parameter(series, "kt_over_kn", missing=["mu1_kt_over_kn0.5"])
+    axes = [a for a in fig.axes if a.get_title()]
+    assert len(axes) == 2 and "mu = 0.1" in axes[0].get_title()
+    assert "10^{-8}" in axes[0].get_title() and "fast pass" in axes[0].get_title()
+    solid = {line.get_label(): line for line in axes[0].lines if line.get_gid() != fs.NOT_TARGET
+             and not line.get_label().startswith("_")}
+    assert set(solid) == {"$k_t/k_n = 0.01$ (flagged)", "$k_t/k_n = 0.5$"}
+    assert mcolors.same_color(solid["$k_t/k_n = 0.01$ (flagged)"].get_color(), CAPTION_COLOURS[0])
+    assert mcolors.same_color(solid["$k_t/k_n = 0.5$"].get_color(), CAPTION_COLOURS[1])
+    faded = [line for line in axes[0].lines if line.get_gid() == fs.NOT_TARGET]
+    assert len(faded) == 1 and faded[0].get_alpha() == fs.FADED_ALPHA
+    assert max(faded[0].get_xdata()) == pytest.approx(0.023, abs=5e-5)
+    assert "mu1_kt_over_kn0.5" in fig._suptitle.get_text()
+
+
+# --------------------------------------------------------------------------------------------
+# Through LAMMPS: two points of a small packing, then the figure, then a rerun that reuses
+
+SCENE = """
+name = "ptscene"
+base = "default"
+[particles]
+n = 200
+seed = 3
+[output]
+sample_every = 100
+contacts_every = 0
+checkpoint_every = 0
+[[stages]]
+name = "load"
+strain_rate = 1e-3
+[[stages]]
+name = "load_max"
+remove = true
+[[stages]]
+name = "window"
+strain_rate = 1e-4
+until_p = 0.0235
+[[stages]]
+name = "unload"
+remove = true
+"""
+
+STUDY = """
+name = "ptstudy"
+base = "scene.toml"
+window = "window"
+target_rate = 1e-4
+fast_factor = 10
+[checkpoints]
+count = 4
+[forget]
+tau = 0.01
+min_strain = 5e-4
+tau_prior = 10.0
+[after_event]
+tau = 0
+min_strain = 5e-4
+[baseline]
+count = 0
+[detector]
+window = 51
+[axes]
+"material.kt_over_kn" = [0.1, 0.5]
+"""
+
+
+def test_points_run_through_lammps_and_draw(tmp_path):
+    (tmp_path / "scene.toml").write_text(SCENE)
+    f = tmp_path / "study.toml"
+    f.write_text(STUDY)
+    out = tmp_path / "out"
+    r = CliRunner().invoke(main, ["multirate", str(f), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "point kt_over_kn0.1:" in r.output and "point kt_over_kn0.5:" in r.output
+    assert (out / "points.png").stat().st_size > 10_000
+    spec = mr.load_spec(f)
+    got = mp.finished(spec, out)
+    assert [p.label for p, _ in got] == ["kt_over_kn0.1", "kt_over_kn0.5"]
+    for pt, res in got:
+        fast = mr.base_scene(pt.spec)
+        assert fast.material.kt_over_kn == pt.values["material.kt_over_kn"]
+        assert (res.spliced["provenance"] == "target").any()
+        # no fast event here: events.csv still has its header (it used to be empty, and
+        # unreadable by mr.read)
+        assert len(res.events) == 0 and {"found", "p_onset"} <= set(res.events.columns)
+        # each point prepared its own packing: its fast pass holds its k_t
+        scene = json.loads((pt.folder(out) / "fast" / "scene.json").read_text())
+        assert scene["material"]["kt_over_kn"] == pt.values["material.kt_over_kn"]
+    s0 = [p.folder(out) / "fast" / "state.json" for p, _ in got]
+    before = [x.stat().st_mtime_ns for x in s0]
+    r = CliRunner().invoke(main, ["multirate", str(f), "--out", str(out), "--point",
+                                  "kt_over_kn0.5"])
+    assert r.exit_code == 0, r.output
+    assert "kt_over_kn0.1" not in r.output.replace("points.png", "")
+    assert [x.stat().st_mtime_ns for x in s0] == before  # reused, not rerun
