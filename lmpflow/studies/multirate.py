@@ -861,14 +861,18 @@ def dry_run(spec: MultirateSpec, out: str | Path) -> str:
         lead = spec.match_p if spec.lead_p is None else spec.lead_p
         lead_strain = (spec.lead_time * spec.fast_rate if spec.lead_time is not None
                        else lead / (0.45 * (0.64 + study.p1 / 0.45)))  # d eps/dp of phi(p)
-        per_event = study.steps(lead_strain + study.forget(tau) + study.after(tau),
+        runup = strain / (2 * (spec.checkpoints.count + 1))  # from the checkpoint before
+        per_event = study.steps(runup + lead_strain + study.forget(tau) + study.after(tau),
                                 spec.target_rate)
+        cover = ("; more through its decay at the fast rate: cover_fast"
+                 if spec.after_event.cover_fast else "")
         lines += [f"  fast pass not run yet: window strain ~{strain:.3g} (estimated)",
                   f"  full window at the target rate: {full:.3g} steps",
                   f"  fast window: {fw:.3g} steps; then per event at least {per_event:.3g} "
-                  f"steps (lead {lead_strain:.3g} + forget {study.forget(tau):.3g} + after "
-                  f"{study.after(tau):.3g} strain at the prior tau = {tau:.3g}; more through "
-                  "its decay at the fast rate: cover_fast); the probe and "
+                  f"steps (run-up from the checkpoint before it, half a spacing on average, "
+                  f"{runup:.3g} + lead {lead_strain:.3g} + forget {study.forget(tau):.3g} + "
+                  f"after {study.after(tau):.3g} strain at the prior tau = {tau:.3g}{cover});"
+                  " the probe and "
                   f"{spec.baseline.count} baseline segment(s) "
                   f"~{study.steps(study.forget(tau) + spec.baseline.strain, spec.target_rate):.3g}"
                   " steps each",
