@@ -157,12 +157,19 @@ def test_full_window_measures_a_spike_over_the_event_free_baseline():
     assert e["decay_rate"] == pytest.approx(0.03, rel=0.1)  # 0.3 per sample of 10 time units
 
 
-def test_case_extra_adds_checkpoints_only_where_the_target_sets_them():
-    assert va.case_extra(1e-7, 1e-4) == va.TARGETS[1e-7]["extra"]  # as it was run
-    assert va.case_extra(1e-7, 0.1).endswith("[checkpoints]\ncount = 200\n")
-    assert va.case_extra(1e-8, 1.0).startswith(va.TARGETS[1e-8]["extra"])
-    assert va.case_extra(1e-6, 0.1) == ""
-    assert va.target_options(1e-8)["factors"] == (100,)
+def test_checkpoints_only_where_the_target_sets_them_for_that_mu_and_factor():
+    """As they were run: 200 checkpoints for the 1e-7 front's 10x pass of mu = 0.1 (it is
+    the 1e-8 front's 100x pass) and for the 1e-8 front's 100x passes of mu = 0.1 and 1; the
+    shipped 40 elsewhere, so that the 1e-8 front's 10x pass is the 1e-7 front's staged
+    reference (40 checkpoints) and is shared, not run again."""
+    assert va.case_extra(1e-7) == va.TARGETS[1e-7]["extra"]
+    assert va.case_extra(1e-6) == ""
+    assert va.checkpoint_lines(1e-7, 1e-4, 10) == ""
+    assert va.checkpoint_lines(1e-7, 0.1, 10) == "[checkpoints]\ncount = 200\n"
+    assert va.checkpoint_lines(1e-8, 1.0, 100) == "[checkpoints]\ncount = 200\n"
+    assert va.checkpoint_lines(1e-8, 0.1, 10) == ""
+    assert va.checkpoint_lines(1e-6, 0.1, 10) == ""
+    assert va.target_options(1e-8)["factors"] == (10, 100)
     assert va.target_options(3e-7)["checkpoints"] == {}
 
 
@@ -197,6 +204,12 @@ def test_share_fast_links_only_a_finished_pass_of_the_same_scene(tmp_path):
     assert not Path(str(dst.readlink())).is_absolute()  # the work folder may move
     assert va.finished(dst)
     assert va.share_fast(c8, scene, dst) is None  # there already: left alone
+    ref7 = c7.reference  # the 1e-7 front's staged reference is the 1e-8 front's 10x pass
+    slow = {"name": "window", "stages": [{"strain_rate": 1e-7}]}
+    _finished_fast(ref7, slow)
+    dst10 = c8.study_dir(10) / "fast"
+    assert va.share_fast(c8, slow, dst10) == ref7
+    assert dst10.resolve() == ref7.resolve() and not Path(str(dst10.readlink())).is_absolute()
     unfinished = va.Case(tmp_path, 1000, 0.1, 2, 1e-8, 30.0)
     (tmp_path / f"{unfinished.base.name}_t1e-07" / "study_f10_lt30" / "fast").mkdir(parents=True)
     assert va.share_fast(unfinished, scene, unfinished.study_dir(100) / "fast") is None

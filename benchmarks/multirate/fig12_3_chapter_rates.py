@@ -54,7 +54,7 @@ def gather(work: Path = WORK, seed: int = SEED) -> tuple[list[fs.RateSeries], li
             notes.append(f"mu = {mu:g}, 1e-6: full window ({len(w)} samples)")
         if not any(x.mu == mu and math.isclose(x.rate, 1e-6) for x in out):
             o7 = va.target_options(1e-7)  # the 1e-7 studies' fast pass: a full 1e-6 window
-            c7 = va.Case(work, 1000, mu, seed, 1e-7, o7["lead_time"], va.case_extra(1e-7, mu))
+            c7 = va.Case(work, 1000, mu, seed, 1e-7, o7["lead_time"], va.case_extra(1e-7))
             if va.finished(c7.study_dir(10) / mr.FAST):
                 w = mr.fast_window(mr.resolve(c7.spec(10)), c7.study_dir(10) / mr.FAST)
                 out.append(fs.series_full(w, mu, 1e-6))
@@ -78,7 +78,7 @@ def slow_window(work: Path, mu: float, seed: int, target: float
     that has run (validate.py's :data:`~validate.TARGETS` keys), else the full reference where
     finished; with a line on where it came from and what it cost. None where neither."""
     o = va.target_options(target)
-    c = va.Case(work, 1000, mu, seed, target, o["lead_time"], va.case_extra(target, mu))
+    c = va.Case(work, 1000, mu, seed, target, o["lead_time"], va.case_extra(target))
     for f in sorted(o["factors"]):
         if not va.Job("study", c, f).done():
             continue
@@ -161,7 +161,7 @@ def costs(work: Path = WORK, seed: int = SEED) -> dict[float, str]:
         if st.get("status") == "finished":
             cps.append(float(st["cpu_seconds"]) / float(st["steps_run"]))
         o7 = va.target_options(1e-7)  # else the 1e-7 studies' fast passes (full 1e-6 windows)
-        c7 = va.Case(work, 1000, mu, seed, 1e-7, o7["lead_time"], va.case_extra(1e-7, mu))
+        c7 = va.Case(work, 1000, mu, seed, 1e-7, o7["lead_time"], va.case_extra(1e-7))
         st = RunFolder(c7.study_dir(10) / mr.FAST).read_state() or {}
         if not cps and st.get("status") == "finished":
             cps.append(float(st["cpu_seconds"]) / float(st["steps_run"]))
