@@ -395,6 +395,21 @@ def test_c7_kt_of_one_mu_counts_only_its_events_and_names_its_runs():
     assert none.verdict == cl.NOT_RESOLVED and "too few to decide" in none.reason
 
 
+def test_c7_kt_from_windows_beyond_the_validated_fast_factor_is_measured_not_decided():
+    """The same events that hold from 10x multi-rate windows are 'not resolved' from 100x
+    ones (the factor the fronts did not validate), with the value and Fisher p kept; the
+    tag names the source in the id."""
+    rows = [{"mu": 0.1, "kt_over_kn": kt, "undershoot": u, "rate": 1e-8, "n": 1000}
+            for kt, u in [(0.8, True)] * 6 + [(0.01, False)] * 6]
+    ten = pd.DataFrame(rows).assign(fast_factor=10.0)
+    c = cl.c7_kt(ten, mu=0.1, tag="1e-08 multi-rate")
+    assert c.verdict == cl.HOLDS and c.id == "C7 [mu = 0.1, 1e-08 multi-rate]"
+    hundred = cl.c7_kt(ten.assign(fast_factor=100.0), mu=0.1, tag="1e-08 multi-rate")
+    assert hundred.verdict == cl.NOT_RESOLVED and hundred.value == pytest.approx(1.0)
+    assert "100x faster, beyond the validated 10x" in hundred.reason
+    assert "Fisher p = " in hundred.reason
+
+
 def test_c8_gamma_t_compares_the_trend_of_its_mu():
     tn = pd.DataFrame({"reading": ["fixed"], "b": [-0.3], "b_err": [0.04], "n_events": [7]})
     tt = pd.DataFrame({"reading": ["fixed"] * 2, "mu": [0.1, 1.0], "b": [-0.05, 0.5],

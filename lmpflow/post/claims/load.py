@@ -28,6 +28,8 @@ class Data:
     beta: pd.DataFrame | None = None
     kt_events: pd.DataFrame | None = None
     kt_runs: pd.DataFrame | None = None
+    kt_events_slow: pd.DataFrame | None = None
+    kt_runs_slow: pd.DataFrame | None = None
 
 
 FILES = {
@@ -43,6 +45,8 @@ FILES = {
     "beta": "ratedrop/beta.csv",
     "kt_events": "kt/events.csv",
     "kt_runs": "kt/runs.csv",
+    "kt_events_slow": "kt/events_1e-8.csv",
+    "kt_runs_slow": "kt/runs_1e-8.csv",
 }
 """Where each table is, relative to the data folder (``benchmarks/``)."""
 VISCOSITY_SETUP = ("500", "1e-05")

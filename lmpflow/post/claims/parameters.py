@@ -31,7 +31,7 @@ from lmpflow.post.claims.rules import (
     share_se,
     sign_at,
 )
-from lmpflow.post.claims.windows import cpu_sum, events_meta, window_events
+from lmpflow.post.claims.windows import MAX_FAST_FACTOR, cpu_sum, events_meta, window_events
 
 C7_LARGE = 0.5
 """C7: k_t/k_n at or above this is "large" (Figure 12.4's 0.5 and 0.8, against 0.001-0.1)."""
@@ -40,7 +40,7 @@ C7_MU = 0.1
 
 
 def c7_kt(events: pd.DataFrame | None, large: float = C7_LARGE, mu: float | None = None,
-          runs: pd.DataFrame | None = None) -> Claim:
+          runs: pd.DataFrame | None = None, tag: str = "") -> Claim:
     """C7: undershoots need a large k_t/k_n.
 
     ``events``: one row per counted event with columns kt_over_kn, undershoot (and mu, rate,
@@ -51,9 +51,13 @@ def c7_kt(events: pd.DataFrame | None, large: float = C7_LARGE, mu: float | None
     when even the most extreme outcome of these counts could not reach ALPHA ("too few to
     decide"). ``runs`` (one row per run: mu, kt_over_kn, events, cpu_s) gives the CPU time
     and the runs without events. Value: a/n_a - b/n_b ± the standard error of a difference
-    of shares (:func:`share_se`).
+    of shares (:func:`share_se`). ``tag`` names the rows' source in the id (e.g. the
+    multi-rate windows at 1e-8); events from multi-rate windows whose fast pass was more
+    than :data:`MAX_FAST_FACTOR` faster (a ``fast_factor`` column) are measured but not
+    resolved: that factor is not the validated one.
     """
-    cid = "C7" if mu is None else f"C7 [mu = {mu:g}]"
+    parts = ([f"mu = {mu:g}"] if mu is not None else []) + ([tag] if tag else [])
+    cid = "C7" + (f" [{', '.join(parts)}]" if parts else "")
     q = f"share of events with an undershoot, k_t/k_n >= {large:g} minus below"
     if events is None or (events.empty and (runs is None or runs.empty)):
         return no_data(cid, q, "no committed k_t study results (benchmarks/kt/events.csv)")
@@ -82,6 +86,13 @@ def c7_kt(events: pd.DataFrame | None, large: float = C7_LARGE, mu: float | None
     se = math.hypot(share_se(a, na), share_se(b, nb))
     p_up, pmin = share_greater(a, na, b, nb)
     p_down, _ = share_greater(b, nb, a, na)
+    factors = sorted(set(src["fast_factor"])) if "fast_factor" in src else []
+    if factors and max(factors) > MAX_FAST_FACTOR:
+        return new_claim(cid, q, NOT_RESOLVED, f"Fisher p = {min(p_up, p_down):.2g} "
+                         f"({na} + {nb} events), from windows whose fast pass was "
+                         f"{', '.join(f'{f:g}' for f in factors)}x faster, beyond the "
+                         f"validated {MAX_FAST_FACTOR:g}x", value=diff, uncertainty=se,
+                         detail=detail, **meta)
     if p_up < ALPHA:
         verdict, reason = HOLDS, f"Fisher p = {p_up:.2g} ({na} + {nb} events)"
     elif p_down < ALPHA:

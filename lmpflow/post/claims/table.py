@@ -92,6 +92,9 @@ def evaluate(data: Data, ladder: LadderProtocol | None = None) -> list[Claim]:
     out.append(c6_decay(ws, evs))
     out.append(c7_kt(data.kt_events, runs=data.kt_runs))  # every mu, pooled
     out.append(c7_kt(data.kt_events, mu=C7_MU, runs=data.kt_runs))  # Figure 12.4(b)
+    if data.kt_runs_slow is not None:  # Figure 12.4(b) at 1e-8, multi-rate windows
+        out.append(c7_kt(data.kt_events_slow, mu=C7_MU, runs=data.kt_runs_slow,
+                         tag=rates_text(data.kt_runs_slow["rate"]) + " multi-rate"))
     for reading in ("fixed", "scaled"):  # the viscosity CSVs record no CPU time
         out.append(c8_gamma(data.viscosity_trend, reading, N=VISCOSITY_SETUP[0],
                             rates=VISCOSITY_SETUP[1]))
