@@ -400,12 +400,12 @@ def test_resume_without_a_folder_names_what_it_needs():
 
 def test_run_status_shortens_a_long_list_of_stages():
     """A multi-rate fast pass has hundreds of stages: ``lmpflow status`` names the first
-    and last SHOWN of a long list and counts the rest; a short list is given whole."""
+    and last STAGES_SHOWN of a long list and counts the rest; a short list is given whole."""
     from lmpflow.studies import status as st
 
-    short = [f"s{k}" for k in range(2 * st.SHOWN + 1)]
+    short = [f"s{k}" for k in range(2 * st.STAGES_SHOWN + 1)]
     assert st._names(short) == ", ".join(short)
     long = [f"s{k}" for k in range(409)]
     text = st._names(long)
     assert text.startswith("s0, s1,") and text.endswith("s407, s408")
-    assert f"... ({409 - 2 * st.SHOWN} more)" in text and "s200" not in text
+    assert f"... ({409 - 2 * st.STAGES_SHOWN} more)" in text and "s200" not in text

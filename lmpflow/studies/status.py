@@ -176,16 +176,18 @@ def run_report(folder: str | Path) -> str:
     return "\n".join(lines)
 
 
-SHOWN = 6
+STAGES_SHOWN = 6
 """Stage names shown at each end of a long list (a multi-rate fast pass has 83-409)."""
 
 
 def _names(names: list[str]) -> str:
-    """``names`` joined, the middle of a list longer than 2 x SHOWN + 1 as "... (N more)"."""
-    if len(names) <= 2 * SHOWN + 1:
+    """``names`` joined; the middle of a list longer than 2 x STAGES_SHOWN + 1 as
+    "... (N more)"."""
+    if len(names) <= 2 * STAGES_SHOWN + 1:
         return ", ".join(names)
-    return (", ".join(names[:SHOWN]) + f", ... ({len(names) - 2 * SHOWN} more), "
-            + ", ".join(names[-SHOWN:]))
+    k = STAGES_SHOWN
+    return (", ".join(names[:k]) + f", ... ({len(names) - 2 * k} more), "
+            + ", ".join(names[-k:]))
 
 
 def report(sweep_dir: str | Path) -> str:
