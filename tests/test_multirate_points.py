@@ -206,3 +206,70 @@ def test_points_run_through_lammps_and_draw(tmp_path):
     assert r.exit_code == 0, r.output
     assert "kt_over_kn0.1" not in r.output.replace("points.png", "")
     assert [x.stat().st_mtime_ns for x in s0] == before  # reused, not rerun
+
+
+def test_reused_preparation_is_run_once_and_each_window_starts_from_it(tmp_path):
+    """With ``reuse_prepared`` the points that differ only in those keys share one
+    preparation (``prepare/base``, ending with the window's start checkpoint); each point's
+    fast pass is a restart from it with the point's values, and p_start comes from the
+    stages (0.022 here, their last until_p before the window)."""
+    (tmp_path / "scene.toml").write_text(SCENE)
+    f = tmp_path / "study.toml"
+    f.write_text(STUDY.replace('"material.kt_over_kn" = [0.1, 0.5]',
+                               '"material.gamma_n" = [500.0, 1000.0]')
+                 .replace("[checkpoints]", 'reuse_prepared = ["material.gamma_n"]\n'
+                          "[checkpoints]", 1))
+    spec = mr.load_spec(f)
+    out = tmp_path / "out"
+    pts = mp.points(spec, out)
+    assert [p.label for p in pts] == ["gamma_n500", "gamma_n1000"]
+    prep = mp.prepare_of(spec, pts[0].values)
+    assert prep.label == "base" and mp.prepare_of(spec, pts[1].values) == prep
+    assert prep.scene.stages[-1].name == mp.WINDOW_START
+    assert "window" not in [s.name for s in prep.scene.stages]
+    for p in pts:
+        assert p.spec.prepared == str(prep.restart(out.resolve()))
+        assert p.spec.p_start == pytest.approx(0.022)
+        first = mr.resolve(p.spec).fast_scene().stages[0]
+        assert first.type == "restart" and first.path == p.spec.prepared
+    r = CliRunner().invoke(main, ["multirate", str(f), "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert r.output.count("shared preparation base") == 2  # one folder, reused by both
+    assert (mp.RunFolder(prep.folder(out)).read_state() or {}).get("status") == "finished"
+    assert sorted(x.name for x in (out / mp.PREPARE).iterdir()) == ["base"]
+    assert (prep.restart(out)).exists()
+    for p, res in mp.finished(spec, out):
+        scene = json.loads((p.folder(out) / "fast" / "scene.json").read_text())
+        assert scene["material"]["gamma_n"] == p.values["material.gamma_n"]
+        assert scene["stages"][0]["type"] == "restart"
+
+
+@pytest.mark.parametrize("extra, words", [
+    ('reuse_prepared = ["material.gamma_n"]\n', ["material.gamma_n", "is not an axis"]),
+    ('reuse_prepared = ["particles.seed"]\n[axes]\n"particles.seed" = [1, 2]\n',
+     ["particles.seed", "cannot change after the packing is prepared"]),
+])
+def test_reuse_prepared_keys_are_checked(tmp_path, extra, words):
+    with pytest.raises(ConfigError) as err:
+        mr.load_spec(_spec(tmp_path, "target_rate = 1e-6\n" + extra))
+    for w in words:
+        assert w in str(err.value)
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in (Path(__file__).parents[1] / "inputs"
+                                                         / "multirate").glob("*.toml")))
+def test_every_shipped_multirate_file_loads_and_its_points_resolve(name, tmp_path):
+    """The shipped files (a single window, or one per point) are valid against their scenes
+    before any work; the figures' files vary what their captions vary."""
+    spec = mr.load_spec(name)
+    if not spec.axes:
+        mr.resolve(spec)
+        return
+    pts = mp.points(spec, tmp_path)
+    assert len(pts) == int(np.prod([len(v) for v in spec.axes.values()]))
+    assert not list(tmp_path.iterdir())  # expanding writes nothing
+    caption = {"fig12_4": "material.kt_over_kn", "fig12_5": "material.gamma_n",
+               "fig12_6": "material.gammat_over_gamman"}
+    for prefix, key in caption.items():
+        if name.startswith(prefix):
+            assert mp.curve_key(spec) == key

@@ -142,7 +142,7 @@ def multirate_cmd(spec: str, out: Path | None, dry_run: bool, strict: bool,
             if list_points:
                 from lmpflow.studies import multirate_points as mp
 
-                click.echo("\n".join(p.label for p in mp.points(declared)))
+                click.echo("\n".join(p.label for p in mp.points(declared, folder)))
                 return
             _multirate_points(declared, spec, folder, dry_run, strict, progress, point)
             return
@@ -183,10 +183,15 @@ def _multirate_points(declared: Any, spec: str, folder: Path, dry_run: bool, str
     from lmpflow.studies import multirate as mr
     from lmpflow.studies import multirate_points as mp
 
-    pts = mp.select(mp.points(declared), point)
+    pts = mp.select(mp.points(declared, folder), point)
     if dry_run:
         for pt in pts:
             click.echo(f"point {pt.label} -> {pt.folder(folder)}")
+            if declared.reuse_prepared:
+                prep = mp.prepare_of(declared, pt.values)
+                state = "finished" if prep.restart(folder).exists() else "to run first"
+                click.echo(f"  shared preparation {prep.label} -> {prep.folder(folder)} "
+                           f"({state}; its checkpoint {mp.WINDOW_START} starts the window)")
             click.echo(mr.dry_run(pt.spec, pt.folder(folder)))
         return
     try:

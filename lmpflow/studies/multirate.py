@@ -213,6 +213,12 @@ class MultirateSpec(_Strict):
     axes: dict[str, list[Any]] = Field(default_factory=dict, description="scene keys and "
                                        "their values: one window per combination "
                                        "(:mod:`lmpflow.studies.multirate_points`)")
+    reuse_prepared: list[str] = Field(default_factory=list, description="axes keys (material "
+                                      "or output) the points change after one shared "
+                                      "preparation, as the chapter does for gamma_n, gamma_t")
+    prepared: str | None = Field(None, min_length=1, description="a restart file of lmpflow "
+                                 "(a checkpoint) the window starts from, in place of the "
+                                 "stages before it (relative to this file)")
     folder: str = "."
 
     @model_validator(mode="after")
@@ -248,6 +254,17 @@ class MultirateSpec(_Strict):
             except ConfigError as err:
                 raise ValueError(str(err)) from None
         return axes
+
+    @model_validator(mode="after")
+    def _reuse_axes(self) -> MultirateSpec:
+        for k in self.reuse_prepared:
+            if k not in self.axes:
+                raise ValueError(f"reuse_prepared = {self.reuse_prepared!r}: {k!r} is not an "
+                                 f"axis (allowed: {sorted(self.axes)})")
+            if not k.startswith(("material.", "output.")):
+                raise ValueError(f"reuse_prepared: {k!r} cannot change after the packing is "
+                                 "prepared (allowed: material and output keys)")
+        return self
 
     @field_validator("set")
     @classmethod
@@ -320,10 +337,20 @@ def load_spec(path: str | Path) -> MultirateSpec:
 
 
 def base_scene(spec: MultirateSpec) -> Scene:
-    """The base scene with ``set`` applied (ConfigError if invalid)."""
+    """The base scene with ``set`` applied (ConfigError if invalid); with ``prepared``, its
+    stages before the window replaced by a restart from that file."""
     beside = Path(spec.folder) / spec.base
-    raw = config.read_raw(beside if beside.is_file() else spec.base)
-    return config.from_dict(config.apply_overrides(raw, config.typed(spec.set)))
+    raw = config.apply_overrides(config.read_raw(beside if beside.is_file() else spec.base),
+                                 config.typed(spec.set))
+    if spec.prepared is not None:
+        names = [st.get("name", st.get("type")) for st in raw["stages"]]
+        if spec.window not in names:
+            raise ConfigError(f"multirate key window = {spec.window!r}: no such stage in "
+                              f"{spec.base!r}; allowed: {names}")
+        path = (Path(spec.folder) / spec.prepared).resolve()
+        raw["stages"] = [{"type": "restart", "name": "prepared", "path": str(path)},
+                         *raw["stages"][names.index(spec.window):]]
+    return config.from_dict(raw)
 
 
 def start_pressure(scene: Scene, index: int) -> float | None:

@@ -38,9 +38,15 @@ from typing import Any
 
 from lmpflow.errors import ConfigError
 from lmpflow.figures import spliced as fs
+from lmpflow.io.folder import RunFolder
+from lmpflow.model import config
+from lmpflow.model.config import Scene
 from lmpflow.studies import multirate as mr
 
 POINTS = "points"
+PREPARE = "prepare"
+WINDOW_START = "window_start"
+"""The checkpoint a shared preparation ends with: the window's start state."""
 MU = "material.mu"
 
 
@@ -61,25 +67,82 @@ def _short(key: str, value: Any) -> str:
         f"{key.rsplit('.', 1)[-1]}{value}"
 
 
-def points(spec: mr.MultirateSpec) -> list[Point]:
+def _assign(key: str, value: Any) -> str:
+    return f"{key}={value!r}" if isinstance(value, str) else f"{key}={value}"
+
+
+def _label(values: dict[str, Any]) -> str:
+    return "_".join(_short(k, v) for k, v in values.items()) or "base"
+
+
+@dataclass(frozen=True)
+class Prepare:
+    """A preparation the points of one group share (``reuse_prepared``): the base scene's
+    stages before the window, then a checkpoint of the window's start state."""
+
+    label: str
+    scene: Scene
+
+    def folder(self, out: str | Path) -> Path:
+        return Path(out) / PREPARE / self.label
+
+    def restart(self, out: str | Path) -> Path:
+        return RunFolder(self.folder(out)).checkpoint(WINDOW_START)
+
+
+def _base_set(spec: mr.MultirateSpec) -> list[str]:
+    return list(spec.set) if isinstance(spec.set, list) else \
+        [_assign(k, v) for k, v in spec.set.items()]
+
+
+def prepare_of(spec: mr.MultirateSpec, values: dict[str, Any]) -> Prepare:
+    """The shared preparation of the point with ``values``: the file's scene with the
+    values of the axes not in ``reuse_prepared``, cut before the window."""
+    kept = {k: v for k, v in values.items() if k not in spec.reuse_prepared}
+    one = spec.model_copy(update={"axes": {}, "reuse_prepared": [], "prepared": None,
+                                  "set": _base_set(spec) + [_assign(k, v)
+                                                            for k, v in kept.items()]})
+    raw = mr.base_scene(one).to_dict()
+    names = [st["name"] for st in raw["stages"]]
+    if spec.window not in names:
+        raise ConfigError(f"multirate key window = {spec.window!r}: no such stage in "
+                          f"{spec.base!r}; allowed: {names}")
+    raw["stages"] = [*raw["stages"][:names.index(spec.window)],
+                     {"type": "checkpoint", "name": WINDOW_START}]
+    raw["name"] = f"{spec.name}-prepare-{_label(kept)}"[:80]
+    return Prepare(_label(kept), config.from_dict(raw))
+
+
+def points(spec: mr.MultirateSpec, out: str | Path = ".") -> list[Point]:
     """Every combination of ``spec.axes`` (the product, in the file's order) as a
-    :class:`Point`; ConfigError where the file has no axes or a point's scene is invalid."""
+    :class:`Point` whose study goes to ``out/points/LABEL``; with ``reuse_prepared``, each
+    point's window starts from its group's shared preparation in ``out/prepare/GROUP``
+    (``prepared``). ConfigError where the file has no axes or a point's scene is invalid."""
     if not spec.axes:
         raise ConfigError(f"multirate {spec.name!r}: no [axes] table (a single window: run "
                           "it with lmpflow multirate FILE)")
     keys = list(spec.axes)
-    out = []
+    p_start = spec.p_start
+    if spec.reuse_prepared and p_start is None:  # the window's start p, from the stages
+        one = spec.model_copy(update={"axes": {}, "reuse_prepared": []})
+        scene = mr.base_scene(one)
+        names = [st.name for st in scene.stages]
+        if spec.window in names:
+            p_start = mr.start_pressure(scene, names.index(spec.window))
+    found = []
     for combo in itertools.product(*(spec.axes[k] for k in keys)):
         values = dict(zip(keys, combo))
-        label = "_".join(_short(k, v) for k, v in values.items())
-        extra = [f"{k}={v!r}" if isinstance(v, str) else f"{k}={v}" for k, v in values.items()]
-        base_set = list(spec.set) if isinstance(spec.set, list) else \
-            [f"{k}={v!r}" if isinstance(v, str) else f"{k}={v}" for k, v in spec.set.items()]
-        child = spec.model_copy(update={"axes": {}, "set": base_set + extra,
-                                        "name": f"{spec.name}-{label}"[:80]})
+        label = _label(values)
+        update: dict[str, Any] = {
+            "axes": {}, "reuse_prepared": [], "name": f"{spec.name}-{label}"[:80],
+            "set": _base_set(spec) + [_assign(k, v) for k, v in values.items()]}
+        if spec.reuse_prepared:
+            prep = prepare_of(spec, values)
+            update.update(prepared=str(prep.restart(Path(out).resolve())), p_start=p_start)
+        child = spec.model_copy(update=update)
         mr.resolve(child)  # the point's scene, checked before any work
-        out.append(Point(label, values, child))
-    return out
+        found.append(Point(label, values, child))
+    return found
 
 
 def select(pts: list[Point], label: str | None) -> list[Point]:
@@ -109,9 +172,13 @@ def run(spec: mr.MultirateSpec, out: str | Path, label: str | None = None,
     from lmpflow.simulate.runner import RunError
 
     done = []
-    for pt in select(points(spec), label):
+    for pt in select(points(spec, out), label):
         say(f"multirate point {pt.label} -> {pt.folder(out)}")
         try:
+            if spec.reuse_prepared:
+                prep = prepare_of(spec, pt.values)
+                say(f"multirate: shared preparation {prep.label} -> {prep.folder(out)}")
+                mr.ensure_run(prep.scene, prep.folder(out), progress)
             res = mr.run_study(pt.spec, pt.folder(out), progress=progress, say=say)
         except RunError as err:
             say(f"multirate point {pt.label} failed: {err}")
@@ -124,7 +191,7 @@ def run(spec: mr.MultirateSpec, out: str | Path, label: str | None = None,
 def finished(spec: mr.MultirateSpec, out: str | Path) -> list[tuple[Point, mr.Result]]:
     """The points of ``spec`` whose study in ``out`` has finished, with their results."""
     got = []
-    for pt in points(spec):
+    for pt in points(spec, out):
         if (pt.folder(out) / mr.RECORD).exists():
             got.append((pt, mr.read(pt.folder(out))))
     return got
@@ -152,7 +219,8 @@ def figure(spec: mr.MultirateSpec, out: str | Path, path: str | Path | None = No
         mu = float(pt.values.get(MU, mr.base_scene(pt.spec).material.mu))
         s = fs.series_spliced(res.spliced, mu, pt.spec.target_rate, pt.spec.fast_rate)
         series.append((float(pt.values[key]), s, bool(res.flagged)))
-    missing = [pt.label for pt in points(spec) if pt.label not in {p.label for p, _ in got}]
+    missing = [pt.label for pt in points(spec, out)
+               if pt.label not in {p.label for p, _ in got}]
     return fs.figure_parameter(series, key.rsplit(".", 1)[-1], Path(path or Path(out) /
                                                                     "points.png"),
                                missing=missing)
