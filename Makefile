@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: install demo test lint docs wheel multirate-front-1e-7 multirate-front-1e-8 validate fault cluster cluster-up cluster-down bench convergence viscosity claims multirate-front clean
+.PHONY: install demo test lint docs wheel multirate-front-1e-7 multirate-front-1e-8 fig12-4b-1e-8 validate fault cluster cluster-up cluster-down bench convergence viscosity claims multirate-front clean
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) (or make PYTHON=python3)"; exit 1; }
@@ -92,7 +92,8 @@ SECTIONS := benchmarks/resources/resources.md benchmarks/resources/steps.md \
 	benchmarks/ratedrop/units.md \
 	benchmarks/multirate/first_case.md benchmarks/multirate/front.md \
 	benchmarks/mercury/rattler.md benchmarks/noise/seed_spread.md benchmarks/reading/timings.md \
-	benchmarks/multirate/lead.md benchmarks/multirate/fig12_3_chapter_rates.md
+	benchmarks/multirate/lead.md benchmarks/multirate/fig12_3_chapter_rates.md \
+	benchmarks/multirate/undershoot_miss.md benchmarks/kt/multirate_1e-8.md
 
 # The multi-rate window's validation front (issue 28 item 2: ~90 CPU min; resumable)
 multirate-front: $(STAMP)
@@ -106,12 +107,19 @@ multirate-front-1e-7: $(STAMP)
 	$(BIN)/python benchmarks/multirate/lead.py
 	$(BIN)/python benchmarks/multirate/fig12_3_chapter_rates.py
 
-# The 1e-8 multi-rate windows from the 1e-6 fast passes (100x; they share the 1e-7 studies'
-# passes where those ran with 200 checkpoints), without the full 1e-8 windows (~14 CPU h each)
+# The 1e-8 multi-rate windows, without the full 1e-8 windows (~14 CPU h each): from the 1e-7
+# front's full windows (10x; run multirate-front-1e-7 first, ~75 CPU min a mu) and from the
+# 1e-6 fast passes (100x; shared with the 1e-7 studies where the checkpoints agree)
 multirate-front-1e-8: $(STAMP)
-	nice -n 5 $(BIN)/python benchmarks/multirate/validate.py --target 1e-8 --factors 100 \
-		--lead-time 30 --seeds 1 --jobs 1 --no-reference --mus 0.1
+	nice -n 5 $(BIN)/python benchmarks/multirate/validate.py --target 1e-8 --factors 10,100 \
+		--lead-time 30 --seeds 1 --jobs 1 --no-reference
 	$(BIN)/python benchmarks/multirate/fig12_3_chapter_rates.py
+
+# Figure 12.4(b) at 1e-8 from 100x passes (mu = 0.1, five k_t; ~1.7 CPU h at N = 1000;
+# resumable), then its events for the claims and docs/fig12_4b_1e-8.png
+fig12-4b-1e-8: $(STAMP)
+	nice -n 5 $(BIN)/lmpflow multirate fig12_4b_1e-8_f100 --out runs/multirate/fig12_4b_1e-8_f100
+	$(BIN)/python benchmarks/kt/multirate_1e-8.py
 
 # The chapter's claims with verdicts (seconds; reads the committed CSVs under benchmarks/)
 claims: $(STAMP)

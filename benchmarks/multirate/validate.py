@@ -1081,16 +1081,18 @@ def report(args: argparse.Namespace, mus: tuple[float, ...], seeds: tuple[int, .
                    {(round(m, 12), sd) for m, sd in kept}]
         notes_file = args.out / f"front_notes{tag}.md"
         notes = notes_file.read_text() if notes_file.exists() else ""
-        fac = int(opts["factors"][0])
+        facs = [int(f) for f in opts["factors"]]
+        passes = " and ".join(f"at {f * target:g} ({f}x)" for f in facs)
         intro = None if first else (
-            f"Run: `{COMMAND} --target {target:g} --factors {fac} --lead-time "
+            f"Run: `{COMMAND} --target {target:g} --factors "
+            f"{','.join(str(f) for f in facs)} --lead-time "
             f"{opts['lead_time']:g} --seeds 1 --jobs 1` (one simulation at a time; "
             "`--no-reference` plans no full window at the target rate; the "
             f"report: `{COMMAND} --report`). The same windows as below for seed 1 at target "
             f"{target:g}: the reference is the window at {target:g} cut into the 41 "
             "checkpointed stages of a fast pass (a killed one resumes; a partial one is "
             f"compared where it got to, events below its last p minus {PARTIAL_MARGIN_P:g}), "
-            f"the fast pass is the full window at {fac * target:g}, and the multi-rate window "
+            f"the fast passes are the full windows {passes}, and the multi-rate window "
             "uses the shipped defaults but for these keys of its file: `lead_time = "
             f"{opts['lead_time']:g}` and " + ", ".join(
                 f"`{x}`" for x in opts["extra"].strip().splitlines())
@@ -1111,8 +1113,8 @@ def report(args: argparse.Namespace, mus: tuple[float, ...], seeds: tuple[int, .
             lead = opts["lead_time"]
             md += ("\n#### Events of each window\n\n" + "\n".join(events_list(evs)) + "\n"
                    + (f"\nThe multi-rate windows of this target run with `lead_time = "
-                      f"{lead:g}` (`lead.md`); their fast passes are the full windows at "
-                      f"{fac * target:g} in this section's tables.\n" if lead else ""))
+                      f"{lead:g}` (`lead.md`); their fast passes are the full windows "
+                      f"{passes} in this section's tables.\n" if lead else ""))
         parts.append(md if same is None else same.rstrip("\n") + "\n")  # nothing new here
         wins_all.append(wins)
         evs_all.append(evs)
