@@ -4,6 +4,10 @@ figure (lmpflow.figures.spliced.draw_parameter)."""
 from __future__ import annotations
 
 import json
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import matplotlib.colors as mcolors
@@ -206,6 +210,11 @@ def test_points_run_through_lammps_and_draw(tmp_path):
     assert r.exit_code == 0, r.output
     assert "kt_over_kn0.1" not in r.output.replace("points.png", "")
     assert [x.stat().st_mtime_ns for x in s0] == before  # reused, not rerun
+    # the file changed (another detector window): its finished points are not this spec's
+    f.write_text(STUDY.replace("window = 51", "window = 31"))
+    stale: list[str] = []
+    assert mp.finished(mr.load_spec(f), out, stale) == [] and stale == ["kt_over_kn0.1",
+                                                                        "kt_over_kn0.5"]
 
 
 def test_reused_preparation_is_run_once_and_each_window_starts_from_it(tmp_path):
@@ -273,3 +282,99 @@ def test_every_shipped_multirate_file_loads_and_its_points_resolve(name, tmp_pat
     for prefix, key in caption.items():
         if name.startswith(prefix):
             assert mp.curve_key(spec) == key
+
+
+@pytest.mark.parametrize("axes, words", [
+    ('"material.mu" = [1, 1.0]', ["axes.material.mu", "repeated"]),
+    ('"material.mu" = [0.1, true]', ["material.mu = True"]),
+])
+def test_equal_values_and_wrong_types_are_refused(tmp_path, axes, words):
+    with pytest.raises(ConfigError) as err:
+        mp.points(mr.load_spec(_spec(tmp_path, f"target_rate = 1e-6\n[axes]\n{axes}\n")))
+    for w in words:
+        assert w in str(err.value)
+
+
+def test_labels_tell_close_values_apart_and_a_collision_is_refused(tmp_path):
+    spec = mr.load_spec(_spec(tmp_path, 'target_rate = 1e-6\n[axes]\n'
+                                        '"material.mu" = [0.1000001, 0.1000002]\n'))
+    assert [p.label for p in mp.points(spec)] == ["mu0.1000001", "mu0.1000002"]
+    same = mr.load_spec(_spec(tmp_path, 'target_rate = 1e-6\n[axes]\n"material.mu" = '
+                                        '[0.1, 0.1000000000001]\n', "same.toml"))
+    with pytest.raises(ConfigError, match="would share a folder"):
+        mp.points(same)
+
+
+def test_a_boolean_axis_stays_a_boolean(tmp_path):
+    spec = mr.load_spec(_spec(tmp_path, 'target_rate = 1e-6\n[axes]\n'
+                                        '"integration.force_unstable" = [true, false]\n'))
+    pts = mp.points(spec)
+    assert [mr.base_scene(p.spec).integration.force_unstable for p in pts] == [True, False]
+
+
+def test_out_that_is_a_file_is_refused(tmp_path):
+    f = str(_spec(tmp_path, AXES))
+    (tmp_path / "afile").write_text("mine")
+    for extra in ([], ["--dry-run"]):
+        r = CliRunner().invoke(main, ["multirate", f, "--out", str(tmp_path / "afile"), *extra])
+        assert r.exit_code == 2 and "a file, not a folder" in r.output
+    assert (tmp_path / "afile").read_text() == "mine"
+
+
+# --------------------------------------------------------------------------------------------
+# Through LAMMPS, in processes: a signal stops every point; a busy point is refused; a
+# shared preparation another process runs is waited for
+
+BIN = Path(sys.executable).parent
+
+
+def _popen(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([str(BIN / "lmpflow"), "multirate", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _wait_busy(folder: Path, proc: subprocess.Popen, timeout: float = 120) -> None:
+    from lmpflow.io import runstate
+
+    deadline = time.time() + timeout
+    while not runstate.busy(folder) and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    assert runstate.busy(folder), f"{folder} not busy within {timeout} s"
+
+
+def test_a_signal_stops_every_point_and_a_busy_point_is_refused(tmp_path):
+    (tmp_path / "scene.toml").write_text(SCENE)
+    f = tmp_path / "study.toml"
+    f.write_text(STUDY)
+    out = tmp_path / "out"
+    a = _popen(str(f), "--out", str(out))  # every point, in turn
+    first = out / "points" / "kt_over_kn0.1" / "fast"
+    _wait_busy(first, a)
+    b = subprocess.run([str(BIN / "lmpflow"), "multirate", str(f), "--out", str(out),
+                        "--point", "kt_over_kn0.1"], capture_output=True, text=True, timeout=120)
+    assert b.returncode == 3, b.stdout + b.stderr  # busy: one line, nothing done
+    assert "busy" in b.stdout and "Traceback" not in b.stdout + b.stderr
+    a.send_signal(signal.SIGTERM)
+    text, _ = a.communicate(timeout=120)
+    assert a.returncode == 128 + signal.SIGTERM, text
+    assert "the points resume with: lmpflow multirate" in text and "Traceback" not in text
+    assert not (out / "points" / "kt_over_kn0.5").exists()  # the next point never started
+
+
+def test_a_point_waits_for_the_shared_preparation_another_process_runs(tmp_path):
+    (tmp_path / "scene.toml").write_text(SCENE)
+    f = tmp_path / "study.toml"
+    f.write_text(STUDY.replace('"material.kt_over_kn" = [0.1, 0.5]',
+                               '"material.gamma_n" = [500.0, 1000.0]')
+                 .replace("[checkpoints]", 'reuse_prepared = ["material.gamma_n"]\n'
+                          "[checkpoints]", 1))
+    out = tmp_path / "out"
+    a = _popen(str(f), "--out", str(out), "--point", "gamma_n500")
+    _wait_busy(out / mp.PREPARE / "base", a)
+    b = _popen(str(f), "--out", str(out), "--point", "gamma_n1000")
+    text_b, _ = b.communicate(timeout=300)
+    text_a, _ = a.communicate(timeout=300)
+    assert a.returncode == 0 and b.returncode == 0, text_a + text_b
+    assert "waiting for" in text_b and "Traceback" not in text_a + text_b
+    spec = mr.load_spec(f)
+    assert [p.label for p, _ in mp.finished(spec, out)] == ["gamma_n500", "gamma_n1000"]

@@ -243,7 +243,7 @@ def main() -> None:
                                             "events", "fresh", "steps_run", "cpu_seconds")}
                          for s in rec["segments"]],
             "provenance_counts": rec["provenance_counts"]}
-        results.write_text(json.dumps(mr._jsonable(result), indent=1))
+        results.write_text(json.dumps(mr.jsonable(result), indent=1))
         print(f"study f={f:g} done {time.time() - t1:.0f} s", flush=True)
     if not a.skip_reference:
         ref = work / "reference"
@@ -258,7 +258,7 @@ def main() -> None:
             "strain": float(s["strain_v"].iloc[-1] - s["strain_v"].iloc[0]),
             "events": ev[["p_onset", "p_peak", "peak_ratio", "decay_rate_t", "undershoot",
                           "undershoot_depth"]].to_dict("records")}
-    results.write_text(json.dumps(mr._jsonable(result), indent=1))
+    results.write_text(json.dumps(mr.jsonable(result), indent=1))
     if "reference" in result and result["studies"]:
         (HERE / "first_case.md").write_text(markdown(result, COMMAND))
     print(f"all done {time.time() - t0:.0f} s", flush=True)

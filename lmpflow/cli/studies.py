@@ -132,12 +132,16 @@ def multirate_cmd(spec: str, out: Path | None, dry_run: bool, strict: bool,
     at the target rate (lmpflow/studies/multirate.py). Rerunning resumes and reuses. A file
     with [axes] is one window per point (lmpflow/studies/multirate_points.py), drawn as the
     chapter's parameter figure in DIR/points.png."""
+    from lmpflow.io.runstate import BUSY_EXIT, BusyError
     from lmpflow.simulate.runner import RunError, RunInterrupted
     from lmpflow.studies import multirate as mr
 
     with clear_errors():
         declared = mr.load_spec(spec)
         folder = out or Path("runs") / "multirate" / declared.name
+        if folder.exists() and not folder.is_dir():
+            fail(f"multirate --out {folder}: a file, not a folder; allowed: a folder (new, or "
+                 "one this study wrote)", 2)
         if declared.axes:
             if list_points:
                 from lmpflow.studies import multirate_points as mp
@@ -160,6 +164,8 @@ def multirate_cmd(spec: str, out: Path | None, dry_run: bool, strict: bool,
                  err.exit_code)
         except RunError as err:
             fail(str(err), 1)
+        except BusyError as err:  # another process runs it: nothing done here
+            fail(str(err), BUSY_EXIT)
     cost = res.record["cost"]
     click.echo(f"multirate finished: {folder} ({len(res.record['events'])} event(s); "
                f"{cost['multirate_steps']:.3g} steps against {cost['full_window_steps']:.3g} "
@@ -179,6 +185,8 @@ def _multirate_points(declared: Any, spec: str, folder: Path, dry_run: bool, str
     """``lmpflow multirate`` on a file with [axes]: every point (or ``--point``), then the
     figure of those finished; exit 1 when a point failed, 3 with ``--strict`` when one is
     flagged."""
+    from lmpflow.errors import ConfigError
+    from lmpflow.io.runstate import BUSY_EXIT
     from lmpflow.simulate.runner import RunInterrupted
     from lmpflow.studies import multirate as mr
     from lmpflow.studies import multirate_points as mp
@@ -203,7 +211,7 @@ def _multirate_points(declared: Any, spec: str, folder: Path, dry_run: bool, str
     flagged = []
     for o in outcomes:
         if o.outcome is None:
-            click.echo(f"point {o.point.label}: failed: {o.error}")
+            click.echo(f"point {o.point.label}: {'busy' if o.busy else 'failed'}: {o.error}")
             continue
         cost = o.outcome.record["cost"]
         click.echo(f"point {o.point.label}: {len(o.outcome.record['events'])} event(s), "
@@ -211,11 +219,15 @@ def _multirate_points(declared: Any, spec: str, folder: Path, dry_run: bool, str
                    + (" flagged" if o.outcome.flags else ""))
         if o.outcome.flags:
             flagged.append(o.point.label)
-    png = mp.figure(declared, folder) if any(o.outcome for o in outcomes) else None
-    if png is not None:
-        click.echo(f"figure: {png}")
-    if any(o.outcome is None for o in outcomes):
+    if any(o.outcome for o in outcomes):
+        try:
+            click.echo(f"figure: {mp.figure(declared, folder)}")
+        except ConfigError as err:  # a figure never fails the points
+            click.echo(f"lmpflow: no figure: {err}", err=True)
+    if any(o.outcome is None and not o.busy for o in outcomes):
         sys.exit(1)
+    if any(o.busy for o in outcomes):
+        sys.exit(BUSY_EXIT)
     if flagged:
         click.echo(f"lmpflow: flagged points: {', '.join(flagged)} (see each point's "
                    f"{mr.RECORD})", err=True)

@@ -77,6 +77,7 @@ import dataclasses
 import json
 import logging
 import math
+import os
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -247,12 +248,15 @@ class MultirateSpec(_Strict):
                 raise ValueError(f"axes.{k}: a stage key changes the fast pass's stages; "
                                  "the window's rate is target_rate (allowed: material, "
                                  "particles, integration keys)")
-            if len(set(map(repr, v))) != len(v):
+            same = [float(x) if isinstance(x, (int, float)) and not isinstance(x, bool)
+                    else repr(x) for x in v]
+            if len(set(same)) != len(v):
                 raise ValueError(f"axes.{k} = {v!r}: a value is repeated")
-            try:
-                config.typed({k: x for x in v})
-            except ConfigError as err:
-                raise ValueError(str(err)) from None
+            for x in v:
+                try:
+                    config.typed({k: x})
+                except ConfigError as err:
+                    raise ValueError(str(err)) from None
         return axes
 
     @model_validator(mode="after")
@@ -761,10 +765,10 @@ def run_study(spec: MultirateSpec, out: str | Path, progress: bool = False,
         "provenance_counts": spliced["provenance"].value_counts().to_dict(),
         "flags": [vars(f) for f in flags], "flagged": bool(flags),
     })
-    spliced.to_csv(out / "spliced.csv", index=False)
-    _events_table(events, checks, seg_runs).to_csv(out / "events.csv", index=False)
-    segment_events(checks, seg_runs, out).to_csv(out / "segment_events.csv", index=False)
-    write_json(out / RECORD, _jsonable(record))
+    _write_table(spliced, out / "spliced.csv")  # each whole: a reader never sees half
+    _write_table(_events_table(events, checks, seg_runs), out / "events.csv")
+    _write_table(segment_events(checks, seg_runs, out), out / "segment_events.csv")
+    write_json(out / RECORD, jsonable(record))
     try:
         figure(spliced, w, out / "window.png", events)
     except Exception as err:  # a figure never fails the study
@@ -838,6 +842,13 @@ def read(out: str | Path) -> Result:
                   _read_table(out / "segment_events.csv"))
 
 
+def _write_table(df: pd.DataFrame, path: Path) -> None:
+    """``df`` as CSV, through a temporary file of this process renamed into place."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    df.to_csv(tmp, index=False)
+    os.replace(tmp, path)
+
+
 def _read_table(path: Path) -> pd.DataFrame:
     """A CSV table; an empty one (a study without events written before the tables kept
     their header) as an empty frame."""
@@ -847,11 +858,11 @@ def _read_table(path: Path) -> pd.DataFrame:
         return pd.DataFrame()
 
 
-def _jsonable(x: Any) -> Any:
+def jsonable(x: Any) -> Any:
     if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
+        return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if isinstance(x, (np.integer,)):
         return int(x)
     if isinstance(x, (np.floating, float)):
@@ -983,4 +994,4 @@ def sp_runs(flag: np.ndarray) -> list[tuple[int, int]]:
 
 
 def dumps(record: dict[str, Any]) -> str:
-    return json.dumps(_jsonable(record), indent=1)
+    return json.dumps(jsonable(record), indent=1)

@@ -31,6 +31,8 @@ target rate faded).
 from __future__ import annotations
 
 import itertools
+import json
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,7 +40,9 @@ from typing import Any
 
 from lmpflow.errors import ConfigError
 from lmpflow.figures import spliced as fs
+from lmpflow.io import runstate
 from lmpflow.io.folder import RunFolder
+from lmpflow.io.runstate import BusyError
 from lmpflow.model import config
 from lmpflow.model.config import Scene
 from lmpflow.studies import multirate as mr
@@ -48,6 +52,8 @@ PREPARE = "prepare"
 WINDOW_START = "window_start"
 """The checkpoint a shared preparation ends with: the window's start state."""
 MU = "material.mu"
+MAX_POINTS = 1000
+"""More points than this is a typo, not a study (each is hours at the chapter's rates)."""
 
 
 @dataclass(frozen=True)
@@ -63,16 +69,19 @@ class Point:
 
 
 def _short(key: str, value: Any) -> str:
-    return f"{key.rsplit('.', 1)[-1]}{value:g}" if isinstance(value, float) else \
+    """A key's last part and its value, to 12 digits (labels that tell values apart)."""
+    return f"{key.rsplit('.', 1)[-1]}{value:.12g}" if isinstance(value, float) else \
         f"{key.rsplit('.', 1)[-1]}{value}"
-
-
-def _assign(key: str, value: Any) -> str:
-    return f"{key}={value!r}" if isinstance(value, str) else f"{key}={value}"
 
 
 def _label(values: dict[str, Any]) -> str:
     return "_".join(_short(k, v) for k, v in values.items()) or "base"
+
+
+def _with(spec: mr.MultirateSpec, values: dict[str, Any]) -> dict[str, Any]:
+    """The file's ``set`` then ``values``, as typed overrides (no round trip through text:
+    a boolean stays a boolean)."""
+    return {**dict(config.typed(spec.set)), **values}
 
 
 @dataclass(frozen=True)
@@ -90,18 +99,12 @@ class Prepare:
         return RunFolder(self.folder(out)).checkpoint(WINDOW_START)
 
 
-def _base_set(spec: mr.MultirateSpec) -> list[str]:
-    return list(spec.set) if isinstance(spec.set, list) else \
-        [_assign(k, v) for k, v in spec.set.items()]
-
-
 def prepare_of(spec: mr.MultirateSpec, values: dict[str, Any]) -> Prepare:
     """The shared preparation of the point with ``values``: the file's scene with the
     values of the axes not in ``reuse_prepared``, cut before the window."""
     kept = {k: v for k, v in values.items() if k not in spec.reuse_prepared}
     one = spec.model_copy(update={"axes": {}, "reuse_prepared": [], "prepared": None,
-                                  "set": _base_set(spec) + [_assign(k, v)
-                                                            for k, v in kept.items()]})
+                                  "set": _with(spec, kept)})
     raw = mr.base_scene(one).to_dict()
     names = [st["name"] for st in raw["stages"]]
     if spec.window not in names:
@@ -129,13 +132,21 @@ def points(spec: mr.MultirateSpec, out: str | Path = ".") -> list[Point]:
         names = [st.name for st in scene.stages]
         if spec.window in names:
             p_start = mr.start_pressure(scene, names.index(spec.window))
+    combos = list(itertools.product(*(spec.axes[k] for k in keys)))
+    if len(combos) > MAX_POINTS:
+        raise ConfigError(f"multirate [axes]: {len(combos)} points; allowed: at most "
+                          f"{MAX_POINTS} (each is a multi-rate study)")
+    labels = [_label(dict(zip(keys, c))) for c in combos]
+    twice = sorted({x for x in labels if labels.count(x) > 1})
+    if twice:
+        raise ConfigError(f"multirate [axes]: the points {twice} would share a folder (values "
+                          "equal to 12 digits); allowed: distinct values")
     found = []
-    for combo in itertools.product(*(spec.axes[k] for k in keys)):
+    for combo, label in zip(combos, labels):
         values = dict(zip(keys, combo))
-        label = _label(values)
         update: dict[str, Any] = {
             "axes": {}, "reuse_prepared": [], "name": f"{spec.name}-{label}"[:80],
-            "set": _base_set(spec) + [_assign(k, v) for k, v in values.items()]}
+            "set": _with(spec, values)}
         if spec.reuse_prepared:
             prep = prepare_of(spec, values)
             update.update(prepared=str(prep.restart(Path(out).resolve())), p_start=p_start)
@@ -161,6 +172,8 @@ class PointOutcome:
     point: Point
     outcome: mr.Outcome | None
     error: str | None = None
+    busy: bool = False
+    """The point's folder was being written by another process (nothing done here)."""
 
 
 def run(spec: mr.MultirateSpec, out: str | Path, label: str | None = None,
@@ -169,18 +182,22 @@ def run(spec: mr.MultirateSpec, out: str | Path, label: str | None = None,
     """Run (or resume, or reuse) every point, or the one named ``label``, into
     ``out/points/LABEL``. A point whose run fails (RunError) is reported with its reason and
     the others go on; a signal (RunInterrupted) stops them all."""
-    from lmpflow.simulate.runner import RunError
+    from lmpflow.simulate.runner import RunError, RunInterrupted
 
     done = []
     for pt in select(points(spec, out), label):
         say(f"multirate point {pt.label} -> {pt.folder(out)}")
         try:
             if spec.reuse_prepared:
-                prep = prepare_of(spec, pt.values)
-                say(f"multirate: shared preparation {prep.label} -> {prep.folder(out)}")
-                mr.ensure_run(prep.scene, prep.folder(out), progress)
+                shared_prepare(spec, pt, out, progress, say)
             res = mr.run_study(pt.spec, pt.folder(out), progress=progress, say=say)
-        except RunError as err:
+        except RunInterrupted:  # a signal stops every point (before RunError: its base)
+            raise
+        except BusyError as err:
+            say(f"multirate point {pt.label} skipped: {err}")
+            done.append(PointOutcome(pt, None, str(err), busy=True))
+            continue
+        except (RunError, ConfigError) as err:
             say(f"multirate point {pt.label} failed: {err}")
             done.append(PointOutcome(pt, None, str(err)))
             continue
@@ -188,12 +205,55 @@ def run(spec: mr.MultirateSpec, out: str | Path, label: str | None = None,
     return done
 
 
-def finished(spec: mr.MultirateSpec, out: str | Path) -> list[tuple[Point, mr.Result]]:
-    """The points of ``spec`` whose study in ``out`` has finished, with their results."""
+POLL_SECONDS = 2.0
+"""How often a point waits for its shared preparation while another process runs it."""
+
+
+def shared_prepare(spec: mr.MultirateSpec, pt: Point, out: str | Path, progress: bool,
+                   say: Callable[[str], None]) -> None:
+    """Run (or reuse) the preparation ``pt`` shares; while another process runs it (the
+    Slurm tasks of one group start together), wait for it to finish, then reuse it."""
+    prep = prepare_of(spec, pt.values)
+    folder = prep.folder(out)
+    say(f"multirate: shared preparation {prep.label} -> {folder}")
+    told = False
+    while True:
+        if runstate.busy(folder):
+            if not told:
+                say(f"multirate: waiting for {folder} (another process runs it)")
+                told = True
+            time.sleep(POLL_SECONDS)
+            continue
+        try:
+            mr.ensure_run(prep.scene, folder, progress)
+            return
+        except BusyError:  # taken between the probe and the lock: wait for it
+            continue
+
+
+def _comparable(spec_dump: dict[str, Any]) -> dict[str, Any]:
+    """A spec as its record stores it, without the keys that do not change a result."""
+    d = json.loads(json.dumps(mr.jsonable(spec_dump)))
+    for key in ("folder", "description", "name"):
+        d.pop(key, None)
+    return d
+
+
+def finished(spec: mr.MultirateSpec, out: str | Path,
+             stale: list[str] | None = None) -> list[tuple[Point, mr.Result]]:
+    """The points of ``spec`` whose study in ``out`` has finished with this point's spec,
+    with their results; the labels of those finished with another spec (a changed file)
+    are appended to ``stale``."""
     got = []
     for pt in points(spec, out):
-        if (pt.folder(out) / mr.RECORD).exists():
-            got.append((pt, mr.read(pt.folder(out))))
+        if not (pt.folder(out) / mr.RECORD).exists():
+            continue
+        res = mr.read(pt.folder(out))
+        if _comparable(res.record.get("spec", {})) != _comparable(pt.spec.model_dump()):
+            if stale is not None:
+                stale.append(pt.label)
+            continue
+        got.append((pt, res))
     return got
 
 
@@ -209,18 +269,23 @@ def figure(spec: mr.MultirateSpec, out: str | Path, path: str | Path | None = No
     """The chapter's parameter figure of the finished points (``out/points.png`` by
     default): a panel per mu, a curve per value of :func:`curve_key`, each point's spliced
     series faded where not simulated at the target rate (ConfigError when none finished)."""
-    got = finished(spec, out)
+    stale: list[str] = []
+    got = finished(spec, out, stale)
     if not got:
         raise ConfigError(f"{out}: no finished point of {spec.name!r} to draw; run lmpflow "
                           f"multirate FILE --out {out} first")
     key = curve_key(spec)
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+               for v in spec.axes[key]):
+        raise ConfigError(f"multirate axes.{key} = {spec.axes[key]!r}: the figure draws a "
+                          "curve per number; allowed: numeric values")
     series = []
     for pt, res in got:
         mu = float(pt.values.get(MU, mr.base_scene(pt.spec).material.mu))
         s = fs.series_spliced(res.spliced, mu, pt.spec.target_rate, pt.spec.fast_rate)
         series.append((float(pt.values[key]), s, bool(res.flagged)))
-    missing = [pt.label for pt in points(spec, out)
-               if pt.label not in {p.label for p, _ in got}]
+    missing = [pt.label + (" (run with another spec)" if pt.label in stale else "")
+               for pt in points(spec, out) if pt.label not in {p.label for p, _ in got}]
     return fs.figure_parameter(series, key.rsplit(".", 1)[-1], Path(path or Path(out) /
                                                                     "points.png"),
                                missing=missing)
