@@ -247,7 +247,7 @@ class MultirateSpec(_Strict):
             if k.startswith("stages."):
                 raise ValueError(f"axes.{k}: a stage key changes the fast pass's stages; "
                                  "the window's rate is target_rate (allowed: material, "
-                                 "particles, integration keys)")
+                                 "particles, integration, output keys)")
             same = [float(x) if isinstance(x, (int, float)) and not isinstance(x, bool)
                     else repr(x) for x in v]
             if len(set(same)) != len(v):

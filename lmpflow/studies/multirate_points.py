@@ -286,6 +286,7 @@ def figure(spec: mr.MultirateSpec, out: str | Path, path: str | Path | None = No
         series.append((float(pt.values[key]), s, bool(res.flagged)))
     missing = [pt.label + (" (run with another spec)" if pt.label in stale else "")
                for pt in points(spec, out) if pt.label not in {p.label for p, _ in got}]
+    study = mr.resolve(got[0][0].spec)  # the window's p range, as the points share it
     return fs.figure_parameter(series, key.rsplit(".", 1)[-1], Path(path or Path(out) /
                                                                     "points.png"),
-                               missing=missing)
+                               missing=missing, p_range=(study.p0, study.p1))
