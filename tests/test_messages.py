@@ -404,8 +404,8 @@ def test_run_status_shortens_a_long_list_of_stages():
     from lmpflow.studies import status as st
 
     short = [f"s{k}" for k in range(2 * st.STAGES_SHOWN + 1)]
-    assert st._names(short) == ", ".join(short)
+    assert st.stage_list(short) == ", ".join(short)
     long = [f"s{k}" for k in range(409)]
-    text = st._names(long)
+    text = st.stage_list(long)
     assert text.startswith("s0, s1,") and text.endswith("s407, s408")
     assert f"... ({409 - 2 * st.STAGES_SHOWN} more)" in text and "s200" not in text

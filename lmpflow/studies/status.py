@@ -162,17 +162,17 @@ def run_report(folder: str | Path) -> str:
             ("cpu_seconds", ".3g", " s CPU")) if isinstance(state.get(k), (int, float))
             and not isinstance(state.get(k), bool))
         return (f"run {name!r} in {folder}: finished" + (f" ({cost})" if cost else "") +
-                "\n  stages done: " + _names(names))
+                "\n  stages done: " + stage_list(names))
     here, at = state.get("failed_stage"), state.get("stage_index", 0)
     index = names.index(here) if here in names else at if (
         isinstance(at, int) and 0 <= at <= len(names)) else len(names)
     lines = [f"run {name!r} in {folder}: {why}"]
     if names[:index]:
-        lines.append("  stages done: " + _names(names[:index]))
+        lines.append("  stages done: " + stage_list(names[:index]))
     if index < len(names):
         lines.append(f"  {'in' if runstate.busy(folder) else 'stopped in'}: {names[index]}")
     if names[index + 1:]:
-        lines.append("  stages left: " + _names(names[index + 1:]))
+        lines.append("  stages left: " + stage_list(names[index + 1:]))
     return "\n".join(lines)
 
 
@@ -180,7 +180,7 @@ STAGES_SHOWN = 6
 """Stage names shown at each end of a long list (a multi-rate fast pass has 83-409)."""
 
 
-def _names(names: list[str]) -> str:
+def stage_list(names: list[str]) -> str:
     """``names`` joined; the middle of a list longer than 2 x STAGES_SHOWN + 1 as
     "... (N more)"."""
     if len(names) <= 2 * STAGES_SHOWN + 1:
