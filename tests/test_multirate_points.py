@@ -20,6 +20,7 @@ from lmpflow.cli import main
 from lmpflow.errors import ConfigError
 from lmpflow.figures import spliced as fs
 from lmpflow.figures.chapter import CAPTION_COLOURS
+from lmpflow.io.folder import RunFolder
 from lmpflow.studies import multirate as mr
 from lmpflow.studies import multirate_points as mp
 
@@ -126,7 +127,7 @@ def test_parameter_figure_colours_values_in_caption_order_and_marks_non_target_p
     faded = [line for line in axes[0].lines if line.get_gid() == fs.NOT_TARGET]
     assert len(faded) == 1 and faded[0].get_alpha() == fs.FADED_ALPHA
     assert max(faded[0].get_xdata()) == pytest.approx(0.023, abs=5e-5)
-    assert "mu1_kt_over_kn0.5" in fig._suptitle.get_text()
+    assert any("mu1_kt_over_kn0.5" in t.get_text() for t in fig.texts)
 
 
 # --------------------------------------------------------------------------------------------
@@ -244,7 +245,7 @@ def test_reused_preparation_is_run_once_and_each_window_starts_from_it(tmp_path)
     r = CliRunner().invoke(main, ["multirate", str(f), "--out", str(out)])
     assert r.exit_code == 0, r.output
     assert r.output.count("shared preparation base") == 2  # one folder, reused by both
-    assert (mp.RunFolder(prep.folder(out)).read_state() or {}).get("status") == "finished"
+    assert (RunFolder(prep.folder(out)).read_state() or {}).get("status") == "finished"
     assert sorted(x.name for x in (out / mp.PREPARE).iterdir()) == ["base"]
     assert (prep.restart(out)).exists()
     for p, res in mp.finished(spec, out):
