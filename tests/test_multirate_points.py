@@ -379,3 +379,14 @@ def test_a_point_waits_for_the_shared_preparation_another_process_runs(tmp_path)
     assert "waiting for" in text_b and "Traceback" not in text_a + text_b
     spec = mr.load_spec(f)
     assert [p.label for p, _ in mp.finished(spec, out)] == ["gamma_n500", "gamma_n1000"]
+
+
+def test_a_record_with_set_as_text_is_the_same_spec(tmp_path):
+    """A point recorded with ``set`` as "key=value" strings (as the first version of this
+    module wrote it) is the same spec as one with a table: it is drawn, not called stale."""
+    spec = mr.load_spec(_spec(tmp_path, AXES))
+    pt = mp.points(spec)[0]
+    text = pt.spec.model_copy(update={"set": [f"{k}={v}" for k, v in pt.spec.set.items()]})
+    assert mp.comparable(text.model_dump()) == mp.comparable(pt.spec.model_dump())
+    other = pt.spec.model_copy(update={"fast_factor": 5.0})
+    assert mp.comparable(other.model_dump()) != mp.comparable(pt.spec.model_dump())

@@ -231,9 +231,12 @@ def shared_prepare(spec: mr.MultirateSpec, pt: Point, out: str | Path, progress:
             continue
 
 
-def _comparable(spec_dump: dict[str, Any]) -> dict[str, Any]:
-    """A spec as its record stores it, without the keys that do not change a result."""
-    d = json.loads(json.dumps(mr.jsonable(spec_dump)))
+def comparable(spec_dump: dict[str, Any]) -> dict[str, Any]:
+    """A spec as its record stores it, without the keys that do not change a result, its
+    ``set`` as one mapping (a list of "key=value" or a table give the same scene)."""
+    d = dict(spec_dump)
+    d["set"] = dict(config.typed(d.get("set") or []))
+    d = json.loads(json.dumps(mr.jsonable(d)))
     for key in ("folder", "description", "name"):
         d.pop(key, None)
     return d
@@ -249,7 +252,7 @@ def finished(spec: mr.MultirateSpec, out: str | Path,
         if not (pt.folder(out) / mr.RECORD).exists():
             continue
         res = mr.read(pt.folder(out))
-        if _comparable(res.record.get("spec", {})) != _comparable(pt.spec.model_dump()):
+        if comparable(res.record.get("spec", {})) != comparable(pt.spec.model_dump()):
             if stale is not None:
                 stale.append(pt.label)
             continue
