@@ -38,6 +38,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from pydantic import ValidationError
+
 from lmpflow.errors import ConfigError
 from lmpflow.figures import spliced as fs
 from lmpflow.io import runstate
@@ -236,6 +238,10 @@ def comparable(spec_dump: dict[str, Any]) -> dict[str, Any]:
     ``set`` as one mapping (a list of "key=value" or a table give the same scene)."""
     d = dict(spec_dump)
     d["set"] = dict(config.typed(d.get("set") or []))
+    try:  # through the model: keys added since the record was written take their defaults
+        d = mr.MultirateSpec.model_validate(d, strict=False).model_dump()
+    except ValidationError:
+        pass  # compared as it is (and found stale)
     d = json.loads(json.dumps(mr.jsonable(d)))
     for key in ("folder", "description", "name"):
         d.pop(key, None)
