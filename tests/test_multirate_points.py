@@ -390,3 +390,27 @@ def test_a_record_with_set_as_text_is_the_same_spec(tmp_path):
     assert mp.comparable(text.model_dump()) == mp.comparable(pt.spec.model_dump())
     other = pt.spec.model_copy(update={"fast_factor": 5.0})
     assert mp.comparable(other.model_dump()) != mp.comparable(pt.spec.model_dump())
+
+
+def test_parameter_figure_draws_each_event_at_the_target_rate_against_time_from_its_peak():
+    """A second row holds every target-rate stretch with an event, on its own clock from
+    the peak (the window's p axis folds back in an event, and a 1e-8 segment is too short in
+    p to be seen there); a stretch without one is not drawn."""
+    n = 400
+    p = np.linspace(0.022, 0.026, n)
+    t = np.arange(n, dtype=float) * 10.0
+    y = np.full(n, 1e-12)
+    y[200:260] = 1e-12 * (1 + 1e6 * np.exp(-0.05 * (t[200:260] - t[200])))
+    at = np.zeros(n, dtype=bool)
+    at[150:300] = True  # the event's segment at the target rate
+    at[350:380] = True  # a baseline segment
+    s = fs.RateSeries(0.1, 1e-8, p, y, at, "multirate", 1e-7, t)
+    fig = fs.draw_parameter([(0.5, s, False)], "kt_over_kn")
+    rows = [a for a in fig.axes if a.get_title()]
+    assert len(rows) == 2 and "events at the target rate" in rows[1].get_title()
+    assert rows[1].get_xlabel().startswith("$t - t_{peak}$")
+    (line,) = rows[1].lines
+    x = line.get_xdata()
+    assert x[np.argmax(line.get_ydata())] == 0 and x.min() == -500 and x.max() == 990
+    with pytest.raises(ValueError, match="time has"):
+        fs.RateSeries(0.1, 1e-8, p, y, at, "multirate", 1e-7, t[:-1])

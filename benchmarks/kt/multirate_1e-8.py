@@ -15,7 +15,7 @@ For each finished point (``runs/multirate/fig12_4b_1e-8_f100/points/*``):
 
 Writes ``events_1e-8.csv`` (one row per event, the columns of ``events.csv`` plus
 ``fast_factor``), ``runs_1e-8.csv`` (one row per point), ``multirate_1e-8.md`` beside this
-file, the spliced series under ``series_1e-8/`` (p, ek_ep, at_target: the figure is redrawn
+file, the spliced series under ``series_1e-8/`` (p, ek_ep, at_target, time: the figure is redrawn
 from them on a machine without the run folders), and ``docs/fig12_4b_1e-8.png``.
 
     .venv/bin/python benchmarks/kt/multirate_1e-8.py
@@ -97,8 +97,8 @@ def save_series(series: list, folder: Path = SERIES) -> None:
     rows = []
     for kt, s, flagged in series:
         name = f"kt_over_kn{kt:g}.csv"
-        pd.DataFrame({"p": s.p, "ek_ep": s.ek_ep, "at_target": s.at_target}).to_csv(
-            folder / name, index=False)
+        pd.DataFrame({"p": s.p, "ek_ep": s.ek_ep, "at_target": s.at_target,
+                      "time": s.time}).to_csv(folder / name, index=False)
         rows.append({"kt_over_kn": kt, "mu": s.mu, "rate": s.rate, "fast_rate": s.fast_rate,
                      "flagged": flagged, "file": name})
     pd.DataFrame(rows).to_csv(folder / "index.csv", index=False)
@@ -111,7 +111,8 @@ def load_series(folder: Path = SERIES) -> list:
         d = pd.read_csv(folder / r["file"])
         out.append((float(r["kt_over_kn"]), fs.RateSeries(
             float(r["mu"]), float(r["rate"]), d["p"].to_numpy(), d["ek_ep"].to_numpy(),
-            d["at_target"].to_numpy(dtype=bool), "multirate", float(r["fast_rate"])),
+            d["at_target"].to_numpy(dtype=bool), "multirate", float(r["fast_rate"]),
+            d["time"].to_numpy() if "time" in d else None),
             bool(r["flagged"])))
     return out
 

@@ -52,8 +52,14 @@ class RateSeries:
     at_target: np.ndarray
     method: str = "full"
     fast_rate: float = math.nan
+    time: np.ndarray | None = None
+    """Simulation time per sample (a multi-rate window's: each segment's own clock), for the
+    events row of :func:`draw_parameter`; None where not known."""
 
     def __post_init__(self) -> None:
+        if self.time is not None and len(self.time) != len(self.p):
+            raise ValueError(f"RateSeries mu = {self.mu:g}, rate = {self.rate:g}: time has "
+                             f"{len(self.time)} samples, p {len(self.p)}")
         if not (len(self.p) == len(self.ek_ep) == len(self.at_target)):
             raise ValueError(f"RateSeries mu = {self.mu:g}, rate = {self.rate:g}: p, ek_ep "
                              f"and at_target differ in length ({len(self.p)}, "
@@ -77,7 +83,8 @@ def series_spliced(spliced: pd.DataFrame, mu: float, rate: float, fast_rate: flo
                          "series of lmpflow.studies.multirate has it)")
     return RateSeries(mu, rate, spliced["p"].to_numpy(dtype=float),
                       spliced["ek_ep"].to_numpy(dtype=float),
-                      (spliced["provenance"] == "target").to_numpy(), "multirate", fast_rate)
+                      (spliced["provenance"] == "target").to_numpy(), "multirate", fast_rate,
+                      spliced["time"].to_numpy(dtype=float) if "time" in spliced else None)
 
 
 def runs_of(flag: np.ndarray) -> list[tuple[int, int]]:
@@ -173,19 +180,45 @@ def value_label(param: str, value: float) -> str:
     return f"{param} = ${tex_number(value)}$"
 
 
+EVENT_FACTOR = 100.0
+"""A target-rate stretch is an event's (drawn in the events row) when its peak is this many
+times its median."""
+
+
+def event_stretches(s: RateSeries, factor: float = EVENT_FACTOR
+                    ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The target-rate stretches of ``s`` that hold an event (peak over median above
+    ``factor``), each as (time from its peak, E_k/E_p); p from its peak where ``s`` has no
+    time (p folds back in an event: the pressure drops)."""
+    x = s.p if s.time is None else s.time
+    out = []
+    for a, z in runs_of(s.at_target):
+        y = s.ek_ep[a:z]
+        if z - a < 3 or not np.all(np.isfinite(y)) or y.max() < factor * np.median(y):
+            continue
+        k = int(np.argmax(y))
+        out.append((x[a:z] - x[a + k], y))
+    return out
+
+
 def draw_parameter(series: Sequence[tuple[float, RateSeries, bool]], param: str,
                    missing: Sequence[str] = (), p_range: tuple[float, float] = (0.022, 0.026)
                    ) -> Figure:
     """Figures 12.4-12.6 from multi-rate (or full) windows: a panel per mu, a curve per
     value of ``param`` in the caption's colour order (its values sorted), each faded where
     not simulated at its rate; ``series`` items are (value, series, flagged), a flagged
-    window's label says so; ``missing``: points not drawn (named under the title)."""
+    window's label says so; ``missing``: points not drawn (named under the title). Where a
+    multi-rate window has events, a second row draws each event's target-rate stretch
+    against p from its peak (:func:`event_stretches`): at a slow target its segments are
+    too short in p to be seen in the window."""
     if not series:
         raise ValueError("spliced.draw_parameter: no series to draw")
     mus = sorted({s.mu for _, s, _ in series})
     values = sorted({v for v, _, _ in series})
-    fig = style.new_figure(max(4.2 * len(mus), 5.0), 4.6)
-    axes = fig.subplots(1, len(mus), squeeze=False)[0]
+    zoom = any(event_stretches(s) for _, s, _ in series if s.method == "multirate")
+    fig = style.new_figure(max(4.2 * len(mus), 5.0), 8.2 if zoom else 4.6)
+    grid = fig.subplots(2 if zoom else 1, len(mus), squeeze=False)
+    axes = grid[0]
     for k, (ax, mu) in enumerate(zip(axes, mus)):
         for v, s, flagged in sorted((x for x in series if x[1].mu == mu), key=lambda x: x[0]):
             label = value_label(param, v) + (" (flagged)" if flagged else "")
@@ -200,6 +233,25 @@ def draw_parameter(series: Sequence[tuple[float, RateSeries, bool]], param: str,
                title=f"({'abcdef'[k]}) " + rf"$\mu = {tex_number(mu)}$, " + sub)
         style.set_range(ax, "x", *p_range, margin=0.01)
         style.fit_y_to_view(ax)
+        if zoom:
+            z = grid[1][k]
+            for v, s, _ in sorted((x for x in series if x[1].mu == mu), key=lambda x: x[0]):
+                col = CAPTION_COLOURS[values.index(v) % len(CAPTION_COLOURS)]
+                for dp, y in event_stretches(s):
+                    z.plot(dp, y, "-", lw=0.9, color=col)
+            timed = all(s.time is not None for _, s, _ in series if s.mu == mu)
+            z.set(xlabel=("$t - t_{peak}$" if timed else "$p - p_{peak}$")
+                  + " (each event's stretch at the target rate)",
+                  ylabel="$E_k/E_p$", yscale="log",
+                  title=f"({'abcdef'[len(mus) + k]}) " + rf"$\mu = {tex_number(mu)}$: "
+                  "the events at the target rate")
+            if not z.lines:
+                z.text(0.5, 0.5, "no event at the target rate", ha="center",
+                       transform=z.transAxes)
+            else:  # the decay and any undershoot, with a quarter as much before the peak
+                after = max(float(np.max(ln.get_xdata())) for ln in z.lines)
+                style.set_range(z, "x", -0.25 * after, after, margin=0.02)
+                style.fit_y_to_view(z)
     style.figure_legend(fig, axes, _not_target_legend([s for _, s, _ in series]), ncols=4)
     if missing:
         fig.suptitle("Not run: " + ", ".join(missing), fontsize=8)
