@@ -97,8 +97,8 @@ def main() -> None:
         for _, r in s.iterrows():
             fl = "; ".join(str(x) if isinstance(x, str) else "-"
                            for x in (r["flags_10x"], r["flags_100x"]))
-            lines.append(f"| {r['mu']:g} | {r['seed']} | {r['events_10x']} | "
-                         f"{r['found_100x']} | {r['extra_100x']} | "
+            lines.append(f"| {r['mu']:g} | {int(r['seed'])} | {int(r['events_10x'])} | "
+                         f"{int(r['found_100x'])} | {int(r['extra_100x'])} | "
                          f"{r['baseline_ratio']:.3g} | {r['cpu_10x']:.0f} | "
                          f"{r['cpu_100x']:.0f} | {fl} |")
         tot, hit = int(s["events_10x"].sum()), int(s["found_100x"].sum())
