@@ -211,6 +211,11 @@ def test_points_run_through_lammps_and_draw(tmp_path):
     assert r.exit_code == 0, r.output
     assert "kt_over_kn0.1" not in r.output.replace("points.png", "")
     assert [x.stat().st_mtime_ns for x in s0] == before  # reused, not rerun
+    r = CliRunner().invoke(main, ["status", str(out)])  # a points folder, then one study
+    assert r.exit_code == 0 and "multirate points in" in r.output
+    assert "kt_over_kn0.1: finished: 0 fast event(s)" in r.output
+    r = CliRunner().invoke(main, ["status", str(out / "points" / "kt_over_kn0.5")])
+    assert r.exit_code == 0 and r.output.startswith("multirate study in")
     # the file changed (another detector window): its finished points are not this spec's
     f.write_text(STUDY.replace("window = 51", "window = 31"))
     stale: list[str] = []
@@ -360,6 +365,9 @@ def test_a_signal_stops_every_point_and_a_busy_point_is_refused(tmp_path):
     assert a.returncode == 128 + signal.SIGTERM, text
     assert "the points resume with: lmpflow multirate" in text and "Traceback" not in text
     assert not (out / "points" / "kt_over_kn0.5").exists()  # the next point never started
+    r = subprocess.run([str(BIN / "lmpflow"), "status", str(out)], capture_output=True,
+                       text=True, timeout=60)
+    assert "kt_over_kn0.1: fast pass stopped (a rerun resumes it)" in r.stdout, r.stdout
 
 
 def test_a_point_waits_for_the_shared_preparation_another_process_runs(tmp_path):

@@ -108,7 +108,10 @@ def status(folder: Path) -> None:
     from lmpflow.studies import status as st
 
     with clear_errors():
-        click.echo(st.run_report(folder) if st.is_run_folder(folder) else st.report(folder))
+        if st.is_run_folder(folder):
+            click.echo(st.run_report(folder))
+        else:
+            click.echo(st.multirate_report(folder) or st.report(folder))
 
 
 @click.command("multirate")

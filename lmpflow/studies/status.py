@@ -31,6 +31,7 @@ workers.
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -232,3 +233,57 @@ def param_name(params: dict[str, Any], every: list[dict[str, Any]] | None = None
     short = short_keys(keys)
     return " ".join(f"{short[k]}={v:g}" if isinstance(v, float) else f"{short[k]}={v}"
                     for k, v in params.items()) or "(base)"
+
+
+def _run_word(folder: Path) -> str:
+    """finished / running / stopped (resumable) / not started, of one run folder."""
+    state = RunFolder(folder).read_state()
+    if runstate.busy(folder):
+        return "running"
+    if state is None:
+        return "not started" if not folder.exists() else "killed before its first checkpoint"
+    return "finished" if state.get("status") == "finished" else "stopped (a rerun resumes it)"
+
+
+def _study_line(folder: Path) -> str:
+    """One line for a multi-rate study folder: its record's outcome, or where it is."""
+    from lmpflow.studies import multirate as mr
+
+    record = folder / mr.RECORD
+    if record.exists():
+        try:
+            rec = json.loads(record.read_text())
+        except (OSError, ValueError) as err:
+            return f"{mr.RECORD} unreadable ({err}); a rerun writes it again"
+        flags = sorted({f.get("kind", "?") for f in rec.get("flags", [])})
+        return (f"finished: {len(rec.get('events', []))} fast event(s), "
+                f"{len(rec.get('segments', []))} segment(s), speed-up "
+                f"{float(rec.get('cost', {}).get('speedup', float('nan'))):.3g}x"
+                + (f"; flagged: {', '.join(flags)}" if flags else ""))
+    segs = sorted((folder / mr.SEGMENTS).iterdir()) if (folder / mr.SEGMENTS).is_dir() else []
+    words = [_run_word(s) for s in segs]
+    return (f"fast pass {_run_word(folder / mr.FAST)}; segments: {words.count('finished')} "
+            f"finished of {len(segs)} planned so far"
+            + (f", {words.count('running')} running" if "running" in words else ""))
+
+
+def multirate_report(folder: str | Path) -> str | None:
+    """The text ``lmpflow status`` prints for a multi-rate study folder (``fast/``,
+    ``segments/``, ``multirate.json``) or a folder of points (``points/``, ``prepare/``);
+    None for any other folder."""
+    from lmpflow.studies import multirate as mr
+    from lmpflow.studies import multirate_points as mp
+
+    folder = Path(folder)
+    if (folder / mp.POINTS).is_dir():
+        lines = [f"multirate points in {folder}:"]
+        for d in sorted((folder / mp.PREPARE).iterdir()) if (folder / mp.PREPARE).is_dir() \
+                else []:
+            lines.append(f"  shared preparation {d.name}: {_run_word(d)}")
+        for d in sorted((folder / mp.POINTS).iterdir()):
+            if d.is_dir():
+                lines.append(f"  {d.name}: {_study_line(d)}")
+        return "\n".join(lines)
+    if (folder / mr.RECORD).exists() or (folder / mr.FAST).is_dir():
+        return f"multirate study in {folder}: {_study_line(folder)}"
+    return None
