@@ -93,7 +93,8 @@ SECTIONS := benchmarks/resources/resources.md benchmarks/resources/steps.md \
 	benchmarks/multirate/first_case.md benchmarks/multirate/front.md \
 	benchmarks/mercury/rattler.md benchmarks/noise/seed_spread.md benchmarks/reading/timings.md \
 	benchmarks/multirate/lead.md benchmarks/multirate/fig12_3_chapter_rates.md \
-	benchmarks/multirate/undershoot_miss.md benchmarks/kt/multirate_1e-8.md
+	benchmarks/multirate/undershoot_miss.md benchmarks/multirate/factor_1e-8.md \
+	benchmarks/kt/multirate_1e-8.md
 
 # The multi-rate window's validation front (issue 28 item 2: ~90 CPU min; resumable)
 multirate-front: $(STAMP)
@@ -113,6 +114,7 @@ multirate-front-1e-7: $(STAMP)
 multirate-front-1e-8: $(STAMP)
 	nice -n 5 $(BIN)/python benchmarks/multirate/validate.py --target 1e-8 --factors 10,100 \
 		--lead-time 30 --seeds 1 --jobs 1 --no-reference
+	$(BIN)/python benchmarks/multirate/factor_1e-8.py
 	$(BIN)/python benchmarks/multirate/fig12_3_chapter_rates.py
 
 # Figure 12.4(b) at 1e-8 from 100x passes (mu = 0.1, five k_t; ~1.7 CPU h at N = 1000;
