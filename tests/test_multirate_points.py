@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from click.testing import CliRunner
+from test_multirate import SCENE as MR_SCENE
 
 from lmpflow.cli import main
 from lmpflow.errors import ConfigError
@@ -133,30 +134,10 @@ def test_parameter_figure_colours_values_in_caption_order_and_marks_non_target_p
 # --------------------------------------------------------------------------------------------
 # Through LAMMPS: two points of a small packing, then the figure, then a rerun that reuses
 
-SCENE = """
-name = "ptscene"
-base = "default"
-[particles]
-n = 200
-seed = 3
-[output]
-sample_every = 100
-contacts_every = 0
-checkpoint_every = 0
-[[stages]]
-name = "load"
-strain_rate = 1e-3
-[[stages]]
-name = "load_max"
-remove = true
-[[stages]]
-name = "window"
-strain_rate = 1e-4
-until_p = 0.0235
-[[stages]]
-name = "unload"
-remove = true
-"""
+SCENE = (MR_SCENE.replace('name = "mrtest"', 'name = "ptscene"')
+         .replace("n = 300\nseed = 2", "n = 200\nseed = 3")
+         .replace("until_p = 0.028", "until_p = 0.0235"))
+"""test_multirate's small scene, smaller: 200 spheres, the window to p = 0.0235."""
 
 STUDY = """
 name = "ptstudy"
@@ -182,10 +163,21 @@ window = 51
 """
 
 
+REUSE = (STUDY.replace('"material.kt_over_kn" = [0.1, 0.5]', '"material.gamma_n" = [500.0, 1000.0]')
+         .replace("[checkpoints]", 'reuse_prepared = ["material.gamma_n"]\n[checkpoints]', 1))
+"""The same points over gamma_n, sharing one preparation."""
+
+
+def _files(folder: Path, study: str = STUDY) -> Path:
+    """The scene and the study file in ``folder``; the study file's path."""
+    (folder / "scene.toml").write_text(SCENE)
+    f = folder / "study.toml"
+    f.write_text(study)
+    return f
+
+
 def test_points_run_through_lammps_and_draw(tmp_path):
-    (tmp_path / "scene.toml").write_text(SCENE)
-    f = tmp_path / "study.toml"
-    f.write_text(STUDY)
+    f = _files(tmp_path)
     out = tmp_path / "out"
     r = CliRunner().invoke(main, ["multirate", str(f), "--out", str(out)])
     assert r.exit_code == 0, r.output
@@ -228,12 +220,7 @@ def test_reused_preparation_is_run_once_and_each_window_starts_from_it(tmp_path)
     preparation (``prepare/base``, ending with the window's start checkpoint); each point's
     fast pass is a restart from it with the point's values, and p_start comes from the
     stages (0.022 here, their last until_p before the window)."""
-    (tmp_path / "scene.toml").write_text(SCENE)
-    f = tmp_path / "study.toml"
-    f.write_text(STUDY.replace('"material.kt_over_kn" = [0.1, 0.5]',
-                               '"material.gamma_n" = [500.0, 1000.0]')
-                 .replace("[checkpoints]", 'reuse_prepared = ["material.gamma_n"]\n'
-                          "[checkpoints]", 1))
+    f = _files(tmp_path, REUSE)
     spec = mr.load_spec(f)
     out = tmp_path / "out"
     pts = mp.points(spec, out)
@@ -349,9 +336,7 @@ def _wait_busy(folder: Path, proc: subprocess.Popen, timeout: float = 120) -> No
 
 
 def test_a_signal_stops_every_point_and_a_busy_point_is_refused(tmp_path):
-    (tmp_path / "scene.toml").write_text(SCENE)
-    f = tmp_path / "study.toml"
-    f.write_text(STUDY)
+    f = _files(tmp_path)
     out = tmp_path / "out"
     a = _popen(str(f), "--out", str(out))  # every point, in turn
     first = out / "points" / "kt_over_kn0.1" / "fast"
@@ -371,12 +356,7 @@ def test_a_signal_stops_every_point_and_a_busy_point_is_refused(tmp_path):
 
 
 def test_a_point_waits_for_the_shared_preparation_another_process_runs(tmp_path):
-    (tmp_path / "scene.toml").write_text(SCENE)
-    f = tmp_path / "study.toml"
-    f.write_text(STUDY.replace('"material.kt_over_kn" = [0.1, 0.5]',
-                               '"material.gamma_n" = [500.0, 1000.0]')
-                 .replace("[checkpoints]", 'reuse_prepared = ["material.gamma_n"]\n'
-                          "[checkpoints]", 1))
+    f = _files(tmp_path, REUSE)
     out = tmp_path / "out"
     a = _popen(str(f), "--out", str(out), "--point", "gamma_n500")
     _wait_busy(out / mp.PREPARE / "base", a)

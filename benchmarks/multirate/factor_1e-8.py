@@ -31,14 +31,7 @@ TARGET = 1e-8
 
 def pairs(ref: pd.DataFrame, other: pd.DataFrame) -> list[tuple[pd.Series, pd.Series | None]]:
     """Each ``ref`` event with its match in ``other`` (None: not found)."""
-    cand = sorted((abs(a["p_onset"] - b["p_onset"]), i, j) for i, a in ref.iterrows()
-                  for j, b in other.iterrows() if abs(a["p_onset"] - b["p_onset"]) <= va.MATCH_P)
-    got: dict[int, int] = {}
-    used: set[int] = set()
-    for _, i, j in cand:
-        if i not in got and j not in used:
-            got[i] = j
-            used.add(j)
+    got = va.match_onsets(ref, other)
     return [(a, other.loc[got[i]] if i in got else None) for i, a in ref.iterrows()]
 
 

@@ -705,6 +705,21 @@ CMP_COLUMNS = ["mu", "seed", "n", "method", "factor", "rate", "ref_event", "ref_
 """front_compare.csv: ``ref_event`` -1 is the row that counts the window's extra events."""
 
 
+def match_onsets(ref: pd.DataFrame, other: pd.DataFrame) -> dict[int, int]:
+    """Each event of ``ref`` (index) matched to one of ``other`` (index) whose onset is within
+    :data:`MATCH_P` in p, nearest pairs first, one to one; unmatched ones are absent."""
+    pairs = sorted((abs(a["p_onset"] - b["p_onset"]), i, j)
+                   for i, a in ref.iterrows() for j, b in other.iterrows()
+                   if abs(a["p_onset"] - b["p_onset"]) <= MATCH_P)
+    got: dict[int, int] = {}
+    used: set[int] = set()
+    for _, i, j in pairs:
+        if i not in got and j not in used:
+            got[i] = j
+            used.add(j)
+    return got
+
+
 def compare(wins: pd.DataFrame, evs: pd.DataFrame, target: float) -> pd.DataFrame:
     """One row per event of each full window at the target rate (the reference) against each
     other window of the same mu and seed: the nearest of its events with onset within
@@ -731,15 +746,8 @@ def compare(wins: pd.DataFrame, evs: pd.DataFrame, target: float) -> pd.DataFram
                 round(w["rate"] / target))
             oe = e_of[(e_of["method"] == w["method"]) & np.isclose(e_of["rate"], w["rate"])
                       & (e_of["fast_factor"] == w["fast_factor"])]
-            pairs = sorted((abs(a["p_onset"] - b["p_onset"]), i, j)
-                           for i, a in re.iterrows() for j, b in oe.iterrows()
-                           if abs(a["p_onset"] - b["p_onset"]) <= MATCH_P)
-            used_r: dict[int, int] = {}
-            used_o: set[int] = set()
-            for _, i, j in pairs:
-                if i not in used_r and j not in used_o:
-                    used_r[i] = j
-                    used_o.add(j)
+            used_r = match_onsets(re, oe)
+            used_o = set(used_r.values())
             for i, a in re.iterrows():
                 b = oe.loc[used_r[i]] if i in used_r else None
                 row = {"mu": mu, "seed": seed, "n": n, "method": w["method"], "factor": f,
