@@ -576,3 +576,16 @@ def test_c4_names_the_slow_windows_it_does_not_use():
     assert c.verdict == cl.NOT_RESOLVED
     assert "only multi-rate windows from a pass 100x faster" in c.reason
     assert "1 of 2 of their events with an undershoot" in c.reason
+
+
+def test_the_committed_claims_table_is_the_one_the_committed_results_give(tmp_path):
+    """docs/claims.csv is what `lmpflow claims` makes of the committed CSVs under
+    benchmarks/ (`make claims` after every change of them): a stale table fails here."""
+    root = Path(__file__).resolve().parents[1]
+    csv = tmp_path / "claims.csv"
+    res = CliRunner().invoke(main, ["claims", "--data", str(root / "benchmarks"), "--out",
+                                    str(tmp_path / "claims.md"), "--csv", str(csv)])
+    assert res.exit_code == 0, res.output
+    fresh = pd.read_csv(csv)
+    committed = pd.read_csv(root / "docs" / "claims.csv")
+    pd.testing.assert_frame_equal(fresh, committed, check_exact=False, rtol=1e-9)

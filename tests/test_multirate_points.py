@@ -402,3 +402,39 @@ def test_parameter_figure_draws_each_event_at_the_target_rate_against_time_from_
     assert x[np.argmax(line.get_ydata())] == 0 and x.min() == -500 and x.max() == 990
     with pytest.raises(ValueError, match="time has"):
         fs.RateSeries(0.1, 1e-8, p, y, at, "multirate", 1e-7, t[:-1])
+
+
+def test_the_figure_refuses_what_it_cannot_draw_before_reading_any_point(tmp_path):
+    three = mr.load_spec(_spec(tmp_path, AXES + '"particles.seed" = [1, 2]\n'))
+    with pytest.raises(ConfigError, match="one more axis besides mu"):
+        mp.figure(three, tmp_path / "none")
+    words = mr.load_spec(_spec(tmp_path, 'target_rate = 1e-6\n[axes]\n"integration.'
+                                         'force_unstable" = [true, false]\n', "w.toml"))
+    with pytest.raises(ConfigError, match="allowed: numeric values"):
+        mp.figure(words, tmp_path / "none")
+
+
+def test_a_prepared_file_not_there_is_named_with_its_key(tmp_path):
+    spec = mr.load_spec(_spec(tmp_path, 'target_rate = 1e-6\nprepared = "nope.restart"\n'))
+    with pytest.raises(ConfigError, match="multirate key prepared = 'nope.restart'.*p_start"):
+        mr.resolve(spec)
+    first = mr.resolve(spec.model_copy(update={"p_start": 0.022})).fast_scene().stages[0]
+    assert first.type == "restart" and first.path == str(tmp_path / "nope.restart")
+
+
+def test_events_row_cuts_where_the_clock_runs_back_and_letters_go_past_f():
+    """Two segments spliced end to end (each on its own clock) are two stretches; four mus
+    and more panels than 'abcdef' draw."""
+    n = 200
+    t = np.concatenate([np.arange(100.0), np.arange(100.0)]) * 10
+    y = np.full(n, 1e-12)
+    for a in (30, 130):
+        y[a:a + 40] = 1e-12 * (1 + 1e5 * np.exp(-0.1 * (t[a:a + 40] - t[a])))
+    s = fs.RateSeries(0.1, 1e-8, np.linspace(0.022, 0.026, n), y, np.ones(n, dtype=bool),
+                      "multirate", 1e-7, t)
+    parts = fs.event_stretches(s)
+    assert len(parts) == 2 and all(np.all(np.diff(x) > 0) for x, _ in parts)
+    many = [(0.5, fs.RateSeries(mu, 1e-8, s.p, y, s.at_target, "multirate", 1e-7, t), False)
+            for mu in (1e-4, 0.01, 0.1, 1.0)]
+    fig = fs.draw_parameter(many, "kt_over_kn")
+    assert sum(1 for a in fig.axes if a.get_title().startswith("(h)")) == 1

@@ -188,7 +188,6 @@ def _multirate_points(declared: Any, spec: str, folder: Path, dry_run: bool, str
     """``lmpflow multirate`` on a file with [axes]: every point (or ``--point``), then the
     figure of those finished; exit 1 when a point failed, 3 with ``--strict`` when one is
     flagged."""
-    from lmpflow.errors import ConfigError
     from lmpflow.io.runstate import BUSY_EXIT
     from lmpflow.simulate.runner import RunInterrupted
     from lmpflow.studies import multirate as mr
@@ -225,7 +224,7 @@ def _multirate_points(declared: Any, spec: str, folder: Path, dry_run: bool, str
     if any(o.outcome for o in outcomes):
         try:
             click.echo(f"figure: {mp.figure(declared, folder)}")
-        except ConfigError as err:  # a figure never fails the points
+        except Exception as err:  # a figure never fails the points (ConfigError: refused)
             click.echo(f"lmpflow: no figure: {err}", err=True)
     if any(o.outcome is None and not o.busy for o in outcomes):
         sys.exit(1)

@@ -18,6 +18,7 @@ the figure marks.
 from __future__ import annotations
 
 import math
+import string
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -185,19 +186,24 @@ EVENT_FACTOR = 100.0
 times its median."""
 
 
-def event_stretches(s: RateSeries, factor: float = EVENT_FACTOR
+def event_stretches(s: RateSeries, factor: float = EVENT_FACTOR, use_time: bool = True
                     ) -> list[tuple[np.ndarray, np.ndarray]]:
     """The target-rate stretches of ``s`` that hold an event (peak over median above
     ``factor``), each as (time from its peak, E_k/E_p); p from its peak where ``s`` has no
-    time (p folds back in an event: the pressure drops)."""
-    x = s.p if s.time is None else s.time
+    time or ``use_time`` is false (p folds back in an event: the pressure drops). A stretch
+    is cut where the time runs back (two segments spliced end to end, each on its clock)."""
+    timed = use_time and s.time is not None
+    x = s.time if timed and s.time is not None else s.p
     out = []
     for a, z in runs_of(s.at_target):
-        y = s.ek_ep[a:z]
-        if z - a < 3 or not np.all(np.isfinite(y)) or y.max() < factor * np.median(y):
-            continue
-        k = int(np.argmax(y))
-        out.append((x[a:z] - x[a + k], y))
+        cuts = [a, *(a + 1 + np.flatnonzero(np.diff(x[a:z]) < 0)).tolist(), z] if timed \
+            else [a, z]
+        for lo, hi in zip(cuts[:-1], cuts[1:]):
+            y = s.ek_ep[lo:hi]
+            if hi - lo < 3 or not np.all(np.isfinite(y)) or y.max() < factor * np.median(y):
+                continue
+            k = int(np.argmax(y))
+            out.append((x[lo:hi] - x[lo + k], y))
     return out
 
 
@@ -209,8 +215,9 @@ def draw_parameter(series: Sequence[tuple[float, RateSeries, bool]], param: str,
     not simulated at its rate; ``series`` items are (value, series, flagged), a flagged
     window's label says so; ``missing``: points not drawn (named under the title). Where a
     multi-rate window has events, a second row draws each event's target-rate stretch
-    against p from its peak (:func:`event_stretches`): at a slow target its segments are
-    too short in p to be seen in the window."""
+    against time from its peak (p where a series of the panel has no time;
+    :func:`event_stretches`): at a slow target its segments are too short in p to be seen
+    in the window."""
     if not series:
         raise ValueError("spliced.draw_parameter: no series to draw")
     mus = sorted({s.mu for _, s, _ in series})
@@ -230,21 +237,22 @@ def draw_parameter(series: Sequence[tuple[float, RateSeries, bool]], param: str,
             sub += " (fast pass " + ", ".join(f"${tex_number(r, True)}$" for r in sorted(fast))
             sub += ")"
         ax.set(xlabel="$p$", ylabel="$E_k/E_p$", yscale="log",
-               title=f"({'abcdef'[k]}) " + rf"$\mu = {tex_number(mu)}$, " + sub)
+               title=f"({string.ascii_lowercase[k % 26]}) " + rf"$\mu = {tex_number(mu)}$, "
+               + sub)
         style.set_range(ax, "x", *p_range, margin=0.01)
         style.fit_y_to_view(ax)
         if zoom:
             z = grid[1][k]
+            timed = all(s.time is not None for _, s, _ in series if s.mu == mu)
             for v, s, _ in sorted((x for x in series if x[1].mu == mu), key=lambda x: x[0]):
                 col = CAPTION_COLOURS[values.index(v) % len(CAPTION_COLOURS)]
-                for dp, y in event_stretches(s):
+                for dp, y in event_stretches(s, use_time=timed):
                     z.plot(dp, y, "-", lw=0.9, color=col)
-            timed = all(s.time is not None for _, s, _ in series if s.mu == mu)
             z.set(xlabel=("$t - t_{peak}$" if timed else "$p - p_{peak}$")
                   + " (each event's stretch at the target rate)",
                   ylabel="$E_k/E_p$", yscale="log",
-                  title=f"({'abcdef'[len(mus) + k]}) " + rf"$\mu = {tex_number(mu)}$: "
-                  "the events at the target rate")
+                  title=f"({string.ascii_lowercase[(len(mus) + k) % 26]}) "
+                  + rf"$\mu = {tex_number(mu)}$: the events at the target rate")
             if not z.lines:
                 z.text(0.5, 0.5, "no event at the target rate", ha="center",
                        transform=z.transAxes)

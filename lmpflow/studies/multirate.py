@@ -252,12 +252,7 @@ class MultirateSpec(_Strict):
                     else repr(x) for x in v]
             if len(set(same)) != len(v):
                 raise ValueError(f"axes.{k} = {v!r}: a value is repeated")
-            for x in v:
-                try:
-                    config.typed({k: x})
-                except ConfigError as err:
-                    raise ValueError(str(err)) from None
-        return axes
+        return axes  # each value is checked against the scene when the points expand
 
     @model_validator(mode="after")
     def _reuse_axes(self) -> MultirateSpec:
@@ -484,7 +479,12 @@ def resolve(spec: MultirateSpec) -> Study:
         raise ConfigError(f"multirate keys target_rate = {spec.target_rate!r}, fast_factor = "
                           f"{spec.fast_factor!r}: the fast rate {spec.fast_rate:g} is above 1; "
                           "allowed: target_rate * fast_factor <= 1")
-    p0 = spec.p_start if spec.p_start is not None else start_pressure(scene, i)
+    try:
+        p0 = spec.p_start if spec.p_start is not None else start_pressure(scene, i)
+    except FileNotFoundError as err:  # a restart file (``prepared``) not written yet
+        raise ConfigError(f"multirate key prepared = {spec.prepared!r}: {err}; allowed: an "
+                          "lmpflow checkpoint with its .json beside it, or give p_start "
+                          "(the window's start p)") from None
     if p0 is None:
         raise ConfigError(f"multirate key p_start: the stages before {spec.window!r} do not "
                           "say the window's start pressure; allowed: p_start = its p")

@@ -278,16 +278,20 @@ def figure(spec: mr.MultirateSpec, out: str | Path, path: str | Path | None = No
     """The chapter's parameter figure of the finished points (``out/points.png`` by
     default): a panel per mu, a curve per value of :func:`curve_key`, each point's spliced
     series faded where not simulated at the target rate (ConfigError when none finished)."""
+    key = curve_key(spec)
+    others = [k for k in spec.axes if k not in (MU, key) and len(spec.axes[k]) > 1]
+    if others:
+        raise ConfigError(f"multirate axes {others}: the figure draws a curve per value of "
+                          f"{key} in a panel per mu; allowed: one more axis besides mu")
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+               for v in spec.axes[key]):
+        raise ConfigError(f"multirate axes.{key} = {spec.axes[key]!r}: the figure draws a "
+                          "curve per number; allowed: numeric values")
     stale: list[str] = []
     got = finished(spec, out, stale)
     if not got:
         raise ConfigError(f"{out}: no finished point of {spec.name!r} to draw; run lmpflow "
                           f"multirate FILE --out {out} first")
-    key = curve_key(spec)
-    if not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-               for v in spec.axes[key]):
-        raise ConfigError(f"multirate axes.{key} = {spec.axes[key]!r}: the figure draws a "
-                          "curve per number; allowed: numeric values")
     series = []
     for pt, res in got:
         mu = float(pt.values.get(MU, mr.base_scene(pt.spec).material.mu))
