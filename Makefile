@@ -117,7 +117,7 @@ multirate-front-1e-8: $(STAMP)
 	$(BIN)/python benchmarks/multirate/factor_1e-8.py
 	$(BIN)/python benchmarks/multirate/fig12_3_chapter_rates.py
 
-# Figure 12.4(b) at 1e-8 from 100x passes (mu = 0.1, five k_t; ~1.7 CPU h at N = 1000;
+# Figure 12.4(b) at 1e-8 from 100x passes (mu = 0.1, five k_t; ~2.4 CPU h at N = 1000;
 # resumable), then its events for the claims and docs/fig12_4b_1e-8.png
 fig12-4b-1e-8: $(STAMP)
 	nice -n 5 $(BIN)/lmpflow multirate fig12_4b_1e-8_f100 --out runs/multirate/fig12_4b_1e-8_f100
