@@ -15,7 +15,8 @@ For each finished point (``runs/multirate/fig12_4b_1e-8_f100/points/*``):
 
 Writes ``events_1e-8.csv`` (one row per event, the columns of ``events.csv`` plus
 ``fast_factor``), ``runs_1e-8.csv`` (one row per point), ``multirate_1e-8.md`` beside this
-file, the spliced series under ``series_1e-8/`` (p, ek_ep, at_target, time: the figure is redrawn
+file, the spliced series under ``series_1e-8/`` (p, ek_ep, at_target, time; every 2nd sample at
+the target rate and every 10th elsewhere: the figure is redrawn
 from them on a machine without the run folders), and ``docs/fig12_4b_1e-8.png``.
 
     .venv/bin/python benchmarks/kt/multirate_1e-8.py
@@ -97,8 +98,11 @@ def save_series(series: list, folder: Path = SERIES) -> None:
     rows = []
     for kt, s, flagged in series:
         name = f"kt_over_kn{kt:g}.csv"
-        pd.DataFrame({"p": s.p, "ek_ep": s.ek_ep, "at_target": s.at_target,
-                      "time": s.time}).to_csv(folder / name, index=False)
+        i = np.arange(len(s.p))  # every 2nd sample at the target rate, every 10th elsewhere
+        keep = (s.at_target & (i % 2 == 0)) | (i % 10 == 0)
+        pd.DataFrame({"p": s.p[keep], "ek_ep": s.ek_ep[keep], "at_target": s.at_target[keep],
+                      "time": None if s.time is None else s.time[keep]}).to_csv(
+            folder / name, index=False, float_format="%.8g")
         rows.append({"kt_over_kn": kt, "mu": s.mu, "rate": s.rate, "fast_rate": s.fast_rate,
                      "flagged": flagged, "file": name})
     pd.DataFrame(rows).to_csv(folder / "index.csv", index=False)
