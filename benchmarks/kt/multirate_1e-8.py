@@ -155,7 +155,8 @@ def markdown(runs: pd.DataFrame, events: pd.DataFrame, spec: mr.MultirateSpec,
                          f"{e['peak_ratio']:.3g} x baseline, decay {e['decay_rate_t']:.3g} "
                          f"per time unit, {u}")
     if missing:
-        lines += ["", "Not run yet: " + ", ".join(missing) + "."]
+        lines += ["", "Not finished (the command above runs or resumes them): "
+                  + ", ".join(missing) + "."]
     return "\n".join(lines) + "\n"
 
 
