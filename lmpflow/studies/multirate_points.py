@@ -248,13 +248,13 @@ def comparable(spec_dump: dict[str, Any]) -> dict[str, Any]:
     return d
 
 
-def finished(spec: mr.MultirateSpec, out: str | Path,
-             stale: list[str] | None = None) -> list[tuple[Point, mr.Result]]:
-    """The points of ``spec`` whose study in ``out`` has finished with this point's spec,
-    with their results; the labels of those finished with another spec (a changed file)
-    are appended to ``stale``."""
+def finished(spec: mr.MultirateSpec, out: str | Path, stale: list[str] | None = None,
+             pts: list[Point] | None = None) -> list[tuple[Point, mr.Result]]:
+    """The points of ``spec`` (``pts``, if already expanded) whose study in ``out`` has
+    finished with this point's spec, with their results; the labels of those finished with
+    another spec (a changed file) are appended to ``stale``."""
     got = []
-    for pt in points(spec, out):
+    for pt in points(spec, out) if pts is None else pts:
         if not (pt.folder(out) / mr.RECORD).exists():
             continue
         res = mr.read(pt.folder(out))
@@ -288,7 +288,8 @@ def figure(spec: mr.MultirateSpec, out: str | Path, path: str | Path | None = No
         raise ConfigError(f"multirate axes.{key} = {spec.axes[key]!r}: the figure draws a "
                           "curve per number; allowed: numeric values")
     stale: list[str] = []
-    got = finished(spec, out, stale)
+    pts = points(spec, out)  # expanded once: each point resolves its scene
+    got = finished(spec, out, stale, pts)
     if not got:
         raise ConfigError(f"{out}: no finished point of {spec.name!r} to draw; run lmpflow "
                           f"multirate FILE --out {out} first")
@@ -298,7 +299,7 @@ def figure(spec: mr.MultirateSpec, out: str | Path, path: str | Path | None = No
         s = fs.series_spliced(res.spliced, mu, pt.spec.target_rate, pt.spec.fast_rate)
         series.append((float(pt.values[key]), s, bool(res.flagged)))
     missing = [pt.label + (" (run with another spec)" if pt.label in stale else "")
-               for pt in points(spec, out) if pt.label not in {p.label for p, _ in got}]
+               for pt in pts if pt.label not in {p.label for p, _ in got}]
     study = mr.resolve(got[0][0].spec)  # the window's p range, as the points share it
     return fs.figure_parameter(series, key.rsplit(".", 1)[-1], Path(path or Path(out) /
                                                                     "points.png"),
